@@ -1,0 +1,320 @@
+//! Differential and algebraic equations of a layout (the paper's Section 2).
+//!
+//! Split the columns of H into the linear unknowns `A` (angular accelerations and specific
+//! force), the quadratic terms `C` (columns of `q(w) = [wy wz, wx wz, wx wy, wx^2, wy^2, wz^2]`)
+//! and known inputs `K` (angular accelerations measured by gyros, when the caller supplies them):
+//!
+//! ```text
+//! y = A [wdot; f] + C q(w) + K wdot_known + v
+//! ```
+//!
+//! With the quadratic terms treated as known functions of `w`, least squares on `A` gives the
+//! **differential equations** `wdot = S (y - C q(w) - K wdot_known)`, `S` the `wdot` rows of
+//! `pinv(A)` (Eqs. 25, 34-36, 55-57). The left null space `N` of `A` (`N^T A = 0`) removes the
+//! linear unknowns: `N^T y = N^T C q(w) + N^T K wdot_known` are the **algebraic equations**
+//! (Eqs. 27, 37-39, 58-63). Rows are whitened by per-sensor noise sigmas when given, so that
+//! `v` has unit covariance and `N^T v` stays white.
+
+use alloc::vec::Vec;
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::detail;
+use crate::error::{Error, Result};
+use crate::layout::Sensor;
+use crate::model::{N_VARIABLES, VariableSet, h_row};
+
+/// Relative tolerance (times `max(rows, cols) * eps`) for the ranks in this module.
+fn rank_tol(rows: usize, cols: usize, s_max: f64) -> f64 {
+    rows.max(cols) as f64 * f64::EPSILON * s_max
+}
+
+/// A layout's equations for a given set of linear unknowns.
+#[derive(Debug, Clone)]
+pub struct Equations {
+    /// Columns of H that form `A`, in variable order (a subset of `wdot` and `f`).
+    pub linear: VariableSet,
+    /// Columns of `K`: the `wdot` columns not in `linear` (known from gyros).
+    pub known: VariableSet,
+    /// `A`, N x |linear|, rows whitened.
+    pub a: DMatrix<f64>,
+    /// `C`, N x 6 (all six quadratic columns), rows whitened.
+    pub c: DMatrix<f64>,
+    /// `K`, N x |known|, rows whitened.
+    pub k: DMatrix<f64>,
+    /// Per-sensor whitening factors `1 / sigma_k` (all 1 without sigmas).
+    pub whitening: Vec<f64>,
+    /// Numerical rank of `A`.
+    pub a_rank: usize,
+    /// `pinv(A)`, |linear| x N (applies to whitened outputs).
+    pub a_pinv: DMatrix<f64>,
+    /// The linear unknowns that `A` determines (row space of `A`).
+    pub a_identifiable: VariableSet,
+    /// Orthonormal basis of the left null space of `A`, N x (N - rank A).
+    pub null_basis: DMatrix<f64>,
+    /// `N^T C`, (N - rank A) x 6: the algebraic equations in the quadratic terms.
+    pub algebraic: DMatrix<f64>,
+    /// Number of independent algebraic equations, `rank(N^T C)`.
+    pub algebraic_rank: usize,
+}
+
+impl Equations {
+    /// The equations of `sensors` with linear unknowns `linear` (a subset of
+    /// [`VariableSet::LINEAR`]) and optional per-sensor noise `sigmas` (m/s^2, one per sensor).
+    ///
+    /// # Errors
+    /// [`Error::InvalidGeometry`] for an empty layout or `linear` outside the linear variables,
+    /// [`Error::ShapeMismatch`] / [`Error::OutOfRange`] for bad `sigmas`,
+    /// [`Error::NoConvergence`] for a pathological SVD.
+    pub fn new(sensors: &[Sensor], linear: VariableSet, sigmas: Option<&[f64]>) -> Result<Self> {
+        let n = sensors.len();
+        if n == 0 {
+            return Err(Error::InvalidGeometry {
+                argument: "positions",
+                reason: "a layout needs at least one sensor".into(),
+            });
+        }
+        if linear.0 & !VariableSet::LINEAR.0 != 0 {
+            return Err(Error::InvalidGeometry {
+                argument: "linear",
+                reason: "only wdot and f columns can be linear unknowns".into(),
+            });
+        }
+        let whitening: Vec<f64> = match sigmas {
+            None => alloc::vec![1.0; n],
+            Some(s) => {
+                if s.len() != n {
+                    return Err(Error::ShapeMismatch {
+                        argument: "accel_sigma (one per sensor)",
+                        expected: n,
+                        got: s.len(),
+                    });
+                }
+                s.iter()
+                    .map(|&v| {
+                        if v.is_finite() && v > 0.0 {
+                            Ok(1.0 / v)
+                        } else {
+                            Err(Error::OutOfRange {
+                                argument: "accel_sigma",
+                                requirement: "positive and finite",
+                                value: v,
+                            })
+                        }
+                    })
+                    .collect::<Result<_>>()?
+            }
+        };
+        let known = VariableSet(VariableSet::LINEAR.0 & !linear.0 & 0b111);
+        let cols = |set: VariableSet| set.iter().collect::<Vec<_>>();
+        let (lin, quad, kn) = (cols(linear), cols(VariableSet::QUADRATIC), cols(known));
+        let rows: Vec<[f64; N_VARIABLES]> = sensors.iter().map(h_row).collect();
+        let take = |c: &[usize]| DMatrix::from_fn(n, c.len(), |k, j| rows[k][c[j]] * whitening[k]);
+        let (a, c, k) = (take(&lin), take(&quad), take(&kn));
+
+        // SVD of A padded with zero columns to at least N columns, so that U is N x N and its
+        // trailing columns span the left null space.
+        let width = lin.len().max(n);
+        let mut padded = DMatrix::zeros(n, width);
+        padded.view_mut((0, 0), (n, lin.len())).copy_from(&a);
+        let svd = nalgebra::linalg::SVD::try_new(padded, true, true, f64::EPSILON, 10_000)
+            .ok_or(Error::NoConvergence { what: "SVD of A" })?;
+        let (u, v_t) = (
+            svd.u
+                .as_ref()
+                .ok_or(Error::NoConvergence { what: "SVD of A" })?,
+            svd.v_t
+                .as_ref()
+                .ok_or(Error::NoConvergence { what: "SVD of A" })?,
+        );
+        let sv = &svd.singular_values;
+        let s_max = sv.iter().copied().fold(0.0, f64::max);
+        let tol = rank_tol(n, lin.len(), s_max);
+        let in_range: Vec<usize> = (0..sv.len())
+            .filter(|&j| s_max > 0.0 && sv[j] > tol)
+            .collect();
+        let a_rank = in_range.len();
+        let mut a_pinv = DMatrix::zeros(lin.len(), n);
+        for &j in &in_range {
+            for r in 0..lin.len() {
+                for col in 0..n {
+                    a_pinv[(r, col)] += v_t[(j, r)] * u[(col, j)] / sv[j];
+                }
+            }
+        }
+        let mut a_identifiable = VariableSet(0);
+        for (r, &var) in lin.iter().enumerate() {
+            let w: f64 = in_range.iter().map(|&j| v_t[(j, r)] * v_t[(j, r)]).sum();
+            if w >= 1.0 - crate::indices::IDENTIFIABLE_TOL {
+                a_identifiable.0 |= 1 << var;
+            }
+        }
+        let null: Vec<usize> = (0..n).filter(|j| !in_range.contains(j)).collect();
+        let null_basis = DMatrix::from_fn(n, null.len(), |r, j| u[(r, null[j])]);
+        let algebraic = null_basis.transpose() * &c;
+        let algebraic_rank = if algebraic.nrows() == 0 {
+            0
+        } else {
+            let s = algebraic.singular_values();
+            let smax = s.max();
+            s.iter()
+                .filter(|&&x| {
+                    smax > 0.0 && x > rank_tol(algebraic.nrows(), 6, smax).max(1e-12 * smax)
+                })
+                .count()
+        };
+        Ok(Equations {
+            linear,
+            known,
+            a,
+            c,
+            k,
+            whitening,
+            a_rank,
+            a_pinv,
+            a_identifiable,
+            null_basis,
+            algebraic,
+            algebraic_rank,
+        })
+    }
+
+    /// Number of sensors N.
+    pub fn n_sensors(&self) -> usize {
+        self.whitening.len()
+    }
+
+    /// Whitened outputs `y_k / sigma_k`.
+    pub fn whiten(&self, y: &[f64]) -> Result<DVector<f64>> {
+        if y.len() != self.n_sensors() {
+            return Err(Error::ShapeMismatch {
+                argument: "y (one value per sensor)",
+                expected: self.n_sensors(),
+                got: y.len(),
+            });
+        }
+        Ok(DVector::from_iterator(
+            y.len(),
+            y.iter().zip(&self.whitening).map(|(v, w)| v * w),
+        ))
+    }
+
+    /// Rows of `pinv(A)` that give the angular accelerations in `linear` (the matrix `S` of the
+    /// differential equations), with the variable index of each row.
+    pub fn differential_rows(&self) -> (Vec<usize>, DMatrix<f64>) {
+        let lin: Vec<usize> = self.linear.iter().collect();
+        let picks: Vec<usize> = (0..lin.len()).filter(|&r| lin[r] < 3).collect();
+        let s = DMatrix::from_fn(picks.len(), self.n_sensors(), |r, col| {
+            self.a_pinv[(picks[r], col)]
+        });
+        (picks.iter().map(|&r| lin[r]).collect(), s)
+    }
+
+    /// A layout description for error messages: "N sensors, rank A = r, m algebraic equations".
+    pub fn summary(&self) -> crate::error::Detail {
+        detail!(
+            "{} sensors, rank A = {}, {} algebraic equations",
+            self.n_sensors(),
+            self.a_rank,
+            self.algebraic_rank
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn layout(spec: &[([f64; 3], [f64; 3])]) -> Vec<Sensor> {
+        spec.iter()
+            .map(|(p, d)| Sensor::new(*p, *d).unwrap())
+            .collect()
+    }
+
+    fn fig6(l: f64) -> Vec<Sensor> {
+        let (x, y, z) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]);
+        let (lx, ly, lz) = ([l, 0.0, 0.0], [0.0, l, 0.0], [0.0, 0.0, l]);
+        layout(&[
+            ([0.0; 3], x),
+            ([0.0; 3], y),
+            ([0.0; 3], z),
+            (lx, [-1.0, 0.0, 0.0]),
+            (lx, y),
+            (ly, [0.0, -1.0, 0.0]),
+            (ly, z),
+            (lz, x),
+            (lz, [0.0, 0.0, -1.0]),
+        ])
+    }
+
+    #[test]
+    fn fig6_has_three_differential_and_three_algebraic_equations() {
+        let eq = Equations::new(&fig6(0.5), VariableSet::LINEAR, None).unwrap();
+        assert_eq!(eq.a_rank, 6);
+        assert_eq!(eq.a_identifiable, VariableSet::LINEAR);
+        assert_eq!(eq.null_basis.ncols(), 3);
+        assert_eq!(eq.algebraic_rank, 3);
+        // N^T A = 0 and N^T N = I.
+        assert!((eq.null_basis.transpose() * &eq.a).amax() < 1e-12);
+        assert!(
+            (eq.null_basis.transpose() * &eq.null_basis - DMatrix::<f64>::identity(3, 3)).amax()
+                < 1e-12
+        );
+        // The algebraic equations involve only the squares (Eqs. 37-39): zero cross-product columns.
+        assert!(eq.algebraic.columns(0, 3).amax() < 1e-12);
+    }
+
+    #[test]
+    fn differential_rows_reproduce_eq_36() {
+        // Eq. 36: wdot_z = (y_2 - y_O2)/l - wx wy, i.e. S row z applied to y - C q(w).
+        let l = 0.5;
+        let eq = Equations::new(&fig6(l), VariableSet::LINEAR, None).unwrap();
+        let (vars, s) = eq.differential_rows();
+        assert_eq!(vars, [0, 1, 2]);
+        let (w, wd, f) = ([0.3, -0.2, 1.1], [0.5, -0.7, 0.25], [0.1, 0.2, -9.8]);
+        let x = crate::model::variables(&w, &wd, &f);
+        let y: Vec<f64> = fig6(l)
+            .iter()
+            .map(|s| crate::model::output(s, &x))
+            .collect();
+        let q = crate::model::quadratic_terms(&w);
+        let rhs = DVector::from_vec(y) - &eq.c * DVector::from_row_slice(&q);
+        let wdot = &s * rhs;
+        for i in 0..3 {
+            assert!((wdot[i] - wd[i]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn tangential_only_layout_has_no_algebraic_equations() {
+        let (x, y, z) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]);
+        let s = layout(&[
+            ([0.0; 3], x),
+            ([0.0; 3], y),
+            ([0.0; 3], z),
+            (x, y),
+            (y, z),
+            (z, x),
+        ]);
+        let eq = Equations::new(&s, VariableSet::LINEAR, None).unwrap();
+        assert_eq!((eq.a_rank, eq.algebraic_rank), (6, 0));
+    }
+
+    #[test]
+    fn whitening_and_bad_sigmas() {
+        let s = fig6(1.0);
+        let sig = [2.0; 9];
+        let eq = Equations::new(&s, VariableSet::LINEAR, Some(&sig)).unwrap();
+        assert!((eq.a[(0, 3)] - 0.5).abs() < 1e-15);
+        assert!(Equations::new(&s, VariableSet::LINEAR, Some(&sig[..3])).is_err());
+        let mut bad = sig;
+        bad[4] = -1.0;
+        assert!(
+            Equations::new(&s, VariableSet::LINEAR, Some(&bad))
+                .unwrap_err()
+                .to_string()
+                .contains("accel_sigma")
+        );
+        assert!(Equations::new(&s, VariableSet(1 << 5), None).is_err());
+    }
+}

@@ -1,0 +1,721 @@
+//! Placement indices (Section 4): DOPs and condition numbers of H (and of Hanson's J).
+//!
+//! For the columns of H that are unknown (all 12 for a GF-IMU, fewer with gyros, DESIGN §4):
+//!
+//! ```text
+//! P        = pinv(H^T H)                                  (Eq. 76, Moore-Penrose)
+//! wdot_dop = sqrt(P_00 + P_11 + P_22)                     (Eq. 77; 78-80 likewise for the
+//! cond     = s_max / s_min over the min(N, m) singular    other groups; Eqs. 82-84 for GR-IMU)
+//!            values of H, inf if s_min <= max(N, m) eps s_max   (Eq. 81)
+//! ```
+//!
+//! A variable whose column of H is zero gets variance 0 and is not identifiable; a DOP whose
+//! group has no unknown variable (GR-IMU) is `None`. Hanson's indices are the same computation
+//! on the columns of J (`wdot` and `f`).
+//!
+//! Numerics: a Cholesky fast path on the Gram matrix when `cond(H) <= 1e4` (relative error
+//! below about 1e-8 there), otherwise an exact SVD; see [`crate::linalg`].
+
+// Index loops over small fixed-size buffers read more clearly than iterator chains here.
+#![allow(clippy::needless_range_loop)]
+
+use nalgebra::SMatrix;
+
+use crate::error::{Error, Result};
+use crate::layout::{GyroAxes, Sensor};
+use crate::linalg::{self, MAX_DIM, Square, ZERO};
+use crate::math::sqrt;
+use crate::model::{Group, N_VARIABLES, VariableSet, h_row};
+
+/// Smallest `lambda_min / lambda_max` of `H^T H` for which the Gram (Cholesky) path is used.
+pub const FAST_PATH_MIN_RATIO: f64 = 1e-8;
+
+/// A variable counts as identifiable when at least this fraction of its unit vector lies in the
+/// row space of H (1 minus the tolerance).
+pub const IDENTIFIABLE_TOL: f64 = 1e-8;
+
+/// Indices of a layout for the extended model (all 12 variables or the GR-IMU reduction).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Indices {
+    /// The variables that are unknown (estimated from the accelerometers).
+    pub unknowns: VariableSet,
+    /// `sqrt(sum var(wdot_i))` over unknown `wdot_i` (Eqs. 77, 82); `None` if none is unknown.
+    pub wdot_dop: Option<f64>,
+    /// Cross-product group `omega_SQ1` (Eqs. 78, 83).
+    pub sq1_dop: Option<f64>,
+    /// Squares group `omega_SQ2` (Eqs. 79, 84).
+    pub sq2_dop: Option<f64>,
+    /// Specific force at the origin (Eq. 80). Always present.
+    pub f_dop: f64,
+    /// Condition number of H over its unknown columns (Eq. 81); `inf` when rank deficient.
+    pub cond: f64,
+    /// Numerical rank of H over its unknown columns.
+    pub rank: usize,
+    /// The unknown variables whose value the layout determines (row space of H).
+    pub identifiable: VariableSet,
+    /// `pinv(H^T H)` for unit accelerometer noise, indexed by the 12 variables; rows and
+    /// columns of known (gyro) variables are zero.
+    pub covariance: [[f64; N_VARIABLES]; N_VARIABLES],
+}
+
+impl Indices {
+    /// The DOP of a group, `None` if the group has no unknown variable.
+    pub fn dop(&self, group: Group) -> Option<f64> {
+        match group {
+            Group::AngularAcceleration => self.wdot_dop,
+            Group::CrossProducts => self.sq1_dop,
+            Group::Squares => self.sq2_dop,
+            Group::SpecificForce => Some(self.f_dop),
+        }
+    }
+
+    /// Standard deviation of variable `i` for unit accelerometer noise (0 for known ones).
+    pub fn std(&self, i: usize) -> f64 {
+        sqrt(self.covariance[i][i].max(0.0))
+    }
+}
+
+/// Hanson's indices on J = [ (r x d)^T , d^T ] (Eqs. 71-72, Hanson 2005).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HansonIndices {
+    /// `sqrt(trace)` of the `wdot` block of `pinv(J^T J)`.
+    pub wdot_dop: f64,
+    /// `sqrt(trace)` of the `f` block.
+    pub f_dop: f64,
+    /// Condition number of J; `inf` when rank deficient.
+    pub cond: f64,
+    /// Numerical rank of J.
+    pub rank: usize,
+}
+
+/// What the column-subset computation yields.
+#[derive(Debug, Clone)]
+struct ColumnStats {
+    cov: Square,
+    cond: f64,
+    rank: usize,
+    identifiable: VariableSet,
+}
+
+/// The extended indices of a layout with gyroscopes on `gyro` (empty for a GF-IMU).
+///
+/// ```
+/// use gfimu_core::{indices::indices, layout::{GyroAxes, Sensor}};
+/// // Padgaonkar et al. (1975) with the origin triad, l = 1 m: Table 2, row c.
+/// let e = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+/// let mut s = vec![];
+/// for d in e { s.push(Sensor::new([0.0; 3], d).unwrap()); }
+/// for (p, d) in [(0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1)] {
+///     s.push(Sensor::new(e[p], e[d]).unwrap());
+/// }
+/// let ix = indices(&s, GyroAxes::NONE).unwrap();
+/// assert!((ix.wdot_dop.unwrap() - 3f64.sqrt()).abs() < 1e-12);
+/// assert_eq!(ix.sq2_dop, Some(0.0));
+/// assert_eq!((ix.rank, format!("{:.2}", ix.cond)), (9, "3.23".into()));
+/// ```
+///
+/// # Errors
+/// [`Error::InvalidGeometry`] for an empty layout; [`Error::NoConvergence`] only for numerically
+/// pathological input (validated sensors never cause it in practice).
+pub fn indices(sensors: &[Sensor], gyro: GyroAxes) -> Result<Indices> {
+    let unknowns = VariableSet::unknown_for(gyro);
+    let stats = column_stats(sensors, unknowns)?;
+    let group_dop = |g: Group| {
+        let cols = g.columns().and(unknowns);
+        (cols.count() > 0).then(|| sqrt(cols.iter().map(|i| stats.cov[i][i].max(0.0)).sum::<f64>()))
+    };
+    let mut covariance = [[0.0; N_VARIABLES]; N_VARIABLES];
+    for (dst, src) in covariance.iter_mut().zip(stats.cov.iter()) {
+        dst.copy_from_slice(&src[..N_VARIABLES]);
+    }
+    Ok(Indices {
+        unknowns,
+        wdot_dop: group_dop(Group::AngularAcceleration),
+        sq1_dop: group_dop(Group::CrossProducts),
+        sq2_dop: group_dop(Group::Squares),
+        f_dop: group_dop(Group::SpecificForce).unwrap_or(0.0),
+        cond: stats.cond,
+        rank: stats.rank,
+        identifiable: stats.identifiable,
+        covariance,
+    })
+}
+
+/// Hanson's indices of a layout (J only: the quadratic terms are ignored, as in Hanson 2005).
+///
+/// # Errors
+/// As [`indices`].
+pub fn hanson_indices(sensors: &[Sensor]) -> Result<HansonIndices> {
+    let stats = column_stats(sensors, VariableSet::LINEAR)?;
+    let trace = |g: Group| {
+        sqrt(
+            g.columns()
+                .iter()
+                .map(|i| stats.cov[i][i].max(0.0))
+                .sum::<f64>(),
+        )
+    };
+    Ok(HansonIndices {
+        wdot_dop: trace(Group::AngularAcceleration),
+        f_dop: trace(Group::SpecificForce),
+        cond: stats.cond,
+        rank: stats.rank,
+    })
+}
+
+/// pinv of the Gram matrix, condition number, rank and identifiability of the sub-matrix of H
+/// made of the columns in `columns`; results indexed by the 12 variables.
+fn column_stats(sensors: &[Sensor], columns: VariableSet) -> Result<ColumnStats> {
+    let n = sensors.len();
+    if n == 0 {
+        return Err(Error::InvalidGeometry {
+            argument: "positions",
+            reason: "a layout needs at least one sensor".into(),
+        });
+    }
+    let mut sel = [0usize; MAX_DIM];
+    let m = columns.iter().fold(0, |k, c| {
+        sel[k] = c;
+        k + 1
+    });
+    let mut stats = ColumnStats {
+        cov: ZERO,
+        cond: f64::INFINITY,
+        rank: 0,
+        identifiable: VariableSet(0),
+    };
+    if m == 0 {
+        return Ok(stats);
+    }
+
+    // One pass: the Gram matrix of the selected columns.
+    let mut gram = ZERO;
+    for s in sensors {
+        let h = h_row(s);
+        for a in 0..m {
+            let ha = h[sel[a]];
+            if ha != 0.0 {
+                for b in a..m {
+                    gram[a][b] += ha * h[sel[b]];
+                }
+            }
+        }
+    }
+    if gram.iter().flatten().any(|v| !v.is_finite()) {
+        return Err(Error::NotFinite {
+            argument: "H^T H",
+            detail: "the layout's coordinates overflow; rescale them".into(),
+        });
+    }
+
+    // Zero columns: variance 0, not identifiable, no part in the rank (DESIGN §4).
+    let tol_factor = n.max(m) as f64 * f64::EPSILON;
+    let max_norm = sqrt((0..m).map(|a| gram[a][a]).fold(0.0, f64::max));
+    let mut nz = [0usize; MAX_DIM]; // positions (within `sel`) of the non-zero columns
+    let mut mnz = 0;
+    for a in 0..m {
+        if sqrt(gram[a][a]) > tol_factor * max_norm {
+            nz[mnz] = a;
+            mnz += 1;
+        }
+    }
+    if mnz == 0 {
+        return Ok(stats);
+    }
+    let mut g = ZERO;
+    for i in 0..mnz {
+        for j in i..mnz {
+            let v = gram[nz[i]][nz[j]];
+            g[i][j] = v;
+            g[j][i] = v;
+        }
+    }
+    // H (N x m) has min(N, m) singular values; its non-zero part min(N, mnz). Any surplus is 0.
+    let surplus_zero = n.min(m) > n.min(mnz);
+
+    if !fast_path(&g, mnz, surplus_zero, &sel, &nz, &mut stats) {
+        exact_path(
+            sensors,
+            mnz,
+            surplus_zero,
+            tol_factor,
+            &sel,
+            &nz,
+            &mut stats,
+        )?;
+    }
+    Ok(stats)
+}
+
+/// Cholesky of the Gram matrix; succeeds (returns true) only if it is well conditioned.
+fn fast_path(
+    g: &Square,
+    m: usize,
+    surplus_zero: bool,
+    sel: &[usize; MAX_DIM],
+    nz: &[usize; MAX_DIM],
+    out: &mut ColumnStats,
+) -> bool {
+    let mut l = *g;
+    if !linalg::cholesky_in_place(&mut l, m) {
+        return false;
+    }
+    let mut scratch = *g;
+    let Some((lmin, lmax)) = linalg::extreme_eigenvalues(&mut scratch, m) else {
+        return false;
+    };
+    if lmin < FAST_PATH_MIN_RATIO * lmax {
+        return false;
+    }
+    let mut inv = ZERO;
+    linalg::cholesky_inverse(&l, m, &mut inv);
+    for i in 0..m {
+        for j in 0..m {
+            out.cov[sel[nz[i]]][sel[nz[j]]] = inv[i][j];
+        }
+        out.identifiable.0 |= 1 << sel[nz[i]];
+    }
+    out.rank = m;
+    out.cond = if surplus_zero {
+        f64::INFINITY
+    } else {
+        sqrt(lmax / lmin)
+    };
+    true
+}
+
+/// Singular value decomposition of the non-zero columns (Givens QR of the rows, then SVD of R).
+fn exact_path(
+    sensors: &[Sensor],
+    m: usize,
+    surplus_zero: bool,
+    tol_factor: f64,
+    sel: &[usize; MAX_DIM],
+    nz: &[usize; MAX_DIM],
+    out: &mut ColumnStats,
+) -> Result<()> {
+    let n = sensors.len();
+    let mut r = ZERO;
+    for s in sensors {
+        let h = h_row(s);
+        let mut row = [0.0; MAX_DIM];
+        for a in 0..m {
+            row[a] = h[sel[nz[a]]];
+        }
+        linalg::givens_add_row(&mut r, m, &mut row);
+    }
+    let rm = SMatrix::<f64, MAX_DIM, MAX_DIM>::from_fn(|i, j| r[i][j]);
+    let svd = nalgebra::linalg::SVD::try_new(rm, false, true, f64::EPSILON, 1000)
+        .ok_or(Error::NoConvergence { what: "SVD of H" })?;
+    let v_t = svd.v_t.ok_or(Error::NoConvergence { what: "SVD of H" })?;
+    // Sort the singular values (and rows of V^T) in decreasing order.
+    let mut order = [0usize; MAX_DIM];
+    for (i, o) in order.iter_mut().enumerate() {
+        *o = i;
+    }
+    order.sort_unstable_by(|&a, &b| svd.singular_values[b].total_cmp(&svd.singular_values[a]));
+    let k = n.min(m);
+    let s_max = svd.singular_values[order[0]];
+    let tol = tol_factor * s_max;
+    let mut rank = 0;
+    for &j in &order[..k] {
+        let s = svd.singular_values[j];
+        if s > tol && s_max > 0.0 {
+            rank += 1;
+            for a in 0..m {
+                for b in 0..m {
+                    out.cov[sel[nz[a]]][sel[nz[b]]] += v_t[(j, a)] * v_t[(j, b)] / (s * s);
+                }
+            }
+        }
+    }
+    for a in 0..m {
+        let in_range: f64 = order[..rank]
+            .iter()
+            .map(|&j| v_t[(j, a)] * v_t[(j, a)])
+            .sum();
+        if in_range >= 1.0 - IDENTIFIABLE_TOL {
+            out.identifiable.0 |= 1 << sel[nz[a]];
+        }
+    }
+    let s_min = svd.singular_values[order[k - 1]];
+    out.rank = rank;
+    out.cond = if surplus_zero || s_max == 0.0 || s_min <= tol {
+        f64::INFINITY
+    } else {
+        s_max / s_min
+    };
+    Ok(())
+}
+
+#[cfg(feature = "alloc")]
+pub use batch::{BatchSink, indices_batch};
+
+#[cfg(feature = "alloc")]
+mod batch {
+    use super::*;
+    use crate::detail;
+    use alloc::vec::Vec;
+
+    /// Receives the indices of layout `b` of a batch.
+    pub trait BatchSink {
+        /// Called once per layout, in order.
+        fn put(&mut self, b: usize, ix: &Indices);
+    }
+
+    impl<F: FnMut(usize, &Indices)> BatchSink for F {
+        fn put(&mut self, b: usize, ix: &Indices) {
+            self(b, ix)
+        }
+    }
+
+    /// Indices of B layouts of `n_sensors` sensors each; `positions` and `directions` hold
+    /// `B * n_sensors` rows, layout after layout. Every input is validated before any result is
+    /// produced, so on error `sink` has not been called.
+    ///
+    /// # Errors
+    /// As [`Sensor::new`] (the message names the layout and sensor), [`Error::ShapeMismatch`] when
+    /// the row counts do not fit `n_sensors`.
+    pub fn indices_batch(
+        positions: &[[f64; 3]],
+        directions: &[[f64; 3]],
+        n_sensors: usize,
+        gyro: GyroAxes,
+        sink: &mut impl BatchSink,
+    ) -> Result<()> {
+        if n_sensors == 0 {
+            return Err(Error::InvalidGeometry {
+                argument: "positions",
+                reason: "a layout needs at least one sensor".into(),
+            });
+        }
+        if directions.len() != positions.len() {
+            return Err(Error::ShapeMismatch {
+                argument: "directions (one per position)",
+                expected: positions.len(),
+                got: directions.len(),
+            });
+        }
+        if positions.len() % n_sensors != 0 {
+            return Err(Error::ShapeMismatch {
+                argument: "positions (rows, a multiple of n_sensors)",
+                expected: n_sensors,
+                got: positions.len(),
+            });
+        }
+        let mut sensors = Vec::with_capacity(positions.len());
+        for (i, (p, d)) in positions.iter().zip(directions).enumerate() {
+            let s =
+                Sensor::at_index(*p, *d, i % n_sensors).map_err(|e| in_layout(e, i / n_sensors))?;
+            sensors.push(s);
+        }
+        for (b, layout) in sensors.chunks_exact(n_sensors).enumerate() {
+            let ix = indices(layout, gyro)?;
+            sink.put(b, &ix);
+        }
+        Ok(())
+    }
+
+    /// Prefix the detail of a sensor error with the layout it belongs to.
+    fn in_layout(e: Error, b: usize) -> Error {
+        match e {
+            Error::NotFinite { argument, detail } => Error::NotFinite {
+                argument,
+                detail: detail!("layout {b}, {detail}"),
+            },
+            Error::InvalidGeometry { argument, reason } => Error::InvalidGeometry {
+                argument,
+                reason: detail!("layout {b}, {reason}"),
+            },
+            other => other,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, Rotation3, Vector3};
+    use proptest::prelude::*;
+
+    const S: f64 = core::f64::consts::FRAC_1_SQRT_2;
+
+    fn triad() -> Vec<Sensor> {
+        (0..3)
+            .map(|i| Sensor::new([0.0; 3], unit(i)).unwrap())
+            .collect()
+    }
+
+    fn unit(i: usize) -> [f64; 3] {
+        let mut e = [0.0; 3];
+        e[i] = 1.0;
+        e
+    }
+
+    fn with_triad(rot: &[([f64; 3], [f64; 3])]) -> Vec<Sensor> {
+        let mut s = triad();
+        s.extend(rot.iter().map(|(p, d)| Sensor::new(*p, *d).unwrap()));
+        s
+    }
+
+    fn fig11() -> [Vec<Sensor>; 4] {
+        let (x, y, z) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]);
+        let neg = |v: [f64; 3]| [-v[0], -v[1], -v[2]];
+        [
+            with_triad(&[
+                (x, [0.0, S, S]),
+                (neg(x), [0.0, S, -S]),
+                (y, [S, 0.0, S]),
+                (neg(y), [-S, 0.0, S]),
+                (z, [S, S, 0.0]),
+                (neg(z), [S, -S, 0.0]),
+            ]),
+            with_triad(&[
+                (x, y),
+                (neg(x), y),
+                (y, z),
+                (neg(y), z),
+                (z, x),
+                (neg(z), x),
+            ]),
+            with_triad(&[(x, y), (x, z), (y, x), (y, z), (z, x), (z, y)]),
+            with_triad(&[
+                (x, neg(x)),
+                (x, y),
+                (y, neg(y)),
+                (y, z),
+                (z, x),
+                (z, neg(z)),
+            ]),
+        ]
+    }
+
+    /// pinv(H^T H) straight from nalgebra's SVD of the 12-column H, independent of this module.
+    fn reference(sensors: &[Sensor], cols: &[usize]) -> (DMatrix<f64>, f64, usize) {
+        let h = DMatrix::from_fn(sensors.len(), cols.len(), |k, j| {
+            crate::model::h_row(&sensors[k])[cols[j]]
+        });
+        let svd = h.clone().svd(true, true);
+        let mut sv: Vec<f64> = svd.singular_values.iter().copied().collect();
+        sv.sort_by(|a, b| b.total_cmp(a));
+        let tol = h.nrows().max(h.ncols()) as f64 * f64::EPSILON * sv[0];
+        let rank = sv.iter().filter(|&&s| s > tol).count();
+        let cond = if *sv.last().unwrap() <= tol {
+            f64::INFINITY
+        } else {
+            sv[0] / sv.last().unwrap()
+        };
+        // pinv(H^T H) = pinv(H) pinv(H)^T, better conditioned than the pinv of the Gram matrix.
+        let ph = h.pseudo_inverse(tol.max(1e-300)).unwrap();
+        (&ph * ph.transpose(), cond, rank)
+    }
+
+    #[test]
+    fn table2_to_the_printed_digits() {
+        let want = [
+            ("a", "1.2247", "2.1213", "0.0000", "1.7321", "3.23", 9),
+            ("b", "0.6124", "0.6124", "0.0000", "1.0000", "inf", 6),
+            ("c", "1.7321", "1.7321", "0.0000", "1.7321", "3.23", 9),
+            ("d", "1.2247", "1.2247", "2.1213", "1.7321", "4.22", 9),
+        ];
+        for (layout, w) in fig11().iter().zip(want) {
+            let ix = indices(layout, GyroAxes::NONE).unwrap();
+            let got = (
+                w.0,
+                format!("{:.4}", ix.wdot_dop.unwrap()),
+                format!("{:.4}", ix.sq1_dop.unwrap()),
+                format!("{:.4}", ix.sq2_dop.unwrap()),
+                format!("{:.4}", ix.f_dop),
+                format!("{:.2}", ix.cond),
+                ix.rank,
+            );
+            assert_eq!(
+                got,
+                (
+                    w.0,
+                    w.1.into(),
+                    w.2.into(),
+                    w.3.into(),
+                    w.4.into(),
+                    w.5.into(),
+                    w.6
+                ),
+                "Fig. 11{}",
+                w.0
+            );
+        }
+    }
+
+    #[test]
+    fn zero_columns_get_exactly_zero_variance_and_are_not_identifiable() {
+        let ix = indices(&fig11()[0], GyroAxes::NONE).unwrap();
+        for i in 6..9 {
+            assert_eq!(ix.covariance[i][i], 0.0);
+            assert!(!ix.identifiable.contains(i));
+        }
+        // Fig. 11b: wdot and omega_SQ1 columns coincide, so neither is identifiable on its own.
+        let ix = indices(&fig11()[1], GyroAxes::NONE).unwrap();
+        assert_eq!(ix.identifiable.iter().collect::<Vec<_>>(), vec![9, 10, 11]);
+    }
+
+    #[test]
+    fn gr_imu_groups_are_absent_not_zero() {
+        let ix = indices(&fig11()[3], GyroAxes::parse("yz").unwrap()).unwrap();
+        assert_eq!(ix.sq1_dop, None);
+        assert!(ix.wdot_dop.is_some() && ix.sq2_dop.is_some());
+        assert_eq!(ix.unknowns.count(), 5);
+        let ix = indices(&fig11()[3], GyroAxes::parse("xyz").unwrap()).unwrap();
+        assert_eq!((ix.wdot_dop, ix.sq1_dop, ix.sq2_dop), (None, None, None));
+        // Only f is left: every axis is measured by three of the nine sensors, D^T D = 3 I.
+        assert!((ix.f_dop - 1.0).abs() < 1e-12, "{}", ix.f_dop);
+    }
+
+    #[test]
+    fn hanson_cannot_tell_fig11a_from_fig11b() {
+        // Section 5: J of Figs. 11a and 11b give the same Hanson indices (wdot_dop = sqrt(1.5),
+        // f_dop = 1, cond = sqrt(1.5), computed by hand from J^T J), while H shows that 11b is
+        // rank deficient.
+        let [a, b, _, _] = fig11();
+        let (ha, hb) = (hanson_indices(&a).unwrap(), hanson_indices(&b).unwrap());
+        for h in [ha, hb] {
+            assert!(
+                (h.wdot_dop - 1.5f64.sqrt()).abs() < 1e-12 && (h.f_dop - 1.0).abs() < 1e-12,
+                "{h:?}"
+            );
+            assert!((h.cond - 1.5f64.sqrt()).abs() < 1e-12 && h.rank == 6);
+        }
+        assert!(indices(&a, GyroAxes::NONE).unwrap().cond.is_finite());
+        assert!(indices(&b, GyroAxes::NONE).unwrap().cond.is_infinite());
+    }
+
+    #[test]
+    fn degenerate_layouts_give_inf_not_errors() {
+        let same: Vec<Sensor> = (0..5)
+            .map(|_| Sensor::new([0.1, 0.2, 0.3], [1.0, 1.0, 0.0]).unwrap())
+            .collect();
+        let ix = indices(&same, GyroAxes::NONE).unwrap();
+        assert!(ix.cond.is_infinite());
+        assert_eq!(ix.rank, 1);
+        assert!(indices(&[], GyroAxes::NONE).is_err());
+    }
+
+    fn sensor_strategy() -> impl Strategy<Value = Sensor> {
+        (
+            prop::array::uniform3(-1.0..1.0f64),
+            prop::array::uniform3(-1.0..1.0f64),
+        )
+            .prop_filter("direction", |(_, d)| Vector3::from(*d).norm() > 0.1)
+            .prop_map(|(p, d)| Sensor::new(p, d).unwrap())
+    }
+
+    proptest! {
+        #[test]
+        fn matches_an_independent_svd(layout in prop::collection::vec(sensor_strategy(), 1..24), g in 0u8..8) {
+            let gyro = GyroAxes::from_bits(g);
+            let unknowns = VariableSet::unknown_for(gyro);
+            let cols: Vec<usize> = unknowns.iter().collect();
+            let ix = indices(&layout, gyro).unwrap();
+            let (p, cond, rank) = reference(&layout, &cols);
+            prop_assert_eq!(ix.rank, rank);
+            if cond.is_finite() && cond < 1e6 {
+                prop_assert!((ix.cond - cond).abs() <= 1e-7 * cond, "{} vs {}", ix.cond, cond);
+                for (a, &i) in cols.iter().enumerate() {
+                    for (b, &j) in cols.iter().enumerate() {
+                        let scale = (p[(a, a)] * p[(b, b)]).sqrt().max(1e-300);
+                        prop_assert!((ix.covariance[i][j] - p[(a, b)]).abs() <= 1e-6 * scale);
+                    }
+                }
+            } else if cond.is_infinite() {
+                prop_assert!(ix.cond.is_infinite() || ix.cond > 1e12);
+            }
+        }
+
+        #[test]
+        fn wdot_and_f_dops_are_invariant_under_rotation(layout in prop::collection::vec(sensor_strategy(), 12..20),
+                                                       axis in prop::array::uniform3(-1.0..1.0f64), angle in -3.0..3.0f64) {
+            let ix = indices(&layout, GyroAxes::NONE).unwrap();
+            prop_assume!(ix.rank == 12 && ix.cond < 1e3);
+            prop_assume!(Vector3::from(axis).norm() > 0.1);
+            let rot = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::from(axis)), angle);
+            let turned: Vec<Sensor> = layout.iter().map(|s| s.rotated(rot.matrix())).collect();
+            let jx = indices(&turned, GyroAxes::NONE).unwrap();
+            let (a, b) = (ix.wdot_dop.unwrap(), jx.wdot_dop.unwrap());
+            prop_assert!((a - b).abs() <= 1e-9 * a, "{} vs {}", a, b);
+            prop_assert!((ix.f_dop - jx.f_dop).abs() <= 1e-9 * ix.f_dop);
+        }
+
+        #[test]
+        fn dops_scale_with_the_lever_arm(layout in prop::collection::vec(sensor_strategy(), 12..20), l in 0.01..10.0f64) {
+            let ix = indices(&layout, GyroAxes::NONE).unwrap();
+            prop_assume!(ix.rank == 12 && ix.cond < 1e3);
+            let scaled: Vec<Sensor> = layout.iter().map(|s| s.scaled(l)).collect();
+            let jx = indices(&scaled, GyroAxes::NONE).unwrap();
+            // H's wdot and quadratic columns scale with l, f columns do not: wdot_dop ~ 1/l.
+            let (a, b) = (ix.wdot_dop.unwrap(), jx.wdot_dop.unwrap());
+            prop_assert!((a / l - b).abs() <= 1e-8 * b, "{} vs {}", a / l, b);
+            let (a, b) = (ix.sq1_dop.unwrap(), jx.sq1_dop.unwrap());
+            prop_assert!((a / l - b).abs() <= 1e-8 * b);
+            prop_assert!((ix.f_dop - jx.f_dop).abs() <= 1e-8 * ix.f_dop);
+        }
+    }
+
+    #[test]
+    fn batch_equals_one_by_one_and_names_the_bad_layout() {
+        let layouts = fig11();
+        let pos: Vec<[f64; 3]> = layouts
+            .iter()
+            .flatten()
+            .map(|s| (*s.position()).into())
+            .collect();
+        let dir: Vec<[f64; 3]> = layouts
+            .iter()
+            .flatten()
+            .map(|s| (*s.direction()).into())
+            .collect();
+        let mut got = vec![];
+        indices_batch(
+            &pos,
+            &dir,
+            9,
+            GyroAxes::NONE,
+            &mut |_b: usize, ix: &Indices| got.push(ix.clone()),
+        )
+        .unwrap();
+        assert_eq!(got.len(), 4);
+        for (l, g) in layouts.iter().zip(&got) {
+            let one = indices(l, GyroAxes::NONE).unwrap();
+            assert_eq!((one.rank, one.identifiable), (g.rank, g.identifiable));
+            for i in 0..12 {
+                for j in 0..12 {
+                    assert!((one.covariance[i][j] - g.covariance[i][j]).abs() < 1e-14);
+                }
+            }
+        }
+        let mut bad = pos.clone();
+        bad[2 * 9 + 4][1] = f64::NAN;
+        let mut calls = 0;
+        let e = indices_batch(
+            &bad,
+            &dir,
+            9,
+            GyroAxes::NONE,
+            &mut |_b: usize, _: &Indices| calls += 1,
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("layout 2, sensor 4, component 1"),
+            "{e}"
+        );
+        assert_eq!(calls, 0);
+        assert!(
+            indices_batch(
+                &pos,
+                &dir,
+                7,
+                GyroAxes::NONE,
+                &mut |_b: usize, _: &Indices| {}
+            )
+            .is_err()
+        );
+    }
+}

@@ -1,0 +1,63 @@
+//! # gfimu-core
+//!
+//! Numerics for **gyro-free and gyro-reduced inertial measurement units** (GF-IMU, GR-IMU):
+//! arrays of single-axis accelerometers that measure the rotation of a rigid body where a
+//! gyroscope cannot. It implements Son, Han & Hwang, "Accelerometer Placement of the GF-IMU and
+//! GR-IMU for Six-Degree-of-Freedom Motion Estimation and Performance Evaluation", JPNT 15(2),
+//! 2026 (equation numbers in the docs refer to it).
+//!
+//! ## Frames, units, symbols
+//! - Body frame b, origin at the reference point (centre of gravity). SI units: m, s, m/s^2,
+//!   rad/s, rad/s^2.
+//! - A sensor is a position `r` (m) and a unit sensitive direction `d`; it measures
+//!   `y = d . (f + wdot x r + w x (w x r))` (Eqs. 1-2).
+//! - The 12 unknowns, in this order everywhere ([`model::VARIABLE_NAMES`]): `wdot_x, wdot_y,
+//!   wdot_z` (rad/s^2), `wy_wz, wx_wz, wx_wy`, `wx2, wy2, wz2` (rad^2/s^2), `f_x, f_y, f_z` (m/s^2).
+//! - Gyro axes ([`layout::GyroAxes`]) name the axes a GR-IMU measures with gyroscopes.
+//!
+//! ## Modules
+//! - [`layout`]: validated sensors, layouts, gyro-axis sets.
+//! - [`model`]: rows of H (N x 12) and Hanson's J (N x 6).
+//! - [`indices`]: the DOPs, condition number, rank and identifiability (Section 4).
+//! - `equations` (with `alloc`): differential and algebraic equations (Section 2).
+//! - [`linalg`]: fixed-size kernels behind the indices (no allocation).
+//!
+//! ## Features
+//! - `std` (default): implies `alloc`.
+//! - `alloc`: owned [`layout::Layout`], N x 12 matrices, batch evaluation.
+//! - Without default features the crate is `#![no_std]` and allocation-free (float math from libm).
+//!
+//! ## Example
+//! ```
+//! use gfimu_core::{indices::indices, layout::{GyroAxes, Sensor}};
+//! let l = 0.05; // m
+//! let mut sensors = vec![];
+//! for d in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] {
+//!     sensors.push(Sensor::new([0.0; 3], d)?); // the origin triad
+//! }
+//! for (p, d) in [([l, 0.0, 0.0], [0.0, 1.0, 0.0]), ([0.0, l, 0.0], [0.0, 0.0, 1.0]), ([0.0, 0.0, l], [1.0, 0.0, 0.0])] {
+//!     sensors.push(Sensor::new(p, d)?); // three tangential accelerometers (Fig. 5)
+//! }
+//! let ix = indices(&sensors, GyroAxes::NONE)?;
+//! assert_eq!(ix.rank, 6);
+//! // Each tangential sensor sees wdot_i + (a cross product) together: only f is identifiable.
+//! assert_eq!(ix.identifiable.iter().collect::<Vec<_>>(), [9, 10, 11]);
+//! # Ok::<(), gfimu_core::Error>(())
+//! ```
+#![cfg_attr(not(feature = "std"), no_std)]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+#[cfg(feature = "alloc")]
+extern crate alloc;
+
+#[cfg(feature = "alloc")]
+pub mod equations;
+pub mod error;
+pub mod indices;
+pub mod layout;
+pub mod linalg;
+mod math;
+pub mod model;
+
+pub use error::{Error, Result};

@@ -1,0 +1,444 @@
+//! Fixed-capacity dense kernels for matrices of at most [`MAX_DIM`] columns.
+//!
+//! The placement indices need, for every candidate layout, `pinv(H^T H)` and the extreme singular
+//! values of an N x m matrix (m <= 12). nalgebra's general SVD takes about 8 us for 12 x 12, more
+//! than the 3 us budget for a whole layout, so the fast path here works on the m x m Gram matrix
+//! (Cholesky inverse; extreme eigenvalues by Householder tridiagonalisation and Laguerre's
+//! iteration, about 1.5 us together for m = 12; the loops keep several independent
+//! accumulators because their speed is bound by floating-point latency, not throughput),
+//! and [`crate::indices`] falls back to an exact SVD (Givens QR of the rows, then nalgebra's SVD
+//! of the triangular factor) whenever the Gram matrix is too ill-conditioned to be accurate.
+//! Everything here lives on the stack: no allocation, `no_std`.
+
+#![allow(clippy::needless_range_loop)] // index loops mirror the textbook algorithms
+
+use crate::math::sqrt;
+
+/// Largest number of columns handled.
+pub const MAX_DIM: usize = 12;
+
+/// A square m x m matrix (m <= [`MAX_DIM`]) in a fixed 12 x 12 buffer, row-major.
+pub type Square = [[f64; MAX_DIM]; MAX_DIM];
+
+/// The zero buffer.
+pub const ZERO: Square = [[0.0; MAX_DIM]; MAX_DIM];
+
+/// Dot product with four independent accumulators (floating-point addition is not
+/// associative, so the compiler cannot split the dependency chain by itself).
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..4 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    for (l, (x, y)) in ra.iter().zip(rb).enumerate() {
+        acc[l] += x * y;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
+}
+
+/// `y[..] += alpha * x[..]` over the common length.
+#[inline]
+fn axpy(y: &mut [f64], alpha: f64, x: &[f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += alpha * xi;
+    }
+}
+
+/// In-place Cholesky factorisation `A = L L^T` of the leading m x m block (lower triangle read
+/// and overwritten with L; the strict upper triangle is left as it was). Returns `false` if a
+/// pivot is not positive and finite.
+pub fn cholesky_in_place(a: &mut Square, m: usize) -> bool {
+    let m = m.min(MAX_DIM);
+    for j in 0..m {
+        let Some((row_j, below)) = a[j..m].split_first_mut() else {
+            return false;
+        };
+        let d = row_j[j] - dot(&row_j[..j], &row_j[..j]);
+        if !(d > 0.0 && d.is_finite()) {
+            return false;
+        }
+        let ljj = sqrt(d);
+        row_j[j] = ljj;
+        let inv = 1.0 / ljj;
+        for row_i in below.iter_mut() {
+            row_i[j] = (row_i[j] - dot(&row_i[..j], &row_j[..j])) * inv;
+        }
+    }
+    true
+}
+
+/// `(L L^T)^{-1}` from a Cholesky factor L (leading m x m lower triangle of `l`), written in full
+/// (both triangles) into `out`.
+pub fn cholesky_inverse(l: &Square, m: usize, out: &mut Square) {
+    let m = m.min(MAX_DIM);
+    // W = L^{-1}, lower triangular, row by row: W_i = (e_i - sum_{k<i} L_ik W_k) / L_ii.
+    let mut w = ZERO;
+    for i in 0..m {
+        let (prev, rest) = w.split_at_mut(i);
+        let row = &mut rest[0];
+        for (k, wk) in prev.iter().enumerate() {
+            axpy(&mut row[..=k], -l[i][k], &wk[..=k]);
+        }
+        row[i] = 1.0;
+        let inv = 1.0 / l[i][i];
+        for v in row[..=i].iter_mut() {
+            *v *= inv;
+        }
+    }
+    // (L L^T)^{-1} = W^T W = sum_k W_k^T W_k (rank-one updates of the leading blocks).
+    for o in out[..m].iter_mut() {
+        o[..m].fill(0.0);
+    }
+    for (k, wk) in w[..m].iter().enumerate() {
+        for i in 0..=k {
+            axpy(&mut out[i][..=k], wk[i], &wk[..=k]);
+        }
+    }
+    for i in 0..m {
+        for j in 0..i {
+            out[i][j] = out[j][i];
+        }
+    }
+}
+
+/// The smallest and largest eigenvalue of the symmetric positive-definite leading m x m block
+/// of `a` (both triangles must hold the matrix; `a` is destroyed).
+///
+/// Householder tridiagonalisation, then Laguerre's iteration on the characteristic polynomial
+/// from below the spectrum (for the smallest) and from above (for the largest): for a real-rooted
+/// polynomial it converges monotonically and cubically to the nearest root, and the pivots of
+/// `T - x I = L D L^T` give `p'/p` and `p''/p` in O(m). The two iterations run interleaved.
+/// Returns `None` if the matrix is not numerically positive definite or an iteration fails,
+/// which happens only for near-singular or non-finite input.
+pub fn extreme_eigenvalues(a: &mut Square, m: usize) -> Option<(f64, f64)> {
+    let m = m.min(MAX_DIM);
+    if m == 0 {
+        return None;
+    }
+    let mut d = [0.0f64; MAX_DIM];
+    let mut e = [0.0f64; MAX_DIM];
+    tridiagonalize(a, m, &mut d, &mut e);
+    if m == 1 {
+        return (d[0] > 0.0 && d[0].is_finite()).then_some((d[0], d[0]));
+    }
+    let mut b = [0.0f64; MAX_DIM]; // b[i] = e[i-1]^2, coupling of rows i-1 and i
+    let mut upper = f64::NEG_INFINITY; // Gershgorin bound on the largest eigenvalue
+    for i in 0..m {
+        if i > 0 {
+            b[i] = e[i - 1] * e[i - 1];
+        }
+        let radius =
+            if i > 0 { e[i - 1].abs() } else { 0.0 } + if i + 1 < m { e[i].abs() } else { 0.0 };
+        upper = upper.max(d[i] + radius);
+    }
+    if !(upper > 0.0 && upper.is_finite()) {
+        return None;
+    }
+    let mut neg = [0.0f64; MAX_DIM];
+    for i in 0..m {
+        neg[i] = -d[i];
+    }
+    // Smallest of T from x = 0 (T is positive definite); largest as minus the smallest of -T,
+    // from just below -upper.
+    let mut lo = LaguerreState::new(0.0);
+    let mut hi = LaguerreState::new(-upper * (1.0 + 1e-12) - f64::MIN_POSITIVE);
+    for _ in 0..60 {
+        if lo.done && hi.done {
+            break;
+        }
+        if !lo.done {
+            lo.step(&d[..m], &b[..m])?;
+        }
+        if !hi.done {
+            hi.step(&neg[..m], &b[..m])?;
+        }
+    }
+    let (lmin, lmax) = (lo.x, -hi.x);
+    (lo.done && hi.done && lmin > 0.0 && lmax >= lmin).then_some((lmin, lmax))
+}
+
+/// Laguerre's iteration towards the smallest eigenvalue of a tridiagonal matrix (diagonal `a`,
+/// squared couplings `b`), from a start `x` below it.
+struct LaguerreState {
+    x: f64,
+    moved: bool,
+    done: bool,
+}
+
+impl LaguerreState {
+    fn new(x: f64) -> Self {
+        LaguerreState {
+            x,
+            moved: false,
+            done: false,
+        }
+    }
+
+    /// One step. `None` if the start is not below the spectrum or the iteration breaks down.
+    fn step(&mut self, a: &[f64], b: &[f64]) -> Option<()> {
+        let n = a.len();
+        let x = self.x;
+        // Pivots q_i of T - x I = L D L^T and their first two derivatives in x:
+        // q_i = a_i - x - b_i / q_{i-1}.
+        let (mut q, mut dq, mut ddq) = (a[0] - x, -1.0, 0.0);
+        let (mut g, mut h) = (0.0, 0.0); // p'/p and (p'/p)^2 - p''/p
+        for i in 0..n {
+            if i > 0 {
+                let r = 1.0 / q;
+                let t = dq * r;
+                (q, dq, ddq) = (
+                    a[i] - x - b[i] * r,
+                    -1.0 + b[i] * t * r,
+                    b[i] * r * (ddq * r - 2.0 * t * t),
+                );
+            }
+            if q.is_nan() || q <= 0.0 {
+                // A non-positive pivot: x is not below the spectrum. After a step that can only
+                // be rounding at convergence; at the start the matrix is not positive definite.
+                self.done = true;
+                return self.moved.then_some(());
+            }
+            let r = 1.0 / q;
+            let gi = dq * r;
+            g += gi;
+            h += gi * gi - ddq * r;
+        }
+        let nf = n as f64;
+        let disc = ((nf - 1.0) * (nf * h - g * g)).max(0.0);
+        let denom = g - sqrt(disc); // g < 0 below the spectrum: take the larger magnitude
+        if !(denom < 0.0 && denom.is_finite()) {
+            return None;
+        }
+        let step = -nf / denom;
+        let next = x + step;
+        if step <= 4.0 * f64::EPSILON * next.abs() {
+            self.done = true;
+        }
+        if step > 0.0 {
+            self.x = next;
+            self.moved = true;
+        }
+        Some(())
+    }
+}
+
+/// Householder reduction of the symmetric leading m x m block of `a` (both triangles) to
+/// tridiagonal form: diagonal `d[..m]`, sub-diagonal `e[..m-1]` (`e[i]` couples `i` and `i+1`).
+/// `a` is destroyed.
+pub fn tridiagonalize(a: &mut Square, m: usize, d: &mut [f64; MAX_DIM], e: &mut [f64; MAX_DIM]) {
+    let m = m.min(MAX_DIM);
+    // Reduce rows m-1, m-2, ..., 2: row i's leading part u = a[i][..i] is turned into a
+    // multiple of e_{i-1} by the reflector P = I - u u^T / h, applied to the leading i x i block.
+    for i in (2..m).rev() {
+        let (head, tail) = a.split_at_mut(i);
+        let row_i = &mut tail[0];
+        let scale: f64 = row_i[..i].iter().map(|v| v.abs()).sum();
+        if scale == 0.0 {
+            e[i - 1] = 0.0;
+            continue;
+        }
+        let mut u = [0.0f64; MAX_DIM];
+        let inv_scale = 1.0 / scale;
+        for (uk, v) in u[..i].iter_mut().zip(&row_i[..i]) {
+            *uk = v * inv_scale;
+        }
+        let h0 = dot(&u[..i], &u[..i]);
+        let f = u[i - 1];
+        let g = if f >= 0.0 { -sqrt(h0) } else { sqrt(h0) };
+        e[i - 1] = scale * g;
+        let h = h0 - f * g;
+        u[i - 1] = f - g;
+        // p = A u / h, K = u.p / 2h, q = p - K u;  A <- A - u q^T - q u^T.
+        let inv_h = 1.0 / h;
+        let mut p = [0.0f64; MAX_DIM];
+        for (pj, row) in p[..i].iter_mut().zip(head.iter()) {
+            *pj = dot(&row[..i], &u[..i]) * inv_h;
+        }
+        let kk = dot(&u[..i], &p[..i]) * 0.5 * inv_h;
+        for j in 0..i {
+            p[j] -= kk * u[j];
+        }
+        for (j, row) in head.iter_mut().enumerate() {
+            let (uj, qj) = (u[j], p[j]);
+            for k in 0..i {
+                row[k] -= uj * p[k] + qj * u[k];
+            }
+        }
+    }
+    for i in 0..m {
+        d[i] = a[i][i];
+    }
+    e[m.saturating_sub(1)] = 0.0;
+    if m >= 2 {
+        e[0] = a[1][0];
+    }
+}
+
+#[inline]
+fn hypot(a: f64, b: f64) -> f64 {
+    let (a, b) = (a.abs(), b.abs());
+    let (big, small) = if a > b { (a, b) } else { (b, a) };
+    if big == 0.0 {
+        0.0
+    } else {
+        let t = small / big;
+        big * sqrt(1.0 + t * t)
+    }
+}
+
+/// Stream one row (leading m entries of `row`, which is destroyed) into the upper-triangular
+/// factor `r` of a QR factorisation, by Givens rotations: afterwards `R^T R` has grown by
+/// `row row^T`. Starting from `r = ZERO` and adding the N rows of a matrix A gives `A = Q R`.
+pub fn givens_add_row(r: &mut Square, m: usize, row: &mut [f64; MAX_DIM]) {
+    for j in 0..m {
+        let x = row[j];
+        if x == 0.0 {
+            continue;
+        }
+        let rjj = r[j][j];
+        let rho = hypot(rjj, x);
+        let (c, s) = (rjj / rho, x / rho);
+        r[j][j] = rho;
+        row[j] = 0.0;
+        for k in j + 1..m {
+            let (a, b) = (r[j][k], row[k]);
+            r[j][k] = c * a + s * b;
+            row[k] = c * b - s * a;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DMatrix;
+    use proptest::prelude::*;
+
+    fn to_square(m: &DMatrix<f64>) -> Square {
+        let mut a = ZERO;
+        for i in 0..m.nrows() {
+            for j in 0..m.ncols() {
+                a[i][j] = m[(i, j)];
+            }
+        }
+        a
+    }
+
+    fn random_matrix(rows: usize, cols: usize, seed: u64) -> DMatrix<f64> {
+        let mut s = seed.wrapping_mul(2654435761).wrapping_add(1);
+        DMatrix::from_fn(rows, cols, |_, _| {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 11) as f64) / (1u64 << 53) as f64 - 0.5
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn extreme_eigenvalues_match_nalgebra_svd(m in 1usize..=12, extra in 0usize..6, seed in any::<u64>(), grade in 0.0..4.0f64) {
+            // Columns graded over `grade` decades, like H's lever-arm and specific-force columns.
+            let mut a = random_matrix(m + extra, m, seed);
+            for j in 0..m {
+                let f = 10f64.powf(-grade * j as f64 / m as f64);
+                a.column_mut(j).scale_mut(f);
+            }
+            let gram = a.transpose() * &a;
+            let mut buf = to_square(&gram);
+            let sv = a.singular_values();
+            let (smin, smax) = (sv.min(), sv.max());
+            match extreme_eigenvalues(&mut buf, m) {
+                Some((lmin, lmax)) => {
+                    // Eigenvalues of the Gram matrix carry an absolute error of order eps lmax.
+                    prop_assert!((lmax - smax * smax).abs() <= 1e-13 * smax * smax, "{lmax} vs {}", smax * smax);
+                    prop_assert!((lmin - smin * smin).abs() <= 1e-13 * smax * smax, "{lmin} vs {}", smin * smin);
+                }
+                None => prop_assert!(smin * smin <= 1e-12 * smax * smax, "refused a well-conditioned matrix"),
+            }
+        }
+
+        #[test]
+        fn cholesky_inverse_is_the_inverse(m in 1usize..=12, seed in any::<u64>()) {
+            let a = random_matrix(m + 3, m, seed);
+            let gram = a.transpose() * &a;
+            let mut l = to_square(&gram);
+            prop_assert!(cholesky_in_place(&mut l, m));
+            let mut inv = ZERO;
+            cholesky_inverse(&l, m, &mut inv);
+            let inv_m = DMatrix::from_fn(m, m, |i, j| inv[i][j]);
+            let eye = &gram * inv_m;
+            let cond = gram.norm() * eye.norm();
+            prop_assert!((eye - DMatrix::<f64>::identity(m, m)).amax() < 1e-13 * cond);
+        }
+
+        #[test]
+        fn givens_qr_reproduces_the_gram_matrix(m in 1usize..=12, n in 1usize..20, seed in any::<u64>()) {
+            let a = random_matrix(n, m, seed);
+            let mut r = ZERO;
+            for k in 0..n {
+                let mut row = [0.0; MAX_DIM];
+                for j in 0..m { row[j] = a[(k, j)]; }
+                givens_add_row(&mut r, m, &mut row);
+            }
+            let r_m = DMatrix::from_fn(m, m, |i, j| r[i][j]);
+            for i in 0..m { for j in 0..i { prop_assert_eq!(r[i][j], 0.0); } }
+            let diff = r_m.transpose() * &r_m - a.transpose() * &a;
+            prop_assert!(diff.amax() < 1e-13 * (1.0 + n as f64));
+        }
+    }
+
+    #[test]
+    fn eigenvalues_of_known_matrices() {
+        // diag(3, 1, 2); [[2, 1], [1, 2]] (1 and 3); the 12 x 12 second difference matrix
+        // tridiag(-1, 2, -1), eigenvalues 2 - 2 cos(k pi / 13).
+        let mut a = ZERO;
+        a[0][0] = 3.0;
+        a[1][1] = 1.0;
+        a[2][2] = 2.0;
+        assert_eq!(extreme_eigenvalues(&mut a, 3), Some((1.0, 3.0)));
+        let mut b = ZERO;
+        b[0][..2].copy_from_slice(&[2.0, 1.0]);
+        b[1][..2].copy_from_slice(&[1.0, 2.0]);
+        let (lo, hi) = extreme_eigenvalues(&mut b, 2).unwrap();
+        assert!((lo - 1.0).abs() < 1e-15 && (hi - 3.0).abs() < 1e-15);
+        let mut t = ZERO;
+        for i in 0..12 {
+            t[i][i] = 2.0;
+            if i > 0 {
+                t[i][i - 1] = -1.0;
+                t[i - 1][i] = -1.0;
+            }
+        }
+        let (lo, hi) = extreme_eigenvalues(&mut t, 12).unwrap();
+        let pi13 = core::f64::consts::PI / 13.0;
+        assert!((lo - (2.0 - 2.0 * pi13.cos())).abs() < 1e-14, "{lo}");
+        assert!(
+            (hi - (2.0 - 2.0 * (12.0 * pi13).cos())).abs() < 1e-14,
+            "{hi}"
+        );
+        // Singular: refused.
+        let mut z = ZERO;
+        z[0][0] = 1.0;
+        assert_eq!(extreme_eigenvalues(&mut z, 2), None);
+    }
+
+    #[test]
+    fn non_finite_input_fails_instead_of_looping() {
+        let mut a = ZERO;
+        a[0][0] = f64::NAN;
+        a[1][1] = 1.0;
+        a[0][1] = 1.0;
+        a[1][0] = 1.0;
+        assert_eq!(extreme_eigenvalues(&mut a, 2), None);
+        let mut c = ZERO;
+        c[0][0] = f64::NAN;
+        assert!(!cholesky_in_place(&mut c, 1));
+    }
+}

@@ -1,0 +1,20 @@
+//! `gfimu._core`: the native module behind the `gfimu` Python package.
+//!
+//! Thin glue only: numpy arrays in and out, shape validation, core errors mapped to
+//! `gfimu.GfimuError`, the GIL released around batch work. Numerics live in `gfimu-core`.
+
+use pyo3::prelude::*;
+
+mod convert;
+mod errors;
+mod layout;
+
+pub use errors::GfimuError;
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("GfimuError", m.py().get_type::<GfimuError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    layout::register(m)?;
+    Ok(())
+}

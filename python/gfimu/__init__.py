@@ -1,0 +1,57 @@
+"""gfimu: gyro-free and gyro-reduced inertial measurement units.
+
+Arrays of single-axis accelerometers that measure a rigid body's rotation where gyroscopes
+saturate. gfimu models such an array, scores placements (the extended DOP and condition-number
+indices of Son, Han & Hwang 2026, and Hanson's), simulates it and estimates angular velocity.
+
+Conventions (used everywhere in the package)
+-------------------------------------------
+* Body frame b, origin at the reference point (centre of gravity); SI units: m, s, m/s^2,
+  rad/s, rad/s^2.
+* A sensor is a position ``r`` (m) and a sensitive direction ``d`` (normalised on input). It
+  measures ``y = d . (f + wdot x r + w x (w x r))`` (the paper's Eqs. 1-2).
+* The 12 variables, in this order everywhere (:data:`VARIABLES`): ``wdot_x, wdot_y, wdot_z``
+  (rad/s^2), ``wy_wz, wx_wz, wx_wy`` (the paper's omega_SQ1), ``wx2, wy2, wz2`` (omega_SQ2),
+  (rad^2/s^2), ``f_x, f_y, f_z`` (m/s^2, specific force at the origin).
+* ``gyro_axes`` is a string of distinct axes ("", "x", "yz", ...) that a GR-IMU measures with
+  gyroscopes; variables involving them are known, not estimated.
+* Noise is given as a standard deviation per sample (names ending in ``_sigma``/``_sd``) or as a
+  density through explicitly named constructors (``_psd``, datasheet units).
+* Every invalid input raises :class:`GfimuError`, a :class:`ValueError` whose message names the
+  argument.
+
+Example
+-------
+>>> import gfimu
+>>> lay = gfimu.presets.get("son2026_fig6", l=1.0)
+>>> ix = gfimu.indices(lay)
+>>> round(ix.wdot_dop, 4), round(ix.sq2_dop, 4), round(ix.cond, 2)
+(1.2247, 2.1213, 4.22)
+"""
+
+from gfimu import presets
+from gfimu._core import GfimuError, __version__
+from gfimu.indices import (
+    HansonIndices,
+    Indices,
+    IndicesBatch,
+    hanson_indices,
+    indices,
+    indices_batch,
+)
+from gfimu.layout import Layout
+from gfimu.model import VARIABLES
+
+__all__ = [
+    "VARIABLES",
+    "GfimuError",
+    "HansonIndices",
+    "Indices",
+    "IndicesBatch",
+    "Layout",
+    "__version__",
+    "hanson_indices",
+    "indices",
+    "indices_batch",
+    "presets",
+]

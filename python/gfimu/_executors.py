@@ -1,0 +1,129 @@
+"""Run independent jobs serially, on a local process pool, or on a Dask cluster.
+
+Used by the Monte-Carlo and sweep functions. Jobs must be picklable top-level callables with
+picklable arguments; results come back in input order. A tqdm progress bar (stderr) is shown
+when tqdm is installed and ``progress`` is true.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any, TypeVar
+
+from gfimu._core import GfimuError
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+#: Accepted values of ``executor``.
+EXECUTORS = ("serial", "process", "dask")
+
+
+def _progress(total: int, desc: str, enabled: bool) -> Any:
+    if not enabled:
+        return None
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=total, desc=desc, leave=False)
+
+
+def check_executor(executor: str) -> str:
+    """Validate an ``executor`` argument."""
+    if executor not in EXECUTORS:
+        raise GfimuError(f"executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
+    return executor
+
+
+def parallel_map(
+    fn: Callable[[T], R],
+    items: Iterable[T],
+    *,
+    executor: str = "process",
+    workers: int | None = None,
+    address: str | None = None,
+    progress: bool = True,
+    desc: str = "",
+) -> list[R]:
+    """``[fn(x) for x in items]``, possibly in parallel.
+
+    Parameters
+    ----------
+    fn : callable
+        A picklable top-level function.
+    items : iterable
+        Its arguments.
+    executor : {"process", "serial", "dask"}
+        A local process pool (default), the calling process, or a Dask cluster.
+    workers : int, optional
+        Pool size (default: the number of CPUs; for a Dask ``LocalCluster``, its worker count).
+    address : str, optional
+        Scheduler address of an existing Dask cluster; a ``LocalCluster`` is started (and
+        closed) when not given.
+    progress : bool
+        Show a progress bar when tqdm is available.
+    desc : str
+        Progress-bar label.
+    """
+    check_executor(executor)
+    jobs: Sequence[T] = list(items)
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise GfimuError(f"workers must be a positive integer, got {workers!r}")
+    bar = _progress(len(jobs), desc, progress)
+    try:
+        if executor == "serial" or len(jobs) <= 1:
+            out = []
+            for job in jobs:
+                out.append(fn(job))
+                if bar is not None:
+                    bar.update(1)
+            return out
+        if executor == "process":
+            return _process_map(fn, jobs, workers, bar)
+        return _dask_map(fn, jobs, workers, address, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _process_map(fn: Callable[[T], R], jobs: Sequence[T], workers: int | None, bar: Any) -> list[R]:
+    n = min(workers or os.cpu_count() or 1, len(jobs))
+    results: list[Any] = [None] * len(jobs)
+    # "spawn": safe with threads in the parent and identical on every platform.
+    with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {pool.submit(fn, job): i for i, job in enumerate(jobs)}
+        for fut in as_completed(futures):
+            results[futures[fut]] = fut.result()
+            if bar is not None:
+                bar.update(1)
+    return results
+
+
+def _dask_map(fn: Callable[[T], R], jobs: Sequence[T], workers: int | None, address: str | None, bar: Any) -> list[R]:
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed as dask_completed
+    except ImportError:
+        raise GfimuError("executor='dask' needs dask[distributed]: pip install 'gfimu[dask]'") from None
+    cluster = None
+    if address is None:
+        cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+    else:
+        client = Client(address)
+    try:
+        futures = client.map(fn, jobs, pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        results: list[Any] = [None] * len(jobs)
+        for fut in dask_completed(futures):
+            results[index[fut.key]] = fut.result()
+            if bar is not None:
+                bar.update(1)
+        return results
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

@@ -1,0 +1,245 @@
+"""Placement indices (the paper's Section 4): extended DOPs, condition number, and Hanson's.
+
+For H (N x m, the unknown columns; m = 12 for a GF-IMU):
+
+* ``covariance = pinv(H^T H)`` (Eq. 76): the covariance of the least-squares estimate of the
+  unknown variables for unit accelerometer noise; multiply by ``sigma**2`` for noise ``sigma``.
+* ``wdot_dop = sqrt(var(wdot_x) + var(wdot_y) + var(wdot_z))`` (Eq. 77), and likewise
+  ``sq1_dop`` (Eq. 78), ``sq2_dop`` (Eq. 79), ``f_dop`` (Eq. 80); with gyros only the unknown
+  members count (Eqs. 82-84) and a group with none is ``None``.
+* ``cond = s_max / s_min`` over the min(N, m) singular values of H, ``inf`` when
+  ``s_min <= max(N, m) eps s_max`` (Eq. 81).
+* A variable whose column of H is zero gets variance 0 and is not identifiable.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gfimu import _core
+from gfimu._arrays import as_float_array
+from gfimu._core import GfimuError
+from gfimu.layout import Layout
+from gfimu.model import GROUPS, VARIABLES, canonical_gyro_axes
+
+__all__ = ["HansonIndices", "Indices", "IndicesBatch", "hanson_indices", "indices", "indices_batch"]
+
+
+@dataclass(frozen=True)
+class Indices:
+    """Extended placement indices of one layout.
+
+    Attributes
+    ----------
+    wdot_dop, sq1_dop, sq2_dop : float or None
+        Group DOPs (rad/s^2 or rad^2/s^2 per m/s^2 of accelerometer noise); ``None`` when the
+        gyros leave no variable of the group unknown.
+    f_dop : float
+        DOP of the specific force at the origin (dimensionless).
+    cond : float
+        Condition number of H over its unknown columns (``inf`` when rank deficient).
+    rank : int
+        Numerical rank of H over the unknown columns.
+    variables : tuple of str
+        The unknown variables, in :data:`gfimu.VARIABLES` order.
+    covariance : (m, m) ndarray
+        ``pinv(H^T H)`` over ``variables`` for unit noise.
+    identifiable : (m,) ndarray of bool
+        Whether the layout determines each variable of ``variables``.
+    gyro_axes : str
+        The gyro axes the indices were computed for.
+    """
+
+    wdot_dop: float | None
+    sq1_dop: float | None
+    sq2_dop: float | None
+    f_dop: float
+    cond: float
+    rank: int
+    variables: tuple[str, ...] = field(repr=False)
+    covariance: np.ndarray = field(repr=False)
+    identifiable: np.ndarray = field(repr=False)
+    gyro_axes: str = ""
+
+    @property
+    def std(self) -> np.ndarray:
+        """(m,) per-variable standard deviation for unit noise (the per-axis DOP)."""
+        return np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
+
+    def dop(self, group: str) -> float | None:
+        """DOP of ``group`` ("wdot", "sq1", "sq2" or "f")."""
+        if group not in GROUPS:
+            raise GfimuError(f"group must be one of {', '.join(GROUPS)}, got {group!r}")
+        return getattr(self, f"{group}_dop")
+
+    def as_dict(self) -> dict[str, Any]:
+        """A JSON-ready summary (``inf`` becomes the string "inf")."""
+        return {
+            "gyro_axes": self.gyro_axes,
+            "wdot_dop": self.wdot_dop,
+            "sq1_dop": self.sq1_dop,
+            "sq2_dop": self.sq2_dop,
+            "f_dop": self.f_dop,
+            "cond": _json_float(self.cond),
+            "rank": self.rank,
+            "variables": list(self.variables),
+            "std": dict(zip(self.variables, (float(v) for v in self.std), strict=True)),
+            "identifiable": [v for v, ok in zip(self.variables, self.identifiable, strict=True) if ok],
+        }
+
+
+@dataclass(frozen=True)
+class HansonIndices:
+    """Hanson's (2005) indices on J = [(r x d)^T, d^T] (the paper's Eqs. 71-72).
+
+    They ignore the quadratic (centripetal) terms, which is what the paper's Section 5 criticises.
+    """
+
+    wdot_dop: float
+    f_dop: float
+    cond: float
+    rank: int
+
+    def as_dict(self) -> dict[str, Any]:
+        """A JSON-ready summary."""
+        return {
+            "wdot_dop": self.wdot_dop,
+            "f_dop": self.f_dop,
+            "cond": _json_float(self.cond),
+            "rank": self.rank,
+        }
+
+
+@dataclass(frozen=True)
+class IndicesBatch:
+    """Indices of B layouts (from :func:`indices_batch`); every array has B rows.
+
+    Attributes
+    ----------
+    wdot_dop, sq1_dop, sq2_dop : (B,) ndarray or None
+        ``None`` when the group has no unknown variable for ``gyro_axes``.
+    f_dop, cond : (B,) ndarray
+    rank : (B,) ndarray of int
+    variances : (B, m) ndarray
+        Diagonal of ``pinv(H^T H)`` over ``variables``.
+    identifiable : (B, m) ndarray of bool
+    variables : tuple of str
+    gyro_axes : str
+    """
+
+    wdot_dop: np.ndarray | None
+    sq1_dop: np.ndarray | None
+    sq2_dop: np.ndarray | None
+    f_dop: np.ndarray
+    cond: np.ndarray
+    rank: np.ndarray
+    variances: np.ndarray
+    identifiable: np.ndarray
+    variables: tuple[str, ...]
+    gyro_axes: str = ""
+
+    def __len__(self) -> int:
+        return int(self.cond.shape[0])
+
+
+def _json_float(v: float) -> float | str:
+    return v if math.isfinite(v) else ("inf" if v > 0 else "nan")
+
+
+def _check_layout(layout: object) -> Layout:
+    if not isinstance(layout, Layout):
+        raise GfimuError(f"layout must be a gfimu.Layout, got {type(layout).__name__}")
+    return layout
+
+
+def indices(layout: Layout, gyro_axes: str = "") -> Indices:
+    """Extended placement indices of ``layout`` with gyros on ``gyro_axes``.
+
+    Parameters
+    ----------
+    layout : Layout
+    gyro_axes : str, default ""
+        Axes measured by gyroscopes (GR-IMU), e.g. ``"yz"``; ``""`` for a GF-IMU.
+
+    Returns
+    -------
+    Indices
+
+    Examples
+    --------
+    >>> import gfimu
+    >>> ix = gfimu.indices(gfimu.presets.get("tan2001"))
+    >>> round(ix.sq1_dop, 4), ix.rank
+    (2.1213, 9)
+    """
+    lay = _check_layout(layout)
+    g = canonical_gyro_axes(gyro_axes)
+    d = _core.layout_indices(lay.positions, lay.directions, g)
+    return Indices(
+        wdot_dop=d["wdot_dop"],
+        sq1_dop=d["sq1_dop"],
+        sq2_dop=d["sq2_dop"],
+        f_dop=d["f_dop"],
+        cond=d["cond"],
+        rank=d["rank"],
+        variables=tuple(VARIABLES[i] for i in d["unknowns"]),
+        covariance=d["covariance"],
+        identifiable=d["identifiable"],
+        gyro_axes=g,
+    )
+
+
+def hanson_indices(layout: Layout) -> HansonIndices:
+    """Hanson's indices of ``layout`` (wdot_dop, f_dop, cond, rank of J)."""
+    lay = _check_layout(layout)
+    d = _core.layout_hanson_indices(lay.positions, lay.directions)
+    return HansonIndices(wdot_dop=d["wdot_dop"], f_dop=d["f_dop"], cond=d["cond"], rank=d["rank"])
+
+
+def indices_batch(positions: object, directions: object, gyro_axes: str = "") -> IndicesBatch:
+    """Indices of many layouts at once, evaluated in the Rust core without the GIL.
+
+    Parameters
+    ----------
+    positions : (B, N, 3) array_like
+        Sensor positions of B layouts of N sensors each, m.
+    directions : (B, N, 3) or (N, 3) array_like
+        Sensing directions (normalised); an (N, 3) array is shared by every layout.
+    gyro_axes : str, default ""
+
+    Returns
+    -------
+    IndicesBatch
+
+    Raises
+    ------
+    GfimuError
+        For wrong shapes or dtypes, and for invalid sensors (the message names the layout and
+        sensor).
+    """
+    p = as_float_array(positions, "positions", ndim=3)
+    d = as_float_array(directions, "directions")
+    if d.ndim == 2 and p.shape[1:] == d.shape:
+        d = np.broadcast_to(d, p.shape)
+    g = canonical_gyro_axes(gyro_axes)
+    r = _core.batch_indices(p, d, g)
+    dops = r["dops"]
+    unknown = r["unknowns"]
+    present = {name: any(VARIABLES.index(v) in unknown for v in members) for name, members in GROUPS.items()}
+    group_dops = {name: (dops[i] if present[name] else None) for i, name in enumerate(GROUPS)}
+    return IndicesBatch(
+        wdot_dop=group_dops["wdot"],
+        sq1_dop=group_dops["sq1"],
+        sq2_dop=group_dops["sq2"],
+        f_dop=dops[3],
+        cond=r["cond"],
+        rank=r["rank"],
+        variances=r["variances"],
+        identifiable=r["identifiable"],
+        variables=tuple(VARIABLES[i] for i in unknown),
+        gyro_axes=g,
+    )
