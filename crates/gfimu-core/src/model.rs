@@ -202,6 +202,62 @@ pub fn output(sensor: &Sensor, x: &[f64; N_VARIABLES]) -> f64 {
     h_row(sensor).iter().zip(x).map(|(h, v)| h * v).sum()
 }
 
+/// Angular rate from estimated quadratic terms (DESIGN §7.2): magnitudes from the squares,
+/// relative signs from the cross products, and the global sign (which `q(w) = q(-w)` cannot
+/// give) from `prior` (rad/s), e.g. the predicted rate.
+///
+/// `q` is `[wy wz, wx wz, wx wy, wx^2, wy^2, wz^2]` (rad^2/s^2, noisy: negative squares are
+/// clipped to 0). `cross_known` says whether the cross products are available; without them
+/// each axis takes its sign from `prior`. Among the four sign patterns up to a global sign,
+/// the one whose products best match the cross products is chosen, then the global sign that
+/// agrees best with `prior`.
+///
+/// ```
+/// use gfimu_core::model::{omega_from_quadratic, quadratic_terms};
+/// let w = [3.0, -1.0, 0.5];
+/// let q = quadratic_terms(&w);
+/// assert_eq!(omega_from_quadratic(&q, true, &[1.0, 0.0, 0.0]), w);
+/// assert_eq!(omega_from_quadratic(&q, true, &[-1.0, 0.0, 0.0]), [-3.0, 1.0, -0.5]);
+/// ```
+pub fn omega_from_quadratic(q: &[f64; 6], cross_known: bool, prior: &[f64; 3]) -> [f64; 3] {
+    let mag = [
+        crate::math::sqrt(q[3].max(0.0)),
+        crate::math::sqrt(q[4].max(0.0)),
+        crate::math::sqrt(q[5].max(0.0)),
+    ];
+    if !cross_known {
+        return core::array::from_fn(|i| if prior[i] < 0.0 { -mag[i] } else { mag[i] });
+    }
+    // Sign patterns with s_x = +1 (the global sign is fixed below).
+    let patterns = [
+        [1.0, 1.0, 1.0],
+        [1.0, 1.0, -1.0],
+        [1.0, -1.0, 1.0],
+        [1.0, -1.0, -1.0],
+    ];
+    let misfit = |s: &[f64; 3]| {
+        let w = [s[0] * mag[0], s[1] * mag[1], s[2] * mag[2]];
+        let e = [w[1] * w[2] - q[0], w[0] * w[2] - q[1], w[0] * w[1] - q[2]];
+        e[0] * e[0] + e[1] * e[1] + e[2] * e[2]
+    };
+    let mut best = patterns[0];
+    let mut best_misfit = misfit(&best);
+    for s in &patterns[1..] {
+        let m = misfit(s);
+        if m < best_misfit {
+            best = *s;
+            best_misfit = m;
+        }
+    }
+    let w = [best[0] * mag[0], best[1] * mag[1], best[2] * mag[2]];
+    let agree = w[0] * prior[0] + w[1] * prior[1] + w[2] * prior[2];
+    if agree < 0.0 {
+        [-w[0], -w[1], -w[2]]
+    } else {
+        w
+    }
+}
+
 #[cfg(feature = "alloc")]
 pub use owned::{h_matrix, j_matrix};
 
@@ -263,6 +319,35 @@ mod tests {
         // Eq. (67) as corrected in DESIGN: +l e_y along e_z gives f_z + l wdot_x + l wy wz.
         let h = h_row(&Sensor::new([0.0, l, 0.0], [0.0, 0.0, 1.0]).unwrap());
         assert_eq!(h, [l, 0.0, 0.0, l, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+    }
+
+    proptest! {
+        #[test]
+        fn omega_is_recovered_from_exact_quadratic_terms(w in v3(), noise in prop::array::uniform6(-1e-9..1e-9f64)) {
+            prop_assume!(w.iter().all(|v| v.abs() > 1e-3));
+            let mut q = quadratic_terms(&w);
+            for (qi, n) in q.iter_mut().zip(noise) { *qi += n; }
+            // A prior within 90 degrees of the truth fixes the global sign.
+            let prior = [w[0] + 0.1 * w[1], w[1] - 0.1 * w[0], w[2]];
+            let got = omega_from_quadratic(&q, true, &prior);
+            for i in 0..3 { prop_assert!((got[i] - w[i]).abs() < 1e-6, "{:?} vs {:?}", got, w); }
+            let flipped = omega_from_quadratic(&q, true, &[-prior[0], -prior[1], -prior[2]]);
+            for i in 0..3 { prop_assert!((flipped[i] + w[i]).abs() < 1e-6); }
+        }
+    }
+
+    #[test]
+    fn omega_without_cross_products_takes_signs_from_the_prior() {
+        let q = quadratic_terms(&[2.0, -3.0, 0.0]);
+        assert_eq!(
+            omega_from_quadratic(&q, false, &[-0.1, -5.0, 1.0]),
+            [-2.0, -3.0, 0.0]
+        );
+        // Noisy negative squares are clipped, never NaN.
+        assert_eq!(
+            omega_from_quadratic(&[0.0, 0.0, 0.0, -1e-6, 4.0, 0.0], true, &[0.0, 1.0, 0.0]),
+            [0.0, 2.0, 0.0]
+        );
     }
 
     #[test]
