@@ -29,8 +29,9 @@ Example
 (1.2247, 2.1213, 4.22)
 """
 
-from gfimu import presets
+from gfimu import presets, trajectories
 from gfimu._core import GfimuError, __version__
+from gfimu.estimators import estimate_ls, integrate_differential, ls_error_std, recover_omega_algebraic
 from gfimu.indices import (
     HansonIndices,
     Indices,
@@ -41,17 +42,31 @@ from gfimu.indices import (
 )
 from gfimu.layout import Layout
 from gfimu.model import VARIABLES
+from gfimu.montecarlo import MonteCarloResult, monte_carlo
+from gfimu.noise import AccelNoise, GyroNoise
+from gfimu.sim import Simulation, simulate
 
 __all__ = [
     "VARIABLES",
+    "AccelNoise",
     "GfimuError",
+    "GyroNoise",
     "HansonIndices",
     "Indices",
     "IndicesBatch",
     "Layout",
+    "MonteCarloResult",
+    "Simulation",
     "__version__",
+    "estimate_ls",
     "hanson_indices",
     "indices",
     "indices_batch",
+    "integrate_differential",
+    "ls_error_std",
+    "monte_carlo",
     "presets",
+    "recover_omega_algebraic",
+    "simulate",
+    "trajectories",
 ]

@@ -21,6 +21,9 @@
 //! - [`indices`]: the DOPs, condition number, rank and identifiability (Section 4).
 //! - `equations` (with `alloc`): differential and algebraic equations (Section 2).
 //! - [`linalg`]: fixed-size kernels behind the indices (no allocation).
+//! - `sim` (with `alloc`): trajectories, sensor error models and the seeded sample loop (§6).
+//! - `ls` (with `alloc`): snapshot least squares, algebraic recovery of w, differential-only
+//!   integration (§7.1-7.3).
 //!
 //! ## Features
 //! - `std` (default): implies `alloc`.
@@ -57,7 +60,11 @@ pub mod error;
 pub mod indices;
 pub mod layout;
 pub mod linalg;
+#[cfg(feature = "alloc")]
+pub mod ls;
 mod math;
 pub mod model;
+#[cfg(feature = "alloc")]
+pub mod sim;
 
 pub use error::{Error, Result};

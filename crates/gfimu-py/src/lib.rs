@@ -8,6 +8,8 @@ use pyo3::prelude::*;
 mod convert;
 mod errors;
 mod layout;
+mod ls;
+mod sim;
 
 pub use errors::GfimuError;
 
@@ -16,5 +18,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("GfimuError", m.py().get_type::<GfimuError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     layout::register(m)?;
+    sim::register(m)?;
+    ls::register(m)?;
     Ok(())
 }

@@ -1,0 +1,230 @@
+//! Snapshot least squares, algebraic recovery of w, differential-only integration
+//! (`gfimu_core::ls`): conversion, shape checks, GIL release.
+
+use std::borrow::Cow;
+
+use gfimu_core::layout::GyroAxes;
+use gfimu_core::ls::{AlgebraicRecovery, DifferentialIntegrator, Prior, SnapshotLs};
+use gfimu_core::model::N_VARIABLES;
+use numpy::ndarray::Array2;
+use numpy::{
+    IntoPyArray, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn,
+    PyUntypedArrayMethods,
+};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::{CoreError, invalid};
+use crate::layout::layout_from;
+use crate::sim::empty;
+
+/// The rows of a 2-D array as one row-major slice (a copy only when not C-contiguous), checking
+/// the number of columns.
+fn table<'a>(
+    arr: &'a PyReadonlyArray2<'_, f64>,
+    name: &str,
+    width: usize,
+) -> PyResult<(usize, Cow<'a, [f64]>)> {
+    let shape = arr.shape();
+    if shape[1] != width {
+        return Err(invalid(format!(
+            "{name} must have shape (n, {width}), got ({}, {})",
+            shape[0], shape[1]
+        )));
+    }
+    let data = match arr.as_slice() {
+        Ok(s) => Cow::Borrowed(s),
+        Err(_) => Cow::Owned(arr.as_array().iter().copied().collect()),
+    };
+    Ok((shape[0], data))
+}
+
+/// `gyro` / `gyro_dot` as row-major (n, 3) data with n rows.
+fn gyro_rows<'a>(
+    arr: &'a Option<PyReadonlyArray2<'_, f64>>,
+    name: &str,
+    n: usize,
+) -> PyResult<Option<Cow<'a, [f64]>>> {
+    let Some(a) = arr.as_ref() else {
+        return Ok(None);
+    };
+    let (rows, data) = table(a, name, 3)?;
+    if rows != n {
+        return Err(invalid(format!(
+            "{name} must have one row per sample of y: {n} samples, {rows} rows"
+        )));
+    }
+    Ok(Some(data))
+}
+
+fn sigmas(accel_sigma: &Option<PyReadonlyArray1<'_, f64>>) -> Option<Vec<f64>> {
+    accel_sigma.as_ref().map(|s| s.as_array().to_vec())
+}
+
+/// Validate `y` against the layout and parse the gyro axes.
+fn setup<'a>(
+    lay_n: usize,
+    y: &'a PyReadonlyArray2<'_, f64>,
+    gyro_axes: &str,
+) -> PyResult<(usize, Cow<'a, [f64]>, GyroAxes)> {
+    let shape = y.shape();
+    if shape[1] != lay_n {
+        return Err(invalid(format!(
+            "y must have one column per accelerometer: the layout has N = {lay_n}, y has shape ({}, {})",
+            shape[0], shape[1]
+        )));
+    }
+    let (n, data) = table(y, "y", lay_n)?;
+    let g = GyroAxes::parse(gyro_axes).map_err(CoreError)?;
+    Ok((n, data, g))
+}
+
+/// Snapshot least squares of the 12 variables, (n, 12). Releases the GIL.
+#[pyfunction]
+#[pyo3(signature = (positions, directions, y, gyro_axes = "", gyro = None, gyro_dot = None, accel_sigma = None))]
+#[allow(clippy::too_many_arguments)]
+fn estimate_ls<'py>(
+    py: Python<'py>,
+    positions: PyReadonlyArrayDyn<'py, f64>,
+    directions: PyReadonlyArrayDyn<'py, f64>,
+    y: PyReadonlyArray2<'py, f64>,
+    gyro_axes: &str,
+    gyro: Option<PyReadonlyArray2<'py, f64>>,
+    gyro_dot: Option<PyReadonlyArray2<'py, f64>>,
+    accel_sigma: Option<PyReadonlyArray1<'py, f64>>,
+) -> PyResult<Bound<'py, numpy::PyArrayDyn<f64>>> {
+    let lay = layout_from(&positions, &directions)?;
+    let (n, yd, g) = setup(lay.len(), &y, gyro_axes)?;
+    let gd = gyro_rows(&gyro, "gyro", n)?;
+    let gdd = gyro_rows(&gyro_dot, "gyro_dot", n)?;
+    let ls =
+        SnapshotLs::new(lay.sensors(), g, sigmas(&accel_sigma).as_deref()).map_err(CoreError)?;
+    let out = empty(py, &[n, N_VARIABLES])?;
+    {
+        let mut ow = out.readwrite();
+        let o = ow.as_slice_mut()?;
+        py.detach(|| ls.solve(&yd, gd.as_deref(), gdd.as_deref(), o))
+            .map_err(CoreError)?;
+    }
+    Ok(out)
+}
+
+/// The snapshot LS solver of a layout: its matrix, rank, identifiability and the covariance for
+/// per-sensor noise `noise_sigma`.
+#[pyfunction]
+#[pyo3(signature = (positions, directions, gyro_axes = "", accel_sigma = None, noise_sigma = None))]
+fn ls_info<'py>(
+    py: Python<'py>,
+    positions: PyReadonlyArrayDyn<'py, f64>,
+    directions: PyReadonlyArrayDyn<'py, f64>,
+    gyro_axes: &str,
+    accel_sigma: Option<PyReadonlyArray1<'py, f64>>,
+    noise_sigma: Option<PyReadonlyArray1<'py, f64>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let lay = layout_from(&positions, &directions)?;
+    let g = GyroAxes::parse(gyro_axes).map_err(CoreError)?;
+    let ls =
+        SnapshotLs::new(lay.sensors(), g, sigmas(&accel_sigma).as_deref()).map_err(CoreError)?;
+    let d = PyDict::new(py);
+    let m = ls.matrix();
+    d.set_item(
+        "matrix",
+        Array2::from_shape_fn((N_VARIABLES, ls.n_sensors()), |(i, k)| m[(i, k)]).into_pyarray(py),
+    )?;
+    d.set_item("rank", ls.rank())?;
+    d.set_item("unknowns", ls.unknowns().iter().collect::<Vec<_>>())?;
+    d.set_item("identifiable", ls.identifiable().iter().collect::<Vec<_>>())?;
+    d.set_item("known_columns", ls.known_columns().to_vec())?;
+    d.set_item("needs_gyro_dot", ls.needs_gyro_dot())?;
+    if let Some(s) = noise_sigma {
+        let cov = ls.covariance(&s.as_array().to_vec()).map_err(CoreError)?;
+        d.set_item(
+            "covariance",
+            Array2::from_shape_fn((N_VARIABLES, N_VARIABLES), |(i, j)| cov[i][j]).into_pyarray(py),
+        )?;
+    }
+    Ok(d)
+}
+
+/// Algebraic recovery of w (n, 3) from the LS quadratic terms; `omega_prior` (3,) tracks,
+/// (n, 3) gives one prior per sample. Releases the GIL.
+#[pyfunction]
+#[pyo3(signature = (positions, directions, y, omega_prior, gyro_axes = "", gyro = None, gyro_dot = None, accel_sigma = None))]
+#[allow(clippy::too_many_arguments)]
+fn recover_omega<'py>(
+    py: Python<'py>,
+    positions: PyReadonlyArrayDyn<'py, f64>,
+    directions: PyReadonlyArrayDyn<'py, f64>,
+    y: PyReadonlyArray2<'py, f64>,
+    omega_prior: PyReadonlyArrayDyn<'py, f64>,
+    gyro_axes: &str,
+    gyro: Option<PyReadonlyArray2<'py, f64>>,
+    gyro_dot: Option<PyReadonlyArray2<'py, f64>>,
+    accel_sigma: Option<PyReadonlyArray1<'py, f64>>,
+) -> PyResult<Bound<'py, numpy::PyArrayDyn<f64>>> {
+    let lay = layout_from(&positions, &directions)?;
+    let (n, yd, g) = setup(lay.len(), &y, gyro_axes)?;
+    let gd = gyro_rows(&gyro, "gyro", n)?;
+    let gdd = gyro_rows(&gyro_dot, "gyro_dot", n)?;
+    let prior_data: Vec<f64> = omega_prior.as_array().iter().copied().collect();
+    let prior = match omega_prior.shape() {
+        [3] => Prior::Tracking([prior_data[0], prior_data[1], prior_data[2]]),
+        [rows, 3] if *rows == n => Prior::PerSample(&prior_data),
+        other => {
+            return Err(invalid(format!(
+                "omega_prior must have shape (3,) or (n, 3) = ({n}, 3), got {other:?}"
+            )));
+        }
+    };
+    let ls =
+        SnapshotLs::new(lay.sensors(), g, sigmas(&accel_sigma).as_deref()).map_err(CoreError)?;
+    let rec = AlgebraicRecovery::new(ls).map_err(CoreError)?;
+    let out = empty(py, &[n, 3])?;
+    {
+        let mut ow = out.readwrite();
+        let o = ow.as_slice_mut()?;
+        py.detach(|| rec.recover(&yd, gd.as_deref(), gdd.as_deref(), prior, o))
+            .map_err(CoreError)?;
+    }
+    Ok(out)
+}
+
+/// Differential-only integration of w (n, 3) from `omega0`. Releases the GIL.
+#[pyfunction]
+#[pyo3(signature = (positions, directions, y, fs, omega0, gyro_axes = "", gyro = None, gyro_dot = None, accel_sigma = None))]
+#[allow(clippy::too_many_arguments)]
+fn integrate_differential<'py>(
+    py: Python<'py>,
+    positions: PyReadonlyArrayDyn<'py, f64>,
+    directions: PyReadonlyArrayDyn<'py, f64>,
+    y: PyReadonlyArray2<'py, f64>,
+    fs: f64,
+    omega0: [f64; 3],
+    gyro_axes: &str,
+    gyro: Option<PyReadonlyArray2<'py, f64>>,
+    gyro_dot: Option<PyReadonlyArray2<'py, f64>>,
+    accel_sigma: Option<PyReadonlyArray1<'py, f64>>,
+) -> PyResult<Bound<'py, numpy::PyArrayDyn<f64>>> {
+    let lay = layout_from(&positions, &directions)?;
+    let (n, yd, g) = setup(lay.len(), &y, gyro_axes)?;
+    let gd = gyro_rows(&gyro, "gyro", n)?;
+    let gdd = gyro_rows(&gyro_dot, "gyro_dot", n)?;
+    let di = DifferentialIntegrator::new(lay.sensors(), g, sigmas(&accel_sigma).as_deref())
+        .map_err(CoreError)?;
+    let out = empty(py, &[n, 3])?;
+    {
+        let mut ow = out.readwrite();
+        let o = ow.as_slice_mut()?;
+        py.detach(|| di.integrate(&yd, fs, omega0, gd.as_deref(), gdd.as_deref(), o))
+            .map_err(CoreError)?;
+    }
+    Ok(out)
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(estimate_ls, m)?)?;
+    m.add_function(wrap_pyfunction!(ls_info, m)?)?;
+    m.add_function(wrap_pyfunction!(recover_omega, m)?)?;
+    m.add_function(wrap_pyfunction!(integrate_differential, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,303 @@
+//! Trajectories and the simulator (`gfimu_core::sim`): conversion, shape checks, GIL release.
+
+use gfimu_core::layout::GyroAxes;
+use gfimu_core::model::N_VARIABLES;
+use gfimu_core::sim::{
+    self, AccelErrors, AngleProfile, GyroErrors, SampledMotion, SimConfig, SimOutput, Trajectory,
+};
+use numpy::ndarray::Array2;
+use numpy::{
+    IntoPyArray, PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyReadonlyArrayDyn, PyUntypedArrayMethods,
+};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::convert::rows3;
+use crate::errors::{CoreError, invalid};
+use crate::layout::layout_from;
+
+/// Column order of the accelerometer error table passed by the Python layer (one row per sensor).
+pub const ACCEL_FIELDS: [&str; 17] = [
+    "bias",
+    "bias_sd",
+    "vrw",
+    "bias_instability",
+    "bias_instability_tau",
+    "scale_factor",
+    "scale_factor_sd",
+    "misalignment_x",
+    "misalignment_y",
+    "misalignment_z",
+    "misalignment_sd",
+    "position_error_x",
+    "position_error_y",
+    "position_error_z",
+    "position_error_sd",
+    "quantization",
+    "range",
+];
+
+/// Column order of the gyro error table (one row per axis x, y, z).
+pub const GYRO_FIELDS: [&str; 4] = ["arw", "bias", "bias_sd", "range"];
+
+/// A new uninitialised float64 array from `numpy.empty` (a failed allocation is a MemoryError,
+/// never a panic).
+pub fn empty<'py>(py: Python<'py>, shape: &[usize]) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let np = py.import("numpy")?;
+    let arr = np.getattr("empty")?.call1((shape.to_vec(),))?;
+    Ok(arr.cast_into::<PyArrayDyn<f64>>()?)
+}
+
+fn profile(p: &[f64]) -> AngleProfile {
+    AngleProfile {
+        offset: p[0],
+        rate: p[1],
+        amplitude: p[2],
+        frequency: p[3],
+        phase: p[4],
+    }
+}
+
+fn want(kind: &str, params: &[f64], n: usize) -> PyResult<()> {
+    if params.len() == n {
+        Ok(())
+    } else {
+        Err(invalid(format!(
+            "trajectory {kind:?} takes {n} parameters, got {}",
+            params.len()
+        )))
+    }
+}
+
+/// A core trajectory from the Python description: `kind`, flat `params`, and for `"sampled"`
+/// the arrays `(t, omega, omega_dot, f)`.
+pub fn trajectory_from(
+    kind: &str,
+    params: &[f64],
+    samples: Option<(
+        PyReadonlyArray1<'_, f64>,
+        PyReadonlyArrayDyn<'_, f64>,
+        PyReadonlyArrayDyn<'_, f64>,
+        PyReadonlyArrayDyn<'_, f64>,
+    )>,
+) -> PyResult<Trajectory> {
+    let v3 = |p: &[f64]| [p[0], p[1], p[2]];
+    let traj = match kind {
+        "stationary" => {
+            want(kind, params, 3)?;
+            Trajectory::stationary(v3(params))
+        }
+        "spin" => {
+            want(kind, params, 7)?;
+            Trajectory::spin(params[0], v3(&params[1..4]), v3(&params[4..7]))
+        }
+        "coning" => {
+            want(kind, params, 3)?;
+            Trajectory::coning(params[0], params[1], params[2])
+        }
+        "euler" => {
+            want(kind, params, 19)?;
+            Trajectory::euler(
+                profile(&params[0..5]),
+                profile(&params[5..10]),
+                profile(&params[10..15]),
+                v3(&params[15..18]),
+                params[18],
+            )
+        }
+        "sampled" => {
+            let Some((t, w, wd, f)) = samples else {
+                return Err(invalid("a sampled trajectory needs its arrays"));
+            };
+            let t = t.as_array().to_vec();
+            let (_, w) = rows3(&w, "omega", 1)?;
+            let (_, wd) = rows3(&wd, "omega_dot", 1)?;
+            let (_, f) = rows3(&f, "f", 1)?;
+            SampledMotion::new(t, w, wd, f).map(Trajectory::Sampled)
+        }
+        other => return Err(invalid(format!("unknown trajectory kind {other:?}"))),
+    };
+    Ok(traj.map_err(CoreError)?)
+}
+
+type Samples<'py> = Option<(
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArrayDyn<'py, f64>,
+    PyReadonlyArrayDyn<'py, f64>,
+    PyReadonlyArrayDyn<'py, f64>,
+)>;
+
+/// Exact motion of a trajectory at times `t`: dict of (n, 3) arrays omega, omega_dot, f.
+#[pyfunction]
+#[pyo3(signature = (kind, params, t, samples = None))]
+fn trajectory_motion<'py>(
+    py: Python<'py>,
+    kind: &str,
+    params: Vec<f64>,
+    t: PyReadonlyArray1<'py, f64>,
+    samples: Samples<'py>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let traj = trajectory_from(kind, &params, samples)?;
+    let t = t.as_array();
+    let n = t.len();
+    let (mut w, mut wd, mut f) = (
+        Array2::<f64>::zeros((n, 3)),
+        Array2::<f64>::zeros((n, 3)),
+        Array2::<f64>::zeros((n, 3)),
+    );
+    for (i, &ti) in t.iter().enumerate() {
+        let m = traj.motion(ti);
+        for j in 0..3 {
+            w[(i, j)] = m.omega[j];
+            wd[(i, j)] = m.omega_dot[j];
+            f[(i, j)] = m.f[j];
+        }
+    }
+    let d = PyDict::new(py);
+    d.set_item("omega", w.into_pyarray(py))?;
+    d.set_item("omega_dot", wd.into_pyarray(py))?;
+    d.set_item("f", f.into_pyarray(py))?;
+    d.set_item("start", traj.start_time())?;
+    d.set_item("end", traj.end_time())?;
+    Ok(d)
+}
+
+fn accel_table(table: &PyReadonlyArray2<'_, f64>, n: usize) -> PyResult<Vec<AccelErrors>> {
+    let shape = table.shape();
+    if shape != [n, ACCEL_FIELDS.len()] {
+        return Err(invalid(format!(
+            "noise table must have shape ({n}, {}), got {shape:?}",
+            ACCEL_FIELDS.len()
+        )));
+    }
+    let a = table.as_array();
+    Ok((0..n)
+        .map(|k| {
+            let r = |j: usize| a[(k, j)];
+            AccelErrors {
+                bias: r(0),
+                bias_sd: r(1),
+                vrw: r(2),
+                bias_instability: r(3),
+                bias_instability_tau: r(4),
+                scale_factor: r(5),
+                scale_factor_sd: r(6),
+                misalignment: [r(7), r(8), r(9)],
+                misalignment_sd: r(10),
+                position_error: [r(11), r(12), r(13)],
+                position_error_sd: r(14),
+                quantization: r(15),
+                range: r(16),
+            }
+        })
+        .collect())
+}
+
+fn gyro_table(table: Option<PyReadonlyArray2<'_, f64>>) -> PyResult<[GyroErrors; 3]> {
+    let Some(table) = table else {
+        return Ok(Default::default());
+    };
+    let shape = table.shape();
+    if shape != [3, GYRO_FIELDS.len()] {
+        return Err(invalid(format!(
+            "gyro noise table must have shape (3, {}), got {shape:?}",
+            GYRO_FIELDS.len()
+        )));
+    }
+    let a = table.as_array();
+    Ok(core::array::from_fn(|i| GyroErrors {
+        arw: a[(i, 0)],
+        bias: a[(i, 1)],
+        bias_sd: a[(i, 2)],
+        range: a[(i, 3)],
+    }))
+}
+
+/// Simulate a layout on a trajectory; the whole sample loop runs in Rust without the GIL.
+/// Returns a dict of arrays (t, y, truth, omega, gyro or None) and the per-run realisation.
+#[pyfunction]
+#[pyo3(signature = (positions, directions, kind, params, samples, fs, n_samples, seed, accel = None, gyro_axes = "", gyro = None))]
+#[allow(clippy::too_many_arguments)]
+fn simulate<'py>(
+    py: Python<'py>,
+    positions: PyReadonlyArrayDyn<'py, f64>,
+    directions: PyReadonlyArrayDyn<'py, f64>,
+    kind: &str,
+    params: Vec<f64>,
+    samples: Samples<'py>,
+    fs: f64,
+    n_samples: usize,
+    seed: u64,
+    accel: Option<PyReadonlyArray2<'py, f64>>,
+    gyro_axes: &str,
+    gyro: Option<PyReadonlyArray2<'py, f64>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let lay = layout_from(&positions, &directions)?;
+    let n_sensors = lay.len();
+    let traj = trajectory_from(kind, &params, samples)?;
+    let accel = accel.map(|a| accel_table(&a, n_sensors)).transpose()?;
+    let gyro_axes = GyroAxes::parse(gyro_axes).map_err(CoreError)?;
+    let gyro = gyro_table(gyro)?;
+    let cfg = SimConfig {
+        fs,
+        n_samples,
+        seed,
+        accel: accel.as_deref(),
+        gyro_axes,
+        gyro,
+    };
+    let t = empty(py, &[n_samples])?;
+    let y = empty(py, &[n_samples, n_sensors])?;
+    let truth = empty(py, &[n_samples, N_VARIABLES])?;
+    let omega = empty(py, &[n_samples, 3])?;
+    let g = if gyro_axes.is_empty() {
+        None
+    } else {
+        Some(empty(py, &[n_samples, 3])?)
+    };
+    let real = {
+        let (mut tw, mut yw, mut xw, mut ww) = (
+            t.readwrite(),
+            y.readwrite(),
+            truth.readwrite(),
+            omega.readwrite(),
+        );
+        let mut gw = g.as_ref().map(|a| a.readwrite());
+        let out = SimOutput {
+            t: tw.as_slice_mut()?,
+            y: yw.as_slice_mut()?,
+            truth: xw.as_slice_mut()?,
+            omega: ww.as_slice_mut()?,
+            gyro: match gw.as_mut() {
+                Some(a) => Some(a.as_slice_mut()?),
+                None => None,
+            },
+        };
+        let sensors = lay.sensors();
+        py.detach(|| sim::simulate(sensors, &traj, &cfg, out))
+            .map_err(CoreError)?
+    };
+    let d = PyDict::new(py);
+    d.set_item("t", t)?;
+    d.set_item("y", y)?;
+    d.set_item("truth", truth)?;
+    d.set_item("omega", omega)?;
+    d.set_item("gyro", g)?;
+    let rows = |v: &[[f64; 3]]| Array2::from_shape_fn((v.len(), 3), |(k, j)| v[k][j]);
+    d.set_item("positions", rows(&real.positions).into_pyarray(py))?;
+    d.set_item("directions", rows(&real.directions).into_pyarray(py))?;
+    d.set_item("bias", real.bias.into_pyarray(py))?;
+    d.set_item("scale_factor", real.scale_factor.into_pyarray(py))?;
+    d.set_item("white_sd", real.white_sd.into_pyarray(py))?;
+    d.set_item("gyro_bias", real.gyro_bias.to_vec().into_pyarray(py))?;
+    Ok(d)
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(trajectory_motion, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add("ACCEL_ERROR_FIELDS", ACCEL_FIELDS.to_vec())?;
+    m.add("GYRO_ERROR_FIELDS", GYRO_FIELDS.to_vec())?;
+    Ok(())
+}

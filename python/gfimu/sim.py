@@ -1,0 +1,373 @@
+"""Simulation of an accelerometer array (and optional gyros) on a trajectory.
+
+:func:`simulate` runs the whole sample loop in the Rust core (without the GIL): exact motion from
+the trajectory, the 12 true variables, each accelerometer's output at its own lever arm and
+sensing direction through its error model (:class:`gfimu.AccelNoise`), and gyro outputs for a
+GR-IMU. Results are numpy arrays in a frozen :class:`Simulation`; it saves to ``.npz`` or CSV.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gfimu import _core
+from gfimu._arrays import frozen
+from gfimu._core import GfimuError
+from gfimu.layout import Layout
+from gfimu.model import VARIABLES, canonical_gyro_axes
+from gfimu.noise import AccelNoise, GyroNoise
+from gfimu.trajectories import Sampled, Trajectory
+
+__all__ = ["Simulation", "simulate"]
+
+FILE_FORMAT = "gfimu-simulation"
+FILE_VERSION = 1
+
+
+@dataclass(frozen=True, eq=False)
+class Simulation:
+    """The result of :func:`simulate` (every array read-only).
+
+    Attributes
+    ----------
+    t : (n,) ndarray
+        Sample times, s.
+    y : (n, N) ndarray
+        Accelerometer outputs, m/s^2, one column per sensor of ``layout``.
+    truth : (n, 12) ndarray
+        The true 12 variables (:data:`gfimu.VARIABLES` order) at each sample.
+    omega : (n, 3) ndarray
+        True angular rate, rad/s.
+    gyro : (n, 3) ndarray or None
+        Gyro outputs, rad/s, on ``gyro_axes`` (NaN on the other axes); None without gyros.
+    fs : float
+        Sampling rate, Hz.
+    seed : int
+    gyro_axes : str
+    layout : Layout
+        The nominal layout (what an estimator assumes).
+    accel_sd : (N,) ndarray
+        White-noise sd per sample of each accelerometer, m/s^2 (``vrw * sqrt(fs)``).
+    bias, scale_factor : (N,) ndarray
+        Constant bias (m/s^2) and scale-factor error of each accelerometer in this run.
+    positions, directions : (N, 3) ndarray
+        Actual sensor positions (m) and unit directions in this run (nominal plus errors).
+    gyro_bias : (3,) ndarray
+        Constant gyro bias of each axis in this run, rad/s.
+    trajectory, noise, gyro_noise
+        What was simulated (None when read back from a file).
+    """
+
+    t: np.ndarray = field(repr=False)
+    y: np.ndarray = field(repr=False)
+    truth: np.ndarray = field(repr=False)
+    omega: np.ndarray = field(repr=False)
+    gyro: np.ndarray | None = field(repr=False)
+    fs: float
+    seed: int
+    gyro_axes: str
+    layout: Layout
+    accel_sd: np.ndarray = field(repr=False)
+    bias: np.ndarray = field(repr=False)
+    scale_factor: np.ndarray = field(repr=False)
+    positions: np.ndarray = field(repr=False)
+    directions: np.ndarray = field(repr=False)
+    gyro_bias: np.ndarray = field(repr=False)
+    trajectory: Trajectory | None = None
+    noise: AccelNoise | None = field(default=None, repr=False)
+    gyro_noise: GyroNoise | None = field(default=None, repr=False)
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return int(self.t.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """``n / fs``, s."""
+        return self.n / self.fs
+
+    def errors(self, estimate: object) -> np.ndarray:
+        """``estimate - truth``, (n, 12), for an (n, 12) estimate such as :func:`gfimu.estimate_ls`'s."""
+        est = np.asarray(estimate, dtype=np.float64)
+        if est.shape != self.truth.shape:
+            raise GfimuError(f"estimate must have shape {self.truth.shape}, got {est.shape}")
+        return est - self.truth
+
+    # -- files --------------------------------------------------------------------------------
+    def _meta(self) -> dict[str, Any]:
+        return {
+            "format": FILE_FORMAT,
+            "version": FILE_VERSION,
+            "fs": self.fs,
+            "seed": self.seed,
+            "gyro_axes": self.gyro_axes,
+            "layout": self.layout.as_dict(),
+            "trajectory": repr(self.trajectory) if self.trajectory is not None else None,
+            "noise": repr(self.noise) if self.noise is not None else None,
+        }
+
+    def columns(self) -> list[str]:
+        """Column names of the CSV form: t, one per sensor, the 12 variables, omega, gyro."""
+        cols = ["t", *(f"y_{name}" for name in self.layout.names), *(f"true_{v}" for v in VARIABLES)]
+        cols += ["omega_x", "omega_y", "omega_z"]
+        if self.gyro is not None:
+            cols += ["gyro_x", "gyro_y", "gyro_z"]
+        return cols
+
+    def to_file(self, path: str | Path) -> None:
+        """Save as ``.npz`` (every array, with the layout) or ``.csv`` (one row per sample,
+        the layout and settings in a ``#`` header line)."""
+        p = Path(path)
+        meta = self._meta()
+        if p.suffix.lower() == ".npz":
+            arrays = {
+                "t": self.t,
+                "y": self.y,
+                "truth": self.truth,
+                "omega": self.omega,
+                "accel_sd": self.accel_sd,
+                "bias": self.bias,
+                "scale_factor": self.scale_factor,
+                "positions": self.positions,
+                "directions": self.directions,
+                "gyro_bias": self.gyro_bias,
+            }
+            if self.gyro is not None:
+                arrays["gyro"] = self.gyro
+            np.savez(p, meta=np.array(json.dumps(meta)), **arrays)
+        elif p.suffix.lower() == ".csv":
+            parts = [self.t[:, None], self.y, self.truth, self.omega]
+            if self.gyro is not None:
+                parts.append(self.gyro)
+            meta["accel_sd"] = self.accel_sd.tolist()
+            header = f"{json.dumps(meta)}\n{','.join(self.columns())}"
+            np.savetxt(p, np.hstack(parts), delimiter=",", header=header, comments="# ", fmt="%.17g")
+        else:
+            raise GfimuError(f"path: simulations are saved as .npz or .csv, got {p.name!r}")
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> Simulation:
+        """Read a simulation written by :meth:`to_file`."""
+        p = Path(path)
+        try:
+            if p.suffix.lower() == ".npz":
+                with np.load(p, allow_pickle=False) as z:
+                    meta = json.loads(str(z["meta"]))
+                    data = {k: z[k] for k in z.files if k != "meta"}
+            elif p.suffix.lower() == ".csv":
+                with p.open(encoding="utf-8") as fh:
+                    first = fh.readline()
+                if not first.startswith("# {"):
+                    raise GfimuError(f"{p.name}: not a gfimu simulation CSV (no '# {{...}}' header line)")
+                meta = json.loads(first[2:])
+                table = np.loadtxt(p, delimiter=",", comments="#", ndmin=2)
+                data = _split_csv(table, meta)
+            else:
+                raise GfimuError(f"path: simulations are read from .npz or .csv, got {p.name!r}")
+        except OSError as exc:
+            raise GfimuError(f"path: cannot read {p} ({exc.strerror or exc})") from None
+        except (ValueError, KeyError) as exc:
+            raise GfimuError(f"{p.name}: not a readable gfimu simulation ({exc})") from None
+        if meta.get("format") != FILE_FORMAT:
+            raise GfimuError(f"{p.name}: not a gfimu simulation file")
+        layout = Layout.from_dict(meta["layout"], source=p.name)
+        return cls(
+            t=frozen(data["t"]),
+            y=frozen(data["y"]),
+            truth=frozen(data["truth"]),
+            omega=frozen(data["omega"]),
+            gyro=frozen(data["gyro"]) if "gyro" in data else None,
+            fs=float(meta["fs"]),
+            seed=int(meta["seed"]),
+            gyro_axes=str(meta["gyro_axes"]),
+            layout=layout,
+            accel_sd=frozen(data["accel_sd"]),
+            bias=frozen(data.get("bias", np.full(layout.n, np.nan))),
+            scale_factor=frozen(data.get("scale_factor", np.full(layout.n, np.nan))),
+            positions=frozen(data.get("positions", layout.positions)),
+            directions=frozen(data.get("directions", layout.directions)),
+            gyro_bias=frozen(data.get("gyro_bias", np.full(3, np.nan))),
+        )
+
+
+def _split_csv(table: np.ndarray, meta: dict[str, Any]) -> dict[str, np.ndarray]:
+    n_sensors = len(meta["layout"]["sensors"])
+    width = 1 + n_sensors + 12 + 3
+    has_gyro = table.shape[1] == width + 3
+    if table.shape[1] not in (width, width + 3):
+        raise ValueError(f"expected {width} or {width + 3} columns, got {table.shape[1]}")
+    out = {
+        "t": table[:, 0],
+        "y": table[:, 1 : 1 + n_sensors],
+        "truth": table[:, 1 + n_sensors : 13 + n_sensors],
+        "omega": table[:, 13 + n_sensors : 16 + n_sensors],
+        "accel_sd": np.asarray(meta.get("accel_sd", [np.nan] * n_sensors), dtype=float),
+    }
+    if has_gyro:
+        out["gyro"] = table[:, width:]
+    return out
+
+
+def _readonly(arr: np.ndarray) -> np.ndarray:
+    """Mark a freshly made array read-only (no copy: nobody else holds it)."""
+    arr.setflags(write=False)
+    return arr
+
+
+def _seed(seed: object) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+        raise GfimuError(f"seed must be an integer in [0, 2**64), got {seed!r}")
+    s = int(seed)
+    if not 0 <= s < 2**64:
+        raise GfimuError(f"seed must be an integer in [0, 2**64), got {s}")
+    return s
+
+
+def _positive(value: object, name: str) -> float:
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise GfimuError(f"{name} must be a positive number, got {value!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise GfimuError(f"{name} must be positive and finite, got {v}")
+    return v
+
+
+def _physical_memory() -> int | None:
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def simulate(
+    layout: Layout,
+    trajectory: Trajectory,
+    fs: float | None = None,
+    duration: float | None = None,
+    noise: AccelNoise | None = None,
+    seed: int = 0,
+    *,
+    gyro_axes: str = "",
+    gyro_noise: GyroNoise | None = None,
+) -> Simulation:
+    """Simulate ``layout`` on ``trajectory``: n = round(duration * fs) samples at t_0 + i / fs.
+
+    Parameters
+    ----------
+    layout : Layout
+        The nominal accelerometer array.
+    trajectory : Trajectory
+        From :mod:`gfimu.trajectories`.
+    fs : float
+        Sampling rate, Hz. Optional for a uniformly sampled :func:`~gfimu.trajectories.from_arrays`
+        trajectory (its own rate).
+    duration : float
+        Length, s. Optional for a :func:`~gfimu.trajectories.from_arrays` trajectory (all of it).
+    noise : AccelNoise, optional
+        Accelerometer errors; None gives exact outputs (Eq. 2).
+    seed : int, default 0
+        The same seed gives the same samples, always.
+    gyro_axes : str, default ""
+        Axes with gyroscopes (GR-IMU), e.g. "yz": their outputs come back in ``gyro``.
+    gyro_noise : GyroNoise, optional
+        Gyro errors (needs ``gyro_axes``).
+
+    Returns
+    -------
+    Simulation
+
+    Raises
+    ------
+    GfimuError
+        For a non-positive or non-finite ``fs`` or ``duration``, negative noise parameters,
+        noise given per sensor for another number of sensors, ``gyro_noise`` without
+        ``gyro_axes``, or a ``from_arrays`` trajectory shorter than the simulation.
+
+    Examples
+    --------
+    >>> import gfimu
+    >>> lay = gfimu.presets.get("son2026_fig6", l=0.05)
+    >>> sim = gfimu.simulate(lay, gfimu.trajectories.coning(), fs=100.0, duration=1.0,
+    ...                      noise=gfimu.AccelNoise.rba500(), seed=7)
+    >>> sim.y.shape, sim.truth.shape
+    ((100, 9), (100, 12))
+    """
+    if not isinstance(layout, Layout):
+        raise GfimuError(f"layout must be a gfimu.Layout, got {type(layout).__name__}")
+    if not isinstance(trajectory, Trajectory):
+        raise GfimuError(
+            f"trajectory must come from gfimu.trajectories (e.g. gfimu.trajectories.coning()), got {type(trajectory).__name__}"
+        )
+    if fs is None:
+        if not isinstance(trajectory, Sampled) or trajectory.fs is None:
+            raise GfimuError("fs (Hz) is required (only a uniformly sampled from_arrays trajectory supplies its own)")
+        fs = trajectory.fs
+    rate = _positive(fs, "fs")
+    if duration is None:
+        if not isinstance(trajectory, Sampled):
+            raise GfimuError("duration (s) is required for an analytic trajectory")
+        n = int(round((trajectory.end_time - trajectory.start_time) * rate)) + 1
+    else:
+        n = int(round(_positive(duration, "duration") * rate))
+    if n < 1:
+        raise GfimuError(f"duration * fs must give at least one sample, got {duration} s * {rate} Hz")
+    if noise is not None and not isinstance(noise, AccelNoise):
+        raise GfimuError(f"noise must be a gfimu.AccelNoise or None, got {type(noise).__name__}")
+    if gyro_noise is not None and not isinstance(gyro_noise, GyroNoise):
+        raise GfimuError(f"gyro_noise must be a gfimu.GyroNoise or None, got {type(gyro_noise).__name__}")
+    g = canonical_gyro_axes(gyro_axes)
+    if gyro_noise is not None and not g:
+        raise GfimuError("gyro_noise is given but gyro_axes is empty: name the axes with gyros, e.g. gyro_axes='yz'")
+    s = _seed(seed)
+    width = 1 + layout.n + 12 + 3 + (3 if g else 0)
+    need = n * width * 8
+    mem = _physical_memory()
+    if mem is not None and need > mem:
+        raise GfimuError(
+            f"duration * fs = {n} samples need {need / 2**30:.1f} GiB, more than this machine's "
+            f"{mem / 2**30:.1f} GiB; simulate shorter runs"
+        )
+    accel = None if noise is None or noise.is_exact() else noise.table(layout.n)
+    kind, params, samples = trajectory._core_args()
+    r = _core.simulate(
+        layout.positions,
+        layout.directions,
+        kind,
+        params,
+        samples,
+        rate,
+        n,
+        s,
+        accel,
+        g,
+        gyro_noise.table() if gyro_noise is not None else None,
+    )
+    return Simulation(
+        t=_readonly(r["t"]),
+        y=_readonly(r["y"]),
+        truth=_readonly(r["truth"]),
+        omega=_readonly(r["omega"]),
+        gyro=_readonly(r["gyro"]) if r["gyro"] is not None else None,
+        fs=rate,
+        seed=s,
+        gyro_axes=g,
+        layout=layout,
+        accel_sd=_readonly(r["white_sd"]),
+        bias=_readonly(r["bias"]),
+        scale_factor=_readonly(r["scale_factor"]),
+        positions=_readonly(r["positions"]),
+        directions=_readonly(r["directions"]),
+        gyro_bias=_readonly(r["gyro_bias"]),
+        trajectory=trajectory,
+        noise=noise,
+        gyro_noise=gyro_noise,
+    )
