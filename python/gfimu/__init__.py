@@ -29,7 +29,7 @@ Example
 (1.2247, 2.1213, 4.22)
 """
 
-from gfimu import presets, trajectories
+from gfimu import plots, presets, trajectories
 from gfimu._core import GfimuError, __version__
 from gfimu.estimators import estimate_ls, integrate_differential, ls_error_std, recover_omega_algebraic
 from gfimu.indices import (
@@ -65,6 +65,7 @@ __all__ = [
     "integrate_differential",
     "ls_error_std",
     "monte_carlo",
+    "plots",
     "presets",
     "recover_omega_algebraic",
     "simulate",

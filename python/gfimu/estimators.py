@@ -55,7 +55,9 @@ def _rates(value: object, name: str, n: int, single: bool) -> np.ndarray | None:
     if single and arr.ndim == 1:
         arr = arr[None, :]
     if arr.shape != (n, 3):
-        raise GfimuError(f"{name} must have shape (n, 3) = ({n}, 3), one row per sample of y, got {arr.shape}")
+        raise GfimuError(
+            f"{name} must have shape (n, 3) = ({n}, 3), one row per sample of y, got {arr.shape}"
+        )
     return np.ascontiguousarray(arr)
 
 
@@ -64,7 +66,9 @@ def _gyro_inputs(
 ) -> tuple[str, np.ndarray | None, np.ndarray | None]:
     g = canonical_gyro_axes(gyro_axes)
     if not g and (gyro is not None or gyro_dot is not None):
-        raise GfimuError("gyro data is given but gyro_axes is empty: name the axes with gyros, e.g. gyro_axes='yz'")
+        raise GfimuError(
+            "gyro data is given but gyro_axes is empty: name the axes with gyros, e.g. gyro_axes='yz'"
+        )
     if g and gyro is None:
         raise GfimuError(f"gyro_axes={g!r} names gyros, so gyro (n, 3) rates in rad/s are needed")
     return g, _rates(gyro, "gyro", n, single), _rates(gyro_dot, "gyro_dot", n, single)
@@ -81,7 +85,9 @@ def _sigma(
         raise GfimuError(f"{name} must be a number or one value per sensor ({layout.n},), got {s.shape}")
     ok = np.isfinite(s) & ((s >= 0) if allow_zero else (s > 0))
     if not np.all(ok):
-        raise GfimuError(f"{name} must be {'non-negative' if allow_zero else 'positive'} and finite, got {s.tolist()}")
+        raise GfimuError(
+            f"{name} must be {'non-negative' if allow_zero else 'positive'} and finite, got {s.tolist()}"
+        )
     return np.ascontiguousarray(s, dtype=np.float64)
 
 

@@ -91,7 +91,11 @@ class MonteCarloResult:
             return "-" if not math.isfinite(v) else f"{v:.{places}f}"
 
         head = f"{'variable':<8}  {'mean':>12}  {'std':>12}  {'rms':>12}  {'predicted':>12}  {'ratio':>6}"
-        lines = [f"{self.labels[i]}: {self.runs} runs x {self.samples_per_run} samples", head, "-" * len(head)]
+        lines = [
+            f"{self.labels[i]}: {self.runs} runs x {self.samples_per_run} samples",
+            head,
+            "-" * len(head),
+        ]
         for j, v in enumerate(self.variables):
             r = self.ratio[i, j]
             lines.append(
@@ -165,7 +169,9 @@ def _labels(layouts: object) -> tuple[list[str], list[Layout]]:
     labels, lays = [], []
     for i, (k, v) in enumerate(items):
         if not isinstance(v, Layout):
-            raise GfimuError(f"layouts[{k if k is not None else i}] must be a gfimu.Layout, got {type(v).__name__}")
+            raise GfimuError(
+                f"layouts[{k if k is not None else i}] must be a gfimu.Layout, got {type(v).__name__}"
+            )
         labels.append(str(k) if k is not None else (v.title or f"layout{i}"))
         lays.append(v)
     if len(set(labels)) != len(labels):
@@ -271,7 +277,7 @@ def monte_carlo(
     m2 = np.full((n_l, n_r, 12), np.nan)
     samples = 0
     run_of = {}
-    for job, (li, c, mu, sq, n) in zip(jobs, results, strict=True):
+    for li, c, mu, sq, n in results:
         r = run_of.setdefault(li, 0)
         run_of[li] = r + 1
         count[li, r], mean[li, r], m2[li, r] = c, mu, sq

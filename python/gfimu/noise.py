@@ -38,7 +38,7 @@ from gfimu import _core
 from gfimu._arrays import as_float_array
 from gfimu._core import GfimuError
 
-__all__ = ["G", "AccelNoise", "GyroNoise"]
+__all__ = ["AccelNoise", "G", "GyroNoise"]
 
 #: Standard gravity (m/s^2): 1 mg = 1e-3 G m/s^2.
 G = 9.80665
@@ -62,7 +62,9 @@ def _param(
     if name == "range":
         bad = ~(arr > 0)
         if np.any(bad):
-            raise GfimuError(f"{prefix}.{name} must be positive (inf for no saturation), got {arr[bad].ravel()[0]}")
+            raise GfimuError(
+                f"{prefix}.{name} must be positive (inf for no saturation), got {arr[bad].ravel()[0]}"
+            )
     else:
         if not np.all(np.isfinite(arr)):
             raise GfimuError(f"{prefix}.{name} must be finite, got {arr.ravel().tolist()}")
@@ -82,7 +84,9 @@ def _per_sensor(value: np.ndarray | float, name: str, n: int, width: int = 0) ->
     want = (n, width) if width else (n,)
     if arr.ndim == len(want):
         if arr.shape != want:
-            raise GfimuError(f"noise.{name} has one value per sensor for {arr.shape[0]} sensors, the layout has {n}")
+            raise GfimuError(
+                f"noise.{name} has one value per sensor for {arr.shape[0]} sensors, the layout has {n}"
+            )
         return arr
     return np.broadcast_to(arr, want)
 
@@ -147,7 +151,9 @@ class AccelNoise:
             value = getattr(self, f.name)
             if f.name in ("misalignment", "position_error"):
                 arr = as_float_array(value, f.name)
-                v = _param(np.full(3, float(arr)) if arr.ndim == 0 else arr, f.name, vector=True, minimum=None)
+                v = _param(
+                    np.full(3, float(arr)) if arr.ndim == 0 else arr, f.name, vector=True, minimum=None
+                )
             elif f.name in ("bias", "scale_factor"):
                 v = _param(value, f.name, minimum=None)
             else:
@@ -225,7 +231,10 @@ class AccelNoise:
         """(n, 17) parameter table for ``n`` sensors in the core's column order."""
         cols = []
         for name in _core.ACCEL_ERROR_FIELDS:
-            if name.endswith(("_x", "_y", "_z")) and name.rsplit("_", 1)[0] in ("misalignment", "position_error"):
+            if name.endswith(("_x", "_y", "_z")) and name.rsplit("_", 1)[0] in (
+                "misalignment",
+                "position_error",
+            ):
                 base, axis = name.rsplit("_", 1)
                 cols.append(_per_sensor(getattr(self, base), base, n, 3)[:, "xyz".index(axis)])
             else:
@@ -283,9 +292,13 @@ class GyroNoise:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            v = _param(getattr(self, f.name), f.name, minimum=None if f.name == "bias" else 0.0, prefix="gyro_noise")
+            v = _param(
+                getattr(self, f.name), f.name, minimum=None if f.name == "bias" else 0.0, prefix="gyro_noise"
+            )
             if isinstance(v, np.ndarray) and v.shape != (3,):
-                raise GfimuError(f"gyro_noise.{f.name} must be a number or one value per axis (3,), got {v.shape}")
+                raise GfimuError(
+                    f"gyro_noise.{f.name} must be a number or one value per axis (3,), got {v.shape}"
+                )
             object.__setattr__(self, f.name, v)
 
     @classmethod
@@ -314,7 +327,9 @@ class GyroNoise:
     def table(self) -> np.ndarray:
         """(3, 4) parameter table in the core's column order."""
         return np.ascontiguousarray(
-            np.column_stack([np.broadcast_to(np.asarray(getattr(self, k), float), (3,)) for k in _core.GYRO_ERROR_FIELDS])
+            np.column_stack(
+                [np.broadcast_to(np.asarray(getattr(self, k), float), (3,)) for k in _core.GYRO_ERROR_FIELDS]
+            )
         )
 
     def __repr__(self) -> str:

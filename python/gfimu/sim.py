@@ -309,15 +309,17 @@ def simulate(
         )
     if fs is None:
         if not isinstance(trajectory, Sampled) or trajectory.fs is None:
-            raise GfimuError("fs (Hz) is required (only a uniformly sampled from_arrays trajectory supplies its own)")
+            raise GfimuError(
+                "fs (Hz) is required (only a uniformly sampled from_arrays trajectory supplies its own)"
+            )
         fs = trajectory.fs
     rate = _positive(fs, "fs")
     if duration is None:
         if not isinstance(trajectory, Sampled):
             raise GfimuError("duration (s) is required for an analytic trajectory")
-        n = int(round((trajectory.end_time - trajectory.start_time) * rate)) + 1
+        n = round((trajectory.end_time - trajectory.start_time) * rate) + 1
     else:
-        n = int(round(_positive(duration, "duration") * rate))
+        n = round(_positive(duration, "duration") * rate)
     if n < 1:
         raise GfimuError(f"duration * fs must give at least one sample, got {duration} s * {rate} Hz")
     if noise is not None and not isinstance(noise, AccelNoise):
@@ -326,7 +328,9 @@ def simulate(
         raise GfimuError(f"gyro_noise must be a gfimu.GyroNoise or None, got {type(gyro_noise).__name__}")
     g = canonical_gyro_axes(gyro_axes)
     if gyro_noise is not None and not g:
-        raise GfimuError("gyro_noise is given but gyro_axes is empty: name the axes with gyros, e.g. gyro_axes='yz'")
+        raise GfimuError(
+            "gyro_noise is given but gyro_axes is empty: name the axes with gyros, e.g. gyro_axes='yz'"
+        )
     s = _seed(seed)
     width = 1 + layout.n + 12 + 3 + (3 if g else 0)
     need = n * width * 8

@@ -109,7 +109,14 @@ class Motion:
         """(n, 12) the 12 variables of :data:`gfimu.VARIABLES` (the truth of an estimate)."""
         w = self.omega
         quad = np.column_stack(
-            [w[:, 1] * w[:, 2], w[:, 0] * w[:, 2], w[:, 0] * w[:, 1], w[:, 0] ** 2, w[:, 1] ** 2, w[:, 2] ** 2]
+            [
+                w[:, 1] * w[:, 2],
+                w[:, 0] * w[:, 2],
+                w[:, 0] * w[:, 1],
+                w[:, 0] ** 2,
+                w[:, 1] ** 2,
+                w[:, 2] ** 2,
+            ]
         )
         return np.column_stack([self.omega_dot, quad, self.f])
 
@@ -162,7 +169,9 @@ class Trajectory:
         lo, hi = self.start_time, self.end_time
         slack = 1e-9 * max(1.0, abs(lo), abs(hi) if math.isfinite(hi) else 0.0)
         if times.size and (times.min() < lo - slack or times.max() > hi + slack):
-            raise GfimuError(f"t must lie in [{lo}, {hi}] s for this trajectory, got [{times.min()}, {times.max()}]")
+            raise GfimuError(
+                f"t must lie in [{lo}, {hi}] s for this trajectory, got [{times.min()}, {times.max()}]"
+            )
         d = _core.trajectory_motion(kind, params, np.ascontiguousarray(times), samples)
         return Motion(frozen(times), frozen(d["omega"]), frozen(d["omega_dot"]), frozen(d["f"]))
 
@@ -339,7 +348,9 @@ def spin(rate: float = 10.0, axis: object = (0.0, 0.0, 1.0), *, f: object = _RES
     return Spin(rate, axis, f)  # type: ignore[arg-type]
 
 
-def coning(rate: float = 2.0 * math.pi, half_angle: float = 0.1, *, gravity: float = STANDARD_GRAVITY) -> Coning:
+def coning(
+    rate: float = 2.0 * math.pi, half_angle: float = 0.1, *, gravity: float = STANDARD_GRAVITY
+) -> Coning:
     """Classical coning at ``rate`` (rad/s, default one cone per second) with ``half_angle`` (rad).
 
     The standard test motion of strapdown algorithms: a non-zero, time-varying ``omega`` and

@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 from gfimu import paper, presets
 from gfimu.cli._common import fmt, table
+from gfimu.cli.table4 import table4
 from gfimu.indices import hanson_indices, indices
 
 
@@ -87,4 +88,4 @@ def table2() -> int:
 
 
 #: Reproducible tables by name.
-TABLES: dict[str, Callable[[], int]] = {"table2": table2}
+TABLES: dict[str, Callable[[], int]] = {"table2": table2, "table4": table4}

@@ -318,11 +318,10 @@ pub fn simulate(
         omega,
         mut gyro,
     } = out;
-    let mut hint = 0;
+    let mut eval = trajectory::Evaluator::new(trajectory);
     for i in 0..n {
         let ti = t0 + i as f64 * dt;
-        let (m, h) = trajectory.motion_from(ti, hint);
-        hint = h;
+        let m = eval.motion(ti);
         let x = m.variables();
         t[i] = ti;
         truth[i * N_VARIABLES..(i + 1) * N_VARIABLES].copy_from_slice(&x);

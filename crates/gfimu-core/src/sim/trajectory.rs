@@ -16,7 +16,7 @@ use crate::detail;
 use crate::error::{Error, Result};
 use crate::model::{self, N_VARIABLES};
 
-use super::fmath::{cos, sin, sqrt};
+use super::fmath::{cos, sin, sin_cos, sqrt};
 
 /// Standard gravity (m/s^2), the default magnitude of the reaction to gravity.
 pub const STANDARD_GRAVITY: f64 = 9.80665;
@@ -65,9 +65,11 @@ impl AngleProfile {
     /// The angle and its first and second time derivatives at `t`.
     #[inline]
     pub fn eval(&self, t: f64) -> [f64; 3] {
+        if self.amplitude == 0.0 {
+            return [self.offset + self.rate * t, self.rate, 0.0];
+        }
         let w = 2.0 * PI * self.frequency;
-        let arg = w * t + self.phase;
-        let (s, c) = (sin(arg), cos(arg));
+        let (s, c) = sin_cos(w * t + self.phase);
         [
             self.offset + self.rate * t + self.amplitude * s,
             self.rate + self.amplitude * w * c,
@@ -404,15 +406,7 @@ impl Trajectory {
                 rate,
                 half_angle,
                 gravity,
-            } => {
-                let (sb, cb) = (sin(*half_angle), cos(*half_angle));
-                let (s, c) = (sin(rate * t), cos(rate * t));
-                Motion {
-                    omega: [-rate * sb * s, rate * sb * c, -rate * (1.0 - cb)],
-                    omega_dot: [-rate * rate * sb * c, -rate * rate * sb * s, 0.0],
-                    f: [gravity * sb * s, -gravity * sb * c, -gravity * cb],
-                }
-            }
+            } => coning_motion(*rate, sin_cos(*half_angle), *gravity, t),
             Trajectory::Euler {
                 roll,
                 pitch,
@@ -515,6 +509,52 @@ fn quaternion_to_dcm(q: [f64; 4]) -> [[f64; 3]; 3] {
     ]
 }
 
+/// Classical coning at `t` with `(sin b, cos b)` of the half-angle precomputed.
+#[inline]
+fn coning_motion(rate: f64, (sb, cb): (f64, f64), gravity: f64, t: f64) -> Motion {
+    let (s, c) = sin_cos(rate * t);
+    Motion {
+        omega: [-rate * sb * s, rate * sb * c, -rate * (1.0 - cb)],
+        omega_dot: [-rate * rate * sb * c, -rate * rate * sb * s, 0.0],
+        f: [gravity * sb * s, -gravity * sb * c, -gravity * cb],
+    }
+}
+
+/// Evaluates a trajectory at increasing times with its constants computed once.
+pub(crate) struct Evaluator<'a> {
+    traj: &'a Trajectory,
+    half_angle: (f64, f64),
+    hint: usize,
+}
+
+impl<'a> Evaluator<'a> {
+    pub(crate) fn new(traj: &'a Trajectory) -> Self {
+        let half_angle = match traj {
+            Trajectory::Coning { half_angle, .. } => sin_cos(*half_angle),
+            _ => (0.0, 1.0),
+        };
+        Evaluator {
+            traj,
+            half_angle,
+            hint: 0,
+        }
+    }
+
+    #[inline]
+    pub(crate) fn motion(&mut self, t: f64) -> Motion {
+        match self.traj {
+            Trajectory::Coning { rate, gravity, .. } => {
+                coning_motion(*rate, self.half_angle, *gravity, t)
+            }
+            other => {
+                let (m, hint) = other.motion_from(t, self.hint);
+                self.hint = hint;
+                m
+            }
+        }
+    }
+}
+
 /// Body rate and its derivative from z-y-x Euler angles, and the specific force.
 #[inline]
 fn euler_motion(
@@ -528,7 +568,7 @@ fn euler_motion(
     let [p, pd, pdd] = roll.eval(t);
     let [th, thd, thdd] = pitch.eval(t);
     let [_, psd, psdd] = yaw.eval(t);
-    let (sp, cp, st, ct) = (sin(p), cos(p), sin(th), cos(th));
+    let ((sp, cp), (st, ct)) = (sin_cos(p), sin_cos(th));
     // w = [phi' - psi' s_th, th' c_phi + psi' c_th s_phi, psi' c_th c_phi - th' s_phi]
     let omega = [
         pd - psd * st,

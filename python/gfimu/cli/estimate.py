@@ -1,0 +1,188 @@
+"""``gfimu estimate``: run an estimator on recorded or simulated outputs; write ``.npz`` or CSV."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from gfimu._core import GfimuError
+from gfimu.cli._common import fmt, load_layout, table
+from gfimu.estimators import estimate_ls, integrate_differential, ls_error_std, recover_omega_algebraic
+from gfimu.layout import Layout
+from gfimu.model import VARIABLES
+from gfimu.sim import Simulation
+
+METHODS = ("ls", "algebraic", "differential")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "estimate",
+        help="estimate the 12 variables (ls) or the rate (algebraic, differential) from outputs",
+        description=(
+            "Read accelerometer outputs - a file from `gfimu simulate`, or a plain .csv/.npz of y with "
+            "--layout - and run an estimator. With the truth in the file it also prints the error "
+            "statistics beside the index prediction."
+        ),
+    )
+    p.add_argument(
+        "data", metavar="DATA", help="a gfimu simulation (.npz/.csv) or plain y (.csv: n x N; .npz: array y)"
+    )
+    p.add_argument(
+        "--layout", metavar="PRESET_OR_FILE", help="the layout (default: the one in a simulation file)"
+    )
+    p.add_argument("--l", type=float, default=None, metavar="M", help="lever arm of a preset --layout, m")
+    p.add_argument("--gyro", default=None, metavar="AXES", help="gyro axes (default: the simulation's)")
+    p.add_argument("--method", choices=METHODS, default="ls", help="estimator (default ls)")
+    p.add_argument(
+        "--fs", type=float, default=None, metavar="HZ", help="sampling rate for plain data (differential)"
+    )
+    p.add_argument(
+        "--prior",
+        default="1,0,0",
+        metavar="WX,WY,WZ",
+        help="algebraic: initial rate prior, rad/s (default 1,0,0)",
+    )
+    p.add_argument(
+        "--omega0", default=None, metavar="WX,WY,WZ", help="differential: initial rate (default: truth or 0)"
+    )
+    p.add_argument("-o", "--output", metavar="FILE", help="write the estimates to .npz or .csv")
+    p.set_defaults(func=run)
+
+
+def _vector(text: str, name: str) -> np.ndarray:
+    try:
+        v = np.array([float(x) for x in text.split(",")])
+    except ValueError:
+        raise GfimuError(f"{name} must be three comma-separated numbers, got {text!r}") from None
+    if v.shape != (3,):
+        raise GfimuError(f"{name} must be three comma-separated numbers, got {text!r}")
+    return v
+
+
+def _read(args: argparse.Namespace) -> tuple[Layout, np.ndarray, Simulation | None, float | None]:
+    path = Path(args.data)
+    sim = None
+    try:
+        sim = Simulation.from_file(path)
+    except GfimuError:
+        if path.suffix.lower() not in (".csv", ".npz"):
+            raise
+    if sim is not None:
+        lay = load_layout(args.layout, args.l) if args.layout else sim.layout
+        return lay, np.asarray(sim.y), sim, sim.fs
+    if not args.layout:
+        raise GfimuError(f"{path.name} is not a gfimu simulation: give --layout for plain outputs")
+    lay = load_layout(args.layout, args.l)
+    try:
+        if path.suffix.lower() == ".npz":
+            with np.load(path, allow_pickle=False) as z:
+                if "y" not in z.files:
+                    raise GfimuError(f"{path.name}: a plain .npz needs an array named y (n, N)")
+                y = z["y"]
+        else:
+            y = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+    except (OSError, ValueError) as exc:
+        raise GfimuError(f"{path.name}: cannot read outputs ({exc})") from None
+    return lay, np.asarray(y, dtype=float), None, args.fs
+
+
+def run(args: argparse.Namespace) -> int:
+    lay, y, sim, fs = _read(args)
+    gyro_axes = args.gyro if args.gyro is not None else (sim.gyro_axes if sim else lay.gyro_axes)
+    gyro = None
+    if gyro_axes:
+        if sim is None or sim.gyro is None:
+            raise GfimuError(f"gyro axes {gyro_axes!r} need gyro data: only gfimu simulation files carry it")
+        gyro = np.where(np.isnan(sim.gyro), 0.0, sim.gyro)
+    needs_dot = False
+    if gyro_axes:
+        from gfimu import _core
+
+        needs_dot = bool(_core.ls_info(lay.positions, lay.directions, gyro_axes)["needs_gyro_dot"])
+    gyro_dot = np.gradient(gyro, 1.0 / fs, axis=0) if needs_dot and gyro is not None and fs else None
+    t = (
+        np.asarray(sim.t)
+        if sim is not None
+        else (np.arange(y.shape[0]) / fs if fs else np.arange(y.shape[0], dtype=float))
+    )
+    if args.method == "ls":
+        est = estimate_ls(lay, y, gyro_axes, gyro, gyro_dot=gyro_dot)
+        cols = list(VARIABLES)
+        truth = np.asarray(sim.truth) if sim is not None else None
+    else:
+        if args.method == "algebraic":
+            est = recover_omega_algebraic(
+                lay, y, _vector(args.prior, "--prior"), gyro_axes, gyro, gyro_dot=gyro_dot
+            )
+        else:
+            if not fs:
+                raise GfimuError("--method differential needs the sampling rate: --fs HZ")
+            if args.omega0 is not None:
+                w0 = _vector(args.omega0, "--omega0")
+            else:
+                w0 = np.asarray(sim.omega[0]) if sim is not None else np.zeros(3)
+            est = integrate_differential(lay, y, fs, w0, gyro_axes, gyro, gyro_dot=gyro_dot)
+        cols = ["omega_x", "omega_y", "omega_z"]
+        truth = np.asarray(sim.omega) if sim is not None else None
+    print(f"{args.data}: {est.shape[0]} samples, {lay.n} accelerometers, method {args.method}")
+    if truth is not None:
+        err = est - truth
+        rows = []
+        pred = None
+        if args.method == "ls" and sim is not None and np.all(np.isfinite(sim.accel_sd)):
+            pred = ls_error_std(lay, sim.accel_sd, gyro_axes=gyro_axes)
+        for j, c in enumerate(cols):
+            e = err[:, j][np.isfinite(err[:, j])]
+            p = None if pred is None or not math.isfinite(pred[j]) else float(pred[j])
+            rows.append(
+                [
+                    c,
+                    fmt(float(e.mean()) if e.size else None, 7),
+                    fmt(float(e.std()) if e.size else None, 7),
+                    fmt(float(np.sqrt(np.mean(e**2))) if e.size else None, 7),
+                    fmt(p, 7),
+                ]
+            )
+        print(table(["variable", "mean error", "std", "rms", "predicted std"], rows))
+    if args.output:
+        _write(Path(args.output), t, est, cols, truth, args)
+        print(f"wrote {args.output}")
+    return 0
+
+
+def _write(
+    path: Path,
+    t: np.ndarray,
+    est: np.ndarray,
+    cols: list[str],
+    truth: np.ndarray | None,
+    args: argparse.Namespace,
+) -> None:
+    meta = {
+        "format": "gfimu-estimate",
+        "version": 1,
+        "method": args.method,
+        "data": str(args.data),
+        "columns": cols,
+    }
+    if path.suffix.lower() == ".npz":
+        arrays = {"t": t, "estimate": est}
+        if truth is not None:
+            arrays["truth"] = truth
+        np.savez(path, meta=np.array(json.dumps(meta)), **arrays)
+    elif path.suffix.lower() == ".csv":
+        np.savetxt(
+            path,
+            np.column_stack([t, est]),
+            delimiter=",",
+            header=f"{json.dumps(meta)}\n{','.join(['t', *cols])}",
+            comments="# ",
+            fmt="%.17g",
+        )
+    else:
+        raise GfimuError(f"--output: estimates are written as .npz or .csv, got {path.name!r}")
