@@ -112,56 +112,25 @@ impl Equations {
         let take = |c: &[usize]| DMatrix::from_fn(n, c.len(), |k, j| rows[k][c[j]] * whitening[k]);
         let (a, c, k) = (take(&lin), take(&quad), take(&kn));
 
-        // SVD of A padded with zero columns to at least N columns, so that U is N x N and its
-        // trailing columns span the left null space.
-        let width = lin.len().max(n);
-        let mut padded = DMatrix::zeros(n, width);
-        padded.view_mut((0, 0), (n, lin.len())).copy_from(&a);
-        let svd = nalgebra::linalg::SVD::try_new(padded, true, true, f64::EPSILON, 10_000)
-            .ok_or(Error::NoConvergence { what: "SVD of A" })?;
-        let (u, v_t) = (
-            svd.u
-                .as_ref()
-                .ok_or(Error::NoConvergence { what: "SVD of A" })?,
-            svd.v_t
-                .as_ref()
-                .ok_or(Error::NoConvergence { what: "SVD of A" })?,
-        );
-        let sv = &svd.singular_values;
-        let s_max = sv.iter().copied().fold(0.0, f64::max);
-        let tol = rank_tol(n, lin.len(), s_max);
-        let in_range: Vec<usize> = (0..sv.len())
-            .filter(|&j| s_max > 0.0 && sv[j] > tol)
-            .collect();
-        let a_rank = in_range.len();
-        let mut a_pinv = DMatrix::zeros(lin.len(), n);
-        for &j in &in_range {
-            for r in 0..lin.len() {
-                for col in 0..n {
-                    a_pinv[(r, col)] += v_t[(j, r)] * u[(col, j)] / sv[j];
-                }
-            }
-        }
+        // Thin SVD of A (see `crate::svd`: nalgebra 0.35's SVD is inaccurate on some of these
+        // matrices, e.g. A of Fig. 11b). The left null space is the complement of its U.
+        let d = crate::svd::svd(&a)?;
+        let a_rank = d.rank();
+        let a_pinv = d.pinv();
         let mut a_identifiable = VariableSet(0);
         for (r, &var) in lin.iter().enumerate() {
-            let w: f64 = in_range.iter().map(|&j| v_t[(j, r)] * v_t[(j, r)]).sum();
-            if w >= 1.0 - crate::indices::IDENTIFIABLE_TOL {
+            if d.row_space_weight(r) >= 1.0 - crate::indices::IDENTIFIABLE_TOL {
                 a_identifiable.0 |= 1 << var;
             }
         }
-        let null: Vec<usize> = (0..n).filter(|j| !in_range.contains(j)).collect();
-        let null_basis = DMatrix::from_fn(n, null.len(), |r, j| u[(r, null[j])]);
+        let null_basis = d.left_null_basis()?;
         let algebraic = null_basis.transpose() * &c;
         let algebraic_rank = if algebraic.nrows() == 0 {
             0
         } else {
-            let s = algebraic.singular_values();
-            let smax = s.max();
-            s.iter()
-                .filter(|&&x| {
-                    smax > 0.0 && x > rank_tol(algebraic.nrows(), 6, smax).max(1e-12 * smax)
-                })
-                .count()
+            let s = crate::svd::svd(&algebraic)?;
+            let tol = rank_tol(algebraic.nrows(), 6, s.s_max).max(1e-12 * s.s_max);
+            s.singular_values.iter().filter(|&&x| x > tol).count()
         };
         Ok(Equations {
             linear,

@@ -22,6 +22,8 @@
 //! - `equations` (with `alloc`): differential and algebraic equations (Section 2).
 //! - [`linalg`]: fixed-size kernels behind the indices (no allocation).
 //! - `sim` (with `alloc`): trajectories, sensor error models and the seeded sample loop (§6).
+//! - `svd` (with `alloc`): a thin SVD of small dense matrices (N x m) that stays accurate where
+//!   nalgebra 0.35's does not.
 //! - `ls` (with `alloc`): snapshot least squares, algebraic recovery of w, differential-only
 //!   integration (§7.1-7.3).
 //!
@@ -66,5 +68,7 @@ mod math;
 pub mod model;
 #[cfg(feature = "alloc")]
 pub mod sim;
+#[cfg(feature = "alloc")]
+pub mod svd;
 
 pub use error::{Error, Result};
