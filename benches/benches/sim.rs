@@ -12,7 +12,10 @@ const N_SAMPLES: usize = 1_000_000;
 
 fn edwan(l: f64) -> Vec<Sensor> {
     let e = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    let mut s: Vec<Sensor> = e.iter().map(|d| Sensor::new([0.0; 3], *d).unwrap()).collect();
+    let mut s: Vec<Sensor> = e
+        .iter()
+        .map(|d| Sensor::new([0.0; 3], *d).unwrap())
+        .collect();
     for p in e {
         for d in e {
             s.push(Sensor::new(p.map(|v| v * l), d).unwrap());
@@ -74,7 +77,10 @@ fn bench_sim(c: &mut Criterion) {
     );
     for (name, traj) in [
         ("projectile_full_errors", projectile()),
-        ("coning_full_errors", Trajectory::coning(6.28, 0.1, 9.80665).unwrap()),
+        (
+            "coning_full_errors",
+            Trajectory::coning(6.28, 0.1, 9.80665).unwrap(),
+        ),
     ] {
         group.bench_function(BenchmarkId::new(name, n_s), |b| {
             let mut seed = 0;
@@ -88,7 +94,13 @@ fn bench_sim(c: &mut Criterion) {
                     gyro_axes: GyroAxes::NONE,
                     gyro: Default::default(),
                 };
-                let out = SimOutput { t: &mut t, y: &mut y, truth: &mut x, omega: &mut w, gyro: None };
+                let out = SimOutput {
+                    t: &mut t,
+                    y: &mut y,
+                    truth: &mut x,
+                    omega: &mut w,
+                    gyro: None,
+                };
                 black_box(simulate(&sensors, &traj, &cfg, out).unwrap())
             })
         });
@@ -100,7 +112,11 @@ fn bench_sim(c: &mut Criterion) {
     group.throughput(Throughput::Elements(N_SAMPLES as u64));
     let mut rng = SplitMix::new(3);
     for n_sensors in [9usize, 12] {
-        let layout = if n_sensors == 12 { sensors.clone() } else { rng.layout(9, 0.05) };
+        let layout = if n_sensors == 12 {
+            sensors.clone()
+        } else {
+            rng.layout(9, 0.05)
+        };
         let ls = SnapshotLs::new(&layout, GyroAxes::NONE, None).unwrap();
         let y: Vec<f64> = (0..N_SAMPLES * n_sensors).map(|_| rng.uniform()).collect();
         let mut out = vec![0.0; N_SAMPLES * 12];

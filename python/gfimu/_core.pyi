@@ -34,3 +34,66 @@ def batch_indices(
     positions: npt.NDArray[np.float64], directions: npt.NDArray[np.float64], gyro_axes: str = ""
 ) -> dict[str, Any]: ...
 def canonical_gyro_axes(gyro_axes: str) -> str: ...
+
+# -- trajectories and simulation (gfimu-py/src/sim.rs) ---------------------------------------
+ACCEL_ERROR_FIELDS: list[str]
+GYRO_ERROR_FIELDS: list[str]
+
+def trajectory_motion(
+    kind: str,
+    params: list[float],
+    t: npt.NDArray[np.float64],
+    samples: tuple[npt.NDArray[np.float64], ...] | None = None,
+) -> dict[str, Any]: ...
+def simulate(
+    positions: npt.NDArray[np.float64],
+    directions: npt.NDArray[np.float64],
+    kind: str,
+    params: list[float],
+    samples: tuple[npt.NDArray[np.float64], ...] | None,
+    fs: float,
+    n_samples: int,
+    seed: int,
+    accel: npt.NDArray[np.float64] | None = None,
+    gyro_axes: str = "",
+    gyro: npt.NDArray[np.float64] | None = None,
+) -> dict[str, Any]: ...
+
+# -- snapshot estimators (gfimu-py/src/ls.rs) ------------------------------------------------
+def estimate_ls(
+    positions: npt.NDArray[np.float64],
+    directions: npt.NDArray[np.float64],
+    y: npt.NDArray[np.float64],
+    gyro_axes: str = "",
+    gyro: npt.NDArray[np.float64] | None = None,
+    gyro_dot: npt.NDArray[np.float64] | None = None,
+    accel_sigma: npt.NDArray[np.float64] | None = None,
+) -> npt.NDArray[np.float64]: ...
+def ls_info(
+    positions: npt.NDArray[np.float64],
+    directions: npt.NDArray[np.float64],
+    gyro_axes: str = "",
+    accel_sigma: npt.NDArray[np.float64] | None = None,
+    noise_sigma: npt.NDArray[np.float64] | None = None,
+) -> dict[str, Any]: ...
+def recover_omega(
+    positions: npt.NDArray[np.float64],
+    directions: npt.NDArray[np.float64],
+    y: npt.NDArray[np.float64],
+    omega_prior: npt.NDArray[np.float64],
+    gyro_axes: str = "",
+    gyro: npt.NDArray[np.float64] | None = None,
+    gyro_dot: npt.NDArray[np.float64] | None = None,
+    accel_sigma: npt.NDArray[np.float64] | None = None,
+) -> npt.NDArray[np.float64]: ...
+def integrate_differential(
+    positions: npt.NDArray[np.float64],
+    directions: npt.NDArray[np.float64],
+    y: npt.NDArray[np.float64],
+    fs: float,
+    omega0: list[float],
+    gyro_axes: str = "",
+    gyro: npt.NDArray[np.float64] | None = None,
+    gyro_dot: npt.NDArray[np.float64] | None = None,
+    accel_sigma: npt.NDArray[np.float64] | None = None,
+) -> npt.NDArray[np.float64]: ...

@@ -142,8 +142,12 @@ class Trajectory:
 
     @property
     def start_time(self) -> float:
-        """First time (s) the trajectory defines: 0, or the first sample of :func:`from_arrays`."""
+        """Time (s) of a simulation's first sample: 0, or the first sample of :func:`from_arrays`."""
         return 0.0
+
+    def _span(self) -> tuple[float, float]:
+        """Times at which the motion is defined (all times for the analytic trajectories)."""
+        return (-math.inf, math.inf)
 
     @property
     def end_time(self) -> float:
@@ -166,8 +170,8 @@ class Trajectory:
         if times.ndim != 1 or not np.all(np.isfinite(times)):
             raise GfimuError("t must be a finite number or a 1-D array of finite times")
         kind, params, samples = self._core_args()
-        lo, hi = self.start_time, self.end_time
-        slack = 1e-9 * max(1.0, abs(lo), abs(hi) if math.isfinite(hi) else 0.0)
+        lo, hi = self._span()
+        slack = 1e-9 * max(1.0, abs(lo) if math.isfinite(lo) else 0.0, abs(hi) if math.isfinite(hi) else 0.0)
         if times.size and (times.min() < lo - slack or times.max() > hi + slack):
             raise GfimuError(
                 f"t must lie in [{lo}, {hi}] s for this trajectory, got [{times.min()}, {times.max()}]"
@@ -316,6 +320,9 @@ class Sampled(Trajectory):
     @property
     def end_time(self) -> float:
         return float(self.t[-1])
+
+    def _span(self) -> tuple[float, float]:
+        return (self.start_time, self.end_time)
 
     @property
     def fs(self) -> float | None:

@@ -181,7 +181,7 @@ impl SnapshotLs {
             if h.iter().any(|row| row[var].abs() > zero_tol) {
                 if known_from(var, gyro) == KnownFrom::Mixed {
                     return Err(Error::Unsupported(detail!(
-                        "column {} of H mixes a gyro rate with an unmeasured one; snapshot LS cannot use it (use the EKF)",
+                        "snapshot LS: column {} of H mixes a gyro rate with an unmeasured one (use the EKF)",
                         crate::model::VARIABLE_NAMES[var]
                     )));
                 }
@@ -407,49 +407,17 @@ impl SnapshotLs {
 /// Moore-Penrose inverse of `a` (rows x m) with the Eq. (81) tolerance; its rank and which
 /// columns are identifiable (their unit vector lies in the row space).
 fn pinv_with_rank(a: &DMatrix<f64>) -> Result<(DMatrix<f64>, usize, Vec<bool>)> {
-    let (rows, m) = a.shape();
-    if m == 0 {
-        return Ok((DMatrix::zeros(0, rows), 0, Vec::new()));
-    }
-    if a.iter().any(|v| !v.is_finite()) {
-        return Err(Error::NotFinite {
+    let d = crate::svd::svd(a).map_err(|e| match e {
+        Error::NotFinite { .. } => Error::NotFinite {
             argument: "H",
             detail: "the layout's coordinates or sigmas overflow; rescale them".into(),
-        });
-    }
-    // Pad to a square so the decomposition is the same for tall and wide matrices.
-    let dim = rows.max(m);
-    let mut padded = DMatrix::zeros(dim, dim);
-    padded.view_mut((0, 0), (rows, m)).copy_from(a);
-    let svd = nalgebra::linalg::SVD::try_new(padded, true, true, f64::EPSILON, 10_000)
-        .ok_or(Error::NoConvergence { what: "SVD of H" })?;
-    let (u, v_t) = match (svd.u.as_ref(), svd.v_t.as_ref()) {
-        (Some(u), Some(v)) => (u, v),
-        _ => return Err(Error::NoConvergence { what: "SVD of H" }),
-    };
-    let sv = &svd.singular_values;
-    let s_max = sv.iter().copied().fold(0.0, f64::max);
-    let tol = rows.max(m) as f64 * f64::EPSILON * s_max;
-    let in_range: Vec<usize> = (0..dim).filter(|&j| s_max > 0.0 && sv[j] > tol).collect();
-    let mut p = DMatrix::zeros(m, rows);
-    for &j in &in_range {
-        for r in 0..m {
-            let vr = v_t[(j, r)] / sv[j];
-            for c in 0..rows {
-                p[(r, c)] += vr * u[(c, j)];
-            }
-        }
-    }
-    let ident = (0..m)
-        .map(|r| {
-            in_range
-                .iter()
-                .map(|&j| v_t[(j, r)] * v_t[(j, r)])
-                .sum::<f64>()
-                >= 1.0 - IDENTIFIABLE_TOL
-        })
+        },
+        other => other,
+    })?;
+    let ident = (0..a.ncols())
+        .map(|j| d.row_space_weight(j) >= 1.0 - IDENTIFIABLE_TOL)
         .collect();
-    Ok((p, in_range.len(), ident))
+    Ok((d.pinv(), d.rank(), ident))
 }
 
 /// The prior that fixes the global sign of the algebraically recovered rate.
