@@ -13,8 +13,9 @@
 //! group has no unknown variable (GR-IMU) is `None`. Hanson's indices are the same computation
 //! on the columns of J (`wdot` and `f`).
 //!
-//! Numerics: a Cholesky fast path on the Gram matrix when `cond(H) <= 1e4` (relative error
-//! below about 1e-8 there), otherwise an exact SVD; see [`crate::linalg`].
+//! Numerics: a Cholesky fast path on the column-equilibrated Gram matrix when that is well
+//! conditioned (relative error below about 2e-8, see [`FAST_PATH_MAX_SCALED_COND`]), otherwise
+//! an SVD of H; see [`crate::linalg`].
 
 // Index loops over small fixed-size buffers read more clearly than iterator chains here.
 #![allow(clippy::needless_range_loop)]
@@ -27,8 +28,14 @@ use crate::linalg::{self, MAX_DIM, Square, ZERO};
 use crate::math::sqrt;
 use crate::model::{Group, N_VARIABLES, VariableSet, h_row};
 
-/// Smallest `lambda_min / lambda_max` of `H^T H` for which the Gram (Cholesky) path is used.
-pub const FAST_PATH_MIN_RATIO: f64 = 1e-8;
+/// Largest bound on the condition number of the column-equilibrated `H^T H` for which the
+/// Gram (Cholesky) path is used: its results then have a relative error below about
+/// `1e8 eps = 2e-8`. Beyond it an SVD of H is used.
+pub const FAST_PATH_MAX_SCALED_COND: f64 = 1e8;
+
+/// Relative accuracy asked of the smallest eigenvalue of `H^T H` when it is taken from the
+/// tridiagonalisation of `H^T H` itself (else it comes from the largest eigenvalue of the inverse).
+const SMALLEST_EIGENVALUE_REL_TOL: f64 = 1e-7;
 
 /// A variable counts as identifiable when at least this fraction of its unit vector lies in the
 /// row space of H (1 minus the tolerance).
@@ -188,16 +195,18 @@ fn column_stats(sensors: &[Sensor], columns: VariableSet) -> Result<ColumnStats>
         return Ok(stats);
     }
 
-    // One pass: the Gram matrix of the selected columns.
+    // One pass: the Gram matrix of the selected columns (upper triangle, then mirrored).
     let mut gram = ZERO;
     for s in sensors {
         let h = h_row(s);
+        let mut hs = [0.0; MAX_DIM];
         for a in 0..m {
-            let ha = h[sel[a]];
-            if ha != 0.0 {
-                for b in a..m {
-                    gram[a][b] += ha * h[sel[b]];
-                }
+            hs[a] = h[sel[a]];
+        }
+        for a in 0..m {
+            let ha = hs[a];
+            for (g, hb) in gram[a][a..m].iter_mut().zip(&hs[a..m]) {
+                *g += ha * hb;
             }
         }
     }
@@ -247,7 +256,14 @@ fn column_stats(sensors: &[Sensor], columns: VariableSet) -> Result<ColumnStats>
     Ok(stats)
 }
 
-/// Cholesky of the Gram matrix; succeeds (returns true) only if it is well conditioned.
+/// Cholesky of the column-equilibrated Gram matrix; succeeds (returns true) only when that is
+/// well conditioned enough for the result to be accurate.
+///
+/// With `D` the column norms rounded to powers of two (so scaling is exact), `Gs = D^-1 G D^-1`
+/// has unit diagonal; `P = D^-1 Gs^-1 D^-1` then carries a relative error of about
+/// `eps cond(Gs)`, and `cond(Gs) <= lambda_max(Gs) lambda_max(Gs^-1) <= m trace(Gs^-1)`, which is
+/// required to stay below [`FAST_PATH_MAX_SCALED_COND`]. The condition number of H is
+/// `sqrt(lambda_max(G) lambda_max(P))`: both largest eigenvalues are computed to a few ulps.
 fn fast_path(
     g: &Square,
     m: usize,
@@ -256,32 +272,76 @@ fn fast_path(
     nz: &[usize; MAX_DIM],
     out: &mut ColumnStats,
 ) -> bool {
-    let mut l = *g;
+    let mut inv_d = [0.0f64; MAX_DIM];
+    for i in 0..m {
+        // 2^-round(log2(sqrt(G_ii))): exact scaling, within a factor sqrt(2) of unit diagonal.
+        let (_, exp) = frexp(sqrt(g[i][i]));
+        inv_d[i] = pow2(-exp);
+    }
+    let mut l = ZERO;
+    for i in 0..m {
+        for j in 0..m {
+            l[i][j] = g[i][j] * inv_d[i] * inv_d[j];
+        }
+    }
     if !linalg::cholesky_in_place(&mut l, m) {
         return false;
     }
-    let mut scratch = *g;
-    let Some((lmin, lmax)) = linalg::extreme_eigenvalues(&mut scratch, m) else {
-        return false;
-    };
-    if lmin < FAST_PATH_MIN_RATIO * lmax {
+    let mut p = ZERO;
+    linalg::cholesky_inverse(&l, m, &mut p);
+    let trace: f64 = (0..m).map(|i| p[i][i]).sum();
+    if !(trace.is_finite() && m as f64 * trace <= FAST_PATH_MAX_SCALED_COND) {
         return false;
     }
-    let mut inv = ZERO;
-    linalg::cholesky_inverse(&l, m, &mut inv);
     for i in 0..m {
         for j in 0..m {
-            out.cov[sel[nz[i]]][sel[nz[j]]] = inv[i][j];
+            p[i][j] *= inv_d[i] * inv_d[j];
+        }
+    }
+    out.cond = if surplus_zero {
+        f64::INFINITY
+    } else {
+        // Both extreme eigenvalues of G from one tridiagonalisation when the smallest is
+        // accurate to 1e-7 (m eps lambda_max / lambda_min small enough); otherwise the
+        // smallest as 1 / lambda_max(P), P computed accurately above.
+        let Some((lmin, lmax)) = linalg::extreme_eigenvalues(&mut g.clone(), m) else {
+            return false;
+        };
+        if m as f64 * f64::EPSILON * lmax <= SMALLEST_EIGENVALUE_REL_TOL * lmin {
+            sqrt(lmax / lmin)
+        } else {
+            let Some(lp) = linalg::largest_eigenvalue(&mut p.clone(), m) else {
+                return false;
+            };
+            sqrt(lmax * lp)
+        }
+    };
+    for i in 0..m {
+        for j in 0..m {
+            out.cov[sel[nz[i]]][sel[nz[j]]] = p[i][j];
         }
         out.identifiable.0 |= 1 << sel[nz[i]];
     }
     out.rank = m;
-    out.cond = if surplus_zero {
-        f64::INFINITY
-    } else {
-        sqrt(lmax / lmin)
-    };
     true
+}
+
+/// `(mantissa, exponent)` with `x = mantissa * 2^exponent`, mantissa in [0.5, 1) (x > 0 finite).
+fn frexp(x: f64) -> (f64, i32) {
+    let bits = x.to_bits();
+    let exp = ((bits >> 52) & 0x7ff) as i32;
+    if exp == 0 || exp == 0x7ff {
+        return (x, 0); // zero, subnormal or non-finite: no scaling
+    }
+    (
+        f64::from_bits((bits & !(0x7ff << 52)) | (1022 << 52)),
+        exp - 1022,
+    )
+}
+
+/// `2^k` for |k| < 1023.
+fn pow2(k: i32) -> f64 {
+    f64::from_bits(((k + 1023).clamp(1, 2046) as u64) << 52)
 }
 
 /// Singular value decomposition of the non-zero columns (Givens QR of the rows, then SVD of R).
@@ -610,7 +670,9 @@ mod tests {
 
     proptest! {
         #[test]
-        fn matches_an_independent_svd(layout in prop::collection::vec(sensor_strategy(), 1..24), g in 0u8..8) {
+        fn matches_an_independent_svd(layout in prop::collection::vec(sensor_strategy(), 1..24), g in 0u8..8, l in 1e-3..1.0f64) {
+            // Lever arms from 1 mm to 1 m grade the columns of H over several decades.
+            let layout: Vec<Sensor> = layout.iter().map(|s| s.scaled(l)).collect();
             let gyro = GyroAxes::from_bits(g);
             let unknowns = VariableSet::unknown_for(gyro);
             let cols: Vec<usize> = unknowns.iter().collect();

@@ -3,9 +3,9 @@
 //! The placement indices need, for every candidate layout, `pinv(H^T H)` and the extreme singular
 //! values of an N x m matrix (m <= 12). nalgebra's general SVD takes about 8 us for 12 x 12, more
 //! than the 3 us budget for a whole layout, so the fast path here works on the m x m Gram matrix
-//! (Cholesky inverse; extreme eigenvalues by Householder tridiagonalisation and Laguerre's
-//! iteration, about 1.5 us together for m = 12; the loops keep several independent
-//! accumulators because their speed is bound by floating-point latency, not throughput),
+//! (Cholesky inverse, largest eigenvalues by Householder tridiagonalisation and Laguerre's
+//! iteration; the loops keep several independent accumulators because their speed is bound
+//! by floating-point latency, not throughput),
 //! and [`crate::indices`] falls back to an exact SVD (Givens QR of the rows, then nalgebra's SVD
 //! of the triangular factor) whenever the Gram matrix is too ill-conditioned to be accurate.
 //! Everything here lives on the stack: no allocation, `no_std`.
@@ -43,14 +43,6 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
 
-/// `y[..] += alpha * x[..]` over the common length.
-#[inline]
-fn axpy(y: &mut [f64], alpha: f64, x: &[f64]) {
-    for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += alpha * xi;
-    }
-}
-
 /// In-place Cholesky factorisation `A = L L^T` of the leading m x m block (lower triangle read
 /// and overwritten with L; the strict upper triangle is left as it was). Returns `false` if a
 /// pivot is not positive and finite.
@@ -75,93 +67,133 @@ pub fn cholesky_in_place(a: &mut Square, m: usize) -> bool {
 }
 
 /// `(L L^T)^{-1}` from a Cholesky factor L (leading m x m lower triangle of `l`), written in full
-/// (both triangles) into `out`.
+/// (both triangles) into `out`; the rest of `out` is zeroed.
 pub fn cholesky_inverse(l: &Square, m: usize, out: &mut Square) {
     let m = m.min(MAX_DIM);
     // W = L^{-1}, lower triangular, row by row: W_i = (e_i - sum_{k<i} L_ik W_k) / L_ii.
+    // Rows are handled 12 wide (W_k vanishes beyond k), which the compiler vectorises.
     let mut w = ZERO;
     for i in 0..m {
-        let (prev, rest) = w.split_at_mut(i);
-        let row = &mut rest[0];
-        for (k, wk) in prev.iter().enumerate() {
-            axpy(&mut row[..=k], -l[i][k], &wk[..=k]);
-        }
+        let mut row = [0.0f64; MAX_DIM];
         row[i] = 1.0;
+        for k in 0..i {
+            let c = l[i][k];
+            let wk = &w[k];
+            for j in 0..MAX_DIM {
+                row[j] -= c * wk[j];
+            }
+        }
         let inv = 1.0 / l[i][i];
-        for v in row[..=i].iter_mut() {
+        for v in row.iter_mut() {
             *v *= inv;
         }
+        w[i] = row;
     }
-    // (L L^T)^{-1} = W^T W = sum_k W_k^T W_k (rank-one updates of the leading blocks).
-    for o in out[..m].iter_mut() {
-        o[..m].fill(0.0);
-    }
+    // (L L^T)^{-1} = W^T W: row i is sum over k >= i of W_ki W_k.
+    *out = ZERO;
     for (k, wk) in w[..m].iter().enumerate() {
         for i in 0..=k {
-            axpy(&mut out[i][..=k], wk[i], &wk[..=k]);
-        }
-    }
-    for i in 0..m {
-        for j in 0..i {
-            out[i][j] = out[j][i];
+            let c = wk[i];
+            let row = &mut out[i];
+            for j in 0..MAX_DIM {
+                row[j] += c * wk[j];
+            }
         }
     }
 }
 
-/// The smallest and largest eigenvalue of the symmetric positive-definite leading m x m block
-/// of `a` (both triangles must hold the matrix; `a` is destroyed).
+/// The largest eigenvalue of the symmetric positive-semidefinite leading m x m block of `a`
+/// (both triangles must hold the matrix; `a` is destroyed).
 ///
 /// Householder tridiagonalisation, then Laguerre's iteration on the characteristic polynomial
-/// from below the spectrum (for the smallest) and from above (for the largest): for a real-rooted
-/// polynomial it converges monotonically and cubically to the nearest root, and the pivots of
-/// `T - x I = L D L^T` give `p'/p` and `p''/p` in O(m). The two iterations run interleaved.
-/// Returns `None` if the matrix is not numerically positive definite or an iteration fails,
-/// which happens only for near-singular or non-finite input.
-pub fn extreme_eigenvalues(a: &mut Square, m: usize) -> Option<(f64, f64)> {
-    let m = m.min(MAX_DIM);
-    if m == 0 {
-        return None;
+/// from above the spectrum (a Gershgorin bound): for a real-rooted polynomial it converges
+/// monotonically and cubically to the largest root, and the pivots of `x I - T = L D L^T` give
+/// `p'/p` and `p''/p` in O(m). Both steps are normwise backward stable, so the result has a
+/// relative error of a few ulps. Returns `None` for non-finite input or if the iteration fails.
+pub fn largest_eigenvalue(a: &mut Square, m: usize) -> Option<f64> {
+    let t = Tridiagonal::new(a, m)?;
+    if t.upper <= 0.0 {
+        return (t.upper == 0.0).then_some(0.0);
     }
-    let mut d = [0.0f64; MAX_DIM];
-    let mut e = [0.0f64; MAX_DIM];
-    tridiagonalize(a, m, &mut d, &mut e);
-    if m == 1 {
-        return (d[0] > 0.0 && d[0].is_finite()).then_some((d[0], d[0]));
-    }
-    let mut b = [0.0f64; MAX_DIM]; // b[i] = e[i-1]^2, coupling of rows i-1 and i
-    let mut upper = f64::NEG_INFINITY; // Gershgorin bound on the largest eigenvalue
-    for i in 0..m {
-        if i > 0 {
-            b[i] = e[i - 1] * e[i - 1];
+    let mut hi = LaguerreState::new(-t.upper * (1.0 + 4.0 * f64::EPSILON) - f64::MIN_POSITIVE);
+    for _ in 0..60 {
+        if hi.done {
+            break;
         }
-        let radius =
-            if i > 0 { e[i - 1].abs() } else { 0.0 } + if i + 1 < m { e[i].abs() } else { 0.0 };
-        upper = upper.max(d[i] + radius);
+        hi.step(&t.neg[..t.m], &t.b[..t.m])?;
     }
-    if !(upper > 0.0 && upper.is_finite()) {
+    hi.done.then_some(-hi.x)
+}
+
+/// The smallest and the largest eigenvalue of the symmetric positive-definite leading m x m
+/// block of `a` (both triangles; destroyed), as [`largest_eigenvalue`] with a second Laguerre
+/// iteration from 0 for the smallest, the two interleaved.
+///
+/// The smallest carries an absolute error of order `m eps lambda_max` (the tridiagonal
+/// reduction is normwise stable), i.e. a relative error of order `m eps cond`. Returns `None`
+/// if the matrix is not numerically positive definite or an iteration fails.
+pub fn extreme_eigenvalues(a: &mut Square, m: usize) -> Option<(f64, f64)> {
+    let t = Tridiagonal::new(a, m)?;
+    if t.upper <= 0.0 {
         return None;
     }
-    let mut neg = [0.0f64; MAX_DIM];
-    for i in 0..m {
-        neg[i] = -d[i];
-    }
-    // Smallest of T from x = 0 (T is positive definite); largest as minus the smallest of -T,
-    // from just below -upper.
     let mut lo = LaguerreState::new(0.0);
-    let mut hi = LaguerreState::new(-upper * (1.0 + 1e-12) - f64::MIN_POSITIVE);
+    let mut hi = LaguerreState::new(-t.upper * (1.0 + 4.0 * f64::EPSILON) - f64::MIN_POSITIVE);
     for _ in 0..60 {
         if lo.done && hi.done {
             break;
         }
         if !lo.done {
-            lo.step(&d[..m], &b[..m])?;
+            lo.step(&t.d[..t.m], &t.b[..t.m])?;
         }
         if !hi.done {
-            hi.step(&neg[..m], &b[..m])?;
+            hi.step(&t.neg[..t.m], &t.b[..t.m])?;
         }
     }
-    let (lmin, lmax) = (lo.x, -hi.x);
-    (lo.done && hi.done && lmin > 0.0 && lmax >= lmin).then_some((lmin, lmax))
+    // Equal eigenvalues may come out in the wrong order by an ulp.
+    let (lmin, lmax) = (lo.x.min(-hi.x), lo.x.max(-hi.x));
+    (lo.done && hi.done && lmin > 0.0).then_some((lmin, lmax))
+}
+
+/// A symmetric tridiagonal matrix prepared for Laguerre's iteration.
+struct Tridiagonal {
+    m: usize,
+    /// Diagonal, and its negation.
+    d: [f64; MAX_DIM],
+    neg: [f64; MAX_DIM],
+    /// `b[i]` = square of the coupling of rows `i-1` and `i`.
+    b: [f64; MAX_DIM],
+    /// Gershgorin bound on the largest eigenvalue.
+    upper: f64,
+}
+
+impl Tridiagonal {
+    fn new(a: &mut Square, m: usize) -> Option<Self> {
+        let m = m.min(MAX_DIM);
+        if m == 0 {
+            return None;
+        }
+        let mut t = Tridiagonal {
+            m,
+            d: [0.0; MAX_DIM],
+            neg: [0.0; MAX_DIM],
+            b: [0.0; MAX_DIM],
+            upper: f64::NEG_INFINITY,
+        };
+        let mut e = [0.0f64; MAX_DIM];
+        tridiagonalize(a, m, &mut t.d, &mut e);
+        for i in 0..m {
+            t.neg[i] = -t.d[i];
+            let left = if i > 0 { e[i - 1].abs() } else { 0.0 };
+            if i > 0 {
+                t.b[i] = e[i - 1] * e[i - 1];
+            }
+            t.upper = t
+                .upper
+                .max(t.d[i] + left + if i + 1 < m { e[i].abs() } else { 0.0 });
+        }
+        t.upper.is_finite().then_some(t)
+    }
 }
 
 /// Laguerre's iteration towards the smallest eigenvalue of a tridiagonal matrix (diagonal `a`,
@@ -231,44 +263,44 @@ impl LaguerreState {
 
 /// Householder reduction of the symmetric leading m x m block of `a` (both triangles) to
 /// tridiagonal form: diagonal `d[..m]`, sub-diagonal `e[..m-1]` (`e[i]` couples `i` and `i+1`).
-/// `a` is destroyed.
+/// `a` is destroyed; entries outside the leading block must be zero.
+///
+/// Every step works on whole 12-wide rows (the reflector is zero outside the active block, so
+/// the extra products vanish): more arithmetic than the triangular loops of `tred2`, but
+/// fixed-length loops that the compiler unrolls and vectorises, which is faster at this size.
 pub fn tridiagonalize(a: &mut Square, m: usize, d: &mut [f64; MAX_DIM], e: &mut [f64; MAX_DIM]) {
     let m = m.min(MAX_DIM);
-    // Reduce rows m-1, m-2, ..., 2: row i's leading part u = a[i][..i] is turned into a
-    // multiple of e_{i-1} by the reflector P = I - u u^T / h, applied to the leading i x i block.
     for i in (2..m).rev() {
-        let (head, tail) = a.split_at_mut(i);
-        let row_i = &mut tail[0];
-        let scale: f64 = row_i[..i].iter().map(|v| v.abs()).sum();
-        if scale == 0.0 {
+        // Reflector P = I - u u^T / h turning row i's leading part into a multiple of e_{i-1}.
+        let mut u = [0.0f64; MAX_DIM];
+        u[..i].copy_from_slice(&a[i][..i]);
+        let h0 = dot12(&u, &u);
+        if h0 == 0.0 {
             e[i - 1] = 0.0;
             continue;
         }
-        let mut u = [0.0f64; MAX_DIM];
-        let inv_scale = 1.0 / scale;
-        for (uk, v) in u[..i].iter_mut().zip(&row_i[..i]) {
-            *uk = v * inv_scale;
-        }
-        let h0 = dot(&u[..i], &u[..i]);
         let f = u[i - 1];
         let g = if f >= 0.0 { -sqrt(h0) } else { sqrt(h0) };
-        e[i - 1] = scale * g;
+        e[i - 1] = g;
         let h = h0 - f * g;
         u[i - 1] = f - g;
-        // p = A u / h, K = u.p / 2h, q = p - K u;  A <- A - u q^T - q u^T.
         let inv_h = 1.0 / h;
+        // p = A u / h over the active rows, K = u.p / 2h, q = p - K u.
         let mut p = [0.0f64; MAX_DIM];
-        for (pj, row) in p[..i].iter_mut().zip(head.iter()) {
-            *pj = dot(&row[..i], &u[..i]) * inv_h;
-        }
-        let kk = dot(&u[..i], &p[..i]) * 0.5 * inv_h;
         for j in 0..i {
-            p[j] -= kk * u[j];
+            p[j] = dot12(&a[j], &u) * inv_h;
         }
-        for (j, row) in head.iter_mut().enumerate() {
-            let (uj, qj) = (u[j], p[j]);
-            for k in 0..i {
-                row[k] -= uj * p[k] + qj * u[k];
+        let kk = dot12(&u, &p) * 0.5 * inv_h;
+        let mut q = [0.0f64; MAX_DIM];
+        for k in 0..MAX_DIM {
+            q[k] = p[k] - kk * u[k];
+        }
+        // A <- A - u q^T - q u^T (only the active block changes: u and q vanish outside it).
+        for j in 0..i {
+            let (uj, qj) = (u[j], q[j]);
+            let row = &mut a[j];
+            for k in 0..MAX_DIM {
+                row[k] -= uj * q[k] + qj * u[k];
             }
         }
     }
@@ -279,6 +311,16 @@ pub fn tridiagonalize(a: &mut Square, m: usize, d: &mut [f64; MAX_DIM], e: &mut 
     if m >= 2 {
         e[0] = a[1][0];
     }
+}
+
+/// Dot product of two 12-vectors with independent partial sums.
+#[inline]
+fn dot12(a: &[f64; MAX_DIM], b: &[f64; MAX_DIM]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    for k in 0..MAX_DIM {
+        acc[k % 4] += a[k] * b[k];
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
 
 #[inline]
@@ -343,7 +385,7 @@ mod tests {
 
     proptest! {
         #[test]
-        fn extreme_eigenvalues_match_nalgebra_svd(m in 1usize..=12, extra in 0usize..6, seed in any::<u64>(), grade in 0.0..4.0f64) {
+        fn largest_eigenvalue_matches_nalgebra_svd(m in 1usize..=12, extra in 0usize..6, seed in any::<u64>(), grade in 0.0..8.0f64) {
             // Columns graded over `grade` decades, like H's lever-arm and specific-force columns.
             let mut a = random_matrix(m + extra, m, seed);
             for j in 0..m {
@@ -351,16 +393,17 @@ mod tests {
                 a.column_mut(j).scale_mut(f);
             }
             let gram = a.transpose() * &a;
-            let mut buf = to_square(&gram);
-            let sv = a.singular_values();
-            let (smin, smax) = (sv.min(), sv.max());
-            match extreme_eigenvalues(&mut buf, m) {
-                Some((lmin, lmax)) => {
-                    // Eigenvalues of the Gram matrix carry an absolute error of order eps lmax.
-                    prop_assert!((lmax - smax * smax).abs() <= 1e-13 * smax * smax, "{lmax} vs {}", smax * smax);
-                    prop_assert!((lmin - smin * smin).abs() <= 1e-13 * smax * smax, "{lmin} vs {}", smin * smin);
+            let smax = a.singular_values().max();
+            let got = largest_eigenvalue(&mut to_square(&gram), m).unwrap();
+            prop_assert!((got - smax * smax).abs() <= 1e-13 * smax * smax, "{got} vs {}", smax * smax);
+            // The smallest: absolute error of order m eps lambda_max.
+            let smin = a.singular_values().min();
+            match extreme_eigenvalues(&mut to_square(&gram), m) {
+                Some((lo, hi)) => {
+                    prop_assert!((hi - smax * smax).abs() <= 1e-13 * smax * smax);
+                    prop_assert!((lo - smin * smin).abs() <= 1e-13 * smax * smax, "{lo} vs {}", smin * smin);
                 }
-                None => prop_assert!(smin * smin <= 1e-12 * smax * smax, "refused a well-conditioned matrix"),
+                None => prop_assert!(smin * smin <= 1e-13 * smax * smax, "refused a well-conditioned matrix"),
             }
         }
 
@@ -395,19 +438,18 @@ mod tests {
     }
 
     #[test]
-    fn eigenvalues_of_known_matrices() {
+    fn largest_eigenvalue_of_known_matrices() {
         // diag(3, 1, 2); [[2, 1], [1, 2]] (1 and 3); the 12 x 12 second difference matrix
-        // tridiag(-1, 2, -1), eigenvalues 2 - 2 cos(k pi / 13).
+        // tridiag(-1, 2, -1), eigenvalues 2 - 2 cos(k pi / 13); a rank-one matrix; zero.
         let mut a = ZERO;
         a[0][0] = 3.0;
         a[1][1] = 1.0;
         a[2][2] = 2.0;
-        assert_eq!(extreme_eigenvalues(&mut a, 3), Some((1.0, 3.0)));
+        assert_eq!(largest_eigenvalue(&mut a, 3), Some(3.0));
         let mut b = ZERO;
         b[0][..2].copy_from_slice(&[2.0, 1.0]);
         b[1][..2].copy_from_slice(&[1.0, 2.0]);
-        let (lo, hi) = extreme_eigenvalues(&mut b, 2).unwrap();
-        assert!((lo - 1.0).abs() < 1e-15 && (hi - 3.0).abs() < 1e-15);
+        assert!((largest_eigenvalue(&mut b, 2).unwrap() - 3.0).abs() < 1e-15);
         let mut t = ZERO;
         for i in 0..12 {
             t[i][i] = 2.0;
@@ -416,17 +458,23 @@ mod tests {
                 t[i - 1][i] = -1.0;
             }
         }
-        let (lo, hi) = extreme_eigenvalues(&mut t, 12).unwrap();
+        let (lo, hi2) = extreme_eigenvalues(&mut t.clone(), 12).unwrap();
+        let hi = largest_eigenvalue(&mut t, 12).unwrap();
         let pi13 = core::f64::consts::PI / 13.0;
-        assert!((lo - (2.0 - 2.0 * pi13.cos())).abs() < 1e-14, "{lo}");
+        let want = 2.0 - 2.0 * (12.0 * pi13).cos();
         assert!(
-            (hi - (2.0 - 2.0 * (12.0 * pi13).cos())).abs() < 1e-14,
-            "{hi}"
+            (hi - want).abs() < 1e-14 && (hi2 - want).abs() < 1e-14,
+            "{hi} vs {want}"
         );
-        // Singular: refused.
-        let mut z = ZERO;
-        z[0][0] = 1.0;
-        assert_eq!(extreme_eigenvalues(&mut z, 2), None);
+        assert!((lo - (2.0 - 2.0 * pi13.cos())).abs() < 1e-14, "{lo}");
+        let mut r1 = ZERO;
+        for i in 0..4 {
+            for j in 0..4 {
+                r1[i][j] = (i + 1) as f64 * (j + 1) as f64;
+            }
+        }
+        assert!((largest_eigenvalue(&mut r1, 4).unwrap() - 30.0).abs() < 1e-13);
+        assert_eq!(largest_eigenvalue(&mut ZERO, 3), Some(0.0));
     }
 
     #[test]
@@ -436,7 +484,7 @@ mod tests {
         a[1][1] = 1.0;
         a[0][1] = 1.0;
         a[1][0] = 1.0;
-        assert_eq!(extreme_eigenvalues(&mut a, 2), None);
+        assert_eq!(largest_eigenvalue(&mut a, 2), None);
         let mut c = ZERO;
         c[0][0] = f64::NAN;
         assert!(!cholesky_in_place(&mut c, 1));
