@@ -474,7 +474,8 @@ mod tests {
             }
         }
         assert!((largest_eigenvalue(&mut r1, 4).unwrap() - 30.0).abs() < 1e-13);
-        assert_eq!(largest_eigenvalue(&mut ZERO, 3), Some(0.0));
+        let mut zero = ZERO;
+        assert_eq!(largest_eigenvalue(&mut zero, 3), Some(0.0));
     }
 
     #[test]
