@@ -38,6 +38,30 @@ fn main() {
                 cholesky_inverse(&b, 12, &mut o);
                 acc += o[0][0];
             }
+            "batch" => {
+                if k == 0 {
+                    let pos: Vec<[f64; 3]> = layouts
+                        .iter()
+                        .flatten()
+                        .map(|s| (*s.position()).into())
+                        .collect();
+                    let dir: Vec<[f64; 3]> = layouts
+                        .iter()
+                        .flatten()
+                        .map(|s| (*s.direction()).into())
+                        .collect();
+                    for _ in 0..(n / 64) {
+                        gfimu_core::indices::indices_batch(
+                            &pos,
+                            &dir,
+                            12,
+                            gfimu_core::layout::GyroAxes::NONE,
+                            &mut |_: usize, ix: &gfimu_core::indices::Indices| acc += ix.cond,
+                        )
+                        .unwrap();
+                    }
+                }
+            }
             "ix" => {
                 acc += gfimu_core::indices::indices(
                     &layouts[k % 64],

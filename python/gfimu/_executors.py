@@ -103,14 +103,18 @@ def _process_map(fn: Callable[[T], R], jobs: Sequence[T], workers: int | None, b
     return results
 
 
-def _dask_map(fn: Callable[[T], R], jobs: Sequence[T], workers: int | None, address: str | None, bar: Any) -> list[R]:
+def _dask_map(
+    fn: Callable[[T], R], jobs: Sequence[T], workers: int | None, address: str | None, bar: Any
+) -> list[R]:
     try:
         from dask.distributed import Client, LocalCluster, as_completed as dask_completed
     except ImportError:
         raise GfimuError("executor='dask' needs dask[distributed]: pip install 'gfimu[dask]'") from None
     cluster = None
     if address is None:
-        cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1, processes=True, dashboard_address=None)
+        cluster = LocalCluster(
+            n_workers=workers or 2, threads_per_worker=1, processes=True, dashboard_address=None
+        )
         client = Client(cluster)
     else:
         client = Client(address)

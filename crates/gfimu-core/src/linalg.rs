@@ -296,11 +296,9 @@ pub fn tridiagonalize(a: &mut Square, m: usize, d: &mut [f64; MAX_DIM], e: &mut 
             q[k] = p[k] - kk * u[k];
         }
         // A <- A - u q^T - q u^T (only the active block changes: u and q vanish outside it).
-        for j in 0..i {
-            let (uj, qj) = (u[j], q[j]);
-            let row = &mut a[j];
-            for k in 0..MAX_DIM {
-                row[k] -= uj * q[k] + qj * u[k];
+        for (row, (&uj, &qj)) in a[..i].iter_mut().zip(u.iter().zip(&q)) {
+            for (r, (&qk, &uk)) in row.iter_mut().zip(q.iter().zip(&u)) {
+                *r -= uj * qk + qj * uk;
             }
         }
     }
