@@ -80,7 +80,7 @@ def main() -> None:
 
     t_gf, res = timed(lambda: gfimu.indices_batch(pos, dirs))
     n_loop = min(b, 2000)  # the loop is slow: time a slice and scale
-    t_loop, (loop_dops, loop_cond) = timed(numpy_loop, pos[:n_loop], dirs[:n_loop], repeat=1)
+    t_loop, (loop_dops, _) = timed(numpy_loop, pos[:n_loop], dirs[:n_loop], repeat=1)
     t_bat, (bat_dops, bat_cond) = timed(numpy_batched, pos, dirs)
 
     ours = np.stack([res.wdot_dop, res.sq1_dop, res.sq2_dop, res.f_dop], axis=1)

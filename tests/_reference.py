@@ -51,7 +51,7 @@ def unknown_columns(gyro_axes: str) -> list[int]:
     g = {"xyz".index(c) for c in gyro_axes}
     keep = [i for i in range(3) if i not in g]
     keep += [j for j in range(3, 9) if not set(QUAD_PAIRS[j]) & g]
-    return keep + [9, 10, 11]
+    return [*keep, 9, 10, 11]
 
 
 def random_rotation(rng: np.random.Generator) -> np.ndarray:

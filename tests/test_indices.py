@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-from _reference import h_by_probing, pinv_indices, random_rotation, unknown_columns
 from hypothesis import given
 from hypothesis import strategies as st
 
 import gfimu
+from _reference import h_by_probing, pinv_indices, random_rotation, unknown_columns
 from gfimu import presets
 
 GYRO_SETS = ["", "x", "y", "z", "xy", "xz", "yz", "xyz"]
@@ -154,7 +154,7 @@ def test_batch_bad_input_names_layout_and_sensor() -> None:
 
 
 def test_indices_refuse_non_layouts_and_bad_gyro() -> None:
-    with pytest.raises(gfimu.GfimuError, match="gfimu.Layout"):
+    with pytest.raises(gfimu.GfimuError, match=r"gfimu\.Layout"):
         gfimu.indices(np.zeros((3, 3)))  # type: ignore[arg-type]
     with pytest.raises(gfimu.GfimuError, match="repeated"):
         gfimu.indices(presets.get("tan2001"), gyro_axes="yy")

@@ -126,9 +126,9 @@ def test_malformed_files_say_which_field(data, message) -> None:
 def test_unreadable_files(tmp_path) -> None:
     bad = tmp_path / "bad.toml"
     bad.write_text("sensors = [", encoding="utf-8")
-    with pytest.raises(gfimu.GfimuError, match="bad.toml: not valid TOML"):
+    with pytest.raises(gfimu.GfimuError, match=r"bad\.toml: not valid TOML"):
         Layout.from_file(bad)
     with pytest.raises(gfimu.GfimuError, match="cannot read"):
         Layout.from_file(tmp_path / "missing.json")
-    with pytest.raises(gfimu.GfimuError, match=".toml or .json"):
+    with pytest.raises(gfimu.GfimuError, match=r"\.toml or \.json"):
         Layout.from_file(tmp_path / "layout.yaml")

@@ -2,12 +2,12 @@
 
 import numpy as np
 import pytest
-from _reference import direct_output, h_by_probing
 from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import gfimu
+from _reference import direct_output, h_by_probing
 from gfimu.model import canonical_gyro_axes
 
 finite = st.floats(-5.0, 5.0, allow_nan=False, allow_infinity=False)

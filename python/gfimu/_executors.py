@@ -107,7 +107,8 @@ def _dask_map(
     fn: Callable[[T], R], jobs: Sequence[T], workers: int | None, address: str | None, bar: Any
 ) -> list[R]:
     try:
-        from dask.distributed import Client, LocalCluster, as_completed as dask_completed
+        from dask.distributed import Client, LocalCluster
+        from dask.distributed import as_completed as dask_completed
     except ImportError:
         raise GfimuError("executor='dask' needs dask[distributed]: pip install 'gfimu[dask]'") from None
     cluster = None
