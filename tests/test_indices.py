@@ -29,6 +29,13 @@ def test_indices_match_numpy(seed, n, gyro, l) -> None:
     ref = pinv_indices(h_by_probing(lay.positions, lay.directions)[:, cols])
     assert ix.variables == tuple(gfimu.VARIABLES[c] for c in cols)
     assert ix.rank == ref["rank"]
+    # Identifiable: e_i lies in the row space of H, i.e. (pinv(H) H)_ii = 1.
+    h = h_by_probing(lay.positions, lay.directions)[:, cols]
+    proj = np.diag(np.linalg.pinv(h, rcond=max(h.shape) * np.finfo(float).eps) @ h)
+    # gfimu's threshold is 1 - 1e-8; entries within rounding of it are not compared.
+    clear = (proj > 1 - 1e-9) | (proj < 1 - 1e-7)
+    if ref["cond"] < 1e6 or np.isinf(ref["cond"]):
+        np.testing.assert_array_equal(ix.identifiable[clear], proj[clear] > 1 - 1e-8)
     if np.isfinite(ref["cond"]) and ref["cond"] < 1e6:
         assert ix.cond == pytest.approx(ref["cond"], rel=1e-7)
         scale = np.sqrt(np.outer(ref["var"], ref["var"])) + 1e-300

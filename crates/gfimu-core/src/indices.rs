@@ -242,7 +242,12 @@ fn column_stats(sensors: &[Sensor], columns: VariableSet) -> Result<ColumnStats>
     // H (N x m) has min(N, m) singular values; its non-zero part min(N, mnz). Any surplus is 0.
     let surplus_zero = n.min(m) > n.min(mnz);
 
-    if !fast_path(&g, mnz, surplus_zero, &sel, &nz, &mut stats) {
+    let fast = if n >= mnz {
+        fast_path_tall(&g, mnz, surplus_zero, &sel, &nz, &mut stats)
+    } else {
+        fast_path_wide(sensors, mnz, &sel, &nz, &mut stats)
+    };
+    if !fast {
         exact_path(
             sensors,
             mnz,
@@ -256,25 +261,16 @@ fn column_stats(sensors: &[Sensor], columns: VariableSet) -> Result<ColumnStats>
     Ok(stats)
 }
 
-/// Cholesky of the column-equilibrated Gram matrix; succeeds (returns true) only when that is
-/// well conditioned enough for the result to be accurate.
+/// The inverse of the symmetric positive-definite Gram matrix `g` (m x m) by a Cholesky
+/// factorisation after equilibration, or `None` when that would not be accurate.
 ///
-/// With `D` the column norms rounded to powers of two (so scaling is exact), `Gs = D^-1 G D^-1`
-/// has unit diagonal; `P = D^-1 Gs^-1 D^-1` then carries a relative error of about
-/// `eps cond(Gs)`, and `cond(Gs) <= lambda_max(Gs) lambda_max(Gs^-1) <= m trace(Gs^-1)`, which is
-/// required to stay below [`FAST_PATH_MAX_SCALED_COND`]. The condition number of H is
-/// `sqrt(lambda_max(G) lambda_max(P))`: both largest eigenvalues are computed to a few ulps.
-fn fast_path(
-    g: &Square,
-    m: usize,
-    surplus_zero: bool,
-    sel: &[usize; MAX_DIM],
-    nz: &[usize; MAX_DIM],
-    out: &mut ColumnStats,
-) -> bool {
+/// With `D` the square roots of the diagonal rounded to powers of two (so scaling is exact),
+/// `Gs = D^-1 G D^-1` has a diagonal in [1/4, 1); `G^-1 = D^-1 Gs^-1 D^-1` then carries a
+/// relative error of about `eps cond(Gs)`, and `cond(Gs) <= lambda_max(Gs) lambda_max(Gs^-1)
+/// <= m trace(Gs^-1)`, which must stay below [`FAST_PATH_MAX_SCALED_COND`].
+fn spd_inverse(g: &Square, m: usize) -> Option<Square> {
     let mut inv_d = [0.0f64; MAX_DIM];
     for i in 0..m {
-        // 2^-round(log2(sqrt(G_ii))): exact scaling, within a factor sqrt(2) of unit diagonal.
         let (_, exp) = frexp(sqrt(g[i][i]));
         inv_d[i] = pow2(-exp);
     }
@@ -285,36 +281,58 @@ fn fast_path(
         }
     }
     if !linalg::cholesky_in_place(&mut l, m) {
-        return false;
+        return None;
     }
     let mut p = ZERO;
     linalg::cholesky_inverse(&l, m, &mut p);
     let trace: f64 = (0..m).map(|i| p[i][i]).sum();
     if !(trace.is_finite() && m as f64 * trace <= FAST_PATH_MAX_SCALED_COND) {
-        return false;
+        return None;
     }
     for i in 0..m {
         for j in 0..m {
             p[i][j] *= inv_d[i] * inv_d[j];
         }
     }
-    out.cond = if surplus_zero {
-        f64::INFINITY
+    Some(p)
+}
+
+/// `s_max / s_min` of a matrix from its Gram matrix `g` (m x m, positive definite) and the
+/// accurate inverse `inv` of it: `sqrt(lambda_max(g) / lambda_min(g))`.
+///
+/// Both extreme eigenvalues come from one tridiagonalisation when the smallest is accurate to
+/// [`SMALLEST_EIGENVALUE_REL_TOL`] (`m eps lambda_max / lambda_min` small enough); otherwise
+/// the smallest is `1 / lambda_max(inv)`, a largest eigenvalue and so accurate to a few ulps.
+fn cond_from_gram(g: &Square, inv: &Square, m: usize) -> Option<f64> {
+    let (lmin, lmax) = linalg::extreme_eigenvalues(&mut g.clone(), m)?;
+    if m as f64 * f64::EPSILON * lmax <= SMALLEST_EIGENVALUE_REL_TOL * lmin {
+        Some(sqrt(lmax / lmin))
     } else {
-        // Both extreme eigenvalues of G from one tridiagonalisation when the smallest is
-        // accurate to 1e-7 (m eps lambda_max / lambda_min small enough); otherwise the
-        // smallest as 1 / lambda_max(P), P computed accurately above.
-        let Some((lmin, lmax)) = linalg::extreme_eigenvalues(&mut g.clone(), m) else {
-            return false;
-        };
-        if m as f64 * f64::EPSILON * lmax <= SMALLEST_EIGENVALUE_REL_TOL * lmin {
-            sqrt(lmax / lmin)
-        } else {
-            let Some(lp) = linalg::largest_eigenvalue(&mut p.clone(), m) else {
-                return false;
-            };
-            sqrt(lmax * lp)
-        }
+        let lp = linalg::largest_eigenvalue(&mut inv.clone(), m)?;
+        Some(sqrt(lmax * lp))
+    }
+}
+
+/// Fast path for a tall (N >= m) block of full column rank: `P = (H^T H)^-1` from its Gram
+/// matrix. Returns false (nothing written) if the Gram matrix is too ill-conditioned.
+fn fast_path_tall(
+    g: &Square,
+    m: usize,
+    surplus_zero: bool,
+    sel: &[usize; MAX_DIM],
+    nz: &[usize; MAX_DIM],
+    out: &mut ColumnStats,
+) -> bool {
+    let Some(p) = spd_inverse(g, m) else {
+        return false;
+    };
+    let cond = if surplus_zero {
+        Some(f64::INFINITY)
+    } else {
+        cond_from_gram(g, &p, m)
+    };
+    let Some(cond) = cond else {
+        return false;
     };
     for i in 0..m {
         for j in 0..m {
@@ -323,6 +341,67 @@ fn fast_path(
         out.identifiable.0 |= 1 << sel[nz[i]];
     }
     out.rank = m;
+    out.cond = cond;
+    true
+}
+
+/// Fast path for a wide block (N < m) of full row rank: with `K = (H H^T)^-1` (N x N),
+/// `pinv(H^T H) = H^+ H^+T = (K H)^T (K H)`, the projector on the row space is `H^T K H`
+/// (variable i is identifiable when its diagonal entry is 1) and the N singular values of H are
+/// the square roots of the eigenvalues of `H H^T`. Returns false if `H H^T` is too
+/// ill-conditioned (then the exact path decides the rank).
+fn fast_path_wide(
+    sensors: &[Sensor],
+    m: usize,
+    sel: &[usize; MAX_DIM],
+    nz: &[usize; MAX_DIM],
+    out: &mut ColumnStats,
+) -> bool {
+    let n = sensors.len();
+    let mut rows = ZERO; // H restricted to the non-zero columns, N <= 11 rows
+    for (row, s) in rows.iter_mut().zip(sensors) {
+        let h = h_row(s);
+        for a in 0..m {
+            row[a] = h[sel[nz[a]]];
+        }
+    }
+    let mut r = ZERO;
+    for i in 0..n {
+        for j in i..n {
+            let v: f64 = rows[i].iter().zip(&rows[j]).map(|(a, b)| a * b).sum();
+            r[i][j] = v;
+            r[j][i] = v;
+        }
+    }
+    let Some(k) = spd_inverse(&r, n) else {
+        return false;
+    };
+    let Some(cond) = cond_from_gram(&r, &k, n) else {
+        return false;
+    };
+    // M = K H (N x m); covariance M^T M; row-space projector diagonal sum_k H_ka M_ka.
+    let mut mk = ZERO;
+    for i in 0..n {
+        for kk in 0..n {
+            let c = k[i][kk];
+            for a in 0..m {
+                mk[i][a] += c * rows[kk][a];
+            }
+        }
+    }
+    for a in 0..m {
+        for b in a..m {
+            let v: f64 = (0..n).map(|i| mk[i][a] * mk[i][b]).sum();
+            out.cov[sel[nz[a]]][sel[nz[b]]] = v;
+            out.cov[sel[nz[b]]][sel[nz[a]]] = v;
+        }
+        let proj: f64 = (0..n).map(|i| rows[i][a] * mk[i][a]).sum();
+        if proj >= 1.0 - IDENTIFIABLE_TOL {
+            out.identifiable.0 |= 1 << sel[nz[a]];
+        }
+    }
+    out.rank = n;
+    out.cond = cond;
     true
 }
 
