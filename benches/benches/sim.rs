@@ -79,7 +79,7 @@ fn bench_sim(c: &mut Criterion) {
         ("projectile_full_errors", projectile()),
         (
             "coning_full_errors",
-            Trajectory::coning(6.28, 0.1, 9.80665).unwrap(),
+            Trajectory::coning(std::f64::consts::TAU, 0.1, 9.80665).unwrap(),
         ),
     ] {
         group.bench_function(BenchmarkId::new(name, n_s), |b| {

@@ -68,6 +68,7 @@ def estimate_ls(
     gyro: npt.NDArray[np.float64] | None = None,
     gyro_dot: npt.NDArray[np.float64] | None = None,
     accel_sigma: npt.NDArray[np.float64] | None = None,
+    threads: int = 1,
 ) -> npt.NDArray[np.float64]: ...
 def ls_info(
     positions: npt.NDArray[np.float64],

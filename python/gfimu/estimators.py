@@ -99,6 +99,7 @@ def estimate_ls(
     *,
     gyro_dot: object = None,
     accel_sigma: object = None,
+    threads: int | None = None,
 ) -> np.ndarray:
     """Snapshot least-squares estimate of the 12 variables at every sample.
 
@@ -116,6 +117,9 @@ def estimate_ls(
         column of H is not zero (e.g. ``numpy.gradient(gyro, 1 / fs, axis=0)``).
     accel_sigma : float or (N,) array_like, optional
         Per-sensor noise sd (m/s^2) for weighted least squares; unweighted ``pinv(H)`` without.
+    threads : int, optional
+        Threads for large batches (each takes a contiguous block of at least 16,384 samples);
+        default one per CPU, like numpy's BLAS. The result does not depend on it (bit for bit).
 
     Returns
     -------
@@ -136,7 +140,15 @@ def estimate_ls(
     lay = _layout(layout)
     arr, single = _outputs(y, lay)
     g, gyr, gyr_dot = _gyro_inputs(gyro_axes, gyro, gyro_dot, arr.shape[0], single)
-    out = _core.estimate_ls(lay.positions, lay.directions, arr, g, gyr, gyr_dot, _sigma(accel_sigma, lay))
+    if threads is None:
+        n_threads = 0
+    elif isinstance(threads, int | np.integer) and not isinstance(threads, bool) and threads >= 1:
+        n_threads = int(threads)
+    else:
+        raise GfimuError(f"threads must be a positive integer or None, got {threads!r}")
+    out = _core.estimate_ls(
+        lay.positions, lay.directions, arr, g, gyr, gyr_dot, _sigma(accel_sigma, lay), n_threads
+    )
     return out[0] if single else out
 
 

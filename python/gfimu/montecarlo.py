@@ -121,13 +121,14 @@ class _Job:
 
 def _least_squares(sim: Simulation) -> np.ndarray:
     """The default estimator: snapshot LS (with a gyro derivative when the layout needs one)."""
+    # One thread: the runs themselves are spread over processes.
     if not sim.gyro_axes:
-        return estimate_ls(sim.layout, sim.y)
+        return estimate_ls(sim.layout, sim.y, threads=1)
     lay = sim.layout
     needs = _core.ls_info(lay.positions, lay.directions, sim.gyro_axes)["needs_gyro_dot"]
     gyro = np.where(np.isnan(sim.gyro), 0.0, sim.gyro)
     gyro_dot = np.gradient(gyro, 1.0 / sim.fs, axis=0) if needs and sim.n > 1 else None
-    return estimate_ls(lay, sim.y, sim.gyro_axes, gyro, gyro_dot=gyro_dot)
+    return estimate_ls(lay, sim.y, sim.gyro_axes, gyro, gyro_dot=gyro_dot, threads=1)
 
 
 def _run(job: _Job) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, int]:

@@ -28,7 +28,7 @@
 
 use alloc::vec::Vec;
 
-use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut};
+use nalgebra::DMatrix;
 
 use crate::detail;
 use crate::equations::Equations;
@@ -121,6 +121,9 @@ fn check_buffer(argument: &'static str, got: usize, n: usize, width: usize) -> R
     Ok(())
 }
 
+/// Gyro rates and their derivative as checked row-major (n x 3) buffers.
+type GyroData<'a> = (Option<&'a [f64]>, Option<&'a [f64]>);
+
 /// The snapshot least-squares solver of a layout (built once, applied to any number of samples).
 ///
 /// ```
@@ -148,6 +151,8 @@ pub struct SnapshotLs {
     rank: usize,
     /// 12 x N: `u_hat = pinv y` on the unknown rows (whitening folded in); zero rows for knowns.
     pinv: DMatrix<f64>,
+    /// Its columns, one 12-vector per sensor (the operands of the per-sample kernel).
+    columns: Vec<[f64; N_VARIABLES]>,
     /// Known variables whose column of H is not zero.
     needed: Vec<usize>,
     /// `pinv * h_needed` (12 x |needed|): what the known columns contribute to the estimate.
@@ -168,12 +173,18 @@ impl SnapshotLs {
         let n = sensors.len();
         let w = whitening(n, sigmas)?;
         let unknowns = VariableSet::unknown_for(gyro);
-        let cols: Vec<usize> = unknowns.iter().collect();
-        let m = cols.len();
         let h: Vec<[f64; N_VARIABLES]> = sensors.iter().map(h_row).collect();
+        // Zero columns (the rule of the indices: norm below max(N, m) eps times the largest)
+        // get exactly 0, and stay out of the decomposition.
+        let col_norm = |var: usize| crate::math::sqrt(h.iter().map(|r| r[var] * r[var]).sum());
+        let max_norm = (0..N_VARIABLES).map(col_norm).fold(0.0, f64::max);
+        let zero_col =
+            |var: usize| col_norm(var) <= n.max(N_VARIABLES) as f64 * f64::EPSILON * max_norm;
+        let cols: Vec<usize> = unknowns.iter().filter(|&v| !zero_col(v)).collect();
+        let m = cols.len();
         let hu = DMatrix::from_fn(n, m, |k, j| h[k][cols[j]] * w[k]);
 
-        // Known columns that matter (non-zero, by the zero-column rule of the indices).
+        // Known columns that matter (non-zero).
         let h_max = h.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));
         let zero_tol = n.max(N_VARIABLES) as f64 * f64::EPSILON * h_max;
         let mut needed = Vec::new();
@@ -209,6 +220,9 @@ impl SnapshotLs {
             unknowns,
             identifiable,
             rank,
+            columns: (0..n)
+                .map(|k| core::array::from_fn(|j| pinv[(j, k)]))
+                .collect(),
             pinv,
             needed,
             correction,
@@ -311,13 +325,9 @@ impl SnapshotLs {
         if n == 0 {
             return Ok(());
         }
-        // All samples at once: out^T (12 x n) = M (12 x N) y^T (N x n), column-major views of the
-        // row-major buffers (matrixmultiply's gemm behind nalgebra for the batch).
-        {
-            let yv = DMatrixView::from_slice(y, n_sensors, n);
-            let mut ov = DMatrixViewMut::from_slice(out, N_VARIABLES, n);
-            ov.gemm(1.0, &self.pinv, &yv, 0.0);
-        }
+        // All samples: out_i = sum_k y_ik M[:, k], over the columns of M in sensor order (the
+        // same rounding as `solve_one`, bit for bit, whatever the SIMD width).
+        self.apply_matrix_batch(y, out);
         if let Some(g) = gyro {
             for i in 0..n {
                 let row: &mut [f64; N_VARIABLES] = (&mut out
@@ -334,6 +344,57 @@ impl SnapshotLs {
         Ok(())
     }
 
+    /// [`SnapshotLs::solve`] on `threads` scoped threads, each on a contiguous block of samples
+    /// (`threads <= 1`, or fewer than 16,384 samples per thread, runs on the calling thread).
+    /// The result is bit-for-bit that of [`SnapshotLs::solve`]: every sample is the same dot
+    /// products in the same order.
+    ///
+    /// # Errors
+    /// As [`SnapshotLs::solve`].
+    #[cfg(feature = "std")]
+    pub fn solve_parallel(
+        &self,
+        y: &[f64],
+        gyro: Option<&[f64]>,
+        gyro_dot: Option<&[f64]>,
+        out: &mut [f64],
+        threads: usize,
+    ) -> Result<()> {
+        const MIN_ROWS: usize = 16_384;
+        let n_sensors = self.n_sensors;
+        let n = rows("y (one value per sensor per sample)", y.len(), n_sensors)?;
+        check_buffer("out", out.len(), n, N_VARIABLES)?;
+        let (gyro, gyro_dot) = self.check_gyro(n, gyro, gyro_dot)?;
+        let threads = threads.min(n / MIN_ROWS).max(1);
+        if threads == 1 {
+            return self.solve(y, gyro, gyro_dot, out);
+        }
+        let per = n.div_ceil(threads);
+        std::thread::scope(|scope| {
+            let mut handles = Vec::with_capacity(threads);
+            let (mut y_rest, mut out_rest) = (y, out);
+            let (mut g_rest, mut gd_rest) = (gyro, gyro_dot);
+            while !y_rest.is_empty() {
+                let rows_here = per.min(y_rest.len() / n_sensors);
+                let (yc, yr) = y_rest.split_at(rows_here * n_sensors);
+                let (oc, or) = core::mem::take(&mut out_rest).split_at_mut(rows_here * N_VARIABLES);
+                let (gc, gr) = g_rest.map(|b| b.split_at(rows_here * 3)).unzip();
+                let (gdc, gdr) = gd_rest.map(|b| b.split_at(rows_here * 3)).unzip();
+                (y_rest, out_rest, g_rest, gd_rest) = (yr, or, gr, gdr);
+                handles.push(scope.spawn(move || self.solve(yc, gc, gdc, oc)));
+            }
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join().unwrap_or(Err(Error::NoConvergence {
+                        what: "a worker thread",
+                    }))
+                })
+                .collect::<Result<Vec<()>>>()
+                .map(|_| ())
+        })
+    }
+
     /// As [`SnapshotLs::solve`] for one sample (no allocation).
     #[inline]
     pub fn solve_one(
@@ -342,18 +403,44 @@ impl SnapshotLs {
         gyro: Option<&[f64; 3]>,
         gyro_dot: Option<&[f64; 3]>,
     ) -> [f64; N_VARIABLES] {
-        let mut out = [0.0; N_VARIABLES];
-        for (j, o) in out.iter_mut().enumerate() {
-            let mut acc = 0.0;
-            for k in 0..self.n_sensors {
-                acc += self.pinv[(j, k)] * y[k];
-            }
-            *o = acc;
-        }
+        let mut out = self.apply_matrix(y);
         if let Some(g) = gyro {
             self.apply_known(&mut out, g, gyro_dot.map(|d| &d[..]));
         }
         out
+    }
+
+    /// `out_i = M y_i` for every sample: with `std`, on the widest SIMD the CPU offers (pulp's
+    /// runtime dispatch; separate multiply and add, so no fused rounding), else a plain loop.
+    /// (nalgebra's gemm through matrixmultiply took twice as long on this shape: k = N is tiny.)
+    fn apply_matrix_batch(&self, y: &[f64], out: &mut [f64]) {
+        #[cfg(feature = "std")]
+        {
+            pulp::Arch::new().dispatch(BatchKernel {
+                columns: &self.columns,
+                y,
+                out,
+            });
+        }
+        #[cfg(not(feature = "std"))]
+        for (yi, oi) in y
+            .chunks_exact(self.n_sensors)
+            .zip(out.chunks_exact_mut(N_VARIABLES))
+        {
+            oi.copy_from_slice(&self.apply_matrix(yi));
+        }
+    }
+
+    /// `M y` for one sample, accumulated over the sensors in order.
+    #[inline(always)]
+    fn apply_matrix(&self, y: &[f64]) -> [f64; N_VARIABLES] {
+        let mut acc = [0.0; N_VARIABLES];
+        for (col, &yk) in self.columns.iter().zip(y) {
+            for j in 0..N_VARIABLES {
+                acc[j] += col[j] * yk;
+            }
+        }
+        acc
     }
 
     fn check_gyro<'a>(
@@ -361,7 +448,7 @@ impl SnapshotLs {
         n: usize,
         gyro: Option<&'a [f64]>,
         gyro_dot: Option<&'a [f64]>,
-    ) -> Result<(Option<&'a [f64]>, Option<&'a [f64]>)> {
+    ) -> Result<GyroData<'a>> {
         if self.gyro.is_empty() {
             return Ok((None, None));
         }
@@ -400,6 +487,44 @@ impl SnapshotLs {
         }
         for var in (0..N_VARIABLES).filter(|&v| !self.unknowns.contains(v)) {
             row[var] = value(var);
+        }
+    }
+}
+
+/// The batch product `out_i = M y_i` as a pulp SIMD operation.
+#[cfg(feature = "std")]
+struct BatchKernel<'a> {
+    columns: &'a [[f64; N_VARIABLES]],
+    y: &'a [f64],
+    out: &'a mut [f64],
+}
+
+#[cfg(feature = "std")]
+impl pulp::WithSimd for BatchKernel<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        let BatchKernel { columns, y, out } = self;
+        for (yi, oi) in y
+            .chunks_exact(columns.len())
+            .zip(out.chunks_exact_mut(N_VARIABLES))
+        {
+            let mut acc = [0.0f64; N_VARIABLES];
+            {
+                let (acc_v, acc_t) = S::as_mut_simd_f64s(&mut acc);
+                for (col, &yk) in columns.iter().zip(yi) {
+                    let (col_v, col_t) = S::as_simd_f64s(col);
+                    let v = simd.splat_f64s(yk);
+                    for (a, c) in acc_v.iter_mut().zip(col_v) {
+                        *a = simd.add_f64s(*a, simd.mul_f64s(*c, v));
+                    }
+                    for (a, c) in acc_t.iter_mut().zip(col_t) {
+                        *a += c * yk;
+                    }
+                }
+            }
+            oi.copy_from_slice(&acc);
         }
     }
 }
@@ -808,10 +933,42 @@ mod tests {
                 for j in 0..12 {
                     prop_assert!((out[i * 12 + j] - want[j]).abs() < 1e-8 * (1.0 + want[j].abs()));
                 }
+                // The batch kernel (SIMD) rounds exactly as the one-sample loop.
                 let one = ls.solve_one(&y[i * 12..(i + 1) * 12], None, None);
                 for j in 0..12 {
-                    prop_assert!((one[j] - out[i * 12 + j]).abs() < 1e-10 * (1.0 + one[j].abs()));
+                    prop_assert_eq!(one[j].to_bits(), out[i * 12 + j].to_bits());
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn parallel_solve_is_bitwise_the_serial_one() {
+        let mut spec = triad();
+        spec.extend([([0.0, 0.5, 0.0], Z), ([0.0, 0.5, 0.0], Y)]);
+        let (fig10, s) = (layout(&spec), fig6(0.5));
+        let g = GyroAxes::parse("yz").unwrap();
+        for (ls, gyro) in [
+            (SnapshotLs::new(&s, GyroAxes::NONE, None).unwrap(), false),
+            (
+                SnapshotLs::new(&fig10, g, Some(&[1.0, 2.0, 3.0, 1.0, 2.0])).unwrap(),
+                true,
+            ),
+        ] {
+            let (n, ns) = (70_001, ls.n_sensors());
+            let y: Vec<f64> = (0..n * ns)
+                .map(|i| ((i * 7919) % 1000) as f64 / 77.0 - 6.0)
+                .collect();
+            let gy: Vec<f64> = (0..n * 3).map(|i| (i % 13) as f64 / 5.0).collect();
+            let gyro = gyro.then_some(&gy[..]);
+            let (mut a, mut b) = (vec![0.0; n * 12], vec![0.0; n * 12]);
+            ls.solve(&y, gyro, None, &mut a).unwrap();
+            for threads in [1, 2, 3, 8] {
+                ls.solve_parallel(&y, gyro, None, &mut b, threads).unwrap();
+                assert!(
+                    a.iter().zip(&b).all(|(p, q)| p.to_bits() == q.to_bits()),
+                    "{threads}"
+                );
             }
         }
     }

@@ -79,9 +79,10 @@ fn setup<'a>(
     Ok((n, data, g))
 }
 
-/// Snapshot least squares of the 12 variables, (n, 12). Releases the GIL.
+/// Snapshot least squares of the 12 variables, (n, 12), on `threads` threads (0: one per CPU).
+/// Releases the GIL.
 #[pyfunction]
-#[pyo3(signature = (positions, directions, y, gyro_axes = "", gyro = None, gyro_dot = None, accel_sigma = None))]
+#[pyo3(signature = (positions, directions, y, gyro_axes = "", gyro = None, gyro_dot = None, accel_sigma = None, threads = 1))]
 #[allow(clippy::too_many_arguments)]
 fn estimate_ls<'py>(
     py: Python<'py>,
@@ -92,6 +93,7 @@ fn estimate_ls<'py>(
     gyro: Option<PyReadonlyArray2<'py, f64>>,
     gyro_dot: Option<PyReadonlyArray2<'py, f64>>,
     accel_sigma: Option<PyReadonlyArray1<'py, f64>>,
+    threads: usize,
 ) -> PyResult<Bound<'py, numpy::PyArrayDyn<f64>>> {
     let lay = layout_from(&positions, &directions)?;
     let (n, yd, g) = setup(lay.len(), &y, gyro_axes)?;
@@ -99,11 +101,16 @@ fn estimate_ls<'py>(
     let gdd = gyro_rows(&gyro_dot, "gyro_dot", n)?;
     let ls =
         SnapshotLs::new(lay.sensors(), g, sigmas(&accel_sigma).as_deref()).map_err(CoreError)?;
+    let threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |t| t.get())
+    } else {
+        threads
+    };
     let out = empty(py, &[n, N_VARIABLES])?;
     {
         let mut ow = out.readwrite();
         let o = ow.as_slice_mut()?;
-        py.detach(|| ls.solve(&yd, gd.as_deref(), gdd.as_deref(), o))
+        py.detach(|| ls.solve_parallel(&yd, gd.as_deref(), gdd.as_deref(), o, threads))
             .map_err(CoreError)?;
     }
     Ok(out)

@@ -70,18 +70,17 @@ fn want(kind: &str, params: &[f64], n: usize) -> PyResult<()> {
     }
 }
 
+/// The arrays `(t, omega, omega_dot, f)` of a sampled trajectory.
+type Samples<'py> = Option<(
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArrayDyn<'py, f64>,
+    PyReadonlyArrayDyn<'py, f64>,
+    PyReadonlyArrayDyn<'py, f64>,
+)>;
+
 /// A core trajectory from the Python description: `kind`, flat `params`, and for `"sampled"`
 /// the arrays `(t, omega, omega_dot, f)`.
-pub fn trajectory_from(
-    kind: &str,
-    params: &[f64],
-    samples: Option<(
-        PyReadonlyArray1<'_, f64>,
-        PyReadonlyArrayDyn<'_, f64>,
-        PyReadonlyArrayDyn<'_, f64>,
-        PyReadonlyArrayDyn<'_, f64>,
-    )>,
-) -> PyResult<Trajectory> {
+pub fn trajectory_from(kind: &str, params: &[f64], samples: Samples<'_>) -> PyResult<Trajectory> {
     let v3 = |p: &[f64]| [p[0], p[1], p[2]];
     let traj = match kind {
         "stationary" => {
@@ -120,13 +119,6 @@ pub fn trajectory_from(
     };
     Ok(traj.map_err(CoreError)?)
 }
-
-type Samples<'py> = Option<(
-    PyReadonlyArray1<'py, f64>,
-    PyReadonlyArrayDyn<'py, f64>,
-    PyReadonlyArrayDyn<'py, f64>,
-    PyReadonlyArrayDyn<'py, f64>,
-)>;
 
 /// Exact motion of a trajectory at times `t`: dict of (n, 3) arrays omega, omega_dot, f.
 #[pyfunction]

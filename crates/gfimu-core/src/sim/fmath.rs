@@ -36,7 +36,7 @@ pub(crate) fn sin_cos(x: f64) -> (f64, f64) {
 #[inline]
 pub(crate) fn round(x: f64) -> f64 {
     // Beyond 2^52 every f64 is an integer (and NaN/inf fall through unchanged).
-    if !(x.abs() < 4_503_599_627_370_496.0) {
+    if x.is_nan() || x.abs() >= 4_503_599_627_370_496.0 {
         return x;
     }
     let t = x as i64 as f64; // truncation toward zero

@@ -108,8 +108,8 @@ impl Channel {
     #[inline]
     fn output(&mut self, x: &[f64; N_VARIABLES]) -> f64 {
         let mut clean = 0.0;
-        for j in 0..N_VARIABLES {
-            clean += self.h[j] * x[j];
+        for (h, v) in self.h.iter().zip(x) {
+            clean += h * v;
         }
         let mut y = self.gain * clean + self.bias;
         if let Some(rng) = self.white.as_mut() {

@@ -314,7 +314,7 @@ impl Trajectory {
         check_finite("axis", &axis)?;
         check_finite("f", &f0)?;
         let n = sqrt(axis.iter().map(|v| v * v).sum());
-        if !(n > 1e-9) || !n.is_finite() {
+        if n <= 1e-9 || !n.is_finite() {
             return Err(Error::InvalidGeometry {
                 argument: "axis",
                 reason: detail!("the spin axis needs a non-zero length, got {axis:?}"),
