@@ -31,7 +31,11 @@ def blas_threads() -> str:
     libs = glob.glob(os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs", "*openblas*"))
     for path in libs:
         lib = ctypes.CDLL(path)
-        for name in ("scipy_openblas_get_num_threads64_", "openblas_get_num_threads64_", "openblas_get_num_threads"):
+        for name in (
+            "scipy_openblas_get_num_threads64_",
+            "openblas_get_num_threads64_",
+            "openblas_get_num_threads",
+        ):
             fn = getattr(lib, name, None)
             if fn is not None:
                 return str(fn())
@@ -90,7 +94,11 @@ def main() -> None:
     print(f"estimate_ls vs numpy y @ pinv(H).T, {args.samples:,} samples, {os.cpu_count()} CPUs")
     argv = [sys.executable, __file__, "--child", "--samples", str(args.samples), "--repeat", str(args.repeat)]
     for label, env, extra in (
-        ("one core (BLAS pinned to 1 thread, gfimu threads=1)", os.environ | dict.fromkeys(PIN, "1"), ["--threads", "1"]),
+        (
+            "one core (BLAS pinned to 1 thread, gfimu threads=1)",
+            os.environ | dict.fromkeys(PIN, "1"),
+            ["--threads", "1"],
+        ),
         ("default threads (both)", {k: v for k, v in os.environ.items() if k not in PIN}, []),
     ):
         print(label)

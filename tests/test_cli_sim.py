@@ -83,7 +83,7 @@ def test_estimate_plain_outputs_with_a_layout(capsys, tmp_path) -> None:
     x = np.random.default_rng(0).normal(size=(5, 12))
     y = x @ lay.h_matrix().T
     np.savetxt(tmp_path / "y.csv", y, delimiter=",")
-    code, out, _ = run(
+    code, _, _ = run(
         capsys, "estimate", str(tmp_path / "y.csv"), "--layout", "edwan2011", "-o", str(tmp_path / "x.npz")
     )
     assert code == 0

@@ -36,7 +36,7 @@ def h_direct(lay: gfimu.Layout) -> np.ndarray:
 
 
 def random_layout(rng: np.random.Generator, n: int, l: float = 0.3) -> gfimu.Layout:
-    return gfimu.Layout(rng.uniform(-l, l, (n, 3)), rng.normal(size=(n, 3)) + [0, 0, 0.1])
+    return gfimu.Layout(rng.uniform(-l, l, (n, 3)), rng.normal(size=(n, 3)) + np.array([0, 0, 0.1]))
 
 
 @given(seed=st.integers(0, 2**32), n=st.integers(3, 20), samples=st.integers(1, 50))
@@ -49,7 +49,7 @@ def test_ls_is_numpy_pinv_of_h(seed: int, n: int, samples: int) -> None:
     np.testing.assert_allclose(got, want, atol=1e-8 * (1 + np.abs(want).max()))
 
 
-@pytest.mark.parametrize("name", gfimu.presets.FIG11 + ("edwan2011", "tangential3"))
+@pytest.mark.parametrize("name", (*gfimu.presets.FIG11, "edwan2011", "tangential3"))
 def test_ls_on_presets_is_the_minimum_norm_solution(name: str) -> None:
     lay = gfimu.presets.get(name, l=0.7)
     rng = np.random.default_rng(2)
@@ -213,7 +213,9 @@ def test_algebraic_recovery_tracks_the_sign_and_survives_nan() -> None:
     fig6 = gfimu.presets.get("son2026_fig6", l=0.5)
     w = np.array([2.0, -1.0, 0.5])
     spin = gfimu.simulate(fig6, tr.spin(float(np.linalg.norm(w)), w), 100.0, 1.0)
-    np.testing.assert_allclose(gfimu.recover_omega_algebraic(fig6, spin.y, [0.1, -0.1, 0.1]), spin.omega, atol=1e-9)
+    np.testing.assert_allclose(
+        gfimu.recover_omega_algebraic(fig6, spin.y, [0.1, -0.1, 0.1]), spin.omega, atol=1e-9
+    )
 
 
 def test_algebraic_recovery_needs_the_squares() -> None:

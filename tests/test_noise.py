@@ -202,7 +202,7 @@ def test_bad_noise_parameters_name_the_field(kwargs: dict, match: str) -> None:
 
 
 def test_bad_gyro_and_datasheet_parameters() -> None:
-    with pytest.raises(gfimu.GfimuError, match="gyro_noise.arw"):
+    with pytest.raises(gfimu.GfimuError, match=r"gyro_noise\.arw"):
         gfimu.GyroNoise(arw=-1.0)
     with pytest.raises(gfimu.GfimuError, match=r"one value per axis"):
         gfimu.GyroNoise(bias=[0.0, 1.0])

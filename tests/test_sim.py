@@ -26,7 +26,7 @@ def direct(
 
 
 def random_layout(rng: np.random.Generator, n: int, l: float = 0.2) -> gfimu.Layout:
-    return gfimu.Layout(rng.uniform(-l, l, (n, 3)), rng.normal(size=(n, 3)) + [0, 0, 0.1])
+    return gfimu.Layout(rng.uniform(-l, l, (n, 3)), rng.normal(size=(n, 3)) + np.array([0, 0, 0.1]))
 
 
 TRAJECTORIES = [

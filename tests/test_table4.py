@@ -8,9 +8,9 @@ import math
 
 import numpy as np
 import pytest
-from _reference import h_by_probing
 
 import gfimu
+from _reference import h_by_probing
 from gfimu import paper, presets
 from gfimu.cli import table4 as t4
 

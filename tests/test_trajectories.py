@@ -75,7 +75,10 @@ def euler_dcm(traj: tr.Sinusoidal):
 TIMES = np.array([0.0, 0.13, 0.77, 2.5, 9.9])
 
 
-def check_against_attitude(traj: tr.Trajectory, dcm, f_body=np.zeros(3), gravity=G) -> None:
+def check_against_attitude(
+    traj: tr.Trajectory, dcm, f_body: np.ndarray | None = None, gravity: float = G
+) -> None:
+    f_body = np.zeros(3) if f_body is None else f_body
     m = traj.evaluate(TIMES)
     for i, t in enumerate(TIMES):
         np.testing.assert_allclose(m.omega[i], body_rate(dcm, t), atol=1e-7 * (1 + np.abs(m.omega[i]).max()))

@@ -41,13 +41,8 @@ pub(crate) fn round(x: f64) -> f64 {
     }
     let t = x as i64 as f64; // truncation toward zero
     let frac = x - t; // exact for |x| < 2^52
-    if frac >= 0.5 {
-        t + 1.0
-    } else if frac <= -0.5 {
-        t - 1.0
-    } else {
-        t
-    }
+    // Branch-free: the fraction of noisy data is random, so a branch would be mispredicted.
+    t + f64::from(u8::from(frac >= 0.5)) - f64::from(u8::from(frac <= -0.5))
 }
 
 #[cfg(test)]

@@ -101,6 +101,7 @@ struct Channel {
     gm_q: f64,
     gm_rng: Option<Xoshiro256PlusPlus>,
     quantization: f64,
+    inv_quantization: f64,
     range: f64,
 }
 
@@ -121,7 +122,9 @@ impl Channel {
         }
         y = y.clamp(-self.range, self.range);
         if self.quantization > 0.0 {
-            y = self.quantization * fmath::round(y / self.quantization);
+            // Multiplying by the reciprocal (a division here cost 13 % of the whole loop) can move
+            // a value within an ulp of a rounding boundary to the other code: immaterial.
+            y = self.quantization * fmath::round(y * self.inv_quantization);
         }
         y
     }
@@ -293,6 +296,11 @@ pub fn simulate(
             gm_q,
             gm_rng,
             quantization: e.quantization,
+            inv_quantization: if e.quantization > 0.0 {
+                1.0 / e.quantization
+            } else {
+                0.0
+            },
             range: e.range,
         });
     }
