@@ -4,3 +4,4 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/setup.sh
 .venv/bin/gfimu reproduce table2
+.venv/bin/gfimu reproduce table4

@@ -269,7 +269,7 @@ def test_differential_integration_converges_at_first_order_without_noise() -> No
     assert 1.8 < e1 / e2 < 2.2 and 1.8 < e2 / e3 < 2.2, (e1, e2, e3)
 
 
-def test_differential_integration_drifts_with_noise_while_ls_does_not() -> None:
+def test_differential_integration_drifts_away_with_noise() -> None:
     lay = gfimu.presets.get("son2026_fig6", l=1.0)
     fs = 1000.0
     sim = gfimu.simulate(lay, tr.spin(10.0), fs, 20.0, gfimu.AccelNoise.rba500(include_bias=False), 4)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -232,7 +233,8 @@ def monte_carlo(
         Snapshot least squares, or a picklable top-level function ``f(Simulation) -> (n, 12)``.
     executor : {"process", "serial", "dask"}
         A local process pool (default), this process, or a Dask cluster (a ``LocalCluster`` when
-        ``address`` is None; needs ``gfimu[dask]``).
+        ``address`` is None; needs ``gfimu[dask]``). Pool workers are started with "spawn", so
+        a script must call this under ``if __name__ == "__main__":``.
     workers : int, optional
         Pool size (default: the CPU count; 2 for a Dask ``LocalCluster``).
     address : str, optional
@@ -269,9 +271,16 @@ def monte_carlo(
         for i, lay in enumerate(lays)
         for s in seed_arr
     ]
-    results = parallel_map(
-        _run, jobs, executor=executor, workers=workers, address=address, progress=progress, desc="monte carlo"
-    )
+    try:
+        results = parallel_map(
+            _run, jobs, executor=executor, workers=workers, address=address, progress=progress, desc="monte carlo"
+        )
+    except BrokenProcessPool as exc:
+        raise GfimuError(
+            "a Monte-Carlo worker process died. Worker processes are started with 'spawn', which "
+            "re-imports your script: put the call under `if __name__ == '__main__':`, or use "
+            "executor='serial'"
+        ) from exc
     n_l, n_r = len(lays), len(seed_arr)
     count = np.zeros((n_l, n_r, 12))
     mean = np.full((n_l, n_r, 12), np.nan)

@@ -457,6 +457,41 @@ mod tests {
         }
     }
 
+    proptest::proptest! {
+        #[test]
+        fn exact_outputs_are_eq_2_for_random_layouts_and_motions(
+            pos in proptest::collection::vec(proptest::array::uniform3(-2.0..2.0f64), 1..16),
+            dirs in proptest::collection::vec(proptest::array::uniform3(-1.0..1.0f64), 16),
+            angles in proptest::array::uniform5(-1.0..1.0f64),
+            t0 in 0.0..5.0f64,
+        ) {
+            let s: Vec<Sensor> = pos
+                .iter()
+                .zip(&dirs)
+                .map(|(p, d)| Sensor::new(*p, [d[0], d[1], d[2] + 1.5]).unwrap())
+                .collect();
+            let prof = |a: f64, f: f64| AngleProfile { offset: a, rate: 3.0 * a, amplitude: a, frequency: f, phase: t0 };
+            let traj = Trajectory::euler(
+                prof(angles[0], 2.0),
+                prof(angles[1], 0.5),
+                prof(angles[2], 1.5),
+                [angles[3], angles[4], -9.8],
+                9.80665,
+            )
+            .unwrap();
+            let r = run(&s, &traj, &cfg(7, None)).unwrap();
+            for i in 0..7 {
+                let m = traj.motion(r.t[i]);
+                let (w, wd, f) = (Vector3::from(m.omega), Vector3::from(m.omega_dot), Vector3::from(m.f));
+                for (k, sk) in s.iter().enumerate() {
+                    let p = sk.position();
+                    let want = sk.direction().dot(&(f + wd.cross(p) + w.cross(&w.cross(p))));
+                    proptest::prop_assert!((r.y[i * s.len() + k] - want).abs() < 1e-11 * (1.0 + want.abs()));
+                }
+            }
+        }
+    }
+
     #[test]
     fn same_seed_same_samples_and_sensor_streams_do_not_depend_on_n() {
         let e = AccelErrors {
