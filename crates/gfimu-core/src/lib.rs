@@ -20,6 +20,10 @@
 //! - [`model`]: rows of H (N x 12) and Hanson's J (N x 6).
 //! - [`indices`]: the DOPs, condition number, rank and identifiability (Section 4).
 //! - `equations` (with `alloc`): differential and algebraic equations (Section 2).
+//! - `analysis` (with `alloc`): what a layout can estimate, per axis (Sections 2.1-2.3).
+//! - [`crb`]: Cramér-Rao bound of snapshot estimates of `(w, wdot, f)`.
+//! - `ml` (with `alloc`): Gauss-Newton maximum-likelihood snapshot estimator.
+//! - `design` (with `alloc`): rule-based placement, scoring, optimiser, sweep generators.
 //! - [`linalg`]: fixed-size kernels behind the indices (no allocation).
 //!
 //! ## Features
@@ -52,12 +56,19 @@
 extern crate alloc;
 
 #[cfg(feature = "alloc")]
+pub mod analysis;
+pub mod crb;
+#[cfg(feature = "alloc")]
+pub mod design;
+#[cfg(feature = "alloc")]
 pub mod equations;
 pub mod error;
 pub mod indices;
 pub mod layout;
 pub mod linalg;
 mod math;
+#[cfg(feature = "alloc")]
+pub mod ml;
 pub mod model;
 
 pub use error::{Error, Result};

@@ -1,0 +1,463 @@
+//! What a layout can estimate (the paper's Sections 2.1-2.3), as data.
+//!
+//! With gyros on the axes `G` (none for a GF-IMU), write the outputs as (see [`Equations`])
+//!
+//! ```text
+//! y = A [wdot_u; f] + C q(w) + K wdot_G        (u: the axes without a gyro)
+//! ```
+//!
+//! - **Differential equations** (process model): `wdot_i = S_i (y - C q(w) - K wdot_G)` for
+//!   every `wdot_i` that `A` identifies (Eqs. 11, 25, 34-36, 55-57, 69).
+//! - **Algebraic equations** (measurement model): `N^T y = N^T C q(w) + N^T K wdot_G`, with `N`
+//!   the left null space of `A` (Eqs. 13, 27, 37-39, 58-63, 70). Only quadratic terms that
+//!   involve an axis without a gyro carry information about the unknown rates; their number of
+//!   independent equations is `rank(N^T C_u)`.
+//! - **Local observability** of the unknown rates from the algebraic equations: the rank of
+//!   the Jacobian `N^T C dq/dw_u` at generic rates (three fixed, "random" rate vectors with
+//!   random gyro rates; the generic rank is attained with probability one). At `w = 0` the
+//!   Jacobian vanishes: rates near zero are weakly observable and the filter leans on the
+//!   process model there.
+//! - A **Kalman filter** can estimate the unknown rates when every unknown axis has a
+//!   differential equation and the algebraic equations observe every unknown axis
+//!   (Section 2.3).
+
+use alloc::vec::Vec;
+
+use nalgebra::{DMatrix, SMatrix};
+
+use crate::equations::Equations;
+use crate::error::Result;
+use crate::indices::{IDENTIFIABLE_TOL, indices};
+use crate::layout::{GyroAxes, Sensor};
+use crate::model::{N_VARIABLES, VariableSet, h_row};
+
+/// Which axes a quadratic term `q_j` involves (`q = [wy wz, wx wz, wx wy, wx^2, wy^2, wz^2]`).
+pub const QUADRATIC_AXES: [(usize, usize); 6] = [(1, 2), (0, 2), (0, 1), (0, 0), (1, 1), (2, 2)];
+
+/// Coefficients below this (relative to the largest of an equation) are printed as zero.
+pub const COEFFICIENT_TOL: f64 = 1e-9;
+
+/// One differential equation `wdot_i = sum_k a_k y_k + sum_j b_j q_j + sum_g c_g wdot_g`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DifferentialEquation {
+    /// The axis `i` (0 = x).
+    pub axis: usize,
+    /// Coefficients `a_k` of the outputs (one per sensor; 1/m for a lever arm in m).
+    pub sensor_coefficients: Vec<f64>,
+    /// Coefficients `b_j` of the six quadratic terms (dimensionless).
+    pub quadratic_coefficients: [f64; 6],
+    /// Coefficients of the gyro-measured angular accelerations `wdot_x, wdot_y, wdot_z`
+    /// (0 for axes without a gyro).
+    pub known_coefficients: [f64; 3],
+}
+
+/// One algebraic equation `sum_k a_k y_k = sum_j b_j q_j + sum_g c_g wdot_g`, scaled so that its
+/// leading informative quadratic term has coefficient 1 (reduced row-echelon form).
+#[derive(Debug, Clone, PartialEq)]
+pub struct AlgebraicEquation {
+    /// Coefficients `a_k` of the outputs (1/m).
+    pub sensor_coefficients: Vec<f64>,
+    /// Coefficients `b_j` of the six quadratic terms.
+    pub quadratic_coefficients: [f64; 6],
+    /// Coefficients of the gyro-measured angular accelerations.
+    pub known_coefficients: [f64; 3],
+}
+
+/// What one body axis gets from the layout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AxisReport {
+    /// A gyro measures this axis.
+    pub gyro: bool,
+    /// A differential equation for `wdot_i` exists.
+    pub differential: bool,
+    /// The algebraic equations (locally, at a generic rate) observe `w_i`.
+    pub algebraic: bool,
+}
+
+/// The Section 2 analysis of a layout.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Analysis {
+    /// Gyro axes.
+    pub gyro: GyroAxes,
+    /// Number of sensors.
+    pub n_sensors: usize,
+    /// Sensors that see rotation (a non-zero `wdot` or quadratic coefficient in H).
+    pub n_rotation: usize,
+    /// Variables unknown for this gyro set (DESIGN §4).
+    pub unknowns: VariableSet,
+    /// Rank of H over the unknowns (least squares on the variables, Section 4).
+    pub rank: usize,
+    /// Unknown variables least squares determines.
+    pub identifiable: VariableSet,
+    /// Rank of `A` (the linear unknowns `wdot_u` and `f`).
+    pub linear_rank: usize,
+    /// The linear unknowns that `A` determines with the quadratic terms treated as known.
+    pub linear_identifiable: VariableSet,
+    /// Differential equations, one per identified `wdot_i` of an axis without a gyro.
+    pub differential: Vec<DifferentialEquation>,
+    /// A basis of the informative algebraic equations (reduced row-echelon form).
+    pub algebraic: Vec<AlgebraicEquation>,
+    /// Algebraic equations that involve only gyro-known terms (consistency checks).
+    pub algebraic_checks: usize,
+    /// Generic rank of the algebraic Jacobian with respect to the unknown rates.
+    pub observable_rank: usize,
+    /// Per axis x, y, z.
+    pub axes: [AxisReport; 3],
+    /// Whether a Kalman filter can estimate every unknown rate (Section 2.3).
+    pub kalman_filter: bool,
+}
+
+impl Analysis {
+    /// Number of independent informative algebraic equations.
+    pub fn algebraic_rank(&self) -> usize {
+        self.algebraic.len()
+    }
+
+    /// The axes without a gyro.
+    pub fn unknown_axes(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..3).filter(|&i| !self.gyro.contains_index(i))
+    }
+}
+
+/// Numerical rank and orthonormal row-space basis (rows of V^T) of a matrix.
+fn row_space(m: &DMatrix<f64>) -> (usize, DMatrix<f64>) {
+    let cols = m.ncols();
+    if m.nrows() == 0 || cols == 0 {
+        return (0, DMatrix::zeros(0, cols));
+    }
+    // Pad to at least `cols` rows so that V^T is complete.
+    let mut padded = DMatrix::zeros(m.nrows().max(cols), cols);
+    padded.view_mut((0, 0), (m.nrows(), cols)).copy_from(m);
+    let svd = padded.svd(false, true);
+    let v_t = svd.v_t.expect("requested");
+    let s = &svd.singular_values;
+    let smax = s.iter().copied().fold(0.0, f64::max);
+    let tol = (m.nrows().max(cols) as f64 * f64::EPSILON * smax).max(1e-12 * smax);
+    let keep: Vec<usize> = (0..s.len()).filter(|&k| smax > 0.0 && s[k] > tol).collect();
+    let basis = DMatrix::from_fn(keep.len(), cols, |r, c| v_t[(keep[r], c)]);
+    (keep.len(), basis)
+}
+
+/// Reduced row-echelon form of the rows of `m` (full row rank), pivots in column order.
+fn rref(mut m: DMatrix<f64>) -> DMatrix<f64> {
+    let (rows, cols) = m.shape();
+    let mut r = 0;
+    for c in 0..cols {
+        if r == rows {
+            break;
+        }
+        let (piv, val) = (r..rows)
+            .map(|i| (i, m[(i, c)].abs()))
+            .fold((r, -1.0), |a, b| if b.1 > a.1 { b } else { a });
+        if val <= 1e-9 {
+            continue;
+        }
+        m.swap_rows(r, piv);
+        let p = m[(r, c)];
+        for j in 0..cols {
+            m[(r, j)] /= p;
+        }
+        for i in 0..rows {
+            if i != r {
+                let f = m[(i, c)];
+                if f != 0.0 {
+                    for j in 0..cols {
+                        let v = m[(r, j)];
+                        m[(i, j)] -= f * v;
+                    }
+                }
+            }
+        }
+        r += 1;
+    }
+    m.map(|v| if v.abs() < COEFFICIENT_TOL { 0.0 } else { v })
+}
+
+/// The Section 2 analysis of `sensors` with gyros on `gyro`.
+///
+/// ```
+/// use gfimu_core::{analysis::analyze, layout::{GyroAxes, Sensor}};
+/// // Origin triad + one tangential accelerometer per plane (Fig. 5 type).
+/// let e = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+/// let mut s: Vec<Sensor> = e.iter().map(|d| Sensor::new([0.0; 3], *d).unwrap()).collect();
+/// for (p, d) in [(0, 1), (1, 2), (2, 0)] { s.push(Sensor::new(e[p], e[d]).unwrap()); }
+/// let a = analyze(&s, GyroAxes::NONE).unwrap();
+/// assert_eq!((a.differential.len(), a.algebraic_rank()), (3, 0));
+/// assert!(!a.kalman_filter);
+/// ```
+///
+/// # Errors
+/// As [`Equations::new`] and [`indices`].
+pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
+    let n = sensors.len();
+    let ix = indices(sensors, gyro)?;
+    let unknown_wdot = VariableSet(0b111 & !(gyro.bits() as u16));
+    let linear = VariableSet(unknown_wdot.0 | (0b111 << 9));
+    let eq = Equations::new(sensors, linear, None)?;
+    let n_rotation = sensors
+        .iter()
+        .filter(|s| {
+            let h = h_row(s);
+            h[..9]
+                .iter()
+                .any(|v| v.abs() > 1e-12 * (1.0 + s.position().norm()))
+        })
+        .count();
+
+    // Differential equations.
+    let (vars, s_rows) = eq.differential_rows();
+    let s_c = &s_rows * &eq.c;
+    let s_k = &s_rows * &eq.k;
+    let known: Vec<usize> = eq.known.iter().collect();
+    let mut differential = Vec::new();
+    for (r, &var) in vars.iter().enumerate() {
+        if !eq.a_identifiable.contains(var) {
+            continue;
+        }
+        let mut known_coefficients = [0.0; 3];
+        for (j, &kv) in known.iter().enumerate() {
+            known_coefficients[kv] = -s_k[(r, j)];
+        }
+        differential.push(DifferentialEquation {
+            axis: var,
+            sensor_coefficients: (0..n).map(|k| s_rows[(r, k)] * eq.whitening[k]).collect(),
+            quadratic_coefficients: core::array::from_fn(|j| -s_c[(r, j)]),
+            known_coefficients,
+        });
+    }
+    for d in &mut differential {
+        clean(&mut d.sensor_coefficients);
+        clean(&mut d.quadratic_coefficients);
+        clean(&mut d.known_coefficients);
+    }
+
+    // Algebraic equations: split the quadratic terms into informative and gyro-known ones.
+    let informative: Vec<usize> = (0..6)
+        .filter(|&j| {
+            let (a, b) = QUADRATIC_AXES[j];
+            !gyro.contains_index(a) || !gyro.contains_index(b)
+        })
+        .collect();
+    let nt_c = &eq.algebraic; // (N - rank A) x 6
+    let nt_cu = DMatrix::from_fn(nt_c.nrows(), informative.len(), |r, j| {
+        nt_c[(r, informative[j])]
+    });
+    let (alg_rank, basis_u) = row_space(&nt_cu);
+    let (total_rank, _) = row_space(nt_c);
+    let mut algebraic = Vec::new();
+    if alg_rank > 0 {
+        let echelon = rref(basis_u);
+        // Solve for the combination of null-space rows that gives each echelon row, then
+        // express it through the outputs: a = N t, with (N^T C_u)^T t = row.
+        let m_t = nt_cu.transpose();
+        let pinv = m_t
+            .clone()
+            .pseudo_inverse(1e-12 * m_t.norm().max(1e-300))
+            .unwrap_or_else(|_| DMatrix::zeros(m_t.ncols(), m_t.nrows()));
+        for r in 0..echelon.nrows() {
+            let row = echelon.row(r).transpose();
+            let t = &pinv * row;
+            let a = &eq.null_basis * &t;
+            let full_q = nt_c.transpose() * &t;
+            let kq = eq.k.transpose() * &a;
+            let mut known_coefficients = [0.0; 3];
+            for (j, &kv) in known.iter().enumerate() {
+                known_coefficients[kv] = -kq[j];
+            }
+            let mut e = AlgebraicEquation {
+                sensor_coefficients: (0..n).map(|k| a[k] * eq.whitening[k]).collect(),
+                quadratic_coefficients: core::array::from_fn(|j| full_q[j]),
+                known_coefficients,
+            };
+            clean(&mut e.sensor_coefficients);
+            clean(&mut e.quadratic_coefficients);
+            clean(&mut e.known_coefficients);
+            algebraic.push(e);
+        }
+    }
+
+    // Local observability of the unknown rates from the algebraic equations.
+    let unknown_axes: Vec<usize> = (0..3).filter(|&i| !gyro.contains_index(i)).collect();
+    let probes = [
+        [0.8147, -0.9058, 0.1270],
+        [-0.3162, 0.9134, 0.6324],
+        [0.0975, 0.2785, -0.5469],
+    ];
+    let mut observable_rank = 0;
+    let mut observed = [false; 3];
+    if !unknown_axes.is_empty() && nt_c.nrows() > 0 {
+        for w in probes {
+            let jac = nt_c * dq_dw(&w);
+            let ju = DMatrix::from_fn(jac.nrows(), unknown_axes.len(), |r, c| {
+                jac[(r, unknown_axes[c])]
+            });
+            let (rank, basis) = row_space(&ju);
+            if rank >= observable_rank {
+                observable_rank = rank;
+                for (c, &ax) in unknown_axes.iter().enumerate() {
+                    let w2: f64 = (0..basis.nrows()).map(|r| basis[(r, c)].powi(2)).sum();
+                    observed[ax] |= w2 >= 1.0 - IDENTIFIABLE_TOL;
+                }
+            }
+        }
+    }
+    let axes: [AxisReport; 3] = core::array::from_fn(|i| AxisReport {
+        gyro: gyro.contains_index(i),
+        differential: differential.iter().any(|d| d.axis == i),
+        algebraic: observed[i],
+    });
+    let kalman_filter = !unknown_axes.is_empty()
+        && unknown_axes
+            .iter()
+            .all(|&i| axes[i].differential && axes[i].algebraic);
+    Ok(Analysis {
+        gyro,
+        n_sensors: n,
+        n_rotation,
+        unknowns: ix.unknowns,
+        rank: ix.rank,
+        identifiable: ix.identifiable,
+        linear_rank: eq.a_rank,
+        linear_identifiable: eq.a_identifiable,
+        differential,
+        algebraic_checks: total_rank.saturating_sub(alg_rank),
+        algebraic,
+        observable_rank,
+        axes,
+        kalman_filter,
+    })
+}
+
+fn dq_dw(w: &[f64; 3]) -> DMatrix<f64> {
+    let [x, y, z] = *w;
+    let m = SMatrix::<f64, 6, 3>::new(
+        0.0,
+        z,
+        y,
+        z,
+        0.0,
+        x,
+        y,
+        x,
+        0.0,
+        2.0 * x,
+        0.0,
+        0.0,
+        0.0,
+        2.0 * y,
+        0.0,
+        0.0,
+        0.0,
+        2.0 * z,
+    );
+    DMatrix::from_fn(6, 3, |r, c| m[(r, c)])
+}
+
+/// Zero coefficients that are round-off relative to the largest.
+fn clean(v: &mut [f64]) {
+    let m = v.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    for x in v.iter_mut() {
+        if x.abs() <= COEFFICIENT_TOL * m.max(1.0) {
+            *x = 0.0;
+        }
+    }
+}
+
+/// Whether `coefficients` (one per sensor) and `quadratic` describe an identity of the
+/// measurement model: `sum_k a_k y_k = sum_j b_j q_j` for every motion, i.e.
+/// `a^T H` has no linear part and quadratic part `b` (used to check the paper's equations).
+pub fn is_identity(
+    sensors: &[Sensor],
+    coefficients: &[f64],
+    linear_target: &[f64; N_VARIABLES],
+) -> bool {
+    let mut acc = [0.0; N_VARIABLES];
+    for (s, a) in sensors.iter().zip(coefficients) {
+        let h = h_row(s);
+        for j in 0..N_VARIABLES {
+            acc[j] += a * h[j];
+        }
+    }
+    acc.iter()
+        .zip(linear_target)
+        .all(|(a, b)| (a - b).abs() < 1e-9)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn s(p: [f64; 3], d: [f64; 3]) -> Sensor {
+        Sensor::new(p, d).unwrap()
+    }
+
+    fn triad() -> Vec<Sensor> {
+        vec![
+            s([0.0; 3], [1.0, 0.0, 0.0]),
+            s([0.0; 3], [0.0, 1.0, 0.0]),
+            s([0.0; 3], [0.0, 0.0, 1.0]),
+        ]
+    }
+
+    #[test]
+    fn fig6_gives_eqs_34_to_39() {
+        let l = 0.5;
+        let mut lay = triad();
+        for (p, d) in [
+            ([l, 0.0, 0.0], [-1.0, 0.0, 0.0]),
+            ([l, 0.0, 0.0], [0.0, 1.0, 0.0]),
+            ([0.0, l, 0.0], [0.0, -1.0, 0.0]),
+            ([0.0, l, 0.0], [0.0, 0.0, 1.0]),
+            ([0.0, 0.0, l], [1.0, 0.0, 0.0]),
+            ([0.0, 0.0, l], [0.0, 0.0, -1.0]),
+        ] {
+            lay.push(s(p, d));
+        }
+        let a = analyze(&lay, GyroAxes::NONE).unwrap();
+        assert_eq!(a.differential.len(), 3);
+        assert_eq!(a.algebraic_rank(), 3);
+        assert!(a.kalman_filter);
+        // The algebraic equations are the squares, one each (Eqs. 37-39).
+        for (r, e) in a.algebraic.iter().enumerate() {
+            let mut want = [0.0; 6];
+            want[3 + r] = 1.0;
+            for j in 0..6 {
+                assert!(
+                    (e.quadratic_coefficients[j] - want[j]).abs() < 1e-12,
+                    "{e:?}"
+                );
+            }
+            let mut target = [0.0; N_VARIABLES];
+            target[6 + r] = 1.0;
+            assert!(is_identity(&lay, &e.sensor_coefficients, &target));
+        }
+        // Every differential equation is an identity: a^T H = e_wdot_i - b^T (quadratic part).
+        for d in &a.differential {
+            let mut target = [0.0; N_VARIABLES];
+            target[d.axis] = 1.0;
+            for j in 0..6 {
+                target[3 + j] = -d.quadratic_coefficients[j];
+            }
+            assert!(is_identity(&lay, &d.sensor_coefficients, &target));
+        }
+    }
+
+    #[test]
+    fn gyro_reduced_fig10_rows() {
+        let l = 0.3;
+        let g = GyroAxes::parse("yz").unwrap();
+        let mut a_lay = triad();
+        a_lay.push(s([0.0, l, 0.0], [0.0, 0.0, 1.0]));
+        let mut b_lay = triad();
+        b_lay.push(s([0.0, l, 0.0], [0.0, 1.0, 0.0]));
+        let mut both = a_lay.clone();
+        both.push(b_lay[3]);
+        let a = analyze(&a_lay, g).unwrap();
+        assert!(a.axes[0].differential && !a.axes[0].algebraic && !a.kalman_filter);
+        let b = analyze(&b_lay, g).unwrap();
+        assert!(!b.axes[0].differential && b.axes[0].algebraic && !b.kalman_filter);
+        assert_eq!(b.algebraic_rank(), 1);
+        let c = analyze(&both, g).unwrap();
+        assert!(c.kalman_filter);
+    }
+}
