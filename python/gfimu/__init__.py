@@ -29,8 +29,10 @@ Example
 (1.2247, 2.1213, 4.22)
 """
 
-from gfimu import presets
+from gfimu import design, presets
 from gfimu._core import GfimuError, __version__
+from gfimu.analysis import LayoutAnalysis, analyze
+from gfimu.cramer_rao import CramerRaoBound, crb
 from gfimu.indices import (
     HansonIndices,
     Indices,
@@ -40,16 +42,24 @@ from gfimu.indices import (
     indices_batch,
 )
 from gfimu.layout import Layout
+from gfimu.ml import MLEstimate, estimate_ml
 from gfimu.model import VARIABLES
 
 __all__ = [
     "VARIABLES",
+    "CramerRaoBound",
     "GfimuError",
     "HansonIndices",
     "Indices",
     "IndicesBatch",
     "Layout",
+    "LayoutAnalysis",
+    "MLEstimate",
     "__version__",
+    "analyze",
+    "crb",
+    "design",
+    "estimate_ml",
     "hanson_indices",
     "indices",
     "indices_batch",

@@ -34,6 +34,9 @@ use crate::model::{N_VARIABLES, VariableSet, h_row};
 /// Which axes a quadratic term `q_j` involves (`q = [wy wz, wx wz, wx wy, wx^2, wy^2, wz^2]`).
 pub const QUADRATIC_AXES: [(usize, usize); 6] = [(1, 2), (0, 2), (0, 1), (0, 0), (1, 1), (2, 2)];
 
+/// Relative size (to the unprojected quadratic columns) below which a singular value is zero.
+pub const RANK_TOL: f64 = 1e-10;
+
 /// Coefficients below this (relative to the largest of an equation) are printed as zero.
 pub const COEFFICIENT_TOL: f64 = 1e-9;
 
@@ -119,8 +122,10 @@ impl Analysis {
     }
 }
 
-/// Numerical rank and orthonormal row-space basis (rows of V^T) of a matrix.
-fn row_space(m: &DMatrix<f64>) -> (usize, DMatrix<f64>) {
+/// Numerical rank and orthonormal row-space basis (rows of V^T) of a matrix. Singular values at
+/// or below `RANK_TOL * scale` count as zero: `scale` is the size of the matrix *before*
+/// projection (a projected matrix that should vanish holds only round-off of that size).
+fn row_space(m: &DMatrix<f64>, scale: f64) -> (usize, DMatrix<f64>) {
     let cols = m.ncols();
     if m.nrows() == 0 || cols == 0 {
         return (0, DMatrix::zeros(0, cols));
@@ -132,7 +137,7 @@ fn row_space(m: &DMatrix<f64>) -> (usize, DMatrix<f64>) {
     let v_t = svd.v_t.expect("requested");
     let s = &svd.singular_values;
     let smax = s.iter().copied().fold(0.0, f64::max);
-    let tol = (m.nrows().max(cols) as f64 * f64::EPSILON * smax).max(1e-12 * smax);
+    let tol = (m.nrows().max(cols) as f64 * f64::EPSILON * smax).max(RANK_TOL * scale);
     let keep: Vec<usize> = (0..s.len()).filter(|&k| smax > 0.0 && s[k] > tol).collect();
     let basis = DMatrix::from_fn(keep.len(), cols, |r, c| v_t[(keep[r], c)]);
     (keep.len(), basis)
@@ -242,8 +247,9 @@ pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
     let nt_cu = DMatrix::from_fn(nt_c.nrows(), informative.len(), |r, j| {
         nt_c[(r, informative[j])]
     });
-    let (alg_rank, basis_u) = row_space(&nt_cu);
-    let (total_rank, _) = row_space(nt_c);
+    let c_scale = eq.c.norm();
+    let (alg_rank, basis_u) = row_space(&nt_cu, c_scale);
+    let (total_rank, _) = row_space(nt_c, c_scale);
     let mut algebraic = Vec::new();
     if alg_rank > 0 {
         let echelon = rref(basis_u);
@@ -291,11 +297,12 @@ pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
             let ju = DMatrix::from_fn(jac.nrows(), unknown_axes.len(), |r, c| {
                 jac[(r, unknown_axes[c])]
             });
-            let (rank, basis) = row_space(&ju);
+            let w_norm = crate::math::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+            let (rank, basis) = row_space(&ju, c_scale * w_norm);
             if rank >= observable_rank {
                 observable_rank = rank;
                 for (c, &ax) in unknown_axes.iter().enumerate() {
-                    let w2: f64 = (0..basis.nrows()).map(|r| basis[(r, c)].powi(2)).sum();
+                    let w2: f64 = (0..basis.nrows()).map(|r| basis[(r, c)] * basis[(r, c)]).sum();
                     observed[ax] |= w2 >= 1.0 - IDENTIFIABLE_TOL;
                 }
             }

@@ -140,7 +140,7 @@ impl Objective {
     pub fn single(metric: Metric) -> Self {
         let mut weights = [0.0; Metric::COUNT];
         weights[metric as usize] = 1.0;
-        let c = 10.0 / 3f64.sqrt();
+        let c = 10.0 / crate::math::sqrt(3.0);
         Objective {
             weights,
             nominal_omega: [c, c, c],
@@ -485,8 +485,8 @@ pub fn rule_based(
     let k = axes.len();
     if n_rot == 0 || n_rot % k != 0 || n_rot / k > 3 {
         return Err(Error::Unsupported(detail!(
-            "n_rot = {n_rot} is not covered by the rule of Fig. 1 for gyro axes {:?}; valid: {}, {}, {}",
-            gyro.to_string(),
+            "n_rot = {n_rot} is not covered by the rule of Fig. 1 for gyro axes \"{}\"; valid: {}, {}, {}",
+            gyro,
             k,
             2 * k,
             3 * k

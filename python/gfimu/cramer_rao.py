@@ -1,0 +1,153 @@
+"""Cramér-Rao bound of snapshot estimates of the angular rate, angular acceleration and force.
+
+For one sample of the accelerometers (white Gaussian noise, ``accel_sigma`` m/s^2 per sensor)
+and optional gyros (``gyro_sigma`` rad/s), the Fisher information of ``theta = (w, wdot, f)``
+is ``I = J^T R^-1 J`` with the Jacobian rows (from ``y = d.(f + wdot x r + w x (w x r))``)::
+
+    dy/dw = (w.d) r + (w.r) d - 2 (r.d) w,    dy/dwdot = r x d,    dy/df = d
+
+plus ``1/gyro_sigma^2`` on the diagonal of each gyro axis (Skog et al. 2016). Any unbiased
+snapshot estimator has covariance at least ``I^-1``. Without gyros the rate is not estimable at
+``w = 0`` (its bound is ``inf``); in general a parameter whose information is degenerate gets
+``inf``. :func:`gfimu.estimate_ml` reaches the bound at moderate and high rates.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gfimu import _core
+from gfimu._arrays import as_float_array
+from gfimu._core import GfimuError
+from gfimu.layout import Layout
+from gfimu.model import canonical_gyro_axes
+
+__all__ = ["PARAMETERS", "CramerRaoBound", "crb"]
+
+#: The nine parameters, in the order of :attr:`CramerRaoBound.covariance`.
+PARAMETERS: tuple[str, ...] = tuple(_core.CRB_PARAMETERS)
+
+
+@dataclass(frozen=True)
+class CramerRaoBound:
+    """Cramér-Rao bound at one rate (arrays gain a leading axis M for an (M, 3) ``omega``).
+
+    Attributes
+    ----------
+    omega_sd : (3,) ndarray
+        Bound on the standard deviation of ``w``, rad/s (``inf`` where not estimable).
+    omega_dot_sd : (3,) ndarray
+        Of ``wdot``, rad/s^2.
+    f_sd : (3,) ndarray
+        Of ``f``, m/s^2.
+    covariance : (9, 9) ndarray
+        The bound in the order of :data:`PARAMETERS`; rows/columns of non-estimable parameters
+        hold ``inf`` on the diagonal and ``nan`` elsewhere.
+    estimable : (9,) ndarray of bool
+    omega : (3,) ndarray
+        The rate the bound was computed at, rad/s.
+    """
+
+    omega_sd: np.ndarray
+    omega_dot_sd: np.ndarray
+    f_sd: np.ndarray
+    covariance: np.ndarray
+    estimable: np.ndarray
+    omega: np.ndarray
+
+
+def gyro_sigmas(gyro_axes: str, gyro_sigma: object, name: str = "gyro_sigma") -> np.ndarray:
+    """(3,) per-axis gyro noise from a scalar or one value per named axis (in ``gyro_axes`` order)."""
+    out = np.zeros(3)
+    if not gyro_axes:
+        return out
+    if gyro_sigma is None:
+        raise GfimuError(f"{name} is required with gyro_axes={gyro_axes!r} (the gyro noise std, rad/s)")
+    sig = as_float_array(gyro_sigma, name)
+    if sig.ndim == 0:
+        sig = np.full(len(gyro_axes), float(sig))
+    if sig.shape != (len(gyro_axes),):
+        raise GfimuError(
+            f"{name} must be one number or one per gyro axis ({len(gyro_axes)} for {gyro_axes!r}), "
+            f"got shape {sig.shape}"
+        )
+    for axis, s in zip(gyro_axes.lower(), sig, strict=True):
+        if not (np.isfinite(s) and s > 0):
+            raise GfimuError(f"{name} must be positive and finite, got {s} for axis {axis}")
+        out["xyz".index(axis)] = s
+    return out
+
+
+def accel_sigmas(accel_sigma: object, n: int) -> np.ndarray:
+    """One value, or one per sensor, each positive and finite."""
+    sig = np.atleast_1d(as_float_array(accel_sigma, "accel_sigma"))
+    if sig.ndim != 1 or sig.shape[0] not in (1, n):
+        raise GfimuError(f"accel_sigma must be one number or one per sensor ({n}), got shape {sig.shape}")
+    if not np.all(np.isfinite(sig) & (sig > 0)):
+        raise GfimuError(f"accel_sigma must be positive and finite (m/s^2), got {sig.tolist()}")
+    return sig
+
+
+def crb(
+    layout: Layout,
+    omega: object,
+    accel_sigma: object,
+    gyro_axes: str = "",
+    gyro_sigma: object = None,
+) -> CramerRaoBound:
+    """Cramér-Rao bound of a snapshot estimate of ``(w, wdot, f)`` at the rate ``omega``.
+
+    Parameters
+    ----------
+    layout : Layout
+    omega : (3,) or (M, 3) array_like
+        Angular rate(s), rad/s (the bound does not depend on ``wdot`` or ``f``).
+    accel_sigma : float or (N,) array_like
+        Accelerometer noise standard deviation per sample, m/s^2 (one for all, or per sensor).
+    gyro_axes : str, default ""
+        Axes with a gyro.
+    gyro_sigma : float or sequence, optional
+        Noise std of the gyro on each named axis (rad/s), required with gyros: one number for
+        all, or one per axis in the order of ``gyro_axes``.
+
+    Returns
+    -------
+    CramerRaoBound
+
+    Raises
+    ------
+    GfimuError
+        For NaN/inf ``omega``, non-positive sigmas, wrong shapes.
+
+    Examples
+    --------
+    >>> import gfimu
+    >>> b = gfimu.crb(gfimu.presets.get("edwan2011", l=0.1), [0, 0, 10], accel_sigma=0.01)
+    >>> bool(b.omega_sd[2] < b.omega_sd[0])
+    True
+    """
+    if not isinstance(layout, Layout):
+        raise GfimuError(f"layout must be a gfimu.Layout, got {type(layout).__name__}")
+    g = canonical_gyro_axes(gyro_axes)
+    w = as_float_array(omega, "omega")
+    if w.shape not in ((3,),) and not (w.ndim == 2 and w.shape[1] == 3 and w.shape[0] > 0):
+        raise GfimuError(f"omega must have shape (3,) or (M, 3), got {w.shape}")
+    if not np.all(np.isfinite(w)):
+        raise GfimuError("omega must be finite (rad/s); it contains NaN or inf")
+    sig = accel_sigmas(accel_sigma, layout.n)
+    gs = gyro_sigmas(gyro_axes.lower() if isinstance(gyro_axes, str) else g, gyro_sigma)
+    r = _core.cramer_rao(layout.positions, layout.directions, w, sig, g, gs)
+    cov, est = r["covariance"], r["estimable"]
+    if w.ndim == 1:
+        cov, est = cov[0], est[0]
+    sd = np.sqrt(np.clip(np.diagonal(cov, axis1=-2, axis2=-1), 0.0, None))
+    return CramerRaoBound(
+        omega_sd=sd[..., 0:3],
+        omega_dot_sd=sd[..., 3:6],
+        f_sd=sd[..., 6:9],
+        covariance=cov,
+        estimable=est,
+        omega=w.copy(),
+    )

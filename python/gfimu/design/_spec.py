@@ -1,0 +1,127 @@
+"""Parsing of objective, constraint and requirement arguments (names checked, valid ones listed)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import numpy as np
+
+from gfimu import _core
+from gfimu._arrays import as_float_array, as_positive
+from gfimu._core import GfimuError
+from gfimu.cramer_rao import gyro_sigmas
+from gfimu.model import GROUPS, VARIABLES
+
+#: Objective metric names: the group DOPs, the total DOP sqrt(trace P), cond, and the CRB of w.
+OBJECTIVES: tuple[str, ...] = tuple(_core.DESIGN_METRICS)
+#: Where free accelerometers may go: on the sphere of radius l, in the cube of half-side l, or on
+#: the three circles of radius l in the xy, yz and zx planes (the paper's Fig. 1).
+CONSTRAINTS: tuple[str, ...] = tuple(_core.DESIGN_SURFACES)
+#: Named requirements (besides a list of variables or groups that must be identifiable).
+REQUIREMENTS: tuple[str, ...] = ("full_rank", "all", "none")
+
+
+def parse_objective(objective: object) -> dict[str, float]:
+    """``"gdop"``, ``"wdot_dop+f_dop"``, ``"wdot_dop=1,f_dop=0.5"`` or ``{"wdot_dop": 1}`` -> weights."""
+    if isinstance(objective, str):
+        weights: dict[str, float] = {}
+        parts = [p.strip() for p in objective.replace("+", ",").split(",") if p.strip()]
+        if not parts:
+            raise GfimuError(f"objective must name a metric; valid: {', '.join(OBJECTIVES)}")
+        for part in parts:
+            name, _, w = part.partition("=")
+            try:
+                weight = float(w) if w else 1.0
+            except ValueError:
+                raise GfimuError(f"objective: weight {w!r} of {name!r} is not a number") from None
+            weights[name.strip()] = weights.get(name.strip(), 0.0) + weight
+    elif isinstance(objective, Mapping):
+        weights = {}
+        for k, v in objective.items():
+            if not isinstance(k, str):
+                raise GfimuError(f"objective keys must be metric names, got {k!r}")
+            try:
+                weights[k] = float(v)
+            except (TypeError, ValueError):
+                raise GfimuError(f"objective: weight of {k!r} must be a number, got {v!r}") from None
+    else:
+        raise GfimuError(
+            f"objective must be a metric name or a mapping of names to weights; valid names: {', '.join(OBJECTIVES)}"
+        )
+    for name, w in weights.items():
+        if name not in OBJECTIVES:
+            raise GfimuError(f"objective {name!r} is unknown; valid: {', '.join(OBJECTIVES)}")
+        if not (np.isfinite(w) and w >= 0):
+            raise GfimuError(f"objective: weight of {name!r} must be finite and non-negative, got {w}")
+    if not any(w > 0 for w in weights.values()):
+        raise GfimuError("objective: give at least one metric a positive weight")
+    return weights
+
+
+def parse_constraint(constraint: object) -> str:
+    """A surface name."""
+    if not isinstance(constraint, str) or constraint not in CONSTRAINTS:
+        raise GfimuError(f"constraint {constraint!r} is unknown; valid: {', '.join(CONSTRAINTS)}")
+    return constraint
+
+
+def parse_requirement(require: object) -> tuple[str, list[int]]:
+    """``"full_rank"``, ``"all"``, ``"none"`` or names of variables/groups -> (kind, indices)."""
+    if isinstance(require, str):
+        if require in REQUIREMENTS:
+            return require, []
+        items: Iterable[Any] = [require]
+    elif isinstance(require, Iterable):
+        items = list(require)
+    else:
+        raise GfimuError(f"require must be one of {', '.join(REQUIREMENTS)} or a list of variables/groups")
+    out: set[int] = set()
+    for item in items:
+        if item in GROUPS:
+            out |= {VARIABLES.index(v) for v in GROUPS[item]}
+        elif item in VARIABLES:
+            out.add(VARIABLES.index(item))
+        else:
+            raise GfimuError(
+                f"require: {item!r} is neither {', '.join(REQUIREMENTS)}, a group ({', '.join(GROUPS)})"
+                f" nor a variable ({', '.join(VARIABLES)})"
+            )
+    if not out:
+        raise GfimuError("require: the list of variables is empty (use 'none' for no requirement)")
+    return "variables", sorted(out)
+
+
+def crb_settings(
+    nominal_omega: object, accel_sigma: object, gyro_axes: str, gyro_sigma: object
+) -> tuple[list[float], float, float]:
+    """Nominal rate (rad/s), accelerometer and gyro noise for the ``crb`` objective."""
+    if nominal_omega is None:
+        c = 10.0 / np.sqrt(3.0)
+        w = [c, c, c]
+    else:
+        arr = as_float_array(nominal_omega, "nominal_omega")
+        if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+            raise GfimuError(f"nominal_omega must be 3 finite numbers (rad/s), got {arr.tolist()}")
+        w = [float(v) for v in arr]
+    a = as_positive(accel_sigma, "accel_sigma")
+    if gyro_axes:
+        gs = gyro_sigmas(gyro_axes, 1.0 if gyro_sigma is None else gyro_sigma)
+        g = float(gs[gs > 0].min())
+    else:
+        g = 1.0
+    return w, a, g
+
+
+def positive_int(value: object, name: str) -> int:
+    """A positive integer argument."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or int(value) < 1:
+        raise GfimuError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+def seed_value(value: object) -> int:
+    """A non-negative integer seed."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or int(value) < 0:
+        raise GfimuError(f"seed must be a non-negative integer, got {value!r}")
+    return int(value)

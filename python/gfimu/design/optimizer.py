@@ -1,0 +1,222 @@
+"""Placement optimisation and batch scoring of candidate layouts (numerics in the Rust core)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gfimu import _core
+from gfimu._arrays import as_float_array, as_positive
+from gfimu.design._spec import (
+    crb_settings,
+    parse_constraint,
+    parse_objective,
+    parse_requirement,
+    positive_int,
+    seed_value,
+)
+from gfimu.indices import Indices, indices
+from gfimu.layout import Layout
+from gfimu.model import canonical_gyro_axes
+
+__all__ = ["OptimizeResult", "objective_value", "optimize", "score"]
+
+
+@dataclass(frozen=True)
+class OptimizeResult:
+    """What :func:`optimize` found.
+
+    Attributes
+    ----------
+    layout : Layout
+        The best layout (origin triad first when included).
+    value : float
+        Its objective value.
+    objective : dict of str to float
+        The metric weights.
+    constraint : str
+    require : str or tuple of str
+    evaluations : int
+        Candidate layouts scored.
+    history : ndarray
+        Best objective value after each local-refinement generation.
+    indices : Indices
+        The layout's indices (for its gyro axes).
+    seed : int
+    """
+
+    layout: Layout
+    value: float
+    objective: dict[str, float]
+    constraint: str
+    require: Any
+    evaluations: int
+    history: np.ndarray = field(repr=False)
+    indices: Indices = field(repr=False)
+    seed: int = 0
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (the layout in the file format of :meth:`Layout.as_dict`)."""
+        return {
+            "value": self.value,
+            "objective": self.objective,
+            "constraint": self.constraint,
+            "require": self.require if isinstance(self.require, str) else list(self.require),
+            "evaluations": self.evaluations,
+            "seed": self.seed,
+            "indices": self.indices.as_dict(),
+            "layout": self.layout.as_dict(),
+        }
+
+
+def optimize(
+    n_accel: int,
+    l: float,
+    objective: object = "gdop",
+    constraint: str = "sphere",
+    *,
+    gyro_axes: str = "",
+    include_origin_triad: bool = True,
+    require: object = "full_rank",
+    seed: int = 0,
+    budget: int = 100_000,
+    starts: int = 8,
+    nominal_omega: object = None,
+    accel_sigma: float = 1.0,
+    gyro_sigma: object = None,
+) -> OptimizeResult:
+    """Search positions and directions of ``n_accel`` accelerometers that minimise ``objective``.
+
+    Multi-start random search plus local refinement in the Rust core (see
+    :mod:`gfimu.design`): a quarter of ``budget`` scores uniformly random layouts, then the best
+    ``starts`` candidates are refined by a (1+16) evolution strategy with step-size adaptation.
+    Seeded and reproducible.
+
+    Parameters
+    ----------
+    n_accel : int
+        Free accelerometers to place (the origin triad, when included, comes on top).
+    l : float
+        Radius of the sphere or circles, or half-side of the cube, m.
+    objective : str or mapping, default "gdop"
+        A metric of :data:`OBJECTIVES` (``wdot_dop, sq1_dop, sq2_dop, f_dop, gdop, cond, crb``),
+        a weighted sum as ``{"wdot_dop": 1, "f_dop": 0.5}`` or ``"wdot_dop=1,f_dop=0.5"``.
+        ``gdop`` is ``sqrt(trace pinv(H^T H))``; ``crb`` is ``sqrt(trace CRB(w))`` at
+        ``nominal_omega``.
+    constraint : str, default "sphere"
+        ``"sphere"`` (radius l), ``"cube"`` (inside [-l, l]^3) or ``"circles"`` (the three
+        circles of radius l in the xy, yz, zx planes, Fig. 1).
+    gyro_axes : str, default ""
+    include_origin_triad : bool, default True
+    require : str or sequence of str, default "full_rank"
+        ``"full_rank"`` (rank H = min(N, unknowns)), ``"all"`` (every unknown identifiable),
+        ``"none"``, or variables/groups that must be identifiable (e.g. ``["wdot", "f"]``).
+    seed : int, default 0
+    budget : int, default 100000
+        Candidate layouts to score in total.
+    starts : int, default 8
+        Local-refinement starts.
+    nominal_omega : (3,) array_like, optional
+        Rate for the ``crb`` objective, rad/s (default 10 rad/s about (1, 1, 1)/sqrt(3)).
+    accel_sigma, gyro_sigma : float, optional
+        Noise for the ``crb`` objective (m/s^2, rad/s).
+
+    Returns
+    -------
+    OptimizeResult
+
+    Raises
+    ------
+    GfimuError
+        For unknown objective/constraint/requirement names (the valid ones are listed),
+        non-positive ``l``/``budget``/``n_accel``, a requirement that more variables be
+        identifiable than there are sensors, and when no candidate meets the requirement.
+    """
+    n = positive_int(n_accel, "n_accel")
+    arm = as_positive(l, "l")
+    weights = parse_objective(objective)
+    surface = parse_constraint(constraint)
+    kind, req_vars = parse_requirement(require)
+    g = canonical_gyro_axes(gyro_axes)
+    b = positive_int(budget, "budget")
+    st = positive_int(starts, "starts")
+    sd = seed_value(seed)
+    w, a, gs = crb_settings(nominal_omega, accel_sigma, gyro_axes.lower(), gyro_sigma)
+    r = _core.optimize(
+        n,
+        arm,
+        surface,
+        list(weights),
+        list(weights.values()),
+        w,
+        a,
+        gs,
+        kind,
+        req_vars,
+        g,
+        bool(include_origin_triad),
+        sd,
+        b,
+        st,
+    )
+    names = (["O:x", "O:y", "O:z"] if include_origin_triad else []) + [f"s{k}" for k in range(n)]
+    desc = "+".join(weights) if len(weights) == 1 else ",".join(f"{k}={v:g}" for k, v in weights.items())
+    lay = Layout(
+        r["positions"],
+        r["directions"],
+        names,
+        title=f"gfimu optimize: {n} accelerometers on the {surface} (l = {arm:g} m), {desc}, seed {sd}",
+        gyro_axes=g,
+    )
+    return OptimizeResult(
+        layout=lay,
+        value=float(r["value"]),
+        objective=weights,
+        constraint=surface,
+        require=require if isinstance(require, str) else tuple(require),
+        evaluations=int(r["evaluations"]),
+        history=r["history"],
+        indices=indices(lay, g),
+        seed=sd,
+    )
+
+
+def score(
+    positions: object,
+    directions: object,
+    objective: object = "gdop",
+    *,
+    gyro_axes: str = "",
+    require: object = "full_rank",
+    nominal_omega: object = None,
+    accel_sigma: float = 1.0,
+    gyro_sigma: object = None,
+) -> np.ndarray:
+    """Objective values of B candidate layouts, scored in the Rust core without the GIL.
+
+    Parameters
+    ----------
+    positions, directions : (B, N, 3) array_like
+        Sensor positions (m) and directions of B layouts.
+    objective, gyro_axes, require, nominal_omega, accel_sigma, gyro_sigma
+        As in :func:`optimize`.
+
+    Returns
+    -------
+    (B,) ndarray
+        Objective values; ``inf`` for layouts that miss the requirement.
+    """
+    p = as_float_array(positions, "positions", ndim=3)
+    d = as_float_array(directions, "directions", ndim=3)
+    weights = parse_objective(objective)
+    kind, req_vars = parse_requirement(require)
+    g = canonical_gyro_axes(gyro_axes)
+    w, a, gs = crb_settings(nominal_omega, accel_sigma, gyro_axes.lower(), gyro_sigma)
+    return _core.score_batch(p, d, list(weights), list(weights.values()), w, a, gs, kind, req_vars, g)
+
+
+def objective_value(layout: Layout, objective: object = "gdop", **kwargs: Any) -> float:
+    """The objective of one layout (``inf`` if it misses ``require``); options as in :func:`score`."""
+    return float(score(layout.positions[None], layout.directions[None], objective, **kwargs)[0])

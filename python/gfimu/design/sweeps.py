@@ -1,0 +1,400 @@
+"""Index sweeps over many candidate layouts, and mounting-tolerance analysis.
+
+Jobs run through :func:`gfimu._executors.parallel_map`: a local process pool by default, the
+calling process with ``executor="serial"``, or a Dask cluster with ``executor="dask"`` (a
+``LocalCluster`` unless ``address`` names a scheduler). Random draws are split into fixed-size
+chunks, each with its own seeded stream, so results do not depend on the executor or the number
+of workers.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gfimu import _core, presets
+from gfimu._arrays import as_positive
+from gfimu._core import GfimuError
+from gfimu._executors import check_executor, parallel_map
+from gfimu.design._spec import parse_constraint, positive_int, seed_value
+from gfimu.indices import indices
+from gfimu.layout import Layout
+from gfimu.model import canonical_gyro_axes
+
+__all__ = ["INDEX_NAMES", "IndexSamples", "SweepResult", "ToleranceResult", "random_sweep", "sweep", "tolerance"]
+
+#: The indices every sweep reports, in column order.
+INDEX_NAMES: tuple[str, ...] = ("wdot_dop", "sq1_dop", "sq2_dop", "f_dop", "gdop", "cond", "rank")
+
+
+def _columns_from_core(r: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    dops = r["dops"]
+    return {
+        "wdot_dop": dops[0],
+        "sq1_dop": dops[1],
+        "sq2_dop": dops[2],
+        "f_dop": dops[3],
+        "gdop": r["gdop"],
+        "cond": r["cond"],
+        "rank": r["rank"],
+    }
+
+
+def _write_csv(path: str | Path, columns: dict[str, np.ndarray]) -> None:
+    p = Path(path)
+    names = list(columns)
+    with p.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        for row in zip(*(columns[n] for n in names), strict=True):
+            w.writerow([repr(v.item()) if isinstance(v, np.generic) else v for v in row])
+
+
+@dataclass(frozen=True)
+class IndexSamples:
+    """Indices of many layouts: one (B,) array per name of :data:`INDEX_NAMES` (NaN for a DOP
+    whose group has no unknown variable)."""
+
+    wdot_dop: np.ndarray
+    sq1_dop: np.ndarray
+    sq2_dop: np.ndarray
+    f_dop: np.ndarray
+    gdop: np.ndarray
+    cond: np.ndarray
+    rank: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.cond.shape[0])
+
+    def as_arrays(self) -> dict[str, np.ndarray]:
+        """Name -> (B,) array."""
+        return {n: getattr(self, n) for n in INDEX_NAMES}
+
+    def percentiles(self, q: Sequence[float] = (5, 50, 95)) -> dict[str, np.ndarray]:
+        """Per index, the given percentiles over the finite samples."""
+        out = {}
+        for n in INDEX_NAMES:
+            v = np.asarray(getattr(self, n), dtype=float)
+            v = v[np.isfinite(v)]
+            out[n] = np.percentile(v, q) if v.size else np.full(len(q), np.nan)
+        return out
+
+    def to_csv(self, path: str | Path) -> None:
+        """Write one row per layout."""
+        _write_csv(path, self.as_arrays())
+
+
+def _concat(parts: list[dict[str, np.ndarray]]) -> IndexSamples:
+    return IndexSamples(**{n: np.concatenate([p[n] for p in parts]) for n in INDEX_NAMES})
+
+
+# -- parametric sweeps -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Indices over a grid of layout parameters.
+
+    Attributes
+    ----------
+    params : dict of str to ndarray
+        One (P,) array per parameter (the Cartesian grid, row-major in the given order).
+    n : (P,) ndarray of int
+        Sensors of each layout.
+    indices : IndexSamples
+        (P,) arrays of every index.
+    """
+
+    params: dict[str, np.ndarray]
+    n: np.ndarray
+    indices: IndexSamples = field(repr=False)
+
+    def __len__(self) -> int:
+        return int(self.n.shape[0])
+
+    def as_arrays(self) -> dict[str, np.ndarray]:
+        """Parameters, ``n`` and indices as name -> (P,) array."""
+        return {**self.params, "n": self.n, **self.indices.as_arrays()}
+
+    def to_csv(self, path: str | Path) -> None:
+        """Write one row per grid point."""
+        _write_csv(path, self.as_arrays())
+
+
+def _make_layout(layout: object, params: dict[str, Any]) -> Layout:
+    if isinstance(layout, str):
+        return presets.get(layout, **params)
+    lay = layout(**params)  # type: ignore[operator]
+    if not isinstance(lay, Layout):
+        raise GfimuError(f"layout(**{params}) must return a gfimu.Layout, got {type(lay).__name__}")
+    return lay
+
+
+def _sweep_job(job: tuple[object, list[dict[str, Any]], str | None]) -> list[tuple[int, list[float]]]:
+    layout, points, gyro = job
+    rows = []
+    for p in points:
+        lay = _make_layout(layout, p)
+        ix = indices(lay, lay.gyro_axes if gyro is None else gyro)
+        gdop = float(np.sqrt(np.clip(np.diag(ix.covariance), 0, None).sum()))
+        vals = [ix.wdot_dop, ix.sq1_dop, ix.sq2_dop, ix.f_dop, gdop, ix.cond, ix.rank]
+        rows.append((lay.n, [np.nan if v is None else float(v) for v in vals]))
+    return rows
+
+
+def sweep(
+    layout: str | Callable[..., Layout],
+    grid: Mapping[str, Sequence[Any]],
+    *,
+    gyro_axes: str | None = None,
+    executor: str = "process",
+    workers: int | None = None,
+    address: str | None = None,
+    progress: bool = True,
+    chunk_size: int = 256,
+) -> SweepResult:
+    """Indices of a family of layouts over a grid of parameters (lever arm, count, seed, ...).
+
+    Parameters
+    ----------
+    layout : str or callable
+        A preset name (grid keys then go to :func:`gfimu.presets.get`, i.e. ``l``), or a
+        picklable top-level function ``f(**params) -> Layout`` such as
+        :func:`gfimu.design.rule_based`.
+    grid : mapping of str to sequence
+        Parameter values; every combination is evaluated (Cartesian product).
+    gyro_axes : str, optional
+        Gyro axes for the indices (default: each layout's own hint).
+    executor : {"process", "serial", "dask"}, default "process"
+    workers : int, optional
+    address : str, optional
+        Dask scheduler address (``executor="dask"``).
+    progress : bool, default True
+        Progress bar (tqdm).
+    chunk_size : int, default 256
+        Grid points per job.
+
+    Returns
+    -------
+    SweepResult
+
+    Examples
+    --------
+    >>> import numpy as np, gfimu
+    >>> r = gfimu.design.sweep("son2026_fig6", {"l": [0.05, 0.1]}, executor="serial", progress=False)
+    >>> np.round(r.indices.wdot_dop / r.indices.wdot_dop[0], 3).tolist()
+    [1.0, 0.5]
+    """
+    if not (isinstance(layout, str) or callable(layout)):
+        raise GfimuError("layout must be a preset name or a function returning a Layout")
+    if isinstance(layout, str):
+        presets.info(layout)  # raises for an unknown name, listing the valid ones
+    if not isinstance(grid, Mapping) or not grid:
+        raise GfimuError("grid must be a non-empty mapping of parameter names to sequences of values")
+    keys = list(grid)
+    values = []
+    for k in keys:
+        v = grid[k]
+        if isinstance(v, str) or not isinstance(v, Sequence | np.ndarray) or len(v) == 0:
+            raise GfimuError(f"grid[{k!r}] must be a non-empty sequence of values")
+        values.append(list(v))
+    g = None if gyro_axes is None else canonical_gyro_axes(gyro_axes)
+    check_executor(executor)
+    size = positive_int(chunk_size, "chunk_size")
+    points = [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*values)]
+    jobs = [(layout, points[i : i + size], g) for i in range(0, len(points), size)]
+    results = parallel_map(
+        _sweep_job, jobs, executor=executor, workers=workers, address=address, progress=progress, desc="sweep"
+    )
+    rows = [r for chunk in results for r in chunk]
+    cols = np.array([r[1] for r in rows], dtype=float)
+    ix = IndexSamples(**{n: cols[:, i] for i, n in enumerate(INDEX_NAMES)})
+    ix = IndexSamples(**{**ix.as_arrays(), "rank": ix.rank.astype(np.int64)})
+    params = {k: np.array([p[k] for p in points]) for k in keys}
+    return SweepResult(params=params, n=np.array([r[0] for r in rows], dtype=np.int64), indices=ix)
+
+
+# -- random layouts ----------------------------------------------------------------------------
+
+
+def _random_job(job: tuple[int, float, str, bool, int, int, int, str]) -> dict[str, np.ndarray]:
+    n_accel, l, surface, triad, seed, stream, count, gyro = job
+    return _columns_from_core(_core.random_indices(n_accel, l, surface, triad, seed, stream, count, gyro))
+
+
+def random_sweep(
+    n_accel: int,
+    l: float,
+    constraint: str = "sphere",
+    n_layouts: int = 100_000,
+    *,
+    include_origin_triad: bool = True,
+    gyro_axes: str = "",
+    seed: int = 0,
+    executor: str = "process",
+    workers: int | None = None,
+    address: str | None = None,
+    progress: bool = True,
+    chunk_size: int = 50_000,
+) -> IndexSamples:
+    """Indices of ``n_layouts`` uniformly random layouts (generated and scored in the Rust core).
+
+    Positions are uniform on the ``constraint`` surface (see :func:`gfimu.design.optimize`),
+    directions uniform on the unit sphere. The same ``seed`` gives the same samples whatever the
+    executor or worker count (chunk k uses stream k).
+
+    Returns
+    -------
+    IndexSamples
+        (n_layouts,) arrays.
+    """
+    n = positive_int(n_accel, "n_accel")
+    arm = as_positive(l, "l")
+    surface = parse_constraint(constraint)
+    total = positive_int(n_layouts, "n_layouts")
+    size = positive_int(chunk_size, "chunk_size")
+    g = canonical_gyro_axes(gyro_axes)
+    sd = seed_value(seed)
+    check_executor(executor)
+    jobs = [
+        (n, arm, surface, bool(include_origin_triad), sd, k, min(size, total - start), g)
+        for k, start in enumerate(range(0, total, size))
+    ]
+    parts = parallel_map(
+        _random_job, jobs, executor=executor, workers=workers, address=address, progress=progress, desc="layouts"
+    )
+    return _concat(parts)
+
+
+# -- tolerance analysis ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ToleranceResult:
+    """How the indices of a layout spread under mounting errors.
+
+    Attributes
+    ----------
+    nominal : dict of str to float
+        The indices of the layout as designed (NaN for an absent DOP).
+    samples : IndexSamples
+        The indices of every mis-mounted copy.
+    position_sd : float
+        Position error std per axis, m.
+    direction_sd : float
+        Direction tilt std per axis normal to the sensing direction, rad.
+    """
+
+    nominal: dict[str, float]
+    samples: IndexSamples = field(repr=False)
+    position_sd: float
+    direction_sd: float
+
+    def degradation(self, q: float = 95.0) -> dict[str, float]:
+        """Per index, the ``q``-th percentile over the nominal value (1 = no degradation)."""
+        pct = self.samples.percentiles([q])
+        return {n: float(pct[n][0] / self.nominal[n]) for n in INDEX_NAMES if n != "rank" and self.nominal[n] > 0}
+
+    def summary(self) -> list[dict[str, float]]:
+        """Rows of index, nominal, mean, 5th/50th/95th percentile, 95th / nominal."""
+        pct = self.samples.percentiles([5, 50, 95])
+        rows = []
+        for n in INDEX_NAMES:
+            if n == "rank":
+                continue
+            v = getattr(self.samples, n)
+            v = v[np.isfinite(v)]
+            nom = self.nominal[n]
+            rows.append(
+                {
+                    "index": n,
+                    "nominal": nom,
+                    "mean": float(v.mean()) if v.size else float("nan"),
+                    "p5": float(pct[n][0]),
+                    "p50": float(pct[n][1]),
+                    "p95": float(pct[n][2]),
+                    "p95_over_nominal": float(pct[n][2] / nom) if nom and np.isfinite(nom) else float("nan"),
+                }
+            )
+        return rows
+
+    def to_csv(self, path: str | Path) -> None:
+        """Write one row per mis-mounted sample."""
+        self.samples.to_csv(path)
+
+
+def _tolerance_job(job: tuple[np.ndarray, np.ndarray, float, float, int, int, int, str]) -> dict[str, np.ndarray]:
+    p, d, ps, ds, seed, stream, count, gyro = job
+    return _columns_from_core(_core.tolerance_indices(p, d, ps, ds, seed, stream, count, gyro))
+
+
+def tolerance(
+    layout: Layout,
+    position_sd: float,
+    direction_sd: float,
+    n_samples: int = 10_000,
+    *,
+    gyro_axes: str | None = None,
+    seed: int = 0,
+    executor: str = "process",
+    workers: int | None = None,
+    address: str | None = None,
+    progress: bool = True,
+    chunk_size: int = 50_000,
+) -> ToleranceResult:
+    """Monte-Carlo tolerance analysis: the distribution of each index when every sensor is
+    mounted with a random error.
+
+    Every position moves by ``N(0, position_sd^2 I)`` (m) and every sensing direction tilts by
+    two independent ``N(0, direction_sd^2)`` angles (rad) about axes normal to it.
+
+    Parameters
+    ----------
+    layout : Layout
+    position_sd : float
+        Position error std per axis, m (>= 0).
+    direction_sd : float
+        Tilt std per axis, rad (>= 0).
+    n_samples : int, default 10000
+    gyro_axes : str, optional
+        Default: the layout's hint.
+    seed, executor, workers, address, progress, chunk_size
+        As in :func:`random_sweep`.
+
+    Returns
+    -------
+    ToleranceResult
+    """
+    if not isinstance(layout, Layout):
+        raise GfimuError(f"layout must be a gfimu.Layout, got {type(layout).__name__}")
+    for name, v in (("position_sd", position_sd), ("direction_sd", direction_sd)):
+        try:
+            fv = float(v)
+        except (TypeError, ValueError):
+            raise GfimuError(f"{name} must be a non-negative number, got {v!r}") from None
+        if not (np.isfinite(fv) and fv >= 0):
+            raise GfimuError(f"{name} must be finite and non-negative, got {fv}")
+    g = layout.gyro_axes if gyro_axes is None else canonical_gyro_axes(gyro_axes)
+    total = positive_int(n_samples, "n_samples")
+    size = positive_int(chunk_size, "chunk_size")
+    sd = seed_value(seed)
+    check_executor(executor)
+    p, d = layout.positions, layout.directions
+    nom = _columns_from_core(_core.tolerance_indices(p, d, 0.0, 0.0, sd, 0, 1, g))
+    nominal = {n: float(nom[n][0]) for n in INDEX_NAMES}
+    jobs = [
+        (p, d, float(position_sd), float(direction_sd), sd, k, min(size, total - start), g)
+        for k, start in enumerate(range(0, total, size))
+    ]
+    parts = parallel_map(
+        _tolerance_job, jobs, executor=executor, workers=workers, address=address, progress=progress, desc="tolerance"
+    )
+    return ToleranceResult(
+        nominal=nominal, samples=_concat(parts), position_sd=float(position_sd), direction_sd=float(direction_sd)
+    )
