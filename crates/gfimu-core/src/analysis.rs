@@ -122,24 +122,23 @@ impl Analysis {
     }
 }
 
-/// Numerical rank and orthonormal row-space basis (rows of V^T) of a matrix. Singular values at
-/// or below `RANK_TOL * scale` count as zero: `scale` is the size of the matrix *before*
-/// projection (a projected matrix that should vanish holds only round-off of that size).
+/// Numerical rank and orthonormal row-space basis of a matrix (eigenvectors of `M^T M`; the
+/// symmetric eigen-solver is reliable where nalgebra's SVD loses accuracy on repeated singular
+/// values). Singular values at or below `RANK_TOL * scale` count as zero: `scale` is the size of
+/// the matrix *before* projection (a projected matrix that should vanish holds only round-off).
 fn row_space(m: &DMatrix<f64>, scale: f64) -> (usize, DMatrix<f64>) {
     let cols = m.ncols();
     if m.nrows() == 0 || cols == 0 {
         return (0, DMatrix::zeros(0, cols));
     }
-    // Pad to at least `cols` rows so that V^T is complete.
-    let mut padded = DMatrix::zeros(m.nrows().max(cols), cols);
-    padded.view_mut((0, 0), (m.nrows(), cols)).copy_from(m);
-    let svd = padded.svd(false, true);
-    let v_t = svd.v_t.expect("requested");
-    let s = &svd.singular_values;
-    let smax = s.iter().copied().fold(0.0, f64::max);
-    let tol = (m.nrows().max(cols) as f64 * f64::EPSILON * smax).max(RANK_TOL * scale);
-    let keep: Vec<usize> = (0..s.len()).filter(|&k| smax > 0.0 && s[k] > tol).collect();
-    let basis = DMatrix::from_fn(keep.len(), cols, |r, c| v_t[(keep[r], c)]);
+    let eig = nalgebra::linalg::SymmetricEigen::new(m.transpose() * m);
+    let lmax = eig.eigenvalues.iter().copied().fold(0.0, f64::max);
+    let floor_s = RANK_TOL * scale;
+    let floor = (floor_s * floor_s).max(64.0 * cols as f64 * f64::EPSILON * lmax);
+    let keep: Vec<usize> = (0..cols)
+        .filter(|&k| lmax > 0.0 && eig.eigenvalues[k] > floor)
+        .collect();
+    let basis = DMatrix::from_fn(keep.len(), cols, |r, c| eig.eigenvectors[(c, keep[r])]);
     (keep.len(), basis)
 }
 
@@ -255,11 +254,14 @@ pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
         let echelon = rref(basis_u);
         // Solve for the combination of null-space rows that gives each echelon row, then
         // express it through the outputs: a = N t, with (N^T C_u)^T t = row.
-        let m_t = nt_cu.transpose();
-        let pinv = m_t
-            .clone()
-            .pseudo_inverse(1e-12 * m_t.norm().max(1e-300))
-            .unwrap_or_else(|_| DMatrix::zeros(m_t.ncols(), m_t.nrows()));
+        // Minimum-norm t with M^T t = row: t = M (M^T M)^+ row, (M^T M)^+ on the row space.
+        let (_, basis) = row_space(&nt_cu, c_scale);
+        let gram = nt_cu.transpose() * &nt_cu;
+        let g_r = &basis * &gram * basis.transpose();
+        let g_inv = g_r
+            .try_inverse()
+            .unwrap_or_else(|| DMatrix::zeros(basis.nrows(), basis.nrows()));
+        let pinv = &nt_cu * basis.transpose() * g_inv * &basis;
         for r in 0..echelon.nrows() {
             let row = echelon.row(r).transpose();
             let t = &pinv * row;
@@ -302,7 +304,9 @@ pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
             if rank >= observable_rank {
                 observable_rank = rank;
                 for (c, &ax) in unknown_axes.iter().enumerate() {
-                    let w2: f64 = (0..basis.nrows()).map(|r| basis[(r, c)] * basis[(r, c)]).sum();
+                    let w2: f64 = (0..basis.nrows())
+                        .map(|r| basis[(r, c)] * basis[(r, c)])
+                        .sum();
                     observed[ax] |= w2 >= 1.0 - IDENTIFIABLE_TOL;
                 }
             }

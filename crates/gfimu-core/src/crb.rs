@@ -17,10 +17,10 @@
 //!
 //! Numerics: `I` is scaled to unit diagonal (`D^-1 I D^-1`), which removes the very different
 //! scales of the `w` columns (they grow with `|w|`) and the `f` columns. A Cholesky inverse is
-//! used when the scaled matrix is well conditioned; otherwise the scaled Jacobian is reduced by
-//! Givens rotations and its SVD decides which parameters are estimable (`e_j` in the range of
-//! `I`) and gives `e_i^T I^+ e_j` for those (a generalised inverse, invariant for estimable
-//! parameters). Fixed sizes, no allocation.
+//! used when the scaled matrix is well conditioned; otherwise its symmetric eigen-decomposition
+//! decides which parameters are estimable (`e_j` in the range of `I`) and gives
+//! `e_i^T I^+ e_j` for those (a generalised inverse of `I`, whose value is the same for every
+//! generalised inverse on estimable parameters). Fixed sizes, no allocation.
 
 // Index loops over 9 x 9 buffers mirror the formulas.
 #![allow(clippy::needless_range_loop)]
@@ -31,7 +31,6 @@ use crate::detail;
 use crate::error::{Error, Result};
 use crate::indices::IDENTIFIABLE_TOL;
 use crate::layout::{GyroAxes, Sensor};
-use crate::linalg::{self, MAX_DIM};
 use crate::math::sqrt;
 
 /// Number of parameters: `w` (3), `wdot` (3), `f` (3).
@@ -250,15 +249,7 @@ pub fn cramer_rao_bound(
     });
     let (g, estimable) = match fast_inverse(&scaled) {
         Some(g) => (g, present),
-        None => exact_inverse(
-            sensors,
-            omega,
-            accel_sigma,
-            gyro,
-            gyro_sigma,
-            &scale,
-            &present,
-        )?,
+        None => exact_inverse(&scaled, &present),
     };
     let covariance = Matrix9::from_fn(|a, b| match (estimable[a], estimable[b]) {
         (true, true) => g[(a, b)] / (scale[a] * scale[b]),
@@ -284,70 +275,30 @@ fn fast_inverse(scaled: &Matrix9) -> Option<Matrix9> {
     (cond.is_finite() && cond <= FAST_PATH_MAX_COND).then_some(inv)
 }
 
-/// SVD of the scaled, whitened Jacobian (via a Givens QR of its rows).
-fn exact_inverse(
-    sensors: &[Sensor],
-    omega: &[f64; 3],
-    accel_sigma: &[f64],
-    gyro: GyroAxes,
-    gyro_sigma: &[f64; 3],
-    scale: &[f64; N_PARAMS],
-    present: &[bool; N_PARAMS],
-) -> Result<(Matrix9, [bool; N_PARAMS])> {
-    let w = Vector3::from(*omega);
-    let mut r = linalg::ZERO;
-    let mut rows = 0usize;
-    let push = |j: [f64; N_PARAMS], inv_sigma: f64, r: &mut linalg::Square| {
-        let mut row = [0.0; MAX_DIM];
-        for a in 0..N_PARAMS {
-            if present[a] {
-                row[a] = j[a] * inv_sigma / scale[a];
-            }
-        }
-        linalg::givens_add_row(r, N_PARAMS, &mut row);
-    };
-    for (k, s) in sensors.iter().enumerate() {
-        push(jacobian_row(s, &w), 1.0 / sigma_of(accel_sigma, k), &mut r);
-        rows += 1;
-    }
-    for i in 0..3 {
-        if gyro.contains_index(i) {
-            let mut e = [0.0; N_PARAMS];
-            e[i] = 1.0;
-            push(e, 1.0 / gyro_sigma[i], &mut r);
-            rows += 1;
-        }
-    }
-    let rm = Matrix9::from_fn(|a, b| r[a][b]);
-    let svd = nalgebra::linalg::SVD::try_new(rm, false, true, f64::EPSILON, 1000).ok_or(
-        Error::NoConvergence {
-            what: "SVD of the Fisher information",
-        },
-    )?;
-    let v_t = svd.v_t.ok_or(Error::NoConvergence {
-        what: "SVD of the Fisher information",
-    })?;
-    let sv = svd.singular_values;
-    let s_max = sv.iter().copied().fold(0.0, f64::max);
-    let tol = rows.max(N_PARAMS) as f64 * f64::EPSILON * s_max;
+/// Eigen-decomposition of the scaled information: eigenvalues at or below `64 * 9 * eps`
+/// times the largest count as zero (a parameter known to worse than about 1e-7 of the best
+/// determined combination is reported as not estimable); `e_j^T I^+ e_j` for the others.
+fn exact_inverse(scaled: &Matrix9, present: &[bool; N_PARAMS]) -> (Matrix9, [bool; N_PARAMS]) {
+    let eig = nalgebra::linalg::SymmetricEigen::new(*scaled);
+    let lmax = eig.eigenvalues.iter().copied().fold(0.0, f64::max);
+    let tol = 64.0 * N_PARAMS as f64 * f64::EPSILON * lmax;
     let mut g = Matrix9::zeros();
     let mut in_range = [0.0f64; N_PARAMS];
     for k in 0..N_PARAMS {
-        let s = sv[k];
-        if s_max > 0.0 && s > tol {
+        let l = eig.eigenvalues[k];
+        if lmax > 0.0 && l > tol {
+            let v = eig.eigenvectors.column(k);
             for a in 0..N_PARAMS {
-                in_range[a] += v_t[(k, a)] * v_t[(k, a)];
-                for b in 0..N_PARAMS {
-                    g[(a, b)] += v_t[(k, a)] * v_t[(k, b)] / (s * s);
-                }
+                in_range[a] += v[a] * v[a];
             }
+            g += v * v.transpose() / l;
         }
     }
     let mut estimable = [false; N_PARAMS];
     for a in 0..N_PARAMS {
         estimable[a] = present[a] && in_range[a] >= 1.0 - IDENTIFIABLE_TOL;
     }
-    Ok((g, estimable))
+    (g, estimable)
 }
 
 #[cfg(test)]

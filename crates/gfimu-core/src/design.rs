@@ -207,31 +207,58 @@ impl Objective {
     }
 }
 
-/// Which unknown variables least squares must determine.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Requirement {
-    /// No requirement.
-    Nothing,
+/// What least squares must determine: full rank, and/or a set of identifiable variables.
+///
+/// The deficit of a candidate is the rank it lacks (when `full_rank`) plus the number of
+/// required variables it does not identify.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Requirement {
     /// `rank(H) = min(N, number of unknowns)`: every sensor adds an independent combination.
-    FullRank,
+    pub full_rank: bool,
     /// Every unknown variable identifiable (needs N >= number of unknowns).
-    All,
+    pub all: bool,
     /// These variables identifiable (they must be unknown for the gyro set).
-    Variables(VariableSet),
+    pub variables: VariableSet,
 }
 
 impl Requirement {
-    /// The accepted names (besides lists of variables or groups).
+    /// The accepted names (besides variables or groups).
     pub const NAMES: [&'static str; 3] = ["none", "full_rank", "all"];
+
+    /// No requirement.
+    pub const NOTHING: Requirement = Requirement {
+        full_rank: false,
+        all: false,
+        variables: VariableSet(0),
+    };
+
+    /// Full rank only.
+    pub const FULL_RANK: Requirement = Requirement {
+        full_rank: true,
+        all: false,
+        variables: VariableSet(0),
+    };
+
+    /// Every unknown identifiable.
+    pub const ALL: Requirement = Requirement {
+        full_rank: false,
+        all: true,
+        variables: VariableSet(0),
+    };
+
+    fn required(&self, unknowns: VariableSet) -> VariableSet {
+        if self.all { unknowns } else { self.variables }
+    }
 
     /// How many conditions `ix` misses (0 when met).
     pub fn deficit(&self, ix: &Indices, n_sensors: usize) -> usize {
-        match self {
-            Requirement::Nothing => 0,
-            Requirement::FullRank => n_sensors.min(ix.unknowns.count()).saturating_sub(ix.rank),
-            Requirement::All => ix.unknowns.count() - ix.identifiable.and(ix.unknowns).count(),
-            Requirement::Variables(v) => v.count() - ix.identifiable.and(*v).count(),
-        }
+        let rank = if self.full_rank {
+            n_sensors.min(ix.unknowns.count()).saturating_sub(ix.rank)
+        } else {
+            0
+        };
+        let need = self.required(ix.unknowns);
+        rank + need.count() - ix.identifiable.and(need).count()
     }
 
     /// Check that the requirement can be met by `n_sensors` sensors with gyros on `gyro`.
@@ -240,21 +267,16 @@ impl Requirement {
     /// [`Error::Unsupported`] when it asks for a known variable or more variables than sensors.
     pub fn validate(&self, n_sensors: usize, gyro: GyroAxes) -> Result<()> {
         let unknown = VariableSet::unknown_for(gyro);
-        let need = match self {
-            Requirement::Nothing | Requirement::FullRank => 0,
-            Requirement::All => unknown.count(),
-            Requirement::Variables(v) => {
-                if v.and(unknown) != *v {
-                    return Err(Error::Unsupported(detail!(
-                        "require: with gyros on {gyro} some required variables are known, not estimated"
-                    )));
-                }
-                v.count()
-            }
-        };
-        if need > n_sensors {
+        let need = self.required(unknown);
+        if need.and(unknown) != need {
             return Err(Error::Unsupported(detail!(
-                "require: {need} variables must be identifiable but the layout has only {n_sensors} sensors"
+                "require: with gyros on {gyro} some required variables are known, not estimated"
+            )));
+        }
+        if need.count() > n_sensors {
+            return Err(Error::Unsupported(detail!(
+                "require: {} variables must be identifiable but the layout has only {n_sensors} sensors",
+                need.count()
             )));
         }
         Ok(())
@@ -946,7 +968,7 @@ mod tests {
             l: 1.0,
             surface: Surface::Sphere,
             objective: Objective::single(Metric::WdotDop),
-            requirement: Requirement::FullRank,
+            requirement: Requirement::FULL_RANK,
             gyro: GyroAxes::NONE,
             include_origin_triad: true,
             seed: 3,
@@ -970,7 +992,7 @@ mod tests {
             l: 1.0,
             surface: Surface::Sphere,
             objective: Objective::single(Metric::WdotDop),
-            requirement: Requirement::All,
+            requirement: Requirement::ALL,
             gyro: GyroAxes::NONE,
             include_origin_triad: true,
             seed: 0,
@@ -981,7 +1003,10 @@ mod tests {
         assert!(e.to_string().contains("only 9 sensors"), "{e}");
         // The three squares asked of three free accelerometers: their f parts would have to
         // cancel, which a random search never meets.
-        settings.requirement = Requirement::Variables(VariableSet(0b111 << 6));
+        settings.requirement = Requirement {
+            variables: VariableSet(0b111 << 6),
+            ..Requirement::NOTHING
+        };
         settings.n_accel = 3;
         settings.include_origin_triad = false;
         settings.surface = Surface::Circles;

@@ -112,56 +112,72 @@ impl Equations {
         let take = |c: &[usize]| DMatrix::from_fn(n, c.len(), |k, j| rows[k][c[j]] * whitening[k]);
         let (a, c, k) = (take(&lin), take(&quad), take(&kn));
 
-        // SVD of A padded with zero columns to at least N columns, so that U is N x N and its
-        // trailing columns span the left null space.
-        let width = lin.len().max(n);
-        let mut padded = DMatrix::zeros(n, width);
-        padded.view_mut((0, 0), (n, lin.len())).copy_from(&a);
-        let svd = nalgebra::linalg::SVD::try_new(padded, true, true, f64::EPSILON, 10_000)
-            .ok_or(Error::NoConvergence { what: "SVD of A" })?;
-        let (u, v_t) = (
-            svd.u
-                .as_ref()
-                .ok_or(Error::NoConvergence { what: "SVD of A" })?,
-            svd.v_t
-                .as_ref()
-                .ok_or(Error::NoConvergence { what: "SVD of A" })?,
-        );
-        let sv = &svd.singular_values;
-        let s_max = sv.iter().copied().fold(0.0, f64::max);
-        let tol = rank_tol(n, lin.len(), s_max);
-        let in_range: Vec<usize> = (0..sv.len())
-            .filter(|&j| s_max > 0.0 && sv[j] > tol)
+        // Rank, pseudo-inverse and left null space of A from the symmetric eigen-decomposition
+        // of its column-scaled Gram matrix. (nalgebra's SVD of A, padded to N columns, lost up to
+        // 10% accuracy on the repeated singular values of symmetric layouts such as Vaknin's or
+        // Tan's; the symmetric eigen-solver is reliable.) Scaling the columns to unit norm
+        // removes the different sizes of the wdot (~l) and f (~1) columns; zero columns are left
+        // out (not identifiable, zero rows of the pseudo-inverse).
+        let m = lin.len();
+        let norms: Vec<f64> = (0..m).map(|j| a.column(j).norm()).collect();
+        let nmax = norms.iter().copied().fold(0.0, f64::max);
+        let nz: Vec<usize> = (0..m)
+            .filter(|&j| nmax > 0.0 && norms[j] > rank_tol(n, m, nmax))
+            .collect();
+        let a_s = DMatrix::from_fn(n, nz.len(), |r, j| a[(r, nz[j])] / norms[nz[j]]);
+        let gram = a_s.transpose() * &a_s;
+        let eig = nalgebra::linalg::SymmetricEigen::new(gram);
+        let lmax = eig.eigenvalues.iter().copied().fold(0.0, f64::max);
+        let gram_tol = 64.0 * n.max(m) as f64 * f64::EPSILON * lmax;
+        let in_range: Vec<usize> = (0..nz.len())
+            .filter(|&j| lmax > 0.0 && eig.eigenvalues[j] > gram_tol)
             .collect();
         let a_rank = in_range.len();
-        let mut a_pinv = DMatrix::zeros(lin.len(), n);
-        for &j in &in_range {
-            for r in 0..lin.len() {
-                for col in 0..n {
-                    a_pinv[(r, col)] += v_t[(j, r)] * u[(col, j)] / sv[j];
-                }
+        let v_r = DMatrix::from_fn(nz.len(), a_rank, |r, j| eig.eigenvectors[(r, in_range[j])]);
+        let inv_l = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
+            a_rank,
+            in_range.iter().map(|&j| 1.0 / eig.eigenvalues[j]),
+        ));
+        // pinv(A_s) = V_r L^-1 V_r^T A_s^T; pinv(A) = D^-1 pinv(A_s) on the non-zero columns (a
+        // least-squares inverse: A pinv(A) is the orthogonal projector onto the range of A).
+        let pinv_s = &v_r * &inv_l * v_r.transpose() * a_s.transpose();
+        let mut a_pinv = DMatrix::zeros(m, n);
+        for (i, &j) in nz.iter().enumerate() {
+            for col in 0..n {
+                a_pinv[(j, col)] = pinv_s[(i, col)] / norms[j];
             }
         }
         let mut a_identifiable = VariableSet(0);
-        for (r, &var) in lin.iter().enumerate() {
-            let w: f64 = in_range.iter().map(|&j| v_t[(j, r)] * v_t[(j, r)]).sum();
+        for (i, &j) in nz.iter().enumerate() {
+            let w: f64 = (0..a_rank).map(|r| v_r[(i, r)] * v_r[(i, r)]).sum();
             if w >= 1.0 - crate::indices::IDENTIFIABLE_TOL {
-                a_identifiable.0 |= 1 << var;
+                a_identifiable.0 |= 1 << lin[j];
             }
         }
-        let null: Vec<usize> = (0..n).filter(|j| !in_range.contains(j)).collect();
-        let null_basis = DMatrix::from_fn(n, null.len(), |r, j| u[(r, null[j])]);
+        // Left null space: eigenvectors of the projector I - Q Q^T with eigenvalue 1, Q an
+        // orthonormal basis of the range of A.
+        let range = &a_s * &v_r;
+        let q = if a_rank > 0 {
+            range.qr().q()
+        } else {
+            DMatrix::zeros(n, 0)
+        };
+        let proj = DMatrix::<f64>::identity(n, n) - &q * q.transpose();
+        let peig = nalgebra::linalg::SymmetricEigen::new(proj);
+        let null: Vec<usize> = (0..n).filter(|&j| peig.eigenvalues[j] > 0.5).collect();
+        let null_basis = DMatrix::from_fn(n, null.len(), |r, j| peig.eigenvectors[(r, null[j])]);
         let algebraic = null_basis.transpose() * &c;
+        // Rank of N^T C relative to the size of C itself: where the quadratic columns lie in the
+        // range of A (e.g. Vaknin's layout) N^T C holds only round-off, which must count as 0.
         let algebraic_rank = if algebraic.nrows() == 0 {
             0
         } else {
-            let s = algebraic.singular_values();
-            let smax = s.max();
-            s.iter()
-                .filter(|&&x| {
-                    smax > 0.0 && x > rank_tol(algebraic.nrows(), 6, smax).max(1e-12 * smax)
-                })
-                .count()
+            let g = algebraic.transpose() * &algebraic;
+            let ev = nalgebra::linalg::SymmetricEigen::new(g).eigenvalues;
+            let lmax = ev.iter().copied().fold(0.0, f64::max);
+            let c_floor = 1e-10 * c.norm();
+            let floor = (c_floor * c_floor).max(64.0 * 6.0 * f64::EPSILON * lmax);
+            ev.iter().filter(|&&x| x > floor).count()
         };
         Ok(Equations {
             linear,

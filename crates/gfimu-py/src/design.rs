@@ -286,28 +286,29 @@ fn objective_from(
 }
 
 fn requirement_from(kind: &str, variables: Vec<usize>) -> PyResult<Requirement> {
-    Ok(match kind {
-        "none" => Requirement::Nothing,
-        "full_rank" => Requirement::FullRank,
-        "all" => Requirement::All,
-        "variables" => {
-            let mut bits = 0u16;
-            for v in variables {
-                if v >= 12 {
-                    return Err(invalid(format!(
-                        "require: variable index {v} is not in 0..12"
-                    )));
-                }
-                bits |= 1 << v;
+    let mut r = Requirement::NOTHING;
+    for part in kind.split(',').filter(|p| !p.is_empty()) {
+        match part {
+            "none" => {}
+            "full_rank" => r.full_rank = true,
+            "all" => r.all = true,
+            "variables" => {}
+            other => {
+                return Err(invalid(format!(
+                    "require {other:?} is unknown; valid: none, full_rank, all, or variables/groups"
+                )));
             }
-            Requirement::Variables(VariableSet(bits))
         }
-        other => {
+    }
+    for v in variables {
+        if v >= 12 {
             return Err(invalid(format!(
-                "require {other:?} is unknown; valid: none, full_rank, all, or a list of variables/groups"
+                "require: variable index {v} is not in 0..12"
             )));
         }
-    })
+        r.variables.0 |= 1 << v;
+    }
+    Ok(r)
 }
 
 /// Optimise a layout; returns a dict. Releases the GIL.

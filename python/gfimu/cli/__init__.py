@@ -13,12 +13,15 @@ from collections.abc import Sequence
 
 from gfimu import __version__
 from gfimu._core import GfimuError
+from gfimu.cli import analyze as _analyze
 from gfimu.cli import indices as _indices
+from gfimu.cli import optimize as _optimize
 from gfimu.cli import presets as _presets
 from gfimu.cli import reproduce as _reproduce
+from gfimu.cli import sweep as _sweep
 
 #: The sub-command modules, in the order ``gfimu --help`` lists them.
-COMMANDS = [_presets, _indices, _reproduce]
+COMMANDS = [_presets, _indices, _reproduce, _analyze, _optimize, _sweep]
 
 
 def build_parser() -> argparse.ArgumentParser:

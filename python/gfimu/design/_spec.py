@@ -67,18 +67,22 @@ def parse_constraint(constraint: object) -> str:
 
 
 def parse_requirement(require: object) -> tuple[str, list[int]]:
-    """``"full_rank"``, ``"all"``, ``"none"`` or names of variables/groups -> (kind, indices)."""
+    """``"full_rank"``, ``"all"``, ``"none"``, variables/groups, or a list mixing them ->
+    (comma-separated kinds, variable indices)."""
     if isinstance(require, str):
-        if require in REQUIREMENTS:
-            return require, []
-        items: Iterable[Any] = [require]
+        items: list[Any] = [require]
     elif isinstance(require, Iterable):
         items = list(require)
     else:
         raise GfimuError(f"require must be one of {', '.join(REQUIREMENTS)} or a list of variables/groups")
+    if not items:
+        raise GfimuError("require: the list is empty (use 'none' for no requirement)")
+    kinds: list[str] = []
     out: set[int] = set()
     for item in items:
-        if item in GROUPS:
+        if item in REQUIREMENTS:
+            kinds.append(item)
+        elif item in GROUPS:
             out |= {VARIABLES.index(v) for v in GROUPS[item]}
         elif item in VARIABLES:
             out.add(VARIABLES.index(item))
@@ -87,9 +91,7 @@ def parse_requirement(require: object) -> tuple[str, list[int]]:
                 f"require: {item!r} is neither {', '.join(REQUIREMENTS)}, a group ({', '.join(GROUPS)})"
                 f" nor a variable ({', '.join(VARIABLES)})"
             )
-    if not out:
-        raise GfimuError("require: the list of variables is empty (use 'none' for no requirement)")
-    return "variables", sorted(out)
+    return ",".join(kinds) or "none", sorted(out)
 
 
 def crb_settings(
