@@ -1,0 +1,165 @@
+"""Cramér-Rao bound against closed forms and a numpy Fisher information from finite differences
+of the direct formula; the ML estimator against the bound by Monte Carlo (data generated here
+from y = d.(f + wdot x r + w x (w x r)) with numpy noise), and least squares on the 12 variables
+shown to fall short of it."""
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import gfimu
+from gfimu import presets
+
+
+def direct_y(lay: gfimu.Layout, w, wd, f) -> np.ndarray:
+    r, d = lay.positions, lay.directions
+    a = f + np.cross(wd, r) + np.cross(w, np.cross(w, r))
+    return np.einsum("kj,kj->k", d, a)
+
+
+def ring(l: float, m: int) -> gfimu.Layout:
+    """Origin triad + m radial (inward) and m tangential sensors on a circle of radius l (xy)."""
+    pos, dirs = [np.zeros(3)] * 3, list(np.eye(3))
+    for k in range(m):
+        a = 2 * np.pi * k / m
+        c, s = np.cos(a), np.sin(a)
+        pos += [np.array([l * c, l * s, 0.0])] * 2
+        dirs += [np.array([-c, -s, 0.0]), np.array([-s, c, 0.0])]
+    return gfimu.Layout(pos, dirs)
+
+
+def numeric_fisher(lay, w, sigma, gyro_axes="", gyro_sigma=None) -> np.ndarray:
+    """J^T J / sigma^2 with J by central differences of the direct formula in (w, wdot, f)."""
+    theta = np.concatenate([w, [0.1, -0.2, 0.3], [0.5, -9.8, 1.0]])
+    h = 1e-6
+    jac = np.zeros((lay.n, 9))
+    for i in range(9):
+        tp, tm = theta.copy(), theta.copy()
+        tp[i] += h
+        tm[i] -= h
+        jac[:, i] = (direct_y(lay, tp[:3], tp[3:6], tp[6:]) - direct_y(lay, tm[:3], tm[3:6], tm[6:])) / (2 * h)
+    info = jac.T @ jac / sigma**2
+    for axis in gyro_axes:
+        i = "xyz".index(axis)
+        info[i, i] += 1 / gyro_sigma**2
+    return info
+
+
+def test_closed_form_spin_about_z():
+    # Radial sensor at radius l: y = -d.f + l |w|^2 - (w.r)^2 / l, so dy/dw_z = 2 l W at w = W e_z
+    # and sum d = 0 decouples f: sd(w_z) = sigma / (2 l W sqrt(M)). Tangential: dy/dwdot_z = l.
+    l, w, sigma, m = 0.15, 6.0, 0.02, 8
+    b = gfimu.crb(ring(l, m), [0, 0, w], sigma)
+    assert b.omega_sd[2] == pytest.approx(sigma / (2 * l * w * np.sqrt(m)), rel=1e-12)
+    assert b.omega_dot_sd[2] == pytest.approx(sigma / (l * np.sqrt(m)), rel=1e-12)
+    assert b.f_sd[0] == pytest.approx(sigma / np.sqrt(1 + m), rel=1e-12)
+    assert b.f_sd[2] == pytest.approx(sigma, rel=1e-12)
+    assert np.isinf(b.omega_sd[:2]).all() and np.isinf(b.omega_dot_sd[:2]).all()
+    assert not b.estimable[0] and np.isnan(b.covariance[0, 2])
+    # With a z gyro of noise sg the informations add.
+    sg = 0.01
+    g = gfimu.crb(ring(l, m), [0, 0, w], sigma, gyro_axes="z", gyro_sigma=sg)
+    assert g.omega_sd[2] == pytest.approx((4 * m * (l * w / sigma) ** 2 + 1 / sg**2) ** -0.5, rel=1e-12)
+
+
+def test_rate_not_estimable_at_rest_without_gyros():
+    b = gfimu.crb(presets.get("edwan2011", l=0.1), [0, 0, 0], 0.01)
+    assert np.isinf(b.omega_sd).all() and np.isfinite(b.f_sd).all() and np.isfinite(b.omega_dot_sd).all()
+    g = gfimu.crb(presets.get("edwan2011", l=0.1), [0, 0, 0], 0.01, "xyz", [0.1, 0.2, 0.3])
+    np.testing.assert_allclose(g.omega_sd, [0.1, 0.2, 0.3], rtol=1e-12)
+
+
+@given(
+    w=st.lists(st.floats(-20, 20), min_size=3, max_size=3).filter(lambda v: np.linalg.norm(v) > 0.5),
+    name=st.sampled_from(["edwan2011", "son2026_fig6", "tan2001", "padgaonkar1975"]),
+    l=st.floats(0.02, 1.0),
+)
+def test_bound_is_the_inverse_of_a_numeric_fisher_information(w, name, l):
+    lay = presets.get(name, l=l)
+    sigma = 0.01
+    info = numeric_fisher(lay, np.array(w), sigma)
+    b = gfimu.crb(lay, w, sigma)
+    if not b.estimable.all():
+        # Then the numeric information is singular too (relative to its scale).
+        s = np.linalg.svd(info / np.sqrt(np.outer(np.diag(info), np.diag(info)) + 1e-300), compute_uv=False)
+        assert s[-1] < 1e-6
+        return
+    np.testing.assert_allclose(b.covariance @ info, np.eye(9), atol=2e-4)
+
+
+def test_batch_of_rates_matches_one_by_one():
+    lay = presets.get("edwan2011", l=0.1)
+    ws = np.array([[0, 0, 5.0], [1, 2, 3.0], [0, 0, 0.0]])
+    b = gfimu.crb(lay, ws, 0.01)
+    assert b.omega_sd.shape == (3, 3) and b.covariance.shape == (3, 9, 9)
+    for i, w in enumerate(ws):
+        np.testing.assert_array_equal(gfimu.crb(lay, w, 0.01).omega_sd, b.omega_sd[i])
+
+
+def least_squares_rates(lay, y, prior):
+    """12-variable least squares, then rate magnitudes from the squares, signs from the prior."""
+    xh = y @ np.linalg.pinv(lay.h_matrix()).T
+    return np.sqrt(np.clip(xh[:, 6:9], 0, None)) * np.where(np.asarray(prior) < 0, -1.0, 1.0)
+
+
+@pytest.mark.parametrize("w", [[0.0, 0.0, 3.0], [0.0, 0.0, 20.0], [2.0, -1.0, 5.0]])
+def test_ml_reaches_the_bound_where_least_squares_does_not(w):
+    lay = presets.get("edwan2011", l=0.1)
+    rng = np.random.default_rng(7)
+    sigma, n = 0.01, 3000
+    w = np.array(w)
+    wd, f = np.array([0.3, -0.2, 0.1]), np.array([0.1, 0.2, -9.8])
+    y = direct_y(lay, w, wd, f) + sigma * rng.standard_normal((n, lay.n))
+    b = gfimu.crb(lay, w, sigma)
+    est = gfimu.estimate_ml(lay, y, w + 0.05, sigma)
+    assert est.converged.all()
+    # Standard deviations within 6% (the sampling error of an sd from 3000 samples is 1.3%).
+    np.testing.assert_allclose(est.omega.std(axis=0), b.omega_sd, rtol=0.06)
+    np.testing.assert_allclose(est.omega_dot.std(axis=0), b.omega_dot_sd, rtol=0.06)
+    np.testing.assert_allclose(est.f.std(axis=0), b.f_sd, rtol=0.06)
+    np.testing.assert_allclose(est.omega.mean(axis=0), w, atol=4 * b.omega_sd.max() / np.sqrt(n) + 1e-3)
+    ls = least_squares_rates(lay, y, w).std(axis=0)
+    assert (ls > 1.25 * b.omega_sd).all(), (ls, b.omega_sd)
+
+
+def test_ml_with_gyros_and_sign_from_the_prior():
+    lay = presets.get("son2026_fig6", l=0.2)
+    w, wd, f = np.array([4.0, -3.0, 6.0]), np.zeros(3), np.array([0.0, 0.0, -9.8])
+    y = direct_y(lay, w, wd, f)
+    e = gfimu.estimate_ml(lay, y, [1, -1, 1], 0.01)
+    np.testing.assert_allclose(e.omega[0], w, atol=1e-8)
+    # Fig. 6 sees only the squares: each axis takes its own sign from the prior.
+    e = gfimu.estimate_ml(lay, y, [-1, -1, 1], 0.01)
+    np.testing.assert_allclose(e.omega[0], [-4, -3, 6], atol=1e-8)
+    # A y gyro fixes the y sign whatever the prior says; gyro columns follow gyro_axes order.
+    lay2 = presets.get("edwan2011", l=0.2)
+    y2 = direct_y(lay2, w, wd, f)
+    e = gfimu.estimate_ml(lay2, y2, [-4, 3, -6], 0.01, gyro_axes="zy", gyro=[6.0, -3.0], gyro_sigma=[1e-3, 1e-3])
+    np.testing.assert_allclose(e.omega[0], w, atol=1e-6)
+
+
+def test_bad_input():
+    lay = presets.get("edwan2011", l=0.1)
+    y = np.zeros((2, lay.n))
+    with pytest.raises(gfimu.GfimuError, match="omega"):
+        gfimu.crb(lay, [0, np.nan, 1], 0.01)
+    with pytest.raises(gfimu.GfimuError, match="accel_sigma"):
+        gfimu.crb(lay, [0, 0, 1], -1)
+    with pytest.raises(gfimu.GfimuError, match="gyro_sigma"):
+        gfimu.crb(lay, [0, 0, 1], 0.01, "x")
+    with pytest.raises(gfimu.GfimuError, match="shape"):
+        gfimu.crb(lay, [0, 0], 0.01)
+    bad = y.copy()
+    bad[1, 3] = np.inf
+    with pytest.raises(gfimu.GfimuError, match=r"y\[1, 3\]"):
+        gfimu.estimate_ml(lay, bad, [0, 0, 1], 0.01)
+    with pytest.raises(gfimu.GfimuError, match="y must have shape"):
+        gfimu.estimate_ml(lay, y[:, :5], [0, 0, 1], 0.01)
+    with pytest.raises(gfimu.GfimuError, match="gyro"):
+        gfimu.estimate_ml(lay, y, [0, 0, 1], 0.01, gyro_axes="x")
+    with pytest.raises(gfimu.GfimuError, match="rank"):
+        gfimu.estimate_ml(presets.get("tangential3"), np.zeros(6), [0, 0, 1], 0.01)
+    before = y.copy()
+    gfimu.estimate_ml(lay, y, [0, 0, 1], 0.01)
+    np.testing.assert_array_equal(y, before)
