@@ -163,11 +163,20 @@ def test_fig7_edwan_three_differential_six_algebraic():
     rep = gfimu.analyze(lay)
     assert len(rep.differential) == 3 and rep.algebraic_rank == 6 and rep.kalman_filter
     assert rep.rank == 12
-    y = {i: n for i, n in enumerate(["+x:x", "+x:y", "+x:z", "+y:x", "+y:y", "+y:z", "+z:x", "+z:y", "+z:z"], 1)}
+    y = {
+        i: n
+        for i, n in enumerate(["+x:x", "+x:y", "+x:z", "+y:x", "+y:y", "+y:z", "+z:x", "+z:y", "+z:z"], 1)
+    }
     # Eqs. 55-57 with the 1/(2l) of Eq. 64 (DESIGN §3 typo list).
-    assert_identity(lay, {k: v / (2 * l) for k, v in {"O:y": 1, "O:z": -1, y[6]: 1, y[8]: -1}.items()}, wdot_x=1.0)
-    assert_identity(lay, {k: v / (2 * l) for k, v in {"O:x": -1, "O:z": 1, y[3]: -1, y[7]: 1}.items()}, wdot_y=1.0)
-    assert_identity(lay, {k: v / (2 * l) for k, v in {"O:x": 1, "O:y": -1, y[2]: 1, y[4]: -1}.items()}, wdot_z=1.0)
+    assert_identity(
+        lay, {k: v / (2 * l) for k, v in {"O:y": 1, "O:z": -1, y[6]: 1, y[8]: -1}.items()}, wdot_x=1.0
+    )
+    assert_identity(
+        lay, {k: v / (2 * l) for k, v in {"O:x": -1, "O:z": 1, y[3]: -1, y[7]: 1}.items()}, wdot_y=1.0
+    )
+    assert_identity(
+        lay, {k: v / (2 * l) for k, v in {"O:x": 1, "O:y": -1, y[2]: 1, y[4]: -1}.items()}, wdot_z=1.0
+    )
     span = algebraic_span(rep)
     eqs = [  # Eqs. 58-63
         ({"O:y": -1, "O:z": -1, y[6]: 1, y[8]: 1}, "wy_wz"),

@@ -38,7 +38,9 @@ def numeric_fisher(lay, w, sigma, gyro_axes="", gyro_sigma=None) -> np.ndarray:
         tp, tm = theta.copy(), theta.copy()
         tp[i] += h
         tm[i] -= h
-        jac[:, i] = (direct_y(lay, tp[:3], tp[3:6], tp[6:]) - direct_y(lay, tm[:3], tm[3:6], tm[6:])) / (2 * h)
+        jac[:, i] = (direct_y(lay, tp[:3], tp[3:6], tp[6:]) - direct_y(lay, tm[:3], tm[3:6], tm[6:])) / (
+            2 * h
+        )
     info = jac.T @ jac / sigma**2
     for axis in gyro_axes:
         i = "xyz".index(axis)
@@ -135,7 +137,9 @@ def test_ml_with_gyros_and_sign_from_the_prior():
     # A y gyro fixes the y sign whatever the prior says; gyro columns follow gyro_axes order.
     lay2 = presets.get("edwan2011", l=0.2)
     y2 = direct_y(lay2, w, wd, f)
-    e = gfimu.estimate_ml(lay2, y2, [-4, 3, -6], 0.01, gyro_axes="zy", gyro=[6.0, -3.0], gyro_sigma=[1e-3, 1e-3])
+    e = gfimu.estimate_ml(
+        lay2, y2, [-4, 3, -6], 0.01, gyro_axes="zy", gyro=[6.0, -3.0], gyro_sigma=[1e-3, 1e-3]
+    )
     np.testing.assert_allclose(e.omega[0], w, atol=1e-6)
 
 

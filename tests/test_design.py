@@ -47,7 +47,9 @@ def test_rule_based_rank_and_analysis(seed, l, n_rot):
             assert abs(lay.directions[k][axis]) == pytest.approx(1.0)
 
 
-@given(seed=st.integers(0, 2**32), per_plane=st.sampled_from([1, 2]), gyro=st.sampled_from(["yz", "xz", "xy"]))
+@given(
+    seed=st.integers(0, 2**32), per_plane=st.sampled_from([1, 2]), gyro=st.sampled_from(["yz", "xz", "xy"])
+)
 def test_rule_based_gr_rows_of_fig1(seed, per_plane, gyro):
     lay = design.rule_based(per_plane, 0.1, seed, gyro)
     rep = gfimu.analyze(lay, gyro)
@@ -75,7 +77,9 @@ def test_score_matches_numpy_and_flags_infeasible():
         want = [numpy_indices(x)[metric] for x in lays]
         np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
     both = design.score(p, d, {"wdot_dop": 2.0, "f_dop": 0.5}, require="none")
-    np.testing.assert_allclose(both, [2 * numpy_indices(x)["wdot_dop"] + 0.5 * numpy_indices(x)["f_dop"] for x in lays])
+    np.testing.assert_allclose(
+        both, [2 * numpy_indices(x)["wdot_dop"] + 0.5 * numpy_indices(x)["f_dop"] for x in lays]
+    )
     full = design.score(p, d, "gdop", require="full_rank")
     assert np.isinf(full[1]) and np.isfinite(full[[0, 2, 3]]).all()  # 11b has rank 6
     crb = design.score(p, d, "crb", require="none", nominal_omega=[1, 2, 3])
@@ -92,7 +96,9 @@ def test_optimizer_beats_fig11_with_triad_plus_six():
     assert gfimu.analyze(res.layout).kalman_filter
     # The total DOP sqrt(trace pinv(H^T H)) too.
     res = design.optimize(6, 1.0, "gdop", "sphere", require="full_rank", budget=8000, seed=0)
-    assert res.value <= min(design.objective_value(presets.get(n), "gdop", require="full_rank") for n in presets.FIG11)
+    assert res.value <= min(
+        design.objective_value(presets.get(n), "gdop", require="full_rank") for n in presets.FIG11
+    )
     # A layout whose sensors see wdot only as wdot + (cross product), never alone, cannot be
     # found by a search in general position: requiring wdot identifiable with 9 sensors fails.
     with pytest.raises(gfimu.GfimuError, match="no feasible layout"):
@@ -101,7 +107,13 @@ def test_optimizer_beats_fig11_with_triad_plus_six():
 
 def test_optimizer_twelve_free_beats_edwan():
     res = design.optimize(
-        12, 1.0, "wdot_dop+sq1_dop+sq2_dop+f_dop", "sphere", include_origin_triad=False, require="all", budget=8000
+        12,
+        1.0,
+        "wdot_dop+sq1_dop+sq2_dop+f_dop",
+        "sphere",
+        include_origin_triad=False,
+        require="all",
+        budget=8000,
     )
     ix, ed = res.indices, gfimu.indices(presets.get("edwan2011"))
     assert ix.rank == 12
@@ -144,17 +156,47 @@ def test_sweeps_serial_process_and_results():
     r = design.sweep("son2026_fig6", {"l": [0.05, 0.1, 0.2]}, executor="serial", progress=False)
     np.testing.assert_allclose(r.indices.wdot_dop * r.params["l"], r.indices.wdot_dop[0] * 0.05)
     np.testing.assert_allclose(r.indices.f_dop, np.sqrt(3))
-    r2 = design.sweep(design.rule_based, {"n_rot": [3, 6, 9], "l": [0.1], "seed": [0, 1]}, executor="process", workers=2, progress=False, chunk_size=2)
+    r2 = design.sweep(
+        design.rule_based,
+        {"n_rot": [3, 6, 9], "l": [0.1], "seed": [0, 1]},
+        executor="process",
+        workers=2,
+        progress=False,
+        chunk_size=2,
+    )
     assert r2.n.tolist() == [6, 6, 9, 9, 12, 12]
     assert r2.indices.rank.tolist() == [6, 6, 9, 9, 12, 12]
-    a = design.random_sweep(9, 1.0, "sphere", 3000, include_origin_triad=False, seed=3, executor="serial", progress=False, chunk_size=1000)
-    b = design.random_sweep(9, 1.0, "sphere", 3000, include_origin_triad=False, seed=3, executor="process", workers=2, progress=False, chunk_size=1000)
+    a = design.random_sweep(
+        9,
+        1.0,
+        "sphere",
+        3000,
+        include_origin_triad=False,
+        seed=3,
+        executor="serial",
+        progress=False,
+        chunk_size=1000,
+    )
+    b = design.random_sweep(
+        9,
+        1.0,
+        "sphere",
+        3000,
+        include_origin_triad=False,
+        seed=3,
+        executor="process",
+        workers=2,
+        progress=False,
+        chunk_size=1000,
+    )
     np.testing.assert_array_equal(a.gdop, b.gdop)
     assert len(a) == 3000 and (a.rank == 9).all()
 
 
 def test_random_sweep_indices_match_numpy(tmp_path):
-    s = design.random_sweep(12, 0.3, "cube", 5, include_origin_triad=False, seed=11, executor="serial", progress=False)
+    s = design.random_sweep(
+        12, 0.3, "cube", 5, include_origin_triad=False, seed=11, executor="serial", progress=False
+    )
     path = tmp_path / "s.csv"
     s.to_csv(path)
     rows = path.read_text().splitlines()
@@ -167,9 +209,13 @@ def test_dask_local_cluster():
     with warnings.catch_warnings():
         # Dask's LocalCluster may warn about ports/resources on shared CI machines.
         warnings.filterwarnings("ignore", category=UserWarning, module=r"distributed\..*")
-        warnings.filterwarnings("ignore", category=DeprecationWarning, module=r"(distributed|dask|tornado)\..*")
+        warnings.filterwarnings(
+            "ignore", category=DeprecationWarning, module=r"(distributed|dask|tornado)\..*"
+        )
         warnings.filterwarnings("ignore", category=ResourceWarning)
-        r = design.random_sweep(6, 1.0, "circles", 400, seed=2, executor="dask", workers=1, progress=False, chunk_size=200)
+        r = design.random_sweep(
+            6, 1.0, "circles", 400, seed=2, executor="dask", workers=1, progress=False, chunk_size=200
+        )
     s = design.random_sweep(6, 1.0, "circles", 400, seed=2, executor="serial", progress=False, chunk_size=200)
     np.testing.assert_array_equal(r.gdop, s.gdop)
 
@@ -193,14 +239,50 @@ def test_tolerance_analysis():
 def test_cli_optimize_and_sweep(tmp_path, capsys):
     out = tmp_path / "opt.toml"
     png = tmp_path / "opt.png"
-    assert main(["optimize", "--n", "6", "--objective", "crb", "--budget", "1500", "--out", str(out), "--plot", str(png)]) == 0
+    assert (
+        main(
+            [
+                "optimize",
+                "--n",
+                "6",
+                "--objective",
+                "crb",
+                "--budget",
+                "1500",
+                "--out",
+                str(out),
+                "--plot",
+                str(png),
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
-    assert "optimized" in text and "tan2001" in text or "son2026_fig6" in text or "padgaonkar1975" in text
+    assert "optimized" in text and any(n in text for n in gfimu.presets.FIG11)
     lay = gfimu.Layout.from_file(out)
     assert lay.n == 9 and png.stat().st_size > 1000
-    assert main(["sweep", "tolerance", "son2026_fig6", "--position-sd", "0.001", "--direction-sd", "0.01", "--samples", "200", "--executor", "serial"]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "tolerance",
+                "son2026_fig6",
+                "--position-sd",
+                "0.001",
+                "--direction-sd",
+                "0.01",
+                "--samples",
+                "200",
+                "--executor",
+                "serial",
+            ]
+        )
+        == 0
+    )
     assert "p95/nominal" in capsys.readouterr().out
     csv = tmp_path / "lever.csv"
-    assert main(["sweep", "lever", "edwan2011", "--steps", "3", "--executor", "serial", "--csv", str(csv)]) == 0
+    assert (
+        main(["sweep", "lever", "edwan2011", "--steps", "3", "--executor", "serial", "--csv", str(csv)]) == 0
+    )
     assert len(csv.read_text().splitlines()) == 4
     assert main(["optimize", "--n", "6", "--objective", "nope"]) == 2

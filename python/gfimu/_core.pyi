@@ -15,10 +15,101 @@ class GfimuError(ValueError):
     """Invalid input to gfimu; the message names the argument and the problem."""
 
 # -- layout and indices (gfimu-py/src/layout.rs) ---------------------------------------------
-def normalized_directions(positions: npt.NDArray[np.float64], directions: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
-def h_matrix(positions: npt.NDArray[np.float64], directions: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
-def j_matrix(positions: npt.NDArray[np.float64], directions: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
-def layout_indices(positions: npt.NDArray[np.float64], directions: npt.NDArray[np.float64], gyro_axes: str = "") -> dict[str, Any]: ...
-def layout_hanson_indices(positions: npt.NDArray[np.float64], directions: npt.NDArray[np.float64]) -> dict[str, Any]: ...
-def batch_indices(positions: npt.NDArray[np.float64], directions: npt.NDArray[np.float64], gyro_axes: str = "") -> dict[str, Any]: ...
+def normalized_directions(
+    positions: npt.NDArray[np.float64], directions: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64]: ...
+def h_matrix(
+    positions: npt.NDArray[np.float64], directions: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64]: ...
+def j_matrix(
+    positions: npt.NDArray[np.float64], directions: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64]: ...
+def layout_indices(
+    positions: npt.NDArray[np.float64], directions: npt.NDArray[np.float64], gyro_axes: str = ""
+) -> dict[str, Any]: ...
+def layout_hanson_indices(
+    positions: npt.NDArray[np.float64], directions: npt.NDArray[np.float64]
+) -> dict[str, Any]: ...
+def batch_indices(
+    positions: npt.NDArray[np.float64], directions: npt.NDArray[np.float64], gyro_axes: str = ""
+) -> dict[str, Any]: ...
 def canonical_gyro_axes(gyro_axes: str) -> str: ...
+
+# -- placement design (gfimu-py/src/design.rs) --------------------------------------------------
+DESIGN_METRICS: list[str]
+DESIGN_SURFACES: list[str]
+CRB_PARAMETERS: list[str]
+
+def analyze_layout(
+    positions: npt.NDArray[np.float64], directions: npt.NDArray[np.float64], gyro_axes: str = ""
+) -> dict[str, Any]: ...
+def cramer_rao(
+    positions: npt.NDArray[np.float64],
+    directions: npt.NDArray[np.float64],
+    omega: npt.NDArray[np.float64],
+    accel_sigma: npt.NDArray[np.float64],
+    gyro_axes: str,
+    gyro_sigma: npt.NDArray[np.float64],
+) -> dict[str, Any]: ...
+def estimate_ml(
+    positions: npt.NDArray[np.float64],
+    directions: npt.NDArray[np.float64],
+    y: npt.NDArray[np.float64],
+    omega_prior: npt.NDArray[np.float64],
+    accel_sigma: npt.NDArray[np.float64],
+    gyro_axes: str,
+    gyro: npt.NDArray[np.float64],
+    gyro_sigma: npt.NDArray[np.float64],
+) -> dict[str, Any]: ...
+def rule_based(
+    n_rot: int, l: float, seed: int, gyro_axes: str, include_origin_triad: bool
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+def optimize(
+    n_accel: int,
+    l: float,
+    surface: str,
+    metrics: list[str],
+    weights: list[float],
+    nominal_omega: list[float],
+    accel_sigma: float,
+    gyro_sigma: float,
+    require_kind: str,
+    require_variables: list[int],
+    gyro_axes: str,
+    include_origin_triad: bool,
+    seed: int,
+    budget: int,
+    starts: int,
+) -> dict[str, Any]: ...
+def score_batch(
+    positions: npt.NDArray[np.float64],
+    directions: npt.NDArray[np.float64],
+    metrics: list[str],
+    weights: list[float],
+    nominal_omega: list[float],
+    accel_sigma: float,
+    gyro_sigma: float,
+    require_kind: str,
+    require_variables: list[int],
+    gyro_axes: str,
+) -> npt.NDArray[np.float64]: ...
+def random_indices(
+    n_accel: int,
+    l: float,
+    surface: str,
+    include_origin_triad: bool,
+    seed: int,
+    stream: int,
+    count: int,
+    gyro_axes: str,
+) -> dict[str, Any]: ...
+def tolerance_indices(
+    positions: npt.NDArray[np.float64],
+    directions: npt.NDArray[np.float64],
+    position_sd: float,
+    direction_sd: float,
+    seed: int,
+    stream: int,
+    count: int,
+    gyro_axes: str,
+) -> dict[str, Any]: ...

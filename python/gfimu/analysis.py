@@ -260,14 +260,14 @@ def _summary(rep: dict[str, Any], gyro: str) -> tuple[str, tuple[str, ...]]:
     if not unknown_axes:
         return f"{who}: every rate is measured by a gyro; no Kalman filter is needed for w.", ()
     diff_axes = [i for i in unknown_axes if axes[i][1]]
-    obs_axes = [i for i in unknown_axes if axes[i][2]]
     n_alg = len(rep["algebraic"])
     terms = sorted(
         {
             QUADRATIC_TERMS[j]
             for e in rep["algebraic"]
             for j, c in enumerate(e["quadratic_coefficients"])
-            if c != 0.0 and not all(a in gyro for a in (AXES[_QUADRATIC_AXES[j][0]], AXES[_QUADRATIC_AXES[j][1]]))
+            if c != 0.0
+            and not all(a in gyro for a in (AXES[_QUADRATIC_AXES[j][0]], AXES[_QUADRATIC_AXES[j][1]]))
         },
         key=QUADRATIC_TERMS.index,
     )

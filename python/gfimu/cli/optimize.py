@@ -26,7 +26,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default="gdop",
         help=f"a metric ({', '.join(OBJECTIVES)}) or a weighted sum like wdot_dop=1,f_dop=0.5 (default gdop)",
     )
-    p.add_argument("--constraint", default="sphere", choices=CONSTRAINTS, help="mounting surface (default sphere)")
+    p.add_argument(
+        "--constraint", default="sphere", choices=CONSTRAINTS, help="mounting surface (default sphere)"
+    )
     p.add_argument(
         "--require",
         default="full_rank",
@@ -37,7 +39,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--budget", type=int, default=100_000, help="candidate layouts to score (default 100000)")
     p.add_argument("--out", default="optimized.toml", help="layout file to write (.toml or .json)")
-    p.add_argument("--plot", default=None, metavar="IMAGE", help="draw the result and the best preset (e.g. out.png)")
+    p.add_argument(
+        "--plot", default=None, metavar="IMAGE", help="draw the result and the best preset (e.g. out.png)"
+    )
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=run)
 
@@ -73,7 +77,9 @@ def run(args: argparse.Namespace) -> int:
     if best_name is not None:
         rows.append([best_name, fmt(best_val), *_index_cells(presets.get(best_name, l=args.l), args.gyro)])
     if args.json:
-        print_json({**res.as_dict(), "out": args.out, "best_preset": best_name, "best_preset_value": best_val})
+        print_json(
+            {**res.as_dict(), "out": args.out, "best_preset": best_name, "best_preset_value": best_val}
+        )
     else:
         print(res.layout.title)
         print(f"{res.evaluations} candidates scored; layout written to {args.out}\n")

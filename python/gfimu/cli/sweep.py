@@ -33,8 +33,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     rnd.add_argument("--seed", type=int, default=0)
     tol = modes.add_parser("tolerance", help="a layout under random mounting errors")
     add_layout_arguments(tol)
-    tol.add_argument("--position-sd", type=float, required=True, metavar="M", help="position error std per axis (m)")
-    tol.add_argument("--direction-sd", type=float, required=True, metavar="RAD", help="tilt std per axis (rad)")
+    tol.add_argument(
+        "--position-sd", type=float, required=True, metavar="M", help="position error std per axis (m)"
+    )
+    tol.add_argument(
+        "--direction-sd", type=float, required=True, metavar="RAD", help="tilt std per axis (rad)"
+    )
     tol.add_argument("--samples", type=int, default=10_000)
     tol.add_argument("--seed", type=int, default=0)
     for sp in (lever, rnd, tol):
@@ -58,7 +62,10 @@ def run(args: argparse.Namespace) -> int:
         if args.json:
             print_json({k: v.tolist() for k, v in arrays.items()})
             return 0
-        rows = [[fmt(float(arrays["l"][i]), 4), *(fmt(float(arrays[n][i])) for n in names)] for i in range(len(res))]
+        rows = [
+            [fmt(float(arrays["l"][i]), 4), *(fmt(float(arrays[n][i])) for n in names)]
+            for i in range(len(res))
+        ]
         print(table(["l (m)", *names], rows, align_left=0))
         return 0
     if args.mode == "random":
@@ -77,9 +84,13 @@ def run(args: argparse.Namespace) -> int:
         pct = samples.percentiles([5, 50, 95])
         ranks = np.bincount(samples.rank.astype(int))
         if args.json:
-            print_json({"percentiles": {k: v.tolist() for k, v in pct.items()}, "rank_counts": ranks.tolist()})
+            print_json(
+                {"percentiles": {k: v.tolist() for k, v in pct.items()}, "rank_counts": ranks.tolist()}
+            )
             return 0
-        print(f"{len(samples)} random layouts ({args.n} accelerometers on the {args.constraint}, l = {args.l} m)")
+        print(
+            f"{len(samples)} random layouts ({args.n} accelerometers on the {args.constraint}, l = {args.l} m)"
+        )
         rows = [[n, *(fmt(float(v)) for v in pct[n])] for n in names]
         print(table(["index", "p5", "p50", "p95"], rows))
         print("rank counts: " + ", ".join(f"{r}: {c}" for r, c in enumerate(ranks) if c))

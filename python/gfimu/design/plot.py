@@ -55,7 +55,14 @@ def draw_layouts(layouts: Sequence[Layout], path: str | Path, *, titles: Sequenc
         for xs, ys, zs in ((c, s, z), (z, c, s), (s, z, c)):
             ax.plot(xs, ys, zs, color="0.8", lw=0.8)
         lim = 1.3 * span
-        ax.set(xlim=(-lim, lim), ylim=(-lim, lim), zlim=(-lim, lim), xlabel="x (m)", ylabel="y (m)", zlabel="z (m)")
+        ax.set(
+            xlim=(-lim, lim),
+            ylim=(-lim, lim),
+            zlim=(-lim, lim),
+            xlabel="x (m)",
+            ylabel="y (m)",
+            zlabel="z (m)",
+        )
         ax.set_title(title, fontsize=9, wrap=True)
     fig.tight_layout()
     out = Path(path)

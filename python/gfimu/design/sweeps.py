@@ -27,7 +27,15 @@ from gfimu.indices import indices
 from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
 
-__all__ = ["INDEX_NAMES", "IndexSamples", "SweepResult", "ToleranceResult", "random_sweep", "sweep", "tolerance"]
+__all__ = [
+    "INDEX_NAMES",
+    "IndexSamples",
+    "SweepResult",
+    "ToleranceResult",
+    "random_sweep",
+    "sweep",
+    "tolerance",
+]
 
 #: The indices every sweep reports, in column order.
 INDEX_NAMES: tuple[str, ...] = ("wdot_dop", "sq1_dop", "sq2_dop", "f_dop", "gdop", "cond", "rank")
@@ -267,7 +275,13 @@ def random_sweep(
         for k, start in enumerate(range(0, total, size))
     ]
     parts = parallel_map(
-        _random_job, jobs, executor=executor, workers=workers, address=address, progress=progress, desc="layouts"
+        _random_job,
+        jobs,
+        executor=executor,
+        workers=workers,
+        address=address,
+        progress=progress,
+        desc="layouts",
     )
     return _concat(parts)
 
@@ -299,7 +313,9 @@ class ToleranceResult:
     def degradation(self, q: float = 95.0) -> dict[str, float]:
         """Per index, the ``q``-th percentile over the nominal value (1 = no degradation)."""
         pct = self.samples.percentiles([q])
-        return {n: float(pct[n][0] / self.nominal[n]) for n in INDEX_NAMES if n != "rank" and self.nominal[n] > 0}
+        return {
+            n: float(pct[n][0] / self.nominal[n]) for n in INDEX_NAMES if n != "rank" and self.nominal[n] > 0
+        }
 
     def summary(self) -> list[dict[str, float]]:
         """Rows of index, nominal, mean, 5th/50th/95th percentile, 95th / nominal."""
@@ -329,7 +345,9 @@ class ToleranceResult:
         self.samples.to_csv(path)
 
 
-def _tolerance_job(job: tuple[np.ndarray, np.ndarray, float, float, int, int, int, str]) -> dict[str, np.ndarray]:
+def _tolerance_job(
+    job: tuple[np.ndarray, np.ndarray, float, float, int, int, int, str],
+) -> dict[str, np.ndarray]:
     p, d, ps, ds, seed, stream, count, gyro = job
     return _columns_from_core(_core.tolerance_indices(p, d, ps, ds, seed, stream, count, gyro))
 
@@ -393,8 +411,17 @@ def tolerance(
         for k, start in enumerate(range(0, total, size))
     ]
     parts = parallel_map(
-        _tolerance_job, jobs, executor=executor, workers=workers, address=address, progress=progress, desc="tolerance"
+        _tolerance_job,
+        jobs,
+        executor=executor,
+        workers=workers,
+        address=address,
+        progress=progress,
+        desc="tolerance",
     )
     return ToleranceResult(
-        nominal=nominal, samples=_concat(parts), position_sd=float(position_sd), direction_sd=float(direction_sd)
+        nominal=nominal,
+        samples=_concat(parts),
+        position_sd=float(position_sd),
+        direction_sd=float(direction_sd),
     )

@@ -1,0 +1,94 @@
+//! Placement design: candidate scoring throughput (12 sensors), Cramér-Rao bound, ML estimate.
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use gfimu_benches::SplitMix;
+use gfimu_core::crb::cramer_rao_bound;
+use gfimu_core::design::{Metric, Objective, Requirement, score, score_batch};
+use gfimu_core::layout::GyroAxes;
+use gfimu_core::ml::MlEstimator;
+use gfimu_core::model::{output, variables};
+use std::hint::black_box;
+
+fn bench_design(c: &mut Criterion) {
+    let mut group = c.benchmark_group("design");
+    let mut rng = SplitMix::new(7);
+    let layouts: Vec<_> = (0..1024).map(|_| rng.layout(12, 0.1)).collect();
+    let objective = Objective::single(Metric::Gdop);
+    group.throughput(Throughput::Elements(1));
+    group.bench_function(BenchmarkId::new("score_gdop_full_rank", 12), |b| {
+        let mut i = 0;
+        b.iter(|| {
+            i = (i + 1) % layouts.len();
+            black_box(
+                score(
+                    black_box(&layouts[i]),
+                    GyroAxes::NONE,
+                    &objective,
+                    &Requirement::FULL_RANK,
+                )
+                .unwrap(),
+            )
+        })
+    });
+    // The batch entry point, as the Python `score` calls it (validation included).
+    let pos: Vec<[f64; 3]> = layouts
+        .iter()
+        .flatten()
+        .map(|s| (*s.position()).into())
+        .collect();
+    let dir: Vec<[f64; 3]> = layouts
+        .iter()
+        .flatten()
+        .map(|s| (*s.direction()).into())
+        .collect();
+    let mut out = vec![0.0; layouts.len()];
+    group.throughput(Throughput::Elements(layouts.len() as u64));
+    group.bench_function(BenchmarkId::new("score_batch_1024", 12), |b| {
+        b.iter(|| {
+            score_batch(
+                &pos,
+                &dir,
+                12,
+                GyroAxes::NONE,
+                &objective,
+                &Requirement::FULL_RANK,
+                &mut out,
+            )
+            .unwrap();
+            black_box(&out);
+        })
+    });
+    group.throughput(Throughput::Elements(1));
+    let w = [3.0, -1.0, 7.0];
+    group.bench_function(BenchmarkId::new("crb", 12), |b| {
+        let mut i = 0;
+        b.iter(|| {
+            i = (i + 1) % layouts.len();
+            black_box(
+                cramer_rao_bound(
+                    black_box(&layouts[i]),
+                    &w,
+                    &[0.01],
+                    GyroAxes::NONE,
+                    &[0.0; 3],
+                )
+                .unwrap(),
+            )
+        })
+    });
+    let lay = &layouts[0];
+    let est = MlEstimator::new(lay, &[0.01], GyroAxes::NONE, &[0.0; 3]).unwrap();
+    let x = variables(&w, &[0.1, 0.2, 0.3], &[0.0, 0.0, -9.8]);
+    let y: Vec<f64> = lay.iter().map(|s| output(s, &x)).collect();
+    group.bench_function(BenchmarkId::new("ml_sample", 12), |b| {
+        b.iter(|| {
+            black_box(
+                est.estimate(black_box(&y), &[0.0; 3], &[3.1, -1.0, 6.9])
+                    .unwrap(),
+            )
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_design);
+criterion_main!(benches);
