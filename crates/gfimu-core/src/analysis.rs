@@ -395,6 +395,7 @@ pub fn is_identity(
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
 

@@ -357,6 +357,7 @@ impl MlEstimator {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
     use crate::model::{output, variables};

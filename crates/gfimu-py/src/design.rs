@@ -7,7 +7,6 @@ use gfimu_core::design::{self, Metric, Objective, OptimizeSettings, Requirement,
 use gfimu_core::indices::{self, Indices};
 use gfimu_core::layout::{GyroAxes, Sensor};
 use gfimu_core::ml::MlEstimator;
-use gfimu_core::model::VariableSet;
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
