@@ -5,7 +5,7 @@ shown to fall short of it."""
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 import gfimu
@@ -87,6 +87,10 @@ def test_bound_is_the_inverse_of_a_numeric_fisher_information(w, name, l):
         s = np.linalg.svd(info / np.sqrt(np.outer(np.diag(info), np.diag(info)) + 1e-300), compute_uv=False)
         assert s[-1] < 1e-6
         return
+    # Finite differences carry ~1e-10 relative error: compare where the (scaled) information is
+    # well conditioned enough for that to stay small.
+    dscale = np.sqrt(np.diag(info))
+    assume(np.linalg.cond(info / np.outer(dscale, dscale)) < 1e5)
     np.testing.assert_allclose(b.covariance @ info, np.eye(9), atol=2e-4)
 
 
