@@ -32,7 +32,7 @@ def ring(l: float, m: int) -> gfimu.Layout:
 def numeric_fisher(lay, w, sigma, gyro_axes="", gyro_sigma=None) -> np.ndarray:
     """J^T J / sigma^2 with J by central differences of the direct formula in (w, wdot, f)."""
     theta = np.concatenate([w, [0.1, -0.2, 0.3], [0.5, -9.8, 1.0]])
-    h = 1e-6
+    h = 1e-3  # y is quadratic in theta: central differences are exact up to round-off
     jac = np.zeros((lay.n, 9))
     for i in range(9):
         tp, tm = theta.copy(), theta.copy()
@@ -87,11 +87,11 @@ def test_bound_is_the_inverse_of_a_numeric_fisher_information(w, name, l):
         s = np.linalg.svd(info / np.sqrt(np.outer(np.diag(info), np.diag(info)) + 1e-300), compute_uv=False)
         assert s[-1] < 1e-6
         return
-    # Finite differences carry ~1e-10 relative error: compare where the (scaled) information is
-    # well conditioned enough for that to stay small.
+    # Compare in scaled coordinates (D cov info D^-1 = I), where the information is well enough
+    # conditioned for the round-off of the finite differences to stay small.
     dscale = np.sqrt(np.diag(info))
-    assume(np.linalg.cond(info / np.outer(dscale, dscale)) < 1e5)
-    np.testing.assert_allclose(b.covariance @ info, np.eye(9), atol=2e-4)
+    assume(np.linalg.cond(info / np.outer(dscale, dscale)) < 1e4)
+    np.testing.assert_allclose(dscale[:, None] * (b.covariance @ info) / dscale[None, :], np.eye(9), atol=1e-6)
 
 
 def test_batch_of_rates_matches_one_by_one():
