@@ -81,6 +81,8 @@ def test_bound_is_the_inverse_of_a_numeric_fisher_information(w, name, l):
     lay = presets.get(name, l=l)
     sigma = 0.01
     info = numeric_fisher(lay, np.array(w), sigma)
+    # Round-off of the finite differences (~1e-12) swamps columns of information below that.
+    assume(np.diag(info).min() > 1e-10 * np.diag(info).max())
     b = gfimu.crb(lay, w, sigma)
     if not b.estimable.all():
         # Then the numeric information is singular too (relative to its scale).
@@ -91,7 +93,9 @@ def test_bound_is_the_inverse_of_a_numeric_fisher_information(w, name, l):
     # conditioned for the round-off of the finite differences to stay small.
     dscale = np.sqrt(np.diag(info))
     assume(np.linalg.cond(info / np.outer(dscale, dscale)) < 1e4)
-    np.testing.assert_allclose(dscale[:, None] * (b.covariance @ info) / dscale[None, :], np.eye(9), atol=1e-6)
+    np.testing.assert_allclose(
+        dscale[:, None] * (b.covariance @ info) / dscale[None, :], np.eye(9), atol=1e-6
+    )
 
 
 def test_batch_of_rates_matches_one_by_one():
