@@ -170,3 +170,29 @@ def test_indices_refuse_non_layouts_and_bad_gyro() -> None:
 def test_json_summary() -> None:
     d = gfimu.indices(presets.get("vaknin2016")).as_dict()
     assert d["cond"] == "inf" and d["rank"] == 6 and d["std"]["f_x"] == pytest.approx(np.sqrt(1 / 3))
+
+
+@given(seed=st.integers(0, 2**32 - 1))
+def test_degenerate_layouts_match_numpy(seed) -> None:
+    """Subsets of presets with repeated sensors, rotated: repeated and zero singular values."""
+    rng = np.random.default_rng(seed)
+    base = presets.get(str(rng.choice(presets.names())), l=float(rng.choice([1.0, 0.3, 0.05])))
+    k = int(rng.integers(1, base.n + 1))
+    idx = rng.choice(base.n, size=k, replace=False)
+    extra = int(rng.integers(0, k + 1))
+    pos = np.vstack([base.positions[idx], base.positions[idx][:extra]])
+    dirs = np.vstack([base.directions[idx], base.directions[idx][:extra]])
+    if rng.random() < 0.5:
+        rot = random_rotation(rng)
+        pos, dirs = pos @ rot.T, dirs @ rot.T
+    gyro = str(rng.choice(GYRO_SETS))
+    lay = gfimu.Layout(pos, dirs)
+    ix = gfimu.indices(lay, gyro_axes=gyro)
+    ref = pinv_indices(lay.h_matrix()[:, unknown_columns(gyro)])
+    assert ix.rank == ref["rank"]
+    scale = max(np.max(np.abs(ref["cov"])), 1e-300)
+    np.testing.assert_allclose(ix.covariance, ref["cov"], rtol=0, atol=1e-9 * scale)
+    if np.isfinite(ref["cond"]):
+        assert ix.cond == pytest.approx(ref["cond"], rel=1e-7)
+    else:
+        assert np.isinf(ix.cond)

@@ -15,12 +15,10 @@
 //!
 //! Numerics: a Cholesky fast path on the column-equilibrated Gram matrix when that is well
 //! conditioned (relative error below about 2e-8, see [`FAST_PATH_MAX_SCALED_COND`]), otherwise
-//! an SVD of H; see [`crate::linalg`].
+//! an SVD of H (Givens QR, then one-sided Jacobi); see [`crate::linalg`].
 
 // Index loops over small fixed-size buffers read more clearly than iterator chains here.
 #![allow(clippy::needless_range_loop)]
-
-use nalgebra::SMatrix;
 
 use crate::error::{Error, Result};
 use crate::layout::{GyroAxes, Sensor};
@@ -423,7 +421,8 @@ fn pow2(k: i32) -> f64 {
     f64::from_bits(((k + 1023).clamp(1, 2046) as u64) << 52)
 }
 
-/// Singular value decomposition of the non-zero columns (Givens QR of the rows, then SVD of R).
+/// Singular value decomposition of the non-zero columns: Givens QR of the rows into the m x m
+/// factor R (same singular values and right singular vectors as H), then one-sided Jacobi on R.
 fn exact_path(
     sensors: &[Sensor],
     m: usize,
@@ -443,27 +442,36 @@ fn exact_path(
         }
         linalg::givens_add_row(&mut r, m, &mut row);
     }
-    let rm = SMatrix::<f64, MAX_DIM, MAX_DIM>::from_fn(|i, j| r[i][j]);
-    let svd = nalgebra::linalg::SVD::try_new(rm, false, true, f64::EPSILON, 1000)
-        .ok_or(Error::NoConvergence { what: "SVD of H" })?;
-    let v_t = svd.v_t.ok_or(Error::NoConvergence { what: "SVD of H" })?;
-    // Sort the singular values (and rows of V^T) in decreasing order.
+    // Column-major R: column j of R is row j of R^T.
+    let mut cols = [0.0f64; MAX_DIM * MAX_DIM];
+    for j in 0..m {
+        for i in 0..m {
+            cols[j * m + i] = r[i][j];
+        }
+    }
+    let mut v = [0.0f64; MAX_DIM * MAX_DIM];
+    let mut sv = [0.0f64; MAX_DIM];
+    if !linalg::jacobi_svd(&mut cols, m, m, &mut v, &mut sv) {
+        return Err(Error::NoConvergence { what: "SVD of H" });
+    }
+    // Singular values in decreasing order; V's column j is v[j * m..].
     let mut order = [0usize; MAX_DIM];
     for (i, o) in order.iter_mut().enumerate() {
         *o = i;
     }
-    order.sort_unstable_by(|&a, &b| svd.singular_values[b].total_cmp(&svd.singular_values[a]));
+    order[..m].sort_unstable_by(|&a, &b| sv[b].total_cmp(&sv[a]));
     let k = n.min(m);
-    let s_max = svd.singular_values[order[0]];
+    let s_max = sv[order[0]];
     let tol = tol_factor * s_max;
     let mut rank = 0;
     for &j in &order[..k] {
-        let s = svd.singular_values[j];
+        let s = sv[j];
         if s > tol && s_max > 0.0 {
             rank += 1;
+            let vj = &v[j * m..(j + 1) * m];
             for a in 0..m {
                 for b in 0..m {
-                    out.cov[sel[nz[a]]][sel[nz[b]]] += v_t[(j, a)] * v_t[(j, b)] / (s * s);
+                    out.cov[sel[nz[a]]][sel[nz[b]]] += vj[a] * vj[b] / (s * s);
                 }
             }
         }
@@ -471,13 +479,13 @@ fn exact_path(
     for a in 0..m {
         let in_range: f64 = order[..rank]
             .iter()
-            .map(|&j| v_t[(j, a)] * v_t[(j, a)])
+            .map(|&j| v[j * m + a] * v[j * m + a])
             .sum();
         if in_range >= 1.0 - IDENTIFIABLE_TOL {
             out.identifiable.0 |= 1 << sel[nz[a]];
         }
     }
-    let s_min = svd.singular_values[order[k - 1]];
+    let s_min = sv[order[k - 1]];
     out.rank = rank;
     out.cond = if surplus_zero || s_max == 0.0 || s_min <= tol {
         f64::INFINITY

@@ -321,6 +321,84 @@ fn dot12(a: &[f64; MAX_DIM], b: &[f64; MAX_DIM]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
 
+/// One-sided Jacobi SVD (Hestenes, with Rutishauser's rotations) of a `rows x cols` matrix A
+/// stored column-major in `a` (column j is `a[j * rows..(j + 1) * rows]`).
+///
+/// On return the columns of `a` are `s_j u_j` (`A V = U diag(s)`), `v` (`cols x cols`,
+/// column-major, overwritten) holds the right singular vectors, and `s[..cols]` the singular
+/// values, unsorted. Pairs of columns are rotated until every pair is orthogonal to working
+/// precision (`|a_p . a_q| <= eps |a_p| |a_q|`); the result is accurate to about `eps |A|` in
+/// absolute terms also for repeated and zero singular values, where nalgebra 0.35's SVD loses
+/// accuracy. Returns `false` if 60 sweeps do not converge (only for non-finite input).
+/// No allocation.
+pub fn jacobi_svd(a: &mut [f64], rows: usize, cols: usize, v: &mut [f64], s: &mut [f64]) -> bool {
+    if a.len() < rows * cols || v.len() < cols * cols || s.len() < cols {
+        return false;
+    }
+    for (k, x) in v[..cols * cols].iter_mut().enumerate() {
+        *x = if k % (cols + 1) == 0 { 1.0 } else { 0.0 };
+    }
+    let col_dot = |a: &[f64], p: usize, q: usize| -> f64 {
+        a[p * rows..(p + 1) * rows]
+            .iter()
+            .zip(&a[q * rows..(q + 1) * rows])
+            .map(|(x, y)| x * y)
+            .sum()
+    };
+    let mut converged = false;
+    for _sweep in 0..60 {
+        let mut rotated = false;
+        for p in 0..cols {
+            for q in p + 1..cols {
+                let alpha = col_dot(a, p, p);
+                let beta = col_dot(a, q, q);
+                let gamma = col_dot(a, p, q);
+                if !(alpha.is_finite() && beta.is_finite() && gamma.is_finite()) {
+                    return false;
+                }
+                if alpha == 0.0
+                    || beta == 0.0
+                    || gamma.abs() <= f64::EPSILON * sqrt(alpha) * sqrt(beta)
+                {
+                    continue;
+                }
+                rotated = true;
+                let zeta = (beta - alpha) / (2.0 * gamma);
+                let t = if zeta.abs() > 1e150 {
+                    0.5 / zeta
+                } else {
+                    let t = 1.0 / (zeta.abs() + sqrt(1.0 + zeta * zeta));
+                    if zeta < 0.0 { -t } else { t }
+                };
+                let c = 1.0 / sqrt(1.0 + t * t);
+                let sn = c * t;
+                rotate_columns(a, rows, p, q, c, sn);
+                rotate_columns(v, cols, p, q, c, sn);
+            }
+        }
+        if !rotated {
+            converged = true;
+            break;
+        }
+    }
+    for (j, sj) in s[..cols].iter_mut().enumerate() {
+        *sj = sqrt(col_dot(a, j, j));
+    }
+    converged
+}
+
+/// `(x_p, x_q) <- (c x_p - s x_q, s x_p + c x_q)` for columns p < q of a column-major matrix.
+fn rotate_columns(x: &mut [f64], rows: usize, p: usize, q: usize, c: f64, s: f64) {
+    let (left, right) = x.split_at_mut(q * rows);
+    let xp = &mut left[p * rows..(p + 1) * rows];
+    let xq = &mut right[..rows];
+    for (a, b) in xp.iter_mut().zip(xq.iter_mut()) {
+        let (u, w) = (*a, *b);
+        *a = c * u - s * w;
+        *b = s * u + c * w;
+    }
+}
+
 #[inline]
 fn hypot(a: f64, b: f64) -> f64 {
     let (a, b) = (a.abs(), b.abs());
@@ -474,6 +552,64 @@ mod tests {
         assert!((largest_eigenvalue(&mut r1, 4).unwrap() - 30.0).abs() < 1e-13);
         let mut zero = ZERO;
         assert_eq!(largest_eigenvalue(&mut zero, 3), Some(0.0));
+    }
+
+    /// A = U S V^T with U, V orthonormal on the range, against nalgebra's products only.
+    fn check_jacobi(a: &DMatrix<f64>) {
+        let (rows, cols) = a.shape();
+        let mut buf: Vec<f64> = a.as_slice().to_vec(); // nalgebra is column-major
+        let mut v = vec![0.0; cols * cols];
+        let mut s = vec![0.0; cols];
+        assert!(jacobi_svd(&mut buf, rows, cols, &mut v, &mut s));
+        let us = DMatrix::from_column_slice(rows, cols, &buf);
+        let vm = DMatrix::from_column_slice(cols, cols, &v);
+        let scale = a.norm().max(1e-300);
+        // V orthogonal, A V = U S, and U S has orthogonal columns.
+        assert!((vm.transpose() * &vm - DMatrix::<f64>::identity(cols, cols)).amax() < 1e-13);
+        assert!((a * &vm - &us).amax() < 1e-13 * scale);
+        let g = us.transpose() * &us;
+        for p in 0..cols {
+            assert!((g[(p, p)].sqrt() - s[p]).abs() <= 1e-13 * scale);
+            for q in 0..cols {
+                if p != q {
+                    assert!(g[(p, q)].abs() <= 1e-13 * scale * scale, "{}", g[(p, q)]);
+                }
+            }
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn jacobi_svd_factors_random_and_degenerate_matrices(rows in 1usize..14, cols in 1usize..13, seed in any::<u64>(), dup in 0usize..4) {
+            let mut a = random_matrix(rows, cols, seed);
+            // Repeated rows and columns give repeated and zero singular values.
+            for k in 0..dup.min(rows.saturating_sub(1)) {
+                let r = a.row(k).into_owned();
+                a.set_row(rows - 1 - k, &r);
+            }
+            if cols > 2 && dup > 1 {
+                let c = a.column(0).into_owned();
+                a.set_column(cols - 1, &c);
+            }
+            check_jacobi(&a);
+        }
+    }
+
+    #[test]
+    fn jacobi_svd_of_known_matrices() {
+        // diag(3, 1, 2) permuted; a rank-one matrix; zeros.
+        let a = DMatrix::from_row_slice(3, 3, &[0.0, 3.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 2.0]);
+        let mut buf = a.as_slice().to_vec();
+        let (mut v, mut s) = (vec![0.0; 9], vec![0.0; 3]);
+        assert!(jacobi_svd(&mut buf, 3, 3, &mut v, &mut s));
+        s.sort_by(f64::total_cmp);
+        assert_eq!(s, [1.0, 2.0, 3.0]);
+        check_jacobi(&DMatrix::from_fn(4, 3, |i, j| {
+            (i + 1) as f64 * (j + 2) as f64
+        }));
+        check_jacobi(&DMatrix::zeros(3, 2));
+        let mut nan = vec![f64::NAN, 1.0, 1.0, 1.0];
+        assert!(!jacobi_svd(&mut nan, 2, 2, &mut [0.0; 4], &mut [0.0; 2]));
     }
 
     #[test]
