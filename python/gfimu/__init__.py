@@ -29,8 +29,10 @@ Example
 (1.2247, 2.1213, 4.22)
 """
 
-from gfimu import plots, presets, trajectories
+from gfimu import design, plots, presets, trajectories
 from gfimu._core import GfimuError, __version__
+from gfimu.analysis import LayoutAnalysis, analyze
+from gfimu.cramer_rao import CramerRaoBound, crb
 from gfimu.estimators import estimate_ls, integrate_differential, ls_error_std, recover_omega_algebraic
 from gfimu.indices import (
     HansonIndices,
@@ -41,6 +43,7 @@ from gfimu.indices import (
     indices_batch,
 )
 from gfimu.layout import Layout
+from gfimu.ml import MLEstimate, estimate_ml
 from gfimu.model import VARIABLES
 from gfimu.montecarlo import MonteCarloResult, monte_carlo
 from gfimu.noise import AccelNoise, GyroNoise
@@ -49,16 +52,23 @@ from gfimu.sim import Simulation, simulate
 __all__ = [
     "VARIABLES",
     "AccelNoise",
+    "CramerRaoBound",
     "GfimuError",
     "GyroNoise",
     "HansonIndices",
     "Indices",
     "IndicesBatch",
     "Layout",
+    "LayoutAnalysis",
+    "MLEstimate",
     "MonteCarloResult",
     "Simulation",
     "__version__",
+    "analyze",
+    "crb",
+    "design",
     "estimate_ls",
+    "estimate_ml",
     "hanson_indices",
     "indices",
     "indices_batch",

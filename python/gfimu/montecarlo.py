@@ -273,7 +273,13 @@ def monte_carlo(
     ]
     try:
         results = parallel_map(
-            _run, jobs, executor=executor, workers=workers, address=address, progress=progress, desc="monte carlo"
+            _run,
+            jobs,
+            executor=executor,
+            workers=workers,
+            address=address,
+            progress=progress,
+            desc="monte carlo",
         )
     except BrokenProcessPool as exc:
         raise GfimuError(

@@ -13,15 +13,18 @@ from collections.abc import Sequence
 
 from gfimu import __version__
 from gfimu._core import GfimuError
+from gfimu.cli import analyze as _analyze
 from gfimu.cli import estimate as _estimate
 from gfimu.cli import indices as _indices
+from gfimu.cli import optimize as _optimize
 from gfimu.cli import plot as _plot
 from gfimu.cli import presets as _presets
 from gfimu.cli import reproduce as _reproduce
 from gfimu.cli import simulate as _simulate
+from gfimu.cli import sweep as _sweep
 
 #: The sub-command modules, in the order ``gfimu --help`` lists them.
-COMMANDS = [_presets, _indices, _reproduce, _simulate, _estimate, _plot]
+COMMANDS = [_presets, _indices, _reproduce, _analyze, _optimize, _sweep, _simulate, _estimate, _plot]
 
 
 def build_parser() -> argparse.ArgumentParser:
