@@ -162,6 +162,8 @@ def test_gyros_measure_their_axes() -> None:
         ({"duration": -1.0}, "duration must be positive"),
         ({"duration": float("nan")}, "duration must be positive"),
         ({"duration": 0.001}, "at least one sample"),
+        ({"fs": 1e300, "duration": 1e300}, "more than any machine"),
+        ({"fs": 1e6, "duration": 1e7}, "GiB"),
         ({"seed": -1}, "seed"),
         ({"seed": 1.5}, "seed"),
         ({"seed": 2**64}, "seed"),

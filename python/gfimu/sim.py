@@ -317,9 +317,12 @@ def simulate(
     if duration is None:
         if not isinstance(trajectory, Sampled):
             raise GfimuError("duration (s) is required for an analytic trajectory")
-        n = round((trajectory.end_time - trajectory.start_time) * rate) + 1
+        span = (trajectory.end_time - trajectory.start_time) * rate
     else:
-        n = round(_positive(duration, "duration") * rate)
+        span = _positive(duration, "duration") * rate
+    if not math.isfinite(span) or span > 2.0**62:
+        raise GfimuError(f"duration * fs = {span:g} samples is more than any machine holds; simulate shorter runs")
+    n = round(span) + (1 if duration is None else 0)
     if n < 1:
         raise GfimuError(f"duration * fs must give at least one sample, got {duration} s * {rate} Hz")
     if noise is not None and not isinstance(noise, AccelNoise):

@@ -44,6 +44,18 @@ pub struct Svd {
 
 /// The thin SVD of `a` (see the module docs).
 ///
+/// ```
+/// use gfimu_core::svd::svd;
+/// use nalgebra::DMatrix;
+/// // Rank 1: the second column is twice the first.
+/// let a = DMatrix::from_row_slice(3, 2, &[1.0, 2.0, 2.0, 4.0, 2.0, 4.0]);
+/// let d = svd(&a)?;
+/// assert_eq!(d.rank(), 1);
+/// assert!((d.singular_values[0] - 45f64.sqrt()).abs() < 1e-12);
+/// assert!((&a * d.pinv() * &a - &a).amax() < 1e-12);
+/// # Ok::<(), gfimu_core::Error>(())
+/// ```
+///
 /// # Errors
 /// [`Error::NotFinite`] for NaN/inf entries, [`Error::NoConvergence`] if the eigensolver fails.
 pub fn svd(a: &DMatrix<f64>) -> Result<Svd> {
