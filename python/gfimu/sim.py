@@ -321,7 +321,9 @@ def simulate(
     else:
         span = _positive(duration, "duration") * rate
     if not math.isfinite(span) or span > 2.0**62:
-        raise GfimuError(f"duration * fs = {span:g} samples is more than any machine holds; simulate shorter runs")
+        raise GfimuError(
+            f"duration * fs = {span:g} samples is more than any machine holds; simulate shorter runs"
+        )
     n = round(span) + (1 if duration is None else 0)
     if n < 1:
         raise GfimuError(f"duration * fs must give at least one sample, got {duration} s * {rate} Hz")
