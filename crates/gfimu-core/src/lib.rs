@@ -20,6 +20,7 @@
 //! - [`model`]: rows of H (N x 12) and Hanson's J (N x 6).
 //! - [`indices`]: the DOPs, condition number, rank and identifiability (Section 4).
 //! - `equations` (with `alloc`): differential and algebraic equations (Section 2).
+//! - [`ekf`]: the Kalman filter of the angular rate (Section 2.3) and its steady-state index.
 //! - [`linalg`]: fixed-size kernels behind the indices (no allocation).
 //!
 //! ## Features
@@ -51,6 +52,7 @@
 #[cfg(feature = "alloc")]
 extern crate alloc;
 
+pub mod ekf;
 #[cfg(feature = "alloc")]
 pub mod equations;
 pub mod error;

@@ -6,6 +6,7 @@
 use pyo3::prelude::*;
 
 mod convert;
+mod ekf;
 mod errors;
 mod layout;
 
@@ -16,5 +17,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("GfimuError", m.py().get_type::<GfimuError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     layout::register(m)?;
+    ekf::register(m)?;
     Ok(())
 }

@@ -1,0 +1,281 @@
+//! Building a filter's constants from a layout (needs `alloc`: SVDs of N-sized matrices).
+
+use alloc::vec::Vec;
+
+use nalgebra::{DMatrix, Matrix3, Matrix6, Vector3};
+
+use super::small::{Matrix3x6, dquad, symmetric};
+use super::{EkfHeader, EkfModel, EkfOptions, FAST_LEN, ROW_LEN};
+use crate::detail;
+use crate::equations::Equations;
+use crate::error::{Error, Result};
+use crate::layout::{GyroAxes, Sensor};
+use crate::model::VariableSet;
+
+const AXES: [&str; 3] = ["x", "y", "z"];
+
+/// What a filter needs besides the layout.
+#[derive(Debug, Clone, Copy)]
+pub struct EkfSpec<'a> {
+    /// Sample rate (Hz, > 0).
+    pub fs: f64,
+    /// Accelerometer noise, standard deviation per sample (m/s^2), one per sensor.
+    pub accel_sigma: &'a [f64],
+    /// Measurement range (m/s^2, > 0, may be infinite), one per sensor: `|y| >= range` is
+    /// dropped. `None`: unlimited.
+    pub accel_range: Option<&'a [f64]>,
+    /// Axes measured by gyroscopes.
+    pub gyro_axes: GyroAxes,
+    /// Gyro noise, standard deviation per sample (rad/s, >= 0), one per gyro axis in x, y, z
+    /// order. `None`: exact gyros.
+    pub gyro_sigma: Option<&'a [f64]>,
+    /// Tuning.
+    pub options: EkfOptions,
+}
+
+impl<'a> EkfSpec<'a> {
+    /// A GF-IMU filter at `fs` Hz with per-sensor noise `accel_sigma`, default options.
+    pub fn new(fs: f64, accel_sigma: &'a [f64]) -> Self {
+        EkfSpec {
+            fs,
+            accel_sigma,
+            accel_range: None,
+            gyro_axes: GyroAxes::NONE,
+            gyro_sigma: None,
+            options: EkfOptions::default(),
+        }
+    }
+}
+
+/// Rank tolerance of the SVDs here (as in [`crate::equations`]).
+fn rank_tol(rows: usize, cols: usize, s_max: f64) -> f64 {
+    rows.max(cols) as f64 * f64::EPSILON * s_max
+}
+
+/// A generic angular rate for the observability check (no special symmetry).
+const GENERIC_W: [f64; 3] = [0.613, -0.827, 1.271];
+
+impl EkfModel<Vec<f64>> {
+    /// The filter constants of `sensors` (DESIGN §7.4): every layout whose angular
+    /// accelerations (of the axes without gyros) are determined by `A = [J_wdot | J_f]` and
+    /// which has algebraic equations that involve those axes.
+    ///
+    /// # Errors
+    /// [`Error::OutOfRange`] / [`Error::ShapeMismatch`] / [`Error::NotFinite`] for bad numbers,
+    /// [`Error::Unsupported`] with the reason when the layout cannot support the filter.
+    pub fn new(sensors: &[Sensor], spec: &EkfSpec<'_>) -> Result<Self> {
+        let n = sensors.len();
+        if !(spec.fs.is_finite() && spec.fs > 0.0) {
+            return Err(Error::OutOfRange {
+                argument: "fs",
+                requirement: "positive and finite (Hz)",
+                value: spec.fs,
+            });
+        }
+        spec.options.validate()?;
+        let gyro = spec.gyro_axes;
+        let g = gyro.count();
+        if g == 3 {
+            return Err(Error::Unsupported(
+                "gyro_axes: all three axes have gyroscopes, so there is no rate left to estimate"
+                    .into(),
+            ));
+        }
+        let mut gyro_var = Vector3::zeros();
+        if let Some(gs) = spec.gyro_sigma {
+            if gs.len() != g {
+                return Err(Error::ShapeMismatch {
+                    argument: "gyro_sigma (one per gyro axis)",
+                    expected: g,
+                    got: gs.len(),
+                });
+            }
+            let mut j = 0;
+            for axis in 0..3 {
+                if gyro.contains_index(axis) {
+                    let s = gs[j];
+                    j += 1;
+                    if !(s.is_finite() && s >= 0.0) {
+                        return Err(Error::OutOfRange {
+                            argument: "gyro_sigma",
+                            requirement: "finite and >= 0 (rad/s per sample)",
+                            value: s,
+                        });
+                    }
+                    gyro_var[axis] = s * s;
+                }
+            }
+        }
+        let ranges: Vec<f64> = match spec.accel_range {
+            None => alloc::vec![f64::INFINITY; n],
+            Some(r) => {
+                if r.len() != n {
+                    return Err(Error::ShapeMismatch {
+                        argument: "accel_range (one per sensor)",
+                        expected: n,
+                        got: r.len(),
+                    });
+                }
+                for &v in r {
+                    if v.is_nan() || v <= 0.0 {
+                        return Err(Error::OutOfRange {
+                            argument: "accel_range",
+                            requirement: "positive (m/s^2; inf for unlimited)",
+                            value: v,
+                        });
+                    }
+                }
+                r.to_vec()
+            }
+        };
+        let eq = Equations::new(sensors, VariableSet::LINEAR, Some(spec.accel_sigma))?;
+        for axis in 0..3 {
+            if !gyro.contains_index(axis) && !eq.a_identifiable.contains(axis) {
+                let a = AXES[axis];
+                return Err(Error::Unsupported(detail!(
+                    "no differential equation for w_{a}: wdot_{a} is not separable from f; add an accelerometer with r x d along {a} (Section 2.2)"
+                )));
+            }
+        }
+        let r = eq.a_rank;
+        let m = n - r;
+        if m == 0 || eq.algebraic_rank == 0 {
+            return Err(Error::Unsupported(detail!(
+                "no algebraic equations ({n} sensors, rank A = {r}): add accelerometers with a centripetal component (Section 2.3)"
+            )));
+        }
+
+        // Compressed algebraic equations: N^T C = U_D Sigma V^T.
+        let d = &eq.algebraic;
+        let width = m.max(6);
+        let mut padded = DMatrix::zeros(m, width);
+        padded.view_mut((0, 0), (m, 6)).copy_from(d);
+        let svd = nalgebra::linalg::SVD::try_new(padded, true, true, f64::EPSILON, 10_000).ok_or(
+            Error::NoConvergence {
+                what: "SVD of the algebraic equations",
+            },
+        )?;
+        let (Some(u_d), Some(v_t)) = (svd.u.as_ref(), svd.v_t.as_ref()) else {
+            return Err(Error::NoConvergence {
+                what: "SVD of the algebraic equations",
+            });
+        };
+        let sv = &svd.singular_values;
+        let s_max = sv.iter().copied().fold(0.0, f64::max);
+        let tol = rank_tol(m, 6, s_max).max(1e-12 * s_max);
+        let p = (0..sv.len()).filter(|&j| sv[j] > tol).count().min(6);
+        let mut rm = Matrix6::<f64>::zeros();
+        for i in 0..p {
+            for c in 0..6 {
+                rm[(i, c)] = sv[i] * v_t[(i, c)];
+            }
+        }
+
+        // Local observability of the state axes from the algebraic equations.
+        let mut js = dquad(&Vector3::from(GENERIC_W));
+        for axis in 0..3 {
+            if gyro.contains_index(axis) {
+                js.column_mut(axis).fill(0.0);
+            }
+        }
+        let hj = rm * js;
+        for axis in 0..3 {
+            if !gyro.contains_index(axis) && hj.column(axis).amax() <= 1e-9 * rm.amax() {
+                let a = AXES[axis];
+                return Err(Error::Unsupported(detail!(
+                    "the algebraic equations do not involve w_{a} (no square or product with it): add a centripetal accelerometer off the {a} axis"
+                )));
+            }
+        }
+        let obs_rank = {
+            let s = hj.singular_values();
+            let smax = s.max();
+            s.iter().filter(|&&x| x > 1e-9 * smax).count()
+        };
+        if obs_rank < 3 - g {
+            return Err(Error::Unsupported(detail!(
+                "the algebraic equations observe only {obs_rank} of the {} estimated rate axes",
+                3 - g
+            )));
+        }
+
+        // Orthonormal basis of range(A) and the angular accelerations from its coordinates.
+        let a = &eq.a;
+        let svd_a = nalgebra::linalg::SVD::try_new(a.clone(), true, true, f64::EPSILON, 10_000)
+            .ok_or(Error::NoConvergence { what: "SVD of A" })?;
+        let (Some(u_a), Some(vt_a)) = (svd_a.u.as_ref(), svd_a.v_t.as_ref()) else {
+            return Err(Error::NoConvergence { what: "SVD of A" });
+        };
+        let sa = &svd_a.singular_values;
+        let mut es = Matrix3x6::zeros();
+        for axis in 0..3 {
+            if gyro.contains_index(axis) {
+                continue;
+            }
+            // Linear variables in order wdot_x, wdot_y, wdot_z, f_x, f_y, f_z: row `axis` of V.
+            for j in 0..r {
+                es[(axis, j)] = vt_a[(j, axis)] / sa[j];
+            }
+        }
+        let mut guq = Matrix6::<f64>::zeros();
+        for i in 0..r {
+            for c in 0..6 {
+                guq[(i, c)] = (0..n).map(|k| u_a[(k, i)] * eq.c[(k, c)]).sum();
+            }
+        }
+        let sc = es * guq;
+        let sst: Matrix3<f64> = symmetric(&(es * es.transpose()));
+
+        // Tables.
+        let null = &eq.null_basis;
+        let extra = m - p;
+        let mut tables = Vec::with_capacity(n * (ROW_LEN + FAST_LEN + extra));
+        for k in 0..n {
+            tables.push(eq.whitening[k]);
+            tables.push(ranges[k]);
+            for i in 0..6 {
+                tables.push(if i < r { u_a[(k, i)] } else { 0.0 });
+            }
+            for c in 0..6 {
+                tables.push(eq.c[(k, c)]);
+            }
+        }
+        let nt_col = |row_of_ud: usize, k: usize| -> f64 {
+            (0..m)
+                .map(|j| u_d[(j, row_of_ud)] * null[(k, j)])
+                .sum::<f64>()
+        };
+        for k in 0..n {
+            let w = eq.whitening[k];
+            for axis in 0..3 {
+                let s: f64 = (0..r).map(|j| es[(axis, j)] * u_a[(k, j)]).sum();
+                tables.push(s * w);
+            }
+            for i in 0..6 {
+                tables.push(if i < p { nt_col(i, k) * w } else { 0.0 });
+            }
+        }
+        for i in p..m {
+            for k in 0..n {
+                tables.push(nt_col(i, k) * eq.whitening[k]);
+            }
+        }
+        let header = EkfHeader {
+            n,
+            rank_a: r,
+            dof: m,
+            p,
+            extra,
+            gyro,
+            dt: 1.0 / spec.fs,
+            gyro_var,
+            es,
+            guq,
+            sc,
+            sst,
+            rm,
+            options: spec.options,
+        };
+        EkfModel::from_parts(header, tables)
+    }
+}

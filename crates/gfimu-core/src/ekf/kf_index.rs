@@ -1,0 +1,1 @@
+//! Kalman-filter performance index (placeholder, filled below).

@@ -1,0 +1,307 @@
+//! Fixed-size dense helpers for the filter: the quadratic terms and their derivatives,
+//! Cholesky factorisations of at most 6 x 6 matrices, chi-square gates. No allocation.
+
+#![allow(clippy::needless_range_loop)] // index loops mirror the textbook algorithms
+
+use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
+
+use crate::math;
+
+/// 6 x 3 matrix (Jacobians of the quadratic terms).
+pub(crate) type Matrix6x3 = SMatrix<f64, 6, 3>;
+/// 3 x 6 matrix.
+pub(crate) type Matrix3x6 = SMatrix<f64, 3, 6>;
+
+/// `q(w)`.
+#[inline]
+pub(crate) fn quad(w: &Vector3<f64>) -> Vector6<f64> {
+    Vector6::new(
+        w.y * w.z,
+        w.x * w.z,
+        w.x * w.y,
+        w.x * w.x,
+        w.y * w.y,
+        w.z * w.z,
+    )
+}
+
+/// `dq/dw` (6 x 3).
+#[inline]
+pub(crate) fn dquad(w: &Vector3<f64>) -> Matrix6x3 {
+    let (x, y, z) = (w.x, w.y, w.z);
+    Matrix6x3::new(
+        0.0,
+        z,
+        y,
+        z,
+        0.0,
+        x,
+        y,
+        x,
+        0.0,
+        2.0 * x,
+        0.0,
+        0.0,
+        0.0,
+        2.0 * y,
+        0.0,
+        0.0,
+        0.0,
+        2.0 * z,
+    )
+}
+
+/// `E[q(w)] - q(E[w])` for Gaussian `w` with covariance `p`: `[p_yz, p_xz, p_xy, p_xx, p_yy, p_zz]`.
+#[inline]
+pub(crate) fn quad_bias(p: &Matrix3<f64>) -> Vector6<f64> {
+    Vector6::new(
+        p[(1, 2)],
+        p[(0, 2)],
+        p[(0, 1)],
+        p[(0, 0)],
+        p[(1, 1)],
+        p[(2, 2)],
+    )
+}
+
+/// The symmetric 3 x 3 matrix `A` with `w^T A w = row . q(w)`.
+#[inline]
+pub(crate) fn quadratic_form(row: &[f64; 6]) -> Matrix3<f64> {
+    let [a, b, c, d, e, f] = *row;
+    Matrix3::new(
+        d,
+        0.5 * c,
+        0.5 * b,
+        0.5 * c,
+        e,
+        0.5 * a,
+        0.5 * b,
+        0.5 * a,
+        f,
+    )
+}
+
+/// Symmetric part `(a + a^T) / 2`.
+#[inline]
+pub(crate) fn symmetric<const D: usize>(a: &SMatrix<f64, D, D>) -> SMatrix<f64, D, D> {
+    (a + a.transpose()) * 0.5
+}
+
+/// Cholesky factor `L` (lower triangular, `A = L L^T`) of the symmetric matrix `a` (lower
+/// triangle read). `None` unless every pivot is at least `min_pivot` and finite.
+pub(crate) fn cholesky<const D: usize>(
+    a: &SMatrix<f64, D, D>,
+    min_pivot: f64,
+) -> Option<SMatrix<f64, D, D>> {
+    let mut l = SMatrix::<f64, D, D>::zeros();
+    for j in 0..D {
+        let mut d = a[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if !(d >= min_pivot && d.is_finite() && d > 0.0) {
+            return None;
+        }
+        let ljj = math::sqrt(d);
+        l[(j, j)] = ljj;
+        let inv = 1.0 / ljj;
+        for i in j + 1..D {
+            let mut s = a[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s * inv;
+        }
+    }
+    Some(l)
+}
+
+/// Solve `L x = b` in place for each column of `b` (`L` lower triangular).
+pub(crate) fn solve_lower<const D: usize, const C: usize>(
+    l: &SMatrix<f64, D, D>,
+    b: &mut SMatrix<f64, D, C>,
+) {
+    for c in 0..C {
+        for i in 0..D {
+            let mut s = b[(i, c)];
+            for k in 0..i {
+                s -= l[(i, k)] * b[(k, c)];
+            }
+            b[(i, c)] = s / l[(i, i)];
+        }
+    }
+}
+
+/// Solve `L^T x = b` in place for each column of `b` (`L` lower triangular).
+pub(crate) fn solve_lower_transpose<const D: usize, const C: usize>(
+    l: &SMatrix<f64, D, D>,
+    b: &mut SMatrix<f64, D, C>,
+) {
+    for c in 0..C {
+        for i in (0..D).rev() {
+            let mut s = b[(i, c)];
+            for k in i + 1..D {
+                s -= l[(k, i)] * b[(k, c)];
+            }
+            b[(i, c)] = s / l[(i, i)];
+        }
+    }
+}
+
+/// Solve `A x = b` with the Cholesky factor `l` of `A`.
+pub(crate) fn cholesky_solve<const D: usize, const C: usize>(
+    l: &SMatrix<f64, D, D>,
+    b: &mut SMatrix<f64, D, C>,
+) {
+    solve_lower(l, b);
+    solve_lower_transpose(l, b);
+}
+
+/// Rank-revealing factor of a symmetric positive semi-definite 6 x 6 matrix `m`:
+/// returns `(r, p)` with `r^T r = m` (to rounding), the first `p` rows of `r` non-zero and
+/// the rest zero. Diagonally pivoted Cholesky; pivots below `rel_tol * max(diag m)` end it.
+pub(crate) fn psd_factor6(m: &Matrix6<f64>, rel_tol: f64) -> (Matrix6<f64>, usize) {
+    let mut a = *m;
+    let mut perm = [0usize, 1, 2, 3, 4, 5];
+    let mut l = Matrix6::<f64>::zeros();
+    let mut max_diag = 0.0f64;
+    for i in 0..6 {
+        max_diag = max_diag.max(a[(i, i)]);
+    }
+    let mut r = Matrix6::<f64>::zeros();
+    if !(max_diag > 0.0 && max_diag.is_finite()) {
+        return (r, 0);
+    }
+    let tol = rel_tol * max_diag;
+    let mut p = 0;
+    for j in 0..6 {
+        // Pivot: the largest remaining diagonal of the Schur complement.
+        let mut best = j;
+        for i in j + 1..6 {
+            if a[(i, i)] > a[(best, best)] {
+                best = i;
+            }
+        }
+        if a[(best, best)].is_nan() || a[(best, best)] <= tol {
+            break;
+        }
+        if best != j {
+            a.swap_rows(j, best);
+            a.swap_columns(j, best);
+            l.swap_rows(j, best);
+            perm.swap(j, best);
+        }
+        let ljj = math::sqrt(a[(j, j)]);
+        l[(j, j)] = ljj;
+        for i in j + 1..6 {
+            l[(i, j)] = a[(i, j)] / ljj;
+        }
+        for i in j + 1..6 {
+            for k in j + 1..=i {
+                let v = a[(i, k)] - l[(i, j)] * l[(k, j)];
+                a[(i, k)] = v;
+                a[(k, i)] = v;
+            }
+        }
+        p = j + 1;
+    }
+    // m[perm[a]][perm[b]] = sum_i l[a][i] l[b][i]  =>  r[i][perm[a]] = l[a][i].
+    for a_ in 0..6 {
+        for i in 0..p {
+            r[(i, perm[a_])] = l[(a_, i)];
+        }
+    }
+    (r, p)
+}
+
+/// Upper chi-square gate for `dof` degrees of freedom at `z` standard deviations
+/// (Wilson-Hilferty: `dof (1 - 2/(9 dof) + z sqrt(2/(9 dof)))^3`).
+pub(crate) fn chi2_gate(dof: usize, z: f64) -> f64 {
+    if dof == 0 {
+        return 0.0;
+    }
+    let k = dof as f64;
+    let c = 2.0 / (9.0 * k);
+    let t = 1.0 - c + z * math::sqrt(c);
+    k * t * t * t
+}
+
+/// `|x|^2` of the first `p` entries.
+#[inline]
+pub(crate) fn norm2_head<const D: usize>(x: &SVector<f64, D>, p: usize) -> f64 {
+    let mut s = 0.0;
+    for i in 0..p.min(D) {
+        s += x[i] * x[i];
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dquad_is_the_derivative_of_quad() {
+        let w = Vector3::new(0.3, -1.2, 2.5);
+        let j = dquad(&w);
+        let h = 1e-6;
+        for c in 0..3 {
+            let mut e = Vector3::zeros();
+            e[c] = h;
+            let num = (quad(&(w + e)) - quad(&(w - e))) / (2.0 * h);
+            for r in 0..6 {
+                assert!((num[r] - j[(r, c)]).abs() < 1e-8);
+            }
+        }
+    }
+
+    #[test]
+    fn quadratic_form_reproduces_the_row() {
+        let row = [0.5, -1.0, 2.0, 3.0, -0.25, 1.5];
+        let a = quadratic_form(&row);
+        let w = Vector3::new(0.7, -0.4, 1.1);
+        let want: f64 = quad(&w).iter().zip(row).map(|(q, r)| q * r).sum();
+        assert!(((w.transpose() * a * w)[0] - want).abs() < 1e-14);
+    }
+
+    #[test]
+    fn psd_factor_of_a_rank_three_matrix() {
+        let b = SMatrix::<f64, 3, 6>::from_fn(|i, j| {
+            ((i * 7 + j * 3) % 5) as f64 - 2.0 + 0.1 * j as f64
+        });
+        let m = b.transpose() * b;
+        let (r, p) = psd_factor6(&m, 1e-12);
+        assert_eq!(p, 3);
+        assert!((r.transpose() * r - m).amax() < 1e-12 * m.amax());
+        for i in p..6 {
+            assert!(r.row(i).amax() == 0.0);
+        }
+    }
+
+    #[test]
+    fn cholesky_solves_and_refuses_indefinite() {
+        let a = Matrix3::new(4.0, 2.0, 0.6, 2.0, 5.0, 1.0, 0.6, 1.0, 3.0);
+        let l = cholesky(&a, 0.0).unwrap();
+        assert!((l * l.transpose() - a).amax() < 1e-14);
+        let mut b = SMatrix::<f64, 3, 1>::new(1.0, -2.0, 0.5);
+        let want = a.try_inverse().unwrap() * b;
+        cholesky_solve(&l, &mut b);
+        assert!((b - want).amax() < 1e-14);
+        assert!(
+            cholesky(
+                &Matrix3::new(1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0),
+                0.0
+            )
+            .is_none()
+        );
+    }
+
+    #[test]
+    fn chi2_gate_is_close_to_the_quantile() {
+        // chi2 quantiles at z = 3.0902 (p = 0.999): dof 1 -> 10.83, 3 -> 16.27, 6 -> 22.46.
+        for (k, want) in [(3usize, 16.27), (6, 22.46), (20, 45.31)] {
+            let g = chi2_gate(k, 3.0902);
+            assert!((g - want).abs() / want < 0.02, "{k}: {g} vs {want}");
+        }
+    }
+}

@@ -1,0 +1,329 @@
+//! The angular-rate Kalman filter and its steady-state index.
+
+use gfimu_core::ekf::{Ekf, EkfModel, EkfOptions, EkfSpec, Integration, flags};
+use gfimu_core::layout::GyroAxes;
+use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::{
+    IntoPyArray, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn, PyUntypedArrayMethods,
+};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::{CoreError, invalid};
+use crate::layout::layout_from;
+
+fn vec_of(arr: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
+    arr.as_array().iter().copied().collect()
+}
+
+fn matrix3(arr: &PyReadonlyArray2<'_, f64>, name: &str) -> PyResult<[[f64; 3]; 3]> {
+    if arr.shape() != [3, 3] {
+        return Err(invalid(format!(
+            "{name} must have shape (3, 3), got {:?}",
+            arr.shape()
+        )));
+    }
+    let v = arr.as_array();
+    Ok(core::array::from_fn(|i| {
+        core::array::from_fn(|j| v[(i, j)])
+    }))
+}
+
+fn vector3(arr: &PyReadonlyArray1<'_, f64>, name: &str) -> PyResult<[f64; 3]> {
+    if arr.len() != 3 {
+        return Err(invalid(format!(
+            "{name} must have 3 entries, got {}",
+            arr.len()
+        )));
+    }
+    let v = arr.as_array();
+    Ok([v[0], v[1], v[2]])
+}
+
+/// Options shared by the filter and the index.
+pub(crate) fn options(
+    q_scale: f64,
+    hold_q_factor: f64,
+    integration: &str,
+    second_order: bool,
+    reinit_after: u32,
+    nis_gate_z: f64,
+) -> PyResult<EkfOptions> {
+    let integration = match integration {
+        "trapezoid" => Integration::Trapezoid,
+        "euler" => Integration::Euler,
+        other => {
+            return Err(invalid(format!(
+                "integration must be 'trapezoid' or 'euler', got {other:?}"
+            )));
+        }
+    };
+    let o = EkfOptions {
+        q_scale,
+        hold_q_factor,
+        integration,
+        second_order,
+        reinit_after,
+        nis_gate_z,
+    };
+    o.validate().map_err(CoreError)?;
+    Ok(o)
+}
+
+/// Build the core model (shapes validated here, values by the core).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn model_from(
+    positions: &PyReadonlyArrayDyn<'_, f64>,
+    directions: &PyReadonlyArrayDyn<'_, f64>,
+    fs: f64,
+    accel_sigma: &PyReadonlyArray1<'_, f64>,
+    accel_range: Option<&PyReadonlyArray1<'_, f64>>,
+    gyro_axes: &str,
+    gyro_sigma: Option<&PyReadonlyArray1<'_, f64>>,
+    options: EkfOptions,
+) -> PyResult<EkfModel<Vec<f64>>> {
+    let lay = layout_from(positions, directions)?;
+    let gyro = GyroAxes::parse(gyro_axes).map_err(CoreError)?;
+    let sigma = vec_of(accel_sigma);
+    let range = accel_range.map(vec_of);
+    let gsig = gyro_sigma.map(vec_of);
+    let spec = EkfSpec {
+        fs,
+        accel_sigma: &sigma,
+        accel_range: range.as_deref(),
+        gyro_axes: gyro,
+        gyro_sigma: gsig.as_deref(),
+        options,
+    };
+    Ok(EkfModel::new(lay.sensors(), &spec).map_err(CoreError)?)
+}
+
+/// The filter (thin wrapper of `gfimu_core::ekf::Ekf`); use `gfimu.Ekf`.
+#[pyclass(name = "Ekf", module = "gfimu._core")]
+pub struct PyEkf {
+    inner: Ekf<Vec<f64>>,
+}
+
+#[pymethods]
+impl PyEkf {
+    #[new]
+    #[pyo3(signature = (positions, directions, fs, accel_sigma, omega0, p0, *, gyro_axes = "", gyro_sigma = None, accel_range = None, q_scale = 1.0, hold_q_factor = 100.0, integration = "trapezoid", second_order = true, reinit_after = 20, nis_gate_z = 4.0))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        positions: PyReadonlyArrayDyn<'_, f64>,
+        directions: PyReadonlyArrayDyn<'_, f64>,
+        fs: f64,
+        accel_sigma: PyReadonlyArray1<'_, f64>,
+        omega0: PyReadonlyArray1<'_, f64>,
+        p0: PyReadonlyArray2<'_, f64>,
+        gyro_axes: &str,
+        gyro_sigma: Option<PyReadonlyArray1<'_, f64>>,
+        accel_range: Option<PyReadonlyArray1<'_, f64>>,
+        q_scale: f64,
+        hold_q_factor: f64,
+        integration: &str,
+        second_order: bool,
+        reinit_after: u32,
+        nis_gate_z: f64,
+    ) -> PyResult<Self> {
+        let opts = options(
+            q_scale,
+            hold_q_factor,
+            integration,
+            second_order,
+            reinit_after,
+            nis_gate_z,
+        )?;
+        let model = model_from(
+            &positions,
+            &directions,
+            fs,
+            &accel_sigma,
+            accel_range.as_ref(),
+            gyro_axes,
+            gyro_sigma.as_ref(),
+            opts,
+        )?;
+        let w0 = vector3(&omega0, "omega0")?;
+        let p = matrix3(&p0, "p0")?;
+        let inner = Ekf::with_covariance(model, w0, p).map_err(CoreError)?;
+        Ok(PyEkf { inner })
+    }
+
+    /// Run over `y` (n, N) and `gyro` (n, G); arrays out. Releases the GIL.
+    #[pyo3(signature = (y, gyro = None))]
+    fn run<'py>(
+        &mut self,
+        py: Python<'py>,
+        y: PyReadonlyArray2<'py, f64>,
+        gyro: Option<PyReadonlyArray2<'py, f64>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let h = *self.inner.model().header();
+        let (n_samples, width) = (y.shape()[0], y.shape()[1]);
+        if width != h.n_sensors() {
+            return Err(invalid(format!(
+                "y must have one column per accelerometer: shape (n, {}), got {:?}",
+                h.n_sensors(),
+                y.shape()
+            )));
+        }
+        let g = h.gyro_axes().count();
+        let yv = y.as_array();
+        let gv = match &gyro {
+            Some(arr) => {
+                if arr.shape() != [n_samples, g] {
+                    return Err(invalid(format!(
+                        "gyro must have shape ({n_samples}, {g}) (one column per gyro axis), got {:?}",
+                        arr.shape()
+                    )));
+                }
+                Some(arr.as_array())
+            }
+            None if g > 0 => {
+                return Err(invalid(format!(
+                    "gyro data is required: the filter has gyro axes {:?}",
+                    h.gyro_axes().to_string()
+                )));
+            }
+            None => None,
+        };
+        let inner = &mut self.inner;
+        let out = py.detach(move || {
+            let mut omega = Array2::<f64>::zeros((n_samples, 3));
+            let mut cov = Array3::<f64>::zeros((n_samples, 3, 3));
+            let mut nis = Array1::<f64>::zeros(n_samples);
+            let mut dof = Array1::<i64>::zeros(n_samples);
+            let mut flag = Array1::<u8>::zeros(n_samples);
+            let yc = yv.as_standard_layout();
+            let gc = gv.as_ref().map(|g| g.as_standard_layout());
+            let ys = yc.as_slice().unwrap_or(&[]);
+            let gs: &[f64] = gc.as_ref().and_then(|g| g.as_slice()).unwrap_or(&[]);
+            let n = h.n_sensors();
+            for k in 0..n_samples {
+                let r = inner.step(&ys[k * n..(k + 1) * n], &gs[k * g..(k + 1) * g])?;
+                for i in 0..3 {
+                    omega[(k, i)] = r.omega[i];
+                    for j in 0..3 {
+                        cov[(k, i, j)] = r.covariance[i][j];
+                    }
+                }
+                nis[k] = r.nis;
+                dof[k] = r.dof as i64;
+                flag[k] = r.flags;
+            }
+            Ok::<_, gfimu_core::Error>((omega, cov, nis, dof, flag))
+        });
+        let (omega, cov, nis, dof, flag) = out.map_err(CoreError)?;
+        let d = PyDict::new(py);
+        d.set_item("omega", omega.into_pyarray(py))?;
+        d.set_item("covariance", cov.into_pyarray(py))?;
+        d.set_item("nis", nis.into_pyarray(py))?;
+        d.set_item("dof", dof.into_pyarray(py))?;
+        d.set_item("flags", flag.into_pyarray(py))?;
+        Ok(d)
+    }
+
+    /// One sample: returns (omega (3,), covariance (3, 3), nis, dof, flags).
+    #[pyo3(signature = (y, gyro = None))]
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        y: PyReadonlyArray1<'py, f64>,
+        gyro: Option<PyReadonlyArray1<'py, f64>>,
+    ) -> PyResult<(
+        Bound<'py, numpy::PyArray1<f64>>,
+        Bound<'py, numpy::PyArray2<f64>>,
+        f64,
+        usize,
+        u8,
+    )> {
+        let h = *self.inner.model().header();
+        if y.len() != h.n_sensors() {
+            return Err(invalid(format!(
+                "y must have one value per accelerometer ({}), got {}",
+                h.n_sensors(),
+                y.len()
+            )));
+        }
+        let g = h.gyro_axes().count();
+        let gv = match &gyro {
+            Some(arr) => vec_of(arr),
+            None if g > 0 => {
+                return Err(invalid(format!(
+                    "gyro data is required: the filter has gyro axes {:?}",
+                    h.gyro_axes().to_string()
+                )));
+            }
+            None => Vec::new(),
+        };
+        if gv.len() != g {
+            return Err(invalid(format!(
+                "gyro must have {g} values (one per gyro axis), got {}",
+                gv.len()
+            )));
+        }
+        let r = self.inner.step(&vec_of(&y), &gv).map_err(CoreError)?;
+        let cov = Array2::from_shape_fn((3, 3), |(i, j)| r.covariance[i][j]);
+        Ok((
+            Array1::from(r.omega.to_vec()).into_pyarray(py),
+            cov.into_pyarray(py),
+            r.nis,
+            r.dof,
+            r.flags,
+        ))
+    }
+
+    /// (omega (3,), covariance (3, 3)) of the current estimate.
+    fn state<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (
+        Bound<'py, numpy::PyArray1<f64>>,
+        Bound<'py, numpy::PyArray2<f64>>,
+    ) {
+        let c = self.inner.covariance();
+        (
+            Array1::from(self.inner.omega().to_vec()).into_pyarray(py),
+            Array2::from_shape_fn((3, 3), |(i, j)| c[i][j]).into_pyarray(py),
+        )
+    }
+
+    /// Replace the estimate (the next sample's prior).
+    fn set_state(
+        &mut self,
+        omega: PyReadonlyArray1<'_, f64>,
+        covariance: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<()> {
+        let w = vector3(&omega, "omega")?;
+        let p = matrix3(&covariance, "covariance")?;
+        Ok(self.inner.set_state(w, p).map_err(CoreError)?)
+    }
+
+    /// Back to the initial state.
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    /// Sizes of the model: dict with n_sensors, dof, rank_a, algebraic_rank, gyro_axes.
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let h = self.inner.model().header();
+        let d = PyDict::new(py);
+        d.set_item("n_sensors", h.n_sensors())?;
+        d.set_item("dof", h.dof())?;
+        d.set_item("rank_a", h.rank_a())?;
+        d.set_item("algebraic_rank", h.algebraic_rank())?;
+        d.set_item("gyro_axes", h.gyro_axes().to_string())?;
+        Ok(d)
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyEkf>()?;
+    m.add("EKF_USED", flags::USED)?;
+    m.add("EKF_DROPPED", flags::DROPPED)?;
+    m.add("EKF_HELD", flags::HELD)?;
+    m.add("EKF_REINIT", flags::REINIT)?;
+    m.add("EKF_GYRO_MISSING", flags::GYRO_MISSING)?;
+    Ok(())
+}
