@@ -274,8 +274,11 @@ impl EkfModel<Vec<f64>> {
             sc,
             sst,
             rm,
+            mq: Matrix6::zeros(),
+            m_bound: 0.0,
             options: spec.options,
-        };
+        }
+        .with_derived();
         EkfModel::from_parts(header, tables)
     }
 }

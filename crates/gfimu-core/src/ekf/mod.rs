@@ -101,8 +101,8 @@ use crate::detail;
 use crate::error::{Error, Result};
 use crate::layout::GyroAxes;
 use small::{
-    Matrix3x6, chi2_gate, cholesky, cholesky_solve, dquad, norm2_head, quad, quad_bias,
-    quadratic_form, solve_lower, symmetric,
+    Cholesky, Matrix3x6, chi2_gate, cholesky, dquad, norm2_head, quad, quad_bias, quadratic_form,
+    symmetric,
 };
 
 /// Values per sensor in the row table: `1/sigma`, range, `a` (6), `c` (6).
@@ -230,6 +230,10 @@ pub struct EkfHeader {
     pub(crate) sst: Matrix3<f64>,
     /// `R` of the compressed measurement `z' = R q(w) + v'` (rows beyond p zero).
     pub(crate) rm: Matrix6<f64>,
+    /// `R^T R` (derived from `rm`).
+    pub(crate) mq: Matrix6<f64>,
+    /// Gershgorin bound on the largest eigenvalue of `mq` (derived).
+    pub(crate) m_bound: f64,
     pub(crate) options: EkfOptions,
 }
 
@@ -272,6 +276,13 @@ impl EkfHeader {
     /// Length of the tables this header describes.
     pub fn tables_len(&self) -> usize {
         self.n * (ROW_LEN + FAST_LEN) + self.extra * self.n
+    }
+
+    /// Fill the derived matrices.
+    pub(crate) fn with_derived(mut self) -> Self {
+        self.mq = symmetric(&(self.rm.transpose() * self.rm));
+        self.m_bound = small::gershgorin(&self.mq);
+        self
     }
 
     fn state_mask(&self) -> Vector3<f64> {
@@ -395,8 +406,11 @@ impl EkfHeader {
             sc: Matrix3x6::from_column_slice(take(18)),
             sst: Matrix3::from_column_slice(take(9)),
             rm: Matrix6::from_column_slice(take(36)),
+            mq: Matrix6::zeros(),
+            m_bound: 0.0,
             options,
-        })
+        }
+        .with_derived())
     }
 }
 
@@ -475,37 +489,66 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
 /// The input of the differential equation from one sample: `wdot = u - sc q(w)`,
 /// noise covariance `sst` of `u` (state axes; zero rows for gyro axes).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct ProcessInput {
+pub(crate) struct ProcessInput<'a> {
     pub(crate) u: Vector3<f64>,
-    pub(crate) sc: Matrix3x6,
-    pub(crate) sst: Matrix3<f64>,
+    pub(crate) sc: &'a Matrix3x6,
+    pub(crate) sst: &'a Matrix3<f64>,
 }
 
-impl ProcessInput {
-    /// No information (the rate is held constant).
-    pub(crate) fn zero() -> Self {
-        ProcessInput {
-            u: Vector3::zeros(),
-            sc: Matrix3x6::zeros(),
-            sst: Matrix3::zeros(),
-        }
-    }
+/// The matrices of a [`ProcessInput`] from the valid channels of one sample (general path).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct OwnedInput {
+    sc: Matrix3x6,
+    sst: Matrix3<f64>,
 }
+
+/// No information (the rate is held constant).
+const ZERO_SC: Matrix3x6 = Matrix3x6::new(
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+);
+const ZERO_SST: Matrix3<f64> = Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
 
 /// A sample's compressed algebraic equations: `z = rm q(w) + v`, `cov v = I` (first `p`
-/// rows), plus the `w`-independent part `e2` of the squared residual and the `dof`.
+/// rows), plus the `w`-independent part `e2` of the squared residual and the `dof`;
+/// `mq = rm^T rm` and `m_bound >= |mq|_2` (Gershgorin).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct Algebraic {
+pub(crate) struct Algebraic<'a> {
     pub(crate) z: Vector6<f64>,
-    pub(crate) rm: Matrix6<f64>,
+    pub(crate) rm: &'a Matrix6<f64>,
+    pub(crate) mq: &'a Matrix6<f64>,
+    pub(crate) m_bound: f64,
     pub(crate) p: usize,
     pub(crate) e2: f64,
     pub(crate) dof: usize,
 }
 
+/// The matrices of [`Algebraic`] for the valid channels of one sample (general path).
+struct OwnedAlgebraic {
+    z: Vector6<f64>,
+    rm: Matrix6<f64>,
+    mq: Matrix6<f64>,
+    p: usize,
+    e2: f64,
+    dof: usize,
+}
+
+impl OwnedAlgebraic {
+    fn view(&self) -> Algebraic<'_> {
+        Algebraic {
+            z: self.z,
+            rm: &self.rm,
+            mq: &self.mq,
+            m_bound: small::gershgorin(&self.mq),
+            p: self.p,
+            e2: self.e2,
+            dof: self.dof,
+        }
+    }
+}
+
 /// The Gram matrices of the valid channels (pass 1 of the general path).
 struct Gram {
-    l: Matrix6<f64>,
+    l: Cholesky<6>,
     m: Matrix6<f64>,
     n_valid: usize,
 }
@@ -516,9 +559,17 @@ pub struct EkfState {
     omega: Vector3<f64>,
     covariance: Matrix3<f64>,
     started: bool,
-    input: Option<ProcessInput>,
+    /// Process input of the last usable sample: `u`, and `sc`, `sst` when they came from the
+    /// general path (`input_own`), else the header's.
+    has_input: bool,
+    input_u: Vector3<f64>,
+    input_own: bool,
+    input_sc: Matrix3x6,
+    input_sst: Matrix3<f64>,
     previous_fresh: bool,
     exceed: u32,
+    gate_dof: usize,
+    gate: f64,
 }
 
 /// What one [`Ekf::step`] did.
@@ -617,21 +668,12 @@ impl<B: AsRef<[f64]>> Ekf<B> {
         let mask = model.header.state_mask();
         let p = Matrix3::from_fn(|i, j| p[(i, j)] * mask[i] * mask[j]);
         let omega0 = Vector3::from(omega0);
-        let mut ekf = Ekf {
-            state: EkfState {
-                omega: omega0,
-                covariance: p,
-                started: false,
-                input: None,
-                previous_fresh: false,
-                exceed: 0,
-            },
+        Ok(Ekf {
+            state: initial_state(&omega0, &p),
             model,
             omega0,
             p0: p,
-        };
-        ekf.reset();
-        Ok(ekf)
+        })
     }
 
     /// The model.
@@ -656,14 +698,7 @@ impl<B: AsRef<[f64]>> Ekf<B> {
 
     /// Back to the initial state (prior `omega0`, `p0`, no history).
     pub fn reset(&mut self) {
-        self.state = EkfState {
-            omega: self.omega0,
-            covariance: self.p0,
-            started: false,
-            input: None,
-            previous_fresh: false,
-            exceed: 0,
-        };
+        self.state = initial_state(&self.omega0, &self.p0);
     }
 
     /// Replace the estimate: the next sample's prior is `omega`, `covariance` (as for
@@ -691,7 +726,7 @@ impl<B: AsRef<[f64]>> Ekf<B> {
     /// [`Error::ShapeMismatch`] for wrong lengths (the only error; bad values are handled as
     /// described in the module docs).
     pub fn step(&mut self, y: &[f64], gyro: &[f64]) -> Result<StepReport> {
-        let h = self.model.header;
+        let h = &self.model.header;
         if y.len() != h.n {
             return Err(Error::ShapeMismatch {
                 argument: "y (one value per accelerometer)",
@@ -710,81 +745,99 @@ impl<B: AsRef<[f64]>> Ekf<B> {
         // Gyro readings in axis order; a non-finite one holds the last estimate.
         let mut g3 = self.state.omega;
         let mut gyro_ok = true;
-        let mut j = 0;
-        for axis in 0..3 {
-            if h.gyro.contains_index(axis) {
-                let v = gyro[j];
-                j += 1;
-                if v.is_finite() {
-                    g3[axis] = v;
-                } else {
-                    gyro_ok = false;
+        if !h.gyro.is_empty() {
+            let mut j = 0;
+            for axis in 0..3 {
+                if h.gyro.contains_index(axis) {
+                    let v = gyro[j];
+                    j += 1;
+                    if v.is_finite() {
+                        g3[axis] = v;
+                    } else {
+                        gyro_ok = false;
+                    }
                 }
             }
         }
         if !gyro_ok {
             flag |= flags::GYRO_MISSING;
         }
-        let mut n_valid = 0;
-        for (k, &v) in y.iter().enumerate() {
-            if self.model.channel_ok(k, v) {
-                n_valid += 1;
-            }
-        }
+        let n_valid = y
+            .iter()
+            .zip(self.model.rows().chunks_exact(ROW_LEN))
+            .filter(|(v, row)| v.is_finite() && v.abs() < row[1])
+            .count();
         if n_valid < h.n {
             flag |= flags::DROPPED;
         }
         // This sample's differential equations (and, on the fast path, algebraic equations).
         let mut fast_alg = None;
         let mut gram = None;
-        let input_now = if !gyro_ok || n_valid == 0 {
+        let mut owned_input = None;
+        let u_now = if !gyro_ok || n_valid == 0 {
             None
         } else if n_valid == h.n {
-            let (input, alg) = self.fast_pass(y);
+            let (u, alg) = self.model.fast_pass(y);
             fast_alg = Some(alg);
-            Some(input)
+            Some(u)
         } else {
-            self.gram_pass(y).map(|(input, g)| {
+            self.model.gram_pass(y).map(|(u, input, g)| {
                 gram = Some(g);
-                input
+                owned_input = Some(input);
+                u
             })
         };
-        let fresh = input_now.is_some();
+        let fresh = u_now.is_some();
         if !fresh {
             flag |= flags::HELD;
         }
 
         // Prior of this sample.
         let (mut mu, mut p) = if self.state.started {
-            let in0 = self
-                .state
-                .input
-                .or(input_now)
-                .unwrap_or_else(ProcessInput::zero);
-            let in1 = input_now.unwrap_or(in0);
-            let q_factor = if fresh && self.state.previous_fresh {
+            let st = &self.state;
+            let now = u_now.map(|u| match &owned_input {
+                Some(o) => ProcessInput {
+                    u,
+                    sc: &o.sc,
+                    sst: &o.sst,
+                },
+                None => ProcessInput {
+                    u,
+                    sc: &h.sc,
+                    sst: &h.sst,
+                },
+            });
+            let last = st.has_input.then(|| {
+                if st.input_own {
+                    ProcessInput {
+                        u: st.input_u,
+                        sc: &st.input_sc,
+                        sst: &st.input_sst,
+                    }
+                } else {
+                    ProcessInput {
+                        u: st.input_u,
+                        sc: &h.sc,
+                        sst: &h.sst,
+                    }
+                }
+            });
+            let zero = ProcessInput {
+                u: Vector3::zeros(),
+                sc: &ZERO_SC,
+                sst: &ZERO_SST,
+            };
+            let in0 = last.or(now).unwrap_or(zero);
+            let in1 = now.unwrap_or(in0);
+            let q_factor = if fresh && st.previous_fresh {
                 1.0
             } else {
                 h.options.hold_q_factor
             };
-            predict(
-                &h,
-                &self.state.omega,
-                &self.state.covariance,
-                &in0,
-                &in1,
-                &g3,
-                q_factor,
-            )
+            predict(h, &st.omega, &st.covariance, &in0, &in1, &g3, q_factor)
         } else {
             let mask = h.state_mask();
-            let mu = Vector3::from_fn(|i, _| {
-                if mask[i] > 0.0 {
-                    self.state.omega[i]
-                } else {
-                    g3[i]
-                }
-            });
+            let mu = mix(&mask, &self.state.omega, &g3);
             let mut p = self.state.covariance;
             for i in 0..3 {
                 if mask[i] == 0.0 {
@@ -799,25 +852,25 @@ impl<B: AsRef<[f64]>> Ekf<B> {
         };
         if !(mu.iter().all(|v| v.is_finite()) && p.iter().all(|v| v.is_finite())) {
             // Numerical breakdown (only with absurd inputs): start over.
-            self.reset();
-            mu = self.state.omega;
-            p = self.state.covariance;
+            self.state = initial_state(&self.omega0, &self.p0);
+            mu = self.omega0;
+            p = self.p0;
             flag |= flags::REINIT;
         }
 
         // The sample's algebraic equations at the prior.
-        let alg = match (fast_alg, gram) {
-            (Some(a), _) => Some(a),
-            (None, Some(g)) => Some(self.algebraic_pass(y, &g, &reference_q(&h, &mu, &p))),
+        let owned = match (&fast_alg, &gram) {
+            (None, Some(g)) => Some(self.model.algebraic_pass(y, g, &reference_q(h, &mu, &p))),
             _ => None,
         };
+        let alg = fast_alg.or_else(|| owned.as_ref().map(OwnedAlgebraic::view));
 
         let mut nis = f64::NAN;
         let mut dof = 0;
         if let Some(alg) = alg.filter(|a| a.p > 0 && a.dof > 0) {
             if h.options.reinit_after > 0 && self.state.exceed >= h.options.reinit_after {
                 self.state.exceed = 0;
-                if let Some(w) = reinit_candidate(&h, &alg, &mu, &g3) {
+                if let Some(w) = reinit_candidate(h, &alg, &mu, &g3) {
                     mu = w;
                     p = self.p0;
                     for i in 0..3 {
@@ -828,13 +881,17 @@ impl<B: AsRef<[f64]>> Ekf<B> {
                     flag |= flags::REINIT;
                 }
             }
-            if let Some((m, c, v)) = update(&h, &mu, &p, &alg) {
+            if let Some((m, c, v)) = update(h, &mu, &p, &alg) {
                 mu = m;
                 p = c;
                 nis = v;
                 dof = alg.dof;
                 flag |= flags::USED;
-                if nis > chi2_gate(dof, h.options.nis_gate_z) {
+                if dof != self.state.gate_dof {
+                    self.state.gate_dof = dof;
+                    self.state.gate = chi2_gate(dof, h.options.nis_gate_z);
+                }
+                if nis > self.state.gate {
                     self.state.exceed = self.state.exceed.saturating_add(1);
                 } else {
                     self.state.exceed = 0;
@@ -845,8 +902,14 @@ impl<B: AsRef<[f64]>> Ekf<B> {
         self.state.omega = mu;
         self.state.covariance = p;
         self.state.started = true;
-        if let Some(i) = input_now {
-            self.state.input = Some(i);
+        if let Some(u) = u_now {
+            self.state.has_input = true;
+            self.state.input_u = u;
+            self.state.input_own = owned_input.is_some();
+            if let Some(o) = owned_input {
+                self.state.input_sc = o.sc;
+                self.state.input_sst = o.sst;
+            }
         }
         self.state.previous_fresh = fresh;
         Ok(StepReport {
@@ -857,49 +920,65 @@ impl<B: AsRef<[f64]>> Ekf<B> {
             flags: flag,
         })
     }
+}
 
+fn initial_state(omega0: &Vector3<f64>, p0: &Matrix3<f64>) -> EkfState {
+    EkfState {
+        omega: *omega0,
+        covariance: *p0,
+        started: false,
+        has_input: false,
+        input_u: Vector3::zeros(),
+        input_own: false,
+        input_sc: ZERO_SC,
+        input_sst: ZERO_SST,
+        previous_fresh: false,
+        exceed: 0,
+        gate_dof: 0,
+        gate: 0.0,
+    }
+}
+
+impl<B: AsRef<[f64]>> EkfModel<B> {
     /// All channels valid: constant matrices applied to `y`.
-    fn fast_pass(&self, y: &[f64]) -> (ProcessInput, Algebraic) {
-        let h = &self.model.header;
+    fn fast_pass(&self, y: &[f64]) -> (Vector3<f64>, Algebraic<'_>) {
+        let h = &self.header;
         let mut acc = [0.0f64; FAST_LEN];
-        for (col, &v) in self.model.fast().chunks_exact(FAST_LEN).zip(y) {
+        for (col, &v) in self.fast().chunks_exact(FAST_LEN).zip(y) {
             for i in 0..FAST_LEN {
                 acc[i] += v * col[i];
             }
         }
         let mut e2 = 0.0;
         if h.extra > 0 {
-            for row in self.model.extra_rows().chunks_exact(h.n) {
+            for row in self.extra_rows().chunks_exact(h.n) {
                 let s: f64 = row.iter().zip(y).map(|(a, b)| a * b).sum();
                 e2 += s * s;
             }
         }
-        let input = ProcessInput {
-            u: Vector3::new(acc[0], acc[1], acc[2]),
-            sc: h.sc,
-            sst: h.sst,
-        };
         let alg = Algebraic {
             z: Vector6::new(acc[3], acc[4], acc[5], acc[6], acc[7], acc[8]),
-            rm: h.rm,
+            rm: &h.rm,
+            mq: &h.mq,
+            m_bound: h.m_bound,
             p: h.p,
             e2,
             dof: h.dof,
         };
-        (input, alg)
+        (Vector3::new(acc[0], acc[1], acc[2]), alg)
     }
 
     /// Some channels dropped: Gram matrices of the valid channels, and the differential
     /// equations from them. `None` if they no longer span the range of `A`.
-    fn gram_pass(&self, y: &[f64]) -> Option<(ProcessInput, Gram)> {
-        let h = &self.model.header;
+    fn gram_pass(&self, y: &[f64]) -> Option<(Vector3<f64>, OwnedInput, Gram)> {
+        let h = &self.header;
         let mut guu = Matrix6::<f64>::zeros();
         let mut guq = Matrix6::<f64>::zeros();
         let mut gqq = Matrix6::<f64>::zeros();
         let mut b = SMatrix::<f64, 6, 1>::zeros();
         let mut n_valid = 0;
-        for (k, (row, &v)) in self.model.rows().chunks_exact(ROW_LEN).zip(y).enumerate() {
-            if !self.model.channel_ok(k, v) {
+        for (k, (row, &v)) in self.rows().chunks_exact(ROW_LEN).zip(y).enumerate() {
+            if !self.channel_ok(k, v) {
                 continue;
             }
             n_valid += 1;
@@ -923,26 +1002,25 @@ impl<B: AsRef<[f64]>> Ekf<B> {
         }
         let l = cholesky(&guu, MIN_GRAM_PIVOT)?;
         let mut x = guq;
-        solve_lower(&l, &mut x);
+        l.solve_lower(&mut x);
         let m = symmetric(&(gqq - x.transpose() * x));
         let mut yt = h.es.transpose();
-        solve_lower(&l, &mut yt);
-        solve_lower(&l, &mut b);
-        let input = ProcessInput {
-            u: yt.transpose() * b,
+        l.solve_lower(&mut yt);
+        l.solve_lower(&mut b);
+        let input = OwnedInput {
             sc: yt.transpose() * x,
             sst: symmetric(&(yt.transpose() * yt)),
         };
-        Some((input, Gram { l, m, n_valid }))
+        Some((yt.transpose() * b, input, Gram { l, m, n_valid }))
     }
 
     /// Some channels dropped: the algebraic equations of the valid channels, as residuals
     /// about the reference `q_ref` (pass 2; no cancellation of large outputs).
-    fn algebraic_pass(&self, y: &[f64], g: &Gram, q_ref: &Vector6<f64>) -> Algebraic {
-        let h = &self.model.header;
+    fn algebraic_pass(&self, y: &[f64], g: &Gram, q_ref: &Vector6<f64>) -> OwnedAlgebraic {
+        let h = &self.header;
         let mut br = SMatrix::<f64, 6, 1>::zeros();
-        for (k, (row, &v)) in self.model.rows().chunks_exact(ROW_LEN).zip(y).enumerate() {
-            if !self.model.channel_ok(k, v) {
+        for (k, (row, &v)) in self.rows().chunks_exact(ROW_LEN).zip(y).enumerate() {
+            if !self.channel_ok(k, v) {
                 continue;
             }
             let r = v * row[0] - dot6(&row[8..14], q_ref);
@@ -950,11 +1028,11 @@ impl<B: AsRef<[f64]>> Ekf<B> {
                 br[i] += row[2 + i] * r;
             }
         }
-        cholesky_solve(&g.l, &mut br);
+        g.l.solve(&mut br);
         let mut nu2 = 0.0;
         let mut gr = Vector6::<f64>::zeros();
-        for (k, (row, &v)) in self.model.rows().chunks_exact(ROW_LEN).zip(y).enumerate() {
-            if !self.model.channel_ok(k, v) {
+        for (k, (row, &v)) in self.rows().chunks_exact(ROW_LEN).zip(y).enumerate() {
+            if !self.channel_ok(k, v) {
                 continue;
             }
             let mut e = v * row[0] - dot6(&row[8..14], q_ref);
@@ -974,7 +1052,7 @@ impl<B: AsRef<[f64]>> Ekf<B> {
         }
         let mut nu = SMatrix::<f64, 6, 1>::from(rm * gr);
         match cholesky(&rrt, 0.0) {
-            Some(l) => cholesky_solve(&l, &mut nu),
+            Some(c) => c.solve(&mut nu),
             None => nu.fill(0.0),
         }
         let nu = Vector6::from(nu);
@@ -983,9 +1061,10 @@ impl<B: AsRef<[f64]>> Ekf<B> {
         for i in p..6 {
             z[i] = 0.0;
         }
-        Algebraic {
+        OwnedAlgebraic {
             z,
             rm,
+            mq: symmetric(&(rm.transpose() * rm)),
             p,
             e2,
             dof: g.n_valid - h.rank_a,
@@ -1022,43 +1101,75 @@ fn mix(mask: &Vector3<f64>, a: &Vector3<f64>, g: &Vector3<f64>) -> Vector3<f64> 
     Vector3::from_fn(|i, _| if mask[i] > 0.0 { a[i] } else { g[i] })
 }
 
+/// `a J(w)` for `J = dq/dw` without multiplying its zeros (each column of J has three
+/// non-zero entries).
+#[inline]
+fn mul_dquad<const R: usize>(a: &SMatrix<f64, R, 6>, w: &Vector3<f64>) -> SMatrix<f64, R, 3> {
+    let (x, y, z) = (2.0 * w.x, 2.0 * w.y, 2.0 * w.z);
+    SMatrix::<f64, R, 3>::from_fn(|r, c| match c {
+        0 => a[(r, 1)] * w.z + a[(r, 2)] * w.y + a[(r, 3)] * x,
+        1 => a[(r, 0)] * w.z + a[(r, 2)] * w.x + a[(r, 4)] * y,
+        _ => a[(r, 0)] * w.y + a[(r, 1)] * w.x + a[(r, 5)] * z,
+    })
+}
+
+/// `J(w)^T v`.
+#[inline]
+fn dquad_t_mul(w: &Vector3<f64>, v: &Vector6<f64>) -> Vector3<f64> {
+    Vector3::new(
+        v[1] * w.z + v[2] * w.y + 2.0 * v[3] * w.x,
+        v[0] * w.z + v[2] * w.x + 2.0 * v[4] * w.y,
+        v[0] * w.y + v[1] * w.x + 2.0 * v[5] * w.z,
+    )
+}
+
 /// Propagate the joint posterior `(mu, p)` of sample k-1 to the prior of sample k, with the
 /// process inputs of samples k-1 (`in0`) and k (`in1`) and the gyro readings `g3` of sample k.
 pub(crate) fn predict(
     h: &EkfHeader,
     mu: &Vector3<f64>,
     p: &Matrix3<f64>,
-    in0: &ProcessInput,
-    in1: &ProcessInput,
+    in0: &ProcessInput<'_>,
+    in1: &ProcessInput<'_>,
     g3: &Vector3<f64>,
     q_factor: f64,
 ) -> (Vector3<f64>, Matrix3<f64>) {
     let dt = h.dt;
     let mask = h.state_mask();
     let e = Matrix3::from_diagonal(&mask);
-    let ge = Matrix3::identity() - e;
-    let j0 = dquad(mu);
     let d1 = in0.u - in0.sc * quad(mu);
-    let a0 = in0.sc * j0;
+    let a0 = mul_dquad(in0.sc, mu);
     let fe = e - a0 * dt;
     let euler = mix(&mask, &(mu + d1 * dt), g3);
-    let (w, f, gm, q) = match h.options.integration {
-        Integration::Euler => (euler, fe, ge, in0.sst * (dt * dt)),
+    let (w, f, a1, q) = match h.options.integration {
+        Integration::Euler => (euler, fe, None, in0.sst * (dt * dt)),
         Integration::Trapezoid => {
-            let jt = dquad(&euler);
             let d2 = in1.u - in1.sc * quad(&euler);
-            let a1 = in1.sc * jt;
+            let a1 = mul_dquad(in1.sc, &euler);
             let w = mix(&mask, &(mu + (d1 + d2) * (0.5 * dt)), g3);
             let f = e - (a0 + a1 * fe) * (0.5 * dt);
-            let gm = ge - a1 * ge * (0.5 * dt);
-            (w, f, gm, (in0.sst + in1.sst) * (0.5 * dt * dt))
+            (w, f, Some(a1), (in0.sst + in1.sst) * (0.5 * dt * dt))
         }
     };
-    let sg = Matrix3::from_diagonal(&h.gyro_var);
-    let p_new =
-        f * p * f.transpose() + gm * sg * gm.transpose() + q * (q_factor * h.options.q_scale);
+    let mut p_new = f * p * f.transpose() + q * (q_factor * h.options.q_scale);
+    if !h.gyro.is_empty() {
+        // The gyro readings of sample k: identity on their axes, and through the trapezoid's
+        // second evaluation on the state axes.
+        let ge = Matrix3::identity() - e;
+        let gm = match a1 {
+            Some(a1) => ge - a1 * ge * (0.5 * dt),
+            None => ge,
+        };
+        p_new += gm * Matrix3::from_diagonal(&h.gyro_var) * gm.transpose();
+    }
     (w, symmetric(&p_new))
 }
+
+/// Below this bound on `|R2|_2` (relative to the unit measurement noise) the second-order
+/// covariance term is dropped and the update takes the 3 x 3 information form: the neglected
+/// covariance is below 1e-9 of the accelerometer noise it is added to (in steady state the
+/// term scales with `P^2` and is far smaller; it matters near `w = 0` and at start-up).
+pub const SECOND_ORDER_NEGLIGIBLE: f64 = 1e-9;
 
 /// The measurement update of the prior `(mu, p)` with the compressed algebraic equations
 /// `alg`: returns the posterior and the NIS. Joseph form; gain from a Cholesky solve.
@@ -1066,48 +1177,99 @@ pub(crate) fn update(
     h: &EkfHeader,
     mu: &Vector3<f64>,
     p: &Matrix3<f64>,
-    alg: &Algebraic,
+    alg: &Algebraic<'_>,
 ) -> Option<(Vector3<f64>, Matrix3<f64>, f64)> {
-    let j = dquad(mu);
+    let out = if h.options.second_order
+        // R2 = 2 rm Sym(P (x) P) rm^T, |Sym(P (x) P)|_2 = |P|_2^2: |R2|_2 <= 2 |mq|_2 |P|_2^2.
+        && {
+            let pb = small::gershgorin(p);
+            2.0 * alg.m_bound * pb * pb > SECOND_ORDER_NEGLIGIBLE
+        } {
+        update_measurement_space(h, mu, p, alg)
+    } else {
+        update_information(h, mu, p, alg)
+    };
+    out.filter(|(m, c, _)| m.iter().all(|v| v.is_finite()) && c.iter().all(|v| v.is_finite()))
+}
+
+/// Update in the p-dimensional measurement space with `R = I + R2`,
+/// `R2_ij = 2 tr(A_i P A_j P)` the second-order covariance (`row_i . q(w) = w^T A_i w`):
+/// `S = H P H^T + R`, `K = P H^T S^{-1}` (Cholesky solve), Joseph form.
+fn update_measurement_space(
+    h: &EkfHeader,
+    mu: &Vector3<f64>,
+    p: &Matrix3<f64>,
+    alg: &Algebraic<'_>,
+) -> Option<(Vector3<f64>, Matrix3<f64>, f64)> {
     let nu = alg.z - alg.rm * reference_q(h, mu, p);
-    let hm = alg.rm * j;
+    let hm = mul_dquad(alg.rm, mu);
     let hp = hm * p;
     let mut r = Matrix6::<f64>::identity();
-    if h.options.second_order {
-        // Cov of row i . q(w) and row j . q(w) beyond first order: 2 tr(A_i P A_j P).
-        let mut t = [Matrix3::<f64>::zeros(); 6];
-        for i in 0..alg.p {
-            let row: [f64; 6] = core::array::from_fn(|c| alg.rm[(i, c)]);
-            t[i] = quadratic_form(&row) * p;
-        }
-        for i in 0..alg.p {
-            for k in 0..=i {
-                let mut tr = 0.0;
-                for a in 0..3 {
-                    for b in 0..3 {
-                        tr += t[i][(a, b)] * t[k][(b, a)];
-                    }
+    let mut t = [Matrix3::<f64>::zeros(); 6];
+    for i in 0..alg.p {
+        let row: [f64; 6] = core::array::from_fn(|c| alg.rm[(i, c)]);
+        t[i] = quadratic_form(&row) * p;
+    }
+    for i in 0..alg.p {
+        for k in 0..=i {
+            let mut tr = 0.0;
+            for a in 0..3 {
+                for b in 0..3 {
+                    tr += t[i][(a, b)] * t[k][(b, a)];
                 }
-                r[(i, k)] += 2.0 * tr;
-                if k != i {
-                    r[(k, i)] += 2.0 * tr;
-                }
+            }
+            r[(i, k)] += 2.0 * tr;
+            if k != i {
+                r[(k, i)] += 2.0 * tr;
             }
         }
     }
     let s = hp * hm.transpose() + r;
     let l = cholesky(&s, 0.0)?;
     let mut kt = hp;
-    cholesky_solve(&l, &mut kt);
+    l.solve(&mut kt);
     let k = kt.transpose();
     let mu_post = mu + k * nu;
     let ikh = Matrix3::identity() - k * hm;
     let p_post = symmetric(&(ikh * p * ikh.transpose() + k * r * k.transpose()));
     let mut w = SMatrix::<f64, 6, 1>::from(nu);
-    solve_lower(&l, &mut w);
+    l.solve_lower(&mut w);
     let nis = norm2_head(&Vector6::from(w), 6) + alg.e2;
-    (mu_post.iter().all(|v| v.is_finite()) && p_post.iter().all(|v| v.is_finite()))
-        .then_some((mu_post, p_post, nis))
+    Some((mu_post, p_post, nis))
+}
+
+/// The same update with `R = I` in the 3 x 3 information form: with `Phi = H^T H =
+/// J^T rm^T rm J`, `P L L^T` (P may be singular: exact gyro axes), `U = I + L^T Phi L = V V^T`
+/// and `X = L V^{-T}`, the optimal posterior is `X X^T`, the gain is `K H = X X^T Phi`,
+/// `K nu = X X^T J^T rm^T nu`, and the Joseph form is
+/// `(I - K H) P (I - K H)^T + X X^T Phi X X^T` (`= K K^T`, R = I).
+fn update_information(
+    h: &EkfHeader,
+    mu: &Vector3<f64>,
+    p: &Matrix3<f64>,
+    alg: &Algebraic<'_>,
+) -> Option<(Vector3<f64>, Matrix3<f64>, f64)> {
+    let nu = alg.z - alg.rm * reference_q(h, mu, p);
+    let b = dquad_t_mul(mu, &(alg.rm.transpose() * nu));
+    let mj = mul_dquad(alg.mq, mu);
+    let phi = symmetric(&Matrix3::from_fn(|r, c| {
+        let col = mj.column(c);
+        let v = Vector6::new(col[0], col[1], col[2], col[3], col[4], col[5]);
+        dquad_t_mul(mu, &v)[r]
+    }));
+    let l = small::psd_cholesky3(p);
+    let u = Matrix3::identity() + l.transpose() * phi * l;
+    let v = cholesky(&symmetric(&u), 0.0)?;
+    let mut xt = l.transpose();
+    v.solve_lower(&mut xt);
+    let post = symmetric(&(xt.transpose() * xt));
+    let kh = post * phi;
+    let mu_post = mu + post * b;
+    let ikh = Matrix3::identity() - kh;
+    let p_post = symmetric(&(ikh * p * ikh.transpose() + kh * post));
+    let xb = xt * b;
+    let nis = norm2_head(&nu, alg.p) - xb.norm_squared() + alg.e2;
+    Some((mu_post, p_post, nis))
 }
 
 /// Squared residual of the compressed algebraic equations at `w`.
@@ -1128,7 +1290,7 @@ fn reinit_candidate(
     let mut n_starts = 1;
     if h.gyro.is_empty() {
         // Quadratic terms from the data where the equations determine them, else from mu.
-        let rm = alg.rm;
+        let rm = *alg.rm;
         let mut rrt = rm * rm.transpose();
         for i in alg.p..6 {
             rrt[(i, i)] = 1.0;
@@ -1136,11 +1298,11 @@ fn reinit_candidate(
         let l = cholesky(&rrt, 0.0)?;
         let q_mu = quad(mu);
         let mut t = SMatrix::<f64, 6, 1>::from(alg.z - rm * q_mu);
-        cholesky_solve(&l, &mut t);
+        l.solve(&mut t);
         let q_hat = q_mu + rm.transpose() * Vector6::from(t);
         // A cross product is determined if its unit vector lies in the row space of rm.
         let mut proj = rm;
-        cholesky_solve(&l, &mut proj);
+        l.solve(&mut proj);
         let proj = rm.transpose() * proj;
         let cross_known = (0..3).all(|i| proj[(i, i)] > 1.0 - 1e-6);
         let q: [f64; 6] = q_hat.into();
@@ -1201,7 +1363,7 @@ fn gauss_newton(alg: &Algebraic, start: &Vector3<f64>, mask: &Vector3<f64>) -> V
             break;
         };
         let mut d = SMatrix::<f64, 3, 1>::from(jac.transpose() * res);
-        cholesky_solve(&l, &mut d);
+        l.solve(&mut d);
         let trial = w + Vector3::from(d);
         let c = algebraic_cost(alg, &trial);
         if c < cost {

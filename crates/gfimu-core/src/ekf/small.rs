@@ -81,19 +81,41 @@ pub(crate) fn quadratic_form(row: &[f64; 6]) -> Matrix3<f64> {
     )
 }
 
+/// Gershgorin bound on the spectral radius of a square matrix: the largest row sum of `|a|`.
+pub(crate) fn gershgorin<const D: usize>(a: &SMatrix<f64, D, D>) -> f64 {
+    let mut best = 0.0f64;
+    for i in 0..D {
+        let mut s = 0.0;
+        for j in 0..D {
+            s += a[(i, j)].abs();
+        }
+        best = best.max(s);
+    }
+    best
+}
+
 /// Symmetric part `(a + a^T) / 2`.
 #[inline]
 pub(crate) fn symmetric<const D: usize>(a: &SMatrix<f64, D, D>) -> SMatrix<f64, D, D> {
     (a + a.transpose()) * 0.5
 }
 
-/// Cholesky factor `L` (lower triangular, `A = L L^T`) of the symmetric matrix `a` (lower
-/// triangle read). `None` unless every pivot is at least `min_pivot` and finite.
+/// A Cholesky factorisation `A = L L^T` with the reciprocals of the pivots kept, so that the
+/// solves multiply instead of dividing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Cholesky<const D: usize> {
+    pub(crate) l: SMatrix<f64, D, D>,
+    inv: SVector<f64, D>,
+}
+
+/// Cholesky factorisation of the symmetric matrix `a` (lower triangle read). `None` unless
+/// every pivot is at least `min_pivot`, positive and finite.
 pub(crate) fn cholesky<const D: usize>(
     a: &SMatrix<f64, D, D>,
     min_pivot: f64,
-) -> Option<SMatrix<f64, D, D>> {
+) -> Option<Cholesky<D>> {
     let mut l = SMatrix::<f64, D, D>::zeros();
+    let mut inv = SVector::<f64, D>::zeros();
     for j in 0..D {
         let mut d = a[(j, j)];
         for k in 0..j {
@@ -104,57 +126,77 @@ pub(crate) fn cholesky<const D: usize>(
         }
         let ljj = math::sqrt(d);
         l[(j, j)] = ljj;
-        let inv = 1.0 / ljj;
+        let r = 1.0 / ljj;
+        inv[j] = r;
         for i in j + 1..D {
             let mut s = a[(i, j)];
             for k in 0..j {
                 s -= l[(i, k)] * l[(j, k)];
             }
-            l[(i, j)] = s * inv;
+            l[(i, j)] = s * r;
         }
     }
-    Some(l)
+    Some(Cholesky { l, inv })
 }
 
-/// Solve `L x = b` in place for each column of `b` (`L` lower triangular).
-pub(crate) fn solve_lower<const D: usize, const C: usize>(
-    l: &SMatrix<f64, D, D>,
-    b: &mut SMatrix<f64, D, C>,
-) {
-    for c in 0..C {
-        for i in 0..D {
-            let mut s = b[(i, c)];
-            for k in 0..i {
-                s -= l[(i, k)] * b[(k, c)];
+impl<const D: usize> Cholesky<D> {
+    /// Solve `L x = b` in place for each column of `b`.
+    pub(crate) fn solve_lower<const C: usize>(&self, b: &mut SMatrix<f64, D, C>) {
+        for c in 0..C {
+            for i in 0..D {
+                let mut s = b[(i, c)];
+                for k in 0..i {
+                    s -= self.l[(i, k)] * b[(k, c)];
+                }
+                b[(i, c)] = s * self.inv[i];
             }
-            b[(i, c)] = s / l[(i, i)];
         }
     }
-}
 
-/// Solve `L^T x = b` in place for each column of `b` (`L` lower triangular).
-pub(crate) fn solve_lower_transpose<const D: usize, const C: usize>(
-    l: &SMatrix<f64, D, D>,
-    b: &mut SMatrix<f64, D, C>,
-) {
-    for c in 0..C {
-        for i in (0..D).rev() {
-            let mut s = b[(i, c)];
-            for k in i + 1..D {
-                s -= l[(k, i)] * b[(k, c)];
+    /// Solve `L^T x = b` in place for each column of `b`.
+    pub(crate) fn solve_lower_transpose<const C: usize>(&self, b: &mut SMatrix<f64, D, C>) {
+        for c in 0..C {
+            for i in (0..D).rev() {
+                let mut s = b[(i, c)];
+                for k in i + 1..D {
+                    s -= self.l[(k, i)] * b[(k, c)];
+                }
+                b[(i, c)] = s * self.inv[i];
             }
-            b[(i, c)] = s / l[(i, i)];
         }
+    }
+
+    /// Solve `A x = b` in place.
+    pub(crate) fn solve<const C: usize>(&self, b: &mut SMatrix<f64, D, C>) {
+        self.solve_lower(b);
+        self.solve_lower_transpose(b);
     }
 }
 
-/// Solve `A x = b` with the Cholesky factor `l` of `A`.
-pub(crate) fn cholesky_solve<const D: usize, const C: usize>(
-    l: &SMatrix<f64, D, D>,
-    b: &mut SMatrix<f64, D, C>,
-) {
-    solve_lower(l, b);
-    solve_lower_transpose(l, b);
+/// Lower-triangular `L` with `L L^T = p` for a symmetric positive semi-definite 3 x 3 `p`
+/// (a pivot that is not positive gives a zero column: exact gyro axes have zero variance).
+pub(crate) fn psd_cholesky3(p: &Matrix3<f64>) -> Matrix3<f64> {
+    let mut l = Matrix3::<f64>::zeros();
+    for j in 0..3 {
+        let mut d = p[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if d.is_nan() || d <= 0.0 || d.is_infinite() {
+            continue;
+        }
+        let ljj = math::sqrt(d);
+        l[(j, j)] = ljj;
+        let r = 1.0 / ljj;
+        for i in j + 1..3 {
+            let mut s = p[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s * r;
+        }
+    }
+    l
 }
 
 /// Rank-revealing factor of a symmetric positive semi-definite 6 x 6 matrix `m`:
@@ -281,11 +323,11 @@ mod tests {
     #[test]
     fn cholesky_solves_and_refuses_indefinite() {
         let a = Matrix3::new(4.0, 2.0, 0.6, 2.0, 5.0, 1.0, 0.6, 1.0, 3.0);
-        let l = cholesky(&a, 0.0).unwrap();
-        assert!((l * l.transpose() - a).amax() < 1e-14);
+        let c = cholesky(&a, 0.0).unwrap();
+        assert!((c.l * c.l.transpose() - a).amax() < 1e-14);
         let mut b = SMatrix::<f64, 3, 1>::new(1.0, -2.0, 0.5);
         let want = a.try_inverse().unwrap() * b;
-        cholesky_solve(&l, &mut b);
+        c.solve(&mut b);
         assert!((b - want).amax() < 1e-14);
         assert!(
             cholesky(
