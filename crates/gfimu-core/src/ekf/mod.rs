@@ -807,7 +807,7 @@ impl<B: AsRef<[f64]>> Ekf<B> {
                     sst: &h.sst,
                 },
             });
-            let last = st.has_input.then(|| {
+            let last = st.has_input.then_some({
                 if st.input_own {
                     ProcessInput {
                         u: st.input_u,
