@@ -13,8 +13,9 @@
 //! group has no unknown variable (GR-IMU) is `None`. Hanson's indices are the same computation
 //! on the columns of J (`wdot` and `f`).
 //!
-//! Numerics: a Cholesky fast path on the Gram matrix when `cond(H) <= 1e4` (relative error
-//! below about 1e-8 there), otherwise an exact SVD; see [`crate::linalg`].
+//! Numerics: a Cholesky fast path on the column-equilibrated Gram matrix when that is well
+//! conditioned (relative error below about 2e-8, see [`FAST_PATH_MAX_SCALED_COND`]), otherwise
+//! an SVD of H; see [`crate::linalg`].
 
 // Index loops over small fixed-size buffers read more clearly than iterator chains here.
 #![allow(clippy::needless_range_loop)]
@@ -27,8 +28,14 @@ use crate::linalg::{self, MAX_DIM, Square, ZERO};
 use crate::math::sqrt;
 use crate::model::{Group, N_VARIABLES, VariableSet, h_row};
 
-/// Smallest `lambda_min / lambda_max` of `H^T H` for which the Gram (Cholesky) path is used.
-pub const FAST_PATH_MIN_RATIO: f64 = 1e-8;
+/// Largest bound on the condition number of the column-equilibrated `H^T H` for which the
+/// Gram (Cholesky) path is used: its results then have a relative error below about
+/// `1e8 eps = 2e-8`. Beyond it an SVD of H is used.
+pub const FAST_PATH_MAX_SCALED_COND: f64 = 1e8;
+
+/// Relative accuracy asked of the smallest eigenvalue of `H^T H` when it is taken from the
+/// tridiagonalisation of `H^T H` itself (else it comes from the largest eigenvalue of the inverse).
+const SMALLEST_EIGENVALUE_REL_TOL: f64 = 1e-7;
 
 /// A variable counts as identifiable when at least this fraction of its unit vector lies in the
 /// row space of H (1 minus the tolerance).
@@ -188,16 +195,18 @@ fn column_stats(sensors: &[Sensor], columns: VariableSet) -> Result<ColumnStats>
         return Ok(stats);
     }
 
-    // One pass: the Gram matrix of the selected columns.
+    // One pass: the Gram matrix of the selected columns (upper triangle, then mirrored).
     let mut gram = ZERO;
     for s in sensors {
         let h = h_row(s);
+        let mut hs = [0.0; MAX_DIM];
         for a in 0..m {
-            let ha = h[sel[a]];
-            if ha != 0.0 {
-                for b in a..m {
-                    gram[a][b] += ha * h[sel[b]];
-                }
+            hs[a] = h[sel[a]];
+        }
+        for a in 0..m {
+            let ha = hs[a];
+            for (g, hb) in gram[a][a..m].iter_mut().zip(&hs[a..m]) {
+                *g += ha * hb;
             }
         }
     }
@@ -233,7 +242,12 @@ fn column_stats(sensors: &[Sensor], columns: VariableSet) -> Result<ColumnStats>
     // H (N x m) has min(N, m) singular values; its non-zero part min(N, mnz). Any surplus is 0.
     let surplus_zero = n.min(m) > n.min(mnz);
 
-    if !fast_path(&g, mnz, surplus_zero, &sel, &nz, &mut stats) {
+    let fast = if n >= mnz {
+        fast_path_tall(&g, mnz, surplus_zero, &sel, &nz, &mut stats)
+    } else {
+        fast_path_wide(sensors, mnz, &sel, &nz, &mut stats)
+    };
+    if !fast {
         exact_path(
             sensors,
             mnz,
@@ -247,8 +261,61 @@ fn column_stats(sensors: &[Sensor], columns: VariableSet) -> Result<ColumnStats>
     Ok(stats)
 }
 
-/// Cholesky of the Gram matrix; succeeds (returns true) only if it is well conditioned.
-fn fast_path(
+/// The inverse of the symmetric positive-definite Gram matrix `g` (m x m) by a Cholesky
+/// factorisation after equilibration, or `None` when that would not be accurate.
+///
+/// With `D` the square roots of the diagonal rounded to powers of two (so scaling is exact),
+/// `Gs = D^-1 G D^-1` has a diagonal in [1/4, 1); `G^-1 = D^-1 Gs^-1 D^-1` then carries a
+/// relative error of about `eps cond(Gs)`, and `cond(Gs) <= lambda_max(Gs) lambda_max(Gs^-1)
+/// <= m trace(Gs^-1)`, which must stay below [`FAST_PATH_MAX_SCALED_COND`].
+fn spd_inverse(g: &Square, m: usize) -> Option<Square> {
+    let mut inv_d = [0.0f64; MAX_DIM];
+    for i in 0..m {
+        let (_, exp) = frexp(sqrt(g[i][i]));
+        inv_d[i] = pow2(-exp);
+    }
+    let mut l = ZERO;
+    for i in 0..m {
+        for j in 0..m {
+            l[i][j] = g[i][j] * inv_d[i] * inv_d[j];
+        }
+    }
+    if !linalg::cholesky_in_place(&mut l, m) {
+        return None;
+    }
+    let mut p = ZERO;
+    linalg::cholesky_inverse(&l, m, &mut p);
+    let trace: f64 = (0..m).map(|i| p[i][i]).sum();
+    if !(trace.is_finite() && m as f64 * trace <= FAST_PATH_MAX_SCALED_COND) {
+        return None;
+    }
+    for i in 0..m {
+        for j in 0..m {
+            p[i][j] *= inv_d[i] * inv_d[j];
+        }
+    }
+    Some(p)
+}
+
+/// `s_max / s_min` of a matrix from its Gram matrix `g` (m x m, positive definite) and the
+/// accurate inverse `inv` of it: `sqrt(lambda_max(g) / lambda_min(g))`.
+///
+/// Both extreme eigenvalues come from one tridiagonalisation when the smallest is accurate to
+/// [`SMALLEST_EIGENVALUE_REL_TOL`] (`m eps lambda_max / lambda_min` small enough); otherwise
+/// the smallest is `1 / lambda_max(inv)`, a largest eigenvalue and so accurate to a few ulps.
+fn cond_from_gram(g: &Square, inv: &Square, m: usize) -> Option<f64> {
+    let (lmin, lmax) = linalg::extreme_eigenvalues(&mut g.clone(), m)?;
+    if m as f64 * f64::EPSILON * lmax <= SMALLEST_EIGENVALUE_REL_TOL * lmin {
+        Some(sqrt(lmax / lmin))
+    } else {
+        let lp = linalg::largest_eigenvalue(&mut inv.clone(), m)?;
+        Some(sqrt(lmax * lp))
+    }
+}
+
+/// Fast path for a tall (N >= m) block of full column rank: `P = (H^T H)^-1` from its Gram
+/// matrix. Returns false (nothing written) if the Gram matrix is too ill-conditioned.
+fn fast_path_tall(
     g: &Square,
     m: usize,
     surplus_zero: bool,
@@ -256,32 +323,104 @@ fn fast_path(
     nz: &[usize; MAX_DIM],
     out: &mut ColumnStats,
 ) -> bool {
-    let mut l = *g;
-    if !linalg::cholesky_in_place(&mut l, m) {
-        return false;
-    }
-    let mut scratch = *g;
-    let Some((lmin, lmax)) = linalg::extreme_eigenvalues(&mut scratch, m) else {
+    let Some(p) = spd_inverse(g, m) else {
         return false;
     };
-    if lmin < FAST_PATH_MIN_RATIO * lmax {
+    let cond = if surplus_zero {
+        Some(f64::INFINITY)
+    } else {
+        cond_from_gram(g, &p, m)
+    };
+    let Some(cond) = cond else {
         return false;
-    }
-    let mut inv = ZERO;
-    linalg::cholesky_inverse(&l, m, &mut inv);
+    };
     for i in 0..m {
         for j in 0..m {
-            out.cov[sel[nz[i]]][sel[nz[j]]] = inv[i][j];
+            out.cov[sel[nz[i]]][sel[nz[j]]] = p[i][j];
         }
         out.identifiable.0 |= 1 << sel[nz[i]];
     }
     out.rank = m;
-    out.cond = if surplus_zero {
-        f64::INFINITY
-    } else {
-        sqrt(lmax / lmin)
-    };
+    out.cond = cond;
     true
+}
+
+/// Fast path for a wide block (N < m) of full row rank: with `K = (H H^T)^-1` (N x N),
+/// `pinv(H^T H) = H^+ H^+T = (K H)^T (K H)`, the projector on the row space is `H^T K H`
+/// (variable i is identifiable when its diagonal entry is 1) and the N singular values of H are
+/// the square roots of the eigenvalues of `H H^T`. Returns false if `H H^T` is too
+/// ill-conditioned (then the exact path decides the rank).
+fn fast_path_wide(
+    sensors: &[Sensor],
+    m: usize,
+    sel: &[usize; MAX_DIM],
+    nz: &[usize; MAX_DIM],
+    out: &mut ColumnStats,
+) -> bool {
+    let n = sensors.len();
+    let mut rows = ZERO; // H restricted to the non-zero columns, N <= 11 rows
+    for (row, s) in rows.iter_mut().zip(sensors) {
+        let h = h_row(s);
+        for a in 0..m {
+            row[a] = h[sel[nz[a]]];
+        }
+    }
+    let mut r = ZERO;
+    for i in 0..n {
+        for j in i..n {
+            let v: f64 = rows[i].iter().zip(&rows[j]).map(|(a, b)| a * b).sum();
+            r[i][j] = v;
+            r[j][i] = v;
+        }
+    }
+    let Some(k) = spd_inverse(&r, n) else {
+        return false;
+    };
+    let Some(cond) = cond_from_gram(&r, &k, n) else {
+        return false;
+    };
+    // M = K H (N x m); covariance M^T M; row-space projector diagonal sum_k H_ka M_ka.
+    let mut mk = ZERO;
+    for i in 0..n {
+        for kk in 0..n {
+            let c = k[i][kk];
+            for a in 0..m {
+                mk[i][a] += c * rows[kk][a];
+            }
+        }
+    }
+    for a in 0..m {
+        for b in a..m {
+            let v: f64 = (0..n).map(|i| mk[i][a] * mk[i][b]).sum();
+            out.cov[sel[nz[a]]][sel[nz[b]]] = v;
+            out.cov[sel[nz[b]]][sel[nz[a]]] = v;
+        }
+        let proj: f64 = (0..n).map(|i| rows[i][a] * mk[i][a]).sum();
+        if proj >= 1.0 - IDENTIFIABLE_TOL {
+            out.identifiable.0 |= 1 << sel[nz[a]];
+        }
+    }
+    out.rank = n;
+    out.cond = cond;
+    true
+}
+
+/// `(mantissa, exponent)` with `x = mantissa * 2^exponent`, mantissa in [0.5, 1) (x > 0 finite).
+fn frexp(x: f64) -> (f64, i32) {
+    let bits = x.to_bits();
+    let exp = ((bits >> 52) & 0x7ff) as i32;
+    if exp == 0 || exp == 0x7ff {
+        return (x, 0); // zero, subnormal or non-finite: no scaling
+    }
+    (
+        f64::from_bits((bits & !(0x7ff << 52)) | (1022 << 52)),
+        exp - 1022,
+    )
+}
+
+/// `2^k` for |k| < 1023.
+fn pow2(k: i32) -> f64 {
+    f64::from_bits(((k + 1023).clamp(1, 2046) as u64) << 52)
 }
 
 /// Singular value decomposition of the non-zero columns (Givens QR of the rows, then SVD of R).
@@ -610,7 +749,9 @@ mod tests {
 
     proptest! {
         #[test]
-        fn matches_an_independent_svd(layout in prop::collection::vec(sensor_strategy(), 1..24), g in 0u8..8) {
+        fn matches_an_independent_svd(layout in prop::collection::vec(sensor_strategy(), 1..24), g in 0u8..8, l in 1e-3..1.0f64) {
+            // Lever arms from 1 mm to 1 m grade the columns of H over several decades.
+            let layout: Vec<Sensor> = layout.iter().map(|s| s.scaled(l)).collect();
             let gyro = GyroAxes::from_bits(g);
             let unknowns = VariableSet::unknown_for(gyro);
             let cols: Vec<usize> = unknowns.iter().collect();
