@@ -26,6 +26,7 @@ def h_rows(positions: np.ndarray, directions: np.ndarray) -> np.ndarray:
         for i in range(3):
             rows[k, i] = dk @ np.cross(e[i], r)  # wdot_i
             rows[k, 9 + i] = dk[i]  # f_i
+
         # Quadratic terms: w x (w x r) = (w.r) w - |w|^2 r is bilinear in w; polarise it.
         def centripetal(a, b, r=r, dk=dk):
             return dk @ (0.5 * (np.cross(a, np.cross(b, r)) + np.cross(b, np.cross(a, r))))

@@ -29,8 +29,9 @@ Example
 (1.2247, 2.1213, 4.22)
 """
 
-from gfimu import presets
+from gfimu import nav, presets
 from gfimu._core import GfimuError, __version__
+from gfimu.ekf import Ekf, EkfResult, EkfStep, KfIndex, kf_index
 from gfimu.indices import (
     HansonIndices,
     Indices,
@@ -44,14 +45,20 @@ from gfimu.model import VARIABLES
 
 __all__ = [
     "VARIABLES",
+    "Ekf",
+    "EkfResult",
+    "EkfStep",
     "GfimuError",
     "HansonIndices",
     "Indices",
     "IndicesBatch",
+    "KfIndex",
     "Layout",
     "__version__",
     "hanson_indices",
     "indices",
     "indices_batch",
+    "kf_index",
+    "nav",
     "presets",
 ]

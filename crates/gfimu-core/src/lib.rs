@@ -21,6 +21,7 @@
 //! - [`indices`]: the DOPs, condition number, rank and identifiability (Section 4).
 //! - `equations` (with `alloc`): differential and algebraic equations (Section 2).
 //! - [`ekf`]: the Kalman filter of the angular rate (Section 2.3) and its steady-state index.
+//! - [`nav`]: strapdown integration of rates and specific force into attitude, velocity, position.
 //! - [`linalg`]: fixed-size kernels behind the indices (no allocation).
 //!
 //! ## Features
@@ -61,5 +62,6 @@ pub mod layout;
 pub mod linalg;
 mod math;
 pub mod model;
+pub mod nav;
 
 pub use error::{Error, Result};

@@ -325,5 +325,57 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("EKF_HELD", flags::HELD)?;
     m.add("EKF_REINIT", flags::REINIT)?;
     m.add("EKF_GYRO_MISSING", flags::GYRO_MISSING)?;
+    register_index(m)
+}
+
+/// Steady-state posterior of the filter at a nominal rate (the KF index) as a dict.
+#[pyfunction]
+#[pyo3(signature = (positions, directions, fs, accel_sigma, omega, *, gyro_axes = "", gyro_sigma = None, q_scale = 1.0, integration = "trapezoid", max_iterations = 1_000_000))]
+#[allow(clippy::too_many_arguments)]
+fn kf_index<'py>(
+    py: Python<'py>,
+    positions: PyReadonlyArrayDyn<'py, f64>,
+    directions: PyReadonlyArrayDyn<'py, f64>,
+    fs: f64,
+    accel_sigma: PyReadonlyArray1<'py, f64>,
+    omega: PyReadonlyArray1<'py, f64>,
+    gyro_axes: &str,
+    gyro_sigma: Option<PyReadonlyArray1<'py, f64>>,
+    q_scale: f64,
+    integration: &str,
+    max_iterations: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let opts = options(q_scale, 100.0, integration, false, 0, 4.0)?;
+    let model = model_from(
+        &positions,
+        &directions,
+        fs,
+        &accel_sigma,
+        None,
+        gyro_axes,
+        gyro_sigma.as_ref(),
+        opts,
+    )?;
+    let w = vector3(&omega, "omega")?;
+    let ix = py
+        .detach(|| gfimu_core::ekf::kf_index::kf_index(&model, w, max_iterations))
+        .map_err(CoreError)?;
+    let d = PyDict::new(py);
+    d.set_item("std", Array1::from(ix.std.to_vec()).into_pyarray(py))?;
+    d.set_item(
+        "posterior",
+        Array2::from_shape_fn((3, 3), |(i, j)| ix.posterior[i][j]).into_pyarray(py),
+    )?;
+    d.set_item(
+        "prior",
+        Array2::from_shape_fn((3, 3), |(i, j)| ix.prior[i][j]).into_pyarray(py),
+    )?;
+    d.set_item("converged", ix.converged)?;
+    d.set_item("iterations", ix.iterations)?;
+    Ok(d)
+}
+
+pub fn register_index(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(kf_index, m)?)?;
     Ok(())
 }

@@ -9,6 +9,7 @@ mod convert;
 mod ekf;
 mod errors;
 mod layout;
+mod nav;
 
 pub use errors::GfimuError;
 
@@ -18,5 +19,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     layout::register(m)?;
     ekf::register(m)?;
+    nav::register(m)?;
     Ok(())
 }
