@@ -1206,11 +1206,12 @@ fn update_measurement_space(
     let hp = hm * p;
     let mut r = Matrix6::<f64>::identity();
     let mut t = [Matrix3::<f64>::zeros(); 6];
-    for i in 0..alg.p {
+    let terms = if h.options.second_order { alg.p } else { 0 };
+    for i in 0..terms {
         let row: [f64; 6] = core::array::from_fn(|c| alg.rm[(i, c)]);
         t[i] = quadratic_form(&row) * p;
     }
-    for i in 0..alg.p {
+    for i in 0..terms {
         for k in 0..=i {
             let mut tr = 0.0;
             for a in 0..3 {
@@ -1376,3 +1377,6 @@ fn gauss_newton(alg: &Algebraic, start: &Vector3<f64>, mask: &Vector3<f64>) -> V
     }
     w
 }
+
+#[cfg(all(test, feature = "alloc"))]
+mod tests;

@@ -1,0 +1,447 @@
+//! Unit and property tests of the filter internals (the Python tests compare whole runs with
+//! an independent numpy implementation).
+
+use super::small::{dquad, quad};
+use super::*;
+use crate::layout::Sensor;
+use crate::model::{output, variables};
+use alloc::vec;
+use alloc::vec::Vec;
+use nalgebra::{Matrix3, Vector3};
+use proptest::prelude::*;
+
+fn sensors(spec: &[([f64; 3], [f64; 3])]) -> Vec<Sensor> {
+    spec.iter()
+        .map(|(p, d)| Sensor::new(*p, *d).unwrap())
+        .collect()
+}
+
+fn triad() -> Vec<([f64; 3], [f64; 3])> {
+    vec![
+        ([0.0; 3], [1.0, 0.0, 0.0]),
+        ([0.0; 3], [0.0, 1.0, 0.0]),
+        ([0.0; 3], [0.0, 0.0, 1.0]),
+    ]
+}
+
+fn fig6(l: f64) -> Vec<Sensor> {
+    let mut s = triad();
+    s.extend([
+        ([l, 0.0, 0.0], [-1.0, 0.0, 0.0]),
+        ([l, 0.0, 0.0], [0.0, 1.0, 0.0]),
+        ([0.0, l, 0.0], [0.0, -1.0, 0.0]),
+        ([0.0, l, 0.0], [0.0, 0.0, 1.0]),
+        ([0.0, 0.0, l], [1.0, 0.0, 0.0]),
+        ([0.0, 0.0, l], [0.0, 0.0, -1.0]),
+    ]);
+    sensors(&s)
+}
+
+fn edwan(l: f64) -> Vec<Sensor> {
+    let mut s = triad();
+    for a in 0..3 {
+        for d in 0..3 {
+            let mut p = [0.0; 3];
+            p[a] = l;
+            let mut e = [0.0; 3];
+            e[d] = 1.0;
+            s.push((p, e));
+        }
+    }
+    sensors(&s)
+}
+
+fn outputs(s: &[Sensor], w: [f64; 3], wd: [f64; 3]) -> Vec<f64> {
+    let x = variables(&w, &wd, &[0.1, -0.2, -9.8]);
+    s.iter().map(|k| output(k, &x)).collect()
+}
+
+fn model(s: &[Sensor], sigma: f64, options: EkfOptions) -> EkfModel<Vec<f64>> {
+    let sig = vec![sigma; s.len()];
+    let mut spec = EkfSpec::new(1000.0, &sig);
+    spec.options = options;
+    EkfModel::new(s, &spec).unwrap()
+}
+
+#[test]
+fn converges_on_exact_data_for_fig6_and_edwan() {
+    for (s, w) in [
+        (fig6(1.0), [3.0, -4.0, 5.0]),
+        (edwan(0.05), [20.0, -3.0, 5.0]),
+    ] {
+        let y = outputs(&s, w, [0.0; 3]);
+        let mut ekf = Ekf::new(
+            model(&s, 1e-3, EkfOptions::default()),
+            [w[0] + 0.3, w[1] - 0.2, w[2] + 0.1],
+            1.0,
+        )
+        .unwrap();
+        let mut last = None;
+        for _ in 0..300 {
+            last = Some(ekf.step(&y, &[]).unwrap());
+        }
+        let r = last.unwrap();
+        assert_eq!(r.flags, flags::USED);
+        // On exact data the error is a small fraction of the filter's own uncertainty.
+        for i in 0..3 {
+            let sd = r.covariance[i][i].sqrt();
+            assert!(
+                (r.omega[i] - w[i]).abs() < 0.01 * sd,
+                "{:?} vs {w:?} (sd {sd})",
+                r.omega
+            );
+        }
+    }
+}
+
+#[test]
+fn information_and_measurement_space_updates_agree() {
+    // With the second-order term off both forms are the same Kalman update.
+    let s = edwan(0.05);
+    let opts = EkfOptions {
+        second_order: false,
+        ..EkfOptions::default()
+    };
+    let m = model(&s, 4e-3, opts);
+    let h = m.header();
+    let y = outputs(&s, [20.0, -3.0, 5.0], [0.0; 3]);
+    let (_, alg) = m.fast_pass(&y);
+    let mu = Vector3::new(19.9, -3.05, 5.02);
+    for p in [
+        Matrix3::new(1e-2, 2e-3, -1e-3, 2e-3, 3e-2, 5e-4, -1e-3, 5e-4, 2e-2),
+        Matrix3::from_diagonal(&Vector3::new(1e-8, 2e-8, 3e-8)),
+        // Singular (an exact axis).
+        Matrix3::new(1e-3, 0.0, 2e-4, 0.0, 0.0, 0.0, 2e-4, 0.0, 4e-3),
+    ] {
+        let (m1, p1, n1) = update_information(h, &mu, &p, &alg).unwrap();
+        let (m2, p2, n2) = update_measurement_space(h, &mu, &p, &alg).unwrap();
+        assert!((m1 - m2).amax() < 1e-12 * (1.0 + m1.amax()), "{m1} {m2}");
+        assert!((p1 - p2).amax() < 1e-10 * p.amax(), "{p1} {p2}");
+        assert!((n1 - n2).abs() < 1e-8 * (1.0 + n1.abs()), "{n1} {n2}");
+    }
+}
+
+#[test]
+fn the_second_order_term_is_dropped_only_when_negligible() {
+    // Second order on, P so small that R2 is below the threshold: the information form is
+    // used, and it agrees with the full measurement-space update to the threshold.
+    let s = edwan(0.05);
+    let m = model(&s, 4e-3, EkfOptions::default());
+    let h = m.header();
+    let y = outputs(&s, [20.0, -3.0, 5.0], [0.0; 3]);
+    let (_, alg) = m.fast_pass(&y);
+    let mu = Vector3::new(20.0001, -3.0001, 5.0002);
+    let p = Matrix3::from_diagonal(&Vector3::new(1e-8, 2e-8, 1.5e-8));
+    let pb = small::gershgorin(&p);
+    assert!(2.0 * alg.m_bound * pb * pb <= SECOND_ORDER_NEGLIGIBLE);
+    let (m1, p1, n1) = update(h, &mu, &p, &alg).unwrap();
+    let (m2, p2, n2) = update_measurement_space(h, &mu, &p, &alg).unwrap();
+    assert!((m1 - m2).amax() < 1e-12, "{m1} {m2}");
+    assert!((p1 - p2).amax() < 1e-8 * p1.amax(), "{p1} {p2}");
+    assert!((n1 - n2).abs() < 1e-7 * (1.0 + n1), "{n1} {n2}");
+    // Large P: the full form is used (same result as calling it directly).
+    let big = Matrix3::from_diagonal(&Vector3::new(1e-2, 2e-2, 1.5e-2));
+    assert_eq!(
+        update(h, &mu, &big, &alg),
+        update_measurement_space(h, &mu, &big, &alg)
+    );
+}
+
+#[test]
+fn prediction_jacobian_matches_finite_differences() {
+    for integration in [Integration::Euler, Integration::Trapezoid] {
+        let s = fig6(0.5);
+        let opts = EkfOptions {
+            integration,
+            ..EkfOptions::default()
+        };
+        let m = model(&s, 4e-3, opts);
+        let h = *m.header();
+        let y0 = outputs(&s, [1.0, -2.0, 3.0], [0.5, 0.2, -0.3]);
+        let y1 = outputs(&s, [1.001, -2.0, 3.0], [0.5, 0.2, -0.3]);
+        let (u0, _) = m.fast_pass(&y0);
+        let (u1, _) = m.fast_pass(&y1);
+        let in0 = ProcessInput {
+            u: u0,
+            sc: &h.sc,
+            sst: &h.sst,
+        };
+        let in1 = ProcessInput {
+            u: u1,
+            sc: &h.sc,
+            sst: &h.sst,
+        };
+        let mu = Vector3::new(1.1, -1.9, 2.8);
+        // P = e_j e_j^T picks column j of F: F P F^T = f_j f_j^T; so diag gives f_ij^2.
+        let g = Vector3::zeros();
+        let zero_q = EkfHeader {
+            options: EkfOptions {
+                q_scale: 1e-300,
+                ..h.options
+            },
+            ..h
+        };
+        let eps = 1e-6;
+        for j in 0..3 {
+            let mut e = Vector3::zeros();
+            e[j] = eps;
+            let (wp, _) = predict(&zero_q, &(mu + e), &Matrix3::zeros(), &in0, &in1, &g, 1.0);
+            let (wm, _) = predict(&zero_q, &(mu - e), &Matrix3::zeros(), &in0, &in1, &g, 1.0);
+            let col = (wp - wm) / (2.0 * eps);
+            let mut pj = Matrix3::zeros();
+            pj[(j, j)] = 1.0;
+            let (_, fp) = predict(&zero_q, &mu, &pj, &in0, &in1, &g, 1.0);
+            for i in 0..3 {
+                assert!(
+                    (fp[(i, i)] - col[i] * col[i]).abs() < 1e-8,
+                    "{integration:?} F[{i}{j}]"
+                );
+                assert!((fp[(i, j)] - col[i] * col[j]).abs() < 1e-8);
+            }
+        }
+    }
+}
+
+#[test]
+fn quadratic_jacobian_is_consistent() {
+    let w = Vector3::new(0.7, -1.3, 2.1);
+    let j = dquad(&w);
+    let a = nalgebra::SMatrix::<f64, 2, 6>::from_fn(|r, c| (r * 6 + c) as f64 * 0.3 - 1.0);
+    assert!((mul_dquad(&a, &w) - a * j).amax() < 1e-14);
+    let v = nalgebra::Vector6::new(0.3, -0.2, 1.0, 0.5, -1.5, 2.0);
+    assert!((dquad_t_mul(&w, &v) - j.transpose() * v).amax() < 1e-14);
+    assert!((quad(&w)[0] - w.y * w.z).abs() < 1e-15);
+}
+
+#[test]
+fn layouts_the_filter_cannot_use_are_refused_with_reasons() {
+    let sig = |n| vec![1e-3; n];
+    // Fig. 5: one tangential sensor per plane: differential equations only.
+    let mut t = triad();
+    t.extend([
+        ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
+        ([0.0, 1.0, 0.0], [0.0, 0.0, 1.0]),
+        ([0.0, 0.0, 1.0], [1.0, 0.0, 0.0]),
+    ]);
+    let s = sensors(&t);
+    let e = EkfModel::new(&s, &EkfSpec::new(100.0, &sig(6))).unwrap_err();
+    assert!(e.to_string().contains("no algebraic equations"), "{e}");
+    assert!(e.to_string().contains("centripetal"), "{e}");
+    // Origin triad plus centripetal sensors only: no differential equations.
+    let mut c = triad();
+    c.extend([
+        ([1.0, 0.0, 0.0], [1.0, 0.0, 0.0]),
+        ([0.0, 1.0, 0.0], [0.0, 1.0, 0.0]),
+        ([0.0, 0.0, 1.0], [0.0, 0.0, 1.0]),
+    ]);
+    let s = sensors(&c);
+    let e = EkfModel::new(&s, &EkfSpec::new(100.0, &sig(6))).unwrap_err();
+    assert!(
+        e.to_string().contains("no differential equation for w_x"),
+        "{e}"
+    );
+    // All axes with gyros.
+    let s = fig6(1.0);
+    let mut spec = EkfSpec::new(100.0, &[1e-3; 9]);
+    spec.gyro_axes = GyroAxes::parse("xyz").unwrap();
+    assert!(
+        EkfModel::new(&s, &spec)
+            .unwrap_err()
+            .to_string()
+            .contains("all three axes")
+    );
+    // Bad numbers.
+    let sg = sig(9);
+    for fs in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(matches!(
+            EkfModel::new(&s, &EkfSpec::new(fs, &sg)),
+            Err(Error::OutOfRange { argument: "fs", .. })
+        ));
+    }
+    assert!(EkfModel::new(&s, &EkfSpec::new(100.0, &sg[..4])).is_err());
+    let m = EkfModel::new(&s, &EkfSpec::new(100.0, &sg)).unwrap();
+    assert!(Ekf::new(m.clone(), [f64::NAN, 0.0, 0.0], 1.0).is_err());
+    assert!(Ekf::new(m.clone(), [0.0; 3], 0.0).is_err());
+    assert!(
+        Ekf::with_covariance(
+            m.clone(),
+            [0.0; 3],
+            [[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+        )
+        .is_err()
+    );
+    let mut ekf = Ekf::new(m, [0.0; 3], 1.0).unwrap();
+    assert!(matches!(
+        ekf.step(&[0.0; 8], &[]),
+        Err(Error::ShapeMismatch { .. })
+    ));
+    assert!(matches!(
+        ekf.step(&[0.0; 9], &[1.0]),
+        Err(Error::ShapeMismatch { .. })
+    ));
+}
+
+#[test]
+fn header_round_trip_gives_the_same_filter() {
+    let s = edwan(0.05);
+    let sig: Vec<f64> = (0..12).map(|k| 3e-3 + 1e-4 * k as f64).collect();
+    let mut spec = EkfSpec::new(2000.0, &sig);
+    spec.gyro_axes = GyroAxes::parse("z").unwrap();
+    spec.gyro_sigma = Some(&[1e-3]);
+    spec.options.integration = Integration::Euler;
+    let a = EkfModel::new(&s, &spec).unwrap();
+    let header = EkfHeader::from_array(&a.header().to_array()).unwrap();
+    let tables: [f64; 12 * (ROW_LEN + FAST_LEN) + 12 * 0] = {
+        let mut t = [0.0; 12 * (ROW_LEN + FAST_LEN)];
+        assert_eq!(a.tables().len(), t.len() + header.extra * 12);
+        t.copy_from_slice(&a.tables()[..12 * (ROW_LEN + FAST_LEN)]);
+        t
+    };
+    assert_eq!(header.extra, 0);
+    let b = EkfModel::from_parts(header, tables).unwrap();
+    let mut ea = Ekf::new(a, [20.0, -3.0, 5.0], 0.1).unwrap();
+    let mut eb = Ekf::new(b, [20.0, -3.0, 5.0], 0.1).unwrap();
+    for k in 0..50 {
+        let mut y = outputs(&s, [20.0, -3.0, 5.0 + 0.01 * k as f64], [0.0, 0.0, 10.0]);
+        if k % 7 == 3 {
+            y[4] = f64::NAN;
+        }
+        let g = [5.0 + 0.01 * k as f64];
+        assert_eq!(ea.step(&y, &g).unwrap(), eb.step(&y, &g).unwrap());
+    }
+    assert!(EkfModel::from_parts(header, [0.0; 3]).is_err());
+    let mut bad = a_header_array();
+    bad[0] = 2.0;
+    assert!(EkfHeader::from_array(&bad).is_err());
+}
+
+fn a_header_array() -> [f64; HEADER_LEN] {
+    model(&fig6(1.0), 1e-3, EkfOptions::default())
+        .header()
+        .to_array()
+}
+
+#[test]
+fn unusable_samples_hold_the_prediction() {
+    let s = fig6(1.0);
+    let w = [3.0, -4.0, 5.0];
+    let y = outputs(&s, w, [0.0; 3]);
+    let mut ekf = Ekf::new(model(&s, 1e-3, EkfOptions::default()), w, 1e-4).unwrap();
+    for _ in 0..50 {
+        ekf.step(&y, &[]).unwrap();
+    }
+    let before = ekf.covariance();
+    let r = ekf.step(&[f64::NAN; 9], &[]).unwrap();
+    assert_eq!(r.flags, flags::DROPPED | flags::HELD);
+    assert!(r.nis.is_nan() && r.dof == 0);
+    assert!(
+        r.covariance[0][0] > before[0][0],
+        "the covariance grows over a held sample"
+    );
+    for i in 0..3 {
+        assert!(
+            (r.omega[i] - w[i]).abs() < 1e-6,
+            "the held prediction stays on the rate"
+        );
+    }
+    // One tangential channel dropped: the differential equations are lost -> held.
+    let mut y1 = y.clone();
+    y1[4] = f64::INFINITY;
+    let r = ekf.step(&y1, &[]).unwrap();
+    assert_eq!(r.flags & flags::HELD, flags::HELD);
+    // A centripetal channel dropped: still usable, with one equation fewer.
+    let mut y2 = y.clone();
+    y2[3] = f64::NAN;
+    let r = ekf.step(&y2, &[]).unwrap();
+    assert_eq!(r.flags, flags::USED | flags::DROPPED);
+    assert_eq!(r.dof, 2);
+    let r = ekf.step(&y, &[]).unwrap();
+    assert_eq!((r.flags, r.dof), (flags::USED, 3));
+}
+
+#[test]
+fn divergence_is_detected_and_reinitialised() {
+    // An overconfident, wrong initial state on a fast spin: the NIS stays huge until the
+    // algebraic solution replaces the state.
+    let s = edwan(0.05);
+    let w = [20.0, -3.0, 5.0];
+    let y = outputs(&s, w, [0.0; 3]);
+    let mut ekf = Ekf::new(
+        model(&s, 4e-3, EkfOptions::default()),
+        [35.0, 4.0, -1.0],
+        1e-8,
+    )
+    .unwrap();
+    let mut reinit_at = None;
+    for k in 0..200 {
+        let r = ekf.step(&y, &[]).unwrap();
+        if r.flags & flags::REINIT != 0 && reinit_at.is_none() {
+            reinit_at = Some(k);
+        }
+    }
+    let k = reinit_at.expect("re-initialised");
+    assert!(k >= 20, "not before the gate count: {k}");
+    let est = ekf.omega();
+    for i in 0..3 {
+        assert!((est[i] - w[i]).abs() < 1e-6, "{est:?}");
+    }
+    // Disabled: it stays wrong for a while.
+    let opts = EkfOptions {
+        reinit_after: 0,
+        ..EkfOptions::default()
+    };
+    let mut off = Ekf::new(model(&s, 4e-3, opts), [35.0, 4.0, -1.0], 1e-8).unwrap();
+    let mut err = 0.0f64;
+    for _ in 0..30 {
+        let r = off.step(&y, &[]).unwrap();
+        err = (r.omega[0] - w[0]).abs();
+    }
+    assert!(
+        err > 1e-3,
+        "without re-initialisation the overconfident filter is still off: {err}"
+    );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// Random layouts (origin triad plus 6-9 random sensors), random rates and garbage: the
+    /// covariance stays symmetric positive semi-definite and finite, nothing panics.
+    #[test]
+    fn covariance_stays_symmetric_psd(seed in any::<u64>(), extra in 6usize..10, bad in 0u8..4) {
+        let mut st = seed | 1;
+        let mut uni = move || {
+            st ^= st << 13; st ^= st >> 7; st ^= st << 17;
+            (st >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut spec = triad();
+        for _ in 0..extra {
+            spec.push(([0.1 * uni(), 0.1 * uni(), 0.1 * uni()], [uni(), uni(), uni() + 2.5]));
+        }
+        let s = sensors(&spec);
+        let sig = vec![2e-3; s.len()];
+        let Ok(m) = EkfModel::new(&s, &EkfSpec::new(1000.0, &sig)) else {
+            return Ok(());
+        };
+        let w = [20.0 * uni(), 20.0 * uni(), 20.0 * uni()];
+        let mut ekf = Ekf::new(m, [w[0] + uni(), w[1], w[2]], 1.0).unwrap();
+        for k in 0..300 {
+            let mut y = outputs(&s, w, [0.0; 3]);
+            for v in y.iter_mut() {
+                *v += 2e-3 * uni();
+            }
+            match bad {
+                1 if k % 5 == 0 => y[k % s.len()] = f64::NAN,
+                2 if k % 11 == 0 => y.iter_mut().for_each(|v| *v = f64::NAN),
+                3 if k % 13 == 0 => y[0] = 1e300,
+                _ => {}
+            }
+            let r = ekf.step(&y, &[]).unwrap();
+            let p = Matrix3::from_fn(|i, j| r.covariance[i][j]);
+            prop_assert!(p.iter().all(|v| v.is_finite()));
+            prop_assert!((p - p.transpose()).amax() <= 1e-12 * p.amax());
+            let eig = p.symmetric_eigenvalues();
+            prop_assert!(eig.min() >= -1e-12 * eig.max(), "{eig}");
+        }
+    }
+}
