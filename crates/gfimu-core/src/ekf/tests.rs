@@ -291,7 +291,7 @@ fn header_round_trip_gives_the_same_filter() {
     spec.options.integration = Integration::Euler;
     let a = EkfModel::new(&s, &spec).unwrap();
     let header = EkfHeader::from_array(&a.header().to_array()).unwrap();
-    let tables: [f64; 12 * (ROW_LEN + FAST_LEN) + 12 * 0] = {
+    let tables: [f64; 12 * (ROW_LEN + FAST_LEN)] = {
         let mut t = [0.0; 12 * (ROW_LEN + FAST_LEN)];
         assert_eq!(a.tables().len(), t.len() + header.extra * 12);
         t.copy_from_slice(&a.tables()[..12 * (ROW_LEN + FAST_LEN)]);
