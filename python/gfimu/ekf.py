@@ -43,7 +43,9 @@ valid channels no longer determine the angular accelerations, a non-finite gyro 
 not update: the prediction carries on from the last good data with ``hold_q_factor`` times the
 process noise, and ``valid`` is False. When the NIS stays above its chi-square gate for
 ``reinit_after`` samples, the rate is re-initialised from the algebraic solution of the sample
-(sign from the prediction) if that fits the data significantly better.
+(sign from the prediction) if that fits the data significantly better. Each re-initialisation
+doubles the count needed for the next (a persistent model error such as a large bias is not
+divergence); 16 times that many samples inside the gate restore it.
 """
 
 from __future__ import annotations

@@ -52,6 +52,9 @@ fn rank_tol(rows: usize, cols: usize, s_max: f64) -> f64 {
     rows.max(cols) as f64 * f64::EPSILON * s_max
 }
 
+/// Singular values of `N^T C` below this times `|C|_F` are rounding noise.
+const ALGEBRAIC_TOL: f64 = 1e-9;
+
 /// A generic angular rate for the observability check (no special symmetry).
 const GENERIC_W: [f64; 3] = [0.613, -0.827, 1.271];
 
@@ -139,10 +142,13 @@ impl EkfModel<Vec<f64>> {
         }
         let r = eq.a_rank;
         let m = n - r;
-        if m == 0 || eq.algebraic_rank == 0 {
-            return Err(Error::Unsupported(detail!(
+        let no_algebraic = || {
+            Error::Unsupported(detail!(
                 "no algebraic equations ({n} sensors, rank A = {r}): add accelerometers with a centripetal component (Section 2.3)"
-            )));
+            ))
+        };
+        if m == 0 {
+            return Err(no_algebraic());
         }
 
         // Compressed algebraic equations: N^T C = U_D Sigma V^T.
@@ -162,8 +168,14 @@ impl EkfModel<Vec<f64>> {
         };
         let sv = &svd.singular_values;
         let s_max = sv.iter().copied().fold(0.0, f64::max);
-        let tol = rank_tol(m, 6, s_max).max(1e-12 * s_max);
+        // Relative to the quadratic columns themselves, not to N^T C: when every quadratic
+        // column lies in range(A) (e.g. tangential pairs, Vaknin & Klein 2016), N^T C is
+        // rounding noise and must count as zero.
+        let tol = rank_tol(m, 6, s_max).max(ALGEBRAIC_TOL * eq.c.norm());
         let p = (0..sv.len()).filter(|&j| sv[j] > tol).count().min(6);
+        if p == 0 {
+            return Err(no_algebraic());
+        }
         let mut rm = Matrix6::<f64>::zeros();
         for i in 0..p {
             for c in 0..6 {

@@ -51,7 +51,9 @@
 //! process noise, and the report says so ([`flags`]). When the NIS exceeds its chi-square gate
 //! for `reinit_after` samples in a row, the rate is re-initialised from the algebraic solution
 //! of the current sample (sign from the prediction), provided that solution fits the data
-//! significantly better than the prediction does.
+//! significantly better than the prediction does. Each re-initialisation doubles the count
+//! needed for the next one (a persistent model error, e.g. a large sensor bias, is not
+//! divergence); 16 times that many samples in a row inside the gate restore it.
 //!
 //! ## Allocation
 //! [`EkfModel`] holds a fixed-size [`EkfHeader`] and the N-sized tables in any
@@ -567,7 +569,13 @@ pub struct EkfState {
     input_sc: Matrix3x6,
     input_sst: Matrix3<f64>,
     previous_fresh: bool,
+    /// Consecutive samples with the NIS above / below the gate.
     exceed: u32,
+    within: u32,
+    /// Exceedances needed to try a re-initialisation: `reinit_after`, doubled after each
+    /// re-initialisation (persistent model error such as a sensor bias is not divergence), back
+    /// to `reinit_after` after 16 times as many samples in a row inside the gate.
+    patience: u32,
     gate_dof: usize,
     gate: f64,
 }
@@ -669,7 +677,7 @@ impl<B: AsRef<[f64]>> Ekf<B> {
         let p = Matrix3::from_fn(|i, j| p[(i, j)] * mask[i] * mask[j]);
         let omega0 = Vector3::from(omega0);
         Ok(Ekf {
-            state: initial_state(&omega0, &p),
+            state: initial_state(&omega0, &p, model.header.options.reinit_after),
             model,
             omega0,
             p0: p,
@@ -698,7 +706,11 @@ impl<B: AsRef<[f64]>> Ekf<B> {
 
     /// Back to the initial state (prior `omega0`, `p0`, no history).
     pub fn reset(&mut self) {
-        self.state = initial_state(&self.omega0, &self.p0);
+        self.state = initial_state(
+            &self.omega0,
+            &self.p0,
+            self.model.header.options.reinit_after,
+        );
     }
 
     /// Replace the estimate: the next sample's prior is `omega`, `covariance` (as for
@@ -852,7 +864,11 @@ impl<B: AsRef<[f64]>> Ekf<B> {
         };
         if !(mu.iter().all(|v| v.is_finite()) && p.iter().all(|v| v.is_finite())) {
             // Numerical breakdown (only with absurd inputs): start over.
-            self.state = initial_state(&self.omega0, &self.p0);
+            self.state = initial_state(
+                &self.omega0,
+                &self.p0,
+                self.model.header.options.reinit_after,
+            );
             mu = self.omega0;
             p = self.p0;
             flag |= flags::REINIT;
@@ -868,9 +884,10 @@ impl<B: AsRef<[f64]>> Ekf<B> {
         let mut nis = f64::NAN;
         let mut dof = 0;
         if let Some(alg) = alg.filter(|a| a.p > 0 && a.dof > 0) {
-            if h.options.reinit_after > 0 && self.state.exceed >= h.options.reinit_after {
+            if h.options.reinit_after > 0 && self.state.exceed >= self.state.patience {
                 self.state.exceed = 0;
                 if let Some(w) = reinit_candidate(h, &alg, &mu, &g3) {
+                    self.state.patience = self.state.patience.saturating_mul(2).min(1 << 24);
                     mu = w;
                     p = self.p0;
                     for i in 0..3 {
@@ -893,8 +910,13 @@ impl<B: AsRef<[f64]>> Ekf<B> {
                 }
                 if nis > self.state.gate {
                     self.state.exceed = self.state.exceed.saturating_add(1);
+                    self.state.within = 0;
                 } else {
                     self.state.exceed = 0;
+                    self.state.within = self.state.within.saturating_add(1);
+                    if self.state.within >= self.state.patience.saturating_mul(16) {
+                        self.state.patience = h.options.reinit_after;
+                    }
                 }
             }
         }
@@ -922,7 +944,7 @@ impl<B: AsRef<[f64]>> Ekf<B> {
     }
 }
 
-fn initial_state(omega0: &Vector3<f64>, p0: &Matrix3<f64>) -> EkfState {
+fn initial_state(omega0: &Vector3<f64>, p0: &Matrix3<f64>, patience: u32) -> EkfState {
     EkfState {
         omega: *omega0,
         covariance: *p0,
@@ -934,6 +956,8 @@ fn initial_state(omega0: &Vector3<f64>, p0: &Matrix3<f64>) -> EkfState {
         input_sst: ZERO_SST,
         previous_fresh: false,
         exceed: 0,
+        within: 0,
+        patience,
         gate_dof: 0,
         gate: 0.0,
     }
