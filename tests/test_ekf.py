@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from numpy_ekf import Equations, NumpyEkf, dquad, h_rows, quad
 
 import gfimu
 from gfimu.ekf import FLAG_DROPPED, FLAG_HELD, FLAG_REINIT, FLAG_USED
+from numpy_ekf import Equations, NumpyEkf, h_rows, quad
 
 RBA500_SIGMA_1K = 0.00734 / 60 * math.sqrt(1000.0)  # m/s^2 per sample at 1 kHz (DESIGN §6)
 GRAVITY_REST = np.array([0.0, 0.0, -9.80665])
@@ -154,7 +154,7 @@ def test_dropped_channels_equal_a_filter_without_them():
 def test_random_layouts_match_the_reference(seed, extra, gyro, integration):
     rng = np.random.default_rng(seed)
     pos = np.vstack([np.zeros((3, 3)), 0.1 * rng.uniform(-1, 1, (extra, 3))])
-    dirs = np.vstack([np.eye(3), rng.uniform(-1, 1, (extra, 3)) + [0, 0, 0.5]])
+    dirs = np.vstack([np.eye(3), rng.uniform(-1, 1, (extra, 3)) + np.array([0.0, 0.0, 0.5])])
     lay = gfimu.Layout(pos, dirs)
     try:
         ekf = gfimu.Ekf(lay, 500.0, 3e-3, [0.0, 0.0, 0.0], p0=0.5, gyro_axes=gyro, integration=integration)
@@ -175,7 +175,7 @@ def test_random_layouts_match_the_reference(seed, extra, gyro, integration):
     ref = NumpyEkf(
         pos, dirs, 500.0, np.full(lay.n, 3e-3), w0, 0.5 * np.eye(3), gyro_axes=gyro, integration=integration
     )
-    r_omega, r_cov, r_nis, _ = ref.run(y, g)
+    r_omega, _, r_nis, _ = ref.run(y, g)
     scale = 1.0 + np.abs(r_omega).max()
     np.testing.assert_allclose(out.omega / scale, r_omega / scale, rtol=0, atol=1e-9)
     np.testing.assert_array_equal(out.valid, ~np.isnan(r_nis))
@@ -345,12 +345,12 @@ def test_at_rest_the_filter_is_not_overconfident():
     of DESIGN §7.4 is overconfident by an order of magnitude or more."""
     runs = 40
     nees, nis, dof = _monte_carlo("stationary", runs, 1500)
-    lo, hi = (b / runs for b in chi2_bounds(3 * runs))
+    _, hi = (b / runs for b in chi2_bounds(3 * runs))
     assert (nees < hi).mean() > 0.97, nees.max()
-    lo_n, hi_n = (b / runs for b in chi2_bounds(dof * runs))
+    _, hi_n = (b / runs for b in chi2_bounds(dof * runs))
     assert (nis[50:] < hi_n).mean() > 0.97
     first, _, _ = _monte_carlo("stationary", 10, 1500, second_order=False)
-    assert first[500:].mean() > 10 * hi / 3 * 3 / 3, first[500:].mean()
+    assert first[500:].mean() > 10 * hi, first[500:].mean()
 
 
 # -- KF index ------------------------------------------------------------------------------------
@@ -573,7 +573,7 @@ def test_bad_arguments_raise_gfimu_error(kwargs, match):
 
 
 def test_layouts_the_filter_cannot_use_are_refused_with_the_reason():
-    with pytest.raises(gfimu.GfimuError, match="no algebraic equations.*centripetal"):
+    with pytest.raises(gfimu.GfimuError, match=r"no algebraic equations.*centripetal"):
         gfimu.Ekf(gfimu.presets.get("tangential3"), 100.0, 1e-3, [0, 0, 1])
     with pytest.raises(gfimu.GfimuError, match="no differential equation for w_x"):
         gfimu.Ekf(gfimu.presets.get("gr_fig10b"), 100.0, 1e-3, [0, 0, 1], gyro_axes="yz")
@@ -583,7 +583,7 @@ def test_layouts_the_filter_cannot_use_are_refused_with_the_reason():
     # N^T C is rounding noise, which must not count as equations).
     with pytest.raises(gfimu.GfimuError, match="no algebraic equations"):
         gfimu.Ekf(gfimu.presets.get("vaknin2016"), 100.0, 1e-3, [0, 0, 1])
-    with pytest.raises(gfimu.GfimuError, match="layout must be a gfimu.Layout"):
+    with pytest.raises(gfimu.GfimuError, match=r"layout must be a gfimu\.Layout"):
         gfimu.Ekf("son2026_fig6", 100.0, 1e-3, [0, 0, 1])
 
 

@@ -89,13 +89,13 @@ def test_attitude_error_of_a_rate_error_grows_linearly():
     t = np.linspace(0.0, 10.0, n)
     w = np.tile([0.0, 0.0, 1.0], (n, 1))
     truth = strapdown(t, w, np.zeros((n, 3)))
-    biased = strapdown(t, w + [1e-3, 0.0, 0.0], np.zeros((n, 3)))
+    biased = strapdown(t, w + np.array([1e-3, 0.0, 0.0]), np.zeros((n, 3)))
     err = attitude_error(biased.q, truth.q)
     assert err[0] == 0.0
     # A 1 mrad/s error perpendicular to a 1 rad/s spin: the error rotates with the body, so the
     # attitude error oscillates with amplitude 2e-3 rad (not a linear drift).
     assert 1.5e-3 < err.max() < 2.5e-3
-    along = strapdown(t, w + [0.0, 0.0, 1e-3], np.zeros((n, 3)))
+    along = strapdown(t, w + np.array([0.0, 0.0, 1e-3]), np.zeros((n, 3)))
     np.testing.assert_allclose(attitude_error(along.q, truth.q), 1e-3 * t, rtol=1e-9, atol=1e-12)
 
 
