@@ -34,3 +34,69 @@ def batch_indices(
     positions: npt.NDArray[np.float64], directions: npt.NDArray[np.float64], gyro_axes: str = ""
 ) -> dict[str, Any]: ...
 def canonical_gyro_axes(gyro_axes: str) -> str: ...
+
+# -- Kalman filter and KF index (gfimu-py/src/ekf.rs) -----------------------------------------
+EKF_USED: int
+EKF_DROPPED: int
+EKF_HELD: int
+EKF_REINIT: int
+EKF_GYRO_MISSING: int
+
+class Ekf:
+    def __init__(
+        self,
+        positions: npt.NDArray[np.float64],
+        directions: npt.NDArray[np.float64],
+        fs: float,
+        accel_sigma: npt.NDArray[np.float64],
+        omega0: npt.NDArray[np.float64],
+        p0: npt.NDArray[np.float64],
+        *,
+        gyro_axes: str = "",
+        gyro_sigma: npt.NDArray[np.float64] | None = None,
+        accel_range: npt.NDArray[np.float64] | None = None,
+        q_scale: float = 1.0,
+        hold_q_factor: float = 100.0,
+        integration: str = "trapezoid",
+        second_order: bool = True,
+        reinit_after: int = 20,
+        nis_gate_z: float = 4.0,
+    ) -> None: ...
+    def run(
+        self, y: npt.NDArray[np.float64], gyro: npt.NDArray[np.float64] | None = None
+    ) -> dict[str, Any]: ...
+    def step(
+        self, y: npt.NDArray[np.float64], gyro: npt.NDArray[np.float64] | None = None
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], float, int, int]: ...
+    def state(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+    def set_state(self, omega: npt.NDArray[np.float64], covariance: npt.NDArray[np.float64]) -> None: ...
+    def reset(self) -> None: ...
+    def info(self) -> dict[str, Any]: ...
+
+def kf_index(
+    positions: npt.NDArray[np.float64],
+    directions: npt.NDArray[np.float64],
+    fs: float,
+    accel_sigma: npt.NDArray[np.float64],
+    omega: npt.NDArray[np.float64],
+    *,
+    gyro_axes: str = "",
+    gyro_sigma: npt.NDArray[np.float64] | None = None,
+    q_scale: float = 1.0,
+    integration: str = "trapezoid",
+    max_iterations: int = 1_000_000,
+) -> dict[str, Any]: ...
+
+# -- strapdown navigation (gfimu-py/src/nav.rs) ---------------------------------------------
+STANDARD_GRAVITY: float
+
+def strapdown(
+    t: npt.NDArray[np.float64],
+    omega: npt.NDArray[np.float64],
+    f: npt.NDArray[np.float64],
+    q0: npt.NDArray[np.float64],
+    v0: npt.NDArray[np.float64],
+    p0: npt.NDArray[np.float64],
+    gravity: npt.NDArray[np.float64],
+) -> dict[str, npt.NDArray[np.float64]]: ...
+def attitude_errors(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...

@@ -13,12 +13,13 @@ from collections.abc import Sequence
 
 from gfimu import __version__
 from gfimu._core import GfimuError
+from gfimu.cli import compare as _compare
 from gfimu.cli import indices as _indices
 from gfimu.cli import presets as _presets
 from gfimu.cli import reproduce as _reproduce
 
 #: The sub-command modules, in the order ``gfimu --help`` lists them.
-COMMANDS = [_presets, _indices, _reproduce]
+COMMANDS = [_presets, _indices, _reproduce, _compare]
 
 
 def build_parser() -> argparse.ArgumentParser:

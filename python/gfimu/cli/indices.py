@@ -12,6 +12,7 @@ from gfimu.cli._common import (
     resolve_gyro,
     table,
 )
+from gfimu.cli.kf_option import add_kf_arguments, kf_report
 from gfimu.indices import hanson_indices, indices
 
 
@@ -23,6 +24,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_layout_arguments(p)
     p.add_argument("--json", action="store_true", help="print JSON")
+    add_kf_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -31,8 +33,12 @@ def run(args: argparse.Namespace) -> int:
     gyro = resolve_gyro(args.gyro, lay)
     ix = indices(lay, gyro_axes=gyro)
     hx = hanson_indices(lay)
+    kf = kf_report(args, lay, gyro)
     if args.json:
-        print_json({"layout": args.layout, "n": lay.n, "indices": ix.as_dict(), "hanson": hx.as_dict()})
+        out = {"layout": args.layout, "n": lay.n, "indices": ix.as_dict(), "hanson": hx.as_dict()}
+        if kf is not None:
+            out["kf_index"] = kf[0]
+        print_json(out)
         return 0
     title = f" - {lay.title}" if lay.title else ""
     print(f"{args.layout}{title}")
@@ -56,4 +62,6 @@ def run(args: argparse.Namespace) -> int:
         for v, s, ok in zip(ix.variables, ix.std, ix.identifiable, strict=True)
     ]
     print(table(["variable", "std", "identifiable"], rows))
+    if kf is not None:
+        print("\n" + kf[1])
     return 0

@@ -136,7 +136,7 @@ impl EkfModel<Vec<f64>> {
             if !gyro.contains_index(axis) && !eq.a_identifiable.contains(axis) {
                 let a = AXES[axis];
                 return Err(Error::Unsupported(detail!(
-                    "no differential equation for w_{a}: wdot_{a} is not separable from f; add an accelerometer with r x d along {a} (Section 2.2)"
+                    "no differential equation for w_{a}: add a tangential accelerometer with r x d along {a}"
                 )));
             }
         }
@@ -144,7 +144,7 @@ impl EkfModel<Vec<f64>> {
         let m = n - r;
         let no_algebraic = || {
             Error::Unsupported(detail!(
-                "no algebraic equations ({n} sensors, rank A = {r}): add accelerometers with a centripetal component (Section 2.3)"
+                "no algebraic equations (N = {n}, rank A = {r}): add centripetal accelerometers (Section 2.3)"
             ))
         };
         if m == 0 {
@@ -195,7 +195,7 @@ impl EkfModel<Vec<f64>> {
             if !gyro.contains_index(axis) && hj.column(axis).amax() <= 1e-9 * rm.amax() {
                 let a = AXES[axis];
                 return Err(Error::Unsupported(detail!(
-                    "the algebraic equations do not involve w_{a} (no square or product with it): add a centripetal accelerometer off the {a} axis"
+                    "the algebraic equations do not involve w_{a}: add a centripetal accelerometer off the {a} axis"
                 )));
             }
         }

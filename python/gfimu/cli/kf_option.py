@@ -1,0 +1,60 @@
+"""The ``--kf-omega`` option of ``gfimu indices``: the Kalman-filter index beside the DOPs."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any
+
+from gfimu._core import GfimuError
+from gfimu.cli._common import table
+from gfimu.ekf import kf_index
+from gfimu.layout import Layout
+
+#: RBA-500 velocity random walk, m/s/sqrt(s) (Table 3: 0.00734 m/s/sqrt(h)).
+RBA500_VRW = 0.00734 / 60.0
+
+
+def add_kf_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--kf-omega WX WY WZ``, ``--fs``, ``--accel-sigma``."""
+    g = parser.add_argument_group("Kalman-filter index (steady-state rate accuracy at a nominal rate)")
+    g.add_argument(
+        "--kf-omega",
+        type=float,
+        nargs=3,
+        default=None,
+        metavar=("WX", "WY", "WZ"),
+        help="nominal angular rate in rad/s (enables the KF index)",
+    )
+    g.add_argument("--fs", type=float, default=1000.0, metavar="HZ", help="sample rate (default 1000)")
+    g.add_argument(
+        "--accel-sigma",
+        type=float,
+        default=None,
+        metavar="M_S2",
+        help="accelerometer noise per sample (default: RBA-500 VRW at --fs)",
+    )
+
+
+def kf_report(args: argparse.Namespace, layout: Layout, gyro: str) -> tuple[dict[str, Any], str] | None:
+    """(JSON dict, text) of the KF index, or None without ``--kf-omega``."""
+    if args.kf_omega is None:
+        return None
+    sigma = RBA500_VRW * math.sqrt(args.fs) if args.accel_sigma is None else args.accel_sigma
+    head = (
+        f"Kalman-filter index at w = {tuple(args.kf_omega)} rad/s, fs = {args.fs:g} Hz, "
+        f"accel noise {sigma:.3g} m/s^2 per sample:"
+    )
+    try:
+        ix = kf_index(layout, args.kf_omega, args.fs, sigma, gyro_axes=gyro)
+    except GfimuError as exc:
+        return {"available": False, "reason": str(exc)}, f"{head}\n  not available: {exc}"
+    rows = [
+        [axis + (" (gyro)" if axis in gyro else ""), "inf" if not math.isfinite(s) else f"{s:.3e}"]
+        for axis, s in zip("xyz", ix.std, strict=True)
+    ]
+    text = [head, table(["axis", "steady-state std (rad/s)"], rows)]
+    if not ix.converged:
+        text.append("inf: no steady state, the axis is not observable at this rate")
+    data = {"available": True, "fs": args.fs, "accel_sigma": sigma, **ix.as_dict()}
+    return data, "\n".join(text)
