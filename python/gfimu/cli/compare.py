@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
         raise GfimuError(f"--fs must be positive, got {args.fs}")
     if not (args.duration > 0 and math.isfinite(args.duration)):
         raise GfimuError(f"--duration must be positive, got {args.duration}")
-    n = int(round(args.duration * args.fs))
+    n = round(args.duration * args.fs)
     if n < 2:
         raise GfimuError("--duration * --fs must give at least 2 samples")
     sigma = RBA500_VRW * math.sqrt(args.fs) if args.accel_sigma is None else args.accel_sigma
