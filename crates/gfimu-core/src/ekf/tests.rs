@@ -226,7 +226,11 @@ fn layouts_the_filter_cannot_use_are_refused_with_reasons() {
     let s = sensors(&t);
     let e = EkfModel::new(&s, &EkfSpec::new(100.0, &sig(6))).unwrap_err();
     assert!(e.to_string().contains("no algebraic equations"), "{e}");
-    assert!(e.to_string().contains("centripetal accelerometers (Section 2.3)"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("centripetal accelerometers (Section 2.3)"),
+        "{e}"
+    );
     // Origin triad plus centripetal sensors only: no differential equations.
     let mut c = triad();
     c.extend([
