@@ -21,8 +21,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-import gfimu  # noqa: E402
-from numpy_ekf import NumpyEkf, h_rows  # noqa: E402
+import gfimu
+from numpy_ekf import NumpyEkf, h_rows
 
 PAIRS = [(1, 2), (0, 2), (0, 1), (0, 0), (1, 1), (2, 2)]
 
@@ -59,11 +59,15 @@ def main() -> None:
 
     diff = np.abs(out.omega[:m] - r_omega).max()
     print(f"layout edwan2011 (N = {lay.n}), fs = {fs:g} Hz, default options (trapezoid, second order)")
-    print(f"gfimu.Ekf.run : {gf_rate / 1e6:8.3f} M samples/s  ({1e9 / gf_rate:7.1f} ns/sample, {args.samples} samples, best of {args.repeats})")
+    print(
+        f"gfimu.Ekf.run : {gf_rate / 1e6:8.3f} M samples/s  ({1e9 / gf_rate:7.1f} ns/sample, {args.samples} samples, best of {args.repeats})"
+    )
     print(f"numpy EKF     : {np_rate / 1e3:8.3f} k samples/s  ({1e6 / np_rate:7.1f} us/sample, {m} samples)")
     print(f"ratio         : {gf_rate / np_rate:8.0f} x")
     print(f"max |omega difference| over the common samples: {diff:.2e} rad/s")
-    print(f"10 kHz real time: {1e9 / gf_rate:.0f} ns of the 100000 ns budget per sample ({1e5 / (1e9 / gf_rate):.0f}x headroom)")
+    print(
+        f"10 kHz real time: {1e9 / gf_rate:.0f} ns of the 100000 ns budget per sample ({1e5 / (1e9 / gf_rate):.0f}x headroom)"
+    )
 
 
 if __name__ == "__main__":
