@@ -3,29 +3,51 @@
 //! the KF index iteration.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use gfimu_core::ekf::kf_index::kf_index;
 use gfimu_core::ekf::{Ekf, EkfModel, EkfSpec, Integration, flags as f};
 use gfimu_core::layout::{GyroAxes, Sensor};
 use gfimu_core::model::{output, variables};
 
+/// Counts the allocations of the thread that enabled counting (the test harness allocates on
+/// its own threads at any time).
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    static ACTIVE: Cell<bool> = const { Cell::new(false) };
+    static COUNT: Cell<usize> = const { Cell::new(0) };
+}
+
+fn note() {
+    let _ = ACTIVE.try_with(|a| {
+        if a.get() {
+            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+        }
+    });
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        note();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        note();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
+}
+
+/// Allocations made by this thread while running `f`.
+fn allocations_in<R>(f: impl FnOnce() -> R) -> (usize, R) {
+    COUNT.with(|c| c.set(0));
+    ACTIVE.with(|a| a.set(true));
+    let r = f();
+    ACTIVE.with(|a| a.set(false));
+    (COUNT.with(|c| c.get()), r)
 }
 
 #[global_allocator]
@@ -77,21 +99,24 @@ fn steps_do_not_allocate() {
     }
     let index_model = EkfModel::new(&s, &EkfSpec::new(1000.0, &sigma)).unwrap();
     let gyro = [5.0];
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
     let mut seen = 0u8;
-    for (ekf, g) in cases.iter_mut() {
-        for k in 0..3000 {
-            let y = match k % 10 {
-                3 => &dropped,
-                7 => &nothing,
-                _ => &clean,
-            };
-            seen |= ekf.step(y, &gyro[..*g]).unwrap().flags;
+    let (count, ix) = allocations_in(|| {
+        for (ekf, g) in cases.iter_mut() {
+            for k in 0..3000 {
+                let y = match k % 10 {
+                    3 => &dropped,
+                    7 => &nothing,
+                    _ => &clean,
+                };
+                seen |= ekf.step(y, &gyro[..*g]).unwrap().flags;
+            }
         }
-    }
-    let ix = kf_index(&index_model, w, 100_000).unwrap();
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
-    assert_eq!(after - before, 0, "heap allocations during steps");
+        kf_index(&index_model, w, 100_000).unwrap()
+    });
+    assert_eq!(count, 0, "heap allocations during steps");
+    // The counter works: building a model allocates.
+    let (built, _) = allocations_in(|| EkfModel::new(&s, &EkfSpec::new(1000.0, &sigma)).unwrap());
+    assert!(built > 0);
     let all = f::USED | f::DROPPED | f::HELD | f::REINIT;
     assert_eq!(seen & all, all, "every path was taken");
     assert!(ix.converged);
