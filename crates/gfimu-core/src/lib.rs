@@ -20,6 +20,10 @@
 //! - [`model`]: rows of H (N x 12) and Hanson's J (N x 6).
 //! - [`indices`]: the DOPs, condition number, rank and identifiability (Section 4).
 //! - `equations` (with `alloc`): differential and algebraic equations (Section 2).
+//! - `analysis` (with `alloc`): what a layout can estimate, per axis (Sections 2.1-2.3).
+//! - [`crb`]: Cramér-Rao bound of snapshot estimates of `(w, wdot, f)`.
+//! - `ml` (with `alloc`): Gauss-Newton maximum-likelihood snapshot estimator.
+//! - `design` (with `alloc`): rule-based placement, scoring, optimiser, sweep generators.
 //! - [`ekf`]: the Kalman filter of the angular rate (Section 2.3) and its steady-state index.
 //! - [`nav`]: strapdown integration of rates and specific force into attitude, velocity, position.
 //! - [`linalg`]: fixed-size kernels behind the indices (no allocation).
@@ -53,6 +57,11 @@
 #[cfg(feature = "alloc")]
 extern crate alloc;
 
+#[cfg(feature = "alloc")]
+pub mod analysis;
+pub mod crb;
+#[cfg(feature = "alloc")]
+pub mod design;
 pub mod ekf;
 #[cfg(feature = "alloc")]
 pub mod equations;
@@ -61,6 +70,8 @@ pub mod indices;
 pub mod layout;
 pub mod linalg;
 mod math;
+#[cfg(feature = "alloc")]
+pub mod ml;
 pub mod model;
 pub mod nav;
 

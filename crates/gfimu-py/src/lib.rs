@@ -6,6 +6,7 @@
 use pyo3::prelude::*;
 
 mod convert;
+mod design;
 mod ekf;
 mod errors;
 mod layout;
@@ -18,6 +19,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("GfimuError", m.py().get_type::<GfimuError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     layout::register(m)?;
+    design::register(m)?;
     ekf::register(m)?;
     nav::register(m)?;
     Ok(())
