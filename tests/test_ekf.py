@@ -612,3 +612,17 @@ def test_bad_data_raise_gfimu_error():
         gfimu.kf_index(lay, w, 100.0, 1e-3, max_iterations=0)
     with pytest.raises(gfimu.GfimuError, match="omega must be finite"):
         gfimu.kf_index(lay, [np.nan, 0, 0], 100.0, 1e-3)
+
+
+@pytest.mark.parametrize("name", gfimu.presets.names())
+def test_the_filter_accepts_exactly_the_layouts_analyze_says_it_can(name):
+    """gfimu.analyze (Section 2.3 in words) and gfimu.Ekf agree on every preset."""
+    lay = gfimu.presets.get(name, l=0.1)
+    gyro = lay.gyro_axes
+    possible = gfimu.analyze(lay, gyro_axes=gyro).kalman_filter
+    try:
+        gfimu.Ekf(lay, 1000.0, 1e-3, [0.3, 0.2, 0.1], gyro_axes=gyro)
+        built = True
+    except gfimu.GfimuError:
+        built = False
+    assert built == possible
