@@ -414,6 +414,9 @@ def test_gr_imu_estimates_the_axis_without_gyro():
     np.testing.assert_allclose(out.omega[:, 1:], gyro3[:, 1:], atol=5e-3)
     same = gfimu.Ekf(lay, fs, 2e-3, [7.5, 0.0, 0.0], gyro_axes="yz", gyro_sigma=1e-3).run(y, gyro3[:, 1:])
     np.testing.assert_array_equal(same.omega, out.omega)
+    stream = gfimu.Ekf(lay, fs, 2e-3, [7.5, 0.0, 0.0], gyro_axes="yz", gyro_sigma=1e-3)
+    for k in range(5):
+        np.testing.assert_array_equal(stream.step(y[k], gyro3[k]).omega, out.omega[k])
 
 
 def test_planar_case_of_section_3_1():
@@ -429,6 +432,8 @@ def test_planar_case_of_section_3_1():
     out = gfimu.Ekf(lay, fs, 2e-3, [0.0, 0.0, 3.0], gyro_axes="xy").run(y, 0.0)
     assert np.abs(out.omega[200:, 2] - w[200:, 2]).max() < 5e-3
     assert (out.omega[:, :2] == 0).all() and (out.dof == 1).all()
+    stream = gfimu.Ekf(lay, fs, 2e-3, [0.0, 0.0, 3.0], gyro_axes="xy")
+    np.testing.assert_array_equal(stream.step(y[0], 0.0).omega, out.omega[0])
 
 
 # -- robustness ----------------------------------------------------------------------------------

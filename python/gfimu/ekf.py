@@ -434,13 +434,16 @@ class Ekf:
         )
 
     def step(self, y: object, gyro: object = None) -> EkfStep:
-        """Filter one sample ``y`` (N,), m/s^2, with the gyro rates ``gyro`` (G,) or (3,), rad/s."""
+        """Filter one sample ``y`` (N,), m/s^2, with the gyro rates ``gyro`` (G,), (3,) or a
+        constant, rad/s (required with gyro axes)."""
         arr = as_float_array(y, "y", ndim=1)
         if arr.shape != (self._layout.n,):
             raise GfimuError(f"y must have one value per accelerometer ({self._layout.n}), got {arr.shape}")
-        g = _gyro_rows(
-            gyro if gyro is None else np.atleast_2d(as_float_array(gyro, "gyro")), 1, self._gyro_axes
-        )
+        if gyro is not None:
+            gyro = as_float_array(gyro, "gyro")
+            if gyro.shape == (3,) and len(self._gyro_axes) < 3:
+                gyro = gyro[None, :]  # all three axes, as a row of (n, 3) data
+        g = _gyro_rows(gyro, 1, self._gyro_axes)
         omega, cov, nis, dof, flags = self._core.step(
             np.ascontiguousarray(arr), None if g is None else np.ascontiguousarray(g[0])
         )
