@@ -566,6 +566,8 @@ def test_step_run_state_and_reset():
         ({"q_scale": 0.0}, "q_scale must be positive"),
         ({"integration": "rk4"}, "integration must be one of"),
         ({"hold_q_factor": 0.5}, "hold_q_factor"),
+        ({"hold_q_factor": "a lot"}, "hold_q_factor must be a positive number"),
+        ({"nis_gate_z": None}, "nis_gate_z must be a positive number"),
         ({"reinit_after": -1}, "reinit_after"),
         ({"accel_range": 0.0}, "accel_range must be positive"),
     ],
@@ -605,6 +607,8 @@ def test_bad_data_raise_gfimu_error():
         ekf.run(y, np.zeros((10, 1)))
     with pytest.raises(gfimu.GfimuError, match="one value per accelerometer"):
         ekf.step(y[0, :5])
+    empty = ekf.run(np.zeros((0, 9)))
+    assert empty.omega.shape == (0, 3) and empty.covariance.shape == (0, 3, 3) and empty.n == 0
     gr = gfimu.Ekf(gfimu.presets.get("gr_fig10"), 1000.0, 1e-3, [1, 0, 0], gyro_axes="yz")
     yg = np.zeros((10, 5))
     with pytest.raises(gfimu.GfimuError, match="gyro data is required"):

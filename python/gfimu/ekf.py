@@ -340,7 +340,7 @@ class Ekf:
             gyro_sigma=gsig,
             accel_range=rng,
             q_scale=as_positive(q_scale, "q_scale"),
-            hold_q_factor=float(hold_q_factor),
+            hold_q_factor=as_positive(hold_q_factor, "hold_q_factor"),
             integration=_integration(integration),
             second_order=second_order,
             reinit_after=min(reinit_after, 2**32 - 1),
