@@ -34,7 +34,9 @@
 //! `w = 0`, where a first-order EKF is overconfident ([`EkfOptions::second_order`]; off gives
 //! the first-order EKF of DESIGN §7.4). The gain comes from a Cholesky solve with the
 //! innovation covariance; the covariance update is the Joseph form
-//! `P+ = (I - K H) P (I - K H)^T + K R K^T`, symmetrised.
+//! `P+ = (I - K H) P (I - K H)^T + K R K^T`, symmetrised. When a bound on the second-order
+//! covariance is below [`SECOND_ORDER_NEGLIGIBLE`] of the unit measurement noise (steady
+//! state), the same update runs in a 3 x 3 information form (no 6 x 6 factorisation).
 //!
 //! ## Timing
 //! Row `k` of a run is the posterior after sample `k`. The prior of sample 0 is `omega0`,
