@@ -555,6 +555,8 @@ def test_step_run_state_and_reset():
         ({"accel_sigma": -1.0}, "accel_sigma must be positive"),
         ({"accel_sigma": [1e-3] * 4}, "one value per sensor"),
         ({"accel_sigma": float("inf")}, "accel_sigma must be positive and finite"),
+        ({"accel_sigma": 1e-300}, "accel_sigma must be between 1e-100 and 1e100"),
+        ({"accel_sigma": 1e300}, "accel_sigma must be between 1e-100 and 1e100"),
         ({"p0": 0.0}, "p0 must be positive"),
         ({"p0": float("nan")}, "p0 must be positive"),
         ({"p0": [[1, 2, 0], [2, 1, 0], [0, 0, 1]]}, "p0"),
@@ -635,3 +637,26 @@ def test_the_filter_accepts_exactly_the_layouts_analyze_says_it_can(name):
     except gfimu.GfimuError:
         built = False
     assert built == possible
+
+
+@given(
+    name=st.sampled_from(["son2026_fig6", "edwan2011", "gr_fig10", "planar2d"]),
+    fs=st.sampled_from([1e-300, 1e-3, 1e3, 1e300]),
+    sigma=st.sampled_from([1e-300, 1e-100, 1e-3, 1e100, 1e300]),
+    w0=st.sampled_from([0.0, -1e-300, 1e300]),
+    p0=st.sampled_from([1e-300, 1.0, 1e300]),
+    l=st.sampled_from([1e-9, 1.0, 1e9]),
+)
+def test_extreme_parameters_give_an_error_or_finite_numbers(name, fs, sigma, w0, p0, l):
+    lay = gfimu.presets.get(name, l=l)
+    g = lay.gyro_axes
+    rng = np.random.default_rng(0)
+    try:
+        ekf = gfimu.Ekf(lay, fs, sigma, [w0, 1.0, 2.0], p0=p0, gyro_axes=g, gyro_sigma=1e-3 if g else None)
+    except gfimu.GfimuError:
+        return
+    a = ekf.run(rng.normal(size=(20, lay.n)) * 10, rng.normal(size=(20, len(g))) if g else None)
+    b = ekf.run(np.full((3, lay.n), 1e308), np.full((3, len(g)), 1e308) if g else None)
+    assert np.isfinite(a.omega).all() and np.isfinite(b.omega).all()
+    assert np.isfinite(a.covariance).all() and np.isfinite(b.covariance).all()
+    gfimu.kf_index(lay, [1.0, 1.0, 2.0], fs, sigma, gyro_axes=g, max_iterations=200)

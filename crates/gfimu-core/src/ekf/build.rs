@@ -47,6 +47,9 @@ impl<'a> EkfSpec<'a> {
     }
 }
 
+/// Accepted range of noise standard deviations.
+const SIGMA_RANGE: (f64, f64) = (1e-100, 1e100);
+
 /// Rank tolerance of the SVDs here (as in [`crate::equations`]).
 fn rank_tol(rows: usize, cols: usize, s_max: f64) -> f64 {
     rows.max(cols) as f64 * f64::EPSILON * s_max
@@ -98,10 +101,10 @@ impl EkfModel<Vec<f64>> {
                 if gyro.contains_index(axis) {
                     let s = gs[j];
                     j += 1;
-                    if !(s.is_finite() && s >= 0.0) {
+                    if !(s.is_finite() && (0.0..=SIGMA_RANGE.1).contains(&s)) {
                         return Err(Error::OutOfRange {
                             argument: "gyro_sigma",
-                            requirement: "finite and >= 0 (rad/s per sample)",
+                            requirement: "between 0 and 1e100 (rad/s per sample)",
                             value: s,
                         });
                     }
@@ -131,6 +134,16 @@ impl EkfModel<Vec<f64>> {
                 r.to_vec()
             }
         };
+        // Whitening by 1/sigma must neither overflow nor underflow the Gram matrices.
+        for &v in spec.accel_sigma {
+            if v.is_finite() && !(SIGMA_RANGE.0..=SIGMA_RANGE.1).contains(&v) && v > 0.0 {
+                return Err(Error::OutOfRange {
+                    argument: "accel_sigma",
+                    requirement: "between 1e-100 and 1e100 (m/s^2 per sample)",
+                    value: v,
+                });
+            }
+        }
         let eq = Equations::new(sensors, VariableSet::LINEAR, Some(spec.accel_sigma))?;
         for axis in 0..3 {
             if !gyro.contains_index(axis) && !eq.a_identifiable.contains(axis) {
