@@ -50,13 +50,9 @@ impl<'a> EkfSpec<'a> {
 /// Accepted range of noise standard deviations.
 const SIGMA_RANGE: (f64, f64) = (1e-100, 1e100);
 
-/// Rank tolerance of the SVDs here (as in [`crate::equations`]).
-fn rank_tol(rows: usize, cols: usize, s_max: f64) -> f64 {
-    rows.max(cols) as f64 * f64::EPSILON * s_max
-}
-
-/// Singular values of `N^T C` below this times `|C|_F` are rounding noise.
-const ALGEBRAIC_TOL: f64 = 1e-9;
+/// Singular values of `N^T C` below this times `|C|_F` are rounding noise (the threshold
+/// of [`crate::equations::Equations::algebraic_rank`]).
+const ALGEBRAIC_TOL: f64 = 1e-10;
 
 /// A generic angular rate for the observability check (no special symmetry).
 const GENERIC_W: [f64; 3] = [0.613, -0.827, 1.271];
@@ -184,7 +180,8 @@ impl EkfModel<Vec<f64>> {
         // Relative to the quadratic columns themselves, not to N^T C: when every quadratic
         // column lies in range(A) (e.g. tangential pairs, Vaknin & Klein 2016), N^T C is
         // rounding noise and must count as zero.
-        let tol = rank_tol(m, 6, s_max).max(ALGEBRAIC_TOL * eq.c.norm());
+        let tol = crate::math::sqrt(64.0 * 6.0 * f64::EPSILON) * s_max;
+        let tol = tol.max(ALGEBRAIC_TOL * eq.c.norm());
         let p = (0..sv.len()).filter(|&j| sv[j] > tol).count().min(6);
         if p == 0 {
             return Err(no_algebraic());
