@@ -29,10 +29,11 @@ Example
 (1.2247, 2.1213, 4.22)
 """
 
-from gfimu import design, plots, presets, trajectories
+from gfimu import design, nav, plots, presets, trajectories
 from gfimu._core import GfimuError, __version__
 from gfimu.analysis import LayoutAnalysis, analyze
 from gfimu.cramer_rao import CramerRaoBound, crb
+from gfimu.ekf import Ekf, EkfResult, EkfStep, KfIndex, kf_index
 from gfimu.estimators import estimate_ls, integrate_differential, ls_error_std, recover_omega_algebraic
 from gfimu.indices import (
     HansonIndices,
@@ -53,11 +54,15 @@ __all__ = [
     "VARIABLES",
     "AccelNoise",
     "CramerRaoBound",
+    "Ekf",
+    "EkfResult",
+    "EkfStep",
     "GfimuError",
     "GyroNoise",
     "HansonIndices",
     "Indices",
     "IndicesBatch",
+    "KfIndex",
     "Layout",
     "LayoutAnalysis",
     "MLEstimate",
@@ -73,8 +78,10 @@ __all__ = [
     "indices",
     "indices_batch",
     "integrate_differential",
+    "kf_index",
     "ls_error_std",
     "monte_carlo",
+    "nav",
     "plots",
     "presets",
     "recover_omega_algebraic",

@@ -24,6 +24,8 @@
 //! - [`crb`]: Cramér-Rao bound of snapshot estimates of `(w, wdot, f)`.
 //! - `ml` (with `alloc`): Gauss-Newton maximum-likelihood snapshot estimator.
 //! - `design` (with `alloc`): rule-based placement, scoring, optimiser, sweep generators.
+//! - [`ekf`]: the Kalman filter of the angular rate (Section 2.3) and its steady-state index.
+//! - [`nav`]: strapdown integration of rates and specific force into attitude, velocity, position.
 //! - [`linalg`]: fixed-size kernels behind the indices (no allocation).
 //! - `sim` (with `alloc`): trajectories, sensor error models and the seeded sample loop (§6).
 //! - `svd` (with `alloc`): a thin SVD of small dense matrices (N x m) that stays accurate where
@@ -65,6 +67,7 @@ pub mod analysis;
 pub mod crb;
 #[cfg(feature = "alloc")]
 pub mod design;
+pub mod ekf;
 #[cfg(feature = "alloc")]
 pub mod equations;
 pub mod error;
@@ -77,6 +80,7 @@ mod math;
 #[cfg(feature = "alloc")]
 pub mod ml;
 pub mod model;
+pub mod nav;
 #[cfg(feature = "alloc")]
 pub mod sim;
 #[cfg(feature = "alloc")]

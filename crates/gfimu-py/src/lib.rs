@@ -7,9 +7,11 @@ use pyo3::prelude::*;
 
 mod convert;
 mod design;
+mod ekf;
 mod errors;
 mod layout;
 mod ls;
+mod nav;
 mod sim;
 
 pub use errors::GfimuError;
@@ -20,6 +22,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     layout::register(m)?;
     design::register(m)?;
+    ekf::register(m)?;
+    nav::register(m)?;
     sim::register(m)?;
     ls::register(m)?;
     Ok(())
