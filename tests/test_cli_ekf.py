@@ -41,7 +41,17 @@ def test_compare_refuses_bad_input(capsys):
     assert main(["compare", "tangential3"]) == 2
     assert "no algebraic equations" in capsys.readouterr().err
     assert main(["compare", "son2026_fig6", "--fs", "-1"]) == 2
-    assert main(["compare", "gr_fig10"]) == 2
+    assert main(["compare", "son2026_fig6", "--accel-sigma", "0"]) == 2
+
+
+def test_compare_gr_imu_uses_the_simulated_gyros(capsys):
+    # Fig. 10 with gyros on y and z: the EKF estimates w_x from one tangential and one
+    # centripetal accelerometer (Eqs. 67-70); differential-only integration of wdot_x drifts.
+    args = ["compare", "gr_fig10", "--trajectory", "spin", "--duration", "3", "--json"]
+    assert main(args) == 0
+    est = json.loads(capsys.readouterr().out)["estimators"]
+    assert est["EKF"]["rms"][0] < 2e-3
+    assert est["differential only"]["rms"][0] > 10 * est["EKF"]["rms"][0]
 
 
 def test_indices_with_the_kf_index(capsys):

@@ -1,9 +1,12 @@
 """``gfimu compare``: the EKF beside differential-only integration and algebraic-only recovery.
 
-Simulates a preset (or layout file) on a trajectory, runs the three estimators of DESIGN §7 on
-the same samples and prints the RMS error per axis of each, with the attitude and position
-error that error becomes through strapdown navigation (true specific force, so only the rate
-error counts). ``--plot`` draws the error curves.
+Simulates a preset (or layout file) on a trajectory with :func:`gfimu.simulate` (RBA-500
+accelerometer noise by default, and gyros on the layout's gyro axes for a GR-IMU), runs the
+three estimators of DESIGN §7 on the same samples (:class:`gfimu.Ekf`,
+:func:`gfimu.integrate_differential`, :func:`gfimu.recover_omega_algebraic`) and prints the RMS
+error per axis of each, with the attitude and position error that rate error becomes through
+strapdown navigation (true specific force, so only the rate error counts). ``--plot`` draws the
+error curves.
 """
 
 from __future__ import annotations
@@ -13,15 +16,29 @@ import math
 
 import numpy as np
 
-from gfimu import _compare_local as local
-from gfimu import nav
+from gfimu import nav, trajectories
 from gfimu._core import GfimuError
 from gfimu.cli._common import add_layout_arguments, fmt, load_layout, print_json, resolve_gyro, table
 from gfimu.ekf import Ekf
+from gfimu.estimators import integrate_differential, recover_omega_algebraic
+from gfimu.noise import AccelNoise, GyroNoise
+from gfimu.sim import simulate
 
-#: RBA-500 velocity random walk, m/s/sqrt(s) (Table 3: 0.00734 m/s/sqrt(h)).
-RBA500_VRW = 0.00734 / 60.0
-_DEFAULT_RATE = {"stationary": 0.0, "spin": 10.0, "coning": 10.0, "projectile": 2 * math.pi * 25}
+TRAJECTORIES = ("stationary", "spin", "coning", "projectile")
+_DEFAULT_RATE = {"stationary": 0.0, "spin": 10.0, "coning": 2 * math.pi, "projectile": 2 * math.pi * 25}
+#: A generic spin axis: about a single body axis the squares-only layouts (Fig. 6) cannot see
+#: the other two rates (their Kalman-filter index is infinite there).
+_SPIN_AXIS = (1.0, 2.0, 3.0)
+
+
+def _trajectory(kind: str, rate: float) -> trajectories.Trajectory:
+    if kind == "stationary":
+        return trajectories.stationary()
+    if kind == "spin":
+        return trajectories.spin(rate, _SPIN_AXIS)
+    if kind == "coning":
+        return trajectories.coning(rate, half_angle=0.2)
+    return trajectories.projectile(roll_rate_hz=rate / (2 * math.pi))
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -35,9 +52,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_layout_arguments(p)
     p.add_argument(
-        "--trajectory", choices=local.TRAJECTORIES, default="spin", help="motion to simulate (default spin)"
+        "--trajectory", choices=TRAJECTORIES, default="spin", help="motion to simulate (default spin)"
     )
-    p.add_argument("--rate", type=float, default=None, metavar="RAD_S", help="main rate (rad/s)")
+    p.add_argument(
+        "--rate",
+        type=float,
+        default=None,
+        metavar="RAD_S",
+        help="main rate in rad/s: spin rate about (1,2,3)/sqrt(14) (default 10), cone rate (2 pi), "
+        "projectile roll rate (25 rev/s)",
+    )
     p.add_argument("--duration", type=float, default=5.0, metavar="S", help="seconds (default 5)")
     p.add_argument("--fs", type=float, default=1000.0, metavar="HZ", help="sample rate (default 1000)")
     p.add_argument(
@@ -45,7 +69,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         type=float,
         default=None,
         metavar="M_S2",
-        help="white noise per sample (default: RBA-500 VRW at --fs)",
+        help="white accelerometer noise per sample (default: RBA-500 VRW at --fs)",
+    )
+    p.add_argument("--bias", action="store_true", help="add the RBA-500's 1 mg bias, drawn per run (Table 3)")
+    p.add_argument(
+        "--gyro-arw",
+        type=float,
+        default=0.3,
+        metavar="DEG_SQRT_H",
+        help="angle random walk of the gyros of a GR-IMU, deg/sqrt(h) (default 0.3)",
     )
     p.add_argument(
         "--omega0-error", type=float, default=0.5, metavar="RAD_S", help="initial error (default 0.5)"
@@ -59,8 +91,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+#: A rate estimate beyond this (rad/s) has diverged: its RMS and navigation error are infinite.
+_DIVERGED = 1e6
+
+
+def _diverged(omega: np.ndarray) -> bool:
+    return not bool(np.all(np.isfinite(omega)) and np.max(np.abs(omega)) < _DIVERGED)
+
+
 def _rms(err: np.ndarray) -> list[float]:
-    if not np.all(np.isfinite(err)):
+    if _diverged(err):
         return [math.inf] * 3
     return np.sqrt(np.mean(err**2, axis=0)).tolist()
 
@@ -68,8 +108,6 @@ def _rms(err: np.ndarray) -> list[float]:
 def run(args: argparse.Namespace) -> int:
     lay = load_layout(args.layout, args.l)
     gyro = resolve_gyro(args.gyro, lay)
-    if gyro:
-        raise GfimuError("gfimu compare simulates GF-IMUs only for now (use --gyro '')")
     if not (args.fs > 0 and math.isfinite(args.fs)):
         raise GfimuError(f"--fs must be positive, got {args.fs}")
     if not (args.duration > 0 and math.isfinite(args.duration)):
@@ -77,27 +115,54 @@ def run(args: argparse.Namespace) -> int:
     n = round(args.duration * args.fs)
     if n < 2:
         raise GfimuError("--duration * --fs must give at least 2 samples")
-    sigma = RBA500_VRW * math.sqrt(args.fs) if args.accel_sigma is None else args.accel_sigma
-    if not (sigma > 0 and math.isfinite(sigma)):
-        raise GfimuError(f"--accel-sigma must be positive, got {sigma}")
     rate = _DEFAULT_RATE[args.trajectory] if args.rate is None else args.rate
-    t, w, wd, f = local.truth(args.trajectory, n, args.fs, rate)
-    y = local.outputs(lay, w, wd, f, sigma, args.seed)
+    if not math.isfinite(rate):
+        raise GfimuError(f"--rate must be finite, got {rate}")
+    noise = AccelNoise.rba500(include_bias=args.bias)
+    if args.accel_sigma is not None:
+        if not (args.accel_sigma > 0 and math.isfinite(args.accel_sigma)):
+            raise GfimuError(f"--accel-sigma must be positive, got {args.accel_sigma}")
+        noise = AccelNoise(vrw=args.accel_sigma / math.sqrt(args.fs), bias_sd=noise.bias_sd)
+    gyro_noise = GyroNoise.from_datasheet(arw_deg_sqrt_h=args.gyro_arw) if gyro else None
+    sim = simulate(
+        lay,
+        _trajectory(args.trajectory, rate),
+        args.fs,
+        args.duration,
+        noise,
+        args.seed,
+        gyro_axes=gyro,
+        gyro_noise=gyro_noise,
+    )
+    t, w, y = sim.t, sim.omega, sim.y
+    f = sim.truth[:, 9:12]
+    sigma = sim.accel_sd
     e0 = args.omega0_error * np.array([1.0, -1.0, 1.0]) / math.sqrt(3.0)
     w0 = w[0] + e0
-    ekf = Ekf(lay, args.fs, sigma, w0, p0=max(args.omega0_error**2, 1e-6))
-    est = {
-        "EKF": ekf.run(y).omega,
-        "differential only": local.differential_only(lay, y, args.fs, w0),
-        "algebraic only": local.algebraic_only(lay, y, w0),
-    }
+    gyro_sigma = None
+    if gyro:
+        per_axis = np.broadcast_to(np.asarray(gyro_noise.white_sd(args.fs), float), (3,))
+        gyro_sigma = np.maximum(per_axis[["xyz".index(a) for a in gyro]], 1e-9)
+    ekf = Ekf(
+        lay, args.fs, sigma, w0, p0=max(args.omega0_error**2, 1e-6), gyro_axes=gyro, gyro_sigma=gyro_sigma
+    )
+    est = {"EKF": ekf.run(y, sim.gyro).omega}
+    unavailable: dict[str, str] = {}
+    for name, baseline in (
+        ("differential only", lambda: integrate_differential(lay, y, args.fs, w0, gyro, sim.gyro)),
+        ("algebraic only", lambda: recover_omega_algebraic(lay, y, w0, gyro, sim.gyro)),
+    ):
+        try:
+            est[name] = baseline()
+        except GfimuError as exc:  # the layout gives that estimator nothing to work with
+            unavailable[name] = str(exc)
     settle = min(int(args.settle * args.fs), n - 1)
     truth_nav = nav.strapdown(t, w, f)
     rows, report = [], {}
     for name, omega in est.items():
         err = omega - w
         rms = _rms(err[settle:])
-        finite = bool(np.all(np.isfinite(omega)))
+        finite = not _diverged(omega)
         if finite:
             sol = nav.strapdown(t, omega, f)
             att = float(np.degrees(nav.attitude_error(sol.q[-1:], truth_nav.q[-1:])[0]))
@@ -117,19 +182,24 @@ def run(args: argparse.Namespace) -> int:
                 "rate": rate,
                 "fs": args.fs,
                 "duration": args.duration,
-                "accel_sigma": sigma,
+                "accel_sigma": float(np.max(sigma)),
+                "gyro_axes": gyro,
                 "settle": args.settle,
                 "estimators": report,
+                "unavailable": unavailable,
             }
         )
         return 0
     print(
         f"{args.layout} (N = {lay.n}), {args.trajectory} at {rate:g} rad/s, {args.duration:g} s at {args.fs:g} Hz, "
-        f"accel noise {sigma:.3g} m/s^2 per sample, initial error {args.omega0_error:g} rad/s"
+        f"accel noise {np.max(sigma):.3g} m/s^2 per sample{', gyros ' + gyro if gyro else ''}, "
+        f"initial error {args.omega0_error:g} rad/s"
     )
     print(f"RMS and max rate error after {args.settle:g} s (rad/s); navigation error at the end:\n")
     headers = ["estimator", "rms x", "rms y", "rms z", "max", "attitude (deg)", "position (m)"]
     print(table(headers, rows))
+    for name, why in unavailable.items():
+        print(f"\n{name}: not available for this layout ({why})")
     if args.plot:
         print(f"\nerror curves: {args.plot}")
     return 0
@@ -149,8 +219,10 @@ def _plot(path: str, t: np.ndarray, w: np.ndarray, est: dict[str, np.ndarray], t
         raise GfimuError("--plot needs matplotlib: pip install 'gfimu[plot]'") from None
     fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
     for name, omega in est.items():
-        err = np.linalg.norm(omega - w, axis=1)
-        ax.semilogy(t, np.where(np.isfinite(err), err, np.nan), label=name, lw=1)
+        diff = omega - w
+        gone = ~np.all(np.isfinite(diff), axis=1) | (np.max(np.abs(diff), axis=1, initial=0.0) >= _DIVERGED)
+        err = np.linalg.norm(np.where(gone[:, None], 0.0, diff), axis=1)
+        ax.semilogy(t, np.where(gone, np.nan, err), label=name, lw=1)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("|rate error| (rad/s)")
     ax.set_title(title)
