@@ -35,7 +35,7 @@ use crate::model::{N_VARIABLES, VariableSet, h_row};
 pub const QUADRATIC_AXES: [(usize, usize); 6] = [(1, 2), (0, 2), (0, 1), (0, 0), (1, 1), (2, 2)];
 
 /// Relative size (to the unprojected quadratic columns) below which a singular value is zero.
-pub const RANK_TOL: f64 = 1e-10;
+pub const RANK_TOL: f64 = crate::equations::ALGEBRAIC_RANK_TOL;
 
 /// Coefficients below this (relative to the largest of an equation) are printed as zero.
 pub const COEFFICIENT_TOL: f64 = 1e-9;
@@ -122,24 +122,18 @@ impl Analysis {
     }
 }
 
-/// Numerical rank and orthonormal row-space basis of a matrix (eigenvectors of `M^T M`; the
-/// symmetric eigen-solver is reliable where nalgebra's SVD loses accuracy on repeated singular
-/// values). Singular values at or below `RANK_TOL * scale` count as zero: `scale` is the size of
-/// the matrix *before* projection (a projected matrix that should vanish holds only round-off).
+/// Numerical rank and orthonormal row-space basis (rows) of a matrix, from its SVD. Singular
+/// values at or below `RANK_TOL * scale` count as zero: `scale` is the size of the matrix
+/// *before* projection (a projected matrix that should vanish holds only round-off).
 fn row_space(m: &DMatrix<f64>, scale: f64) -> (usize, DMatrix<f64>) {
     let cols = m.ncols();
-    if m.nrows() == 0 || cols == 0 {
+    let Ok(d) = crate::svd::svd(m) else {
         return (0, DMatrix::zeros(0, cols));
-    }
-    let eig = nalgebra::linalg::SymmetricEigen::new(m.transpose() * m);
-    let lmax = eig.eigenvalues.iter().copied().fold(0.0, f64::max);
-    let floor_s = RANK_TOL * scale;
-    let floor = (floor_s * floor_s).max(64.0 * cols as f64 * f64::EPSILON * lmax);
-    let keep: Vec<usize> = (0..cols)
-        .filter(|&k| lmax > 0.0 && eig.eigenvalues[k] > floor)
-        .collect();
-    let basis = DMatrix::from_fn(keep.len(), cols, |r, c| eig.eigenvectors[(c, keep[r])]);
-    (keep.len(), basis)
+    };
+    let floor = RANK_TOL * scale;
+    let keep = d.singular_values.iter().take_while(|&&s| s > floor).count();
+    let basis = DMatrix::from_fn(keep, cols, |r, c| d.v[(c, r)]);
+    (keep, basis)
 }
 
 /// Reduced row-echelon form of the rows of `m` (full row rank), pivots in column order.

@@ -23,11 +23,11 @@ use crate::detail;
 use crate::error::{Error, Result};
 use crate::layout::Sensor;
 use crate::model::{N_VARIABLES, VariableSet, h_row};
+use crate::svd::svd;
 
-/// Relative tolerance (times `max(rows, cols) * eps`) for the ranks in this module.
-fn rank_tol(rows: usize, cols: usize, s_max: f64) -> f64 {
-    rows.max(cols) as f64 * f64::EPSILON * s_max
-}
+/// Singular values of `N^T C` at or below this times the norm of C count as zero: a projected
+/// matrix that should vanish holds round-off of the size of C, not of its own size.
+pub const ALGEBRAIC_RANK_TOL: f64 = 1e-10;
 
 /// A layout's equations for a given set of linear unknowns.
 #[derive(Debug, Clone)]
@@ -112,73 +112,36 @@ impl Equations {
         let take = |c: &[usize]| DMatrix::from_fn(n, c.len(), |k, j| rows[k][c[j]] * whitening[k]);
         let (a, c, k) = (take(&lin), take(&quad), take(&kn));
 
-        // Rank, pseudo-inverse and left null space of A from the symmetric eigen-decomposition
-        // of its column-scaled Gram matrix. (nalgebra's SVD of A, padded to N columns, lost up to
-        // 10% accuracy on the repeated singular values of symmetric layouts such as Vaknin's or
-        // Tan's; the symmetric eigen-solver is reliable.) Scaling the columns to unit norm
-        // removes the different sizes of the wdot (~l) and f (~1) columns; zero columns are left
-        // out (not identifiable, zero rows of the pseudo-inverse).
-        let m = lin.len();
-        let norms: Vec<f64> = (0..m).map(|j| a.column(j).norm()).collect();
-        let nmax = norms.iter().copied().fold(0.0, f64::max);
-        let nz: Vec<usize> = (0..m)
-            .filter(|&j| nmax > 0.0 && norms[j] > rank_tol(n, m, nmax))
-            .collect();
-        let a_s = DMatrix::from_fn(n, nz.len(), |r, j| a[(r, nz[j])] / norms[nz[j]]);
-        let gram = a_s.transpose() * &a_s;
-        let eig = nalgebra::linalg::SymmetricEigen::new(gram);
-        let lmax = eig.eigenvalues.iter().copied().fold(0.0, f64::max);
-        let gram_tol = 64.0 * n.max(m) as f64 * f64::EPSILON * lmax;
-        let in_range: Vec<usize> = (0..nz.len())
-            .filter(|&j| lmax > 0.0 && eig.eigenvalues[j] > gram_tol)
-            .collect();
-        let a_rank = in_range.len();
-        let v_r = DMatrix::from_fn(nz.len(), a_rank, |r, j| eig.eigenvectors[(r, in_range[j])]);
-        let inv_l = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
-            a_rank,
-            in_range.iter().map(|&j| 1.0 / eig.eigenvalues[j]),
-        ));
-        // pinv(A_s) = V_r L^-1 V_r^T A_s^T; pinv(A) = D^-1 pinv(A_s) on the non-zero columns (a
-        // least-squares inverse: A pinv(A) is the orthogonal projector onto the range of A).
-        let pinv_s = &v_r * &inv_l * v_r.transpose() * a_s.transpose();
-        let mut a_pinv = DMatrix::zeros(m, n);
-        for (i, &j) in nz.iter().enumerate() {
-            for col in 0..n {
-                a_pinv[(j, col)] = pinv_s[(i, col)] / norms[j];
-            }
+        if [&a, &c, &k]
+            .iter()
+            .any(|m| m.iter().any(|v| !v.is_finite()))
+        {
+            return Err(Error::NotFinite {
+                argument: "accel_sigma",
+                detail: "the whitened outputs (y / sigma) overflow; use sigmas in m/s^2".into(),
+            });
         }
+
+        // Rank, Moore-Penrose inverse, identifiability and left null space of A from one SVD.
+        let d = svd(&a)?;
+        let a_rank = d.rank();
+        let a_pinv = d.pinv();
         let mut a_identifiable = VariableSet(0);
-        for (i, &j) in nz.iter().enumerate() {
-            let w: f64 = (0..a_rank).map(|r| v_r[(i, r)] * v_r[(i, r)]).sum();
-            if w >= 1.0 - crate::indices::IDENTIFIABLE_TOL {
-                a_identifiable.0 |= 1 << lin[j];
+        for (r, &var) in lin.iter().enumerate() {
+            if d.row_space_weight(r) >= 1.0 - crate::indices::IDENTIFIABLE_TOL {
+                a_identifiable.0 |= 1 << var;
             }
         }
-        // Left null space: eigenvectors of the projector I - Q Q^T with eigenvalue 1, Q an
-        // orthonormal basis of the range of A.
-        let range = &a_s * &v_r;
-        let q = if a_rank > 0 {
-            range.qr().q()
-        } else {
-            DMatrix::zeros(n, 0)
-        };
-        let proj = DMatrix::<f64>::identity(n, n) - &q * q.transpose();
-        let peig = nalgebra::linalg::SymmetricEigen::new(proj);
-        let null: Vec<usize> = (0..n).filter(|&j| peig.eigenvalues[j] > 0.5).collect();
-        let null_basis = DMatrix::from_fn(n, null.len(), |r, j| peig.eigenvectors[(r, null[j])]);
+        let null_basis = d.left_null_basis().clone();
         let algebraic = null_basis.transpose() * &c;
         // Rank of N^T C relative to the size of C itself: where the quadratic columns lie in the
         // range of A (e.g. Vaknin's layout) N^T C holds only round-off, which must count as 0.
-        let algebraic_rank = if algebraic.nrows() == 0 {
-            0
-        } else {
-            let g = algebraic.transpose() * &algebraic;
-            let ev = nalgebra::linalg::SymmetricEigen::new(g).eigenvalues;
-            let lmax = ev.iter().copied().fold(0.0, f64::max);
-            let c_floor = 1e-10 * c.norm();
-            let floor = (c_floor * c_floor).max(64.0 * 6.0 * f64::EPSILON * lmax);
-            ev.iter().filter(|&&x| x > floor).count()
-        };
+        let c_floor = ALGEBRAIC_RANK_TOL * c.norm();
+        let algebraic_rank = svd(&algebraic)?
+            .singular_values
+            .iter()
+            .filter(|&&x| x > c_floor)
+            .count();
         Ok(Equations {
             linear,
             known,

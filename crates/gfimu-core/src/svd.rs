@@ -1,33 +1,26 @@
-//! A thin singular value decomposition of the small dense matrices of a layout (N x m).
+//! The singular value decomposition of the small dense matrices of a layout (N x m, N and m up
+//! to a few dozen), with the left null space.
 //!
 //! `A = U diag(s) V^T` over the singular values above the rank tolerance of Eq. (81),
-//! `max(rows, cols) eps s_max`, computed from the symmetric eigendecomposition of the
-//! Jordan-Wielandt matrix
-//!
-//! ```text
-//! J = [[0, A], [A^T, 0]],   J [u; v] = s [u; v]  <=>  A v = s u,  A^T u = s v,
-//! ```
-//!
-//! whose positive eigenvalues are the singular values (the eigenvector splits into `u / sqrt 2`
-//! and `v / sqrt 2`). This keeps the accuracy of an SVD (absolute error about `eps s_max`, no
-//! squared condition number as with `A^T A`).
+//! `max(rows, cols) eps s_max`, by one-sided Jacobi ([`crate::linalg::jacobi_svd`]) on `A^T`:
+//! its right singular vectors are all `rows` left singular vectors of `A`, so the left null
+//! space comes with the range. Accurate to about `eps |A|` also for repeated and zero singular
+//! values.
 //!
 //! Why not `nalgebra::SVD`: in nalgebra 0.35 it returns inaccurate factors for some structured
 //! matrices of this crate: the H of Fig. 11a (l = 0.7 m) padded to a square reconstructs with a
 //! relative error of 4e-4, and the `A = [J_wdot | J_f]` of Fig. 11b (l = 0.3 m) with 0.15 (its
-//! pseudo-inverse fails the Penrose conditions by 0.15). `nalgebra::SymmetricEigen` is accurate on
-//! all of them (the tests below check both on every preset and scale).
+//! pseudo-inverse fails the Penrose conditions by 0.15). The tests below check every preset.
 
+use alloc::vec;
 use alloc::vec::Vec;
 
-use nalgebra::{DMatrix, DVector, SymmetricEigen};
+use nalgebra::{DMatrix, DVector};
 
 use crate::error::{Error, Result};
+use crate::linalg::jacobi_svd;
 
-/// Convergence threshold handed to the symmetric eigensolver (nalgebra's own default).
-const EIGEN_EPS: f64 = 5.0 * f64::EPSILON;
-
-/// The thin SVD of a matrix, singular values in decreasing order.
+/// The thin SVD of a matrix, singular values in decreasing order, and its left null space.
 #[derive(Debug, Clone)]
 pub struct Svd {
     /// Left singular vectors, rows x rank (orthonormal columns).
@@ -40,24 +33,14 @@ pub struct Svd {
     pub s_max: f64,
     /// Rank tolerance used: `max(rows, cols) eps s_max`.
     pub tolerance: f64,
+    /// Orthonormal basis of the left null space, rows x (rows - rank).
+    null: DMatrix<f64>,
 }
 
-/// The thin SVD of `a` (see the module docs).
-///
-/// ```
-/// use gfimu_core::svd::svd;
-/// use nalgebra::DMatrix;
-/// // Rank 1: the second column is twice the first.
-/// let a = DMatrix::from_row_slice(3, 2, &[1.0, 2.0, 2.0, 4.0, 2.0, 4.0]);
-/// let d = svd(&a)?;
-/// assert_eq!(d.rank(), 1);
-/// assert!((d.singular_values[0] - 45f64.sqrt()).abs() < 1e-12);
-/// assert!((&a * d.pinv() * &a - &a).amax() < 1e-12);
-/// # Ok::<(), gfimu_core::Error>(())
-/// ```
+/// The SVD of `a` (see the module docs).
 ///
 /// # Errors
-/// [`Error::NotFinite`] for NaN/inf entries, [`Error::NoConvergence`] if the eigensolver fails.
+/// [`Error::NotFinite`] for NaN/inf entries, [`Error::NoConvergence`] if Jacobi does not converge.
 pub fn svd(a: &DMatrix<f64>) -> Result<Svd> {
     let (r, c) = a.shape();
     if a.iter().any(|v| !v.is_finite()) {
@@ -66,52 +49,48 @@ pub fn svd(a: &DMatrix<f64>) -> Result<Svd> {
             detail: "the layout's matrix has NaN or infinite entries".into(),
         });
     }
-    let empty = |s_max: f64| Svd {
-        u: DMatrix::zeros(r, 0),
-        singular_values: Vec::new(),
-        v: DMatrix::zeros(c, 0),
-        s_max,
-        tolerance: 0.0,
-    };
-    if r == 0 || c == 0 || a.amax() == 0.0 {
-        return Ok(empty(0.0));
+    let scale = if r == 0 || c == 0 { 0.0 } else { a.amax() };
+    if scale == 0.0 {
+        return Ok(Svd {
+            u: DMatrix::zeros(r, 0),
+            singular_values: Vec::new(),
+            v: DMatrix::zeros(c, 0),
+            s_max: 0.0,
+            tolerance: 0.0,
+            null: DMatrix::identity(r, r),
+        });
     }
-    // Scale to unit max entry so that squares neither overflow nor underflow.
-    let scale = a.amax();
-    let mut j = DMatrix::zeros(r + c, r + c);
-    j.view_mut((0, r), (r, c)).copy_from(&(a / scale));
-    j.view_mut((r, 0), (c, r))
-        .copy_from(&(a.transpose() / scale));
-    let eig = SymmetricEigen::try_new(j, EIGEN_EPS, 0).ok_or(Error::NoConvergence {
-        what: "eigendecomposition for the SVD",
-    })?;
-    let s_max = eig.eigenvalues.iter().copied().fold(0.0, f64::max);
-    let tolerance = r.max(c) as f64 * f64::EPSILON * s_max;
-    let mut keep: Vec<usize> = (0..r + c)
-        .filter(|&i| s_max > 0.0 && eig.eigenvalues[i] > tolerance)
+    // Column j of A^T (column-major, c rows) is row j of A, scaled to unit max entry so that
+    // squares neither overflow nor underflow.
+    let mut at: Vec<f64> = (0..r)
+        .flat_map(|j| (0..c).map(move |i| (j, i)))
+        .map(|(j, i)| a[(j, i)] / scale)
         .collect();
-    keep.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
-    let k = keep.len();
-    let mut u = DMatrix::zeros(r, k);
-    let mut v = DMatrix::zeros(c, k);
-    for (col, &i) in keep.iter().enumerate() {
-        let x = eig.eigenvectors.column(i);
-        let (xu, xv) = (x.rows(0, r), x.rows(r, c));
-        let (nu, nv) = (xu.norm(), xv.norm());
-        if nu == 0.0 || nv == 0.0 {
-            return Err(Error::NoConvergence {
-                what: "eigendecomposition for the SVD",
-            });
-        }
-        u.column_mut(col).copy_from(&(xu / nu));
-        v.column_mut(col).copy_from(&(xv / nv));
+    let mut uu = vec![0.0; r * r];
+    let mut sv = vec![0.0; r];
+    if !jacobi_svd(&mut at, c, r, &mut uu, &mut sv) {
+        return Err(Error::NoConvergence { what: "Jacobi SVD" });
     }
+    // A^T U = V diag(s): column j of `at` is s_j v_j, column j of `uu` is u_j.
+    let mut order: Vec<usize> = (0..r).collect();
+    order.sort_by(|&x, &y| sv[y].total_cmp(&sv[x]));
+    let s_max = sv[order[0]];
+    let tolerance = r.max(c) as f64 * f64::EPSILON * s_max;
+    let k = order
+        .iter()
+        .take_while(|&&j| s_max > 0.0 && sv[j] > tolerance)
+        .count();
+    let (keep, drop) = order.split_at(k);
+    let u = DMatrix::from_fn(r, k, |i, col| uu[keep[col] * r + i]);
+    let v = DMatrix::from_fn(c, k, |i, col| at[keep[col] * c + i] / sv[keep[col]]);
+    let null = DMatrix::from_fn(r, drop.len(), |i, col| uu[drop[col] * r + i]);
     Ok(Svd {
         u,
-        singular_values: keep.iter().map(|&i| eig.eigenvalues[i] * scale).collect(),
+        singular_values: keep.iter().map(|&j| sv[j] * scale).collect(),
         v,
         s_max: s_max * scale,
         tolerance: tolerance * scale,
+        null,
     })
 }
 
@@ -132,26 +111,9 @@ impl Svd {
         self.v.row(j).norm_squared()
     }
 
-    /// An orthonormal basis of the left null space (rows x (rows - rank)): the complement of U.
-    ///
-    /// # Errors
-    /// [`Error::NoConvergence`] if the eigensolver fails.
-    pub fn left_null_basis(&self) -> Result<DMatrix<f64>> {
-        let r = self.u.nrows();
-        let k = self.rank();
-        if k == 0 {
-            return Ok(DMatrix::identity(r, r));
-        }
-        // The projector onto the complement has eigenvalues 1 (null space) and 0 (range of U).
-        let p = DMatrix::identity(r, r) - &self.u * self.u.transpose();
-        let eig = SymmetricEigen::try_new(p, EIGEN_EPS, 0).ok_or(Error::NoConvergence {
-            what: "eigendecomposition of the null-space projector",
-        })?;
-        let mut order: Vec<usize> = (0..r).collect();
-        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
-        Ok(DMatrix::from_fn(r, r - k, |i, j| {
-            eig.eigenvectors[(i, order[j])]
-        }))
+    /// An orthonormal basis of the left null space (rows x (rows - rank)).
+    pub fn left_null_basis(&self) -> &DMatrix<f64> {
+        &self.null
     }
 }
 
@@ -253,11 +215,11 @@ mod tests {
                         assert!((&p * &a * &p - &p).amax() < 1e-12 * p.amax().max(1.0));
                         assert!((&a * &p - (&a * &p).transpose()).amax() < 1e-12);
                         assert!((&p * &a - (&p * &a).transpose()).amax() < 1e-12);
-                        let nb = d.left_null_basis().unwrap();
+                        let nb = d.left_null_basis();
                         assert_eq!(nb.ncols(), a.nrows() - k);
                         assert!((nb.transpose() * &a).amax() < 1e-12 * scale);
                         assert!(
-                            (nb.transpose() * &nb - DMatrix::identity(nb.ncols(), nb.ncols()))
+                            (nb.transpose() * nb - DMatrix::identity(nb.ncols(), nb.ncols()))
                                 .amax()
                                 < 1e-12
                         );

@@ -52,7 +52,7 @@ const SIGMA_RANGE: (f64, f64) = (1e-100, 1e100);
 
 /// Singular values of `N^T C` below this times `|C|_F` are rounding noise (the threshold
 /// of [`crate::equations::Equations::algebraic_rank`]).
-const ALGEBRAIC_TOL: f64 = 1e-10;
+const ALGEBRAIC_TOL: f64 = crate::equations::ALGEBRAIC_RANK_TOL;
 
 /// A generic angular rate for the observability check (no special symmetry).
 const GENERIC_W: [f64; 3] = [0.613, -0.827, 1.271];

@@ -121,7 +121,7 @@ pub const HEADER_LEN: usize = 160;
 /// all channels are valid): below it the valid channels no longer span the range of `A`.
 const MIN_GRAM_PIVOT: f64 = 1e-8;
 /// Relative pivot tolerance of the rank-revealing factor of the algebraic information.
-const ALGEBRAIC_RANK_TOL: f64 = 1e-10;
+const ALGEBRAIC_RANK_TOL: f64 = 1e-10; // = crate::equations::ALGEBRAIC_RANK_TOL (no alloc here)
 
 /// How the differential equation is integrated from one sample to the next.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
