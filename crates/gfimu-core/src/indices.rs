@@ -422,7 +422,9 @@ fn pow2(k: i32) -> f64 {
 }
 
 /// Singular value decomposition of the non-zero columns: Givens QR of the rows into the m x m
-/// factor R (same singular values and right singular vectors as H), then one-sided Jacobi on R.
+/// factor R (same singular values and right singular vectors as H), then one-sided Jacobi on
+/// R^T, whose columns end as `s_j v_j` (`R = W S V^T`, so `R^T W = V S`): the right singular
+/// vectors of the range come out normalised, without accumulating the rotations.
 fn exact_path(
     sensors: &[Sensor],
     m: usize,
@@ -442,17 +444,22 @@ fn exact_path(
         }
         linalg::givens_add_row(&mut r, m, &mut row);
     }
-    // Column-major R: column j of R is row j of R^T.
+    // Column-major R^T: column j of R^T is row j of R.
     let mut cols = [0.0f64; MAX_DIM * MAX_DIM];
     for j in 0..m {
-        for i in 0..m {
-            cols[j * m + i] = r[i][j];
-        }
+        cols[j * m..(j + 1) * m].copy_from_slice(&r[j][..m]);
+    }
+    let mut sv = [0.0f64; MAX_DIM];
+    if !linalg::jacobi_svd(&mut cols, m, m, &mut [], &mut sv) {
+        return Err(Error::NoConvergence { what: "SVD of H" });
     }
     let mut v = [0.0f64; MAX_DIM * MAX_DIM];
-    let mut sv = [0.0f64; MAX_DIM];
-    if !linalg::jacobi_svd(&mut cols, m, m, &mut v, &mut sv) {
-        return Err(Error::NoConvergence { what: "SVD of H" });
+    for j in 0..m {
+        if sv[j] > 0.0 {
+            for i in 0..m {
+                v[j * m + i] = cols[j * m + i] / sv[j];
+            }
+        }
     }
     // Singular values in decreasing order; V's column j is v[j * m..].
     let mut order = [0usize; MAX_DIM];

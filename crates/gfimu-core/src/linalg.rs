@@ -297,7 +297,7 @@ pub fn tridiagonalize(a: &mut Square, m: usize, d: &mut [f64; MAX_DIM], e: &mut 
         }
         // A <- A - u q^T - q u^T (only the active block changes: u and q vanish outside it).
         for (row, (&uj, &qj)) in a[..i].iter_mut().zip(u.iter().zip(&q)) {
-            for (r, (&qk, &uk)) in row.iter_mut().zip(q.iter().zip(&u)) {
+            for (r, (&qk, &uk)) in row[..i].iter_mut().zip(q[..i].iter().zip(&u[..i])) {
                 *r -= uj * qk + qj * uk;
             }
         }
@@ -326,17 +326,21 @@ fn dot12(a: &[f64; MAX_DIM], b: &[f64; MAX_DIM]) -> f64 {
 ///
 /// On return the columns of `a` are `s_j u_j` (`A V = U diag(s)`), `v` (`cols x cols`,
 /// column-major, overwritten) holds the right singular vectors, and `s[..cols]` the singular
-/// values, unsorted. Pairs of columns are rotated until every pair is orthogonal to working
+/// values, unsorted. An empty `v` skips accumulating the rotations (when only `U diag(s)` is
+/// wanted). Pairs of columns are rotated until every pair is orthogonal to working
 /// precision (`|a_p . a_q| <= eps |a_p| |a_q|`); the result is accurate to about `eps |A|` in
 /// absolute terms also for repeated and zero singular values, where nalgebra 0.35's SVD loses
 /// accuracy. Returns `false` if 60 sweeps do not converge (only for non-finite input).
 /// No allocation.
 pub fn jacobi_svd(a: &mut [f64], rows: usize, cols: usize, v: &mut [f64], s: &mut [f64]) -> bool {
-    if a.len() < rows * cols || v.len() < cols * cols || s.len() < cols {
+    let with_v = !v.is_empty();
+    if a.len() < rows * cols || (with_v && v.len() < cols * cols) || s.len() < cols {
         return false;
     }
-    for (k, x) in v[..cols * cols].iter_mut().enumerate() {
-        *x = if k % (cols + 1) == 0 { 1.0 } else { 0.0 };
+    if with_v {
+        for (k, x) in v[..cols * cols].iter_mut().enumerate() {
+            *x = if k % (cols + 1) == 0 { 1.0 } else { 0.0 };
+        }
     }
     let col_dot = |a: &[f64], p: usize, q: usize| -> f64 {
         a[p * rows..(p + 1) * rows]
@@ -373,7 +377,9 @@ pub fn jacobi_svd(a: &mut [f64], rows: usize, cols: usize, v: &mut [f64], s: &mu
                 let c = 1.0 / sqrt(1.0 + t * t);
                 let sn = c * t;
                 rotate_columns(a, rows, p, q, c, sn);
-                rotate_columns(v, cols, p, q, c, sn);
+                if with_v {
+                    rotate_columns(v, cols, p, q, c, sn);
+                }
             }
         }
         if !rotated {
