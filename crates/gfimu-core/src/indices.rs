@@ -242,6 +242,16 @@ fn column_stats(sensors: &[Sensor], columns: VariableSet) -> Result<ColumnStats>
 
     let fast = if n >= mnz {
         fast_path_tall(&g, mnz, surplus_zero, &sel, &nz, &mut stats)
+            || qr_path_tall(
+                sensors,
+                &g,
+                mnz,
+                surplus_zero,
+                tol_factor,
+                &sel,
+                &nz,
+                &mut stats,
+            )
     } else {
         fast_path_wide(sensors, mnz, &sel, &nz, &mut stats)
     };
@@ -340,6 +350,76 @@ fn fast_path_tall(
     }
     out.rank = m;
     out.cond = cond;
+    true
+}
+
+/// Middle path for a tall block of full column rank that is too ill-conditioned for the Gram
+/// matrix: `P = R^-1 R^-T` from the Givens QR factor R of H, which carries a relative error of
+/// about `eps cond(H)` (as an SVD's), and `cond = sqrt(lambda_max(G) lambda_max(P))`. Returns
+/// false (nothing written) unless `s_min` is clearly above the rank tolerance; then the SVD
+/// decides.
+#[allow(clippy::too_many_arguments)]
+fn qr_path_tall(
+    sensors: &[Sensor],
+    g: &Square,
+    m: usize,
+    surplus_zero: bool,
+    tol_factor: f64,
+    sel: &[usize; MAX_DIM],
+    nz: &[usize; MAX_DIM],
+    out: &mut ColumnStats,
+) -> bool {
+    let mut r = ZERO;
+    for s in sensors {
+        let h = h_row(s);
+        let mut row = [0.0; MAX_DIM];
+        for a in 0..m {
+            row[a] = h[sel[nz[a]]];
+        }
+        linalg::givens_add_row(&mut r, m, &mut row);
+    }
+    // W = R^-1 (upper triangular), column by column by back substitution.
+    let mut w = ZERO;
+    for j in 0..m {
+        if r[j][j].is_nan() || r[j][j] <= 0.0 {
+            return false;
+        }
+        w[j][j] = 1.0 / r[j][j];
+        for i in (0..j).rev() {
+            let acc: f64 = (i + 1..=j).map(|k| r[i][k] * w[k][j]).sum();
+            w[i][j] = -acc / r[i][i];
+        }
+    }
+    let mut p = ZERO;
+    for i in 0..m {
+        for j in i..m {
+            let v: f64 = w[i][j..m].iter().zip(&w[j][j..m]).map(|(a, b)| a * b).sum();
+            p[i][j] = v;
+            p[j][i] = v;
+        }
+    }
+    let (Some(lg), Some(lp)) = (
+        linalg::largest_eigenvalue(&mut g.clone(), m),
+        linalg::largest_eigenvalue(&mut p.clone(), m),
+    ) else {
+        return false;
+    };
+    let (s_max, s_min) = (sqrt(lg), 1.0 / sqrt(lp));
+    if !(s_min.is_finite() && s_min > 1e3 * tol_factor * s_max) {
+        return false;
+    }
+    for i in 0..m {
+        for j in 0..m {
+            out.cov[sel[nz[i]]][sel[nz[j]]] = p[i][j];
+        }
+        out.identifiable.0 |= 1 << sel[nz[i]];
+    }
+    out.rank = m;
+    out.cond = if surplus_zero {
+        f64::INFINITY
+    } else {
+        s_max / s_min
+    };
     true
 }
 

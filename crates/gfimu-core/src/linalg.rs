@@ -328,7 +328,7 @@ fn dot12(a: &[f64; MAX_DIM], b: &[f64; MAX_DIM]) -> f64 {
 /// column-major, overwritten) holds the right singular vectors, and `s[..cols]` the singular
 /// values, unsorted. An empty `v` skips accumulating the rotations (when only `U diag(s)` is
 /// wanted). Pairs of columns are rotated until every pair is orthogonal to working
-/// precision (`|a_p . a_q| <= eps |a_p| |a_q|`); the result is accurate to about `eps |A|` in
+/// precision (`|a_p . a_q| <= rows eps |a_p| |a_q|`); the result is accurate to about `eps |A|` in
 /// absolute terms also for repeated and zero singular values, where nalgebra 0.35's SVD loses
 /// accuracy. Returns `false` if 60 sweeps do not converge (only for non-finite input).
 /// No allocation.
@@ -349,6 +349,10 @@ pub fn jacobi_svd(a: &mut [f64], rows: usize, cols: usize, v: &mut [f64], s: &mu
             .map(|(x, y)| x * y)
             .sum()
     };
+    // A pair counts as orthogonal at `|a_p . a_q| <= rows eps |a_p| |a_q|`: below that the
+    // rounding of a rotation can leave a residue as large as the one it removes, and the sweeps
+    // could cycle (the bound of LAPACK's dgesvj is of this size).
+    let tol = (rows.max(2)) as f64 * f64::EPSILON;
     let mut converged = false;
     for _sweep in 0..60 {
         let mut rotated = false;
@@ -360,10 +364,7 @@ pub fn jacobi_svd(a: &mut [f64], rows: usize, cols: usize, v: &mut [f64], s: &mu
                 if !(alpha.is_finite() && beta.is_finite() && gamma.is_finite()) {
                     return false;
                 }
-                if alpha == 0.0
-                    || beta == 0.0
-                    || gamma.abs() <= f64::EPSILON * sqrt(alpha) * sqrt(beta)
-                {
+                if alpha == 0.0 || beta == 0.0 || gamma.abs() <= tol * sqrt(alpha) * sqrt(beta) {
                     continue;
                 }
                 rotated = true;
@@ -598,6 +599,35 @@ mod tests {
                 a.set_column(cols - 1, &c);
             }
             check_jacobi(&a);
+        }
+    }
+
+    #[test]
+    fn jacobi_svd_converges_on_many_graded_and_repeated_matrices() {
+        // With the tolerance at eps instead of rows * eps, about 1 in 20,000 of these cycled.
+        let mut s = 12345u64;
+        let mut u = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 11) as f64) / (1u64 << 53) as f64 - 0.5
+        };
+        for t in 0..30_000 {
+            let (rows, cols) = (2 + t % 11, 1 + (t / 7) % 12);
+            let mut a: Vec<f64> = (0..rows * cols).map(|_| u()).collect();
+            if t % 2 == 0 {
+                for j in 0..cols {
+                    for i in 0..rows {
+                        a[j * rows + i] *= 10f64.powi(-((i % 5) as i32));
+                    }
+                }
+            }
+            if t % 3 == 0 && cols > 1 {
+                let c0: Vec<f64> = a[..rows].to_vec();
+                a[(cols - 1) * rows..].copy_from_slice(&c0);
+            }
+            let mut sv = vec![0.0; cols];
+            assert!(jacobi_svd(&mut a, rows, cols, &mut [], &mut sv), "case {t}");
         }
     }
 
