@@ -1,6 +1,7 @@
 """Rule-based placement (Section 2.2), scoring against a numpy reference, the optimiser's
 expected results, sweeps (serial, process pool, Dask) and the tolerance analysis."""
 
+import math
 import warnings
 
 import numpy as np
@@ -286,3 +287,22 @@ def test_cli_optimize_and_sweep(tmp_path, capsys):
     )
     assert len(csv.read_text().splitlines()) == 4
     assert main(["optimize", "--n", "6", "--objective", "nope"]) == 2
+
+
+def test_kf_objective_is_the_kf_index_and_the_optimiser_beats_the_presets() -> None:
+    # The KF index of the EKF issue as an objective: sqrt(trace) of the steady-state posterior.
+    w, sigma, fs = np.array([4.0, -3.0, 5.0]), 0.004, 1000.0
+    opts = {"nominal_omega": w, "accel_sigma": sigma, "fs": fs}
+    fig6 = gfimu.presets.get("son2026_fig6", l=1.0)
+    ix = gfimu.kf_index(fig6, w, fs, sigma)
+    want = float(np.sqrt(np.sum(np.asarray(ix.std) ** 2)))
+    assert gfimu.design.objective_value(fig6, "kf", **opts) == pytest.approx(want, rel=1e-9)
+    # A layout the filter cannot use (no algebraic equation) scores inf.
+    assert math.isinf(gfimu.design.objective_value(gfimu.presets.get("tangential3"), "kf", **opts))
+    res = gfimu.design.optimize(6, 1.0, "kf", budget=1500, seed=1, **opts)
+    best_preset = min(
+        gfimu.design.objective_value(gfimu.presets.get(n, l=1.0), "kf", **opts) for n in gfimu.presets.FIG11
+    )
+    assert res.value < best_preset and res.indices.rank == 9
+    with pytest.raises(gfimu.GfimuError, match="fs"):
+        gfimu.design.objective_value(fig6, "kf", nominal_omega=w, accel_sigma=sigma, fs=0.0)

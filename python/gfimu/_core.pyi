@@ -80,6 +80,7 @@ def optimize(
     seed: int,
     budget: int,
     starts: int,
+    fs: float = 1000.0,
 ) -> dict[str, Any]: ...
 def score_batch(
     positions: npt.NDArray[np.float64],
@@ -92,6 +93,7 @@ def score_batch(
     require_kind: str,
     require_variables: list[int],
     gyro_axes: str,
+    fs: float = 1000.0,
 ) -> npt.NDArray[np.float64]: ...
 def random_indices(
     n_accel: int,

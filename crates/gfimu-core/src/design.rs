@@ -32,6 +32,8 @@ use rand_distr::StandardNormal;
 
 use crate::crb::cramer_rao_bound;
 use crate::detail;
+use crate::ekf::kf_index::kf_index;
+use crate::ekf::{EkfModel, EkfSpec};
 use crate::error::{Error, Result};
 use crate::indices::{Indices, indices};
 use crate::layout::{GyroAxes, Sensor};
@@ -85,14 +87,18 @@ pub enum Metric {
     Cond = 5,
     /// `sqrt(trace CRB(w))` (rad/s) at the objective's nominal rate and noise.
     Crb = 6,
+    /// Kalman-filter index: `sqrt(trace P)` (rad/s) of the EKF's steady-state posterior over the
+    /// axes without gyro at the nominal rate, noise and sample rate (DESIGN §8); `inf` where the
+    /// filter cannot work or has no steady state.
+    Kf = 7,
 }
 
 impl Metric {
     /// Number of metrics.
-    pub const COUNT: usize = 7;
+    pub const COUNT: usize = 8;
     /// The accepted names, in order.
     pub const NAMES: [&'static str; Self::COUNT] = [
-        "wdot_dop", "sq1_dop", "sq2_dop", "f_dop", "gdop", "cond", "crb",
+        "wdot_dop", "sq1_dop", "sq2_dop", "f_dop", "gdop", "cond", "crb", "kf",
     ];
     /// All metrics, in order.
     pub const ALL: [Metric; Self::COUNT] = [
@@ -103,6 +109,7 @@ impl Metric {
         Metric::Gdop,
         Metric::Cond,
         Metric::Crb,
+        Metric::Kf,
     ];
 
     /// Parse a name.
@@ -116,7 +123,7 @@ impl Metric {
             .map(|i| Self::ALL[i])
             .ok_or_else(|| {
                 Error::Unsupported(detail!(
-                    "objective {name:?} is unknown; valid: wdot_dop, sq1_dop, sq2_dop, f_dop, gdop, cond, crb"
+                    "objective {name:?} is unknown; valid: wdot_dop, sq1_dop, sq2_dop, f_dop, gdop, cond, crb, kf"
                 ))
             })
     }
@@ -133,6 +140,8 @@ pub struct Objective {
     pub accel_sigma: f64,
     /// Gyro noise for [`Metric::Crb`] (rad/s).
     pub gyro_sigma: f64,
+    /// Sample rate for [`Metric::Kf`] (Hz); the noises are then per sample.
+    pub fs: f64,
 }
 
 impl Objective {
@@ -146,6 +155,7 @@ impl Objective {
             nominal_omega: [c, c, c],
             accel_sigma: 1.0,
             gyro_sigma: 1.0,
+            fs: 1000.0,
         }
     }
 
@@ -181,7 +191,14 @@ impl Objective {
                 )));
             }
         }
-        if self.weights[Metric::Crb as usize] != 0.0 {
+        if self.weights[Metric::Kf as usize] != 0.0 && !(self.fs.is_finite() && self.fs > 0.0) {
+            return Err(Error::OutOfRange {
+                argument: "fs",
+                requirement: "positive and finite (Hz)",
+                value: self.fs,
+            });
+        }
+        if self.weights[Metric::Crb as usize] != 0.0 || self.weights[Metric::Kf as usize] != 0.0 {
             for (i, v) in self.nominal_omega.iter().enumerate() {
                 if !v.is_finite() {
                     return Err(Error::NotFinite {
@@ -344,8 +361,36 @@ pub fn metric_value(
             }
             Err(_) => f64::INFINITY,
         },
+        Metric::Kf => kf_metric(sensors, gyro, objective),
     }
 }
+
+/// [`Metric::Kf`]: the filter's steady state at the objective's nominal rate.
+fn kf_metric(sensors: &[Sensor], gyro: GyroAxes, objective: &Objective) -> f64 {
+    let sigma = alloc::vec![objective.accel_sigma; sensors.len()];
+    let gyro_sigma = alloc::vec![objective.gyro_sigma; gyro.count()];
+    let mut spec = EkfSpec::new(objective.fs, &sigma);
+    spec.gyro_axes = gyro;
+    if !gyro.is_empty() {
+        spec.gyro_sigma = Some(&gyro_sigma);
+    }
+    let Ok(model) = EkfModel::new(sensors, &spec) else {
+        return f64::INFINITY;
+    };
+    match kf_index(&model, objective.nominal_omega, KF_MAX_ITERATIONS) {
+        Ok(ix) if ix.converged => {
+            let v: f64 = (0..3)
+                .filter(|&i| !gyro.contains_index(i))
+                .map(|i| ix.posterior[i][i])
+                .sum();
+            crate::math::sqrt(v)
+        }
+        _ => f64::INFINITY,
+    }
+}
+
+/// Samples the Riccati iteration of [`Metric::Kf`] may take to settle.
+const KF_MAX_ITERATIONS: usize = 200_000;
 
 /// Score one layout.
 ///

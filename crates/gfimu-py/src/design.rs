@@ -268,6 +268,7 @@ fn objective_from(
     nominal_omega: [f64; 3],
     accel_sigma: f64,
     gyro_sigma: f64,
+    fs: f64,
 ) -> PyResult<Objective> {
     if metrics.len() != weights.len() || metrics.is_empty() {
         return Err(invalid("objective: give one weight per metric name"));
@@ -281,6 +282,7 @@ fn objective_from(
     o.nominal_omega = nominal_omega;
     o.accel_sigma = accel_sigma;
     o.gyro_sigma = gyro_sigma;
+    o.fs = fs;
     Ok(o)
 }
 
@@ -313,7 +315,7 @@ fn requirement_from(kind: &str, variables: Vec<usize>) -> PyResult<Requirement> 
 /// Optimise a layout; returns a dict. Releases the GIL.
 #[pyfunction]
 #[pyo3(signature = (n_accel, l, surface, metrics, weights, nominal_omega, accel_sigma, gyro_sigma,
-                    require_kind, require_variables, gyro_axes, include_origin_triad, seed, budget, starts))]
+                    require_kind, require_variables, gyro_axes, include_origin_triad, seed, budget, starts, fs = 1000.0))]
 #[allow(clippy::too_many_arguments)]
 fn optimize<'py>(
     py: Python<'py>,
@@ -332,12 +334,13 @@ fn optimize<'py>(
     seed: u64,
     budget: usize,
     starts: usize,
+    fs: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let settings = OptimizeSettings {
         n_accel,
         l,
         surface: Surface::parse(surface).map_err(CoreError)?,
-        objective: objective_from(metrics, weights, nominal_omega, accel_sigma, gyro_sigma)?,
+        objective: objective_from(metrics, weights, nominal_omega, accel_sigma, gyro_sigma, fs)?,
         requirement: requirement_from(require_kind, require_variables)?,
         gyro: gyro_from(gyro_axes)?,
         include_origin_triad,
@@ -361,7 +364,7 @@ fn optimize<'py>(
 /// Objective values of B layouts ((B, N, 3) arrays); inf where the requirement is missed.
 #[pyfunction]
 #[pyo3(signature = (positions, directions, metrics, weights, nominal_omega, accel_sigma, gyro_sigma,
-                    require_kind, require_variables, gyro_axes))]
+                    require_kind, require_variables, gyro_axes, fs = 1000.0))]
 #[allow(clippy::too_many_arguments)]
 fn score_batch<'py>(
     py: Python<'py>,
@@ -375,6 +378,7 @@ fn score_batch<'py>(
     require_kind: &str,
     require_variables: Vec<usize>,
     gyro_axes: &str,
+    fs: f64,
 ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
     let (lp, p) = rows3(&positions, "positions", 2)?;
     let (ld, d) = rows3(&directions, "directions", 2)?;
@@ -385,7 +389,7 @@ fn score_batch<'py>(
     if b == 0 || n == 0 {
         return Err(invalid("positions: the batch is empty"));
     }
-    let objective = objective_from(metrics, weights, nominal_omega, accel_sigma, gyro_sigma)?;
+    let objective = objective_from(metrics, weights, nominal_omega, accel_sigma, gyro_sigma, fs)?;
     let requirement = requirement_from(require_kind, require_variables)?;
     let g = gyro_from(gyro_axes)?;
     let out = py

@@ -35,6 +35,22 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help=f"{', '.join(REQUIREMENTS)}, or comma-separated variables/groups (default full_rank)",
     )
     p.add_argument("--gyro", default="", metavar="AXES", help="gyro axes, e.g. yz")
+    p.add_argument(
+        "--omega",
+        type=float,
+        nargs=3,
+        default=None,
+        metavar=("WX", "WY", "WZ"),
+        help="nominal rate of the crb and kf objectives, rad/s (default 10 rad/s about (1,1,1))",
+    )
+    p.add_argument(
+        "--accel-sigma",
+        type=float,
+        default=1.0,
+        metavar="M_S2",
+        help="accelerometer noise of crb/kf (default 1)",
+    )
+    p.add_argument("--fs", type=float, default=1000.0, metavar="HZ", help="sample rate of kf (default 1000)")
     p.add_argument("--no-triad", action="store_true", help="do not include the origin triad")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--budget", type=int, default=100_000, help="candidate layouts to score (default 100000)")
@@ -50,6 +66,15 @@ def _require(text: str) -> object:
     return text if text in REQUIREMENTS else [t.strip() for t in text.split(",") if t.strip()]
 
 
+def _value(v: float) -> str:
+    """An objective value with four significant digits (the kf index is often ~1e-5)."""
+    return "inf" if math.isinf(v) else f"{v:.4g}"
+
+
+def _noise(args: argparse.Namespace) -> dict[str, object]:
+    return {"nominal_omega": args.omega, "accel_sigma": args.accel_sigma, "fs": args.fs}
+
+
 def run(args: argparse.Namespace) -> int:
     require = _require(args.require)
     res = optimize(
@@ -62,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
         require=require,
         seed=args.seed,
         budget=args.budget,
+        **_noise(args),
     )
     res.layout.to_file(Path(args.out))
     # The best preset with the same sensor count on the same objective (feasible ones first).
@@ -70,12 +96,12 @@ def run(args: argparse.Namespace) -> int:
         lay = presets.get(name, l=args.l)
         if lay.n != res.layout.n:
             continue
-        v = objective_value(lay, res.objective, gyro_axes=args.gyro, require=require)
+        v = objective_value(lay, res.objective, gyro_axes=args.gyro, require=require, **_noise(args))
         if v < best_val or best_name is None:
             best_name, best_val = name, v
-    rows = [["optimized", fmt(res.value), *_index_cells(res.layout, args.gyro)]]
+    rows = [["optimized", _value(res.value), *_index_cells(res.layout, args.gyro)]]
     if best_name is not None:
-        rows.append([best_name, fmt(best_val), *_index_cells(presets.get(best_name, l=args.l), args.gyro)])
+        rows.append([best_name, _value(best_val), *_index_cells(presets.get(best_name, l=args.l), args.gyro)])
     if args.json:
         print_json(
             {**res.as_dict(), "out": args.out, "best_preset": best_name, "best_preset_value": best_val}
@@ -91,7 +117,9 @@ def run(args: argparse.Namespace) -> int:
             print(f"{name:6}  {fmt(p[0])} {fmt(p[1])} {fmt(p[2])}   {fmt(d[0])} {fmt(d[1])} {fmt(d[2])}")
     if args.plot:
         lays = [res.layout] + ([presets.get(best_name, l=args.l)] if best_name else [])
-        titles = [f"optimized ({fmt(res.value)})"] + ([f"{best_name} ({fmt(best_val)})"] if best_name else [])
+        titles = [f"optimized ({_value(res.value)})"] + (
+            [f"{best_name} ({_value(best_val)})"] if best_name else []
+        )
         out = draw_layouts(lays, args.plot, titles=titles)
         if not args.json:
             print(f"\ndrawing written to {out}")

@@ -86,6 +86,7 @@ def optimize(
     nominal_omega: object = None,
     accel_sigma: float = 1.0,
     gyro_sigma: object = None,
+    fs: float = 1000.0,
 ) -> OptimizeResult:
     """Search positions and directions of ``n_accel`` accelerometers that minimise ``objective``.
 
@@ -101,10 +102,14 @@ def optimize(
     l : float
         Radius of the sphere or circles, or half-side of the cube, m.
     objective : str or mapping, default "gdop"
-        A metric of :data:`OBJECTIVES` (``wdot_dop, sq1_dop, sq2_dop, f_dop, gdop, cond, crb``),
-        a weighted sum as ``{"wdot_dop": 1, "f_dop": 0.5}`` or ``"wdot_dop=1,f_dop=0.5"``.
+        A metric of :data:`OBJECTIVES` (``wdot_dop, sq1_dop, sq2_dop, f_dop, gdop, cond, crb,
+        kf``), a weighted sum as ``{"wdot_dop": 1, "f_dop": 0.5}`` or ``"wdot_dop=1,f_dop=0.5"``.
         ``gdop`` is ``sqrt(trace pinv(H^T H))``; ``crb`` is ``sqrt(trace CRB(w))`` at
-        ``nominal_omega``.
+        ``nominal_omega``; ``kf`` is the Kalman-filter index (:func:`gfimu.kf_index`): the
+        steady-state posterior ``sqrt(trace P)`` of the EKF at ``nominal_omega`` with noise
+        ``accel_sigma`` per sample at ``fs`` (``inf`` where the filter cannot work). ``kf`` runs
+        the filter's Riccati recursion per candidate (about a millisecond): give it a budget of
+        thousands, not millions.
     constraint : str, default "sphere"
         ``"sphere"`` (radius l), ``"cube"`` (inside [-l, l]^3) or ``"circles"`` (the three
         circles of radius l in the xy, yz, zx planes, Fig. 1).
@@ -121,7 +126,9 @@ def optimize(
     nominal_omega : (3,) array_like, optional
         Rate for the ``crb`` objective, rad/s (default 10 rad/s about (1, 1, 1)/sqrt(3)).
     accel_sigma, gyro_sigma : float, optional
-        Noise for the ``crb`` objective (m/s^2, rad/s).
+        Noise for the ``crb`` and ``kf`` objectives (m/s^2, rad/s; per sample for ``kf``).
+    fs : float, default 1000.0
+        Sample rate for the ``kf`` objective, Hz.
 
     Returns
     -------
@@ -160,6 +167,7 @@ def optimize(
         sd,
         b,
         st,
+        as_positive(fs, "fs"),
     )
     names = (["O:x", "O:y", "O:z"] if include_origin_triad else []) + [f"s{k}" for k in range(n)]
     desc = "+".join(weights) if len(weights) == 1 else ",".join(f"{k}={v:g}" for k, v in weights.items())
@@ -193,6 +201,7 @@ def score(
     nominal_omega: object = None,
     accel_sigma: float = 1.0,
     gyro_sigma: object = None,
+    fs: float = 1000.0,
 ) -> np.ndarray:
     """Objective values of B candidate layouts, scored in the Rust core without the GIL.
 
@@ -200,7 +209,7 @@ def score(
     ----------
     positions, directions : (B, N, 3) array_like
         Sensor positions (m) and directions of B layouts.
-    objective, gyro_axes, require, nominal_omega, accel_sigma, gyro_sigma
+    objective, gyro_axes, require, nominal_omega, accel_sigma, gyro_sigma, fs
         As in :func:`optimize`.
 
     Returns
@@ -214,7 +223,9 @@ def score(
     kind, req_vars = parse_requirement(require)
     g = canonical_gyro_axes(gyro_axes)
     w, a, gs = crb_settings(nominal_omega, accel_sigma, gyro_axes.lower(), gyro_sigma)
-    return _core.score_batch(p, d, list(weights), list(weights.values()), w, a, gs, kind, req_vars, g)
+    return _core.score_batch(
+        p, d, list(weights), list(weights.values()), w, a, gs, kind, req_vars, g, as_positive(fs, "fs")
+    )
 
 
 def objective_value(layout: Layout, objective: object = "gdop", **kwargs: Any) -> float:
