@@ -124,7 +124,7 @@ struct ColumnStats {
 /// pathological input (validated sensors never cause it in practice).
 pub fn indices(sensors: &[Sensor], gyro: GyroAxes) -> Result<Indices> {
     let unknowns = VariableSet::unknown_for(gyro);
-    let stats = column_stats(sensors, unknowns)?;
+    let stats = dispatch_column_stats(sensors, unknowns)?;
     let group_dop = |g: Group| {
         let cols = g.columns().and(unknowns);
         (cols.count() > 0).then(|| sqrt(cols.iter().map(|i| stats.cov[i][i].max(0.0)).sum::<f64>()))
@@ -151,7 +151,7 @@ pub fn indices(sensors: &[Sensor], gyro: GyroAxes) -> Result<Indices> {
 /// # Errors
 /// As [`indices`].
 pub fn hanson_indices(sensors: &[Sensor]) -> Result<HansonIndices> {
-    let stats = column_stats(sensors, VariableSet::LINEAR)?;
+    let stats = dispatch_column_stats(sensors, VariableSet::LINEAR)?;
     let trace = |g: Group| {
         sqrt(
             g.columns()
@@ -168,8 +168,30 @@ pub fn hanson_indices(sensors: &[Sensor]) -> Result<HansonIndices> {
     })
 }
 
+/// [`column_stats`] compiled for the widest SIMD instruction set of the CPU it runs on (pulp's
+/// safe runtime dispatch: AVX2 on most x86-64 machines), so that the fixed-size kernels of
+/// [`crate::linalg`], inlined into it, are vectorised four-wide; the portable build otherwise.
+#[cfg(feature = "std")]
+fn dispatch_column_stats(sensors: &[Sensor], columns: VariableSet) -> Result<ColumnStats> {
+    struct Op<'a>(&'a [Sensor], VariableSet);
+    impl pulp::WithSimd for Op<'_> {
+        type Output = Result<ColumnStats>;
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _simd: S) -> Self::Output {
+            column_stats(self.0, self.1)
+        }
+    }
+    pulp::Arch::new().dispatch(Op(sensors, columns))
+}
+
+#[cfg(not(feature = "std"))]
+fn dispatch_column_stats(sensors: &[Sensor], columns: VariableSet) -> Result<ColumnStats> {
+    column_stats(sensors, columns)
+}
+
 /// pinv of the Gram matrix, condition number, rank and identifiability of the sub-matrix of H
 /// made of the columns in `columns`; results indexed by the 12 variables.
+#[inline(always)]
 fn column_stats(sensors: &[Sensor], columns: VariableSet) -> Result<ColumnStats> {
     let n = sensors.len();
     if n == 0 {
@@ -276,6 +298,7 @@ fn column_stats(sensors: &[Sensor], columns: VariableSet) -> Result<ColumnStats>
 /// `Gs = D^-1 G D^-1` has a diagonal in [1/4, 1); `G^-1 = D^-1 Gs^-1 D^-1` then carries a
 /// relative error of about `eps cond(Gs)`, and `cond(Gs) <= lambda_max(Gs) lambda_max(Gs^-1)
 /// <= m trace(Gs^-1)`, which must stay below [`FAST_PATH_MAX_SCALED_COND`].
+#[inline(always)]
 fn spd_inverse(g: &Square, m: usize) -> Option<Square> {
     let mut inv_d = [0.0f64; MAX_DIM];
     for i in 0..m {
@@ -311,8 +334,12 @@ fn spd_inverse(g: &Square, m: usize) -> Option<Square> {
 /// Both extreme eigenvalues come from one tridiagonalisation when the smallest is accurate to
 /// [`SMALLEST_EIGENVALUE_REL_TOL`] (`m eps lambda_max / lambda_min` small enough); otherwise
 /// the smallest is `1 / lambda_max(inv)`, a largest eigenvalue and so accurate to a few ulps.
+#[inline(always)]
 fn cond_from_gram(g: &Square, inv: &Square, m: usize) -> Option<f64> {
-    let (lmin, lmax) = linalg::extreme_eigenvalues(&mut g.clone(), m)?;
+    // trace(G^-1) = sum 1/lambda_i >= 1/lambda_min: a start for Laguerre just below lambda_min.
+    let trace_inv: f64 = (0..m).map(|i| inv[i][i]).sum();
+    let lower = (1.0 - 1e-6) / trace_inv;
+    let (lmin, lmax) = linalg::extreme_eigenvalues(&mut g.clone(), m, lower)?;
     if m as f64 * f64::EPSILON * lmax <= SMALLEST_EIGENVALUE_REL_TOL * lmin {
         Some(sqrt(lmax / lmin))
     } else {
@@ -323,6 +350,7 @@ fn cond_from_gram(g: &Square, inv: &Square, m: usize) -> Option<f64> {
 
 /// Fast path for a tall (N >= m) block of full column rank: `P = (H^T H)^-1` from its Gram
 /// matrix. Returns false (nothing written) if the Gram matrix is too ill-conditioned.
+#[inline(always)]
 fn fast_path_tall(
     g: &Square,
     m: usize,
@@ -359,6 +387,7 @@ fn fast_path_tall(
 /// false (nothing written) unless `s_min` is clearly above the rank tolerance; then the SVD
 /// decides.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn qr_path_tall(
     sensors: &[Sensor],
     g: &Square,
@@ -428,6 +457,7 @@ fn qr_path_tall(
 /// (variable i is identifiable when its diagonal entry is 1) and the N singular values of H are
 /// the square roots of the eigenvalues of `H H^T`. Returns false if `H H^T` is too
 /// ill-conditioned (then the exact path decides the rank).
+#[inline(always)]
 fn fast_path_wide(
     sensors: &[Sensor],
     m: usize,

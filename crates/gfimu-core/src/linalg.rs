@@ -25,7 +25,7 @@ pub const ZERO: Square = [[0.0; MAX_DIM]; MAX_DIM];
 
 /// Dot product with four independent accumulators (floating-point addition is not
 /// associative, so the compiler cannot split the dependency chain by itself).
-#[inline]
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
@@ -46,6 +46,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// In-place Cholesky factorisation `A = L L^T` of the leading m x m block (lower triangle read
 /// and overwritten with L; the strict upper triangle is left as it was). Returns `false` if a
 /// pivot is not positive and finite.
+#[inline(always)]
 pub fn cholesky_in_place(a: &mut Square, m: usize) -> bool {
     let m = m.min(MAX_DIM);
     for j in 0..m {
@@ -68,6 +69,7 @@ pub fn cholesky_in_place(a: &mut Square, m: usize) -> bool {
 
 /// `(L L^T)^{-1}` from a Cholesky factor L (leading m x m lower triangle of `l`), written in full
 /// (both triangles) into `out`; the rest of `out` is zeroed.
+#[inline(always)]
 pub fn cholesky_inverse(l: &Square, m: usize, out: &mut Square) {
     let m = m.min(MAX_DIM);
     // W = L^{-1}, lower triangular, row by row: W_i = (e_i - sum_{k<i} L_ik W_k) / L_ii.
@@ -110,12 +112,16 @@ pub fn cholesky_inverse(l: &Square, m: usize, out: &mut Square) {
 /// monotonically and cubically to the largest root, and the pivots of `x I - T = L D L^T` give
 /// `p'/p` and `p''/p` in O(m). Both steps are normwise backward stable, so the result has a
 /// relative error of a few ulps. Returns `None` for non-finite input or if the iteration fails.
+#[inline(always)]
 pub fn largest_eigenvalue(a: &mut Square, m: usize) -> Option<f64> {
     let t = Tridiagonal::new(a, m)?;
     if t.upper <= 0.0 {
         return (t.upper == 0.0).then_some(0.0);
     }
-    let mut hi = LaguerreState::new(-t.upper * (1.0 + 4.0 * f64::EPSILON) - f64::MIN_POSITIVE);
+    // For a positive-semidefinite matrix the trace also bounds the largest eigenvalue.
+    let trace: f64 = t.d[..t.m].iter().sum();
+    let upper = t.upper.min(trace.max(0.0));
+    let mut hi = LaguerreState::new(-upper * (1.0 + 4.0 * f64::EPSILON) - f64::MIN_POSITIVE);
     for _ in 0..60 {
         if hi.done {
             break;
@@ -127,18 +133,23 @@ pub fn largest_eigenvalue(a: &mut Square, m: usize) -> Option<f64> {
 
 /// The smallest and the largest eigenvalue of the symmetric positive-definite leading m x m
 /// block of `a` (both triangles; destroyed), as [`largest_eigenvalue`] with a second Laguerre
-/// iteration from 0 for the smallest, the two interleaved.
+/// iteration from `lower_bound` (a number known to be below the smallest eigenvalue, e.g. 0 or
+/// `1 / trace(A^-1)`) for the smallest, the two interleaved.
 ///
 /// The smallest carries an absolute error of order `m eps lambda_max` (the tridiagonal
 /// reduction is normwise stable), i.e. a relative error of order `m eps cond`. Returns `None`
-/// if the matrix is not numerically positive definite or an iteration fails.
-pub fn extreme_eigenvalues(a: &mut Square, m: usize) -> Option<(f64, f64)> {
+/// if the matrix is not numerically positive definite above `lower_bound` or an iteration fails.
+#[inline(always)]
+pub fn extreme_eigenvalues(a: &mut Square, m: usize, lower_bound: f64) -> Option<(f64, f64)> {
     let t = Tridiagonal::new(a, m)?;
-    if t.upper <= 0.0 {
+    if t.upper <= 0.0 || !(lower_bound >= 0.0) {
         return None;
     }
-    let mut lo = LaguerreState::new(0.0);
-    let mut hi = LaguerreState::new(-t.upper * (1.0 + 4.0 * f64::EPSILON) - f64::MIN_POSITIVE);
+    // For a positive-definite matrix the trace also bounds the largest eigenvalue.
+    let trace: f64 = t.d[..t.m].iter().sum();
+    let upper = t.upper.min(trace);
+    let mut lo = LaguerreState::new(lower_bound);
+    let mut hi = LaguerreState::new(-upper * (1.0 + 4.0 * f64::EPSILON) - f64::MIN_POSITIVE);
     for _ in 0..60 {
         if lo.done && hi.done {
             break;
@@ -168,6 +179,7 @@ struct Tridiagonal {
 }
 
 impl Tridiagonal {
+    #[inline(always)]
     fn new(a: &mut Square, m: usize) -> Option<Self> {
         let m = m.min(MAX_DIM);
         if m == 0 {
@@ -214,6 +226,7 @@ impl LaguerreState {
     }
 
     /// One step. `None` if the start is not below the spectrum or the iteration breaks down.
+    #[inline(always)]
     fn step(&mut self, a: &[f64], b: &[f64]) -> Option<()> {
         let n = a.len();
         let x = self.x;
@@ -268,6 +281,7 @@ impl LaguerreState {
 /// Every step works on whole 12-wide rows (the reflector is zero outside the active block, so
 /// the extra products vanish): more arithmetic than the triangular loops of `tred2`, but
 /// fixed-length loops that the compiler unrolls and vectorises, which is faster at this size.
+#[inline(always)]
 pub fn tridiagonalize(a: &mut Square, m: usize, d: &mut [f64; MAX_DIM], e: &mut [f64; MAX_DIM]) {
     let m = m.min(MAX_DIM);
     for i in (2..m).rev() {
@@ -312,7 +326,7 @@ pub fn tridiagonalize(a: &mut Square, m: usize, d: &mut [f64; MAX_DIM], e: &mut 
 }
 
 /// Dot product of two 12-vectors with independent partial sums.
-#[inline]
+#[inline(always)]
 fn dot12(a: &[f64; MAX_DIM], b: &[f64; MAX_DIM]) -> f64 {
     let mut acc = [0.0f64; 4];
     for k in 0..MAX_DIM {
@@ -406,7 +420,7 @@ fn rotate_columns(x: &mut [f64], rows: usize, p: usize, q: usize, c: f64, s: f64
     }
 }
 
-#[inline]
+#[inline(always)]
 fn hypot(a: f64, b: f64) -> f64 {
     let (a, b) = (a.abs(), b.abs());
     let (big, small) = if a > b { (a, b) } else { (b, a) };
@@ -421,6 +435,7 @@ fn hypot(a: f64, b: f64) -> f64 {
 /// Stream one row (leading m entries of `row`, which is destroyed) into the upper-triangular
 /// factor `r` of a QR factorisation, by Givens rotations: afterwards `R^T R` has grown by
 /// `row row^T`. Starting from `r = ZERO` and adding the N rows of a matrix A gives `A = Q R`.
+#[inline(always)]
 pub fn givens_add_row(r: &mut Square, m: usize, row: &mut [f64; MAX_DIM]) {
     for j in 0..m {
         let x = row[j];
@@ -481,7 +496,7 @@ mod tests {
             prop_assert!((got - smax * smax).abs() <= 1e-13 * smax * smax, "{got} vs {}", smax * smax);
             // The smallest: absolute error of order m eps lambda_max.
             let smin = a.singular_values().min();
-            match extreme_eigenvalues(&mut to_square(&gram), m) {
+            match extreme_eigenvalues(&mut to_square(&gram), m, 0.0) {
                 Some((lo, hi)) => {
                     prop_assert!((hi - smax * smax).abs() <= 1e-13 * smax * smax);
                     prop_assert!((lo - smin * smin).abs() <= 1e-13 * smax * smax, "{lo} vs {}", smin * smin);
@@ -541,7 +556,7 @@ mod tests {
                 t[i - 1][i] = -1.0;
             }
         }
-        let (lo, hi2) = extreme_eigenvalues(&mut t.clone(), 12).unwrap();
+        let (lo, hi2) = extreme_eigenvalues(&mut t.clone(), 12, 0.0).unwrap();
         let hi = largest_eigenvalue(&mut t, 12).unwrap();
         let pi13 = core::f64::consts::PI / 13.0;
         let want = 2.0 - 2.0 * (12.0 * pi13).cos();
