@@ -142,7 +142,7 @@ pub fn largest_eigenvalue(a: &mut Square, m: usize) -> Option<f64> {
 #[inline(always)]
 pub fn extreme_eigenvalues(a: &mut Square, m: usize, lower_bound: f64) -> Option<(f64, f64)> {
     let t = Tridiagonal::new(a, m)?;
-    if t.upper <= 0.0 || !(lower_bound >= 0.0) {
+    if t.upper <= 0.0 || lower_bound.is_nan() || lower_bound < 0.0 {
         return None;
     }
     // For a positive-definite matrix the trace also bounds the largest eigenvalue.
