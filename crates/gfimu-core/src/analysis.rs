@@ -23,7 +23,7 @@
 
 use alloc::vec::Vec;
 
-use nalgebra::{DMatrix, SMatrix};
+use nalgebra::DMatrix;
 
 use crate::equations::Equations;
 use crate::error::Result;
@@ -334,27 +334,7 @@ pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
 }
 
 fn dq_dw(w: &[f64; 3]) -> DMatrix<f64> {
-    let [x, y, z] = *w;
-    let m = SMatrix::<f64, 6, 3>::new(
-        0.0,
-        z,
-        y,
-        z,
-        0.0,
-        x,
-        y,
-        x,
-        0.0,
-        2.0 * x,
-        0.0,
-        0.0,
-        0.0,
-        2.0 * y,
-        0.0,
-        0.0,
-        0.0,
-        2.0 * z,
-    );
+    let m = crate::model::quadratic_jacobian(w);
     DMatrix::from_fn(6, 3, |r, c| m[(r, c)])
 }
 

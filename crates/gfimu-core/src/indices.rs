@@ -381,6 +381,26 @@ fn fast_path_tall(
     true
 }
 
+/// The m x m upper-triangular factor R of the non-zero columns of H (`H = Q R`), by Givens
+/// rotations of the rows as they are generated (no N x m buffer).
+fn qr_factor(
+    sensors: &[Sensor],
+    m: usize,
+    sel: &[usize; MAX_DIM],
+    nz: &[usize; MAX_DIM],
+) -> Square {
+    let mut r = ZERO;
+    for s in sensors {
+        let h = h_row(s);
+        let mut row = [0.0; MAX_DIM];
+        for a in 0..m {
+            row[a] = h[sel[nz[a]]];
+        }
+        linalg::givens_add_row(&mut r, m, &mut row);
+    }
+    r
+}
+
 /// Middle path for a tall block of full column rank that is too ill-conditioned for the Gram
 /// matrix: `P = R^-1 R^-T` from the Givens QR factor R of H, which carries a relative error of
 /// about `eps cond(H)` (as an SVD's), and `cond = sqrt(lambda_max(G) lambda_max(P))`. Returns
@@ -398,15 +418,7 @@ fn qr_path_tall(
     nz: &[usize; MAX_DIM],
     out: &mut ColumnStats,
 ) -> bool {
-    let mut r = ZERO;
-    for s in sensors {
-        let h = h_row(s);
-        let mut row = [0.0; MAX_DIM];
-        for a in 0..m {
-            row[a] = h[sel[nz[a]]];
-        }
-        linalg::givens_add_row(&mut r, m, &mut row);
-    }
+    let r = qr_factor(sensors, m, sel, nz);
     // W = R^-1 (upper triangular), column by column by back substitution.
     let mut w = ZERO;
     for j in 0..m {
@@ -545,15 +557,7 @@ fn exact_path(
     out: &mut ColumnStats,
 ) -> Result<()> {
     let n = sensors.len();
-    let mut r = ZERO;
-    for s in sensors {
-        let h = h_row(s);
-        let mut row = [0.0; MAX_DIM];
-        for a in 0..m {
-            row[a] = h[sel[nz[a]]];
-        }
-        linalg::givens_add_row(&mut r, m, &mut row);
-    }
+    let r = qr_factor(sensors, m, sel, nz);
     // Column-major R^T: column j of R^T is row j of R.
     let mut cols = [0.0f64; MAX_DIM * MAX_DIM];
     for j in 0..m {

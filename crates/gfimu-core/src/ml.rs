@@ -79,27 +79,7 @@ pub struct MlEstimator {
 /// Jacobian of `q(w)` with respect to `w` (6 x 3).
 #[inline]
 fn dq_dw(w: &Vector3<f64>) -> SMatrix<f64, 6, 3> {
-    let (x, y, z) = (w.x, w.y, w.z);
-    SMatrix::<f64, 6, 3>::new(
-        0.0,
-        z,
-        y, // wy wz
-        z,
-        0.0,
-        x, // wx wz
-        y,
-        x,
-        0.0, // wx wy
-        2.0 * x,
-        0.0,
-        0.0,
-        0.0,
-        2.0 * y,
-        0.0,
-        0.0,
-        0.0,
-        2.0 * z,
-    )
+    crate::model::quadratic_jacobian(&[w.x, w.y, w.z])
 }
 
 impl MlEstimator {

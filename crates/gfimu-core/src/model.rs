@@ -175,6 +175,28 @@ pub fn quadratic_terms(omega: &[f64; 3]) -> [f64; 6] {
     [y * z, x * z, x * y, x * x, y * y, z * z]
 }
 
+/// The Jacobian `dq/dw` (6 x 3) of [`quadratic_terms`]: row `j` is the gradient of `q_j`.
+///
+/// ```
+/// use gfimu_core::model::quadratic_jacobian;
+/// let j = quadratic_jacobian(&[1.0, 2.0, 3.0]);
+/// assert_eq!((j[(0, 1)], j[(0, 2)], j[(5, 2)]), (3.0, 2.0, 6.0)); // d(wy wz)/dwy = wz, ...
+/// ```
+#[inline]
+pub fn quadratic_jacobian(omega: &[f64; 3]) -> nalgebra::SMatrix<f64, 6, 3> {
+    let [x, y, z] = *omega;
+    #[rustfmt::skip]
+    let j = nalgebra::SMatrix::<f64, 6, 3>::new(
+        0.0, z, y,        // wy wz
+        z, 0.0, x,        // wx wz
+        y, x, 0.0,        // wx wy
+        2.0 * x, 0.0, 0.0, // wx^2
+        0.0, 2.0 * y, 0.0, // wy^2
+        0.0, 0.0, 2.0 * z, // wz^2
+    );
+    j
+}
+
 /// The 12 variables `x` of the paper's Eq. (73) for angular rate `omega` (rad/s),
 /// angular acceleration `omega_dot` (rad/s^2) and specific force `f` at the origin (m/s^2).
 #[inline]
@@ -333,6 +355,23 @@ mod tests {
             for i in 0..3 { prop_assert!((got[i] - w[i]).abs() < 1e-6, "{:?} vs {:?}", got, w); }
             let flipped = omega_from_quadratic(&q, true, &[-prior[0], -prior[1], -prior[2]]);
             for i in 0..3 { prop_assert!((flipped[i] + w[i]).abs() < 1e-6); }
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn quadratic_jacobian_matches_central_differences(w in v3()) {
+            let j = quadratic_jacobian(&w);
+            let h = 1e-6;
+            for c in 0..3 {
+                let (mut wp, mut wm) = (w, w);
+                wp[c] += h;
+                wm[c] -= h;
+                let (qp, qm) = (quadratic_terms(&wp), quadratic_terms(&wm));
+                for r in 0..6 {
+                    prop_assert!((j[(r, c)] - (qp[r] - qm[r]) / (2.0 * h)).abs() < 1e-8);
+                }
+            }
         }
     }
 

@@ -1,9 +1,15 @@
 //! numpy <-> core conversions with shape checks.
 
+use gfimu_core::layout::GyroAxes;
 use numpy::{PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
-use crate::errors::invalid;
+use crate::errors::{CoreError, invalid};
+
+/// A gyro-axis string ("", "x", "yz", ...) as core `GyroAxes`; `GfimuError` for a bad one.
+pub fn parse_gyro_axes(text: &str) -> PyResult<GyroAxes> {
+    Ok(GyroAxes::parse(text).map_err(CoreError)?)
+}
 
 /// Rows of an `(..., 3)` float64 array as `[f64; 3]`, with the leading shape.
 pub fn rows3(

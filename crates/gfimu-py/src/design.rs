@@ -12,13 +12,9 @@ use numpy::{IntoPyArray, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::convert::rows3;
+use crate::convert::{parse_gyro_axes, rows3};
 use crate::errors::{CoreError, invalid};
 use crate::layout::layout_from;
-
-fn gyro_from(gyro_axes: &str) -> PyResult<GyroAxes> {
-    Ok(GyroAxes::parse(gyro_axes).map_err(CoreError)?)
-}
 
 /// A float array of shape (rows, cols) (or (cols,) as one row when `allow_1d`), row-major.
 fn table(
@@ -108,7 +104,7 @@ fn analyze_layout<'py>(
     gyro_axes: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let lay = layout_from(&positions, &directions)?;
-    let gyro = gyro_from(gyro_axes)?;
+    let gyro = parse_gyro_axes(gyro_axes)?;
     let a = analysis::analyze(lay.sensors(), gyro).map_err(CoreError)?;
     analysis_dict(py, &a)
 }
@@ -128,7 +124,7 @@ fn cramer_rao<'py>(
     gyro_sigma: PyReadonlyArrayDyn<'py, f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let lay = layout_from(&positions, &directions)?;
-    let gyro = gyro_from(gyro_axes)?;
+    let gyro = parse_gyro_axes(gyro_axes)?;
     let (m, w) = table(&omega, "omega", 3)?;
     let sig = vector(&accel_sigma);
     let gs = gyro_sigma3(&gyro_sigma)?;
@@ -182,7 +178,7 @@ fn estimate_ml<'py>(
     gyro_sigma: PyReadonlyArrayDyn<'py, f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let lay = layout_from(&positions, &directions)?;
-    let g = gyro_from(gyro_axes)?;
+    let g = parse_gyro_axes(gyro_axes)?;
     let n_s = lay.len();
     let (n, ys) = table(&y, "y", n_s)?;
     let (np_, priors) = table(&omega_prior, "omega_prior", 3)?;
@@ -257,7 +253,7 @@ fn rule_based<'py>(
     Bound<'py, numpy::PyArray2<f64>>,
     Bound<'py, numpy::PyArray2<f64>>,
 )> {
-    let g = gyro_from(gyro_axes)?;
+    let g = parse_gyro_axes(gyro_axes)?;
     let s = design::rule_based(n_rot, l, seed, g, include_origin_triad).map_err(CoreError)?;
     Ok(sensors_arrays(py, &s))
 }
@@ -342,7 +338,7 @@ fn optimize<'py>(
         surface: Surface::parse(surface).map_err(CoreError)?,
         objective: objective_from(metrics, weights, nominal_omega, accel_sigma, gyro_sigma, fs)?,
         requirement: requirement_from(require_kind, require_variables)?,
-        gyro: gyro_from(gyro_axes)?,
+        gyro: parse_gyro_axes(gyro_axes)?,
         include_origin_triad,
         seed,
         budget,
@@ -391,7 +387,7 @@ fn score_batch<'py>(
     }
     let objective = objective_from(metrics, weights, nominal_omega, accel_sigma, gyro_sigma, fs)?;
     let requirement = requirement_from(require_kind, require_variables)?;
-    let g = gyro_from(gyro_axes)?;
+    let g = parse_gyro_axes(gyro_axes)?;
     let out = py
         .detach(move || {
             let mut out = vec![0.0; b];
@@ -460,7 +456,7 @@ fn random_indices<'py>(
     gyro_axes: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let surface = Surface::parse(surface).map_err(CoreError)?;
-    let g = gyro_from(gyro_axes)?;
+    let g = parse_gyro_axes(gyro_axes)?;
     let n = n_accel + if include_origin_triad { 3 } else { 0 };
     if n == 0 || count == 0 {
         return Err(invalid("n_accel and count must be positive"));
@@ -499,7 +495,7 @@ fn tolerance_indices<'py>(
     gyro_axes: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let lay = layout_from(&positions, &directions)?;
-    let g = gyro_from(gyro_axes)?;
+    let g = parse_gyro_axes(gyro_axes)?;
     if count == 0 {
         return Err(invalid("n_samples must be positive"));
     }

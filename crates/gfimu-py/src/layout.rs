@@ -1,14 +1,14 @@
 //! Layouts, H and J, and the placement indices.
 
 use gfimu_core::indices::{self, Indices};
-use gfimu_core::layout::{GyroAxes, Layout};
+use gfimu_core::layout::Layout;
 use gfimu_core::model::{self, N_VARIABLES};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::rows3;
+use crate::convert::{parse_gyro_axes, rows3};
 use crate::errors::{CoreError, invalid};
 
 /// Validate `positions` and `directions` ((N, 3) each) into a core layout.
@@ -25,10 +25,6 @@ pub fn layout_from(
         )));
     }
     Ok(Layout::from_arrays(&p, &d).map_err(CoreError)?)
-}
-
-fn parse_gyro(gyro_axes: &str) -> PyResult<GyroAxes> {
-    Ok(GyroAxes::parse(gyro_axes).map_err(CoreError)?)
 }
 
 /// Validated unit directions (N, 3) of a layout (raises for invalid input).
@@ -98,7 +94,7 @@ fn layout_indices<'py>(
     gyro_axes: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let lay = layout_from(&positions, &directions)?;
-    let gyro = parse_gyro(gyro_axes)?;
+    let gyro = parse_gyro_axes(gyro_axes)?;
     let ix = indices::indices(lay.sensors(), gyro).map_err(CoreError)?;
     indices_dict(py, &ix)
 }
@@ -142,7 +138,7 @@ fn batch_indices<'py>(
     if b == 0 {
         return Err(invalid("positions: the batch is empty (B = 0)"));
     }
-    let gyro = parse_gyro(gyro_axes)?;
+    let gyro = parse_gyro_axes(gyro_axes)?;
     let unknown: Vec<usize> = model::VariableSet::unknown_for(gyro).iter().collect();
     let m = unknown.len();
     let result = py.detach(|| {
@@ -182,7 +178,7 @@ fn batch_indices<'py>(
 /// Parse a gyro-axis string into its canonical form ("zy" -> "yz"); raises for invalid ones.
 #[pyfunction]
 fn canonical_gyro_axes(gyro_axes: &str) -> PyResult<String> {
-    Ok(parse_gyro(gyro_axes)?.to_string())
+    Ok(parse_gyro_axes(gyro_axes)?.to_string())
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -25,30 +25,10 @@ pub(crate) fn quad(w: &Vector3<f64>) -> Vector6<f64> {
     )
 }
 
-/// `dq/dw` (6 x 3).
+/// `dq/dw` (6 x 3), [`crate::model::quadratic_jacobian`].
 #[inline]
 pub(crate) fn dquad(w: &Vector3<f64>) -> Matrix6x3 {
-    let (x, y, z) = (w.x, w.y, w.z);
-    Matrix6x3::new(
-        0.0,
-        z,
-        y,
-        z,
-        0.0,
-        x,
-        y,
-        x,
-        0.0,
-        2.0 * x,
-        0.0,
-        0.0,
-        0.0,
-        2.0 * y,
-        0.0,
-        0.0,
-        0.0,
-        2.0 * z,
-    )
+    crate::model::quadratic_jacobian(&[w.x, w.y, w.z])
 }
 
 /// `E[q(w)] - q(E[w])` for Gaussian `w` with covariance `p`: `[p_yz, p_xz, p_xy, p_xx, p_yy, p_zz]`.
