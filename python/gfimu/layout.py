@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import json
 import math
+import tomllib
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import tomllib
 
 from gfimu import _core
 from gfimu._arrays import as_float_array, as_positive, frozen
