@@ -131,6 +131,11 @@ def test_batch_equals_one_by_one() -> None:
             np.testing.assert_array_equal(batch.variances[b], np.clip(np.diag(one.covariance), 0, None))
             np.testing.assert_array_equal(batch.identifiable[b], one.identifiable)
             assert batch.f_dop[b] == one.f_dop
+    # The caller's arrays are read, never written.
+    before = (pos.copy(), dirs.copy())
+    gfimu.indices_batch(pos, dirs)
+    np.testing.assert_array_equal(pos, before[0])
+    np.testing.assert_array_equal(dirs, before[1])
     # Shared directions broadcast; sq1 absent with y and z gyros.
     shared = gfimu.indices_batch(pos, dirs[0], gyro_axes="yz")
     assert shared.sq1_dop is None and shared.wdot_dop is not None
