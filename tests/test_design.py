@@ -306,3 +306,14 @@ def test_kf_objective_is_the_kf_index_and_the_optimiser_beats_the_presets() -> N
     assert res.value < best_preset and res.indices.rank == 9
     with pytest.raises(gfimu.GfimuError, match="fs"):
         gfimu.design.objective_value(fig6, "kf", nominal_omega=w, accel_sigma=sigma, fs=0.0)
+
+
+@pytest.mark.parametrize("l", [6e8, 1e10, float("inf"), 0.0, -1.0])
+def test_lever_arms_beyond_valid_positions_are_refused_not_panics(l) -> None:
+    for call in (
+        lambda: gfimu.design.optimize(6, l=l, budget=50),
+        lambda: gfimu.design.rule_based(6, l=l, seed=0),
+        lambda: gfimu.design.random_sweep(6, l, "sphere", 5, progress=False),
+    ):
+        with pytest.raises(gfimu.GfimuError, match="l must be"):
+            call()

@@ -70,6 +70,21 @@ impl Surface {
     }
 }
 
+/// `l` must be positive and small enough that every candidate position (up to `sqrt(3) l` on
+/// the cube) is a valid sensor position ([`crate::layout::MAX_POSITION`]).
+fn check_lever_arm(l: f64) -> Result<()> {
+    let max = crate::layout::MAX_POSITION / 2.0;
+    if l.is_finite() && l > 0.0 && l <= max {
+        Ok(())
+    } else {
+        Err(Error::OutOfRange {
+            argument: "l",
+            requirement: "positive and at most 5e8 (m)",
+            value: l,
+        })
+    }
+}
+
 /// A scalar index of a layout.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Metric {
@@ -536,13 +551,7 @@ pub fn rule_based(
     gyro: GyroAxes,
     include_origin_triad: bool,
 ) -> Result<Vec<Sensor>> {
-    if !(l.is_finite() && l > 0.0) {
-        return Err(Error::OutOfRange {
-            argument: "l",
-            requirement: "positive and finite (m)",
-            value: l,
-        });
-    }
+    check_lever_arm(l)?;
     let axes: Vec<usize> = (0..3).filter(|&i| !gyro.contains_index(i)).collect();
     if axes.is_empty() {
         return Err(Error::Unsupported(
@@ -726,13 +735,7 @@ fn build(genes: &[Gene], settings: &OptimizeSettings, triad: &[Sensor; 3], out: 
 /// candidate within the budget meets the requirement.
 pub fn optimize(settings: &OptimizeSettings) -> Result<OptimizeResult> {
     let s = settings;
-    if !(s.l.is_finite() && s.l > 0.0) {
-        return Err(Error::OutOfRange {
-            argument: "l",
-            requirement: "positive and finite (m)",
-            value: s.l,
-        });
-    }
+    check_lever_arm(s.l)?;
     if s.n_accel == 0 {
         return Err(Error::OutOfRange {
             argument: "n_accel",
@@ -865,13 +868,7 @@ pub fn random_layouts(
     positions: &mut [[f64; 3]],
     directions: &mut [[f64; 3]],
 ) -> Result<()> {
-    if !(l.is_finite() && l > 0.0) {
-        return Err(Error::OutOfRange {
-            argument: "l",
-            requirement: "positive and finite (m)",
-            value: l,
-        });
-    }
+    check_lever_arm(l)?;
     let n = n_accel + if include_origin_triad { 3 } else { 0 };
     if n == 0 || positions.len() % n != 0 || directions.len() != positions.len() {
         return Err(Error::ShapeMismatch {
