@@ -28,15 +28,17 @@
 //! - [`nav`]: strapdown integration of rates and specific force into attitude, velocity, position.
 //! - [`linalg`]: fixed-size kernels behind the indices (no allocation).
 //! - `sim` (with `alloc`): trajectories, sensor error models and the seeded sample loop (§6).
-//! - `svd` (with `alloc`): a thin SVD of small dense matrices (N x m) that stays accurate where
-//!   nalgebra 0.35's does not.
+//! - `svd` (with `alloc`): SVD and left null space of small dense matrices (N x m) by one-sided
+//!   Jacobi ([`linalg::jacobi_svd`]), accurate where nalgebra 0.35's SVD is not.
 //! - `ls` (with `alloc`): snapshot least squares, algebraic recovery of w, differential-only
 //!   integration (§7.1-7.3).
 //!
 //! ## Features
 //! - `std` (default): implies `alloc`.
 //! - `alloc`: owned [`layout::Layout`], N x 12 matrices, batch evaluation.
-//! - Without default features the crate is `#![no_std]` and allocation-free (float math from libm).
+//! - Without default features the crate is `#![no_std]` and allocation-free (float math from
+//!   libm): layouts, H and J, the indices, the Cramér-Rao bound, strapdown navigation and the
+//!   Kalman-filter step (with a model built elsewhere and embedded, see [`ekf`]).
 //!
 //! ## Example
 //! ```
