@@ -758,23 +758,22 @@ mod tests {
         ]
     }
 
-    /// pinv(H^T H) straight from nalgebra's SVD of the 12-column H, independent of this module.
+    /// pinv(H^T H) from a (verified) nalgebra SVD of the 12-column H, independent of this module.
     fn reference(sensors: &[Sensor], cols: &[usize]) -> (DMatrix<f64>, f64, usize) {
         let h = DMatrix::from_fn(sensors.len(), cols.len(), |k, j| {
             crate::model::h_row(&sensors[k])[cols[j]]
         });
-        let svd = h.clone().svd(true, true);
-        let mut sv: Vec<f64> = svd.singular_values.iter().copied().collect();
-        sv.sort_by(|a, b| b.total_cmp(a));
-        let tol = h.nrows().max(h.ncols()) as f64 * f64::EPSILON * sv[0];
-        let rank = sv.iter().filter(|&&s| s > tol).count();
-        let cond = if *sv.last().unwrap() <= tol {
+        let svd = crate::reference::Svd::of(&h);
+        let tol = svd.tolerance();
+        let rank = svd.s.iter().filter(|&&s| s > tol).count();
+        let s_min = svd.s[svd.s.len() - 1];
+        let cond = if s_min <= tol {
             f64::INFINITY
         } else {
-            sv[0] / sv.last().unwrap()
+            svd.s[0] / s_min
         };
         // pinv(H^T H) = pinv(H) pinv(H)^T, better conditioned than the pinv of the Gram matrix.
-        let ph = h.pseudo_inverse(tol.max(1e-300)).unwrap();
+        let ph = svd.pinv(tol);
         (&ph * ph.transpose(), cond, rank)
     }
 

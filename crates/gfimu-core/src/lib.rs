@@ -83,6 +83,8 @@ mod math;
 pub mod ml;
 pub mod model;
 pub mod nav;
+#[cfg(test)]
+mod reference;
 #[cfg(feature = "alloc")]
 pub mod sim;
 #[cfg(feature = "alloc")]

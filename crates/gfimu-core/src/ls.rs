@@ -909,7 +909,7 @@ mod tests {
         let ls = SnapshotLs::new(&s, GyroAxes::NONE, None).unwrap();
         let cov = ls.covariance(&[2.0; 9]).unwrap();
         let h = h_dense(&s);
-        let p = (h.transpose() * &h).pseudo_inverse(1e-10).unwrap() * 4.0;
+        let p = crate::reference::Svd::of(&(h.transpose() * &h)).pinv(1e-10) * 4.0;
         for i in 0..12 {
             for j in 0..12 {
                 assert!((cov[i][j] - p[(i, j)]).abs() < 1e-10, "{i} {j}");
@@ -927,7 +927,7 @@ mod tests {
             let y: Vec<f64> = (0..n * 12).map(|_| u()).collect();
             let mut out = vec![0.0; n * 12];
             ls.solve(&y, None, None, &mut out).unwrap();
-            let p = h_dense(&s).pseudo_inverse(1e-12).unwrap();
+            let p = crate::reference::Svd::of(&h_dense(&s)).pinv(1e-12);
             for i in 0..n {
                 let want = &p * DVector::from_row_slice(&y[i * 12..(i + 1) * 12]);
                 for j in 0..12 {
