@@ -6,8 +6,8 @@
 //! (Cholesky inverse, largest eigenvalues by Householder tridiagonalisation and Laguerre's
 //! iteration; the loops keep several independent accumulators because their speed is bound
 //! by floating-point latency, not throughput),
-//! and [`crate::indices`] falls back to an exact SVD (Givens QR of the rows, then nalgebra's SVD
-//! of the triangular factor) whenever the Gram matrix is too ill-conditioned to be accurate.
+//! and [`crate::indices`] falls back to a Givens QR of the rows, then to a one-sided Jacobi SVD
+//! ([`jacobi_svd`]), whenever the Gram matrix is too ill-conditioned to be accurate.
 //! Everything here lives on the stack: no allocation, `no_std`.
 
 #![allow(clippy::needless_range_loop)] // index loops mirror the textbook algorithms
