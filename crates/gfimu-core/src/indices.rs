@@ -215,7 +215,8 @@ fn column_stats(sensors: &[Sensor], columns: VariableSet) -> Result<ColumnStats>
         return Ok(stats);
     }
 
-    // One pass: the Gram matrix of the selected columns (upper triangle, then mirrored).
+    // One pass: the Gram matrix of the selected columns, as rank-one updates of whole 12-wide
+    // rows (the unused columns of `hs` are zero), which vectorise.
     let mut gram = ZERO;
     for s in sensors {
         let h = h_row(s);
@@ -223,9 +224,8 @@ fn column_stats(sensors: &[Sensor], columns: VariableSet) -> Result<ColumnStats>
         for a in 0..m {
             hs[a] = h[sel[a]];
         }
-        for a in 0..m {
-            let ha = hs[a];
-            for (g, hb) in gram[a][a..m].iter_mut().zip(&hs[a..m]) {
+        for (row, &ha) in gram[..m].iter_mut().zip(&hs) {
+            for (g, hb) in row.iter_mut().zip(&hs) {
                 *g += ha * hb;
             }
         }

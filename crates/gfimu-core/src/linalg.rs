@@ -121,14 +121,16 @@ pub fn largest_eigenvalue(a: &mut Square, m: usize) -> Option<f64> {
     // For a positive-semidefinite matrix the trace also bounds the largest eigenvalue.
     let trace: f64 = t.d[..t.m].iter().sum();
     let upper = t.upper.min(trace.max(0.0));
-    let mut hi = LaguerreState::new(-upper * (1.0 + 4.0 * f64::EPSILON) - f64::MIN_POSITIVE);
+    let mut hi = [LaguerreState::new(
+        -upper * (1.0 + 4.0 * f64::EPSILON) - f64::MIN_POSITIVE,
+    )];
     for _ in 0..60 {
-        if hi.done {
+        if hi[0].done {
             break;
         }
-        hi.step(&t.neg[..t.m], &t.b[..t.m])?;
+        LaguerreState::step_all(&mut hi, [&t.neg[..t.m]], &t.b[..t.m])?;
     }
-    hi.done.then_some(-hi.x)
+    hi[0].done.then_some(-hi[0].x)
 }
 
 /// The smallest and the largest eigenvalue of the symmetric positive-definite leading m x m
@@ -148,19 +150,18 @@ pub fn extreme_eigenvalues(a: &mut Square, m: usize, lower_bound: f64) -> Option
     // For a positive-definite matrix the trace also bounds the largest eigenvalue.
     let trace: f64 = t.d[..t.m].iter().sum();
     let upper = t.upper.min(trace);
-    let mut lo = LaguerreState::new(lower_bound);
-    let mut hi = LaguerreState::new(-upper * (1.0 + 4.0 * f64::EPSILON) - f64::MIN_POSITIVE);
+    // The smallest eigenvalue of T, and of -T for the largest, the two recurrences in step.
+    let mut both = [
+        LaguerreState::new(lower_bound),
+        LaguerreState::new(-upper * (1.0 + 4.0 * f64::EPSILON) - f64::MIN_POSITIVE),
+    ];
     for _ in 0..60 {
-        if lo.done && hi.done {
+        if both[0].done && both[1].done {
             break;
         }
-        if !lo.done {
-            lo.step(&t.d[..t.m], &t.b[..t.m])?;
-        }
-        if !hi.done {
-            hi.step(&t.neg[..t.m], &t.b[..t.m])?;
-        }
+        LaguerreState::step_all(&mut both, [&t.d[..t.m], &t.neg[..t.m]], &t.b[..t.m])?;
     }
+    let [lo, hi] = both;
     // Equal eigenvalues may come out in the wrong order by an ulp.
     let (lmin, lmax) = (lo.x.min(-hi.x), lo.x.max(-hi.x));
     (lo.done && hi.done && lmin > 0.0).then_some((lmin, lmax))
@@ -225,50 +226,68 @@ impl LaguerreState {
         }
     }
 
-    /// One step. `None` if the start is not below the spectrum or the iteration breaks down.
+    /// One step of each of the `L` iterations not yet done, on the tridiagonal matrices with
+    /// diagonals `diag` and the shared squared couplings `b`. The recurrences run interleaved:
+    /// each is a chain of dependent divisions, so two cost about as much time as one. `None`
+    /// if a start is not below its spectrum or an iteration breaks down.
     #[inline(always)]
-    fn step(&mut self, a: &[f64], b: &[f64]) -> Option<()> {
-        let n = a.len();
-        let x = self.x;
+    fn step_all<const L: usize>(
+        states: &mut [LaguerreState; L],
+        diag: [&[f64]; L],
+        b: &[f64],
+    ) -> Option<()> {
+        let x: [f64; L] = core::array::from_fn(|l| states[l].x);
         // Pivots q_i of T - x I = L D L^T and their first two derivatives in x:
-        // q_i = a_i - x - b_i / q_{i-1}.
-        let (mut q, mut dq, mut ddq) = (a[0] - x, -1.0, 0.0);
-        let (mut g, mut h) = (0.0, 0.0); // p'/p and (p'/p)^2 - p''/p
-        for i in 0..n {
-            if i > 0 {
-                let r = 1.0 / q;
-                let t = dq * r;
-                (q, dq, ddq) = (
-                    a[i] - x - b[i] * r,
-                    -1.0 + b[i] * t * r,
-                    b[i] * r * (ddq * r - 2.0 * t * t),
-                );
+        // q_i = a_i - x - b_i / q_{i-1}; r = 1 / q_{i-1}.
+        let mut q: [f64; L] = core::array::from_fn(|l| diag[l][0] - x[l]);
+        let (mut dq, mut ddq, mut r) = ([-1.0; L], [0.0; L], [0.0; L]);
+        let (mut g, mut h) = ([0.0; L], [0.0; L]); // p'/p and (p'/p)^2 - p''/p
+        let mut below = [true; L]; // every pivot positive: x is below the spectrum
+        for (i, &bi) in b.iter().enumerate() {
+            for l in 0..L {
+                if i > 0 {
+                    let t = dq[l] * r[l];
+                    (q[l], dq[l], ddq[l]) = (
+                        diag[l][i] - x[l] - bi * r[l],
+                        -1.0 + bi * t * r[l],
+                        bi * r[l] * (ddq[l] * r[l] - 2.0 * t * t),
+                    );
+                }
+                below[l] &= q[l] > 0.0; // false for NaN too
+                r[l] = 1.0 / q[l];
+                let gi = dq[l] * r[l];
+                g[l] += gi;
+                h[l] += gi * gi - ddq[l] * r[l];
             }
-            if q.is_nan() || q <= 0.0 {
+        }
+        let nf = b.len() as f64;
+        for (l, state) in states.iter_mut().enumerate() {
+            if state.done {
+                continue;
+            }
+            if !below[l] {
                 // A non-positive pivot: x is not below the spectrum. After a step that can only
                 // be rounding at convergence; at the start the matrix is not positive definite.
-                self.done = true;
-                return self.moved.then_some(());
+                state.done = true;
+                if !state.moved {
+                    return None;
+                }
+                continue;
             }
-            let r = 1.0 / q;
-            let gi = dq * r;
-            g += gi;
-            h += gi * gi - ddq * r;
-        }
-        let nf = n as f64;
-        let disc = ((nf - 1.0) * (nf * h - g * g)).max(0.0);
-        let denom = g - sqrt(disc); // g < 0 below the spectrum: take the larger magnitude
-        if !(denom < 0.0 && denom.is_finite()) {
-            return None;
-        }
-        let step = -nf / denom;
-        let next = x + step;
-        if step <= 4.0 * f64::EPSILON * next.abs() {
-            self.done = true;
-        }
-        if step > 0.0 {
-            self.x = next;
-            self.moved = true;
+            let disc = ((nf - 1.0) * (nf * h[l] - g[l] * g[l])).max(0.0);
+            let denom = g[l] - sqrt(disc); // g < 0 below the spectrum: the larger magnitude
+            if !(denom < 0.0 && denom.is_finite()) {
+                return None;
+            }
+            let step = -nf / denom;
+            let next = x[l] + step;
+            if step <= 4.0 * f64::EPSILON * next.abs() {
+                state.done = true;
+            }
+            if step > 0.0 {
+                state.x = next;
+                state.moved = true;
+            }
         }
         Some(())
     }
@@ -299,10 +318,17 @@ pub fn tridiagonalize(a: &mut Square, m: usize, d: &mut [f64; MAX_DIM], e: &mut 
         let h = h0 - f * g;
         u[i - 1] = f - g;
         let inv_h = 1.0 / h;
-        // p = A u / h over the active rows, K = u.p / 2h, q = p - K u.
+        // p = A u / h over the active rows (A symmetric: a sum of rows, 12-wide axpys with no
+        // horizontal reductions; the entries from i on are not part of p and are cleared),
+        // K = u.p / 2h, q = p - K u.
         let mut p = [0.0f64; MAX_DIM];
-        for j in 0..i {
-            p[j] = dot12(&a[j], &u) * inv_h;
+        for (row, &uk) in a[..i].iter().zip(&u) {
+            for (pj, &akj) in p.iter_mut().zip(row) {
+                *pj += uk * akj;
+            }
+        }
+        for (j, pj) in p.iter_mut().enumerate() {
+            *pj = if j < i { *pj * inv_h } else { 0.0 };
         }
         let kk = dot12(&u, &p) * 0.5 * inv_h;
         let mut q = [0.0f64; MAX_DIM];
