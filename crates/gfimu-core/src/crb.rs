@@ -444,7 +444,7 @@ mod tests {
             let b = cramer_rao_bound(&layout, &w, &[0.5], GyroAxes::NONE, &[0.0; 3]).unwrap();
             prop_assume!(b.estimable.iter().all(|&e| e));
             let prod = b.covariance * info;
-            prop_assume!(info.svd(false, false).singular_values.min() > 1e-6 * info.norm());
+            prop_assume!(info.symmetric_eigenvalues().min() > 1e-6 * info.norm());
             prop_assert!((prod - Matrix9::identity()).amax() < 1e-6, "{}", prod);
         }
     }
