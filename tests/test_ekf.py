@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 import gfimu
@@ -151,6 +151,8 @@ def test_dropped_channels_equal_a_filter_without_them():
     gyro=st.sampled_from(["", "z", "xy"]),
     integration=st.sampled_from(["trapezoid", "euler"]),
 )
+# A layout where nalgebra's SVD of A, then behind the process model, was 1e-5 off.
+@example(seed=982, extra=9, gyro="", integration="trapezoid")
 def test_random_layouts_match_the_reference(seed, extra, gyro, integration):
     rng = np.random.default_rng(seed)
     pos = np.vstack([np.zeros((3, 3)), 0.1 * rng.uniform(-1, 1, (extra, 3))])

@@ -11,6 +11,7 @@ use crate::equations::Equations;
 use crate::error::{Error, Result};
 use crate::layout::{GyroAxes, Sensor};
 use crate::model::VariableSet;
+use crate::svd::svd;
 
 const AXES: [&str; 3] = ["x", "y", "z"];
 
@@ -160,23 +161,22 @@ impl EkfModel<Vec<f64>> {
             return Err(no_algebraic());
         }
 
-        // Compressed algebraic equations: N^T C = U_D Sigma V^T.
-        let d = &eq.algebraic;
-        let width = m.max(6);
-        let mut padded = DMatrix::zeros(m, width);
-        padded.view_mut((0, 0), (m, 6)).copy_from(d);
-        let svd = nalgebra::linalg::SVD::try_new(padded, true, true, f64::EPSILON, 10_000).ok_or(
-            Error::NoConvergence {
-                what: "SVD of the algebraic equations",
-            },
-        )?;
-        let (Some(u_d), Some(v_t)) = (svd.u.as_ref(), svd.v_t.as_ref()) else {
-            return Err(Error::NoConvergence {
-                what: "SVD of the algebraic equations",
-            });
+        // Compressed algebraic equations: N^T C = U_D Sigma V^T, U_D (m x m) completed by the
+        // left null space. (crate::svd, not nalgebra's SVD: that one can stop far from
+        // converged, see crate::svd.)
+        let svd_d = svd(&eq.algebraic)?;
+        let sv = &svd_d.singular_values;
+        let u_d = {
+            let (u, null) = (&svd_d.u, svd_d.left_null_basis());
+            DMatrix::from_fn(m, m, |i, j| {
+                if j < u.ncols() {
+                    u[(i, j)]
+                } else {
+                    null[(i, j - u.ncols())]
+                }
+            })
         };
-        let sv = &svd.singular_values;
-        let s_max = sv.iter().copied().fold(0.0, f64::max);
+        let s_max = svd_d.s_max;
         // Relative to the quadratic columns themselves, not to N^T C: when every quadratic
         // column lies in range(A) (e.g. tangential pairs, Vaknin & Klein 2016), N^T C is
         // rounding noise and must count as zero.
@@ -189,7 +189,7 @@ impl EkfModel<Vec<f64>> {
         let mut rm = Matrix6::<f64>::zeros();
         for i in 0..p {
             for c in 0..6 {
-                rm[(i, c)] = sv[i] * v_t[(i, c)];
+                rm[(i, c)] = sv[i] * svd_d.v[(c, i)];
             }
         }
 
@@ -210,8 +210,8 @@ impl EkfModel<Vec<f64>> {
             }
         }
         let obs_rank = {
-            let s = hj.singular_values();
-            let smax = s.max();
+            let s = svd(&DMatrix::from_column_slice(6, 3, hj.as_slice()))?.singular_values;
+            let smax = s.first().copied().unwrap_or(0.0);
             s.iter().filter(|&&x| x > 1e-9 * smax).count()
         };
         if obs_rank < 3 - g {
@@ -222,13 +222,9 @@ impl EkfModel<Vec<f64>> {
         }
 
         // Orthonormal basis of range(A) and the angular accelerations from its coordinates.
-        let a = &eq.a;
-        let svd_a = nalgebra::linalg::SVD::try_new(a.clone(), true, true, f64::EPSILON, 10_000)
-            .ok_or(Error::NoConvergence { what: "SVD of A" })?;
-        let (Some(u_a), Some(vt_a)) = (svd_a.u.as_ref(), svd_a.v_t.as_ref()) else {
-            return Err(Error::NoConvergence { what: "SVD of A" });
-        };
-        let sa = &svd_a.singular_values;
+        let svd_a = svd(&eq.a)?;
+        let (u_a, sa) = (&svd_a.u, &svd_a.singular_values);
+        debug_assert_eq!(svd_a.rank(), r);
         let mut es = Matrix3x6::zeros();
         for axis in 0..3 {
             if gyro.contains_index(axis) {
@@ -236,7 +232,7 @@ impl EkfModel<Vec<f64>> {
             }
             // Linear variables in order wdot_x, wdot_y, wdot_z, f_x, f_y, f_z: row `axis` of V.
             for j in 0..r {
-                es[(axis, j)] = vt_a[(j, axis)] / sa[j];
+                es[(axis, j)] = svd_a.v[(axis, j)] / sa[j];
             }
         }
         let mut guq = Matrix6::<f64>::zeros();

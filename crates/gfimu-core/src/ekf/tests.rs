@@ -406,8 +406,172 @@ fn divergence_is_detected_and_reinitialised() {
     );
 }
 
+/// The process model of the built filter against pinv(A) from the test-only reference SVD:
+/// `sc = S C` and `sst = S S^T` for `S` the state rows of pinv(A) (whitened).
+fn check_process_model(s: &[Sensor], sigma: f64) {
+    let sig = vec![sigma; s.len()];
+    let m = EkfModel::new(s, &EkfSpec::new(1000.0, &sig)).unwrap();
+    let h = m.header();
+    let rows: Vec<[f64; 12]> = s.iter().map(crate::model::h_row).collect();
+    let take = |cols: &[usize]| {
+        nalgebra::DMatrix::from_fn(s.len(), cols.len(), |k, j| rows[k][cols[j]] / sigma)
+    };
+    let (a, c) = (take(&[0, 1, 2, 9, 10, 11]), take(&[3, 4, 5, 6, 7, 8]));
+    let d = crate::reference::Svd::of(&a);
+    let pinv = d.pinv(d.tolerance());
+    let st = pinv.rows(0, 3).into_owned();
+    let (sc, sst) = (&st * c, &st * st.transpose());
+    for i in 0..3 {
+        for j in 0..6 {
+            let want = sc[(i, j)];
+            assert!(
+                (h.sc[(i, j)] - want).abs() <= 1e-10 * sc.amax(),
+                "sc[{i},{j}] {} vs {want}",
+                h.sc[(i, j)]
+            );
+        }
+        for j in 0..3 {
+            let want = sst[(i, j)];
+            assert!(
+                (h.sst[(i, j)] - want).abs() <= 1e-10 * sst.amax(),
+                "sst[{i},{j}] {} vs {want}",
+                h.sst[(i, j)]
+            );
+        }
+    }
+}
+
+#[test]
+fn process_model_is_pinv_a_where_nalgebra_svd_was_off() {
+    // A layout a hypothesis run drew (numpy seed 982): nalgebra's SVD of its A, which built the
+    // process model before, was off by 1e-5 relative, and so was every prediction.
+    let mut spec = triad();
+    spec.extend([
+        (
+            [
+                -0.005743276902379902,
+                -0.026617833052022324,
+                0.09224519409598027,
+            ],
+            [
+                0.19871808144833114,
+                0.27471209447944545,
+                0.24940672073662817,
+            ],
+        ),
+        (
+            [
+                -0.026886668074911513,
+                -0.04255986470339366,
+                -0.055816400658283194,
+            ],
+            [
+                -0.5230423001068012,
+                0.7731321147820898,
+                -0.07601244194528545,
+            ],
+        ),
+        (
+            [
+                0.0810431507768009,
+                -0.050046253005106595,
+                -0.024862859543160233,
+            ],
+            [
+                -0.23690203656736442,
+                0.21832074905333343,
+                -0.2537010683249632,
+            ],
+        ),
+        (
+            [
+                -0.0673765986438087,
+                0.026200526660896475,
+                -0.03208311839713081,
+            ],
+            [
+                -0.7303420316423674,
+                0.32185227622310664,
+                -0.09127323534424048,
+            ],
+        ),
+        (
+            [
+                -0.06347355026647881,
+                -0.0333574154096592,
+                0.047823639058362004,
+            ],
+            [
+                -0.48673438018691595,
+                -0.06662971617007352,
+                -0.4456253053411976,
+            ],
+        ),
+        (
+            [
+                -0.024050265207298163,
+                -0.02861093425712609,
+                0.08888273434572236,
+            ],
+            [
+                0.035898804263909456,
+                -0.19470085435524065,
+                0.37732978563676123,
+            ],
+        ),
+        (
+            [
+                -0.019930585550462857,
+                0.024705047594838714,
+                -0.012673858020589446,
+            ],
+            [0.25571727144852896, -0.11254878870399176, 1.415349996893965],
+        ),
+        (
+            [
+                -0.021317634723244973,
+                -0.07494823442620138,
+                0.01271405525023841,
+            ],
+            [
+                0.1393046247633909,
+                -0.8187185697029098,
+                -0.17603794007264528,
+            ],
+        ),
+        (
+            [
+                0.061522956339371264,
+                0.08582027923353404,
+                0.036512403881150936,
+            ],
+            [0.892599091485831, 0.5126814955680785, -0.3357512541679355],
+        ),
+    ]);
+    check_process_model(&sensors(&spec), 3e-3);
+    check_process_model(&fig6(1.0), 1e-2);
+    check_process_model(&edwan(0.05), 2e-3);
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn process_model_is_pinv_a(seed in any::<u64>(), extra in 6usize..10) {
+        let mut st = seed | 1;
+        let mut uni = move || {
+            st ^= st << 13; st ^= st >> 7; st ^= st << 17;
+            (st >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut spec = triad();
+        for _ in 0..extra {
+            spec.push(([0.1 * uni(), 0.1 * uni(), 0.1 * uni()], [uni(), uni(), uni() + 0.5]));
+        }
+        let s = sensors(&spec);
+        let sig = vec![3e-3; s.len()];
+        prop_assume!(EkfModel::new(&s, &EkfSpec::new(1000.0, &sig)).is_ok());
+        check_process_model(&s, 3e-3);
+    }
 
     /// Random layouts (origin triad plus 6-9 random sensors), random rates and garbage: the
     /// covariance stays symmetric positive semi-definite and finite, nothing panics.
