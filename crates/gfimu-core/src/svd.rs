@@ -10,7 +10,9 @@
 //! Why not `nalgebra::SVD`: in nalgebra 0.35 it returns inaccurate factors for some structured
 //! matrices of this crate: the H of Fig. 11a (l = 0.7 m) padded to a square reconstructs with a
 //! relative error of 4e-4, and the `A = [J_wdot | J_f]` of Fig. 11b (l = 0.3 m) with 0.15 (its
-//! pseudo-inverse fails the Penrose conditions by 0.15). The tests below check every preset.
+//! pseudo-inverse fails the Penrose conditions by 0.15); and in the Kalman filter's build it
+//! put the process-model coefficients of random 12-sensor layouts up to 0.6% off. The tests
+//! below check every preset.
 
 use alloc::vec;
 use alloc::vec::Vec;
