@@ -42,6 +42,13 @@ def test_arbitrary_floats_never_panic(n, data, gyro) -> None:
         assert len(batch) == 1
 
 
+def test_directions_whose_norm_overflows_are_still_normalised() -> None:
+    # A hypothesis draw: |d| = 1.8e308 overflows, the direction had come out as zero.
+    lay = gfimu.Layout([[0.0, 0.0, 0.0]], [[1.03789862e308] * 3])
+    np.testing.assert_allclose(lay.directions, np.full((1, 3), 3**-0.5), rtol=1e-15)
+    assert gfimu.indices(lay).rank == 1
+
+
 def test_extreme_but_valid_geometry_gives_finite_numbers_or_inf() -> None:
     for scale in (1e-300, 1e-9, 1e6, 1e9):
         lay = gfimu.presets.get("edwan2011", l=scale)

@@ -107,7 +107,8 @@ impl Sensor {
         }
         Ok(Sensor {
             position: Vector3::from(position),
-            direction: (d / scale) / (norm / scale),
+            // The norm itself may overflow (components near f64::MAX); its scaled form does not.
+            direction: (d / scale) / math::sqrt((d / scale).norm_squared()),
         })
     }
 
@@ -375,6 +376,11 @@ mod tests {
             let s = Sensor::new([0.0; 3], [3.0 * scale, 4.0 * scale, 0.0]).unwrap();
             assert!((s.direction() - Vector3::new(0.6, 0.8, 0.0)).norm() < 1e-15);
         }
+        // Components so large that the norm itself overflows (a hypothesis draw).
+        let s = Sensor::new([0.0; 3], [1.03789862e308; 3]).unwrap();
+        assert!((s.direction() - Vector3::repeat(1.0 / 3f64.sqrt())).norm() < 1e-15);
+        let s = Sensor::new([0.0; 3], [f64::MAX, -f64::MAX, 0.0]).unwrap();
+        assert!((s.direction() - Vector3::new(1.0, -1.0, 0.0) / 2f64.sqrt()).norm() < 1e-15);
     }
 
     #[test]
