@@ -553,21 +553,36 @@ fn process_model_is_pinv_a_where_nalgebra_svd_was_off() {
     check_process_model(&edwan(0.05), 2e-3);
 }
 
+/// Uniform draws on [-1, 1) from a xorshift64 stream (the property tests draw one seed).
+fn uniform(seed: u64) -> impl FnMut() -> f64 {
+    let mut st = seed | 1;
+    move || {
+        st ^= st << 13;
+        st ^= st >> 7;
+        st ^= st << 17;
+        (st >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+}
+
+/// The origin triad plus `extra` sensors in a 0.1 m cube, directions biased by `dz` along z.
+fn random_triad_layout(uni: &mut impl FnMut() -> f64, extra: usize, dz: f64) -> Vec<Sensor> {
+    let mut spec = triad();
+    for _ in 0..extra {
+        spec.push((
+            [0.1 * uni(), 0.1 * uni(), 0.1 * uni()],
+            [uni(), uni(), uni() + dz],
+        ));
+    }
+    sensors(&spec)
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
 
     #[test]
     fn process_model_is_pinv_a(seed in any::<u64>(), extra in 6usize..10) {
-        let mut st = seed | 1;
-        let mut uni = move || {
-            st ^= st << 13; st ^= st >> 7; st ^= st << 17;
-            (st >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
-        let mut spec = triad();
-        for _ in 0..extra {
-            spec.push(([0.1 * uni(), 0.1 * uni(), 0.1 * uni()], [uni(), uni(), uni() + 0.5]));
-        }
-        let s = sensors(&spec);
+        let mut uni = uniform(seed);
+        let s = random_triad_layout(&mut uni, extra, 0.5);
         let sig = vec![3e-3; s.len()];
         prop_assume!(EkfModel::new(&s, &EkfSpec::new(1000.0, &sig)).is_ok());
         check_process_model(&s, 3e-3);
@@ -577,16 +592,8 @@ proptest! {
     /// covariance stays symmetric positive semi-definite and finite, nothing panics.
     #[test]
     fn covariance_stays_symmetric_psd(seed in any::<u64>(), extra in 6usize..10, bad in 0u8..4) {
-        let mut st = seed | 1;
-        let mut uni = move || {
-            st ^= st << 13; st ^= st >> 7; st ^= st << 17;
-            (st >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
-        let mut spec = triad();
-        for _ in 0..extra {
-            spec.push(([0.1 * uni(), 0.1 * uni(), 0.1 * uni()], [uni(), uni(), uni() + 2.5]));
-        }
-        let s = sensors(&spec);
+        let mut uni = uniform(seed);
+        let s = random_triad_layout(&mut uni, extra, 2.5);
         let sig = vec![2e-3; s.len()];
         let Ok(m) = EkfModel::new(&s, &EkfSpec::new(1000.0, &sig)) else {
             return Ok(());
