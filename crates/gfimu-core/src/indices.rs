@@ -23,7 +23,7 @@
 use crate::error::{Error, Result};
 use crate::layout::{GyroAxes, Sensor};
 use crate::linalg::{self, MAX_DIM, Square, ZERO};
-use crate::math::sqrt;
+use crate::math::{frexp, pow2, sqrt};
 use crate::model::{Group, N_VARIABLES, VariableSet, h_row};
 
 /// Largest bound on the condition number of the column-equilibrated `H^T H` for which the
@@ -523,24 +523,6 @@ fn fast_path_wide(
     out.rank = n;
     out.cond = cond;
     true
-}
-
-/// `(mantissa, exponent)` with `x = mantissa * 2^exponent`, mantissa in [0.5, 1) (x > 0 finite).
-fn frexp(x: f64) -> (f64, i32) {
-    let bits = x.to_bits();
-    let exp = ((bits >> 52) & 0x7ff) as i32;
-    if exp == 0 || exp == 0x7ff {
-        return (x, 0); // zero, subnormal or non-finite: no scaling
-    }
-    (
-        f64::from_bits((bits & !(0x7ff << 52)) | (1022 << 52)),
-        exp - 1022,
-    )
-}
-
-/// `2^k` for |k| < 1023.
-fn pow2(k: i32) -> f64 {
-    f64::from_bits(((k + 1023).clamp(1, 2046) as u64) << 52)
 }
 
 /// Singular value decomposition of the non-zero columns: Givens QR of the rows into the m x m

@@ -12,7 +12,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops mirror the textbook algorithms
 
-use crate::math::sqrt;
+use crate::math::{frexp, pow2, sqrt};
 
 /// Largest number of columns handled.
 pub const MAX_DIM: usize = 12;
@@ -109,9 +109,10 @@ pub fn cholesky_inverse(l: &Square, m: usize, out: &mut Square) {
 ///
 /// Householder tridiagonalisation, then Laguerre's iteration on the characteristic polynomial
 /// from above the spectrum (a Gershgorin bound): for a real-rooted polynomial it converges
-/// monotonically and cubically to the largest root, and the pivots of `x I - T = L D L^T` give
-/// `p'/p` and `p''/p` in O(m). Both steps are normwise backward stable, so the result has a
-/// relative error of a few ulps. Returns `None` for non-finite input or if the iteration fails.
+/// monotonically and cubically to the largest root, and the three-term recurrence of the
+/// characteristic polynomials of the leading blocks gives `p'/p` and `p''/p` in O(m) without
+/// a division. Both steps are normwise backward stable, so the result has a relative error of
+/// a few ulps. Returns `None` for non-finite input or if the iteration fails.
 #[inline(always)]
 pub fn largest_eigenvalue(a: &mut Square, m: usize) -> Option<f64> {
     let t = Tridiagonal::new(a, m)?;
@@ -130,7 +131,7 @@ pub fn largest_eigenvalue(a: &mut Square, m: usize) -> Option<f64> {
         }
         LaguerreState::step_all(&mut hi, [&t.neg[..t.m]], &t.b[..t.m])?;
     }
-    hi[0].done.then_some(-hi[0].x)
+    hi[0].done.then_some(-hi[0].x * t.unit)
 }
 
 /// The smallest and the largest eigenvalue of the symmetric positive-definite leading m x m
@@ -152,7 +153,7 @@ pub fn extreme_eigenvalues(a: &mut Square, m: usize, lower_bound: f64) -> Option
     let upper = t.upper.min(trace);
     // The smallest eigenvalue of T, and of -T for the largest, the two recurrences in step.
     let mut both = [
-        LaguerreState::new(lower_bound),
+        LaguerreState::new(lower_bound / t.unit),
         LaguerreState::new(-upper * (1.0 + 4.0 * f64::EPSILON) - f64::MIN_POSITIVE),
     ];
     for _ in 0..60 {
@@ -164,10 +165,14 @@ pub fn extreme_eigenvalues(a: &mut Square, m: usize, lower_bound: f64) -> Option
     let [lo, hi] = both;
     // Equal eigenvalues may come out in the wrong order by an ulp.
     let (lmin, lmax) = (lo.x.min(-hi.x), lo.x.max(-hi.x));
-    (lo.done && hi.done && lmin > 0.0).then_some((lmin, lmax))
+    (lo.done && hi.done && lmin > 0.0).then_some((lmin * t.unit, lmax * t.unit))
 }
 
-/// A symmetric tridiagonal matrix prepared for Laguerre's iteration.
+/// A symmetric tridiagonal matrix prepared for Laguerre's iteration, in units of `unit` (a power
+/// of two, so the scaling is exact) that bring the largest diagonal entry of the matrix it was
+/// made from into [1/2, 1): the Householder reduction then cannot overflow or underflow for any
+/// representable input, nor the characteristic polynomials of the leading blocks short of
+/// convergence.
 struct Tridiagonal {
     m: usize,
     /// Diagonal, and its negation.
@@ -177,6 +182,8 @@ struct Tridiagonal {
     b: [f64; MAX_DIM],
     /// Gershgorin bound on the largest eigenvalue.
     upper: f64,
+    /// The matrix is `unit` times the one stored.
+    unit: f64,
 }
 
 impl Tridiagonal {
@@ -192,7 +199,20 @@ impl Tridiagonal {
             neg: [0.0; MAX_DIM],
             b: [0.0; MAX_DIM],
             upper: f64::NEG_INFINITY,
+            unit: 1.0,
         };
+        // For a positive-semidefinite matrix the largest entry is on the diagonal.
+        let max_diag = (0..m).map(|i| a[i][i].abs()).fold(0.0, f64::max);
+        let (_, exp) = frexp(max_diag); // exponent 0 (no scaling) for 0, subnormals, NaN
+        let scale = pow2(-exp);
+        if scale != 1.0 {
+            for row in a[..m].iter_mut() {
+                for v in row[..m].iter_mut() {
+                    *v *= scale;
+                }
+            }
+        }
+        t.unit = 1.0 / scale;
         let mut e = [0.0f64; MAX_DIM];
         tridiagonalize(a, m, &mut t.d, &mut e);
         for i in 0..m {
@@ -205,7 +225,8 @@ impl Tridiagonal {
                 .upper
                 .max(t.d[i] + left + if i + 1 < m { e[i].abs() } else { 0.0 });
         }
-        t.upper.is_finite().then_some(t)
+        let finite = t.d[..m].iter().chain(&t.b[..m]).all(|v| v.is_finite());
+        (finite && t.upper.is_finite()).then_some(t)
     }
 }
 
@@ -237,36 +258,38 @@ impl LaguerreState {
         b: &[f64],
     ) -> Option<()> {
         let x: [f64; L] = core::array::from_fn(|l| states[l].x);
-        // Pivots q_i of T - x I = L D L^T and their first two derivatives in x:
-        // q_i = a_i - x - b_i / q_{i-1}; r = 1 / q_{i-1}.
-        let mut q: [f64; L] = core::array::from_fn(|l| diag[l][0] - x[l]);
-        let (mut dq, mut ddq, mut r) = ([-1.0; L], [0.0; L], [0.0; L]);
-        let (mut g, mut h) = ([0.0; L], [0.0; L]); // p'/p and (p'/p)^2 - p''/p
-        let mut below = [true; L]; // every pivot positive: x is below the spectrum
-        for (i, &bi) in b.iter().enumerate() {
+        // p_i = det(T_i - x I) of the leading i x i blocks and their first two derivatives in x,
+        // by the three-term recurrence p_i = c_i p_{i-1} - b_i p_{i-2}, c_i = a_i - x: no
+        // division on the chain of dependent operations (the pivots p_i / p_{i-1} would need
+        // one per row).
+        let mut p: [f64; L] = core::array::from_fn(|l| diag[l][0] - x[l]);
+        let (mut dp, mut ddp) = ([-1.0; L], [0.0; L]);
+        let (mut p1, mut dp1, mut ddp1) = ([1.0; L], [0.0; L], [0.0; L]); // p_{i-2} and derivatives
+        let mut below: [bool; L] = core::array::from_fn(|l| p[l] > 0.0); // false for NaN too
+        for (i, &bi) in b.iter().enumerate().skip(1) {
             for l in 0..L {
-                if i > 0 {
-                    let t = dq[l] * r[l];
-                    (q[l], dq[l], ddq[l]) = (
-                        diag[l][i] - x[l] - bi * r[l],
-                        -1.0 + bi * t * r[l],
-                        bi * r[l] * (ddq[l] * r[l] - 2.0 * t * t),
-                    );
-                }
-                below[l] &= q[l] > 0.0; // false for NaN too
-                r[l] = 1.0 / q[l];
-                let gi = dq[l] * r[l];
-                g[l] += gi;
-                h[l] += gi * gi - ddq[l] * r[l];
+                let c = diag[l][i] - x[l];
+                let next = (
+                    c * p[l] - bi * p1[l],
+                    c * dp[l] - p[l] - bi * dp1[l],
+                    c * ddp[l] - 2.0 * dp[l] - bi * ddp1[l],
+                );
+                (p1[l], dp1[l], ddp1[l]) = (p[l], dp[l], ddp[l]);
+                (p[l], dp[l], ddp[l]) = next;
+                // Every leading minor positive: x is below the spectrum.
+                below[l] &= p[l] > 0.0;
             }
         }
+        // Laguerre's G = p'/p and H = G^2 - p''/p.
+        let g: [f64; L] = core::array::from_fn(|l| dp[l] / p[l]);
+        let h: [f64; L] = core::array::from_fn(|l| g[l] * g[l] - ddp[l] / p[l]);
         let nf = b.len() as f64;
         for (l, state) in states.iter_mut().enumerate() {
             if state.done {
                 continue;
             }
             if !below[l] {
-                // A non-positive pivot: x is not below the spectrum. After a step that can only
+                // A non-positive leading minor: x is not below the spectrum. After a step that can only
                 // be rounding at convergence; at the start the matrix is not positive definite.
                 state.done = true;
                 if !state.moved {
@@ -336,7 +359,9 @@ pub fn tridiagonalize(a: &mut Square, m: usize, d: &mut [f64; MAX_DIM], e: &mut 
             q[k] = p[k] - kk * u[k];
         }
         // A <- A - u q^T - q u^T (only the active block changes: u and q vanish outside it).
-        for (row, (&uj, &qj)) in a[..i].iter_mut().zip(u.iter().zip(&q)) {
+        // Row i-1 first: the next reflector is made from it, so that step's chain of dependent
+        // operations can start while the other rows are still being updated.
+        for (row, (&uj, &qj)) in a[..i].iter_mut().zip(u.iter().zip(&q)).rev() {
             for (r, (&qk, &uk)) in row[..i].iter_mut().zip(q[..i].iter().zip(&u[..i])) {
                 *r -= uj * qk + qj * uk;
             }
@@ -509,19 +534,20 @@ mod tests {
 
     proptest! {
         #[test]
-        fn largest_eigenvalue_matches_nalgebra_svd(m in 1usize..=12, extra in 0usize..6, seed in any::<u64>(), grade in 0.0..8.0f64) {
-            // Columns graded over `grade` decades, like H's lever-arm and specific-force columns.
+        fn extreme_eigenvalues_match_the_reference_svd(m in 1usize..=12, extra in 0usize..6, seed in any::<u64>(), grade in 0.0..8.0f64, decades in -150i32..150) {
+            // Columns graded over `grade` decades, like H's lever-arm and specific-force columns;
+            // the whole matrix scaled by 10^decades (the eigenvalues must scale with it).
             let mut a = random_matrix(m + extra, m, seed);
             for j in 0..m {
-                let f = 10f64.powf(-grade * j as f64 / m as f64);
+                let f = 10f64.powf(-grade * j as f64 / m as f64 + decades as f64);
                 a.column_mut(j).scale_mut(f);
             }
             let gram = a.transpose() * &a;
-            let smax = a.singular_values().max();
+            let sv = crate::reference::Svd::of(&a).s;
+            let (smax, smin) = (sv[0], sv[m - 1]);
             let got = largest_eigenvalue(&mut to_square(&gram), m).unwrap();
             prop_assert!((got - smax * smax).abs() <= 1e-13 * smax * smax, "{got} vs {}", smax * smax);
             // The smallest: absolute error of order m eps lambda_max.
-            let smin = a.singular_values().min();
             match extreme_eigenvalues(&mut to_square(&gram), m, 0.0) {
                 Some((lo, hi)) => {
                     prop_assert!((hi - smax * smax).abs() <= 1e-13 * smax * smax);

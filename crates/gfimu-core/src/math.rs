@@ -24,3 +24,21 @@ pub(crate) fn hypot(a: f64, b: f64) -> f64 {
         libm::hypot(a, b)
     }
 }
+
+/// `(mantissa, exponent)` with `x = mantissa * 2^exponent`, mantissa in [0.5, 1) (x > 0 finite).
+pub(crate) fn frexp(x: f64) -> (f64, i32) {
+    let bits = x.to_bits();
+    let exp = ((bits >> 52) & 0x7ff) as i32;
+    if exp == 0 || exp == 0x7ff {
+        return (x, 0); // zero, subnormal or non-finite: no scaling
+    }
+    (
+        f64::from_bits((bits & !(0x7ff << 52)) | (1022 << 52)),
+        exp - 1022,
+    )
+}
+
+/// `2^k` for |k| < 1023.
+pub(crate) fn pow2(k: i32) -> f64 {
+    f64::from_bits(((k + 1023).clamp(1, 2046) as u64) << 52)
+}
