@@ -170,9 +170,9 @@ pub fn extreme_eigenvalues(a: &mut Square, m: usize, lower_bound: f64) -> Option
 
 /// A symmetric tridiagonal matrix prepared for Laguerre's iteration, in units of `unit` (a power
 /// of two, so the scaling is exact) that bring the largest diagonal entry of the matrix it was
-/// made from into [1/2, 1): the Householder reduction then cannot overflow or underflow for any
-/// representable input, nor the characteristic polynomials of the leading blocks short of
-/// convergence.
+/// made from into [1/2, 1). For a positive-semidefinite matrix the Householder reduction then
+/// cannot overflow (and only entries far below eps times the norm can underflow), and the
+/// characteristic polynomials of the leading blocks stay far from overflow (below about 50^12).
 struct Tridiagonal {
     m: usize,
     /// Diagonal, and its negation.
@@ -289,8 +289,9 @@ impl LaguerreState {
                 continue;
             }
             if !below[l] {
-                // A non-positive leading minor: x is not below the spectrum. After a step that can only
-                // be rounding at convergence; at the start the matrix is not positive definite.
+                // A non-positive leading minor: x is not below the spectrum. After a step that
+                // can only be rounding at convergence; at the start the matrix is not positive
+                // definite.
                 state.done = true;
                 if !state.moved {
                     return None;
