@@ -485,12 +485,19 @@ fn fast_path_wide(
             row[a] = h[sel[nz[a]]];
         }
     }
+    // H H^T row by row, each row a sum of whole 12-wide columns of H (vectorises).
+    let mut cols = ZERO; // H^T
+    for (k, row) in rows[..n].iter().enumerate() {
+        for a in 0..m {
+            cols[a][k] = row[a];
+        }
+    }
     let mut r = ZERO;
-    for i in 0..n {
-        for j in i..n {
-            let v: f64 = rows[i].iter().zip(&rows[j]).map(|(a, b)| a * b).sum();
-            r[i][j] = v;
-            r[j][i] = v;
+    for (r_row, row) in r[..n].iter_mut().zip(&rows) {
+        for (&c, col) in row[..m].iter().zip(&cols) {
+            for (v, &x) in r_row.iter_mut().zip(col) {
+                *v += c * x;
+            }
         }
     }
     let Some(k) = spd_inverse(&r, n) else {
@@ -499,24 +506,33 @@ fn fast_path_wide(
     let Some(cond) = cond_from_gram(&r, &k, n) else {
         return false;
     };
-    // M = K H (N x m); covariance M^T M; row-space projector diagonal sum_k H_ka M_ka.
+    // M = K H (N x m); covariance M^T M and the row-space projector's diagonal
+    // sum_i H_ia M_ia, both as sums of whole 12-wide rows.
     let mut mk = ZERO;
-    for i in 0..n {
-        for kk in 0..n {
-            let c = k[i][kk];
-            for a in 0..m {
-                mk[i][a] += c * rows[kk][a];
+    for (mk_row, k_row) in mk[..n].iter_mut().zip(&k) {
+        for (&c, row) in k_row[..n].iter().zip(&rows) {
+            for (v, &x) in mk_row.iter_mut().zip(row) {
+                *v += c * x;
             }
         }
     }
-    for a in 0..m {
-        for b in a..m {
-            let v: f64 = (0..n).map(|i| mk[i][a] * mk[i][b]).sum();
-            out.cov[sel[nz[a]]][sel[nz[b]]] = v;
-            out.cov[sel[nz[b]]][sel[nz[a]]] = v;
+    let mut cov = ZERO;
+    let mut proj = [0.0f64; MAX_DIM];
+    for (mk_row, row) in mk[..n].iter().zip(&rows) {
+        for (cov_row, &c) in cov[..m].iter_mut().zip(mk_row) {
+            for (v, &x) in cov_row.iter_mut().zip(mk_row) {
+                *v += c * x;
+            }
         }
-        let proj: f64 = (0..n).map(|i| rows[i][a] * mk[i][a]).sum();
-        if proj >= 1.0 - IDENTIFIABLE_TOL {
+        for ((pa, &h), &x) in proj.iter_mut().zip(row).zip(mk_row) {
+            *pa += h * x;
+        }
+    }
+    for a in 0..m {
+        for b in 0..m {
+            out.cov[sel[nz[a]]][sel[nz[b]]] = cov[a][b];
+        }
+        if proj[a] >= 1.0 - IDENTIFIABLE_TOL {
             out.identifiable.0 |= 1 << sel[nz[a]];
         }
     }
