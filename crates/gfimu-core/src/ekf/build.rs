@@ -4,8 +4,9 @@ use alloc::vec::Vec;
 
 use nalgebra::{DMatrix, Matrix3, Matrix6, Vector3};
 
+use super::constants::{EkfConstants, FAST_LEN, ROW_LEN};
 use super::small::{Matrix3x6, dquad, symmetric};
-use super::{EkfHeader, EkfModel, EkfOptions, FAST_LEN, ROW_LEN};
+use super::{EkfModel, EkfOptions};
 use crate::detail;
 use crate::equations::Equations;
 use crate::error::{Error, Result};
@@ -59,7 +60,7 @@ const ALGEBRAIC_TOL: f64 = crate::equations::ALGEBRAIC_RANK_TOL;
 const GENERIC_W: [f64; 3] = [0.613, -0.827, 1.271];
 
 impl EkfModel<Vec<f64>> {
-    /// The filter constants of `sensors` (DESIGN §7.4): every layout whose angular
+    /// The filter constants of `sensors` (Section 2.3): every layout whose angular
     /// accelerations (of the axes without gyros) are determined by `A = [J_wdot | J_f]` and
     /// which has algebraic equations that involve those axes.
     ///
@@ -225,9 +226,11 @@ impl EkfModel<Vec<f64>> {
         let svd_a = svd(&eq.a)?;
         let (u_a, sa) = (&svd_a.u, &svd_a.singular_values);
         debug_assert_eq!(svd_a.rank(), r);
+        // Every axis whose angular acceleration A determines (gyro axes too: a missing gyro
+        // reading is then replaced by the accelerometers; the filter masks them otherwise).
         let mut es = Matrix3x6::zeros();
         for axis in 0..3 {
-            if gyro.contains_index(axis) {
+            if !eq.a_identifiable.contains(axis) {
                 continue;
             }
             // Linear variables in order wdot_x, wdot_y, wdot_z, f_x, f_y, f_z: row `axis` of V.
@@ -248,9 +251,11 @@ impl EkfModel<Vec<f64>> {
         let null = &eq.null_basis;
         let extra = m - p;
         let mut tables = Vec::with_capacity(n * (ROW_LEN + FAST_LEN + extra));
+        let isolable = isolable_channels(u_a, r);
         for k in 0..n {
             tables.push(eq.whitening[k]);
             tables.push(ranges[k]);
+            tables.push(if isolable[k] { 1.0 } else { 0.0 });
             for i in 0..6 {
                 tables.push(if i < r { u_a[(k, i)] } else { 0.0 });
             }
@@ -278,25 +283,65 @@ impl EkfModel<Vec<f64>> {
                 tables.push(nt_col(i, k) * eq.whitening[k]);
             }
         }
-        let header = EkfHeader {
-            n,
+        for k in 0..n {
+            let a: Vec<f64> = (0..6)
+                .map(|i| if i < r { u_a[(k, i)] } else { 0.0 })
+                .collect();
+            for c in 0..6 {
+                let coupling: f64 = (0..6).map(|i| guq[(i, c)] * a[i]).sum();
+                tables.push(eq.c[(k, c)] - coupling);
+            }
+            tables.push(1.0 - a.iter().map(|v| v * v).sum::<f64>());
+        }
+        let constants = EkfConstants {
+            n_sensors: n,
             rank_a: r,
             dof: m,
-            p,
-            extra,
-            gyro,
+            algebraic_rank: p,
+            parity_rows: extra,
+            gyro_axes: gyro,
             dt: 1.0 / spec.fs,
-            gyro_var,
-            es,
-            guq,
-            sc,
-            sst,
-            rm,
-            mq: Matrix6::zeros(),
-            m_bound: 0.0,
+            gyro_variance: gyro_var,
+            wdot_from_range: es,
+            quadratic_in_range: guq,
+            process_quadratic: sc,
+            process_noise: sst,
+            algebraic: rm,
+            algebraic_information: Matrix6::zeros(),
+            algebraic_bound: 0.0,
+            branch_images: [0; 7],
+            n_images: 0,
             options: spec.options,
         }
         .with_derived();
-        EkfModel::from_parts(header, tables)
+        EkfModel::from_parts(constants, tables)
     }
 }
+
+/// Channels whose fault can be told from any other channel's: the column of the residual
+/// projector `P = I - U U^T` (U an orthonormal basis of range(A), whitened) is non-zero and
+/// parallel to no other column, `|P_kj| < (1 - 1e-6) sqrt(P_kk P_jj)`. Above
+/// [`ISOLATION_CHECK_LIMIT`] channels only the first condition is checked (the pairwise one
+/// is quadratic in N).
+fn isolable_channels(u: &DMatrix<f64>, rank: usize) -> Vec<bool> {
+    let n = u.nrows();
+    let dot = |i: usize, j: usize| -> f64 { (0..rank).map(|c| u[(i, c)] * u[(j, c)]).sum() };
+    let diag: Vec<f64> = (0..n).map(|k| 1.0 - dot(k, k)).collect();
+    (0..n)
+        .map(|k| {
+            if diag[k] <= 1e-9 {
+                return false;
+            }
+            if n > ISOLATION_CHECK_LIMIT {
+                return true;
+            }
+            (0..n).filter(|&j| j != k).all(|j| {
+                let pkj = -dot(k, j);
+                pkj.abs() < (1.0 - 1e-6) * crate::math::sqrt(diag[k] * diag[j].max(0.0))
+            })
+        })
+        .collect()
+}
+
+/// Channel count above which [`isolable_channels`] skips the pairwise check.
+pub const ISOLATION_CHECK_LIMIT: usize = 4096;

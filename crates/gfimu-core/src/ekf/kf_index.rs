@@ -1,4 +1,4 @@
-//! Kalman-filter performance index (the paper's future work, DESIGN §8): the steady-state
+//! Kalman-filter performance index (the paper's future work): the steady-state
 //! posterior covariance of the filter at a nominal constant rate.
 //!
 //! At a constant rate `w` (`wdot = 0`, noise-free process input `u = S C q(w)`) the filter's
@@ -14,8 +14,9 @@
 
 use nalgebra::{Matrix3, Vector3};
 
+use super::model::{Algebraic, EkfModel, ProcessInput};
 use super::small::quad;
-use super::{Algebraic, EkfModel, ProcessInput, predict, update};
+use super::update::{predict, update};
 use crate::detail;
 use crate::error::{Error, Result};
 
@@ -69,26 +70,27 @@ pub fn kf_index<B: AsRef<[f64]>>(
             value: 0.0,
         });
     }
-    let mut first_order = *model.header();
+    let mut first_order = *model.constants();
     first_order.options.second_order = false;
     let h = &first_order;
     let w = Vector3::from(omega);
     let q = quad(&w);
     let input = ProcessInput {
-        u: h.sc * q,
-        sc: &h.sc,
-        sst: &h.sst,
+        u: h.process_quadratic * q,
+        sc: &h.process_quadratic,
+        sst: &h.process_noise,
     };
     let alg = Algebraic {
-        z: h.rm * q,
-        rm: &h.rm,
-        mq: &h.mq,
-        m_bound: h.m_bound,
-        p: h.p,
+        z: h.algebraic * q,
+        rm: &h.algebraic,
+        mq: &h.algebraic_information,
+        m_bound: h.algebraic_bound,
+        p: h.algebraic_rank,
         e2: 0.0,
         dof: h.dof,
     };
-    let gyro_var = Matrix3::from_diagonal(&h.gyro_var);
+    let mask = h.state_mask();
+    let gyro_var = Matrix3::from_diagonal(&h.gyro_variance);
     // Start from the prior P = 0 on the state axes (the gyros' own variance on theirs): the
     // recursion then increases towards its fixed point.
     let mut prior = gyro_var;
@@ -100,7 +102,17 @@ pub fn kf_index<B: AsRef<[f64]>>(
         let Some((_, p_post, _)) = update(h, &w, &prior, &alg) else {
             break;
         };
-        let (_, p_prior) = predict(h, &w, &p_post, &input, &input, &w, 1.0);
+        let (_, p_prior) = predict(
+            h,
+            h.options.integration,
+            &w,
+            &p_post,
+            &input,
+            &input,
+            &w,
+            &mask,
+            1.0,
+        );
         let mut all = true;
         let mut blown = false;
         for i in 0..3 {

@@ -1,8 +1,16 @@
 //! Unit and property tests of the filter internals (the Python tests compare whole runs with
 //! an independent numpy implementation).
 
-use super::small::{dquad, quad};
-use super::*;
+use super::constants::{CONSTANTS_LEN, EkfConstants, FAST_LEN, RESIDUAL_LEN, ROW_LEN};
+use super::model::ProcessInput;
+use super::small::{self, dquad, quad};
+use super::update::{
+    SECOND_ORDER_NEGLIGIBLE, dquad_t_mul, mul_dquad, predict, update, update_information,
+    update_measurement_space,
+};
+use super::{Ekf, EkfModel, EkfOptions, EkfSpec, Integration, flags};
+use crate::error::Error;
+use crate::layout::GyroAxes;
 use crate::layout::Sensor;
 use crate::model::{output, variables};
 use alloc::vec;
@@ -103,7 +111,7 @@ fn information_and_measurement_space_updates_agree() {
         ..EkfOptions::default()
     };
     let m = model(&s, 4e-3, opts);
-    let h = m.header();
+    let h = m.constants();
     let y = outputs(&s, [20.0, -3.0, 5.0], [0.0; 3]);
     let (_, alg) = m.fast_pass(&y);
     let mu = Vector3::new(19.9, -3.05, 5.02);
@@ -127,7 +135,7 @@ fn the_second_order_term_is_dropped_only_when_negligible() {
     // used, and it agrees with the full measurement-space update to the threshold.
     let s = edwan(0.05);
     let m = model(&s, 4e-3, EkfOptions::default());
-    let h = m.header();
+    let h = m.constants();
     let y = outputs(&s, [20.0, -3.0, 5.0], [0.0; 3]);
     let (_, alg) = m.fast_pass(&y);
     let mu = Vector3::new(20.0001, -3.0001, 5.0002);
@@ -156,25 +164,26 @@ fn prediction_jacobian_matches_finite_differences() {
             ..EkfOptions::default()
         };
         let m = model(&s, 4e-3, opts);
-        let h = *m.header();
+        let h = *m.constants();
         let y0 = outputs(&s, [1.0, -2.0, 3.0], [0.5, 0.2, -0.3]);
         let y1 = outputs(&s, [1.001, -2.0, 3.0], [0.5, 0.2, -0.3]);
         let (u0, _) = m.fast_pass(&y0);
         let (u1, _) = m.fast_pass(&y1);
         let in0 = ProcessInput {
             u: u0,
-            sc: &h.sc,
-            sst: &h.sst,
+            sc: &h.process_quadratic,
+            sst: &h.process_noise,
         };
         let in1 = ProcessInput {
             u: u1,
-            sc: &h.sc,
-            sst: &h.sst,
+            sc: &h.process_quadratic,
+            sst: &h.process_noise,
         };
         let mu = Vector3::new(1.1, -1.9, 2.8);
         // P = e_j e_j^T picks column j of F: F P F^T = f_j f_j^T; so diag gives f_ij^2.
         let g = Vector3::zeros();
-        let zero_q = EkfHeader {
+        let ones = Vector3::repeat(1.0);
+        let zero_q = EkfConstants {
             options: EkfOptions {
                 q_scale: 1e-300,
                 ..h.options
@@ -185,12 +194,32 @@ fn prediction_jacobian_matches_finite_differences() {
         for j in 0..3 {
             let mut e = Vector3::zeros();
             e[j] = eps;
-            let (wp, _) = predict(&zero_q, &(mu + e), &Matrix3::zeros(), &in0, &in1, &g, 1.0);
-            let (wm, _) = predict(&zero_q, &(mu - e), &Matrix3::zeros(), &in0, &in1, &g, 1.0);
+            let (wp, _) = predict(
+                &zero_q,
+                integration,
+                &(mu + e),
+                &Matrix3::zeros(),
+                &in0,
+                &in1,
+                &g,
+                &ones,
+                1.0,
+            );
+            let (wm, _) = predict(
+                &zero_q,
+                integration,
+                &(mu - e),
+                &Matrix3::zeros(),
+                &in0,
+                &in1,
+                &g,
+                &ones,
+                1.0,
+            );
             let col = (wp - wm) / (2.0 * eps);
             let mut pj = Matrix3::zeros();
             pj[(j, j)] = 1.0;
-            let (_, fp) = predict(&zero_q, &mu, &pj, &in0, &in1, &g, 1.0);
+            let (_, fp) = predict(&zero_q, integration, &mu, &pj, &in0, &in1, &g, &ones, 1.0);
             for i in 0..3 {
                 assert!(
                     (fp[(i, i)] - col[i] * col[i]).abs() < 1e-8,
@@ -294,14 +323,14 @@ fn header_round_trip_gives_the_same_filter() {
     spec.gyro_sigma = Some(&[1e-3]);
     spec.options.integration = Integration::Euler;
     let a = EkfModel::new(&s, &spec).unwrap();
-    let header = EkfHeader::from_array(&a.header().to_array()).unwrap();
-    let tables: [f64; 12 * (ROW_LEN + FAST_LEN)] = {
-        let mut t = [0.0; 12 * (ROW_LEN + FAST_LEN)];
-        assert_eq!(a.tables().len(), t.len() + header.extra * 12);
-        t.copy_from_slice(&a.tables()[..12 * (ROW_LEN + FAST_LEN)]);
+    let header = EkfConstants::from_array(&a.constants().to_array()).unwrap();
+    let tables: [f64; 12 * (ROW_LEN + FAST_LEN + RESIDUAL_LEN)] = {
+        let mut t = [0.0; 12 * (ROW_LEN + FAST_LEN + RESIDUAL_LEN)];
+        assert_eq!(a.tables().len(), t.len() + header.parity_rows * 12);
+        t.copy_from_slice(&a.tables()[..12 * (ROW_LEN + FAST_LEN + RESIDUAL_LEN)]);
         t
     };
-    assert_eq!(header.extra, 0);
+    assert_eq!(header.parity_rows, 0);
     let b = EkfModel::from_parts(header, tables).unwrap();
     let mut ea = Ekf::new(a, [20.0, -3.0, 5.0], 0.1).unwrap();
     let mut eb = Ekf::new(b, [20.0, -3.0, 5.0], 0.1).unwrap();
@@ -315,13 +344,13 @@ fn header_round_trip_gives_the_same_filter() {
     }
     assert!(EkfModel::from_parts(header, [0.0; 3]).is_err());
     let mut bad = a_header_array();
-    bad[0] = 2.0;
-    assert!(EkfHeader::from_array(&bad).is_err());
+    bad[0] = 1.0; // the format before this one
+    assert!(EkfConstants::from_array(&bad).is_err());
 }
 
-fn a_header_array() -> [f64; HEADER_LEN] {
+fn a_header_array() -> [f64; CONSTANTS_LEN] {
     model(&fig6(1.0), 1e-3, EkfOptions::default())
-        .header()
+        .constants()
         .to_array()
 }
 
@@ -336,7 +365,7 @@ fn unusable_samples_hold_the_prediction() {
     }
     let before = ekf.covariance();
     let r = ekf.step(&[f64::NAN; 9], &[]).unwrap();
-    assert_eq!(r.flags, flags::DROPPED | flags::HELD);
+    assert_eq!(r.flags, flags::DROPPED | flags::HELD | flags::INPUT_HELD);
     assert!(r.nis.is_nan() && r.dof == 0);
     assert!(
         r.covariance[0][0] > before[0][0],
@@ -348,11 +377,13 @@ fn unusable_samples_hold_the_prediction() {
             "the held prediction stays on the rate"
         );
     }
-    // One tangential channel dropped: the differential equations are lost -> held.
+    // One tangential channel dropped: the differential equations are lost (the input is held),
+    // the algebraic equations of the other eight channels still update.
     let mut y1 = y.clone();
     y1[4] = f64::INFINITY;
     let r = ekf.step(&y1, &[]).unwrap();
-    assert_eq!(r.flags & flags::HELD, flags::HELD);
+    assert_eq!(r.flags, flags::USED | flags::DROPPED | flags::INPUT_HELD);
+    assert_eq!(r.dof, 3);
     // A centripetal channel dropped: still usable, with one equation fewer.
     let mut y2 = y.clone();
     y2[3] = f64::NAN;
@@ -411,7 +442,7 @@ fn divergence_is_detected_and_reinitialised() {
 fn check_process_model(s: &[Sensor], sigma: f64) {
     let sig = vec![sigma; s.len()];
     let m = EkfModel::new(s, &EkfSpec::new(1000.0, &sig)).unwrap();
-    let h = m.header();
+    let h = m.constants();
     let rows: Vec<[f64; 12]> = s.iter().map(crate::model::h_row).collect();
     let take = |cols: &[usize]| {
         nalgebra::DMatrix::from_fn(s.len(), cols.len(), |k, j| rows[k][cols[j]] / sigma)
@@ -425,17 +456,17 @@ fn check_process_model(s: &[Sensor], sigma: f64) {
         for j in 0..6 {
             let want = sc[(i, j)];
             assert!(
-                (h.sc[(i, j)] - want).abs() <= 1e-10 * sc.amax(),
+                (h.process_quadratic[(i, j)] - want).abs() <= 1e-10 * sc.amax(),
                 "sc[{i},{j}] {} vs {want}",
-                h.sc[(i, j)]
+                h.process_quadratic[(i, j)]
             );
         }
         for j in 0..3 {
             let want = sst[(i, j)];
             assert!(
-                (h.sst[(i, j)] - want).abs() <= 1e-10 * sst.amax(),
+                (h.process_noise[(i, j)] - want).abs() <= 1e-10 * sst.amax(),
                 "sst[{i},{j}] {} vs {want}",
-                h.sst[(i, j)]
+                h.process_noise[(i, j)]
             );
         }
     }
@@ -620,3 +651,5 @@ proptest! {
         }
     }
 }
+
+mod robust;

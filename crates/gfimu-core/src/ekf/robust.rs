@@ -1,0 +1,423 @@
+//! Screening of the channels of a sample, and fault detection and isolation.
+//!
+//! **Screening.** A sample whose NIS exceeds its chi-square gate is examined channel by
+//! channel, in the manner of a receiver-autonomous integrity monitor. *Detection*: if the used
+//! channels agree among themselves (the NIS of the update with the prior's covariance widened
+//! by [`CHECK_WIDENING`], so that the rate is free to move, is inside the gate), the sample is
+//! off the prediction rather than a channel off the others, and no channel is rejected.
+//! *Exclusion*: the [`CANDIDATES`] channels with the largest normalised residual beyond the
+//! channel gate at the prediction that does not use the sample (Euler, from the last posterior;
+//! there a fault cannot hide in the rate) are each left out in turn, and the one whose removal
+//! leaves the most consistent rest is rejected (with any candidate exactly as good: two
+//! channels that alone measure one angular acceleration cannot be told apart, and go together;
+//! the sample's differential equations are then not formed, its algebraic ones are); and so on,
+//! at most [`MAX_REJECTED`] channels while the rest keep more algebraic equations than the
+//! state has axes. The rejection stands only if the rest is then consistent. A channel's
+//! normalised residual is its whitened residual `e_k` of the linear fit of the used channels at
+//! the predicted quadratic terms over its standard deviation (`1 - h_k` for unit noise, `h_k`
+//! the leverage, plus what the prior's uncertainty adds). Channels between the Huber threshold
+//! and the gate get the weight `huber_k / |r|` (Huber's M-estimator: convex, so the weighted
+//! update has one solution and cannot create branches; gross errors get the weight 0 at the
+//! gate instead of Huber's bounded influence, so that a glitch is rejected rather than
+//! absorbed).
+//!
+//! **Isolation.** A channel rejected `isolate_after` times within `isolate_window` samples is
+//! isolated: excluded from every sample until it recovers. Every `monitor_every` samples the
+//! normalised residual of each used channel enters a running mean (factor [`MEAN_ALPHA`]); a
+//! mean beyond [`BIAS_Z`] of its standard deviation isolates the worst channel (a persistent
+//! bias below the gate), if the filter is consistent and a bias of that one channel explains the
+//! pattern of all the means (the rate absorbs part of a persistent bias too; the part left
+//! unexplained below [`SINGLE_FAULT_MISFIT`], and clearly less than for any other candidate). An isolated channel's residual is its prediction from
+//! the others (variance `1 + h_k`); after `readmit_after` consecutive checks inside the Huber
+//! threshold whose mean is within 3 of its standard deviations of zero, it is used again. A channel is isolated only when the layout can tell its fault from any other
+//! channel's ([`super::EkfModel::isolable`]) and the others still support the filter.
+
+use nalgebra::{Matrix3, Vector3, Vector6};
+
+use super::filter::{
+    CHANNEL_STATE_LEN, EkfState, Equations, WS_CLEAN, WS_ISOLATED, WS_LAST_STRIKE, WS_MEAN,
+    WS_STRIKES, WS_WEIGHT,
+};
+use super::model::{ChannelFit, EkfModel, Gram};
+use super::small::chi2_gate;
+use super::update::{reference_q, update};
+use crate::math;
+
+/// A sample beyond `reject_nis_factor` times the gate is rejected as a whole only within a
+/// burst of this many inconsistent samples in a row: beyond it the inconsistency is a model
+/// error (a bias on every channel, a diverged filter), which the updates and the divergence
+/// check deal with, not a glitch.
+pub const REJECT_BURST: u32 = 3;
+/// A sample whose NIS exceeds this many times the gate is never used, burst or not (the
+/// divergence check re-initialises a filter that stays that far off).
+pub const ABSURD_NIS: f64 = 1e6;
+/// At most this many channels are rejected in one sample.
+pub const MAX_REJECTED: usize = 3;
+/// Factor of the running mean of a channel's normalised residual.
+pub const MEAN_ALPHA: f64 = 0.125;
+/// A running mean beyond this many of its standard deviations isolates the channel.
+pub const BIAS_Z: f64 = 6.0;
+/// The part of the running means' energy a single channel's bias may leave unexplained for that
+/// channel to be isolated on its mean.
+pub const SINGLE_FAULT_MISFIT: f64 = 0.25;
+/// The prior covariance is widened by this factor for the consistency checks of screening.
+pub const CHECK_WIDENING: f64 = 100.0;
+/// Channels examined for exclusion in each round of screening.
+pub const CANDIDATES: usize = 3;
+/// Normalised residuals within this relative tolerance of the worst one are ties.
+const TIE: f64 = 1e-6;
+/// Residual variances below this (for unit noise) cannot be checked: the channel's residual
+/// is reproduced by the fit of the others (a leverage of 1).
+const MIN_RESIDUAL_VARIANCE: f64 = 1e-9;
+
+/// What screening did to one sample.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Screening {
+    rejected: [usize; MAX_REJECTED],
+    n_rejected: usize,
+    n_weighted: usize,
+}
+
+impl Screening {
+    pub(crate) fn changed(&self) -> bool {
+        self.n_rejected + self.n_weighted > 0
+    }
+
+    pub(crate) fn rejected(&self) -> &[usize] {
+        &self.rejected[..self.n_rejected]
+    }
+}
+
+#[inline]
+fn weight_of(ws: &[f64], k: usize) -> f64 {
+    ws[k * CHANNEL_STATE_LEN + WS_WEIGHT]
+}
+
+/// The linear fit of the used channels of `y` at `(mu, p)` with the current weights. `None`
+/// if the used channels do not determine the equations.
+/// `known`: the Gram factors of the current weights, if already at hand.
+fn fit_at<B: AsRef<[f64]>>(
+    model: &EkfModel<B>,
+    ws: &[f64],
+    y: &[f64],
+    all_used: bool,
+    known: Option<&Gram>,
+    mu: &Vector3<f64>,
+    p: &Matrix3<f64>,
+) -> Option<ChannelFit> {
+    let h = model.constants();
+    let computed;
+    let gram = match (all_used, known) {
+        (true, _) => None,
+        (false, Some(g)) => Some(g),
+        (false, None) => {
+            computed = model.gram(|k| weight_of(ws, k))?;
+            Some(&computed)
+        }
+    };
+    Some(model.channel_fit(gram, y, |k| weight_of(ws, k), reference_q(h, mu, p)))
+}
+
+/// The normalised residual of channel `k` (`None` if it has no data or cannot be checked).
+fn normalised<B: AsRef<[f64]>>(
+    model: &EkfModel<B>,
+    fit: &ChannelFit,
+    ws: &[f64],
+    k: usize,
+    v: f64,
+    mu: &Vector3<f64>,
+    p: &Matrix3<f64>,
+) -> Option<f64> {
+    if !model.channel_ok(k, v) {
+        return None;
+    }
+    let (e, var) = model.channel_residual(fit, k, v, weight_of(ws, k) > 0.0, mu, p);
+    (var > MIN_RESIDUAL_VARIANCE && e.is_finite()).then(|| e / math::sqrt(var))
+}
+
+/// Screen one sample at the prior `(mu, p)` that does not use it; sets the workspace weights.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn screen<B: AsRef<[f64]>>(
+    model: &EkfModel<B>,
+    ws: &mut [f64],
+    y: &[f64],
+    eqs: &Equations<'_>,
+    mu: &Vector3<f64>,
+    p: &Matrix3<f64>,
+    state_axes: usize,
+    theta_ref: &Vector6<f64>,
+) -> Screening {
+    let h = model.constants();
+    let o = &h.options;
+    let mut out = Screening {
+        rejected: [0; MAX_REJECTED],
+        n_rejected: 0,
+        n_weighted: 0,
+    };
+    let wide = p * CHECK_WIDENING;
+    // The NIS of the channels with the current weights, from the prior widened, or `None`
+    // when they keep no more equations than the state has axes.
+    let check = |ws: &[f64]| -> Option<f64> {
+        let g = model
+            .gram(|k| weight_of(ws, k))
+            .filter(|g| g.dof > state_axes)?;
+        let (_, own, _) = model.gram_pass(&g, y, ws, &reference_q(h, mu, &wide), theta_ref);
+        let alg = g.algebraic(&own);
+        let gate = chi2_gate(alg.dof, o.nis_gate_z);
+        update(h, mu, &wide, &alg).map(|(_, _, nis)| nis / gate)
+    };
+    // Detection: the used channels agree among themselves (with the rate free to move): the
+    // sample is off the prediction, not a channel off the others.
+    if eqs.algebraic().is_none() || check(ws).is_none_or(|r| r <= 1.0) {
+        return screen_huber(model, ws, y, eqs, mu, p, out);
+    }
+    let mut all_used = matches!(eqs, Equations::Fast { .. });
+    let mut consistent = false;
+    while out.n_rejected < MAX_REJECTED && !consistent {
+        // Candidates: the channels that look worst from the prediction (a fault cannot hide
+        // in the rate there).
+        let Some(fit) = fit_at(model, ws, y, all_used, None, mu, p) else {
+            break;
+        };
+        let mut cand = [(usize::MAX, 0.0f64); CANDIDATES];
+        for (k, &v) in y.iter().enumerate() {
+            if weight_of(ws, k) <= 0.0 {
+                continue;
+            }
+            if let Some(r) = normalised(model, &fit, ws, k, v, mu, p).map(f64::abs)
+                && r > o.channel_gate_z
+                && r > cand[CANDIDATES - 1].1
+            {
+                cand[CANDIDATES - 1] = (k, r);
+                cand.sort_unstable_by(|a, b| b.1.total_cmp(&a.1));
+            }
+        }
+        // Exclusion: the candidate whose removal leaves the others consistent, best first.
+        let mut ratios = [f64::INFINITY; CANDIDATES];
+        for (c, &(k, _)) in cand.iter().enumerate() {
+            if k == usize::MAX {
+                continue;
+            }
+            ws[k * CHANNEL_STATE_LEN + WS_WEIGHT] = 0.0;
+            ratios[c] = check(ws).unwrap_or(f64::INFINITY);
+            ws[k * CHANNEL_STATE_LEN + WS_WEIGHT] = 1.0;
+        }
+        let best = ratios.iter().copied().fold(f64::INFINITY, f64::min);
+        if !best.is_finite() {
+            break;
+        }
+        // Candidates whose removal is exactly as good cannot be told apart (a pair that alone
+        // measures one angular acceleration): they go together.
+        let mut n_group = 0;
+        let mut group = [0usize; CANDIDATES];
+        for (c, &(k, _)) in cand.iter().enumerate() {
+            if k != usize::MAX && ratios[c] <= best * (1.0 + TIE) + TIE {
+                group[n_group] = k;
+                n_group += 1;
+            }
+        }
+        if out.n_rejected + n_group > MAX_REJECTED {
+            break;
+        }
+        for &k in &group[..n_group] {
+            ws[k * CHANNEL_STATE_LEN + WS_WEIGHT] = 0.0;
+        }
+        if n_group > 1 && check(ws).is_none() {
+            for &k in &group[..n_group] {
+                ws[k * CHANNEL_STATE_LEN + WS_WEIGHT] = 1.0;
+            }
+            break;
+        }
+        out.rejected[out.n_rejected..out.n_rejected + n_group].copy_from_slice(&group[..n_group]);
+        out.n_rejected += n_group;
+        all_used = false;
+        consistent = check(ws).is_some_and(|r| r <= 1.0);
+    }
+    if out.n_rejected > 0 && !consistent {
+        // The rejection stands only if the other channels are then consistent.
+        for &k in &out.rejected[..out.n_rejected] {
+            ws[k * CHANNEL_STATE_LEN + WS_WEIGHT] = 1.0;
+        }
+        out.n_rejected = 0;
+        return out;
+    }
+    screen_huber(model, ws, y, eqs, mu, p, out)
+}
+
+/// Huber weights, at the prediction, for the used channels between the threshold and the
+/// gate.
+fn screen_huber<B: AsRef<[f64]>>(
+    model: &EkfModel<B>,
+    ws: &mut [f64],
+    y: &[f64],
+    eqs: &Equations<'_>,
+    mu: &Vector3<f64>,
+    p: &Matrix3<f64>,
+    mut out: Screening,
+) -> Screening {
+    let o = &model.constants().options;
+    let all_used = out.n_rejected == 0 && matches!(eqs, Equations::Fast { .. });
+    if let Some(fit) = fit_at(model, ws, y, all_used, None, mu, p) {
+        for (k, &v) in y.iter().enumerate() {
+            if weight_of(ws, k) > 0.0
+                && let Some(r) = normalised(model, &fit, ws, k, v, mu, p)
+                && r.abs() > o.huber_k
+            {
+                ws[k * CHANNEL_STATE_LEN + WS_WEIGHT] = o.huber_k / r.abs();
+                out.n_weighted += 1;
+            }
+        }
+    }
+    out
+}
+
+/// Count a rejection of channel `k` at sample `time`; isolate it after `isolate_after` within
+/// the window.
+pub(crate) fn strike<B: AsRef<[f64]>>(
+    model: &EkfModel<B>,
+    ws: &mut [f64],
+    state: &mut EkfState,
+    k: usize,
+    time: u64,
+) {
+    let o = &model.constants().options;
+    if o.isolate_after == 0 {
+        return;
+    }
+    let e = k * CHANNEL_STATE_LEN;
+    let t = time as f64;
+    if t - ws[e + WS_LAST_STRIKE] > f64::from(o.isolate_window) {
+        ws[e + WS_STRIKES] = 1.0;
+    } else {
+        ws[e + WS_STRIKES] += 1.0;
+    }
+    ws[e + WS_LAST_STRIKE] = t;
+    if ws[e + WS_STRIKES] >= f64::from(o.isolate_after) {
+        isolate(model, ws, state, k);
+    }
+}
+
+/// Isolate channel `k` if the layout can tell its fault apart and the other channels still
+/// support the filter.
+fn isolate<B: AsRef<[f64]>>(model: &EkfModel<B>, ws: &mut [f64], state: &mut EkfState, k: usize) {
+    let e = k * CHANNEL_STATE_LEN;
+    if ws[e + WS_ISOLATED] > 0.5 || !model.isolable(k) {
+        return;
+    }
+    let keeps = model
+        .gram(|j| {
+            if j == k || ws[j * CHANNEL_STATE_LEN + WS_ISOLATED] > 0.5 {
+                0.0
+            } else {
+                1.0
+            }
+        })
+        .is_some();
+    if !keeps {
+        return;
+    }
+    ws[e + WS_ISOLATED] = 1.0;
+    ws[e + WS_WEIGHT] = 0.0;
+    ws[e + WS_MEAN] = 0.0;
+    ws[e + WS_CLEAN] = 0.0;
+    state.n_isolated += 1;
+    state.isolation_generation = state.isolation_generation.wrapping_add(1);
+}
+
+fn readmit(ws: &mut [f64], state: &mut EkfState, k: usize) {
+    let e = k * CHANNEL_STATE_LEN;
+    ws[e + WS_ISOLATED] = 0.0;
+    ws[e + WS_MEAN] = 0.0;
+    ws[e + WS_STRIKES] = 0.0;
+    ws[e + WS_CLEAN] = 0.0;
+    state.n_isolated -= 1;
+    state.isolation_generation = state.isolation_generation.wrapping_add(1);
+}
+
+/// The periodic residual check at the posterior `(mu, p)` of a used sample: running means of
+/// the used channels (isolating a persistent bias), recovery of the isolated ones.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn monitor<B: AsRef<[f64]>>(
+    model: &EkfModel<B>,
+    ws: &mut [f64],
+    state: &mut EkfState,
+    y: &[f64],
+    eqs: &Equations<'_>,
+    mu: &Vector3<f64>,
+    p: &Matrix3<f64>,
+    consistent: bool,
+) {
+    let o = model.constants().options;
+    let sd = math::sqrt(MEAN_ALPHA / (2.0 - MEAN_ALPHA));
+    let all_used = matches!(eqs, Equations::Fast { .. });
+    let Some(fit) = fit_at(model, ws, y, all_used, eqs.gram(), mu, p) else {
+        return;
+    };
+    let mut worst = (usize::MAX, 0.0f64);
+    for (k, &v) in y.iter().enumerate() {
+        let e = k * CHANNEL_STATE_LEN;
+        let used = ws[e + WS_WEIGHT] > 0.0;
+        if used && ws[e + WS_WEIGHT] < 1.0 {
+            continue;
+        }
+        let Some(r) = normalised(model, &fit, ws, k, v, mu, p) else {
+            continue;
+        };
+        if ws[e + WS_ISOLATED] > 0.5 {
+            // Recovery: a streak of checks inside the Huber threshold whose mean is unbiased.
+            if r.abs() <= o.huber_k {
+                let n = ws[e + WS_CLEAN] + 1.0;
+                let mean = ws[e + WS_MEAN] + (r - ws[e + WS_MEAN]) / n;
+                ws[e + WS_CLEAN] = n;
+                ws[e + WS_MEAN] = mean;
+                if n >= f64::from(o.readmit_after) && mean.abs() * math::sqrt(n) <= 3.0 {
+                    readmit(ws, state, k);
+                }
+            } else {
+                ws[e + WS_CLEAN] = 0.0;
+                ws[e + WS_MEAN] = 0.0;
+            }
+        } else if used {
+            let mean = (1.0 - MEAN_ALPHA) * ws[e + WS_MEAN] + MEAN_ALPHA * r;
+            ws[e + WS_MEAN] = mean;
+            if mean.abs() > worst.1 {
+                worst = (k, mean.abs());
+            }
+        }
+    }
+    // Isolate on a mean only in a consistent filter, and only for the one channel whose bias
+    // explains the pattern of the means (of the worst few; a tie, e.g. a pair that alone
+    // measures one angular acceleration, isolates nothing).
+    if !(consistent && worst.1 > BIAS_Z * sd) {
+        return;
+    }
+    let mut cand = [(usize::MAX, 0.0f64); CANDIDATES];
+    for k in 0..y.len() {
+        let e = k * CHANNEL_STATE_LEN;
+        let m = ws[e + WS_MEAN].abs();
+        if ws[e + WS_WEIGHT] >= 1.0 && ws[e + WS_ISOLATED] < 0.5 && m > cand[CANDIDATES - 1].1 {
+            cand[CANDIDATES - 1] = (k, m);
+            cand.sort_unstable_by(|a, b| b.1.total_cmp(&a.1));
+        }
+    }
+    let mask = model.constants().state_mask();
+    let used = |j: usize| {
+        let e = j * CHANNEL_STATE_LEN;
+        ws[e + WS_WEIGHT] >= 1.0 && ws[e + WS_ISOLATED] < 0.5
+    };
+    let mean = |j: usize| ws[j * CHANNEL_STATE_LEN + WS_MEAN];
+    let mut best = (usize::MAX, f64::INFINITY);
+    let mut next = f64::INFINITY;
+    for &(k, _) in cand.iter().filter(|c| c.0 != usize::MAX) {
+        let f = model.fault_pattern_misfit(&fit, k, mu, &mask, used, mean);
+        if f < best.1 {
+            next = best.1;
+            best = (k, f);
+        } else {
+            next = next.min(f);
+        }
+    }
+    if best.1 <= SINGLE_FAULT_MISFIT && next > 1.5 * best.1 {
+        isolate(model, ws, state, best.0);
+    }
+}

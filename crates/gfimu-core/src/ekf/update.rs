@@ -1,0 +1,244 @@
+//! The prediction by the differential equations and the measurement update by the algebraic
+//! equations (the paper's Section 2.3, Eqs. 40-45 in general form).
+
+use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3, Vector6};
+
+use super::constants::EkfConstants;
+use super::model::{Algebraic, ProcessInput};
+use super::options::Integration;
+use super::small::{self, cholesky, norm2_head, quad, quad_bias, quadratic_form, symmetric};
+
+/// Below this bound on `|R2|_2` (relative to the unit measurement noise) the second-order
+/// covariance term is dropped and the update takes the 3 x 3 information form: the neglected
+/// covariance is below 1e-9 of the accelerometer noise it is added to (in steady state the
+/// term scales with `P^2` and is far smaller; it matters near `w = 0` and at start-up).
+pub const SECOND_ORDER_NEGLIGIBLE: f64 = 1e-9;
+
+/// The quadratic terms the measurement is linearised about: `E[q(w)]` (second order) or
+/// `q(mu)`.
+pub(crate) fn reference_q(h: &EkfConstants, mu: &Vector3<f64>, p: &Matrix3<f64>) -> Vector6<f64> {
+    if h.options.second_order {
+        quad(mu) + quad_bias(p)
+    } else {
+        quad(mu)
+    }
+}
+
+/// State axes from `a`, the others (gyro axes) from `g`.
+#[inline]
+pub(crate) fn mix(mask: &Vector3<f64>, a: &Vector3<f64>, g: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::from_fn(|i, _| if mask[i] > 0.0 { a[i] } else { g[i] })
+}
+
+/// `a J(w)` for `J = dq/dw` without multiplying its zeros (each column of J has three
+/// non-zero entries).
+#[inline]
+pub(crate) fn mul_dquad<const R: usize>(
+    a: &SMatrix<f64, R, 6>,
+    w: &Vector3<f64>,
+) -> SMatrix<f64, R, 3> {
+    let (x, y, z) = (2.0 * w.x, 2.0 * w.y, 2.0 * w.z);
+    SMatrix::<f64, R, 3>::from_fn(|r, c| match c {
+        0 => a[(r, 1)] * w.z + a[(r, 2)] * w.y + a[(r, 3)] * x,
+        1 => a[(r, 0)] * w.z + a[(r, 2)] * w.x + a[(r, 4)] * y,
+        _ => a[(r, 0)] * w.y + a[(r, 1)] * w.x + a[(r, 5)] * z,
+    })
+}
+
+/// `J(w)^T v`.
+#[inline]
+pub(crate) fn dquad_t_mul(w: &Vector3<f64>, v: &Vector6<f64>) -> Vector3<f64> {
+    Vector3::new(
+        v[1] * w.z + v[2] * w.y + 2.0 * v[3] * w.x,
+        v[0] * w.z + v[2] * w.x + 2.0 * v[4] * w.y,
+        v[0] * w.y + v[1] * w.x + 2.0 * v[5] * w.z,
+    )
+}
+
+/// Rows of the state axes (`mask`) of `m`, the others zero.
+#[inline]
+fn masked_rows<const C: usize>(m: SMatrix<f64, 3, C>, mask: &Vector3<f64>) -> SMatrix<f64, 3, C> {
+    SMatrix::<f64, 3, C>::from_fn(|r, c| m[(r, c)] * mask[r])
+}
+
+/// Propagate the joint posterior `(mu, p)` of sample k-1 to the prior of sample k, with the
+/// process inputs of samples k-1 (`in0`) and k (`in1`) and the readings `g3` of the axes
+/// outside `mask` (the state axes of this sample). Returns the prior mean and covariance.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn predict(
+    h: &EkfConstants,
+    integration: Integration,
+    mu: &Vector3<f64>,
+    p: &Matrix3<f64>,
+    in0: &ProcessInput<'_>,
+    in1: &ProcessInput<'_>,
+    g3: &Vector3<f64>,
+    mask: &Vector3<f64>,
+    q_factor: f64,
+) -> (Vector3<f64>, Matrix3<f64>) {
+    let dt = h.dt;
+    // Every axis a state axis (a GF-IMU): the masks are identities.
+    let all = mask.iter().all(|&m| m > 0.0);
+    let e = Matrix3::from_diagonal(mask);
+    let keep = |v: Vector3<f64>| if all { v } else { v.component_mul(mask) };
+    let rows = |m: SMatrix<f64, 3, 3>| if all { m } else { masked_rows(m, mask) };
+    let noise = |m: Matrix3<f64>| if all { m } else { e * m * e };
+    let d1 = keep(in0.u - in0.sc * quad(mu));
+    let a0 = rows(mul_dquad(in0.sc, mu));
+    let fe = e - a0 * dt;
+    let euler = mix(mask, &(mu + d1 * dt), g3);
+    let (w, f, a1, q) = match integration {
+        Integration::Euler => (euler, fe, None, noise(*in0.sst) * (dt * dt)),
+        Integration::Trapezoid => {
+            let d2 = keep(in1.u - in1.sc * quad(&euler));
+            let a1 = rows(mul_dquad(in1.sc, &euler));
+            let w = mix(mask, &(mu + (d1 + d2) * (0.5 * dt)), g3);
+            let f = e - (a0 + a1 * fe) * (0.5 * dt);
+            (w, f, Some(a1), noise(in0.sst + in1.sst) * (0.5 * dt * dt))
+        }
+    };
+    let mut p_new = f * p * f.transpose() + q * (q_factor * h.options.q_scale);
+    if !all {
+        // The gyro readings of sample k: identity on their axes, and through the trapezoid's
+        // second evaluation on the state axes.
+        let ge = Matrix3::identity() - e;
+        let gm = match a1 {
+            Some(a1) => ge - a1 * ge * (0.5 * dt),
+            None => ge,
+        };
+        p_new += gm * Matrix3::from_diagonal(&h.gyro_variance) * gm.transpose();
+    }
+    (w, symmetric(&p_new))
+}
+
+/// The mean of [`predict`] only.
+pub(crate) fn predict_mean(
+    h: &EkfConstants,
+    mu: &Vector3<f64>,
+    in0: &ProcessInput<'_>,
+    in1: &ProcessInput<'_>,
+    g3: &Vector3<f64>,
+    mask: &Vector3<f64>,
+) -> Vector3<f64> {
+    let dt = h.dt;
+    let d1 = (in0.u - in0.sc * quad(mu)).component_mul(mask);
+    let euler = mix(mask, &(mu + d1 * dt), g3);
+    match h.options.integration {
+        Integration::Euler => euler,
+        Integration::Trapezoid => {
+            let d2 = (in1.u - in1.sc * quad(&euler)).component_mul(mask);
+            mix(mask, &(mu + (d1 + d2) * (0.5 * dt)), g3)
+        }
+    }
+}
+
+/// The measurement update of the prior `(mu, p)` with the compressed algebraic equations
+/// `alg`: returns the posterior and the NIS (>= 0), or `None` when the update breaks down
+/// numerically. Joseph form; gain from a Cholesky solve.
+pub(crate) fn update(
+    h: &EkfConstants,
+    mu: &Vector3<f64>,
+    p: &Matrix3<f64>,
+    alg: &Algebraic<'_>,
+) -> Option<(Vector3<f64>, Matrix3<f64>, f64)> {
+    let out = if h.options.second_order
+        // R2 = 2 rm Sym(P (x) P) rm^T, |Sym(P (x) P)|_2 = |P|_2^2: |R2|_2 <= 2 |mq|_2 |P|_2^2.
+        && {
+            let pb = small::gershgorin(p);
+            2.0 * alg.m_bound * pb * pb > SECOND_ORDER_NEGLIGIBLE
+        } {
+        update_measurement_space(h, mu, p, alg)
+    } else {
+        update_information(h, mu, p, alg)
+    };
+    let (m, c, nis) = out?;
+    // The information form subtracts: rounding can leave a tiny negative NIS. Anything more
+    // is a numerical breakdown.
+    let scale = norm2_head(&alg.z, alg.p) + alg.e2 + 1.0;
+    let ok = m.iter().all(|v| v.is_finite())
+        && c.iter().all(|v| v.is_finite())
+        && nis.is_finite()
+        && nis >= -1e-9 * scale;
+    ok.then_some((m, c, nis.max(0.0)))
+}
+
+/// Update in the p-dimensional measurement space with `R = I + R2`,
+/// `R2_ij = 2 tr(A_i P A_j P)` the second-order covariance (`row_i . q(w) = w^T A_i w`):
+/// `S = H P H^T + R`, `K = P H^T S^{-1}` (Cholesky solve), Joseph form.
+pub(crate) fn update_measurement_space(
+    h: &EkfConstants,
+    mu: &Vector3<f64>,
+    p: &Matrix3<f64>,
+    alg: &Algebraic<'_>,
+) -> Option<(Vector3<f64>, Matrix3<f64>, f64)> {
+    let nu = alg.z - alg.rm * reference_q(h, mu, p);
+    let hm = mul_dquad(alg.rm, mu);
+    let hp = hm * p;
+    let mut r = Matrix6::<f64>::identity();
+    let mut t = [Matrix3::<f64>::zeros(); 6];
+    let terms = if h.options.second_order { alg.p } else { 0 };
+    for i in 0..terms {
+        let row: [f64; 6] = core::array::from_fn(|c| alg.rm[(i, c)]);
+        t[i] = quadratic_form(&row) * p;
+    }
+    for i in 0..terms {
+        for k in 0..=i {
+            let mut tr = 0.0;
+            for a in 0..3 {
+                for b in 0..3 {
+                    tr += t[i][(a, b)] * t[k][(b, a)];
+                }
+            }
+            r[(i, k)] += 2.0 * tr;
+            if k != i {
+                r[(k, i)] += 2.0 * tr;
+            }
+        }
+    }
+    let s = hp * hm.transpose() + r;
+    let l = cholesky(&s, 0.0)?;
+    let mut kt = hp;
+    l.solve(&mut kt);
+    let k = kt.transpose();
+    let mu_post = mu + k * nu;
+    let ikh = Matrix3::identity() - k * hm;
+    let p_post = symmetric(&(ikh * p * ikh.transpose() + k * r * k.transpose()));
+    let mut w = SMatrix::<f64, 6, 1>::from(nu);
+    l.solve_lower(&mut w);
+    let nis = norm2_head(&Vector6::from(w), 6) + alg.e2;
+    Some((mu_post, p_post, nis))
+}
+
+/// The same update with `R = I` in the 3 x 3 information form: with `Phi = H^T H =
+/// J^T rm^T rm J`, `P = L L^T` (P may be singular: exact gyro axes), `U = I + L^T Phi L = V V^T`
+/// and `X = L V^{-T}`, the optimal posterior is `X X^T`, the gain is `K H = X X^T Phi`,
+/// `K nu = X X^T J^T rm^T nu`, and the Joseph form is
+/// `(I - K H) P (I - K H)^T + X X^T Phi X X^T` (`= K K^T`, R = I).
+pub(crate) fn update_information(
+    h: &EkfConstants,
+    mu: &Vector3<f64>,
+    p: &Matrix3<f64>,
+    alg: &Algebraic<'_>,
+) -> Option<(Vector3<f64>, Matrix3<f64>, f64)> {
+    let nu = alg.z - alg.rm * reference_q(h, mu, p);
+    let b = dquad_t_mul(mu, &(alg.rm.transpose() * nu));
+    let mj = mul_dquad(alg.mq, mu);
+    let phi = symmetric(&Matrix3::from_fn(|r, c| {
+        let col = mj.column(c);
+        let v = Vector6::new(col[0], col[1], col[2], col[3], col[4], col[5]);
+        dquad_t_mul(mu, &v)[r]
+    }));
+    let l = small::psd_cholesky3(p);
+    let u = Matrix3::identity() + l.transpose() * phi * l;
+    let v = cholesky(&symmetric(&u), 0.0)?;
+    let mut xt = l.transpose();
+    v.solve_lower(&mut xt);
+    let post = symmetric(&(xt.transpose() * xt));
+    let kh = post * phi;
+    let mu_post = mu + post * b;
+    let ikh = Matrix3::identity() - kh;
+    let p_post = symmetric(&(ikh * p * ikh.transpose() + kh * post));
+    let xb = xt * b;
+    let nis = norm2_head(&nu, alg.p) - xb.norm_squared() + alg.e2;
+    Some((mu_post, p_post, nis))
+}
