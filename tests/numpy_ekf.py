@@ -4,9 +4,13 @@ Written from first principles and independently of gfimu's code: H from the vect
 ``y = d . (f + wdot x r + w x (w x r))``, whitening, ``pinv(A)`` and the left null space of
 ``A`` by SVD, the full ``N - rank A`` algebraic equations ``z = N^T y`` (no compression), and
 the Kalman update in that explicit measurement space (gain by a matrix inverse, Joseph form).
-Dropped channels rebuild every matrix for the valid rows by SVD. Same conventions as
-``gfimu.Ekf`` (see its docstring): trapezoid or Euler prediction, second-order (Gaussian)
-measurement, gyro axes as a joint prior each sample.
+Dropped channels rebuild every matrix for the valid rows by SVD; when the valid rows no longer
+determine every linear unknown, the sample gives no process input but its algebraic equations
+(the null space of the valid rows of ``A``) still update. Same conventions as ``gfimu.Ekf``
+(see its docstring): trapezoid or Euler prediction, second-order (Gaussian) measurement, gyro
+axes as a joint prior each sample, a missing gyro reading's axis estimated like the others when
+``A`` determines its angular acceleration. The screening of outliers, fault isolation and the
+branch monitor are not modelled: compare on data where they do nothing.
 """
 
 from __future__ import annotations
@@ -62,9 +66,10 @@ def sigma2(p: np.ndarray) -> np.ndarray:
 
 
 class Equations:
-    """pinv(A) rows and the null space for the whitened rows ``valid``."""
+    """pinv(A) rows (every axis whose angular acceleration A determines) and the null space for
+    the whitened rows ``hw``."""
 
-    def __init__(self, hw: np.ndarray, state: list[int]):
+    def __init__(self, hw: np.ndarray):
         a = hw[:, LINEAR]
         self.c = hw[:, 3:9]
         u, s, vt = np.linalg.svd(a, full_matrices=True)
@@ -74,8 +79,13 @@ class Equations:
         self.rank = r
         self.pinv = vt[:r].T @ np.diag(1.0 / s[:r]) @ u[:, :r].T
         self.null = u[:, r:]
+        # wdot_i is determined when e_i lies in the row space of A.
+        proj = vt[:r].T @ vt[:r]
+        self.determined = [bool(abs(proj[i, i] - 1.0) < 1e-9) for i in range(3)]
         self.s = np.zeros((3, n))
-        self.s[state] = self.pinv[state]
+        for i in range(3):
+            if self.determined[i]:
+                self.s[i] = self.pinv[i]
         self.d = self.null.T @ self.c
 
 
@@ -116,7 +126,7 @@ class NumpyEkf:
         self.hold = hold_q_factor
         self.trapezoid = integration == "trapezoid"
         self.second_order = second_order
-        self.full = Equations(self.h * self.wt[:, None], self.state_axes)
+        self.full = Equations(self.h * self.wt[:, None])
         e = np.diag(self.mask)
         self.p0 = e @ np.asarray(p0, float) @ e
         self.omega0 = np.asarray(omega0, float).copy()
@@ -130,37 +140,41 @@ class NumpyEkf:
         self.prev_fresh = False
 
     def _input(self, y, valid):
+        """(process input or None, algebraic equations or None) of the valid channels."""
         hw = (self.h * self.wt[:, None])[valid]
-        eq = self.full if valid.all() else Equations(hw, self.state_axes)
-        if eq.rank < self.full.rank or np.count_nonzero(valid) <= self.full.rank:
+        eq = self.full if valid.all() else Equations(hw)
+        if np.count_nonzero(valid) <= eq.rank:
             return None, None
         yw = (y * self.wt)[valid]
-        u = eq.s @ yw
-        sc = eq.s @ eq.c
-        sst = eq.s @ eq.s.T
-        return (u, sc, sst), (eq, yw)
+        meas = (eq, yw)
+        if eq.rank < self.full.rank:
+            return None, meas
+        return (eq.s @ yw, eq.s @ eq.c, eq.s @ eq.s.T), meas
 
-    def _mix(self, a, g):
-        return np.where(self.mask > 0, a, g)
-
-    def _predict(self, in0, in1, g3, factor):
+    def _predict(self, in0, in1, g3, factor, mask):
         dt, mu, p = self.dt, self.w, self.p
-        e = np.diag(self.mask)
+        e = np.diag(mask)
+
+        def mix(a):
+            return np.where(mask > 0, a, g3)
+
         u0, sc0, sst0 = in0
-        d1 = u0 - sc0 @ quad(mu)
+        sc0 = e @ sc0
+        d1 = e @ (u0 - sc0 @ quad(mu))
         fe = e - dt * sc0 @ dquad(mu)
-        euler = self._mix(mu + dt * d1, g3)
+        euler = mix(mu + dt * d1)
         ge = np.eye(3) - e
         if self.trapezoid:
             u1, sc1, sst1 = in1
-            d2 = u1 - sc1 @ quad(euler)
-            w = self._mix(mu + 0.5 * dt * (d1 + d2), g3)
+            sc1 = e @ sc1
+            d2 = e @ (u1 - sc1 @ quad(euler))
+            w = mix(mu + 0.5 * dt * (d1 + d2))
             a1 = sc1 @ dquad(euler)
             f = e - 0.5 * dt * (sc0 @ dquad(mu) + a1 @ fe)
             gm = ge - 0.5 * dt * a1 @ ge
-            q = 0.5 * dt**2 * (sst0 + sst1)
+            q = 0.5 * dt**2 * e @ (sst0 + sst1) @ e
         else:
-            w, f, gm, q = euler, fe, ge, dt**2 * sst0
+            w, f, gm, q = euler, fe, ge, dt**2 * e @ sst0 @ e
         p = f @ p @ f.T + gm @ np.diag(self.gvar) @ gm.T + factor * self.q_scale * q
         return w, 0.5 * (p + p.T)
 
@@ -168,14 +182,14 @@ class NumpyEkf:
         """One sample; returns (omega, covariance, nis, dof)."""
         y = np.asarray(y, float)
         g3 = self.w.copy()
-        gyro_ok = True
+        mask = self.mask.copy()
         for j, axis in enumerate(self.gyro):
             if np.isfinite(gyro[j]):
                 g3[axis] = gyro[j]
-            else:
-                gyro_ok = False
+            elif self.full.determined[axis]:
+                mask[axis] = 1.0  # estimated from the accelerometers for this sample
         valid = np.isfinite(y) & (np.abs(np.where(np.isfinite(y), y, 0.0)) < self.range)
-        now, meas = (None, None) if (not gyro_ok or not valid.any()) else self._input(y, valid)
+        now, meas = self._input(y, valid) if valid.any() else (None, None)
         fresh = now is not None
         if self.started:
             in0 = self.input if self.input is not None else now
@@ -183,14 +197,17 @@ class NumpyEkf:
                 in0 = (np.zeros(3), np.zeros((3, 6)), np.zeros((3, 3)))
             in1 = now if now is not None else in0
             factor = 1.0 if (fresh and self.prev_fresh) else self.hold
-            mu, p = self._predict(in0, in1, g3, factor)
+            mu, p = self._predict(in0, in1, g3, factor, mask)
         else:
-            mu = self._mix(self.w, g3)
+            mu = np.where(mask > 0, self.w, g3)
             p = self.p.copy()
-            for i in self.gyro:
-                p[i, :] = 0.0
-                p[:, i] = 0.0
-                p[i, i] = self.gvar[i]
+            for i in range(3):
+                if mask[i] == 0.0:
+                    p[i, :] = 0.0
+                    p[:, i] = 0.0
+                    p[i, i] = self.gvar[i]
+                elif p[i, i] == 0.0:
+                    p[i, i] = max(self.p0[i, i], 1.0)
         nis, dof = np.nan, 0
         if meas is not None:
             eq, yw = meas

@@ -11,7 +11,7 @@ from hypothesis import example, given
 from hypothesis import strategies as st
 
 import gfimu
-from gfimu.ekf import FLAG_DROPPED, FLAG_HELD, FLAG_REINIT, FLAG_USED
+from gfimu.ekf import FLAG_DROPPED, FLAG_HELD, FLAG_INPUT_HELD, FLAG_REINIT, FLAG_USED
 from numpy_ekf import Equations, NumpyEkf, h_rows, quad
 
 RBA500_SIGMA_1K = 0.00734 / 60 * math.sqrt(1000.0)  # m/s^2 per sample at 1 kHz (DESIGN §6)
@@ -198,7 +198,7 @@ def test_fig6_model_and_the_papers_eqs_34_to_39():
     l = 0.5
     lay = gfimu.presets.get("son2026_fig6", l=l)
     h = h_rows(lay.positions, lay.directions)
-    eq = Equations(h, [0, 1, 2])
+    eq = Equations(h)
     # Sensor order O1, O2, O3, +x:-x, +x:y (y2), +y:-y, +y:z (y4), +z:x (y6), +z:-z.
     s_paper = np.zeros((3, 9))
     s_paper[0, [6, 2]] = [1 / l, -1 / l]  # Eq. 34: wdot_x = (y4 - yO3)/l - wy wz
@@ -288,7 +288,7 @@ def test_stable_where_differential_only_integration_diverges():
     rng = np.random.default_rng(2)
     y = outputs(lay, np.tile(w, (n, 1)), np.zeros((n, 3)), np.tile(GRAVITY_REST, (n, 1)))
     y += RBA500_SIGMA_1K * rng.standard_normal(y.shape)
-    eq = Equations(h_rows(lay.positions, lay.directions), [0, 1, 2])
+    eq = Equations(h_rows(lay.positions, lay.directions))
     diff = np.empty((n, 3))
     wk = w.copy()
     for k in range(n):
@@ -450,13 +450,15 @@ def _fig6_data(n=400, seed=0):
 def test_bad_samples_are_skipped_and_flagged():
     lay, w, y = _fig6_data()
     y[100] = np.nan  # nothing usable
-    y[150:160, 4] = np.inf  # a tangential channel: no differential equation for z
+    y[150:160, 4] = np.inf  # a tangential channel: no differential equation for z, the
+    # algebraic equations of the rest still update
     y[200, 3] = np.nan  # a centripetal channel: one algebraic equation fewer
     y[250, 5] = 1e6  # past the range
     ekf = gfimu.Ekf(lay, 1000.0, 1e-3, w + 0.1, p0=0.1, accel_range=200.0)
     out = ekf.run(y)
     assert not out.valid[100] and out.flags[100] & FLAG_HELD and math.isnan(out.nis[100])
-    assert not out.valid[150:160].any()
+    assert out.valid[150:160].all() and (out.flags[150:160] & FLAG_INPUT_HELD).all()
+    assert out.dof[150:160].tolist() == [3] * 10
     assert out.valid[200] and out.dof[200] == 2 and out.flags[200] & FLAG_DROPPED
     assert out.valid[250] and out.dof[250] == 2
     assert out.dof[300] == 3 and out.flags[300] == FLAG_USED

@@ -122,6 +122,11 @@ EKF_DROPPED: int
 EKF_HELD: int
 EKF_REINIT: int
 EKF_GYRO_MISSING: int
+EKF_GATED: int
+EKF_ISOLATED: int
+EKF_INPUT_HELD: int
+
+def ekf_default_options() -> dict[str, Any]: ...
 
 class Ekf:
     def __init__(
@@ -136,23 +141,34 @@ class Ekf:
         gyro_axes: str = "",
         gyro_sigma: npt.NDArray[np.float64] | None = None,
         accel_range: npt.NDArray[np.float64] | None = None,
-        q_scale: float = 1.0,
-        hold_q_factor: float = 100.0,
-        integration: str = "trapezoid",
-        second_order: bool = True,
-        reinit_after: int = 20,
-        nis_gate_z: float = 4.0,
+        q_scale: float | None = None,
+        hold_q_factor: float | None = None,
+        integration: str | None = None,
+        second_order: bool | None = None,
+        reinit_after: int | None = None,
+        nis_gate_z: float | None = None,
+        channel_gate_z: float | None = None,
+        huber_k: float | None = None,
+        reject_nis_factor: float | None = None,
+        isolate_after: int | None = None,
+        isolate_window: int | None = None,
+        monitor_every: int | None = None,
+        readmit_after: int | None = None,
+        branch_evidence: float | None = None,
     ) -> None: ...
     def run(
         self, y: npt.NDArray[np.float64], gyro: npt.NDArray[np.float64] | None = None
     ) -> dict[str, Any]: ...
     def step(
         self, y: npt.NDArray[np.float64], gyro: npt.NDArray[np.float64] | None = None
-    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], float, int, int]: ...
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], float, int, int, npt.NDArray[np.bool_]]: ...
     def state(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
     def set_state(self, omega: npt.NDArray[np.float64], covariance: npt.NDArray[np.float64]) -> None: ...
     def reset(self) -> None: ...
     def info(self) -> dict[str, Any]: ...
+    def copy(self) -> Ekf: ...
+    def export_state(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+    def restore(self, state: npt.NDArray[np.float64], workspace: npt.NDArray[np.float64]) -> None: ...
 
 def kf_index(
     positions: npt.NDArray[np.float64],

@@ -1,4 +1,4 @@
-"""Kalman-filter estimation of the angular rate (the paper's Section 2.3, DESIGN §7.4).
+"""Kalman-filter estimation of the angular rate (the paper's Section 2.3).
 
 The differential equations of a layout (angular accelerations from the tangential
 accelerometers, Eqs. 25, 34-36, 55-57, 69) are the process model and its algebraic equations
@@ -18,14 +18,14 @@ Timing
 Row ``k`` of :meth:`Ekf.run` is the **posterior after sample k**. The prior of sample 0 is
 ``omega0`` with covariance ``p0``. From sample ``k-1`` to ``k`` the rate is propagated by the
 differential equations evaluated at ``y[k-1]`` and ``y[k]`` (Heun's trapezoid, the default; it
-does not lag on coning motion) or at ``y[k-1]`` only (``integration="euler"``, DESIGN §7.4), then
+does not lag on coning motion) or at ``y[k-1]`` only (``integration="euler"``, Eq. 40), then
 the algebraic equations of ``y[k]`` update it.
 
 Update
 ------
 Second-order (Gaussian) by default: for a quadratic measurement the predicted mean
 ``E[q(w)]`` and covariance are exact for a Gaussian prior, which keeps the filter consistent near
-``w = 0`` where the first-order EKF of DESIGN §7.4 (``second_order=False``) is overconfident.
+``w = 0`` where the first-order EKF of Eqs. 40-45 (``second_order=False``) is overconfident.
 Joseph-form covariance update, gain from a Cholesky solve.
 
 GR-IMU and 2-D
@@ -35,17 +35,35 @@ every sample, with variance ``gyro_sigma**2`` (exact gyros when None). The outpu
 three axes (gyro axes: the reading refined by the update). The planar case of Section 3.1 is
 ``gyro_axes="xy"`` with ``gyro=0.0`` (rotation about z only).
 
-Bad samples
------------
+Bad samples, outliers, faults
+-----------------------------
 A NaN/inf channel, or one at or past ``accel_range``, is dropped for that sample and the
-equations are rebuilt for the valid channels. A sample that cannot be used (nothing valid, the
-valid channels no longer determine the angular accelerations, a non-finite gyro reading) does
-not update: the prediction carries on from the last good data with ``hold_q_factor`` times the
-process noise, and ``valid`` is False. When the NIS stays above its chi-square gate for
-``reinit_after`` samples, the rate is re-initialised from the algebraic solution of the sample
-(sign from the prediction) if that fits the data significantly better. Each re-initialisation
-doubles the count needed for the next (a persistent model error such as a large bias is not
-divergence); 16 times that many samples inside the gate restore it.
+equations are rebuilt for the valid channels. When the valid channels no longer determine the
+angular accelerations, the prediction uses the last good process input with ``hold_q_factor``
+times the process noise (:data:`FLAG_INPUT_HELD`) and the algebraic equations of the valid
+channels still update; a sample with no algebraic equation left does not update at all
+(``valid`` is False). A missing (NaN) gyro reading makes its axis a state axis for that sample
+when the accelerometers determine its angular acceleration, so a GR-IMU whose accelerometers
+would do on their own loses accuracy, never the estimate.
+
+A sample whose NIS exceeds its chi-square gate (``nis_gate_z``) is screened channel by channel
+at the prediction that does not use it: channels whose normalised residual exceeds
+``channel_gate_z`` are rejected (at most three, and only if the others are then consistent),
+channels between ``huber_k`` and the gate are down-weighted (Huber weights), and a sample that
+stays beyond ``reject_nis_factor`` times the gate is not used. A glitch is rejected, never
+absorbed. A channel rejected ``isolate_after`` times within ``isolate_window`` samples, or whose
+running residual mean shows a persistent bias, is isolated (excluded from every sample) where
+the layout can tell its fault from any other channel's (:func:`gfimu.analyze` reports it), and
+re-admitted after ``readmit_after`` consistent checks. :attr:`EkfResult.excluded` says which
+channels each sample left out.
+
+When the NIS stays above its gate for ``reinit_after`` samples, the rate is re-initialised from
+the algebraic solution of the sample if that fits the data significantly better. Each
+re-initialisation doubles the count needed for the next (a persistent model error such as a
+large bias is not divergence); 16 times that many samples inside the gate restore it. Since
+``q(-w) = q(w)``, the algebraic equations cannot tell ``w`` from ``-w``; the branch monitor
+compares the two through the process model (the tangential accelerometers measure the sign of
+``wdot``) and moves the estimate to the branch the dynamics support (``branch_evidence``).
 """
 
 from __future__ import annotations
@@ -64,8 +82,11 @@ from gfimu.model import canonical_gyro_axes
 
 __all__ = [
     "FLAG_DROPPED",
+    "FLAG_GATED",
     "FLAG_GYRO_MISSING",
     "FLAG_HELD",
+    "FLAG_INPUT_HELD",
+    "FLAG_ISOLATED",
     "FLAG_REINIT",
     "FLAG_USED",
     "Ekf",
@@ -79,12 +100,24 @@ __all__ = [
 FLAG_USED: int = _core.EKF_USED
 #: ``flags`` bit: at least one channel was dropped (NaN/inf or past its range).
 FLAG_DROPPED: int = _core.EKF_DROPPED
-#: ``flags`` bit: the sample could not be used; the prediction carried on with inflated noise.
+#: ``flags`` bit: the sample did not update the estimate; the prediction carried on with
+#: inflated noise. Every sample has :data:`FLAG_USED` or this bit.
 FLAG_HELD: int = _core.EKF_HELD
 #: ``flags`` bit: the estimate was re-initialised at this sample.
 FLAG_REINIT: int = _core.EKF_REINIT
-#: ``flags`` bit: a gyro reading was not finite (the last estimate was held).
+#: ``flags`` bit: a gyro reading was not finite: its axis was estimated from the
+#: accelerometers where they determine it, else held.
 FLAG_GYRO_MISSING: int = _core.EKF_GYRO_MISSING
+#: ``flags`` bit: screening rejected or down-weighted a channel, or rejected the sample.
+FLAG_GATED: int = _core.EKF_GATED
+#: ``flags`` bit: at least one channel is isolated (excluded until it is consistent again).
+FLAG_ISOLATED: int = _core.EKF_ISOLATED
+#: ``flags`` bit: the sample's differential equations could not be formed (the channels that
+#: determine an angular acceleration were left out); the prediction used the last good input.
+FLAG_INPUT_HELD: int = _core.EKF_INPUT_HELD
+
+#: The filter's default options (defined once, in the Rust core).
+DEFAULT_OPTIONS: dict[str, Any] = _core.ekf_default_options()
 
 _INTEGRATIONS = ("trapezoid", "euler")
 
@@ -197,7 +230,11 @@ class EkfResult:
         Number of algebraic equations used (fewer when channels were dropped; 0 when unused).
     flags : (n,) ndarray of uint8
         Bits :data:`FLAG_USED`, :data:`FLAG_DROPPED`, :data:`FLAG_HELD`, :data:`FLAG_REINIT`,
-        :data:`FLAG_GYRO_MISSING`.
+        :data:`FLAG_GYRO_MISSING`, :data:`FLAG_GATED`, :data:`FLAG_ISOLATED`,
+        :data:`FLAG_INPUT_HELD`.
+    excluded : (n, N) ndarray of bool
+        The channel was left out of the sample: dropped (NaN/inf, past its range), rejected by
+        screening, or isolated.
     """
 
     omega: np.ndarray = field(repr=False)
@@ -205,6 +242,7 @@ class EkfResult:
     nis: np.ndarray = field(repr=False)
     dof: np.ndarray = field(repr=False)
     flags: np.ndarray = field(repr=False)
+    excluded: np.ndarray = field(repr=False)
 
     @property
     def n(self) -> int:
@@ -236,6 +274,7 @@ class EkfStep:
     nis: float
     dof: int
     flags: int
+    excluded: np.ndarray = field(repr=False)
 
     @property
     def valid(self) -> bool:
@@ -279,7 +318,27 @@ class Ekf:
     reinit_after : int, default 20
         Consecutive NIS exceedances that trigger re-initialisation (0 disables it).
     nis_gate_z : float, default 4.0
-        NIS gate in normal standard deviations (Wilson-Hilferty chi-square quantile).
+        NIS gate in normal standard deviations (Wilson-Hilferty chi-square quantile). A sample
+        above it is screened channel by channel.
+    channel_gate_z : float, default 5.0
+        Gate of one channel's normalised residual (standard deviations): beyond it the channel
+        is rejected for the sample.
+    huber_k : float, default 2.5
+        Huber threshold: in a screened sample, channels between it and the gate get the weight
+        ``huber_k / |r|``.
+    reject_nis_factor : float, default 10
+        A sample whose NIS stays above this times the gate after screening is not used.
+    isolate_after, isolate_window : int, default 3, 20
+        A channel rejected ``isolate_after`` times within ``isolate_window`` samples is isolated
+        until it recovers (0 disables isolation).
+    monitor_every : int, default 32
+        Samples between the checks of every channel's running residual mean (a persistent bias
+        below the gate is isolated from it) and of isolated channels' recovery.
+    readmit_after : int, default 8
+        Consecutive consistent checks that re-admit an isolated channel.
+    branch_evidence : float, default 30
+        Log-likelihood ratio at which the branch monitor moves the estimate to a mirror image
+        (``-w``) that the process model supports better (``inf`` disables it).
 
     Raises
     ------
@@ -299,7 +358,7 @@ class Ekf:
     (True, True)
     """
 
-    __slots__ = ("_core", "_fs", "_gyro_axes", "_info", "_layout")
+    __slots__ = ("_args", "_core", "_fs", "_gyro_axes", "_info", "_layout")
 
     def __init__(
         self,
@@ -311,13 +370,21 @@ class Ekf:
         p0: object = 1.0,
         gyro_axes: str = "",
         gyro_sigma: object = None,
-        q_scale: float = 1.0,
+        q_scale: float = DEFAULT_OPTIONS["q_scale"],
         accel_range: object = None,
-        integration: str = "trapezoid",
-        second_order: bool = True,
-        hold_q_factor: float = 100.0,
-        reinit_after: int = 20,
-        nis_gate_z: float = 4.0,
+        integration: str = DEFAULT_OPTIONS["integration"],
+        second_order: bool = DEFAULT_OPTIONS["second_order"],
+        hold_q_factor: float = DEFAULT_OPTIONS["hold_q_factor"],
+        reinit_after: int = DEFAULT_OPTIONS["reinit_after"],
+        nis_gate_z: float = DEFAULT_OPTIONS["nis_gate_z"],
+        channel_gate_z: float = DEFAULT_OPTIONS["channel_gate_z"],
+        huber_k: float = DEFAULT_OPTIONS["huber_k"],
+        reject_nis_factor: float = DEFAULT_OPTIONS["reject_nis_factor"],
+        isolate_after: int = DEFAULT_OPTIONS["isolate_after"],
+        isolate_window: int = DEFAULT_OPTIONS["isolate_window"],
+        monitor_every: int = DEFAULT_OPTIONS["monitor_every"],
+        readmit_after: int = DEFAULT_OPTIONS["readmit_after"],
+        branch_evidence: float = DEFAULT_OPTIONS["branch_evidence"],
     ) -> None:
         lay = _layout(layout)
         rate = as_positive(fs, "fs")
@@ -325,17 +392,23 @@ class Ekf:
         axes = canonical_gyro_axes(gyro_axes)
         gsig = _gyro_sigma(gyro_sigma, len(axes))
         rng = None if accel_range is None else _per_sensor(accel_range, lay.n, "accel_range", allow_inf=True)
-        if not isinstance(reinit_after, int) or isinstance(reinit_after, bool) or reinit_after < 0:
-            raise GfimuError(f"reinit_after must be a non-negative integer, got {reinit_after!r}")
+        counts = {
+            "reinit_after": (reinit_after, 0),
+            "isolate_after": (isolate_after, 0),
+            "isolate_window": (isolate_window, 1),
+            "monitor_every": (monitor_every, 1),
+            "readmit_after": (readmit_after, 1),
+        }
+        for name, (value, low) in counts.items():
+            if not isinstance(value, int) or isinstance(value, bool) or value < low:
+                raise GfimuError(f"{name} must be an integer >= {low}, got {value!r}")
         if not isinstance(second_order, bool):
             raise GfimuError(f"second_order must be True or False, got {second_order!r}")
-        self._core = _core.Ekf(
-            lay.positions,
-            lay.directions,
-            rate,
-            sigma,
-            _vector3(omega0, "omega0"),
-            _covariance(p0, "p0"),
+        self._args: dict[str, Any] = dict(
+            fs=rate,
+            accel_sigma=sigma,
+            omega0=_vector3(omega0, "omega0"),
+            p0=_covariance(p0, "p0"),
             gyro_axes=axes,
             gyro_sigma=gsig,
             accel_range=rng,
@@ -345,10 +418,44 @@ class Ekf:
             second_order=second_order,
             reinit_after=min(reinit_after, 2**32 - 1),
             nis_gate_z=as_positive(nis_gate_z, "nis_gate_z"),
+            channel_gate_z=as_positive(channel_gate_z, "channel_gate_z"),
+            huber_k=as_positive(huber_k, "huber_k"),
+            reject_nis_factor=_at_least_one(reject_nis_factor, "reject_nis_factor"),
+            isolate_after=min(isolate_after, 2**32 - 1),
+            isolate_window=min(isolate_window, 2**32 - 1),
+            monitor_every=min(monitor_every, 2**32 - 1),
+            readmit_after=min(readmit_after, 2**32 - 1),
+            branch_evidence=_evidence(branch_evidence),
         )
+        self._core = _core.Ekf(lay.positions, lay.directions, **self._args)
         self._layout = lay
         self._fs = rate
         self._gyro_axes = axes
+        self._info = self._core.info()
+
+    # -- copies ----------------------------------------------------------------------------------
+    def __copy__(self) -> Ekf:
+        """An independent filter with the same model and state."""
+        new = object.__new__(Ekf)
+        for name in ("_args", "_fs", "_gyro_axes", "_info", "_layout"):
+            setattr(new, name, getattr(self, name))
+        new._core = self._core.copy()
+        return new
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> Ekf:
+        return self.__copy__()
+
+    def __getstate__(self) -> dict[str, Any]:
+        state, workspace = self._core.export_state()
+        return {"layout": self._layout, "args": self._args, "state": state, "workspace": workspace}
+
+    def __setstate__(self, d: dict[str, Any]) -> None:
+        self._layout = d["layout"]
+        self._args = d["args"]
+        self._fs = float(self._args["fs"])
+        self._gyro_axes = str(self._args["gyro_axes"])
+        self._core = _core.Ekf(self._layout.positions, self._layout.directions, **self._args)
+        self._core.restore(np.ascontiguousarray(d["state"]), np.ascontiguousarray(d["workspace"]))
         self._info = self._core.info()
 
     # -- description ---------------------------------------------------------------------------
@@ -431,6 +538,7 @@ class Ekf:
             nis=frozen(out["nis"]),
             dof=_frozen_int(out["dof"]),
             flags=_frozen_int(out["flags"]),
+            excluded=_frozen_int(out["excluded"]),
         )
 
     def step(self, y: object, gyro: object = None) -> EkfStep:
@@ -444,12 +552,38 @@ class Ekf:
             if gyro.shape == (3,) and len(self._gyro_axes) < 3:
                 gyro = gyro[None, :]  # all three axes, as a row of (n, 3) data
         g = _gyro_rows(gyro, 1, self._gyro_axes)
-        omega, cov, nis, dof, flags = self._core.step(
+        omega, cov, nis, dof, flags, excluded = self._core.step(
             np.ascontiguousarray(arr), None if g is None else np.ascontiguousarray(g[0])
         )
         return EkfStep(
-            omega=frozen(omega), covariance=frozen(cov), nis=float(nis), dof=int(dof), flags=int(flags)
+            omega=frozen(omega),
+            covariance=frozen(cov),
+            nis=float(nis),
+            dof=int(dof),
+            flags=int(flags),
+            excluded=_frozen_int(excluded),
         )
+
+
+def _at_least_one(value: object, name: str) -> float:
+    v = _float(value, name)
+    if not v >= 1.0:
+        raise GfimuError(f"{name} must be >= 1 (inf never rejects a whole sample), got {v:g}")
+    return v
+
+
+def _evidence(value: object) -> float:
+    v = _float(value, "branch_evidence")
+    if not v > 0.0:
+        raise GfimuError(f"branch_evidence must be positive (inf disables the branch monitor), got {v:g}")
+    return v
+
+
+def _float(value: object, name: str) -> float:
+    arr = as_float_array(value, name)
+    if arr.ndim != 0 or np.isnan(arr):
+        raise GfimuError(f"{name} must be a number, got {value!r}")
+    return float(arr)
 
 
 def _frozen_int(arr: np.ndarray) -> np.ndarray:

@@ -40,34 +40,86 @@ fn vector3(arr: &PyReadonlyArray1<'_, f64>, name: &str) -> PyResult<[f64; 3]> {
     Ok([v[0], v[1], v[2]])
 }
 
-/// Options shared by the filter and the index.
-pub(crate) fn options(
-    q_scale: f64,
-    hold_q_factor: f64,
-    integration: &str,
-    second_order: bool,
-    reinit_after: u32,
-    nis_gate_z: f64,
-) -> PyResult<EkfOptions> {
-    let integration = match integration {
-        "trapezoid" => Integration::Trapezoid,
-        "euler" => Integration::Euler,
-        other => {
-            return Err(invalid(format!(
-                "integration must be 'trapezoid' or 'euler', got {other:?}"
-            )));
-        }
-    };
-    let o = EkfOptions {
-        q_scale,
-        hold_q_factor,
-        integration,
-        second_order,
-        reinit_after,
-        nis_gate_z,
-    };
-    o.validate().map_err(CoreError)?;
-    Ok(o)
+/// The filter's options: the core defaults ([`EkfOptions::default`]), with what the caller
+/// gave.
+#[derive(Default)]
+pub(crate) struct OptionArgs<'a> {
+    pub q_scale: Option<f64>,
+    pub hold_q_factor: Option<f64>,
+    pub integration: Option<&'a str>,
+    pub second_order: Option<bool>,
+    pub reinit_after: Option<u32>,
+    pub nis_gate_z: Option<f64>,
+    pub channel_gate_z: Option<f64>,
+    pub huber_k: Option<f64>,
+    pub reject_nis_factor: Option<f64>,
+    pub isolate_after: Option<u32>,
+    pub isolate_window: Option<u32>,
+    pub monitor_every: Option<u32>,
+    pub readmit_after: Option<u32>,
+    pub branch_evidence: Option<f64>,
+}
+
+impl OptionArgs<'_> {
+    pub(crate) fn build(&self) -> PyResult<EkfOptions> {
+        let d = EkfOptions::default();
+        let integration = match self.integration {
+            None => d.integration,
+            Some("trapezoid") => Integration::Trapezoid,
+            Some("euler") => Integration::Euler,
+            Some(other) => {
+                return Err(invalid(format!(
+                    "integration must be 'trapezoid' or 'euler', got {other:?}"
+                )));
+            }
+        };
+        let o = EkfOptions {
+            q_scale: self.q_scale.unwrap_or(d.q_scale),
+            hold_q_factor: self.hold_q_factor.unwrap_or(d.hold_q_factor),
+            integration,
+            second_order: self.second_order.unwrap_or(d.second_order),
+            reinit_after: self.reinit_after.unwrap_or(d.reinit_after),
+            nis_gate_z: self.nis_gate_z.unwrap_or(d.nis_gate_z),
+            channel_gate_z: self.channel_gate_z.unwrap_or(d.channel_gate_z),
+            huber_k: self.huber_k.unwrap_or(d.huber_k),
+            reject_nis_factor: self.reject_nis_factor.unwrap_or(d.reject_nis_factor),
+            isolate_after: self.isolate_after.unwrap_or(d.isolate_after),
+            isolate_window: self.isolate_window.unwrap_or(d.isolate_window),
+            monitor_every: self.monitor_every.unwrap_or(d.monitor_every),
+            readmit_after: self.readmit_after.unwrap_or(d.readmit_after),
+            branch_evidence: self.branch_evidence.unwrap_or(d.branch_evidence),
+        };
+        o.validate().map_err(CoreError)?;
+        Ok(o)
+    }
+}
+
+/// The default options as a dict (for the Python layer's signatures and docs).
+#[pyfunction]
+fn ekf_default_options<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    let o = EkfOptions::default();
+    let d = PyDict::new(py);
+    d.set_item("q_scale", o.q_scale)?;
+    d.set_item("hold_q_factor", o.hold_q_factor)?;
+    d.set_item(
+        "integration",
+        match o.integration {
+            Integration::Trapezoid => "trapezoid",
+            Integration::Euler => "euler",
+        },
+    )?;
+    d.set_item("second_order", o.second_order)?;
+    d.set_item("reinit_after", o.reinit_after)?;
+    d.set_item("nis_gate_z", o.nis_gate_z)?;
+    d.set_item("channel_gate_z", o.channel_gate_z)?;
+    d.set_item("huber_k", o.huber_k)?;
+    d.set_item("reject_nis_factor", o.reject_nis_factor)?;
+    d.set_item("isolate_after", o.isolate_after)?;
+    d.set_item("isolate_window", o.isolate_window)?;
+    d.set_item("monitor_every", o.monitor_every)?;
+    d.set_item("readmit_after", o.readmit_after)?;
+    d.set_item("branch_evidence", o.branch_evidence)?;
+    Ok(d)
 }
 
 /// Build the core model (shapes validated here, values by the core).
@@ -98,16 +150,19 @@ pub(crate) fn model_from(
     Ok(EkfModel::new(lay.sensors(), &spec).map_err(CoreError)?)
 }
 
+/// Flags of the samples that left a channel out (dropped, gated or isolated).
+const EXCLUDING: u8 = flags::DROPPED | flags::GATED | flags::ISOLATED;
+
 /// The filter (thin wrapper of `gfimu_core::ekf::Ekf`); use `gfimu.Ekf`.
 #[pyclass(name = "Ekf", module = "gfimu._core")]
 pub struct PyEkf {
-    inner: Ekf<Vec<f64>>,
+    inner: Ekf<Vec<f64>, Vec<f64>>,
 }
 
 #[pymethods]
 impl PyEkf {
     #[new]
-    #[pyo3(signature = (positions, directions, fs, accel_sigma, omega0, p0, *, gyro_axes = "", gyro_sigma = None, accel_range = None, q_scale = 1.0, hold_q_factor = 100.0, integration = "trapezoid", second_order = true, reinit_after = 20, nis_gate_z = 4.0))]
+    #[pyo3(signature = (positions, directions, fs, accel_sigma, omega0, p0, *, gyro_axes = "", gyro_sigma = None, accel_range = None, q_scale = None, hold_q_factor = None, integration = None, second_order = None, reinit_after = None, nis_gate_z = None, channel_gate_z = None, huber_k = None, reject_nis_factor = None, isolate_after = None, isolate_window = None, monitor_every = None, readmit_after = None, branch_evidence = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         positions: PyReadonlyArrayDyn<'_, f64>,
@@ -119,21 +174,38 @@ impl PyEkf {
         gyro_axes: &str,
         gyro_sigma: Option<PyReadonlyArray1<'_, f64>>,
         accel_range: Option<PyReadonlyArray1<'_, f64>>,
-        q_scale: f64,
-        hold_q_factor: f64,
-        integration: &str,
-        second_order: bool,
-        reinit_after: u32,
-        nis_gate_z: f64,
+        q_scale: Option<f64>,
+        hold_q_factor: Option<f64>,
+        integration: Option<&str>,
+        second_order: Option<bool>,
+        reinit_after: Option<u32>,
+        nis_gate_z: Option<f64>,
+        channel_gate_z: Option<f64>,
+        huber_k: Option<f64>,
+        reject_nis_factor: Option<f64>,
+        isolate_after: Option<u32>,
+        isolate_window: Option<u32>,
+        monitor_every: Option<u32>,
+        readmit_after: Option<u32>,
+        branch_evidence: Option<f64>,
     ) -> PyResult<Self> {
-        let opts = options(
+        let opts = OptionArgs {
             q_scale,
             hold_q_factor,
             integration,
             second_order,
             reinit_after,
             nis_gate_z,
-        )?;
+            channel_gate_z,
+            huber_k,
+            reject_nis_factor,
+            isolate_after,
+            isolate_window,
+            monitor_every,
+            readmit_after,
+            branch_evidence,
+        }
+        .build()?;
         let model = model_from(
             &positions,
             &directions,
@@ -158,7 +230,7 @@ impl PyEkf {
         y: PyReadonlyArray2<'py, f64>,
         gyro: Option<PyReadonlyArray2<'py, f64>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let h = *self.inner.model().header();
+        let h = *self.inner.model().constants();
         let (n_samples, width) = (y.shape()[0], y.shape()[1]);
         if width != h.n_sensors() {
             return Err(invalid(format!(
@@ -194,6 +266,7 @@ impl PyEkf {
             let mut nis = Array1::<f64>::zeros(n_samples);
             let mut dof = Array1::<i64>::zeros(n_samples);
             let mut flag = Array1::<u8>::zeros(n_samples);
+            let mut excluded = Array2::<bool>::from_elem((n_samples, h.n_sensors()), false);
             let yc = yv.as_standard_layout();
             let gc = gv.as_ref().map(|g| g.as_standard_layout());
             let ys = yc.as_slice().unwrap_or(&[]);
@@ -210,20 +283,26 @@ impl PyEkf {
                 nis[k] = r.nis;
                 dof[k] = r.dof as i64;
                 flag[k] = r.flags;
+                if r.flags & EXCLUDING != 0 {
+                    for j in 0..n {
+                        excluded[(k, j)] = inner.excluded(j);
+                    }
+                }
             }
-            Ok::<_, gfimu_core::Error>((omega, cov, nis, dof, flag))
+            Ok::<_, gfimu_core::Error>((omega, cov, nis, dof, flag, excluded))
         });
-        let (omega, cov, nis, dof, flag) = out.map_err(CoreError)?;
+        let (omega, cov, nis, dof, flag, excluded) = out.map_err(CoreError)?;
         let d = PyDict::new(py);
         d.set_item("omega", omega.into_pyarray(py))?;
         d.set_item("covariance", cov.into_pyarray(py))?;
         d.set_item("nis", nis.into_pyarray(py))?;
         d.set_item("dof", dof.into_pyarray(py))?;
         d.set_item("flags", flag.into_pyarray(py))?;
+        d.set_item("excluded", excluded.into_pyarray(py))?;
         Ok(d)
     }
 
-    /// One sample: returns (omega (3,), covariance (3, 3), nis, dof, flags).
+    /// One sample: returns (omega (3,), covariance (3, 3), nis, dof, flags, excluded (N,)).
     #[pyo3(signature = (y, gyro = None))]
     #[allow(clippy::type_complexity)]
     fn step<'py>(
@@ -237,8 +316,9 @@ impl PyEkf {
         f64,
         usize,
         u8,
+        Bound<'py, numpy::PyArray1<bool>>,
     )> {
-        let h = *self.inner.model().header();
+        let h = *self.inner.model().constants();
         if y.len() != h.n_sensors() {
             return Err(invalid(format!(
                 "y must have one value per accelerometer ({}), got {}",
@@ -271,6 +351,7 @@ impl PyEkf {
             r.nis,
             r.dof,
             r.flags,
+            Array1::from_shape_fn(h.n_sensors(), |j| self.inner.excluded(j)).into_pyarray(py),
         ))
     }
 
@@ -300,6 +381,40 @@ impl PyEkf {
         Ok(self.inner.set_state(w, p).map_err(CoreError)?)
     }
 
+    /// An independent copy (same model, same state).
+    fn copy(&self) -> Self {
+        PyEkf {
+            inner: self.inner.clone(),
+        }
+    }
+
+    /// (state (STATE_LEN,), workspace (N * CHANNEL_STATE_LEN,)): everything a filter of the
+    /// same model needs to carry on (see `restore`).
+    fn export_state<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (
+        Bound<'py, numpy::PyArray1<f64>>,
+        Bound<'py, numpy::PyArray1<f64>>,
+    ) {
+        (
+            Array1::from(self.inner.state().to_array().to_vec()).into_pyarray(py),
+            Array1::from(self.inner.workspace().to_vec()).into_pyarray(py),
+        )
+    }
+
+    /// Carry on from `export_state` of a filter of the same model.
+    fn restore(
+        &mut self,
+        state: PyReadonlyArray1<'_, f64>,
+        workspace: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<()> {
+        Ok(self
+            .inner
+            .restore(&vec_of(&state), &vec_of(&workspace))
+            .map_err(CoreError)?)
+    }
+
     /// Back to the initial state.
     fn reset(&mut self) {
         self.inner.reset();
@@ -307,7 +422,7 @@ impl PyEkf {
 
     /// Sizes of the model: dict with n_sensors, dof, rank_a, algebraic_rank, gyro_axes.
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let h = self.inner.model().header();
+        let h = self.inner.model().constants();
         let d = PyDict::new(py);
         d.set_item("n_sensors", h.n_sensors())?;
         d.set_item("dof", h.dof())?;
@@ -325,6 +440,10 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("EKF_HELD", flags::HELD)?;
     m.add("EKF_REINIT", flags::REINIT)?;
     m.add("EKF_GYRO_MISSING", flags::GYRO_MISSING)?;
+    m.add("EKF_GATED", flags::GATED)?;
+    m.add("EKF_ISOLATED", flags::ISOLATED)?;
+    m.add("EKF_INPUT_HELD", flags::INPUT_HELD)?;
+    m.add_function(wrap_pyfunction!(ekf_default_options, m)?)?;
     register_index(m)
 }
 
@@ -345,7 +464,14 @@ fn kf_index<'py>(
     integration: &str,
     max_iterations: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let opts = options(q_scale, 100.0, integration, false, 0, 4.0)?;
+    let opts = OptionArgs {
+        q_scale: Some(q_scale),
+        integration: Some(integration),
+        second_order: Some(false),
+        reinit_after: Some(0),
+        ..OptionArgs::default()
+    }
+    .build()?;
     let model = model_from(
         &positions,
         &directions,

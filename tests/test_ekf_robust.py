@@ -1,0 +1,257 @@
+"""The filter under bad data: glitches, stuck and biased channels, missing gyro readings, absurd
+values, mirror-image starts; copies and pickles of a running filter.
+
+Every case is checked against the simulator's exact truth and, where it applies, against the
+fault-free run of the same data.
+"""
+
+from __future__ import annotations
+
+import copy
+import pickle
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import gfimu
+from gfimu.ekf import (
+    FLAG_GATED,
+    FLAG_GYRO_MISSING,
+    FLAG_HELD,
+    FLAG_ISOLATED,
+    FLAG_REINIT,
+    FLAG_USED,
+)
+
+RBA500 = gfimu.AccelNoise.rba500(include_bias=False)
+W = np.array([3.0, -4.0, 5.0])
+FS = 1000.0
+
+
+def _spin(lay: gfimu.Layout, w: np.ndarray = W, duration: float = 2.0, seed: int = 1):
+    rate = float(np.linalg.norm(w))
+    return gfimu.simulate(
+        lay, gfimu.trajectories.spin(rate, w / rate), fs=FS, duration=duration, noise=RBA500, seed=seed
+    )
+
+
+@pytest.fixture(scope="module")
+def edwan_spin():
+    lay = gfimu.presets.get("edwan2011", l=0.05)
+    sim = _spin(lay)
+    base = gfimu.Ekf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(sim.y)
+    rms = float(np.sqrt(np.mean((base.omega[500:] - W) ** 2)))
+    return lay, sim, rms
+
+
+def _filter(lay, sim, **kw):
+    return gfimu.Ekf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01, **kw)
+
+
+def _on_branch(omega: np.ndarray, w: np.ndarray = W) -> bool:
+    return bool(np.linalg.norm(omega - w) < np.linalg.norm(omega + w))
+
+
+@pytest.mark.parametrize(("value", "accel_range"), [(1e3, None), (150.0, 200.0), (-1e3, None)])
+def test_a_single_glitch_is_rejected_not_absorbed(edwan_spin, value, accel_range):
+    """One finite glitch used to flip the filter to -w for good (q(-w) = q(w))."""
+    lay, sim, rms = edwan_spin
+    y = np.array(sim.y)
+    y[100, 3] = value
+    out = _filter(lay, sim, accel_range=accel_range).run(y)
+    assert out.flags[100] & FLAG_GATED and out.flags[100] & FLAG_USED
+    assert out.excluded[100, 3] and out.excluded[100].sum() == 1
+    assert np.abs(out.omega[101] - out.omega[99]).max() < 0.01
+    assert _on_branch(out.omega[-1])
+    assert np.sqrt(np.mean((out.omega[500:] - W) ** 2)) < 1.5 * rms
+
+
+@pytest.mark.parametrize("channel", range(12))
+def test_a_channel_stuck_for_a_second_leaves_no_trace(edwan_spin, channel):
+    """Stuck for 1 s during the spin: isolated where the layout can tell the fault apart, gated
+    per sample where it cannot (a tangential pair); never on the wrong branch."""
+    lay, sim, rms = edwan_spin
+    y = np.array(sim.y)
+    y[500:1500, channel] = y[500, channel]
+    out = _filter(lay, sim).run(y)
+    err = np.sqrt(np.mean((out.omega - W) ** 2, axis=1))
+    assert _on_branch(out.omega[-1])
+    assert err[600:1500].max() < 0.05
+    assert np.sqrt(np.mean((out.omega[1700:] - W) ** 2)) < 1.5 * rms
+    # Left out during (most of) the fault, and used again afterwards.
+    assert out.excluded[600:1500, channel].mean() > 0.9
+    assert not out.excluded[1800:, channel].any()
+
+
+@pytest.mark.parametrize("channel", [0, 3, 7, 11])
+def test_a_persistent_bias_is_isolated(edwan_spin, channel):
+    """+10 mg on one sensor (25 sd at 1 kHz): isolated within a few samples, and the error is
+    that of the fault-free filter."""
+    lay, sim, rms = edwan_spin
+    y = np.array(sim.y) + np.where(np.arange(lay.n) == channel, 0.0980665, 0.0)
+    out = _filter(lay, sim).run(y)
+    assert out.excluded[50:, channel].all()
+    assert (out.flags[50:] & FLAG_ISOLATED).all()
+    assert not out.excluded[50:, np.arange(lay.n) != channel].any()
+    assert np.sqrt(np.mean((out.omega[500:] - W) ** 2)) < 1.3 * rms
+
+
+def test_a_small_bias_is_isolated_from_the_running_mean(edwan_spin):
+    """A bias of 3 sd never crosses the per-sample gate; the running mean finds it."""
+    lay, sim, _ = edwan_spin
+    y = np.array(sim.y)
+    y[:, 0] += 3.0 * sim.accel_sd[0]
+    out = _filter(lay, sim).run(y)
+    first = int(np.flatnonzero(out.excluded[:, 0])[0])
+    assert first < 1000
+    assert out.excluded[first:, 0].all()
+
+
+def test_isolation_needs_redundancy():
+    """Fig. 6 has as many algebraic equations as rate axes: a fault cannot be isolated (and
+    analyze says so); the filter still reports every sample."""
+    lay = gfimu.presets.get("son2026_fig6", l=1.0)
+    sim = _spin(lay, duration=0.5)
+    y = np.array(sim.y)
+    y[:, 1] += 0.0980665
+    out = gfimu.Ekf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(y)
+    assert not (out.flags & FLAG_ISOLATED).any()
+    assert ((out.flags & (FLAG_USED | FLAG_HELD)) != 0).all()
+
+
+@pytest.mark.parametrize("value", [1e10, 1e30, 1e300, -1e300])
+def test_absurd_values_keep_the_filter_sound(edwan_spin, value):
+    lay, sim, rms = edwan_spin
+    for rows in (slice(100, 101), slice(100, 110)):
+        y = np.array(sim.y)
+        y[rows] = value
+        out = _filter(lay, sim).run(y)
+        assert np.linalg.eigvalsh(out.covariance).min() > 0.0
+        assert np.nanmin(out.nis) >= 0.0
+        assert ((out.flags & (FLAG_USED | FLAG_HELD)) != 0).all()
+        assert _on_branch(out.omega[-1])
+        assert np.sqrt(np.mean((out.omega[500:] - W) ** 2)) < 1.5 * rms
+
+
+CORRUPTIONS = st.sampled_from(["glitch", "nan", "inf", "huge", "stuck", "row"])
+
+
+@settings(deadline=None)
+@given(
+    kinds=st.lists(CORRUPTIONS, min_size=1, max_size=6),
+    channels=st.lists(st.integers(0, 11), min_size=6, max_size=6),
+    starts=st.lists(st.integers(20, 900), min_size=6, max_size=6),
+    sizes=st.lists(st.floats(-1e12, 1e12, allow_nan=False), min_size=6, max_size=6),
+)
+def test_garbage_streams(edwan_spin, kinds, channels, starts, sizes):
+    """Covariance positive definite, NIS >= 0, a flag on every sample, whatever is thrown at it;
+    after a single glitch the filter is on the right branch."""
+    lay, sim, _ = edwan_spin
+    y = np.array(sim.y[:1200])
+    for kind, ch, k, size in zip(kinds, channels, starts, sizes, strict=False):
+        if kind == "glitch":
+            y[k, ch] += size
+        elif kind == "nan":
+            y[k : k + 5, ch] = np.nan
+        elif kind == "inf":
+            y[k, ch] = np.inf
+        elif kind == "huge":
+            y[k, ch] = 1e300
+        elif kind == "stuck":
+            y[k : k + 200, ch] = y[k, ch]
+        else:
+            y[k] = size
+    out = _filter(lay, sim).run(y)
+    assert np.isfinite(out.omega).all()
+    assert np.linalg.eigvalsh(out.covariance).min() > 0.0
+    assert not (out.nis < 0).any()
+    assert ((out.flags & (FLAG_USED | FLAG_HELD)) != 0).all()
+    if len(kinds) == 1 and kinds[0] == "glitch":
+        assert _on_branch(out.omega[-1])
+        assert np.abs(out.omega[-1] - W).max() < 0.01
+
+
+def test_a_missing_gyro_costs_accuracy_not_the_estimate():
+    """GR-IMU with a z gyro whose reading is NaN for 2 s during coning: the accelerometers
+    carry the z axis, the other axes stay right."""
+    lay = gfimu.presets.get("edwan2011", l=0.10)
+    sim = gfimu.simulate(
+        lay, gfimu.trajectories.coning(6.0, 0.3), fs=FS, duration=6.0, noise=RBA500, seed=3, gyro_axes="z"
+    )
+    gz = np.array(sim.gyro)[:, 2:3]
+    gap = gz.copy()
+    gap[2000:4000] = np.nan
+
+    def run(g):
+        return gfimu.Ekf(lay, FS, sim.accel_sd, sim.omega[0], p0=0.01, gyro_axes="z", gyro_sigma=1e-3).run(
+            sim.y, g
+        )
+
+    full, holes = run(gz), run(gap)
+    assert (holes.flags[2000:4000] & FLAG_GYRO_MISSING).all() and holes.valid[2000:4000].all()
+    rms = lambda o: np.sqrt(np.mean((o - np.asarray(sim.omega))[2000:4000] ** 2, axis=0))  # noqa: E731
+    assert (rms(holes.omega) < np.maximum(3.0 * rms(full.omega), 2e-3)).all()
+    assert np.abs(holes.omega[4500:] - np.asarray(sim.omega)[4500:]).max() < 0.01
+
+
+@pytest.mark.parametrize("wdot", [0.3, 1.0])
+def test_the_branch_monitor_finds_the_branch_the_dynamics_support(wdot):
+    """Started on the mirror image -w of a slowly accelerating spin: the algebraic equations fit
+    -w as well as w (and the NIS stays near normal), the tangential accelerometers do not.
+    Divergence re-initialisation is off, so only the branch monitor can act."""
+    lay = gfimu.presets.get("edwan2011", l=0.05)
+    n = 3000
+    t = np.arange(n) / FS
+    acc = np.tile(np.array([1.0, 0.6, -0.8]) * wdot, (n, 1))
+    omega = W + acc * t[:, None]
+    traj = gfimu.trajectories.from_arrays(t, omega, acc, np.tile([0.0, 0.0, -9.80665], (n, 1)))
+    sim = gfimu.simulate(lay, traj, fs=FS, duration=n / FS, noise=RBA500, seed=4)
+    truth = np.asarray(sim.omega)
+    on = gfimu.Ekf(lay, FS, sim.accel_sd, -truth[0], p0=1e-4, reinit_after=0).run(sim.y)
+    first = int(np.flatnonzero(on.flags & FLAG_REINIT)[0])
+    assert first < 1500
+    assert np.abs(on.omega[first + 500 :] - truth[first + 500 :]).max() < 0.01
+    off = gfimu.Ekf(lay, FS, sim.accel_sd, -truth[0], p0=1e-4, reinit_after=0, branch_evidence=np.inf)
+    o = off.run(sim.y)
+    assert not (o.flags & FLAG_REINIT).any()
+    assert np.abs(o.omega[-500:] + truth[-500:]).max() < np.abs(o.omega[-500:] - truth[-500:]).max()
+
+
+def test_about_a_constant_rate_nothing_tells_the_images_apart(edwan_spin):
+    """-w fits a constant spin exactly as well as w: the monitor must not move (it cannot know),
+    and the estimate keeps the branch it was given."""
+    lay, sim, _ = edwan_spin
+    out = gfimu.Ekf(lay, FS, sim.accel_sd, -W, p0=1e-4).run(sim.y)
+    assert not (out.flags & FLAG_REINIT).any()
+    assert np.abs(out.omega[-100:] + W).max() < 0.01
+
+
+def test_copies_and_pickles_carry_on_independently(edwan_spin):
+    lay, sim, _ = edwan_spin
+    y = np.array(sim.y[:400])
+    y[:, 2] += 0.0980665  # an isolated channel is part of the state
+    ekf = _filter(lay, sim)
+    ekf.run(y[:200])
+    twins = [copy.copy(ekf), copy.deepcopy(ekf), pickle.loads(pickle.dumps(ekf))]
+    want = ekf.run(y[200:])
+    for twin in twins:
+        got = twin.run(y[200:])
+        np.testing.assert_array_equal(got.omega, want.omega)
+        np.testing.assert_array_equal(got.covariance, want.covariance)
+        np.testing.assert_array_equal(got.excluded, want.excluded)
+    ekf.reset()
+    assert np.array_equal(twins[0].omega, want.omega[-1])
+
+
+def test_step_reports_the_excluded_channels(edwan_spin):
+    lay, sim, _ = edwan_spin
+    ekf = _filter(lay, sim)
+    y = np.array(sim.y[0])
+    y[5] = np.nan
+    s = ekf.step(y)
+    assert s.excluded.dtype == bool and s.excluded.shape == (lay.n,)
+    assert s.excluded.tolist() == [k == 5 for k in range(lay.n)]
+    out = ekf.run(sim.y[1:3])
+    assert out.excluded.shape == (2, lay.n) and not out.excluded.any()
