@@ -1,49 +1,14 @@
 //! EKF step (one sample) for the Fig. 6 layout (N = 9), Edwan et al.'s 12-accelerometer layout
-//! and a random 24-accelerometer layout; default options (trapezoid, second order), the
-//! first-order Euler filter of DESIGN §7.4, and a sample with one dropped channel (general path).
+//! and a random 24-accelerometer layout: default options (trapezoid, second order), the
+//! first-order Euler filter of Eqs. 40-45, a channel dropped on every sample (the equations
+//! rebuilt per sample), a channel isolated (its equations kept), and a glitch every 100th
+//! sample (screening).
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use gfimu_benches::SplitMix;
+use gfimu_benches::{SplitMix, edwan, fig6};
 use gfimu_core::ekf::{Ekf, EkfModel, EkfOptions, EkfSpec, Integration};
 use gfimu_core::layout::Sensor;
 use gfimu_core::model::{output, variables};
 use std::hint::black_box;
-
-fn sensors(spec: &[([f64; 3], [f64; 3])]) -> Vec<Sensor> {
-    spec.iter()
-        .map(|(p, d)| Sensor::new(*p, *d).unwrap())
-        .collect()
-}
-
-fn fig6(l: f64) -> Vec<Sensor> {
-    let (o, x, y, z) = ([0.0; 3], [l, 0.0, 0.0], [0.0, l, 0.0], [0.0, 0.0, l]);
-    let (ex, ey, ez) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]);
-    sensors(&[
-        (o, ex),
-        (o, ey),
-        (o, ez),
-        (x, [-1.0, 0.0, 0.0]),
-        (x, ey),
-        (y, [0.0, -1.0, 0.0]),
-        (y, ez),
-        (z, ex),
-        (z, [0.0, 0.0, -1.0]),
-    ])
-}
-
-/// Origin triad plus a triad at +l on each axis (Edwan et al. 2011): 12 accelerometers.
-fn edwan(l: f64) -> Vec<Sensor> {
-    let e = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    let mut spec = vec![];
-    for d in e {
-        spec.push(([0.0; 3], d));
-    }
-    for a in e {
-        for d in e {
-            spec.push(([a[0] * l, a[1] * l, a[2] * l], d));
-        }
-    }
-    sensors(&spec)
-}
 
 /// 1024 noisy samples of a constant spin.
 fn samples(s: &[Sensor], w: [f64; 3], sigma: f64, rng: &mut SplitMix) -> Vec<Vec<f64>> {
@@ -94,24 +59,50 @@ fn bench_ekf(c: &mut Criterion) {
                 },
             );
         }
-        // One channel dropped on every sample: the Gram-matrix path.
+        // One channel dropped on every sample: the Gram matrices rebuilt per sample.
         let mut dropped = data.clone();
         for row in &mut dropped {
             row[1] = f64::NAN;
         }
-        let model = EkfModel::new(s, &EkfSpec::new(1000.0, &sigma)).unwrap();
-        let mut ekf = Ekf::new(model, w, 1e-2).unwrap();
-        group.bench_with_input(
-            BenchmarkId::new("one_dropped", format!("{name}/N={}", s.len())),
-            &dropped,
-            |b, data| {
-                let mut i = 0;
-                b.iter(|| {
-                    i = (i + 1) % data.len();
-                    black_box(ekf.step(black_box(&data[i]), &[]).unwrap())
-                })
-            },
-        );
+        // One channel isolated: a large bias on it from the start (its equations are kept).
+        let mut biased = data.clone();
+        for row in &mut biased {
+            row[1] += 1.0;
+        }
+        // A glitch every 100th sample: screened and rejected.
+        let mut glitches = data.clone();
+        for row in glitches.iter_mut().step_by(100) {
+            row[3] += 50.0;
+        }
+        for (label, data) in [
+            ("one_dropped", &dropped),
+            ("one_isolated", &biased),
+            ("glitch_every_100", &glitches),
+        ] {
+            let model = EkfModel::new(s, &EkfSpec::new(1000.0, &sigma)).unwrap();
+            let mut ekf = Ekf::new(model, w, 1e-2).unwrap();
+            if label == "one_isolated" {
+                for row in data.iter().take(200) {
+                    ekf.step(row, &[]).unwrap();
+                }
+                if !ekf.isolated(1) {
+                    // Fig. 6 has as many algebraic equations as rate axes: no redundancy to
+                    // isolate a fault with.
+                    continue;
+                }
+            }
+            group.bench_with_input(
+                BenchmarkId::new(label, format!("{name}/N={}", s.len())),
+                data,
+                |b, data| {
+                    let mut i = 0;
+                    b.iter(|| {
+                        i = (i + 1) % data.len();
+                        black_box(ekf.step(black_box(&data[i]), &[]).unwrap())
+                    })
+                },
+            );
+        }
     }
     group.finish();
 }

@@ -32,3 +32,41 @@ impl SplitMix {
             .collect()
     }
 }
+
+fn sensors(spec: &[([f64; 3], [f64; 3])]) -> Vec<Sensor> {
+    spec.iter()
+        .map(|(p, d)| Sensor::new(*p, *d).expect("valid sensor"))
+        .collect()
+}
+
+/// The paper's Fig. 6 layout (origin triad plus six rotation accelerometers) at lever arm `l`.
+pub fn fig6(l: f64) -> Vec<Sensor> {
+    let (o, x, y, z) = ([0.0; 3], [l, 0.0, 0.0], [0.0, l, 0.0], [0.0, 0.0, l]);
+    let (ex, ey, ez) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]);
+    sensors(&[
+        (o, ex),
+        (o, ey),
+        (o, ez),
+        (x, [-1.0, 0.0, 0.0]),
+        (x, ey),
+        (y, [0.0, -1.0, 0.0]),
+        (y, ez),
+        (z, ex),
+        (z, [0.0, 0.0, -1.0]),
+    ])
+}
+
+/// Origin triad plus a triad at +l on each axis (Edwan et al. 2011): 12 accelerometers.
+pub fn edwan(l: f64) -> Vec<Sensor> {
+    let e = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let mut spec = vec![];
+    for d in e {
+        spec.push(([0.0; 3], d));
+    }
+    for a in e {
+        for d in e {
+            spec.push(([a[0] * l, a[1] * l, a[2] * l], d));
+        }
+    }
+    sensors(&spec)
+}
