@@ -1,6 +1,6 @@
 //! What a layout can estimate (the paper's Sections 2.1-2.3), as data.
 //!
-//! With gyros on the axes `G` (none for a GF-IMU), write the outputs as (see [`Equations`])
+//! With gyros on the axes `G` (none for a GF-IMU), write the outputs as (see [`crate::equations::Equations`])
 //!
 //! ```text
 //! y = A [wdot_u; f] + C q(w) + K wdot_G        (u: the axes without a gyro)
@@ -11,7 +11,9 @@
 //! - **Algebraic equations** (measurement model): `N^T y = N^T C q(w) + N^T K wdot_G`, with `N`
 //!   the left null space of `A` (Eqs. 13, 27, 37-39, 58-63, 70). Only quadratic terms that
 //!   involve an axis without a gyro carry information about the unknown rates; their number of
-//!   independent equations is `rank(N^T C_u)`.
+//!   independent equations is `rank(N^T C_u)`. Everything here is computed from `P C`
+//!   (`P = N N^T`, see [`ProjectedEquations`]), so the analysis is linear in the number of
+//!   sensors.
 //! - **Local observability** of the unknown rates from the algebraic equations: the rank of
 //!   the Jacobian `N^T C dq/dw_u` at generic rates (three fixed, "random" rate vectors with
 //!   random gyro rates; the generic rank is attained with probability one). At `w = 0` the
@@ -25,7 +27,7 @@ use alloc::vec::Vec;
 
 use nalgebra::DMatrix;
 
-use crate::equations::Equations;
+use crate::equations::ProjectedEquations;
 use crate::error::Result;
 use crate::indices::{IDENTIFIABLE_TOL, indices};
 use crate::layout::{GyroAxes, Sensor};
@@ -185,13 +187,13 @@ fn rref(mut m: DMatrix<f64>) -> DMatrix<f64> {
 /// ```
 ///
 /// # Errors
-/// As [`Equations::new`] and [`indices`].
+/// As [`ProjectedEquations::new`] and [`indices`].
 pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
     let n = sensors.len();
     let ix = indices(sensors, gyro)?;
     let unknown_wdot = VariableSet(0b111 & !(gyro.bits() as u16));
     let linear = VariableSet(unknown_wdot.0 | (0b111 << 9));
-    let eq = Equations::new(sensors, linear, None)?;
+    let eq = ProjectedEquations::new(sensors, linear, None)?;
     let n_rotation = sensors
         .iter()
         .filter(|s| {
@@ -236,7 +238,9 @@ pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
             !gyro.contains_index(a) || !gyro.contains_index(b)
         })
         .collect();
-    let nt_c = &eq.algebraic; // (N - rank A) x 6
+    // P C (N x 6) in place of N^T C ((N - rank A) x 6): the same Gram matrix, so the same
+    // singular values, rank and row space (see `ProjectedEquations`).
+    let nt_c = &eq.projected;
     let nt_cu = DMatrix::from_fn(nt_c.nrows(), informative.len(), |r, j| {
         nt_c[(r, informative[j])]
     });
@@ -245,11 +249,11 @@ pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
     let (total_rank, _) = row_space(nt_c, c_scale);
     let mut algebraic = Vec::new();
     if alg_rank > 0 {
-        let echelon = rref(basis_u);
-        // Solve for the combination of null-space rows that gives each echelon row, then
-        // express it through the outputs: a = N t, with (N^T C_u)^T t = row.
-        // Minimum-norm t with M^T t = row: t = M (M^T M)^+ row, (M^T M)^+ on the row space.
-        let (_, basis) = row_space(&nt_cu, c_scale);
+        let echelon = rref(basis_u.clone());
+        // The output combination a in the left null space of A with C_u^T a = row, of minimum
+        // norm: a = M (M^T M)^+ row with M = P C_u ((M^T M)^+ on the row space); this is
+        // N t for the minimum-norm t with (N^T C_u)^T t = row.
+        let basis = basis_u;
         let gram = nt_cu.transpose() * &nt_cu;
         let g_r = &basis * &gram * basis.transpose();
         let g_inv = g_r
@@ -258,9 +262,8 @@ pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
         let pinv = &nt_cu * basis.transpose() * g_inv * &basis;
         for r in 0..echelon.nrows() {
             let row = echelon.row(r).transpose();
-            let t = &pinv * row;
-            let a = &eq.null_basis * &t;
-            let full_q = nt_c.transpose() * &t;
+            let a = &pinv * row;
+            let full_q = nt_c.transpose() * &a;
             let kq = eq.k.transpose() * &a;
             let mut known_coefficients = [0.0; 3];
             for (j, &kv) in known.iter().enumerate() {
@@ -445,5 +448,75 @@ mod tests {
         assert_eq!(b.algebraic_rank(), 1);
         let c = analyze(&both, g).unwrap();
         assert!(c.kalman_filter);
+    }
+
+    fn random_layout(n: usize, seed: u64) -> Vec<Sensor> {
+        let mut st = seed | 1;
+        let mut u = || {
+            st ^= st << 13;
+            st ^= st >> 7;
+            st ^= st << 17;
+            ((st >> 11) as f64) / (1u64 << 53) as f64 - 0.5
+        };
+        (0..n)
+            .map(|_| {
+                let p = [u() * 0.2, u() * 0.2, u() * 0.2];
+                let d = [u() + 0.6, u(), u()];
+                s(p, d)
+            })
+            .collect()
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn equations_of_random_layouts_are_identities_and_counts_match_the_null_basis(n in 3usize..80, seed in proptest::prelude::any::<u64>(), g in 0u8..4) {
+            let gyro = GyroAxes::parse(["", "x", "yz", "z"][g as usize]).unwrap();
+            let lay = random_layout(n, seed);
+            let a = analyze(&lay, gyro).unwrap();
+            // Every algebraic equation: a^T H has no linear part and the quadratic part b,
+            // known wdot columns as stated.
+            for e in &a.algebraic {
+                let mut target = [0.0; N_VARIABLES];
+                target[3..9].copy_from_slice(&e.quadratic_coefficients);
+                for i in 0..3 {
+                    target[i] = -e.known_coefficients[i];
+                }
+                proptest::prop_assert!(is_identity(&lay, &e.sensor_coefficients, &target), "{e:?}");
+            }
+            for d in &a.differential {
+                let mut target = [0.0; N_VARIABLES];
+                target[d.axis] = 1.0;
+                for j in 0..6 {
+                    target[3 + j] = -d.quadratic_coefficients[j];
+                }
+                for i in 0..3 {
+                    target[i] -= d.known_coefficients[i];
+                }
+                proptest::prop_assert!(is_identity(&lay, &d.sensor_coefficients, &target), "{d:?}");
+            }
+            // The number of informative algebraic equations from the explicit basis N.
+            let unknown_wdot = VariableSet(0b111 & !(gyro.bits() as u16));
+            let eq = crate::equations::Equations::new(&lay, VariableSet(unknown_wdot.0 | (0b111 << 9)), None).unwrap();
+            let informative: Vec<usize> = (0..6)
+                .filter(|&j| !gyro.contains_index(QUADRATIC_AXES[j].0) || !gyro.contains_index(QUADRATIC_AXES[j].1))
+                .collect();
+            let ntcu = DMatrix::from_fn(eq.algebraic.nrows(), informative.len(), |r, j| eq.algebraic[(r, informative[j])]);
+            let (rank, _) = row_space(&ntcu, eq.c.norm());
+            proptest::prop_assert_eq!(rank, a.algebraic_rank());
+        }
+    }
+
+    #[test]
+    fn five_thousand_sensors_are_analysed() {
+        // Linear in N: 5,000 sensors need a few N x 6 matrices.
+        let lay = random_layout(5000, 3);
+        let a = analyze(&lay, GyroAxes::NONE).unwrap();
+        assert_eq!((a.differential.len(), a.algebraic_rank()), (3, 6));
+        assert!(a.kalman_filter);
+        for e in &a.algebraic {
+            let mut target = [0.0; N_VARIABLES];
+            target[3..9].copy_from_slice(&e.quadratic_coefficients);
+            assert!(is_identity(&lay, &e.sensor_coefficients, &target));
+        }
     }
 }

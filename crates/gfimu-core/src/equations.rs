@@ -14,6 +14,10 @@
 //! linear unknowns: `N^T y = N^T C q(w) + N^T K wdot_known` are the **algebraic equations**
 //! (Eqs. 27, 37-39, 58-63). Rows are whitened by per-sensor noise sigmas when given, so that
 //! `v` has unit covariance and `N^T v` stays white.
+//!
+//! [`ProjectedEquations`] holds them with `N N^T` (the projector onto the left null space) in
+//! place of `N`: linear in the number of sensors, which is all that the analysis, the ML
+//! estimator and the integrators need; [`Equations`] adds the explicit basis `N`.
 
 use alloc::vec::Vec;
 
@@ -23,15 +27,20 @@ use crate::detail;
 use crate::error::{Error, Result};
 use crate::layout::Sensor;
 use crate::model::{N_VARIABLES, VariableSet, h_row};
-use crate::svd::svd;
+use crate::svd::{Svd, svd};
 
 /// Singular values of `N^T C` at or below this times the norm of C count as zero: a projected
 /// matrix that should vanish holds round-off of the size of C, not of its own size.
 pub const ALGEBRAIC_RANK_TOL: f64 = 1e-10;
 
-/// A layout's equations for a given set of linear unknowns.
+/// A layout's equations for a given set of linear unknowns, with the algebraic equations in
+/// projector form: `P C`, `P = I - U U^T` the orthogonal projector onto the left null space of
+/// `A` (`U` an orthonormal basis of `range(A)`). Since `N N^T = P`, `P C` has the Gram matrix
+/// `C^T P C` of `N^T C`, hence its singular values, rank and row space, and an output
+/// combination `a = N t` is the vector `P a` itself; no N x (N - rank A) basis is formed, so
+/// time and memory are linear in the number of sensors.
 #[derive(Debug, Clone)]
-pub struct Equations {
+pub struct ProjectedEquations {
     /// Columns of H that form `A`, in variable order (a subset of `wdot` and `f`).
     pub linear: VariableSet,
     /// Columns of `K`: the `wdot` columns not in `linear` (known from gyros).
@@ -50,15 +59,57 @@ pub struct Equations {
     pub a_pinv: DMatrix<f64>,
     /// The linear unknowns that `A` determines (row space of `A`).
     pub a_identifiable: VariableSet,
+    /// `P C`, N x 6: the quadratic columns projected onto the left null space of `A`, without
+    /// its singular values at or below [`ALGEBRAIC_RANK_TOL`] `|C|` (round-off: exactly zero
+    /// when no algebraic equation exists).
+    pub projected: DMatrix<f64>,
+    /// Number of independent algebraic equations, `rank(N^T C) = rank(P C)`.
+    pub algebraic_rank: usize,
+    /// The SVD of `A` (its left null space on demand).
+    svd_a: Svd,
+}
+
+/// [`ProjectedEquations`] with an explicit orthonormal basis `N` of the left null space of `A`
+/// and the algebraic equations `N^T C` in it (what a filter that stores its measurement rows
+/// needs). Time `N^2 rank A` and memory `N^2` for N sensors. The fields of the projected form
+/// are reached through `Deref`.
+#[derive(Debug, Clone)]
+pub struct Equations {
+    /// The equations in projector form.
+    pub projected_form: ProjectedEquations,
     /// Orthonormal basis of the left null space of `A`, N x (N - rank A).
     pub null_basis: DMatrix<f64>,
     /// `N^T C`, (N - rank A) x 6: the algebraic equations in the quadratic terms.
     pub algebraic: DMatrix<f64>,
-    /// Number of independent algebraic equations, `rank(N^T C)`.
-    pub algebraic_rank: usize,
+}
+
+impl core::ops::Deref for Equations {
+    type Target = ProjectedEquations;
+
+    fn deref(&self) -> &ProjectedEquations {
+        &self.projected_form
+    }
 }
 
 impl Equations {
+    /// The equations of `sensors` with linear unknowns `linear` (a subset of
+    /// [`VariableSet::LINEAR`]) and optional per-sensor noise `sigmas` (m/s^2, one per sensor).
+    ///
+    /// # Errors
+    /// As [`ProjectedEquations::new`].
+    pub fn new(sensors: &[Sensor], linear: VariableSet, sigmas: Option<&[f64]>) -> Result<Self> {
+        let projected_form = ProjectedEquations::new(sensors, linear, sigmas)?;
+        let null_basis = projected_form.svd_a.left_null_basis().clone();
+        let algebraic = null_basis.transpose() * &projected_form.c;
+        Ok(Equations {
+            projected_form,
+            null_basis,
+            algebraic,
+        })
+    }
+}
+
+impl ProjectedEquations {
     /// The equations of `sensors` with linear unknowns `linear` (a subset of
     /// [`VariableSet::LINEAR`]) and optional per-sensor noise `sigmas` (m/s^2, one per sensor).
     ///
@@ -122,7 +173,7 @@ impl Equations {
             });
         }
 
-        // Rank, Moore-Penrose inverse, identifiability and left null space of A from one SVD.
+        // Rank, Moore-Penrose inverse, identifiability and range of A from one SVD.
         let d = svd(&a)?;
         let a_rank = d.rank();
         let a_pinv = d.pinv();
@@ -132,17 +183,30 @@ impl Equations {
                 a_identifiable.0 |= 1 << var;
             }
         }
-        let null_basis = d.left_null_basis().clone();
-        let algebraic = null_basis.transpose() * &c;
-        // Rank of N^T C relative to the size of C itself: where the quadratic columns lie in the
-        // range of A (e.g. Vaknin's layout) N^T C holds only round-off, which must count as 0.
+        // Rank of P C relative to the size of C itself: where the quadratic columns lie in the
+        // range of A (e.g. Vaknin's layout) P C holds only round-off, which must count as 0,
+        // and is dropped from P C.
+        let raw = d.project_out(&c);
         let c_floor = ALGEBRAIC_RANK_TOL * c.norm();
-        let algebraic_rank = svd(&algebraic)?
+        let d_pc = svd(&raw)?;
+        let algebraic_rank = d_pc
             .singular_values
             .iter()
             .filter(|&&x| x > c_floor)
             .count();
-        Ok(Equations {
+        let projected = if algebraic_rank == d_pc.rank() {
+            raw
+        } else {
+            let (u, v) = (
+                d_pc.u.columns(0, algebraic_rank),
+                d_pc.v.columns(0, algebraic_rank),
+            );
+            let s = DMatrix::from_fn(algebraic_rank, algebraic_rank, |i, j| {
+                if i == j { d_pc.singular_values[i] } else { 0.0 }
+            });
+            u * s * v.transpose()
+        };
+        Ok(ProjectedEquations {
             linear,
             known,
             a,
@@ -152,9 +216,9 @@ impl Equations {
             a_rank,
             a_pinv,
             a_identifiable,
-            null_basis,
-            algebraic,
+            projected,
             algebraic_rank,
+            svd_a: d,
         })
     }
 
@@ -295,5 +359,21 @@ mod tests {
                 .contains("accel_sigma")
         );
         assert!(Equations::new(&s, VariableSet(1 << 5), None).is_err());
+    }
+
+    #[test]
+    fn projected_form_has_the_gram_and_rank_of_the_null_space_form() {
+        for l in [0.05, 0.5, 2.0] {
+            let eq = Equations::new(&fig6(l), VariableSet::LINEAR, None).unwrap();
+            // C^T P C = (N^T C)^T (N^T C), and P C = N N^T C.
+            let g1 = eq.projected.transpose() * &eq.projected;
+            let g2 = eq.algebraic.transpose() * &eq.algebraic;
+            assert!((g1 - g2).amax() < 1e-12 * eq.c.norm_squared());
+            assert!((&eq.null_basis * &eq.algebraic - &eq.projected).amax() < 1e-12 * eq.c.amax());
+            assert_eq!(eq.algebraic_rank, 3);
+            let p = ProjectedEquations::new(&fig6(l), VariableSet::LINEAR, None).unwrap();
+            assert_eq!(p.algebraic_rank, eq.algebraic_rank);
+            assert!((&p.projected - &eq.projected).amax() == 0.0);
+        }
     }
 }

@@ -31,7 +31,7 @@ use alloc::vec::Vec;
 use nalgebra::DMatrix;
 
 use crate::detail;
-use crate::equations::Equations;
+use crate::equations::ProjectedEquations;
 use crate::error::{Error, Result};
 use crate::indices::IDENTIFIABLE_TOL;
 use crate::layout::{GyroAxes, Sensor};
@@ -686,13 +686,13 @@ impl DifferentialIntegrator {
     /// The integrator for `sensors` with gyros on `gyro`, optionally weighted by `sigmas`.
     ///
     /// # Errors
-    /// As [`Equations::new`], plus [`Error::RankDeficient`] when the angular acceleration of an
+    /// As [`ProjectedEquations::new`], plus [`Error::RankDeficient`] when the angular acceleration of an
     /// axis without gyro is not identifiable from `A = [J_wdot | J_f]`.
     pub fn new(sensors: &[Sensor], gyro: GyroAxes, sigmas: Option<&[f64]>) -> Result<Self> {
         check_sensors(sensors)?;
         let axes: Vec<usize> = (0..3).filter(|&i| !gyro.contains_index(i)).collect();
         let linear = VariableSet(VariableSet::LINEAR.0 & VariableSet::unknown_for(gyro).0);
-        let eq = Equations::new(sensors, linear, sigmas)?;
+        let eq = ProjectedEquations::new(sensors, linear, sigmas)?;
         if axes.iter().any(|&i| !eq.a_identifiable.contains(i)) {
             return Err(Error::RankDeficient {
                 what: "differential-only integration",
@@ -703,14 +703,18 @@ impl DifferentialIntegrator {
         }
         let (vars, s) = eq.differential_rows();
         debug_assert_eq!(vars, axes);
-        let w = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(eq.whitening.clone()));
+        // S W without forming the N x N diagonal W.
+        let mut sw = s.clone();
+        for (mut col, w) in sw.column_iter_mut().zip(&eq.whitening) {
+            col *= *w;
+        }
         let known_axes: Vec<usize> = eq.known.iter().collect();
         Ok(DifferentialIntegrator {
             n_sensors: sensors.len(),
             gyro,
             axes,
             known_axes,
-            sw: &s * w,
+            sw,
             sc: &s * &eq.c,
             sk: &s * &eq.k,
         })

@@ -25,7 +25,7 @@ use nalgebra::{DMatrix, Matrix3, SMatrix, Vector3, Vector6};
 
 use crate::crb::{check_inputs, check_sigmas};
 use crate::detail;
-use crate::equations::Equations;
+use crate::equations::ProjectedEquations;
 use crate::error::{Error, Result};
 use crate::layout::{GyroAxes, Sensor};
 use crate::model::{VariableSet, omega_from_quadratic, quadratic_terms};
@@ -108,9 +108,9 @@ impl MlEstimator {
                 }
             })
             .collect();
-        let eq = Equations::new(sensors, VariableSet::LINEAR, Some(&sig))?;
-        let nn = &eq.null_basis * eq.null_basis.transpose();
-        let b = eq.c.transpose() * &nn;
+        let eq = ProjectedEquations::new(sensors, VariableSet::LINEAR, Some(&sig))?;
+        // C^T N N^T = (P C)^T, P = N N^T the projector onto the left null space of A.
+        let b = eq.projected.transpose();
         let gd = &b * &eq.c;
         let g = Matrix6::from_fn(|i, j| 0.5 * (gd[(i, j)] + gd[(j, i)]));
         let pcd = &eq.a_pinv * &eq.c;
