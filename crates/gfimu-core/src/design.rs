@@ -36,6 +36,7 @@ use crate::ekf::kf_index::kf_index;
 use crate::ekf::{EkfModel, EkfSpec};
 use crate::error::{Error, Result};
 use crate::indices::{Indices, indices};
+use crate::interrupt::{self, KeepGoing};
 use crate::layout::{GyroAxes, Sensor};
 use crate::model::{Group, VariableSet};
 
@@ -734,6 +735,17 @@ fn build(genes: &[Gene], settings: &OptimizeSettings, triad: &[Sensor; 3], out: 
 /// [`Objective::validate`] and [`Requirement::validate`]; [`Error::Unsupported`] when no
 /// candidate within the budget meets the requirement.
 pub fn optimize(settings: &OptimizeSettings) -> Result<OptimizeResult> {
+    optimize_with(settings, &mut interrupt::never())
+}
+
+/// [`optimize`], calling `keep_going` before every candidate (see [`crate::interrupt`]).
+///
+/// # Errors
+/// As [`optimize`], and [`Error::Interrupted`] when `keep_going` returns `false`.
+pub fn optimize_with(
+    settings: &OptimizeSettings,
+    keep_going: KeepGoing<'_>,
+) -> Result<OptimizeResult> {
     let s = settings;
     check_lever_arm(s.l)?;
     if s.n_accel == 0 {
@@ -766,8 +778,9 @@ pub fn optimize(settings: &OptimizeSettings) -> Result<OptimizeResult> {
     // 1. Global random phase.
     let starts = s.starts.max(1);
     let n_global = (s.budget / 4).max(starts.min(s.budget));
-    let mut pool: Vec<(Score, Vec<Gene>)> = Vec::with_capacity(starts + 1);
+    let mut pool: Vec<(Score, Vec<Gene>)> = Vec::with_capacity(starts.min(n_global) + 1);
     for _ in 0..n_global {
+        interrupt::check(keep_going)?;
         let genes: Vec<Gene> = (0..s.n_accel)
             .map(|_| Gene::random(s.surface, s.l, &mut rng))
             .collect();
@@ -797,6 +810,7 @@ pub fn optimize(settings: &OptimizeSettings) -> Result<OptimizeResult> {
         while used + LAMBDA <= per_start {
             let mut gen_best = Score::WORST;
             for _ in 0..LAMBDA {
+                interrupt::check(keep_going)?;
                 child.copy_from_slice(&inc);
                 let k = if rng.random_range(0.0..1.0) < 0.7 {
                     1
@@ -868,6 +882,35 @@ pub fn random_layouts(
     positions: &mut [[f64; 3]],
     directions: &mut [[f64; 3]],
 ) -> Result<()> {
+    random_layouts_with(
+        n_accel,
+        l,
+        surface,
+        include_origin_triad,
+        seed,
+        stream,
+        positions,
+        directions,
+        &mut interrupt::never(),
+    )
+}
+
+/// [`random_layouts`], calling `keep_going` every [`interrupt::CHECK_EVERY`] layouts.
+///
+/// # Errors
+/// As [`random_layouts`], and [`Error::Interrupted`] when `keep_going` returns `false`.
+#[allow(clippy::too_many_arguments)]
+pub fn random_layouts_with(
+    n_accel: usize,
+    l: f64,
+    surface: Surface,
+    include_origin_triad: bool,
+    seed: u64,
+    stream: u64,
+    positions: &mut [[f64; 3]],
+    directions: &mut [[f64; 3]],
+    keep_going: KeepGoing<'_>,
+) -> Result<()> {
     check_lever_arm(l)?;
     let n = n_accel + if include_origin_triad { 3 } else { 0 };
     if n == 0 || positions.len() % n != 0 || directions.len() != positions.len() {
@@ -879,10 +922,14 @@ pub fn random_layouts(
     }
     let mut rng = rng_for(seed, stream);
     let triad = origin_triad();
-    for (pos, dir) in positions
+    for (b, (pos, dir)) in positions
         .chunks_exact_mut(n)
         .zip(directions.chunks_exact_mut(n))
+        .enumerate()
     {
+        if b % interrupt::CHECK_EVERY == 0 {
+            interrupt::check(keep_going)?;
+        }
         let mut k = 0;
         if include_origin_triad {
             for t in &triad {
@@ -917,6 +964,33 @@ pub fn perturbed_layouts(
     positions: &mut [[f64; 3]],
     directions: &mut [[f64; 3]],
 ) -> Result<()> {
+    perturbed_layouts_with(
+        sensors,
+        position_sd,
+        direction_sd,
+        seed,
+        stream,
+        positions,
+        directions,
+        &mut interrupt::never(),
+    )
+}
+
+/// [`perturbed_layouts`], calling `keep_going` every [`interrupt::CHECK_EVERY`] layouts.
+///
+/// # Errors
+/// As [`perturbed_layouts`], and [`Error::Interrupted`] when `keep_going` returns `false`.
+#[allow(clippy::too_many_arguments)]
+pub fn perturbed_layouts_with(
+    sensors: &[Sensor],
+    position_sd: f64,
+    direction_sd: f64,
+    seed: u64,
+    stream: u64,
+    positions: &mut [[f64; 3]],
+    directions: &mut [[f64; 3]],
+    keep_going: KeepGoing<'_>,
+) -> Result<()> {
     for (name, v) in [("position_sd", position_sd), ("direction_sd", direction_sd)] {
         if !(v.is_finite() && v >= 0.0) {
             return Err(Error::OutOfRange {
@@ -935,10 +1009,14 @@ pub fn perturbed_layouts(
         });
     }
     let mut rng = rng_for(seed, stream);
-    for (pos, dir) in positions
+    for (b, (pos, dir)) in positions
         .chunks_exact_mut(n)
         .zip(directions.chunks_exact_mut(n))
+        .enumerate()
     {
+        if b % interrupt::CHECK_EVERY == 0 {
+            interrupt::check(keep_going)?;
+        }
         for (k, s) in sensors.iter().enumerate() {
             let p = s.position() + normal3(&mut rng) * position_sd;
             let d = *s.direction();

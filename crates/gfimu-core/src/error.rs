@@ -72,6 +72,9 @@ pub enum Error {
         /// The decomposition.
         what: &'static str,
     },
+    /// A long computation stopped because its [`crate::interrupt::KeepGoing`] check said so.
+    #[error("interrupted")]
+    Interrupted,
 }
 
 /// A short, allocation-free detail string for error messages.

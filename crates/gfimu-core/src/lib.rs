@@ -26,6 +26,7 @@
 //! - `design` (with `alloc`): rule-based placement, scoring, optimiser, sweep generators.
 //! - [`ekf`]: the Kalman filter of the angular rate (Section 2.3) and its steady-state index.
 //! - [`nav`]: strapdown integration of rates and specific force into attitude, velocity, position.
+//! - [`interrupt`]: the check by which long computations can be stopped (Ctrl-C).
 //! - [`linalg`]: fixed-size kernels behind the indices (no allocation).
 //! - `sim` (with `alloc`): trajectories, sensor error models and the seeded sample loop (§6).
 //! - `svd` (with `alloc`): SVD and left null space of small dense matrices (N x m) by one-sided
@@ -74,6 +75,7 @@ pub mod ekf;
 pub mod equations;
 pub mod error;
 pub mod indices;
+pub mod interrupt;
 pub mod layout;
 pub mod linalg;
 #[cfg(feature = "alloc")]

@@ -64,19 +64,24 @@ fn known_from(var: usize, gyro: GyroAxes) -> KnownFrom {
 }
 
 /// Whitening factors `1 / sigma_k` (all 1 without sigmas).
+/// Row weights `sigma_min / sigma_k` (in (0, 1]; 1 without sigmas): weighted least squares
+/// depends only on the ratios of the sigmas, and relative weights neither overflow nor
+/// underflow for sigmas anywhere in the floats.
 fn whitening(n: usize, sigmas: Option<&[f64]>) -> Result<Vec<f64>> {
-    match sigmas {
-        None => Ok(alloc::vec![1.0; n]),
-        Some(s) if s.len() != n => Err(Error::ShapeMismatch {
-            argument: "accel_sigma (one per sensor)",
-            expected: n,
-            got: s.len(),
-        }),
+    let w: Vec<f64> = match sigmas {
+        None => return Ok(alloc::vec![1.0; n]),
+        Some(s) if s.len() != n => {
+            return Err(Error::ShapeMismatch {
+                argument: "accel_sigma (one per sensor)",
+                expected: n,
+                got: s.len(),
+            });
+        }
         Some(s) => s
             .iter()
             .map(|&v| {
                 if v.is_finite() && v > 0.0 {
-                    Ok(1.0 / v)
+                    Ok(v)
                 } else {
                     Err(Error::OutOfRange {
                         argument: "accel_sigma",
@@ -85,8 +90,10 @@ fn whitening(n: usize, sigmas: Option<&[f64]>) -> Result<Vec<f64>> {
                     })
                 }
             })
-            .collect(),
-    }
+            .collect::<Result<_>>()?,
+    };
+    let smallest = w.iter().copied().fold(f64::INFINITY, f64::min);
+    Ok(w.iter().map(|&s| smallest / s).collect())
 }
 
 fn check_sensors(sensors: &[Sensor]) -> Result<()> {
@@ -905,6 +912,28 @@ mod tests {
         // wdot_z and wx_wy enter only as their sum: the min-norm split is half each.
         assert!((est[2] - (x[2] + x[5]) / 2.0).abs() < 1e-12 && (est[5] - est[2]).abs() < 1e-12);
         assert!(!ls.identifiable().contains(2) && ls.identifiable().contains(9));
+    }
+
+    #[test]
+    fn weights_depend_only_on_the_ratios_of_the_sigmas() {
+        let s = fig6(0.5);
+        let base: Vec<f64> = (0..9).map(|k| 1.0 + k as f64 / 4.0).collect();
+        let reference = SnapshotLs::new(&s, GyroAxes::NONE, Some(&base)).unwrap();
+        let x = crate::model::variables(&[0.3, -1.2, 2.0], &[0.1, 0.2, -0.3], &[0.0, 0.1, -9.8]);
+        let y = outputs(&s, &x);
+        let want = reference.solve_one(&y, None, None);
+        // Scaled to the ends of the floats, the whitening 1 / sigma would over- or underflow.
+        for scale in [1e-300, 1e-100, 1e100, 1e300] {
+            let sig: Vec<f64> = base.iter().map(|v| v * scale).collect();
+            let ls = SnapshotLs::new(&s, GyroAxes::NONE, Some(&sig)).unwrap();
+            let got = ls.solve_one(&y, None, None);
+            for (a, b) in got.iter().zip(&want) {
+                assert!(
+                    (a - b).abs() <= 1e-12 * (1.0 + b.abs()),
+                    "scale {scale:e}: {got:?}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -63,15 +63,17 @@ pub fn unit_quaternion(q: [f64; 4], argument: &'static str) -> Result<UnitQuater
             detail: detail!("{q:?}"),
         });
     }
-    let qq = Quaternion::new(q[0], q[1], q[2], q[3]);
-    let n = qq.norm();
-    if n.is_nan() || n <= 1e-12 {
+    // Scaled by the largest component first, so that a norm beyond f64::MAX (e.g. an entry of
+    // 1e308) or below the subnormals still normalises.
+    let big = q.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    if big == 0.0 {
         return Err(Error::OutOfRange {
             argument,
             requirement: "a quaternion with non-zero norm",
-            value: n,
+            value: 0.0,
         });
     }
+    let qq = Quaternion::new(q[0] / big, q[1] / big, q[2] / big, q[3] / big);
     Ok(UnitQuaternion::from_quaternion(qq))
 }
 
@@ -326,5 +328,23 @@ mod tests {
             )
             .is_err()
         );
+    }
+
+    #[test]
+    fn huge_and_tiny_quaternions_normalise() {
+        let h = 2f64.sqrt().recip();
+        for (q, want) in [
+            ([1.0, 0.0, 1e308, 0.0], [0.0, 0.0, 1.0, 0.0]),
+            ([1e308, 0.0, 1e308, 0.0], [h, 0.0, h, 0.0]),
+            ([5e-324, 0.0, 0.0, 5e-324], [h, 0.0, 0.0, h]),
+        ] {
+            let u = unit_quaternion(q, "q0").unwrap();
+            let c = u.quaternion();
+            for (got, w) in [c.w, c.i, c.j, c.k].iter().zip(want) {
+                assert!((got - w).abs() < 1e-15, "{q:?}: {c:?}");
+            }
+        }
+        assert!(unit_quaternion([0.0; 4], "q0").is_err());
+        assert!(unit_quaternion([f64::NAN, 0.0, 0.0, 1.0], "q0").is_err());
     }
 }

@@ -54,6 +54,19 @@ pub fn kf_index<B: AsRef<[f64]>>(
     omega: [f64; 3],
     max_iterations: usize,
 ) -> Result<KfIndex> {
+    kf_index_with(model, omega, max_iterations, &mut crate::interrupt::never())
+}
+
+/// [`kf_index`], calling `keep_going` every [`crate::interrupt::CHECK_EVERY`] iterations.
+///
+/// # Errors
+/// As [`kf_index`], and [`Error::Interrupted`] when `keep_going` returns `false`.
+pub fn kf_index_with<B: AsRef<[f64]>>(
+    model: &EkfModel<B>,
+    omega: [f64; 3],
+    max_iterations: usize,
+    keep_going: crate::interrupt::KeepGoing<'_>,
+) -> Result<KfIndex> {
     for (i, v) in omega.iter().enumerate() {
         if !v.is_finite() {
             return Err(Error::NotFinite {
@@ -96,6 +109,9 @@ pub fn kf_index<B: AsRef<[f64]>>(
     let mut converged_axes = [false; 3];
     let mut iterations = 0;
     while iterations < max_iterations {
+        if iterations % crate::interrupt::CHECK_EVERY == 0 {
+            crate::interrupt::check(keep_going)?;
+        }
         iterations += 1;
         let Some((_, p_post, _)) = update(h, &w, &prior, &alg) else {
             break;

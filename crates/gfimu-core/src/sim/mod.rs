@@ -32,6 +32,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 
 use crate::detail;
 use crate::error::{Error, Result};
+use crate::interrupt::{self, KeepGoing};
 use crate::layout::{GyroAxes, Sensor};
 use crate::model::{N_VARIABLES, h_row};
 
@@ -105,6 +106,9 @@ struct Channel {
     range: f64,
 }
 
+/// `|y / quantization|` from which a quantisation step is below the float resolution of `y`.
+const QUANTIZATION_MAX_STEPS: f64 = 4_503_599_627_370_496.0; // 2^52
+
 impl Channel {
     #[inline]
     fn output(&mut self, x: &[f64; N_VARIABLES]) -> f64 {
@@ -124,7 +128,12 @@ impl Channel {
         if self.quantization > 0.0 {
             // Multiplying by the reciprocal (a division here cost 13 % of the whole loop) can move
             // a value within an ulp of a rounding boundary to the other code: immaterial.
-            y = self.quantization * fmath::round(y * self.inv_quantization);
+            let steps = y * self.inv_quantization;
+            // A step finer than the resolution of y itself (|y / q| >= 2^52, or 1/q overflowing
+            // for a subnormal q) leaves y as it is: rounding it would give inf or NaN.
+            if steps.abs() < QUANTIZATION_MAX_STEPS {
+                y = self.quantization * fmath::round(steps);
+            }
         }
         y
     }
@@ -187,6 +196,21 @@ pub fn simulate(
     trajectory: &Trajectory,
     cfg: &SimConfig<'_>,
     out: SimOutput<'_>,
+) -> Result<Realization> {
+    simulate_with(sensors, trajectory, cfg, out, &mut interrupt::never())
+}
+
+/// [`simulate`], calling `keep_going` every [`interrupt::CHECK_EVERY`] samples (see
+/// [`crate::interrupt`]).
+///
+/// # Errors
+/// As [`simulate`], and [`Error::Interrupted`] when `keep_going` returns `false`.
+pub fn simulate_with(
+    sensors: &[Sensor],
+    trajectory: &Trajectory,
+    cfg: &SimConfig<'_>,
+    out: SimOutput<'_>,
+    keep_going: KeepGoing<'_>,
 ) -> Result<Realization> {
     let n_sensors = sensors.len();
     if n_sensors == 0 {
@@ -328,6 +352,9 @@ pub fn simulate(
     } = out;
     let mut eval = trajectory::Evaluator::new(trajectory);
     for i in 0..n {
+        if i % interrupt::CHECK_EVERY == 0 {
+            interrupt::check(keep_going)?;
+        }
         let ti = t0 + i as f64 * dt;
         let m = eval.motion(ti);
         let x = m.variables();
@@ -531,6 +558,56 @@ mod tests {
         let traj = Trajectory::stationary([1.1, 0.0, -9.8]).unwrap();
         let r = run(&s, &traj, &cfg(3, Some(&[e, e]))).unwrap();
         assert_eq!(&r.y[..2], &[-5.0, 1.0]);
+    }
+
+    #[test]
+    fn a_step_below_the_float_resolution_leaves_the_output_exact() {
+        let s = [Sensor::new([0.0; 3], [0.0, 0.0, 1.0]).unwrap()];
+        let traj = Trajectory::stationary([0.0, 0.0, -9.8]).unwrap();
+        for q in [5e-324, 1e-310, 1e-300, 1e-20] {
+            let e = AccelErrors {
+                quantization: q,
+                ..Default::default()
+            };
+            let r = run(&s, &traj, &cfg(2, Some(&[e]))).unwrap();
+            assert_eq!(r.y, [-9.8, -9.8], "q = {q:e}");
+        }
+        // A step just coarse enough still rounds: -9.8 / 2^-48 is below 2^52.
+        let q = 2f64.powi(-48);
+        let e = AccelErrors {
+            quantization: q,
+            ..Default::default()
+        };
+        let r = run(&s, &traj, &cfg(1, Some(&[e]))).unwrap();
+        assert_eq!(r.y[0], q * (-9.8 / q).round());
+    }
+
+    #[test]
+    fn an_interrupted_run_stops_with_interrupted() {
+        let s = fig6(0.2);
+        let traj = Trajectory::stationary([0.0, 0.0, -9.8]).unwrap();
+        let c = cfg(5000, None);
+        let n = c.n_samples;
+        let (mut t, mut y, mut x, mut w) = (
+            vec![0.0; n],
+            vec![0.0; n * 9],
+            vec![0.0; n * 12],
+            vec![0.0; n * 3],
+        );
+        let mut calls = 0;
+        let out = SimOutput {
+            t: &mut t,
+            y: &mut y,
+            truth: &mut x,
+            omega: &mut w,
+            gyro: None,
+        };
+        let e = simulate_with(&s, &traj, &c, out, &mut || {
+            calls += 1;
+            calls < 3
+        });
+        assert_eq!(e.unwrap_err(), Error::Interrupted);
+        assert_eq!(calls, 3);
     }
 
     #[test]
