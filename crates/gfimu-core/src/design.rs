@@ -446,6 +446,33 @@ pub fn score_batch(
     requirement: &Requirement,
     out: &mut [f64],
 ) -> Result<()> {
+    score_batch_with(
+        positions,
+        directions,
+        n_sensors,
+        gyro,
+        objective,
+        requirement,
+        out,
+        &mut interrupt::never(),
+    )
+}
+
+/// [`score_batch`], calling `keep_going` before every layout.
+///
+/// # Errors
+/// As [`score_batch`], and [`Error::Interrupted`] when `keep_going` returns `false`.
+#[allow(clippy::too_many_arguments)]
+pub fn score_batch_with(
+    positions: &[[f64; 3]],
+    directions: &[[f64; 3]],
+    n_sensors: usize,
+    gyro: GyroAxes,
+    objective: &Objective,
+    requirement: &Requirement,
+    out: &mut [f64],
+    keep_going: KeepGoing<'_>,
+) -> Result<()> {
     objective.validate(gyro)?;
     if n_sensors == 0 || positions.len() % n_sensors != 0 || directions.len() != positions.len() {
         return Err(Error::ShapeMismatch {
@@ -464,9 +491,13 @@ pub fn score_batch(
     }
     let mut sensors = Vec::with_capacity(positions.len());
     for (i, (p, d)) in positions.iter().zip(directions).enumerate() {
+        if i % interrupt::CHECK_EVERY == 0 {
+            interrupt::check(keep_going)?;
+        }
         sensors.push(Sensor::at_index(*p, *d, i % n_sensors)?);
     }
     for (layout, o) in sensors.chunks_exact(n_sensors).zip(out.iter_mut()) {
+        interrupt::check(keep_going)?;
         let s = score(layout, gyro, objective, requirement)?;
         *o = if s.feasible() { s.value } else { f64::INFINITY };
     }

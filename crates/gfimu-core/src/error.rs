@@ -34,7 +34,7 @@ pub enum Error {
         got: usize,
     },
     /// A scalar parameter outside its allowed range.
-    #[error("{argument} must be {requirement}, got {value}")]
+    #[error("{argument} must be {requirement}, got {}", G(*.value))]
     OutOfRange {
         /// The argument at fault.
         argument: &'static str,
@@ -142,6 +142,60 @@ impl core::fmt::Display for Detail {
 impl core::fmt::Debug for Detail {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         core::fmt::Debug::fmt(self.as_str(), f)
+    }
+}
+
+/// A number as C's `%g` prints it: six significant digits, an exponent outside `[1e-4, 1e6)`
+/// (`1e+300`, not a 301-digit integer).
+///
+/// ```
+/// use gfimu_core::error::G;
+/// assert_eq!(format!("{}", G(1e300)), "1e+300");
+/// assert_eq!(format!("{}", G(18446744073709551616.0)), "1.84467e+19");
+/// assert_eq!(format!("{}", G(-0.25)), "-0.25");
+/// assert_eq!(format!("{}", G(123456.0)), "123456");
+/// assert_eq!(format!("{}", G(2.5e-7)), "2.5e-07");
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct G(pub f64);
+
+impl core::fmt::Display for G {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let x = self.0;
+        if x == 0.0 || !x.is_finite() {
+            return write!(f, "{x}");
+        }
+        // Round to six significant digits first: the exponent is that of the rounded value.
+        let mut sci = Detail::new();
+        let _ = core::fmt::Write::write_fmt(&mut sci, format_args!("{x:.5e}"));
+        let text = sci.as_str();
+        let (mantissa, exp) = text.split_once('e').unwrap_or((text, "0"));
+        let exp: i32 = exp.parse().unwrap_or(0);
+        let trim = |m: &str| -> (usize, bool) {
+            // Length of `m` without trailing zeros (and a trailing dot).
+            if !m.contains('.') {
+                return (m.len(), false);
+            }
+            let t = m.trim_end_matches('0');
+            let t = t.strip_suffix('.').unwrap_or(t);
+            (t.len(), true)
+        };
+        if (-4..6).contains(&exp) {
+            let decimals = (5 - exp).max(0) as usize;
+            let mut fixed = Detail::new();
+            let _ = core::fmt::Write::write_fmt(&mut fixed, format_args!("{x:.decimals$}"));
+            let (len, _) = trim(fixed.as_str());
+            f.write_str(&fixed.as_str()[..len])
+        } else {
+            let (len, _) = trim(mantissa);
+            write!(
+                f,
+                "{}e{}{:02}",
+                &mantissa[..len],
+                if exp < 0 { '-' } else { '+' },
+                exp.abs()
+            )
+        }
     }
 }
 

@@ -615,7 +615,7 @@ fn exact_path(
 }
 
 #[cfg(feature = "alloc")]
-pub use batch::{BatchSink, indices_batch};
+pub use batch::{BatchSink, indices_batch, indices_batch_with};
 
 #[cfg(feature = "alloc")]
 mod batch {
@@ -649,6 +649,30 @@ mod batch {
         gyro: GyroAxes,
         sink: &mut impl BatchSink,
     ) -> Result<()> {
+        indices_batch_with(
+            positions,
+            directions,
+            n_sensors,
+            gyro,
+            sink,
+            &mut crate::interrupt::never(),
+        )
+    }
+
+    /// [`indices_batch`], calling `keep_going` every [`crate::interrupt::CHECK_EVERY`] sensors
+    /// while validating and every as many layouts while evaluating.
+    ///
+    /// # Errors
+    /// As [`indices_batch`], and [`Error::Interrupted`] when `keep_going` returns `false`.
+    pub fn indices_batch_with(
+        positions: &[[f64; 3]],
+        directions: &[[f64; 3]],
+        n_sensors: usize,
+        gyro: GyroAxes,
+        sink: &mut impl BatchSink,
+        keep_going: crate::interrupt::KeepGoing<'_>,
+    ) -> Result<()> {
+        use crate::interrupt::{CHECK_EVERY, check};
         if n_sensors == 0 {
             return Err(Error::InvalidGeometry {
                 argument: "positions",
@@ -671,11 +695,17 @@ mod batch {
         }
         let mut sensors = Vec::with_capacity(positions.len());
         for (i, (p, d)) in positions.iter().zip(directions).enumerate() {
+            if i % CHECK_EVERY == 0 {
+                check(keep_going)?;
+            }
             let s =
                 Sensor::at_index(*p, *d, i % n_sensors).map_err(|e| in_layout(e, i / n_sensors))?;
             sensors.push(s);
         }
         for (b, layout) in sensors.chunks_exact(n_sensors).enumerate() {
+            if b % CHECK_EVERY == 0 {
+                check(keep_going)?;
+            }
             let ix = indices(layout, gyro)?;
             sink.put(b, &ix);
         }

@@ -70,8 +70,9 @@ impl Sensor {
                 return Err(Error::InvalidGeometry {
                     argument: "positions",
                     reason: detail!(
-                        "{} is {v} m, beyond the accepted {MAX_POSITION:e} m",
-                        which(i)
+                        "{} is {} m, beyond the accepted {MAX_POSITION:e} m",
+                        which(i),
+                        crate::error::G(*v)
                     ),
                 });
             }

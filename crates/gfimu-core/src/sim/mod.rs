@@ -247,8 +247,9 @@ pub fn simulate_with(
         return Err(Error::InvalidGeometry {
             argument: "duration",
             reason: detail!(
-                "the trajectory ends at t = {} s but the simulation needs t = {t_last} s",
-                trajectory.end_time()
+                "the trajectory ends at t = {} s but the simulation needs t = {} s",
+                crate::error::G(trajectory.end_time()),
+                crate::error::G(t_last)
             ),
         });
     }

@@ -140,9 +140,9 @@ impl SampledMotion {
                 argument: "t",
                 reason: detail!(
                     "times must increase strictly; t[{i}] = {} after t[{}] = {}",
-                    t[i],
+                    crate::error::G(t[i]),
                     i - 1,
-                    t[i - 1]
+                    crate::error::G(t[i - 1])
                 ),
             });
         }
