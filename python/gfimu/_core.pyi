@@ -14,6 +14,11 @@ VARIABLES: list[str]
 class GfimuError(ValueError):
     """Invalid input to gfimu; the message names the argument and the problem."""
 
+# -- shared guards (gfimu-py/src/guard.rs) -----------------------------------------------------
+def set_memory_limit(limit: int) -> None: ...
+def memory_limit() -> int: ...
+def _internal_panic(message: str) -> None: ...
+
 # -- layout and indices (gfimu-py/src/layout.rs) ---------------------------------------------
 def normalized_directions(
     positions: npt.NDArray[np.float64], directions: npt.NDArray[np.float64]

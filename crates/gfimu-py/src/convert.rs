@@ -5,6 +5,7 @@ use numpy::{PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 use crate::errors::{CoreError, invalid};
+use crate::guard::{bytes_of, check_memory, g};
 
 /// A gyro-axis string ("", "x", "yz", ...) as core `GyroAxes`; `GfimuError` for a bad one.
 pub fn parse_gyro_axes(text: &str) -> PyResult<GyroAxes> {
@@ -28,11 +29,20 @@ pub fn rows3(
             "{name} must have shape {want}, got {shape:?}"
         )));
     }
+    let count: f64 = shape[..leading_dims].iter().map(|&d| d as f64).product();
+    check_memory(
+        name,
+        bytes_of(count, 24),
+        &format!("a copy of its {} rows", g(count)),
+    )?;
+    // Lanes along the last axis in logical order: no intermediate contiguous copy of a
+    // strided or broadcast array.
     let view = arr.as_array();
+    let last = numpy::ndarray::Axis(leading_dims);
     let rows = view
-        .as_standard_layout()
-        .as_slice()
-        .map(|s| s.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
-        .unwrap_or_default();
+        .lanes(last)
+        .into_iter()
+        .map(|r| [r[0], r[1], r[2]])
+        .collect();
     Ok((shape[..leading_dims].to_vec(), rows))
 }

@@ -14,7 +14,16 @@ use pyo3::types::{PyDict, PyList};
 
 use crate::convert::{parse_gyro_axes, rows3};
 use crate::errors::{CoreError, invalid};
-use crate::layout::layout_from;
+use crate::guard::{Signals, bytes_of, check_memory, g, guard};
+use crate::layout::{SENSOR_BYTES, layout_from};
+
+/// Bytes per sensor of the analysis: a dozen N x 6 matrices and the coefficient lists.
+const ANALYSIS_BYTES_PER_SENSOR: usize = 1024;
+/// Bytes of one free sensor of the optimiser's search state.
+const GENE_BYTES: usize = 64;
+/// Largest layout (accelerometers, origin triad included) the `kf` objective is evaluated on:
+/// it builds a Kalman filter per candidate, and that build grows as N^3.
+const KF_OBJECTIVE_MAX_SENSORS: usize = 256;
 
 /// A float array of shape (rows, cols) (or (cols,) as one row when `allow_1d`), row-major.
 fn table(
@@ -32,6 +41,11 @@ fn table(
             )));
         }
     };
+    check_memory(
+        name,
+        bytes_of(rows as f64 * cols as f64, 8),
+        &format!("a copy of its {} rows", g(rows as f64)),
+    )?;
     let view = arr.as_array();
     let data: Vec<f64> = view.iter().copied().collect();
     Ok((rows, data))
@@ -103,10 +117,17 @@ fn analyze_layout<'py>(
     directions: PyReadonlyArrayDyn<'py, f64>,
     gyro_axes: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let lay = layout_from(&positions, &directions)?;
-    let gyro = parse_gyro_axes(gyro_axes)?;
-    let a = analysis::analyze(lay.sensors(), gyro).map_err(CoreError)?;
-    analysis_dict(py, &a)
+    guard(|| {
+        let lay = layout_from(&positions, &directions)?;
+        let gyro = parse_gyro_axes(gyro_axes)?;
+        check_memory(
+            "positions",
+            bytes_of(lay.len() as f64, ANALYSIS_BYTES_PER_SENSOR),
+            &format!("the analysis of {} sensors", g(lay.len() as f64)),
+        )?;
+        let a = analysis::analyze(lay.sensors(), gyro).map_err(CoreError)?;
+        analysis_dict(py, &a)
+    })
 }
 
 // -- Cramér-Rao bound and ML ---------------------------------------------------------------------
@@ -123,33 +144,44 @@ fn cramer_rao<'py>(
     gyro_axes: &str,
     gyro_sigma: PyReadonlyArrayDyn<'py, f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let lay = layout_from(&positions, &directions)?;
-    let gyro = parse_gyro_axes(gyro_axes)?;
-    let (m, w) = table(&omega, "omega", 3)?;
-    let sig = vector(&accel_sigma);
-    let gs = gyro_sigma3(&gyro_sigma)?;
-    let sensors = lay.sensors().to_vec();
-    let result = py.detach(move || {
-        let mut cov = Array3::<f64>::zeros((m, N_PARAMS, N_PARAMS));
-        let mut est = Array2::<bool>::from_elem((m, N_PARAMS), false);
-        for i in 0..m {
-            let wi = [w[3 * i], w[3 * i + 1], w[3 * i + 2]];
-            let b = crb::cramer_rao_bound(&sensors, &wi, &sig, gyro, &gs)
-                .map_err(|e| if m > 1 { prefix_row(e, i) } else { e })?;
-            for a in 0..N_PARAMS {
-                est[(i, a)] = b.estimable[a];
-                for c in 0..N_PARAMS {
-                    cov[(i, a, c)] = b.covariance[(a, c)];
+    guard(|| {
+        let lay = layout_from(&positions, &directions)?;
+        let gyro = parse_gyro_axes(gyro_axes)?;
+        let (m, w) = table(&omega, "omega", 3)?;
+        let sig = vector(&accel_sigma);
+        let gs = gyro_sigma3(&gyro_sigma)?;
+        check_memory(
+            "omega",
+            bytes_of(m as f64, N_PARAMS * N_PARAMS * 8 + N_PARAMS),
+            &format!("the bounds at {} rates", g(m as f64)),
+        )?;
+        let sensors = lay.sensors().to_vec();
+        let mut signals = Signals::new();
+        let result = py.detach(|| {
+            let mut cov = Array3::<f64>::zeros((m, N_PARAMS, N_PARAMS));
+            let mut est = Array2::<bool>::from_elem((m, N_PARAMS), false);
+            for i in 0..m {
+                if !signals.keep_going() {
+                    return Err(gfimu_core::Error::Interrupted);
+                }
+                let wi = [w[3 * i], w[3 * i + 1], w[3 * i + 2]];
+                let b = crb::cramer_rao_bound(&sensors, &wi, &sig, gyro, &gs)
+                    .map_err(|e| if m > 1 { prefix_row(e, i) } else { e })?;
+                for a in 0..N_PARAMS {
+                    est[(i, a)] = b.estimable[a];
+                    for c in 0..N_PARAMS {
+                        cov[(i, a, c)] = b.covariance[(a, c)];
+                    }
                 }
             }
-        }
-        Ok::<_, gfimu_core::Error>((cov, est))
-    });
-    let (cov, est) = result.map_err(CoreError)?;
-    let d = PyDict::new(py);
-    d.set_item("covariance", cov.into_pyarray(py))?;
-    d.set_item("estimable", est.into_pyarray(py))?;
-    Ok(d)
+            Ok::<_, gfimu_core::Error>((cov, est))
+        });
+        let (cov, est) = signals.result(result)?;
+        let d = PyDict::new(py);
+        d.set_item("covariance", cov.into_pyarray(py))?;
+        d.set_item("estimable", est.into_pyarray(py))?;
+        Ok(d)
+    })
 }
 
 fn prefix_row(e: gfimu_core::Error, row: usize) -> gfimu_core::Error {
@@ -177,51 +209,71 @@ fn estimate_ml<'py>(
     gyro: PyReadonlyArrayDyn<'py, f64>,
     gyro_sigma: PyReadonlyArrayDyn<'py, f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let lay = layout_from(&positions, &directions)?;
-    let g = parse_gyro_axes(gyro_axes)?;
-    let n_s = lay.len();
-    let (n, ys) = table(&y, "y", n_s)?;
-    let (np_, priors) = table(&omega_prior, "omega_prior", 3)?;
-    let (ng, gyros) = table(&gyro, "gyro", 3)?;
-    if np_ != n || ng != n {
-        return Err(invalid(format!(
-            "omega_prior and gyro must have one row per sample of y: {n} samples, {np_} priors, {ng} gyro rows"
-        )));
-    }
-    let sig = vector(&accel_sigma);
-    let gs = gyro_sigma3(&gyro_sigma)?;
-    let sensors = lay.sensors().to_vec();
-    let result = py.detach(move || {
-        let est = MlEstimator::new(&sensors, &sig, g, &gs)?;
-        let mut omega = Array2::<f64>::zeros((n, 3));
-        let mut omega_dot = Array2::<f64>::zeros((n, 3));
-        let mut f = Array2::<f64>::zeros((n, 3));
-        let mut converged = Array1::<bool>::from_elem(n, false);
-        let mut iterations = Array1::<u32>::zeros(n);
-        for i in 0..n {
-            let p = [priors[3 * i], priors[3 * i + 1], priors[3 * i + 2]];
-            let gr = [gyros[3 * i], gyros[3 * i + 1], gyros[3 * i + 2]];
-            let s = est
-                .estimate(&ys[i * n_s..(i + 1) * n_s], &gr, &p)
-                .map_err(|e| prefix_row(e, i))?;
-            for a in 0..3 {
-                omega[(i, a)] = s.omega[a];
-                omega_dot[(i, a)] = s.omega_dot[a];
-                f[(i, a)] = s.f[a];
-            }
-            converged[i] = s.converged;
-            iterations[i] = s.iterations;
+    guard(|| {
+        let lay = layout_from(&positions, &directions)?;
+        let g = parse_gyro_axes(gyro_axes)?;
+        let n_s = lay.len();
+        let (n, ys) = table(&y, "y", n_s)?;
+        let (np_, priors) = table(&omega_prior, "omega_prior", 3)?;
+        let (ng, gyros) = table(&gyro, "gyro", 3)?;
+        if np_ != n || ng != n {
+            return Err(invalid(format!(
+                "omega_prior and gyro must have one row per sample of y: {n} samples, {np_} priors, {ng} gyro rows"
+            )));
         }
-        Ok::<_, gfimu_core::Error>((omega, omega_dot, f, converged, iterations))
-    });
-    let (omega, omega_dot, f, converged, iterations) = result.map_err(CoreError)?;
-    let d = PyDict::new(py);
-    d.set_item("omega", omega.into_pyarray(py))?;
-    d.set_item("omega_dot", omega_dot.into_pyarray(py))?;
-    d.set_item("f", f.into_pyarray(py))?;
-    d.set_item("converged", converged.into_pyarray(py))?;
-    d.set_item("iterations", iterations.into_pyarray(py))?;
-    Ok(d)
+        let sig = vector(&accel_sigma);
+        let gs = gyro_sigma3(&gyro_sigma)?;
+        // The estimator (a few 6 x N matrices) and the outputs.
+        check_memory(
+            "positions",
+            bytes_of(n_s as f64, ANALYSIS_BYTES_PER_SENSOR),
+            &format!(
+                "the ML estimator of {} sensors",
+                crate::guard::g(n_s as f64)
+            ),
+        )?;
+        check_memory(
+            "y",
+            bytes_of(n as f64, 9 * 8 + 1 + 4),
+            &format!("the estimates of {} samples", crate::guard::g(n as f64)),
+        )?;
+        let sensors = lay.sensors().to_vec();
+        let mut signals = Signals::new();
+        let result = py.detach(|| {
+            let est = MlEstimator::new(&sensors, &sig, g, &gs)?;
+            let mut omega = Array2::<f64>::zeros((n, 3));
+            let mut omega_dot = Array2::<f64>::zeros((n, 3));
+            let mut f = Array2::<f64>::zeros((n, 3));
+            let mut converged = Array1::<bool>::from_elem(n, false);
+            let mut iterations = Array1::<u32>::zeros(n);
+            for i in 0..n {
+                if i % 256 == 0 && !signals.keep_going() {
+                    return Err(gfimu_core::Error::Interrupted);
+                }
+                let p = [priors[3 * i], priors[3 * i + 1], priors[3 * i + 2]];
+                let gr = [gyros[3 * i], gyros[3 * i + 1], gyros[3 * i + 2]];
+                let s = est
+                    .estimate(&ys[i * n_s..(i + 1) * n_s], &gr, &p)
+                    .map_err(|e| prefix_row(e, i))?;
+                for a in 0..3 {
+                    omega[(i, a)] = s.omega[a];
+                    omega_dot[(i, a)] = s.omega_dot[a];
+                    f[(i, a)] = s.f[a];
+                }
+                converged[i] = s.converged;
+                iterations[i] = s.iterations;
+            }
+            Ok::<_, gfimu_core::Error>((omega, omega_dot, f, converged, iterations))
+        });
+        let (omega, omega_dot, f, converged, iterations) = signals.result(result)?;
+        let d = PyDict::new(py);
+        d.set_item("omega", omega.into_pyarray(py))?;
+        d.set_item("omega_dot", omega_dot.into_pyarray(py))?;
+        d.set_item("f", f.into_pyarray(py))?;
+        d.set_item("converged", converged.into_pyarray(py))?;
+        d.set_item("iterations", iterations.into_pyarray(py))?;
+        Ok(d)
+    })
 }
 
 // -- generation, scoring, optimisation -------------------------------------------------------
@@ -253,9 +305,11 @@ fn rule_based<'py>(
     Bound<'py, numpy::PyArray2<f64>>,
     Bound<'py, numpy::PyArray2<f64>>,
 )> {
-    let g = parse_gyro_axes(gyro_axes)?;
-    let s = design::rule_based(n_rot, l, seed, g, include_origin_triad).map_err(CoreError)?;
-    Ok(sensors_arrays(py, &s))
+    guard(|| {
+        let g = parse_gyro_axes(gyro_axes)?;
+        let s = design::rule_based(n_rot, l, seed, g, include_origin_triad).map_err(CoreError)?;
+        Ok(sensors_arrays(py, &s))
+    })
 }
 
 fn objective_from(
@@ -332,29 +386,77 @@ fn optimize<'py>(
     starts: usize,
     fs: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let settings = OptimizeSettings {
-        n_accel,
-        l,
-        surface: Surface::parse(surface).map_err(CoreError)?,
-        objective: objective_from(metrics, weights, nominal_omega, accel_sigma, gyro_sigma, fs)?,
-        requirement: requirement_from(require_kind, require_variables)?,
-        gyro: parse_gyro_axes(gyro_axes)?,
-        include_origin_triad,
-        seed,
-        budget,
-        starts,
+    guard(|| {
+        let settings = OptimizeSettings {
+            n_accel,
+            l,
+            surface: Surface::parse(surface).map_err(CoreError)?,
+            objective: objective_from(
+                metrics,
+                weights,
+                nominal_omega,
+                accel_sigma,
+                gyro_sigma,
+                fs,
+            )?,
+            requirement: requirement_from(require_kind, require_variables)?,
+            gyro: parse_gyro_axes(gyro_axes)?,
+            include_origin_triad,
+            seed,
+            budget,
+            starts,
+        };
+        check_optimize_size(&settings)?;
+        let mut signals = Signals::new();
+        let r = py.detach(|| design::optimize_with(&settings, &mut || signals.keep_going()));
+        let r = signals.result(r)?;
+        let d = PyDict::new(py);
+        let (p, dirs) = sensors_arrays(py, &r.sensors);
+        d.set_item("positions", p)?;
+        d.set_item("directions", dirs)?;
+        d.set_item("value", r.score.value)?;
+        d.set_item("evaluations", r.evaluations)?;
+        d.set_item("history", Array1::from(r.history).into_pyarray(py))?;
+        Ok(d)
+    })
+}
+
+/// The memory the optimiser's search state would need, and the size limit of the `kf` objective.
+fn check_optimize_size(s: &OptimizeSettings) -> PyResult<()> {
+    let n_total = s.n_accel as f64 + if s.include_origin_triad { 3.0 } else { 0.0 };
+    if s.objective.weights[Metric::Kf as usize] > 0.0 && n_total > KF_OBJECTIVE_MAX_SENSORS as f64 {
+        return Err(invalid(format!(
+            "n_accel: the kf objective builds a Kalman filter per candidate, at most {} sensors \
+             (origin triad included), got {}",
+            KF_OBJECTIVE_MAX_SENSORS,
+            g(n_total)
+        )));
+    }
+    // The `starts` best candidates (plus one), the working layouts, the search history.
+    let (budget, starts) = (s.budget as f64, s.starts.max(1) as f64);
+    let pool = starts.min(budget) + 1.0;
+    let bytes = bytes_of(pool * s.n_accel as f64, GENE_BYTES)
+        + bytes_of(4.0 * n_total, SENSOR_BYTES.max(GENE_BYTES))
+        + bytes_of(budget / 16.0, 8);
+    let argument = if pool * (s.n_accel as f64) > budget / 16.0 {
+        if starts * 4.0 > s.n_accel as f64 {
+            "starts"
+        } else {
+            "n_accel"
+        }
+    } else {
+        "budget"
     };
-    let r = py
-        .detach(move || design::optimize(&settings))
-        .map_err(CoreError)?;
-    let d = PyDict::new(py);
-    let (p, dirs) = sensors_arrays(py, &r.sensors);
-    d.set_item("positions", p)?;
-    d.set_item("directions", dirs)?;
-    d.set_item("value", r.score.value)?;
-    d.set_item("evaluations", r.evaluations)?;
-    d.set_item("history", Array1::from(r.history).into_pyarray(py))?;
-    Ok(d)
+    check_memory(
+        argument,
+        bytes,
+        &format!(
+            "the search over {} accelerometers with budget {} and {} starts",
+            g(s.n_accel as f64),
+            g(budget),
+            g(starts)
+        ),
+    )
 }
 
 /// Objective values of B layouts ((B, N, 3) arrays); inf where the requirement is missed.
@@ -376,25 +478,45 @@ fn score_batch<'py>(
     gyro_axes: &str,
     fs: f64,
 ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
-    let (lp, p) = rows3(&positions, "positions", 2)?;
-    let (ld, d) = rows3(&directions, "directions", 2)?;
-    if lp != ld {
-        return Err(invalid("directions must have the shape of positions"));
-    }
-    let (b, n) = (lp[0], lp[1]);
-    if b == 0 || n == 0 {
-        return Err(invalid("positions: the batch is empty"));
-    }
-    let objective = objective_from(metrics, weights, nominal_omega, accel_sigma, gyro_sigma, fs)?;
-    let requirement = requirement_from(require_kind, require_variables)?;
-    let g = parse_gyro_axes(gyro_axes)?;
-    let out = py
-        .detach(move || {
+    guard(|| {
+        if let [b, n, 3] = positions.shape() {
+            let (b, n) = (*b as f64, *n as f64);
+            check_memory(
+                "positions",
+                bytes_of(b * n, 2 * 24 + SENSOR_BYTES) + bytes_of(b, 8),
+                &format!("the scores of {} layouts of {} sensors", g(b), g(n)),
+            )?;
+        }
+        let (lp, p) = rows3(&positions, "positions", 2)?;
+        let (ld, d) = rows3(&directions, "directions", 2)?;
+        if lp != ld {
+            return Err(invalid("directions must have the shape of positions"));
+        }
+        let (b, n) = (lp[0], lp[1]);
+        if b == 0 || n == 0 {
+            return Err(invalid("positions: the batch is empty"));
+        }
+        let objective =
+            objective_from(metrics, weights, nominal_omega, accel_sigma, gyro_sigma, fs)?;
+        let requirement = requirement_from(require_kind, require_variables)?;
+        let g = parse_gyro_axes(gyro_axes)?;
+        let mut signals = Signals::new();
+        let out = py.detach(|| {
             let mut out = vec![0.0; b];
-            design::score_batch(&p, &d, n, g, &objective, &requirement, &mut out).map(|_| out)
-        })
-        .map_err(CoreError)?;
-    Ok(Array1::from(out).into_pyarray(py))
+            design::score_batch_with(
+                &p,
+                &d,
+                n,
+                g,
+                &objective,
+                &requirement,
+                &mut out,
+                &mut || signals.keep_going(),
+            )
+            .map(|_| out)
+        });
+        Ok(Array1::from(signals.result(out)?).into_pyarray(py))
+    })
 }
 
 /// Indices of `count` layouts into arrays (dops (4, B) with NaN for absent groups, cond, rank,
@@ -405,6 +527,7 @@ fn indices_arrays<'py>(
     directions: &[[f64; 3]],
     n: usize,
     gyro: GyroAxes,
+    signals: &mut Signals,
 ) -> PyResult<Bound<'py, PyDict>> {
     let b = positions.len() / n;
     let result = py.detach(|| {
@@ -428,10 +551,12 @@ fn indices_arrays<'py>(
                 .sum::<f64>()
                 .sqrt();
         };
-        indices::indices_batch(positions, directions, n, gyro, &mut sink)
-            .map(|_| (dops, cond, rank, gdop))
+        indices::indices_batch_with(positions, directions, n, gyro, &mut sink, &mut || {
+            signals.keep_going()
+        })
+        .map(|_| (dops, cond, rank, gdop))
     });
-    let (dops, cond, rank, gdop) = result.map_err(CoreError)?;
+    let (dops, cond, rank, gdop) = signals.result(result)?;
     let d = PyDict::new(py);
     d.set_item("dops", dops.into_pyarray(py))?;
     d.set_item("cond", cond.into_pyarray(py))?;
@@ -455,28 +580,41 @@ fn random_indices<'py>(
     count: usize,
     gyro_axes: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let surface = Surface::parse(surface).map_err(CoreError)?;
-    let g = parse_gyro_axes(gyro_axes)?;
-    let n = n_accel + if include_origin_triad { 3 } else { 0 };
-    if n == 0 || count == 0 {
-        return Err(invalid("n_accel and count must be positive"));
-    }
-    let mut p = vec![[0.0; 3]; n * count];
-    let mut d = p.clone();
-    py.detach(|| {
-        design::random_layouts(
-            n_accel,
-            l,
-            surface,
-            include_origin_triad,
-            seed,
-            stream,
-            &mut p,
-            &mut d,
-        )
+    guard(|| {
+        let surface = Surface::parse(surface).map_err(CoreError)?;
+        let g = parse_gyro_axes(gyro_axes)?;
+        let n = n_accel.saturating_add(if include_origin_triad { 3 } else { 0 });
+        if n == 0 || count == 0 {
+            return Err(invalid("n_accel and count must be positive"));
+        }
+        check_layouts_size(
+            if n_accel > count {
+                "n_accel"
+            } else {
+                "n_layouts"
+            },
+            n,
+            count,
+        )?;
+        let mut p = vec![[0.0; 3]; n * count];
+        let mut d = p.clone();
+        let mut signals = Signals::new();
+        let r = py.detach(|| {
+            design::random_layouts_with(
+                n_accel,
+                l,
+                surface,
+                include_origin_triad,
+                seed,
+                stream,
+                &mut p,
+                &mut d,
+                &mut || signals.keep_going(),
+            )
+        });
+        signals.result(r)?;
+        indices_arrays(py, &p, &d, n, g, &mut signals)
     })
-    .map_err(CoreError)?;
-    indices_arrays(py, &p, &d, n, g)
 }
 
 /// Indices of `count` mis-mounted copies of a layout.
@@ -494,28 +632,43 @@ fn tolerance_indices<'py>(
     count: usize,
     gyro_axes: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let lay = layout_from(&positions, &directions)?;
-    let g = parse_gyro_axes(gyro_axes)?;
-    if count == 0 {
-        return Err(invalid("n_samples must be positive"));
-    }
-    let n = lay.len();
-    let mut p = vec![[0.0; 3]; n * count];
-    let mut d = p.clone();
-    let sensors = lay.sensors().to_vec();
-    py.detach(|| {
-        design::perturbed_layouts(
-            &sensors,
-            position_sd,
-            direction_sd,
-            seed,
-            stream,
-            &mut p,
-            &mut d,
-        )
+    guard(|| {
+        let lay = layout_from(&positions, &directions)?;
+        let g = parse_gyro_axes(gyro_axes)?;
+        if count == 0 {
+            return Err(invalid("n_samples must be positive"));
+        }
+        let n = lay.len();
+        check_layouts_size("n_samples", n, count)?;
+        let mut p = vec![[0.0; 3]; n * count];
+        let mut d = p.clone();
+        let sensors = lay.sensors().to_vec();
+        let mut signals = Signals::new();
+        let r = py.detach(|| {
+            design::perturbed_layouts_with(
+                &sensors,
+                position_sd,
+                direction_sd,
+                seed,
+                stream,
+                &mut p,
+                &mut d,
+                &mut || signals.keep_going(),
+            )
+        });
+        signals.result(r)?;
+        indices_arrays(py, &p, &d, n, g, &mut signals)
     })
-    .map_err(CoreError)?;
-    indices_arrays(py, &p, &d, n, g)
+}
+
+/// The memory of `count` generated layouts of `n` sensors and their indices.
+fn check_layouts_size(argument: &str, n: usize, count: usize) -> PyResult<()> {
+    let (n, count) = (n as f64, count as f64);
+    check_memory(
+        argument,
+        bytes_of(n * count, 2 * 24 + SENSOR_BYTES) + bytes_of(count, 7 * 8),
+        &format!("{} layouts of {} sensors", g(count), g(n)),
+    )
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

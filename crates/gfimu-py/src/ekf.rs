@@ -9,8 +9,10 @@ use numpy::{
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::errors::{CoreError, invalid};
+use crate::errors::{CoreError, invalid, renamed};
+use crate::guard::{Signals, bytes_of, check_memory, guard, interruptible};
 use crate::layout::layout_from;
+use gfimu_core::interrupt::CHECK_EVERY;
 
 fn vec_of(arr: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
     arr.as_array().iter().copied().collect()
@@ -70,9 +72,15 @@ pub(crate) fn options(
     Ok(o)
 }
 
-/// Build the core model (shapes validated here, values by the core).
+/// Largest layout the filter is built for: its constant tables grow as N^2 and their
+/// construction as N^3 (about 2.5 s at N = 1000 on a 2020s x86 core).
+pub const MAX_SENSORS: usize = 1024;
+
+/// Build the core model (shapes validated here, values by the core) on a worker thread, so
+/// that Ctrl-C interrupts a long build.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn model_from(
+    py: Python<'_>,
     positions: &PyReadonlyArrayDyn<'_, f64>,
     directions: &PyReadonlyArrayDyn<'_, f64>,
     fs: f64,
@@ -83,19 +91,34 @@ pub(crate) fn model_from(
     options: EkfOptions,
 ) -> PyResult<EkfModel<Vec<f64>>> {
     let lay = layout_from(positions, directions)?;
+    let n = lay.len();
+    if n > MAX_SENSORS {
+        return Err(invalid(format!(
+            "positions: the Kalman filter takes at most {MAX_SENSORS} accelerometers (its model \
+             grows as N^2 and its construction as N^3), got {n}"
+        )));
+    }
+    check_memory(
+        "positions",
+        bytes_of(n as f64 * (n as f64 + 64.0), 4 * 8),
+        &format!("the Kalman-filter model of {n} sensors"),
+    )?;
     let gyro = GyroAxes::parse(gyro_axes).map_err(CoreError)?;
     let sigma = vec_of(accel_sigma);
     let range = accel_range.map(vec_of);
     let gsig = gyro_sigma.map(vec_of);
-    let spec = EkfSpec {
-        fs,
-        accel_sigma: &sigma,
-        accel_range: range.as_deref(),
-        gyro_axes: gyro,
-        gyro_sigma: gsig.as_deref(),
-        options,
+    let build = move || {
+        let spec = EkfSpec {
+            fs,
+            accel_sigma: &sigma,
+            accel_range: range.as_deref(),
+            gyro_axes: gyro,
+            gyro_sigma: gsig.as_deref(),
+            options,
+        };
+        EkfModel::new(lay.sensors(), &spec)
     };
-    Ok(EkfModel::new(lay.sensors(), &spec).map_err(CoreError)?)
+    Ok(interruptible(py, build)?.map_err(CoreError)?)
 }
 
 /// The filter (thin wrapper of `gfimu_core::ekf::Ekf`); use `gfimu.Ekf`.
@@ -110,6 +133,7 @@ impl PyEkf {
     #[pyo3(signature = (positions, directions, fs, accel_sigma, omega0, p0, *, gyro_axes = "", gyro_sigma = None, accel_range = None, q_scale = 1.0, hold_q_factor = 100.0, integration = "trapezoid", second_order = true, reinit_after = 20, nis_gate_z = 4.0))]
     #[allow(clippy::too_many_arguments)]
     fn new(
+        py: Python<'_>,
         positions: PyReadonlyArrayDyn<'_, f64>,
         directions: PyReadonlyArrayDyn<'_, f64>,
         fs: f64,
@@ -126,28 +150,31 @@ impl PyEkf {
         reinit_after: u32,
         nis_gate_z: f64,
     ) -> PyResult<Self> {
-        let opts = options(
-            q_scale,
-            hold_q_factor,
-            integration,
-            second_order,
-            reinit_after,
-            nis_gate_z,
-        )?;
-        let model = model_from(
-            &positions,
-            &directions,
-            fs,
-            &accel_sigma,
-            accel_range.as_ref(),
-            gyro_axes,
-            gyro_sigma.as_ref(),
-            opts,
-        )?;
-        let w0 = vector3(&omega0, "omega0")?;
-        let p = matrix3(&p0, "p0")?;
-        let inner = Ekf::with_covariance(model, w0, p).map_err(CoreError)?;
-        Ok(PyEkf { inner })
+        guard(|| {
+            let opts = options(
+                q_scale,
+                hold_q_factor,
+                integration,
+                second_order,
+                reinit_after,
+                nis_gate_z,
+            )?;
+            let model = model_from(
+                py,
+                &positions,
+                &directions,
+                fs,
+                &accel_sigma,
+                accel_range.as_ref(),
+                gyro_axes,
+                gyro_sigma.as_ref(),
+                opts,
+            )?;
+            let w0 = vector3(&omega0, "omega0")?;
+            let p = matrix3(&p0, "p0")?;
+            let inner = Ekf::with_covariance(model, w0, p).map_err(CoreError)?;
+            Ok(PyEkf { inner })
+        })
     }
 
     /// Run over `y` (n, N) and `gyro` (n, G); arrays out. Releases the GIL.
@@ -158,69 +185,81 @@ impl PyEkf {
         y: PyReadonlyArray2<'py, f64>,
         gyro: Option<PyReadonlyArray2<'py, f64>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let h = *self.inner.model().header();
-        let (n_samples, width) = (y.shape()[0], y.shape()[1]);
-        if width != h.n_sensors() {
-            return Err(invalid(format!(
-                "y must have one column per accelerometer: shape (n, {}), got {:?}",
-                h.n_sensors(),
-                y.shape()
-            )));
-        }
-        let g = h.gyro_axes().count();
-        let yv = y.as_array();
-        let gv = match &gyro {
-            Some(arr) => {
-                if arr.shape() != [n_samples, g] {
-                    return Err(invalid(format!(
-                        "gyro must have shape ({n_samples}, {g}) (one column per gyro axis), got {:?}",
-                        arr.shape()
-                    )));
-                }
-                Some(arr.as_array())
-            }
-            None if g > 0 => {
+        guard(|| {
+            let h = *self.inner.model().header();
+            let (n_samples, width) = (y.shape()[0], y.shape()[1]);
+            if width != h.n_sensors() {
                 return Err(invalid(format!(
-                    "gyro data is required: the filter has gyro axes {:?}",
-                    h.gyro_axes().to_string()
+                    "y must have one column per accelerometer: shape (n, {}), got {:?}",
+                    h.n_sensors(),
+                    y.shape()
                 )));
             }
-            None => None,
-        };
-        let inner = &mut self.inner;
-        let out = py.detach(move || {
-            let mut omega = Array2::<f64>::zeros((n_samples, 3));
-            let mut cov = Array3::<f64>::zeros((n_samples, 3, 3));
-            let mut nis = Array1::<f64>::zeros(n_samples);
-            let mut dof = Array1::<i64>::zeros(n_samples);
-            let mut flag = Array1::<u8>::zeros(n_samples);
-            let yc = yv.as_standard_layout();
-            let gc = gv.as_ref().map(|g| g.as_standard_layout());
-            let ys = yc.as_slice().unwrap_or(&[]);
-            let gs: &[f64] = gc.as_ref().and_then(|g| g.as_slice()).unwrap_or(&[]);
-            let n = h.n_sensors();
-            for k in 0..n_samples {
-                let r = inner.step(&ys[k * n..(k + 1) * n], &gs[k * g..(k + 1) * g])?;
-                for i in 0..3 {
-                    omega[(k, i)] = r.omega[i];
-                    for j in 0..3 {
-                        cov[(k, i, j)] = r.covariance[i][j];
+            let g = h.gyro_axes().count();
+            let yv = y.as_array();
+            let gv = match &gyro {
+                Some(arr) => {
+                    if arr.shape() != [n_samples, g] {
+                        return Err(invalid(format!(
+                            "gyro must have shape ({n_samples}, {g}) (one column per gyro axis), got {:?}",
+                            arr.shape()
+                        )));
                     }
+                    Some(arr.as_array())
                 }
-                nis[k] = r.nis;
-                dof[k] = r.dof as i64;
-                flag[k] = r.flags;
+                None if g > 0 => {
+                    return Err(invalid(format!(
+                        "gyro data is required: the filter has gyro axes {:?}",
+                        h.gyro_axes().to_string()
+                    )));
+                }
+                None => None,
+            };
+            // The outputs, and contiguous copies of inputs that are not.
+            let mut bytes = bytes_of(n_samples as f64, (3 + 9 + 1 + 1) * 8 + 1);
+            if !y.is_c_contiguous() {
+                bytes += bytes_of(n_samples as f64 * width as f64, 8);
             }
-            Ok::<_, gfimu_core::Error>((omega, cov, nis, dof, flag))
-        });
-        let (omega, cov, nis, dof, flag) = out.map_err(CoreError)?;
-        let d = PyDict::new(py);
-        d.set_item("omega", omega.into_pyarray(py))?;
-        d.set_item("covariance", cov.into_pyarray(py))?;
-        d.set_item("nis", nis.into_pyarray(py))?;
-        d.set_item("dof", dof.into_pyarray(py))?;
-        d.set_item("flags", flag.into_pyarray(py))?;
-        Ok(d)
+            check_memory("y", bytes, &format!("the estimates of {n_samples} samples"))?;
+            let inner = &mut self.inner;
+            let mut signals = Signals::new();
+            let out = py.detach(|| {
+                let mut omega = Array2::<f64>::zeros((n_samples, 3));
+                let mut cov = Array3::<f64>::zeros((n_samples, 3, 3));
+                let mut nis = Array1::<f64>::zeros(n_samples);
+                let mut dof = Array1::<i64>::zeros(n_samples);
+                let mut flag = Array1::<u8>::zeros(n_samples);
+                let yc = yv.as_standard_layout();
+                let gc = gv.as_ref().map(|g| g.as_standard_layout());
+                let ys = yc.as_slice().unwrap_or(&[]);
+                let gs: &[f64] = gc.as_ref().and_then(|g| g.as_slice()).unwrap_or(&[]);
+                let n = h.n_sensors();
+                for k in 0..n_samples {
+                    if k % CHECK_EVERY == 0 && !signals.keep_going() {
+                        return Err(gfimu_core::Error::Interrupted);
+                    }
+                    let r = inner.step(&ys[k * n..(k + 1) * n], &gs[k * g..(k + 1) * g])?;
+                    for i in 0..3 {
+                        omega[(k, i)] = r.omega[i];
+                        for j in 0..3 {
+                            cov[(k, i, j)] = r.covariance[i][j];
+                        }
+                    }
+                    nis[k] = r.nis;
+                    dof[k] = r.dof as i64;
+                    flag[k] = r.flags;
+                }
+                Ok::<_, gfimu_core::Error>((omega, cov, nis, dof, flag))
+            });
+            let (omega, cov, nis, dof, flag) = signals.result(out)?;
+            let d = PyDict::new(py);
+            d.set_item("omega", omega.into_pyarray(py))?;
+            d.set_item("covariance", cov.into_pyarray(py))?;
+            d.set_item("nis", nis.into_pyarray(py))?;
+            d.set_item("dof", dof.into_pyarray(py))?;
+            d.set_item("flags", flag.into_pyarray(py))?;
+            Ok(d)
+        })
     }
 
     /// One sample: returns (omega (3,), covariance (3, 3), nis, dof, flags).
@@ -238,55 +277,60 @@ impl PyEkf {
         usize,
         u8,
     )> {
-        let h = *self.inner.model().header();
-        if y.len() != h.n_sensors() {
-            return Err(invalid(format!(
-                "y must have one value per accelerometer ({}), got {}",
-                h.n_sensors(),
-                y.len()
-            )));
-        }
-        let g = h.gyro_axes().count();
-        let gv = match &gyro {
-            Some(arr) => vec_of(arr),
-            None if g > 0 => {
+        guard(|| {
+            let h = *self.inner.model().header();
+            if y.len() != h.n_sensors() {
                 return Err(invalid(format!(
-                    "gyro data is required: the filter has gyro axes {:?}",
-                    h.gyro_axes().to_string()
+                    "y must have one value per accelerometer ({}), got {}",
+                    h.n_sensors(),
+                    y.len()
                 )));
             }
-            None => Vec::new(),
-        };
-        if gv.len() != g {
-            return Err(invalid(format!(
-                "gyro must have {g} values (one per gyro axis), got {}",
-                gv.len()
-            )));
-        }
-        let r = self.inner.step(&vec_of(&y), &gv).map_err(CoreError)?;
-        let cov = Array2::from_shape_fn((3, 3), |(i, j)| r.covariance[i][j]);
-        Ok((
-            Array1::from(r.omega.to_vec()).into_pyarray(py),
-            cov.into_pyarray(py),
-            r.nis,
-            r.dof,
-            r.flags,
-        ))
+            let g = h.gyro_axes().count();
+            let gv = match &gyro {
+                Some(arr) => vec_of(arr),
+                None if g > 0 => {
+                    return Err(invalid(format!(
+                        "gyro data is required: the filter has gyro axes {:?}",
+                        h.gyro_axes().to_string()
+                    )));
+                }
+                None => Vec::new(),
+            };
+            if gv.len() != g {
+                return Err(invalid(format!(
+                    "gyro must have {g} values (one per gyro axis), got {}",
+                    gv.len()
+                )));
+            }
+            let r = self.inner.step(&vec_of(&y), &gv).map_err(CoreError)?;
+            let cov = Array2::from_shape_fn((3, 3), |(i, j)| r.covariance[i][j]);
+            Ok((
+                Array1::from(r.omega.to_vec()).into_pyarray(py),
+                cov.into_pyarray(py),
+                r.nis,
+                r.dof,
+                r.flags,
+            ))
+        })
     }
 
     /// (omega (3,), covariance (3, 3)) of the current estimate.
+    #[allow(clippy::type_complexity)]
     fn state<'py>(
         &self,
         py: Python<'py>,
-    ) -> (
+    ) -> PyResult<(
         Bound<'py, numpy::PyArray1<f64>>,
         Bound<'py, numpy::PyArray2<f64>>,
-    ) {
-        let c = self.inner.covariance();
-        (
-            Array1::from(self.inner.omega().to_vec()).into_pyarray(py),
-            Array2::from_shape_fn((3, 3), |(i, j)| c[i][j]).into_pyarray(py),
-        )
+    )> {
+        guard(|| {
+            let c = self.inner.covariance();
+            Ok((
+                Array1::from(self.inner.omega().to_vec()).into_pyarray(py),
+                Array2::from_shape_fn((3, 3), |(i, j)| c[i][j]).into_pyarray(py),
+            ))
+        })
     }
 
     /// Replace the estimate (the next sample's prior).
@@ -295,26 +339,35 @@ impl PyEkf {
         omega: PyReadonlyArray1<'_, f64>,
         covariance: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<()> {
-        let w = vector3(&omega, "omega")?;
-        let p = matrix3(&covariance, "covariance")?;
-        Ok(self.inner.set_state(w, p).map_err(CoreError)?)
+        guard(|| {
+            let w = vector3(&omega, "omega")?;
+            let p = matrix3(&covariance, "covariance")?;
+            // The core's check is the constructor's: name this method's arguments.
+            let named = |e| CoreError(renamed(renamed(e, "p0", "covariance"), "omega0", "omega"));
+            Ok(self.inner.set_state(w, p).map_err(named)?)
+        })
     }
 
     /// Back to the initial state.
-    fn reset(&mut self) {
-        self.inner.reset();
+    fn reset(&mut self) -> PyResult<()> {
+        guard(|| {
+            self.inner.reset();
+            Ok(())
+        })
     }
 
     /// Sizes of the model: dict with n_sensors, dof, rank_a, algebraic_rank, gyro_axes.
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let h = self.inner.model().header();
-        let d = PyDict::new(py);
-        d.set_item("n_sensors", h.n_sensors())?;
-        d.set_item("dof", h.dof())?;
-        d.set_item("rank_a", h.rank_a())?;
-        d.set_item("algebraic_rank", h.algebraic_rank())?;
-        d.set_item("gyro_axes", h.gyro_axes().to_string())?;
-        Ok(d)
+        guard(|| {
+            let h = self.inner.model().header();
+            let d = PyDict::new(py);
+            d.set_item("n_sensors", h.n_sensors())?;
+            d.set_item("dof", h.dof())?;
+            d.set_item("rank_a", h.rank_a())?;
+            d.set_item("algebraic_rank", h.algebraic_rank())?;
+            d.set_item("gyro_axes", h.gyro_axes().to_string())?;
+            Ok(d)
+        })
     }
 }
 
@@ -345,34 +398,41 @@ fn kf_index<'py>(
     integration: &str,
     max_iterations: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let opts = options(q_scale, 100.0, integration, false, 0, 4.0)?;
-    let model = model_from(
-        &positions,
-        &directions,
-        fs,
-        &accel_sigma,
-        None,
-        gyro_axes,
-        gyro_sigma.as_ref(),
-        opts,
-    )?;
-    let w = vector3(&omega, "omega")?;
-    let ix = py
-        .detach(|| gfimu_core::ekf::kf_index::kf_index(&model, w, max_iterations))
-        .map_err(CoreError)?;
-    let d = PyDict::new(py);
-    d.set_item("std", Array1::from(ix.std.to_vec()).into_pyarray(py))?;
-    d.set_item(
-        "posterior",
-        Array2::from_shape_fn((3, 3), |(i, j)| ix.posterior[i][j]).into_pyarray(py),
-    )?;
-    d.set_item(
-        "prior",
-        Array2::from_shape_fn((3, 3), |(i, j)| ix.prior[i][j]).into_pyarray(py),
-    )?;
-    d.set_item("converged", ix.converged)?;
-    d.set_item("iterations", ix.iterations)?;
-    Ok(d)
+    guard(|| {
+        let opts = options(q_scale, 100.0, integration, false, 0, 4.0)?;
+        let model = model_from(
+            py,
+            &positions,
+            &directions,
+            fs,
+            &accel_sigma,
+            None,
+            gyro_axes,
+            gyro_sigma.as_ref(),
+            opts,
+        )?;
+        let w = vector3(&omega, "omega")?;
+        let mut signals = Signals::new();
+        let ix = py.detach(|| {
+            gfimu_core::ekf::kf_index::kf_index_with(&model, w, max_iterations, &mut || {
+                signals.keep_going()
+            })
+        });
+        let ix = signals.result(ix)?;
+        let d = PyDict::new(py);
+        d.set_item("std", Array1::from(ix.std.to_vec()).into_pyarray(py))?;
+        d.set_item(
+            "posterior",
+            Array2::from_shape_fn((3, 3), |(i, j)| ix.posterior[i][j]).into_pyarray(py),
+        )?;
+        d.set_item(
+            "prior",
+            Array2::from_shape_fn((3, 3), |(i, j)| ix.prior[i][j]).into_pyarray(py),
+        )?;
+        d.set_item("converged", ix.converged)?;
+        d.set_item("iterations", ix.iterations)?;
+        Ok(d)
+    })
 }
 
 pub fn register_index(m: &Bound<'_, PyModule>) -> PyResult<()> {

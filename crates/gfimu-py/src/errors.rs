@@ -30,3 +30,39 @@ impl From<CoreError> for PyErr {
 pub fn invalid(msg: impl Into<String>) -> PyErr {
     GfimuError::new_err(msg.into())
 }
+
+/// `e` with its argument `from` called `to` (a core check shared by two entry points names the
+/// argument of one of them).
+pub fn renamed(e: gfimu_core::Error, from: &str, to: &'static str) -> gfimu_core::Error {
+    use gfimu_core::Error as E;
+    let fix = |a: &'static str| if a == from { to } else { a };
+    match e {
+        E::NotFinite { argument, detail } => E::NotFinite {
+            argument: fix(argument),
+            detail,
+        },
+        E::OutOfRange {
+            argument,
+            requirement,
+            value,
+        } => E::OutOfRange {
+            argument: fix(argument),
+            requirement,
+            value,
+        },
+        E::InvalidGeometry { argument, reason } => E::InvalidGeometry {
+            argument: fix(argument),
+            reason,
+        },
+        E::ShapeMismatch {
+            argument,
+            expected,
+            got,
+        } => E::ShapeMismatch {
+            argument: fix(argument),
+            expected,
+            got,
+        },
+        other => other,
+    }
+}

@@ -15,6 +15,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::errors::{CoreError, invalid};
+use crate::guard::{Signals, bytes_of, check_memory, g, guard};
 use crate::layout::layout_from;
 use crate::sim::empty;
 
@@ -34,7 +35,14 @@ fn table<'a>(
     }
     let data = match arr.as_slice() {
         Ok(s) => Cow::Borrowed(s),
-        Err(_) => Cow::Owned(arr.as_array().iter().copied().collect()),
+        Err(_) => {
+            check_memory(
+                name,
+                bytes_of(shape[0] as f64 * width as f64, 8),
+                &format!("a contiguous copy of its {} rows", g(shape[0] as f64)),
+            )?;
+            Cow::Owned(arr.as_array().iter().copied().collect())
+        }
     };
     Ok((shape[0], data))
 }
@@ -59,6 +67,23 @@ fn gyro_rows<'a>(
 
 fn sigmas(accel_sigma: &Option<PyReadonlyArray1<'_, f64>>) -> Option<Vec<f64>> {
     accel_sigma.as_ref().map(|s| s.as_array().to_vec())
+}
+
+/// Bytes per sensor of a solver (its 12 x N matrices and their decomposition).
+const SOLVER_BYTES_PER_SENSOR: usize = 512;
+
+/// The memory of the solver of `n_sensors` and of `n_samples` output rows of `width` values.
+fn check_solver_size(n_sensors: usize, n_samples: usize, width: usize) -> PyResult<()> {
+    check_memory(
+        "positions",
+        bytes_of(n_sensors as f64, SOLVER_BYTES_PER_SENSOR),
+        &format!("the solver of {} sensors", g(n_sensors as f64)),
+    )?;
+    check_memory(
+        "y",
+        bytes_of(n_samples as f64 * width as f64, 8),
+        &format!("the estimates of {} samples", g(n_samples as f64)),
+    )
 }
 
 /// Validate `y` against the layout and parse the gyro axes.
@@ -95,25 +120,51 @@ fn estimate_ls<'py>(
     accel_sigma: Option<PyReadonlyArray1<'py, f64>>,
     threads: usize,
 ) -> PyResult<Bound<'py, numpy::PyArrayDyn<f64>>> {
-    let lay = layout_from(&positions, &directions)?;
-    let (n, yd, g) = setup(lay.len(), &y, gyro_axes)?;
-    let gd = gyro_rows(&gyro, "gyro", n)?;
-    let gdd = gyro_rows(&gyro_dot, "gyro_dot", n)?;
-    let ls =
-        SnapshotLs::new(lay.sensors(), g, sigmas(&accel_sigma).as_deref()).map_err(CoreError)?;
-    let threads = if threads == 0 {
-        std::thread::available_parallelism().map_or(1, |t| t.get())
-    } else {
-        threads
-    };
-    let out = empty(py, &[n, N_VARIABLES])?;
-    {
-        let mut ow = out.readwrite();
-        let o = ow.as_slice_mut()?;
-        py.detach(|| ls.solve_parallel(&yd, gd.as_deref(), gdd.as_deref(), o, threads))
+    guard(|| {
+        let lay = layout_from(&positions, &directions)?;
+        let (n, yd, g) = setup(lay.len(), &y, gyro_axes)?;
+        let gd = gyro_rows(&gyro, "gyro", n)?;
+        let gdd = gyro_rows(&gyro_dot, "gyro_dot", n)?;
+        check_solver_size(lay.len(), n, N_VARIABLES)?;
+        let ls = SnapshotLs::new(lay.sensors(), g, sigmas(&accel_sigma).as_deref())
             .map_err(CoreError)?;
-    }
-    Ok(out)
+        let threads = if threads == 0 {
+            std::thread::available_parallelism().map_or(1, |t| t.get())
+        } else {
+            threads
+        };
+        let out = empty(py, &[n, N_VARIABLES])?;
+        {
+            let mut ow = out.readwrite();
+            let o = ow.as_slice_mut()?;
+            // Blocks of samples with a look at the signals in between; every sample is the same
+            // dot products whatever the blocks, so the result does not depend on them.
+            let block = (1usize << 16).saturating_mul(threads.clamp(1, 64));
+            let n_s = lay.len();
+            let mut signals = Signals::new();
+            let r = py.detach(|| {
+                let mut start = 0;
+                while start < n {
+                    if !signals.keep_going() {
+                        return Err(gfimu_core::Error::Interrupted);
+                    }
+                    let end = n.min(start + block);
+                    let (gs, gds) = (gd.as_deref(), gdd.as_deref());
+                    ls.solve_parallel(
+                        &yd[start * n_s..end * n_s],
+                        gs.map(|b| &b[start * 3..end * 3]),
+                        gds.map(|b| &b[start * 3..end * 3]),
+                        &mut o[start * N_VARIABLES..end * N_VARIABLES],
+                        threads,
+                    )?;
+                    start = end;
+                }
+                Ok(())
+            });
+            signals.result(r)?;
+        }
+        Ok(out)
+    })
 }
 
 /// The snapshot LS solver of a layout: its matrix, rank, identifiability and the covariance for
@@ -128,29 +179,34 @@ fn ls_info<'py>(
     accel_sigma: Option<PyReadonlyArray1<'py, f64>>,
     noise_sigma: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let lay = layout_from(&positions, &directions)?;
-    let g = GyroAxes::parse(gyro_axes).map_err(CoreError)?;
-    let ls =
-        SnapshotLs::new(lay.sensors(), g, sigmas(&accel_sigma).as_deref()).map_err(CoreError)?;
-    let d = PyDict::new(py);
-    let m = ls.matrix();
-    d.set_item(
-        "matrix",
-        Array2::from_shape_fn((N_VARIABLES, ls.n_sensors()), |(i, k)| m[(i, k)]).into_pyarray(py),
-    )?;
-    d.set_item("rank", ls.rank())?;
-    d.set_item("unknowns", ls.unknowns().iter().collect::<Vec<_>>())?;
-    d.set_item("identifiable", ls.identifiable().iter().collect::<Vec<_>>())?;
-    d.set_item("known_columns", ls.known_columns().to_vec())?;
-    d.set_item("needs_gyro_dot", ls.needs_gyro_dot())?;
-    if let Some(s) = noise_sigma {
-        let cov = ls.covariance(&s.as_array().to_vec()).map_err(CoreError)?;
+    guard(|| {
+        let lay = layout_from(&positions, &directions)?;
+        let g = GyroAxes::parse(gyro_axes).map_err(CoreError)?;
+        check_solver_size(lay.len(), 0, 0)?;
+        let ls = SnapshotLs::new(lay.sensors(), g, sigmas(&accel_sigma).as_deref())
+            .map_err(CoreError)?;
+        let d = PyDict::new(py);
+        let m = ls.matrix();
         d.set_item(
-            "covariance",
-            Array2::from_shape_fn((N_VARIABLES, N_VARIABLES), |(i, j)| cov[i][j]).into_pyarray(py),
+            "matrix",
+            Array2::from_shape_fn((N_VARIABLES, ls.n_sensors()), |(i, k)| m[(i, k)])
+                .into_pyarray(py),
         )?;
-    }
-    Ok(d)
+        d.set_item("rank", ls.rank())?;
+        d.set_item("unknowns", ls.unknowns().iter().collect::<Vec<_>>())?;
+        d.set_item("identifiable", ls.identifiable().iter().collect::<Vec<_>>())?;
+        d.set_item("known_columns", ls.known_columns().to_vec())?;
+        d.set_item("needs_gyro_dot", ls.needs_gyro_dot())?;
+        if let Some(s) = noise_sigma {
+            let cov = ls.covariance(&s.as_array().to_vec()).map_err(CoreError)?;
+            d.set_item(
+                "covariance",
+                Array2::from_shape_fn((N_VARIABLES, N_VARIABLES), |(i, j)| cov[i][j])
+                    .into_pyarray(py),
+            )?;
+        }
+        Ok(d)
+    })
 }
 
 /// Algebraic recovery of w (n, 3) from the LS quadratic terms; `omega_prior` (3,) tracks,
@@ -169,31 +225,39 @@ fn recover_omega<'py>(
     gyro_dot: Option<PyReadonlyArray2<'py, f64>>,
     accel_sigma: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Bound<'py, numpy::PyArrayDyn<f64>>> {
-    let lay = layout_from(&positions, &directions)?;
-    let (n, yd, g) = setup(lay.len(), &y, gyro_axes)?;
-    let gd = gyro_rows(&gyro, "gyro", n)?;
-    let gdd = gyro_rows(&gyro_dot, "gyro_dot", n)?;
-    let prior_data: Vec<f64> = omega_prior.as_array().iter().copied().collect();
-    let prior = match omega_prior.shape() {
-        [3] => Prior::Tracking([prior_data[0], prior_data[1], prior_data[2]]),
-        [rows, 3] if *rows == n => Prior::PerSample(&prior_data),
-        other => {
-            return Err(invalid(format!(
-                "omega_prior must have shape (3,) or (n, 3) = ({n}, 3), got {other:?}"
-            )));
-        }
-    };
-    let ls =
-        SnapshotLs::new(lay.sensors(), g, sigmas(&accel_sigma).as_deref()).map_err(CoreError)?;
-    let rec = AlgebraicRecovery::new(ls).map_err(CoreError)?;
-    let out = empty(py, &[n, 3])?;
-    {
-        let mut ow = out.readwrite();
-        let o = ow.as_slice_mut()?;
-        py.detach(|| rec.recover(&yd, gd.as_deref(), gdd.as_deref(), prior, o))
+    guard(|| {
+        let lay = layout_from(&positions, &directions)?;
+        let (n, yd, g) = setup(lay.len(), &y, gyro_axes)?;
+        let gd = gyro_rows(&gyro, "gyro", n)?;
+        let gdd = gyro_rows(&gyro_dot, "gyro_dot", n)?;
+        check_solver_size(lay.len(), n, 3)?;
+        check_memory(
+            "omega_prior",
+            bytes_of(omega_prior.len() as f64, 8),
+            "a copy of the priors",
+        )?;
+        let prior_data: Vec<f64> = omega_prior.as_array().iter().copied().collect();
+        let prior = match omega_prior.shape() {
+            [3] => Prior::Tracking([prior_data[0], prior_data[1], prior_data[2]]),
+            [rows, 3] if *rows == n => Prior::PerSample(&prior_data),
+            other => {
+                return Err(invalid(format!(
+                    "omega_prior must have shape (3,) or (n, 3) = ({n}, 3), got {other:?}"
+                )));
+            }
+        };
+        let ls = SnapshotLs::new(lay.sensors(), g, sigmas(&accel_sigma).as_deref())
             .map_err(CoreError)?;
-    }
-    Ok(out)
+        let rec = AlgebraicRecovery::new(ls).map_err(CoreError)?;
+        let out = empty(py, &[n, 3])?;
+        {
+            let mut ow = out.readwrite();
+            let o = ow.as_slice_mut()?;
+            py.detach(|| rec.recover(&yd, gd.as_deref(), gdd.as_deref(), prior, o))
+                .map_err(CoreError)?;
+        }
+        Ok(out)
+    })
 }
 
 /// Differential-only integration of w (n, 3) from `omega0`. Releases the GIL.
@@ -212,20 +276,23 @@ fn integrate_differential<'py>(
     gyro_dot: Option<PyReadonlyArray2<'py, f64>>,
     accel_sigma: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Bound<'py, numpy::PyArrayDyn<f64>>> {
-    let lay = layout_from(&positions, &directions)?;
-    let (n, yd, g) = setup(lay.len(), &y, gyro_axes)?;
-    let gd = gyro_rows(&gyro, "gyro", n)?;
-    let gdd = gyro_rows(&gyro_dot, "gyro_dot", n)?;
-    let di = DifferentialIntegrator::new(lay.sensors(), g, sigmas(&accel_sigma).as_deref())
-        .map_err(CoreError)?;
-    let out = empty(py, &[n, 3])?;
-    {
-        let mut ow = out.readwrite();
-        let o = ow.as_slice_mut()?;
-        py.detach(|| di.integrate(&yd, fs, omega0, gd.as_deref(), gdd.as_deref(), o))
+    guard(|| {
+        let lay = layout_from(&positions, &directions)?;
+        let (n, yd, g) = setup(lay.len(), &y, gyro_axes)?;
+        let gd = gyro_rows(&gyro, "gyro", n)?;
+        let gdd = gyro_rows(&gyro_dot, "gyro_dot", n)?;
+        check_solver_size(lay.len(), n, 3)?;
+        let di = DifferentialIntegrator::new(lay.sensors(), g, sigmas(&accel_sigma).as_deref())
             .map_err(CoreError)?;
-    }
-    Ok(out)
+        let out = empty(py, &[n, 3])?;
+        {
+            let mut ow = out.readwrite();
+            let o = ow.as_slice_mut()?;
+            py.detach(|| di.integrate(&yd, fs, omega0, gd.as_deref(), gdd.as_deref(), o))
+                .map_err(CoreError)?;
+        }
+        Ok(out)
+    })
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

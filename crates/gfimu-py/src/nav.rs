@@ -7,6 +7,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::errors::{CoreError, invalid};
+use crate::guard::{bytes_of, check_memory, g, guard};
 
 fn rows<const C: usize>(
     arr: &PyReadonlyArray2<'_, f64>,
@@ -49,36 +50,46 @@ fn strapdown<'py>(
     p0: PyReadonlyArray1<'py, f64>,
     gravity: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let n = t.len();
-    let tv: Vec<f64> = t.as_array().iter().copied().collect();
-    let w = rows::<3>(&omega, "omega", n)?;
-    let fv = rows::<3>(&f, "f", n)?;
-    let (q0, v0, p0, g) = (
-        fixed::<4>(&q0, "q0")?,
-        fixed::<3>(&v0, "v0")?,
-        fixed::<3>(&p0, "p0")?,
-        fixed::<3>(&gravity, "gravity")?,
-    );
-    let (q, v, p) = py
-        .detach(|| {
-            let (mut q, mut v, mut p) = (vec![[0.0; 4]; n], vec![[0.0; 3]; n], vec![[0.0; 3]; n]);
-            nav::strapdown(&tv, &w, &fv, q0, v0, p0, g, &mut q, &mut v, &mut p).map(|_| (q, v, p))
-        })
-        .map_err(CoreError)?;
-    let d = PyDict::new(py);
-    d.set_item(
-        "q",
-        Array2::from_shape_fn((n, 4), |(k, i)| q[k][i]).into_pyarray(py),
-    )?;
-    d.set_item(
-        "v",
-        Array2::from_shape_fn((n, 3), |(k, i)| v[k][i]).into_pyarray(py),
-    )?;
-    d.set_item(
-        "p",
-        Array2::from_shape_fn((n, 3), |(k, i)| p[k][i]).into_pyarray(py),
-    )?;
-    Ok(d)
+    guard(|| {
+        let n = t.len();
+        // Copies of t, omega and f; q, v, p twice (the core's rows and the arrays).
+        check_memory(
+            "t",
+            bytes_of(n as f64, (1 + 3 + 3 + 2 * (4 + 3 + 3)) * 8),
+            &format!("the navigation of {} samples", g(n as f64)),
+        )?;
+        let tv: Vec<f64> = t.as_array().iter().copied().collect();
+        let w = rows::<3>(&omega, "omega", n)?;
+        let fv = rows::<3>(&f, "f", n)?;
+        let (q0, v0, p0, g) = (
+            fixed::<4>(&q0, "q0")?,
+            fixed::<3>(&v0, "v0")?,
+            fixed::<3>(&p0, "p0")?,
+            fixed::<3>(&gravity, "gravity")?,
+        );
+        let (q, v, p) = py
+            .detach(|| {
+                let (mut q, mut v, mut p) =
+                    (vec![[0.0; 4]; n], vec![[0.0; 3]; n], vec![[0.0; 3]; n]);
+                nav::strapdown(&tv, &w, &fv, q0, v0, p0, g, &mut q, &mut v, &mut p)
+                    .map(|_| (q, v, p))
+            })
+            .map_err(CoreError)?;
+        let d = PyDict::new(py);
+        d.set_item(
+            "q",
+            Array2::from_shape_fn((n, 4), |(k, i)| q[k][i]).into_pyarray(py),
+        )?;
+        d.set_item(
+            "v",
+            Array2::from_shape_fn((n, 3), |(k, i)| v[k][i]).into_pyarray(py),
+        )?;
+        d.set_item(
+            "p",
+            Array2::from_shape_fn((n, 3), |(k, i)| p[k][i]).into_pyarray(py),
+        )?;
+        Ok(d)
+    })
 }
 
 /// Rotation angle (rad) between the attitudes of two (n, 4) quaternion arrays, row by row.
@@ -88,15 +99,22 @@ fn attitude_errors<'py>(
     a: PyReadonlyArray2<'py, f64>,
     b: PyReadonlyArray2<'py, f64>,
 ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
-    let n = a.shape()[0];
-    let (qa, qb) = (rows::<4>(&a, "a", n)?, rows::<4>(&b, "b", n)?);
-    let out = qa
-        .iter()
-        .zip(&qb)
-        .map(|(x, y)| nav::attitude_error(*x, *y))
-        .collect::<gfimu_core::Result<Vec<f64>>>()
-        .map_err(CoreError)?;
-    Ok(Array1::from(out).into_pyarray(py))
+    guard(|| {
+        let n = a.shape()[0];
+        check_memory(
+            "q",
+            bytes_of(n as f64, (4 + 4 + 1 + 1) * 8),
+            &format!("the errors of {} attitudes", g(n as f64)),
+        )?;
+        let (qa, qb) = (rows::<4>(&a, "a", n)?, rows::<4>(&b, "b", n)?);
+        let out = qa
+            .iter()
+            .zip(&qb)
+            .map(|(x, y)| nav::attitude_error(*x, *y))
+            .collect::<gfimu_core::Result<Vec<f64>>>()
+            .map_err(CoreError)?;
+        Ok(Array1::from(out).into_pyarray(py))
+    })
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

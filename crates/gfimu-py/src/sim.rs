@@ -15,6 +15,7 @@ use pyo3::types::PyDict;
 
 use crate::convert::rows3;
 use crate::errors::{CoreError, invalid};
+use crate::guard::{Signals, bytes_of, check_memory, guard};
 use crate::layout::layout_from;
 
 /// Column order of the accelerometer error table passed by the Python layer (one row per sensor).
@@ -130,29 +131,36 @@ fn trajectory_motion<'py>(
     t: PyReadonlyArray1<'py, f64>,
     samples: Samples<'py>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let traj = trajectory_from(kind, &params, samples)?;
-    let t = t.as_array();
-    let n = t.len();
-    let (mut w, mut wd, mut f) = (
-        Array2::<f64>::zeros((n, 3)),
-        Array2::<f64>::zeros((n, 3)),
-        Array2::<f64>::zeros((n, 3)),
-    );
-    for (i, &ti) in t.iter().enumerate() {
-        let m = traj.motion(ti);
-        for j in 0..3 {
-            w[(i, j)] = m.omega[j];
-            wd[(i, j)] = m.omega_dot[j];
-            f[(i, j)] = m.f[j];
+    guard(|| {
+        let traj = trajectory_from(kind, &params, samples)?;
+        let t = t.as_array();
+        let n = t.len();
+        check_memory(
+            "t",
+            bytes_of(n as f64, 9 * 8),
+            &format!("the motion at {} times", crate::guard::g(n as f64)),
+        )?;
+        let (mut w, mut wd, mut f) = (
+            Array2::<f64>::zeros((n, 3)),
+            Array2::<f64>::zeros((n, 3)),
+            Array2::<f64>::zeros((n, 3)),
+        );
+        for (i, &ti) in t.iter().enumerate() {
+            let m = traj.motion(ti);
+            for j in 0..3 {
+                w[(i, j)] = m.omega[j];
+                wd[(i, j)] = m.omega_dot[j];
+                f[(i, j)] = m.f[j];
+            }
         }
-    }
-    let d = PyDict::new(py);
-    d.set_item("omega", w.into_pyarray(py))?;
-    d.set_item("omega_dot", wd.into_pyarray(py))?;
-    d.set_item("f", f.into_pyarray(py))?;
-    d.set_item("start", traj.start_time())?;
-    d.set_item("end", traj.end_time())?;
-    Ok(d)
+        let d = PyDict::new(py);
+        d.set_item("omega", w.into_pyarray(py))?;
+        d.set_item("omega_dot", wd.into_pyarray(py))?;
+        d.set_item("f", f.into_pyarray(py))?;
+        d.set_item("start", traj.start_time())?;
+        d.set_item("end", traj.end_time())?;
+        Ok(d)
+    })
 }
 
 fn accel_table(table: &PyReadonlyArray2<'_, f64>, n: usize) -> PyResult<Vec<AccelErrors>> {
@@ -225,65 +233,80 @@ fn simulate<'py>(
     gyro_axes: &str,
     gyro: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let lay = layout_from(&positions, &directions)?;
-    let n_sensors = lay.len();
-    let traj = trajectory_from(kind, &params, samples)?;
-    let accel = accel.map(|a| accel_table(&a, n_sensors)).transpose()?;
-    let gyro_axes = GyroAxes::parse(gyro_axes).map_err(CoreError)?;
-    let gyro = gyro_table(gyro)?;
-    let cfg = SimConfig {
-        fs,
-        n_samples,
-        seed,
-        accel: accel.as_deref(),
-        gyro_axes,
-        gyro,
-    };
-    let t = empty(py, &[n_samples])?;
-    let y = empty(py, &[n_samples, n_sensors])?;
-    let truth = empty(py, &[n_samples, N_VARIABLES])?;
-    let omega = empty(py, &[n_samples, 3])?;
-    let g = if gyro_axes.is_empty() {
-        None
-    } else {
-        Some(empty(py, &[n_samples, 3])?)
-    };
-    let real = {
-        let (mut tw, mut yw, mut xw, mut ww) = (
-            t.readwrite(),
-            y.readwrite(),
-            truth.readwrite(),
-            omega.readwrite(),
-        );
-        let mut gw = g.as_ref().map(|a| a.readwrite());
-        let out = SimOutput {
-            t: tw.as_slice_mut()?,
-            y: yw.as_slice_mut()?,
-            truth: xw.as_slice_mut()?,
-            omega: ww.as_slice_mut()?,
-            gyro: match gw.as_mut() {
-                Some(a) => Some(a.as_slice_mut()?),
-                None => None,
-            },
+    guard(|| {
+        let lay = layout_from(&positions, &directions)?;
+        let n_sensors = lay.len();
+        let traj = trajectory_from(kind, &params, samples)?;
+        let accel = accel.map(|a| accel_table(&a, n_sensors)).transpose()?;
+        let gyro_axes = GyroAxes::parse(gyro_axes).map_err(CoreError)?;
+        let gyro = gyro_table(gyro)?;
+        let width = 1 + n_sensors + N_VARIABLES + 3 + if gyro_axes.is_empty() { 0 } else { 3 };
+        check_memory(
+            "duration",
+            bytes_of(n_samples as f64 * width as f64, 8),
+            &format!(
+                "{} samples of {} values",
+                crate::guard::g(n_samples as f64),
+                width
+            ),
+        )?;
+        let cfg = SimConfig {
+            fs,
+            n_samples,
+            seed,
+            accel: accel.as_deref(),
+            gyro_axes,
+            gyro,
         };
-        let sensors = lay.sensors();
-        py.detach(|| sim::simulate(sensors, &traj, &cfg, out))
-            .map_err(CoreError)?
-    };
-    let d = PyDict::new(py);
-    d.set_item("t", t)?;
-    d.set_item("y", y)?;
-    d.set_item("truth", truth)?;
-    d.set_item("omega", omega)?;
-    d.set_item("gyro", g)?;
-    let rows = |v: &[[f64; 3]]| Array2::from_shape_fn((v.len(), 3), |(k, j)| v[k][j]);
-    d.set_item("positions", rows(&real.positions).into_pyarray(py))?;
-    d.set_item("directions", rows(&real.directions).into_pyarray(py))?;
-    d.set_item("bias", real.bias.into_pyarray(py))?;
-    d.set_item("scale_factor", real.scale_factor.into_pyarray(py))?;
-    d.set_item("white_sd", real.white_sd.into_pyarray(py))?;
-    d.set_item("gyro_bias", real.gyro_bias.to_vec().into_pyarray(py))?;
-    Ok(d)
+        let t = empty(py, &[n_samples])?;
+        let y = empty(py, &[n_samples, n_sensors])?;
+        let truth = empty(py, &[n_samples, N_VARIABLES])?;
+        let omega = empty(py, &[n_samples, 3])?;
+        let g = if gyro_axes.is_empty() {
+            None
+        } else {
+            Some(empty(py, &[n_samples, 3])?)
+        };
+        let real = {
+            let (mut tw, mut yw, mut xw, mut ww) = (
+                t.readwrite(),
+                y.readwrite(),
+                truth.readwrite(),
+                omega.readwrite(),
+            );
+            let mut gw = g.as_ref().map(|a| a.readwrite());
+            let out = SimOutput {
+                t: tw.as_slice_mut()?,
+                y: yw.as_slice_mut()?,
+                truth: xw.as_slice_mut()?,
+                omega: ww.as_slice_mut()?,
+                gyro: match gw.as_mut() {
+                    Some(a) => Some(a.as_slice_mut()?),
+                    None => None,
+                },
+            };
+            let sensors = lay.sensors();
+            let mut signals = Signals::new();
+            let r = py.detach(|| {
+                sim::simulate_with(sensors, &traj, &cfg, out, &mut || signals.keep_going())
+            });
+            signals.result(r)?
+        };
+        let d = PyDict::new(py);
+        d.set_item("t", t)?;
+        d.set_item("y", y)?;
+        d.set_item("truth", truth)?;
+        d.set_item("omega", omega)?;
+        d.set_item("gyro", g)?;
+        let rows = |v: &[[f64; 3]]| Array2::from_shape_fn((v.len(), 3), |(k, j)| v[k][j]);
+        d.set_item("positions", rows(&real.positions).into_pyarray(py))?;
+        d.set_item("directions", rows(&real.directions).into_pyarray(py))?;
+        d.set_item("bias", real.bias.into_pyarray(py))?;
+        d.set_item("scale_factor", real.scale_factor.into_pyarray(py))?;
+        d.set_item("white_sd", real.white_sd.into_pyarray(py))?;
+        d.set_item("gyro_bias", real.gyro_bias.to_vec().into_pyarray(py))?;
+        Ok(d)
+    })
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
