@@ -132,3 +132,51 @@ def test_unreadable_files(tmp_path) -> None:
         Layout.from_file(tmp_path / "missing.json")
     with pytest.raises(gfimu.GfimuError, match=r"\.toml or \.json"):
         Layout.from_file(tmp_path / "layout.yaml")
+
+
+def test_pickles_and_copies_keep_the_arrays_read_only_and_the_values_exact() -> None:
+    import copy
+    import pickle
+
+    rng = np.random.default_rng(11)
+    lay = gfimu.Layout(
+        rng.normal(size=(7, 3)),
+        rng.normal(size=(7, 3)),
+        [f"s{k}" for k in range(7)],
+        title="t",
+        gyro_axes="zy",
+    )
+    copies = {
+        "pickle": pickle.loads(pickle.dumps(lay)),
+        "pickle protocol 2": pickle.loads(pickle.dumps(lay, protocol=2)),
+        "deepcopy": copy.deepcopy(lay),
+        "copy": copy.copy(lay),
+    }
+    for how, c in copies.items():
+        assert isinstance(c, gfimu.Layout) and c == lay, how
+        assert c.names == lay.names and c.title == "t" and c.gyro_axes == "yz", how
+        for arr in (c.positions, c.directions):
+            assert not arr.flags.writeable, how
+            with pytest.raises(ValueError):
+                arr[0, 0] = 1.0
+            with pytest.raises(ValueError):
+                arr.setflags(write=True)  # a view of a read-only array cannot be made writeable
+        # Bit for bit: the directions are not normalised a second time.
+        np.testing.assert_array_equal(c.directions, lay.directions)
+    assert copies["deepcopy"] is not lay
+    assert not np.shares_memory(copies["deepcopy"].positions, lay.positions)
+    # Containers of layouts deep-copy too.
+    both = copy.deepcopy([lay, lay])
+    assert both[0] is both[1] and both[0] == lay
+
+
+def test_a_tampered_pickle_is_refused() -> None:
+    import pickle
+
+    lay = gfimu.presets.get("tan2001")
+    state = lay.__getstate__()
+    state["names"] = ("only one",)
+    other = gfimu.Layout.__new__(gfimu.Layout)
+    with pytest.raises(gfimu.GfimuError, match="pickled Layout"):
+        other.__setstate__(state)
+    assert pickle.loads(pickle.dumps(lay)) == lay

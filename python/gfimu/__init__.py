@@ -18,7 +18,12 @@ Conventions (used everywhere in the package)
 * Noise is given as a standard deviation per sample (names ending in ``_sigma``/``_sd``) or as a
   density through explicitly named constructors (``_psd``, datasheet units).
 * Every invalid input raises :class:`GfimuError`, a :class:`ValueError` whose message names the
-  argument.
+  argument (a wrong Python type may raise :class:`TypeError`); nothing else escapes, and an
+  internal failure is a ``GfimuError("internal error ...")``.
+* Arguments that would need more memory than :func:`memory_limit` (half of the physical memory
+  unless :func:`set_memory_limit` or ``GFIMU_MEMORY_LIMIT`` says otherwise) are refused before
+  anything is allocated. Long calls run without the GIL and honour Ctrl-C (KeyboardInterrupt)
+  within a fraction of a second.
 
 Example
 -------
@@ -30,6 +35,7 @@ Example
 """
 
 from gfimu import design, nav, plots, presets, trajectories
+from gfimu._arrays import memory_limit, set_memory_limit
 from gfimu._core import GfimuError, __version__
 from gfimu.analysis import LayoutAnalysis, analyze
 from gfimu.cramer_rao import CramerRaoBound, crb
@@ -80,11 +86,13 @@ __all__ = [
     "integrate_differential",
     "kf_index",
     "ls_error_std",
+    "memory_limit",
     "monte_carlo",
     "nav",
     "plots",
     "presets",
     "recover_omega_algebraic",
+    "set_memory_limit",
     "simulate",
     "trajectories",
 ]

@@ -1,10 +1,52 @@
-"""Conversion of user array-likes with errors that name the argument."""
+"""Validation of user arguments with errors that name the argument, and the memory limit.
+
+Every public function converts its arguments here (or in the Rust bindings), so that a bad value
+raises :class:`gfimu.GfimuError` (a wrong Python type may raise ``TypeError``) and nothing else:
+integers out of range, numbers that overflow a float, sizes that would not fit in memory.
+Numbers in messages are printed with ``%g`` (:func:`shown`), never as 70-digit integers.
+"""
 
 from __future__ import annotations
 
+import math
+import os
+import re
+import warnings
+
 import numpy as np
 
+from gfimu import _core
 from gfimu._core import GfimuError
+
+#: Largest count (samples, layouts, iterations, ...) any function accepts: what fits a signed
+#: 64-bit integer.
+MAX_COUNT = 2**63 - 1
+#: Seeds are unsigned 64-bit integers.
+MAX_SEED = 2**64 - 1
+
+_GIB = 2**30
+#: The memory limit when physical memory cannot be determined.
+FALLBACK_MEMORY_LIMIT = 8 * _GIB
+
+
+def shown(value: object) -> str:
+    """``value`` for an error message: numbers in ``%g`` form, long text cut to 60 characters."""
+    if isinstance(value, bool):
+        return repr(value)
+    if isinstance(value, int | np.integer):
+        v = int(value)
+        if abs(v) < 10**15:
+            return str(v)
+        digits = str(abs(v))
+        mantissa = f"{digits[0]}.{digits[1:6]}".rstrip("0").rstrip(".")
+        return f"{'-' if v < 0 else ''}{mantissa}e+{len(digits) - 1:02d}"
+    if isinstance(value, float | np.floating):
+        return f"{float(value):g}"
+    try:
+        text = repr(value)
+    except Exception:  # a value too deep or too odd to print
+        return f"a {type(value).__name__}"
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def as_float_array(value: object, name: str, *, ndim: int | None = None) -> np.ndarray:
@@ -17,29 +59,203 @@ def as_float_array(value: object, name: str, *, ndim: int | None = None) -> np.n
     """
     try:
         arr = np.asarray(value)
-    except (ValueError, TypeError) as exc:
-        raise GfimuError(f"{name} cannot be read as an array of numbers ({exc})") from None
+    except Exception as exc:  # whatever the object raises, the argument is bad
+        raise GfimuError(f"{name} cannot be read as an array of numbers ({type(exc).__name__})") from exc
     if arr.dtype.kind not in "iuf":
         raise GfimuError(f"{name} must hold real numbers, got an array of dtype {arr.dtype}")
-    arr = arr.astype(np.float64, copy=False)
     if ndim is not None and arr.ndim != ndim:
         raise GfimuError(f"{name} must be {ndim}-dimensional, got shape {arr.shape}")
+    if arr.dtype != np.float64:
+        check_memory(name, arr.size * 8.0, f"a float64 copy of its {shown(arr.size)} values")
+        arr = arr.astype(np.float64)
     return arr
+
+
+def contiguous(arr: np.ndarray, name: str) -> np.ndarray:
+    """``arr`` as a C-contiguous float64 array; the copy (of a strided or broadcast array) is
+    checked against the memory limit first."""
+    if arr.dtype == np.float64 and arr.flags.c_contiguous:
+        return arr
+    check_memory(name, arr.size * 8.0, f"a contiguous copy of its {shown(arr.size)} values")
+    return np.ascontiguousarray(arr, dtype=np.float64)
+
+
+def as_real(value: object, name: str, *, what: str = "a number") -> float:
+    """``value`` as a float (any real number, inf and NaN included)."""
+    if isinstance(value, str | bytes):
+        raise GfimuError(f"{name} must be {what}, got {shown(value)}")
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 2**1023:
+        raise GfimuError(f"{name} = {shown(value)} is beyond the range of a float")
+    try:
+        return float(value)  # type: ignore[arg-type]
+    except Exception as exc:  # whatever the object raises, the argument is bad
+        raise GfimuError(f"{name} must be {what}, got {shown(value)}") from exc
+
+
+def as_finite(value: object, name: str) -> float:
+    """``value`` as a finite float."""
+    v = as_real(value, name)
+    if not math.isfinite(v):
+        raise GfimuError(f"{name} must be finite, got {shown(v)}")
+    return v
 
 
 def as_positive(value: object, name: str) -> float:
     """``value`` as a positive, finite float."""
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise GfimuError(f"{name} must be a positive number, got {value!r}") from None
-    if not (np.isfinite(v) and v > 0.0):
-        raise GfimuError(f"{name} must be positive and finite, got {v}")
+    v = as_real(value, name, what="a positive number")
+    if not (math.isfinite(v) and v > 0.0):
+        raise GfimuError(f"{name} must be positive and finite, got {shown(v)}")
     return v
 
 
+def as_int(value: object, name: str, *, minimum: int = 0, maximum: int = MAX_COUNT) -> int:
+    """``value`` as an integer in ``[minimum, maximum]`` (a Python or numpy integer; no bool)."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise GfimuError(f"{name} must be an integer, got {shown(value)}")
+    v = int(value)
+    if not minimum <= v <= maximum:
+        hi = "2**63" if maximum == MAX_COUNT else "2**64" if maximum == MAX_SEED else shown(maximum + 1)
+        raise GfimuError(f"{name} must be an integer in [{minimum}, {hi}), got {shown(v)}")
+    return v
+
+
+def as_bool(value: object, name: str) -> bool:
+    """``value`` as a bool: True, False (or a numpy bool); nothing else."""
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    raise GfimuError(f"{name} must be True or False, got {shown(value)}")
+
+
+def as_text(value: object, name: str) -> str:
+    """``value`` as a string."""
+    if not isinstance(value, str):
+        raise GfimuError(f"{name} must be a string, got {shown(value)}")
+    return value
+
+
+def as_path(value: object, name: str) -> str | os.PathLike[str]:
+    """``value`` as a file path (a string or a path-like object)."""
+    if isinstance(value, str) and value:
+        return value
+    if isinstance(value, os.PathLike) and isinstance(os.fspath(value), str):
+        return value
+    raise GfimuError(f"{name} must be a file path, got {shown(value)}")
+
+
+def as_count(value: object, name: str) -> int:
+    """A positive count (samples, layouts, ...), below 2**63."""
+    return as_int(value, name, minimum=1)
+
+
+def as_seed(value: object, name: str = "seed") -> int:
+    """A seed: an integer in [0, 2**64)."""
+    return as_int(value, name, minimum=0, maximum=MAX_SEED)
+
+
 def frozen(arr: np.ndarray) -> np.ndarray:
-    """A read-only copy of ``arr``."""
-    out = np.array(arr, dtype=np.float64, copy=True)
-    out.setflags(write=False)
-    return out
+    """A read-only copy of ``arr``: a view of a read-only array, so that ``setflags`` cannot make
+    it writeable again."""
+    base = np.array(arr, dtype=np.float64, copy=True)
+    base.setflags(write=False)
+    return base.view()
+
+
+# -- the memory limit ------------------------------------------------------------------------
+
+
+def _physical_memory() -> int | None:
+    try:
+        pages, size = os.sysconf("SC_PHYS_PAGES"), os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, ValueError, OSError):
+        return None
+    return int(pages * size) if pages > 0 and size > 0 else None
+
+
+def default_memory_limit() -> int:
+    """Half of the physical memory (8 GiB where it cannot be determined).
+
+    One call that needs more than half of the machine's memory, on top of its inputs and of
+    everything else running, would most likely end in swapping or in the out-of-memory killer;
+    asking for that much is far more often a typo (``10**12`` samples) than an intent. Raise the
+    limit with :func:`set_memory_limit` or ``GFIMU_MEMORY_LIMIT`` when it is one.
+    """
+    mem = _physical_memory()
+    return FALLBACK_MEMORY_LIMIT if mem is None else max(mem // 2, 1)
+
+
+_UNITS = {"": 1, "b": 1, "k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40, "p": 2**50}
+
+
+def parse_bytes(text: str) -> int:
+    """``"8G"``, ``"512 MiB"``, ``"1e9"`` or ``"4096"`` as bytes (binary prefixes)."""
+    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*([kKmMgGtTpP]?)(?:i?[bB])?\s*", text)
+    if m is None:
+        raise GfimuError(f"a memory size must be a number of bytes such as 8G or 512M, got {text!r}")
+    value = float(m.group(1)) * _UNITS[m.group(2).lower()]
+    if not (math.isfinite(value) and 1 <= value <= MAX_COUNT):
+        raise GfimuError(f"a memory size must be between 1 byte and 2**63 bytes, got {text!r}")
+    return int(value)
+
+
+def set_memory_limit(limit: int | str | None) -> None:
+    """Set how much memory one call may allocate for what its arguments ask for.
+
+    A call whose arguments would need more (for its copies, work arrays and results) raises
+    :class:`GfimuError` naming the argument and the memory it would need, before allocating.
+
+    Parameters
+    ----------
+    limit : int, str or None
+        Bytes (an integer, or text such as ``"16G"``), or None for the default
+        (:func:`default_memory_limit`: half of the physical memory). The environment variable
+        ``GFIMU_MEMORY_LIMIT`` sets it at import.
+    """
+    if limit is None:
+        value = default_memory_limit()
+    elif isinstance(limit, str):
+        try:
+            value = parse_bytes(limit)
+        except GfimuError as exc:
+            raise GfimuError(f"limit: {exc}") from None
+    else:
+        value = as_int(limit, "limit", minimum=1)
+    _core.set_memory_limit(value)
+
+
+def memory_limit() -> int:
+    """The memory limit in bytes (see :func:`set_memory_limit`)."""
+    return int(_core.memory_limit())
+
+
+def check_memory(argument: str, nbytes: float, what: str) -> None:
+    """:class:`GfimuError` naming ``argument`` when ``nbytes`` (for ``what``) is above the limit."""
+    limit = memory_limit()
+    if not nbytes <= limit:
+        raise GfimuError(
+            f"{argument}: {what} would need {_bytes_text(nbytes)} of memory, more than the limit of "
+            f"{_bytes_text(limit)} (raise it with gfimu.set_memory_limit or the GFIMU_MEMORY_LIMIT "
+            "environment variable)"
+        )
+
+
+def _bytes_text(nbytes: float) -> str:
+    v, unit = float(nbytes), 0
+    names = ("bytes", "KiB", "MiB", "GiB", "TiB", "PiB")
+    while v >= 1024 and unit + 1 < len(names):
+        v /= 1024
+        unit += 1
+    return f"{nbytes:g} bytes" if unit == 0 else f"{v:.1f} {names[unit]} ({float(nbytes):g} bytes)"
+
+
+def _init_memory_limit() -> None:
+    text = os.environ.get("GFIMU_MEMORY_LIMIT")
+    if text:
+        try:
+            _core.set_memory_limit(parse_bytes(text))
+            return
+        except GfimuError as exc:
+            warnings.warn(f"GFIMU_MEMORY_LIMIT ignored: {exc}", RuntimeWarning, stacklevel=2)
+    _core.set_memory_limit(default_memory_limit())
+
+
+_init_memory_limit()

@@ -13,6 +13,7 @@ from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any, TypeVar
 
+from gfimu._arrays import as_bool, as_int, shown
 from gfimu._core import GfimuError
 
 T = TypeVar("T")
@@ -34,8 +35,8 @@ def _progress(total: int, desc: str, enabled: bool) -> Any:
 
 def check_executor(executor: str) -> str:
     """Validate an ``executor`` argument."""
-    if executor not in EXECUTORS:
-        raise GfimuError(f"executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
+    if not isinstance(executor, str) or executor not in EXECUTORS:
+        raise GfimuError(f"executor must be one of {', '.join(EXECUTORS)}, got {shown(executor)}")
     return executor
 
 
@@ -71,9 +72,9 @@ def parallel_map(
     """
     check_executor(executor)
     jobs: Sequence[T] = list(items)
-    if workers is not None and (not isinstance(workers, int) or workers < 1):
-        raise GfimuError(f"workers must be a positive integer, got {workers!r}")
-    bar = _progress(len(jobs), desc, progress)
+    if workers is not None:
+        workers = as_int(workers, "workers", minimum=1)
+    bar = _progress(len(jobs), desc, as_bool(progress, "progress"))
     try:
         if executor == "serial" or len(jobs) <= 1:
             out = []
@@ -94,13 +95,31 @@ def _process_map(fn: Callable[[T], R], jobs: Sequence[T], workers: int | None, b
     n = min(workers or os.cpu_count() or 1, len(jobs))
     results: list[Any] = [None] * len(jobs)
     # "spawn": safe with threads in the parent and identical on every platform.
-    with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+    try:
         futures = {pool.submit(fn, job): i for i, job in enumerate(jobs)}
         for fut in as_completed(futures):
             results[futures[fut]] = fut.result()
             if bar is not None:
                 bar.update(1)
+    except BaseException:
+        # Ctrl-C or a failed job: do not wait for the jobs still running (they could take
+        # minutes); stop the workers and re-raise at once.
+        _terminate(pool)
+        raise
+    pool.shutdown(wait=True)
     return results
+
+
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    """Cancel the queued jobs and end the worker processes of ``pool`` without waiting."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in processes:
+        proc.join(timeout=1.0)
 
 
 def _dask_map(

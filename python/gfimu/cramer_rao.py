@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_float_array
+from gfimu._arrays import as_float_array, shown
 from gfimu._core import GfimuError
 from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
@@ -58,24 +58,31 @@ class CramerRaoBound:
     omega: np.ndarray
 
 
+#: Noise sds accepted (as the Kalman filter's): their information 1/sigma^2 stays finite and
+#: normal against the layout's coefficients.
+SIGMA_RANGE = (1e-100, 1e100)
+
+
 def gyro_sigmas(gyro_axes: str, gyro_sigma: object, name: str = "gyro_sigma") -> np.ndarray:
     """(3,) per-axis gyro noise from a scalar or one value per named axis (in ``gyro_axes`` order)."""
     out = np.zeros(3)
     if not gyro_axes:
         return out
     if gyro_sigma is None:
-        raise GfimuError(f"{name} is required with gyro_axes={gyro_axes!r} (the gyro noise std, rad/s)")
+        raise GfimuError(f"{name} is required with gyro_axes={shown(gyro_axes)} (the gyro noise std, rad/s)")
     sig = as_float_array(gyro_sigma, name)
     if sig.ndim == 0:
         sig = np.full(len(gyro_axes), float(sig))
     if sig.shape != (len(gyro_axes),):
         raise GfimuError(
-            f"{name} must be one number or one per gyro axis ({len(gyro_axes)} for {gyro_axes!r}), "
+            f"{name} must be one number or one per gyro axis ({len(gyro_axes)} for {shown(gyro_axes)}), "
             f"got shape {sig.shape}"
         )
     for axis, s in zip(gyro_axes.lower(), sig, strict=True):
-        if not (np.isfinite(s) and s > 0):
-            raise GfimuError(f"{name} must be positive and finite, got {s} for axis {axis}")
+        if not (np.isfinite(s) and SIGMA_RANGE[0] <= s <= SIGMA_RANGE[1]):
+            raise GfimuError(
+                f"{name} must be between {SIGMA_RANGE[0]:g} and {SIGMA_RANGE[1]:g} rad/s, got {shown(s)} for axis {axis}"
+            )
         out["xyz".index(axis)] = s
     return out
 
@@ -86,7 +93,12 @@ def accel_sigmas(accel_sigma: object, n: int) -> np.ndarray:
     if sig.ndim != 1 or sig.shape[0] not in (1, n):
         raise GfimuError(f"accel_sigma must be one number or one per sensor ({n}), got shape {sig.shape}")
     if not np.all(np.isfinite(sig) & (sig > 0)):
-        raise GfimuError(f"accel_sigma must be positive and finite (m/s^2), got {sig.tolist()}")
+        raise GfimuError(f"accel_sigma must be positive and finite (m/s^2), got {shown(sig.tolist())}")
+    if not np.all((sig >= SIGMA_RANGE[0]) & (sig <= SIGMA_RANGE[1])):
+        raise GfimuError(
+            f"accel_sigma must be between {SIGMA_RANGE[0]:g} and {SIGMA_RANGE[1]:g} m/s^2 (the information "
+            f"1/sigma^2 must stay finite), got {shown(sig.tolist())}"
+        )
     return sig
 
 

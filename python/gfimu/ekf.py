@@ -57,7 +57,7 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_float_array, as_positive, frozen
+from gfimu._arrays import as_count, as_float_array, as_int, as_positive, contiguous, frozen, shown
 from gfimu._core import GfimuError
 from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
@@ -115,7 +115,7 @@ def _vector3(value: object, name: str) -> np.ndarray:
     if arr.shape != (3,):
         raise GfimuError(f"{name} must be 3 numbers (rad/s), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise GfimuError(f"{name} must be finite, got {arr.tolist()}")
+        raise GfimuError(f"{name} must be finite, got {shown(arr.tolist())}")
     return np.ascontiguousarray(arr)
 
 
@@ -127,7 +127,7 @@ def _covariance(value: object, name: str) -> np.ndarray:
         return np.eye(3) * v
     if arr.shape == (3,):
         if not np.all(np.isfinite(arr) & (arr > 0)):
-            raise GfimuError(f"{name} variances must be positive and finite, got {arr.tolist()}")
+            raise GfimuError(f"{name} variances must be positive and finite, got {shown(arr.tolist())}")
         return np.diag(arr)
     if arr.shape == (3, 3):
         if not np.all(np.isfinite(arr)):
@@ -147,13 +147,13 @@ def _gyro_sigma(value: object, g: int) -> np.ndarray | None:
     if arr.shape != (g,):
         raise GfimuError(f"gyro_sigma must be a number or one per gyro axis ({g}), got shape {arr.shape}")
     if not np.all(np.isfinite(arr) & (arr >= 0)):
-        raise GfimuError(f"gyro_sigma must be finite and >= 0 (rad/s per sample), got {arr.tolist()}")
+        raise GfimuError(f"gyro_sigma must be finite and >= 0 (rad/s per sample), got {shown(arr.tolist())}")
     return np.ascontiguousarray(arr)
 
 
 def _integration(value: object) -> str:
-    if value not in _INTEGRATIONS:
-        raise GfimuError(f"integration must be one of {', '.join(_INTEGRATIONS)}, got {value!r}")
+    if not isinstance(value, str) or value not in _INTEGRATIONS:
+        raise GfimuError(f"integration must be one of {', '.join(_INTEGRATIONS)}, got {shown(value)}")
     return str(value)
 
 
@@ -166,16 +166,16 @@ def _gyro_rows(gyro: object, n: int, axes: str) -> np.ndarray | None:
             raise GfimuError("gyro data is given but the filter has no gyro axes")
         return None
     if gyro is None:
-        raise GfimuError(f"gyro data is required: the filter has gyro axes {axes!r}")
+        raise GfimuError(f"gyro data is required: the filter has gyro axes {shown(axes)}")
     arr = as_float_array(gyro, "gyro")
     if arr.ndim == 0 or (arr.ndim == 1 and arr.shape == (g,)):
-        return np.ascontiguousarray(np.broadcast_to(arr, (n, g)))
+        return contiguous(np.broadcast_to(arr, (n, g)), "gyro")
     if arr.ndim == 2 and arr.shape == (n, 3) and g < 3:
-        return np.ascontiguousarray(arr[:, ["xyz".index(a) for a in axes]])
+        return contiguous(arr[:, ["xyz".index(a) for a in axes]], "gyro")
     if arr.ndim == 2 and arr.shape == (n, g):
-        return np.ascontiguousarray(arr)
+        return contiguous(arr, "gyro")
     raise GfimuError(
-        f"gyro must have shape ({n}, {g}) (one column per gyro axis {axes!r}) or ({n}, 3), "
+        f"gyro must have shape ({n}, {g}) (one column per gyro axis {shown(axes)}) or ({n}, 3), "
         f"or be a constant; got {arr.shape}"
     )
 
@@ -284,7 +284,9 @@ class Ekf:
     Raises
     ------
     GfimuError
-        For invalid numbers or shapes, or a layout the filter cannot work with.
+        For invalid numbers or shapes, or a layout the filter cannot work with, or one of more
+        than 1024 accelerometers (the filter's constant tables grow as N^2 and their
+        construction as N^3; a long construction can be interrupted with Ctrl-C).
 
     Examples
     --------
@@ -325,10 +327,9 @@ class Ekf:
         axes = canonical_gyro_axes(gyro_axes)
         gsig = _gyro_sigma(gyro_sigma, len(axes))
         rng = None if accel_range is None else _per_sensor(accel_range, lay.n, "accel_range", allow_inf=True)
-        if not isinstance(reinit_after, int) or isinstance(reinit_after, bool) or reinit_after < 0:
-            raise GfimuError(f"reinit_after must be a non-negative integer, got {reinit_after!r}")
+        reinit_after = as_int(reinit_after, "reinit_after", minimum=0)
         if not isinstance(second_order, bool):
-            raise GfimuError(f"second_order must be True or False, got {second_order!r}")
+            raise GfimuError(f"second_order must be True or False, got {shown(second_order)}")
         self._core = _core.Ekf(
             lay.positions,
             lay.directions,
@@ -416,7 +417,9 @@ class Ekf:
         Returns
         -------
         EkfResult
-            Row k is the posterior after sample k.
+            Row k is the posterior after sample k. Ctrl-C raises KeyboardInterrupt within a
+            fraction of a second; the filter then holds the state after the last sample it
+            processed.
         """
         arr = as_float_array(y, "y", ndim=2)
         if arr.shape[1] != self._layout.n:
@@ -424,7 +427,7 @@ class Ekf:
                 f"y must have one column per accelerometer: shape (n, {self._layout.n}), got {arr.shape}"
             )
         g = _gyro_rows(gyro, arr.shape[0], self._gyro_axes)
-        out = self._core.run(np.ascontiguousarray(arr), g)
+        out = self._core.run(contiguous(arr, "y"), g)
         return EkfResult(
             omega=frozen(out["omega"]),
             covariance=frozen(out["covariance"]),
@@ -555,8 +558,7 @@ def kf_index(
     """
     lay = _layout(layout)
     axes = canonical_gyro_axes(gyro_axes)
-    if not isinstance(max_iterations, int) or isinstance(max_iterations, bool) or max_iterations < 1:
-        raise GfimuError(f"max_iterations must be a positive integer, got {max_iterations!r}")
+    max_iterations = as_count(max_iterations, "max_iterations")
     w = _vector3(omega, "omega")
     rate = as_positive(fs, "fs")
     out = _core.kf_index(

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_float_array
+from gfimu._arrays import as_float_array, as_int, as_positive, contiguous, shown
 from gfimu._core import GfimuError
 from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
@@ -45,7 +45,7 @@ def _outputs(y: object, layout: Layout) -> tuple[np.ndarray, bool]:
         raise GfimuError(
             f"y must have one column per accelerometer: the layout has N = {layout.n}, y has shape {arr.shape}"
         )
-    return np.ascontiguousarray(arr), single
+    return contiguous(arr, "y"), single
 
 
 def _rates(value: object, name: str, n: int, single: bool) -> np.ndarray | None:
@@ -58,7 +58,7 @@ def _rates(value: object, name: str, n: int, single: bool) -> np.ndarray | None:
         raise GfimuError(
             f"{name} must have shape (n, 3) = ({n}, 3), one row per sample of y, got {arr.shape}"
         )
-    return np.ascontiguousarray(arr)
+    return contiguous(arr, name)
 
 
 def _gyro_inputs(
@@ -70,7 +70,7 @@ def _gyro_inputs(
             "gyro data is given but gyro_axes is empty: name the axes with gyros, e.g. gyro_axes='yz'"
         )
     if g and gyro is None:
-        raise GfimuError(f"gyro_axes={g!r} names gyros, so gyro (n, 3) rates in rad/s are needed")
+        raise GfimuError(f"gyro_axes={shown(g)} names gyros, so gyro (n, 3) rates in rad/s are needed")
     return g, _rates(gyro, "gyro", n, single), _rates(gyro_dot, "gyro_dot", n, single)
 
 
@@ -86,7 +86,7 @@ def _sigma(
     ok = np.isfinite(s) & ((s >= 0) if allow_zero else (s > 0))
     if not np.all(ok):
         raise GfimuError(
-            f"{name} must be {'non-negative' if allow_zero else 'positive'} and finite, got {s.tolist()}"
+            f"{name} must be {'non-negative' if allow_zero else 'positive'} and finite, got {shown(s.tolist())}"
         )
     return np.ascontiguousarray(s, dtype=np.float64)
 
@@ -140,12 +140,7 @@ def estimate_ls(
     lay = _layout(layout)
     arr, single = _outputs(y, lay)
     g, gyr, gyr_dot = _gyro_inputs(gyro_axes, gyro, gyro_dot, arr.shape[0], single)
-    if threads is None:
-        n_threads = 0
-    elif isinstance(threads, int | np.integer) and not isinstance(threads, bool) and threads >= 1:
-        n_threads = int(threads)
-    else:
-        raise GfimuError(f"threads must be a positive integer or None, got {threads!r}")
+    n_threads = 0 if threads is None else as_int(threads, "threads", minimum=1)
     out = _core.estimate_ls(
         lay.positions, lay.directions, arr, g, gyr, gyr_dot, _sigma(accel_sigma, lay), n_threads
     )
@@ -177,6 +172,8 @@ def ls_error_std(
     """
     lay = _layout(layout)
     g = canonical_gyro_axes(gyro_axes)
+    if accel_sd is None:
+        raise GfimuError("accel_sd is required: the noise sd per sample of the accelerometers (m/s^2)")
     sd = _sigma(accel_sd, lay, "accel_sd", allow_zero=True)
     info = _core.ls_info(lay.positions, lay.directions, g, _sigma(accel_sigma, lay), sd)
     std = np.sqrt(np.clip(np.diag(info["covariance"]), 0.0, None))
@@ -236,7 +233,7 @@ def recover_omega_algebraic(
     if prior.shape not in ((3,), (n, 3)):
         raise GfimuError(f"omega_prior must have shape (3,) or (n, 3) = ({n}, 3), got {prior.shape}")
     if not np.all(np.isfinite(prior)) and prior.shape == (3,):
-        raise GfimuError(f"omega_prior must be finite, got {prior.tolist()}")
+        raise GfimuError(f"omega_prior must be finite, got {shown(prior.tolist())}")
     out = _core.recover_omega(
         lay.positions,
         lay.directions,
@@ -292,13 +289,8 @@ def integrate_differential(
     g, gyr, gyr_dot = _gyro_inputs(gyro_axes, gyro, gyro_dot, n, False)
     w0 = as_float_array(omega0, "omega0")
     if w0.shape != (3,) or not np.all(np.isfinite(w0)):
-        raise GfimuError(f"omega0 must be 3 finite numbers (rad/s), got {w0.tolist()}")
-    try:
-        rate = float(fs)
-    except (TypeError, ValueError):
-        raise GfimuError(f"fs must be a positive number, got {fs!r}") from None
-    if not (np.isfinite(rate) and rate > 0):
-        raise GfimuError(f"fs must be positive and finite, got {rate}")
+        raise GfimuError(f"omega0 must be 3 finite numbers (rad/s), got {shown(w0.tolist())}")
+    rate = as_positive(fs, "fs")
     return _core.integrate_differential(
         lay.positions,
         lay.directions,

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_float_array
+from gfimu._arrays import as_float_array, shown
 from gfimu._core import GfimuError
 from gfimu.layout import Layout
 from gfimu.model import GROUPS, VARIABLES, canonical_gyro_axes
@@ -73,7 +73,7 @@ class Indices:
     def dop(self, group: str) -> float | None:
         """DOP of ``group`` ("wdot", "sq1", "sq2" or "f")."""
         if group not in GROUPS:
-            raise GfimuError(f"group must be one of {', '.join(GROUPS)}, got {group!r}")
+            raise GfimuError(f"group must be one of {', '.join(GROUPS)}, got {shown(group)}")
         return getattr(self, f"{group}_dop")
 
     def as_dict(self) -> dict[str, Any]:

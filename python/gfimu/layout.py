@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import tomllib
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -12,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_float_array, as_positive, frozen
+from gfimu._arrays import as_finite, as_float_array, as_path, as_positive, as_text, frozen, shown
 from gfimu._core import GfimuError
 from gfimu.model import canonical_gyro_axes
 
@@ -77,7 +76,7 @@ class Layout:
             raise GfimuError(f"names must have one entry per sensor: {n} sensors, {len(names)} names")
         for k, name in enumerate(names):
             if not isinstance(name, str) or not name:
-                raise GfimuError(f"names[{k}] must be a non-empty string, got {name!r}")
+                raise GfimuError(f"names[{k}] must be a non-empty string, got {shown(name)}")
         if len(set(names)) != n:
             dup = sorted({x for x in names if names.count(x) > 1})
             raise GfimuError(f"names must be distinct; repeated: {', '.join(dup)}")
@@ -141,6 +140,49 @@ class Layout:
 
     __hash__ = None  # type: ignore[assignment]
 
+    # -- copies and pickles: the same read-only arrays ----------------------------------------
+    def __copy__(self) -> Layout:
+        new = Layout.__new__(Layout)
+        for slot in Layout.__slots__:
+            object.__setattr__(new, slot, getattr(self, slot))  # the same read-only arrays
+        return new
+
+    def __deepcopy__(self, memo: dict[int, object]) -> Layout:
+        new = Layout.__new__(Layout)
+        new.__setstate__(self.__getstate__())
+        memo[id(self)] = new
+        return new
+
+    def __getstate__(self) -> dict[str, object]:
+        return {
+            "positions": np.array(self._positions),
+            "directions": np.array(self._directions),
+            "names": self._names,
+            "title": self._title,
+            "gyro_axes": self._gyro_axes,
+        }
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        # The arrays as written (already validated and normalised: no second normalisation that
+        # could move a bit), read-only again.
+        positions = as_float_array(state["positions"], "positions", ndim=2)
+        directions = as_float_array(state["directions"], "directions", ndim=2)
+        raw_names = state["names"]
+        if not isinstance(raw_names, tuple | list) or not all(isinstance(n, str) for n in raw_names):
+            raise GfimuError("a pickled Layout with inconsistent fields")
+        names: tuple[str, ...] = tuple(raw_names)
+        if (
+            positions.shape != directions.shape
+            or positions.shape[1:] != (3,)
+            or len(names) != positions.shape[0]
+        ):
+            raise GfimuError("a pickled Layout with inconsistent fields")
+        self._positions = frozen(positions)
+        self._directions = frozen(directions)
+        self._names = names
+        self._title = str(state["title"])
+        self._gyro_axes = str(state["gyro_axes"])
+
     # -- measurement matrices -----------------------------------------------------------------
     def h_matrix(self) -> np.ndarray:
         """H, (N, 12): ``y = H x`` with x the 12 :data:`gfimu.VARIABLES` (the paper's Eq. 73)."""
@@ -172,7 +214,10 @@ class Layout:
     def scaled(self, factor: float) -> Layout:
         """The layout with every position multiplied by ``factor`` (> 0)."""
         f = as_positive(factor, "factor")
-        return self._with(self._positions * f, self._directions, self._names)
+        try:
+            return self._with(self._positions * f, self._directions, self._names)
+        except GfimuError as exc:
+            raise GfimuError(f"factor = {shown(f)}: {exc}") from None
 
     def select(self, sensors: Sequence[int] | Sequence[str]) -> Layout:
         """The sub-layout of the given sensors (indices or names), in the given order."""
@@ -180,12 +225,14 @@ class Layout:
         for s in sensors:
             if isinstance(s, str):
                 if s not in self._names:
-                    raise GfimuError(f"sensors: no sensor named {s!r}; names are {', '.join(self._names)}")
+                    raise GfimuError(
+                        f"sensors: no sensor named {shown(s)}; names are {', '.join(self._names)}"
+                    )
                 idx.append(self._names.index(s))
             elif isinstance(s, int | np.integer) and -self.n <= int(s) < self.n:
                 idx.append(int(s) % self.n)
             else:
-                raise GfimuError(f"sensors: {s!r} is not a sensor index in [0, {self.n}) or a name")
+                raise GfimuError(f"sensors: {shown(s)} is not a sensor index in [0, {self.n}) or a name")
         if not idx:
             raise GfimuError("sensors: select at least one sensor")
         if len(set(idx)) != len(idx):
@@ -229,15 +276,17 @@ class Layout:
             )
         fmt = data.get("format", FILE_FORMAT)
         if fmt != FILE_FORMAT:
-            raise GfimuError(f"{source}: format must be {FILE_FORMAT!r}, got {fmt!r}")
+            raise GfimuError(f"{source}: format must be {shown(FILE_FORMAT)}, got {shown(fmt)}")
         version = data.get("version", FILE_VERSION)
         if version != FILE_VERSION:
             raise GfimuError(
-                f"{source}: version {version!r} is not supported (this gfimu reads version {FILE_VERSION})"
+                f"{source}: version {shown(version)} is not supported (this gfimu reads version {FILE_VERSION})"
             )
         unit = data.get("length_unit", "m")
-        if unit not in LENGTH_UNITS:
-            raise GfimuError(f"{source}: length_unit must be one of {', '.join(LENGTH_UNITS)}, got {unit!r}")
+        if not isinstance(unit, str) or unit not in LENGTH_UNITS:
+            raise GfimuError(
+                f"{source}: length_unit must be one of {', '.join(LENGTH_UNITS)}, got {shown(unit)}"
+            )
         title = data.get("title", "")
         if not isinstance(title, str):
             raise GfimuError(f"{source}: title must be a string")
@@ -260,12 +309,12 @@ class Layout:
                 ok = isinstance(v, list) and len(v) == 3
                 ok = ok and all(isinstance(c, int | float) and not isinstance(c, bool) for c in v)
                 if not ok:
-                    raise GfimuError(f"{where}.{field}: expected a list of 3 numbers, got {v!r}")
-                if not all(math.isfinite(c) for c in v):
-                    raise GfimuError(f"{where}.{field}: values must be finite, got {v!r}")
+                    raise GfimuError(f"{where}.{field}: expected a list of 3 numbers, got {shown(v)}")
+                for c in v:
+                    as_finite(c, f"{where}.{field}")
             name = s.get("name", f"a{k}")
             if not isinstance(name, str) or not name:
-                raise GfimuError(f"{where}.name: expected a non-empty string, got {name!r}")
+                raise GfimuError(f"{where}.name: expected a non-empty string, got {shown(name)}")
             names.append(name)
             pos.append([float(c) * LENGTH_UNITS[unit] for c in s["position"]])
             dirs.append([float(c) for c in s["direction"]])
@@ -281,9 +330,14 @@ class Layout:
     @classmethod
     def from_json(cls, text: str, *, source: str = "layout JSON") -> Layout:
         """A layout from JSON text."""
+        text = as_text(text, "text")
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
+            raise GfimuError(f"{source}: not valid JSON ({exc})") from None
+        except RecursionError:
+            raise GfimuError(f"{source}: not a layout (nested too deeply to read)") from None
+        except ValueError as exc:  # e.g. an integer literal of more than 4300 digits
             raise GfimuError(f"{source}: not valid JSON ({exc})") from None
         return cls.from_dict(data, source=source)
 
@@ -307,29 +361,41 @@ class Layout:
     @classmethod
     def from_toml(cls, text: str, *, source: str = "layout TOML") -> Layout:
         """A layout from TOML text."""
+        text = as_text(text, "text")
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
+            raise GfimuError(f"{source}: not valid TOML ({exc})") from None
+        except RecursionError:
+            raise GfimuError(f"{source}: not a layout (nested too deeply to read)") from None
+        except ValueError as exc:  # e.g. an integer literal of more than 4300 digits
             raise GfimuError(f"{source}: not valid TOML ({exc})") from None
         return cls.from_dict(data, source=source)
 
     def to_file(self, path: str | Path) -> None:
         """Write the layout; the format follows the suffix (``.toml`` or ``.json``)."""
-        p = Path(path)
+        p = Path(as_path(path, "path"))
         text = {".toml": self.as_toml, ".json": self.as_json}.get(p.suffix.lower())
         if text is None:
-            raise GfimuError(f"path: layout files end in .toml or .json, got {p.name!r}")
-        p.write_text(text(), encoding="utf-8")
+            raise GfimuError(f"path: layout files end in .toml or .json, got {shown(p.name)}")
+        try:
+            p.write_text(text(), encoding="utf-8")
+        except OSError as exc:
+            raise GfimuError(f"path: cannot write {p} ({exc.strerror or exc})") from None
 
     @classmethod
     def from_file(cls, path: str | Path) -> Layout:
         """Read a ``.toml`` or ``.json`` layout file."""
-        p = Path(path)
+        p = Path(as_path(path, "path"))
         reader = {".toml": cls.from_toml, ".json": cls.from_json}.get(p.suffix.lower())
         if reader is None:
-            raise GfimuError(f"path: layout files end in .toml or .json, got {p.name!r}")
+            raise GfimuError(f"path: layout files end in .toml or .json, got {shown(p.name)}")
         try:
             text = p.read_text(encoding="utf-8")
         except OSError as exc:
-            raise GfimuError(f"path: cannot read {p} ({exc.strerror})") from None
+            raise GfimuError(f"path: cannot read {p} ({exc.strerror or exc})") from None
+        except UnicodeDecodeError as exc:
+            raise GfimuError(
+                f"{p.name}: not a text file in UTF-8 ({exc.reason} at byte {exc.start})"
+            ) from None
         return reader(text, source=p.name)

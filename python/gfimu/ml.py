@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_float_array
+from gfimu._arrays import as_float_array, shown
 from gfimu._core import GfimuError
 from gfimu.cramer_rao import accel_sigmas, gyro_sigmas
 from gfimu.layout import Layout
@@ -109,13 +109,13 @@ def estimate_ml(
     g3 = np.zeros((n, 3))
     if canon:
         if gyro is None:
-            raise GfimuError(f"gyro (the gyro outputs, rad/s) is required with gyro_axes={gyro_axes!r}")
+            raise GfimuError(f"gyro (the gyro outputs, rad/s) is required with gyro_axes={shown(gyro_axes)}")
         gm = as_float_array(gyro, "gyro")
         if gm.ndim == 1:
             gm = gm[None, :]
         if gm.shape != (n, len(order)):
             raise GfimuError(
-                f"gyro must have shape ({n}, {len(order)}) (one column per axis of {gyro_axes!r}), got {gm.shape}"
+                f"gyro must have shape ({n}, {len(order)}) (one column per axis of {shown(gyro_axes)}), got {gm.shape}"
             )
         if not np.all(np.isfinite(gm)):
             raise GfimuError("gyro must be finite (rad/s)")

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core
+from gfimu._arrays import as_bool, as_count, as_positive, as_seed, check_memory, shown
 from gfimu._core import GfimuError
 from gfimu._executors import check_executor, parallel_map
 from gfimu.estimators import estimate_ls, ls_error_std
@@ -81,7 +82,7 @@ class MonteCarloResult:
     def index(self, label: str) -> int:
         """Row of layout ``label``."""
         if label not in self.labels:
-            raise GfimuError(f"no layout {label!r}; layouts are {', '.join(self.labels)}")
+            raise GfimuError(f"no layout {shown(label)}; layouts are {', '.join(self.labels)}")
         return self.labels.index(label)
 
     def table(self, label: str | None = None, *, places: int = 7) -> str:
@@ -181,18 +182,21 @@ def _labels(layouts: object) -> tuple[list[str], list[Layout]]:
     return labels, lays
 
 
-def _seeds(seeds: object) -> np.ndarray:
+#: Bytes per run of the job list and the per-run statistics.
+_BYTES_PER_RUN = 1024
+
+
+def _seeds(seeds: object, n_layouts: int) -> np.ndarray:
     if isinstance(seeds, bool):
         raise GfimuError("seeds must be a run count or a sequence of integer seeds")
     if isinstance(seeds, int | np.integer):
-        if seeds < 1:
-            raise GfimuError(f"seeds must be a positive run count, got {seeds}")
-        return np.arange(int(seeds), dtype=np.uint64)
-    try:
-        vals = [int(s) for s in seeds]  # type: ignore[union-attr]
-    except (TypeError, ValueError):
-        raise GfimuError("seeds must be a run count or a sequence of integer seeds") from None
-    if not vals or any(not 0 <= s < 2**64 for s in vals):
+        count = as_count(seeds, "seeds")
+        check_memory("seeds", count * n_layouts * float(_BYTES_PER_RUN), f"{shown(count)} runs per layout")
+        return np.arange(count, dtype=np.uint64)
+    if isinstance(seeds, str | bytes) or not isinstance(seeds, Iterable):
+        raise GfimuError(f"seeds must be a run count or a sequence of integer seeds, got {shown(seeds)}")
+    vals = [as_seed(s, "seeds[]") for s in seeds]
+    if not vals:
         raise GfimuError("seeds must be a non-empty sequence of integers in [0, 2**64)")
     return np.array(vals, dtype=np.uint64)
 
@@ -257,17 +261,19 @@ def monte_carlo(
     True
     """
     labels, lays = _labels(layouts)
-    seed_arr = _seeds(seeds)
+    seed_arr = _seeds(seeds, len(lays))
     check_executor(executor)
     g = canonical_gyro_axes(gyro_axes)
-    if not (estimator == "ls" or callable(estimator)):
-        raise GfimuError(f"estimator must be 'ls' or a function of a Simulation, got {estimator!r}")
-    # Validate every layout's set-up in this process (one sample each) before dispatching.
-    fs_f = float(fs)
+    if not ((isinstance(estimator, str) and estimator == "ls") or callable(estimator)):
+        raise GfimuError(f"estimator must be 'ls' or a function of a Simulation, got {shown(estimator)}")
+    as_bool(progress, "progress")
+    fs_f = as_positive(fs, "fs")
+    duration_f = as_positive(duration, "duration")
+    # Validate every layout's set-up in this process before dispatching.
     for lay in lays:
-        simulate(lay, trajectory, fs_f, duration, noise, 0, gyro_axes=g, gyro_noise=gyro_noise)
+        simulate(lay, trajectory, fs_f, duration_f, noise, 0, gyro_axes=g, gyro_noise=gyro_noise)
     jobs = [
-        _Job(i, lay, trajectory, fs_f, float(duration), noise, int(s), g, gyro_noise, estimator)
+        _Job(i, lay, trajectory, fs_f, duration_f, noise, int(s), g, gyro_noise, estimator)
         for i, lay in enumerate(lays)
         for s in seed_arr
     ]

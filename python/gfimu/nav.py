@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_float_array, frozen
+from gfimu._arrays import as_float_array, contiguous, frozen
 from gfimu._core import GfimuError
 
 __all__ = ["STANDARD_GRAVITY", "Navigation", "attitude_error", "strapdown"]
@@ -70,14 +70,14 @@ def _rows(value: object, name: str, n: int, width: int) -> np.ndarray:
     arr = as_float_array(value, name)
     if arr.shape != (n, width):
         raise GfimuError(f"{name} must have shape ({n}, {width}), got {arr.shape}")
-    return np.ascontiguousarray(arr)
+    return contiguous(arr, name)
 
 
 def _fixed(value: object, name: str, width: int) -> np.ndarray:
     arr = as_float_array(value, name)
     if arr.shape != (width,):
         raise GfimuError(f"{name} must have {width} entries, got shape {arr.shape}")
-    return np.ascontiguousarray(arr)
+    return contiguous(arr, name)
 
 
 def strapdown(
@@ -120,7 +120,7 @@ def strapdown(
     tt = as_float_array(t, "t", ndim=1)
     n = tt.shape[0]
     out = _core.strapdown(
-        np.ascontiguousarray(tt),
+        contiguous(tt, "t"),
         _rows(omega, "omega", n, 3),
         _rows(f, "f", n, 3),
         _fixed(q0, "q0", 4),
@@ -147,4 +147,4 @@ def attitude_error(q: object, q_ref: object) -> np.ndarray:
     if a.ndim != 2 or a.shape[1] != 4:
         raise GfimuError(f"q must have shape (n, 4), got {a.shape}")
     b = _rows(q_ref, "q_ref", a.shape[0], 4)
-    return _core.attitude_errors(np.ascontiguousarray(a), b)
+    return _core.attitude_errors(contiguous(a, "q"), b)

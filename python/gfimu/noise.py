@@ -35,7 +35,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_float_array
+from gfimu._arrays import as_bool, as_count, as_float_array, as_positive, as_real, check_memory, shown
 from gfimu._core import GfimuError
 
 __all__ = ["AccelNoise", "G", "GyroNoise"]
@@ -201,16 +201,17 @@ class AccelNoise:
         """
         mg = 1e-3 * G
         bias = _scalar_ds(bias_mg, "bias_mg") * mg
+        fixed = as_bool(bias_fixed, "bias_fixed")
         return cls(
             vrw=_scalar_ds(vrw_m_s_sqrt_h, "vrw_m_s_sqrt_h") / _SQRT_H,
-            bias=bias if bias_fixed else 0.0,
-            bias_sd=0.0 if bias_fixed else bias,
+            bias=bias if fixed else 0.0,
+            bias_sd=0.0 if fixed else bias,
             bias_instability=_scalar_ds(bias_instability_mg, "bias_instability_mg") * mg,
-            bias_instability_tau=bias_instability_tau_s,
+            bias_instability_tau=as_positive(bias_instability_tau_s, "bias_instability_tau_s"),
             scale_factor_sd=_scalar_ds(scale_factor_ppm, "scale_factor_ppm") * 1e-6,
             misalignment_sd=_scalar_ds(misalignment_mrad, "misalignment_mrad") * 1e-3,
             quantization=_scalar_ds(quantization_mg, "quantization_mg") * mg,
-            range=float(range_g) * G,
+            range=_range_ds(range_g, "range_g", G),
         )
 
     @classmethod
@@ -225,10 +226,12 @@ class AccelNoise:
     # -- helpers ------------------------------------------------------------------------------
     def white_sd(self, fs: float) -> float | np.ndarray:
         """White-noise sd per sample (m/s^2) at ``fs`` Hz: ``vrw * sqrt(fs)``."""
-        return self.vrw * math.sqrt(float(fs))  # type: ignore[operator]
+        return self.vrw * math.sqrt(as_positive(fs, "fs"))  # type: ignore[operator]
 
     def table(self, n: int) -> np.ndarray:
         """(n, 17) parameter table for ``n`` sensors in the core's column order."""
+        n = as_count(n, "n")
+        check_memory("n", n * len(_core.ACCEL_ERROR_FIELDS) * 8.0, f"the noise table of {shown(n)} sensors")
         cols = []
         for name in _core.ACCEL_ERROR_FIELDS:
             if name.endswith(("_x", "_y", "_z")) and name.rsplit("_", 1)[0] in (
@@ -260,13 +263,18 @@ class AccelNoise:
 
 
 def _scalar_ds(value: object, name: str) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise GfimuError(f"{name} must be a number, got {value!r}") from None
+    v = as_real(value, name)
     if not (math.isfinite(v) and v >= 0):
-        raise GfimuError(f"{name} must be non-negative and finite, got {v}")
+        raise GfimuError(f"{name} must be non-negative and finite, got {shown(v)}")
     return v
+
+
+def _range_ds(value: object, name: str, unit: float) -> float:
+    """A full scale in datasheet units times ``unit`` (SI): positive, inf for none."""
+    v = as_real(value, name)
+    if not v * unit > 0:
+        raise GfimuError(f"{name} must be positive (inf for no saturation), got {shown(v)}")
+    return v * unit
 
 
 @dataclass(frozen=True, eq=False)
@@ -313,16 +321,17 @@ class GyroNoise:
         """An error model from datasheet units: ARW in deg/sqrt(h), bias in deg/h (drawn per run
         with this sd unless ``bias_fixed``), range in deg/s."""
         bias = _scalar_ds(bias_deg_h, "bias_deg_h") * _DEG / 3600.0
+        fixed = as_bool(bias_fixed, "bias_fixed")
         return cls(
             arw=_scalar_ds(arw_deg_sqrt_h, "arw_deg_sqrt_h") * _DEG / _SQRT_H,
-            bias=bias if bias_fixed else 0.0,
-            bias_sd=0.0 if bias_fixed else bias,
-            range=float(range_deg_s) * _DEG,
+            bias=bias if fixed else 0.0,
+            bias_sd=0.0 if fixed else bias,
+            range=_range_ds(range_deg_s, "range_deg_s", _DEG),
         )
 
     def white_sd(self, fs: float) -> float | np.ndarray:
         """White-noise sd per sample (rad/s) at ``fs`` Hz: ``arw * sqrt(fs)``."""
-        return self.arw * math.sqrt(float(fs))  # type: ignore[operator]
+        return self.arw * math.sqrt(as_positive(fs, "fs"))  # type: ignore[operator]
 
     def table(self) -> np.ndarray:
         """(3, 4) parameter table in the core's column order."""

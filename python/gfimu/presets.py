@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gfimu._arrays import as_positive
+from gfimu._arrays import as_positive, shown
 from gfimu._core import GfimuError
 from gfimu.layout import Layout
 
@@ -204,7 +204,7 @@ def names() -> list[str]:
 
 def _lookup(name: str) -> _Preset:
     if not isinstance(name, str) or name not in _PRESETS:
-        raise GfimuError(f"unknown preset {name!r}; presets are: {', '.join(_PRESETS)}")
+        raise GfimuError(f"name: unknown preset {shown(name)}; presets are: {', '.join(_PRESETS)}")
     return _PRESETS[name]
 
 
@@ -223,4 +223,7 @@ def get(name: str, l: float = 1.0) -> Layout:
     """
     p = _lookup(name)
     arm = as_positive(l, "l")
-    return _build(p.sensors, arm, p.info.title, p.info.gyro_axes)
+    try:
+        return _build(p.sensors, arm, p.info.title, p.info.gyro_axes)
+    except GfimuError as exc:
+        raise GfimuError(f"l = {shown(arm)}: {exc}") from None

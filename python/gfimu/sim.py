@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import frozen
+from gfimu._arrays import as_float_array, as_path, as_positive, as_seed, as_text, check_memory, frozen, shown
 from gfimu._core import GfimuError
 from gfimu.layout import Layout
 from gfimu.model import VARIABLES, canonical_gyro_axes
@@ -96,7 +96,7 @@ class Simulation:
 
     def errors(self, estimate: object) -> np.ndarray:
         """``estimate - truth``, (n, 12), for an (n, 12) estimate such as :func:`gfimu.estimate_ls`'s."""
-        est = np.asarray(estimate, dtype=np.float64)
+        est = as_float_array(estimate, "estimate")
         if est.shape != self.truth.shape:
             raise GfimuError(f"estimate must have shape {self.truth.shape}, got {est.shape}")
         return est - self.truth
@@ -151,55 +151,121 @@ class Simulation:
             header = f"{json.dumps(meta)}\n{','.join(self.columns())}"
             np.savetxt(p, np.hstack(parts), delimiter=",", header=header, comments="# ", fmt="%.17g")
         else:
-            raise GfimuError(f"path: simulations are saved as .npz or .csv, got {p.name!r}")
+            raise GfimuError(f"path: simulations are saved as .npz or .csv, got {shown(p.name)}")
 
     @classmethod
     def from_file(cls, path: str | Path) -> Simulation:
-        """Read a simulation written by :meth:`to_file`."""
-        p = Path(path)
+        """Read a simulation written by :meth:`to_file`.
+
+        Raises
+        ------
+        GfimuError
+            For a file that cannot be read, is not a gfimu simulation, or whose contents do not
+            fit together (shapes, sampling rate, seed, layout).
+        """
+        p = Path(as_path(path, "path"))
+        suffix = p.suffix.lower()
+        if suffix not in (".npz", ".csv"):
+            raise GfimuError(f"path: simulations are read from .npz or .csv, got {shown(p.name)}")
         try:
-            if p.suffix.lower() == ".npz":
-                with np.load(p, allow_pickle=False) as z:
+            if suffix == ".npz":
+                if p.is_file() and not zipfile.is_zipfile(p):
+                    raise GfimuError(f"{p.name}: not an .npz archive (not a zip file)")
+                # Our own handle: np.load leaves its own open when the archive is corrupt.
+                with p.open("rb") as raw, np.load(raw, allow_pickle=False) as z:
+                    if "meta" not in z.files:
+                        raise GfimuError(f"{p.name}: not a gfimu simulation file (no meta entry)")
                     meta = json.loads(str(z["meta"]))
                     data = {k: z[k] for k in z.files if k != "meta"}
-            elif p.suffix.lower() == ".csv":
+            else:
                 with p.open(encoding="utf-8") as fh:
                     first = fh.readline()
                 if not first.startswith("# {"):
                     raise GfimuError(f"{p.name}: not a gfimu simulation CSV (no '# {{...}}' header line)")
                 meta = json.loads(first[2:])
+                if not isinstance(meta, dict):
+                    raise GfimuError(f"{p.name}: the header line is not a table of settings")
                 table = np.loadtxt(p, delimiter=",", comments="#", ndmin=2)
                 data = _split_csv(table, meta)
-            else:
-                raise GfimuError(f"path: simulations are read from .npz or .csv, got {p.name!r}")
+        except GfimuError:
+            raise
         except OSError as exc:
             raise GfimuError(f"path: cannot read {p} ({exc.strerror or exc})") from None
-        except (ValueError, KeyError) as exc:
-            raise GfimuError(f"{p.name}: not a readable gfimu simulation ({exc})") from None
-        if meta.get("format") != FILE_FORMAT:
-            raise GfimuError(f"{p.name}: not a gfimu simulation file")
-        layout = Layout.from_dict(meta["layout"], source=p.name)
-        return cls(
-            t=frozen(data["t"]),
-            y=frozen(data["y"]),
-            truth=frozen(data["truth"]),
-            omega=frozen(data["omega"]),
-            gyro=frozen(data["gyro"]) if "gyro" in data else None,
-            fs=float(meta["fs"]),
-            seed=int(meta["seed"]),
-            gyro_axes=str(meta["gyro_axes"]),
-            layout=layout,
-            accel_sd=frozen(data["accel_sd"]),
-            bias=frozen(data.get("bias", np.full(layout.n, np.nan))),
-            scale_factor=frozen(data.get("scale_factor", np.full(layout.n, np.nan))),
-            positions=frozen(data.get("positions", layout.positions)),
-            directions=frozen(data.get("directions", layout.directions)),
-            gyro_bias=frozen(data.get("gyro_bias", np.full(3, np.nan))),
-        )
+        except Exception as exc:  # BadZipFile, EOFError, JSON, number parsing ...
+            raise GfimuError(
+                f"{p.name}: not a readable gfimu simulation ({type(exc).__name__}: {exc})"
+            ) from None
+        return _from_parts(p.name, meta, data)
+
+
+def _from_parts(source: str, meta: object, data: dict[str, np.ndarray]) -> Simulation:
+    """A :class:`Simulation` from a file's settings and arrays, every field checked."""
+    if not isinstance(meta, dict) or meta.get("format") != FILE_FORMAT:
+        raise GfimuError(f"{source}: not a gfimu simulation file")
+    if meta.get("version", FILE_VERSION) != FILE_VERSION:
+        raise GfimuError(f"{source}: version {shown(meta.get('version'))} is not supported")
+    layout = Layout.from_dict(meta.get("layout"), source=source)
+    fs = as_positive(meta.get("fs"), f"{source}: fs")
+    seed = as_seed(meta.get("seed"), f"{source}: seed")
+    try:
+        gyro_axes = canonical_gyro_axes(as_text(meta.get("gyro_axes", ""), "gyro_axes"))
+    except GfimuError as exc:
+        raise GfimuError(f"{source}: {exc}") from None
+    arrays: dict[str, np.ndarray] = {}
+    for key, arr in data.items():
+        a = np.asarray(arr)
+        if a.dtype.kind not in "iuf":
+            raise GfimuError(f"{source}: {key} must hold numbers, got dtype {a.dtype}")
+        arrays[key] = a.astype(np.float64, copy=False)
+    for key in ("t", "y", "truth", "omega", "accel_sd"):
+        if key not in arrays:
+            raise GfimuError(f"{source}: the array {key} is missing")
+    n, n_sensors = arrays["t"].shape[0] if arrays["t"].ndim == 1 else -1, layout.n
+    shapes = {
+        "t": (n,),
+        "y": (n, n_sensors),
+        "truth": (n, 12),
+        "omega": (n, 3),
+        "gyro": (n, 3),
+        "accel_sd": (n_sensors,),
+        "bias": (n_sensors,),
+        "scale_factor": (n_sensors,),
+        "positions": (n_sensors, 3),
+        "directions": (n_sensors, 3),
+        "gyro_bias": (3,),
+    }
+    for key, want in shapes.items():
+        if key in arrays and arrays[key].shape != want:
+            raise GfimuError(f"{source}: {key} must have shape {want}, got {arrays[key].shape}")
+    if n < 1:
+        raise GfimuError(f"{source}: t must be a non-empty 1-D array of sample times")
+    if "gyro" in arrays and not gyro_axes:
+        raise GfimuError(f"{source}: gyro outputs are stored but gyro_axes is empty")
+    return Simulation(
+        t=frozen(arrays["t"]),
+        y=frozen(arrays["y"]),
+        truth=frozen(arrays["truth"]),
+        omega=frozen(arrays["omega"]),
+        gyro=frozen(arrays["gyro"]) if "gyro" in arrays else None,
+        fs=fs,
+        seed=seed,
+        gyro_axes=gyro_axes,
+        layout=layout,
+        accel_sd=frozen(arrays["accel_sd"]),
+        bias=frozen(arrays.get("bias", np.full(n_sensors, np.nan))),
+        scale_factor=frozen(arrays.get("scale_factor", np.full(n_sensors, np.nan))),
+        positions=frozen(arrays.get("positions", layout.positions)),
+        directions=frozen(arrays.get("directions", layout.directions)),
+        gyro_bias=frozen(arrays.get("gyro_bias", np.full(3, np.nan))),
+    )
 
 
 def _split_csv(table: np.ndarray, meta: dict[str, Any]) -> dict[str, np.ndarray]:
-    n_sensors = len(meta["layout"]["sensors"])
+    layout = meta.get("layout")
+    sensors = layout.get("sensors") if isinstance(layout, dict) else None
+    if not isinstance(sensors, list):
+        raise GfimuError("the header line has no layout with a list of sensors")
+    n_sensors = len(sensors)
     width = 1 + n_sensors + 12 + 3
     has_gyro = table.shape[1] == width + 3
     if table.shape[1] not in (width, width + 3):
@@ -223,29 +289,11 @@ def _readonly(arr: np.ndarray) -> np.ndarray:
 
 
 def _seed(seed: object) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-        raise GfimuError(f"seed must be an integer in [0, 2**64), got {seed!r}")
-    s = int(seed)
-    if not 0 <= s < 2**64:
-        raise GfimuError(f"seed must be an integer in [0, 2**64), got {s}")
-    return s
+    return as_seed(seed)
 
 
 def _positive(value: object, name: str) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise GfimuError(f"{name} must be a positive number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise GfimuError(f"{name} must be positive and finite, got {v}")
-    return v
-
-
-def _physical_memory() -> int | None:
-    try:
-        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-    except (AttributeError, ValueError, OSError):
-        return None
+    return as_positive(value, name)
 
 
 def simulate(
@@ -338,13 +386,7 @@ def simulate(
         )
     s = _seed(seed)
     width = 1 + layout.n + 12 + 3 + (3 if g else 0)
-    need = n * width * 8
-    mem = _physical_memory()
-    if mem is not None and need > mem:
-        raise GfimuError(
-            f"duration * fs = {n} samples need {need / 2**30:.1f} GiB, more than this machine's "
-            f"{mem / 2**30:.1f} GiB; simulate shorter runs"
-        )
+    check_memory("duration", n * width * 8.0, f"duration * fs = {shown(n)} samples of {width} values")
     accel = None if noise is None or noise.is_exact() else noise.table(layout.n)
     kind, params, samples = trajectory._core_args()
     r = _core.simulate(

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_float_array, frozen
+from gfimu._arrays import as_finite, as_float_array, frozen, shown
 from gfimu._core import GfimuError
 
 __all__ = [
@@ -63,18 +63,12 @@ def _vec3(value: object, name: str) -> tuple[float, float, float]:
     if arr.shape != (3,):
         raise GfimuError(f"{name} must be 3 numbers, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise GfimuError(f"{name} must be finite, got {arr.tolist()}")
+        raise GfimuError(f"{name} must be finite, got {shown(arr.tolist())}")
     return (float(arr[0]), float(arr[1]), float(arr[2]))
 
 
 def _scalar(value: object, name: str) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise GfimuError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise GfimuError(f"{name} must be finite, got {v}")
-    return v
+    return as_finite(value, name)
 
 
 def _non_negative(value: object, name: str) -> float:
@@ -424,6 +418,9 @@ def projectile(
     roll = _scalar(roll_rate_hz, "roll_rate_hz")
     fy = _non_negative(pitch_yaw_hz, "pitch_yaw_hz")
     amp = _non_negative(pitch_yaw_amplitude, "pitch_yaw_amplitude")
+    for name, v in (("roll_rate_hz", roll), ("pitch_yaw_hz", fy)):
+        if not math.isfinite(2.0 * math.pi * v):
+            raise GfimuError(f"{name} = {shown(v)} rev/s overflows as a rate in rad/s")
     return Projectile(
         amplitude=(0.0, amp, amp),
         frequency_hz=(0.0, fy, fy),

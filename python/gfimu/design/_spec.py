@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_float_array, as_positive
+from gfimu._arrays import as_count, as_float_array, as_positive, as_real, as_seed, shown
 from gfimu._core import GfimuError
 from gfimu.cramer_rao import gyro_sigmas
 from gfimu.model import GROUPS, VARIABLES
@@ -34,26 +34,25 @@ def parse_objective(objective: object) -> dict[str, float]:
             try:
                 weight = float(w) if w else 1.0
             except ValueError:
-                raise GfimuError(f"objective: weight {w!r} of {name!r} is not a number") from None
+                raise GfimuError(f"objective: weight {shown(w)} of {shown(name)} is not a number") from None
             weights[name.strip()] = weights.get(name.strip(), 0.0) + weight
     elif isinstance(objective, Mapping):
         weights = {}
         for k, v in objective.items():
             if not isinstance(k, str):
-                raise GfimuError(f"objective keys must be metric names, got {k!r}")
-            try:
-                weights[k] = float(v)
-            except (TypeError, ValueError):
-                raise GfimuError(f"objective: weight of {k!r} must be a number, got {v!r}") from None
+                raise GfimuError(f"objective keys must be metric names, got {shown(k)}")
+            weights[k] = as_real(v, f"objective: weight of {k!r}")
     else:
         raise GfimuError(
             f"objective must be a metric name or a mapping of names to weights; valid names: {', '.join(OBJECTIVES)}"
         )
     for name, w in weights.items():
         if name not in OBJECTIVES:
-            raise GfimuError(f"objective {name!r} is unknown; valid: {', '.join(OBJECTIVES)}")
+            raise GfimuError(f"objective {shown(name)} is unknown; valid: {', '.join(OBJECTIVES)}")
         if not (np.isfinite(w) and w >= 0):
-            raise GfimuError(f"objective: weight of {name!r} must be finite and non-negative, got {w}")
+            raise GfimuError(
+                f"objective: weight of {shown(name)} must be finite and non-negative, got {shown(w)}"
+            )
     if not any(w > 0 for w in weights.values()):
         raise GfimuError("objective: give at least one metric a positive weight")
     return weights
@@ -62,7 +61,7 @@ def parse_objective(objective: object) -> dict[str, float]:
 def parse_constraint(constraint: object) -> str:
     """A surface name."""
     if not isinstance(constraint, str) or constraint not in CONSTRAINTS:
-        raise GfimuError(f"constraint {constraint!r} is unknown; valid: {', '.join(CONSTRAINTS)}")
+        raise GfimuError(f"constraint {shown(constraint)} is unknown; valid: {', '.join(CONSTRAINTS)}")
     return constraint
 
 
@@ -88,7 +87,7 @@ def parse_requirement(require: object) -> tuple[str, list[int]]:
             out.add(VARIABLES.index(item))
         else:
             raise GfimuError(
-                f"require: {item!r} is neither {', '.join(REQUIREMENTS)}, a group ({', '.join(GROUPS)})"
+                f"require: {shown(item)} is neither {', '.join(REQUIREMENTS)}, a group ({', '.join(GROUPS)})"
                 f" nor a variable ({', '.join(VARIABLES)})"
             )
     return ",".join(kinds) or "none", sorted(out)
@@ -104,7 +103,7 @@ def crb_settings(
     else:
         arr = as_float_array(nominal_omega, "nominal_omega")
         if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-            raise GfimuError(f"nominal_omega must be 3 finite numbers (rad/s), got {arr.tolist()}")
+            raise GfimuError(f"nominal_omega must be 3 finite numbers (rad/s), got {shown(arr.tolist())}")
         w = [float(v) for v in arr]
     a = as_positive(accel_sigma, "accel_sigma")
     if gyro_axes:
@@ -116,14 +115,10 @@ def crb_settings(
 
 
 def positive_int(value: object, name: str) -> int:
-    """A positive integer argument."""
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or int(value) < 1:
-        raise GfimuError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
+    """A positive integer argument (below 2**63)."""
+    return as_count(value, name)
 
 
 def seed_value(value: object) -> int:
-    """A non-negative integer seed."""
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or int(value) < 0:
-        raise GfimuError(f"seed must be a non-negative integer, got {value!r}")
-    return int(value)
+    """A seed: an integer in [0, 2**64)."""
+    return as_seed(value)

@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_float_array, as_positive
+from gfimu._arrays import as_bool, as_float_array, as_positive
+from gfimu._core import GfimuError
 from gfimu.design._spec import (
     crb_settings,
     parse_constraint,
@@ -143,6 +144,7 @@ def optimize(
     """
     n = positive_int(n_accel, "n_accel")
     arm = as_positive(l, "l")
+    triad = as_bool(include_origin_triad, "include_origin_triad")
     weights = parse_objective(objective)
     surface = parse_constraint(constraint)
     kind, req_vars = parse_requirement(require)
@@ -163,13 +165,13 @@ def optimize(
         kind,
         req_vars,
         g,
-        bool(include_origin_triad),
+        triad,
         sd,
         b,
         st,
         as_positive(fs, "fs"),
     )
-    names = (["O:x", "O:y", "O:z"] if include_origin_triad else []) + [f"s{k}" for k in range(n)]
+    names = (["O:x", "O:y", "O:z"] if triad else []) + [f"s{k}" for k in range(n)]
     desc = "+".join(weights) if len(weights) == 1 else ",".join(f"{k}={v:g}" for k, v in weights.items())
     lay = Layout(
         r["positions"],
@@ -230,4 +232,6 @@ def score(
 
 def objective_value(layout: Layout, objective: object = "gdop", **kwargs: Any) -> float:
     """The objective of one layout (``inf`` if it misses ``require``); options as in :func:`score`."""
+    if not isinstance(layout, Layout):
+        raise GfimuError(f"layout must be a gfimu.Layout, got {type(layout).__name__}")
     return float(score(layout.positions[None], layout.directions[None], objective, **kwargs)[0])

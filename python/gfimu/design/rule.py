@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from gfimu import _core
-from gfimu._arrays import as_positive
+from gfimu._arrays import MAX_COUNT, as_bool, as_positive, shown
 from gfimu._core import GfimuError
 from gfimu.design._spec import seed_value
 from gfimu.layout import Layout
@@ -50,11 +52,13 @@ def rule_based(
         For an ``n_rot`` the rule does not define (the message lists the valid ones), a
         non-positive ``l``, or gyros on all three axes.
     """
-    if isinstance(n_rot, bool) or not isinstance(n_rot, int) or n_rot < 1:
-        raise GfimuError(f"n_rot must be a positive integer (3, 6 or 9 for a GF-IMU), got {n_rot!r}")
+    if isinstance(n_rot, bool) or not isinstance(n_rot, int | np.integer) or not 1 <= n_rot <= MAX_COUNT:
+        raise GfimuError(f"n_rot must be a positive integer (3, 6 or 9 for a GF-IMU), got {shown(n_rot)}")
+    n_rot = int(n_rot)
     g = canonical_gyro_axes(gyro_axes)
     arm = as_positive(l, "l")
-    p, d = _core.rule_based(n_rot, arm, seed_value(seed), g, bool(include_origin_triad))
+    include_origin_triad = as_bool(include_origin_triad, "include_origin_triad")
+    p, d = _core.rule_based(n_rot, arm, seed_value(seed), g, include_origin_triad)
     axes = [i for i in range(3) if "xyz"[i] not in g]
     names = ["O:x", "O:y", "O:z"] if include_origin_triad else []
     per_plane = n_rot // len(axes)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import itertools
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core, presets
-from gfimu._arrays import as_positive
+from gfimu._arrays import as_bool, as_positive, as_real, check_memory, shown
 from gfimu._core import GfimuError
 from gfimu._executors import check_executor, parallel_map
 from gfimu.design._spec import parse_constraint, positive_int, seed_value
@@ -100,6 +101,22 @@ class IndexSamples:
 
 def _concat(parts: list[dict[str, np.ndarray]]) -> IndexSamples:
     return IndexSamples(**{n: np.concatenate([p[n] for p in parts]) for n in INDEX_NAMES})
+
+
+#: Bytes per sample of the index columns and their concatenation.
+_BYTES_PER_SAMPLE = 2 * len(INDEX_NAMES) * 8
+#: Bytes per job of a job list.
+_BYTES_PER_JOB = 512
+#: Bytes per grid point of a parametric sweep (the parameter dict and its row of indices).
+_BYTES_PER_GRID_POINT = 512
+
+
+def _check_samples(argument: str, total: int, chunk: int) -> None:
+    """The memory of ``total`` samples in jobs of ``chunk``: results and the job list."""
+    jobs = -(-total // chunk)
+    check_memory(
+        argument, total * float(_BYTES_PER_SAMPLE) + jobs * float(_BYTES_PER_JOB), f"{shown(total)} samples"
+    )
 
 
 # -- parametric sweeps -------------------------------------------------------------------------
@@ -201,20 +218,23 @@ def sweep(
     """
     if not (isinstance(layout, str) or callable(layout)):
         raise GfimuError("layout must be a preset name or a function returning a Layout")
-    if isinstance(layout, str):
-        presets.info(layout)  # raises for an unknown name, listing the valid ones
+    if isinstance(layout, str) and layout not in presets.names():
+        raise GfimuError(f"layout: unknown preset {shown(layout)}; presets are: {', '.join(presets.names())}")
     if not isinstance(grid, Mapping) or not grid:
         raise GfimuError("grid must be a non-empty mapping of parameter names to sequences of values")
     keys = list(grid)
-    values = []
+    sequences = []
     for k in keys:
         v = grid[k]
         if isinstance(v, str) or not isinstance(v, Sequence | np.ndarray) or len(v) == 0:
-            raise GfimuError(f"grid[{k!r}] must be a non-empty sequence of values")
-        values.append(list(v))
+            raise GfimuError(f"grid[{shown(k)}] must be a non-empty sequence of values")
+        sequences.append(v)
     g = None if gyro_axes is None else canonical_gyro_axes(gyro_axes)
     check_executor(executor)
     size = positive_int(chunk_size, "chunk_size")
+    total = math.prod(len(v) for v in sequences)
+    check_memory("grid", total * float(_BYTES_PER_GRID_POINT + 64 * len(keys)), f"{shown(total)} grid points")
+    values = [list(v) for v in sequences]
     points = [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*values)]
     jobs = [(layout, points[i : i + size], g) for i in range(0, len(points), size)]
     results = parallel_map(
@@ -269,9 +289,11 @@ def random_sweep(
     size = positive_int(chunk_size, "chunk_size")
     g = canonical_gyro_axes(gyro_axes)
     sd = seed_value(seed)
+    triad = as_bool(include_origin_triad, "include_origin_triad")
     check_executor(executor)
+    _check_samples("n_layouts", total, size)
     jobs = [
-        (n, arm, surface, bool(include_origin_triad), sd, k, min(size, total - start), g)
+        (n, arm, surface, triad, sd, k, min(size, total - start), g)
         for k, start in enumerate(range(0, total, size))
     ]
     parts = parallel_map(
@@ -345,6 +367,12 @@ class ToleranceResult:
         self.samples.to_csv(path)
 
 
+#: Largest position error sd (m): draws stay far inside the positions a layout accepts (1e9 m).
+_MAX_POSITION_SD = 1e6
+#: Largest tilt sd (rad): beyond a full turn the tilt only wraps around.
+_MAX_DIRECTION_SD = 2.0 * math.pi
+
+
 def _tolerance_job(
     job: tuple[np.ndarray, np.ndarray, float, float, int, int, int, str],
 ) -> dict[str, np.ndarray]:
@@ -376,9 +404,9 @@ def tolerance(
     ----------
     layout : Layout
     position_sd : float
-        Position error std per axis, m (>= 0).
+        Position error std per axis, m (0 to 1e6).
     direction_sd : float
-        Tilt std per axis, rad (>= 0).
+        Tilt std per axis, rad (0 to 2 pi).
     n_samples : int, default 10000
     gyro_axes : str, optional
         Default: the layout's hint.
@@ -391,18 +419,19 @@ def tolerance(
     """
     if not isinstance(layout, Layout):
         raise GfimuError(f"layout must be a gfimu.Layout, got {type(layout).__name__}")
-    for name, v in (("position_sd", position_sd), ("direction_sd", direction_sd)):
-        try:
-            fv = float(v)
-        except (TypeError, ValueError):
-            raise GfimuError(f"{name} must be a non-negative number, got {v!r}") from None
-        if not (np.isfinite(fv) and fv >= 0):
-            raise GfimuError(f"{name} must be finite and non-negative, got {fv}")
+    for name, v, top, unit in (
+        ("position_sd", position_sd, _MAX_POSITION_SD, "m"),
+        ("direction_sd", direction_sd, _MAX_DIRECTION_SD, "rad"),
+    ):
+        fv = as_real(v, name)
+        if not (np.isfinite(fv) and 0 <= fv <= top):
+            raise GfimuError(f"{name} must be between 0 and {top:g} {unit}, got {shown(fv)}")
     g = layout.gyro_axes if gyro_axes is None else canonical_gyro_axes(gyro_axes)
     total = positive_int(n_samples, "n_samples")
     size = positive_int(chunk_size, "chunk_size")
     sd = seed_value(seed)
     check_executor(executor)
+    _check_samples("n_samples", total, size)
     p, d = layout.positions, layout.directions
     nom = _columns_from_core(_core.tolerance_indices(p, d, 0.0, 0.0, sd, 0, 1, g))
     nominal = {n: float(nom[n][0]) for n in INDEX_NAMES}
