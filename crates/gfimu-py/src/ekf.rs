@@ -76,8 +76,11 @@ pub(crate) fn options(
 /// construction as N^3 (about 2.5 s at N = 1000 on a 2020s x86 core).
 pub const MAX_SENSORS: usize = 1024;
 
-/// Build the core model (shapes validated here, values by the core) on a worker thread, so
-/// that Ctrl-C interrupts a long build.
+/// Layouts up to this size build on the calling thread (in about 10 ms at most).
+const INLINE_BUILD_SENSORS: usize = 160;
+
+/// Build the core model (shapes validated here, values by the core); a large one on a worker
+/// thread, so that Ctrl-C interrupts a long build.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn model_from(
     py: Python<'_>,
@@ -118,7 +121,13 @@ pub(crate) fn model_from(
         };
         EkfModel::new(lay.sensors(), &spec)
     };
-    Ok(interruptible(py, build)?.map_err(CoreError)?)
+    // Small layouts build in milliseconds: no thread for them.
+    let model = if n <= INLINE_BUILD_SENSORS {
+        build()
+    } else {
+        interruptible(py, build)?
+    };
+    Ok(model.map_err(CoreError)?)
 }
 
 /// The filter (thin wrapper of `gfimu_core::ekf::Ekf`); use `gfimu.Ekf`.
