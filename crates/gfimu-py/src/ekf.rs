@@ -9,8 +9,10 @@ use numpy::{
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::errors::{CoreError, invalid};
+use crate::errors::{CoreError, invalid, renamed};
+use crate::guard::{Signals, bytes_of, check_memory, guard, interruptible};
 use crate::layout::layout_from;
+use gfimu_core::interrupt::CHECK_EVERY;
 
 fn vec_of(arr: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
     arr.as_array().iter().copied().collect()
@@ -97,6 +99,10 @@ impl OptionArgs<'_> {
 /// The default options as a dict (for the Python layer's signatures and docs).
 #[pyfunction]
 fn ekf_default_options<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    guard(|| default_options(py))
+}
+
+fn default_options<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
     let o = EkfOptions::default();
     let d = PyDict::new(py);
     d.set_item("q_scale", o.q_scale)?;
@@ -122,9 +128,18 @@ fn ekf_default_options<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
     Ok(d)
 }
 
-/// Build the core model (shapes validated here, values by the core).
+/// Largest layout the filter is built for: its constant tables grow as N^2 and their
+/// construction as N^3 (about 2.5 s at N = 1000 on a 2020s x86 core).
+pub const MAX_SENSORS: usize = 1024;
+
+/// Layouts up to this size build on the calling thread (in about 10 ms at most).
+const INLINE_BUILD_SENSORS: usize = 160;
+
+/// Build the core model (shapes validated here, values by the core); a large one on a worker
+/// thread, so that Ctrl-C interrupts a long build.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn model_from(
+    py: Python<'_>,
     positions: &PyReadonlyArrayDyn<'_, f64>,
     directions: &PyReadonlyArrayDyn<'_, f64>,
     fs: f64,
@@ -135,19 +150,40 @@ pub(crate) fn model_from(
     options: EkfOptions,
 ) -> PyResult<EkfModel<Vec<f64>>> {
     let lay = layout_from(positions, directions)?;
+    let n = lay.len();
+    if n > MAX_SENSORS {
+        return Err(invalid(format!(
+            "positions: the Kalman filter takes at most {MAX_SENSORS} accelerometers (its model \
+             grows as N^2 and its construction as N^3), got {n}"
+        )));
+    }
+    check_memory(
+        "positions",
+        bytes_of(n as f64 * (n as f64 + 64.0), 4 * 8),
+        &format!("the Kalman-filter model of {n} sensors"),
+    )?;
     let gyro = GyroAxes::parse(gyro_axes).map_err(CoreError)?;
     let sigma = vec_of(accel_sigma);
     let range = accel_range.map(vec_of);
     let gsig = gyro_sigma.map(vec_of);
-    let spec = EkfSpec {
-        fs,
-        accel_sigma: &sigma,
-        accel_range: range.as_deref(),
-        gyro_axes: gyro,
-        gyro_sigma: gsig.as_deref(),
-        options,
+    let build = move || {
+        let spec = EkfSpec {
+            fs,
+            accel_sigma: &sigma,
+            accel_range: range.as_deref(),
+            gyro_axes: gyro,
+            gyro_sigma: gsig.as_deref(),
+            options,
+        };
+        EkfModel::new(lay.sensors(), &spec)
     };
-    Ok(EkfModel::new(lay.sensors(), &spec).map_err(CoreError)?)
+    // Small layouts build in milliseconds: no thread for them.
+    let model = if n <= INLINE_BUILD_SENSORS {
+        build()
+    } else {
+        interruptible(py, build)?
+    };
+    Ok(model.map_err(CoreError)?)
 }
 
 /// Flags of the samples that left a channel out (dropped, gated or isolated).
@@ -165,6 +201,7 @@ impl PyEkf {
     #[pyo3(signature = (positions, directions, fs, accel_sigma, omega0, p0, *, gyro_axes = "", gyro_sigma = None, accel_range = None, q_scale = None, hold_q_factor = None, integration = None, second_order = None, reinit_after = None, nis_gate_z = None, channel_gate_z = None, huber_k = None, reject_nis_factor = None, isolate_after = None, isolate_window = None, monitor_every = None, readmit_after = None, branch_evidence = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
+        py: Python<'_>,
         positions: PyReadonlyArrayDyn<'_, f64>,
         directions: PyReadonlyArrayDyn<'_, f64>,
         fs: f64,
@@ -189,37 +226,40 @@ impl PyEkf {
         readmit_after: Option<u32>,
         branch_evidence: Option<f64>,
     ) -> PyResult<Self> {
-        let opts = OptionArgs {
-            q_scale,
-            hold_q_factor,
-            integration,
-            second_order,
-            reinit_after,
-            nis_gate_z,
-            channel_gate_z,
-            huber_k,
-            reject_nis_factor,
-            isolate_after,
-            isolate_window,
-            monitor_every,
-            readmit_after,
-            branch_evidence,
-        }
-        .build()?;
-        let model = model_from(
-            &positions,
-            &directions,
-            fs,
-            &accel_sigma,
-            accel_range.as_ref(),
-            gyro_axes,
-            gyro_sigma.as_ref(),
-            opts,
-        )?;
-        let w0 = vector3(&omega0, "omega0")?;
-        let p = matrix3(&p0, "p0")?;
-        let inner = Ekf::with_covariance(model, w0, p).map_err(CoreError)?;
-        Ok(PyEkf { inner })
+        guard(|| {
+            let opts = OptionArgs {
+                q_scale,
+                hold_q_factor,
+                integration,
+                second_order,
+                reinit_after,
+                nis_gate_z,
+                channel_gate_z,
+                huber_k,
+                reject_nis_factor,
+                isolate_after,
+                isolate_window,
+                monitor_every,
+                readmit_after,
+                branch_evidence,
+            }
+            .build()?;
+            let model = model_from(
+                py,
+                &positions,
+                &directions,
+                fs,
+                &accel_sigma,
+                accel_range.as_ref(),
+                gyro_axes,
+                gyro_sigma.as_ref(),
+                opts,
+            )?;
+            let w0 = vector3(&omega0, "omega0")?;
+            let p = matrix3(&p0, "p0")?;
+            let inner = Ekf::with_covariance(model, w0, p).map_err(CoreError)?;
+            Ok(PyEkf { inner })
+        })
     }
 
     /// Run over `y` (n, N) and `gyro` (n, G); arrays out. Releases the GIL.
@@ -230,76 +270,89 @@ impl PyEkf {
         y: PyReadonlyArray2<'py, f64>,
         gyro: Option<PyReadonlyArray2<'py, f64>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let h = *self.inner.model().constants();
-        let (n_samples, width) = (y.shape()[0], y.shape()[1]);
-        if width != h.n_sensors() {
-            return Err(invalid(format!(
-                "y must have one column per accelerometer: shape (n, {}), got {:?}",
-                h.n_sensors(),
-                y.shape()
-            )));
-        }
-        let g = h.gyro_axes().count();
-        let yv = y.as_array();
-        let gv = match &gyro {
-            Some(arr) => {
-                if arr.shape() != [n_samples, g] {
-                    return Err(invalid(format!(
-                        "gyro must have shape ({n_samples}, {g}) (one column per gyro axis), got {:?}",
-                        arr.shape()
-                    )));
-                }
-                Some(arr.as_array())
-            }
-            None if g > 0 => {
+        guard(|| {
+            let h = *self.inner.model().constants();
+            let (n_samples, width) = (y.shape()[0], y.shape()[1]);
+            if width != h.n_sensors() {
                 return Err(invalid(format!(
-                    "gyro data is required: the filter has gyro axes {:?}",
-                    h.gyro_axes().to_string()
+                    "y must have one column per accelerometer: shape (n, {}), got {:?}",
+                    h.n_sensors(),
+                    y.shape()
                 )));
             }
-            None => None,
-        };
-        let inner = &mut self.inner;
-        let out = py.detach(move || {
-            let mut omega = Array2::<f64>::zeros((n_samples, 3));
-            let mut cov = Array3::<f64>::zeros((n_samples, 3, 3));
-            let mut nis = Array1::<f64>::zeros(n_samples);
-            let mut dof = Array1::<i64>::zeros(n_samples);
-            let mut flag = Array1::<u8>::zeros(n_samples);
-            let mut excluded = Array2::<bool>::from_elem((n_samples, h.n_sensors()), false);
-            let yc = yv.as_standard_layout();
-            let gc = gv.as_ref().map(|g| g.as_standard_layout());
-            let ys = yc.as_slice().unwrap_or(&[]);
-            let gs: &[f64] = gc.as_ref().and_then(|g| g.as_slice()).unwrap_or(&[]);
-            let n = h.n_sensors();
-            for k in 0..n_samples {
-                let r = inner.step(&ys[k * n..(k + 1) * n], &gs[k * g..(k + 1) * g])?;
-                for i in 0..3 {
-                    omega[(k, i)] = r.omega[i];
-                    for j in 0..3 {
-                        cov[(k, i, j)] = r.covariance[i][j];
+            let g = h.gyro_axes().count();
+            let yv = y.as_array();
+            let gv = match &gyro {
+                Some(arr) => {
+                    if arr.shape() != [n_samples, g] {
+                        return Err(invalid(format!(
+                            "gyro must have shape ({n_samples}, {g}) (one column per gyro axis), got {:?}",
+                            arr.shape()
+                        )));
                     }
+                    Some(arr.as_array())
                 }
-                nis[k] = r.nis;
-                dof[k] = r.dof as i64;
-                flag[k] = r.flags;
-                if r.flags & EXCLUDING != 0 {
-                    for j in 0..n {
-                        excluded[(k, j)] = inner.excluded(j);
-                    }
+                None if g > 0 => {
+                    return Err(invalid(format!(
+                        "gyro data is required: the filter has gyro axes {:?}",
+                        h.gyro_axes().to_string()
+                    )));
                 }
+                None => None,
+            };
+            // The outputs, and contiguous copies of inputs that are not.
+            let mut bytes = bytes_of(n_samples as f64, (3 + 9 + 1 + 1) * 8 + 1 + width);
+            if !y.is_c_contiguous() {
+                bytes += bytes_of(n_samples as f64 * width as f64, 8);
             }
-            Ok::<_, gfimu_core::Error>((omega, cov, nis, dof, flag, excluded))
-        });
-        let (omega, cov, nis, dof, flag, excluded) = out.map_err(CoreError)?;
-        let d = PyDict::new(py);
-        d.set_item("omega", omega.into_pyarray(py))?;
-        d.set_item("covariance", cov.into_pyarray(py))?;
-        d.set_item("nis", nis.into_pyarray(py))?;
-        d.set_item("dof", dof.into_pyarray(py))?;
-        d.set_item("flags", flag.into_pyarray(py))?;
-        d.set_item("excluded", excluded.into_pyarray(py))?;
-        Ok(d)
+            check_memory("y", bytes, &format!("the estimates of {n_samples} samples"))?;
+            let inner = &mut self.inner;
+            let n_sensors = h.n_sensors();
+            let mut signals = Signals::new();
+            let out = py.detach(|| {
+                let mut omega = Array2::<f64>::zeros((n_samples, 3));
+                let mut cov = Array3::<f64>::zeros((n_samples, 3, 3));
+                let mut nis = Array1::<f64>::zeros(n_samples);
+                let mut dof = Array1::<i64>::zeros(n_samples);
+                let mut flag = Array1::<u8>::zeros(n_samples);
+                let mut excluded = Array2::<bool>::from_elem((n_samples, n_sensors), false);
+                let yc = yv.as_standard_layout();
+                let gc = gv.as_ref().map(|g| g.as_standard_layout());
+                let ys = yc.as_slice().unwrap_or(&[]);
+                let gs: &[f64] = gc.as_ref().and_then(|g| g.as_slice()).unwrap_or(&[]);
+                let n = h.n_sensors();
+                for k in 0..n_samples {
+                    if k % CHECK_EVERY == 0 && !signals.keep_going() {
+                        return Err(gfimu_core::Error::Interrupted);
+                    }
+                    let r = inner.step(&ys[k * n..(k + 1) * n], &gs[k * g..(k + 1) * g])?;
+                    for i in 0..3 {
+                        omega[(k, i)] = r.omega[i];
+                        for j in 0..3 {
+                            cov[(k, i, j)] = r.covariance[i][j];
+                        }
+                    }
+                    nis[k] = r.nis;
+                    dof[k] = r.dof as i64;
+                    flag[k] = r.flags;
+                    if r.flags & EXCLUDING != 0 {
+                        for j in 0..n {
+                            excluded[(k, j)] = inner.excluded(j);
+                        }
+                    }
+                }
+                Ok::<_, gfimu_core::Error>((omega, cov, nis, dof, flag, excluded))
+            });
+            let (omega, cov, nis, dof, flag, excluded) = signals.result(out)?;
+            let d = PyDict::new(py);
+            d.set_item("omega", omega.into_pyarray(py))?;
+            d.set_item("covariance", cov.into_pyarray(py))?;
+            d.set_item("nis", nis.into_pyarray(py))?;
+            d.set_item("dof", dof.into_pyarray(py))?;
+            d.set_item("flags", flag.into_pyarray(py))?;
+            d.set_item("excluded", excluded.into_pyarray(py))?;
+            Ok(d)
+        })
     }
 
     /// One sample: returns (omega (3,), covariance (3, 3), nis, dof, flags, excluded (N,)).
@@ -318,56 +371,61 @@ impl PyEkf {
         u8,
         Bound<'py, numpy::PyArray1<bool>>,
     )> {
-        let h = *self.inner.model().constants();
-        if y.len() != h.n_sensors() {
-            return Err(invalid(format!(
-                "y must have one value per accelerometer ({}), got {}",
-                h.n_sensors(),
-                y.len()
-            )));
-        }
-        let g = h.gyro_axes().count();
-        let gv = match &gyro {
-            Some(arr) => vec_of(arr),
-            None if g > 0 => {
+        guard(|| {
+            let h = *self.inner.model().constants();
+            if y.len() != h.n_sensors() {
                 return Err(invalid(format!(
-                    "gyro data is required: the filter has gyro axes {:?}",
-                    h.gyro_axes().to_string()
+                    "y must have one value per accelerometer ({}), got {}",
+                    h.n_sensors(),
+                    y.len()
                 )));
             }
-            None => Vec::new(),
-        };
-        if gv.len() != g {
-            return Err(invalid(format!(
-                "gyro must have {g} values (one per gyro axis), got {}",
-                gv.len()
-            )));
-        }
-        let r = self.inner.step(&vec_of(&y), &gv).map_err(CoreError)?;
-        let cov = Array2::from_shape_fn((3, 3), |(i, j)| r.covariance[i][j]);
-        Ok((
-            Array1::from(r.omega.to_vec()).into_pyarray(py),
-            cov.into_pyarray(py),
-            r.nis,
-            r.dof,
-            r.flags,
-            Array1::from_shape_fn(h.n_sensors(), |j| self.inner.excluded(j)).into_pyarray(py),
-        ))
+            let g = h.gyro_axes().count();
+            let gv = match &gyro {
+                Some(arr) => vec_of(arr),
+                None if g > 0 => {
+                    return Err(invalid(format!(
+                        "gyro data is required: the filter has gyro axes {:?}",
+                        h.gyro_axes().to_string()
+                    )));
+                }
+                None => Vec::new(),
+            };
+            if gv.len() != g {
+                return Err(invalid(format!(
+                    "gyro must have {g} values (one per gyro axis), got {}",
+                    gv.len()
+                )));
+            }
+            let r = self.inner.step(&vec_of(&y), &gv).map_err(CoreError)?;
+            let cov = Array2::from_shape_fn((3, 3), |(i, j)| r.covariance[i][j]);
+            Ok((
+                Array1::from(r.omega.to_vec()).into_pyarray(py),
+                cov.into_pyarray(py),
+                r.nis,
+                r.dof,
+                r.flags,
+                Array1::from_shape_fn(h.n_sensors(), |j| self.inner.excluded(j)).into_pyarray(py),
+            ))
+        })
     }
 
     /// (omega (3,), covariance (3, 3)) of the current estimate.
+    #[allow(clippy::type_complexity)]
     fn state<'py>(
         &self,
         py: Python<'py>,
-    ) -> (
+    ) -> PyResult<(
         Bound<'py, numpy::PyArray1<f64>>,
         Bound<'py, numpy::PyArray2<f64>>,
-    ) {
-        let c = self.inner.covariance();
-        (
-            Array1::from(self.inner.omega().to_vec()).into_pyarray(py),
-            Array2::from_shape_fn((3, 3), |(i, j)| c[i][j]).into_pyarray(py),
-        )
+    )> {
+        guard(|| {
+            let c = self.inner.covariance();
+            Ok((
+                Array1::from(self.inner.omega().to_vec()).into_pyarray(py),
+                Array2::from_shape_fn((3, 3), |(i, j)| c[i][j]).into_pyarray(py),
+            ))
+        })
     }
 
     /// Replace the estimate (the next sample's prior).
@@ -376,31 +434,40 @@ impl PyEkf {
         omega: PyReadonlyArray1<'_, f64>,
         covariance: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<()> {
-        let w = vector3(&omega, "omega")?;
-        let p = matrix3(&covariance, "covariance")?;
-        Ok(self.inner.set_state(w, p).map_err(CoreError)?)
+        guard(|| {
+            let w = vector3(&omega, "omega")?;
+            let p = matrix3(&covariance, "covariance")?;
+            // The core's check is the constructor's: name this method's arguments.
+            let named = |e| CoreError(renamed(renamed(e, "p0", "covariance"), "omega0", "omega"));
+            Ok(self.inner.set_state(w, p).map_err(named)?)
+        })
     }
 
     /// An independent copy (same model, same state).
-    fn copy(&self) -> Self {
-        PyEkf {
-            inner: self.inner.clone(),
-        }
+    fn copy(&self) -> PyResult<Self> {
+        guard(|| {
+            Ok(PyEkf {
+                inner: self.inner.clone(),
+            })
+        })
     }
 
     /// (state (STATE_LEN,), workspace (N * CHANNEL_STATE_LEN,)): everything a filter of the
     /// same model needs to carry on (see `restore`).
+    #[allow(clippy::type_complexity)]
     fn export_state<'py>(
         &self,
         py: Python<'py>,
-    ) -> (
+    ) -> PyResult<(
         Bound<'py, numpy::PyArray1<f64>>,
         Bound<'py, numpy::PyArray1<f64>>,
-    ) {
-        (
-            Array1::from(self.inner.state().to_array().to_vec()).into_pyarray(py),
-            Array1::from(self.inner.workspace().to_vec()).into_pyarray(py),
-        )
+    )> {
+        guard(|| {
+            Ok((
+                Array1::from(self.inner.state().to_array().to_vec()).into_pyarray(py),
+                Array1::from(self.inner.workspace().to_vec()).into_pyarray(py),
+            ))
+        })
     }
 
     /// Carry on from `export_state` of a filter of the same model.
@@ -409,27 +476,34 @@ impl PyEkf {
         state: PyReadonlyArray1<'_, f64>,
         workspace: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<()> {
-        Ok(self
-            .inner
-            .restore(&vec_of(&state), &vec_of(&workspace))
-            .map_err(CoreError)?)
+        guard(|| {
+            Ok(self
+                .inner
+                .restore(&vec_of(&state), &vec_of(&workspace))
+                .map_err(CoreError)?)
+        })
     }
 
     /// Back to the initial state.
-    fn reset(&mut self) {
-        self.inner.reset();
+    fn reset(&mut self) -> PyResult<()> {
+        guard(|| {
+            self.inner.reset();
+            Ok(())
+        })
     }
 
     /// Sizes of the model: dict with n_sensors, dof, rank_a, algebraic_rank, gyro_axes.
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let h = self.inner.model().constants();
-        let d = PyDict::new(py);
-        d.set_item("n_sensors", h.n_sensors())?;
-        d.set_item("dof", h.dof())?;
-        d.set_item("rank_a", h.rank_a())?;
-        d.set_item("algebraic_rank", h.algebraic_rank())?;
-        d.set_item("gyro_axes", h.gyro_axes().to_string())?;
-        Ok(d)
+        guard(|| {
+            let h = self.inner.model().constants();
+            let d = PyDict::new(py);
+            d.set_item("n_sensors", h.n_sensors())?;
+            d.set_item("dof", h.dof())?;
+            d.set_item("rank_a", h.rank_a())?;
+            d.set_item("algebraic_rank", h.algebraic_rank())?;
+            d.set_item("gyro_axes", h.gyro_axes().to_string())?;
+            Ok(d)
+        })
     }
 }
 
@@ -464,41 +538,48 @@ fn kf_index<'py>(
     integration: &str,
     max_iterations: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let opts = OptionArgs {
-        q_scale: Some(q_scale),
-        integration: Some(integration),
-        second_order: Some(false),
-        reinit_after: Some(0),
-        ..OptionArgs::default()
-    }
-    .build()?;
-    let model = model_from(
-        &positions,
-        &directions,
-        fs,
-        &accel_sigma,
-        None,
-        gyro_axes,
-        gyro_sigma.as_ref(),
-        opts,
-    )?;
-    let w = vector3(&omega, "omega")?;
-    let ix = py
-        .detach(|| gfimu_core::ekf::kf_index::kf_index(&model, w, max_iterations))
-        .map_err(CoreError)?;
-    let d = PyDict::new(py);
-    d.set_item("std", Array1::from(ix.std.to_vec()).into_pyarray(py))?;
-    d.set_item(
-        "posterior",
-        Array2::from_shape_fn((3, 3), |(i, j)| ix.posterior[i][j]).into_pyarray(py),
-    )?;
-    d.set_item(
-        "prior",
-        Array2::from_shape_fn((3, 3), |(i, j)| ix.prior[i][j]).into_pyarray(py),
-    )?;
-    d.set_item("converged", ix.converged)?;
-    d.set_item("iterations", ix.iterations)?;
-    Ok(d)
+    guard(|| {
+        let opts = OptionArgs {
+            q_scale: Some(q_scale),
+            integration: Some(integration),
+            second_order: Some(false),
+            reinit_after: Some(0),
+            ..OptionArgs::default()
+        }
+        .build()?;
+        let model = model_from(
+            py,
+            &positions,
+            &directions,
+            fs,
+            &accel_sigma,
+            None,
+            gyro_axes,
+            gyro_sigma.as_ref(),
+            opts,
+        )?;
+        let w = vector3(&omega, "omega")?;
+        let mut signals = Signals::new();
+        let ix = py.detach(|| {
+            gfimu_core::ekf::kf_index::kf_index_with(&model, w, max_iterations, &mut || {
+                signals.keep_going()
+            })
+        });
+        let ix = signals.result(ix)?;
+        let d = PyDict::new(py);
+        d.set_item("std", Array1::from(ix.std.to_vec()).into_pyarray(py))?;
+        d.set_item(
+            "posterior",
+            Array2::from_shape_fn((3, 3), |(i, j)| ix.posterior[i][j]).into_pyarray(py),
+        )?;
+        d.set_item(
+            "prior",
+            Array2::from_shape_fn((3, 3), |(i, j)| ix.prior[i][j]).into_pyarray(py),
+        )?;
+        d.set_item("converged", ix.converged)?;
+        d.set_item("iterations", ix.iterations)?;
+        Ok(d)
+    })
 }
 
 pub fn register_index(m: &Bound<'_, PyModule>) -> PyResult<()> {
