@@ -50,7 +50,7 @@ def test_indices_text_and_json(capsys, tmp_path) -> None:
     ("argv", "message"),
     [
         (["indices", "nope"], "neither a preset"),
-        (["indices", "tan2001", "--l", "-1"], "l must be positive"),
+        (["indices", "tan2001", "--l", "-1"], "--l: must be positive"),
         (["indices", "tan2001", "--gyro", "xw"], "gyro_axes"),
         (["indices", "missing.json"], "cannot read"),
     ],

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -22,7 +23,10 @@ def test_compare_shows_the_ekf_stable_where_differential_only_diverges(capsys, t
     }
     ekf_rms = [float(v) for v in rows["EKF"][1:4]]
     assert max(ekf_rms) < 2e-4
-    assert rows["differential only"][2] == "inf" or float(rows["differential only"][2]) > 1e-2
+    # Differential-only integration diverges: no RMS, and the time it diverged.
+    assert rows["differential only"][2:] == ["-"] * 6
+    when = re.search(r"differential only: diverged after ([0-9.]+) s", out)
+    assert when is not None and 0.1 < float(when.group(1)) < 3.0
     assert plot.stat().st_size > 10_000
 
 

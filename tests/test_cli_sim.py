@@ -50,7 +50,7 @@ def test_simulate_then_estimate(capsys, tmp_path, suffix: str) -> None:
         "-o",
         str(sim_path),
     )
-    assert code == 0 and "400 samples at 200 Hz of 9 accelerometers" in out
+    assert code == 0 and "400 samples at 200 Hz of 9 accelerometers" in " ".join(out.split())
     sim = gfimu.Simulation.from_file(sim_path)
     lay = gfimu.presets.get("son2026_fig6", l=0.5)
     want = gfimu.simulate(
@@ -104,7 +104,8 @@ def test_simulate_refuses_bad_options(capsys, tmp_path) -> None:
         (["--noise-set", "loudness=3"], "unknown field"),
         (["--set", "spin=3"], "takes"),
         (["--set", "rate"], "KEY=VALUE"),
-        (["--gyro-noise-set", "arw=1e-3"], "gyro_axes is empty"),
+        (["--gyro-arw-deg-sqrt-h", "0.3"], "gyro_axes is empty"),
+        (["--gyro-noise-set", "arw=1e-3"], "--gyro-arw-deg-sqrt-h"),
     ]:
         code, _, err = run(capsys, "simulate", "tan2001", "-o", out, *argv)
         assert code == 2 and match in err, (argv, err)

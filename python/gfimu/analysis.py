@@ -16,6 +16,8 @@ with ``q(w) = [wy wz, wx wz, wx wy, wx^2, wy^2, wz^2]`` (see :mod:`gfimu` for th
 
 from __future__ import annotations
 
+import re
+import textwrap
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -247,7 +249,21 @@ class LayoutAnalysis:
         if self.advice:
             lines.append("To improve:")
             lines += [f"  - {a}" for a in self.advice]
-        return "\n".join(lines)
+        return "\n".join(_fill(line) for line in lines)
+
+
+def _fill(line: str, width: int = 100) -> str:
+    """``line`` wrapped to ``width`` columns, continuing under its own indentation + 4."""
+    if len(line) <= width:
+        return line
+    lead = " " * (len(line) - len(line.lstrip()))
+    # Keep each term of an equation ("- 0.5 y[O:x]", "+ 0.2 wx*wz") on one line.
+    glued = re.sub(r" ([+-]) (?=\S)", " \\1\0", line.strip())
+    glued = re.sub(r"(\d) (?=y\[|w)", "\\1\0", glued)
+    text = textwrap.fill(
+        glued, width, initial_indent=lead, subsequent_indent=lead + "    ", break_on_hyphens=False
+    )
+    return text.replace("\0", " ")
 
 
 def _summary(rep: dict[str, Any], gyro: str) -> tuple[str, tuple[str, ...]]:

@@ -2,23 +2,38 @@
 
 Simulates a preset (or layout file) on a trajectory with :func:`gfimu.simulate` (RBA-500
 accelerometer noise by default, and gyros on the layout's gyro axes for a GR-IMU), runs the
-three estimators of DESIGN §7 on the same samples (:class:`gfimu.Ekf`,
+three estimators on the same samples (:class:`gfimu.Ekf`,
 :func:`gfimu.integrate_differential`, :func:`gfimu.recover_omega_algebraic`) and prints the RMS
 error per axis of each, with the attitude and position error that rate error becomes through
-strapdown navigation (true specific force, so only the rate error counts). ``--plot`` draws the
-error curves.
+strapdown navigation (true specific force, so only the rate error counts). An estimator whose
+rate passes 1e6 rad/s (or becomes non-finite) has diverged: the table says when, and so does the
+plot. ``--plot`` draws the error curves.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
 
 import numpy as np
 
 from gfimu import nav, trajectories
 from gfimu._core import GfimuError
-from gfimu.cli._common import add_layout_arguments, fmt, load_layout, print_json, resolve_gyro, table
+from gfimu.cli._common import (
+    add_layout_arguments,
+    check_picture,
+    fmt,
+    load_layout,
+    nonnegative,
+    positive,
+    print_json,
+    real,
+    resolve_gyro,
+    say,
+    seed,
+    table,
+)
 from gfimu.ekf import Ekf
 from gfimu.estimators import integrate_differential, recover_omega_algebraic
 from gfimu.noise import AccelNoise, GyroNoise
@@ -56,39 +71,67 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--rate",
-        type=float,
+        type=real,
         default=None,
         metavar="RAD_S",
         help="main rate in rad/s: spin rate about (1,2,3)/sqrt(14) (default 10), cone rate (2 pi), "
         "projectile roll rate (25 rev/s)",
     )
-    p.add_argument("--duration", type=float, default=5.0, metavar="S", help="seconds (default 5)")
-    p.add_argument("--fs", type=float, default=1000.0, metavar="HZ", help="sample rate (default 1000)")
+    p.add_argument("--duration", type=positive, default=5.0, metavar="S", help="seconds (default 5)")
+    p.add_argument("--fs", type=positive, default=1000.0, metavar="HZ", help="sample rate (default 1000)")
     p.add_argument(
         "--accel-sigma",
-        type=float,
+        type=positive,
         default=None,
         metavar="M_S2",
         help="white accelerometer noise per sample (default: RBA-500 VRW at --fs)",
     )
     p.add_argument("--bias", action="store_true", help="add the RBA-500's 1 mg bias, drawn per run (Table 3)")
     p.add_argument(
-        "--gyro-arw",
-        type=float,
+        "--gyro-arw-deg-sqrt-h",
+        type=nonnegative,
         default=0.3,
         metavar="DEG_SQRT_H",
         help="angle random walk of the gyros of a GR-IMU, deg/sqrt(h) (default 0.3)",
     )
-    p.add_argument(
-        "--omega0-error", type=float, default=0.5, metavar="RAD_S", help="initial error (default 0.5)"
+    p.add_argument(  # the old name, same unit
+        "--gyro-arw",
+        type=nonnegative,
+        dest="gyro_arw_deg_sqrt_h",
+        action=_Deprecated,
+        help=argparse.SUPPRESS,
     )
-    p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
     p.add_argument(
-        "--settle", type=float, default=1.0, metavar="S", help="skip this long in the RMS (default 1)"
+        "--omega0-error",
+        type=nonnegative,
+        default=0.5,
+        metavar="RAD_S",
+        help="initial error of the rate, rad/s (default 0.5)",
+    )
+    p.add_argument("--seed", type=seed, default=0, help="noise seed (default 0)")
+    p.add_argument(
+        "--settle",
+        type=nonnegative,
+        default=1.0,
+        metavar="S",
+        help="skip this long in the RMS (default 1)",
     )
     p.add_argument("--plot", default=None, metavar="FILE", help="save the error curves (png, pdf, svg)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=run)
+
+
+class _Deprecated(argparse.Action):
+    """A renamed option: works as before, with a warning naming the new one."""
+
+    def __call__(
+        self, parser: argparse.ArgumentParser, namespace: object, values: object, option: object = None
+    ) -> None:
+        print(
+            f"gfimu: warning: {option} is deprecated; use --gyro-arw-deg-sqrt-h (the same unit)",
+            file=sys.stderr,
+        )
+        setattr(namespace, self.dest, values)
 
 
 #: A rate estimate beyond this (rad/s) has diverged: its RMS and navigation error are infinite.
@@ -97,6 +140,18 @@ _DIVERGED = 1e6
 
 def _diverged(omega: np.ndarray) -> bool:
     return not bool(np.all(np.isfinite(omega)) and np.max(np.abs(omega)) < _DIVERGED)
+
+
+def _gone(omega: np.ndarray) -> np.ndarray:
+    """(n,) bool: the sample's estimate is non-finite or beyond :data:`_DIVERGED`."""
+    with np.errstate(invalid="ignore"):
+        return ~np.all(np.isfinite(omega), axis=1) | (np.max(np.abs(omega), axis=1) >= _DIVERGED)
+
+
+def divergence_time(t: np.ndarray, omega: np.ndarray) -> float | None:
+    """Time (s) of the first sample whose estimate has diverged, or None."""
+    gone = _gone(omega)
+    return float(t[int(np.argmax(gone))]) if gone.any() else None
 
 
 def _rms(err: np.ndarray) -> list[float]:
@@ -108,22 +163,16 @@ def _rms(err: np.ndarray) -> list[float]:
 def run(args: argparse.Namespace) -> int:
     lay = load_layout(args.layout, args.l)
     gyro = resolve_gyro(args.gyro, lay)
-    if not (args.fs > 0 and math.isfinite(args.fs)):
-        raise GfimuError(f"--fs must be positive, got {args.fs}")
-    if not (args.duration > 0 and math.isfinite(args.duration)):
-        raise GfimuError(f"--duration must be positive, got {args.duration}")
+    if args.plot:
+        check_picture(args.plot, "--plot")
     n = round(args.duration * args.fs)
     if n < 2:
         raise GfimuError("--duration * --fs must give at least 2 samples")
     rate = _DEFAULT_RATE[args.trajectory] if args.rate is None else args.rate
-    if not math.isfinite(rate):
-        raise GfimuError(f"--rate must be finite, got {rate}")
     noise = AccelNoise.rba500(include_bias=args.bias)
     if args.accel_sigma is not None:
-        if not (args.accel_sigma > 0 and math.isfinite(args.accel_sigma)):
-            raise GfimuError(f"--accel-sigma must be positive, got {args.accel_sigma}")
         noise = AccelNoise(vrw=args.accel_sigma / math.sqrt(args.fs), bias_sd=noise.bias_sd)
-    gyro_noise = GyroNoise.from_datasheet(arw_deg_sqrt_h=args.gyro_arw) if gyro else None
+    gyro_noise = GyroNoise.from_datasheet(arw_deg_sqrt_h=args.gyro_arw_deg_sqrt_h) if gyro else None
     sim = simulate(
         lay,
         _trajectory(args.trajectory, rate),
@@ -140,7 +189,7 @@ def run(args: argparse.Namespace) -> int:
     e0 = args.omega0_error * np.array([1.0, -1.0, 1.0]) / math.sqrt(3.0)
     w0 = w[0] + e0
     gyro_sigma = None
-    if gyro:
+    if gyro and gyro_noise is not None:
         per_axis = np.broadcast_to(np.asarray(gyro_noise.white_sd(args.fs), float), (3,))
         gyro_sigma = np.maximum(per_axis[["xyz".index(a) for a in gyro]], 1e-9)
     ekf = Ekf(
@@ -158,22 +207,25 @@ def run(args: argparse.Namespace) -> int:
             unavailable[name] = str(exc)
     settle = min(int(args.settle * args.fs), n - 1)
     truth_nav = nav.strapdown(t, w, f)
-    rows, report = [], {}
+    rows, report, diverged = [], {}, {}
     for name, omega in est.items():
         err = omega - w
         rms = _rms(err[settle:])
-        finite = not _diverged(omega)
-        if finite:
+        when = divergence_time(t, omega)
+        if when is None:
             sol = nav.strapdown(t, omega, f)
             att = float(np.degrees(nav.attitude_error(sol.q[-1:], truth_nav.q[-1:])[0]))
             pos = float(np.linalg.norm(sol.p[-1] - truth_nav.p[-1]))
+            worst = float(np.nanmax(np.abs(err[settle:])))
+            rows.append([name, *(_sci(v) for v in rms), _sci(worst), fmt(att, 4), _sci(pos)])
         else:
-            att = pos = math.inf
-        report[name] = {"rms": rms, "max": float(np.nanmax(np.abs(err[settle:]))) if finite else math.inf}
-        report[name].update({"attitude_error_deg": att, "position_error_m": pos})
-        rows.append([name, *(_sci(v) for v in rms), _sci(report[name]["max"]), fmt(att, 4), _sci(pos)])
+            att = pos = worst = math.inf
+            diverged[name] = when
+            rows.append([name, *(["-"] * 6)])
+        report[name] = {"rms": rms, "max": worst, "attitude_error_deg": att, "position_error_m": pos}
+        report[name]["diverged_after_s"] = when
     if args.plot:
-        _plot(args.plot, t, w, est, f"{args.layout}, {args.trajectory}, {rate:g} rad/s")
+        _plot(args.plot, t, w, est, f"{args.layout}, {args.trajectory}, {rate:g} rad/s", diverged)
     if args.json:
         print_json(
             {
@@ -190,7 +242,7 @@ def run(args: argparse.Namespace) -> int:
             }
         )
         return 0
-    print(
+    say(
         f"{args.layout} (N = {lay.n}), {args.trajectory} at {rate:g} rad/s, {args.duration:g} s at {args.fs:g} Hz, "
         f"accel noise {np.max(sigma):.3g} m/s^2 per sample{', gyros ' + gyro if gyro else ''}, "
         f"initial error {args.omega0_error:g} rad/s"
@@ -198,8 +250,15 @@ def run(args: argparse.Namespace) -> int:
     print(f"RMS and max rate error after {args.settle:g} s (rad/s); navigation error at the end:\n")
     headers = ["estimator", "rms x", "rms y", "rms z", "max", "attitude (deg)", "position (m)"]
     print(table(headers, rows))
+    for name, when in diverged.items():
+        say(
+            f"{name}: diverged after {when:.3g} s (its rate passed {_DIVERGED:g} rad/s), so it has no RMS "
+            "or navigation error",
+            indent="    ",
+        )
     for name, why in unavailable.items():
-        print(f"\n{name}: not available for this layout ({why})")
+        print()
+        say(f"{name}: not available for this layout ({why})", indent="    ")
     if args.plot:
         print(f"\nerror curves: {args.plot}")
     return 0
@@ -209,7 +268,14 @@ def _sci(v: float) -> str:
     return "inf" if not math.isfinite(v) else f"{v:.3e}"
 
 
-def _plot(path: str, t: np.ndarray, w: np.ndarray, est: dict[str, np.ndarray], title: str) -> None:
+def _plot(
+    path: str,
+    t: np.ndarray,
+    w: np.ndarray,
+    est: dict[str, np.ndarray],
+    title: str,
+    diverged: dict[str, float],
+) -> None:
     try:
         import matplotlib
 
@@ -219,14 +285,31 @@ def _plot(path: str, t: np.ndarray, w: np.ndarray, est: dict[str, np.ndarray], t
         raise GfimuError("--plot needs matplotlib: pip install 'gfimu[plot]'") from None
     fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
     for name, omega in est.items():
-        diff = omega - w
-        gone = ~np.all(np.isfinite(diff), axis=1) | (np.max(np.abs(diff), axis=1, initial=0.0) >= _DIVERGED)
-        err = np.linalg.norm(np.where(gone[:, None], 0.0, diff), axis=1)
-        ax.semilogy(t, np.where(gone, np.nan, err), label=name, lw=1)
+        gone = _gone(omega)
+        diff = np.where(gone[:, None], 0.0, omega - w)
+        err = np.where(gone, np.nan, np.linalg.norm(diff, axis=1))
+        (line,) = ax.semilogy(t, err, label=name, lw=1)
+        if name in diverged:
+            k = int(np.argmax(gone))
+            last = k - 1 if k > 0 else 0
+            ax.axvline(diverged[name], color=line.get_color(), ls=":", lw=1)
+            if np.isfinite(err[last]):
+                ax.plot(t[last], err[last], "x", color=line.get_color(), ms=8, mew=2)
+            ax.annotate(
+                f"{name}:\ndiverged after {diverged[name]:.3g} s",
+                xy=(diverged[name], 0.5),
+                xycoords=("data", "axes fraction"),
+                xytext=(6, 0),
+                textcoords="offset points",
+                color=line.get_color(),
+                fontsize=9,
+                va="center",
+                bbox={"fc": "white", "ec": "none", "alpha": 0.8, "pad": 1.5},
+            )
     ax.set_xlabel("time (s)")
     ax.set_ylabel("|rate error| (rad/s)")
     ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=9)
     fig.savefig(path, dpi=120)
     plt.close(fig)

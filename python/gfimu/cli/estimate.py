@@ -5,13 +5,26 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import zipfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from gfimu._core import GfimuError
-from gfimu.cli._common import fmt, load_layout, table
+from gfimu.cli._common import (
+    add_output_argument,
+    add_vector_argument,
+    check_output,
+    fmt,
+    load_layout,
+    positive,
+    read_file_safely,
+    say,
+    table,
+)
 from gfimu.estimators import estimate_ls, integrate_differential, ls_error_std, recover_omega_algebraic
+from gfimu.indices import indices
 from gfimu.layout import Layout
 from gfimu.model import VARIABLES
 from gfimu.sim import Simulation
@@ -35,42 +48,39 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--layout", metavar="PRESET_OR_FILE", help="the layout (default: the one in a simulation file)"
     )
-    p.add_argument("--l", type=float, default=None, metavar="M", help="lever arm of a preset --layout, m")
+    p.add_argument("--l", type=positive, default=None, metavar="M", help="lever arm of a preset --layout, m")
     p.add_argument("--gyro", default=None, metavar="AXES", help="gyro axes (default: the simulation's)")
     p.add_argument("--method", choices=METHODS, default="ls", help="estimator (default ls)")
     p.add_argument(
-        "--fs", type=float, default=None, metavar="HZ", help="sampling rate for plain data (differential)"
+        "--fs", type=positive, default=None, metavar="HZ", help="sampling rate for plain data (differential)"
     )
-    p.add_argument(
+    add_vector_argument(
+        p,
         "--prior",
-        default="1,0,0",
-        metavar="WX,WY,WZ",
-        help="algebraic: initial rate prior, rad/s (default 1,0,0)",
+        default=(1.0, 0.0, 0.0),
+        metavar=("WX", "WY", "WZ"),
+        help="algebraic: initial rate prior, rad/s (default 1 0 0)",
     )
-    p.add_argument(
-        "--omega0", default=None, metavar="WX,WY,WZ", help="differential: initial rate (default: truth or 0)"
+    add_vector_argument(
+        p,
+        "--omega0",
+        default=None,
+        metavar=("WX", "WY", "WZ"),
+        help="differential: initial rate, rad/s (default: the truth in a simulation file, else 0)",
     )
-    p.add_argument("-o", "--output", metavar="FILE", help="write the estimates to .npz or .csv")
+    add_output_argument(p, help="write the estimates to .npz or .csv")
     p.set_defaults(func=run)
-
-
-def _vector(text: str, name: str) -> np.ndarray:
-    try:
-        v = np.array([float(x) for x in text.split(",")])
-    except ValueError:
-        raise GfimuError(f"{name} must be three comma-separated numbers, got {text!r}") from None
-    if v.shape != (3,):
-        raise GfimuError(f"{name} must be three comma-separated numbers, got {text!r}")
-    return v
 
 
 def _read(args: argparse.Namespace) -> tuple[Layout, np.ndarray, Simulation | None, float | None]:
     path = Path(args.data)
+    if path.suffix.lower() == ".npz" and path.is_file() and not zipfile.is_zipfile(path):
+        raise GfimuError(f"{path}: not a valid .npz file (not a zip archive, or truncated)")
     sim = None
     try:
-        sim = Simulation.from_file(path)
+        sim = read_file_safely(lambda: Simulation.from_file(path), path, "simulation file")
     except GfimuError:
-        if path.suffix.lower() not in (".csv", ".npz"):
+        if path.suffix.lower() not in (".csv", ".npz") or not path.is_file():
             raise
     if sim is not None:
         lay = load_layout(args.layout, args.l) if args.layout else sim.layout
@@ -78,20 +88,22 @@ def _read(args: argparse.Namespace) -> tuple[Layout, np.ndarray, Simulation | No
     if not args.layout:
         raise GfimuError(f"{path.name} is not a gfimu simulation: give --layout for plain outputs")
     lay = load_layout(args.layout, args.l)
-    try:
+
+    def read() -> np.ndarray:
         if path.suffix.lower() == ".npz":
             with np.load(path, allow_pickle=False) as z:
                 if "y" not in z.files:
                     raise GfimuError(f"{path.name}: a plain .npz needs an array named y (n, N)")
-                y = z["y"]
-        else:
-            y = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
-    except (OSError, ValueError) as exc:
-        raise GfimuError(f"{path.name}: cannot read outputs ({exc})") from None
-    return lay, np.asarray(y, dtype=float), None, args.fs
+                return np.asarray(z["y"], dtype=float)
+        return np.asarray(np.loadtxt(path, delimiter=",", comments="#", ndmin=2), dtype=float)
+
+    y = read_file_safely(read, path, "file of outputs (.npz with an array y, or .csv)")
+    return lay, y, None, args.fs
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.output:
+        check_output(args.output, "--out", (".npz", ".csv"))
     lay, y, sim, fs = _read(args)
     gyro_axes = args.gyro if args.gyro is not None else (sim.gyro_axes if sim else lay.gyro_axes)
     gyro = None
@@ -116,26 +128,28 @@ def run(args: argparse.Namespace) -> int:
         truth = np.asarray(sim.truth) if sim is not None else None
     else:
         if args.method == "algebraic":
-            est = recover_omega_algebraic(
-                lay, y, _vector(args.prior, "--prior"), gyro_axes, gyro, gyro_dot=gyro_dot
-            )
+            est = recover_omega_algebraic(lay, y, np.array(args.prior), gyro_axes, gyro, gyro_dot=gyro_dot)
         else:
             if not fs:
                 raise GfimuError("--method differential needs the sampling rate: --fs HZ")
             if args.omega0 is not None:
-                w0 = _vector(args.omega0, "--omega0")
+                w0 = np.array(args.omega0)
             else:
                 w0 = np.asarray(sim.omega[0]) if sim is not None else np.zeros(3)
             est = integrate_differential(lay, y, fs, w0, gyro_axes, gyro, gyro_dot=gyro_dot)
         cols = ["omega_x", "omega_y", "omega_z"]
         truth = np.asarray(sim.omega) if sim is not None else None
-    print(f"{args.data}: {est.shape[0]} samples, {lay.n} accelerometers, method {args.method}")
+    say(f"{args.data}: {est.shape[0]} samples, {lay.n} accelerometers, method {args.method}")
     if truth is not None:
         err = est - truth
         rows = []
         pred = None
-        if args.method == "ls" and sim is not None and np.all(np.isfinite(sim.accel_sd)):
-            pred = ls_error_std(lay, sim.accel_sd, gyro_axes=gyro_axes)
+        determined = dict.fromkeys(cols, True)
+        if args.method == "ls":
+            ix = indices(lay, gyro_axes)
+            determined.update(zip(ix.variables, (bool(v) for v in ix.identifiable), strict=True))
+            if sim is not None and np.all(np.isfinite(sim.accel_sd)):
+                pred = ls_error_std(lay, sim.accel_sd, gyro_axes=gyro_axes)
         for j, c in enumerate(cols):
             e = err[:, j][np.isfinite(err[:, j])]
             p = None if pred is None or not math.isfinite(pred[j]) else float(pred[j])
@@ -145,10 +159,16 @@ def run(args: argparse.Namespace) -> int:
                     fmt(float(e.mean()) if e.size else None, 7),
                     fmt(float(e.std()) if e.size else None, 7),
                     fmt(float(np.sqrt(np.mean(e**2))) if e.size else None, 7),
-                    fmt(p, 7),
+                    fmt(p, 7) if determined[c] else "not identifiable",
                 ]
             )
         print(table(["variable", "mean error", "std", "rms", "predicted std"], rows))
+        if not all(determined.values()):
+            say(
+                "not identifiable: the layout does not determine the variable on its own (rank H < "
+                "unknowns), so its error depends on the motion and has no predicted std.",
+                indent="    ",
+            )
     if args.output:
         _write(Path(args.output), t, est, cols, truth, args)
         print(f"wrote {args.output}")
@@ -171,7 +191,7 @@ def _write(
         "columns": cols,
     }
     if path.suffix.lower() == ".npz":
-        arrays = {"t": t, "estimate": est}
+        arrays: dict[str, Any] = {"t": t, "estimate": est}
         if truth is not None:
             arrays["truth"] = truth
         np.savez(path, meta=np.array(json.dumps(meta)), **arrays)
@@ -185,4 +205,4 @@ def _write(
             fmt="%.17g",
         )
     else:
-        raise GfimuError(f"--output: estimates are written as .npz or .csv, got {path.name!r}")
+        raise GfimuError(f"--out: estimates are written as .npz or .csv, got {path.name!r}")

@@ -5,11 +5,14 @@ from __future__ import annotations
 import argparse
 
 from gfimu.cli._common import (
+    ABSENT_NOTE,
     add_layout_arguments,
     fmt,
+    fmt_dop,
     load_layout,
     print_json,
     resolve_gyro,
+    say,
     table,
 )
 from gfimu.cli.kf_option import add_kf_arguments, kf_report
@@ -41,27 +44,32 @@ def run(args: argparse.Namespace) -> int:
         print_json(out)
         return 0
     title = f" - {lay.title}" if lay.title else ""
-    print(f"{args.layout}{title}")
+    say(f"{args.layout}{title}")
     print(f"N = {lay.n} accelerometers, gyro axes: {gyro or 'none (GF-IMU)'}\n")
+    dops = [ix.wdot_dop, ix.sq1_dop, ix.sq2_dop, ix.f_dop]
     rows = [
-        [
-            "extended (H)",
-            fmt(ix.wdot_dop),
-            fmt(ix.sq1_dop),
-            fmt(ix.sq2_dop),
-            fmt(ix.f_dop),
-            fmt(ix.cond, 2),
-            f"{ix.rank}/{len(ix.variables)}",
-        ],
-        ["Hanson (J)", fmt(hx.wdot_dop), "", "", fmt(hx.f_dop), fmt(hx.cond, 2), f"{hx.rank}/6"],
+        ["extended (H)", *(fmt_dop(v) for v in dops), fmt(ix.cond, 2), f"{ix.rank}/{len(ix.variables)}"],
+        ["Hanson (J)", fmt_dop(hx.wdot_dop), "", "", fmt_dop(hx.f_dop), fmt(hx.cond, 2), f"{hx.rank}/6"],
     ]
     print(table(["index", "wdot_dop", "sq1_dop", "sq2_dop", "f_dop", "cond", "rank"], rows))
+    if any(fmt_dop(v) == "-" for v in dops):
+        print(ABSENT_NOTE)
     print("\nper-variable std for unit accelerometer noise (multiply by the noise std):")
     rows = [
-        [v, fmt(float(s), 4), "yes" if ok else "no"]
+        [v, fmt(float(s), 4) if s > 0 else "-", "yes" if ok else "no"]
         for v, s, ok in zip(ix.variables, ix.std, ix.identifiable, strict=True)
     ]
     print(table(["variable", "std", "identifiable"], rows))
+    notes = []
+    if any(s == 0 for s in ix.std):
+        notes.append("-: no sensor sees the variable (its column of H is zero).")
+    if not all(ix.identifiable[ix.std > 0]):
+        notes.append(
+            "no: the layout does not determine the variable on its own; its std is that of the "
+            "minimum-norm solution (the diagonal of pinv(H^T H), which the DOPs sum)."
+        )
+    for note in notes:
+        say(note, indent="    ")
     if kf is not None:
         print("\n" + kf[1])
     return 0

@@ -7,7 +7,7 @@ import math
 from typing import Any
 
 from gfimu._core import GfimuError
-from gfimu.cli._common import table
+from gfimu.cli._common import add_vector_argument, positive, table, wrap
 from gfimu.ekf import kf_index
 from gfimu.layout import Layout
 
@@ -18,18 +18,17 @@ RBA500_VRW = 0.00734 / 60.0
 def add_kf_arguments(parser: argparse.ArgumentParser) -> None:
     """``--kf-omega WX WY WZ``, ``--fs``, ``--accel-sigma``."""
     g = parser.add_argument_group("Kalman-filter index (steady-state rate accuracy at a nominal rate)")
-    g.add_argument(
+    add_vector_argument(
+        g,
         "--kf-omega",
-        type=float,
-        nargs=3,
         default=None,
         metavar=("WX", "WY", "WZ"),
         help="nominal angular rate in rad/s (enables the KF index)",
     )
-    g.add_argument("--fs", type=float, default=1000.0, metavar="HZ", help="sample rate (default 1000)")
+    g.add_argument("--fs", type=positive, default=1000.0, metavar="HZ", help="sample rate (default 1000)")
     g.add_argument(
         "--accel-sigma",
-        type=float,
+        type=positive,
         default=None,
         metavar="M_S2",
         help="accelerometer noise per sample (default: RBA-500 VRW at --fs)",
@@ -41,14 +40,15 @@ def kf_report(args: argparse.Namespace, layout: Layout, gyro: str) -> tuple[dict
     if args.kf_omega is None:
         return None
     sigma = RBA500_VRW * math.sqrt(args.fs) if args.accel_sigma is None else args.accel_sigma
-    head = (
-        f"Kalman-filter index at w = {tuple(args.kf_omega)} rad/s, fs = {args.fs:g} Hz, "
+    w = ", ".join(f"{v:g}" for v in args.kf_omega)
+    head = wrap(
+        f"Kalman-filter index at w = ({w}) rad/s, fs = {args.fs:g} Hz, "
         f"accel noise {sigma:.3g} m/s^2 per sample:"
     )
     try:
         ix = kf_index(layout, args.kf_omega, args.fs, sigma, gyro_axes=gyro)
     except GfimuError as exc:
-        return {"available": False, "reason": str(exc)}, f"{head}\n  not available: {exc}"
+        return {"available": False, "reason": str(exc)}, wrap(f"{head}\n  not available: {exc}", indent="  ")
     rows = [
         [axis + (" (gyro)" if axis in gyro else ""), "inf" if not math.isfinite(s) else f"{s:.3e}"]
         for axis, s in zip("xyz", ix.std, strict=True)

@@ -1,15 +1,44 @@
-"""``gfimu optimize``: search a layout, write it, compare it with the best preset of its size."""
+"""``gfimu optimize``: search a layout, compare it with the best preset of its size, and (when
+asked) write it and draw both."""
 
 from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
+from typing import Any
 
 from gfimu import presets
-from gfimu.cli._common import fmt, print_json, table
+from gfimu.cli._common import (
+    add_output_argument,
+    add_vector_argument,
+    check_output,
+    check_picture,
+    count,
+    fmt,
+    fmt_dop,
+    positive,
+    print_json,
+    say,
+    seed,
+    table,
+)
 from gfimu.design import CONSTRAINTS, OBJECTIVES, REQUIREMENTS, draw_layouts, objective_value, optimize
+from gfimu.design._spec import parse_objective
 from gfimu.indices import indices
+from gfimu.layout import Layout
+
+#: Unit of each objective metric. The DOPs are per m/s^2 of accelerometer noise (so 1/m for the
+#: rotational groups); crb and kf are rate stds at the given noise.
+OBJECTIVE_UNITS = {
+    "wdot_dop": "(rad/s^2)/(m/s^2)",
+    "sq1_dop": "(rad^2/s^2)/(m/s^2)",
+    "sq2_dop": "(rad^2/s^2)/(m/s^2)",
+    "f_dop": "",
+    "gdop": "",
+    "cond": "",
+    "crb": "rad/s",
+    "kf": "rad/s",
+}
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -17,10 +46,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "optimize",
         help="optimise accelerometer positions and directions for an index",
         description="Multi-start random search + local refinement of a layout (scored in the Rust core). "
-        "Writes the layout file, prints it beside the best preset with the same sensor count, and draws both.",
+        "Prints it beside the best preset with the same sensor count; writes the layout file with "
+        "--out and draws both with --plot.",
     )
-    p.add_argument("--n", type=int, required=True, help="free accelerometers to place")
-    p.add_argument("--l", type=float, default=1.0, metavar="M", help="radius / half-side in m (default 1)")
+    p.add_argument("--n", type=count, required=True, help="free accelerometers to place")
+    p.add_argument("--l", type=positive, default=1.0, metavar="M", help="radius / half-side in m (default 1)")
     p.add_argument(
         "--objective",
         default="gdop",
@@ -34,27 +64,30 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default="full_rank",
         help=f"{', '.join(REQUIREMENTS)}, or comma-separated variables/groups (default full_rank)",
     )
-    p.add_argument("--gyro", default="", metavar="AXES", help="gyro axes, e.g. yz")
-    p.add_argument(
+    p.add_argument("--gyro", default="", metavar="AXES", help="gyro axes, e.g. yz (default none)")
+    add_vector_argument(
+        p,
         "--omega",
-        type=float,
-        nargs=3,
         default=None,
         metavar=("WX", "WY", "WZ"),
         help="nominal rate of the crb and kf objectives, rad/s (default 10 rad/s about (1,1,1))",
     )
     p.add_argument(
         "--accel-sigma",
-        type=float,
+        type=positive,
         default=1.0,
         metavar="M_S2",
-        help="accelerometer noise of crb/kf (default 1)",
+        help="accelerometer noise of crb/kf, m/s^2 (default 1)",
     )
-    p.add_argument("--fs", type=float, default=1000.0, metavar="HZ", help="sample rate of kf (default 1000)")
+    p.add_argument(
+        "--fs", type=positive, default=1000.0, metavar="HZ", help="sample rate of kf (default 1000)"
+    )
     p.add_argument("--no-triad", action="store_true", help="do not include the origin triad")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--budget", type=int, default=100_000, help="candidate layouts to score (default 100000)")
-    p.add_argument("--out", default="optimized.toml", help="layout file to write (.toml or .json)")
+    p.add_argument("--seed", type=seed, default=0, help="search seed (default 0)")
+    p.add_argument(
+        "--budget", type=count, default=100_000, help="candidate layouts to score (default 100000)"
+    )
+    add_output_argument(p, help="write the layout to this file (.toml or .json; default: do not write)")
     p.add_argument(
         "--plot", default=None, metavar="IMAGE", help="draw the result and the best preset (e.g. out.png)"
     )
@@ -71,12 +104,45 @@ def _value(v: float) -> str:
     return "inf" if math.isinf(v) else f"{v:.4g}"
 
 
-def _noise(args: argparse.Namespace) -> dict[str, object]:
+def _name_unit_note(weights: dict[str, float], args: argparse.Namespace) -> tuple[str, str, str]:
+    if len(weights) != 1:  # a sum of different units has none
+        return " + ".join(f"{w:g} {k}" if w != 1 else k for k, w in weights.items()), "", ""
+    ((name, w),) = weights.items()
+    note = ""
+    if name == "crb":
+        note = f"at {args.accel_sigma:g} m/s^2 accelerometer noise"
+    elif name == "kf":
+        note = f"at {args.accel_sigma:g} m/s^2 per sample, {args.fs:g} Hz"
+    return ("" if w == 1 else f"{w:g} ") + name, OBJECTIVE_UNITS.get(name, ""), note
+
+
+def objective_label(weights: dict[str, float], args: argparse.Namespace) -> str:
+    """The objective's name, unit and noise, e.g. ``"crb in rad/s, at 1 m/s^2 accelerometer noise"``."""
+    name, unit, note = _name_unit_note(weights, args)
+    if unit:
+        name += f" in {unit}"
+    else:
+        name += " (dimensionless)" if name in ("f_dop", "cond") else " (mixed units)"
+    return ", ".join(p for p in (name, note) if p)
+
+
+def objective_text(weights: dict[str, float], value: float, args: argparse.Namespace) -> str:
+    """``"crb = 0.3531 rad/s"``."""
+    name, unit, _ = _name_unit_note(weights, args)
+    return f"{name} = {_value(value)}" + (f" {unit}" if unit else "")
+
+
+def _noise(args: argparse.Namespace) -> dict[str, Any]:
     return {"nominal_omega": args.omega, "accel_sigma": args.accel_sigma, "fs": args.fs}
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.output:
+        check_output(args.output, "--out", (".toml", ".json"))
+    if args.plot:
+        check_picture(args.plot, "--plot")
     require = _require(args.require)
+    parse_objective(args.objective)  # refuse a bad objective before the search
     res = optimize(
         args.n,
         args.l,
@@ -89,7 +155,8 @@ def run(args: argparse.Namespace) -> int:
         budget=args.budget,
         **_noise(args),
     )
-    res.layout.to_file(Path(args.out))
+    if args.output:
+        res.layout.to_file(args.output)
     # The best preset with the same sensor count on the same objective (feasible ones first).
     best_name, best_val = None, math.inf
     for name in presets.names():
@@ -99,33 +166,44 @@ def run(args: argparse.Namespace) -> int:
         v = objective_value(lay, res.objective, gyro_axes=args.gyro, require=require, **_noise(args))
         if v < best_val or best_name is None:
             best_name, best_val = name, v
+    label = objective_label(res.objective, args)
     rows = [["optimized", _value(res.value), *_index_cells(res.layout, args.gyro)]]
     if best_name is not None:
         rows.append([best_name, _value(best_val), *_index_cells(presets.get(best_name, l=args.l), args.gyro)])
     if args.json:
         print_json(
-            {**res.as_dict(), "out": args.out, "best_preset": best_name, "best_preset_value": best_val}
+            {**res.as_dict(), "out": args.output, "best_preset": best_name, "best_preset_value": best_val}
         )
     else:
-        print(res.layout.title)
-        print(f"{res.evaluations} candidates scored; layout written to {args.out}\n")
-        print(table(["layout", "objective", "wdot_dop", "sq1_dop", "sq2_dop", "f_dop", "cond", "rank"], rows))
+        say(res.layout.title)
+        written = f"; layout written to {args.output}" if args.output else " (write it with --out FILE)"
+        say(f"{res.evaluations} candidates scored{written}")
+        say(f"objective: {label}\n")
+        headers = ["layout", "objective", "wdot_dop", "sq1_dop", "sq2_dop", "f_dop", "cond", "rank"]
+        print(table(headers, rows))
+        if any("-" in r[2:6] for r in rows):
+            print("-: an absent group (no sensor sees it, or the gyros measure it)")
         if best_name is None:
             print("\n(no preset has the same number of sensors)")
-        print("\nsensor  position (m)                      direction")
-        for name, p, d in zip(res.layout.names, res.layout.positions, res.layout.directions, strict=True):
-            print(f"{name:6}  {fmt(p[0])} {fmt(p[1])} {fmt(p[2])}   {fmt(d[0])} {fmt(d[1])} {fmt(d[2])}")
+        print()
+        sensors = [
+            [name, *(f"{v:.4f}" for v in p), *(f"{v:.4f}" for v in d)]
+            for name, p, d in zip(res.layout.names, res.layout.positions, res.layout.directions, strict=True)
+        ]
+        print(table(["sensor", "x (m)", "y (m)", "z (m)", "d_x", "d_y", "d_z"], sensors))
     if args.plot:
-        lays = [res.layout] + ([presets.get(best_name, l=args.l)] if best_name else [])
-        titles = [f"optimized ({_value(res.value)})"] + (
-            [f"{best_name} ({_value(best_val)})"] if best_name else []
-        )
+        lays: list[Layout] = [res.layout]
+        titles = [f"optimized\n{objective_text(res.objective, res.value, args)}"]
+        if best_name is not None:
+            lays.append(presets.get(best_name, l=args.l))
+            titles.append(f"best preset: {best_name}\n{objective_text(res.objective, best_val, args)}")
         out = draw_layouts(lays, args.plot, titles=titles)
         if not args.json:
             print(f"\ndrawing written to {out}")
     return 0
 
 
-def _index_cells(layout, gyro: str) -> list[str]:
+def _index_cells(layout: Layout, gyro: str) -> list[str]:
     ix = indices(layout, gyro)
-    return [fmt(ix.wdot_dop), fmt(ix.sq1_dop), fmt(ix.sq2_dop), fmt(ix.f_dop), fmt(ix.cond, 2), str(ix.rank)]
+    dops = [ix.wdot_dop, ix.sq1_dop, ix.sq2_dop, ix.f_dop]
+    return [*(fmt_dop(v) for v in dops), fmt(ix.cond, 2), str(ix.rank)]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from gfimu.cli._common import add_output_argument, check_output, say
 from gfimu.cli._simargs import add_simulation_arguments, simulation_from_args
 
 
@@ -18,15 +19,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         ),
     )
     add_simulation_arguments(p)
-    p.add_argument("-o", "--output", required=True, metavar="FILE", help="output file, .npz or .csv")
+    add_output_argument(p, required=True, help="output file, .npz or .csv")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output(args.output, "--out", (".npz", ".csv"))
     sim = simulation_from_args(args)
     sim.to_file(args.output)
     gyro = f", gyros on {sim.gyro_axes}" if sim.gyro_axes else ""
-    print(
+    say(
         f"{args.output}: {sim.n} samples at {sim.fs:g} Hz of {sim.layout.n} accelerometers{gyro} "
         f"({args.trajectory}, noise {args.noise}, seed {sim.seed})"
     )

@@ -1,6 +1,6 @@
 """Table 4 of Son, Han & Hwang (2026): least-squares errors of the 12 variables, reproduced.
 
-The procedure of DESIGN §6: the four Fig. 11 layouts (l = 1 m), stationary for 100 s at
+The procedure of the paper's Table 4: the four Fig. 11 layouts (l = 1 m), stationary for 100 s at
 100 Hz, RBA-500 velocity random walk only (sd 1.2233e-3 m/s^2 per sample), snapshot least
 squares with ``pinv(H)`` per sample, error = standard deviation over the run of
 ``estimate - truth`` per variable. Each entry is set beside the paper's printed value and the
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gfimu import paper, presets
-from gfimu.cli._common import table
+from gfimu.cli._common import say, table
 from gfimu.estimators import estimate_ls, ls_error_std
 from gfimu.model import VARIABLES
 from gfimu.noise import AccelNoise
@@ -81,41 +81,55 @@ def compute(seed: int = 0) -> tuple[float, list[Entry]]:
 
 
 def _fmt(v: float) -> str:
-    return "0" if v == 0.0 else f"{v:.7f}"
+    """A predicted or simulated std; "-" for a variable no sensor sees (exactly 0: the minimum-norm
+    estimate leaves it at 0, so its error is that of the truth, not an accuracy)."""
+    return "-" if v == 0.0 else f"{v:.7f}"
 
 
 def table4(seed: int = 0) -> int:
     """Print Table 4 beside gfimu's reproduction; 1 if an entry disagrees."""
     sd, entries = compute(seed)
-    print("Table 4 of Son, Han & Hwang (2026): std of the least-squares error of the 12 variables")
-    print(
+    say("Table 4 of Son, Han & Hwang (2026): std of the least-squares error of the 12 variables")
+    say(
         f"Fig. 11 layouts (l = 1 m), stationary {DURATION:g} s at {FS:g} Hz, RBA-500 VRW only "
         f"(sd {sd:.4e} m/s^2 per sample), pinv(H) per sample, seed {seed}."
     )
-    print(
-        "Each cell: paper / index prediction (per-axis DOP x sd) / simulated. Units m/s^2, rad/s^2, rad^2/s^2.\n"
+    say(
+        "Each cell: paper / index prediction (per-axis DOP x sd) / simulated. Units m/s^2, rad/s^2, "
+        "rad^2/s^2."
     )
-    headers = ["variable"] + [f"11{paper.FIG11_PANEL[n]} {n}" for n in presets.FIG11]
-    rows, bad = [], []
+    bad = []
     by = {(e.layout, e.variable): e for e in entries}
-    for v in VARIABLES:
-        row = [v]
-        for name in presets.FIG11:
-            e = by[(name, v)]
-            ok = e.agrees(e.predicted) and e.agrees(e.simulated) and e.simulated_matches_prediction()
-            row.append(f"{e.printed} / {_fmt(e.predicted)} / {_fmt(e.simulated)}{'' if ok else ' !'}")
-            if not ok:
-                bad.append(
-                    f"Fig. 11{paper.FIG11_PANEL[name]} {v}: paper {e.printed}, predicted {_fmt(e.predicted)}, "
-                    f"simulated {_fmt(e.simulated)}"
-                )
-        rows.append(row)
-    print(table(headers, rows))
+    names = list(presets.FIG11)
+    for pair in (names[:2], names[2:]):
+        headers = ["variable"] + [f"11{paper.FIG11_PANEL[n]} {n}" for n in pair]
+        rows = []
+        for v in VARIABLES:
+            row = [v]
+            for name in pair:
+                e = by[(name, v)]
+                ok = e.agrees(e.predicted) and e.agrees(e.simulated) and e.simulated_matches_prediction()
+                row.append(f"{e.printed} / {_fmt(e.predicted)} / {_fmt(e.simulated)}{'' if ok else ' !'}")
+                if not ok:
+                    bad.append(
+                        f"Fig. 11{paper.FIG11_PANEL[name]} {v}: paper {e.printed}, predicted "
+                        f"{_fmt(e.predicted)}, simulated {_fmt(e.simulated)}"
+                    )
+            rows.append(row)
+        print()
+        print(table(headers, rows))
+    if any(e.predicted == 0.0 for e in entries):
+        say(
+            "-: no sensor sees the variable (its column of H is zero, so least squares does not "
+            "estimate it), which the paper prints as 0.",
+            indent="    ",
+        )
     worst = max(abs(e.simulated / e.predicted - 1.0) for e in entries if e.predicted > 0)
     fine = [e for e in entries if (paper.decimals(e.printed) or 0) >= 6]
     off = max(abs(e.predicted / e.printed_value - 1.0) for e in fine)
-    print(
-        f"\nSimulated vs predicted: worst {100 * worst:.1f} % (sampling spread of a "
+    print()
+    say(
+        f"Simulated vs predicted: worst {100 * worst:.1f} % (sampling spread of a "
         f"{int(DURATION * FS)}-sample std: {100 / math.sqrt(2 * DURATION * FS):.2f} % sd)."
     )
     rounds = all(
@@ -123,19 +137,22 @@ def table4(seed: int = 0) -> int:
         for e in entries
         if e not in fine
     )
-    print(
+    say(
         f"Predicted vs printed: the 1-2 digit entries {'all round' if rounds else 'do NOT all round'} to the "
         f"printed value; the 4-digit entries of Fig. 11b (the paper's own 100 s sample) are within {100 * off:.1f} %."
     )
-    print(
+    say(
         "Fig. 11b has rank 6: wdot_i and a cross product enter only as their sum, so the minimum-norm "
         "solution splits it, and its error is what the paper prints for both."
     )
     if bad:
-        print(f"\nMISMATCH (beyond the printed rounding and {100 * REL_TOL:.2f} %):\n  " + "\n  ".join(bad))
+        print()
+        say(f"MISMATCH (beyond the printed rounding and {100 * REL_TOL:.2f} %):")
+        print("  " + "\n  ".join(bad))
         return 1
-    print(
-        f"\nAll {len(entries)} entries agree with the paper (to its printed digits and the {100 * REL_TOL:.2f} % "
+    print()
+    say(
+        f"All {len(entries)} entries agree with the paper (to its printed digits and the {100 * REL_TOL:.2f} % "
         "sampling margin) and with the index prediction."
     )
     return 0
