@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gfimu import _core
+from gfimu import _core, _display
 from gfimu._arrays import as_float_array
 from gfimu._core import GfimuError
 from gfimu.layout import Layout
@@ -56,6 +56,28 @@ class CramerRaoBound:
     covariance: np.ndarray
     estimable: np.ndarray
     omega: np.ndarray
+
+    def __repr__(self) -> str:
+        shape = np.asarray(self.omega).shape
+        at = f"omega={_display.vec(self.omega)}" if len(shape) == 1 else f"{shape[0]} rates"
+        return f"CramerRaoBound({at}, omega_sd={_display.vec(np.ravel(self.omega_sd)[:3])}{'' if len(shape) == 1 else ', ...'})"
+
+    def __str__(self) -> str:
+        w = np.atleast_2d(np.asarray(self.omega))
+        sd = [np.atleast_2d(np.asarray(a)) for a in (self.omega_sd, self.omega_dot_sd, self.f_sd)]
+        lines = []
+        for k in range(min(w.shape[0], 5)):
+            rows = [
+                [name, *(_display.num(v, 3) for v in a[k]), unit]
+                for name, a, unit in zip(
+                    ("omega", "omega_dot", "f"), sd, ("rad/s", "rad/s^2", "m/s^2"), strict=True
+                )
+            ]
+            lines.append(f"Cramér-Rao bound on the std at omega = {_display.vec(w[k], 'rad/s')}:")
+            lines.append(_display.table(["", "x", "y", "z", "unit"], rows, left=(0, -1)))
+        if w.shape[0] > 5:
+            lines.append(f"... and {w.shape[0] - 5} more rates")
+        return "\n".join(lines)
 
 
 def gyro_sigmas(gyro_axes: str, gyro_sigma: object, name: str = "gyro_sigma") -> np.ndarray:

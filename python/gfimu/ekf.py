@@ -56,7 +56,7 @@ from typing import Any
 
 import numpy as np
 
-from gfimu import _core
+from gfimu import _core, _display
 from gfimu._arrays import as_float_array, as_positive, frozen
 from gfimu._core import GfimuError
 from gfimu.layout import Layout
@@ -180,6 +180,11 @@ def _gyro_rows(gyro: object, n: int, axes: str) -> np.ndarray | None:
     )
 
 
+def _flag_bits() -> dict[str, int]:
+    """The ``FLAG_*`` bits by lower-case name ("used", "dropped", ...)."""
+    return {k[5:].lower(): int(v) for k, v in globals().items() if k.startswith("FLAG_")}
+
+
 @dataclass(frozen=True)
 class EkfResult:
     """The output of :meth:`Ekf.run` (read-only arrays), row k = posterior after sample k.
@@ -210,6 +215,34 @@ class EkfResult:
     def n(self) -> int:
         """Number of samples."""
         return int(self.omega.shape[0])
+
+    def __repr__(self) -> str:
+        return f"EkfResult(n={self.n}, updated={int(np.count_nonzero(self.valid))})"
+
+    def __str__(self) -> str:
+        lines = [f"EKF run of {self.n} samples: {int(np.count_nonzero(self.valid))} updated the estimate"]
+        flags = np.asarray(self.flags)
+        events = []
+        for name, bit in sorted(_flag_bits().items(), key=lambda kv: kv[1]):
+            hits = int(np.count_nonzero(flags & bit))
+            if name != "used" and hits:
+                events.append(f"{name.replace('_', ' ')} {hits}")
+        if events:
+            lines.append("  samples flagged: " + ", ".join(events))
+        if self.n:
+            std = self.std[-1]
+            lines.append(
+                f"  final omega {_display.vec(self.omega[-1], 'rad/s')}, std {_display.vec(std, 'rad/s', 2)}"
+            )
+            nis = np.asarray(self.nis, dtype=float)
+            dof = np.asarray(self.dof)
+            used = np.isfinite(nis) & (dof > 0)
+            if used.any():
+                lines.append(
+                    f"  mean NIS {_display.num(nis[used].mean(), 3)} over {int(used.sum())} updates "
+                    f"(expected: the mean dof, {_display.num(dof[used].mean(), 3)})"
+                )
+        return "\n".join(lines)
 
     @property
     def valid(self) -> np.ndarray:
@@ -486,6 +519,17 @@ class KfIndex:
     iterations: int
     omega: np.ndarray = field(repr=False)
     fs: float = field(repr=False)
+
+    def __str__(self) -> str:
+        state = (
+            f"steady state after {self.iterations} samples"
+            if self.converged
+            else (f"no steady state on every axis after {self.iterations} samples (inf: not observable)")
+        )
+        return (
+            f"Kalman-filter index at omega = {_display.vec(self.omega, 'rad/s')}, fs {self.fs:g} Hz: {state}\n"
+            f"  steady-state std {_display.vec(self.std, 'rad/s', 3)} per axis, rms {_display.num(self.rms, 3)}"
+        )
 
     @property
     def rms(self) -> float:

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from gfimu import _core
+from gfimu import _core, _display
 from gfimu._arrays import as_float_array
 from gfimu._core import GfimuError
 from gfimu.layout import Layout
@@ -76,6 +76,32 @@ class Indices:
             raise GfimuError(f"group must be one of {', '.join(GROUPS)}, got {group!r}")
         return getattr(self, f"{group}_dop")
 
+    def __str__(self) -> str:
+        gyro = f"gyros on {self.gyro_axes}" if self.gyro_axes else "no gyros"
+        lines = [
+            f"extended placement indices ({gyro}): rank {self.rank} of {len(self.variables)}, "
+            f"cond {_display.num(self.cond)}"
+        ]
+        rows = []
+        for group in GROUPS:
+            value = self.dop(group)
+            shown = "-" if value is None or value == 0 else _display.num(value)
+            why = (
+                "gyro-measured"
+                if value is None
+                else "not sensed"
+                if value == 0
+                else _display.GROUP_UNITS[group]
+            )
+            rows.append([f"{group}_dop", shown, why])
+        lines.append(_display.table(["group", "DOP", "unit (per m/s^2 of noise)"], rows, left=(0, -1)))
+        cells = []
+        for v, sd, ok in zip(self.variables, self.std, self.identifiable, strict=True):
+            cells.append(f"{v} {_display.num(sd) if sd > 0 else '-'}{'' if ok or sd == 0 else '*'}")
+        lines.append("per-variable std for unit noise (* not identifiable, - not sensed):")
+        lines += ["  " + "  ".join(cells[i : i + 6]) for i in range(0, len(cells), 6)]
+        return "\n".join(lines)
+
     def as_dict(self) -> dict[str, Any]:
         """A JSON-ready summary (``inf`` becomes the string "inf")."""
         return {
@@ -103,6 +129,13 @@ class HansonIndices:
     f_dop: float
     cond: float
     rank: int
+
+    def __str__(self) -> str:
+        return (
+            f"Hanson's indices on J: rank {self.rank} of 6, cond {_display.num(self.cond)}\n"
+            f"  wdot_dop {_display.num(self.wdot_dop)} rad/s^2, f_dop {_display.num(self.f_dop)} m/s^2 "
+            "(per m/s^2 of noise)"
+        )
 
     def as_dict(self) -> dict[str, Any]:
         """A JSON-ready summary."""
@@ -144,6 +177,27 @@ class IndicesBatch:
 
     def __len__(self) -> int:
         return int(self.cond.shape[0])
+
+    def __repr__(self) -> str:
+        return f"IndicesBatch({len(self)} layouts, gyro_axes={self.gyro_axes!r})"
+
+    def __str__(self) -> str:
+        rows = []
+        for group in GROUPS:
+            values = getattr(self, f"{group}_dop")
+            pct = ["-"] * 3 if values is None else _display.percentiles(values)
+            rows.append([f"{group}_dop", *pct, _display.GROUP_UNITS[group]])
+        rows.append(["cond", *_display.percentiles(self.cond), ""])
+        ranks = np.bincount(np.asarray(self.rank, dtype=np.int64))
+        return "\n".join(
+            [
+                f"indices of {len(self)} layouts ({f'gyros on {self.gyro_axes}' if self.gyro_axes else 'no gyros'}):",
+                _display.table(
+                    ["index", "p5", "p50", "p95", "unit (per m/s^2 of noise)"], rows, left=(0, -1)
+                ),
+                "  rank counts: " + ", ".join(f"{r}: {c}" for r, c in enumerate(ranks) if c),
+            ]
+        )
 
 
 def _json_float(v: float) -> float | str:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gfimu import _core
+from gfimu import _core, _display
 from gfimu._arrays import as_float_array
 from gfimu._core import GfimuError
 from gfimu.cramer_rao import accel_sigmas, gyro_sigmas
@@ -46,6 +46,18 @@ class MLEstimate:
     f: np.ndarray
     converged: np.ndarray
     iterations: np.ndarray
+
+    def __repr__(self) -> str:
+        return f"MLEstimate(n={int(self.omega.shape[0])}, converged={int(np.count_nonzero(self.converged))})"
+
+    def __str__(self) -> str:
+        n = int(self.omega.shape[0])
+        it = np.asarray(self.iterations)
+        return (
+            f"maximum-likelihood estimates of {n} samples: {int(np.count_nonzero(self.converged))} converged, "
+            f"median {_display.num(np.median(it) if n else 0)} Gauss-Newton iterations\n"
+            "  omega (n, 3) rad/s, omega_dot (n, 3) rad/s^2, f (n, 3) m/s^2"
+        )
 
 
 def estimate_ml(

@@ -84,6 +84,9 @@ class MonteCarloResult:
             raise GfimuError(f"no layout {label!r}; layouts are {', '.join(self.labels)}")
         return self.labels.index(label)
 
+    def __str__(self) -> str:
+        return "\n\n".join(self.table(label) for label in self.labels)
+
     def table(self, label: str | None = None, *, places: int = 7) -> str:
         """A plain-text table (one row per variable) of one layout's summary."""
         i = 0 if label is None else self.index(label)

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gfimu import _core
+from gfimu import _core, _display
 from gfimu._arrays import as_float_array, frozen
 from gfimu._core import GfimuError
 
@@ -64,6 +64,20 @@ class Navigation:
     def n(self) -> int:
         """Number of samples."""
         return int(self.t.shape[0])
+
+    def __repr__(self) -> str:
+        return f"Navigation(n={self.n})"
+
+    def __str__(self) -> str:
+        if self.n == 0:
+            return "strapdown navigation of 0 samples"
+        return (
+            f"strapdown navigation of {self.n} samples, t = {_display.num(self.t[0])} to "
+            f"{_display.num(self.t[-1])} s; at the end:\n"
+            f"  attitude q {_display.vec(self.q[-1])} (body -> NED, scalar first)\n"
+            f"  velocity {_display.vec(self.v[-1], 'm/s')} (NED)\n"
+            f"  position {_display.vec(self.p[-1], 'm')} (NED)"
+        )
 
 
 def _rows(value: object, name: str, n: int, width: int) -> np.ndarray:

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from gfimu import _core
+from gfimu import _core, _display
 from gfimu._arrays import frozen
 from gfimu._core import GfimuError
 from gfimu.layout import Layout
@@ -93,6 +93,28 @@ class Simulation:
     def duration(self) -> float:
         """``n / fs``, s."""
         return self.n / self.fs
+
+    def __str__(self) -> str:
+        gyro = f"gyros on {self.gyro_axes}" if self.gyro_axes else "no gyros"
+        what = self.layout.title or "layout"
+        sd = np.asarray(self.accel_sd, dtype=float)
+        noise = _display.num(sd.max()) if sd.size and np.ptp(sd) == 0 else _display.vec(sd)
+        rate = np.linalg.norm(np.asarray(self.omega), axis=1) if self.n else np.zeros(1)
+        motion = type(self.trajectory).__name__.lower() if self.trajectory is not None else "recorded"
+        return "\n".join(
+            [
+                f"simulation of {what} ({self.layout.n} accelerometers, {gyro})",
+                f"  {self.n} samples at {self.fs:g} Hz ({self.duration:g} s), {motion}, seed {self.seed}",
+                f"  |omega| {_display.num(rate.min())}"
+                + (
+                    ""
+                    if _display.num(rate.min()) == _display.num(rate.max())
+                    else f" to {_display.num(rate.max())}"
+                )
+                + " rad/s; "
+                f"accelerometer white noise {noise} m/s^2 per sample",
+            ]
+        )
 
     def errors(self, estimate: object) -> np.ndarray:
         """``estimate - truth``, (n, 12), for an (n, 12) estimate such as :func:`gfimu.estimate_ls`'s."""

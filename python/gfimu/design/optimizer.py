@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from gfimu import _core
+from gfimu import _core, _display
 from gfimu._arrays import as_float_array, as_positive
 from gfimu.design._spec import (
     crb_settings,
@@ -22,6 +22,17 @@ from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
 
 __all__ = ["OptimizeResult", "objective_value", "optimize", "score"]
+
+
+#: Units of the objectives that have one (the DOPs per m/s^2 of accelerometer noise; crb and kf
+#: at the given noise).
+_OBJECTIVE_UNITS = {
+    "wdot_dop": "rad/s^2 per m/s^2",
+    "sq1_dop": "rad^2/s^2 per m/s^2",
+    "sq2_dop": "rad^2/s^2 per m/s^2",
+    "crb": "rad/s",
+    "kf": "rad/s",
+}
 
 
 @dataclass(frozen=True)
@@ -56,6 +67,33 @@ class OptimizeResult:
     history: np.ndarray = field(repr=False)
     indices: Indices = field(repr=False)
     seed: int = 0
+
+    def __str__(self) -> str:
+        objective = " + ".join(f"{w:g} {k}" if w != 1 else k for k, w in self.objective.items())
+        unit = _OBJECTIVE_UNITS.get(next(iter(self.objective)), "") if len(self.objective) == 1 else ""
+        ix = self.indices
+        dops = "  ".join(
+            f"{g}_dop {'-' if ix.dop(g) is None or ix.dop(g) == 0 else _display.num(ix.dop(g))}"
+            for g in ("wdot", "sq1", "sq2", "f")
+        )
+        rows = [
+            [name, *(f"{v:.4f}" for v in p), *(f"{v:.4f}" for v in d)]
+            for name, p, d in zip(
+                self.layout.names, self.layout.positions, self.layout.directions, strict=True
+            )
+        ]
+        return "\n".join(
+            [
+                f"{self.layout.title}",
+                f"  {objective} = {_display.num(self.value)}{' ' + unit if unit else ''} after "
+                f"{self.evaluations} candidates (requirement: {self._require_text()})",
+                f"  {dops}  cond {_display.num(ix.cond)}  rank {ix.rank}",
+                _display.table(["sensor", "x (m)", "y (m)", "z (m)", "d_x", "d_y", "d_z"], rows),
+            ]
+        )
+
+    def _require_text(self) -> str:
+        return self.require if isinstance(self.require, str) else ", ".join(map(str, self.require))
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready summary (the layout in the file format of :meth:`Layout.as_dict`)."""

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from gfimu import _core, presets
+from gfimu import _core, _display, presets
 from gfimu._arrays import as_positive
 from gfimu._core import GfimuError
 from gfimu._executors import check_executor, parallel_map
@@ -80,6 +80,20 @@ class IndexSamples:
     def __len__(self) -> int:
         return int(self.cond.shape[0])
 
+    def __repr__(self) -> str:
+        return f"IndexSamples({len(self)} layouts)"
+
+    def __str__(self) -> str:
+        rows = [[n, *_display.percentiles(getattr(self, n))] for n in INDEX_NAMES if n != "rank"]
+        ranks = np.bincount(np.asarray(self.rank[np.isfinite(self.rank)], dtype=np.int64))
+        return "\n".join(
+            [
+                f"indices of {len(self)} layouts (DOPs per m/s^2 of accelerometer noise):",
+                _display.table(["index", "p5", "p50", "p95"], rows),
+                "  rank counts: " + ", ".join(f"{r}: {c}" for r, c in enumerate(ranks) if c),
+            ]
+        )
+
     def as_arrays(self) -> dict[str, np.ndarray]:
         """Name -> (B,) array."""
         return {n: getattr(self, n) for n in INDEX_NAMES}
@@ -96,6 +110,10 @@ class IndexSamples:
     def to_csv(self, path: str | Path) -> None:
         """Write one row per layout."""
         _write_csv(path, self.as_arrays())
+
+
+def _fixed3(v: float) -> str:
+    return "-" if not np.isfinite(v) else f"{v:.3f}"
 
 
 def _concat(parts: list[dict[str, np.ndarray]]) -> IndexSamples:
@@ -125,6 +143,26 @@ class SweepResult:
 
     def __len__(self) -> int:
         return int(self.n.shape[0])
+
+    def __str__(self) -> str:
+        names = [n for n in INDEX_NAMES if n != "rank"]
+        keys = list(self.params)
+        rows = [
+            [
+                *(_display.num(self.params[k][i]) for k in keys),
+                str(self.n[i]),
+                *(_display.num(getattr(self.indices, n)[i]) for n in names),
+                _display.num(self.indices.rank[i]),
+            ]
+            for i in range(len(self))
+        ]
+        shown = rows if len(rows) <= 12 else [*rows[:6], ["..."] * len(rows[0]), *rows[-5:]]
+        return "\n".join(
+            [
+                f"indices over {len(self)} grid points (DOPs per m/s^2 of accelerometer noise):",
+                _display.table([*keys, "n", *names, "rank"], shown),
+            ]
+        )
 
     def as_arrays(self) -> dict[str, np.ndarray]:
         """Parameters, ``n`` and indices as name -> (P,) array."""
@@ -309,6 +347,25 @@ class ToleranceResult:
     samples: IndexSamples = field(repr=False)
     position_sd: float
     direction_sd: float
+
+    def __str__(self) -> str:
+        rows = [
+            [
+                str(r["index"]),
+                _display.num(r["nominal"]),
+                _display.num(r["p50"]),
+                _display.num(r["p95"]),
+                _fixed3(r["p95_over_nominal"]),
+            ]
+            for r in self.summary()
+        ]
+        return "\n".join(
+            [
+                f"{len(self.samples)} mountings with position sd {self.position_sd:g} m, direction sd "
+                f"{self.direction_sd:g} rad:",
+                _display.table(["index", "nominal", "median", "p95", "p95/nominal"], rows),
+            ]
+        )
 
     def degradation(self, q: float = 95.0) -> dict[str, float]:
         """Per index, the ``q``-th percentile over the nominal value (1 = no degradation)."""
