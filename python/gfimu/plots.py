@@ -8,7 +8,7 @@ here is called. Every function returns the matplotlib ``Figure`` and, given ``pa
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -278,6 +278,7 @@ def plot_errors(
     predicted_mean: object = None,
     title: str | None = None,
     band_label: str | None = None,
+    notes: Mapping[str, str] | None = None,
     max_points: int = 4000,
     bins: int = 60,
     path: str | Path | None = None,
@@ -302,6 +303,9 @@ def plot_errors(
     title : str, optional
     band_label : str, optional
         Legend text of the dashed lines (default "predicted +-1 sd").
+    notes : mapping of str to str, optional
+        A note per variable for its legend entry, e.g. ``{"wdot_x": "not identifiable"}``
+        (default: "no prediction" for a variable whose ``predicted_std`` is NaN).
     max_points : int, default 4000
         The time series are thinned to at most this many points (the histograms use every sample).
     bins : int, default 60
@@ -339,7 +343,8 @@ def plot_errors(
             if i not in active:
                 continue
             no_pred = pred is not None and not (np.isfinite(pred[i]) and pred[i] > 0)
-            label = VARIABLES[i] + (" (no prediction)" if no_pred else "")
+            note = (notes or {}).get(VARIABLES[i], "no prediction" if no_pred else "")
+            label = VARIABLES[i] + (f" ({note})" if note else "")
             ts.plot(tt[::step], err[::step, i], lw=0.6, color=c, label=label)
             vals = err[:, i][np.isfinite(err[:, i])]
             hist.hist(vals, bins=bins, density=True, histtype="step", color=c)

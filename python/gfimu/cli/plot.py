@@ -110,7 +110,9 @@ def run_errors(args: argparse.Namespace) -> int:
     if left:
         title += f"\nnot in the prediction: {', '.join(left)}"
     if undetermined:
-        title += f"\nno prediction for what the layout does not determine: {', '.join(undetermined)}"
+        title += f"\nno prediction for what the layout does not determine ({', '.join(undetermined)})"
+    notes = {v: "not identifiable" for v in undetermined}
+    notes.update({v: "from the gyros" for v in VARIABLES if v not in ix.variables})
     plot_errors(
         sim.t,
         sim.errors(est),
@@ -118,6 +120,7 @@ def run_errors(args: argparse.Namespace) -> int:
         predicted_mean=np.where(np.isfinite(shift), shift, 0.0) if has_bias else None,
         title=title,
         band_label=band,
+        notes=notes,
         path=args.output,
     )
     print(f"wrote {args.output}")
