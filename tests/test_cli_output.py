@@ -180,7 +180,7 @@ def test_sweep_lever_progress_bar_advances(capsys, monkeypatch) -> None:
     bars = []
 
     class Bar:
-        def __init__(self, total: int, desc: str, enabled: bool) -> None:
+        def __init__(self, total: int) -> None:
             self.total, self.n, self.closed = total, 0, False
             bars.append(self)
 
@@ -190,13 +190,21 @@ def test_sweep_lever_progress_bar_advances(capsys, monkeypatch) -> None:
         def close(self) -> None:
             self.closed = True
 
-    monkeypatch.setattr("gfimu._executors._progress", Bar)
-    code, _, _ = run(capsys, ["sweep", "lever", "edwan2011", "--steps", "10", "--executor", "serial"])
+    monkeypatch.setattr("gfimu._executors._progress", lambda total, desc, on: Bar(total) if on else None)
+    # Score the grid points by a stand-in: what is tested is how the sweep is cut into jobs.
+    monkeypatch.setattr(
+        "gfimu.design.sweeps._sweep_job", lambda job: [(12, [1.0] * 6 + [12.0]) for _ in job[1]]
+    )
+    argv = ["sweep", "lever", "edwan2011", "--executor", "serial", "--steps"]
+    code, _, _ = run(capsys, [*argv, "20000"])
     assert code == 0 and len(bars) == 1
-    assert bars[0].total == 10 and bars[0].n == 10 and bars[0].closed  # one step per lever arm
+    assert 40 <= bars[0].total <= 50 and bars[0].n == bars[0].total and bars[0].closed  # one per job
     bars.clear()
-    code, _, _ = run(capsys, ["sweep", "lever", "edwan2011", "--steps", "1000", "--executor", "serial"])
-    assert code == 0 and 40 <= bars[0].total <= 50 and bars[0].n == bars[0].total
+    code, _, _ = run(capsys, [*argv, "1000"])
+    assert code == 0 and bars[0].total == 4 and bars[0].n == 4
+    bars.clear()
+    code, _, _ = run(capsys, [*argv, "20"])  # a small sweep runs at once: no bar to watch
+    assert code == 0 and bars == []
 
 
 # -- output option aliases and vectors -------------------------------------------------------------

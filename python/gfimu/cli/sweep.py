@@ -122,9 +122,18 @@ def run(args: argparse.Namespace) -> int:
     names = [n for n in INDEX_NAMES if n != "rank"]
     if args.mode == "lever":
         ls = np.linspace(args.l_from, args.l_to, args.steps)
-        # About 50 jobs, so the progress bar advances as the grid is evaluated.
-        chunk = max(1, math.ceil(args.steps / 50))
-        res = sweep(args.preset, {"l": list(ls)}, gyro_axes=args.gyro, chunk_size=chunk, **common)
+        # Jobs of at least 256 lever arms (a small sweep runs at once, in this process), at most
+        # about 50 of them, so the progress bar of a large sweep advances as it goes.
+        chunk = max(256, math.ceil(args.steps / 50))
+        jobs = math.ceil(args.steps / chunk)
+        res = sweep(
+            args.preset,
+            {"l": list(ls)},
+            gyro_axes=args.gyro,
+            chunk_size=chunk,
+            progress=jobs > 1,
+            **common,
+        )
         if args.csv:
             res.to_csv(args.csv)
         arrays = res.as_arrays()
