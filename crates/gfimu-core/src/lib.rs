@@ -31,6 +31,8 @@
 //! - `sim` (with `alloc`): trajectories, sensor error models and the seeded sample loop (§6).
 //! - `svd` (with `alloc`): SVD and left null space of small dense matrices (N x m) by one-sided
 //!   Jacobi ([`linalg::jacobi_svd`]), accurate where nalgebra 0.35's SVD is not.
+//! - [`tracking`]: the rate of a recorded array (a Kalman filter of the rate and its
+//!   derivative over every channel, its smoother, snapshot ML, gyros fused where they read).
 //! - `ls` (with `alloc`): snapshot least squares, algebraic recovery of w, differential-only
 //!   integration (§7.1-7.3).
 //!
@@ -91,5 +93,6 @@ mod reference;
 pub mod sim;
 #[cfg(feature = "alloc")]
 pub mod svd;
+pub mod tracking;
 
 pub use error::{Error, Result};

@@ -1,0 +1,446 @@
+//! The tracker: a Kalman filter of `x = [w; wdot]` for recorded arrays at any sample rate.
+//!
+//! **Process.** `w` and `wdot` follow a constant-angular-acceleration model driven by white
+//! angular jerk (power spectral density `jerk_psd`, (rad/s^3)^2/Hz), plus white noise of
+//! `rate_noise` rad/s per sample on `w` (the motion between two samples that a polynomial does
+//! not follow):
+//!
+//! ```text
+//! x_k = F x_{k-1} + q,   F = [I, dt I; 0, I],
+//! Q = jerk_psd [dt^3/3 I, dt^2/2 I; dt^2/2 I, dt I] + rate_noise^2 [I, 0; 0, 0].
+//! ```
+//!
+//! **Measurement.** Every accelerometer channel of the sample, with the specific force and the
+//! instantaneous angular acceleration as nuisance unknowns ([`super::update`]); the gyros,
+//! where they read, as direct measurements of `w` ([`super::gyro`]). The channels' noise is
+//! their static noise times a factor `gamma >= 1` ([`NoiseModel`]): moving boards are noisier
+//! than boards at rest (vibration, timing).
+//!
+//! **Sign.** The channels cannot tell `w` from `-w` (and, for a planar array, from the mirror
+//! image across its plane), the process model can: the estimate keeps the branch of its
+//! initial state (a rest, or a start the gyros know) through the motion.
+
+use nalgebra::{Matrix3, Vector3, Vector6};
+
+use super::model::{Matrix6, TrackingModel};
+use super::update::{GyroInformation, Posterior, UpdateSetup, update};
+use crate::ekf::small::cholesky;
+use crate::error::{Error, Result};
+
+/// How the channels' noise follows the motion: their variance is `gamma` times the static
+/// variance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum NoiseModel {
+    /// `gamma = 1`: the static noise throughout.
+    Static,
+    /// `gamma` follows the residuals: `gamma <- max(1, (1 - gain) gamma + gain r)`, `r` the
+    /// sample's post-fit residual energy per degree of freedom in units of the static noise
+    /// (`0 < gain <= 1`).
+    Adaptive {
+        /// Weight of each new sample.
+        gain: f64,
+    },
+    /// Noise standard deviation `floor + per_rate |w|` (m/s^2), with the static noise as a
+    /// lower bound: `gamma = max(1, ((floor + per_rate |w|) / sigma)^2)`, `sigma` the channels'
+    /// RMS static noise.
+    Motion {
+        /// m/s^2.
+        floor: f64,
+        /// m/s^2 per rad/s.
+        per_rate: f64,
+    },
+}
+
+/// Tuning of the tracker.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackerOptions {
+    /// Sample rate, Hz.
+    pub fs: f64,
+    /// Power spectral density of the angular jerk, (rad/s^3)^2/Hz.
+    pub jerk_psd: f64,
+    /// White noise on the rate, rad/s per sample.
+    pub rate_noise: f64,
+    /// Standard deviation of the instantaneous angular acceleration about the state's,
+    /// rad/s^2.
+    pub wdot_noise: f64,
+    /// The channels' noise.
+    pub noise: NoiseModel,
+    /// Gauss-Newton iterations per sample (at most).
+    pub iterations: u32,
+}
+
+impl TrackerOptions {
+    /// Check the options.
+    ///
+    /// # Errors
+    /// [`Error::OutOfRange`] naming the option.
+    pub fn validate(&self) -> Result<()> {
+        let check = |ok: bool, argument: &'static str, requirement: &'static str, value: f64| {
+            if ok {
+                Ok(())
+            } else {
+                Err(Error::OutOfRange {
+                    argument,
+                    requirement,
+                    value,
+                })
+            }
+        };
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        check(positive(self.fs), "fs", "positive and finite (Hz)", self.fs)?;
+        check(
+            self.jerk_psd.is_finite() && self.jerk_psd >= 0.0,
+            "jerk_psd",
+            "finite and >= 0 ((rad/s^3)^2/Hz)",
+            self.jerk_psd,
+        )?;
+        check(
+            self.rate_noise.is_finite() && self.rate_noise >= 0.0,
+            "rate_noise",
+            "finite and >= 0 (rad/s)",
+            self.rate_noise,
+        )?;
+        check(
+            positive(self.wdot_noise) && self.wdot_noise >= 1e-6,
+            "wdot_noise",
+            "finite and >= 1e-6 (rad/s^2)",
+            self.wdot_noise,
+        )?;
+        check(
+            (1..=100).contains(&self.iterations),
+            "iterations",
+            "between 1 and 100",
+            f64::from(self.iterations),
+        )?;
+        match self.noise {
+            NoiseModel::Static => Ok(()),
+            NoiseModel::Adaptive { gain } => {
+                check(gain > 0.0 && gain <= 1.0, "noise_gain", "in (0, 1]", gain)
+            }
+            NoiseModel::Motion { floor, per_rate } => {
+                check(
+                    floor.is_finite() && floor >= 0.0,
+                    "noise_floor",
+                    "finite and >= 0 (m/s^2)",
+                    floor,
+                )?;
+                check(
+                    per_rate.is_finite() && per_rate >= 0.0,
+                    "noise_per_rate",
+                    "finite and >= 0 (m/s^2 per rad/s)",
+                    per_rate,
+                )
+            }
+        }
+    }
+}
+
+/// Bits of [`TrackReport::flags`]. Every step sets [`USED`](track_flags::USED) or
+/// [`HELD`](track_flags::HELD).
+pub mod track_flags {
+    /// The sample updated the estimate.
+    pub const USED: u8 = 1;
+    /// At least one channel was missing (NaN, or saturated and set NaN by the caller).
+    pub const DROPPED: u8 = 2;
+    /// The sample did not update the estimate (too few channels, or the update broke down):
+    /// the prediction carries on.
+    pub const HELD: u8 = 4;
+    /// Gyro information entered the update.
+    pub const GYRO: u8 = 8;
+}
+
+/// What one [`RateTracker::step`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackReport {
+    /// Prior of the sample, `[w; wdot]`, and its covariance.
+    pub prior: Vector6<f64>,
+    /// Prior covariance.
+    pub prior_covariance: Matrix6,
+    /// Posterior of the sample.
+    pub posterior: Vector6<f64>,
+    /// Posterior covariance ((rad/s)^2, rad^2/s^3, (rad/s^2)^2).
+    pub covariance: Matrix6,
+    /// The sample's post-fit residual energy per degree of freedom, in units of its noise
+    /// (about 1 when the noise model fits; NaN without an update).
+    pub residual: f64,
+    /// The noise factor `gamma` used for the sample.
+    pub gamma: f64,
+    /// [`track_flags`] bits.
+    pub flags: u8,
+}
+
+/// The tracker over the channels of a [`TrackingModel`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RateTracker<B> {
+    model: TrackingModel<B>,
+    options: TrackerOptions,
+    f: Matrix6,
+    q: Matrix6,
+    x: Vector6<f64>,
+    p: Matrix6,
+    x0: Vector6<f64>,
+    p0: Matrix6,
+    gamma: f64,
+    started: bool,
+}
+
+/// The process noise of one sample interval.
+pub(crate) fn process_noise(o: &TrackerOptions) -> (Matrix6, Matrix6) {
+    let dt = 1.0 / o.fs;
+    let mut f = Matrix6::identity();
+    let mut q = Matrix6::zeros();
+    for i in 0..3 {
+        f[(i, 3 + i)] = dt;
+        q[(i, i)] = o.jerk_psd * dt * dt * dt / 3.0 + o.rate_noise * o.rate_noise;
+        q[(i, 3 + i)] = o.jerk_psd * dt * dt / 2.0;
+        q[(3 + i, i)] = q[(i, 3 + i)];
+        q[(3 + i, 3 + i)] = o.jerk_psd * dt;
+    }
+    (f, q)
+}
+
+impl<B: AsRef<[f64]>> RateTracker<B> {
+    /// A tracker starting at `omega0` (rad/s), `omega_dot0` (rad/s^2) with covariance `p0`
+    /// (6 x 6, row-major, symmetric positive definite).
+    ///
+    /// # Errors
+    /// [`Error::OutOfRange`] for bad options, [`Error::NotFinite`] / [`Error::OutOfRange`] for
+    /// a bad initial state.
+    pub fn new(
+        model: TrackingModel<B>,
+        options: TrackerOptions,
+        x0: [f64; 6],
+        p0: [[f64; 6]; 6],
+    ) -> Result<Self> {
+        options.validate()?;
+        let x0 = Vector6::from(x0);
+        let p0 = Matrix6::from_fn(|i, j| p0[i][j]);
+        if !x0.iter().all(|v| v.is_finite()) {
+            return Err(Error::NotFinite {
+                argument: "omega0",
+                detail: "the initial state has a NaN or infinite entry".into(),
+            });
+        }
+        if (p0 - p0.transpose()).amax() > 1e-12 * p0.amax() || cholesky(&p0, 0.0).is_none() {
+            return Err(Error::OutOfRange {
+                argument: "p0",
+                requirement: "a symmetric positive-definite covariance",
+                value: p0[(0, 0)],
+            });
+        }
+        let (f, q) = process_noise(&options);
+        Ok(RateTracker {
+            model,
+            options,
+            f,
+            q,
+            x: x0,
+            p: p0,
+            x0,
+            p0,
+            gamma: 1.0,
+            started: false,
+        })
+    }
+
+    /// The model.
+    pub fn model(&self) -> &TrackingModel<B> {
+        &self.model
+    }
+
+    /// The options.
+    pub fn options(&self) -> &TrackerOptions {
+        &self.options
+    }
+
+    /// The state transition `F` and process noise `Q` of one sample interval.
+    pub fn transition(&self) -> (Matrix6, Matrix6) {
+        (self.f, self.q)
+    }
+
+    /// Back to the initial state.
+    pub fn reset(&mut self) {
+        self.x = self.x0;
+        self.p = self.p0;
+        self.gamma = 1.0;
+        self.started = false;
+    }
+
+    /// The noise factor of the sample with prior rate `w`.
+    fn gamma_for(&self, w: &Vector3<f64>) -> f64 {
+        match self.options.noise {
+            NoiseModel::Static => 1.0,
+            NoiseModel::Adaptive { .. } => self.gamma,
+            NoiseModel::Motion { floor, per_rate } => {
+                let sd = floor + per_rate * w.norm();
+                let r = sd / self.model.rms_sigma();
+                (r * r).max(1.0)
+            }
+        }
+    }
+
+    /// Process one sample: `y` (one value per channel, m/s^2, NaN for a missing one) and the
+    /// gyros' information about it. Fixed work, no allocation.
+    ///
+    /// # Errors
+    /// [`Error::ShapeMismatch`] for a `y` of the wrong length.
+    pub fn step(&mut self, y: &[f64], gyro: &GyroInformation) -> Result<TrackReport> {
+        let n = self.model.n_channels();
+        if y.len() != n {
+            return Err(Error::ShapeMismatch {
+                argument: "accel (one value per channel)",
+                expected: n,
+                got: y.len(),
+            });
+        }
+        let mut flags = 0u8;
+        let (prior, prior_p) = if self.started {
+            (
+                self.f * self.x,
+                crate::ekf::small::symmetric(&(self.f * self.p * self.f.transpose() + self.q)),
+            )
+        } else {
+            (self.x, self.p)
+        };
+        let gyro_used = gyro.information.iter().any(|&v| v != 0.0)
+            && gyro.information.iter().all(|v| v.is_finite())
+            && gyro.weighted.iter().all(|v| v.is_finite());
+        let gyro = if gyro_used {
+            flags |= track_flags::GYRO;
+            *gyro
+        } else {
+            GyroInformation::NONE
+        };
+        let n_used = y.iter().filter(|v| v.is_finite()).count();
+        if n_used < n {
+            flags |= track_flags::DROPPED;
+        }
+        let w_prior = Vector3::new(prior[0], prior[1], prior[2]);
+        let gamma = self.gamma_for(&w_prior);
+        let post = if n_used >= 10 {
+            let subset;
+            let tensors = if n_used == n {
+                self.model.all()
+            } else {
+                subset = self.model.tensors(|k| y[k].is_finite());
+                &subset
+            };
+            let sums = self.model.sums(y, |k| y[k].is_finite());
+            let setup = UpdateSetup {
+                tensors,
+                sums: &sums,
+                scale: 1.0 / gamma,
+                nuisance: 1.0 / (self.options.wdot_noise * self.options.wdot_noise),
+                gyro: &gyro,
+                iterations: self.options.iterations,
+                damping: 0.0,
+            };
+            information(&prior_p).and_then(|info| update(&setup, &prior, &info, &prior))
+        } else {
+            None
+        };
+        let report = match post {
+            Some(Posterior {
+                x,
+                covariance,
+                residual,
+                ..
+            }) => {
+                flags |= track_flags::USED;
+                let dof = (n_used - 9) as f64;
+                let r = residual / dof;
+                if let NoiseModel::Adaptive { gain } = self.options.noise {
+                    self.gamma = ((1.0 - gain) * self.gamma + gain * r * gamma).max(1.0);
+                }
+                self.x = x;
+                self.p = covariance;
+                TrackReport {
+                    prior,
+                    prior_covariance: prior_p,
+                    posterior: x,
+                    covariance,
+                    residual: r,
+                    gamma,
+                    flags,
+                }
+            }
+            None => {
+                flags |= track_flags::HELD;
+                self.x = prior;
+                self.p = prior_p;
+                TrackReport {
+                    prior,
+                    prior_covariance: prior_p,
+                    posterior: prior,
+                    covariance: prior_p,
+                    residual: f64::NAN,
+                    gamma,
+                    flags,
+                }
+            }
+        };
+        self.started = true;
+        Ok(report)
+    }
+}
+
+/// `P^{-1}` of a symmetric positive-definite 6 x 6 matrix.
+pub(crate) fn information(p: &Matrix6) -> Option<Matrix6> {
+    let c = cholesky(p, 0.0)?;
+    let mut inv = Matrix6::identity();
+    c.solve(&mut inv);
+    Some(crate::ekf::small::symmetric(&inv))
+}
+
+/// The snapshot maximum-likelihood solution of one sample near `start` (`[w; wdot]`): no prior,
+/// `wdot_noise` only linking the reported angular acceleration to the channels'.
+///
+/// # Errors
+/// As [`RateTracker::step`]; `None` inside when the sample has fewer than ten channels or the
+/// iteration breaks down.
+pub fn snapshot<B: AsRef<[f64]>>(
+    model: &TrackingModel<B>,
+    y: &[f64],
+    gyro: &GyroInformation,
+    start: &Vector6<f64>,
+    iterations: u32,
+) -> Result<Option<(Vector6<f64>, Matrix6, f64)>> {
+    let n = model.n_channels();
+    if y.len() != n {
+        return Err(Error::ShapeMismatch {
+            argument: "accel (one value per channel)",
+            expected: n,
+            got: y.len(),
+        });
+    }
+    let n_used = y.iter().filter(|v| v.is_finite()).count();
+    if n_used < 10 {
+        return Ok(None);
+    }
+    let subset;
+    let tensors = if n_used == n {
+        model.all()
+    } else {
+        subset = model.tensors(|k| y[k].is_finite());
+        &subset
+    };
+    let sums = model.sums(y, |k| y[k].is_finite());
+    let setup = UpdateSetup {
+        tensors,
+        sums: &sums,
+        scale: 1.0,
+        // The reported wdot is the channels' own: a tie far tighter than what they tell of it.
+        nuisance: 1e6 * (1.0 + (0..3).map(|i| tensors.ncc[(i, i)]).sum::<f64>()),
+        gyro,
+        iterations,
+        damping: 1e-9,
+    };
+    Ok(update(&setup, start, &Matrix6::zeros(), start)
+        .map(|p| (p.x, p.covariance, p.residual / (n_used - 9) as f64)))
+}
+
+/// The rate `w` mirrored by `image` (a sign pattern applied in the array's frame).
+#[inline]
+pub fn apply_image(image: &Matrix3<f64>, w: &Vector3<f64>) -> Vector3<f64> {
+    image * w
+}

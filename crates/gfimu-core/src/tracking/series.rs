@@ -1,0 +1,267 @@
+//! Whole recordings: the tracker forward (causal), the Rauch-Tung-Striebel smoother over it
+//! (offline), and snapshot maximum likelihood with the sign carried from sample to sample.
+
+use alloc::vec::Vec;
+
+use nalgebra::{Matrix3, Vector3, Vector6};
+
+use super::filter::{RateTracker, TrackReport, information, snapshot, track_flags};
+use super::gyro::{GYRO_LEN, gyro_information};
+use super::model::{Matrix6, TrackingModel};
+use super::update::GyroInformation;
+use crate::error::{Error, Result};
+use crate::interrupt::CHECK_EVERY;
+
+/// Rates of a recording, sample by sample.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RateSeries {
+    /// Rate, rad/s.
+    pub omega: Vec<[f64; 3]>,
+    /// Angular acceleration, rad/s^2.
+    pub omega_dot: Vec<[f64; 3]>,
+    /// Covariance of the rate, (rad/s)^2, row-major.
+    pub covariance: Vec<[[f64; 3]; 3]>,
+    /// Post-fit residual per degree of freedom in units of the sample's noise (NaN without
+    /// an update).
+    pub residual: Vec<f64>,
+    /// Noise factor of each sample.
+    pub gamma: Vec<f64>,
+    /// [`track_flags`] bits.
+    pub flags: Vec<u8>,
+}
+
+impl RateSeries {
+    fn with_capacity(n: usize) -> Self {
+        RateSeries {
+            omega: Vec::with_capacity(n),
+            omega_dot: Vec::with_capacity(n),
+            covariance: Vec::with_capacity(n),
+            residual: Vec::with_capacity(n),
+            gamma: Vec::with_capacity(n),
+            flags: Vec::with_capacity(n),
+        }
+    }
+
+    fn push(&mut self, x: &Vector6<f64>, p: &Matrix6, residual: f64, gamma: f64, flags: u8) {
+        self.omega.push([x[0], x[1], x[2]]);
+        self.omega_dot.push([x[3], x[4], x[5]]);
+        self.covariance.push(core::array::from_fn(|i| {
+            core::array::from_fn(|j| p[(i, j)])
+        }));
+        self.residual.push(residual);
+        self.gamma.push(gamma);
+        self.flags.push(flags);
+    }
+}
+
+/// A recording's samples: `accel` (n x N, row-major, m/s^2, NaN missing) and, optionally, the
+/// gyros: their rows ([`super::gyro::gyro_row`]) and readings (n x M, rad/s).
+#[derive(Debug, Clone, Copy)]
+pub struct Samples<'a> {
+    /// Accelerometer outputs.
+    pub accel: &'a [f64],
+    /// Gyro channel rows and readings, if the gyros are used.
+    pub gyro: Option<(&'a [f64], &'a [f64])>,
+}
+
+impl Samples<'_> {
+    fn check(&self, n_channels: usize) -> Result<usize> {
+        if n_channels == 0 || self.accel.len() % n_channels != 0 {
+            return Err(Error::ShapeMismatch {
+                argument: "accel (whole samples of one value per channel)",
+                expected: n_channels,
+                got: self.accel.len(),
+            });
+        }
+        let n = self.accel.len() / n_channels;
+        if let Some((rows, z)) = self.gyro {
+            let m = rows.len() / GYRO_LEN;
+            if rows.len() % GYRO_LEN != 0 || z.len() != n * m {
+                return Err(Error::ShapeMismatch {
+                    argument: "gyro (one reading per gyro channel and sample)",
+                    expected: n * m,
+                    got: z.len(),
+                });
+            }
+        }
+        Ok(n)
+    }
+
+    fn gyro_at(&self, k: usize) -> GyroInformation {
+        match self.gyro {
+            Some((rows, z)) => {
+                let m = rows.len() / GYRO_LEN;
+                gyro_information(rows, &z[k * m..(k + 1) * m]).0
+            }
+            None => GyroInformation::NONE,
+        }
+    }
+}
+
+/// Run the tracker over `samples`; with `smooth`, follow it by the Rauch-Tung-Striebel
+/// smoother. `keep_going` is asked every [`CHECK_EVERY`] samples (false stops with
+/// [`Error::Interrupted`]).
+///
+/// # Errors
+/// [`Error::ShapeMismatch`] for samples that do not fit the model, [`Error::Interrupted`].
+pub fn track<B: AsRef<[f64]>>(
+    tracker: &mut RateTracker<B>,
+    samples: &Samples<'_>,
+    smooth: bool,
+    keep_going: &mut dyn FnMut() -> bool,
+) -> Result<RateSeries> {
+    let n_ch = tracker.model().n_channels();
+    let n = samples.check(n_ch)?;
+    let mut reports: Vec<TrackReport> = Vec::with_capacity(if smooth { n } else { 0 });
+    let mut out = RateSeries::with_capacity(n);
+    for k in 0..n {
+        if k % CHECK_EVERY == 0 && !keep_going() {
+            return Err(Error::Interrupted);
+        }
+        let r = tracker.step(
+            &samples.accel[k * n_ch..(k + 1) * n_ch],
+            &samples.gyro_at(k),
+        )?;
+        out.push(&r.posterior, &r.covariance, r.residual, r.gamma, r.flags);
+        if smooth {
+            reports.push(r);
+        }
+    }
+    if smooth && n > 1 {
+        let (f, _) = tracker.transition();
+        let mut xs = reports[n - 1].posterior;
+        let mut ps = reports[n - 1].covariance;
+        for k in (0..n - 1).rev() {
+            if k % CHECK_EVERY == 0 && !keep_going() {
+                return Err(Error::Interrupted);
+            }
+            let (now, next) = (&reports[k], &reports[k + 1]);
+            // C = P_k F^T (P^-_{k+1})^{-1}.
+            let Some(inv) = information(&next.prior_covariance) else {
+                xs = now.posterior;
+                ps = now.covariance;
+                out.set(k, &xs, &ps);
+                continue;
+            };
+            let c = now.covariance * f.transpose() * inv;
+            xs = now.posterior + c * (xs - next.prior);
+            ps = crate::ekf::small::symmetric(
+                &(now.covariance + c * (ps - next.prior_covariance) * c.transpose()),
+            );
+            out.set(k, &xs, &ps);
+        }
+    }
+    Ok(out)
+}
+
+impl RateSeries {
+    fn set(&mut self, k: usize, x: &Vector6<f64>, p: &Matrix6) {
+        self.omega[k] = [x[0], x[1], x[2]];
+        self.omega_dot[k] = [x[3], x[4], x[5]];
+        self.covariance[k] = core::array::from_fn(|i| core::array::from_fn(|j| p[(i, j)]));
+    }
+}
+
+/// Snapshot maximum likelihood of every sample, the branch carried from sample to sample: each
+/// sample starts from the last estimate moved on by its angular acceleration (`dt` s), is
+/// solved from that start and from its `images` (mirror images the channels cannot, or can
+/// hardly, tell apart), and keeps the best fit; a fit equal to within rounding to the fit of
+/// `-w` (always the same) takes the sign closer to the start.
+///
+/// # Errors
+/// As [`track`].
+#[allow(clippy::too_many_arguments)]
+pub fn snapshot_series<B: AsRef<[f64]>>(
+    model: &TrackingModel<B>,
+    samples: &Samples<'_>,
+    omega0: [f64; 3],
+    dt: f64,
+    images: &[Matrix3<f64>],
+    iterations: u32,
+    keep_going: &mut dyn FnMut() -> bool,
+) -> Result<RateSeries> {
+    let n_ch = model.n_channels();
+    let n = samples.check(n_ch)?;
+    let mut out = RateSeries::with_capacity(n);
+    let mut last = Vector6::new(omega0[0], omega0[1], omega0[2], 0.0, 0.0, 0.0);
+    for k in 0..n {
+        if k % CHECK_EVERY == 0 && !keep_going() {
+            return Err(Error::Interrupted);
+        }
+        let y = &samples.accel[k * n_ch..(k + 1) * n_ch];
+        let gyro = samples.gyro_at(k);
+        let w_last = Vector3::new(last[0], last[1], last[2]);
+        let a_last = Vector3::new(last[3], last[4], last[5]);
+        let start_w = w_last + a_last * dt;
+        let start = Vector6::new(
+            start_w.x, start_w.y, start_w.z, a_last.x, a_last.y, a_last.z,
+        );
+        let mut best: Option<(Vector6<f64>, Matrix6, f64)> =
+            snapshot(model, y, &gyro, &start, iterations)?;
+        for image in images {
+            let iw = image * start_w;
+            let s = Vector6::new(iw.x, iw.y, iw.z, a_last.x, a_last.y, a_last.z);
+            if let Some(c) = snapshot(model, y, &gyro, &s, iterations)? {
+                let better = match &best {
+                    None => true,
+                    Some(b) => c.2 + 1e-9 * (1.0 + b.2) < b.2,
+                };
+                if better {
+                    best = Some(c);
+                }
+            }
+        }
+        match best {
+            Some((mut x, p, res)) => {
+                // -w fits exactly as well: the sign closer to the start.
+                let w = Vector3::new(x[0], x[1], x[2]);
+                if (w + start_w).norm() < (w - start_w).norm() {
+                    x[0] = -x[0];
+                    x[1] = -x[1];
+                    x[2] = -x[2];
+                }
+                out.push(&x, &p, res, 1.0, track_flags::USED);
+                last = x;
+            }
+            None => {
+                let p = Matrix6::from_diagonal_element(f64::INFINITY);
+                out.push(&start, &p, f64::NAN, 1.0, track_flags::HELD);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The mirror image of a near-planar array: the reflection across the plane of its positions
+/// when their spread across the plane is below `ratio` times the spread within it.
+pub fn plane_mirror(positions: &[[f64; 3]], ratio: f64) -> Option<Matrix3<f64>> {
+    let n = positions.len() as f64;
+    if n < 3.0 {
+        return None;
+    }
+    let mean = positions
+        .iter()
+        .fold(Vector3::zeros(), |s, p| s + Vector3::from(*p))
+        / n;
+    let mut c = Matrix3::<f64>::zeros();
+    for p in positions {
+        let d = Vector3::from(*p) - mean;
+        c += d * d.transpose();
+    }
+    let eig = c.symmetric_eigen();
+    let (mut lo, mut hi) = (0, 0);
+    for i in 0..3 {
+        if eig.eigenvalues[i] < eig.eigenvalues[lo] {
+            lo = i;
+        }
+        if eig.eigenvalues[i] > eig.eigenvalues[hi] {
+            hi = i;
+        }
+    }
+    let spread = |i: usize| crate::math::sqrt(eig.eigenvalues[i].max(0.0));
+    if !(spread(hi) > 0.0 && spread(lo) < ratio * spread(hi)) {
+        return None;
+    }
+    let nrm = eig.eigenvectors.column(lo).into_owned();
+    Some(Matrix3::identity() - nrm * nrm.transpose() * 2.0)
+}

@@ -1,0 +1,196 @@
+//! The Gauss-Newton update of the tracker: the posterior of `x = [w; wdot]` given a prior, one
+//! sample's channels and, optionally, the gyros.
+//!
+//! The unknowns of a sample are `x` and the nuisance `theta = [a; s]`: `a` the instantaneous
+//! angular acceleration the channels see, which differs from the smooth `wdot` of the state by
+//! white noise of standard deviation `wdot_noise` (the motion between the samples that the
+//! process model does not follow), and `s` the specific force, free in every sample. The cost
+//!
+//! ```text
+//! (x - x0)^T P0^{-1} (x - x0) + |a - wdot|^2 / wdot_noise^2
+//!   + sum_k w_k (y_k - c_k . theta - w^T M_k w)^2 / gamma + (w - w_g)^T L_g (w - w_g)
+//! ```
+//!
+//! (`gamma` the sample's noise factor, `L_g`, `L_g w_g` the gyros' information) is minimised by
+//! Gauss-Newton with `theta` eliminated by its Schur complement (its block is constant within a
+//! sample); the posterior covariance of `x` is the inverse of the reduced normal matrix at the
+//! solution. A step is a few 6 x 6 factorisations; no allocation.
+
+use nalgebra::{Matrix3, Vector3, Vector6};
+
+use super::model::{Matrix3x6, Matrix6, SampleSums, Tensors};
+use crate::ekf::small::{Cholesky, cholesky};
+
+/// The gyros' information about `w` in one sample: `L` (3 x 3, (rad/s)^-2) and `L w_g`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GyroInformation {
+    /// Information matrix `sum d d^T / sigma^2` over the usable gyro channels.
+    pub information: Matrix3<f64>,
+    /// `sum d g / sigma^2`.
+    pub weighted: Vector3<f64>,
+}
+
+impl GyroInformation {
+    /// No gyro information.
+    pub const NONE: GyroInformation = GyroInformation {
+        information: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        weighted: Vector3::new(0.0, 0.0, 0.0),
+    };
+}
+
+/// What one update needs besides the sample.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct UpdateSetup<'a> {
+    pub(crate) tensors: &'a Tensors,
+    pub(crate) sums: &'a SampleSums,
+    /// `1 / gamma`.
+    pub(crate) scale: f64,
+    /// `1 / wdot_noise^2`.
+    pub(crate) nuisance: f64,
+    pub(crate) gyro: &'a GyroInformation,
+    pub(crate) iterations: u32,
+    /// Levenberg-Marquardt damping relative to the diagonal of the rate block (0 in the
+    /// filter, whose prior regularises the step).
+    pub(crate) damping: f64,
+}
+
+/// The result of an update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Posterior {
+    pub(crate) x: Vector6<f64>,
+    pub(crate) covariance: Matrix6,
+    pub(crate) theta: Vector6<f64>,
+    /// The data part of the cost at the solution, in units of the sample's noise.
+    pub(crate) residual: f64,
+}
+
+/// The reduced normal equations at `x`, `theta`: `(H_r, v_r)`, the Cholesky factor of the
+/// nuisance block, and the coupling `H_x theta`.
+struct Reduced {
+    h: Matrix6,
+    v: Vector6<f64>,
+    k: Cholesky<6>,
+    coupling: Matrix6,
+    v_theta: Vector6<f64>,
+}
+
+fn reduced(
+    s: &UpdateSetup<'_>,
+    prior_info: &Matrix6,
+    x0: &Vector6<f64>,
+    x: &Vector6<f64>,
+    theta: &Vector6<f64>,
+) -> Option<Reduced> {
+    let w = Vector3::new(x[0], x[1], x[2]);
+    let wdot = Vector3::new(x[3], x[4], x[5]);
+    let a = Vector3::new(theta[0], theta[1], theta[2]);
+    let nmc: Matrix3x6 = s.tensors.nmc(&w) * s.scale;
+    let nmm = s.tensors.nmm(&w) * s.scale;
+    let ncc = s.tensors.ncc * s.scale;
+    let nu = s.nuisance;
+    // Blocks over [w, wdot | a, s].
+    let mut hxx = *prior_info;
+    let mut hxt = Matrix6::zeros();
+    let mut htt = ncc;
+    for i in 0..3 {
+        htt[(i, i)] += nu;
+        hxx[(3 + i, 3 + i)] += nu;
+        hxt[(3 + i, i)] -= nu;
+    }
+    for i in 0..3 {
+        for j in 0..3 {
+            hxx[(i, j)] += nmm[(i, j)] + s.gyro.information[(i, j)];
+        }
+        for j in 0..6 {
+            hxt[(i, j)] += nmc[(i, j)];
+        }
+    }
+    // Gradient (minus half the derivative of the cost).
+    let dx = x - x0;
+    let mut vx = -(prior_info * dx);
+    let d = (a - wdot) * nu;
+    let g = s.gyro.weighted - s.gyro.information * w;
+    let vw = s.sums.ym * w * (2.0 * s.scale) - nmc * theta - nmm * w * 0.5;
+    for i in 0..3 {
+        vx[i] += vw[i] + g[i];
+        vx[3 + i] += d[i];
+    }
+    let mut vt = s.sums.yc * s.scale - ncc * theta - nmc.transpose() * w * 0.5;
+    for i in 0..3 {
+        vt[i] -= d[i];
+    }
+    if s.damping > 0.0 {
+        for i in 0..3 {
+            hxx[(i, i)] += s.damping * hxx[(i, i)].abs().max(1e-300);
+        }
+    }
+    let k = cholesky(&htt, 0.0)?;
+    let mut kc = hxt.transpose();
+    k.solve(&mut kc);
+    let mut kv = nalgebra::SMatrix::<f64, 6, 1>::from(vt);
+    k.solve(&mut kv);
+    let h = crate::ekf::small::symmetric(&(hxx - hxt * kc));
+    let v = vx - hxt * Vector6::from(kv);
+    Some(Reduced {
+        h,
+        v,
+        k,
+        coupling: hxt,
+        v_theta: vt,
+    })
+}
+
+/// The data part of the cost `sum w (y - h)^2 / gamma` at `w`, `theta`.
+pub(crate) fn data_cost(s: &UpdateSetup<'_>, w: &Vector3<f64>, theta: &Vector6<f64>) -> f64 {
+    let t = s.tensors;
+    let j = s.sums.yy - 2.0 * theta.dot(&s.sums.yc) - 2.0 * (w.transpose() * s.sums.ym * w)[0]
+        + (theta.transpose() * t.ncc * theta)[0]
+        + (theta.transpose() * t.nmc(w).transpose() * w)[0]
+        + 0.25 * (w.transpose() * t.nmm(w) * w)[0];
+    (j * s.scale).max(0.0)
+}
+
+/// Minimise the cost from the prior `(x0, p0_info = P0^{-1})`, starting at `start`.
+pub(crate) fn update(
+    s: &UpdateSetup<'_>,
+    x0: &Vector6<f64>,
+    prior_info: &Matrix6,
+    start: &Vector6<f64>,
+) -> Option<Posterior> {
+    let mut x = *start;
+    let mut theta = Vector6::zeros();
+    theta[0] = x[3];
+    theta[1] = x[4];
+    theta[2] = x[5];
+    for _ in 0..s.iterations.max(1) {
+        let r = reduced(s, prior_info, x0, &x, &theta)?;
+        let c = cholesky(&r.h, 0.0)?;
+        let mut dx = nalgebra::SMatrix::<f64, 6, 1>::from(r.v);
+        c.solve(&mut dx);
+        let dx = Vector6::from(dx);
+        // theta step: K^{-1} (v_theta - H_theta_x dx).
+        let mut dt = nalgebra::SMatrix::<f64, 6, 1>::from(r.v_theta - r.coupling.transpose() * dx);
+        r.k.solve(&mut dt);
+        x += dx;
+        theta += Vector6::from(dt);
+        if !(x.iter().all(|v| v.is_finite()) && theta.iter().all(|v| v.is_finite())) {
+            return None;
+        }
+        let step = dx.amax();
+        if step <= 1e-12 * (1.0 + x.amax()) {
+            break;
+        }
+    }
+    let r = reduced(s, prior_info, x0, &x, &theta)?;
+    let c = cholesky(&r.h, 0.0)?;
+    let mut cov = Matrix6::identity();
+    c.solve(&mut cov);
+    let cov = crate::ekf::small::symmetric(&cov);
+    let w = Vector3::new(x[0], x[1], x[2]);
+    Some(Posterior {
+        x,
+        covariance: cov,
+        theta,
+        residual: data_cost(s, &w, &theta),
+    })
+}
