@@ -35,7 +35,7 @@
 //!
 //! ## Features
 //! - `std` (default): implies `alloc`.
-//! - `alloc`: owned [`layout::Layout`], N x 12 matrices, batch evaluation.
+//! - `alloc`: owned `layout::Layout`, N x 12 matrices, batch evaluation.
 //! - Without default features the crate is `#![no_std]` and allocation-free (float math from
 //!   libm): layouts, H and J, the indices, the Cramér-Rao bound, strapdown navigation and the
 //!   Kalman-filter step (with a model built elsewhere and embedded, see [`ekf`]).
@@ -63,6 +63,11 @@
 
 #[cfg(feature = "alloc")]
 extern crate alloc;
+
+// The README's example runs as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;
 
 #[cfg(feature = "alloc")]
 pub mod analysis;
