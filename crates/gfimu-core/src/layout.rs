@@ -2,7 +2,7 @@
 //!
 //! A [`Sensor`] is a single-axis accelerometer at position `r` (m, body frame, origin at the
 //! reference point) with unit sensitive direction `d`. A layout is a slice of sensors
-//! (`&[Sensor]`, available without `alloc`) or an owned [`Layout`] (with `alloc`).
+//! (`&[Sensor]`, available without `alloc`) or an owned `Layout` (with `alloc`).
 
 use nalgebra::{Matrix3, Vector3};
 

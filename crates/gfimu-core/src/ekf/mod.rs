@@ -5,7 +5,7 @@
 //! Whiten the outputs (`y_k / sigma_k`) and split H into the linear unknowns
 //! `A = [J_wdot | J_f]` and the quadratic columns `C`, so that `y = A [wdot; f] + C q(w) + v`
 //! with `q(w) = [wy wz, wx wz, wx wy, wx^2, wy^2, wz^2]` and `v` white with unit covariance
-//! (see [`crate::equations`]). With `S` the `wdot` rows of `pinv(A)` and `N` an orthonormal
+//! (see `crate::equations`). With `S` the `wdot` rows of `pinv(A)` and `N` an orthonormal
 //! basis of the left null space of `A`:
 //!
 //! - **process** (the differential equations, Eqs. 25, 34-36, 55-57, 69):
@@ -59,7 +59,7 @@
 //!
 //! ## Allocation
 //! [`EkfModel`] holds a fixed-size [`EkfHeader`] and the N-sized tables in any
-//! `B: AsRef<[f64]>` (a `Vec` from [`EkfModel::new`] with `alloc`, or a static array in
+//! `B: AsRef<[f64]>` (a `Vec` from `EkfModel::new` with `alloc`, or a static array in
 //! firmware via [`EkfModel::from_parts`]). [`Ekf::step`] does fixed work and never allocates.
 //!
 //! ## Example
