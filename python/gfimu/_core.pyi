@@ -3,10 +3,54 @@
 Users should call the public API in :mod:`gfimu`; these are its building blocks.
 """
 
-from typing import Any
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
+
+# The runtime module lists every name it defines in ``__all__``; stubtest checks that this list
+# (kept sorted: `ruff check --fix` sorts it) and the definitions below match it.
+__all__ = [
+    "ACCEL_ERROR_FIELDS",
+    "CRB_PARAMETERS",
+    "DESIGN_METRICS",
+    "DESIGN_SURFACES",
+    "EKF_DROPPED",
+    "EKF_GYRO_MISSING",
+    "EKF_HELD",
+    "EKF_REINIT",
+    "EKF_USED",
+    "GYRO_ERROR_FIELDS",
+    "STANDARD_GRAVITY",
+    "VARIABLES",
+    "Ekf",
+    "GfimuError",
+    "__version__",
+    "analyze_layout",
+    "attitude_errors",
+    "batch_indices",
+    "canonical_gyro_axes",
+    "cramer_rao",
+    "estimate_ls",
+    "estimate_ml",
+    "h_matrix",
+    "integrate_differential",
+    "j_matrix",
+    "kf_index",
+    "layout_hanson_indices",
+    "layout_indices",
+    "ls_info",
+    "normalized_directions",
+    "optimize",
+    "random_indices",
+    "recover_omega",
+    "rule_based",
+    "score_batch",
+    "simulate",
+    "strapdown",
+    "tolerance_indices",
+    "trajectory_motion",
+]
 
 __version__: str
 VARIABLES: list[str]
@@ -123,9 +167,11 @@ EKF_HELD: int
 EKF_REINIT: int
 EKF_GYRO_MISSING: int
 
+# A pyo3 class: built by ``__new__`` and not subclassable.
+@final
 class Ekf:
-    def __init__(
-        self,
+    def __new__(
+        cls,
         positions: npt.NDArray[np.float64],
         directions: npt.NDArray[np.float64],
         fs: float,
@@ -142,7 +188,7 @@ class Ekf:
         second_order: bool = True,
         reinit_after: int = 20,
         nis_gate_z: float = 4.0,
-    ) -> None: ...
+    ) -> Ekf: ...
     def run(
         self, y: npt.NDArray[np.float64], gyro: npt.NDArray[np.float64] | None = None
     ) -> dict[str, Any]: ...
