@@ -257,9 +257,11 @@ class Layout:
                 raise GfimuError(f"{where}: unknown field(s) {', '.join(extra)}")
             for field in ("position", "direction"):
                 v = s.get(field)
-                ok = isinstance(v, list) and len(v) == 3
-                ok = ok and all(isinstance(c, int | float) and not isinstance(c, bool) for c in v)
-                if not ok:
+                if not (
+                    isinstance(v, list)
+                    and len(v) == 3
+                    and all(isinstance(c, int | float) and not isinstance(c, bool) for c in v)
+                ):
                     raise GfimuError(f"{where}.{field}: expected a list of 3 numbers, got {v!r}")
                 if not all(math.isfinite(c) for c in v):
                     raise GfimuError(f"{where}.{field}: values must be finite, got {v!r}")

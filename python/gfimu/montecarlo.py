@@ -127,6 +127,7 @@ def _least_squares(sim: Simulation) -> np.ndarray:
         return estimate_ls(sim.layout, sim.y, threads=1)
     lay = sim.layout
     needs = _core.ls_info(lay.positions, lay.directions, sim.gyro_axes)["needs_gyro_dot"]
+    assert sim.gyro is not None  # a layout with gyro axes is simulated with gyro outputs
     gyro = np.where(np.isnan(sim.gyro), 0.0, sim.gyro)
     gyro_dot = np.gradient(gyro, 1.0 / sim.fs, axis=0) if needs and sim.n > 1 else None
     return estimate_ls(lay, sim.y, sim.gyro_axes, gyro, gyro_dot=gyro_dot, threads=1)
@@ -189,7 +190,7 @@ def _seeds(seeds: object) -> np.ndarray:
             raise GfimuError(f"seeds must be a positive run count, got {seeds}")
         return np.arange(int(seeds), dtype=np.uint64)
     try:
-        vals = [int(s) for s in seeds]  # type: ignore[union-attr]
+        vals = [int(s) for s in seeds]  # type: ignore[attr-defined]
     except (TypeError, ValueError):
         raise GfimuError("seeds must be a run count or a sequence of integer seeds") from None
     if not vals or any(not 0 <= s < 2**64 for s in vals):
@@ -292,7 +293,7 @@ def monte_carlo(
     mean = np.full((n_l, n_r, 12), np.nan)
     m2 = np.full((n_l, n_r, 12), np.nan)
     samples = 0
-    run_of = {}
+    run_of: dict[int, int] = {}
     for li, c, mu, sq, n in results:
         r = run_of.setdefault(li, 0)
         run_of[li] = r + 1

@@ -225,7 +225,7 @@ class AccelNoise:
     # -- helpers ------------------------------------------------------------------------------
     def white_sd(self, fs: float) -> float | np.ndarray:
         """White-noise sd per sample (m/s^2) at ``fs`` Hz: ``vrw * sqrt(fs)``."""
-        return self.vrw * math.sqrt(float(fs))  # type: ignore[operator]
+        return self.vrw * math.sqrt(float(fs))
 
     def table(self, n: int) -> np.ndarray:
         """(n, 17) parameter table for ``n`` sensors in the core's column order."""
@@ -243,6 +243,7 @@ class AccelNoise:
 
     def is_exact(self) -> bool:
         """Whether every error is off (the simulation then gives exact outputs)."""
+        zero: tuple[str, ...]
         zero = ("vrw", "bias", "bias_sd", "bias_instability", "scale_factor", "scale_factor_sd")
         zero += ("misalignment", "misalignment_sd", "position_error", "position_error_sd", "quantization")
         return all(np.all(np.asarray(getattr(self, k)) == 0) for k in zero) and bool(
@@ -322,7 +323,7 @@ class GyroNoise:
 
     def white_sd(self, fs: float) -> float | np.ndarray:
         """White-noise sd per sample (rad/s) at ``fs`` Hz: ``arw * sqrt(fs)``."""
-        return self.arw * math.sqrt(float(fs))  # type: ignore[operator]
+        return self.arw * math.sqrt(float(fs))
 
     def table(self) -> np.ndarray:
         """(3, 4) parameter table in the core's column order."""

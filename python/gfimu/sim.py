@@ -128,7 +128,7 @@ class Simulation:
         p = Path(path)
         meta = self._meta()
         if p.suffix.lower() == ".npz":
-            arrays = {
+            arrays: dict[str, Any] = {
                 "t": self.t,
                 "y": self.y,
                 "truth": self.truth,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+from collections.abc import Callable
 from typing import Any
 
 from gfimu import trajectories
@@ -14,7 +15,7 @@ from gfimu.noise import AccelNoise, GyroNoise
 from gfimu.sim import Simulation, simulate
 
 #: Trajectory constructors by command-line name.
-TRAJECTORIES = {
+TRAJECTORIES: dict[str, Callable[..., trajectories.Trajectory]] = {
     "stationary": trajectories.stationary,
     "spin": trajectories.spin,
     "coning": trajectories.coning,

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from typing import Any
 
 import numpy as np
 
@@ -140,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
     e0 = args.omega0_error * np.array([1.0, -1.0, 1.0]) / math.sqrt(3.0)
     w0 = w[0] + e0
     gyro_sigma = None
-    if gyro:
+    if gyro_noise is not None:
         per_axis = np.broadcast_to(np.asarray(gyro_noise.white_sd(args.fs), float), (3,))
         gyro_sigma = np.maximum(per_axis[["xyz".index(a) for a in gyro]], 1e-9)
     ekf = Ekf(
@@ -158,7 +159,8 @@ def run(args: argparse.Namespace) -> int:
             unavailable[name] = str(exc)
     settle = min(int(args.settle * args.fs), n - 1)
     truth_nav = nav.strapdown(t, w, f)
-    rows, report = [], {}
+    rows: list[list[str]] = []
+    report: dict[str, dict[str, Any]] = {}
     for name, omega in est.items():
         err = omega - w
         rms = _rms(err[settle:])

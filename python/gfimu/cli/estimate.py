@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -171,7 +172,7 @@ def _write(
         "columns": cols,
     }
     if path.suffix.lower() == ".npz":
-        arrays = {"t": t, "estimate": est}
+        arrays: dict[str, Any] = {"t": t, "estimate": est}
         if truth is not None:
             arrays["truth"] = truth
         np.savez(path, meta=np.array(json.dumps(meta)), **arrays)

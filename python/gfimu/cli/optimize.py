@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import Any
 
 from gfimu import presets
 from gfimu.cli._common import fmt, print_json, table
@@ -71,7 +72,7 @@ def _value(v: float) -> str:
     return "inf" if math.isinf(v) else f"{v:.4g}"
 
 
-def _noise(args: argparse.Namespace) -> dict[str, object]:
+def _noise(args: argparse.Namespace) -> dict[str, Any]:
     return {"nominal_omega": args.omega, "accel_sigma": args.accel_sigma, "fs": args.fs}
 
 

@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
         print("rank counts: " + ", ".join(f"{r}: {c}" for r, c in enumerate(ranks) if c))
         return 0
     lay = load_layout(args.layout, args.l)
-    res = tolerance(
+    tol = tolerance(
         lay,
         args.position_sd,
         args.direction_sd,
@@ -106,10 +106,10 @@ def run(args: argparse.Namespace) -> int:
         **common,
     )
     if args.csv:
-        res.to_csv(args.csv)
-    summary = res.summary()
+        tol.to_csv(args.csv)
+    summary = tol.summary()
     if args.json:
-        print_json({"nominal": res.nominal, "summary": summary})
+        print_json({"nominal": tol.nominal, "summary": summary})
         return 0
     print(
         f"{args.layout}: {args.samples} mountings with position sd {args.position_sd} m, "

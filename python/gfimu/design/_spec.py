@@ -49,11 +49,11 @@ def parse_objective(objective: object) -> dict[str, float]:
         raise GfimuError(
             f"objective must be a metric name or a mapping of names to weights; valid names: {', '.join(OBJECTIVES)}"
         )
-    for name, w in weights.items():
+    for name, weight in weights.items():
         if name not in OBJECTIVES:
             raise GfimuError(f"objective {name!r} is unknown; valid: {', '.join(OBJECTIVES)}")
-        if not (np.isfinite(w) and w >= 0):
-            raise GfimuError(f"objective: weight of {name!r} must be finite and non-negative, got {w}")
+        if not (np.isfinite(weight) and weight >= 0):
+            raise GfimuError(f"objective: weight of {name!r} must be finite and non-negative, got {weight}")
     if not any(w > 0 for w in weights.values()):
         raise GfimuError("objective: give at least one metric a positive weight")
     return weights

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -183,7 +184,8 @@ def optimize(
         value=float(r["value"]),
         objective=weights,
         constraint=surface,
-        require=require if isinstance(require, str) else tuple(require),
+        # parse_requirement has checked that a non-string requirement is a sequence of names
+        require=require if isinstance(require, str) else tuple(cast(Iterable[str], require)),
         evaluations=int(r["evaluations"]),
         history=r["history"],
         indices=indices(lay, g),

@@ -317,7 +317,7 @@ class ToleranceResult:
             n: float(pct[n][0] / self.nominal[n]) for n in INDEX_NAMES if n != "rank" and self.nominal[n] > 0
         }
 
-    def summary(self) -> list[dict[str, float]]:
+    def summary(self) -> list[dict[str, Any]]:
         """Rows of index, nominal, mean, 5th/50th/95th percentile, 95th / nominal."""
         pct = self.samples.percentiles([5, 50, 95])
         rows = []
