@@ -11,4 +11,6 @@ fi
 export VIRTUAL_ENV="$PWD/.venv"
 export PATH="$VIRTUAL_ENV/bin:$PATH"
 python -m pip install -q --disable-pip-version-check -r requirements-dev.txt
-maturin develop --release --locked -q
+# maturin installs the package's dependencies with pip; PIP_QUIET keeps pip from listing every
+# optional dependency it skips.
+PIP_QUIET=1 maturin develop --release --locked -q

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# Set up, then run every check and test: formatting and lints, the Rust tests (including the
-# no_std build of the core), and the Python tests.
+# Set up, then run every check and test: formatting, lints and typing; the Rust tests; the
+# no_std build of the core for a Cortex-M4F; the sdist installed outside the checkout; and the
+# Python tests. Each stage prints what it does and about how long it takes on 2 cores from a
+# cold cache (a fresh clone: about 8 min in all), then how long it took.
 #
 # By default the property tests draw a fixed set of cases (a fixed proptest seed, derandomised
 # hypothesis), so a run is reproducible and CI cannot fail on a draw no one has seen before.
@@ -13,15 +15,58 @@ if [[ "${GFIMU_STRESS:-0}" == 1 ]]; then
 else
   export PROPTEST_RNG_SEED=${PROPTEST_RNG_SEED:-20261212}
 fi
+
+stage_name="" stage_start=$SECONDS
+stage() {
+  end_stage
+  stage_name=$1 stage_start=$SECONDS
+  echo "== $1"
+}
+end_stage() {
+  if [[ -n "$stage_name" ]]; then
+    local s=$((SECONDS - stage_start))
+    printf '   took %dm%02ds\n' $((s / 60)) $((s % 60))
+  fi
+}
+# clippy-driver is rustc with clippy's lints: as the workspace's compiler it lints the crates
+# while they are compiled for real, so the tests and the lints share one build.
+with_clippy() { RUSTC_WORKSPACE_WRAPPER=clippy-driver CLIPPY_ARGS=-Dwarnings "$@"; }
+
+stage "set-up: .venv with the pinned Python tools, gfimu built in release (about 2.5 min; seconds when up to date)"
 ./scripts/setup.sh
 export PATH="$PWD/.venv/bin:$PATH"
-echo "== lint"
+
+stage "format and lint: cargo fmt, ruff; clippy of the bindings and the benches (about 1 min)"
 cargo fmt --all -- --check
-cargo clippy --workspace --all-targets --locked -q -- -D warnings
 ruff check python tests benches
 ruff format --check python tests benches
-echo "== rust"
-cargo build -p gfimu-core --no-default-features --locked -q
-cargo test --workspace --exclude gfimu-py --locked -q
-echo "== python"
+cargo clippy -p gfimu-py -p gfimu-benches --all-targets --locked -q -- -D warnings
+
+stage "typing: mypy, and stubtest of the stub of gfimu._core against the built module (about 30 s)"
+mypy
+python -m mypy.stubtest gfimu._core
+
+stage "Rust: gfimu-core tests, linted by clippy as they compile (about 2.5 min)"
+with_clippy cargo test -p gfimu-core --locked -q
+
+stage "Rust: gfimu-core docs without broken links, with and without default features (about 20 s)"
+RUSTDOCFLAGS=-Dwarnings cargo doc -p gfimu-core --no-deps --locked -q
+RUSTDOCFLAGS=-Dwarnings cargo doc -p gfimu-core --no-deps --no-default-features --locked -q
+
+embedded=thumbv7em-none-eabihf
+if command -v rustup >/dev/null 2>&1; then
+  stage "Rust: no_std gfimu-core for a Cortex-M4F ($embedded), linted by clippy (about 40 s)"
+  installed=$(rustup target list --installed)
+  grep -qx "$embedded" <<<"$installed" || rustup target add "$embedded" >/dev/null
+  with_clippy cargo build -p gfimu-core --no-default-features --target "$embedded" --locked -q
+else
+  stage "Rust: no_std gfimu-core on the host (rustup is absent: the $embedded build is SKIPPED)"
+  with_clippy cargo build -p gfimu-core --no-default-features --locked -q
+fi
+
+stage "sdist: built, installed into a new venv outside the checkout, imported and run (about 30 s)"
+./scripts/check_sdist.sh
+
+stage "Python tests (about 2 min)"
 GFIMU_HYPOTHESIS_PROFILE=${GFIMU_HYPOTHESIS_PROFILE:-ci} python -m pytest -q
+end_stage
