@@ -7,6 +7,7 @@
 # The build shares this checkout's target/ (CARGO_TARGET_DIR), so the release artifacts of
 # ./scripts/setup.sh are reused: cargo still resolves the sdist's Cargo.lock with --locked and
 # checks every source file the build depends on, and rebuilds (and fails) if one is missing.
+# The sdist holds the files git tracks (`sdist-generator = "git"`): `git add` a new file first.
 # Needs .venv (./scripts/setup.sh) and network access to PyPI (or its local cache).
 set -euo pipefail
 cd "$(dirname "$0")/.."
