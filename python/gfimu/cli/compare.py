@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from typing import Any
 
 import numpy as np
 
@@ -207,7 +208,9 @@ def run(args: argparse.Namespace) -> int:
             unavailable[name] = str(exc)
     settle = min(int(args.settle * args.fs), n - 1)
     truth_nav = nav.strapdown(t, w, f)
-    rows, report, diverged = [], {}, {}
+    rows: list[list[str]] = []
+    report: dict[str, dict[str, Any]] = {}
+    diverged: dict[str, float] = {}
     for name, omega in est.items():
         err = omega - w
         rms = _rms(err[settle:])

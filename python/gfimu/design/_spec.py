@@ -46,12 +46,12 @@ def parse_objective(objective: object) -> dict[str, float]:
         raise GfimuError(
             f"objective must be a metric name or a mapping of names to weights; valid names: {', '.join(OBJECTIVES)}"
         )
-    for name, w in weights.items():
+    for name, weight in weights.items():
         if name not in OBJECTIVES:
             raise GfimuError(f"objective {shown(name)} is unknown; valid: {', '.join(OBJECTIVES)}")
-        if not (np.isfinite(w) and w >= 0):
+        if not (np.isfinite(weight) and weight >= 0):
             raise GfimuError(
-                f"objective: weight of {shown(name)} must be finite and non-negative, got {shown(w)}"
+                f"objective: weight of {shown(name)} must be finite and non-negative, got {shown(weight)}"
             )
     if not any(w > 0 for w in weights.values()):
         raise GfimuError("objective: give at least one metric a positive weight")

@@ -5,7 +5,7 @@
 //! Whiten the outputs (`y_k / sigma_k`) and split H into the linear unknowns
 //! `A = [J_wdot | J_f]` and the quadratic columns `C`, so that `y = A [wdot; f] + C q(w) + v`
 //! with `q(w) = [wy wz, wx wz, wx wy, wx^2, wy^2, wz^2]` and `v` white with unit covariance
-//! (see [`crate::equations`]). With `S` the `wdot` rows of `pinv(A)` and `N` an orthonormal
+//! (see `crate::equations`). With `S` the `wdot` rows of `pinv(A)` and `N` an orthonormal
 //! basis of the left null space of `A`:
 //!
 //! - **process** (the differential equations, Eqs. 25, 34-36, 55-57, 69):
@@ -72,9 +72,9 @@
 //!
 //! ## Allocation
 //! [`EkfModel`] holds fixed-size [`EkfConstants`] and the N-sized tables in any
-//! `B: AsRef<[f64]>` (a `Vec` from [`EkfModel::new`] with `alloc`, or a static array in
+//! `B: AsRef<[f64]>` (a `Vec` from `EkfModel::new` with `alloc`, or a static array in
 //! firmware via [`EkfModel::from_parts`]); [`Ekf`] keeps its per-channel state in a workspace
-//! `W` ([`EkfModel::workspace_len`] values; a `Vec` from [`Ekf::new`], any mutable slice with
+//! `W` ([`EkfModel::workspace_len`] values; a `Vec` from `Ekf::new`, any mutable slice with
 //! [`Ekf::with_workspace`]). [`Ekf::step`] does fixed work and never allocates. The
 //! equations of the channels left when some are isolated are factored once, when that set
 //! changes.
