@@ -242,7 +242,7 @@ pub struct StepReport {
 ///
 /// `B` holds the model's tables, `W` the per-channel workspace ([`EkfModel::workspace_len`]
 /// values: weights, isolation and residual statistics); both are `Vec<f64>` with
-/// [`Ekf::new`], or borrowed / static arrays in firmware ([`Ekf::with_workspace`]).
+/// `Ekf::new`, or borrowed / static arrays in firmware ([`Ekf::with_workspace`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ekf<B, W> {
     model: EkfModel<B>,
@@ -324,7 +324,7 @@ impl<B: AsRef<[f64]>> Ekf<B, alloc::vec::Vec<f64>> {
     /// must be symmetric positive definite; rows of gyro axes are ignored).
     ///
     /// # Errors
-    /// As [`Ekf::new`].
+    /// As `Ekf::new`.
     pub fn with_covariance(
         model: EkfModel<B>,
         omega0: [f64; 3],
@@ -336,11 +336,11 @@ impl<B: AsRef<[f64]>> Ekf<B, alloc::vec::Vec<f64>> {
 }
 
 impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
-    /// As [`Ekf::new`], with the per-channel workspace in `workspace`
+    /// As `Ekf::new`, with the per-channel workspace in `workspace`
     /// ([`EkfModel::workspace_len`] values; its contents are overwritten).
     ///
     /// # Errors
-    /// As [`Ekf::new`], and [`Error::ShapeMismatch`] for a workspace of the wrong length.
+    /// As `Ekf::new`, and [`Error::ShapeMismatch`] for a workspace of the wrong length.
     pub fn with_workspace(
         model: EkfModel<B>,
         workspace: W,
@@ -362,7 +362,7 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
         )
     }
 
-    /// As [`Ekf::with_covariance`], with the per-channel workspace in `workspace`.
+    /// As `Ekf::with_covariance`, with the per-channel workspace in `workspace`.
     ///
     /// # Errors
     /// As [`Ekf::with_workspace`].
@@ -485,10 +485,10 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
     }
 
     /// Replace the estimate: the next sample's prior is `omega`, `covariance` (as for
-    /// [`Ekf::with_covariance`]); the process history is kept.
+    /// `Ekf::with_covariance`); the process history is kept.
     ///
     /// # Errors
-    /// As [`Ekf::with_covariance`], naming `covariance`.
+    /// As `Ekf::with_covariance`, naming `covariance`.
     pub fn set_state(&mut self, omega: [f64; 3], covariance: [[f64; 3]; 3]) -> Result<()> {
         let p = Matrix3::from_fn(|i, j| covariance[i][j]);
         check_initial(&omega, &p, self.model.constants().gyro_axes, "covariance").map_err(|e| {

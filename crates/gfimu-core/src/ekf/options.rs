@@ -161,7 +161,7 @@ impl EkfOptions {
     }
 }
 
-/// Bits of [`super::StepReport::flags`]. Every step sets [`USED`] or [`HELD`].
+/// Bits of [`super::StepReport::flags`]. Every step sets [`flags::USED`] or [`flags::HELD`].
 pub mod flags {
     /// The sample's algebraic equations updated the estimate.
     pub const USED: u8 = 1;
