@@ -54,6 +54,7 @@ from gfimu.ml import MLEstimate, estimate_ml
 from gfimu.model import VARIABLES
 from gfimu.montecarlo import MonteCarloResult, monte_carlo
 from gfimu.noise import AccelNoise, GyroNoise
+from gfimu.rate import MotionModel, RateEstimate, estimate_rate
 from gfimu.sim import Simulation, simulate
 
 __all__ = [
@@ -73,6 +74,8 @@ __all__ = [
     "LayoutAnalysis",
     "MLEstimate",
     "MonteCarloResult",
+    "MotionModel",
+    "RateEstimate",
     "Simulation",
     "__version__",
     "analyze",
@@ -80,6 +83,7 @@ __all__ = [
     "design",
     "estimate_ls",
     "estimate_ml",
+    "estimate_rate",
     "hanson_indices",
     "indices",
     "indices_batch",

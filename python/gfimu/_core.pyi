@@ -25,6 +25,10 @@ __all__ = [
     "EKF_USED",
     "GYRO_ERROR_FIELDS",
     "STANDARD_GRAVITY",
+    "TRACK_DROPPED",
+    "TRACK_GYRO",
+    "TRACK_HELD",
+    "TRACK_USED",
     "VARIABLES",
     "Ekf",
     "GfimuError",
@@ -48,14 +52,17 @@ __all__ = [
     "memory_limit",
     "normalized_directions",
     "optimize",
+    "plane_mirror_of",
     "random_indices",
     "recover_omega",
     "rule_based",
     "score_batch",
     "set_memory_limit",
     "simulate",
+    "snapshot_rates",
     "strapdown",
     "tolerance_indices",
+    "track_rates",
     "trajectory_motion",
 ]
 
@@ -319,3 +326,49 @@ def integrate_differential(
     gyro_dot: npt.NDArray[np.float64] | None = None,
     accel_sigma: npt.NDArray[np.float64] | None = None,
 ) -> npt.NDArray[np.float64]: ...
+
+# -- the rate of a recorded array (gfimu-py/src/tracking.rs) ---------------------------------
+TRACK_USED: int
+TRACK_DROPPED: int
+TRACK_HELD: int
+TRACK_GYRO: int
+
+def track_rates(
+    positions: npt.NDArray[np.float64],
+    directions: npt.NDArray[np.float64],
+    accel_sd: npt.NDArray[np.float64],
+    accel: npt.NDArray[np.float64],
+    fs: float,
+    x0: npt.NDArray[np.float64],
+    p0: npt.NDArray[np.float64],
+    *,
+    gyro: npt.NDArray[np.float64] | None = None,
+    gyro_directions: npt.NDArray[np.float64] | None = None,
+    gyro_sd: npt.NDArray[np.float64] | None = None,
+    gyro_range: float = ...,
+    jerk_psd: float,
+    rate_noise: float,
+    wdot_noise: float,
+    noise: str,
+    noise_gain: float,
+    noise_floor: float,
+    noise_per_rate: float,
+    iterations: int,
+    smooth: bool,
+) -> dict[str, Any]: ...
+def snapshot_rates(
+    positions: npt.NDArray[np.float64],
+    directions: npt.NDArray[np.float64],
+    accel_sd: npt.NDArray[np.float64],
+    accel: npt.NDArray[np.float64],
+    fs: float,
+    omega0: npt.NDArray[np.float64],
+    *,
+    gyro: npt.NDArray[np.float64] | None = None,
+    gyro_directions: npt.NDArray[np.float64] | None = None,
+    gyro_sd: npt.NDArray[np.float64] | None = None,
+    gyro_range: float = ...,
+    guide: npt.NDArray[np.float64] | None = None,
+    iterations: int = 20,
+) -> dict[str, Any]: ...
+def plane_mirror_of(positions: npt.NDArray[np.float64]) -> npt.NDArray[np.float64] | None: ...

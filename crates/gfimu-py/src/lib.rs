@@ -17,6 +17,7 @@ mod layout;
 mod ls;
 mod nav;
 mod sim;
+mod tracking;
 
 pub use errors::GfimuError;
 
@@ -30,6 +31,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     ekf::register(m)?;
     nav::register(m)?;
     sim::register(m)?;
+    tracking::register(m)?;
     ls::register(m)?;
     Ok(())
 }

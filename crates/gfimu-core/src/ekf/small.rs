@@ -151,6 +151,36 @@ impl<const D: usize> Cholesky<D> {
         self.solve_lower(b);
         self.solve_lower_transpose(b);
     }
+
+    /// `A^{-1} = L^{-T} L^{-1}`, from the triangular inverse (a third of the work of solving
+    /// for the identity).
+    pub(crate) fn inverse(&self) -> SMatrix<f64, D, D> {
+        // M = L^{-1}, lower triangular, column by column.
+        let mut m = SMatrix::<f64, D, D>::zeros();
+        for j in 0..D {
+            m[(j, j)] = self.inv[j];
+            for i in j + 1..D {
+                let mut s = 0.0;
+                for k in j..i {
+                    s -= self.l[(i, k)] * m[(k, j)];
+                }
+                m[(i, j)] = s * self.inv[i];
+            }
+        }
+        // A^{-1} = M^T M (symmetric: the lower triangle, mirrored).
+        let mut a = SMatrix::<f64, D, D>::zeros();
+        for i in 0..D {
+            for j in 0..=i {
+                let mut s = 0.0;
+                for k in i..D {
+                    s += m[(k, i)] * m[(k, j)];
+                }
+                a[(i, j)] = s;
+                a[(j, i)] = s;
+            }
+        }
+        a
+    }
 }
 
 /// Lower-triangular `L` with `L L^T = p` for a symmetric positive semi-definite 3 x 3 `p`
@@ -316,6 +346,16 @@ mod tests {
             )
             .is_none()
         );
+    }
+
+    #[test]
+    fn the_inverse_from_the_factor_is_the_inverse() {
+        let b = SMatrix::<f64, 6, 6>::from_fn(|i, j| {
+            ((i * 5 + j * 3) % 7) as f64 - 3.0 + 0.2 * (i == j) as u8 as f64
+        });
+        let a = b * b.transpose() + SMatrix::<f64, 6, 6>::identity();
+        let inv = cholesky(&a, 0.0).unwrap().inverse();
+        assert!((inv * a - SMatrix::<f64, 6, 6>::identity()).amax() < 1e-12);
     }
 
     #[test]

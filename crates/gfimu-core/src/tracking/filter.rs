@@ -386,10 +386,7 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
 
 /// `P^{-1}` of a symmetric positive-definite 6 x 6 matrix.
 pub(crate) fn information(p: &Matrix6) -> Option<Matrix6> {
-    let c = cholesky(p, 0.0)?;
-    let mut inv = Matrix6::identity();
-    c.solve(&mut inv);
-    Some(crate::ekf::small::symmetric(&inv))
+    Some(cholesky(p, 0.0)?.inverse())
 }
 
 /// The snapshot maximum-likelihood solution of one sample near `start` (`[w; wdot]`): no prior,

@@ -163,10 +163,11 @@ impl RateSeries {
 }
 
 /// Snapshot maximum likelihood of every sample, the branch carried from sample to sample: each
-/// sample starts from the last estimate moved on by its angular acceleration (`dt` s), is
-/// solved from that start and from its `images` (mirror images the channels cannot, or can
-/// hardly, tell apart), and keeps the best fit; a fit equal to within rounding to the fit of
-/// `-w` (always the same) takes the sign closer to the start.
+/// sample starts from `guide[k]` when given (the causal tracker's estimate, say, which then
+/// picks the branch), else from the last estimate moved on by its angular acceleration (`dt`
+/// s) and from that start's `images` (mirror images the channels cannot, or can hardly, tell
+/// apart), keeping the best fit; a fit equal to within rounding to the fit of `-w` (always the
+/// same) takes the sign closer to the start.
 ///
 /// # Errors
 /// As [`track`].
@@ -177,11 +178,21 @@ pub fn snapshot_series<B: AsRef<[f64]>>(
     omega0: [f64; 3],
     dt: f64,
     images: &[Matrix3<f64>],
+    guide: Option<&[[f64; 3]]>,
     iterations: u32,
     keep_going: &mut dyn FnMut() -> bool,
 ) -> Result<RateSeries> {
     let n_ch = model.n_channels();
     let n = samples.check(n_ch)?;
+    if let Some(g) = guide
+        && g.len() != n
+    {
+        return Err(Error::ShapeMismatch {
+            argument: "guide (one rate per sample)",
+            expected: n,
+            got: g.len(),
+        });
+    }
     let mut out = RateSeries::with_capacity(n);
     let mut last = Vector6::new(omega0[0], omega0[1], omega0[2], 0.0, 0.0, 0.0);
     for k in 0..n {
@@ -192,13 +203,18 @@ pub fn snapshot_series<B: AsRef<[f64]>>(
         let gyro = samples.gyro_at(k);
         let w_last = Vector3::new(last[0], last[1], last[2]);
         let a_last = Vector3::new(last[3], last[4], last[5]);
-        let start_w = w_last + a_last * dt;
+        let start_w = match guide {
+            Some(g) => Vector3::from(g[k]),
+            None => w_last + a_last * dt,
+        };
         let start = Vector6::new(
             start_w.x, start_w.y, start_w.z, a_last.x, a_last.y, a_last.z,
         );
         let mut best: Option<(Vector6<f64>, Matrix6, f64)> =
             snapshot(model, y, &gyro, &start, iterations)?;
-        for image in images {
+        // A guide knows the branch; without one, look at the images too.
+        let looked_at: &[Matrix3<f64>] = if guide.is_some() { &[] } else { images };
+        for image in looked_at {
             let iw = image * start_w;
             let s = Vector6::new(iw.x, iw.y, iw.z, a_last.x, a_last.y, a_last.z);
             if let Some(c) = snapshot(model, y, &gyro, &s, iterations)? {

@@ -275,6 +275,7 @@ fn the_ml_series_keeps_the_branch_of_its_start() {
         [w0.x + 0.2, w0.y - 0.1, w0.z],
         1.0 / 200.0,
         &[mirror],
+        None,
         20,
         &mut || true,
     )

@@ -64,18 +64,47 @@ pub(crate) struct Posterior {
     pub(crate) residual: f64,
 }
 
-/// The reduced normal equations at `x`, `theta`: `(H_r, v_r)`, the Cholesky factor of the
-/// nuisance block, and the coupling `H_x theta`.
+/// The reduced normal equations at `x`, `theta` (`k` the Cholesky factor of the nuisance
+/// block): `(H_r, v_r)`, the coupling `H_x theta` and the nuisance gradient.
 struct Reduced {
     h: Matrix6,
     v: Vector6<f64>,
-    k: Cholesky<6>,
     coupling: Matrix6,
     v_theta: Vector6<f64>,
 }
 
+/// The nuisance block's factor and its solves that do not depend on the rate: `K^{-1} T_j^T`
+/// (scaled) and `K^{-1}` of the `a`-prior's coupling.
+struct Nuisance {
+    k: Cholesky<6>,
+    kt: [nalgebra::SMatrix<f64, 6, 3>; 3],
+    ke: nalgebra::SMatrix<f64, 6, 3>,
+}
+
+impl Nuisance {
+    fn new(s: &UpdateSetup<'_>) -> Option<Self> {
+        let mut htt = s.tensors.ncc * s.scale;
+        for i in 0..3 {
+            htt[(i, i)] += s.nuisance;
+        }
+        let k = cholesky(&htt, 0.0)?;
+        let kt = core::array::from_fn(|j| {
+            let mut m = s.tensors.t[j].transpose() * s.scale;
+            k.solve(&mut m);
+            m
+        });
+        let mut ke = nalgebra::SMatrix::<f64, 6, 3>::zeros();
+        for i in 0..3 {
+            ke[(i, i)] = -s.nuisance;
+        }
+        k.solve(&mut ke);
+        Some(Nuisance { k, kt, ke })
+    }
+}
+
 fn reduced(
     s: &UpdateSetup<'_>,
+    nz: &Nuisance,
     prior_info: &Matrix6,
     x0: &Vector6<f64>,
     x: &Vector6<f64>,
@@ -91,9 +120,7 @@ fn reduced(
     // Blocks over [w, wdot | a, s].
     let mut hxx = *prior_info;
     let mut hxt = Matrix6::zeros();
-    let mut htt = ncc;
     for i in 0..3 {
-        htt[(i, i)] += nu;
         hxx[(3 + i, 3 + i)] += nu;
         hxt[(3 + i, i)] -= nu;
     }
@@ -124,17 +151,18 @@ fn reduced(
             hxx[(i, i)] += s.damping * hxx[(i, i)].abs().max(1e-300);
         }
     }
-    let k = cholesky(&htt, 0.0)?;
-    let mut kc = hxt.transpose();
-    k.solve(&mut kc);
+    // K^{-1} H_theta_x: its rate columns are 2 sum_j w_j K^{-1} T_j^T, its wdot columns fixed.
+    let kw = (nz.kt[0] * w.x + nz.kt[1] * w.y + nz.kt[2] * w.z) * 2.0;
+    let mut kc = Matrix6::zeros();
+    kc.fixed_view_mut::<6, 3>(0, 0).copy_from(&kw);
+    kc.fixed_view_mut::<6, 3>(0, 3).copy_from(&nz.ke);
     let mut kv = nalgebra::SMatrix::<f64, 6, 1>::from(vt);
-    k.solve(&mut kv);
+    nz.k.solve(&mut kv);
     let h = crate::ekf::small::symmetric(&(hxx - hxt * kc));
     let v = vx - hxt * Vector6::from(kv);
     Some(Reduced {
         h,
         v,
-        k,
         coupling: hxt,
         v_theta: vt,
     })
@@ -157,35 +185,38 @@ pub(crate) fn update(
     prior_info: &Matrix6,
     start: &Vector6<f64>,
 ) -> Option<Posterior> {
+    // The nuisance block does not depend on the rate: one factorisation per sample.
+    let nz = Nuisance::new(s)?;
     let mut x = *start;
     let mut theta = Vector6::zeros();
     theta[0] = x[3];
     theta[1] = x[4];
     theta[2] = x[5];
+    let mut factor = None;
     for _ in 0..s.iterations.max(1) {
-        let r = reduced(s, prior_info, x0, &x, &theta)?;
+        let r = reduced(s, &nz, prior_info, x0, &x, &theta)?;
         let c = cholesky(&r.h, 0.0)?;
         let mut dx = nalgebra::SMatrix::<f64, 6, 1>::from(r.v);
         c.solve(&mut dx);
         let dx = Vector6::from(dx);
         // theta step: K^{-1} (v_theta - H_theta_x dx).
         let mut dt = nalgebra::SMatrix::<f64, 6, 1>::from(r.v_theta - r.coupling.transpose() * dx);
-        r.k.solve(&mut dt);
+        nz.k.solve(&mut dt);
         x += dx;
         theta += Vector6::from(dt);
+        factor = Some(c);
         if !(x.iter().all(|v| v.is_finite()) && theta.iter().all(|v| v.is_finite())) {
             return None;
         }
-        let step = dx.amax();
-        if step <= 1e-12 * (1.0 + x.amax()) {
+        // The step's size in units of the posterior's uncertainty (dx^T H dx = dx^T v): the
+        // cost would fall by half of it.
+        if dx.dot(&r.v) <= STEP_TOL {
             break;
         }
     }
-    let r = reduced(s, prior_info, x0, &x, &theta)?;
-    let c = cholesky(&r.h, 0.0)?;
-    let mut cov = Matrix6::identity();
-    c.solve(&mut cov);
-    let cov = crate::ekf::small::symmetric(&cov);
+    // The covariance from the last normal matrix (the step after it was below the tolerance,
+    // or the iterations ran out).
+    let cov = factor?.inverse();
     let w = Vector3::new(x[0], x[1], x[2]);
     Some(Posterior {
         x,
@@ -194,3 +225,7 @@ pub(crate) fn update(
         residual: data_cost(s, &w, &theta),
     })
 }
+
+/// A Gauss-Newton step whose squared size in units of the posterior covariance is below this
+/// ends the iteration (the step is a small fraction of a standard deviation).
+pub const STEP_TOL: f64 = 1e-6;

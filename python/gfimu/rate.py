@@ -1,0 +1,342 @@
+"""The angular rate of a recorded array (and its gyros): :func:`estimate_rate`.
+
+Three methods, all in the Rust core over the whole recording:
+
+* ``"ekf"``: causal, real-time. A Kalman filter of ``[w; wdot]`` whose measurement is every
+  accelerometer channel of the sample, with the specific force and the instantaneous angular
+  acceleration as nuisance unknowns, iterated to convergence (Gauss-Newton), the channels'
+  noise following the motion. The gyros, where they read (not NaN, not saturated), are further
+  measurements of ``w``; a saturated axis rides on the accelerometers.
+* ``"smoother"``: offline, the Rauch-Tung-Striebel smoother over that filter.
+* ``"ml"``: per-sample maximum likelihood (no motion model); each sample is solved from the
+  causal filter's estimate of it, which carries the sign from sample to sample.
+
+The accelerometers alone cannot tell ``w`` from ``-w`` (nor, for a planar array, from its mirror
+image across the plane): the estimate keeps the branch of its start, a rest (``w = 0``) or a
+start the gyros know, and the process model carries it through the motion.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gfimu import _core
+from gfimu._arrays import as_float_array, as_int, as_positive, as_real, frozen, shown
+from gfimu._core import GfimuError
+
+__all__ = ["METHODS", "MotionModel", "RateEstimate", "estimate_rate"]
+
+#: The methods of :func:`estimate_rate`.
+METHODS = ("auto", "ekf", "smoother", "ml")
+
+#: Flag bits of :attr:`RateEstimate.flags`.
+FLAG_USED: int = _core.TRACK_USED
+FLAG_DROPPED: int = _core.TRACK_DROPPED
+FLAG_HELD: int = _core.TRACK_HELD
+FLAG_GYRO: int = _core.TRACK_GYRO
+
+
+@dataclass(frozen=True)
+class MotionModel:
+    """The process and noise model of the filter.
+
+    The defaults are those that fit hand-held shaking of the MIMU4444 board at 62.5 Hz (rates
+    up to 50 rad/s, angular accelerations beyond 1000 rad/s^2), chosen on its first recording.
+
+    Attributes
+    ----------
+    jerk_psd : float
+        Power spectral density of the angular jerk, (rad/s^3)^2/Hz.
+    rate_noise : float
+        White noise on the rate, rad/s per sample (motion between samples that a constant
+        angular acceleration does not follow).
+    wdot_noise : float
+        Standard deviation of the instantaneous angular acceleration about the filter's,
+        rad/s^2.
+    noise : {"motion", "adaptive", "static"}
+        How the accelerometers' noise follows the motion: ``"motion"``, standard deviation
+        ``noise_floor + noise_per_rate * |w|`` (never below the static noise); ``"adaptive"``,
+        from the post-fit residuals with weight ``noise_gain`` per sample; ``"static"``, the
+        static noise throughout.
+    noise_floor : float
+        m/s^2.
+    noise_per_rate : float
+        m/s^2 per rad/s.
+    noise_gain : float
+        In (0, 1].
+    iterations : int
+        Gauss-Newton iterations per sample, at most.
+    """
+
+    jerk_psd: float = 1e7
+    rate_noise: float = 3.16
+    wdot_noise: float = 300.0
+    noise: str = "motion"
+    noise_floor: float = 0.5
+    noise_per_rate: float = 0.04
+    noise_gain: float = 0.1
+    iterations: int = 3
+
+    def __post_init__(self) -> None:
+        for name in ("jerk_psd", "rate_noise", "noise_floor", "noise_per_rate"):
+            v = as_real(getattr(self, name), name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise GfimuError(f"{name} must be finite and >= 0, got {shown(v)}")
+        as_positive(self.wdot_noise, "wdot_noise")
+        if self.noise not in ("motion", "adaptive", "static"):
+            raise GfimuError(f"noise must be 'motion', 'adaptive' or 'static', got {shown(self.noise)}")
+        g = as_real(self.noise_gain, "noise_gain")
+        if not 0.0 < g <= 1.0:
+            raise GfimuError(f"noise_gain must be in (0, 1], got {shown(g)}")
+        as_int(self.iterations, "iterations", minimum=1, maximum=100)
+
+
+@dataclass(frozen=True)
+class RateEstimate:
+    """The angular rate of a recording (read-only arrays, one row per sample).
+
+    Attributes
+    ----------
+    t : (n,) ndarray
+        Sample times, s.
+    omega : (n, 3) ndarray
+        Angular rate, rad/s, array frame.
+    std : (n, 3) ndarray
+        Its standard deviation per axis, rad/s (``inf`` where a sample said nothing).
+    omega_dot : (n, 3) ndarray
+        Angular acceleration, rad/s^2.
+    covariance : (n, 3, 3) ndarray
+        Covariance of ``omega``, (rad/s)^2.
+    method : str
+        The method used.
+    used_gyro : bool
+        Whether the gyros entered.
+    flags : (n,) ndarray of uint8
+        Bits ``FLAG_USED``, ``FLAG_DROPPED`` (a channel missing or saturated), ``FLAG_HELD``
+        (the sample did not update), ``FLAG_GYRO`` (gyro information entered).
+    residual : (n,) ndarray
+        Post-fit residual per degree of freedom in units of the sample's noise (about 1 when
+        the noise model fits).
+    gamma : (n,) ndarray
+        The accelerometers' noise variance in units of their static noise.
+    """
+
+    t: np.ndarray = field(repr=False)
+    omega: np.ndarray = field(repr=False)
+    std: np.ndarray = field(repr=False)
+    omega_dot: np.ndarray = field(repr=False)
+    covariance: np.ndarray = field(repr=False)
+    method: str
+    used_gyro: bool
+    flags: np.ndarray = field(repr=False)
+    residual: np.ndarray = field(repr=False)
+    gamma: np.ndarray = field(repr=False)
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return int(self.omega.shape[0])
+
+    def __str__(self) -> str:
+        used = int(np.count_nonzero(self.flags & FLAG_USED))
+        gyro = int(np.count_nonzero(self.flags & FLAG_GYRO))
+        peak = float(np.nanmax(np.linalg.norm(self.omega, axis=1))) if self.n else 0.0
+        med = float(np.nanmedian(self.std)) if self.n else float("nan")
+        return (
+            f"angular rate of {self.n} samples by {self.method}"
+            f"{' with the gyros' if self.used_gyro else ' (accelerometers only)'}: "
+            f"{used} updated, {gyro} with gyro information; peak |w| {peak:.4g} rad/s, "
+            f"median std {med:.3g} rad/s"
+        )
+
+
+def _accel_sd(rec: Any, accel_sd: object) -> np.ndarray:
+    n = rec.layout.n
+    if accel_sd is None:
+        meta = getattr(rec, "meta", {}) or {}
+        accel_sd = meta.get("accel_noise_sd")
+        if accel_sd is None:
+            raise GfimuError(
+                "accel_sd is needed: the recording does not carry the accelerometers' noise "
+                "(calibrate it, or pass accel_sd in m/s^2 per sample)"
+            )
+    arr = as_float_array(accel_sd, "accel_sd")
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,) or not np.all(np.isfinite(arr) & (arr > 0)):
+        raise GfimuError(
+            f"accel_sd must be a positive number or one per channel ({n}), got {shown(accel_sd)}"
+        )
+    return np.ascontiguousarray(arr)
+
+
+def _gyro_sd(rec: Any, gyro_sd: object, m: int) -> np.ndarray:
+    if gyro_sd is None:
+        meta = getattr(rec, "meta", {}) or {}
+        gyro_sd = meta.get("gyro_noise_sd", 0.2)
+    arr = as_float_array(gyro_sd, "gyro_sd")
+    if arr.ndim == 0:
+        arr = np.full(m, float(arr))
+    if arr.shape != (m,) or not np.all(np.isfinite(arr) & (arr > 0)):
+        raise GfimuError(
+            f"gyro_sd must be a positive number or one per gyro channel ({m}), got {shown(gyro_sd)}"
+        )
+    return np.ascontiguousarray(arr)
+
+
+def estimate_rate(
+    rec: Any,
+    method: str = "auto",
+    use_gyro: bool = True,
+    *,
+    accel_sd: object = None,
+    gyro_sd: object = None,
+    gyro_range: float | None = None,
+    omega0: object = None,
+    motion: MotionModel | None = None,
+) -> RateEstimate:
+    """The angular rate of a recording.
+
+    Parameters
+    ----------
+    rec : gfimu.io.ArrayRecording
+        The recording (calibrated: :meth:`gfimu.calibration.ArrayCalibration.apply`). Samples
+        with ``|accel| >= rec.accel_range`` are saturated and left out, as are NaN ones.
+    method : {"auto", "ekf", "smoother", "ml"}
+        ``"ekf"`` causal (real-time), ``"smoother"`` offline (Rauch-Tung-Striebel over the
+        filter), ``"ml"`` per-sample maximum likelihood with the sign carried; ``"auto"`` is the
+        smoother.
+    use_gyro : bool
+        Fuse the gyros (each channel a measurement of its component of ``w``, left out where
+        NaN or saturated). ``False`` never reads ``rec.gyro``.
+    accel_sd : float or (N,) array_like, optional
+        Accelerometer noise at rest, m/s^2 per sample. Default: ``rec.meta["accel_noise_sd"]``
+        (set by calibration).
+    gyro_sd : float or (M,) array_like, optional
+        Gyro noise, rad/s per sample. Default ``rec.meta["gyro_noise_sd"]``, else 0.2 rad/s (the
+        gyros of one board disagree by about that in motion).
+    gyro_range : float, optional
+        Gyro full scale, rad/s: readings at or beyond it are saturated (say nothing). Default
+        ``rec.gyro_range``; a smaller value clips the gyros (to test the fusion).
+    omega0 : (3,) array_like, optional
+        The rate at the first sample, rad/s: the branch the estimate keeps. Default: from the
+        gyros that read at the first sample (when they are used; an axis none of them sees
+        starts at 0), else 0 (a recording that starts at rest).
+    motion : MotionModel, optional
+        Process and noise model; default :class:`MotionModel`'s.
+
+    Returns
+    -------
+    RateEstimate
+
+    Raises
+    ------
+    GfimuError
+        For an unknown method, bad noise values, or a recording the filter cannot use (fewer
+        than ten accelerometer channels).
+    """
+    if method not in METHODS:
+        raise GfimuError(f"method must be one of {', '.join(METHODS)}, got {shown(method)}")
+    if not isinstance(use_gyro, bool):
+        raise GfimuError(f"use_gyro must be True or False, got {shown(use_gyro)}")
+    mm = motion if motion is not None else MotionModel()
+    if not isinstance(mm, MotionModel):
+        raise GfimuError(f"motion must be a gfimu.MotionModel, got {type(motion).__name__}")
+    chosen = "smoother" if method == "auto" else method
+    lay = rec.layout
+    fs = as_positive(rec.fs, "rec.fs")
+    accel = np.array(rec.accel, dtype=np.float64)
+    rng = float(rec.accel_range)
+    with np.errstate(invalid="ignore"):
+        accel[np.abs(accel) >= rng] = np.nan
+    sd = _accel_sd(rec, accel_sd)
+    gyro_kw: dict[str, Any] = {}
+    gyro = rec.gyro if use_gyro else None
+    if gyro is not None:
+        g = np.ascontiguousarray(np.asarray(gyro, dtype=np.float64))
+        dirs = np.ascontiguousarray(np.asarray(rec.gyro_directions, dtype=np.float64))
+        grange = rec.gyro_range if gyro_range is None else as_positive(gyro_range, "gyro_range")
+        gyro_kw = dict(
+            gyro=g, gyro_directions=dirs, gyro_sd=_gyro_sd(rec, gyro_sd, g.shape[1]), gyro_range=float(grange)
+        )
+    w0 = _start(omega0, gyro_kw)
+    args = _Arrays(np.ascontiguousarray(lay.positions), np.ascontiguousarray(lay.directions), sd, accel, fs)
+    if chosen == "ml":
+        # The branch of each sample from the causal filter's estimate of it.
+        guide = _track(args, w0, mm, gyro_kw, smooth=False)["omega"]
+        out = _core.snapshot_rates(
+            args.positions,
+            args.directions,
+            args.accel_sd,
+            args.accel,
+            args.fs,
+            w0,
+            guide=np.ascontiguousarray(guide),
+            iterations=max(mm.iterations, 20),
+            **gyro_kw,
+        )
+    else:
+        out = _track(args, w0, mm, gyro_kw, smooth=chosen == "smoother")
+    cov = out["covariance"]
+    std = np.sqrt(np.clip(np.diagonal(cov, axis1=1, axis2=2), 0.0, None))
+    return RateEstimate(
+        t=frozen(np.asarray(rec.t, dtype=np.float64)),
+        omega=frozen(out["omega"]),
+        std=frozen(std),
+        omega_dot=frozen(out["omega_dot"]),
+        covariance=frozen(cov),
+        method=chosen,
+        used_gyro=gyro is not None,
+        flags=_readonly_int(out["flags"]),
+        residual=frozen(out["residual"]),
+        gamma=frozen(out["gamma"]),
+    )
+
+
+def _track(
+    args: tuple[Any, ...], w0: np.ndarray, mm: MotionModel, gyro_kw: dict[str, Any], *, smooth: bool
+) -> dict[str, Any]:
+    x0 = np.r_[w0, 0.0, 0.0, 0.0]
+    p0 = np.diag([1.0, 1.0, 1.0, 1e4, 1e4, 1e4])
+    return _core.track_rates(
+        *args,
+        x0,
+        p0,
+        jerk_psd=float(mm.jerk_psd),
+        rate_noise=float(mm.rate_noise),
+        wdot_noise=float(mm.wdot_noise),
+        noise=mm.noise,
+        noise_gain=float(mm.noise_gain),
+        noise_floor=float(mm.noise_floor),
+        noise_per_rate=float(mm.noise_per_rate),
+        iterations=int(mm.iterations),
+        smooth=smooth,
+        **gyro_kw,
+    )
+
+
+def _start(omega0: object, gyro_kw: dict[str, Any]) -> np.ndarray:
+    if omega0 is not None:
+        w = as_float_array(omega0, "omega0")
+        if w.shape != (3,) or not np.all(np.isfinite(w)):
+            raise GfimuError(f"omega0 must be 3 finite numbers (rad/s), got {shown(omega0)}")
+        return np.ascontiguousarray(w)
+    if gyro_kw:
+        g0 = gyro_kw["gyro"][0]
+        d = gyro_kw["gyro_directions"]
+        with np.errstate(invalid="ignore"):
+            ok = np.isfinite(g0) & (np.abs(g0) < gyro_kw["gyro_range"])
+        if ok.any():
+            # Least squares over the gyros that read; axes none of them sees start at 0.
+            return np.ascontiguousarray(np.linalg.lstsq(d[ok], g0[ok], rcond=None)[0])
+    return np.zeros(3)
+
+
+def _readonly_int(arr: np.ndarray) -> np.ndarray:
+    out = np.array(arr, copy=True)
+    out.setflags(write=False)
+    return out
