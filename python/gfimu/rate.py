@@ -297,13 +297,26 @@ def estimate_rate(
     )
 
 
+@dataclass(frozen=True)
+class _Arrays:
+    positions: np.ndarray
+    directions: np.ndarray
+    accel_sd: np.ndarray
+    accel: np.ndarray
+    fs: float
+
+
 def _track(
-    args: tuple[Any, ...], w0: np.ndarray, mm: MotionModel, gyro_kw: dict[str, Any], *, smooth: bool
+    args: _Arrays, w0: np.ndarray, mm: MotionModel, gyro_kw: dict[str, Any], *, smooth: bool
 ) -> dict[str, Any]:
     x0 = np.r_[w0, 0.0, 0.0, 0.0]
     p0 = np.diag([1.0, 1.0, 1.0, 1e4, 1e4, 1e4])
     return _core.track_rates(
-        *args,
+        args.positions,
+        args.directions,
+        args.accel_sd,
+        args.accel,
+        args.fs,
         x0,
         p0,
         jerk_psd=float(mm.jerk_psd),
