@@ -25,6 +25,9 @@
 //! - `ml` (with `alloc`): Gauss-Newton maximum-likelihood snapshot estimator.
 //! - `design` (with `alloc`): rule-based placement, scoring, optimiser, sweep generators.
 //! - [`ekf`]: the Kalman filter of the angular rate (Section 2.3) and its steady-state index.
+//! - `calibration` (with `alloc`): recordings of real arrays: intervals at rest, multi-position
+//!   and dynamic self-calibration of gains, directions, biases, positions and gyros, with Fisher
+//!   standard deviations.
 //! - [`nav`]: strapdown integration of rates and specific force into attitude, velocity, position.
 //! - [`linalg`]: fixed-size kernels behind the indices (no allocation).
 //! - `sim` (with `alloc`): trajectories, sensor error models and the seeded sample loop (§6).
@@ -66,6 +69,8 @@ extern crate alloc;
 
 #[cfg(feature = "alloc")]
 pub mod analysis;
+#[cfg(feature = "alloc")]
+pub mod calibration;
 pub mod crb;
 #[cfg(feature = "alloc")]
 pub mod design;
