@@ -5,6 +5,7 @@
 
 use pyo3::prelude::*;
 
+mod calibration;
 mod convert;
 mod design;
 mod ekf;
@@ -26,5 +27,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     nav::register(m)?;
     sim::register(m)?;
     ls::register(m)?;
+    calibration::register(m)?;
     Ok(())
 }
