@@ -29,7 +29,7 @@ Example
 (1.2247, 2.1213, 4.22)
 """
 
-from gfimu import design, nav, plots, presets, trajectories
+from gfimu import calibration, design, io, nav, plots, presets, trajectories
 from gfimu._core import GfimuError, __version__
 from gfimu.analysis import LayoutAnalysis, analyze
 from gfimu.cramer_rao import CramerRaoBound, crb
@@ -70,6 +70,7 @@ __all__ = [
     "Simulation",
     "__version__",
     "analyze",
+    "calibration",
     "crb",
     "design",
     "estimate_ls",
@@ -78,6 +79,7 @@ __all__ = [
     "indices",
     "indices_batch",
     "integrate_differential",
+    "io",
     "kf_index",
     "ls_error_std",
     "monte_carlo",

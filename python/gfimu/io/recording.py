@@ -1,0 +1,530 @@
+"""Recordings of an accelerometer array (and its gyros): one container, files in .npz and CSV."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from gfimu._core import GfimuError
+from gfimu.layout import Layout
+
+FILE_FORMAT = "gfimu-recording"
+FILE_VERSION = 1
+
+
+def _freeze(value: Any, where: str) -> Any:
+    """A read-only copy of JSON-like metadata (dicts become mappings, lists tuples)."""
+    if isinstance(value, Mapping):
+        out = {}
+        for k, v in value.items():
+            if not isinstance(k, str):
+                raise GfimuError(f"{where}: keys must be strings, got {k!r}")
+            out[k] = _freeze(v, f"{where}.{k}")
+        return MappingProxyType(out)
+    if isinstance(value, list | tuple):
+        return tuple(_freeze(v, f"{where}[{i}]") for i, v in enumerate(value))
+    if isinstance(value, np.ndarray):
+        return _freeze(value.tolist(), where)
+    if isinstance(value, np.generic):
+        return value.item()
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    raise GfimuError(
+        f"{where}: metadata must be numbers, strings, lists or tables, got {type(value).__name__}"
+    )
+
+
+def _thaw(value: Any) -> Any:
+    """Plain dicts and lists from :func:`_freeze` output (for JSON)."""
+    if isinstance(value, Mapping):
+        return {k: _thaw(v) for k, v in value.items()}
+    if isinstance(value, tuple | list):
+        return [_thaw(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return value
+
+
+def _readonly(arr: np.ndarray) -> np.ndarray:
+    out = np.array(arr, dtype=np.float64, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+def _table(value: object, name: str, rows: int | None = None, cols: int | None = None) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise GfimuError(f"{name} cannot be read as an array of numbers ({exc})") from None
+    if arr.ndim != 2:
+        raise GfimuError(f"{name} must be 2-dimensional, got shape {arr.shape}")
+    if rows is not None and arr.shape[0] != rows:
+        raise GfimuError(f"{name} has {arr.shape[0]} rows but t has {rows} samples")
+    if cols is not None and arr.shape[1] != cols:
+        raise GfimuError(f"{name} must have {cols} columns, got shape {arr.shape}")
+    return arr
+
+
+def _positive(value: object, name: str) -> float:
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise GfimuError(f"{name} must be a positive number, got {value!r}") from None
+    if not v > 0.0:
+        raise GfimuError(f"{name} must be positive (inf for no limit), got {v}")
+    return v
+
+
+@dataclass(frozen=True, eq=False)
+class ArrayRecording:
+    """A recording of an accelerometer array, with or without gyroscopes.
+
+    Frozen: every array is a read-only copy; derive changed recordings with
+    :func:`dataclasses.replace` (which validates again) or the methods below.
+
+    Parameters
+    ----------
+    t : (n,) array_like
+        Sample times, s, strictly increasing.
+    accel : (n, N) array_like
+        Accelerometer samples, m/s^2, one column per channel of ``layout``. NaN is a missing
+        sample; ``|value| >= accel_range`` is saturated.
+    layout : Layout
+        The N accelerometer channels: position (m) and unit sensing direction in the array frame.
+    gyro : (n, M) array_like, optional
+        Gyro samples, rad/s (NaN missing, ``|value| >= gyro_range`` saturated).
+    gyro_directions : (M, 3) array_like, optional
+        Unit sensing direction of each gyro channel in the array frame. Default: x, y, z
+        repeated (M must then be a multiple of 3).
+    gyro_positions : (M, 3) array_like, optional
+        Where each gyro sits (m; informational, a rigid body's rate is the same everywhere).
+        Default: the origin.
+    accel_range, gyro_range : float
+        Full scale, m/s^2 and rad/s: a sample with ``|value| >= range`` is saturated (``inf``:
+        no limit).
+    fs : float, optional
+        Nominal sample rate, Hz. Default: 1 / the median sample interval.
+    meta : mapping, optional
+        Read-only metadata (numbers, strings, lists, tables): the source file, what a reader
+        skipped and why, saturation counts, ...
+    gyro_names : sequence of str, optional (keyword)
+        One distinct name per gyro channel; default ``"g0", "g1", ...``.
+
+    Raises
+    ------
+    GfimuError
+        For arrays whose shapes disagree (naming the field), a ``t`` that is not strictly
+        increasing (naming the sample), a layout of another size, bad ranges or metadata.
+    """
+
+    t: np.ndarray
+    accel: np.ndarray
+    layout: Layout
+    gyro: np.ndarray | None = None
+    gyro_directions: np.ndarray | None = None
+    gyro_positions: np.ndarray | None = None
+    accel_range: float = math.inf
+    gyro_range: float = math.inf
+    fs: float | None = None
+    meta: Mapping[str, Any] = field(default_factory=dict)
+    gyro_names: tuple[str, ...] | None = field(default=None, kw_only=True)
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        try:
+            t = np.asarray(self.t, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise GfimuError(f"t cannot be read as an array of numbers ({exc})") from None
+        if t.ndim != 1 or t.size == 0:
+            raise GfimuError(f"t must be a non-empty 1-dimensional array, got shape {t.shape}")
+        if not np.all(np.isfinite(t)):
+            bad = int(np.flatnonzero(~np.isfinite(t))[0])
+            raise GfimuError(f"t must be finite; t[{bad}] = {t[bad]}")
+        dt = np.diff(t)
+        if np.any(dt <= 0):
+            k = int(np.flatnonzero(dt <= 0)[0])
+            raise GfimuError(
+                f"t must be strictly increasing; t[{k}] = {t[k]!r} and t[{k + 1}] = {t[k + 1]!r}"
+            )
+        n = t.size
+        if not isinstance(self.layout, Layout):
+            raise GfimuError(f"layout must be a gfimu.Layout, got {type(self.layout).__name__}")
+        accel = _table(self.accel, "accel", rows=n)
+        if accel.shape[1] != self.layout.n:
+            raise GfimuError(
+                f"accel has {accel.shape[1]} columns but the layout has {self.layout.n} channels"
+            )
+        set_(self, "t", _readonly(t))
+        set_(self, "accel", _readonly(accel))
+        if self.gyro is None:
+            for name in ("gyro_directions", "gyro_positions", "gyro_names"):
+                if getattr(self, name) is not None:
+                    raise GfimuError(f"{name} is given but gyro is None")
+        else:
+            gyro = _table(self.gyro, "gyro", rows=n)
+            m = gyro.shape[1]
+            if m == 0:
+                raise GfimuError("gyro must have at least one column (or be None)")
+            if self.gyro_directions is None:
+                if m % 3:
+                    raise GfimuError(f"gyro_directions is needed for {m} gyro channels (not a multiple of 3)")
+                dirs = np.tile(np.eye(3), (m // 3, 1))
+            else:
+                dirs = _table(self.gyro_directions, "gyro_directions", cols=3)
+                if dirs.shape[0] != m:
+                    raise GfimuError(f"gyro_directions has {dirs.shape[0]} rows but gyro has {m} channels")
+            norms = np.linalg.norm(dirs, axis=1)
+            if not np.all(np.isfinite(dirs)) or np.any(norms < 1e-9):
+                raise GfimuError("gyro_directions must be finite, non-zero vectors")
+            if self.gyro_positions is None:
+                pos = np.zeros((m, 3))
+            else:
+                pos = _table(self.gyro_positions, "gyro_positions", cols=3)
+                if pos.shape[0] != m or not np.all(np.isfinite(pos)):
+                    raise GfimuError(f"gyro_positions must be a finite ({m}, 3) array, got shape {pos.shape}")
+            names = tuple(f"g{k}" for k in range(m)) if self.gyro_names is None else tuple(self.gyro_names)
+            if len(names) != m or not all(isinstance(x, str) and x for x in names):
+                raise GfimuError(f"gyro_names must be {m} non-empty strings")
+            if len(set(names)) != m:
+                raise GfimuError("gyro_names must be distinct")
+            set_(self, "gyro", _readonly(gyro))
+            set_(self, "gyro_directions", _readonly(dirs / norms[:, None]))
+            set_(self, "gyro_positions", _readonly(pos))
+            set_(self, "gyro_names", names)
+        set_(self, "accel_range", _positive(self.accel_range, "accel_range"))
+        set_(self, "gyro_range", _positive(self.gyro_range, "gyro_range"))
+        if self.fs is None:
+            fs = 1.0 / float(np.median(dt)) if n > 1 else 1.0
+        else:
+            fs = _positive(self.fs, "fs")
+            if not math.isfinite(fs):
+                raise GfimuError("fs must be finite")
+        set_(self, "fs", fs)
+        if not isinstance(self.meta, Mapping):
+            raise GfimuError(f"meta must be a mapping, got {type(self.meta).__name__}")
+        set_(self, "meta", _freeze(self.meta, "meta"))
+
+    # -- shape ------------------------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return int(self.t.size)
+
+    @property
+    def n_accel(self) -> int:
+        """Number of accelerometer channels N."""
+        return int(self.accel.shape[1])
+
+    @property
+    def n_gyro(self) -> int:
+        """Number of gyro channels M (0 without gyros)."""
+        return 0 if self.gyro is None else int(self.gyro.shape[1])
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __repr__(self) -> str:
+        src = self.meta.get("source", "")
+        extra = f", source={src!r}" if src else ""
+        return (
+            f"ArrayRecording(n={self.n}, accel={self.n_accel}, gyro={self.n_gyro}, "
+            f"fs={self.fs:g} Hz, duration={self.t[-1] - self.t[0]:.3f} s{extra})"
+        )
+
+    # -- flags ------------------------------------------------------------------------------
+    def accel_saturated(self) -> np.ndarray:
+        """(n, N) bool: ``|accel| >= accel_range`` (NaN is missing, not saturated)."""
+        with np.errstate(invalid="ignore"):
+            return np.abs(self.accel) >= self.accel_range
+
+    def gyro_saturated(self) -> np.ndarray | None:
+        """(n, M) bool: ``|gyro| >= gyro_range``, or None without gyros."""
+        if self.gyro is None:
+            return None
+        with np.errstate(invalid="ignore"):
+            return np.abs(self.gyro) >= self.gyro_range
+
+    # -- derived recordings -------------------------------------------------------------------
+    def select(self, start: int | None = None, stop: int | None = None) -> ArrayRecording:
+        """The samples ``start:stop`` (Python slice semantics on sample indices)."""
+        sl = slice(start, stop)
+        a, b, _ = sl.indices(self.n)
+        if b <= a:
+            raise GfimuError(f"select({start}, {stop}) holds no sample of the {self.n}")
+        meta = dict(self.meta)
+        offset = int(self.meta.get("selected", (0, 0))[0])
+        meta["selected"] = [offset + a, offset + b]
+        return dataclasses.replace(
+            self,
+            t=self.t[a:b],
+            accel=self.accel[a:b],
+            gyro=None if self.gyro is None else self.gyro[a:b],
+            meta=meta,
+        )
+
+    def between(self, t0: float, t1: float) -> ArrayRecording:
+        """The samples with ``t0 <= t < t1`` (s)."""
+        a = int(np.searchsorted(self.t, t0, side="left"))
+        b = int(np.searchsorted(self.t, t1, side="left"))
+        return self.select(a, b)
+
+    def static_phase(self) -> ArrayRecording:
+        """The recording up to the start of its dynamic phase (see
+        :func:`gfimu.calibration.dynamic_phase`)."""
+        from gfimu.calibration import dynamic_phase
+
+        a, _ = dynamic_phase(self)
+        return self.select(0, a)
+
+    def dynamic_phase(self) -> ArrayRecording:
+        """The longest stretch of motion between intervals at rest (see
+        :func:`gfimu.calibration.dynamic_phase`)."""
+        from gfimu.calibration import dynamic_phase
+
+        a, b = dynamic_phase(self)
+        return self.select(a, b)
+
+    def with_gyro_hidden(self, start: int | None = None, stop: int | None = None) -> ArrayRecording:
+        """A copy whose gyro samples ``start:stop`` are NaN (missing), e.g. to evaluate an
+        accelerometer-only estimate where the gyros are not seen."""
+        if self.gyro is None:
+            raise GfimuError("with_gyro_hidden: the recording has no gyros")
+        g = np.array(self.gyro)
+        g[slice(start, stop)] = np.nan
+        meta = dict(self.meta)
+        a, b, _ = slice(start, stop).indices(self.n)
+        meta["gyro_hidden"] = [int(a), int(b)]
+        return dataclasses.replace(self, gyro=g, meta=meta)
+
+    # -- .npz -------------------------------------------------------------------------------
+    def save(self, path: str | Path) -> None:
+        """Write the recording to a ``.npz`` file (loss-free; read it with :meth:`load`).
+
+        Arrays ``t``, ``accel``, ``layout_json``, ``header_json`` (ranges, fs, metadata, gyro
+        names) and, with gyros, ``gyro``, ``gyro_directions``, ``gyro_positions``.
+        """
+        p = Path(path)
+        if p.suffix.lower() != ".npz":
+            raise GfimuError(f"path: recordings are saved as .npz, got {p.name!r}")
+        header = {
+            "format": FILE_FORMAT,
+            "version": FILE_VERSION,
+            "accel_range": _num(self.accel_range),
+            "gyro_range": _num(self.gyro_range),
+            "fs": self.fs,
+            "meta": _thaw(self.meta),
+            "gyro_names": None if self.gyro_names is None else list(self.gyro_names),
+        }
+        arrays: dict[str, np.ndarray] = {
+            "t": self.t,
+            "accel": self.accel,
+            "layout_json": np.array(self.layout.as_json(indent=None)),
+            "header_json": np.array(json.dumps(header)),
+        }
+        if self.gyro is not None:
+            arrays["gyro"] = self.gyro
+            arrays["gyro_directions"] = np.asarray(self.gyro_directions)
+            arrays["gyro_positions"] = np.asarray(self.gyro_positions)
+        try:
+            with p.open("wb") as fh:
+                np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
+        except OSError as exc:
+            raise GfimuError(f"path: cannot write {p} ({exc.strerror})") from None
+
+    @classmethod
+    def load(cls, path: str | Path) -> ArrayRecording:
+        """Read a recording written by :meth:`save`. Errors name the file and the field."""
+        p = Path(path)
+        try:
+            z = np.load(p, allow_pickle=False)
+        except OSError as exc:
+            raise GfimuError(f"{p.name}: cannot read ({exc.strerror or exc})") from None
+        except (ValueError, EOFError) as exc:
+            raise GfimuError(f"{p.name}: not a .npz recording ({exc})") from None
+        if not hasattr(z, "files"):
+            raise GfimuError(f"{p.name}: not a .npz recording (a single array)")
+        with z:
+            for key in ("t", "accel", "layout_json", "header_json"):
+                if key not in z.files:
+                    raise GfimuError(f"{p.name}: not a gfimu recording (no field {key!r})")
+            try:
+                header = json.loads(str(z["header_json"]))
+            except json.JSONDecodeError as exc:
+                raise GfimuError(f"{p.name}: header_json is not valid JSON ({exc})") from None
+            if not isinstance(header, dict) or header.get("format") != FILE_FORMAT:
+                raise GfimuError(f"{p.name}: header_json.format must be {FILE_FORMAT!r}")
+            if header.get("version") != FILE_VERSION:
+                raise GfimuError(f"{p.name}: header_json.version {header.get('version')!r} is not supported")
+            layout = Layout.from_json(str(z["layout_json"]), source=f"{p.name}: layout_json")
+            gyro = z["gyro"] if "gyro" in z.files else None
+            try:
+                return cls(
+                    t=z["t"],
+                    accel=z["accel"],
+                    layout=layout,
+                    gyro=gyro,
+                    gyro_directions=z["gyro_directions"] if gyro is not None else None,
+                    gyro_positions=z["gyro_positions"] if gyro is not None else None,
+                    accel_range=_unnum(header.get("accel_range", math.inf)),
+                    gyro_range=_unnum(header.get("gyro_range", math.inf)),
+                    fs=header.get("fs"),
+                    meta=header.get("meta", {}),
+                    gyro_names=header.get("gyro_names"),
+                )
+            except GfimuError as exc:
+                raise GfimuError(f"{p.name}: {exc}") from None
+            except KeyError as exc:
+                raise GfimuError(f"{p.name}: missing field {exc}") from None
+
+    # -- CSV --------------------------------------------------------------------------------
+    def to_csv(self, path: str | Path) -> None:
+        """Write the recording as CSV, read back by :meth:`from_csv`.
+
+        Layout: header lines starting with ``#`` (``# gfimu-recording 1``, then ``# key: JSON``
+        for ``fs``, ``accel_range``, ``gyro_range``, ``layout``, ``gyro_directions``,
+        ``gyro_positions``, ``meta``), one line of column names, then one row per sample:
+        ``t`` (s), one column per accelerometer channel named as in the layout (m/s^2), one
+        column per gyro channel named by ``gyro_names`` (rad/s). Missing samples are ``nan``.
+        """
+        p = Path(path)
+        lines = [
+            f"# {FILE_FORMAT} {FILE_VERSION}",
+            f"# fs: {json.dumps(self.fs)}",
+            f"# accel_range: {json.dumps(_num(self.accel_range))}",
+            f"# gyro_range: {json.dumps(_num(self.gyro_range))}",
+            f"# layout: {self.layout.as_json(indent=None)}",
+        ]
+        if self.gyro is not None:
+            lines.append(f"# gyro_directions: {json.dumps(np.asarray(self.gyro_directions).tolist())}")
+            lines.append(f"# gyro_positions: {json.dumps(np.asarray(self.gyro_positions).tolist())}")
+        lines.append(f"# meta: {json.dumps(_thaw(self.meta))}")
+        cols = ["t", *self.layout.names, *(self.gyro_names or ())]
+        lines.append(",".join(cols))
+        data = np.column_stack([self.t, self.accel] + ([] if self.gyro is None else [self.gyro]))
+        try:
+            with p.open("w", encoding="utf-8", newline="\n") as fh:
+                fh.write("\n".join(lines) + "\n")
+                np.savetxt(fh, data, delimiter=",", fmt="%.17g")
+        except OSError as exc:
+            raise GfimuError(f"path: cannot write {p} ({exc.strerror})") from None
+
+    @classmethod
+    def from_csv(
+        cls,
+        path: str | Path,
+        *,
+        layout: Layout | None = None,
+        gyro_directions: object = None,
+        fs: float | None = None,
+        accel_range: float | None = None,
+        gyro_range: float | None = None,
+    ) -> ArrayRecording:
+        """Read a CSV recording (the layout of :meth:`to_csv`).
+
+        A plain CSV without the ``#`` header works too when ``layout`` is given: columns ``t``,
+        then the layout's channel names, then any gyro columns (which need
+        ``gyro_directions`` unless they come in x, y, z triples). Keywords override the header.
+        """
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise GfimuError(f"path: cannot read {p} ({exc.strerror})") from None
+        except UnicodeDecodeError:
+            raise GfimuError(f"{p.name}: not a CSV recording (not UTF-8 text)") from None
+        header: dict[str, Any] = {}
+        body_start = 0
+        lines = text.splitlines()
+        for i, line in enumerate(lines):
+            if not line.startswith("#"):
+                body_start = i
+                break
+            content = line[1:].strip()
+            if i == 0 and content.startswith(FILE_FORMAT):
+                continue
+            key, sep, value = content.partition(":")
+            if not sep:
+                continue
+            try:
+                header[key.strip()] = json.loads(value)
+            except json.JSONDecodeError as exc:
+                raise GfimuError(
+                    f"{p.name}: header line {i + 1} ({key.strip()}) is not valid JSON ({exc})"
+                ) from None
+        else:
+            body_start = len(lines)
+        if body_start >= len(lines):
+            raise GfimuError(f"{p.name}: no column names and no data")
+        cols = [c.strip() for c in lines[body_start].split(",")]
+        if not cols or cols[0] != "t":
+            raise GfimuError(f"{p.name}: line {body_start + 1}: the first column must be 't', got {cols[:1]}")
+        if layout is None:
+            if "layout" not in header:
+                raise GfimuError(f"{p.name}: no '# layout:' header line; pass layout=")
+            layout = Layout.from_dict(header["layout"], source=f"{p.name}: layout")
+        names = list(layout.names)
+        if cols[1 : 1 + len(names)] != names:
+            raise GfimuError(
+                f"{p.name}: columns 2-{1 + len(names)} must be the layout's channels "
+                f"{', '.join(names[:3])}, ...; got {', '.join(cols[1:4])}, ..."
+            )
+        gyro_cols = cols[1 + len(names) :]
+        try:
+            data = np.loadtxt(lines[body_start + 1 :], delimiter=",", ndmin=2, dtype=np.float64)
+        except ValueError as exc:
+            raise GfimuError(f"{p.name}: data rows are not numbers ({exc})") from None
+        if data.size == 0:
+            raise GfimuError(f"{p.name}: no data rows")
+        if data.shape[1] != len(cols):
+            raise GfimuError(f"{p.name}: {len(cols)} column names but rows of {data.shape[1]} values")
+        gyro = data[:, 1 + len(names) :] if gyro_cols else None
+        gd = gyro_directions if gyro_directions is not None else header.get("gyro_directions")
+        try:
+            return cls(
+                t=data[:, 0],
+                accel=data[:, 1 : 1 + len(names)],
+                layout=layout,
+                gyro=gyro,
+                gyro_directions=gd if gyro is not None else None,
+                gyro_positions=header.get("gyro_positions") if gyro is not None else None,
+                accel_range=accel_range
+                if accel_range is not None
+                else _unnum(header.get("accel_range", math.inf)),
+                gyro_range=gyro_range
+                if gyro_range is not None
+                else _unnum(header.get("gyro_range", math.inf)),
+                fs=fs if fs is not None else header.get("fs"),
+                meta=header.get("meta", {}),
+                gyro_names=tuple(gyro_cols) if gyro_cols else None,
+            )
+        except GfimuError as exc:
+            raise GfimuError(f"{p.name}: {exc}") from None
+
+
+def _num(x: float) -> float | str:
+    """JSON-safe number (inf as a string)."""
+    return x if math.isfinite(x) else str(x)
+
+
+def _unnum(x: object) -> float:
+    if isinstance(x, str):
+        try:
+            return float(x)
+        except ValueError:
+            raise GfimuError(f"expected a number, got {x!r}") from None
+    if not isinstance(x, int | float) or isinstance(x, bool):
+        raise GfimuError(f"expected a number, got {x!r}")
+    return float(x)
+
+
+def column_names(rec: ArrayRecording) -> Sequence[str]:
+    """The CSV column names of a recording: ``t``, accelerometer channels, gyro channels."""
+    return ["t", *rec.layout.names, *(rec.gyro_names or ())]

@@ -1,0 +1,398 @@
+"""gfimu.calibration: static intervals, multi-position and dynamic self-calibration, priors,
+applying a calibration, files, bad input. Simulated recordings with a known calibration
+(tests/_simrec.py) are the reference."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+
+import gfimu
+from _simrec import G, in_gauge, simulate, truth
+from gfimu.calibration import ArrayCalibration, calibrate, dynamic_phase, static_intervals
+from gfimu.io.mimu4444 import IMU_POSITIONS, mimu4444_layout
+
+NOMINAL_DIRS = np.tile(np.eye(3), (8, 1))
+
+
+@pytest.fixture(scope="module")
+def full():
+    tr = truth(1)
+    rec, iv = simulate(tr, 11)
+    cal = calibrate(rec, intervals=iv)
+    return tr, rec, iv, cal
+
+
+@pytest.fixture(scope="module")
+def per_imu(full):
+    _, rec, iv, _ = full
+    return calibrate(rec, intervals=iv, positions="group")
+
+
+def _z(est: np.ndarray, want: np.ndarray, std: np.ndarray) -> np.ndarray:
+    assert np.all(np.isfinite(std)) and np.all(std > 0)
+    return np.abs(est - want) / std
+
+
+@pytest.mark.parametrize("mode", ["channel", "group"])
+def test_full_calibration_recovers_the_truth_within_fisher_std(full, per_imu, mode):
+    tr = full[0]
+    cal = full[3] if mode == "channel" else per_imu
+    assert cal.summary["converged"]
+    assert cal.summary["gauges"] == "rotation, origin, scale (gyro)"
+    g = in_gauge(tr, NOMINAL_DIRS, IMU_POSITIONS, NOMINAL_DIRS, per_axis=mode == "channel")
+    pos = g.r if mode == "channel" else np.repeat(g.r, 3, axis=0)
+    zs = {
+        "accel bias": _z(cal.accel_bias, g.b, cal.accel_bias_std),
+        "accel gain": _z(cal.accel_gain, g.gain, cal.accel_gain_std),
+        "gyro bias": _z(cal.gyro_bias, g.bg, cal.gyro_bias_std),
+        "gyro gain": _z(cal.gyro_gain, g.gyro_gain, cal.gyro_gain_std),
+        "positions": _z(cal.accel_positions, pos, cal.accel_positions_std),
+        "time offset": _z(cal.gyro_time_offset, np.full(24, g.tau), cal.gyro_time_offset_std),
+    }
+    dirs = g.k / g.gain[:, None]
+    off = ~np.eye(3, dtype=bool)[np.arange(24) % 3]  # the misalignment components
+    zs["accel directions"] = _z(cal.accel_directions[off], dirs[off], cal.accel_directions_std[off])
+    gd = g.kg / g.gyro_gain[:, None]
+    zs["gyro directions"] = _z(cal.gyro_directions[off], gd[off], cal.gyro_directions_std[off])
+    for what, z in zs.items():
+        assert z.max() < 5.0, f"{what}: largest error {z.max():.1f} std"
+    # As a whole the normalised errors look standard normal (the Fisher std is not inflated).
+    allz = np.concatenate([z.ravel() for z in zs.values()])
+    assert 0.6 < np.sqrt(np.mean(allz**2)) < 1.4
+    # Noise: static per-sample sd and the residual sd in motion.
+    assert_allclose(cal.accel_noise_sd, 0.04, rtol=0.15)
+    assert_allclose(cal.accel_dynamic_sd, 0.05, rtol=0.1)
+    assert_allclose(cal.gyro_dynamic_sd, 0.005, rtol=0.1)
+    assert all(v == "estimated" for vals in cal.status.values() for v in vals)
+
+
+def _tangent(f: np.ndarray) -> np.ndarray:
+    u = f / np.linalg.norm(f)
+    e1 = np.cross(u, [1.0, 0, 0] if abs(u[0]) < 0.6 else [0, 1.0, 0])
+    e1 /= np.linalg.norm(e1)
+    return np.column_stack([e1, np.cross(u, e1)])
+
+
+def test_static_only_matches_an_independent_multi_position_fit():
+    """Static intervals only: the ML multi-position calibration, against a dense Gauss-Newton
+    written here (all sensing vectors, biases and gravity directions at once, minimum-norm
+    steps across the rotation gauge), with the same weights (samples / sd^2: the noise
+    variances are not re-estimated here)."""
+    tr = truth(2)
+    rec, iv = simulate(tr, 12, n_dynamic=0, orientations=10)
+    cal = calibrate(rec, intervals=iv, variance_rounds=1)
+    assert cal.summary["dynamic_samples"] == 0
+    assert cal.status["position"] == ("nominal",) * 24
+    assert cal.status["gyro_vector"] == ("nominal",) * 24
+    assert cal.status["bias"] == ("estimated",) * 24
+    means = np.array([rec.accel[a:b].mean(axis=0) for a, b in iv])
+    sd = np.sqrt(
+        sum(((rec.accel[a:b] - rec.accel[a:b].mean(axis=0)) ** 2).sum(axis=0) for a, b in iv)
+        / sum(b - a - 1 for a, b in iv)
+    )
+    sw = np.sqrt(150) / sd  # sqrt of the weight of each interval mean
+    n, m = 24, len(iv)
+    k = NOMINAL_DIRS.copy()
+    b = np.zeros(n)
+    f = np.array([np.linalg.lstsq(k, y, rcond=None)[0] for y in means])
+    f *= G / np.linalg.norm(f, axis=1, keepdims=True)
+    for _ in range(100):
+        jac = np.zeros((m * n, 4 * n + 2 * m))
+        res = np.zeros(m * n)
+        bases = [_tangent(fm) for fm in f]
+        for mi in range(m):
+            for j in range(n):
+                r = mi * n + j
+                res[r] = sw[j] * (means[mi, j] - k[j] @ f[mi] - b[j])
+                jac[r, 4 * j : 4 * j + 3] = sw[j] * f[mi]
+                jac[r, 4 * j + 3] = sw[j]
+                jac[r, 4 * n + 2 * mi : 4 * n + 2 * mi + 2] = sw[j] * (k[j] @ bases[mi])
+        step = np.linalg.lstsq(jac, res, rcond=None)[0]
+        k += step[: 4 * n].reshape(n, 4)[:, :3]
+        b += step[: 4 * n].reshape(n, 4)[:, 3]
+        for mi in range(m):
+            fm = f[mi] + bases[mi] @ step[4 * n + 2 * mi : 4 * n + 2 * mi + 2]
+            f[mi] = G * fm / np.linalg.norm(fm)
+        if np.abs(step).max() < 1e-13:
+            break
+    assert_allclose(cal.accel_bias, b, atol=1e-9)
+    assert_allclose(cal.accel_gain, np.linalg.norm(k, axis=1), atol=1e-10)
+    # Directions agree up to the common rotation: compare the Gram matrix.
+    kc = cal.accel_directions * cal.accel_gain[:, None]
+    assert_allclose(kc @ kc.T, k @ k.T, atol=1e-9)
+    # The gyro bias at rest is the weighted mean over the intervals.
+    assert_allclose(cal.gyro_bias, np.mean([rec.gyro[a:b].mean(axis=0) for a, b in iv], axis=0), atol=1e-12)
+
+
+def test_prior_supplies_what_a_static_recording_cannot_determine(full):
+    tr, _, _, cal_a = full
+    tr_b = dataclasses.replace(tr, b=tr.b + 0.05 * np.random.default_rng(5).standard_normal(24))
+    rec_b, iv_b = simulate(tr_b, 13)
+    hidden = rec_b.with_gyro_hidden(iv_b[-1][1], None)
+    cal_b = calibrate(hidden, prior=cal_a, intervals=iv_b)
+    assert cal_b.summary["dynamic_samples"] == 0
+    assert cal_b.status["position"] == ("from prior",) * 24
+    assert cal_b.status["gyro_vector"] == ("from prior",) * 24
+    assert cal_b.status["gyro_time_offset"] == ("from prior",) * 24
+    assert_allclose(cal_b.accel_positions, cal_a.accel_positions)
+    assert_allclose(cal_b.accel_positions_std, cal_a.accel_positions_std)
+    assert_allclose(cal_b.gyro_gain, cal_a.gyro_gain)
+    assert_allclose(cal_b.gyro_time_offset, cal_a.gyro_time_offset)
+    # New biases from this recording's static phase, within their std of the truth.
+    assert np.max(np.abs(cal_b.accel_bias - tr_b.b) / cal_b.accel_bias_std) < 5
+    assert np.max(np.abs(cal_a.accel_bias - tr_b.b)) > 0.05  # the prior's would be wrong
+    # The frame is the prior's: the re-estimated directions agree with the prior's.
+    assert np.abs(cal_b.accel_directions - cal_a.accel_directions).max() < 2e-3
+    text = str(cal_b)
+    assert "taken from the prior" in text and "positions: all channels" in text
+
+
+def test_saturated_gyros_and_missing_samples(full):
+    tr = truth(3)
+    rec, iv = simulate(tr, 14, gyro_range=9.0)
+    sat = rec.gyro_saturated()
+    assert sat.sum() > 1000
+    acc = np.array(rec.accel)
+    gy = np.array(rec.gyro)
+    rng = np.random.default_rng(0)
+    acc[rng.random(acc.shape) < 0.01] = np.nan
+    gy[rng.random(gy.shape) < 0.01] = np.nan
+    rec = dataclasses.replace(rec, accel=acc, gyro=gy)
+    cal = calibrate(rec, intervals=iv)
+    assert cal.summary["converged"]
+    g = in_gauge(tr, NOMINAL_DIRS, IMU_POSITIONS, NOMINAL_DIRS, per_axis=True)
+    assert _z(cal.accel_gain, g.gain, cal.accel_gain_std).max() < 5
+    assert _z(cal.gyro_gain, g.gyro_gain, cal.gyro_gain_std).max() < 5
+    assert _z(cal.accel_positions, g.r, cal.accel_positions_std).max() < 5
+
+
+def test_static_intervals_are_found():
+    rng = np.random.default_rng(3)
+    fs = 62.5
+    n = 3000
+    rest = np.ones(n, dtype=bool)
+    rest[700:900] = False
+    rest[1800:2000] = False
+    t = np.arange(n) / fs
+    acc = np.tile([0.0, 0.0, G], (n, 1)) + 0.04 * rng.standard_normal((n, 3))
+    gyr = 0.02 + 0.004 * rng.standard_normal((n, 3))
+    moving = ~rest
+    acc[moving, 0] += 4 * np.sin(9 * t[moving])
+    gyr[moving, 2] += 3 * np.cos(7 * t[moving])
+    lay = gfimu.Layout(np.zeros((3, 3)), np.eye(3))
+    rec = gfimu.io.ArrayRecording(t=t, accel=acc, layout=lay, gyro=gyr, fs=fs)
+    iv = static_intervals(rec)
+    assert len(iv) == 3
+    for a, b in iv:
+        assert rest[a:b].all()
+    covered = sum(b - a for a, b in iv)
+    assert covered > 0.85 * rest.sum()
+    assert dynamic_phase(rec, iv) in [(iv[0][1], iv[1][0]), (iv[1][1], iv[2][0])]
+    # Without the gyros the accelerometers alone find the same rests.
+    assert len(static_intervals(rec, use_gyro=False)) == 3
+    # A missing stretch is no rest, and NaN never crashes.
+    acc2 = acc.copy()
+    acc2[100:300] = np.nan
+    gyr2 = gyr.copy()
+    gyr2[100:300] = np.nan
+    iv2 = static_intervals(dataclasses.replace(rec, accel=acc2, gyro=gyr2))
+    assert all(not (a < 300 and b > 100 + 20) for a, b in iv2)
+
+
+def test_apply_corrects_every_channel(full):
+    _, rec, _, cal = full
+    acc = np.array(rec.accel)
+    acc[5, 3] = np.nan
+    rec = dataclasses.replace(rec, accel=acc)
+    out = cal.apply(rec)
+    assert_allclose(out.accel, (acc - cal.accel_bias) / cal.accel_gain, equal_nan=True, rtol=0, atol=0)
+    assert np.isnan(out.accel[5, 3])
+    assert_allclose(out.layout.positions, cal.accel_positions)
+    assert_allclose(out.layout.directions, cal.accel_directions, atol=1e-12)
+    assert out.layout.names == rec.layout.names
+    assert_allclose(out.gyro_directions, cal.gyro_directions, atol=1e-12)
+    # The gyro stream resampled at t + offset: compare with np.interp of the corrected gyro.
+    g = (rec.gyro - cal.gyro_bias) / cal.gyro_gain
+    for c in (0, 13):
+        want = np.interp(rec.t + cal.gyro_time_offset[c], rec.t, g[:, c])
+        inside = (rec.t + cal.gyro_time_offset[c] >= rec.t[0]) & (
+            rec.t + cal.gyro_time_offset[c] <= rec.t[-1]
+        )
+        assert_allclose(out.gyro[inside, c], want[inside], rtol=1e-12, atol=1e-12)
+        assert np.all(np.isnan(out.gyro[~inside, c]))
+    assert out.meta["calibration"]["source"] == rec.meta["source"]
+    assert rec.accel is not out.accel and np.shares_memory(rec.accel, acc) is False
+
+
+def test_apply_keeps_saturation():
+    lay = gfimu.Layout(np.zeros((2, 3)), np.eye(3)[:2])
+    t = np.arange(6) / 10.0
+    acc = np.array([[1.0, 2.0], [10.0, -10.0], [3.0, 9.99], [-10.5, 0.0], [0.0, 0.0], [np.nan, 1.0]])
+    gyr = np.array([[0.0, 0.0, 0.0]] * 6)
+    gyr[2] = [5.0, -5.0, 1.0]
+    rec = gfimu.io.ArrayRecording(t=t, accel=acc, layout=lay, accel_range=10.0, gyro=gyr, gyro_range=5.0)
+    cal = ArrayCalibration(
+        names=lay.names,
+        accel_bias=[0.3, -0.2],
+        accel_bias_std=[np.nan] * 2,
+        accel_gain=[1.02, 0.97],
+        accel_gain_std=[np.nan] * 2,
+        accel_directions=np.eye(3)[:2],
+        accel_directions_std=np.full((2, 3), np.nan),
+        accel_positions=np.zeros((2, 3)),
+        accel_positions_std=np.full((2, 3), np.nan),
+        accel_noise_sd=[0.1, 0.1],
+        accel_dynamic_sd=[np.nan] * 2,
+        gyro_names=rec.gyro_names,
+        gyro_bias=[0.01, 0.0, -0.01],
+        gyro_bias_std=[np.nan] * 3,
+        gyro_gain=[1.01, 1.0, 0.99],
+        gyro_gain_std=[np.nan] * 3,
+        gyro_directions=np.eye(3),
+        gyro_directions_std=np.full((3, 3), np.nan),
+        gyro_time_offset=[0.02, 0.0, -0.03],
+        gyro_time_offset_std=[np.nan] * 3,
+        gyro_noise_sd=[0.01] * 3,
+        gyro_dynamic_sd=[np.nan] * 3,
+    )
+    out = cal.apply(rec)
+    was = rec.accel_saturated()
+    now = out.accel_saturated()
+    assert np.all(now[was])  # every saturated sample is still saturated
+    assert out.accel_range == pytest.approx(min((10 - 0.3) / 1.02, (10 - 0.2) / 0.97))
+    assert out.gyro_range == pytest.approx(min((5 - 0.01) / 1.01, 5 / 1.0, (5 - 0.01) / 0.99))
+    gs = out.gyro_saturated()
+    assert gs[2, 0] and gs[2, 1]  # shifted by 0.2 samples / unshifted: still saturated
+    assert gs[1, 0]  # interpolated toward the saturated neighbour takes its value
+    assert np.isnan(out.accel[5, 0])
+
+
+def test_files_round_trip(full, tmp_path):
+    cal = full[3]
+    for suffix in (".toml", ".json"):
+        p = tmp_path / f"board{suffix}"
+        cal.to_file(p)
+        back = ArrayCalibration.from_file(p)
+        for f in dataclasses.fields(ArrayCalibration):
+            if f.name in ("covariance", "parameter_names"):
+                continue
+            a, b = getattr(cal, f.name), getattr(back, f.name)
+            if isinstance(a, np.ndarray):
+                assert_allclose(b, a, rtol=0, atol=0, equal_nan=True, err_msg=f.name)
+            elif f.name == "summary":
+                assert set(a) == set(b)
+            else:
+                assert a == b, f.name
+        assert str(back).splitlines()[5:] == str(cal).splitlines()[5:]
+
+
+def test_report_lists_every_parameter_with_its_std(full):
+    cal = full[3]
+    text = str(cal)
+    for name in cal.names + cal.gyro_names:
+        assert name in text
+    assert text.count("±") > 24 * 8
+    assert "every parameter was identifiable" in text
+    assert repr(cal).startswith("ArrayCalibration(")
+
+
+def test_covariance_is_consistent_with_the_reported_std(full):
+    cal = full[3]
+    names = cal.parameter_names
+    cov = cal.covariance
+    assert cov.shape == (len(names), len(names))
+    i = names.index("imu3.ay.bias")
+    assert math.isclose(math.sqrt(cov[i, i]), cal.accel_bias_std[7], rel_tol=1e-12)
+    assert_allclose(cov, cov.T, atol=0)
+
+
+# -- bad input -------------------------------------------------------------------------------------
+def test_calibration_for_another_layout_is_refused(full):
+    _, rec, _, cal = full
+    small = gfimu.io.ArrayRecording(
+        t=rec.t, accel=rec.accel[:, :12], layout=mimu4444_layout().select(range(12)), gyro=rec.gyro
+    )
+    with pytest.raises(gfimu.GfimuError, match=r"another layout.*24 accelerometer channels.*has 12"):
+        cal.apply(small)
+    with pytest.raises(gfimu.GfimuError, match="another layout"):
+        calibrate(small, prior=cal)
+    renamed = dataclasses.replace(
+        rec, layout=gfimu.Layout(rec.layout.positions, rec.layout.directions, [f"c{k}" for k in range(24)])
+    )
+    with pytest.raises(gfimu.GfimuError, match=r"channel 0 is 'imu1\.ax'"):
+        cal.apply(renamed)
+
+
+def test_bad_options_and_inputs(full):
+    _, rec, iv, _ = full
+    with pytest.raises(gfimu.GfimuError, match="dynamic must be one of"):
+        calibrate(rec, intervals=iv, dynamic="maybe")
+    with pytest.raises(gfimu.GfimuError, match="gravity"):
+        calibrate(rec, intervals=iv, gravity=-1)
+    with pytest.raises(gfimu.GfimuError, match="intervals"):
+        calibrate(rec, intervals=[(10, 5)])
+    with pytest.raises(gfimu.GfimuError, match="rec must be"):
+        calibrate("exp_1.bin")  # type: ignore[arg-type]
+    with pytest.raises(gfimu.GfimuError, match="prior must be"):
+        calibrate(rec, prior="board.toml")  # type: ignore[arg-type]
+    # Nothing at rest and no gyros: nothing to calibrate from.
+    moving = gfimu.io.ArrayRecording(t=rec.t[-500:], accel=rec.accel[-500:], layout=rec.layout)
+    with pytest.raises(gfimu.GfimuError, match="no interval at rest and no usable dynamic phase"):
+        calibrate(moving, intervals=[])
+    with pytest.raises(gfimu.GfimuError, match="dynamic='on'"):
+        calibrate(dataclasses.replace(rec, gyro=np.full(rec.gyro.shape, np.nan)), intervals=iv, dynamic="on")
+
+
+def test_bad_calibration_files(tmp_path):
+    p = tmp_path / "x.toml"
+    p.write_text('format = "gfimu-layout"\n')
+    with pytest.raises(gfimu.GfimuError, match=r"x\.toml: format must be 'gfimu-calibration'"):
+        ArrayCalibration.from_file(p)
+    p.write_text("not = [toml")
+    with pytest.raises(gfimu.GfimuError, match=r"x\.toml: not valid TOML"):
+        ArrayCalibration.from_file(p)
+    p.write_text('format = "gfimu-calibration"\nversion = 1\n[[accel]]\nname = "a"\nbias = "x"\n')
+    with pytest.raises(gfimu.GfimuError, match=r"accel\[0\].bias: expected a number"):
+        ArrayCalibration.from_file(p)
+    with pytest.raises(gfimu.GfimuError, match=r"end in \.toml or \.json"):
+        ArrayCalibration.from_file(tmp_path / "x.yaml")
+    with pytest.raises(gfimu.GfimuError, match="cannot read"):
+        ArrayCalibration.from_file(tmp_path / "missing.json")
+
+
+@given(
+    bias=st.lists(st.floats(-1, 1), min_size=3, max_size=3),
+    gain=st.lists(st.floats(0.9, 1.1), min_size=3, max_size=3),
+    holes=st.lists(st.integers(0, 29), max_size=10),
+)
+def test_apply_is_the_affine_correction_and_keeps_nan(bias, gain, holes):
+    lay = gfimu.Layout(np.zeros((3, 3)), np.eye(3))
+    rng = np.random.default_rng(len(holes))
+    acc = rng.standard_normal((10, 3)) * 5
+    acc.ravel()[holes] = np.nan
+    rec = gfimu.io.ArrayRecording(t=np.arange(10.0), accel=acc, layout=lay)
+    nan3 = np.full((3, 3), np.nan)
+    cal = ArrayCalibration(
+        names=lay.names,
+        accel_bias=bias,
+        accel_bias_std=[np.nan] * 3,
+        accel_gain=gain,
+        accel_gain_std=[np.nan] * 3,
+        accel_directions=np.eye(3),
+        accel_directions_std=nan3,
+        accel_positions=np.zeros((3, 3)),
+        accel_positions_std=nan3,
+        accel_noise_sd=[0.1] * 3,
+        accel_dynamic_sd=[np.nan] * 3,
+    )
+    out = cal.apply(rec)
+    assert np.array_equal(np.isnan(out.accel), np.isnan(acc))
+    ok = ~np.isnan(acc)
+    assert_allclose((out.accel * np.asarray(gain) + np.asarray(bias))[ok], acc[ok], atol=1e-12)
