@@ -62,6 +62,12 @@ from gfimu.layout import Layout
 #: scale with it).
 GRAVITY = 9.81
 
+#: With ``dynamic="auto"`` the samples in motion are used only when at least this many of them
+#: turn fast enough: centripetal acceleration at the RMS radius of the array above 10 times
+#: the accelerometer noise at rest (slow turns between static orientations barely determine
+#: positions, and a prior then gives better ones).
+MIN_RICH_SAMPLES = 200
+
 FILE_FORMAT = "gfimu-calibration"
 FILE_VERSION = 1
 
@@ -797,9 +803,10 @@ def calibrate(
     gravity : float
         Magnitude of gravity, m/s^2 (default 9.81; use the local value, gains scale with it).
     dynamic : {"auto", "on", "off"}
-        Use the samples outside the intervals at rest: "auto" when the recording has gyros
-        that see every axis there (at least 100 such samples), "on" (an error otherwise),
-        "off" (static calibration only).
+        Use the samples outside the intervals at rest whose gyros (valid or saturated) see
+        every axis: "auto" when there are at least 100 of them and :data:`MIN_RICH_SAMPLES`
+        turn fast (see there), "on" whenever there are 100 (an error otherwise), "off" (static
+        calibration only).
     positions : {"channel", "group", "fixed"}
         One position per channel (default: the three axes of a MEMS accelerometer sense at
         points a fraction of a millimetre apart, which shows at high rates), one per group of
@@ -902,6 +909,7 @@ def calibrate(
         estimate_gyro_vector=True,
         estimate_gyro_delay=gyro_time_offset != "none",
         dynamic=dynamic != "off" and m > 0,
+        min_rich_samples=0 if dynamic == "on" else MIN_RICH_SAMPLES,
         scale_gauge=scale_gauge,
         gravity=g,
         max_iterations=int(max_iterations),

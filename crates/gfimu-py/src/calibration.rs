@@ -143,7 +143,7 @@ fn static_intervals<'py>(
     accel_vector, accel_bias, position, gyro_vector, gyro_bias, gyro_delay,
     reference_directions, reference_positions, reference_gyro_vectors, position_class,
     *, estimate_accel_vector, estimate_position, estimate_gyro_vector, estimate_gyro_delay,
-    dynamic, scale_gauge, gravity, max_iterations, tolerance, variance_rounds
+    dynamic, min_rich_samples, scale_gauge, gravity, max_iterations, tolerance, variance_rounds
 ))]
 #[allow(clippy::too_many_arguments)]
 fn self_calibrate<'py>(
@@ -170,6 +170,7 @@ fn self_calibrate<'py>(
     estimate_gyro_vector: bool,
     estimate_gyro_delay: bool,
     dynamic: bool,
+    min_rich_samples: usize,
     scale_gauge: &str,
     gravity: f64,
     max_iterations: usize,
@@ -246,6 +247,7 @@ fn self_calibrate<'py>(
         max_iterations,
         tolerance,
         variance_rounds,
+        min_rich_samples,
     };
     let rec = Recording {
         accel: &a,

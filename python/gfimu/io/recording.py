@@ -152,7 +152,7 @@ class ArrayRecording:
         if np.any(dt <= 0):
             k = int(np.flatnonzero(dt <= 0)[0])
             raise GfimuError(
-                f"t must be strictly increasing; t[{k}] = {t[k]!r} and t[{k + 1}] = {t[k + 1]!r}"
+                f"t must be strictly increasing; t[{k}] = {float(t[k])!r} and t[{k + 1}] = {float(t[k + 1])!r}"
             )
         n = t.size
         if not isinstance(self.layout, Layout):
@@ -196,7 +196,9 @@ class ArrayRecording:
             if len(set(names)) != m:
                 raise GfimuError("gyro_names must be distinct")
             set_(self, "gyro", _readonly(gyro))
-            set_(self, "gyro_directions", _readonly(dirs / norms[:, None]))
+            # Rows already of unit length (to rounding) are kept bit for bit (files round-trip).
+            unit = np.abs(norms - 1.0) <= 4e-16
+            set_(self, "gyro_directions", _readonly(np.where(unit[:, None], dirs, dirs / norms[:, None])))
             set_(self, "gyro_positions", _readonly(pos))
             set_(self, "gyro_names", names)
         set_(self, "accel_range", _positive(self.accel_range, "accel_range"))

@@ -59,6 +59,10 @@ pub const VARIANCE_TOL: f64 = 0.01;
 /// Smallest ratio of a channel's noise in motion to its noise at rest.
 pub const MIN_DYNAMIC_SD_RATIO: f64 = 0.5;
 
+/// Ratio of the centripetal acceleration to the static accelerometer noise that makes a
+/// dynamic sample "rich" (see [`Setup::min_rich_samples`]).
+pub const RICH_SNR: f64 = 10.0;
+
 /// Fewest rows of data for a dynamic parameter (position, gyro vector, delay) to be free.
 pub const MIN_ROWS: usize = 20;
 
@@ -148,6 +152,11 @@ pub struct Setup {
     pub max_iterations: usize,
     /// Relative decrease of the cost at which a round has converged.
     pub tolerance: f64,
+    /// Fewest "rich" dynamic samples for the dynamic phase to be used: samples whose
+    /// centripetal acceleration at the RMS radius of the positions, `|w|^2 r_rms`, exceeds
+    /// [`RICH_SNR`] times the median static noise of the accelerometers (0: any motion with
+    /// gyros is used). Slow turns between static orientations barely determine positions.
+    pub min_rich_samples: usize,
     /// Largest number of estimates of the noise variances: the first (dynamic channels only)
     /// from the starting point, the others (all) between Levenberg-Marquardt iterations; the
     /// fit has converged once no standard deviation changes by more than [`VARIANCE_TOL`].
@@ -1120,7 +1129,31 @@ fn prepare<'s>(rec: &Recording<'_>, setup: &'s Setup) -> Result<Prepared<'s>> {
                 dyn_gyro_sat.push(if sat { v.signum() as i8 } else { 0 });
             }
         }
-        if dyn_samples.len() < MIN_DYNAMIC_SAMPLES {
+        // Enough fast motion? (rates from the gyros at the starting values)
+        let r_rms = {
+            let m = st.position.iter().fold(Vec3::zeros(), |a, b| a + b) / n_groups.max(1) as f64;
+            (st.position
+                .iter()
+                .map(|r| (r - m).norm_squared())
+                .sum::<f64>()
+                / n_groups.max(1) as f64)
+                .sqrt()
+        };
+        let noise = median(&asd);
+        let mut rich = 0usize;
+        for d in 0..dyn_samples.len() {
+            if let Some(w) = initial_rate(
+                &start,
+                &dyn_gyro[d * g..(d + 1) * g],
+                &dyn_gyro_sat[d * g..(d + 1) * g],
+                rec.gyro_range,
+                None,
+            ) && w.norm_squared() * r_rms > RICH_SNR * noise
+            {
+                rich += 1;
+            }
+        }
+        if dyn_samples.len() < MIN_DYNAMIC_SAMPLES || rich < setup.min_rich_samples {
             dyn_samples.clear();
             dyn_accel.clear();
             dyn_gyro.clear();

@@ -215,6 +215,7 @@ fn simulate(o: &Opts) -> Sim {
         max_iterations: 60,
         tolerance: 1e-12,
         variance_rounds: 6,
+        min_rich_samples: 200,
     };
     Sim {
         accel,
@@ -409,7 +410,7 @@ fn gradient_is_that_of_the_reduced_cost() {
         prob.index.gyro_delay[0].unwrap(),
     ];
     for &i in &picks {
-        let h = 1e-6 / ne.s[(i, i)].sqrt();
+        let h = 1e-4 / ne.s[(i, i)].sqrt();
         let mut d = DVector::zeros(p);
         d[i] = h;
         let cp = reduced(&d, &mut forces, &mut motion);
