@@ -34,7 +34,7 @@ def test_intervals_at_rest_of_exp_1(exp1):
 
 
 def test_exp_1_calibration(exp1):
-    rec, cal = exp1
+    _, cal = exp1
     s = cal.summary
     assert s["converged"] and s["null_directions"] == 0
     assert s["dynamic_samples"] > 8000

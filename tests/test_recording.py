@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -20,7 +21,7 @@ def _rec(n: int = 20, nacc: int = 6, ngyro: int | None = 3, seed: int = 0) -> Ar
     lay = gfimu.Layout(rng.standard_normal((nacc, 3)) * 0.01, rng.standard_normal((nacc, 3)))
     acc = rng.standard_normal((n, nacc))
     acc[2, 1] = np.nan
-    kw = {}
+    kw: dict[str, Any] = {}
     if ngyro:
         g = rng.standard_normal((n, ngyro))
         g[4, 0] = np.nan
@@ -98,7 +99,7 @@ def test_bad_fields():
         ArrayRecording(t=t, accel=np.zeros((5, 3)), layout=lay, gyro=np.zeros((6, 3)))
     with pytest.raises(gfimu.GfimuError, match="accel has 2 columns but the layout has 3 channels"):
         ArrayRecording(t=t, accel=np.zeros((5, 2)), layout=lay)
-    with pytest.raises(gfimu.GfimuError, match="layout must be a gfimu.Layout"):
+    with pytest.raises(gfimu.GfimuError, match=r"layout must be a gfimu\.Layout"):
         ArrayRecording(t=t, accel=np.zeros((5, 3)), layout="imu")  # type: ignore[arg-type]
     with pytest.raises(gfimu.GfimuError, match="gyro_directions is needed for 2 gyro channels"):
         ArrayRecording(t=t, accel=np.zeros((5, 3)), layout=lay, gyro=np.zeros((5, 2)))
@@ -110,7 +111,7 @@ def test_bad_fields():
         ArrayRecording(t=t, accel=np.zeros((5, 3)), layout=lay, gyro_positions=np.zeros((3, 3)))
     with pytest.raises(gfimu.GfimuError, match="accel_range must be positive"):
         ArrayRecording(t=t, accel=np.zeros((5, 3)), layout=lay, accel_range=0)
-    with pytest.raises(gfimu.GfimuError, match="meta.x: metadata must be"):
+    with pytest.raises(gfimu.GfimuError, match=r"meta\.x: metadata must be"):
         ArrayRecording(t=t, accel=np.zeros((5, 3)), layout=lay, meta={"x": object()})
     with pytest.raises(gfimu.GfimuError, match="t must be strictly increasing"):
         dataclasses.replace(_rec(), t=np.zeros(20))
@@ -212,7 +213,7 @@ def test_round_trips_are_exact(tmp_path_factory, n, nacc, ngyro, nan_frac, seed)
     lay = gfimu.Layout(rng.standard_normal((nacc, 3)), rng.standard_normal((nacc, 3)))
     acc = rng.standard_normal((n, nacc)) * 10 ** rng.uniform(-300, 300, size=(n, nacc))
     acc[rng.random((n, nacc)) < nan_frac] = np.nan
-    kw = {}
+    kw: dict[str, Any] = {}
     if ngyro:
         g = rng.standard_normal((n, ngyro))
         g[rng.random((n, ngyro)) < nan_frac] = np.nan

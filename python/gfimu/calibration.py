@@ -124,7 +124,7 @@ def static_intervals(
         Half-open sample ranges ``(start, stop)`` in increasing order.
     """
     rec = _recording(rec)
-    fs = rec.fs
+    fs = float(rec.fs)
     for name, v in (("window", window), ("min_duration", min_duration), ("margin", margin)):
         if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
             raise GfimuError(f"{name} must be a non-negative number of seconds, got {v!r}")
@@ -457,7 +457,9 @@ class ArrayCalibration:
                     },
                 }
             )
-        summary = {k: v for k, v in self.summary.items() if isinstance(v, str | int | float | bool)}
+        summary: dict[str, Any] = {
+            k: v for k, v in self.summary.items() if isinstance(v, str | int | float | bool)
+        }
         summary = {
             k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in summary.items()
         }

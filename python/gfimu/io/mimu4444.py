@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -137,8 +138,8 @@ def read_mimu4444(path: str | Path, *, gaps: str = "nan", layout: Layout | None 
     # the next valid packet start.
     is_good = np.zeros(size + 1, dtype=bool)
     is_good[good] = True
-    starts = []
-    skipped = []
+    starts: list[int] = []
+    skipped: list[dict[str, Any]] = []
     i = int(good[0])
     leading = i
     while i + PACKET_BYTES <= size:
@@ -181,10 +182,10 @@ def read_mimu4444(path: str | Path, *, gaps: str = "nan", layout: Layout | None 
     period = float(np.median(np.diff(t))) if t.size > 1 else 1.0 / SAMPLE_RATE
     # Packet-number gaps (mod 2**16), confirmed by the time stamps.
     dnum = np.diff(number) % (1 << 16)
-    gap_rows = []
+    gap_rows: list[tuple[int, int]] = []
     missing = 0
-    unexplained = []
-    for k in np.flatnonzero(dnum != 1):
+    unexplained: list[dict[str, Any]] = []
+    for k in np.flatnonzero(dnum != 1).tolist():
         lost = int(dnum[k]) - 1
         span = (t[k + 1] - t[k]) / period
         if lost >= 1 and abs(span - (lost + 1)) <= 0.5 * (lost + 1):

@@ -111,7 +111,7 @@ class ArrayRecording:
         Full scale, m/s^2 and rad/s: a sample with ``|value| >= range`` is saturated (``inf``:
         no limit).
     fs : float, optional
-        Nominal sample rate, Hz. Default: 1 / the median sample interval.
+        Nominal sample rate, Hz. Default (NaN or None): 1 / the median sample interval.
     meta : mapping, optional
         Read-only metadata (numbers, strings, lists, tables): the source file, what a reader
         skipped and why, saturation counts, ...
@@ -133,7 +133,7 @@ class ArrayRecording:
     gyro_positions: np.ndarray | None = None
     accel_range: float = math.inf
     gyro_range: float = math.inf
-    fs: float | None = None
+    fs: float = math.nan
     meta: Mapping[str, Any] = field(default_factory=dict)
     gyro_names: tuple[str, ...] | None = field(default=None, kw_only=True)
 
@@ -203,7 +203,7 @@ class ArrayRecording:
             set_(self, "gyro_names", names)
         set_(self, "accel_range", _positive(self.accel_range, "accel_range"))
         set_(self, "gyro_range", _positive(self.gyro_range, "gyro_range"))
-        if self.fs is None:
+        if self.fs is None or (isinstance(self.fs, float) and math.isnan(self.fs)):
             fs = 1.0 / float(np.median(dt)) if n > 1 else 1.0
         else:
             fs = _positive(self.fs, "fs")
@@ -377,7 +377,7 @@ class ArrayRecording:
                     gyro_positions=z["gyro_positions"] if gyro is not None else None,
                     accel_range=_unnum(header.get("accel_range", math.inf)),
                     gyro_range=_unnum(header.get("gyro_range", math.inf)),
-                    fs=header.get("fs"),
+                    fs=_unnum(header.get("fs", math.nan)),
                     meta=header.get("meta", {}),
                     gyro_names=header.get("gyro_names"),
                 )
@@ -488,7 +488,7 @@ class ArrayRecording:
         if data.shape[1] != len(cols):
             raise GfimuError(f"{p.name}: {len(cols)} column names but rows of {data.shape[1]} values")
         gyro = data[:, 1 + len(names) :] if gyro_cols else None
-        gd = gyro_directions if gyro_directions is not None else header.get("gyro_directions")
+        gd: Any = gyro_directions if gyro_directions is not None else header.get("gyro_directions")
         try:
             return cls(
                 t=data[:, 0],
@@ -503,7 +503,7 @@ class ArrayRecording:
                 gyro_range=gyro_range
                 if gyro_range is not None
                 else _unnum(header.get("gyro_range", math.inf)),
-                fs=fs if fs is not None else header.get("fs"),
+                fs=fs if fs is not None else _unnum(header.get("fs", math.nan)),
                 meta=header.get("meta", {}),
                 gyro_names=tuple(gyro_cols) if gyro_cols else None,
             )
