@@ -120,3 +120,16 @@ def test_prior_for_a_recording_whose_dynamic_gyros_are_hidden(exp1):
     # not the prior's turn-on biases.
     assert rms(cal.accel_bias - full.accel_bias) < 0.1 * rms(c1.accel_bias - full.accel_bias)
     assert rms(cal.gyro_bias - full.gyro_bias) < 0.1 * rms(c1.gyro_bias - full.gyro_bias)
+
+
+def test_the_readme_calibration_example_runs(tmp_path, monkeypatch, capsys):
+    text = (DATA.parents[1] / "README.md").read_text(encoding="utf-8")
+    at = text.index("## Real arrays: recordings and calibration")
+    start = text.index("```python", at) + len("```python")
+    code = text[start : text.index("```", start)].replace("data/mimu4444/exp_1.bin", str(DATA / "exp_1.bin"))
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    exec(compile(code, "README.md", "exec"), namespace)
+    assert (tmp_path / "board.toml").exists()
+    assert "imu8.gz" in capsys.readouterr().out
+    assert namespace["rec_c"].layout.names == namespace["rec"].layout.names
