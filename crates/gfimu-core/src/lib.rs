@@ -25,7 +25,7 @@
 //! - `ml` (with `alloc`): Gauss-Newton maximum-likelihood snapshot estimator.
 //! - `design` (with `alloc`): rule-based placement, scoring, optimiser, sweep generators.
 //! - [`ekf`]: the Kalman filter of the angular rate (Section 2.3) and its steady-state index.
-//! - `calibration` (with `alloc`): recordings of real arrays: intervals at rest, multi-position
+//! - `calibration` (with `std`): recordings of real arrays: intervals at rest, multi-position
 //!   and dynamic self-calibration of gains, directions, biases, positions and gyros, with Fisher
 //!   standard deviations.
 //! - [`nav`]: strapdown integration of rates and specific force into attitude, velocity, position.
@@ -69,7 +69,7 @@ extern crate alloc;
 
 #[cfg(feature = "alloc")]
 pub mod analysis;
-#[cfg(feature = "alloc")]
+#[cfg(feature = "std")]
 pub mod calibration;
 pub mod crb;
 #[cfg(feature = "alloc")]
