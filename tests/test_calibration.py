@@ -45,7 +45,8 @@ def test_full_calibration_recovers_the_truth_within_fisher_std(full, per_imu, mo
     tr = full[0]
     cal = full[3] if mode == "channel" else per_imu
     assert cal.summary["converged"]
-    assert cal.summary["gauges"] == "rotation, origin, scale (gyro)"
+    origin = "origin (per axis, 3 classes of channels)" if mode == "channel" else "origin"
+    assert cal.summary["gauges"] == f"rotation, {origin}, scale (gyro)"
     g = in_gauge(tr, NOMINAL_DIRS, IMU_POSITIONS, NOMINAL_DIRS, per_axis=mode == "channel")
     pos = g.r if mode == "channel" else np.repeat(g.r, 3, axis=0)
     zs = {
@@ -396,3 +397,29 @@ def test_apply_is_the_affine_correction_and_keeps_nan(bias, gain, holes):
     assert np.array_equal(np.isnan(out.accel), np.isnan(acc))
     ok = ~np.isnan(acc)
     assert_allclose((out.accel * np.asarray(gain) + np.asarray(bias))[ok], acc[ok], atol=1e-12)
+
+
+def test_a_calibration_without_gyros_leaves_them_alone():
+    lay = gfimu.Layout(np.zeros((3, 3)), np.eye(3))
+    rng = np.random.default_rng(1)
+    rec = gfimu.io.ArrayRecording(
+        t=np.arange(8.0), accel=rng.standard_normal((8, 3)), layout=lay, gyro=rng.standard_normal((8, 3))
+    )
+    nan3 = np.full((3, 3), np.nan)
+    cal = ArrayCalibration(
+        names=lay.names,
+        accel_bias=[0.1, 0.2, 0.3],
+        accel_bias_std=[np.nan] * 3,
+        accel_gain=[1.0, 1.0, 1.0],
+        accel_gain_std=[np.nan] * 3,
+        accel_directions=np.eye(3),
+        accel_directions_std=nan3,
+        accel_positions=np.zeros((3, 3)),
+        accel_positions_std=nan3,
+        accel_noise_sd=[0.1] * 3,
+        accel_dynamic_sd=[np.nan] * 3,
+    )
+    out = cal.apply(rec)
+    assert np.array_equal(out.gyro, rec.gyro)
+    assert_allclose(out.accel, rec.accel - [0.1, 0.2, 0.3])
+    assert out.meta["calibration"]["gyro_time_offset_applied"] is False

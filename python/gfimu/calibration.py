@@ -344,11 +344,11 @@ class ArrayCalibration:
                 f"calibration for another layout: accelerometer channel {diff} is {self.names[diff]!r} "
                 f"in the calibration, {rec.layout.names[diff]!r} in {src}"
             )
-        if rec.gyro is not None and rec.n_gyro != self.n_gyro:
+        if rec.gyro is not None and self.n_gyro and rec.n_gyro != self.n_gyro:
             raise GfimuError(
                 f"calibration for another layout: it has {self.n_gyro} gyro channels, {src} has {rec.n_gyro}"
             )
-        if rec.gyro is not None and tuple(rec.gyro_names or ()) != self.gyro_names:
+        if rec.gyro is not None and self.n_gyro and tuple(rec.gyro_names or ()) != self.gyro_names:
             raise GfimuError(f"calibration for another layout: the gyro channel names of {src} differ")
 
     # -- applying ---------------------------------------------------------------------------
@@ -364,6 +364,8 @@ class ArrayCalibration:
         saturated sample is still ``|value| >= range`` (and a few samples within a bias of full
         scale count as saturated too).
 
+        A calibration without gyros leaves a recording's gyros as they are.
+
         Raises
         ------
         GfimuError
@@ -374,7 +376,7 @@ class ArrayCalibration:
             accel = (rec.accel - self.accel_bias) / self.accel_gain
         arange = _corrected_range(rec.accel_range, self.accel_bias, self.accel_gain)
         kw: dict[str, Any] = {}
-        if rec.gyro is not None:
+        if rec.gyro is not None and self.n_gyro:
             with np.errstate(invalid="ignore"):
                 g = (rec.gyro - self.gyro_bias) / self.gyro_gain
                 sat = np.abs(rec.gyro) >= rec.gyro_range
@@ -388,7 +390,7 @@ class ArrayCalibration:
         meta["calibration"] = {
             "source": str(self.summary.get("source", "")),
             "gravity": self.gravity,
-            "gyro_time_offset_applied": bool(rec.gyro is not None and np.any(self.gyro_time_offset != 0)),
+            "gyro_time_offset_applied": bool("gyro" in kw and np.any(self.gyro_time_offset != 0)),
         }
         layout = Layout(
             self.accel_positions,
@@ -888,6 +890,7 @@ def calibrate(
     r0 = np.array([r_ch[groups == q].mean(axis=0) for q in range(n_groups)])
     ref_rg = np.array([np.asarray(ref_r)[groups == q].mean(axis=0) for q in range(n_groups)])
     tau0 = np.array([tau_ch[dgroups == q].mean() for q in range(n_delay)]) if m else np.zeros(0)
+    classes = _position_classes(lay.directions, groups)
     res = _core.self_calibrate(
         np.ascontiguousarray(rec.accel),
         rec.accel_range,
@@ -905,7 +908,7 @@ def calibrate(
         np.ascontiguousarray(ref_d, dtype=np.float64),
         np.ascontiguousarray(ref_rg, dtype=np.float64),
         np.ascontiguousarray(ref_kg, dtype=np.float64).reshape(m, 3),
-        _position_classes(lay.directions, groups),
+        classes,
         estimate_accel_vector=True,
         estimate_position=positions != "fixed",
         estimate_gyro_vector=True,
@@ -923,7 +926,7 @@ def calibrate(
             "dynamic='on' but the recording has no usable dynamic phase (at least 100 samples outside "
             "the intervals at rest whose gyros see every axis)"
         )
-    return _build(rec, prior, res, groups, dgroups, g, iv)
+    return _build(rec, prior, res, groups, dgroups, g, iv, int(classes.max()) + 1)
 
 
 def _status(codes: np.ndarray, prior: ArrayCalibration | None) -> tuple[str, ...]:
@@ -939,6 +942,7 @@ def _build(
     dgroups: np.ndarray,
     gravity: float,
     iv: list[tuple[int, int]],
+    classes: int,
 ) -> ArrayCalibration:
     m = rec.n_gyro
     st_vec = _status(res["accel_vector_status"], prior)
@@ -1000,7 +1004,7 @@ def _build(
     if res["gauge_rotation"]:
         gauges.append("rotation")
     if res["gauge_translation"]:
-        gauges.append("origin")
+        gauges.append("origin" if classes == 1 else f"origin (per axis, {classes} classes of channels)")
     if res["gauge_scale"]:
         gauges.append(f"scale ({res['gauge_scale']})")
     summary = {

@@ -1249,21 +1249,14 @@ fn prepare<'s>(rec: &Recording<'_>, setup: &'s Setup) -> Result<Prepared<'s>> {
     let any_gyro_vec = index.gyro_vector.iter().any(|i| i.is_some());
     let delay_ok =
         (0..n_delay).all(|q| index.gyro_delay[q].is_some() || start.gyro_delay[q] == 0.0);
-    // Classes that keep at least one free group.
+    // One origin condition per position class when every class keeps a free group, else one
+    // for all groups.
     let n_classes = setup.reference.n_classes();
-    let classes_used = (0..n_classes)
-        .filter(|&k| {
-            (0..n_groups)
-                .any(|q| setup.reference.position_class[q] == k && index.position[q].is_some())
-        })
-        .count();
-    check(
-        classes_used == n_classes || !any_pos,
-        "reference.position_class",
-        detail!("every position class needs a group with data in motion"),
-    )?;
+    let every_class_free = (0..n_classes).all(|k| {
+        (0..n_groups).any(|q| setup.reference.position_class[q] == k && index.position[q].is_some())
+    });
     let gauges = Gauges {
-        classes: n_classes,
+        classes: if every_class_free { n_classes } else { 1 },
         rotation: estimate_accel_vector
             && accel_used_free
             && (!dynamic || (pos_used_free && gyro_used_free)),

@@ -465,3 +465,59 @@ fn information_is_the_curvature_of_the_reduced_cost() {
         );
     }
 }
+
+/// The simulated board with one position per channel, the channels of each axis one class.
+fn per_channel(sim: &mut Sim) {
+    let group = sim.setup.accel_group.clone();
+    sim.setup.accel_group = (0..24).collect();
+    sim.setup.start.position = group.iter().map(|&q| sim.setup.start.position[q]).collect();
+    sim.setup.reference.position = group
+        .iter()
+        .map(|&q| sim.setup.reference.position[q])
+        .collect();
+    sim.setup.reference.position_class = (0..24).map(|j| j % 3).collect();
+    sim.truth.position = group.iter().map(|&q| sim.truth.position[q]).collect();
+}
+
+#[test]
+fn one_position_per_channel_with_an_origin_per_axis() {
+    let mut sim = simulate(&Opts {
+        seed: 6,
+        ..Opts::default()
+    });
+    per_channel(&mut sim);
+    let cal = calibrate(&recording(&sim), &sim.setup).unwrap();
+    assert!(cal.converged);
+    assert_eq!(cal.gauges.classes, 3);
+    assert_eq!(cal.gauges.count(), 3 + 9 + 1);
+    let (d2, dof, zmax) = check_against_truth(&sim, &cal);
+    let sd = (2.0 * dof as f64).sqrt();
+    assert!((d2 - dof as f64).abs() < 5.0 * sd, "{d2} {dof}");
+    assert!(zmax < 5.0, "{zmax}");
+}
+
+#[test]
+fn a_class_without_data_in_motion_falls_back_to_one_origin() {
+    let mut sim = simulate(&Opts {
+        seed: 7,
+        n_dynamic: 800,
+        ..Opts::default()
+    });
+    per_channel(&mut sim);
+    let n_static = 14 * 150;
+    for t in n_static..sim.accel.len() / 24 {
+        for j in (2..24).step_by(3) {
+            sim.accel[t * 24 + j] = f64::NAN;
+        }
+    }
+    let cal = calibrate(&recording(&sim), &sim.setup).unwrap();
+    assert_eq!(cal.gauges.classes, 1);
+    assert!(
+        cal.index
+            .position
+            .iter()
+            .skip(2)
+            .step_by(3)
+            .all(|i| i.is_none())
+    );
+}
