@@ -423,3 +423,29 @@ def test_a_calibration_without_gyros_leaves_them_alone():
     assert np.array_equal(out.gyro, rec.gyro)
     assert_allclose(out.accel, rec.accel - [0.1, 0.2, 0.3])
     assert out.meta["calibration"]["gyro_time_offset_applied"] is False
+
+
+@given(
+    segments=st.lists(st.tuples(st.booleans(), st.integers(40, 400)), min_size=1, max_size=8),
+    seed=st.integers(0, 10_000),
+)
+def test_detected_intervals_lie_at_rest(segments, seed):
+    rng = np.random.default_rng(seed)
+    fs = 62.5
+    rest = np.concatenate([np.full(n, r) for r, n in segments] + [np.ones(400, dtype=bool)])
+    n = rest.size
+    t = np.arange(n) / fs
+    acc = np.tile([0.0, 0.0, G], (n, 1)) + 0.04 * rng.standard_normal((n, 3))
+    gyr = 0.01 + 0.004 * rng.standard_normal((n, 3))
+    moving = ~rest
+    acc[moving] += 3 * np.sin(5 * t[moving])[:, None]
+    gyr[moving] += 2 * np.cos(4 * t[moving])[:, None]
+    lay = gfimu.Layout(np.zeros((3, 3)), np.eye(3))
+    rec = gfimu.io.ArrayRecording(t=t, accel=acc, layout=lay, gyro=gyr, fs=fs)
+    iv = static_intervals(rec)
+    assert iv == sorted(iv)
+    for a, b in iv:
+        assert 0 <= a < b <= n and b - a >= 2 * fs - 2 * round(0.25 * fs)
+        assert rest[a:b].all()
+    # the final 400 samples at rest (6.4 s) are always found
+    assert any(b == n - round(0.25 * fs) for _, b in iv)
