@@ -449,3 +449,50 @@ def test_detected_intervals_lie_at_rest(segments, seed):
         assert rest[a:b].all()
     # the final 400 samples at rest (6.4 s) are always found
     assert any(b == n - round(0.25 * fs) for _, b in iv)
+
+
+def test_an_array_without_gyros_is_calibrated_at_rest():
+    tr = truth(4)
+    rec, iv = simulate(tr, 15, n_dynamic=300)
+    bare = gfimu.io.ArrayRecording(t=rec.t, accel=rec.accel, layout=rec.layout, meta={"source": "no gyros"})
+    cal = calibrate(bare, intervals=iv)
+    assert cal.n_gyro == 0 and cal.summary["dynamic_samples"] == 0
+    assert cal.status["bias"] == ("estimated",) * 24 and cal.status["position"] == ("nominal",) * 24
+    assert np.max(np.abs(cal.accel_bias - tr.b) / cal.accel_bias_std) < 5
+    assert np.max(np.abs(cal.accel_gain - tr.gain) / cal.accel_gain_std) < 5
+    assert "gyro" not in str(cal).split("\n\n")[1]
+    out = cal.apply(bare)
+    assert out.gyro is None
+
+
+def test_too_few_orientations_are_reported_not_identifiable():
+    """One triad in 8 orientations: 24 equations, 16 gravity unknowns, 9 parameters beyond the
+    rotation gauge -- under-determined, so nothing is reported as estimated."""
+    bias = np.array([0.1, -0.2, 0.3])
+    acc, iv = [], []
+    rng = np.random.default_rng(0)
+    for m in range(8):
+        a = m * 0.9
+        f = np.array([np.cos(a), np.sin(a), 0.8 * np.cos(1.7 * a)])
+        acc.append(9.81 * f / np.linalg.norm(f) + bias + 0.01 * rng.standard_normal((20, 3)))
+        iv.append((20 * m, 20 * m + 20))
+    lay = gfimu.Layout(np.zeros((3, 3)), np.eye(3))
+    rec = gfimu.io.ArrayRecording(t=np.arange(160) / 10, accel=np.vstack(acc), layout=lay)
+    cal = calibrate(rec, intervals=iv)
+    assert cal.summary["null_directions"] >= 1
+    assert set(cal.status["bias"]) == {"nominal"} and set(cal.status["vector"]) == {"nominal"}
+    assert np.all(np.isnan(cal.accel_bias_std)) and np.all(np.isnan(cal.accel_gain_std))
+    text = str(cal)
+    assert "not identifiable from this recording:" in text
+    assert "accelerometer biases: all channels (nominal values kept)" in text
+    # Twelve orientations determine it.
+    acc2, iv2 = list(acc), list(iv)
+    for m in range(8, 12):
+        a = m * 0.9
+        f = np.array([np.cos(a), np.sin(a), 0.8 * np.cos(1.7 * a)])
+        acc2.append(9.81 * f / np.linalg.norm(f) + bias + 0.01 * rng.standard_normal((20, 3)))
+        iv2.append((20 * m, 20 * m + 20))
+    rec2 = gfimu.io.ArrayRecording(t=np.arange(240) / 10, accel=np.vstack(acc2), layout=lay)
+    cal2 = calibrate(rec2, intervals=iv2)
+    assert set(cal2.status["bias"]) == {"estimated"}
+    assert np.max(np.abs(cal2.accel_bias - bias) / cal2.accel_bias_std) < 5

@@ -24,7 +24,62 @@
 //! accelerometers.
 //!
 //! ```
-//! // see the tests of this module: a simulated board recovered within its Fisher std
+//! use gfimu_core::calibration::Vec3;
+//! use gfimu_core::calibration::gauge::{GaugeReference, ScaleGauge};
+//! use gfimu_core::calibration::self_calibration::*;
+//! // One triad with biases (0.1, -0.2, 0.3) m/s^2 at rest in 12 orientations, 20 samples each
+//! // (a little alternating "noise" so the noise level is not zero). Each orientation gives 3
+//! // equations for 2 unknowns (its gravity direction), so the 9 parameters of a triad (its
+//! // rotation is the gauge) need at least 9 orientations; with fewer, every parameter is
+//! // reported as not identifiable.
+//! let bias = [0.1, -0.2, 0.3];
+//! let (mut accel, mut intervals) = (vec![], vec![]);
+//! for m in 0..12 {
+//!     let a = m as f64 * 0.9;
+//!     let f = Vec3::new(a.cos(), a.sin(), 0.8 * (1.7 * a).cos()).normalize() * 9.81;
+//!     for i in 0..20 {
+//!         let e = if i % 2 == 0 { 1e-3 } else { -1e-3 };
+//!         for j in 0..3 {
+//!             accel.push(f[j] + bias[j] + e);
+//!         }
+//!     }
+//!     intervals.push((20 * m, 20 * m + 20));
+//! }
+//! let axes = vec![Vec3::x(), Vec3::y(), Vec3::z()];
+//! let setup = Setup {
+//!     intervals,
+//!     accel_group: vec![0, 0, 0],
+//!     gyro_delay_group: vec![],
+//!     start: BoardParameters {
+//!         accel_vector: axes.clone(),
+//!         accel_bias: vec![0.0; 3],
+//!         position: vec![Vec3::zeros()],
+//!         gyro_vector: vec![],
+//!         gyro_bias: vec![],
+//!         gyro_delay: vec![],
+//!     },
+//!     reference: GaugeReference {
+//!         accel_direction: axes,
+//!         position: vec![Vec3::zeros()],
+//!         gyro_vector: vec![],
+//!         position_class: vec![0],
+//!     },
+//!     estimate: Estimate { accel_vector: true, position: false, gyro_vector: false, gyro_delay: false, dynamic: false },
+//!     scale_gauge: ScaleGauge::GyroGain,
+//!     gravity: 9.81,
+//!     max_iterations: 50,
+//!     tolerance: 1e-12,
+//!     variance_rounds: 1,
+//!     min_rich_samples: 0,
+//! };
+//! let rec = Recording { accel: &accel, n_accel: 3, accel_range: f64::INFINITY, gyro: &[], n_gyro: 0, gyro_range: f64::INFINITY };
+//! let cal = calibrate(&rec, &setup)?;
+//! assert!(cal.fisher.identifiable.iter().all(|&x| x));
+//! for j in 0..3 {
+//!     assert!((cal.parameters.accel_bias[j] - bias[j]).abs() < 1e-9);
+//!     assert!((cal.parameters.accel_vector[j].norm() - 1.0).abs() < 1e-9); // unit gains
+//! }
+//! # Ok::<(), gfimu_core::Error>(())
 //! ```
 
 // Index loops over small fixed-size blocks read more clearly than iterator chains.

@@ -52,6 +52,14 @@ pub fn interval_statistics(
     intervals: &[(usize, usize)],
 ) -> IntervalStatistics {
     let k = intervals.len();
+    if width == 0 {
+        return IntervalStatistics {
+            width,
+            means: vec![],
+            counts: vec![],
+            pooled_sd: vec![],
+        };
+    }
     let mut means = vec![f64::NAN; k * width];
     let mut counts = vec![0.0; k * width];
     let mut ss = vec![0.0; width];
@@ -354,6 +362,9 @@ mod tests {
         assert!((st.pooled_sd[0] - 1.0).abs() < 1e-15);
         // channel 1: deviations 1,1 over dof 1 (+0 from the single sample)
         assert!((st.pooled_sd[1] - 2f64.sqrt()).abs() < 1e-15);
+        // no channels (a recording without gyros): empty statistics
+        let none = interval_statistics(&[], 0, 1.0, &[(0, 3)]);
+        assert!(none.means.is_empty() && none.pooled_sd.is_empty());
     }
 
     #[test]
