@@ -34,7 +34,7 @@ Example
 (1.2247, 2.1213, 4.22)
 """
 
-from gfimu import design, nav, plots, presets, trajectories
+from gfimu import calibration, design, io, nav, plots, presets, trajectories
 from gfimu._arrays import memory_limit, set_memory_limit
 from gfimu._core import GfimuError, __version__
 from gfimu.analysis import LayoutAnalysis, analyze
@@ -79,6 +79,7 @@ __all__ = [
     "Simulation",
     "__version__",
     "analyze",
+    "calibration",
     "crb",
     "design",
     "estimate_ls",
@@ -88,6 +89,7 @@ __all__ = [
     "indices",
     "indices_batch",
     "integrate_differential",
+    "io",
     "kf_index",
     "ls_error_std",
     "memory_limit",

@@ -8,6 +8,7 @@
 
 use pyo3::prelude::*;
 
+mod calibration;
 mod convert;
 mod design;
 mod ekf;
@@ -33,5 +34,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     sim::register(m)?;
     tracking::register(m)?;
     ls::register(m)?;
+    calibration::register(m)?;
     Ok(())
 }
