@@ -1,0 +1,156 @@
+"""The rate of the MIMU4444 recordings against their gyros: the evaluation behind
+``gfimu reproduce mimu4444``.
+
+Protocol (per evaluated recording):
+
+1. The board is calibrated on one recording (:func:`gfimu.calibration.calibrate`, the
+   dynamic phase with its gyros).
+2. Every other recording is seen with its dynamic-phase gyros hidden: its calibration is its
+   own static phase with the first recording's as the prior (biases re-estimated, the rest
+   from the prior).
+3. Accelerometer-only rates (``ml``, ``ekf``, ``smoother``) on the hidden recording; fused rates
+   (``ekf``, ``smoother``) on the recording with its gyros clipped at ``clip`` rad/s.
+4. The reference is the mean of the eight gyros less their static-phase bias (raw timing and
+   gains, as the recordings' README defines it), and, beside it, the same gyros calibrated
+   (gains, directions, and the 1.5 ms by which they lead the accelerometers).
+5. The figure of merit is the relative RMS error ``sqrt(sum |e|^2 / sum |w|^2)`` over the
+   dynamic-phase samples where no gyro saturated and ``|w| > 10`` rad/s; the fused rates are
+   scored separately on the samples where a clipped gyro clipped and on the others. The
+   snapshot Cramér-Rao bound at the reference rate, with the accelerometers' noise in motion,
+   is the same ratio for an efficient snapshot estimator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from gfimu._core import GfimuError
+from gfimu.calibration import ArrayCalibration, calibrate, dynamic_phase, static_intervals
+from gfimu.cramer_rao import crb
+from gfimu.io import ArrayRecording, read_mimu4444
+from gfimu.rate import RateEstimate, estimate_rate
+
+__all__ = ["RecordingScore", "data_dir", "evaluate_mimu4444", "gyro_reference", "relative_rms"]
+
+#: The rate above which samples are scored, rad/s.
+MIN_RATE = 10.0
+
+
+def data_dir() -> Path | None:
+    """The recordings shipped with the repository (``data/mimu4444``), if this is a checkout."""
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        cand = parent / "data" / "mimu4444"
+        if (cand / "exp_1.bin").is_file():
+            return cand
+    return None
+
+
+def relative_rms(est: np.ndarray, ref: np.ndarray, sel: np.ndarray) -> float:
+    """``sqrt(sum |est - ref|^2 / sum |ref|^2)`` over the samples ``sel`` (NaN if none)."""
+    if not np.any(sel):
+        return float("nan")
+    e = est[sel] - ref[sel]
+    return float(np.sqrt(np.sum(e * e) / np.sum(ref[sel] ** 2)))
+
+
+def gyro_reference(rec: ArrayRecording) -> tuple[np.ndarray, np.ndarray]:
+    """The reference rate (n, 3), rad/s: the mean over the board's triads of its gyros less
+    their static-phase bias; and (n,) bool, whether any gyro saturated."""
+    sat = rec.gyro_saturated()
+    if rec.gyro is None or sat is None:
+        raise GfimuError(f"gyro_reference: recording {rec.meta.get('source', '')!r} has no gyros")
+    g = np.asarray(rec.gyro, dtype=np.float64)
+    rest = np.concatenate([g[a:b] for a, b in static_intervals(rec)])
+    w = (g - np.nanmean(rest, axis=0)).reshape(len(g), -1, 3).mean(axis=1)
+    return w, np.asarray(sat.any(axis=1))
+
+
+@dataclass(frozen=True)
+class RecordingScore:
+    """The errors on one recording (relative RMS, see the module docs)."""
+
+    name: str
+    in_sample: bool
+    accel_only: dict[str, float]
+    fused_clipped: dict[str, float]
+    fused_other: dict[str, float]
+    aligned: dict[str, float]
+    crb: float
+    n_scored: int
+    n_clipped: int
+    calibration: ArrayCalibration = field(repr=False)
+    estimates: dict[str, RateEstimate] = field(repr=False)
+    reference: np.ndarray = field(repr=False)
+    scored: np.ndarray = field(repr=False)
+
+
+def evaluate_mimu4444(
+    paths: list[Path], *, calibration_index: int = 0, clip: float = 10.0, keep: bool = False
+) -> list[RecordingScore]:
+    """Score the methods on each of ``paths`` (MIMU4444 ``.bin`` files), the board calibrated on
+    ``paths[calibration_index]``; with a single file, that one (in sample). ``keep`` keeps the
+    estimates (for plots)."""
+    recs = [read_mimu4444(p) for p in paths]
+    base = recs[calibration_index]
+    cal_a = calibrate(base)
+    out = []
+    for i, (path, rec) in enumerate(zip(paths, recs, strict=True)):
+        if len(recs) > 1 and i == calibration_index:
+            continue
+        in_sample = len(recs) == 1
+        ref, sat = gyro_reference(rec)
+        a, b = dynamic_phase(rec)
+        scored = np.zeros(rec.n, bool)
+        scored[a:b] = True
+        scored &= ~sat & (np.linalg.norm(ref, axis=1) > MIN_RATE)
+        if in_sample:
+            cal, hidden = cal_a, rec
+        else:
+            hidden = rec.with_gyro_hidden(a, b)
+            cal = calibrate(hidden, prior=cal_a)
+        seen = cal.apply(hidden)
+        full = cal.apply(rec)
+        aligned = np.asarray(full.gyro).reshape(rec.n, -1, 3).mean(axis=1)
+        clipped = (np.abs(np.asarray(rec.gyro)) >= clip).any(axis=1)
+        accel_sd = cal.accel_noise_sd
+        gyro_sd = cal_a.gyro_dynamic_sd
+        est: dict[str, RateEstimate] = {}
+        accel_only, fused_c, fused_o, vs_aligned = {}, {}, {}, {}
+        for method in ("ml", "ekf", "smoother"):
+            e = estimate_rate(seen, method, use_gyro=False, accel_sd=accel_sd)
+            accel_only[method] = relative_rms(e.omega, ref, scored)
+            vs_aligned[method] = relative_rms(e.omega, aligned, scored)
+            est[method] = e
+        for method in ("ekf", "smoother"):
+            e = estimate_rate(
+                full, method, use_gyro=True, accel_sd=accel_sd, gyro_sd=gyro_sd, gyro_range=clip
+            )
+            fused_c[method] = relative_rms(e.omega, ref, scored & clipped)
+            fused_o[method] = relative_rms(e.omega, ref, scored & ~clipped)
+            vs_aligned[f"fused_{method}_other"] = relative_rms(e.omega, aligned, scored & ~clipped)
+            est[f"fused_{method}"] = e
+        sd = cal.accel_dynamic_sd if np.all(np.isfinite(cal.accel_dynamic_sd)) else cal_a.accel_dynamic_sd
+        bound = crb(seen.layout, aligned[scored], sd)
+        crb_rel = float(np.sqrt(np.sum(bound.omega_sd**2) / np.sum(aligned[scored] ** 2)))
+        out.append(
+            RecordingScore(
+                name=Path(path).stem,
+                in_sample=in_sample,
+                accel_only=accel_only,
+                fused_clipped=fused_c,
+                fused_other=fused_o,
+                aligned=vs_aligned,
+                crb=crb_rel,
+                n_scored=int(scored.sum()),
+                n_clipped=int((scored & clipped).sum()),
+                calibration=cal,
+                estimates=est if keep else {},
+                reference=ref if keep else np.empty((0, 3)),
+                scored=scored if keep else np.empty(0, bool),
+            )
+        )
+    return out
