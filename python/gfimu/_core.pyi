@@ -372,6 +372,7 @@ def snapshot_rates(
     iterations: int = 20,
 ) -> dict[str, Any]: ...
 def plane_mirror_of(positions: npt.NDArray[np.float64]) -> npt.NDArray[np.float64] | None: ...
+
 # -- calibration from recordings (gfimu-py/src/calibration.rs) -------------------------------
 def static_intervals(
     accel: npt.NDArray[np.float64],

@@ -18,7 +18,7 @@ from gfimu._core import GfimuError
 from gfimu.layout import Layout
 from gfimu.model import GROUPS, VARIABLES
 
-__all__ = ["plot_errors", "plot_layout", "sensor_kinds"]
+__all__ = ["plot_errors", "plot_layout", "plot_rates", "sensor_kinds"]
 
 #: Colours of the sensor kinds (the paper draws the linear-motion triad in black).
 KIND_COLORS = {"origin": "black", "tangential": "tab:blue", "centripetal": "tab:red", "mixed": "tab:green"}
@@ -400,4 +400,84 @@ def plot_errors(
         note = "\n(dashed: the predicted error distribution"
         note += ", each variable in its colour)" if predicted_mean is not None else ")"
     fig.suptitle((title or "Estimation errors") + note, fontsize=10)
+    return _finish(fig, path, plt)
+
+
+#: Axis letters.
+AXES = "xyz"
+
+
+def plot_rates(
+    t: object,
+    reference: object,
+    estimates: Mapping[str, object],
+    *,
+    reference_label: str = "gyro reference",
+    shade: object = None,
+    shade_label: str = "gyros saturated",
+    window: slice | None = None,
+    title: str | None = None,
+    path: str | Path | None = None,
+) -> Any:
+    """The angular rate against a reference, one panel per axis.
+
+    Parameters
+    ----------
+    t : (n,) array_like
+        Times, s.
+    reference : (n, 3) array_like
+        The reference rate, rad/s (drawn in black).
+    estimates : mapping of str to (n, 3) array_like
+        Estimated rates by label, rad/s.
+    reference_label : str, default "gyro reference"
+    shade : (n,) array_like of bool, optional
+        Samples to shade (e.g. where a gyro saturated).
+    shade_label : str, default "gyros saturated"
+    window : slice, optional
+        The samples to draw (default all).
+    title : str, optional
+    path : str or Path, optional
+        Save the figure there and close it.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    tt = np.asarray(t, dtype=np.float64)
+    n = tt.shape[0] if tt.ndim == 1 else -1
+    ref = np.asarray(reference, dtype=np.float64)
+    if tt.ndim != 1 or ref.shape != (n, 3):
+        raise GfimuError(f"reference must be (n, 3) and t (n,); got {ref.shape} and {tt.shape}")
+    est = {k: np.asarray(v, dtype=np.float64) for k, v in estimates.items()}
+    for k, v in est.items():
+        if v.shape != (n, 3):
+            raise GfimuError(f"estimates[{k!r}] must have shape {(n, 3)}, got {v.shape}")
+    mask = None if shade is None else np.asarray(shade, dtype=bool)
+    if mask is not None and mask.shape != (n,):
+        raise GfimuError(f"shade must have shape {(n,)}, got {mask.shape}")
+    sl = window or slice(None)
+    plt = _pyplot()
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True, constrained_layout=True)
+    ts = tt[sl]
+    for a, ax in enumerate(axes):
+        if mask is not None and mask[sl].any():
+            ax.fill_between(
+                ts,
+                0,
+                1,
+                where=mask[sl],
+                transform=ax.get_xaxis_transform(),
+                color="0.88",
+                lw=0,
+                label=shade_label if a == 0 else None,
+            )
+        ax.plot(ts, ref[sl, a], color="black", lw=1.4, label=reference_label if a == 0 else None)
+        for k, v in est.items():
+            ax.plot(ts, v[sl, a], lw=0.9, label=k if a == 0 else None)
+        ax.set_ylabel(f"$\\omega_{AXES[a]}$ (rad/s)")
+        ax.tick_params(labelsize=8)
+    axes[0].legend(fontsize=8, ncol=3, loc="lower right", bbox_to_anchor=(1.0, 1.0), frameon=False)
+    axes[-1].set_xlabel("t (s)")
+    if title:
+        fig.suptitle(title, fontsize=10)
     return _finish(fig, path, plt)

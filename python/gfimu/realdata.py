@@ -33,7 +33,16 @@ from gfimu.cramer_rao import crb
 from gfimu.io import ArrayRecording, read_mimu4444
 from gfimu.rate import RateEstimate, estimate_rate
 
-__all__ = ["RecordingScore", "data_dir", "evaluate_mimu4444", "gyro_reference", "relative_rms"]
+__all__ = [
+    "Evaluation",
+    "RecordingScore",
+    "calibration_summary",
+    "data_dir",
+    "evaluate_mimu4444",
+    "gyro_reference",
+    "relative_rms",
+    "saturated_window",
+]
 
 #: The rate above which samples are scored, rad/s.
 MIN_RATE = 10.0
@@ -84,16 +93,33 @@ class RecordingScore:
     n_clipped: int
     calibration: ArrayCalibration = field(repr=False)
     estimates: dict[str, RateEstimate] = field(repr=False)
+    t: np.ndarray = field(repr=False)
     reference: np.ndarray = field(repr=False)
+    aligned_reference: np.ndarray = field(repr=False)
+    saturated: np.ndarray = field(repr=False)
+    clipped: np.ndarray = field(repr=False)
     scored: np.ndarray = field(repr=False)
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """The board's calibration and the scores of the recordings evaluated with it."""
+
+    calibrated_on: str
+    calibration: ArrayCalibration = field(repr=False)
+    scores: list[RecordingScore]
 
 
 def evaluate_mimu4444(
     paths: list[Path], *, calibration_index: int = 0, clip: float = 10.0, keep: bool = False
-) -> list[RecordingScore]:
+) -> Evaluation:
     """Score the methods on each of ``paths`` (MIMU4444 ``.bin`` files), the board calibrated on
     ``paths[calibration_index]``; with a single file, that one (in sample). ``keep`` keeps the
-    estimates (for plots)."""
+    estimates, the references and the sample masks (for plots); otherwise they are empty."""
+    if not paths:
+        raise GfimuError("evaluate_mimu4444: paths is empty; give at least one recording")
+    if not 0 <= calibration_index < len(paths):
+        raise GfimuError(f"calibration_index must be in [0, {len(paths)}), got {calibration_index}")
     recs = [read_mimu4444(p) for p in paths]
     base = recs[calibration_index]
     cal_a = calibrate(base)
@@ -149,8 +175,68 @@ def evaluate_mimu4444(
                 n_clipped=int((scored & clipped).sum()),
                 calibration=cal,
                 estimates=est if keep else {},
+                t=np.asarray(rec.t) if keep else np.empty(0),
                 reference=ref if keep else np.empty((0, 3)),
+                aligned_reference=aligned if keep else np.empty((0, 3)),
+                saturated=sat if keep else np.empty(0, bool),
+                clipped=clipped if keep else np.empty(0, bool),
                 scored=scored if keep else np.empty(0, bool),
             )
         )
-    return out
+    return Evaluation(Path(paths[calibration_index]).stem, cal_a, out)
+
+
+_KINDS = {
+    "bias": "accelerometer biases",
+    "vector": "accelerometer gains and directions",
+    "position": "positions",
+    "gyro_bias": "gyro biases",
+    "gyro_vector": "gyro gains and directions",
+    "gyro_time_offset": "gyro time offsets",
+}
+
+
+def calibration_summary(cal: ArrayCalibration) -> list[str]:
+    """A few lines on a calibration: its fit, the spread of its parameters and what the
+    recording could not determine (the whole table is :func:`gfimu.calibration.report`)."""
+    s = cal.summary
+    moving = int(s.get("dynamic_samples", 0)) > 0 and bool(np.all(np.isfinite(cal.accel_dynamic_sd)))
+    lines = [
+        f"{s.get('intervals', 0)} intervals at rest, {s.get('dynamic_samples', 0)} dynamic samples, "
+        f"{s.get('iterations', 0)} iterations ({'converged' if s.get('converged') else 'NOT converged'}); "
+        f"residuals {1e3 * float(s.get('static_rms', np.nan)):.2f} mm/s^2 at rest"
+        + (f", {float(s.get('dynamic_rms', np.nan)):.2f} m/s^2 in motion" if moving else ""),
+        f"accelerometers: |bias| <= {np.nanmax(np.abs(cal.accel_bias)):.3f} m/s^2, "
+        f"|gain - 1| <= {np.nanmax(np.abs(cal.accel_gain - 1)):.4f}, "
+        f"noise sd {np.nanmedian(cal.accel_noise_sd):.4f} m/s^2 at rest (median)"
+        + (f", {np.median(cal.accel_dynamic_sd):.2f} in motion" if moving else ""),
+    ]
+    if cal.n_gyro:
+        lines.append(
+            f"gyros: |bias| <= {np.nanmax(np.abs(cal.gyro_bias)):.4f} rad/s, "
+            f"|gain - 1| <= {np.nanmax(np.abs(cal.gyro_gain - 1)):.4f}, "
+            f"time offset {1e3 * np.nanmedian(cal.gyro_time_offset):.2f} ms (median; < 0: the gyros lead)"
+        )
+    kept = sorted({k for k, vals in cal.status.items() for v in vals if v != "estimated"})
+    if kept:
+        lines.append(
+            "not identifiable here (from the prior or nominal): " + ", ".join(_KINDS.get(k, k) for k in kept)
+        )
+    return lines
+
+
+def saturated_window(scored: np.ndarray, saturated: np.ndarray, fs: float, *, span: float = 4.0) -> slice:
+    """A window of ``span`` seconds around the longest stretch of ``saturated`` samples inside
+    the dynamic phase (``scored`` marks it), or the first ``span`` s of ``scored`` if none."""
+    n = len(saturated)
+    width = max(2, round(span * fs))
+    sat = np.asarray(saturated, bool)
+    if not sat.any():
+        first = int(np.argmax(scored)) if np.any(scored) else 0
+        return slice(first, min(n, first + width))
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], sat.astype(np.int8), [0]])))
+    starts, stops = edges[::2], edges[1::2]
+    k = int(np.argmax(stops - starts))
+    mid = (starts[k] + stops[k]) // 2
+    a = int(np.clip(mid - width // 2, 0, max(0, n - width)))
+    return slice(a, min(n, a + width))

@@ -1,12 +1,18 @@
-"""``gfimu reproduce``: the paper's tables next to gfimu's numbers."""
+"""``gfimu reproduce``: the paper's tables next to gfimu's numbers, and the rate of the real
+MIMU4444 recordings against their gyros."""
 
 from __future__ import annotations
 
 import argparse
+import os
 from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
 
 from gfimu import paper, presets
-from gfimu.cli._common import fmt, fmt_dop, say, table
+from gfimu._core import GfimuError
+from gfimu.cli._common import UsageError, check_picture, fmt, fmt_dop, say, table
 from gfimu.cli.table4 import table4
 from gfimu.indices import hanson_indices, indices
 
@@ -15,14 +21,150 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "reproduce",
         help="print one of the paper's tables beside gfimu's result",
-        description="Reproduce a table of Son, Han & Hwang (2026); exit status 1 if an entry differs.",
+        description=(
+            "Reproduce a table of Son, Han & Hwang (2026); exit status 1 if an entry differs. "
+            "`mimu4444 [DIR]` scores the rate estimators on the MIMU4444 recordings "
+            "(exp_*.bin in DIR; default $GFIMU_MIMU4444_DIR, else the recording in the "
+            "repository's data/mimu4444) against their gyros."
+        ),
     )
-    p.add_argument("table", choices=sorted(TABLES), help="which table")
+    p.add_argument("table", choices=[*sorted(TABLES), "mimu4444"], help="which table")
+    p.add_argument("dir", nargs="?", default=None, metavar="DIR", help="mimu4444: folder of exp_*.bin")
+    p.add_argument(
+        "--plot",
+        default=None,
+        metavar="IMAGE",
+        help="mimu4444: draw w(t) against the gyros over a window with a saturated stretch",
+    )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.table == "mimu4444":
+        return mimu4444(args.dir, args.plot)
+    if args.dir is not None or args.plot is not None:
+        raise UsageError(f"reproduce {args.table} takes no DIR or --plot (see `gfimu reproduce --help`)")
     return TABLES[args.table]()
+
+
+def _recordings(folder: str | None) -> list[Path]:
+    """The exp_*.bin files of ``folder`` (or of the default folder), exp_1 first."""
+    from gfimu.realdata import data_dir
+
+    if folder is None:
+        env = os.environ.get("GFIMU_MIMU4444_DIR")
+        found = Path(env) if env else data_dir()
+        if found is None:
+            raise GfimuError(
+                "reproduce mimu4444: no recordings found; give DIR, the folder of the MIMU4444 "
+                "exp_*.bin files (https://github.com/hcarlsso/MIMU4444-datasets), or set "
+                "GFIMU_MIMU4444_DIR"
+            )
+        folder_path = found
+    else:
+        folder_path = Path(folder)
+    if not folder_path.is_dir():
+        raise GfimuError(f"reproduce mimu4444: DIR {str(folder_path)!r} is not a folder")
+    paths = sorted(folder_path.glob("exp_*.bin"), key=lambda p: (len(p.stem), p.stem))
+    if not paths:
+        raise GfimuError(f"reproduce mimu4444: no exp_*.bin in {str(folder_path)!r}")
+    return paths
+
+
+def mimu4444(folder: str | None, plot: str | None) -> int:
+    """The rate estimators on the MIMU4444 recordings against their gyros."""
+    from gfimu.realdata import MIN_RATE, calibration_summary, evaluate_mimu4444
+
+    paths = _recordings(folder)
+    picture = check_picture(plot, "--plot") if plot else None
+    say(
+        f"MIMU4444 board (8 MPU-9150 IMUs: 24 accelerometer and 24 gyro channels, 62.5 Hz), "
+        f"{len(paths)} recording{'s' if len(paths) > 1 else ''} in {paths[0].parent}"
+    )
+    if len(paths) > 1:
+        say(
+            f"Calibrated on {paths[0].stem} (static phase, then the dynamic phase with its gyros). Each "
+            "other recording is seen with its dynamic-phase gyros hidden: its static phase re-estimates "
+            "the biases, the rest comes from that calibration."
+        )
+    else:
+        say(
+            f"One recording: calibrated and scored on {paths[0].stem} itself (in sample; give DIR with "
+            "the six recordings for the out-of-sample scores)."
+        )
+    ev = evaluate_mimu4444(paths, keep=picture is not None)
+    scores = ev.scores
+    cals = [(f"the board, on {ev.calibrated_on}", ev.calibration)]
+    if len(paths) > 1:
+        cals += [(f"{sc.name}, with the board's as the prior", sc.calibration) for sc in scores]
+    for title, cal in cals:
+        print(f"\ncalibration of {title}:")
+        for line in calibration_summary(cal):
+            say("  " + line, indent="  ")
+    print()
+    say(
+        "Relative RMS error |e|/|w| against the reference (the mean of the 8 gyros less their "
+        f"static bias), over the dynamic samples where no gyro saturated and |w| > {MIN_RATE:g} rad/s. "
+        "Accelerometers only: gyros never read. Fused: gyros clipped at +-10 rad/s, scored where a "
+        "gyro clipped and on the other samples. CRB: the same ratio for an efficient snapshot "
+        "estimator, with the accelerometers' noise in motion."
+    )
+    print()
+    heads = ["recording", "samples", "ml", "ekf", "smoother", "ekf clip", "smth clip", "ekf other"]
+    heads += ["smth other", "CRB"]
+    rows = []
+    for sc in scores:
+        rows.append(
+            [
+                sc.name,
+                str(sc.n_scored),
+                *(fmt(sc.accel_only[m], 3) for m in ("ml", "ekf", "smoother")),
+                fmt(sc.fused_clipped["ekf"], 3),
+                fmt(sc.fused_clipped["smoother"], 3),
+                fmt(sc.fused_other["ekf"], 3),
+                fmt(sc.fused_other["smoother"], 3),
+                fmt(sc.crb, 3),
+            ]
+        )
+    print(table(heads, rows))
+    print()
+    say(
+        "The same errors against the calibrated gyros (gains, directions, and the ~1.5 ms by which "
+        "they lead the accelerometers), which the raw reference lacks:"
+    )
+    print()
+    rows = [
+        [
+            sc.name,
+            *(fmt(sc.aligned[m], 3) for m in ("ml", "ekf", "smoother")),
+            fmt(sc.aligned["fused_ekf_other"], 3),
+            fmt(sc.aligned["fused_smoother_other"], 3),
+        ]
+        for sc in scores
+    ]
+    print(table(["recording", "ml", "ekf", "smoother", "ekf other", "smth other"], rows))
+    if picture is not None:
+        from gfimu.plots import plot_rates
+        from gfimu.realdata import saturated_window
+
+        sc = scores[0]
+        fs = 1.0 / float(np.median(np.diff(sc.t)))
+        window = saturated_window(sc.scored | sc.saturated, sc.saturated, fs)
+        plot_rates(
+            sc.t - sc.t[0],
+            sc.reference,
+            {
+                "accelerometers only, smoother": sc.estimates["smoother"].omega,
+                "accelerometers only, ekf": sc.estimates["ekf"].omega,
+                "fused, gyros clipped at 10 rad/s, ekf": sc.estimates["fused_ekf"].omega,
+            },
+            shade=sc.saturated,
+            window=window,
+            title=f"{sc.name}: angular rate against the gyros (shaded: a gyro saturated at 34.9 rad/s)",
+            path=picture,
+        )
+        print(f"\nfigure: {picture}")
+    return 0
 
 
 def table2() -> int:

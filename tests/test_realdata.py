@@ -1,0 +1,135 @@
+"""The rate on the real MIMU4444 recordings against their gyros (`gfimu.realdata` and
+`gfimu reproduce mimu4444`): the shipped exp_1 always, the six recordings when present."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from _mimu4444 import DATA, HAVE_SHARED, SHARED
+from gfimu import GfimuError
+from gfimu.calibration import static_intervals
+from gfimu.cli import main
+from gfimu.io import read_mimu4444
+from gfimu.realdata import evaluate_mimu4444, gyro_reference, relative_rms, saturated_window
+
+
+def test_relative_rms_is_the_direct_ratio() -> None:
+    rng = np.random.default_rng(3)
+    ref = rng.normal(size=(50, 3))
+    est = ref + 0.1 * rng.normal(size=(50, 3))
+    sel = rng.random(50) < 0.6
+    num = sum(float(np.dot(est[i] - ref[i], est[i] - ref[i])) for i in range(50) if sel[i])
+    den = sum(float(np.dot(ref[i], ref[i])) for i in range(50) if sel[i])
+    assert relative_rms(est, ref, sel) == pytest.approx(np.sqrt(num / den), rel=1e-13)
+    assert relative_rms(ref, ref, sel) == 0.0
+    assert np.isnan(relative_rms(est, ref, np.zeros(50, bool)))
+
+
+@given(
+    st.lists(st.booleans(), min_size=1, max_size=300),
+    st.floats(0.5, 5.0),
+    st.floats(10.0, 100.0),
+)
+def test_saturated_window_holds_the_longest_saturated_stretch(flags, span, fs) -> None:
+    sat = np.array(flags)
+    n = len(sat)
+    w = saturated_window(np.ones(n, bool), sat, fs, span=span)
+    width = max(2, round(span * fs))
+    assert 0 <= w.start < w.stop <= n
+    assert w.stop - w.start == min(n, width)
+    if sat.any():
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], sat.astype(int), [0]])))
+        lengths = edges[1::2] - edges[::2]
+        inside = sat[w.start : w.stop]
+        # The window is centred on a longest stretch: it holds min(width, longest) of its samples.
+        assert inside.sum() >= min(lengths.max(), width) // 2
+
+
+def test_gyro_reference_of_exp_1() -> None:
+    rec = read_mimu4444(DATA / "exp_1.bin")
+    ref, sat = gyro_reference(rec)
+    g = np.asarray(rec.gyro)
+    assert ref.shape == (rec.n, 3) and sat.shape == (rec.n,)
+    np.testing.assert_array_equal(sat, (np.abs(g) >= rec.gyro_range).any(axis=1))
+    # At rest the bias-free mean of the eight gyros reads (almost) nothing; in the hand shaking it
+    # reaches the gyros' range.
+    at_rest = np.concatenate([ref[a:b] for a, b in static_intervals(rec)])
+    assert np.abs(at_rest.mean(axis=0)).max() < 1e-3 and np.abs(at_rest).max() < 0.05
+    assert np.linalg.norm(ref, axis=1).max() > 30.0
+    with pytest.raises(GfimuError, match="paths is empty"):
+        evaluate_mimu4444([])
+
+
+def _numbers(out: str, label: str) -> list[float]:
+    line = next(ln for ln in out.splitlines() if ln.startswith(label))
+    return [float(x) for x in re.findall(r"\d+\.\d+", line)]
+
+
+def test_reproduce_mimu4444_on_the_shipped_recording(capsys, tmp_path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    picture = "rate.png"
+    code = main(["reproduce", "mimu4444", str(DATA), "--plot", picture])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert all(len(line) <= 100 for line in out.splitlines())
+    assert "calibration of the board, on exp_1" in out and "converged" in out
+    ml, ekf, smoother, ekf_clip, smth_clip, ekf_other, smth_other, crb = _numbers(out, "exp_1")
+    assert 0.0 < smoother <= ekf <= ml < 0.25
+    # Fusing the clipped gyros helps where they clip.
+    assert smth_clip < smoother and ekf_clip < ekf
+    assert 0.1 < crb < 0.3
+    # Where they read, the fused rate follows the gyros as calibrated (gains, and the 1.5 ms by
+    # which they lead): it is closer to them than to the raw reference.
+    *_, aligned_ekf_other, aligned_smth_other = _numbers(out.split("calibrated gyros")[1], "exp_1")
+    assert aligned_smth_other < min(0.05, smth_other) and aligned_ekf_other < min(0.05, ekf_other)
+    assert "in sample" in out
+    assert (tmp_path / picture).stat().st_size > 10_000 and f"figure: {picture}" in out
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["reproduce", "mimu4444", "/nonexistent/folder"], "is not a folder"),
+        (["reproduce", "table2", "somewhere"], "takes no DIR"),
+        (["reproduce", "mimu4444", str(DATA), "--plot", "x.unknown"], "cannot draw"),
+    ],
+)
+def test_reproduce_mimu4444_refuses(capsys, argv, message) -> None:
+    assert main(argv) == 2
+    _, err = capsys.readouterr()
+    assert message in err and err.count("\n") == 1
+
+
+def test_reproduce_mimu4444_without_recordings(capsys, tmp_path) -> None:
+    assert main(["reproduce", "mimu4444", str(tmp_path)]) == 2
+    assert "no exp_*.bin" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def six():
+    if not HAVE_SHARED:
+        pytest.skip(f"the six MIMU4444 recordings are not in {SHARED}")
+    return evaluate_mimu4444([SHARED / f"exp_{k}.bin" for k in range(1, 7)])
+
+
+def test_out_of_sample_scores(six) -> None:
+    assert six.calibrated_on == "exp_1"
+    assert [s.name for s in six.scores] == [f"exp_{k}" for k in range(2, 7)]
+    for s in six.scores:
+        assert not s.in_sample and s.n_scored > 4000 and s.n_clipped > 1000
+        acc = s.accel_only
+        assert 0.1 < acc["smoother"] <= acc["ekf"] <= acc["ml"] < 0.3
+        assert s.fused_clipped["smoother"] < acc["smoother"]
+        assert s.fused_clipped["ekf"] < acc["ekf"]
+        assert s.fused_clipped["smoother"] < 0.125
+        # Against the gyros calibrated and aligned in time, the fused rate off the clipped
+        # stretches is within a tenth.
+        assert s.aligned["fused_smoother_other"] < 0.1
+        # Biases re-estimated from the recording's own static phase; positions from the prior.
+        assert all(v == "estimated" for v in s.calibration.status["bias"])
+        assert all(v == "from prior" for v in s.calibration.status["position"])
