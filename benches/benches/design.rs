@@ -1,10 +1,12 @@
-//! Placement design: candidate scoring throughput (12 sensors), Cramér-Rao bound, ML estimate.
+//! Placement design: candidate scoring throughput (12 sensors), Cramér-Rao bound, ML estimate
+//! (one sample of 12 sensors, and a series on the 24-channel MIMU4444 board).
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use gfimu_benches::SplitMix;
 use gfimu_core::crb::cramer_rao_bound;
 use gfimu_core::design::{Metric, Objective, Requirement, score, score_batch};
-use gfimu_core::layout::GyroAxes;
-use gfimu_core::ml::MlEstimator;
+use gfimu_core::interrupt::never;
+use gfimu_core::layout::{GyroAxes, Sensor};
+use gfimu_core::ml::{MlEstimator, MlSolution};
 use gfimu_core::model::{output, variables};
 use std::hint::black_box;
 
@@ -87,8 +89,53 @@ fn bench_design(c: &mut Criterion) {
             )
         })
     });
+    // The MIMU4444 board (8 IMUs at the corners of a 18.9 mm square, +-1 mm thick): 24
+    // channels, a gyro-free series with the sign carried, as `gfimu.MlEstimator` runs it.
+    let board: Vec<Sensor> = MIMU4444_IMUS
+        .iter()
+        .flat_map(|&p| {
+            [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]].map(|d| Sensor::new(p, d).unwrap())
+        })
+        .collect();
+    let est = MlEstimator::new(&board, &[0.04], GyroAxes::NONE, &[0.0; 3]).unwrap();
+    let n = 1000;
+    let mut ys = Vec::with_capacity(n * board.len());
+    for i in 0..n {
+        let a = 0.05 * i as f64;
+        let w = [30.0 * a.sin(), 20.0 * a.cos(), 10.0 + 5.0 * a.sin()];
+        let x = variables(&w, &[50.0 * a.cos(), 0.0, 20.0], &[0.0, 1.0, -9.8]);
+        ys.extend(board.iter().map(|s| output(s, &x) + 0.04 * rng.uniform()));
+    }
+    let mut out = vec![MlSolution::ZERO; n];
+    group.throughput(Throughput::Elements(n as u64));
+    group.bench_function(BenchmarkId::new("ml_series_mimu4444", 24), |b| {
+        b.iter(|| {
+            est.estimate_series(
+                black_box(&ys),
+                &[],
+                &[0.0, 20.0, 10.0],
+                true,
+                &mut out,
+                &mut never(),
+            )
+            .unwrap();
+            black_box(&out);
+        })
+    });
     group.finish();
 }
+
+/// Nominal positions (m) of the MIMU4444 board's eight IMUs.
+const MIMU4444_IMUS: [[f64; 3]; 8] = [
+    [-0.00945, 0.00945, 0.001],
+    [-0.00945, 0.00945, -0.001],
+    [-0.00945, -0.00945, 0.001],
+    [-0.00945, -0.00945, -0.001],
+    [0.00945, 0.00945, 0.001],
+    [0.00945, 0.00945, -0.001],
+    [0.00945, -0.00945, 0.001],
+    [0.00945, -0.00945, -0.001],
+];
 
 criterion_group!(benches, bench_design);
 criterion_main!(benches);

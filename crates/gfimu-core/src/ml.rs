@@ -17,7 +17,35 @@
 //!
 //! `q(w) = q(-w)`: without gyros the likelihood cannot tell `w` from `-w` (and, when the
 //! layout sees no cross product, from other sign patterns). The estimate is the ML solution
-//! closest to the caller's `prior`.
+//! closest to the caller's `prior`; [`MlEstimator::estimate_series`] carries it from sample
+//! to sample.
+//!
+//! A gyro reading that is NaN (missing) or at or beyond [`MlOptions::gyro_range`] (saturated)
+//! carries no information about its axis: that sample's likelihood leaves it out, as the
+//! Cramér-Rao bound does ([`crate::crb`]).
+//!
+//! ```
+//! use gfimu_core::layout::{GyroAxes, Sensor};
+//! use gfimu_core::ml::{MlEstimator, MlOptions};
+//! use gfimu_core::model::{output, variables};
+//! // A triad at the origin and one at 10 cm on each axis (Edwan et al.).
+//! let mut sensors = Vec::new();
+//! for p in [[0.0; 3], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 0.1]] {
+//!     for d in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] {
+//!         sensors.push(Sensor::new(p, d).unwrap());
+//!     }
+//! }
+//! let opts = MlOptions { gyro_range: 30.0, ..MlOptions::default() };
+//! let est = MlEstimator::new(&sensors, &[0.01], GyroAxes::parse("z").unwrap(), &[0.0, 0.0, 0.01])
+//!     .unwrap()
+//!     .with_options(opts)
+//!     .unwrap();
+//! let x = variables(&[2.0, -1.0, 40.0], &[0.0; 3], &[0.0, 0.0, -9.8]);
+//! let y: Vec<f64> = sensors.iter().map(|k| output(k, &x)).collect();
+//! // The z gyro reads 30 rad/s (saturated): the rate comes from the accelerometers.
+//! let sol = est.estimate(&y, &[0.0, 0.0, 30.0], &[1.0, 0.0, 30.0]).unwrap();
+//! assert!((sol.omega[2] - 40.0).abs() < 1e-6 && sol.gyros_used.is_empty() && sol.determined);
+//! ```
 
 use alloc::vec::Vec;
 
@@ -27,6 +55,7 @@ use crate::crb::{check_inputs, check_sigmas};
 use crate::detail;
 use crate::equations::ProjectedEquations;
 use crate::error::{Error, Result};
+use crate::interrupt::{self, CHECK_EVERY, KeepGoing};
 use crate::layout::{GyroAxes, Sensor};
 use crate::model::{VariableSet, omega_from_quadratic, quadratic_terms};
 
@@ -37,6 +66,57 @@ pub const MAX_ITERATIONS: u32 = 100;
 
 /// Relative step size at which the iteration has converged.
 pub const STEP_TOL: f64 = 1e-12;
+
+/// Settings of the ML search and of the gyros.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MlOptions {
+    /// Largest number of Gauss-Newton iterations per start (at least 1).
+    pub max_iterations: u32,
+    /// Convergence: a step `|dw| <= step_tol (1 + |w|)` (positive).
+    pub step_tol: f64,
+    /// Gyro range (rad/s): a reading with `|g| >= gyro_range` is saturated and not used
+    /// (positive; infinite for gyros that never saturate).
+    pub gyro_range: f64,
+}
+
+impl Default for MlOptions {
+    fn default() -> Self {
+        MlOptions {
+            max_iterations: MAX_ITERATIONS,
+            step_tol: STEP_TOL,
+            gyro_range: f64::INFINITY,
+        }
+    }
+}
+
+impl MlOptions {
+    /// # Errors
+    /// [`Error::OutOfRange`] naming the field that is out of range.
+    pub fn validate(&self) -> Result<()> {
+        if self.max_iterations == 0 {
+            return Err(Error::OutOfRange {
+                argument: "max_iterations",
+                requirement: "at least 1",
+                value: 0.0,
+            });
+        }
+        if !(self.step_tol.is_finite() && self.step_tol > 0.0) {
+            return Err(Error::OutOfRange {
+                argument: "tol",
+                requirement: "positive and finite",
+                value: self.step_tol,
+            });
+        }
+        if self.gyro_range.is_nan() || self.gyro_range <= 0.0 {
+            return Err(Error::OutOfRange {
+                argument: "gyro_range",
+                requirement: "positive (rad/s; infinite for no saturation)",
+                value: self.gyro_range,
+            });
+        }
+        Ok(())
+    }
+}
 
 /// One ML estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -51,6 +131,25 @@ pub struct MlSolution {
     pub converged: bool,
     /// Iterations used (both starts together).
     pub iterations: u32,
+    /// The gyro axes whose readings were used (not missing, not saturated).
+    pub gyros_used: GyroAxes,
+    /// Whether the accelerometers and the gyros used determine every rate axis; when `false`
+    /// (a gyro-reduced layout whose gyro was saturated or missing) an undetermined axis
+    /// stays near the prior.
+    pub determined: bool,
+}
+
+impl MlSolution {
+    /// A solution of zeros, for output buffers.
+    pub const ZERO: MlSolution = MlSolution {
+        omega: [0.0; 3],
+        omega_dot: [0.0; 3],
+        f: [0.0; 3],
+        converged: false,
+        iterations: 0,
+        gyros_used: GyroAxes::NONE,
+        determined: false,
+    };
 }
 
 /// A layout's ML estimator: every layout-dependent matrix, built once.
@@ -71,9 +170,13 @@ pub struct MlEstimator {
     /// `pinv(W A)` (6 x N) and `pinv(W A) W C` (6 x 6).
     p: DMatrix<f64>,
     pc: Matrix6,
-    /// Sign patterns `s` with `q(s * w) = q(w)` on every column the layout sees.
+    /// Sign patterns `s` with `q(s * w) = q(w)` on every column the layout sees (a gyro
+    /// that reads rules out the patterns that flip its axis).
     symmetries: Vec<[f64; 3]>,
     cross_known: bool,
+    /// Whether the rates are determined with the gyros of each subset (by bit mask) reading.
+    determined: [bool; 8],
+    options: MlOptions,
 }
 
 /// Jacobian of `q(w)` with respect to `w` (6 x 3).
@@ -134,27 +237,11 @@ impl MlEstimator {
             }
         }
         let seen = |j: usize| lmax > 0.0 && g[(j, j)] > 1e-12 * lmax;
-        // Generic local identifiability of w: rank of Q^T G Q + Lambda at a few "random" rates.
-        let probes = [
-            Vector3::new(0.8147, -0.9058, 0.1270),
-            Vector3::new(-0.3162, 0.9134, 0.6324),
-            Vector3::new(0.0975, 0.2785, -0.5469),
-        ];
-        let mut rank = 0;
-        for w in probes {
-            let q = dq_dw(&w);
-            let mut m: Matrix3<f64> = q.transpose() * g * q;
-            for i in 0..3 {
-                m[(i, i)] += gyro_weight[i];
-            }
-            let sv = m.symmetric_eigenvalues();
-            let smax = sv.iter().copied().fold(0.0, f64::max);
-            let r = sv
-                .iter()
-                .filter(|&&v| smax > 0.0 && v > 1e-10 * smax)
-                .count();
-            rank = rank.max(r);
-        }
+        let determined: [bool; 8] = core::array::from_fn(|bits| {
+            let used = GyroAxes::from_bits(bits as u8 & gyro.bits());
+            rate_rank(&g, &gyro_weight, used) == 3
+        });
+        let rank = rate_rank(&g, &gyro_weight, gyro);
         if rank < 3 {
             return Err(Error::RankDeficient {
                 what: "maximum-likelihood estimation of omega",
@@ -169,9 +256,8 @@ impl MlEstimator {
         for bits in 0..8u8 {
             let s: [f64; 3] =
                 core::array::from_fn(|i| if bits & (1 << i) != 0 { -1.0 } else { 1.0 });
-            let gyro_ok = (0..3).all(|i| !gyro.contains_index(i) || s[i] > 0.0);
             let cross_ok = (0..3).all(|j| !cross[j] || s[pairs[j].0] * s[pairs[j].1] > 0.0);
-            if gyro_ok && cross_ok {
+            if cross_ok {
                 symmetries.push(s);
             }
         }
@@ -187,7 +273,24 @@ impl MlEstimator {
             pc,
             symmetries,
             cross_known: cross.iter().all(|&c| c),
+            determined,
+            options: MlOptions::default(),
         })
+    }
+
+    /// The estimator with `options` instead of the defaults.
+    ///
+    /// # Errors
+    /// As [`MlOptions::validate`].
+    pub fn with_options(mut self, options: MlOptions) -> Result<Self> {
+        options.validate()?;
+        self.options = options;
+        Ok(self)
+    }
+
+    /// The options in use.
+    pub fn options(&self) -> &MlOptions {
+        &self.options
     }
 
     /// Number of sensors.
@@ -195,14 +298,31 @@ impl MlEstimator {
         self.n
     }
 
-    /// Cost (up to a constant) and its pieces at `w`.
+    /// The gyro axes of the estimator.
+    pub fn gyro_axes(&self) -> GyroAxes {
+        self.gyro
+    }
+
+    /// The gyros whose readings count: on a gyro axis, finite and below the range.
     #[inline]
-    fn cost(&self, w: &Vector3<f64>, bvec: &Vector6<f64>, gyro: &[f64; 3]) -> f64 {
+    fn gyros_reading(&self, gyro: &[f64; 3]) -> GyroAxes {
+        let mut bits = 0u8;
+        for (i, g) in gyro.iter().enumerate() {
+            if self.gyro.contains_index(i) && g.abs() < self.options.gyro_range {
+                bits |= 1 << i;
+            }
+        }
+        GyroAxes::from_bits(bits)
+    }
+
+    /// Cost (up to a constant) at `w`, with gyro weights `gw` (0 on an axis not used).
+    #[inline]
+    fn cost(&self, w: &Vector3<f64>, bvec: &Vector6<f64>, gyro: &[f64; 3], gw: &[f64; 3]) -> f64 {
         let q = Vector6::from(quadratic_terms(&[w.x, w.y, w.z]));
         let mut c = q.dot(&(self.g * q)) - 2.0 * q.dot(bvec);
         for i in 0..3 {
-            if self.gyro_weight[i] > 0.0 {
-                c += self.gyro_weight[i] * (gyro[i] - w[i]) * (gyro[i] - w[i]);
+            if gw[i] > 0.0 {
+                c += gw[i] * (gyro[i] - w[i]) * (gyro[i] - w[i]);
             }
         }
         c
@@ -214,17 +334,20 @@ impl MlEstimator {
         start: Vector3<f64>,
         bvec: &Vector6<f64>,
         gyro: &[f64; 3],
+        gw: &[f64; 3],
     ) -> (Vector3<f64>, f64, bool, u32) {
         let mut w = start;
-        let mut c = self.cost(&w, bvec, gyro);
-        for it in 1..=MAX_ITERATIONS {
+        let mut c = self.cost(&w, bvec, gyro, gw);
+        for it in 1..=self.options.max_iterations {
             let q = Vector6::from(quadratic_terms(&[w.x, w.y, w.z]));
             let jq = dq_dw(&w);
             let mut m: Matrix3<f64> = jq.transpose() * self.g * jq;
             let mut rhs: Vector3<f64> = jq.transpose() * (bvec - self.g * q);
             for i in 0..3 {
-                m[(i, i)] += self.gyro_weight[i];
-                rhs[i] += self.gyro_weight[i] * (gyro[i] - w[i]);
+                if gw[i] > 0.0 {
+                    m[(i, i)] += gw[i];
+                    rhs[i] += gw[i] * (gyro[i] - w[i]);
+                }
             }
             // A tiny Levenberg term keeps the solve defined where the Jacobian is singular.
             let damp = 1e-14 * m.trace().abs() + f64::MIN_POSITIVE;
@@ -238,7 +361,7 @@ impl MlEstimator {
             let mut accepted = false;
             for _ in 0..30 {
                 let cand = w + step * alpha;
-                let cc = self.cost(&cand, bvec, gyro);
+                let cc = self.cost(&cand, bvec, gyro, gw);
                 if cc <= c {
                     w = cand;
                     c = cc;
@@ -248,20 +371,20 @@ impl MlEstimator {
                 alpha *= 0.5;
             }
             let size = (step * alpha).norm();
-            if !accepted || size <= STEP_TOL * (1.0 + w.norm()) {
+            if !accepted || size <= self.options.step_tol * (1.0 + w.norm()) {
                 return (w, c, true, it);
             }
         }
-        (w, c, false, MAX_ITERATIONS)
+        (w, c, false, self.options.max_iterations)
     }
 
     /// The ML estimate from accelerometer outputs `y` (m/s^2, one per sensor), gyro outputs
-    /// `gyro[i]` (rad/s, read for gyro axes only) and `prior` (rad/s), which starts the search
-    /// and picks among equally likely sign patterns.
+    /// `gyro[i]` (rad/s, read for gyro axes only; NaN or saturated: not used) and `prior`
+    /// (rad/s), which starts the search and picks among equally likely sign patterns.
     ///
     /// # Errors
-    /// [`Error::ShapeMismatch`] for a wrong `y` length, [`Error::NotFinite`] for non-finite
-    /// inputs.
+    /// [`Error::ShapeMismatch`] for a wrong `y` length, [`Error::NotFinite`] for a non-finite
+    /// `y` or `prior`, or an infinite gyro reading.
     pub fn estimate(&self, y: &[f64], gyro: &[f64; 3], prior: &[f64; 3]) -> Result<MlSolution> {
         if y.len() != self.n {
             return Err(Error::ShapeMismatch {
@@ -276,16 +399,30 @@ impl MlEstimator {
                 detail: detail!("sensor {k}: {v}"),
             });
         }
-        for (name, v) in [("omega_prior", prior), ("gyro", gyro)] {
-            for (i, x) in v.iter().enumerate() {
-                if (name == "omega_prior" || self.gyro.contains_index(i)) && !x.is_finite() {
-                    return Err(Error::NotFinite {
-                        argument: name,
-                        detail: detail!("component {i}: {x}"),
-                    });
-                }
+        for (i, x) in prior.iter().enumerate() {
+            if !x.is_finite() {
+                return Err(Error::NotFinite {
+                    argument: "omega_prior",
+                    detail: detail!("component {i}: {x}"),
+                });
             }
         }
+        for (i, x) in gyro.iter().enumerate() {
+            if self.gyro.contains_index(i) && x.is_infinite() {
+                return Err(Error::NotFinite {
+                    argument: "gyro",
+                    detail: detail!("component {i}: {x} (NaN marks a missing reading)"),
+                });
+            }
+        }
+        let used = self.gyros_reading(gyro);
+        let gw: [f64; 3] = core::array::from_fn(|i| {
+            if used.contains_index(i) {
+                self.gyro_weight[i]
+            } else {
+                0.0
+            }
+        });
         let mut bvec = Vector6::zeros();
         let mut lin = Vector6::zeros();
         for (k, (&yk, &wk)) in y.iter().zip(&self.whitening).enumerate() {
@@ -298,7 +435,7 @@ impl MlEstimator {
         // Start 1: the prior (gyro axes from the gyros). Start 2: the algebraic solution.
         let mut p = Vector3::from(*prior);
         for i in 0..3 {
-            if self.gyro.contains_index(i) {
+            if used.contains_index(i) {
                 p[i] = gyro[i];
             }
         }
@@ -306,17 +443,20 @@ impl MlEstimator {
         let q0a: [f64; 6] = core::array::from_fn(|i| q0[i]);
         let mut w0 = Vector3::from(omega_from_quadratic(&q0a, self.cross_known, &p.into()));
         for i in 0..3 {
-            if self.gyro.contains_index(i) {
+            if used.contains_index(i) {
                 w0[i] = gyro[i];
             }
         }
-        let (wa, ca, oka, ia) = self.gauss_newton(p, &bvec, gyro);
-        let (wb, cb, okb, ib) = self.gauss_newton(w0, &bvec, gyro);
+        let (wa, ca, oka, ia) = self.gauss_newton(p, &bvec, gyro, &gw);
+        let (wb, cb, okb, ib) = self.gauss_newton(w0, &bvec, gyro, &gw);
         let (w, converged) = if cb < ca { (wb, okb) } else { (wa, oka) };
         // Among equally likely sign patterns, the one closest to the prior.
         let mut best = w;
         let mut best_agree = f64::NEG_INFINITY;
         for s in &self.symmetries {
+            if (0..3).any(|i| used.contains_index(i) && s[i] < 0.0) {
+                continue;
+            }
             let cand = Vector3::new(s[0] * w.x, s[1] * w.y, s[2] * w.z);
             let agree = cand.dot(&Vector3::from(*prior));
             if agree > best_agree {
@@ -332,8 +472,105 @@ impl MlEstimator {
             f: [x[3], x[4], x[5]],
             converged,
             iterations: ia + ib,
+            gyros_used: used,
+            determined: self.determined[used.bits() as usize],
         })
     }
+
+    /// The ML estimates of `out.len()` samples: `y` holds them row by row (`N` values each),
+    /// `gyro` three values per sample (ignored without gyros; may then be empty), and `prior`
+    /// one rate for all samples (3 values) or one per sample. With `carry_sign`, each sample
+    /// after the first takes the previous estimate as its prior, which carries the sign of a
+    /// gyro-free array through the motion. Calls `keep_going` every
+    /// [`crate::interrupt::CHECK_EVERY`] samples. Allocates nothing.
+    ///
+    /// # Errors
+    /// [`Error::ShapeMismatch`] for inconsistent lengths; as [`MlEstimator::estimate`], with
+    /// the sample's row in the message; [`Error::Interrupted`].
+    pub fn estimate_series(
+        &self,
+        y: &[f64],
+        gyro: &[f64],
+        prior: &[f64],
+        carry_sign: bool,
+        out: &mut [MlSolution],
+        keep_going: KeepGoing<'_>,
+    ) -> Result<()> {
+        let n = out.len();
+        let check = |argument: &'static str, expected: usize, got: usize| {
+            if expected == got {
+                Ok(())
+            } else {
+                Err(Error::ShapeMismatch {
+                    argument,
+                    expected,
+                    got,
+                })
+            }
+        };
+        check("y (samples x sensors)", n * self.n, y.len())?;
+        if !(self.gyro.is_empty() && gyro.is_empty()) {
+            check("gyro (3 per sample)", 3 * n, gyro.len())?;
+        }
+        let per_sample = prior.len() != 3 || n == 1;
+        check(
+            "omega_prior (3, or 3 per sample)",
+            if per_sample { 3 * n } else { 3 },
+            prior.len(),
+        )?;
+        let mut last = [0.0; 3];
+        for i in 0..n {
+            if i % CHECK_EVERY == 0 && i > 0 {
+                interrupt::check(keep_going)?;
+            }
+            let p: [f64; 3] = if carry_sign && i > 0 {
+                last
+            } else if per_sample {
+                core::array::from_fn(|a| prior[3 * i + a])
+            } else {
+                core::array::from_fn(|a| prior[a])
+            };
+            let g: [f64; 3] = if gyro.is_empty() {
+                [f64::NAN; 3]
+            } else {
+                core::array::from_fn(|a| gyro[3 * i + a])
+            };
+            let sol = self
+                .estimate(&y[i * self.n..(i + 1) * self.n], &g, &p)
+                .map_err(|e| e.at_row(i))?;
+            last = sol.omega;
+            out[i] = sol;
+        }
+        Ok(())
+    }
+}
+
+/// Rank of the Gauss-Newton normal matrix of `w` (`Q^T G Q` plus the weights of the gyros
+/// `used`) at a few generic rates: 3 when the rates are locally identifiable.
+fn rate_rank(g: &Matrix6, gyro_weight: &[f64; 3], used: GyroAxes) -> usize {
+    let probes = [
+        Vector3::new(0.8147, -0.9058, 0.1270),
+        Vector3::new(-0.3162, 0.9134, 0.6324),
+        Vector3::new(0.0975, 0.2785, -0.5469),
+    ];
+    let mut rank = 0;
+    for w in probes {
+        let q = dq_dw(&w);
+        let mut m: Matrix3<f64> = q.transpose() * g * q;
+        for i in 0..3 {
+            if used.contains_index(i) {
+                m[(i, i)] += gyro_weight[i];
+            }
+        }
+        let sv = m.symmetric_eigenvalues();
+        let smax = sv.iter().copied().fold(0.0, f64::max);
+        let r = sv
+            .iter()
+            .filter(|&&v| smax > 0.0 && v > 1e-10 * smax)
+            .count();
+        rank = rank.max(r);
+    }
+    rank
 }
 
 #[cfg(test)]
@@ -423,5 +660,228 @@ mod tests {
             .estimate(&[0.0; 12], &[0.0; 3], &[f64::NAN, 0.0, 0.0])
             .unwrap_err();
         assert!(e.to_string().contains("omega_prior"), "{e}");
+    }
+
+    fn sample(
+        s: &[Sensor],
+        w: [f64; 3],
+        wd: [f64; 3],
+        f: [f64; 3],
+        noise: f64,
+        seed: u64,
+    ) -> Vec<f64> {
+        let x = variables(&w, &wd, &f);
+        let mut state = seed;
+        s.iter()
+            .map(|k| {
+                // A small deterministic perturbation (SplitMix64-like), so the ML is not exact.
+                state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+                let u = ((state >> 11) as f64) / ((1u64 << 53) as f64) - 0.5;
+                output(k, &x) + noise * u
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_missing_or_saturated_gyro_is_the_estimator_without_it() {
+        let s = edwan(0.1);
+        let z = GyroAxes::parse("z").unwrap();
+        let with = MlEstimator::new(&s, &[0.01], z, &[0.0, 0.0, 0.02])
+            .unwrap()
+            .with_options(MlOptions {
+                gyro_range: 30.0,
+                ..MlOptions::default()
+            })
+            .unwrap();
+        let without = MlEstimator::new(&s, &[0.01], GyroAxes::NONE, &[0.0; 3]).unwrap();
+        let w = [3.0, -2.0, 35.0];
+        let y = sample(&s, w, [1.0, 2.0, -3.0], [0.1, 0.2, -9.8], 0.05, 7);
+        let prior = [2.5, -1.5, 33.0];
+        let reference = without.estimate(&y, &[0.0; 3], &prior).unwrap();
+        for reading in [f64::NAN, 30.0, -31.0] {
+            let sol = with.estimate(&y, &[0.0, 0.0, reading], &prior).unwrap();
+            assert!(sol.gyros_used.is_empty() && sol.determined);
+            assert_eq!(sol.omega, reference.omega);
+            assert_eq!(sol.omega_dot, reference.omega_dot);
+        }
+        // Below the range the gyro reads, and pulls the z rate towards it.
+        let sol = with.estimate(&y, &[0.0, 0.0, 29.0], &prior).unwrap();
+        assert_eq!(sol.gyros_used, z);
+        assert!((sol.omega[2] - 29.0).abs() < (reference.omega[2] - 29.0).abs());
+        // An infinite reading is an error, not a missing one.
+        let e = with
+            .estimate(&y, &[0.0, 0.0, f64::INFINITY], &prior)
+            .unwrap_err();
+        assert!(e.to_string().contains("gyro"), "{e}");
+    }
+
+    #[test]
+    fn a_gyro_reduced_layout_without_its_gyro_is_flagged_undetermined() {
+        // Six accelerometers with no algebraic equation: the gyros supply the rate.
+        let mut s = edwan(0.1)[..3].to_vec();
+        for (p, d) in [
+            ([0.1, 0.0, 0.0], [0.0, 1.0, 0.0]),
+            ([0.0, 0.1, 0.0], [0.0, 0.0, 1.0]),
+            ([0.0, 0.0, 0.1], [1.0, 0.0, 0.0]),
+        ] {
+            s.push(Sensor::new(p, d).unwrap());
+        }
+        let xyz = GyroAxes::parse("xyz").unwrap();
+        let est = MlEstimator::new(&s, &[0.01], xyz, &[0.01; 3]).unwrap();
+        let y = sample(&s, [1.0, 2.0, 3.0], [0.0; 3], [0.0, 0.0, -9.8], 0.0, 1);
+        let read = est.estimate(&y, &[1.0, 2.0, 3.0], &[0.0; 3]).unwrap();
+        assert!(read.determined && read.gyros_used == xyz);
+        assert!((0..3).all(|a| (read.omega[a] - [1.0, 2.0, 3.0][a]).abs() < 1e-9));
+        let lost = est.estimate(&y, &[f64::NAN; 3], &[1.0, 2.0, 3.0]).unwrap();
+        assert!(!lost.determined && lost.gyros_used.is_empty());
+        let one_lost = est
+            .estimate(&y, &[1.0, f64::NAN, 3.0], &[1.0, 2.0, 3.0])
+            .unwrap();
+        assert_eq!(one_lost.gyros_used, GyroAxes::parse("xz").unwrap());
+    }
+
+    #[test]
+    fn options_are_validated_and_obeyed() {
+        let s = edwan(0.1);
+        let est = MlEstimator::new(&s, &[0.01], GyroAxes::NONE, &[0.0; 3]).unwrap();
+        for (opts, name) in [
+            (
+                MlOptions {
+                    max_iterations: 0,
+                    ..MlOptions::default()
+                },
+                "max_iterations",
+            ),
+            (
+                MlOptions {
+                    step_tol: 0.0,
+                    ..MlOptions::default()
+                },
+                "tol",
+            ),
+            (
+                MlOptions {
+                    step_tol: f64::NAN,
+                    ..MlOptions::default()
+                },
+                "tol",
+            ),
+            (
+                MlOptions {
+                    gyro_range: f64::NAN,
+                    ..MlOptions::default()
+                },
+                "gyro_range",
+            ),
+            (
+                MlOptions {
+                    gyro_range: -1.0,
+                    ..MlOptions::default()
+                },
+                "gyro_range",
+            ),
+        ] {
+            let e = est.clone().with_options(opts).unwrap_err();
+            assert!(e.to_string().starts_with(name), "{e}");
+        }
+        let y = sample(
+            &s,
+            [3.0, -1.0, 0.5],
+            [0.2, 0.3, -0.1],
+            [0.0, 0.1, -9.8],
+            0.02,
+            3,
+        );
+        let one = est
+            .clone()
+            .with_options(MlOptions {
+                max_iterations: 1,
+                ..MlOptions::default()
+            })
+            .unwrap();
+        let sol = one.estimate(&y, &[0.0; 3], &[2.0, 0.0, 1.0]).unwrap();
+        assert!(sol.iterations <= 2);
+        let full = est.estimate(&y, &[0.0; 3], &[2.0, 0.0, 1.0]).unwrap();
+        assert!(full.converged && full.iterations > sol.iterations);
+    }
+
+    #[test]
+    fn a_series_carries_the_sign_and_equals_sample_by_sample() {
+        let s = edwan(0.1);
+        let est = MlEstimator::new(&s, &[0.01], GyroAxes::NONE, &[0.0; 3]).unwrap();
+        // A rate that turns through the axes, never through zero.
+        let n = 40;
+        let mut y = Vec::new();
+        let mut truth = Vec::new();
+        for i in 0..n {
+            let a = 0.1 * i as f64;
+            let w = [10.0 * a.cos(), 10.0 * a.sin(), 3.0];
+            truth.push(w);
+            y.extend(sample(&s, w, [0.0; 3], [0.0, 0.0, -9.8], 0.01, i as u64));
+        }
+        let mut out = vec![MlSolution::ZERO; n];
+        est.estimate_series(
+            &y,
+            &[],
+            &[9.0, 1.0, 2.0],
+            true,
+            &mut out,
+            &mut interrupt::never(),
+        )
+        .unwrap();
+        let mut prior = [9.0, 1.0, 2.0];
+        for i in 0..n {
+            let one = est
+                .estimate(&y[i * 12..(i + 1) * 12], &[0.0; 3], &prior)
+                .unwrap();
+            assert_eq!(one, out[i]);
+            prior = one.omega;
+            let err: f64 = (0..3).map(|a| (one.omega[a] - truth[i][a]).powi(2)).sum();
+            assert!(
+                err.sqrt() < 0.1,
+                "sample {i}: {:?} vs {:?}",
+                one.omega,
+                truth[i]
+            );
+        }
+        // Without carrying, the fixed prior picks the sign; here it is the true one only
+        // while the rate agrees with it.
+        let mut fixed = vec![MlSolution::ZERO; n];
+        est.estimate_series(
+            &y,
+            &[],
+            &[9.0, 1.0, 2.0],
+            false,
+            &mut fixed,
+            &mut interrupt::never(),
+        )
+        .unwrap();
+        let flipped = (0..n).filter(|&i| fixed[i].omega[2] < 0.0).count();
+        assert!(flipped > 0);
+        // Shapes and rows are checked.
+        let e = est
+            .estimate_series(
+                &y[..100],
+                &[],
+                &[0.0; 3],
+                true,
+                &mut out,
+                &mut interrupt::never(),
+            )
+            .unwrap_err();
+        assert!(matches!(e, Error::ShapeMismatch { .. }));
+        let mut bad = y.clone();
+        bad[5 * 12 + 3] = f64::NAN;
+        let e = est
+            .estimate_series(
+                &bad,
+                &[],
+                &[1.0; 3],
+                true,
+                &mut out,
+                &mut interrupt::never(),
+            )
+            .unwrap_err();
+        assert!(e.to_string().contains("row 5, sensor 3"), "{e}");
     }
 }
