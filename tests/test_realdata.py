@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import numpy as np
@@ -11,11 +12,19 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from _mimu4444 import DATA, HAVE_SHARED, SHARED
+from _simrec import simulate, truth
 from gfimu import GfimuError
-from gfimu.calibration import static_intervals
+from gfimu.calibration import calibrate, static_intervals
 from gfimu.cli import main
 from gfimu.io import read_mimu4444
-from gfimu.realdata import evaluate_mimu4444, gyro_reference, relative_rms, saturated_window
+from gfimu.realdata import (
+    error_budget,
+    evaluate_mimu4444,
+    gyro_reference,
+    relative_rms,
+    saturated_window,
+    triad_rates,
+)
 
 
 def test_relative_rms_is_the_direct_ratio() -> None:
@@ -65,6 +74,33 @@ def test_gyro_reference_of_exp_1() -> None:
         evaluate_mimu4444([])
 
 
+def test_error_budget_of_a_rigid_body_with_white_noise() -> None:
+    # A simulated board (tests/_simrec.py): rigid-body motion, white noise of 0.04 m/s^2 at rest
+    # and 0.05 in motion. The co-located pairs then disagree by that noise alone.
+    tr = truth(5)
+    rec, iv = simulate(tr, 5, static_sd=0.04, dynamic_sd=0.05, n_dynamic=4000)
+    cal = calibrate(rec, intervals=iv)
+    bud = error_budget(rec, cal, intervals=iv)
+    assert bud.pairs == 12
+    assert bud.pair_sd["rest"] == pytest.approx(0.04, rel=0.1)
+    for band in ("<10", "10-30"):
+        assert bud.pair_sd[band] == pytest.approx(0.05, rel=0.15)
+    assert bud.gyro_spread["rest"] < 0.01 and bud.gyro_spread["motion"] < 0.02
+    assert bud.gyro_lead_ms == pytest.approx(-1e3 * tr.tau, abs=0.1)
+    assert bud.above_20_hz < 0.01  # the motion is a sum of sinusoids below 3 Hz
+
+
+def test_triad_rates_undo_the_gyro_directions() -> None:
+    rec = read_mimu4444(DATA / "exp_1.bin").select(0, 50)
+    rng = np.random.default_rng(2)
+    dirs = np.tile(np.eye(3), (8, 1)) + 0.02 * rng.normal(size=(24, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    w = rng.normal(size=(50, 8, 3))
+    g = np.einsum("tij,ntj->nti", dirs.reshape(8, 3, 3), w).reshape(50, 24)
+    r = dataclasses.replace(rec, gyro=g, gyro_directions=dirs)
+    np.testing.assert_allclose(triad_rates(r), w, rtol=1e-12, atol=1e-12)
+
+
 def _numbers(out: str, label: str) -> list[float]:
     line = next(ln for ln in out.splitlines() if ln.startswith(label))
     return [float(x) for x in re.findall(r"\d+\.\d+", line)]
@@ -87,7 +123,7 @@ def test_reproduce_mimu4444_on_the_shipped_recording(capsys, tmp_path, monkeypat
     # which they lead): it is closer to them than to the raw reference.
     *_, aligned_ekf_other, aligned_smth_other = _numbers(out.split("calibrated gyros")[1], "exp_1")
     assert aligned_smth_other < min(0.05, smth_other) and aligned_ekf_other < min(0.05, ekf_other)
-    assert "in sample" in out
+    assert "in sample" in out and "Error budget, on exp_1" in out
     assert (tmp_path / picture).stat().st_size > 10_000 and f"figure: {picture}" in out
 
 
@@ -119,6 +155,12 @@ def six():
 
 def test_out_of_sample_scores(six) -> None:
     assert six.calibrated_on == "exp_1"
+    bud = six.budget
+    # In motion the co-located accelerometers disagree 10-50 times more than at rest, and more
+    # the faster the board turns.
+    sd = [bud.pair_sd[k] for k in ("rest", "<10", "10-30", ">=30")]
+    assert sd == sorted(sd) and sd[0] < 0.06 and sd[1] > 5 * sd[0]
+    assert 1.3 < bud.gyro_lead_ms < 1.7 and 0.05 < bud.raw_vs_calibrated < 0.15
     assert [s.name for s in six.scores] == [f"exp_{k}" for k in range(2, 7)]
     for s in six.scores:
         assert not s.in_sample and s.n_scored > 4000 and s.n_clipped > 1000

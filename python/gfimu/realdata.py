@@ -22,6 +22,7 @@ Protocol (per evaluated recording):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,14 +35,17 @@ from gfimu.io import ArrayRecording, read_mimu4444
 from gfimu.rate import RateEstimate, estimate_rate
 
 __all__ = [
+    "ErrorBudget",
     "Evaluation",
     "RecordingScore",
     "calibration_summary",
     "data_dir",
+    "error_budget",
     "evaluate_mimu4444",
     "gyro_reference",
     "relative_rms",
     "saturated_window",
+    "triad_rates",
 ]
 
 #: The rate above which samples are scored, rad/s.
@@ -66,16 +70,30 @@ def relative_rms(est: np.ndarray, ref: np.ndarray, sel: np.ndarray) -> float:
     return float(np.sqrt(np.sum(e * e) / np.sum(ref[sel] ** 2)))
 
 
-def gyro_reference(rec: ArrayRecording) -> tuple[np.ndarray, np.ndarray]:
+def gyro_reference(
+    rec: ArrayRecording, intervals: Sequence[tuple[int, int]] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """The reference rate (n, 3), rad/s: the mean over the board's triads of its gyros less
-    their static-phase bias; and (n,) bool, whether any gyro saturated."""
+    their bias at rest (over ``intervals``, by default :func:`gfimu.calibration.static_intervals`);
+    and (n,) bool, whether any gyro saturated."""
     sat = rec.gyro_saturated()
     if rec.gyro is None or sat is None:
         raise GfimuError(f"gyro_reference: recording {rec.meta.get('source', '')!r} has no gyros")
     g = np.asarray(rec.gyro, dtype=np.float64)
-    rest = np.concatenate([g[a:b] for a, b in static_intervals(rec)])
+    iv = static_intervals(rec) if intervals is None else intervals
+    rest = np.concatenate([g[a:b] for a, b in iv])
     w = (g - np.nanmean(rest, axis=0)).reshape(len(g), -1, 3).mean(axis=1)
     return w, np.asarray(sat.any(axis=1))
+
+
+def triad_rates(rec: ArrayRecording) -> np.ndarray:
+    """(n, T, 3) rad/s: the rate each gyro triad reads, ``D_t^-1 g_t`` with ``D_t`` the triad's
+    gyro directions (rows) and ``g_t`` its three channels (of a calibrated recording, say)."""
+    if rec.gyro is None or rec.gyro_directions is None or rec.gyro.shape[1] % 3:
+        raise GfimuError("triad_rates: the recording needs gyros in triads (3 channels each)")
+    g = np.asarray(rec.gyro, dtype=np.float64).reshape(rec.n, -1, 3)
+    d = np.asarray(rec.gyro_directions, dtype=np.float64).reshape(-1, 3, 3)
+    return np.einsum("tij,ntj->nti", np.linalg.inv(d), g)
 
 
 @dataclass(frozen=True)
@@ -108,6 +126,7 @@ class Evaluation:
     calibrated_on: str
     calibration: ArrayCalibration = field(repr=False)
     scores: list[RecordingScore]
+    budget: ErrorBudget
 
 
 def evaluate_mimu4444(
@@ -140,7 +159,7 @@ def evaluate_mimu4444(
             cal = calibrate(hidden, prior=cal_a)
         seen = cal.apply(hidden)
         full = cal.apply(rec)
-        aligned = np.asarray(full.gyro).reshape(rec.n, -1, 3).mean(axis=1)
+        aligned = triad_rates(full).mean(axis=1)
         clipped = (np.abs(np.asarray(rec.gyro)) >= clip).any(axis=1)
         accel_sd = cal.accel_noise_sd
         gyro_sd = cal_a.gyro_dynamic_sd
@@ -183,7 +202,7 @@ def evaluate_mimu4444(
                 scored=scored if keep else np.empty(0, bool),
             )
         )
-    return Evaluation(Path(paths[calibration_index]).stem, cal_a, out)
+    return Evaluation(Path(paths[calibration_index]).stem, cal_a, out, error_budget(base, cal_a))
 
 
 _KINDS = {
@@ -240,3 +259,108 @@ def saturated_window(scored: np.ndarray, saturated: np.ndarray, fs: float, *, sp
     mid = (starts[k] + stops[k]) // 2
     a = int(np.clip(mid - width // 2, 0, max(0, n - width)))
     return slice(a, min(n, a + width))
+
+
+@dataclass(frozen=True)
+class ErrorBudget:
+    """What limits the rate on a recording (see :func:`error_budget`).
+
+    Attributes
+    ----------
+    pairs : int
+        Pairs of co-located accelerometer channels (same direction, within 3 mm).
+    pair_sd : dict of str to float
+        Per-channel sd (m/s^2) of the pairs' disagreement, ``(e_i - e_j) / sqrt(2)`` with ``e`` the
+        rigid-body residual, at rest and in motion by ``|w|`` band ("rest", "<10", "10-30", ">=30"
+        rad/s).
+    gyro_spread : dict of str to float
+        RMS (rad/s) of each calibrated gyro triad less the mean of the triads, "rest" and "motion".
+    gyro_gain_percent : tuple of float
+        The smallest and largest gyro gain less 1, %: the scale errors of an uncalibrated reference.
+    gyro_lead_ms : float
+        How much the gyros lead the accelerometers (median over the channels), ms.
+    raw_vs_calibrated : float
+        Relative RMS difference of the raw reference against the calibrated, time-aligned one
+        over the scored samples.
+    above_20_hz : float
+        The share (relative RMS) of the reference's dynamic-phase signal above 20 Hz.
+    """
+
+    pairs: int
+    pair_sd: dict[str, float]
+    gyro_spread: dict[str, float]
+    gyro_gain_percent: tuple[float, float]
+    gyro_lead_ms: float
+    raw_vs_calibrated: float
+    above_20_hz: float
+
+
+def _rms(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x * x))) if x.size else float("nan")
+
+
+def error_budget(
+    rec: ArrayRecording, cal: ArrayCalibration, *, intervals: Sequence[tuple[int, int]] | None = None
+) -> ErrorBudget:
+    """The error budget of a recording with gyros and its calibration (``intervals``: the
+    intervals at rest, by default detected).
+
+    The rigid-body residual of accelerometer ``k`` is ``e_k = y_k - d_k . (f + wdot x r_k +
+    w x (w x r_k))`` (Eq. (1)) with ``w`` the calibrated gyros, ``wdot`` its time derivative and
+    ``f`` the least-squares specific force of the sample; on a pair of co-located channels
+    of one direction ``e_i - e_j`` cancels what the reference gets wrong (``f``, and ``wdot``, ``w``
+    scaled by the few mm between them), leaving the sensors' own errors.
+    """
+    iv = static_intervals(rec) if intervals is None else list(intervals)
+    ref, sat = gyro_reference(rec, iv)
+    full = cal.apply(rec)
+    lay = full.layout
+    pos, dirs = np.asarray(lay.positions), np.asarray(lay.directions)
+    y = np.asarray(full.accel, dtype=np.float64)
+    g = triad_rates(full)
+    w = g.mean(axis=1)
+    t = np.asarray(rec.t, dtype=np.float64)
+    wdot = np.gradient(w, t, axis=0)
+    arm = np.cross(wdot[:, None, :], pos[None]) + np.cross(w[:, None, :], np.cross(w[:, None, :], pos[None]))
+    c = np.einsum("nkj,kj->nk", arm, dirs)
+    f = np.linalg.lstsq(dirs, np.nan_to_num(y - c).T, rcond=None)[0].T
+    e = y - c - f @ dirs.T
+    pairs = [
+        (i, j)
+        for i in range(lay.n)
+        for j in range(i + 1, lay.n)
+        if dirs[i] @ dirs[j] > 0.99 and np.linalg.norm(pos[i] - pos[j]) < 3e-3
+    ]
+    diff = np.stack([e[:, i] - e[:, j] for i, j in pairs], axis=1) / np.sqrt(2.0) if pairs else None
+    rest = np.zeros(rec.n, bool)
+    for a, b in iv:
+        rest[a:b] = True
+    a, b = dynamic_phase(rec, iv)
+    moving = np.zeros(rec.n, bool)
+    moving[a:b] = True
+    moving &= ~sat
+    speed = np.linalg.norm(ref, axis=1)
+    bands = {
+        "rest": rest,
+        "<10": moving & (speed < 10),
+        "10-30": moving & (speed >= 10) & (speed < 30),
+        ">=30": moving & (speed >= 30),
+    }
+    pair_sd = {k: _rms(diff[m]) if diff is not None else float("nan") for k, m in bands.items()}
+    spread = g - w[:, None, :]
+    gyro_spread = {"rest": _rms(spread[rest]), "motion": _rms(spread[moving])}
+    scored = moving & (speed > MIN_RATE)
+    spec = np.fft.rfft(ref[a:b], axis=0)
+    freq = np.fft.rfftfreq(b - a, d=float(np.median(np.diff(t))))
+    power = np.sum(np.abs(spec) ** 2, axis=1)
+    gain = np.asarray(cal.gyro_gain) - 1.0
+    return ErrorBudget(
+        pairs=len(pairs),
+        pair_sd=pair_sd,
+        gyro_spread=gyro_spread,
+        gyro_gain_percent=(float(100 * gain.min()), float(100 * gain.max())),
+        gyro_lead_ms=float(-1e3 * np.median(cal.gyro_time_offset)),
+        raw_vs_calibrated=relative_rms(ref, w, scored),
+        above_20_hz=float(np.sqrt(power[freq > 20.0].sum() / power.sum())),
+    )

@@ -143,6 +143,24 @@ def mimu4444(folder: str | None, plot: str | None) -> int:
         for sc in scores
     ]
     print(table(["recording", "ml", "ekf", "smoother", "ekf other", "smth other"], rows))
+    bud = ev.budget
+    ps = bud.pair_sd
+    print(f"\nError budget, on {ev.calibrated_on} with the board's calibration:")
+    for line in (
+        f"accelerometers: {bud.pairs} pairs of co-located channels (one direction, < 3 mm apart) "
+        f"disagree by {ps['rest']:.3f} m/s^2 (sd per channel) at rest, and in motion by "
+        f"{ps['<10']:.2f} (|w| < 10 rad/s), {ps['10-30']:.2f} (10-30) and {ps['>=30']:.2f} (>= 30): "
+        "the sensors' own errors in motion, left after the calibration of positions, gains, "
+        "directions and the gyro delay; the CRB column is the bound at that noise",
+        f"reference: the calibrated gyro triads disagree by {bud.gyro_spread['rest']:.4f} rad/s RMS "
+        f"at rest and {bud.gyro_spread['motion']:.3f} in motion; gyro gains are "
+        f"{bud.gyro_gain_percent[0]:+.2f} to {bud.gyro_gain_percent[1]:+.2f} % off and the gyros lead "
+        f"by {bud.gyro_lead_ms:.2f} ms, so the raw reference is {bud.raw_vs_calibrated:.3f} (relative "
+        f"RMS) from the calibrated, time-aligned one",
+        f"bandwidth: {100 * bud.above_20_hz:.1f} % of the reference's signal in motion lies above 20 Hz "
+        "(the Nyquist frequency is 31 Hz), where the quadratic centripetal terms alias",
+    ):
+        say("  " + line, indent="  ")
     if picture is not None:
         from gfimu.plots import plot_rates
         from gfimu.realdata import saturated_window
