@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -175,3 +176,12 @@ def test_out_of_sample_scores(six) -> None:
         # Biases re-estimated from the recording's own static phase; positions from the prior.
         assert all(v == "estimated" for v in s.calibration.status["bias"])
         assert all(v == "from prior" for v in s.calibration.status["position"])
+
+
+def test_the_readme_shows_what_reproduce_mimu4444_prints(six) -> None:
+    from gfimu.cli.reproduce import results_text
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    opening = "prints the\ncalibrations, then (about 25 s):\n\n```text\n"
+    start = text.index(opening) + len(opening)
+    assert text[start : text.index("```", start)].rstrip("\n") == results_text(six)

@@ -7,14 +7,18 @@ import argparse
 import os
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gfimu import paper, presets
 from gfimu._core import GfimuError
-from gfimu.cli._common import UsageError, check_picture, fmt, fmt_dop, say, table
+from gfimu.cli._common import UsageError, check_picture, fmt, fmt_dop, say, table, wrap
 from gfimu.cli.table4 import table4
 from gfimu.indices import hanson_indices, indices
+
+if TYPE_CHECKING:
+    from gfimu.realdata import Evaluation
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -73,7 +77,7 @@ def _recordings(folder: str | None) -> list[Path]:
 
 def mimu4444(folder: str | None, plot: str | None) -> int:
     """The rate estimators on the MIMU4444 recordings against their gyros."""
-    from gfimu.realdata import MIN_RATE, calibration_summary, evaluate_mimu4444
+    from gfimu.realdata import calibration_summary, evaluate_mimu4444
 
     paths = _recordings(folder)
     picture = check_picture(plot, "--plot") if plot else None
@@ -102,65 +106,7 @@ def mimu4444(folder: str | None, plot: str | None) -> int:
         for line in calibration_summary(cal):
             say("  " + line, indent="  ")
     print()
-    say(
-        "Relative RMS error |e|/|w| against the reference (the mean of the 8 gyros less their "
-        f"static bias), over the dynamic samples where no gyro saturated and |w| > {MIN_RATE:g} rad/s. "
-        "Accelerometers only: gyros never read. Fused: gyros clipped at +-10 rad/s, scored where a "
-        "gyro clipped and on the other samples. CRB: the same ratio for an efficient snapshot "
-        "estimator, with the accelerometers' noise in motion."
-    )
-    print()
-    heads = ["recording", "samples", "ml", "ekf", "smoother", "ekf clip", "smth clip", "ekf other"]
-    heads += ["smth other", "CRB"]
-    rows = []
-    for sc in scores:
-        rows.append(
-            [
-                sc.name,
-                str(sc.n_scored),
-                *(fmt(sc.accel_only[m], 3) for m in ("ml", "ekf", "smoother")),
-                fmt(sc.fused_clipped["ekf"], 3),
-                fmt(sc.fused_clipped["smoother"], 3),
-                fmt(sc.fused_other["ekf"], 3),
-                fmt(sc.fused_other["smoother"], 3),
-                fmt(sc.crb, 3),
-            ]
-        )
-    print(table(heads, rows))
-    print()
-    say(
-        "The same errors against the calibrated gyros (gains, directions, and the ~1.5 ms by which "
-        "they lead the accelerometers), which the raw reference lacks:"
-    )
-    print()
-    rows = [
-        [
-            sc.name,
-            *(fmt(sc.aligned[m], 3) for m in ("ml", "ekf", "smoother")),
-            fmt(sc.aligned["fused_ekf_other"], 3),
-            fmt(sc.aligned["fused_smoother_other"], 3),
-        ]
-        for sc in scores
-    ]
-    print(table(["recording", "ml", "ekf", "smoother", "ekf other", "smth other"], rows))
-    bud = ev.budget
-    ps = bud.pair_sd
-    print(f"\nError budget, on {ev.calibrated_on} with the board's calibration:")
-    for line in (
-        f"accelerometers: {bud.pairs} pairs of co-located channels (one direction, < 3 mm apart) "
-        f"disagree by {ps['rest']:.3f} m/s^2 (sd per channel) at rest, and in motion by "
-        f"{ps['<10']:.2f} (|w| < 10 rad/s), {ps['10-30']:.2f} (10-30) and {ps['>=30']:.2f} (>= 30): "
-        "the sensors' own errors in motion, left after the calibration of positions, gains, "
-        "directions and the gyro delay; the CRB column is the bound at that noise",
-        f"reference: the calibrated gyro triads disagree by {bud.gyro_spread['rest']:.4f} rad/s RMS "
-        f"at rest and {bud.gyro_spread['motion']:.3f} in motion; gyro gains are "
-        f"{bud.gyro_gain_percent[0]:+.2f} to {bud.gyro_gain_percent[1]:+.2f} % off and the gyros lead "
-        f"by {bud.gyro_lead_ms:.2f} ms, so the raw reference is {bud.raw_vs_calibrated:.3f} (relative "
-        f"RMS) from the calibrated, time-aligned one",
-        f"bandwidth: {100 * bud.above_20_hz:.1f} % of the reference's signal in motion lies above 20 Hz "
-        "(the Nyquist frequency is 31 Hz), where the quadratic centripetal terms alias",
-    ):
-        say("  " + line, indent="  ")
+    print(results_text(ev))
     if picture is not None:
         from gfimu.plots import plot_rates
         from gfimu.realdata import saturated_window
@@ -237,3 +183,74 @@ def table2() -> int:
 
 #: Reproducible tables by name.
 TABLES: dict[str, Callable[[], int]] = {"table2": table2, "table4": table4}
+
+
+def results_text(ev: Evaluation) -> str:
+    """The scores of :func:`gfimu.realdata.evaluate_mimu4444` and the error budget, as printed."""
+    from gfimu.realdata import MIN_RATE
+
+    scores = ev.scores
+    out = [
+        wrap(
+            "Relative RMS error |e|/|w| against the reference (the mean of the 8 gyros less their "
+            f"static bias), over the dynamic samples where no gyro saturated and |w| > {MIN_RATE:g} rad/s. "
+            "Accelerometers only: gyros never read. Fused: gyros clipped at +-10 rad/s, scored where a "
+            "gyro clipped and on the other samples. CRB: the same ratio for an efficient snapshot "
+            "estimator, with the accelerometers' noise in motion."
+        ),
+        "",
+    ]
+    heads = ["recording", "samples", "ml", "ekf", "smoother", "ekf clip", "smth clip", "ekf other"]
+    heads += ["smth other", "CRB"]
+    rows = []
+    for sc in scores:
+        rows.append(
+            [
+                sc.name,
+                str(sc.n_scored),
+                *(fmt(sc.accel_only[m], 3) for m in ("ml", "ekf", "smoother")),
+                fmt(sc.fused_clipped["ekf"], 3),
+                fmt(sc.fused_clipped["smoother"], 3),
+                fmt(sc.fused_other["ekf"], 3),
+                fmt(sc.fused_other["smoother"], 3),
+                fmt(sc.crb, 3),
+            ]
+        )
+    out += [
+        table(heads, rows),
+        "",
+        wrap(
+            "The same errors against the calibrated gyros (gains, directions, and the ~1.5 ms by "
+            "which they lead the accelerometers), which the raw reference lacks:"
+        ),
+        "",
+    ]
+    rows = [
+        [
+            sc.name,
+            *(fmt(sc.aligned[m], 3) for m in ("ml", "ekf", "smoother")),
+            fmt(sc.aligned["fused_ekf_other"], 3),
+            fmt(sc.aligned["fused_smoother_other"], 3),
+        ]
+        for sc in scores
+    ]
+    out.append(table(["recording", "ml", "ekf", "smoother", "ekf other", "smth other"], rows))
+    bud = ev.budget
+    ps = bud.pair_sd
+    out += ["", f"Error budget, on {ev.calibrated_on} with the board's calibration:"]
+    for line in (
+        f"accelerometers: {bud.pairs} pairs of co-located channels (one direction, < 3 mm apart) "
+        f"disagree by {ps['rest']:.3f} m/s^2 (sd per channel) at rest, and in motion by "
+        f"{ps['<10']:.2f} (|w| < 10 rad/s), {ps['10-30']:.2f} (10-30) and {ps['>=30']:.2f} (>= 30): "
+        "the sensors' own errors in motion, left after the calibration of positions, gains, "
+        "directions and the gyro delay; the CRB column is the bound at that noise",
+        f"reference: the calibrated gyro triads disagree by {bud.gyro_spread['rest']:.4f} rad/s RMS "
+        f"at rest and {bud.gyro_spread['motion']:.3f} in motion; gyro gains are "
+        f"{bud.gyro_gain_percent[0]:+.2f} to {bud.gyro_gain_percent[1]:+.2f} % off and the gyros lead "
+        f"by {bud.gyro_lead_ms:.2f} ms, so the raw reference is {bud.raw_vs_calibrated:.3f} (relative "
+        f"RMS) from the calibrated, time-aligned one",
+        f"bandwidth: {100 * bud.above_20_hz:.1f} % of the reference's signal in motion lies above 20 Hz "
+        "(the Nyquist frequency is 31 Hz), where the quadratic centripetal terms alias",
+    ):
+        out.append(wrap("  " + line, indent="  "))
+    return "\n".join(out)
