@@ -25,10 +25,12 @@
 
 use alloc::vec::Vec;
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, Matrix3};
 
+use crate::ambiguity::{Plane, plane_of, rate_images};
 use crate::equations::ProjectedEquations;
 use crate::error::Result;
+use crate::faults::{FaultCapability, fault_capability};
 use crate::indices::{IDENTIFIABLE_TOL, indices};
 use crate::layout::{GyroAxes, Sensor};
 use crate::model::{N_VARIABLES, VariableSet, h_row};
@@ -110,6 +112,19 @@ pub struct Analysis {
     pub axes: [AxisReport; 3],
     /// Whether a Kalman filter can estimate every unknown rate (Section 2.3).
     pub kalman_filter: bool,
+    /// Combinations of the unknown variables that snapshot least squares cannot see: a basis
+    /// of the null space of H in reduced row-echelon form (variable order of
+    /// [`crate::model::VARIABLE_NAMES`]; zero for the known variables). Empty at full rank.
+    pub null_directions: Vec<[f64; N_VARIABLES]>,
+    /// The least-squares plane of the positions (`None` when they do not span one).
+    pub plane: Option<Plane>,
+    /// The rate images one sample cannot tell from `w` (see [`crate::ambiguity`]): `-I` without
+    /// gyros, the sign patterns of unseen cross products, the mirror of a planar array.
+    pub images: Vec<Matrix3<f64>>,
+    /// Single-channel faults the redundancy shows with the rate known (a filter's).
+    pub faults: FaultCapability,
+    /// Parity equations of a snapshot that also estimates the rate: `N - rank H`.
+    pub snapshot_redundancy: usize,
 }
 
 impl Analysis {
@@ -309,6 +324,15 @@ pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
             }
         }
     }
+    let positions: Vec<[f64; 3]> = sensors.iter().map(|s| (*s.position()).into()).collect();
+    let plane = plane_of(&positions);
+    let cross_seen: [bool; 3] =
+        core::array::from_fn(|j| nt_c.column(j).norm() > RANK_TOL * c_scale.max(f64::MIN_POSITIVE));
+    let images = rate_images(
+        cross_seen,
+        gyro,
+        plane.filter(Plane::is_exact).map(|p| p.normal),
+    );
     let axes: [AxisReport; 3] = core::array::from_fn(|i| AxisReport {
         gyro: gyro.contains_index(i),
         differential: differential.iter().any(|d| d.axis == i),
@@ -333,7 +357,55 @@ pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
         observable_rank,
         axes,
         kalman_filter,
+        null_directions: null_directions(
+            sensors,
+            &ix.unknowns.iter().collect::<Vec<_>>(),
+            ix.rank,
+        )?,
+        plane,
+        images,
+        faults: fault_capability(sensors, gyro)?,
+        snapshot_redundancy: n.saturating_sub(ix.rank),
     })
+}
+
+/// A basis of the null space of H restricted to the variables `vars` (with `rank` the rank of
+/// H found by [`indices`]), in reduced row-echelon form. The columns are scaled to unit norm
+/// for the decomposition, so lever arms of any size are treated alike.
+fn null_directions(
+    sensors: &[Sensor],
+    vars: &[usize],
+    rank: usize,
+) -> Result<Vec<[f64; N_VARIABLES]>> {
+    let m = vars.len();
+    if rank >= m {
+        return Ok(Vec::new());
+    }
+    let rows: Vec<[f64; N_VARIABLES]> = sensors.iter().map(h_row).collect();
+    let scale: Vec<f64> = vars
+        .iter()
+        .map(|&v| {
+            let s = crate::math::sqrt(rows.iter().map(|r| r[v] * r[v]).sum::<f64>());
+            if s > 0.0 { s } else { 1.0 }
+        })
+        .collect();
+    let h = DMatrix::from_fn(rows.len(), m, |k, j| rows[k][vars[j]] / scale[j]);
+    let d = crate::svd::svd(&h)?;
+    let keep = rank.min(d.v.ncols());
+    let b = d.v.columns(0, keep);
+    let projector = DMatrix::<f64>::identity(m, m) - b * b.transpose();
+    let spanning = DMatrix::from_fn(m, m, |i, j| projector[(i, j)] / scale[j]);
+    let echelon = rref(spanning);
+    Ok((0..echelon.nrows())
+        .filter(|&r| echelon.row(r).amax() > 1e-9)
+        .map(|r| {
+            let mut v = [0.0; N_VARIABLES];
+            for (j, &var) in vars.iter().enumerate() {
+                v[var] = echelon[(r, j)];
+            }
+            v
+        })
+        .collect())
 }
 
 fn dq_dw(w: &[f64; 3]) -> DMatrix<f64> {
@@ -351,6 +423,9 @@ fn clean(v: &mut [f64]) {
     }
 }
 
+/// Relative tolerance of [`is_identity`]: a few hundred round-offs of the sums' terms.
+pub const IDENTITY_TOL: f64 = 1e-12;
+
 /// Whether `coefficients` (one per sensor) and `quadratic` describe an identity of the
 /// measurement model: `sum_k a_k y_k = sum_j b_j q_j` for every motion, i.e.
 /// `a^T H` has no linear part and quadratic part `b` (used to check the paper's equations).
@@ -366,9 +441,17 @@ pub fn is_identity(
             acc[j] += a * h[j];
         }
     }
+    // Round-off in the sums grows with the size of their terms, sum_k |a_k h_kj|.
+    let mut size = [0.0; N_VARIABLES];
+    for (s, a) in sensors.iter().zip(coefficients) {
+        for (z, h) in size.iter_mut().zip(h_row(s)) {
+            *z += (a * h).abs();
+        }
+    }
     acc.iter()
         .zip(linear_target)
-        .all(|(a, b)| (a - b).abs() < 1e-9)
+        .zip(size)
+        .all(|((a, b), z)| (a - b).abs() <= IDENTITY_TOL * (1.0 + z))
 }
 
 #[cfg(test)]
@@ -518,5 +601,138 @@ mod tests {
             target[3..9].copy_from_slice(&e.quadratic_coefficients);
             assert!(is_identity(&lay, &e.sensor_coefficients, &target));
         }
+    }
+
+    fn fig6(l: f64) -> Vec<Sensor> {
+        let mut lay = triad();
+        for (p, d) in [
+            ([l, 0.0, 0.0], [-1.0, 0.0, 0.0]),
+            ([l, 0.0, 0.0], [0.0, 1.0, 0.0]),
+            ([0.0, l, 0.0], [0.0, -1.0, 0.0]),
+            ([0.0, l, 0.0], [0.0, 0.0, 1.0]),
+            ([0.0, 0.0, l], [1.0, 0.0, 0.0]),
+            ([0.0, 0.0, l], [0.0, 0.0, -1.0]),
+        ] {
+            lay.push(s(p, d));
+        }
+        lay
+    }
+
+    /// What of the outputs at `w` no `wdot` of the axes without a gyro and no `f` explain
+    /// (a least-squares fit), with a gyro axis' `wdot` fixed at 0.
+    fn unexplained(sensors: &[Sensor], gyro: GyroAxes, w: [f64; 3]) -> Vec<f64> {
+        let cols: Vec<usize> = (0..3)
+            .filter(|&i| !gyro.contains_index(i))
+            .chain(9..12)
+            .collect();
+        let a = DMatrix::from_fn(sensors.len(), cols.len(), |k, c| {
+            h_row(&sensors[k])[cols[c]]
+        });
+        let y = nalgebra::DVector::from_iterator(
+            sensors.len(),
+            sensors.iter().map(|k| {
+                crate::model::output(k, &crate::model::variables(&w, &[0.0; 3], &[0.0; 3]))
+            }),
+        );
+        let d = crate::svd::svd(&a).unwrap();
+        let fit = &d.u * (d.u.transpose() * &y);
+        (y - fit).iter().copied().collect()
+    }
+
+    /// Every reported image fits as well as `w`; every other sign pattern does not.
+    fn check_images(sensors: &[Sensor], gyro: GyroAxes, images: &[Matrix3<f64>]) {
+        let w = [1.3, -0.7, 2.1];
+        let base = unexplained(sensors, gyro, w);
+        let gap = |m: &Matrix3<f64>| -> f64 {
+            let mw: [f64; 3] = (m * nalgebra::Vector3::from(w)).into();
+            unexplained(sensors, gyro, mw)
+                .iter()
+                .zip(&base)
+                .map(|(a, b)| (a - b).abs())
+                .sum()
+        };
+        for m in images {
+            assert!(gap(m) < 1e-9, "{m}");
+        }
+        for bits in 1..8u8 {
+            let m = Matrix3::from_diagonal(&nalgebra::Vector3::from_fn(|i, _| {
+                if bits & (1 << i) != 0 { -1.0 } else { 1.0 }
+            }));
+            let keeps_gyro = (0..3).all(|i| !gyro.contains_index(i) || m[(i, i)] > 0.0);
+            if keeps_gyro && !images.contains(&m) {
+                assert!(gap(&m) > 1e-6, "{m} fits but is not reported");
+            }
+        }
+    }
+
+    #[test]
+    fn images_and_faults_of_fig6() {
+        let lay = fig6(0.5);
+        // Squares only: every sign pattern fits.
+        let a = analyze(&lay, GyroAxes::NONE).unwrap();
+        assert_eq!(a.images.len(), 7);
+        check_images(&lay, GyroAxes::NONE, &a.images);
+        assert!(a.plane.is_some_and(|p| !p.is_exact()));
+        // rank H = 9 of 12: the three cross products are not seen.
+        assert_eq!(a.null_directions.len(), 3);
+        assert_eq!(a.faults, fault_capability(&lay, GyroAxes::NONE).unwrap());
+        assert_eq!((a.faults.redundancy, a.snapshot_redundancy), (3, 0));
+        for g in ["x", "yz", "xyz"] {
+            let gyro = GyroAxes::parse(g).unwrap();
+            let a = analyze(&lay, gyro).unwrap();
+            check_images(&lay, gyro, &a.images);
+        }
+    }
+
+    #[test]
+    fn a_planar_array_has_its_mirror_and_null_directions() {
+        // In the plane z = 0, directions in the plane and along z.
+        let mut lay = Vec::new();
+        for p in [
+            [0.1, 0.0, 0.0],
+            [0.0, 0.1, 0.0],
+            [-0.1, 0.0, 0.0],
+            [0.0, -0.1, 0.0],
+            [0.0; 3],
+        ] {
+            for d in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] {
+                lay.push(s(p, d));
+            }
+        }
+        let a = analyze(&lay, GyroAxes::NONE).unwrap();
+        assert!(
+            a.plane
+                .is_some_and(|p| p.is_exact() && p.normal == [0.0, 0.0, 1.0])
+        );
+        // Besides -I: the mirror (wx, wy, -wz) and its negative.
+        assert_eq!(a.images.len(), 3);
+        assert!(
+            a.images
+                .contains(&Matrix3::from_diagonal(&nalgebra::Vector3::new(
+                    1.0, 1.0, -1.0
+                )))
+        );
+        check_images(&lay, GyroAxes::NONE, &a.images);
+        assert_eq!(a.null_directions.len(), 12 - a.rank);
+        for v in &a.null_directions {
+            let norm: f64 = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            assert!(norm >= 1.0);
+            for k in &lay {
+                let h = h_row(k);
+                let hv: f64 = (0..N_VARIABLES).map(|j| h[j] * v[j]).sum();
+                assert!(hv.abs() < 1e-9 * norm, "{hv}");
+            }
+        }
+        // A triad and one on each axis at 10 cm: rank 12, nothing unseen, only -I.
+        let mut edwan = triad();
+        for p in [[0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 0.1]] {
+            for d in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] {
+                edwan.push(s(p, d));
+            }
+        }
+        let a = analyze(&edwan, GyroAxes::NONE).unwrap();
+        assert_eq!(a.rank, 12);
+        assert!(a.null_directions.is_empty());
+        assert_eq!(a.images, alloc::vec![-Matrix3::identity()]);
     }
 }

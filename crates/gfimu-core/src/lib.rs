@@ -21,6 +21,9 @@
 //! - [`indices`]: the DOPs, condition number, rank and identifiability (Section 4).
 //! - `equations` (with `alloc`): differential and algebraic equations (Section 2).
 //! - `analysis` (with `alloc`): what a layout can estimate, per axis (Sections 2.1-2.3).
+//! - `ambiguity` (with `alloc`): the rates one sample cannot tell apart (`-w`, sign patterns,
+//!   the mirror of a planar array).
+//! - `faults` (with `alloc`): which single-channel faults the redundancy detects and isolates.
 //! - [`crb`]: Cramér-Rao bound of snapshot estimates of `(w, wdot, f)`.
 //! - `ml` (with `alloc`): Gauss-Newton maximum-likelihood snapshot estimator.
 //! - `design` (with `alloc`): rule-based placement, scoring, optimiser, sweep generators.
@@ -76,6 +79,8 @@ extern crate alloc;
 struct ReadmeDoctests;
 
 #[cfg(feature = "alloc")]
+pub mod ambiguity;
+#[cfg(feature = "alloc")]
 pub mod analysis;
 #[cfg(feature = "std")]
 pub mod calibration;
@@ -86,6 +91,8 @@ pub mod ekf;
 #[cfg(feature = "alloc")]
 pub mod equations;
 pub mod error;
+#[cfg(feature = "alloc")]
+pub mod faults;
 pub mod indices;
 pub mod interrupt;
 pub mod layout;

@@ -251,16 +251,7 @@ impl MlEstimator {
             });
         }
         let cross = [seen(0), seen(1), seen(2)];
-        let pairs = [(1usize, 2usize), (0, 2), (0, 1)];
-        let mut symmetries = Vec::new();
-        for bits in 0..8u8 {
-            let s: [f64; 3] =
-                core::array::from_fn(|i| if bits & (1 << i) != 0 { -1.0 } else { 1.0 });
-            let cross_ok = (0..3).all(|j| !cross[j] || s[pairs[j].0] * s[pairs[j].1] > 0.0);
-            if cross_ok {
-                symmetries.push(s);
-            }
-        }
+        let symmetries = crate::ambiguity::sign_patterns(cross);
         Ok(MlEstimator {
             n,
             gyro,

@@ -251,7 +251,10 @@ impl EkfModel<Vec<f64>> {
         let null = &eq.null_basis;
         let extra = m - p;
         let mut tables = Vec::with_capacity(n * (ROW_LEN + FAST_LEN + extra));
-        let isolable = isolable_channels(u_a, r);
+        // Faults: the hat matrix of the whitened A is U U^T.
+        let isolable = crate::faults::isolable_channels(n, |k, j| {
+            (0..r).map(|c| u_a[(k, c)] * u_a[(j, c)]).sum()
+        });
         for k in 0..n {
             tables.push(eq.whitening[k]);
             tables.push(ranges[k]);
@@ -317,31 +320,3 @@ impl EkfModel<Vec<f64>> {
         EkfModel::from_parts(constants, tables)
     }
 }
-
-/// Channels whose fault can be told from any other channel's: the column of the residual
-/// projector `P = I - U U^T` (U an orthonormal basis of range(A), whitened) is non-zero and
-/// parallel to no other column, `|P_kj| < (1 - 1e-6) sqrt(P_kk P_jj)`. Above
-/// [`ISOLATION_CHECK_LIMIT`] channels only the first condition is checked (the pairwise one
-/// is quadratic in N).
-fn isolable_channels(u: &DMatrix<f64>, rank: usize) -> Vec<bool> {
-    let n = u.nrows();
-    let dot = |i: usize, j: usize| -> f64 { (0..rank).map(|c| u[(i, c)] * u[(j, c)]).sum() };
-    let diag: Vec<f64> = (0..n).map(|k| 1.0 - dot(k, k)).collect();
-    (0..n)
-        .map(|k| {
-            if diag[k] <= 1e-9 {
-                return false;
-            }
-            if n > ISOLATION_CHECK_LIMIT {
-                return true;
-            }
-            (0..n).filter(|&j| j != k).all(|j| {
-                let pkj = -dot(k, j);
-                pkj.abs() < (1.0 - 1e-6) * crate::math::sqrt(diag[k] * diag[j].max(0.0))
-            })
-        })
-        .collect()
-}
-
-/// Channel count above which [`isolable_channels`] skips the pairwise check.
-pub const ISOLATION_CHECK_LIMIT: usize = 4096;

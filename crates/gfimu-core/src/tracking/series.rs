@@ -249,35 +249,10 @@ pub fn snapshot_series<B: AsRef<[f64]>>(
 }
 
 /// The mirror image of a near-planar array: the reflection across the plane of its positions
-/// when their spread across the plane is below `ratio` times the spread within it.
+/// ([`crate::ambiguity::plane_of`]) when their spread across the plane is below `ratio` times
+/// the spread within it.
 pub fn plane_mirror(positions: &[[f64; 3]], ratio: f64) -> Option<Matrix3<f64>> {
-    let n = positions.len() as f64;
-    if n < 3.0 {
-        return None;
-    }
-    let mean = positions
-        .iter()
-        .fold(Vector3::zeros(), |s, p| s + Vector3::from(*p))
-        / n;
-    let mut c = Matrix3::<f64>::zeros();
-    for p in positions {
-        let d = Vector3::from(*p) - mean;
-        c += d * d.transpose();
-    }
-    let eig = c.symmetric_eigen();
-    let (mut lo, mut hi) = (0, 0);
-    for i in 0..3 {
-        if eig.eigenvalues[i] < eig.eigenvalues[lo] {
-            lo = i;
-        }
-        if eig.eigenvalues[i] > eig.eigenvalues[hi] {
-            hi = i;
-        }
-    }
-    let spread = |i: usize| crate::math::sqrt(eig.eigenvalues[i].max(0.0));
-    if !(spread(hi) > 0.0 && spread(lo) < ratio * spread(hi)) {
-        return None;
-    }
-    let nrm = eig.eigenvectors.column(lo).into_owned();
-    Some(Matrix3::identity() - nrm * nrm.transpose() * 2.0)
+    crate::ambiguity::plane_of(positions)
+        .filter(|p| p.thickness < ratio * p.extent)
+        .map(|p| crate::ambiguity::mirror(&p.normal))
 }
