@@ -375,33 +375,15 @@ pub fn is_identity(
 #[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
+    use crate::presets;
 
     fn s(p: [f64; 3], d: [f64; 3]) -> Sensor {
         Sensor::new(p, d).unwrap()
     }
 
-    fn triad() -> Vec<Sensor> {
-        vec![
-            s([0.0; 3], [1.0, 0.0, 0.0]),
-            s([0.0; 3], [0.0, 1.0, 0.0]),
-            s([0.0; 3], [0.0, 0.0, 1.0]),
-        ]
-    }
-
     #[test]
     fn fig6_gives_eqs_34_to_39() {
-        let l = 0.5;
-        let mut lay = triad();
-        for (p, d) in [
-            ([l, 0.0, 0.0], [-1.0, 0.0, 0.0]),
-            ([l, 0.0, 0.0], [0.0, 1.0, 0.0]),
-            ([0.0, l, 0.0], [0.0, -1.0, 0.0]),
-            ([0.0, l, 0.0], [0.0, 0.0, 1.0]),
-            ([0.0, 0.0, l], [1.0, 0.0, 0.0]),
-            ([0.0, 0.0, l], [0.0, 0.0, -1.0]),
-        ] {
-            lay.push(s(p, d));
-        }
+        let lay = presets::SON2026_FIG6.sensors(0.5).unwrap();
         let a = analyze(&lay, GyroAxes::NONE).unwrap();
         assert_eq!(a.differential.len(), 3);
         assert_eq!(a.algebraic_rank(), 3);
@@ -435,12 +417,9 @@ mod tests {
     fn gyro_reduced_fig10_rows() {
         let l = 0.3;
         let g = GyroAxes::parse("yz").unwrap();
-        let mut a_lay = triad();
-        a_lay.push(s([0.0, l, 0.0], [0.0, 0.0, 1.0]));
-        let mut b_lay = triad();
-        b_lay.push(s([0.0, l, 0.0], [0.0, 1.0, 0.0]));
-        let mut both = a_lay.clone();
-        both.push(b_lay[3]);
+        let a_lay = presets::GR_FIG10A.sensors(l).unwrap();
+        let b_lay = presets::GR_FIG10B.sensors(l).unwrap();
+        let both = presets::GR_FIG10.sensors(l).unwrap();
         let a = analyze(&a_lay, g).unwrap();
         assert!(a.axes[0].differential && !a.axes[0].algebraic && !a.kalman_filter);
         let b = analyze(&b_lay, g).unwrap();

@@ -201,7 +201,7 @@ pub fn fisher_information(
 /// // Origin triad + radial and tangential sensors on a ring of radius l in the xy plane,
 /// // spinning about z at W: sd(w_z) = sigma / (2 l W sqrt(M)) for M radial sensors.
 /// let (l, w, sigma, m) = (0.1, 5.0, 0.01, 4usize);
-/// let mut s: Vec<Sensor> = (0..3).map(|i| { let mut e = [0.0; 3]; e[i] = 1.0; Sensor::new([0.0; 3], e).unwrap() }).collect();
+/// let mut s = gfimu_core::presets::ORIGIN_TRIAD.sensors(1.0).unwrap();
 /// for k in 0..m {
 ///     let a = 2.0 * std::f64::consts::PI * k as f64 / m as f64;
 ///     s.push(Sensor::new([l * a.cos(), l * a.sin(), 0.0], [-a.cos(), -a.sin(), 0.0]).unwrap());
@@ -306,19 +306,9 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    fn triad() -> Vec<Sensor> {
-        (0..3)
-            .map(|i| {
-                let mut e = [0.0; 3];
-                e[i] = 1.0;
-                Sensor::new([0.0; 3], e).unwrap()
-            })
-            .collect()
-    }
-
     /// Origin triad + M radial (inward) and M tangential sensors on a ring of radius l (xy).
     fn ring(l: f64, m: usize) -> Vec<Sensor> {
-        let mut s = triad();
+        let mut s = crate::presets::ORIGIN_TRIAD.sensors(1.0).unwrap();
         for k in 0..m {
             let a = 2.0 * core::f64::consts::PI * k as f64 / m as f64;
             let (c, sn) = (a.cos(), a.sin());

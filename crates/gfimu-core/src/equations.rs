@@ -268,26 +268,8 @@ impl ProjectedEquations {
 mod tests {
     use super::*;
 
-    fn layout(spec: &[([f64; 3], [f64; 3])]) -> Vec<Sensor> {
-        spec.iter()
-            .map(|(p, d)| Sensor::new(*p, *d).unwrap())
-            .collect()
-    }
-
     fn fig6(l: f64) -> Vec<Sensor> {
-        let (x, y, z) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]);
-        let (lx, ly, lz) = ([l, 0.0, 0.0], [0.0, l, 0.0], [0.0, 0.0, l]);
-        layout(&[
-            ([0.0; 3], x),
-            ([0.0; 3], y),
-            ([0.0; 3], z),
-            (lx, [-1.0, 0.0, 0.0]),
-            (lx, y),
-            (ly, [0.0, -1.0, 0.0]),
-            (ly, z),
-            (lz, x),
-            (lz, [0.0, 0.0, -1.0]),
-        ])
+        crate::presets::SON2026_FIG6.sensors(l).unwrap()
     }
 
     #[test]
@@ -330,15 +312,7 @@ mod tests {
 
     #[test]
     fn tangential_only_layout_has_no_algebraic_equations() {
-        let (x, y, z) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]);
-        let s = layout(&[
-            ([0.0; 3], x),
-            ([0.0; 3], y),
-            ([0.0; 3], z),
-            (x, y),
-            (y, z),
-            (z, x),
-        ]);
+        let s = crate::presets::TANGENTIAL3.sensors(1.0).unwrap();
         let eq = Equations::new(&s, VariableSet::LINEAR, None).unwrap();
         assert_eq!((eq.a_rank, eq.algebraic_rank), (6, 0));
     }

@@ -97,6 +97,7 @@ mod math;
 pub mod ml;
 pub mod model;
 pub mod nav;
+pub mod presets;
 #[cfg(test)]
 mod reference;
 #[cfg(feature = "alloc")]

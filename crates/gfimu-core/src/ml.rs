@@ -343,22 +343,7 @@ mod tests {
     use crate::model::{output, variables};
 
     fn edwan(l: f64) -> Vec<Sensor> {
-        let mut s = Vec::new();
-        for i in 0..3 {
-            let mut e = [0.0; 3];
-            e[i] = 1.0;
-            s.push(Sensor::new([0.0; 3], e).unwrap());
-        }
-        for a in 0..3 {
-            for d in 0..3 {
-                let mut p = [0.0; 3];
-                p[a] = l;
-                let mut e = [0.0; 3];
-                e[d] = 1.0;
-                s.push(Sensor::new(p, e).unwrap());
-            }
-        }
-        s
+        crate::presets::EDWAN2011.sensors(l).unwrap()
     }
 
     #[test]
@@ -396,14 +381,7 @@ mod tests {
 
     #[test]
     fn layouts_without_algebraic_equations_are_refused() {
-        let mut s = edwan(0.1)[..3].to_vec();
-        for (p, d) in [
-            ([0.1, 0.0, 0.0], [0.0, 1.0, 0.0]),
-            ([0.0, 0.1, 0.0], [0.0, 0.0, 1.0]),
-            ([0.0, 0.0, 0.1], [1.0, 0.0, 0.0]),
-        ] {
-            s.push(Sensor::new(p, d).unwrap());
-        }
+        let s = crate::presets::TANGENTIAL3.sensors(0.1).unwrap();
         let e = MlEstimator::new(&s, &[0.01], GyroAxes::NONE, &[0.0; 3]).unwrap_err();
         assert!(matches!(e, Error::RankDeficient { .. }), "{e}");
         // With gyros on every axis it is fine.

@@ -54,21 +54,7 @@ fn allocations_in<R>(f: impl FnOnce() -> R) -> (usize, R) {
 static GLOBAL: Counting = Counting;
 
 fn edwan(l: f64) -> Vec<Sensor> {
-    let mut s = vec![];
-    for d in 0..3 {
-        let mut e = [0.0; 3];
-        e[d] = 1.0;
-        s.push(Sensor::new([0.0; 3], e).unwrap());
-    }
-    for a in 0..3 {
-        for d in 0..3 {
-            let (mut p, mut e) = ([0.0; 3], [0.0; 3]);
-            p[a] = l;
-            e[d] = 1.0;
-            s.push(Sensor::new(p, e).unwrap());
-        }
-    }
-    s
+    gfimu_core::presets::EDWAN2011.sensors(l).unwrap()
 }
 
 #[test]

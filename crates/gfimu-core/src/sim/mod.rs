@@ -391,21 +391,7 @@ mod tests {
     use nalgebra::Vector3;
 
     fn fig6(l: f64) -> Vec<Sensor> {
-        let (x, y, z) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]);
-        [
-            ([0.0; 3], x),
-            ([0.0; 3], y),
-            ([0.0; 3], z),
-            ([l, 0.0, 0.0], [-1.0, 0.0, 0.0]),
-            ([l, 0.0, 0.0], y),
-            ([0.0, l, 0.0], [0.0, -1.0, 0.0]),
-            ([0.0, l, 0.0], z),
-            ([0.0, 0.0, l], x),
-            ([0.0, 0.0, l], [0.0, 0.0, -1.0]),
-        ]
-        .iter()
-        .map(|(p, d)| Sensor::new(*p, *d).unwrap())
-        .collect()
+        crate::presets::SON2026_FIG6.sensors(l).unwrap()
     }
 
     #[derive(Debug)]

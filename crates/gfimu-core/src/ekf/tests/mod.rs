@@ -13,6 +13,7 @@ use crate::error::Error;
 use crate::layout::GyroAxes;
 use crate::layout::Sensor;
 use crate::model::{output, variables};
+use crate::presets;
 use alloc::vec;
 use alloc::vec::Vec;
 use nalgebra::{Matrix3, Vector3};
@@ -25,38 +26,15 @@ fn sensors(spec: &[([f64; 3], [f64; 3])]) -> Vec<Sensor> {
 }
 
 fn triad() -> Vec<([f64; 3], [f64; 3])> {
-    vec![
-        ([0.0; 3], [1.0, 0.0, 0.0]),
-        ([0.0; 3], [0.0, 1.0, 0.0]),
-        ([0.0; 3], [0.0, 0.0, 1.0]),
-    ]
+    presets::ORIGIN_TRIAD.rows(1.0).collect()
 }
 
 fn fig6(l: f64) -> Vec<Sensor> {
-    let mut s = triad();
-    s.extend([
-        ([l, 0.0, 0.0], [-1.0, 0.0, 0.0]),
-        ([l, 0.0, 0.0], [0.0, 1.0, 0.0]),
-        ([0.0, l, 0.0], [0.0, -1.0, 0.0]),
-        ([0.0, l, 0.0], [0.0, 0.0, 1.0]),
-        ([0.0, 0.0, l], [1.0, 0.0, 0.0]),
-        ([0.0, 0.0, l], [0.0, 0.0, -1.0]),
-    ]);
-    sensors(&s)
+    presets::SON2026_FIG6.sensors(l).unwrap()
 }
 
 fn edwan(l: f64) -> Vec<Sensor> {
-    let mut s = triad();
-    for a in 0..3 {
-        for d in 0..3 {
-            let mut p = [0.0; 3];
-            p[a] = l;
-            let mut e = [0.0; 3];
-            e[d] = 1.0;
-            s.push((p, e));
-        }
-    }
-    sensors(&s)
+    presets::EDWAN2011.sensors(l).unwrap()
 }
 
 fn outputs(s: &[Sensor], w: [f64; 3], wd: [f64; 3]) -> Vec<f64> {
