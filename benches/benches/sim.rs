@@ -3,8 +3,8 @@
 //! estimate of the 12 variables for the same number of samples.
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use gfimu_benches::SplitMix;
+use gfimu_core::estimators::SnapshotLs;
 use gfimu_core::layout::{GyroAxes, Sensor};
-use gfimu_core::ls::SnapshotLs;
 use gfimu_core::sim::{AccelErrors, AngleProfile, SimConfig, SimOutput, Trajectory, simulate};
 use std::hint::black_box;
 

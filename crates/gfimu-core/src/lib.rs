@@ -36,8 +36,8 @@
 //!   Jacobi ([`linalg::jacobi_svd`]), accurate where nalgebra 0.35's SVD is not.
 //! - [`tracking`]: the rate of a recorded array (a Kalman filter of the rate and its
 //!   derivative over every channel, its smoother, snapshot ML, gyros fused where they read).
-//! - `ls` (with `alloc`): snapshot least squares, algebraic recovery of w, differential-only
-//!   integration (§7.1-7.3).
+//! - `estimators` (with `alloc`): snapshot least squares, algebraic recovery of w,
+//!   differential-only integration.
 //!
 //! ## Features
 //! - `std` (default): implies `alloc`.
@@ -86,12 +86,12 @@ pub mod ekf;
 #[cfg(feature = "alloc")]
 pub mod equations;
 pub mod error;
+#[cfg(feature = "alloc")]
+pub mod estimators;
 pub mod indices;
 pub mod interrupt;
 pub mod layout;
 pub mod linalg;
-#[cfg(feature = "alloc")]
-pub mod ls;
 mod math;
 #[cfg(feature = "alloc")]
 pub mod ml;
@@ -105,5 +105,12 @@ pub mod sim;
 #[cfg(feature = "alloc")]
 pub mod svd;
 pub mod tracking;
+
+/// The snapshot estimators under their former name (not all of them least squares).
+#[cfg(feature = "alloc")]
+#[deprecated(note = "use `gfimu_core::estimators`")]
+pub mod ls {
+    pub use crate::estimators::{AlgebraicRecovery, DifferentialIntegrator, Prior, SnapshotLs};
+}
 
 pub use error::{Error, Result};

@@ -1,10 +1,10 @@
 //! Snapshot least squares, algebraic recovery of w, differential-only integration
-//! (`gfimu_core::ls`): conversion, shape checks, GIL release.
+//! (`gfimu_core::estimators`): conversion, shape checks, GIL release.
 
 use std::borrow::Cow;
 
+use gfimu_core::estimators::{AlgebraicRecovery, DifferentialIntegrator, Prior, SnapshotLs};
 use gfimu_core::layout::GyroAxes;
-use gfimu_core::ls::{AlgebraicRecovery, DifferentialIntegrator, Prior, SnapshotLs};
 use gfimu_core::model::N_VARIABLES;
 use numpy::ndarray::Array2;
 use numpy::{
