@@ -225,8 +225,10 @@ pub enum Source {
     GaussMarkov = 2,
 }
 
-/// SplitMix64 finaliser (Steele, Lea & Flood 2014).
-const fn splitmix64(mut z: u64) -> u64 {
+/// SplitMix64 finaliser (Steele, Lea & Flood 2014): the state advanced by the golden gamma
+/// `0x9E37_79B9_7F4A_7C15`, then mixed. The one seed mixer of the crate (noise streams, the
+/// design's random streams, the benchmarks' inputs).
+pub const fn splitmix64(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
