@@ -2,27 +2,13 @@
 //! layout, l = 5 cm): 1,000,000 samples with the full accelerometer error model, and the LS
 //! estimate of the 12 variables for the same number of samples.
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use gfimu_benches::SplitMix;
+use gfimu_benches::{SplitMix, edwan};
 use gfimu_core::estimators::SnapshotLs;
-use gfimu_core::layout::{GyroAxes, Sensor};
+use gfimu_core::layout::GyroAxes;
 use gfimu_core::sim::{AccelErrors, AngleProfile, SimConfig, SimOutput, Trajectory, simulate};
 use std::hint::black_box;
 
 const N_SAMPLES: usize = 1_000_000;
-
-fn edwan(l: f64) -> Vec<Sensor> {
-    let e = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    let mut s: Vec<Sensor> = e
-        .iter()
-        .map(|d| Sensor::new([0.0; 3], *d).unwrap())
-        .collect();
-    for p in e {
-        for d in e {
-            s.push(Sensor::new(p.map(|v| v * l), d).unwrap());
-        }
-    }
-    s
-}
 
 /// Every error source on (the "full error model").
 fn full_errors() -> AccelErrors {

@@ -1,6 +1,8 @@
 //! Seeded inputs shared by the criterion benchmarks in `benches/benches/`.
 
 use gfimu_core::layout::Sensor;
+use gfimu_core::presets;
+use gfimu_core::sim::noise::splitmix64;
 
 /// A small deterministic generator (SplitMix64), so every run benchmarks the same layouts.
 pub struct SplitMix(u64);
@@ -13,11 +15,8 @@ impl SplitMix {
 
     /// Uniform in [-1, 1).
     pub fn uniform(&mut self) -> f64 {
+        let z = splitmix64(self.0);
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
         2.0 * ((z >> 11) as f64 / (1u64 << 53) as f64) - 1.0
     }
 
@@ -33,40 +32,12 @@ impl SplitMix {
     }
 }
 
-fn sensors(spec: &[([f64; 3], [f64; 3])]) -> Vec<Sensor> {
-    spec.iter()
-        .map(|(p, d)| Sensor::new(*p, *d).expect("valid sensor"))
-        .collect()
-}
-
 /// The paper's Fig. 6 layout (origin triad plus six rotation accelerometers) at lever arm `l`.
 pub fn fig6(l: f64) -> Vec<Sensor> {
-    let (o, x, y, z) = ([0.0; 3], [l, 0.0, 0.0], [0.0, l, 0.0], [0.0, 0.0, l]);
-    let (ex, ey, ez) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]);
-    sensors(&[
-        (o, ex),
-        (o, ey),
-        (o, ez),
-        (x, [-1.0, 0.0, 0.0]),
-        (x, ey),
-        (y, [0.0, -1.0, 0.0]),
-        (y, ez),
-        (z, ex),
-        (z, [0.0, 0.0, -1.0]),
-    ])
+    presets::SON2026_FIG6.sensors(l).expect("valid lever arm")
 }
 
 /// Origin triad plus a triad at +l on each axis (Edwan et al. 2011): 12 accelerometers.
 pub fn edwan(l: f64) -> Vec<Sensor> {
-    let e = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    let mut spec = vec![];
-    for d in e {
-        spec.push(([0.0; 3], d));
-    }
-    for a in e {
-        for d in e {
-            spec.push(([a[0] * l, a[1] * l, a[2] * l], d));
-        }
-    }
-    sensors(&spec)
+    presets::EDWAN2011.sensors(l).expect("valid lever arm")
 }
