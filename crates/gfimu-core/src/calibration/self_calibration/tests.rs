@@ -2,6 +2,7 @@
 
 use super::*;
 use crate::calibration::gauge::impose;
+use nalgebra::DVector;
 use rand_distr::{Distribution, StandardNormal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rand_xoshiro::rand_core::SeedableRng;
