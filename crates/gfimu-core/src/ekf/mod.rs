@@ -117,7 +117,9 @@ mod model;
 mod options;
 pub mod reinit;
 pub mod robust;
+mod sample;
 pub(crate) mod small;
+mod state;
 mod update;
 
 #[cfg(feature = "alloc")]
@@ -125,9 +127,10 @@ pub use build::EkfSpec;
 #[allow(deprecated)]
 pub use constants::EkfHeader;
 pub use constants::{CONSTANTS_LEN, EkfConstants, FAST_LEN, RESIDUAL_LEN, ROW_LEN};
-pub use filter::{CHANNEL_STATE_LEN, Ekf, EkfState, STATE_LEN, StepReport};
+pub use filter::{Ekf, StepReport};
 pub use model::EkfModel;
 pub use options::{EkfOptions, Integration, flags};
+pub use state::{CHANNEL_STATE_LEN, EkfState, STATE_LEN};
 pub use update::SECOND_ORDER_NEGLIGIBLE;
 
 #[cfg(all(test, feature = "alloc"))]

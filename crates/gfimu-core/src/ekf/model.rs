@@ -245,7 +245,7 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
 
     /// The process input `u` (angular accelerations with the quadratic terms at zero; `None`
     /// when the used channels do not determine them), the algebraic equations of the used
-    /// channels of `y` (weights: entry [`super::filter::WS_WEIGHT`] of each `weights` chunk),
+    /// channels of `y` (weights: entry [`super::state::WS_WEIGHT`] of each `weights` chunk),
     /// and the fitted coordinates of the linear unknowns.
     ///
     /// One pass over the channels, on the residuals `y~ = y - C q_ref - U theta_ref` about a
@@ -271,7 +271,7 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
             .zip(y)
             .zip(weights.chunks_exact(stride))
         {
-            let w = ws[super::filter::WS_WEIGHT];
+            let w = ws[super::state::WS_WEIGHT];
             if w <= 0.0 {
                 continue;
             }

@@ -34,12 +34,13 @@
 
 use nalgebra::{Matrix3, Vector3, Vector6};
 
-use super::filter::{
-    CHANNEL_STATE_LEN, EkfState, Equations, WS_CLEAN, WS_ISOLATED, WS_LAST_STRIKE, WS_MEAN,
-    WS_STRIKES, WS_WEIGHT,
-};
 use super::model::{ChannelFit, EkfModel, Gram};
+use super::sample::Equations;
 use super::small::chi2_gate;
+use super::state::{
+    CHANNEL_STATE_LEN, EkfState, WS_CLEAN, WS_ISOLATED, WS_LAST_STRIKE, WS_MEAN, WS_STRIKES,
+    WS_WEIGHT,
+};
 use super::update::{reference_q, update};
 use crate::math;
 

@@ -1,0 +1,374 @@
+//! One sample's equations (of the channels it uses) and an attempt at its update, with the
+//! checks and the branch monitor that decide what the step keeps.
+
+use nalgebra::{Matrix3, Vector3, Vector6};
+
+use super::constants::EkfConstants;
+use super::model::{Algebraic, EkfModel, Gram, OwnedAlgebraic, OwnedInput, ProcessInput};
+use super::options::{Integration, flags};
+use super::reinit::{BRANCH_FORGETTING, evidence_gain, image_of, reinit_candidate};
+use super::state::{CHANNEL_STATE_LEN, EkfState, MAX_RATE, WS_WEIGHT, ZERO_SC, ZERO_SST, restart};
+use super::update::{mix, predict, predict_mean, update};
+
+/// The equations of the channels left when some are isolated, for the isolation set of
+/// `generation`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Subset {
+    pub(super) gram: Option<Gram>,
+    pub(super) generation: u32,
+}
+
+pub(super) const NO_SUBSET: Subset = Subset {
+    gram: None,
+    generation: u32::MAX,
+};
+
+/// A sample's equations: with every channel used, the constant tables; otherwise the Gram
+/// factors of the used channels (kept while only isolated channels are left out) and the
+/// sample's process input (if the used channels determine it) and algebraic equations.
+pub(crate) enum Equations<'m> {
+    Fast {
+        u: Vector3<f64>,
+        alg: Algebraic<'m>,
+    },
+    Gram {
+        u: Option<Vector3<f64>>,
+        gram: &'m Gram,
+        alg: OwnedAlgebraic,
+        /// The fitted coordinates of the linear unknowns (the next sample's reference).
+        theta: Vector6<f64>,
+    },
+    Unusable,
+}
+
+impl<'m> Equations<'m> {
+    /// The equations of `y`: the fast tables, the isolation set's cached Gram factors, or
+    /// this sample's own (computed into `scratch`).
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn of<B: AsRef<[f64]>>(
+        model: &'m EkfModel<B>,
+        ws: &[f64],
+        y: &[f64],
+        n_dropped: usize,
+        state: &EkfState,
+        subset: &'m Subset,
+        scratch: &'m mut Option<Gram>,
+    ) -> Self {
+        let h = model.constants();
+        if n_dropped == h.n_sensors {
+            return Equations::Unusable;
+        }
+        if n_dropped == 0 && state.n_isolated == 0 {
+            let (u, alg) = model.fast_pass(y);
+            return Equations::Fast { u, alg };
+        }
+        if n_dropped == 0 {
+            return match &subset.gram {
+                Some(gram) => Self::with(model, ws, y, state, gram),
+                None => Equations::Unusable,
+            };
+        }
+        Self::weighted(model, ws, y, state, scratch)
+    }
+
+    /// The equations of the channels with the workspace's weights (Gram factors computed into
+    /// `scratch`).
+    pub(crate) fn weighted<B: AsRef<[f64]>>(
+        model: &'m EkfModel<B>,
+        ws: &[f64],
+        y: &[f64],
+        state: &EkfState,
+        scratch: &'m mut Option<Gram>,
+    ) -> Self {
+        *scratch = model.gram(|k| ws[k * CHANNEL_STATE_LEN + WS_WEIGHT]);
+        match scratch {
+            Some(gram) => Self::with(model, ws, y, state, gram),
+            None => Equations::Unusable,
+        }
+    }
+
+    pub(super) fn with<B: AsRef<[f64]>>(
+        model: &EkfModel<B>,
+        ws: &[f64],
+        y: &[f64],
+        state: &EkfState,
+        gram: &'m Gram,
+    ) -> Self {
+        // Residuals about the last estimate's quadratic terms and the last fit.
+        let q_ref = super::small::quad(&state.omega);
+        let (u, alg, theta) = model.gram_pass(gram, y, ws, &q_ref, &state.theta_ref);
+        Equations::Gram {
+            u,
+            gram,
+            alg,
+            theta,
+        }
+    }
+
+    /// Whether the sample gives a process input.
+    pub(crate) fn usable(&self) -> bool {
+        self.u().is_some()
+    }
+
+    pub(crate) fn u(&self) -> Option<Vector3<f64>> {
+        match self {
+            Equations::Fast { u, .. } => Some(*u),
+            Equations::Gram { u, .. } => *u,
+            Equations::Unusable => None,
+        }
+    }
+
+    pub(crate) fn own_input(&self) -> Option<&OwnedInput> {
+        match self {
+            Equations::Gram {
+                gram, u: Some(_), ..
+            } => Some(&gram.input),
+            _ => None,
+        }
+    }
+
+    pub(crate) fn gram(&self) -> Option<&Gram> {
+        match self {
+            Equations::Gram { gram, .. } => Some(gram),
+            _ => None,
+        }
+    }
+
+    /// The sample's algebraic equations.
+    pub(crate) fn algebraic(&self) -> Option<Algebraic<'_>> {
+        match self {
+            Equations::Fast { alg, .. } => Some(*alg),
+            Equations::Gram { gram, alg, .. } => Some(gram.algebraic(alg)),
+            Equations::Unusable => None,
+        }
+    }
+
+    /// The process input of this sample, if usable.
+    pub(super) fn input<'a>(&'a self, h: &'a EkfConstants) -> Option<ProcessInput<'a>> {
+        match self {
+            Equations::Fast { u, .. } => Some(ProcessInput {
+                u: *u,
+                sc: &h.process_quadratic,
+                sst: &h.process_noise,
+            }),
+            Equations::Gram {
+                u: Some(u), gram, ..
+            } => Some(ProcessInput {
+                u: *u,
+                sc: &gram.input.sc,
+                sst: &gram.input.sst,
+            }),
+            Equations::Gram { u: None, .. } | Equations::Unusable => None,
+        }
+    }
+}
+
+/// The posterior of one update.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Posterior {
+    pub(super) mu: Vector3<f64>,
+    pub(super) p: Matrix3<f64>,
+    pub(super) nis: f64,
+    pub(super) dof: usize,
+}
+
+/// The prediction to this sample and its update with the sample's equations.
+pub(crate) struct Attempt {
+    pub(super) prior_mu: Vector3<f64>,
+    pub(super) prior_p: Matrix3<f64>,
+    pub(super) post: Option<Posterior>,
+    pub(super) flag: u8,
+}
+
+impl Attempt {
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn run<B: AsRef<[f64]>>(
+        model: &EkfModel<B>,
+        state: &mut EkfState,
+        eqs: &Equations<'_>,
+        mask: &Vector3<f64>,
+        g3: &Vector3<f64>,
+        omega0: &Vector3<f64>,
+        p0: &Matrix3<f64>,
+    ) -> Attempt {
+        let h = model.constants();
+        let mut flag = 0;
+        let now = eqs.input(h);
+        if now.is_none() {
+            flag |= flags::INPUT_HELD;
+        }
+        let (mut mu, mut p) = prior_of(model, state, mask, g3, now, h.options.integration, p0);
+        if !(mu.iter().all(|v| v.is_finite() && v.abs() <= MAX_RATE) && covariance_ok(&p, mask)) {
+            // Numerical breakdown (only with absurd inputs): start over (the channels'
+            // bookkeeping stays).
+            restart(state, omega0, p0, h.options.reinit_after);
+            mu = *omega0;
+            p = *p0;
+            flag |= flags::REINIT;
+        }
+        let (prior_mu, prior_p) = (mu, p);
+        let alg = eqs.algebraic();
+        let mut post = None;
+        if let Some(alg) = alg.filter(|a| a.p > 0 && a.dof > 0) {
+            if h.options.reinit_after > 0 && state.exceed >= state.patience {
+                state.exceed = 0;
+                if let Some(w) = reinit_candidate(h, &alg, &mu, g3, mask) {
+                    state.patience = state.patience.saturating_mul(2).min(1 << 24);
+                    mu = w;
+                    p = *p0;
+                    for i in 0..3 {
+                        if mask[i] == 0.0 {
+                            p[(i, i)] = h.gyro_variance[i];
+                        }
+                    }
+                    flag |= flags::REINIT;
+                }
+            }
+            post = update(h, &mu, &p, &alg)
+                .filter(|(_, c, _)| covariance_ok(c, mask))
+                .map(|(m, c, nis)| Posterior {
+                    mu: m,
+                    p: c,
+                    nis,
+                    dof: alg.dof,
+                });
+        }
+        Attempt {
+            prior_mu,
+            prior_p,
+            post,
+            flag,
+        }
+    }
+}
+
+/// Whether the state block of `p` is positive definite (its leading principal minors, in the
+/// order of the axes) and the rest finite.
+pub(super) fn covariance_ok(p: &Matrix3<f64>, mask: &Vector3<f64>) -> bool {
+    if !p.iter().all(|v| v.is_finite()) {
+        return false;
+    }
+    let mut idx = [0usize; 3];
+    let mut n = 0;
+    for i in 0..3 {
+        if mask[i] > 0.0 {
+            idx[n] = i;
+            n += 1;
+        }
+    }
+    let m = |a: usize, b: usize| p[(idx[a], idx[b])];
+    let d1 = n < 1 || m(0, 0) > 0.0;
+    let d2 = n < 2 || m(0, 0) * m(1, 1) - m(0, 1) * m(1, 0) > 0.0;
+    let d3 = n < 3 || {
+        let det = m(0, 0) * (m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1))
+            - m(0, 1) * (m(1, 0) * m(2, 2) - m(1, 2) * m(2, 0))
+            + m(0, 2) * (m(1, 0) * m(2, 1) - m(1, 1) * m(2, 0));
+        det > 0.0
+    };
+    d1 && d2 && d3
+}
+
+/// The prior of this sample: the posterior of the last one predicted with the process input
+/// of the last usable sample and `now` (this sample's, `None` if unusable or not to be used).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn prior_of<B: AsRef<[f64]>>(
+    model: &EkfModel<B>,
+    state: &EkfState,
+    mask: &Vector3<f64>,
+    g3: &Vector3<f64>,
+    now: Option<ProcessInput<'_>>,
+    integration: Integration,
+    p0: &Matrix3<f64>,
+) -> (Vector3<f64>, Matrix3<f64>) {
+    let h = model.constants();
+    if !state.started {
+        let mu = mix(mask, &state.omega, g3);
+        let mut p = state.covariance;
+        for i in 0..3 {
+            if mask[i] == 0.0 {
+                for k in 0..3 {
+                    p[(i, k)] = 0.0;
+                    p[(k, i)] = 0.0;
+                }
+                p[(i, i)] = h.gyro_variance[i];
+            } else if p[(i, i)] == 0.0 {
+                // A gyro axis whose reading went missing before the first sample.
+                p[(i, i)] = p0[(i, i)].max(1.0);
+            }
+        }
+        return (mu, p);
+    }
+    let last = state.last_input(h);
+    let zero = ProcessInput {
+        u: Vector3::zeros(),
+        sc: &ZERO_SC,
+        sst: &ZERO_SST,
+    };
+    let fresh = now.is_some();
+    let in0 = last.or(now).unwrap_or(zero);
+    let in1 = now.unwrap_or(in0);
+    let q_factor = if fresh && state.previous_fresh {
+        1.0
+    } else {
+        h.options.hold_q_factor
+    };
+    predict(
+        h,
+        integration,
+        &state.omega,
+        &state.covariance,
+        &in0,
+        &in1,
+        g3,
+        mask,
+        q_factor,
+    )
+}
+
+/// The evidence for the mirror images of the estimate from this sample (see
+/// [`super::reinit`]): the image to move to, if one has enough.
+pub(super) fn branch_monitor<B: AsRef<[f64]>>(
+    model: &EkfModel<B>,
+    state: &mut EkfState,
+    eqs: &Equations<'_>,
+    attempt: &Attempt,
+    mu_post: &Vector3<f64>,
+    mask: &Vector3<f64>,
+    g3: &Vector3<f64>,
+) -> Option<u8> {
+    let h = model.constants();
+    let now = eqs.input(h)?;
+    let i = if state.next_image + 1 >= h.n_images {
+        0
+    } else {
+        state.next_image + 1
+    };
+    let image = h.branch_images[i];
+    let from = image_of(image, &state.omega);
+    let v = predict_mean(
+        h,
+        &from,
+        &state.last_input(h).unwrap_or(now),
+        &now,
+        g3,
+        mask,
+    );
+    state.next_image = i;
+    let gain = evidence_gain(
+        &attempt.prior_p,
+        mask,
+        &(mu_post - attempt.prior_mu),
+        &(image_of(image, mu_post) - v),
+    )?;
+    let e = &mut state.branch_evidence[i];
+    *e = (BRANCH_FORGETTING * *e + gain).max(-h.options.branch_evidence);
+    (*e > h.options.branch_evidence && e.is_finite()).then_some(image)
+}
+
+pub(crate) fn to_rows(p: &Matrix3<f64>) -> [[f64; 3]; 3] {
+    [
+        [p[(0, 0)], p[(0, 1)], p[(0, 2)]],
+        [p[(1, 0)], p[(1, 1)], p[(1, 2)]],
+        [p[(2, 0)], p[(2, 1)], p[(2, 2)]],
+    ]
+}

@@ -1,0 +1,279 @@
+//! The filter's state: the posterior of the rates, the process history and the bookkeeping of
+//! divergence, fault isolation and branch evidence; its flat form ([`EkfState::to_array`]) and
+//! the per-channel workspace.
+
+use nalgebra::{Matrix3, Vector3, Vector6};
+
+use super::constants::EkfConstants;
+use super::model::{EkfModel, ProcessInput};
+use super::small::{Matrix3x6, chi2_gate};
+use crate::detail;
+use crate::error::{Error, Result};
+
+/// Values per channel in a filter's workspace ([`EkfModel::workspace_len`]).
+pub const CHANNEL_STATE_LEN: usize = 6;
+/// Offsets in a channel's workspace entry.
+pub(crate) const WS_WEIGHT: usize = 0;
+pub(crate) const WS_ISOLATED: usize = 1;
+pub(crate) const WS_MEAN: usize = 2;
+pub(crate) const WS_STRIKES: usize = 3;
+pub(crate) const WS_LAST_STRIKE: usize = 4;
+pub(crate) const WS_CLEAN: usize = 5;
+
+impl<B: AsRef<[f64]>> EkfModel<B> {
+    /// Length of the per-channel workspace a filter of this model needs.
+    pub fn workspace_len(&self) -> usize {
+        self.constants().n_sensors * CHANNEL_STATE_LEN
+    }
+}
+
+/// A rate beyond this (rad/s) is a numerical breakdown, not an estimate: the filter starts over.
+pub const MAX_RATE: f64 = 1e15;
+
+/// No information (the rate is held constant).
+pub(super) const ZERO_SC: Matrix3x6 = Matrix3x6::new(
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+);
+pub(super) const ZERO_SST: Matrix3<f64> = Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+
+/// The filter's state: the joint posterior of the three rates, the process history and the
+/// bookkeeping of divergence, fault isolation and branch evidence.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EkfState {
+    pub(crate) omega: Vector3<f64>,
+    pub(crate) covariance: Matrix3<f64>,
+    pub(crate) started: bool,
+    /// Process input of the last usable sample: `u`, and `sc`, `sst` when they came from the
+    /// general path (`input_own`), else the constants'.
+    pub(crate) has_input: bool,
+    pub(crate) input_u: Vector3<f64>,
+    pub(crate) input_own: bool,
+    pub(crate) input_sc: Matrix3x6,
+    pub(crate) input_sst: Matrix3<f64>,
+    pub(crate) previous_fresh: bool,
+    /// Consecutive samples with the NIS above / below the gate.
+    pub(crate) exceed: u32,
+    pub(crate) within: u32,
+    /// Exceedances needed to try a re-initialisation: `reinit_after`, doubled after each
+    /// re-initialisation (persistent model error such as a sensor bias is not divergence), back
+    /// to `reinit_after` after 16 times as many samples in a row inside the gate.
+    pub(crate) patience: u32,
+    /// The NIS gate of `gate_dof` degrees of freedom.
+    pub(crate) gate_dof: usize,
+    pub(crate) gate: f64,
+    /// Whether some channel's weight is not 1 (the weights are rewritten every sample then).
+    pub(crate) weights_dirty: bool,
+    /// The last fit of the linear unknowns on the Gram path (coordinates in the orthonormal
+    /// basis of range(A)), the reference of the next.
+    pub(crate) theta_ref: Vector6<f64>,
+    /// The isolation set the workspace weights were last written for.
+    pub(crate) weights_generation: u32,
+    /// Samples processed.
+    pub(crate) time: u64,
+    /// Channels isolated now, and a counter of changes of that set.
+    pub(crate) n_isolated: usize,
+    pub(crate) isolation_generation: u32,
+    /// Evidence for each mirror image of the estimate, and the image looked at last.
+    pub(crate) branch_evidence: [f64; 7],
+    pub(crate) next_image: usize,
+    /// Samples until the next residual check of every channel.
+    pub(crate) until_monitor: u32,
+}
+
+impl EkfState {
+    /// The process input of the last usable sample.
+    pub(super) fn last_input<'a>(&'a self, h: &'a EkfConstants) -> Option<ProcessInput<'a>> {
+        self.has_input.then_some(if self.input_own {
+            ProcessInput {
+                u: self.input_u,
+                sc: &self.input_sc,
+                sst: &self.input_sst,
+            }
+        } else {
+            ProcessInput {
+                u: self.input_u,
+                sc: &h.process_quadratic,
+                sst: &h.process_noise,
+            }
+        })
+    }
+}
+
+/// Length of [`EkfState::to_array`].
+pub const STATE_LEN: usize = 80;
+
+impl EkfState {
+    /// The state as a flat array (to save a filter and carry on later, e.g. a pickle).
+    pub fn to_array(&self) -> [f64; STATE_LEN] {
+        let mut a = [0.0; STATE_LEN];
+        let flag = |b: bool| if b { 1.0 } else { 0.0 };
+        let mut at = 0;
+        let mut put = |src: &[f64]| {
+            a[at..at + src.len()].copy_from_slice(src);
+            at += src.len();
+        };
+        put(self.omega.as_slice());
+        put(self.covariance.as_slice());
+        put(self.input_u.as_slice());
+        put(self.input_sc.as_slice());
+        put(self.input_sst.as_slice());
+        put(self.theta_ref.as_slice());
+        put(&self.branch_evidence);
+        put(&[
+            flag(self.started),
+            flag(self.has_input),
+            flag(self.input_own),
+            flag(self.previous_fresh),
+            flag(self.weights_dirty),
+            f64::from(self.exceed),
+            f64::from(self.within),
+            f64::from(self.patience),
+            self.gate_dof as f64,
+            self.gate,
+            f64::from(self.weights_generation),
+            self.time as f64,
+            self.n_isolated as f64,
+            f64::from(self.isolation_generation),
+            self.next_image as f64,
+            f64::from(self.until_monitor),
+        ]);
+        a
+    }
+
+    /// A state from [`EkfState::to_array`].
+    ///
+    /// # Errors
+    /// [`Error::ShapeMismatch`] / [`Error::InvalidGeometry`] when `a` is not such an array.
+    pub fn from_array(a: &[f64]) -> Result<Self> {
+        if a.len() != STATE_LEN {
+            return Err(Error::ShapeMismatch {
+                argument: "state",
+                expected: STATE_LEN,
+                got: a.len(),
+            });
+        }
+        let bad = |why: &str| Error::InvalidGeometry {
+            argument: "state",
+            reason: detail!("not a gfimu EKF state: {why}"),
+        };
+        if a.iter().any(|v| !v.is_finite()) {
+            return Err(bad("non-finite entries"));
+        }
+        let count = |v: f64| -> Result<u64> {
+            if (0.0..=9.007_199_254_740_992e15).contains(&v) && v == (v as u64) as f64 {
+                Ok(v as u64)
+            } else {
+                Err(bad("a count is not a non-negative integer"))
+            }
+        };
+        let small = |v: f64| -> Result<u32> {
+            u32::try_from(count(v)?).map_err(|_| bad("a count is too large"))
+        };
+        let mut at = 0;
+        let mut take = |len: usize| {
+            let s = &a[at..at + len];
+            at += len;
+            s
+        };
+        let omega = Vector3::from_column_slice(take(3));
+        let covariance = Matrix3::from_column_slice(take(9));
+        let input_u = Vector3::from_column_slice(take(3));
+        let input_sc = Matrix3x6::from_column_slice(take(18));
+        let input_sst = Matrix3::from_column_slice(take(9));
+        let theta_ref = Vector6::from_column_slice(take(6));
+        let mut branch_evidence = [0.0; 7];
+        branch_evidence.copy_from_slice(take(7));
+        let t = take(16);
+        let next_image = count(t[14])? as usize;
+        if next_image >= 7 {
+            return Err(bad("the image index is out of range"));
+        }
+        Ok(EkfState {
+            omega,
+            covariance,
+            started: t[0] != 0.0,
+            has_input: t[1] != 0.0,
+            input_u,
+            input_own: t[2] != 0.0,
+            input_sc,
+            input_sst,
+            previous_fresh: t[3] != 0.0,
+            exceed: small(t[5])?,
+            within: small(t[6])?,
+            patience: small(t[7])?,
+            gate_dof: count(t[8])? as usize,
+            gate: t[9],
+            weights_dirty: t[4] != 0.0,
+            theta_ref,
+            weights_generation: small(t[10])?,
+            time: count(t[11])?,
+            n_isolated: count(t[12])? as usize,
+            isolation_generation: small(t[13])?,
+            branch_evidence,
+            next_image,
+            until_monitor: small(t[15])?,
+        })
+    }
+}
+
+/// Every channel used with weight 1, no strike, no running residual.
+pub(super) fn clear_workspace(ws: &mut [f64]) {
+    for e in ws.chunks_exact_mut(CHANNEL_STATE_LEN) {
+        e.fill(0.0);
+        e[WS_WEIGHT] = 1.0;
+        e[WS_LAST_STRIKE] = -1e300;
+    }
+}
+
+/// The NIS gate of `dof` degrees of freedom (kept for the last `dof` asked).
+pub(super) fn nis_gate(state: &mut EkfState, dof: usize, z: f64) -> f64 {
+    if dof != state.gate_dof {
+        state.gate_dof = dof;
+        state.gate = chi2_gate(dof, z);
+    }
+    state.gate
+}
+
+/// The initial rate state, keeping the channels' bookkeeping.
+pub(super) fn restart(
+    state: &mut EkfState,
+    omega0: &Vector3<f64>,
+    p0: &Matrix3<f64>,
+    patience: u32,
+) {
+    let fresh = initial_state(omega0, p0, patience);
+    *state = EkfState {
+        time: state.time,
+        n_isolated: state.n_isolated,
+        isolation_generation: state.isolation_generation,
+        ..fresh
+    };
+}
+
+pub(super) fn initial_state(omega0: &Vector3<f64>, p0: &Matrix3<f64>, patience: u32) -> EkfState {
+    EkfState {
+        omega: *omega0,
+        covariance: *p0,
+        started: false,
+        has_input: false,
+        input_u: Vector3::zeros(),
+        input_own: false,
+        input_sc: ZERO_SC,
+        input_sst: ZERO_SST,
+        previous_fresh: false,
+        exceed: 0,
+        within: 0,
+        patience,
+        gate_dof: 0,
+        gate: 0.0,
+        weights_dirty: true,
+        theta_ref: Vector6::zeros(),
+        weights_generation: u32::MAX,
+        time: 0,
+        n_isolated: 0,
+        isolation_generation: 0,
+        branch_evidence: [0.0; 7],
+        next_image: 0,
+        until_monitor: 0,
+    }
+}
