@@ -31,13 +31,9 @@ use crate::equations::ProjectedEquations;
 use crate::error::Result;
 use crate::indices::{IDENTIFIABLE_TOL, indices};
 use crate::layout::{GyroAxes, Sensor};
-use crate::model::{N_VARIABLES, VariableSet, h_row};
+use crate::model::{ALGEBRAIC_RANK_TOL, N_VARIABLES, VariableSet, h_row};
 
-/// Which axes a quadratic term `q_j` involves (`q = [wy wz, wx wz, wx wy, wx^2, wy^2, wz^2]`).
-pub const QUADRATIC_AXES: [(usize, usize); 6] = [(1, 2), (0, 2), (0, 1), (0, 0), (1, 1), (2, 2)];
-
-/// Relative size (to the unprojected quadratic columns) below which a singular value is zero.
-pub const RANK_TOL: f64 = crate::equations::ALGEBRAIC_RANK_TOL;
+pub use crate::model::QUADRATIC_AXES;
 
 /// Coefficients below this (relative to the largest of an equation) are printed as zero.
 pub const COEFFICIENT_TOL: f64 = 1e-9;
@@ -125,14 +121,14 @@ impl Analysis {
 }
 
 /// Numerical rank and orthonormal row-space basis (rows) of a matrix, from its SVD. Singular
-/// values at or below `RANK_TOL * scale` count as zero: `scale` is the size of the matrix
+/// values at or below `ALGEBRAIC_RANK_TOL * scale` count as zero: `scale` is the size of the matrix
 /// *before* projection (a projected matrix that should vanish holds only round-off).
 fn row_space(m: &DMatrix<f64>, scale: f64) -> (usize, DMatrix<f64>) {
     let cols = m.ncols();
     let Ok(d) = crate::svd::svd(m) else {
         return (0, DMatrix::zeros(0, cols));
     };
-    let floor = RANK_TOL * scale;
+    let floor = ALGEBRAIC_RANK_TOL * scale;
     let keep = d.singular_values.iter().take_while(|&&s| s > floor).count();
     let basis = DMatrix::from_fn(keep, cols, |r, c| d.v[(c, r)]);
     (keep, basis)

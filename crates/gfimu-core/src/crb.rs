@@ -30,7 +30,7 @@ use nalgebra::{SMatrix, Vector3};
 use crate::detail;
 use crate::error::{Error, Result};
 use crate::indices::IDENTIFIABLE_TOL;
-use crate::layout::{GyroAxes, Sensor};
+use crate::layout::{GyroAxes, Sensor, SigmaRule};
 use crate::math::sqrt;
 
 /// Number of parameters: `w` (3), `wdot` (3), `f` (3).
@@ -124,25 +124,10 @@ pub(crate) fn check_inputs(
     Ok(())
 }
 
-/// `accel_sigma` is one value for every sensor or one per sensor, each positive and finite.
+/// `accel_sigma` is one value for every sensor or one per sensor, each positive and finite
+/// ([`SigmaRule::ONE_OR_PER_SENSOR`]).
 pub(crate) fn check_sigmas(n: usize, accel_sigma: &[f64]) -> Result<()> {
-    if accel_sigma.len() != 1 && accel_sigma.len() != n {
-        return Err(Error::ShapeMismatch {
-            argument: "accel_sigma (one value, or one per sensor)",
-            expected: n,
-            got: accel_sigma.len(),
-        });
-    }
-    for &s in accel_sigma {
-        if !(s.is_finite() && s > 0.0) {
-            return Err(Error::OutOfRange {
-                argument: "accel_sigma",
-                requirement: "positive and finite",
-                value: s,
-            });
-        }
-    }
-    Ok(())
+    crate::layout::check_sigmas(accel_sigma, n, &SigmaRule::ONE_OR_PER_SENSOR)
 }
 
 #[inline]

@@ -25,13 +25,11 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::detail;
 use crate::error::{Error, Result};
-use crate::layout::Sensor;
+use crate::layout::{Sensor, SigmaRule, check_sigmas};
 use crate::model::{N_VARIABLES, VariableSet, h_row};
 use crate::svd::{Svd, svd};
 
-/// Singular values of `N^T C` at or below this times the norm of C count as zero: a projected
-/// matrix that should vanish holds round-off of the size of C, not of its own size.
-pub const ALGEBRAIC_RANK_TOL: f64 = 1e-10;
+pub use crate::model::ALGEBRAIC_RANK_TOL;
 
 /// A layout's equations for a given set of linear unknowns, with the algebraic equations in
 /// projector form: `P C`, `P = I - U U^T` the orthogonal projector onto the left null space of
@@ -134,26 +132,8 @@ impl ProjectedEquations {
         let whitening: Vec<f64> = match sigmas {
             None => alloc::vec![1.0; n],
             Some(s) => {
-                if s.len() != n {
-                    return Err(Error::ShapeMismatch {
-                        argument: "accel_sigma (one per sensor)",
-                        expected: n,
-                        got: s.len(),
-                    });
-                }
-                s.iter()
-                    .map(|&v| {
-                        if v.is_finite() && v > 0.0 {
-                            Ok(1.0 / v)
-                        } else {
-                            Err(Error::OutOfRange {
-                                argument: "accel_sigma",
-                                requirement: "positive and finite",
-                                value: v,
-                            })
-                        }
-                    })
-                    .collect::<Result<_>>()?
+                check_sigmas(s, n, &SigmaRule::WEIGHTS)?;
+                s.iter().map(|&v| 1.0 / v).collect()
             }
         };
         let known = VariableSet(VariableSet::LINEAR.0 & !linear.0 & 0b111);

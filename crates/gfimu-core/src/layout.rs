@@ -268,6 +268,117 @@ pub fn sensors_into(
     Ok(())
 }
 
+/// Accepted range of the noise standard deviations of the filters: whitening by `1 / sigma`
+/// neither overflows nor underflows their Gram matrices.
+pub const SIGMA_RANGE: (f64, f64) = (1e-100, 1e100);
+
+/// How [`check_sigmas`] reads per-sensor noise standard deviations: what each user accepts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SigmaRule {
+    /// The argument the errors name.
+    pub argument: &'static str,
+    /// It with the length it must have, named for a wrong length.
+    pub length: &'static str,
+    /// One value may stand for every sensor.
+    pub one_for_all: bool,
+    /// Zero is accepted (an exact sensor).
+    pub zero: bool,
+    /// Finite values outside this range are refused, with its requirement.
+    pub range: Option<(f64, f64, &'static str)>,
+}
+
+impl SigmaRule {
+    /// Row weights `1 / sigma` (least squares, the equations): any positive finite value.
+    pub const WEIGHTS: SigmaRule = SigmaRule {
+        argument: "accel_sigma",
+        length: "accel_sigma (one per sensor)",
+        one_for_all: false,
+        zero: false,
+        range: None,
+    };
+    /// The Cramér-Rao bound and the ML estimator: one value for all sensors or one per sensor.
+    pub const ONE_OR_PER_SENSOR: SigmaRule = SigmaRule {
+        argument: "accel_sigma",
+        length: "accel_sigma (one value, or one per sensor)",
+        one_for_all: true,
+        ..SigmaRule::WEIGHTS
+    };
+    /// The noise a covariance is computed for: zero (an exact sensor) allowed.
+    pub const NOISE_SD: SigmaRule = SigmaRule {
+        argument: "accel_sd",
+        length: "accel_sd (one per sensor)",
+        one_for_all: false,
+        zero: true,
+        range: None,
+    };
+    /// The Kalman filter of the rate: within [`SIGMA_RANGE`].
+    pub const FILTER: SigmaRule = SigmaRule {
+        range: Some((
+            SIGMA_RANGE.0,
+            SIGMA_RANGE.1,
+            "between 1e-100 and 1e100 (m/s^2 per sample)",
+        )),
+        ..SigmaRule::WEIGHTS
+    };
+    /// The tracker of a recording (its argument is `accel_sd`): within [`SIGMA_RANGE`].
+    pub const TRACKER: SigmaRule = SigmaRule {
+        argument: "accel_sd",
+        length: "accel_sd (one per sensor)",
+        ..SigmaRule::FILTER
+    };
+}
+
+/// Check the noise standard deviation of one sensor by `rule`.
+///
+/// # Errors
+/// [`Error::OutOfRange`] naming `rule.argument`: a value that is not finite, negative, zero
+/// unless `rule.zero`, or outside `rule.range`.
+pub fn check_sigma(value: f64, rule: &SigmaRule) -> Result<()> {
+    let (ok, requirement) = if rule.zero {
+        (value.is_finite() && value >= 0.0, "non-negative and finite")
+    } else {
+        (value.is_finite() && value > 0.0, "positive and finite")
+    };
+    let (ok, requirement) = match rule.range {
+        Some((lo, hi, within)) if ok && !(lo..=hi).contains(&value) => (false, within),
+        _ => (ok, requirement),
+    };
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::OutOfRange {
+            argument: rule.argument,
+            requirement,
+            value,
+        })
+    }
+}
+
+/// Check the noise standard deviations `sigmas` of `n` sensors by `rule`: the one validator
+/// of per-sensor noise in the crate.
+///
+/// ```
+/// use gfimu_core::layout::{SigmaRule, check_sigmas};
+/// assert!(check_sigmas(&[0.1, 0.2], 2, &SigmaRule::WEIGHTS).is_ok());
+/// assert!(check_sigmas(&[0.1], 2, &SigmaRule::ONE_OR_PER_SENSOR).is_ok());
+/// assert!(check_sigmas(&[0.0, 0.2], 2, &SigmaRule::NOISE_SD).is_ok());
+/// let e = check_sigmas(&[1e-300, 0.2], 2, &SigmaRule::FILTER).unwrap_err();
+/// assert_eq!(e.to_string(), "accel_sigma must be between 1e-100 and 1e100 (m/s^2 per sample), got 1e-300");
+/// ```
+///
+/// # Errors
+/// [`Error::ShapeMismatch`] naming `rule.length` for a wrong length, else as [`check_sigma`].
+pub fn check_sigmas(sigmas: &[f64], n: usize, rule: &SigmaRule) -> Result<()> {
+    if sigmas.len() != n && !(rule.one_for_all && sigmas.len() == 1) {
+        return Err(Error::ShapeMismatch {
+            argument: rule.length,
+            expected: n,
+            got: sigmas.len(),
+        });
+    }
+    sigmas.iter().try_for_each(|&v| check_sigma(v, rule))
+}
+
 fn check_lengths(n_positions: usize, n_directions: usize) -> Result<()> {
     if n_positions != n_directions {
         return Err(Error::ShapeMismatch {

@@ -168,6 +168,16 @@ pub fn j_row(sensor: &Sensor) -> [f64; 6] {
     [h[0], h[1], h[2], h[9], h[10], h[11]]
 }
 
+/// Which axes a quadratic term `q_j` involves (`q = [wy wz, wx wz, wx wy, wx^2, wy^2, wz^2]`):
+/// the pair of a cross product, the axis twice for a square.
+pub const QUADRATIC_AXES: [(usize, usize); 6] = [(1, 2), (0, 2), (0, 1), (0, 0), (1, 1), (2, 2)];
+
+/// Singular values of the algebraic equations' matrix `N^T C` at or below this times the norm
+/// of `C` count as zero (a projected matrix that should vanish holds round-off of the size of
+/// `C`, not of its own size): the rank of the algebraic equations in
+/// [`crate::equations`], the analysis and the filter's factor of their information.
+pub const ALGEBRAIC_RANK_TOL: f64 = 1e-10;
+
 /// The quadratic terms `q(w) = [wy wz, wx wz, wx wy, wx^2, wy^2, wz^2]` (rad^2/s^2).
 #[inline]
 pub fn quadratic_terms(omega: &[f64; 3]) -> [f64; 6] {

@@ -10,7 +10,7 @@ use super::{EkfModel, EkfOptions};
 use crate::detail;
 use crate::equations::Equations;
 use crate::error::{Error, Result};
-use crate::layout::{GyroAxes, Sensor};
+use crate::layout::{GyroAxes, SIGMA_RANGE, Sensor, SigmaRule, check_sigmas};
 use crate::model::VariableSet;
 use crate::svd::svd;
 
@@ -48,13 +48,6 @@ impl<'a> EkfSpec<'a> {
         }
     }
 }
-
-/// Accepted range of noise standard deviations.
-const SIGMA_RANGE: (f64, f64) = (1e-100, 1e100);
-
-/// Singular values of `N^T C` below this times `|C|_F` are rounding noise (the threshold
-/// of [`crate::equations::Equations::algebraic_rank`]).
-const ALGEBRAIC_TOL: f64 = crate::equations::ALGEBRAIC_RANK_TOL;
 
 /// A generic angular rate for the observability check (no special symmetry).
 const GENERIC_W: [f64; 3] = [0.613, -0.827, 1.271];
@@ -133,15 +126,7 @@ impl EkfModel<Vec<f64>> {
             }
         };
         // Whitening by 1/sigma must neither overflow nor underflow the Gram matrices.
-        for &v in spec.accel_sigma {
-            if v.is_finite() && !(SIGMA_RANGE.0..=SIGMA_RANGE.1).contains(&v) && v > 0.0 {
-                return Err(Error::OutOfRange {
-                    argument: "accel_sigma",
-                    requirement: "between 1e-100 and 1e100 (m/s^2 per sample)",
-                    value: v,
-                });
-            }
-        }
+        check_sigmas(spec.accel_sigma, n, &SigmaRule::FILTER)?;
         let eq = Equations::new(sensors, VariableSet::LINEAR, Some(spec.accel_sigma))?;
         for axis in 0..3 {
             if !gyro.contains_index(axis) && !eq.a_identifiable.contains(axis) {
@@ -182,7 +167,7 @@ impl EkfModel<Vec<f64>> {
         // column lies in range(A) (e.g. tangential pairs, Vaknin & Klein 2016), N^T C is
         // rounding noise and must count as zero.
         let tol = crate::math::sqrt(64.0 * 6.0 * f64::EPSILON) * s_max;
-        let tol = tol.max(ALGEBRAIC_TOL * eq.c.norm());
+        let tol = tol.max(crate::model::ALGEBRAIC_RANK_TOL * eq.c.norm());
         let p = (0..sv.len()).filter(|&j| sv[j] > tol).count().min(6);
         if p == 0 {
             return Err(no_algebraic());

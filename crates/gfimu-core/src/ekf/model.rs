@@ -18,9 +18,6 @@ use crate::error::{Error, Result};
 /// Smallest pivot accepted in the Gram matrix of the used channels (it is the identity when
 /// all channels are used): below it the used channels no longer span the range of `A`.
 const MIN_GRAM_PIVOT: f64 = 1e-8;
-/// Relative pivot tolerance of the rank-revealing factor of the algebraic information; the
-/// same as [`crate::equations::ALGEBRAIC_RANK_TOL`] (restated: that module needs `alloc`).
-const ALGEBRAIC_RANK_TOL: f64 = 1e-10;
 
 /// The constants of a filter: a fixed-size [`EkfConstants`] and the N-sized tables in `B`.
 ///
@@ -213,7 +210,7 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
         let m = symmetric(&(gqq - x.transpose() * x));
         let mut yt = h.wdot_from_range.transpose();
         l.solve_lower(&mut yt);
-        let (rm, p) = small::psd_factor6(&m, ALGEBRAIC_RANK_TOL);
+        let (rm, p) = small::psd_factor6(&m, crate::model::ALGEBRAIC_RANK_TOL);
         if p == 0 {
             return None;
         }

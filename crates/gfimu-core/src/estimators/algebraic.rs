@@ -6,10 +6,10 @@
 
 use alloc::vec::Vec;
 
-use super::{PAIRS, SnapshotLs, check_buffer, rows};
+use super::{SnapshotLs, check_buffer, rows};
 use crate::detail;
 use crate::error::{Error, Result};
-use crate::model::omega_from_quadratic;
+use crate::model::{QUADRATIC_AXES, omega_from_quadratic};
 
 /// The prior that fixes the global sign of the algebraically recovered rate.
 #[derive(Debug, Clone, Copy)]
@@ -43,7 +43,7 @@ impl AlgebraicRecovery {
             });
         }
         let cross_known = (3..6).all(|var| {
-            let (a, b) = PAIRS[var - 3];
+            let (a, b) = QUADRATIC_AXES[var - 3];
             ls.gyro.contains_index(a) || ls.gyro.contains_index(b) || ls.identifiable.contains(var)
         });
         Ok(AlgebraicRecovery { ls, cross_known })
@@ -104,7 +104,7 @@ impl AlgebraicRecovery {
             );
             let mut q = [0.0; 6];
             for (j, qj) in q.iter_mut().enumerate() {
-                let (a, b) = PAIRS[j];
+                let (a, b) = QUADRATIC_AXES[j];
                 if !(ls.gyro.contains_index(a) || ls.gyro.contains_index(b)) {
                     *qj = x[3 + j];
                 }

@@ -29,6 +29,7 @@
 use crate::detail;
 use crate::error::{Error, Result};
 use crate::layout::{GyroAxes, Sensor};
+use crate::model::QUADRATIC_AXES;
 
 mod algebraic;
 mod differential;
@@ -41,9 +42,6 @@ mod tests;
 pub use algebraic::{AlgebraicRecovery, Prior};
 pub use differential::DifferentialIntegrator;
 pub use snapshot_ls::SnapshotLs;
-
-/// The pair of axes of each cross-product variable (3, 4, 5) and the axis of each square (6-8).
-pub(crate) const PAIRS: [(usize, usize); 6] = [(1, 2), (0, 2), (0, 1), (0, 0), (1, 1), (2, 2)];
 
 /// What a known (gyro) variable is computed from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -60,7 +58,7 @@ fn known_from(var: usize, gyro: GyroAxes) -> KnownFrom {
     if var < 3 {
         return KnownFrom::GyroDot(var);
     }
-    let (a, b) = PAIRS[var - 3];
+    let (a, b) = QUADRATIC_AXES[var - 3];
     if gyro.contains_index(a) && gyro.contains_index(b) {
         KnownFrom::Gyro(a, b)
     } else {

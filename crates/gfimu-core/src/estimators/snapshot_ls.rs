@@ -11,7 +11,7 @@ use super::{GyroData, KnownFrom, check_buffer, check_sensors, known_from, rows};
 use crate::detail;
 use crate::error::{Error, Result};
 use crate::indices::IDENTIFIABLE_TOL;
-use crate::layout::{GyroAxes, Sensor};
+use crate::layout::{GyroAxes, Sensor, SigmaRule, check_sigmas};
 use crate::model::{N_VARIABLES, VariableSet, h_row};
 
 /// The snapshot least-squares solver of a layout (built once, applied to any number of samples).
@@ -164,20 +164,7 @@ impl SnapshotLs {
     /// # Errors
     /// [`Error::ShapeMismatch`] / [`Error::OutOfRange`] for a wrong length or a negative sd.
     pub fn covariance(&self, sigmas: &[f64]) -> Result<[[f64; N_VARIABLES]; N_VARIABLES]> {
-        if sigmas.len() != self.n_sensors {
-            return Err(Error::ShapeMismatch {
-                argument: "accel_sd (one per sensor)",
-                expected: self.n_sensors,
-                got: sigmas.len(),
-            });
-        }
-        if let Some(&value) = sigmas.iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
-            return Err(Error::OutOfRange {
-                argument: "accel_sd",
-                requirement: "non-negative and finite",
-                value,
-            });
-        }
+        check_sigmas(sigmas, self.n_sensors, &SigmaRule::NOISE_SD)?;
         let mut cov = [[0.0; N_VARIABLES]; N_VARIABLES];
         for i in 0..N_VARIABLES {
             for j in 0..N_VARIABLES {
@@ -383,30 +370,10 @@ impl SnapshotLs {
 /// depends only on the ratios of the sigmas, and relative weights neither overflow nor
 /// underflow for sigmas anywhere in the floats.
 fn whitening(n: usize, sigmas: Option<&[f64]>) -> Result<Vec<f64>> {
-    let w: Vec<f64> = match sigmas {
-        None => return Ok(alloc::vec![1.0; n]),
-        Some(s) if s.len() != n => {
-            return Err(Error::ShapeMismatch {
-                argument: "accel_sigma (one per sensor)",
-                expected: n,
-                got: s.len(),
-            });
-        }
-        Some(s) => s
-            .iter()
-            .map(|&v| {
-                if v.is_finite() && v > 0.0 {
-                    Ok(v)
-                } else {
-                    Err(Error::OutOfRange {
-                        argument: "accel_sigma",
-                        requirement: "positive and finite",
-                        value: v,
-                    })
-                }
-            })
-            .collect::<Result<_>>()?,
+    let Some(w) = sigmas else {
+        return Ok(alloc::vec![1.0; n]);
     };
+    check_sigmas(w, n, &SigmaRule::WEIGHTS)?;
     let smallest = w.iter().copied().fold(f64::INFINITY, f64::min);
     Ok(w.iter().map(|&s| smallest / s).collect())
 }

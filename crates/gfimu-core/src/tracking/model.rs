@@ -83,13 +83,7 @@ pub fn channel_row(
             reason: detail!("a channel needs a finite position and a non-zero direction"),
         });
     }
-    if !(sigma.is_finite() && (1e-100..=1e100).contains(&sigma)) {
-        return Err(Error::OutOfRange {
-            argument: "accel_sd",
-            requirement: "between 1e-100 and 1e100 (m/s^2 per sample)",
-            value: sigma,
-        });
-    }
+    crate::layout::check_sigma(sigma, &crate::layout::SigmaRule::TRACKER)?;
     let d = d0 / norm;
     let b = r.cross(&d);
     let m = (d * r.transpose() + r * d.transpose()) * 0.5 - Matrix3::identity() * d.dot(&r);
