@@ -247,6 +247,60 @@ pub fn cramer_rao_bound(
     })
 }
 
+/// [`cramer_rao_bound`] at `M` rates `omegas` (M x 3, row-major, rad/s) into caller buffers:
+/// `covariance` (M x 9 x 9) and `estimable` (M x 9), row-major. No allocation; `keep_going` is
+/// called before every rate.
+///
+/// # Errors
+/// [`Error::ShapeMismatch`] for buffers that do not hold M rows, else as [`cramer_rao_bound`]
+/// (with more than one rate, a non-finite input is reported with its row).
+#[allow(clippy::too_many_arguments)]
+pub fn cramer_rao_bound_batch(
+    sensors: &[Sensor],
+    omegas: &[f64],
+    accel_sigma: &[f64],
+    gyro: GyroAxes,
+    gyro_sigma: &[f64; 3],
+    covariance: &mut [f64],
+    estimable: &mut [bool],
+    keep_going: crate::interrupt::KeepGoing<'_>,
+) -> Result<()> {
+    let m = omegas.len() / 3;
+    for (argument, got, width) in [
+        ("omega (M, 3)", omegas.len(), 3),
+        (
+            "covariance (M, 9, 9)",
+            covariance.len(),
+            N_PARAMS * N_PARAMS,
+        ),
+        ("estimable (M, 9)", estimable.len(), N_PARAMS),
+    ] {
+        if got != m * width {
+            return Err(Error::ShapeMismatch {
+                argument,
+                expected: m * width,
+                got,
+            });
+        }
+    }
+    let rows = omegas
+        .chunks_exact(3)
+        .zip(covariance.chunks_exact_mut(N_PARAMS * N_PARAMS))
+        .zip(estimable.chunks_exact_mut(N_PARAMS));
+    for (i, ((w, cov), est)) in rows.enumerate() {
+        crate::interrupt::check(keep_going)?;
+        let b = cramer_rao_bound(sensors, &[w[0], w[1], w[2]], accel_sigma, gyro, gyro_sigma)
+            .map_err(|e| if m > 1 { e.at("row", i) } else { e })?;
+        est.copy_from_slice(&b.estimable);
+        for a in 0..N_PARAMS {
+            for c in 0..N_PARAMS {
+                cov[a * N_PARAMS + c] = b.covariance[(a, c)];
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Cholesky inverse of the unit-diagonal matrix if it is well conditioned.
 fn fast_inverse(scaled: &Matrix9) -> Option<Matrix9> {
     let chol = nalgebra::linalg::Cholesky::new(*scaled)?;
@@ -379,6 +433,66 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("gyro_sigma"), "{e}");
+    }
+
+    #[test]
+    fn batch_equals_one_by_one_and_names_the_row() {
+        let s = ring(0.2, 6);
+        let w = [0.0, 0.0, 7.0, 1.0, -2.0, 3.0];
+        let (mut cov, mut est) = (vec![0.0; 2 * 81], vec![false; 2 * 9]);
+        let mut go = crate::interrupt::never();
+        cramer_rao_bound_batch(
+            &s,
+            &w,
+            &[0.003],
+            GyroAxes::NONE,
+            &[0.0; 3],
+            &mut cov,
+            &mut est,
+            &mut go,
+        )
+        .unwrap();
+        for (i, wi) in w.chunks(3).enumerate() {
+            let b = cramer_rao_bound(
+                &s,
+                &[wi[0], wi[1], wi[2]],
+                &[0.003],
+                GyroAxes::NONE,
+                &[0.0; 3],
+            )
+            .unwrap();
+            assert_eq!(&est[9 * i..9 * i + 9], &b.estimable);
+            for a in 0..81 {
+                let want = b.covariance[(a / 9, a % 9)];
+                assert!(cov[81 * i + a] == want || (want.is_nan() && cov[81 * i + a].is_nan()));
+            }
+        }
+        let bad = [0.0, 0.0, 7.0, 1.0, f64::NAN, 3.0];
+        let e = cramer_rao_bound_batch(
+            &s,
+            &bad,
+            &[0.003],
+            GyroAxes::NONE,
+            &[0.0; 3],
+            &mut cov,
+            &mut est,
+            &mut go,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("row 1, "), "{e}");
+        assert!(
+            cramer_rao_bound_batch(
+                &s,
+                &w,
+                &[0.003],
+                GyroAxes::NONE,
+                &[0.0; 3],
+                &mut cov[..80],
+                &mut est,
+                &mut go
+            )
+            .is_err()
+        );
     }
 
     fn direct_output(s: &Sensor, th: &[f64; 9]) -> f64 {

@@ -209,6 +209,24 @@ macro_rules! detail {
     }};
 }
 
+impl Error {
+    /// The error with the detail of a non-finite or invalid input prefixed by where it is in a
+    /// batch (`e.at("row", 5)`: "row 5, ..."), as the batch functions report it.
+    pub fn at(self, place: &str, index: usize) -> Error {
+        match self {
+            Error::NotFinite { argument, detail } => Error::NotFinite {
+                argument,
+                detail: crate::detail!("{place} {index}, {detail}"),
+            },
+            Error::InvalidGeometry { argument, reason } => Error::InvalidGeometry {
+                argument,
+                reason: crate::detail!("{place} {index}, {reason}"),
+            },
+            other => other,
+        }
+    }
+}
+
 /// The core's result type.
 pub type Result<T, E = Error> = core::result::Result<T, E>;
 

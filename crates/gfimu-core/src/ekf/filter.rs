@@ -16,6 +16,23 @@ use crate::detail;
 use crate::error::{Error, Result};
 use crate::layout::GyroAxes;
 
+/// Where [`Ekf::run`] writes one row per sample, row-major.
+#[derive(Debug)]
+pub struct RunOutput<'a> {
+    /// Posterior rates (n x 3, rad/s).
+    pub omega: &'a mut [f64],
+    /// Posterior covariances (n x 3 x 3, (rad/s)^2).
+    pub covariance: &'a mut [f64],
+    /// Normalised innovation squared (n).
+    pub nis: &'a mut [f64],
+    /// Degrees of freedom of the NIS (n).
+    pub dof: &'a mut [usize],
+    /// Status bits ([`flags`]) (n).
+    pub flags: &'a mut [u8],
+    /// The channels the sample left out, dropped, gated or isolated (n x N).
+    pub excluded: &'a mut [bool],
+}
+
 /// What one [`Ekf::step`] did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepReport {
@@ -290,6 +307,65 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
         self.state.started = false;
         self.state.exceed = 0;
         self.state.branch_evidence = [0.0; 7];
+        Ok(())
+    }
+
+    /// [`Ekf::step`] over `n` samples, `y` (n x N) and `gyro` (n x G, the gyro axes in x, y, z
+    /// order), row-major, writing one row per sample into `out`; `keep_going` is called every
+    /// [`crate::interrupt::CHECK_EVERY`] samples. No allocation. Interrupted, the filter holds
+    /// the state after the last sample it processed.
+    ///
+    /// # Errors
+    /// [`Error::ShapeMismatch`] for buffers that do not hold n rows, else as [`Ekf::step`], and
+    /// [`Error::Interrupted`] when `keep_going` returns `false`.
+    pub fn run(
+        &mut self,
+        y: &[f64],
+        gyro: &[f64],
+        out: RunOutput<'_>,
+        keep_going: crate::interrupt::KeepGoing<'_>,
+    ) -> Result<()> {
+        let h = self.model.constants();
+        let (n_sensors, g) = (h.n_sensors(), h.gyro_axes().count());
+        let n = y.len() / n_sensors.max(1);
+        for (argument, got, width) in [
+            ("y (n, N)", y.len(), n_sensors),
+            ("gyro (n, G)", gyro.len(), g),
+            ("omega (n, 3)", out.omega.len(), 3),
+            ("covariance (n, 3, 3)", out.covariance.len(), 9),
+            ("nis (n)", out.nis.len(), 1),
+            ("dof (n)", out.dof.len(), 1),
+            ("flags (n)", out.flags.len(), 1),
+            ("excluded (n, N)", out.excluded.len(), n_sensors),
+        ] {
+            if got != n * width {
+                return Err(Error::ShapeMismatch {
+                    argument,
+                    expected: n * width,
+                    got,
+                });
+            }
+        }
+        for k in 0..n {
+            if k % crate::interrupt::CHECK_EVERY == 0 {
+                crate::interrupt::check(keep_going)?;
+            }
+            let r = self.step(
+                &y[k * n_sensors..(k + 1) * n_sensors],
+                &gyro[k * g..(k + 1) * g],
+            )?;
+            out.omega[3 * k..3 * k + 3].copy_from_slice(&r.omega);
+            for (i, row) in r.covariance.iter().enumerate() {
+                out.covariance[9 * k + 3 * i..9 * k + 3 * i + 3].copy_from_slice(row);
+            }
+            out.nis[k] = r.nis;
+            out.dof[k] = r.dof;
+            out.flags[k] = r.flags;
+            let excluded = &mut out.excluded[k * n_sensors..(k + 1) * n_sensors];
+            for (j, e) in excluded.iter_mut().enumerate() {
+                *e = r.flags & flags::EXCLUDING != 0 && self.excluded(j);
+            }
+        }
         Ok(())
     }
 

@@ -127,7 +127,7 @@ pub use build::EkfSpec;
 #[allow(deprecated)]
 pub use constants::EkfHeader;
 pub use constants::{CONSTANTS_LEN, EkfConstants, FAST_LEN, RESIDUAL_LEN, ROW_LEN};
-pub use filter::{Ekf, StepReport};
+pub use filter::{Ekf, RunOutput, StepReport};
 pub use model::EkfModel;
 pub use options::{EkfOptions, Integration, flags};
 pub use state::{CHANNEL_STATE_LEN, EkfState, STATE_LEN};

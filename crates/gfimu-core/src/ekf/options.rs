@@ -185,4 +185,6 @@ pub mod flags {
     /// an angular acceleration were left out): the prediction used the last good input with
     /// inflated process noise.
     pub const INPUT_HELD: u8 = 128;
+    /// The flags of a sample that left a channel out (dropped, gated or isolated).
+    pub const EXCLUDING: u8 = DROPPED | GATED | ISOLATED;
 }

@@ -1,7 +1,6 @@
 //! Indices of many layouts at once (with `alloc`).
 
 use super::*;
-use crate::detail;
 use alloc::vec::Vec;
 
 /// Receives the indices of layout `b` of a batch.
@@ -79,7 +78,8 @@ pub fn indices_batch_with(
         if i % CHECK_EVERY == 0 {
             check(keep_going)?;
         }
-        let s = Sensor::at_index(*p, *d, i % n_sensors).map_err(|e| in_layout(e, i / n_sensors))?;
+        let s =
+            Sensor::at_index(*p, *d, i % n_sensors).map_err(|e| e.at("layout", i / n_sensors))?;
         sensors.push(s);
     }
     for (b, layout) in sensors.chunks_exact(n_sensors).enumerate() {
@@ -90,19 +90,4 @@ pub fn indices_batch_with(
         sink.put(b, &ix);
     }
     Ok(())
-}
-
-/// Prefix the detail of a sensor error with the layout it belongs to.
-fn in_layout(e: Error, b: usize) -> Error {
-    match e {
-        Error::NotFinite { argument, detail } => Error::NotFinite {
-            argument,
-            detail: detail!("layout {b}, {detail}"),
-        },
-        Error::InvalidGeometry { argument, reason } => Error::InvalidGeometry {
-            argument,
-            reason: detail!("layout {b}, {reason}"),
-        },
-        other => other,
-    }
 }

@@ -631,3 +631,51 @@ proptest! {
 }
 
 mod robust;
+
+#[test]
+fn run_is_step_by_step() {
+    let s = fig6(1.0);
+    let w = [3.0, -4.0, 5.0];
+    let mut y: Vec<f64> = (0..40).flat_map(|_| outputs(&s, w, [0.0; 3])).collect();
+    y[9 * 7 + 2] = f64::NAN;
+    let n = 40;
+    let mut a = Ekf::new(
+        model(&s, 1e-3, EkfOptions::default()),
+        [3.2, -3.9, 4.8],
+        1.0,
+    )
+    .unwrap();
+    let mut b = a.clone();
+    let (mut omega, mut cov, mut nis) = (vec![0.0; 3 * n], vec![0.0; 9 * n], vec![0.0; n]);
+    let (mut dof, mut fl, mut ex) = (vec![0; n], vec![0u8; n], vec![true; 9 * n]);
+    let out = super::RunOutput {
+        omega: &mut omega,
+        covariance: &mut cov,
+        nis: &mut nis,
+        dof: &mut dof,
+        flags: &mut fl,
+        excluded: &mut ex,
+    };
+    a.run(&y, &[], out, &mut crate::interrupt::never()).unwrap();
+    for k in 0..n {
+        let r = b.step(&y[9 * k..9 * k + 9], &[]).unwrap();
+        assert_eq!(&omega[3 * k..3 * k + 3], &r.omega);
+        assert_eq!(cov[9 * k + 4], r.covariance[1][1]);
+        assert_eq!((nis[k], dof[k], fl[k]), (r.nis, r.dof, r.flags));
+        for j in 0..9 {
+            let want = r.flags & flags::EXCLUDING != 0 && b.excluded(j);
+            assert_eq!(ex[9 * k + j], want, "{k} {j}");
+        }
+    }
+    assert!(ex[9 * 7 + 2] && !ex[9 * 8 + 2]);
+    assert_eq!(a.state(), b.state());
+    let out = super::RunOutput {
+        omega: &mut omega[..3],
+        covariance: &mut cov,
+        nis: &mut nis,
+        dof: &mut dof,
+        flags: &mut fl,
+        excluded: &mut ex,
+    };
+    assert!(a.run(&y, &[], out, &mut crate::interrupt::never()).is_err());
+}
