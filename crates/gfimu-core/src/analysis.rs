@@ -84,7 +84,7 @@ pub struct Analysis {
     pub n_sensors: usize,
     /// Sensors that see rotation (a non-zero `wdot` or quadratic coefficient in H).
     pub n_rotation: usize,
-    /// Variables unknown for this gyro set (DESIGN §4).
+    /// Variables unknown for this gyro set ([`VariableSet::unknown_for`]).
     pub unknowns: VariableSet,
     /// Rank of H over the unknowns (least squares on the variables, Section 4).
     pub rank: usize,

@@ -10,7 +10,7 @@ use crate::detail;
 use crate::error::{Error, Result};
 use crate::math;
 
-/// Directions with a norm below this are rejected (DESIGN §2).
+/// Directions with a norm below this are rejected.
 pub const MIN_DIRECTION_NORM: f64 = 1e-9;
 
 /// Largest accepted position component (m). Beyond it the squares in `H^T H` could overflow;

@@ -4,7 +4,8 @@
 //! arrays of single-axis accelerometers that measure the rotation of a rigid body where a
 //! gyroscope cannot. It implements Son, Han & Hwang, "Accelerometer Placement of the GF-IMU and
 //! GR-IMU for Six-Degree-of-Freedom Motion Estimation and Performance Evaluation", JPNT 15(2),
-//! 2026 (equation numbers in the docs refer to it).
+//! 2026 (equation numbers in the docs refer to it; [`equations_map`] lists where each is
+//! implemented and tested, and the paper's typos).
 //!
 //! ## Frames, units, symbols
 //! - Body frame b, origin at the reference point (centre of gravity). SI units: m, s, m/s^2,
@@ -16,7 +17,8 @@
 //! - Gyro axes ([`layout::GyroAxes`]) name the axes a GR-IMU measures with gyroscopes.
 //!
 //! ## Modules
-//! - [`layout`]: validated sensors, layouts, gyro-axis sets.
+//! - [`layout`]: validated sensors, layouts, gyro-axis sets, per-sensor noise.
+//! - [`presets`]: the layouts of the paper's figures and of the literature it reviews.
 //! - [`model`]: rows of H (N x 12) and Hanson's J (N x 6).
 //! - [`indices`]: the DOPs, condition number, rank and identifiability (Section 4).
 //! - `equations` (with `alloc`): differential and algebraic equations (Section 2).
@@ -33,7 +35,7 @@
 //! - [`linalg`]: fixed-size kernels behind the indices (no allocation).
 //! - `sim` (with `alloc`): trajectories, sensor error models and the seeded sample loop (§6).
 //! - `svd` (with `alloc`): SVD and left null space of small dense matrices (N x m) by one-sided
-//!   Jacobi ([`linalg::jacobi_svd`]), accurate where nalgebra 0.35's SVD is not.
+//!   Jacobi ([`linalg::jacobi_svd`]); its docs say why not nalgebra's.
 //! - [`tracking`]: the rate of a recorded array (a Kalman filter of the rate and its
 //!   derivative over every channel, its smoother, snapshot ML, gyros fused where they read).
 //! - `estimators` (with `alloc`): snapshot least squares, algebraic recovery of w,
@@ -85,6 +87,8 @@ pub mod design;
 pub mod ekf;
 #[cfg(feature = "alloc")]
 pub mod equations;
+#[doc = include_str!("equations_map.md")]
+pub mod equations_map {}
 pub mod error;
 #[cfg(feature = "alloc")]
 pub mod estimators;

@@ -395,8 +395,8 @@ fn dot12(a: &[f64; MAX_DIM], b: &[f64; MAX_DIM]) -> f64 {
 /// values, unsorted. An empty `v` skips accumulating the rotations (when only `U diag(s)` is
 /// wanted). Pairs of columns are rotated until every pair is orthogonal to working
 /// precision (`|a_p . a_q| <= rows eps |a_p| |a_q|`); the result is accurate to about `eps |A|` in
-/// absolute terms also for repeated and zero singular values, where nalgebra 0.35's SVD loses
-/// accuracy. Returns `false` if 60 sweeps do not converge (only for non-finite input).
+/// absolute terms also for repeated and zero singular values (the `svd` module says why not
+/// nalgebra's). Returns `false` if 60 sweeps do not converge (only for non-finite input).
 /// No allocation.
 pub fn jacobi_svd(a: &mut [f64], rows: usize, cols: usize, v: &mut [f64], s: &mut [f64]) -> bool {
     let with_v = !v.is_empty();

@@ -22,7 +22,7 @@ use crate::layout::{GyroAxes, Sensor};
 /// Number of motion variables in the model.
 pub const N_VARIABLES: usize = 12;
 
-/// The 12 variables, in the order used everywhere (DESIGN §2, the paper's Eq. 73).
+/// The 12 variables, in the order used everywhere (the paper's Eq. 73).
 pub const VARIABLE_NAMES: [&str; N_VARIABLES] = [
     "wdot_x", "wdot_y", "wdot_z", "wy_wz", "wx_wz", "wx_wy", "wx2", "wy2", "wz2", "f_x", "f_y",
     "f_z",
@@ -76,7 +76,8 @@ impl VariableSet {
     /// The six quadratic terms `q(w)`: `wy_wz, wx_wz, wx_wy, wx2, wy2, wz2`.
     pub const QUADRATIC: VariableSet = VariableSet(0b111111 << 3);
 
-    /// The variables still unknown when gyroscopes measure the rates on `gyro` (DESIGN §4):
+    /// The variables still unknown when gyroscopes measure the rates on `gyro` (the reduction
+    /// of Eqs. 82-84):
     /// `wdot_i` (i not in G), `wi_wj` (i, j not in G), `wi2` (i not in G), and `f`.
     pub const fn unknown_for(gyro: GyroAxes) -> VariableSet {
         let (gx, gy, gz) = (
@@ -175,7 +176,7 @@ pub const QUADRATIC_AXES: [(usize, usize); 6] = [(1, 2), (0, 2), (0, 1), (0, 0),
 /// Singular values of the algebraic equations' matrix `N^T C` at or below this times the norm
 /// of `C` count as zero (a projected matrix that should vanish holds round-off of the size of
 /// `C`, not of its own size): the rank of the algebraic equations in
-/// [`crate::equations`], the analysis and the filter's factor of their information.
+/// `equations`, the analysis and the filter's factor of their information.
 pub const ALGEBRAIC_RANK_TOL: f64 = 1e-10;
 
 /// The quadratic terms `q(w) = [wy wz, wx wz, wx wy, wx^2, wy^2, wz^2]` (rad^2/s^2).
@@ -234,7 +235,7 @@ pub fn output(sensor: &Sensor, x: &[f64; N_VARIABLES]) -> f64 {
     h_row(sensor).iter().zip(x).map(|(h, v)| h * v).sum()
 }
 
-/// Angular rate from estimated quadratic terms (DESIGN §7.2): magnitudes from the squares,
+/// Angular rate from estimated quadratic terms: magnitudes from the squares,
 /// relative signs from the cross products, and the global sign (which `q(w) = q(-w)` cannot
 /// give) from `prior` (rad/s), e.g. the predicted rate.
 ///
@@ -348,7 +349,8 @@ mod tests {
         let l = 0.7;
         let h = h_row(&Sensor::new([l, 0.0, 0.0], [-1.0, 0.0, 0.0]).unwrap());
         assert_eq!(h, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, l, l, -1.0, 0.0, 0.0]);
-        // Eq. (67) as corrected in DESIGN: +l e_y along e_z gives f_z + l wdot_x + l wy wz.
+        // Eq. (67) corrected (see the errata of crate::equations_map): +l e_y along e_z gives
+        // f_z + l wdot_x + l wy wz.
         let h = h_row(&Sensor::new([0.0, l, 0.0], [0.0, 0.0, 1.0]).unwrap());
         assert_eq!(h, [l, 0.0, 0.0, l, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
     }

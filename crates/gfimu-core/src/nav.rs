@@ -1,5 +1,5 @@
-//! Strapdown navigation: from body rates and specific force to attitude, velocity and position
-//! (DESIGN §8), so that an estimator's rate error can be seen as navigation error.
+//! Strapdown navigation: from body rates and specific force to attitude, velocity and position,
+//! so that an estimator's rate error can be seen as navigation error.
 //!
 //! ## Frames and conventions
 //! - Navigation frame n: local level, **NED** (z down), treated as inertial and flat (no Earth

@@ -1,10 +1,7 @@
 //! Test-only reference SVD, independent of this crate's own kernels: faer's (a dev-dependency).
 //!
-//! nalgebra's SVD is not good enough for a reference: `svd(true, true)` sometimes returns wrong
-//! singular values (dimforge/nalgebra#1172, open against 0.35; it happened on a layout CI drew),
-//! and for close singular values it stops with `U S V^T` off by 1e-9 relative. faer's is checked
-//! here too before a test trusts it: the factors must reconstruct the matrix and be orthonormal
-//! to a few hundred ulps.
+//! Not nalgebra's SVD (see [`crate::svd`] for why). faer's is checked here too before a test
+//! trusts it: the factors must reconstruct the matrix and be orthonormal to a few hundred ulps.
 
 use nalgebra::DMatrix;
 
@@ -65,8 +62,8 @@ mod tests {
 
     #[test]
     fn all_ones_matrices_nalgebra_gets_wrong() {
-        // dimforge/nalgebra#1172: the all-ones L x K matrix has the single singular value
-        // sqrt(L K); nalgebra's svd(true, true) is wrong for 231 of the 841 shapes 2..=30.
+        // The all-ones L x K matrix has the single singular value sqrt(L K) (crate::svd: where
+        // nalgebra's is wrong).
         for (l, k) in [(3, 5), (6, 21), (5, 3), (12, 9), (30, 30)] {
             let d = Svd::of(&DMatrix::from_element(l, k, 1.0));
             let exact = ((l * k) as f64).sqrt();

@@ -15,12 +15,16 @@
 //! of the complement of `range(A)`. Callers that only need to project onto it use
 //! [`Svd::project_out`] (`x - U U^T x`, linear in the rows).
 //!
-//! Why not `nalgebra::SVD`: in nalgebra 0.35 it returns inaccurate factors for some structured
+//! ## Why not nalgebra's SVD
+//! nalgebra 0.35's `svd` returned wrong singular values on some 12-sensor layouts
+//! (dimforge/nalgebra#1172: the all-ones L x K matrix, whose one singular value is `sqrt(L K)`,
+//! comes out wrong for 231 of the 841 shapes 2..=30), and inaccurate factors for structured
 //! matrices of this crate: the H of Fig. 11a (l = 0.7 m) padded to a square reconstructs with a
-//! relative error of 4e-4, and the `A = [J_wdot | J_f]` of Fig. 11b (l = 0.3 m) with 0.15 (its
-//! pseudo-inverse fails the Penrose conditions by 0.15); and in the Kalman filter's build it
-//! put the process-model coefficients of random 12-sensor layouts up to 0.6% off. The tests
-//! below check every preset.
+//! relative error of 4e-4, the `A = [J_wdot | J_f]` of Fig. 11b (l = 0.3 m) with 0.15 (its
+//! pseudo-inverse fails the Penrose conditions by 0.15), the process-model coefficients of the
+//! Kalman filter of random 12-sensor layouts come out up to 0.6% off, and for close singular
+//! values it stops with `U S V^T` off by 1e-9 relative. This module and
+//! [`crate::linalg::jacobi_svd`] replace it everywhere; the tests below check every preset.
 
 use alloc::vec;
 use alloc::vec::Vec;
@@ -349,7 +353,8 @@ mod tests {
 
     #[test]
     fn equations_pseudo_inverse_satisfies_the_penrose_conditions() {
-        // The case nalgebra's SVD got wrong: A = [J_wdot | J_f] of Fig. 11b at l = 0.3 m.
+        // A case nalgebra's SVD gets wrong (see the module docs): A = [J_wdot | J_f] of
+        // Fig. 11b at l = 0.3 m.
         for l in [0.05, 0.3, 0.7, 1.0, 2.0] {
             for s in presets(l) {
                 for lin in [VariableSet::LINEAR, VariableSet(0b111 << 9 | 1)] {

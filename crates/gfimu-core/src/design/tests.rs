@@ -1,3 +1,6 @@
+// Index loops over sensor arrays mirror the formulas.
+#![allow(clippy::needless_range_loop)]
+
 use super::*;
 use crate::analysis::analyze;
 use crate::indices::indices;

@@ -148,8 +148,7 @@ impl EkfModel<Vec<f64>> {
         }
 
         // Compressed algebraic equations: N^T C = U_D Sigma V^T, U_D (m x m) completed by the
-        // left null space. (crate::svd, not nalgebra's SVD: that one can stop far from
-        // converged, see crate::svd.)
+        // left null space (crate::svd; its docs say why not nalgebra's).
         let svd_d = svd(&eq.algebraic)?;
         let sv = &svd_d.singular_values;
         let u_d = {

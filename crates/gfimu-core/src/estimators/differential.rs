@@ -79,7 +79,7 @@ impl DifferentialIntegrator {
     ///
     /// # Errors
     /// [`Error::OutOfRange`] for a bad `fs`, [`Error::NotFinite`] for a bad `omega0`, plus the
-    /// shape and gyro errors of [`SnapshotLs::solve`].
+    /// shape and gyro errors of [`super::SnapshotLs::solve`].
     pub fn integrate(
         &self,
         y: &[f64],

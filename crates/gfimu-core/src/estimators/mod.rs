@@ -1,7 +1,7 @@
 //! Snapshot estimators of the rate from one sample of the array at a time.
 //!
 //! **Least squares** ([`SnapshotLs`]). With gyros on the axes G the variables split into
-//! unknowns `u` ([`VariableSet::unknown_for`]) and knowns `k` (computed from the gyro rates, and
+//! unknowns `u` ([`crate::model::VariableSet::unknown_for`]) and knowns `k` (computed from the gyro rates, and
 //! `wdot_G` from their derivative); the known columns move to the measured side:
 //!
 //! ```text

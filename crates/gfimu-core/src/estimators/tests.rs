@@ -51,8 +51,7 @@ fn min_norm_solution_for_the_rank_deficient_fig_11b() {
         assert!((est[wd] - est[cross]).abs() < 1e-12);
     }
     assert!(est[6..9].iter().all(|v| v.abs() < 1e-12));
-    // (nalgebra's own pseudo_inverse is not accurate for this wide rank-deficient H; ours
-    // pads to a square before the SVD.)
+    // (Not nalgebra's pseudo_inverse, inaccurate for this wide rank-deficient H: see crate::svd.)
     // wdot_z and wx_wy enter only as their sum: the min-norm split is half each.
     assert!((est[2] - (x[2] + x[5]) / 2.0).abs() < 1e-12 && (est[5] - est[2]).abs() < 1e-12);
     assert!(!ls.identifiable().contains(2) && ls.identifiable().contains(9));

@@ -1,4 +1,4 @@
-//! Simulation of an accelerometer array (and optional gyros) on a trajectory (DESIGN §6).
+//! Simulation of an accelerometer array (and optional gyros) on a trajectory.
 //!
 //! [`simulate`] runs the whole sample loop: at `t_i = t_0 + i / fs` it evaluates the exact
 //! motion ([`Trajectory`]), the 12 variables `x(t_i)` (the truth), and each accelerometer's output
@@ -65,7 +65,7 @@ pub struct SimOutput<'a> {
     pub t: &'a mut [f64],
     /// Accelerometer outputs (m/s^2), `n * N`.
     pub y: &'a mut [f64],
-    /// The 12 true variables (DESIGN §2 order), `n * 12`.
+    /// The 12 true variables (in the order of Eq. 73), `n * 12`.
     pub truth: &'a mut [f64],
     /// True angular rate (rad/s), `n * 3`.
     pub omega: &'a mut [f64],

@@ -1,6 +1,7 @@
 //! Sensor error models (SI units) and the seeded random streams that drive them.
 //!
-//! Accelerometer `k` with nominal position `r` and direction `d` outputs (DESIGN §6)
+//! Accelerometer `k` with nominal position `r` and direction `d` outputs (Eqs. 1-2 with the
+//! errors of a real sensor)
 //!
 //! ```text
 //! y = Q( sat( (1 + s) d'.(f + wdot x r' + w x (w x r')) + b + b_gm(t) + v ) )

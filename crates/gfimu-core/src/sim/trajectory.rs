@@ -33,7 +33,7 @@ pub struct Motion {
 }
 
 impl Motion {
-    /// The 12 variables of the measurement model (DESIGN §2 order).
+    /// The 12 variables of the measurement model (in the order of Eq. 73).
     pub fn variables(&self) -> [f64; N_VARIABLES] {
         model::variables(&self.omega, &self.omega_dot, &self.f)
     }

@@ -292,9 +292,9 @@ pub struct Calibration {
 /// Calibrate the board from one recording.
 ///
 /// # Errors
-/// [`Error::ShapeMismatch`] for tables or setup vectors of the wrong size,
-/// [`Error::OutOfRange`] for settings, [`Error::InvalidGeometry`] when the recording has
-/// neither intervals at rest nor a usable dynamic phase.
+/// [`crate::Error::ShapeMismatch`] for tables or setup vectors of the wrong size,
+/// [`crate::Error::OutOfRange`] for settings, [`crate::Error::InvalidGeometry`] when the
+/// recording has neither intervals at rest nor a usable dynamic phase.
 pub fn calibrate(rec: &Recording<'_>, setup: &Setup) -> Result<Calibration> {
     let Prepared {
         mut prob,

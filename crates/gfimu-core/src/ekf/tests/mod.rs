@@ -452,8 +452,8 @@ fn check_process_model(s: &[Sensor], sigma: f64) {
 
 #[test]
 fn process_model_is_pinv_a_where_nalgebra_svd_was_off() {
-    // A layout a hypothesis run drew (numpy seed 982): nalgebra's SVD of its A, which built the
-    // process model before, was off by 1e-5 relative, and so was every prediction.
+    // A layout on which nalgebra's SVD of A is off by 1e-5 relative (numpy seed 982 of the
+    // Python property tests; see crate::svd): so would be every prediction built from it.
     let mut spec = triad();
     spec.extend([
         (
