@@ -86,3 +86,58 @@ def test_bad_requests() -> None:
             presets.get("tan2001", l=bad)
     with pytest.raises(gfimu.GfimuError, match="unknown preset"):
         presets.info("x")
+
+
+# The presets as the figures describe them: (position, direction) of every sensor, "x" for
+# +l e_x, "-y" for -l e_y, "O" for the origin; directions "y+z" for (e_y + e_z)/sqrt(2). The
+# geometry lives in the Rust core; this is the independent spelling it must match.
+_TRIAD_SPEC = [("O", "x"), ("O", "y"), ("O", "z")]
+_SPECS = {
+    "tan2001": [
+        *_TRIAD_SPEC,
+        ("x", "y+z"),
+        ("-x", "y-z"),
+        ("y", "x+z"),
+        ("-y", "-x+z"),
+        ("z", "x+y"),
+        ("-z", "x-y"),
+    ],
+    "vaknin2016": [*_TRIAD_SPEC, ("x", "y"), ("-x", "y"), ("y", "z"), ("-y", "z"), ("z", "x"), ("-z", "x")],
+    "padgaonkar1975": [*_TRIAD_SPEC, ("x", "y"), ("x", "z"), ("y", "x"), ("y", "z"), ("z", "x"), ("z", "y")],
+    "son2026_fig6": [*_TRIAD_SPEC, ("x", "-x"), ("x", "y"), ("y", "-y"), ("y", "z"), ("z", "x"), ("z", "-z")],
+    "edwan2011": _TRIAD_SPEC + [(a, d) for a in "xyz" for d in "xyz"],
+    "tangential3": [*_TRIAD_SPEC, ("x", "y"), ("y", "z"), ("z", "x")],
+    "planar2d": [("O", "x"), ("O", "y"), ("x", "y"), ("x", "-x")],
+    "gr_fig9": list(_TRIAD_SPEC),
+    "gr_fig10a": [*_TRIAD_SPEC, ("y", "z")],
+    "gr_fig10b": [*_TRIAD_SPEC, ("y", "y")],
+    "gr_fig10": [*_TRIAD_SPEC, ("y", "z"), ("y", "y")],
+}
+_GYROS = {"planar2d": "xy", "gr_fig9": "yz", "gr_fig10a": "yz", "gr_fig10b": "yz", "gr_fig10": "yz"}
+
+
+def _spelled(spec: str) -> np.ndarray:
+    v, sign, count = np.zeros(3), 1.0, 0
+    for ch in spec:
+        if ch in "+-":
+            sign = 1.0 if ch == "+" else -1.0
+        else:
+            v += sign * np.eye(3)["xyz".index(ch)]
+            sign, count = 1.0, count + 1
+    return v / np.sqrt(count)
+
+
+@pytest.mark.parametrize("name", presets.names())
+def test_every_preset_is_the_figure_exactly(name) -> None:
+    assert list(_SPECS) == presets.names()
+    l = 0.37
+    lay = presets.get(name, l=l)
+    spec = _SPECS[name]
+    pos = np.array([np.zeros(3) if p == "O" else _spelled(p) * l for p, _ in spec])
+    dirs = np.array([_spelled(d) for _, d in spec])
+    names = [f"{p if p == 'O' or p.startswith('-') else '+' + p}:{d}" for p, d in spec]
+    np.testing.assert_array_equal(lay.positions, pos)
+    np.testing.assert_array_equal(lay.directions, dirs)
+    assert list(lay.names) == names
+    assert lay.gyro_axes == _GYROS.get(name, "") == presets.info(name).gyro_axes
+    assert presets.info(name).n == len(spec)

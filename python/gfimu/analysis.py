@@ -266,22 +266,22 @@ def _fill(line: str, width: int = 100) -> str:
     return text.replace("\0", " ")
 
 
-def _summary(rep: dict[str, Any], gyro: str) -> tuple[str, tuple[str, ...]]:
-    axes = rep["axes"]
+def _summary(rep: _core.LayoutAnalysis, gyro: str) -> tuple[str, tuple[str, ...]]:
+    axes = rep.axes
     unknown_axes = [i for i in range(3) if not axes[i][0]]
-    n_rot = rep["n_rotation"]
+    n_rot = rep.n_rotation
     who = f"{n_rot} rotation accelerometer{'s' if n_rot != 1 else ''}"
     if gyro:
         who += f" with gyros on {', '.join(gyro)}"
     if not unknown_axes:
         return f"{who}: every rate is measured by a gyro; no Kalman filter is needed for w.", ()
     diff_axes = [i for i in unknown_axes if axes[i][1]]
-    n_alg = len(rep["algebraic"])
+    n_alg = len(rep.algebraic)
     terms = sorted(
         {
             QUADRATIC_TERMS[j]
-            for e in rep["algebraic"]
-            for j, c in enumerate(e["quadratic_coefficients"])
+            for e in rep.algebraic
+            for j, c in enumerate(e.quadratic_coefficients)
             if c != 0.0
             and not all(a in gyro for a in (AXES[_QUADRATIC_AXES[j][0]], AXES[_QUADRATIC_AXES[j][1]]))
         },
@@ -309,14 +309,14 @@ def _summary(rep: dict[str, Any], gyro: str) -> tuple[str, tuple[str, ...]]:
                     f"add an accelerometer with a centripetal component for rotation about {AXES[i]}"
                     f" (e.g. at {_CENTRIPETAL_HINT[i]}) so that the algebraic equations observe w_{AXES[i]}"
                 )
-    lin = set(rep["linear_identifiable"])
+    lin = set(rep.linear_identifiable)
     for i in range(3):
         if 9 + i not in lin:
             advice.append(
                 f"f_{AXES[i]} is not determined: add an accelerometer with a component along e_{AXES[i]}"
                 " (e.g. at the origin)"
             )
-    if rep["kalman_filter"]:
+    if rep.kalman_filter:
         text = (
             f"{who}: differential equations for {diff_text} and {alg_text}: a Kalman filter can"
             f" estimate {rates} (process model: the differential equations, measurement model: the"
@@ -340,7 +340,7 @@ def _summary(rep: dict[str, Any], gyro: str) -> tuple[str, tuple[str, ...]]:
             f"{who}: differential equations for {diff_text or 'no axis'} and {alg_text}, but not both"
             f" kinds for axis {', '.join(missing)}: a Kalman filter cannot estimate every rate"
         )
-    if advice and not rep["kalman_filter"]:
+    if advice and not rep.kalman_filter:
         text += "; " + advice[0]
     if not text.endswith("."):
         text += "."
@@ -393,41 +393,41 @@ def analyze(layout: Layout, gyro_axes: str = "") -> LayoutAnalysis:
 
     differential = tuple(
         DifferentialEquation(
-            axis=AXES[d["axis"]],
-            sensors=sensor_terms(d["sensor_coefficients"]),
-            quadratic=quad_terms(d["quadratic_coefficients"]),
-            known=known_terms(d["known_coefficients"]),
+            axis=AXES[d.axis],
+            sensors=sensor_terms(d.sensor_coefficients),
+            quadratic=quad_terms(d.quadratic_coefficients),
+            known=known_terms(d.known_coefficients),
         )
-        for d in rep["differential"]
+        for d in rep.differential
     )
     algebraic = tuple(
         AlgebraicEquation(
-            sensors=sensor_terms(a["sensor_coefficients"]),
-            quadratic=quad_terms(a["quadratic_coefficients"]),
-            known=known_terms(a["known_coefficients"]),
+            sensors=sensor_terms(a.sensor_coefficients),
+            quadratic=quad_terms(a.quadratic_coefficients),
+            known=known_terms(a.known_coefficients),
         )
-        for a in rep["algebraic"]
+        for a in rep.algebraic
     )
     axes = tuple(
         AxisReport(axis=AXES[i], gyro=gy, differential=df, algebraic=al)
-        for i, (gy, df, al) in enumerate(rep["axes"])
+        for i, (gy, df, al) in enumerate(rep.axes)
     )
     summary, advice = _summary(rep, g)
     return LayoutAnalysis(
         title=layout.title,
-        n=rep["n_sensors"],
-        n_rotation=rep["n_rotation"],
+        n=rep.n_sensors,
+        n_rotation=rep.n_rotation,
         gyro_axes=g,
-        unknowns=tuple(VARIABLES[i] for i in rep["unknowns"]),
-        rank=rep["rank"],
-        identifiable=tuple(VARIABLES[i] for i in rep["identifiable"]),
-        linear_identifiable=tuple(VARIABLES[i] for i in rep["linear_identifiable"]),
+        unknowns=tuple(VARIABLES[i] for i in rep.unknowns),
+        rank=rep.rank,
+        identifiable=tuple(VARIABLES[i] for i in rep.identifiable),
+        linear_identifiable=tuple(VARIABLES[i] for i in rep.linear_identifiable),
         differential=differential,
         algebraic=algebraic,
-        algebraic_checks=rep["algebraic_checks"],
-        observable_rank=rep["observable_rank"],
+        algebraic_checks=rep.algebraic_checks,
+        observable_rank=rep.observable_rank,
         axes=axes,
-        kalman_filter=rep["kalman_filter"],
+        kalman_filter=rep.kalman_filter,
         summary=summary,
         advice=advice,
     )

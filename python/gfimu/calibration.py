@@ -921,7 +921,7 @@ def calibrate(
         tolerance=float(tolerance),
         variance_rounds=int(variance_rounds),
     )
-    if dynamic == "on" and res["dynamic_samples"].size == 0:
+    if dynamic == "on" and res.dynamic_samples.size == 0:
         raise GfimuError(
             "dynamic='on' but the recording has no usable dynamic phase (at least 100 samples outside "
             "the intervals at rest whose gyros see every axis)"
@@ -937,7 +937,7 @@ def _status(codes: np.ndarray, prior: ArrayCalibration | None) -> tuple[str, ...
 def _build(
     rec: ArrayRecording,
     prior: ArrayCalibration | None,
-    res: dict[str, Any],
+    res: _core.SelfCalibration,
     groups: np.ndarray,
     dgroups: np.ndarray,
     gravity: float,
@@ -945,12 +945,12 @@ def _build(
     classes: int,
 ) -> ArrayCalibration:
     m = rec.n_gyro
-    st_vec = _status(res["accel_vector_status"], prior)
-    st_b = _status(res["accel_bias_status"], prior)
-    st_r = _status(res["position_status"][groups], prior)
-    gst_vec = _status(res["gyro_vector_status"], prior)
-    gst_b = _status(res["gyro_bias_status"], prior)
-    gst_tau = _status(res["gyro_delay_status"][dgroups], prior) if m else ()
+    st_vec = _status(res.accel_vector_status, prior)
+    st_b = _status(res.accel_bias_status, prior)
+    st_r = _status(res.position_status[groups], prior)
+    gst_vec = _status(res.gyro_vector_status, prior)
+    gst_b = _status(res.gyro_bias_status, prior)
+    gst_tau = _status(res.gyro_delay_status[dgroups], prior) if m else ()
 
     def keep(est: np.ndarray, status: tuple[str, ...], prior_std: np.ndarray | None) -> np.ndarray:
         out = np.array(est, dtype=np.float64)
@@ -960,35 +960,35 @@ def _build(
         return out
 
     p = prior
-    accel_gain_std = keep(res["accel_gain_std"], st_vec, None if p is None else p.accel_gain_std)
-    accel_dir_std = keep(res["accel_direction_std"], st_vec, None if p is None else p.accel_directions_std)
-    accel_bias_std = keep(res["accel_bias_std"], st_b, None if p is None else p.accel_bias_std)
-    pos = res["position"][groups]
-    pos_std = keep(res["position_std"][groups], st_r, None if p is None else p.accel_positions_std)
-    noise = np.array(res["accel_static_sd"])
+    accel_gain_std = keep(res.accel_gain_std, st_vec, None if p is None else p.accel_gain_std)
+    accel_dir_std = keep(res.accel_direction_std, st_vec, None if p is None else p.accel_directions_std)
+    accel_bias_std = keep(res.accel_bias_std, st_b, None if p is None else p.accel_bias_std)
+    pos = res.position[groups]
+    pos_std = keep(res.position_std[groups], st_r, None if p is None else p.accel_positions_std)
+    noise = np.array(res.accel_static_sd)
     if p is not None:
         noise = np.where(np.isfinite(noise), noise, p.accel_noise_sd)
     gyro_kw: dict[str, Any] = {}
     if m:
-        gnoise = np.array(res["gyro_static_sd"])
+        gnoise = np.array(res.gyro_static_sd)
         if p is not None:
             gnoise = np.where(np.isfinite(gnoise), gnoise, p.gyro_noise_sd)
         gyro_kw = dict(
             gyro_names=rec.gyro_names,
-            gyro_bias=res["gyro_bias"],
-            gyro_bias_std=keep(res["gyro_bias_std"], gst_b, None if p is None else p.gyro_bias_std),
-            gyro_gain=res["gyro_gain"],
-            gyro_gain_std=keep(res["gyro_gain_std"], gst_vec, None if p is None else p.gyro_gain_std),
-            gyro_directions=res["gyro_direction"],
+            gyro_bias=res.gyro_bias,
+            gyro_bias_std=keep(res.gyro_bias_std, gst_b, None if p is None else p.gyro_bias_std),
+            gyro_gain=res.gyro_gain,
+            gyro_gain_std=keep(res.gyro_gain_std, gst_vec, None if p is None else p.gyro_gain_std),
+            gyro_directions=res.gyro_direction,
             gyro_directions_std=keep(
-                res["gyro_direction_std"], gst_vec, None if p is None else p.gyro_directions_std
+                res.gyro_direction_std, gst_vec, None if p is None else p.gyro_directions_std
             ),
-            gyro_time_offset=res["gyro_delay"][dgroups],
+            gyro_time_offset=res.gyro_delay[dgroups],
             gyro_time_offset_std=keep(
-                res["gyro_delay_std"][dgroups], gst_tau, None if p is None else p.gyro_time_offset_std
+                res.gyro_delay_std[dgroups], gst_tau, None if p is None else p.gyro_time_offset_std
             ),
             gyro_noise_sd=gnoise,
-            gyro_dynamic_sd=res["gyro_dynamic_sd"],
+            gyro_dynamic_sd=res.gyro_dynamic_sd,
         )
     status = {
         "bias": st_b,
@@ -1001,76 +1001,76 @@ def _build(
     if not m:
         status = {k: v for k, v in status.items() if not k.startswith("gyro")}
     gauges = []
-    if res["gauge_rotation"]:
+    if res.gauge_rotation:
         gauges.append("rotation")
-    if res["gauge_translation"]:
+    if res.gauge_translation:
         gauges.append("origin" if classes == 1 else f"origin (per axis, {classes} classes of channels)")
-    if res["gauge_scale"]:
-        gauges.append(f"scale ({res['gauge_scale']})")
+    if res.gauge_scale:
+        gauges.append(f"scale ({res.gauge_scale})")
     summary = {
         "source": str(rec.meta.get("source", "")),
         "prior": "" if p is None else str(p.summary.get("source", "")) or "given",
         "samples": rec.n,
         "intervals": len(iv),
         "static_samples": int(sum(b - a for a, b in iv)),
-        "dynamic_samples": int(res["dynamic_samples"].size),
-        "static_rms": float(res["static_rms"]),
-        "static_gyro_rms": float(res["static_gyro_rms"]),
-        "static_variance_factor": float(res["static_variance_factor"]),
-        "dynamic_rms": float(res["dynamic_rms"]),
-        "dynamic_gyro_rms": float(res["dynamic_gyro_rms"]),
-        "iterations": int(res["iterations"]),
-        "converged": bool(res["converged"]),
-        "null_directions": int(res["null_directions"]),
+        "dynamic_samples": int(res.dynamic_samples.size),
+        "static_rms": float(res.static_rms),
+        "static_gyro_rms": float(res.static_gyro_rms),
+        "static_variance_factor": float(res.static_variance_factor),
+        "dynamic_rms": float(res.dynamic_rms),
+        "dynamic_gyro_rms": float(res.dynamic_gyro_rms),
+        "iterations": int(res.iterations),
+        "converged": bool(res.converged),
+        "null_directions": int(res.null_directions),
         "gauges": ", ".join(gauges) if gauges else "none",
         "reference": "prior" if p is not None else "nominal layout",
     }
     names = _parameter_names(rec, res)
     return ArrayCalibration(
         names=rec.layout.names,
-        accel_bias=res["accel_bias"],
+        accel_bias=res.accel_bias,
         accel_bias_std=accel_bias_std,
-        accel_gain=res["accel_gain"],
+        accel_gain=res.accel_gain,
         accel_gain_std=accel_gain_std,
-        accel_directions=res["accel_direction"],
+        accel_directions=res.accel_direction,
         accel_directions_std=accel_dir_std,
         accel_positions=pos,
         accel_positions_std=pos_std,
         accel_noise_sd=noise,
-        accel_dynamic_sd=res["accel_dynamic_sd"],
-        accel_static_rms=res["accel_static_rms"],
+        accel_dynamic_sd=res.accel_dynamic_sd,
+        accel_static_rms=res.accel_static_rms,
         gravity=gravity,
         status=status,
         summary=summary,
-        covariance=res["covariance"],
+        covariance=res.covariance,
         parameter_names=names,
         **gyro_kw,
     )
 
 
-def _parameter_names(rec: ArrayRecording, res: dict[str, Any]) -> tuple[str, ...]:
-    size = int(res["covariance"].shape[0])
+def _parameter_names(rec: ArrayRecording, res: _core.SelfCalibration) -> tuple[str, ...]:
+    size = int(res.covariance.shape[0])
     names = [""] * size
-    for j, i in enumerate(res["index_accel_vector"]):
+    for j, i in enumerate(res.index_accel_vector):
         if i >= 0:
             for a, ax in enumerate("xyz"):
                 names[i + a] = f"{rec.layout.names[j]}.k{ax}"
-    for j, i in enumerate(res["index_accel_bias"]):
+    for j, i in enumerate(res.index_accel_bias):
         if i >= 0:
             names[i] = f"{rec.layout.names[j]}.bias"
-    for q, i in enumerate(res["index_position"]):
+    for q, i in enumerate(res.index_position):
         if i >= 0:
             for a, ax in enumerate("xyz"):
                 names[i + a] = f"position[{q}].{ax}"
     gn = rec.gyro_names or ()
-    for j, i in enumerate(res["index_gyro_vector"]):
+    for j, i in enumerate(res.index_gyro_vector):
         if i >= 0:
             for a, ax in enumerate("xyz"):
                 names[i + a] = f"{gn[j]}.k{ax}"
-    for j, i in enumerate(res["index_gyro_bias"]):
+    for j, i in enumerate(res.index_gyro_bias):
         if i >= 0:
             names[i] = f"{gn[j]}.bias"
-    for q, i in enumerate(res["index_gyro_delay"]):
+    for q, i in enumerate(res.index_gyro_delay):
         if i >= 0:
             names[i] = f"gyro_time_offset[{q}]"
     return tuple(names)

@@ -173,7 +173,7 @@ def crb(
     sig = accel_sigmas(accel_sigma, layout.n)
     gs = gyro_sigmas(gyro_axes.lower() if isinstance(gyro_axes, str) else g, gyro_sigma)
     r = _core.cramer_rao(layout.positions, layout.directions, w, sig, g, gs)
-    cov, est = r["covariance"], r["estimable"]
+    cov, est = r.covariance, r.estimable
     if w.ndim == 1:
         cov, est = cov[0], est[0]
     sd = np.sqrt(np.clip(np.diagonal(cov, axis1=-2, axis2=-1), 0.0, None))

@@ -117,7 +117,8 @@ FLAG_ISOLATED: int = _core.EKF_ISOLATED
 FLAG_INPUT_HELD: int = _core.EKF_INPUT_HELD
 
 #: The filter's default options (defined once, in the Rust core).
-DEFAULT_OPTIONS: dict[str, Any] = _core.ekf_default_options()
+_DEFAULTS = _core.ekf_default_options()
+DEFAULT_OPTIONS: dict[str, Any] = {name: getattr(_DEFAULTS, name) for name in _DEFAULTS.NAMES}
 
 _INTEGRATIONS = ("trapezoid", "euler")
 
@@ -507,12 +508,12 @@ class Ekf:
     @property
     def dof(self) -> int:
         """Number of algebraic equations ``N - rank A`` with every channel valid."""
-        return int(self._info["dof"])
+        return int(self._info.dof)
 
     @property
     def algebraic_rank(self) -> int:
         """``rank(N^T C)``: independent combinations of quadratic terms the equations measure."""
-        return int(self._info["algebraic_rank"])
+        return int(self._info.algebraic_rank)
 
     def __repr__(self) -> str:
         gyro = f", gyro_axes={self._gyro_axes!r}" if self._gyro_axes else ""
@@ -565,12 +566,12 @@ class Ekf:
         g = _gyro_rows(gyro, arr.shape[0], self._gyro_axes)
         out = self._core.run(contiguous(arr, "y"), g)
         return EkfResult(
-            omega=frozen(out["omega"]),
-            covariance=frozen(out["covariance"]),
-            nis=frozen(out["nis"]),
-            dof=_frozen_int(out["dof"]),
-            flags=_frozen_int(out["flags"]),
-            excluded=_frozen_int(out["excluded"]),
+            omega=frozen(out.omega),
+            covariance=frozen(out.covariance),
+            nis=frozen(out.nis),
+            dof=_frozen_int(out.dof),
+            flags=_frozen_int(out.flags),
+            excluded=_frozen_int(out.excluded),
         )
 
     def step(self, y: object, gyro: object = None) -> EkfStep:
@@ -743,11 +744,11 @@ def kf_index(
         max_iterations=max_iterations,
     )
     return KfIndex(
-        std=frozen(out["std"]),
-        posterior=frozen(out["posterior"]),
-        prior=frozen(out["prior"]),
-        converged=bool(out["converged"]),
-        iterations=int(out["iterations"]),
+        std=frozen(out.std),
+        posterior=frozen(out.posterior),
+        prior=frozen(out.prior),
+        converged=bool(out.converged),
+        iterations=int(out.iterations),
         omega=frozen(w),
         fs=rate,
     )

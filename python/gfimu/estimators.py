@@ -176,9 +176,10 @@ def ls_error_std(
         raise GfimuError("accel_sd is required: the noise sd per sample of the accelerometers (m/s^2)")
     sd = _sigma(accel_sd, lay, "accel_sd", allow_zero=True)
     info = _core.ls_info(lay.positions, lay.directions, g, _sigma(accel_sigma, lay), sd)
-    std = np.sqrt(np.clip(np.diag(info["covariance"]), 0.0, None))
+    assert info.covariance is not None  # asked for with accel_sd
+    std = np.sqrt(np.clip(np.diag(info.covariance), 0.0, None))
     known = np.ones(12, dtype=bool)
-    known[info["unknowns"]] = False
+    known[info.unknowns] = False
     std[known] = np.nan
     return std
 

@@ -234,15 +234,15 @@ def indices(layout: Layout, gyro_axes: str = "") -> Indices:
     g = canonical_gyro_axes(gyro_axes)
     d = _core.layout_indices(lay.positions, lay.directions, g)
     return Indices(
-        wdot_dop=d["wdot_dop"],
-        sq1_dop=d["sq1_dop"],
-        sq2_dop=d["sq2_dop"],
-        f_dop=d["f_dop"],
-        cond=d["cond"],
-        rank=d["rank"],
-        variables=tuple(VARIABLES[i] for i in d["unknowns"]),
-        covariance=d["covariance"],
-        identifiable=d["identifiable"],
+        wdot_dop=d.wdot_dop,
+        sq1_dop=d.sq1_dop,
+        sq2_dop=d.sq2_dop,
+        f_dop=d.f_dop,
+        cond=d.cond,
+        rank=d.rank,
+        variables=tuple(VARIABLES[i] for i in d.unknowns),
+        covariance=d.covariance,
+        identifiable=d.identifiable,
         gyro_axes=g,
     )
 
@@ -251,7 +251,7 @@ def hanson_indices(layout: Layout) -> HansonIndices:
     """Hanson's indices of ``layout`` (wdot_dop, f_dop, cond, rank of J)."""
     lay = _check_layout(layout)
     d = _core.layout_hanson_indices(lay.positions, lay.directions)
-    return HansonIndices(wdot_dop=d["wdot_dop"], f_dop=d["f_dop"], cond=d["cond"], rank=d["rank"])
+    return HansonIndices(wdot_dop=d.wdot_dop, f_dop=d.f_dop, cond=d.cond, rank=d.rank)
 
 
 def indices_batch(positions: object, directions: object, gyro_axes: str = "") -> IndicesBatch:
@@ -281,8 +281,8 @@ def indices_batch(positions: object, directions: object, gyro_axes: str = "") ->
         d = np.broadcast_to(d, p.shape)
     g = canonical_gyro_axes(gyro_axes)
     r = _core.batch_indices(p, d, g)
-    dops = r["dops"]
-    unknown = r["unknowns"]
+    dops = r.dops
+    unknown = r.unknowns
     present = {name: any(VARIABLES.index(v) in unknown for v in members) for name, members in GROUPS.items()}
     group_dops = {name: (dops[i] if present[name] else None) for i, name in enumerate(GROUPS)}
     return IndicesBatch(
@@ -290,10 +290,10 @@ def indices_batch(positions: object, directions: object, gyro_axes: str = "") ->
         sq1_dop=group_dops["sq1"],
         sq2_dop=group_dops["sq2"],
         f_dop=dops[3],
-        cond=r["cond"],
-        rank=r["rank"],
-        variances=r["variances"],
-        identifiable=r["identifiable"],
+        cond=r.cond,
+        rank=r.rank,
+        variances=r.variances,
+        identifiable=r.identifiable,
         variables=tuple(VARIABLES[i] for i in unknown),
         gyro_axes=g,
     )

@@ -141,9 +141,9 @@ def estimate_ml(
         layout.positions, layout.directions, yy, np.ascontiguousarray(prior), sig, canon, g3, gs
     )
     return MLEstimate(
-        omega=r["omega"],
-        omega_dot=r["omega_dot"],
-        f=r["f"],
-        converged=r["converged"],
-        iterations=r["iterations"].astype(np.int64),
+        omega=r.omega,
+        omega_dot=r.omega_dot,
+        f=r.f,
+        converged=r.converged,
+        iterations=r.iterations.astype(np.int64),
     )

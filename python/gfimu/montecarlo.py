@@ -130,7 +130,7 @@ def _least_squares(sim: Simulation) -> np.ndarray:
     if not sim.gyro_axes:
         return estimate_ls(sim.layout, sim.y, threads=1)
     lay = sim.layout
-    needs = _core.ls_info(lay.positions, lay.directions, sim.gyro_axes)["needs_gyro_dot"]
+    needs = _core.ls_info(lay.positions, lay.directions, sim.gyro_axes).needs_gyro_dot
     assert sim.gyro is not None  # a simulation with gyro axes has their readings
     gyro = np.where(np.isnan(sim.gyro), 0.0, sim.gyro)
     gyro_dot = np.gradient(gyro, 1.0 / sim.fs, axis=0) if needs and sim.n > 1 else None

@@ -142,7 +142,7 @@ def strapdown(
         _fixed(p0, "p0", 3),
         _fixed(gravity, "gravity", 3),
     )
-    return Navigation(t=frozen(tt), q=frozen(out["q"]), v=frozen(out["v"]), p=frozen(out["p"]))
+    return Navigation(t=frozen(tt), q=frozen(out.q), v=frozen(out.v), p=frozen(out.p))
 
 
 def attitude_error(q: object, q_ref: object) -> np.ndarray:

@@ -13,48 +13,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
+from gfimu import _core
 from gfimu._arrays import as_positive, shown
 from gfimu._core import GfimuError
 from gfimu.layout import Layout
 
 __all__ = ["PresetInfo", "get", "info", "names"]
-
-_S = 1.0 / np.sqrt(2.0)
-_AXES = {
-    "x": np.array([1.0, 0.0, 0.0]),
-    "y": np.array([0.0, 1.0, 0.0]),
-    "z": np.array([0.0, 0.0, 1.0]),
-}
-
-
-def _vec(spec: str) -> np.ndarray:
-    """ "x" -> e_x, "-y" -> -e_y, "y-z" -> (e_y - e_z)/sqrt(2), "O" -> 0."""
-    if spec == "O":
-        return np.zeros(3)
-    v = np.zeros(3)
-    sign = 1.0
-    count = 0
-    for ch in spec:
-        if ch in "+-":
-            sign = 1.0 if ch == "+" else -1.0
-        else:
-            v += sign * _AXES[ch]
-            sign = 1.0
-            count += 1
-    return v / np.sqrt(count)
-
-
-def _build(sensors: list[tuple[str, str]], l: float, title: str, gyro_axes: str = "") -> Layout:
-    """Sensors given as (position spec, direction spec); positions are l times the unit vector."""
-    pos = np.array([_vec(p) * (0.0 if p == "O" else l) for p, _ in sensors])
-    dirs = np.array([_vec(d) for _, d in sensors])
-    names = [f"{p if p == 'O' or p.startswith('-') else '+' + p}:{d}" for p, d in sensors]
-    return Layout(pos, dirs, names, title=title, gyro_axes=gyro_axes)
-
-
-_TRIAD = [("O", "x"), ("O", "y"), ("O", "z")]
 
 
 @dataclass(frozen=True)
@@ -70,33 +34,20 @@ class PresetInfo:
     description: str
 
 
-@dataclass(frozen=True)
-class _Preset:
-    info: PresetInfo
-    sensors: list[tuple[str, str]]
+def _p(name: str, title: str, source: str, figure: str, description: str) -> PresetInfo:
+    """The source of a preset; its geometry and gyro axes are the core's (``_core.preset_layout``)."""
+    core = _core.preset_layout(name, 1.0)
+    return PresetInfo(name, title, source, figure, len(core.sensor_names), core.gyro_axes, description)
 
 
-def _p(
-    name: str,
-    title: str,
-    source: str,
-    figure: str,
-    sensors: list,
-    description: str,
-    gyro_axes: str = "",
-) -> _Preset:
-    return _Preset(PresetInfo(name, title, source, figure, len(sensors), gyro_axes, description), sensors)
-
-
-_PRESETS: dict[str, _Preset] = {
-    p.info.name: p
+_PRESETS: dict[str, PresetInfo] = {
+    p.name: p
     for p in [
         _p(
             "tan2001",
             "Tan et al. 2001 (Chen et al. 1994 cube), origin triad + 6",
             "Tan, Park, Mostov & Varaiya 2001; Chen, Lee & DeBra 1994",
             "Fig. 11a / Fig. 8b",
-            [*_TRIAD, ("x", "y+z"), ("-x", "y-z"), ("y", "x+z"), ("-y", "-x+z"), ("z", "x+y"), ("-z", "x-y")],
             "Six accelerometers at the centres of the faces of a cube of half-side l, measuring at 45 deg"
             " in the face plane (DESIGN section 4, Fig. 11a).",
         ),
@@ -105,7 +56,6 @@ _PRESETS: dict[str, _Preset] = {
             "Vaknin & Klein 2016, origin triad + 6",
             "Vaknin & Klein 2016, Coarse leveling of gyro-free INS",
             "Fig. 11b / Fig. 8c",
-            [*_TRIAD, ("x", "y"), ("-x", "y"), ("y", "z"), ("-y", "z"), ("z", "x"), ("-z", "x")],
             "Tangential pairs on opposite sides of each axis: only tangential accelerations, so H has"
             " rank 6 and the angular accelerations cannot be told from the cross products.",
         ),
@@ -114,7 +64,6 @@ _PRESETS: dict[str, _Preset] = {
             "Padgaonkar et al. 1975 (9 accelerometers), origin triad + 6",
             "Padgaonkar, Krieger & King 1975",
             "Fig. 11c / Fig. 8d",
-            [*_TRIAD, ("x", "y"), ("x", "z"), ("y", "x"), ("y", "z"), ("z", "x"), ("z", "y")],
             "Two tangential accelerometers at +l on each axis.",
         ),
         _p(
@@ -122,7 +71,6 @@ _PRESETS: dict[str, _Preset] = {
             "Son, Han & Hwang 2026 Fig. 6, origin triad + 6",
             "Son, Han & Hwang 2026 (this paper), Section 3.2",
             "Fig. 11d / Fig. 6",
-            [*_TRIAD, ("x", "-x"), ("x", "y"), ("y", "-y"), ("y", "z"), ("z", "x"), ("z", "-z")],
             "A centripetal and a tangential accelerometer at +l on each axis: both differential"
             " (Eqs. 34-36) and algebraic (Eqs. 37-39) equations, so a Kalman filter can estimate w.",
         ),
@@ -131,7 +79,6 @@ _PRESETS: dict[str, _Preset] = {
             "Edwan et al. 2011, origin triad + three triads at +l",
             "Edwan, Knedlik & Loffeld 2011, Constrained angular motion estimation in a GF-IMU",
             "Fig. 7 / Fig. 8e",
-            _TRIAD + [(a, d) for a in "xyz" for d in "xyz"],
             "Triads at +l on each axis: 12 accelerometers, H of full rank 12 (Eqs. 46-66).",
         ),
         _p(
@@ -139,7 +86,6 @@ _PRESETS: dict[str, _Preset] = {
             "Schuler et al. 1967 type, origin triad + 3 tangential",
             "Schuler, Grammatikos & Fegley 1967; the paper's Fig. 5",
             "Fig. 8a / Fig. 5",
-            [*_TRIAD, ("x", "y"), ("y", "z"), ("z", "x")],
             "One tangential accelerometer per plane: only differential equations (Eq. 25), so no"
             " Kalman filter (Section 2.3).",
         ),
@@ -148,47 +94,37 @@ _PRESETS: dict[str, _Preset] = {
             "Planar GF-IMU of Fig. 3: two at the origin, tangential + centripetal at +l e_x",
             "Son, Han & Hwang 2026, Section 3.1",
             "Fig. 3",
-            [("O", "x"), ("O", "y"), ("x", "y"), ("x", "-x")],
             "Motion in the xy plane about z (use gyro_axes='xy' to state w_x = w_y = 0): Eq. (11)"
             " is the process model, Eq. (13) the measurement model. f_z is not observed.",
-            gyro_axes="xy",
         ),
         _p(
             "gr_fig9",
             "GR-IMU of Fig. 9: origin triad with gyros on y and z",
             "Son, Han & Hwang 2026, Section 3.3",
             "Fig. 9",
-            list(_TRIAD),
             "The linear-motion triad of a GR-IMU whose y and z rates come from gyroscopes; x rotation"
             " needs the accelerometers of Fig. 10.",
-            gyro_axes="yz",
         ),
         _p(
             "gr_fig10a",
             "GR-IMU of Fig. 10a: gyros y, z; tangential accelerometer at +l e_y along e_z",
             "Son, Han & Hwang 2026, Eq. (67)",
             "Fig. 10a",
-            [*_TRIAD, ("y", "z")],
             "y = f_z + l wdot_x + l wy wz (Eq. 67 as corrected): the differential equation Eq. (69).",
-            gyro_axes="yz",
         ),
         _p(
             "gr_fig10b",
             "GR-IMU of Fig. 10b: gyros y, z; centripetal accelerometer at +l e_y along e_y",
             "Son, Han & Hwang 2026, Eq. (68)",
             "Fig. 10b",
-            [*_TRIAD, ("y", "y")],
             "y = f_y - l wz^2 - l wx^2 (Eq. 68): the algebraic equation Eq. (70).",
-            gyro_axes="yz",
         ),
         _p(
             "gr_fig10",
             "GR-IMU of Fig. 10a + 10b: gyros y, z; both accelerometers at +l e_y",
             "Son, Han & Hwang 2026, Eqs. (67)-(70)",
             "Figs. 10a-b",
-            [*_TRIAD, ("y", "z"), ("y", "y")],
             "Both kinds of equation for the x rate, so a Kalman filter can estimate it.",
-            gyro_axes="yz",
         ),
     ]
 }
@@ -202,7 +138,7 @@ def names() -> list[str]:
     return list(_PRESETS)
 
 
-def _lookup(name: str) -> _Preset:
+def _lookup(name: str) -> PresetInfo:
     if not isinstance(name, str) or name not in _PRESETS:
         raise GfimuError(f"name: unknown preset {shown(name)}; presets are: {', '.join(_PRESETS)}")
     return _PRESETS[name]
@@ -210,7 +146,7 @@ def _lookup(name: str) -> _Preset:
 
 def info(name: str) -> PresetInfo:
     """Source and description of preset ``name``."""
-    return _lookup(name).info
+    return _lookup(name)
 
 
 def get(name: str, l: float = 1.0) -> Layout:
@@ -224,6 +160,7 @@ def get(name: str, l: float = 1.0) -> Layout:
     p = _lookup(name)
     arm = as_positive(l, "l")
     try:
-        return _build(p.sensors, arm, p.info.title, p.info.gyro_axes)
+        c = _core.preset_layout(name, arm)
+        return Layout(c.positions, c.directions, list(c.sensor_names), title=p.title, gyro_axes=c.gyro_axes)
     except GfimuError as exc:
         raise GfimuError(f"l = {shown(arm)}: {exc}") from None

@@ -267,7 +267,7 @@ def estimate_rate(
     args = _Arrays(np.ascontiguousarray(lay.positions), np.ascontiguousarray(lay.directions), sd, accel, fs)
     if chosen == "ml":
         # The branch of each sample from the causal filter's estimate of it.
-        guide = _track(args, w0, mm, gyro_kw, smooth=False)["omega"]
+        guide = _track(args, w0, mm, gyro_kw, smooth=False).omega
         out = _core.snapshot_rates(
             args.positions,
             args.directions,
@@ -281,19 +281,19 @@ def estimate_rate(
         )
     else:
         out = _track(args, w0, mm, gyro_kw, smooth=chosen == "smoother")
-    cov = out["covariance"]
+    cov = out.covariance
     std = np.sqrt(np.clip(np.diagonal(cov, axis1=1, axis2=2), 0.0, None))
     return RateEstimate(
         t=frozen(np.asarray(rec.t, dtype=np.float64)),
-        omega=frozen(out["omega"]),
+        omega=frozen(out.omega),
         std=frozen(std),
-        omega_dot=frozen(out["omega_dot"]),
+        omega_dot=frozen(out.omega_dot),
         covariance=frozen(cov),
         method=chosen,
         used_gyro=gyro is not None,
-        flags=_readonly_int(out["flags"]),
-        residual=frozen(out["residual"]),
-        gamma=frozen(out["gamma"]),
+        flags=_readonly_int(out.flags),
+        residual=frozen(out.residual),
+        gamma=frozen(out.gamma),
     )
 
 
@@ -308,7 +308,7 @@ class _Arrays:
 
 def _track(
     args: _Arrays, w0: np.ndarray, mm: MotionModel, gyro_kw: dict[str, Any], *, smooth: bool
-) -> dict[str, Any]:
+) -> _core.RateSeries:
     x0 = np.r_[w0, 0.0, 0.0, 0.0]
     p0 = np.diag([1.0, 1.0, 1.0, 1e4, 1e4, 1e4])
     return _core.track_rates(

@@ -171,7 +171,7 @@ class Trajectory:
                 f"t must lie in [{lo}, {hi}] s for this trajectory, got [{times.min()}, {times.max()}]"
             )
         d = _core.trajectory_motion(kind, params, np.ascontiguousarray(times), samples)
-        return Motion(frozen(times), frozen(d["omega"]), frozen(d["omega_dot"]), frozen(d["f"]))
+        return Motion(frozen(times), frozen(d.omega), frozen(d.omega_dot), frozen(d.f))
 
 
 @dataclass(frozen=True)

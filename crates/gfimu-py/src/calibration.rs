@@ -6,29 +6,27 @@ use std::borrow::Cow;
 use gfimu_core::calibration::Vec3;
 use gfimu_core::calibration::gauge::{GaugeReference, ScaleGauge};
 use gfimu_core::calibration::self_calibration::{
-    BoardParameters, Estimate, Recording, Setup, Status, calibrate,
+    BoardParameters, Estimate, Motion, Recording, Setup, Status, calibrate,
 };
 use gfimu_core::calibration::static_intervals::{StaticDetector, static_intervals as detect};
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 
+use crate::convert::{entries, row_major, rows_array};
 use crate::errors::{CoreError, invalid};
 
 /// A 2-D float table as one row-major slice and its shape.
-fn table<'a>(arr: &'a PyReadonlyArray2<'_, f64>) -> (usize, usize, Cow<'a, [f64]>) {
+fn table<'a>(arr: &'a PyReadonlyArray2<'_, f64>) -> PyResult<(usize, usize, Cow<'a, [f64]>)> {
     let shape = arr.shape();
-    let data = match arr.as_slice() {
-        Ok(s) => Cow::Borrowed(s),
-        Err(_) => Cow::Owned(arr.as_array().iter().copied().collect()),
-    };
-    (shape[0], shape[1], data)
+    Ok((shape[0], shape[1], row_major(arr, "a table")?))
 }
 
 /// An `(rows, 3)` array as vectors.
 fn vec3s(arr: &PyReadonlyArray2<'_, f64>, name: &str, rows: usize) -> PyResult<Vec<Vec3>> {
-    let (r, c, data) = table(arr);
+    let (r, c, data) = table(arr)?;
     if r != rows || c != 3 {
         return Err(invalid(format!(
             "{name} must have shape ({rows}, 3), got ({r}, {c})"
@@ -38,17 +36,6 @@ fn vec3s(arr: &PyReadonlyArray2<'_, f64>, name: &str, rows: usize) -> PyResult<V
         .chunks_exact(3)
         .map(|v| Vec3::new(v[0], v[1], v[2]))
         .collect())
-}
-
-fn vector(arr: &PyReadonlyArray1<'_, f64>, name: &str, len: usize) -> PyResult<Vec<f64>> {
-    let v = arr.as_array().to_vec();
-    if v.len() != len {
-        return Err(invalid(format!(
-            "{name} must have {len} entries, got {}",
-            v.len()
-        )));
-    }
-    Ok(v)
 }
 
 fn indices(arr: &PyReadonlyArray1<'_, i64>, name: &str, len: usize) -> PyResult<Vec<usize>> {
@@ -64,10 +51,6 @@ fn indices(arr: &PyReadonlyArray1<'_, i64>, name: &str, len: usize) -> PyResult<
         .collect()
 }
 
-fn rows(v: &[Vec3]) -> Array2<f64> {
-    Array2::from_shape_fn((v.len(), 3), |(i, k)| v[i][k])
-}
-
 fn status_codes(v: &[Status]) -> Vec<u8> {
     v.iter()
         .map(|s| match s {
@@ -80,6 +63,69 @@ fn status_codes(v: &[Status]) -> Vec<u8> {
 
 fn index_array(v: &[Option<usize>]) -> Vec<i64> {
     v.iter().map(|i| i.map_or(-1, |i| i as i64)).collect()
+}
+
+/// The result of the joint self-calibration: the board parameters, their gains, directions and
+/// standard deviations with how each came about (0 estimated, 1 not identifiable, 2 held),
+/// where each parameter sits in the covariance (-1: not free), the noise and residual
+/// summaries, the motion of the dynamic samples and the gauges.
+#[pyclass(frozen, get_all, module = "gfimu._core")]
+pub struct SelfCalibration {
+    accel_vector: Py<PyArray2<f64>>,
+    accel_bias: Py<PyArray1<f64>>,
+    position: Py<PyArray2<f64>>,
+    gyro_vector: Py<PyArray2<f64>>,
+    gyro_bias: Py<PyArray1<f64>>,
+    gyro_delay: Py<PyArray1<f64>>,
+    accel_gain: Py<PyArray1<f64>>,
+    accel_gain_std: Py<PyArray1<f64>>,
+    accel_direction: Py<PyArray2<f64>>,
+    accel_direction_std: Py<PyArray2<f64>>,
+    accel_vector_status: Py<PyArray1<u8>>,
+    accel_bias_std: Py<PyArray1<f64>>,
+    accel_bias_status: Py<PyArray1<u8>>,
+    position_std: Py<PyArray2<f64>>,
+    position_status: Py<PyArray1<u8>>,
+    gyro_gain: Py<PyArray1<f64>>,
+    gyro_gain_std: Py<PyArray1<f64>>,
+    gyro_direction: Py<PyArray2<f64>>,
+    gyro_direction_std: Py<PyArray2<f64>>,
+    gyro_vector_status: Py<PyArray1<u8>>,
+    gyro_bias_std: Py<PyArray1<f64>>,
+    gyro_bias_status: Py<PyArray1<u8>>,
+    gyro_delay_std: Py<PyArray1<f64>>,
+    gyro_delay_status: Py<PyArray1<u8>>,
+    index_accel_vector: Py<PyArray1<i64>>,
+    index_accel_bias: Py<PyArray1<i64>>,
+    index_position: Py<PyArray1<i64>>,
+    index_gyro_vector: Py<PyArray1<i64>>,
+    index_gyro_bias: Py<PyArray1<i64>>,
+    index_gyro_delay: Py<PyArray1<i64>>,
+    covariance: Py<PyArray2<f64>>,
+    identifiable: Py<PyArray1<bool>>,
+    null_directions: usize,
+    accel_static_sd: Py<PyArray1<f64>>,
+    gyro_static_sd: Py<PyArray1<f64>>,
+    accel_dynamic_sd: Py<PyArray1<f64>>,
+    gyro_dynamic_sd: Py<PyArray1<f64>>,
+    static_rms: f64,
+    static_gyro_rms: f64,
+    dynamic_rms: f64,
+    dynamic_gyro_rms: f64,
+    static_variance_factor: f64,
+    accel_static_factor: Py<PyArray1<f64>>,
+    accel_static_rms: Py<PyArray1<f64>>,
+    static_forces: Py<PyArray2<f64>>,
+    dynamic_samples: Py<PyArray1<i64>>,
+    dynamic_omega: Py<PyArray2<f64>>,
+    dynamic_omega_dot: Py<PyArray2<f64>>,
+    dynamic_specific_force: Py<PyArray2<f64>>,
+    gauge_rotation: bool,
+    gauge_translation: bool,
+    gauge_scale: &'static str,
+    iterations: usize,
+    converged: bool,
+    cost: f64,
 }
 
 /// Intervals at rest as a `(K, 2)` array of half-open sample ranges. Releases the GIL.
@@ -98,8 +144,8 @@ fn static_intervals<'py>(
     min_length: usize,
     margin: usize,
 ) -> PyResult<Bound<'py, numpy::PyArray2<i64>>> {
-    let (n, na, a) = table(&accel);
-    let g = gyro.as_ref().map(table);
+    let (n, na, a) = table(&accel)?;
+    let g = gyro.as_ref().map(table).transpose()?;
     if let Some((ng, _, _)) = &g
         && *ng != n
     {
@@ -135,8 +181,7 @@ fn static_intervals<'py>(
     .into_pyarray(py))
 }
 
-/// Joint ML self-calibration; returns a dict of parameters, standard deviations, statuses,
-/// noise and residual summaries. Releases the GIL.
+/// Joint ML self-calibration. Releases the GIL.
 #[pyfunction]
 #[pyo3(signature = (
     accel, accel_range, gyro, gyro_range, intervals, accel_group, gyro_delay_group,
@@ -176,10 +221,10 @@ fn self_calibrate<'py>(
     max_iterations: usize,
     tolerance: f64,
     variance_rounds: usize,
-) -> PyResult<Bound<'py, PyDict>> {
-    let (n_samples, na, a) = table(&accel);
+) -> PyResult<SelfCalibration> {
+    let (n_samples, na, a) = table(&accel)?;
     let (gn, ng, gdata) = match gyro.as_ref() {
-        Some(gy) => table(gy),
+        Some(gy) => table(gy)?,
         None => (n_samples, 0, Cow::Owned(Vec::new())),
     };
     if gn != n_samples {
@@ -207,11 +252,11 @@ fn self_calibrate<'py>(
     let n_delay = gyro_delay.as_array().len();
     let start = BoardParameters {
         accel_vector: vec3s(&accel_vector, "accel_vector", na)?,
-        accel_bias: vector(&accel_bias, "accel_bias", na)?,
+        accel_bias: entries(&accel_bias, "accel_bias", na)?,
         position: vec3s(&position, "position", n_groups)?,
         gyro_vector: vec3s(&gyro_vector, "gyro_vector", ng)?,
-        gyro_bias: vector(&gyro_bias, "gyro_bias", ng)?,
-        gyro_delay: vector(&gyro_delay, "gyro_delay", n_delay)?,
+        gyro_bias: entries(&gyro_bias, "gyro_bias", ng)?,
+        gyro_delay: entries(&gyro_delay, "gyro_delay", n_delay)?,
     };
     let reference = GaugeReference {
         accel_direction: vec3s(&reference_directions, "reference_directions", na)?,
@@ -260,140 +305,86 @@ fn self_calibrate<'py>(
     let cal = py.detach(|| calibrate(&rec, &setup)).map_err(CoreError)?;
     let sm = cal.summary(&estimate);
     let p = &cal.parameters;
-    let d = PyDict::new(py);
-    d.set_item("accel_vector", rows(&p.accel_vector).into_pyarray(py))?;
-    d.set_item("accel_bias", p.accel_bias.clone().into_pyarray(py))?;
-    d.set_item("position", rows(&p.position).into_pyarray(py))?;
-    d.set_item("gyro_vector", rows(&p.gyro_vector).into_pyarray(py))?;
-    d.set_item("gyro_bias", p.gyro_bias.clone().into_pyarray(py))?;
-    d.set_item("gyro_delay", p.gyro_delay.clone().into_pyarray(py))?;
-    d.set_item("accel_gain", sm.accel_gain.into_pyarray(py))?;
-    d.set_item("accel_gain_std", sm.accel_gain_std.into_pyarray(py))?;
-    d.set_item(
-        "accel_direction",
-        rows(&sm.accel_direction).into_pyarray(py),
-    )?;
-    d.set_item(
-        "accel_direction_std",
-        rows(&sm.accel_direction_std).into_pyarray(py),
-    )?;
-    d.set_item(
-        "accel_vector_status",
-        status_codes(&sm.accel_vector_status).into_pyarray(py),
-    )?;
-    d.set_item("accel_bias_std", sm.accel_bias_std.into_pyarray(py))?;
-    d.set_item(
-        "accel_bias_status",
-        status_codes(&sm.accel_bias_status).into_pyarray(py),
-    )?;
-    d.set_item("position_std", rows(&sm.position_std).into_pyarray(py))?;
-    d.set_item(
-        "position_status",
-        status_codes(&sm.position_status).into_pyarray(py),
-    )?;
-    d.set_item("gyro_gain", sm.gyro_gain.into_pyarray(py))?;
-    d.set_item("gyro_gain_std", sm.gyro_gain_std.into_pyarray(py))?;
-    d.set_item("gyro_direction", rows(&sm.gyro_direction).into_pyarray(py))?;
-    d.set_item(
-        "gyro_direction_std",
-        rows(&sm.gyro_direction_std).into_pyarray(py),
-    )?;
-    d.set_item(
-        "gyro_vector_status",
-        status_codes(&sm.gyro_vector_status).into_pyarray(py),
-    )?;
-    d.set_item("gyro_bias_std", sm.gyro_bias_std.into_pyarray(py))?;
-    d.set_item(
-        "gyro_bias_status",
-        status_codes(&sm.gyro_bias_status).into_pyarray(py),
-    )?;
-    d.set_item("gyro_delay_std", sm.gyro_delay_std.into_pyarray(py))?;
-    d.set_item(
-        "gyro_delay_status",
-        status_codes(&sm.gyro_delay_status).into_pyarray(py),
-    )?;
     let ix = &cal.index;
-    d.set_item(
-        "index_accel_vector",
-        index_array(&ix.accel_vector).into_pyarray(py),
-    )?;
-    d.set_item(
-        "index_accel_bias",
-        index_array(&ix.accel_bias).into_pyarray(py),
-    )?;
-    d.set_item("index_position", index_array(&ix.position).into_pyarray(py))?;
-    d.set_item(
-        "index_gyro_vector",
-        index_array(&ix.gyro_vector).into_pyarray(py),
-    )?;
-    d.set_item(
-        "index_gyro_bias",
-        index_array(&ix.gyro_bias).into_pyarray(py),
-    )?;
-    d.set_item(
-        "index_gyro_delay",
-        index_array(&ix.gyro_delay).into_pyarray(py),
-    )?;
     let np = ix.len;
     let cov = &cal.fisher.covariance;
-    d.set_item(
-        "covariance",
-        Array2::from_shape_fn((np, np), |(i, k)| cov[(i, k)]).into_pyarray(py),
-    )?;
-    d.set_item(
-        "identifiable",
-        cal.fisher.identifiable.clone().into_pyarray(py),
-    )?;
-    d.set_item("null_directions", cal.fisher.null_directions)?;
-    d.set_item("accel_static_sd", cal.accel_static_sd.into_pyarray(py))?;
-    d.set_item("gyro_static_sd", cal.gyro_static_sd.into_pyarray(py))?;
-    d.set_item("accel_dynamic_sd", cal.accel_dynamic_sd.into_pyarray(py))?;
-    d.set_item("gyro_dynamic_sd", cal.gyro_dynamic_sd.into_pyarray(py))?;
-    d.set_item("static_rms", cal.static_rms)?;
-    d.set_item("static_gyro_rms", cal.static_gyro_rms)?;
-    d.set_item("dynamic_rms", cal.dynamic_rms)?;
-    d.set_item("dynamic_gyro_rms", cal.dynamic_gyro_rms)?;
-    d.set_item("static_variance_factor", cal.static_variance_factor)?;
-    d.set_item(
-        "accel_static_factor",
-        cal.accel_static_factor.clone().into_pyarray(py),
-    )?;
-    d.set_item(
-        "accel_static_rms",
-        cal.accel_static_rms.clone().into_pyarray(py),
-    )?;
-    d.set_item("static_forces", rows(&cal.static_forces).into_pyarray(py))?;
-    d.set_item(
-        "dynamic_samples",
-        cal.dynamic_samples
+    let motion = |f: fn(&Motion) -> Vec3| -> Vec<Vec3> { cal.motion.iter().map(f).collect() };
+    let arr = |v: &[f64]| v.to_vec().into_pyarray(py).unbind();
+    let codes = |v: &[Status]| status_codes(v).into_pyarray(py).unbind();
+    let at = |v: &[Option<usize>]| index_array(v).into_pyarray(py).unbind();
+    Ok(SelfCalibration {
+        accel_vector: rows_array(py, &p.accel_vector),
+        accel_bias: arr(&p.accel_bias),
+        position: rows_array(py, &p.position),
+        gyro_vector: rows_array(py, &p.gyro_vector),
+        gyro_bias: arr(&p.gyro_bias),
+        gyro_delay: arr(&p.gyro_delay),
+        accel_gain: arr(&sm.accel_gain),
+        accel_gain_std: arr(&sm.accel_gain_std),
+        accel_direction: rows_array(py, &sm.accel_direction),
+        accel_direction_std: rows_array(py, &sm.accel_direction_std),
+        accel_vector_status: codes(&sm.accel_vector_status),
+        accel_bias_std: arr(&sm.accel_bias_std),
+        accel_bias_status: codes(&sm.accel_bias_status),
+        position_std: rows_array(py, &sm.position_std),
+        position_status: codes(&sm.position_status),
+        gyro_gain: arr(&sm.gyro_gain),
+        gyro_gain_std: arr(&sm.gyro_gain_std),
+        gyro_direction: rows_array(py, &sm.gyro_direction),
+        gyro_direction_std: rows_array(py, &sm.gyro_direction_std),
+        gyro_vector_status: codes(&sm.gyro_vector_status),
+        gyro_bias_std: arr(&sm.gyro_bias_std),
+        gyro_bias_status: codes(&sm.gyro_bias_status),
+        gyro_delay_std: arr(&sm.gyro_delay_std),
+        gyro_delay_status: codes(&sm.gyro_delay_status),
+        index_accel_vector: at(&ix.accel_vector),
+        index_accel_bias: at(&ix.accel_bias),
+        index_position: at(&ix.position),
+        index_gyro_vector: at(&ix.gyro_vector),
+        index_gyro_bias: at(&ix.gyro_bias),
+        index_gyro_delay: at(&ix.gyro_delay),
+        covariance: Array2::from_shape_fn((np, np), |(i, k)| cov[(i, k)])
+            .into_pyarray(py)
+            .unbind(),
+        identifiable: cal.fisher.identifiable.clone().into_pyarray(py).unbind(),
+        null_directions: cal.fisher.null_directions,
+        accel_static_sd: arr(&cal.accel_static_sd),
+        gyro_static_sd: arr(&cal.gyro_static_sd),
+        accel_dynamic_sd: arr(&cal.accel_dynamic_sd),
+        gyro_dynamic_sd: arr(&cal.gyro_dynamic_sd),
+        static_rms: cal.static_rms,
+        static_gyro_rms: cal.static_gyro_rms,
+        dynamic_rms: cal.dynamic_rms,
+        dynamic_gyro_rms: cal.dynamic_gyro_rms,
+        static_variance_factor: cal.static_variance_factor,
+        accel_static_factor: arr(&cal.accel_static_factor),
+        accel_static_rms: arr(&cal.accel_static_rms),
+        static_forces: rows_array(py, &cal.static_forces),
+        dynamic_samples: cal
+            .dynamic_samples
             .iter()
             .map(|&i| i as i64)
             .collect::<Vec<_>>()
-            .into_pyarray(py),
-    )?;
-    let w: Vec<Vec3> = cal.motion.iter().map(|m| m.w).collect();
-    let wd: Vec<Vec3> = cal.motion.iter().map(|m| m.a).collect();
-    let sf: Vec<Vec3> = cal.motion.iter().map(|m| m.s).collect();
-    d.set_item("dynamic_omega", rows(&w).into_pyarray(py))?;
-    d.set_item("dynamic_omega_dot", rows(&wd).into_pyarray(py))?;
-    d.set_item("dynamic_specific_force", rows(&sf).into_pyarray(py))?;
-    d.set_item("gauge_rotation", cal.gauges.rotation)?;
-    d.set_item("gauge_translation", cal.gauges.translation)?;
-    d.set_item(
-        "gauge_scale",
-        match cal.gauges.scale {
+            .into_pyarray(py)
+            .unbind(),
+        dynamic_omega: rows_array(py, &motion(|m| m.w)),
+        dynamic_omega_dot: rows_array(py, &motion(|m| m.a)),
+        dynamic_specific_force: rows_array(py, &motion(|m| m.s)),
+        gauge_rotation: cal.gauges.rotation,
+        gauge_translation: cal.gauges.translation,
+        gauge_scale: match cal.gauges.scale {
             Some(ScaleGauge::GyroGain) => "gyro",
             Some(ScaleGauge::Positions) => "positions",
             None => "",
         },
-    )?;
-    d.set_item("iterations", cal.iterations)?;
-    d.set_item("converged", cal.converged)?;
-    d.set_item("cost", cal.cost)?;
-    Ok(d)
+        iterations: cal.iterations,
+        converged: cal.converged,
+        cost: cal.cost,
+    })
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<SelfCalibration>()?;
     m.add_function(wrap_pyfunction!(static_intervals, m)?)?;
     m.add_function(wrap_pyfunction!(self_calibrate, m)?)?;
     Ok(())

@@ -1,45 +1,99 @@
-//! The angular-rate Kalman filter and its steady-state index.
+//! The angular-rate Kalman filter and its steady-state index (`gfimu_core::ekf`).
 
-use gfimu_core::ekf::{Ekf, EkfModel, EkfOptions, EkfSpec, Integration, flags};
+use gfimu_core::ekf::{Ekf, EkfModel, EkfOptions, EkfSpec, Integration, RunOutput, flags};
 use gfimu_core::layout::GyroAxes;
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{
-    IntoPyArray, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn, PyUntypedArrayMethods,
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2,
+    PyReadonlyArrayDyn, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 
+use crate::convert::{fixed, layout_from, matrix_array, matrix3, row_major, vec1};
 use crate::errors::{CoreError, invalid, renamed};
 use crate::guard::{Signals, bytes_of, check_memory, guard, interruptible};
-use crate::layout::layout_from;
-use gfimu_core::interrupt::CHECK_EVERY;
 
-fn vec_of(arr: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
-    arr.as_array().iter().copied().collect()
+/// The name of an integration scheme.
+fn integration_name(i: Integration) -> &'static str {
+    match i {
+        Integration::Trapezoid => "trapezoid",
+        Integration::Euler => "euler",
+    }
 }
 
-fn matrix3(arr: &PyReadonlyArray2<'_, f64>, name: &str) -> PyResult<[[f64; 3]; 3]> {
-    if arr.shape() != [3, 3] {
-        return Err(invalid(format!(
-            "{name} must have shape (3, 3), got {:?}",
-            arr.shape()
-        )));
-    }
-    let v = arr.as_array();
-    Ok(core::array::from_fn(|i| {
-        core::array::from_fn(|j| v[(i, j)])
-    }))
+/// The filter's default options (the core's [`EkfOptions::default`]); `NAMES` lists them in
+/// order, the keyword arguments of `Ekf`.
+#[pyclass(frozen, get_all, module = "gfimu._core")]
+pub struct EkfDefaults {
+    q_scale: f64,
+    hold_q_factor: f64,
+    integration: &'static str,
+    second_order: bool,
+    reinit_after: u32,
+    nis_gate_z: f64,
+    channel_gate_z: f64,
+    huber_k: f64,
+    reject_nis_factor: f64,
+    isolate_after: u32,
+    isolate_window: u32,
+    monitor_every: u32,
+    readmit_after: u32,
+    branch_evidence: f64,
 }
 
-fn vector3(arr: &PyReadonlyArray1<'_, f64>, name: &str) -> PyResult<[f64; 3]> {
-    if arr.len() != 3 {
-        return Err(invalid(format!(
-            "{name} must have 3 entries, got {}",
-            arr.len()
-        )));
-    }
-    let v = arr.as_array();
-    Ok([v[0], v[1], v[2]])
+#[pymethods]
+impl EkfDefaults {
+    /// The option names, in order.
+    #[classattr]
+    const NAMES: [&'static str; 14] = [
+        "q_scale",
+        "hold_q_factor",
+        "integration",
+        "second_order",
+        "reinit_after",
+        "nis_gate_z",
+        "channel_gate_z",
+        "huber_k",
+        "reject_nis_factor",
+        "isolate_after",
+        "isolate_window",
+        "monitor_every",
+        "readmit_after",
+        "branch_evidence",
+    ];
+}
+
+/// A run of the filter: `omega` (n, 3), `covariance` (n, 3, 3), `nis`, `dof`, `flags` (n,) and
+/// the channels each sample left out, `excluded` (n, N).
+#[pyclass(frozen, get_all, module = "gfimu._core")]
+pub struct EkfRun {
+    omega: Py<PyArray2<f64>>,
+    covariance: Py<PyArray3<f64>>,
+    nis: Py<PyArray1<f64>>,
+    dof: Py<PyArray1<i64>>,
+    flags: Py<PyArray1<u8>>,
+    excluded: Py<PyArray2<bool>>,
+}
+
+/// The sizes of a filter's model.
+#[pyclass(frozen, get_all, module = "gfimu._core")]
+pub struct EkfInfo {
+    n_sensors: usize,
+    dof: usize,
+    rank_a: usize,
+    algebraic_rank: usize,
+    gyro_axes: String,
+}
+
+/// The steady state of the filter at a nominal rate (the KF index): `std` (3,), `posterior` and
+/// `prior` (3, 3).
+#[pyclass(frozen, get_all, module = "gfimu._core")]
+pub struct KfIndex {
+    std: Py<PyArray1<f64>>,
+    posterior: Py<PyArray2<f64>>,
+    prior: Py<PyArray2<f64>>,
+    converged: bool,
+    iterations: usize,
 }
 
 /// The filter's options: the core defaults ([`EkfOptions::default`]), with what the caller
@@ -96,36 +150,28 @@ impl OptionArgs<'_> {
     }
 }
 
-/// The default options as a dict (for the Python layer's signatures and docs).
+/// The default options (for the Python layer's signatures and docs).
 #[pyfunction]
-fn ekf_default_options<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-    guard(|| default_options(py))
-}
-
-fn default_options<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-    let o = EkfOptions::default();
-    let d = PyDict::new(py);
-    d.set_item("q_scale", o.q_scale)?;
-    d.set_item("hold_q_factor", o.hold_q_factor)?;
-    d.set_item(
-        "integration",
-        match o.integration {
-            Integration::Trapezoid => "trapezoid",
-            Integration::Euler => "euler",
-        },
-    )?;
-    d.set_item("second_order", o.second_order)?;
-    d.set_item("reinit_after", o.reinit_after)?;
-    d.set_item("nis_gate_z", o.nis_gate_z)?;
-    d.set_item("channel_gate_z", o.channel_gate_z)?;
-    d.set_item("huber_k", o.huber_k)?;
-    d.set_item("reject_nis_factor", o.reject_nis_factor)?;
-    d.set_item("isolate_after", o.isolate_after)?;
-    d.set_item("isolate_window", o.isolate_window)?;
-    d.set_item("monitor_every", o.monitor_every)?;
-    d.set_item("readmit_after", o.readmit_after)?;
-    d.set_item("branch_evidence", o.branch_evidence)?;
-    Ok(d)
+fn ekf_default_options() -> PyResult<EkfDefaults> {
+    guard(|| {
+        let o = EkfOptions::default();
+        Ok(EkfDefaults {
+            q_scale: o.q_scale,
+            hold_q_factor: o.hold_q_factor,
+            integration: integration_name(o.integration),
+            second_order: o.second_order,
+            reinit_after: o.reinit_after,
+            nis_gate_z: o.nis_gate_z,
+            channel_gate_z: o.channel_gate_z,
+            huber_k: o.huber_k,
+            reject_nis_factor: o.reject_nis_factor,
+            isolate_after: o.isolate_after,
+            isolate_window: o.isolate_window,
+            monitor_every: o.monitor_every,
+            readmit_after: o.readmit_after,
+            branch_evidence: o.branch_evidence,
+        })
+    })
 }
 
 /// Largest layout the filter is built for: its constant tables grow as N^2 and their
@@ -163,9 +209,9 @@ pub(crate) fn model_from(
         &format!("the Kalman-filter model of {n} sensors"),
     )?;
     let gyro = GyroAxes::parse(gyro_axes).map_err(CoreError)?;
-    let sigma = vec_of(accel_sigma);
-    let range = accel_range.map(vec_of);
-    let gsig = gyro_sigma.map(vec_of);
+    let sigma = vec1(accel_sigma);
+    let range = accel_range.map(vec1);
+    let gsig = gyro_sigma.map(vec1);
     let build = move || {
         let spec = EkfSpec {
             fs,
@@ -185,9 +231,6 @@ pub(crate) fn model_from(
     };
     Ok(model.map_err(CoreError)?)
 }
-
-/// Flags of the samples that left a channel out (dropped, gated or isolated).
-const EXCLUDING: u8 = flags::DROPPED | flags::GATED | flags::ISOLATED;
 
 /// The filter (thin wrapper of `gfimu_core::ekf::Ekf`); use `gfimu.Ekf`.
 #[pyclass(name = "Ekf", module = "gfimu._core")]
@@ -255,24 +298,24 @@ impl PyEkf {
                 gyro_sigma.as_ref(),
                 opts,
             )?;
-            let w0 = vector3(&omega0, "omega0")?;
+            let w0 = fixed::<3>(&omega0, "omega0")?;
             let p = matrix3(&p0, "p0")?;
             let inner = Ekf::with_covariance(model, w0, p).map_err(CoreError)?;
             Ok(PyEkf { inner })
         })
     }
 
-    /// Run over `y` (n, N) and `gyro` (n, G); arrays out. Releases the GIL.
+    /// Run over `y` (n, N) and `gyro` (n, G). Releases the GIL.
     #[pyo3(signature = (y, gyro = None))]
-    fn run<'py>(
+    fn run(
         &mut self,
-        py: Python<'py>,
-        y: PyReadonlyArray2<'py, f64>,
-        gyro: Option<PyReadonlyArray2<'py, f64>>,
-    ) -> PyResult<Bound<'py, PyDict>> {
+        py: Python<'_>,
+        y: PyReadonlyArray2<'_, f64>,
+        gyro: Option<PyReadonlyArray2<'_, f64>>,
+    ) -> PyResult<EkfRun> {
         guard(|| {
             let h = *self.inner.model().constants();
-            let (n_samples, width) = (y.shape()[0], y.shape()[1]);
+            let (n, width) = (y.shape()[0], y.shape()[1]);
             if width != h.n_sensors() {
                 return Err(invalid(format!(
                     "y must have one column per accelerometer: shape (n, {}), got {:?}",
@@ -281,16 +324,12 @@ impl PyEkf {
                 )));
             }
             let g = h.gyro_axes().count();
-            let yv = y.as_array();
-            let gv = match &gyro {
-                Some(arr) => {
-                    if arr.shape() != [n_samples, g] {
-                        return Err(invalid(format!(
-                            "gyro must have shape ({n_samples}, {g}) (one column per gyro axis), got {:?}",
-                            arr.shape()
-                        )));
-                    }
-                    Some(arr.as_array())
+            match &gyro {
+                Some(arr) if arr.shape() != [n, g] => {
+                    return Err(invalid(format!(
+                        "gyro must have shape ({n}, {g}) (one column per gyro axis), got {:?}",
+                        arr.shape()
+                    )));
                 }
                 None if g > 0 => {
                     return Err(invalid(format!(
@@ -298,60 +337,48 @@ impl PyEkf {
                         h.gyro_axes().to_string()
                     )));
                 }
-                None => None,
-            };
-            // The outputs, and contiguous copies of inputs that are not.
-            let mut bytes = bytes_of(n_samples as f64, (3 + 9 + 1 + 1) * 8 + 1 + width);
-            if !y.is_c_contiguous() {
-                bytes += bytes_of(n_samples as f64 * width as f64, 8);
+                _ => {}
             }
-            check_memory("y", bytes, &format!("the estimates of {n_samples} samples"))?;
+            // The outputs, and contiguous copies of inputs that are not.
+            check_memory(
+                "y",
+                bytes_of(n as f64, (3 + 9 + 1 + 1) * 8 + 1 + width),
+                &format!("the estimates of {n} samples"),
+            )?;
+            let ys = row_major(&y, "y")?;
+            let gs = gyro.as_ref().map(|a| row_major(a, "gyro")).transpose()?;
+            let mut omega = Array2::<f64>::zeros((n, 3));
+            let mut cov = Array3::<f64>::zeros((n, 3, 3));
+            let mut nis = Array1::<f64>::zeros(n);
+            let mut dof = vec![0usize; n];
+            let mut flag = Array1::<u8>::zeros(n);
+            let mut excluded = Array2::<bool>::from_elem((n, width), false);
             let inner = &mut self.inner;
-            let n_sensors = h.n_sensors();
             let mut signals = Signals::new();
-            let out = py.detach(|| {
-                let mut omega = Array2::<f64>::zeros((n_samples, 3));
-                let mut cov = Array3::<f64>::zeros((n_samples, 3, 3));
-                let mut nis = Array1::<f64>::zeros(n_samples);
-                let mut dof = Array1::<i64>::zeros(n_samples);
-                let mut flag = Array1::<u8>::zeros(n_samples);
-                let mut excluded = Array2::<bool>::from_elem((n_samples, n_sensors), false);
-                let yc = yv.as_standard_layout();
-                let gc = gv.as_ref().map(|g| g.as_standard_layout());
-                let ys = yc.as_slice().unwrap_or(&[]);
-                let gs: &[f64] = gc.as_ref().and_then(|g| g.as_slice()).unwrap_or(&[]);
-                let n = h.n_sensors();
-                for k in 0..n_samples {
-                    if k % CHECK_EVERY == 0 && !signals.keep_going() {
-                        return Err(gfimu_core::Error::Interrupted);
-                    }
-                    let r = inner.step(&ys[k * n..(k + 1) * n], &gs[k * g..(k + 1) * g])?;
-                    for i in 0..3 {
-                        omega[(k, i)] = r.omega[i];
-                        for j in 0..3 {
-                            cov[(k, i, j)] = r.covariance[i][j];
-                        }
-                    }
-                    nis[k] = r.nis;
-                    dof[k] = r.dof as i64;
-                    flag[k] = r.flags;
-                    if r.flags & EXCLUDING != 0 {
-                        for j in 0..n {
-                            excluded[(k, j)] = inner.excluded(j);
-                        }
-                    }
-                }
-                Ok::<_, gfimu_core::Error>((omega, cov, nis, dof, flag, excluded))
+            let result = py.detach(|| {
+                let out = RunOutput {
+                    omega: omega.as_slice_mut().unwrap_or(&mut []),
+                    covariance: cov.as_slice_mut().unwrap_or(&mut []),
+                    nis: nis.as_slice_mut().unwrap_or(&mut []),
+                    dof: &mut dof,
+                    flags: flag.as_slice_mut().unwrap_or(&mut []),
+                    excluded: excluded.as_slice_mut().unwrap_or(&mut []),
+                };
+                inner.run(&ys, gs.as_deref().unwrap_or(&[]), out, &mut || {
+                    signals.keep_going()
+                })
             });
-            let (omega, cov, nis, dof, flag, excluded) = signals.result(out)?;
-            let d = PyDict::new(py);
-            d.set_item("omega", omega.into_pyarray(py))?;
-            d.set_item("covariance", cov.into_pyarray(py))?;
-            d.set_item("nis", nis.into_pyarray(py))?;
-            d.set_item("dof", dof.into_pyarray(py))?;
-            d.set_item("flags", flag.into_pyarray(py))?;
-            d.set_item("excluded", excluded.into_pyarray(py))?;
-            Ok(d)
+            signals.result(result)?;
+            Ok(EkfRun {
+                omega: omega.into_pyarray(py).unbind(),
+                covariance: cov.into_pyarray(py).unbind(),
+                nis: nis.into_pyarray(py).unbind(),
+                dof: Array1::from_iter(dof.iter().map(|&d| d as i64))
+                    .into_pyarray(py)
+                    .unbind(),
+                flags: flag.into_pyarray(py).unbind(),
+                excluded: excluded.into_pyarray(py).unbind(),
+            })
         })
     }
 
@@ -382,7 +409,7 @@ impl PyEkf {
             }
             let g = h.gyro_axes().count();
             let gv = match &gyro {
-                Some(arr) => vec_of(arr),
+                Some(arr) => vec1(arr),
                 None if g > 0 => {
                     return Err(invalid(format!(
                         "gyro data is required: the filter has gyro axes {:?}",
@@ -397,7 +424,7 @@ impl PyEkf {
                     gv.len()
                 )));
             }
-            let r = self.inner.step(&vec_of(&y), &gv).map_err(CoreError)?;
+            let r = self.inner.step(&vec1(&y), &gv).map_err(CoreError)?;
             let cov = Array2::from_shape_fn((3, 3), |(i, j)| r.covariance[i][j]);
             Ok((
                 Array1::from(r.omega.to_vec()).into_pyarray(py),
@@ -435,7 +462,7 @@ impl PyEkf {
         covariance: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<()> {
         guard(|| {
-            let w = vector3(&omega, "omega")?;
+            let w = fixed::<3>(&omega, "omega")?;
             let p = matrix3(&covariance, "covariance")?;
             // The core's check is the constructor's: name this method's arguments.
             let named = |e| CoreError(renamed(renamed(e, "p0", "covariance"), "omega0", "omega"));
@@ -479,7 +506,7 @@ impl PyEkf {
         guard(|| {
             Ok(self
                 .inner
-                .restore(&vec_of(&state), &vec_of(&workspace))
+                .restore(&vec1(&state), &vec1(&workspace))
                 .map_err(CoreError)?)
         })
     }
@@ -492,23 +519,27 @@ impl PyEkf {
         })
     }
 
-    /// Sizes of the model: dict with n_sensors, dof, rank_a, algebraic_rank, gyro_axes.
-    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    /// Sizes of the model.
+    fn info(&self) -> PyResult<EkfInfo> {
         guard(|| {
             let h = self.inner.model().constants();
-            let d = PyDict::new(py);
-            d.set_item("n_sensors", h.n_sensors())?;
-            d.set_item("dof", h.dof())?;
-            d.set_item("rank_a", h.rank_a())?;
-            d.set_item("algebraic_rank", h.algebraic_rank())?;
-            d.set_item("gyro_axes", h.gyro_axes().to_string())?;
-            Ok(d)
+            Ok(EkfInfo {
+                n_sensors: h.n_sensors(),
+                dof: h.dof(),
+                rank_a: h.rank_a(),
+                algebraic_rank: h.algebraic_rank(),
+                gyro_axes: h.gyro_axes().to_string(),
+            })
         })
     }
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEkf>()?;
+    m.add_class::<EkfDefaults>()?;
+    m.add_class::<EkfRun>()?;
+    m.add_class::<EkfInfo>()?;
+    m.add_class::<KfIndex>()?;
     m.add("EKF_USED", flags::USED)?;
     m.add("EKF_DROPPED", flags::DROPPED)?;
     m.add("EKF_HELD", flags::HELD)?;
@@ -521,29 +552,29 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     register_index(m)
 }
 
-/// Steady-state posterior of the filter at a nominal rate (the KF index) as a dict.
+/// Steady-state posterior of the filter at a nominal rate (the KF index).
 #[pyfunction]
 #[pyo3(signature = (positions, directions, fs, accel_sigma, omega, *, gyro_axes = "", gyro_sigma = None, q_scale = 1.0, integration = "trapezoid", max_iterations = 1_000_000))]
 #[allow(clippy::too_many_arguments)]
-fn kf_index<'py>(
-    py: Python<'py>,
-    positions: PyReadonlyArrayDyn<'py, f64>,
-    directions: PyReadonlyArrayDyn<'py, f64>,
+fn kf_index(
+    py: Python<'_>,
+    positions: PyReadonlyArrayDyn<'_, f64>,
+    directions: PyReadonlyArrayDyn<'_, f64>,
     fs: f64,
-    accel_sigma: PyReadonlyArray1<'py, f64>,
-    omega: PyReadonlyArray1<'py, f64>,
+    accel_sigma: PyReadonlyArray1<'_, f64>,
+    omega: PyReadonlyArray1<'_, f64>,
     gyro_axes: &str,
-    gyro_sigma: Option<PyReadonlyArray1<'py, f64>>,
+    gyro_sigma: Option<PyReadonlyArray1<'_, f64>>,
     q_scale: f64,
     integration: &str,
     max_iterations: usize,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<KfIndex> {
     guard(|| {
+        // The index is the first-order filter's steady state whatever the options say
+        // (`kf_index` sets that); only the process noise and the integration matter.
         let opts = OptionArgs {
             q_scale: Some(q_scale),
             integration: Some(integration),
-            second_order: Some(false),
-            reinit_after: Some(0),
             ..OptionArgs::default()
         }
         .build()?;
@@ -558,7 +589,7 @@ fn kf_index<'py>(
             gyro_sigma.as_ref(),
             opts,
         )?;
-        let w = vector3(&omega, "omega")?;
+        let w = fixed::<3>(&omega, "omega")?;
         let mut signals = Signals::new();
         let ix = py.detach(|| {
             gfimu_core::ekf::kf_index::kf_index_with(&model, w, max_iterations, &mut || {
@@ -566,19 +597,13 @@ fn kf_index<'py>(
             })
         });
         let ix = signals.result(ix)?;
-        let d = PyDict::new(py);
-        d.set_item("std", Array1::from(ix.std.to_vec()).into_pyarray(py))?;
-        d.set_item(
-            "posterior",
-            Array2::from_shape_fn((3, 3), |(i, j)| ix.posterior[i][j]).into_pyarray(py),
-        )?;
-        d.set_item(
-            "prior",
-            Array2::from_shape_fn((3, 3), |(i, j)| ix.prior[i][j]).into_pyarray(py),
-        )?;
-        d.set_item("converged", ix.converged)?;
-        d.set_item("iterations", ix.iterations)?;
-        Ok(d)
+        Ok(KfIndex {
+            std: Array1::from(ix.std.to_vec()).into_pyarray(py).unbind(),
+            posterior: matrix_array(py, &ix.posterior),
+            prior: matrix_array(py, &ix.prior),
+            converged: ix.converged,
+            iterations: ix.iterations,
+        })
     })
 }
 

@@ -1,55 +1,35 @@
-//! Strapdown navigation.
+//! Strapdown navigation (`gfimu_core::nav`).
 
 use gfimu_core::nav;
 use numpy::ndarray::{Array1, Array2};
-use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 
-use crate::errors::{CoreError, invalid};
+use crate::convert::{fixed, fixed_rows, rows_array, vec1};
+use crate::errors::CoreError;
 use crate::guard::{bytes_of, check_memory, g, guard};
 
-fn rows<const C: usize>(
-    arr: &PyReadonlyArray2<'_, f64>,
-    name: &str,
-    n: usize,
-) -> PyResult<Vec<[f64; C]>> {
-    if arr.shape() != [n, C] {
-        return Err(invalid(format!(
-            "{name} must have shape ({n}, {C}), got {:?}",
-            arr.shape()
-        )));
-    }
-    let v = arr.as_array();
-    Ok((0..n)
-        .map(|k| core::array::from_fn(|i| v[(k, i)]))
-        .collect())
+/// Strapdown navigation: attitude quaternions `q` (n, 4), velocity `v` and position `p` (n, 3).
+#[pyclass(frozen, get_all, module = "gfimu._core")]
+pub struct Navigation {
+    q: Py<PyArray2<f64>>,
+    v: Py<PyArray2<f64>>,
+    p: Py<PyArray2<f64>>,
 }
 
-fn fixed<const C: usize>(arr: &PyReadonlyArray1<'_, f64>, name: &str) -> PyResult<[f64; C]> {
-    if arr.len() != C {
-        return Err(invalid(format!(
-            "{name} must have {C} entries, got {}",
-            arr.len()
-        )));
-    }
-    let v = arr.as_array();
-    Ok(core::array::from_fn(|i| v[i]))
-}
-
-/// Strapdown integration; dict of q (n, 4), v (n, 3), p (n, 3). Releases the GIL.
+/// Strapdown integration. Releases the GIL.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
-fn strapdown<'py>(
-    py: Python<'py>,
-    t: PyReadonlyArray1<'py, f64>,
-    omega: PyReadonlyArray2<'py, f64>,
-    f: PyReadonlyArray2<'py, f64>,
-    q0: PyReadonlyArray1<'py, f64>,
-    v0: PyReadonlyArray1<'py, f64>,
-    p0: PyReadonlyArray1<'py, f64>,
-    gravity: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Bound<'py, PyDict>> {
+fn strapdown(
+    py: Python<'_>,
+    t: PyReadonlyArray1<'_, f64>,
+    omega: PyReadonlyArray2<'_, f64>,
+    f: PyReadonlyArray2<'_, f64>,
+    q0: PyReadonlyArray1<'_, f64>,
+    v0: PyReadonlyArray1<'_, f64>,
+    p0: PyReadonlyArray1<'_, f64>,
+    gravity: PyReadonlyArray1<'_, f64>,
+) -> PyResult<Navigation> {
     guard(|| {
         let n = t.len();
         // Copies of t, omega and f; q, v, p twice (the core's rows and the arrays).
@@ -58,9 +38,9 @@ fn strapdown<'py>(
             bytes_of(n as f64, (1 + 3 + 3 + 2 * (4 + 3 + 3)) * 8),
             &format!("the navigation of {} samples", g(n as f64)),
         )?;
-        let tv: Vec<f64> = t.as_array().iter().copied().collect();
-        let w = rows::<3>(&omega, "omega", n)?;
-        let fv = rows::<3>(&f, "f", n)?;
+        let tv = vec1(&t);
+        let w = fixed_rows::<3>(&omega, "omega", n)?;
+        let fv = fixed_rows::<3>(&f, "f", n)?;
         let (q0, v0, p0, g) = (
             fixed::<4>(&q0, "q0")?,
             fixed::<3>(&v0, "v0")?,
@@ -75,20 +55,13 @@ fn strapdown<'py>(
                     .map(|_| (q, v, p))
             })
             .map_err(CoreError)?;
-        let d = PyDict::new(py);
-        d.set_item(
-            "q",
-            Array2::from_shape_fn((n, 4), |(k, i)| q[k][i]).into_pyarray(py),
-        )?;
-        d.set_item(
-            "v",
-            Array2::from_shape_fn((n, 3), |(k, i)| v[k][i]).into_pyarray(py),
-        )?;
-        d.set_item(
-            "p",
-            Array2::from_shape_fn((n, 3), |(k, i)| p[k][i]).into_pyarray(py),
-        )?;
-        Ok(d)
+        Ok(Navigation {
+            q: Array2::from_shape_fn((n, 4), |(k, i)| q[k][i])
+                .into_pyarray(py)
+                .unbind(),
+            v: rows_array(py, &v),
+            p: rows_array(py, &p),
+        })
     })
 }
 
@@ -106,7 +79,7 @@ fn attitude_errors<'py>(
             bytes_of(n as f64, (4 + 4 + 1 + 1) * 8),
             &format!("the errors of {} attitudes", g(n as f64)),
         )?;
-        let (qa, qb) = (rows::<4>(&a, "a", n)?, rows::<4>(&b, "b", n)?);
+        let (qa, qb) = (fixed_rows::<4>(&a, "a", n)?, fixed_rows::<4>(&b, "b", n)?);
         let out = qa
             .iter()
             .zip(&qb)
@@ -118,6 +91,7 @@ fn attitude_errors<'py>(
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Navigation>()?;
     m.add_function(wrap_pyfunction!(strapdown, m)?)?;
     m.add_function(wrap_pyfunction!(attitude_errors, m)?)?;
     m.add("STANDARD_GRAVITY", nav::STANDARD_GRAVITY)?;

@@ -1,4 +1,4 @@
-//! Trajectories and the simulator (`gfimu_core::sim`): conversion, shape checks, GIL release.
+//! Trajectories and the simulator (`gfimu_core::sim`).
 
 use gfimu_core::layout::GyroAxes;
 use gfimu_core::model::N_VARIABLES;
@@ -7,16 +7,14 @@ use gfimu_core::sim::{
 };
 use numpy::ndarray::Array2;
 use numpy::{
-    IntoPyArray, PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
-    PyReadonlyArrayDyn, PyUntypedArrayMethods,
+    IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArray1,
+    PyReadonlyArray2, PyReadonlyArrayDyn, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 
-use crate::convert::rows3;
+use crate::convert::{empty, layout_from, rows_array, rows3, vec1};
 use crate::errors::{CoreError, invalid};
 use crate::guard::{Signals, bytes_of, check_memory, guard};
-use crate::layout::layout_from;
 
 /// Column order of the accelerometer error table passed by the Python layer (one row per sensor).
 pub const ACCEL_FIELDS: [&str; 17] = [
@@ -42,12 +40,32 @@ pub const ACCEL_FIELDS: [&str; 17] = [
 /// Column order of the gyro error table (one row per axis x, y, z).
 pub const GYRO_FIELDS: [&str; 4] = ["arw", "bias", "bias_sd", "range"];
 
-/// A new uninitialised float64 array from `numpy.empty` (a failed allocation is a MemoryError,
-/// never a panic).
-pub fn empty<'py>(py: Python<'py>, shape: &[usize]) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-    let np = py.import("numpy")?;
-    let arr = np.getattr("empty")?.call1((shape.to_vec(),))?;
-    Ok(arr.cast_into::<PyArrayDyn<f64>>()?)
+/// The exact motion of a trajectory at given times: `omega`, `omega_dot`, `f` (n, 3), and the
+/// times it is defined between.
+#[pyclass(frozen, get_all, module = "gfimu._core")]
+pub struct TrajectoryMotion {
+    omega: Py<PyArray2<f64>>,
+    omega_dot: Py<PyArray2<f64>>,
+    f: Py<PyArray2<f64>>,
+    start: f64,
+    end: f64,
+}
+
+/// A simulated run: the samples (`t`, `y`, `truth`, `omega`, `gyro` or None) and the sensor
+/// errors drawn for it.
+#[pyclass(frozen, get_all, module = "gfimu._core")]
+pub struct SimulatedRun {
+    t: Py<PyArrayDyn<f64>>,
+    y: Py<PyArrayDyn<f64>>,
+    truth: Py<PyArrayDyn<f64>>,
+    omega: Py<PyArrayDyn<f64>>,
+    gyro: Option<Py<PyArrayDyn<f64>>>,
+    positions: Py<PyArray2<f64>>,
+    directions: Py<PyArray2<f64>>,
+    bias: Py<PyArray1<f64>>,
+    scale_factor: Py<PyArray1<f64>>,
+    white_sd: Py<PyArray1<f64>>,
+    gyro_bias: Py<PyArray1<f64>>,
 }
 
 fn profile(p: &[f64]) -> AngleProfile {
@@ -110,7 +128,7 @@ pub fn trajectory_from(kind: &str, params: &[f64], samples: Samples<'_>) -> PyRe
             let Some((t, w, wd, f)) = samples else {
                 return Err(invalid("a sampled trajectory needs its arrays"));
             };
-            let t = t.as_array().to_vec();
+            let t = vec1(&t);
             let (_, w) = rows3(&w, "omega", 1)?;
             let (_, wd) = rows3(&wd, "omega_dot", 1)?;
             let (_, f) = rows3(&f, "f", 1)?;
@@ -121,7 +139,7 @@ pub fn trajectory_from(kind: &str, params: &[f64], samples: Samples<'_>) -> PyRe
     Ok(traj.map_err(CoreError)?)
 }
 
-/// Exact motion of a trajectory at times `t`: dict of (n, 3) arrays omega, omega_dot, f.
+/// Exact motion of a trajectory at times `t`.
 #[pyfunction]
 #[pyo3(signature = (kind, params, t, samples = None))]
 fn trajectory_motion<'py>(
@@ -130,7 +148,7 @@ fn trajectory_motion<'py>(
     params: Vec<f64>,
     t: PyReadonlyArray1<'py, f64>,
     samples: Samples<'py>,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<TrajectoryMotion> {
     guard(|| {
         let traj = trajectory_from(kind, &params, samples)?;
         let t = t.as_array();
@@ -153,13 +171,13 @@ fn trajectory_motion<'py>(
                 f[(i, j)] = m.f[j];
             }
         }
-        let d = PyDict::new(py);
-        d.set_item("omega", w.into_pyarray(py))?;
-        d.set_item("omega_dot", wd.into_pyarray(py))?;
-        d.set_item("f", f.into_pyarray(py))?;
-        d.set_item("start", traj.start_time())?;
-        d.set_item("end", traj.end_time())?;
-        Ok(d)
+        Ok(TrajectoryMotion {
+            omega: w.into_pyarray(py).unbind(),
+            omega_dot: wd.into_pyarray(py).unbind(),
+            f: f.into_pyarray(py).unbind(),
+            start: traj.start_time(),
+            end: traj.end_time(),
+        })
     })
 }
 
@@ -215,7 +233,6 @@ fn gyro_table(table: Option<PyReadonlyArray2<'_, f64>>) -> PyResult<[GyroErrors;
 }
 
 /// Simulate a layout on a trajectory; the whole sample loop runs in Rust without the GIL.
-/// Returns a dict of arrays (t, y, truth, omega, gyro or None) and the per-run realisation.
 #[pyfunction]
 #[pyo3(signature = (positions, directions, kind, params, samples, fs, n_samples, seed, accel = None, gyro_axes = "", gyro = None))]
 #[allow(clippy::too_many_arguments)]
@@ -232,7 +249,7 @@ fn simulate<'py>(
     accel: Option<PyReadonlyArray2<'py, f64>>,
     gyro_axes: &str,
     gyro: Option<PyReadonlyArray2<'py, f64>>,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<SimulatedRun> {
     guard(|| {
         let lay = layout_from(&positions, &directions)?;
         let n_sensors = lay.len();
@@ -292,24 +309,25 @@ fn simulate<'py>(
             });
             signals.result(r)?
         };
-        let d = PyDict::new(py);
-        d.set_item("t", t)?;
-        d.set_item("y", y)?;
-        d.set_item("truth", truth)?;
-        d.set_item("omega", omega)?;
-        d.set_item("gyro", g)?;
-        let rows = |v: &[[f64; 3]]| Array2::from_shape_fn((v.len(), 3), |(k, j)| v[k][j]);
-        d.set_item("positions", rows(&real.positions).into_pyarray(py))?;
-        d.set_item("directions", rows(&real.directions).into_pyarray(py))?;
-        d.set_item("bias", real.bias.into_pyarray(py))?;
-        d.set_item("scale_factor", real.scale_factor.into_pyarray(py))?;
-        d.set_item("white_sd", real.white_sd.into_pyarray(py))?;
-        d.set_item("gyro_bias", real.gyro_bias.to_vec().into_pyarray(py))?;
-        Ok(d)
+        Ok(SimulatedRun {
+            t: t.unbind(),
+            y: y.unbind(),
+            truth: truth.unbind(),
+            omega: omega.unbind(),
+            gyro: g.map(Bound::unbind),
+            positions: rows_array(py, &real.positions),
+            directions: rows_array(py, &real.directions),
+            bias: real.bias.into_pyarray(py).unbind(),
+            scale_factor: real.scale_factor.into_pyarray(py).unbind(),
+            white_sd: real.white_sd.into_pyarray(py).unbind(),
+            gyro_bias: real.gyro_bias.to_vec().into_pyarray(py).unbind(),
+        })
     })
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<TrajectoryMotion>()?;
+    m.add_class::<SimulatedRun>()?;
     m.add_function(wrap_pyfunction!(trajectory_motion, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add("ACCEL_ERROR_FIELDS", ACCEL_FIELDS.to_vec())?;

@@ -5,29 +5,25 @@ use gfimu_core::tracking::series::{RateSeries, Samples, plane_mirror, snapshot_s
 use gfimu_core::tracking::{NoiseModel, RateTracker, TrackerOptions, TrackingModel, gyro_row};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{
-    IntoPyArray, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn, PyUntypedArrayMethods,
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2,
+    PyReadonlyArrayDyn, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 
-use crate::convert::rows3;
+use crate::convert::{rows_array, rows3, table, vec1};
 use crate::errors::{CoreError, invalid};
 use crate::guard::{Signals, bytes_of, check_memory, guard};
 
-/// Contiguous copy of a 2-D array with `cols` columns.
-fn table(arr: &PyReadonlyArray2<'_, f64>, name: &str, cols: usize) -> PyResult<Vec<f64>> {
-    if arr.shape()[1] != cols {
-        return Err(invalid(format!(
-            "{name} must have {cols} columns (one per channel), got shape {:?}",
-            arr.shape()
-        )));
-    }
-    check_memory(
-        name,
-        bytes_of(arr.len() as f64, 8),
-        "a contiguous copy of its samples",
-    )?;
-    Ok(arr.as_array().iter().copied().collect())
+/// The rate of a recording: `omega`, `omega_dot` (n, 3), `covariance` (n, 3, 3), the
+/// normalised `residual`, the noise scale `gamma` and the `flags` (n,) of every sample.
+#[pyclass(frozen, get_all, name = "RateSeries", module = "gfimu._core")]
+pub struct PyRateSeries {
+    omega: Py<PyArray2<f64>>,
+    omega_dot: Py<PyArray2<f64>>,
+    covariance: Py<PyArray3<f64>>,
+    residual: Py<PyArray1<f64>>,
+    gamma: Py<PyArray1<f64>>,
+    flags: Py<PyArray1<u8>>,
 }
 
 /// The gyro rows and readings, checked against the number of samples.
@@ -65,7 +61,7 @@ fn gyro_table(
     for (j, d) in dirs.iter().enumerate() {
         rows.extend_from_slice(&gyro_row(d, sd[j], range).map_err(CoreError)?);
     }
-    Ok(Some((rows, table(gyro, "gyro", m)?)))
+    Ok(Some((rows, table(gyro, "gyro", m)?.1.into_owned())))
 }
 
 /// The model and the channel positions.
@@ -78,23 +74,21 @@ fn model_of(
 ) -> PyResult<ModelAndPositions> {
     let (_, pos) = rows3(positions, "positions", 1)?;
     let (_, dir) = rows3(directions, "directions", 1)?;
-    let sd: Vec<f64> = accel_sd.as_array().iter().copied().collect();
+    let sd = vec1(accel_sd);
     Ok((TrackingModel::new(&pos, &dir, &sd).map_err(CoreError)?, pos))
 }
 
-fn series_dict<'py>(py: Python<'py>, s: RateSeries) -> PyResult<Bound<'py, PyDict>> {
+fn series(py: Python<'_>, s: RateSeries) -> PyRateSeries {
     let n = s.omega.len();
-    let omega = Array2::from_shape_fn((n, 3), |(k, i)| s.omega[k][i]);
-    let omega_dot = Array2::from_shape_fn((n, 3), |(k, i)| s.omega_dot[k][i]);
     let cov = Array3::from_shape_fn((n, 3, 3), |(k, i, j)| s.covariance[k][i][j]);
-    let d = PyDict::new(py);
-    d.set_item("omega", omega.into_pyarray(py))?;
-    d.set_item("omega_dot", omega_dot.into_pyarray(py))?;
-    d.set_item("covariance", cov.into_pyarray(py))?;
-    d.set_item("residual", Array1::from(s.residual).into_pyarray(py))?;
-    d.set_item("gamma", Array1::from(s.gamma).into_pyarray(py))?;
-    d.set_item("flags", Array1::from(s.flags).into_pyarray(py))?;
-    Ok(d)
+    PyRateSeries {
+        omega: rows_array(py, &s.omega),
+        omega_dot: rows_array(py, &s.omega_dot),
+        covariance: cov.into_pyarray(py).unbind(),
+        residual: Array1::from(s.residual).into_pyarray(py).unbind(),
+        gamma: Array1::from(s.gamma).into_pyarray(py).unbind(),
+        flags: Array1::from(s.flags).into_pyarray(py).unbind(),
+    }
 }
 
 /// The tracker (and, with `smooth`, the smoother) over a recording. `x0` (6,) and `p0` (6, 6)
@@ -124,7 +118,7 @@ fn track_rates<'py>(
     noise_per_rate: f64,
     iterations: u32,
     smooth: bool,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<PyRateSeries> {
     guard(|| {
         let (model, _) = model_of(&positions, &directions, &accel_sd)?;
         let n_ch = model.n_channels();
@@ -165,7 +159,7 @@ fn track_rates<'py>(
         let x0 = core::array::from_fn(|i| xv[i]);
         let p0 = core::array::from_fn(|i| core::array::from_fn(|j| pv[(i, j)]));
         let mut tracker = RateTracker::new(model, options, x0, p0).map_err(CoreError)?;
-        let y = table(&accel, "accel", n_ch)?;
+        let (_, y) = table(&accel, "accel", n_ch)?;
         let g = gyro_table(
             n,
             gyro.as_ref(),
@@ -181,7 +175,7 @@ fn track_rates<'py>(
             };
             track(&mut tracker, &samples, smooth, &mut || signals.keep_going())
         });
-        series_dict(py, signals.result(out)?)
+        Ok(series(py, signals.result(out)?))
     })
 }
 
@@ -204,7 +198,7 @@ fn snapshot_rates<'py>(
     gyro_range: f64,
     guide: Option<PyReadonlyArray2<'py, f64>>,
     iterations: u32,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<PyRateSeries> {
     guard(|| {
         if !(fs.is_finite() && fs > 0.0) {
             return Err(invalid(format!(
@@ -229,7 +223,7 @@ fn snapshot_rates<'py>(
         }
         let w0 = omega0.as_array();
         let w0 = [w0[0], w0[1], w0[2]];
-        let y = table(&accel, "accel", n_ch)?;
+        let (_, y) = table(&accel, "accel", n_ch)?;
         let g = gyro_table(
             n,
             gyro.as_ref(),
@@ -240,7 +234,7 @@ fn snapshot_rates<'py>(
         let images: Vec<_> = plane_mirror(&pos, 0.2).into_iter().collect();
         let guide: Option<Vec<[f64; 3]>> = match &guide {
             Some(gd) => {
-                let v = table(gd, "guide", 3)?;
+                let (_, v) = table(gd, "guide", 3)?;
                 Some(v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
             }
             None => None,
@@ -262,7 +256,7 @@ fn snapshot_rates<'py>(
                 &mut || signals.keep_going(),
             )
         });
-        series_dict(py, signals.result(out)?)
+        Ok(series(py, signals.result(out)?))
     })
 }
 
@@ -280,6 +274,7 @@ fn plane_mirror_of<'py>(
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyRateSeries>()?;
     m.add_function(wrap_pyfunction!(track_rates, m)?)?;
     m.add_function(wrap_pyfunction!(snapshot_rates, m)?)?;
     m.add_function(wrap_pyfunction!(plane_mirror_of, m)?)?;

@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     if gyro_axes:
         from gfimu import _core
 
-        needs_dot = bool(_core.ls_info(lay.positions, lay.directions, gyro_axes)["needs_gyro_dot"])
+        needs_dot = bool(_core.ls_info(lay.positions, lay.directions, gyro_axes).needs_gyro_dot)
     gyro_dot = np.gradient(gyro, 1.0 / fs, axis=0) if needs_dot and gyro is not None and fs else None
     t = (
         np.asarray(sim.t)

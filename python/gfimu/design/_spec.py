@@ -14,10 +14,10 @@ from gfimu.cramer_rao import gyro_sigmas
 from gfimu.model import GROUPS, VARIABLES
 
 #: Objective metric names: the group DOPs, the total DOP sqrt(trace P), cond, and the CRB of w.
-OBJECTIVES: tuple[str, ...] = tuple(_core.DESIGN_METRICS)
+OBJECTIVES: tuple[str, ...] = tuple(_core.METRIC_NAMES)
 #: Where free accelerometers may go: on the sphere of radius l, in the cube of half-side l, or on
 #: the three circles of radius l in the xy, yz and zx planes (the paper's Fig. 1).
-CONSTRAINTS: tuple[str, ...] = tuple(_core.DESIGN_SURFACES)
+CONSTRAINTS: tuple[str, ...] = tuple(_core.SURFACE_NAMES)
 #: Named requirements (besides a list of variables or groups that must be identifiable).
 REQUIREMENTS: tuple[str, ...] = ("full_rank", "all", "none")
 

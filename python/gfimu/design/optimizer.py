@@ -213,21 +213,21 @@ def optimize(
     names = (["O:x", "O:y", "O:z"] if triad else []) + [f"s{k}" for k in range(n)]
     desc = "+".join(weights) if len(weights) == 1 else ",".join(f"{k}={v:g}" for k, v in weights.items())
     lay = Layout(
-        r["positions"],
-        r["directions"],
+        r.positions,
+        r.directions,
         names,
         title=f"gfimu optimize: {n} accelerometers on the {surface} (l = {arm:g} m), {desc}, seed {sd}",
         gyro_axes=g,
     )
     return OptimizeResult(
         layout=lay,
-        value=float(r["value"]),
+        value=float(r.value),
         objective=weights,
         constraint=surface,
         # parse_requirement has checked that a non-string requirement is a sequence of names
         require=require if isinstance(require, str) else tuple(cast(Iterable[str], require)),
-        evaluations=int(r["evaluations"]),
-        history=r["history"],
+        evaluations=int(r.evaluations),
+        history=r.history,
         indices=indices(lay, g),
         seed=sd,
     )

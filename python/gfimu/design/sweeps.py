@@ -42,16 +42,16 @@ __all__ = [
 INDEX_NAMES: tuple[str, ...] = ("wdot_dop", "sq1_dop", "sq2_dop", "f_dop", "gdop", "cond", "rank")
 
 
-def _columns_from_core(r: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    dops = r["dops"]
+def _columns_from_core(r: _core.BatchIndices) -> dict[str, np.ndarray]:
+    dops = r.dops
     return {
         "wdot_dop": dops[0],
         "sq1_dop": dops[1],
         "sq2_dop": dops[2],
         "f_dop": dops[3],
-        "gdop": r["gdop"],
-        "cond": r["cond"],
-        "rank": r["rank"],
+        "gdop": r.gdop,
+        "cond": r.cond,
+        "rank": r.rank,
     }
 
 

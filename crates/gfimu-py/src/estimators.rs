@@ -1,5 +1,5 @@
 //! Snapshot least squares, algebraic recovery of w, differential-only integration
-//! (`gfimu_core::estimators`): conversion, shape checks, GIL release.
+//! (`gfimu_core::estimators`).
 
 use std::borrow::Cow;
 
@@ -8,43 +8,27 @@ use gfimu_core::layout::GyroAxes;
 use gfimu_core::model::N_VARIABLES;
 use numpy::ndarray::Array2;
 use numpy::{
-    IntoPyArray, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn,
+    IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn,
     PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 
+use crate::convert::{empty, layout_from, table, vec1};
 use crate::errors::{CoreError, invalid};
 use crate::guard::{Signals, bytes_of, check_memory, g, guard};
-use crate::layout::layout_from;
-use crate::sim::empty;
 
-/// The rows of a 2-D array as one row-major slice (a copy only when not C-contiguous), checking
-/// the number of columns.
-fn table<'a>(
-    arr: &'a PyReadonlyArray2<'_, f64>,
-    name: &str,
-    width: usize,
-) -> PyResult<(usize, Cow<'a, [f64]>)> {
-    let shape = arr.shape();
-    if shape[1] != width {
-        return Err(invalid(format!(
-            "{name} must have shape (n, {width}), got ({}, {})",
-            shape[0], shape[1]
-        )));
-    }
-    let data = match arr.as_slice() {
-        Ok(s) => Cow::Borrowed(s),
-        Err(_) => {
-            check_memory(
-                name,
-                bytes_of(shape[0] as f64 * width as f64, 8),
-                &format!("a contiguous copy of its {} rows", g(shape[0] as f64)),
-            )?;
-            Cow::Owned(arr.as_array().iter().copied().collect())
-        }
-    };
-    Ok((shape[0], data))
+/// The snapshot least-squares solver of a layout: its matrix (12, N), rank, unknown and
+/// identifiable variables, the known columns of H it uses, whether it needs `gyro_dot`, and the
+/// covariance (12, 12) for the noise asked (`None` without).
+#[pyclass(frozen, get_all, module = "gfimu._core")]
+pub struct LsInfo {
+    matrix: Py<PyArray2<f64>>,
+    rank: usize,
+    unknowns: Vec<usize>,
+    identifiable: Vec<usize>,
+    known_columns: Vec<usize>,
+    needs_gyro_dot: bool,
+    covariance: Option<Py<PyArray2<f64>>>,
 }
 
 /// `gyro` / `gyro_dot` as row-major (n, 3) data with n rows.
@@ -66,7 +50,7 @@ fn gyro_rows<'a>(
 }
 
 fn sigmas(accel_sigma: &Option<PyReadonlyArray1<'_, f64>>) -> Option<Vec<f64>> {
-    accel_sigma.as_ref().map(|s| s.as_array().to_vec())
+    accel_sigma.as_ref().map(vec1)
 }
 
 /// Bytes per sensor of a solver (its 12 x N matrices and their decomposition).
@@ -171,41 +155,40 @@ fn estimate_ls<'py>(
 /// per-sensor noise `noise_sigma`.
 #[pyfunction]
 #[pyo3(signature = (positions, directions, gyro_axes = "", accel_sigma = None, noise_sigma = None))]
-fn ls_info<'py>(
-    py: Python<'py>,
-    positions: PyReadonlyArrayDyn<'py, f64>,
-    directions: PyReadonlyArrayDyn<'py, f64>,
+fn ls_info(
+    py: Python<'_>,
+    positions: PyReadonlyArrayDyn<'_, f64>,
+    directions: PyReadonlyArrayDyn<'_, f64>,
     gyro_axes: &str,
-    accel_sigma: Option<PyReadonlyArray1<'py, f64>>,
-    noise_sigma: Option<PyReadonlyArray1<'py, f64>>,
-) -> PyResult<Bound<'py, PyDict>> {
+    accel_sigma: Option<PyReadonlyArray1<'_, f64>>,
+    noise_sigma: Option<PyReadonlyArray1<'_, f64>>,
+) -> PyResult<LsInfo> {
     guard(|| {
         let lay = layout_from(&positions, &directions)?;
         let g = GyroAxes::parse(gyro_axes).map_err(CoreError)?;
         check_solver_size(lay.len(), 0, 0)?;
         let ls = SnapshotLs::new(lay.sensors(), g, sigmas(&accel_sigma).as_deref())
             .map_err(CoreError)?;
-        let d = PyDict::new(py);
         let m = ls.matrix();
-        d.set_item(
-            "matrix",
-            Array2::from_shape_fn((N_VARIABLES, ls.n_sensors()), |(i, k)| m[(i, k)])
-                .into_pyarray(py),
-        )?;
-        d.set_item("rank", ls.rank())?;
-        d.set_item("unknowns", ls.unknowns().iter().collect::<Vec<_>>())?;
-        d.set_item("identifiable", ls.identifiable().iter().collect::<Vec<_>>())?;
-        d.set_item("known_columns", ls.known_columns().to_vec())?;
-        d.set_item("needs_gyro_dot", ls.needs_gyro_dot())?;
-        if let Some(s) = noise_sigma {
-            let cov = ls.covariance(&s.as_array().to_vec()).map_err(CoreError)?;
-            d.set_item(
-                "covariance",
-                Array2::from_shape_fn((N_VARIABLES, N_VARIABLES), |(i, j)| cov[i][j])
-                    .into_pyarray(py),
-            )?;
-        }
-        Ok(d)
+        let covariance = match noise_sigma {
+            Some(s) => {
+                let cov = ls.covariance(&vec1(&s)).map_err(CoreError)?;
+                let cov = Array2::from_shape_fn((N_VARIABLES, N_VARIABLES), |(i, j)| cov[i][j]);
+                Some(cov.into_pyarray(py).unbind())
+            }
+            None => None,
+        };
+        Ok(LsInfo {
+            matrix: Array2::from_shape_fn((N_VARIABLES, ls.n_sensors()), |(i, k)| m[(i, k)])
+                .into_pyarray(py)
+                .unbind(),
+            rank: ls.rank(),
+            unknowns: ls.unknowns().iter().collect(),
+            identifiable: ls.identifiable().iter().collect(),
+            known_columns: ls.known_columns().to_vec(),
+            needs_gyro_dot: ls.needs_gyro_dot(),
+            covariance,
+        })
     })
 }
 
@@ -296,6 +279,7 @@ fn integrate_differential<'py>(
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<LsInfo>()?;
     m.add_function(wrap_pyfunction!(estimate_ls, m)?)?;
     m.add_function(wrap_pyfunction!(ls_info, m)?)?;
     m.add_function(wrap_pyfunction!(recover_omega, m)?)?;
