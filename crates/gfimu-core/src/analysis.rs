@@ -172,11 +172,9 @@ fn rref(mut m: DMatrix<f64>) -> DMatrix<f64> {
 /// The Section 2 analysis of `sensors` with gyros on `gyro`.
 ///
 /// ```
-/// use gfimu_core::{analysis::analyze, layout::{GyroAxes, Sensor}};
+/// use gfimu_core::{analysis::analyze, layout::GyroAxes, presets};
 /// // Origin triad + one tangential accelerometer per plane (Fig. 5 type).
-/// let e = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-/// let mut s: Vec<Sensor> = e.iter().map(|d| Sensor::new([0.0; 3], *d).unwrap()).collect();
-/// for (p, d) in [(0, 1), (1, 2), (2, 0)] { s.push(Sensor::new(e[p], e[d]).unwrap()); }
+/// let s = presets::TANGENTIAL3.sensors(1.0).unwrap();
 /// let a = analyze(&s, GyroAxes::NONE).unwrap();
 /// assert_eq!((a.differential.len(), a.algebraic_rank()), (3, 0));
 /// assert!(!a.kalman_filter);

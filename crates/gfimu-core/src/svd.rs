@@ -235,64 +235,20 @@ mod tests {
     use crate::layout::Sensor;
     use crate::model::{VariableSet, h_matrix};
 
-    const X: [f64; 3] = [1.0, 0.0, 0.0];
-    const Y: [f64; 3] = [0.0, 1.0, 0.0];
-    const Z: [f64; 3] = [0.0, 0.0, 1.0];
-
     /// The four Fig. 11 layouts, Edwan 2011 and the three-tangential layout at lever arm `l`.
     fn presets(l: f64) -> Vec<Vec<Sensor>> {
-        let c = 1.0 / 2f64.sqrt();
-        let at = |a: [f64; 3], s: f64| a.map(|v| v * s * l);
-        let mut out = vec![];
-        let base: Vec<([f64; 3], [f64; 3])> = vec![([0.0; 3], X), ([0.0; 3], Y), ([0.0; 3], Z)];
-        let rest: [Vec<([f64; 3], [f64; 3])>; 6] = [
-            vec![
-                (at(X, 1.0), [0.0, c, c]),
-                (at(X, -1.0), [0.0, c, -c]),
-                (at(Y, 1.0), [c, 0.0, c]),
-                (at(Y, -1.0), [-c, 0.0, c]),
-                (at(Z, 1.0), [c, c, 0.0]),
-                (at(Z, -1.0), [c, -c, 0.0]),
-            ],
-            vec![
-                (at(X, 1.0), Y),
-                (at(X, -1.0), Y),
-                (at(Y, 1.0), Z),
-                (at(Y, -1.0), Z),
-                (at(Z, 1.0), X),
-                (at(Z, -1.0), X),
-            ],
-            vec![
-                (at(X, 1.0), Y),
-                (at(X, 1.0), Z),
-                (at(Y, 1.0), X),
-                (at(Y, 1.0), Z),
-                (at(Z, 1.0), X),
-                (at(Z, 1.0), Y),
-            ],
-            vec![
-                (at(X, 1.0), [-1.0, 0.0, 0.0]),
-                (at(X, 1.0), Y),
-                (at(Y, 1.0), [0.0, -1.0, 0.0]),
-                (at(Y, 1.0), Z),
-                (at(Z, 1.0), X),
-                (at(Z, 1.0), [0.0, 0.0, -1.0]),
-            ],
-            [X, Y, Z]
-                .iter()
-                .flat_map(|p| [X, Y, Z].map(|d| (at(*p, 1.0), d)))
-                .collect(),
-            vec![(at(X, 1.0), Y), (at(Y, 1.0), Z), (at(Z, 1.0), X)],
-        ];
-        for r in rest {
-            let spec: Vec<_> = base.iter().chain(&r).collect();
-            out.push(
-                spec.iter()
-                    .map(|(p, d)| Sensor::new(*p, *d).unwrap())
-                    .collect(),
-            );
-        }
-        out
+        use crate::presets::*;
+        [
+            TAN2001,
+            VAKNIN2016,
+            PADGAONKAR1975,
+            SON2026_FIG6,
+            EDWAN2011,
+            TANGENTIAL3,
+        ]
+        .iter()
+        .map(|p| p.sensors(l).unwrap())
+        .collect()
     }
 
     fn columns(h: &DMatrix<f64>, cols: &[usize]) -> DMatrix<f64> {

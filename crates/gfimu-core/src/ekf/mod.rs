@@ -83,14 +83,8 @@
 //! ```
 //! # #[cfg(feature = "alloc")] {
 //! use gfimu_core::ekf::{Ekf, EkfModel, EkfSpec};
-//! use gfimu_core::layout::{GyroAxes, Sensor};
 //! use gfimu_core::model::{output, variables};
-//! let l = 1.0;
-//! let spec = [([0.0; 3], [1.0, 0.0, 0.0]), ([0.0; 3], [0.0, 1.0, 0.0]), ([0.0; 3], [0.0, 0.0, 1.0]),
-//!     ([l, 0.0, 0.0], [-1.0, 0.0, 0.0]), ([l, 0.0, 0.0], [0.0, 1.0, 0.0]),
-//!     ([0.0, l, 0.0], [0.0, -1.0, 0.0]), ([0.0, l, 0.0], [0.0, 0.0, 1.0]),
-//!     ([0.0, 0.0, l], [1.0, 0.0, 0.0]), ([0.0, 0.0, l], [0.0, 0.0, -1.0])]; // Fig. 6
-//! let sensors: Vec<Sensor> = spec.iter().map(|(p, d)| Sensor::new(*p, *d).unwrap()).collect();
+//! let sensors = gfimu_core::presets::SON2026_FIG6.sensors(1.0)?; // Fig. 6, l = 1 m
 //! let sigma = vec![1e-3; 9];
 //! let model = EkfModel::new(&sensors, &EkfSpec::new(1000.0, &sigma))?;
 //! let w = [3.0, -4.0, 5.0];
