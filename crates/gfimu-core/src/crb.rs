@@ -266,23 +266,18 @@ pub fn cramer_rao_bound_batch(
     keep_going: crate::interrupt::KeepGoing<'_>,
 ) -> Result<()> {
     let m = omegas.len() / 3;
-    for (argument, got, width) in [
-        ("omega (M, 3)", omegas.len(), 3),
-        (
-            "covariance (M, 9, 9)",
-            covariance.len(),
-            N_PARAMS * N_PARAMS,
-        ),
-        ("estimable (M, 9)", estimable.len(), N_PARAMS),
-    ] {
-        if got != m * width {
-            return Err(Error::ShapeMismatch {
-                argument,
-                expected: m * width,
-                got,
-            });
-        }
-    }
+    crate::error::check_rows(
+        m,
+        &[
+            ("omega (M, 3)", omegas.len(), 3),
+            (
+                "covariance (M, 9, 9)",
+                covariance.len(),
+                N_PARAMS * N_PARAMS,
+            ),
+            ("estimable (M, 9)", estimable.len(), N_PARAMS),
+        ],
+    )?;
     let rows = omegas
         .chunks_exact(3)
         .zip(covariance.chunks_exact_mut(N_PARAMS * N_PARAMS))

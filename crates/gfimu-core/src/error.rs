@@ -227,6 +227,21 @@ impl Error {
     }
 }
 
+/// Check that buffers hold `n` rows: each `(argument, length, width)` must have
+/// `length == n * width`, else [`Error::ShapeMismatch`] names the first that does not.
+pub(crate) fn check_rows(n: usize, buffers: &[(&'static str, usize, usize)]) -> Result<()> {
+    for &(argument, got, width) in buffers {
+        if got != n * width {
+            return Err(Error::ShapeMismatch {
+                argument,
+                expected: n * width,
+                got,
+            });
+        }
+    }
+    Ok(())
+}
+
 /// The core's result type.
 pub type Result<T, E = Error> = core::result::Result<T, E>;
 

@@ -368,24 +368,19 @@ impl MlEstimator {
         keep_going: crate::interrupt::KeepGoing<'_>,
     ) -> Result<()> {
         let n = y.len() / self.n.max(1);
-        for (argument, got, width) in [
-            ("y (n, N)", y.len(), self.n),
-            ("gyro (n, 3)", gyro.len(), 3),
-            ("omega_prior (n, 3)", prior.len(), 3),
-            ("omega (n, 3)", out.omega.len(), 3),
-            ("omega_dot (n, 3)", out.omega_dot.len(), 3),
-            ("f (n, 3)", out.f.len(), 3),
-            ("converged (n)", out.converged.len(), 1),
-            ("iterations (n)", out.iterations.len(), 1),
-        ] {
-            if got != n * width {
-                return Err(Error::ShapeMismatch {
-                    argument,
-                    expected: n * width,
-                    got,
-                });
-            }
-        }
+        crate::error::check_rows(
+            n,
+            &[
+                ("y (n, N)", y.len(), self.n),
+                ("gyro (n, 3)", gyro.len(), 3),
+                ("omega_prior (n, 3)", prior.len(), 3),
+                ("omega (n, 3)", out.omega.len(), 3),
+                ("omega_dot (n, 3)", out.omega_dot.len(), 3),
+                ("f (n, 3)", out.f.len(), 3),
+                ("converged (n)", out.converged.len(), 1),
+                ("iterations (n)", out.iterations.len(), 1),
+            ],
+        )?;
         let three = |b: &[f64], i: usize| [b[3 * i], b[3 * i + 1], b[3 * i + 2]];
         for i in 0..n {
             if i % crate::interrupt::CHECK_EVERY == 0 {

@@ -187,23 +187,9 @@ pub fn random_layouts_with(
 ) -> Result<()> {
     check_lever_arm(l)?;
     let n = n_accel + if include_origin_triad { 3 } else { 0 };
-    if n == 0 || positions.len() % n != 0 || directions.len() != positions.len() {
-        return Err(Error::ShapeMismatch {
-            argument: "positions/directions buffers",
-            expected: n,
-            got: positions.len(),
-        });
-    }
     let mut rng = rng_for(seed, stream);
     let triad = origin_triad();
-    for (b, (pos, dir)) in positions
-        .chunks_exact_mut(n)
-        .zip(directions.chunks_exact_mut(n))
-        .enumerate()
-    {
-        if b % interrupt::CHECK_EVERY == 0 {
-            interrupt::check(keep_going)?;
-        }
+    for_each_layout(n, positions, directions, keep_going, |pos, dir| {
         let mut k = 0;
         if include_origin_triad {
             for t in &triad {
@@ -218,6 +204,34 @@ pub fn random_layouts_with(
             dir[k] = (*s.direction()).into();
             k += 1;
         }
+    })
+}
+
+/// Call `fill` on the rows of every layout of `n` sensors in `positions` / `directions`, in
+/// order, and `keep_going` every [`interrupt::CHECK_EVERY`] layouts.
+fn for_each_layout(
+    n: usize,
+    positions: &mut [[f64; 3]],
+    directions: &mut [[f64; 3]],
+    keep_going: KeepGoing<'_>,
+    mut fill: impl FnMut(&mut [[f64; 3]], &mut [[f64; 3]]),
+) -> Result<()> {
+    if n == 0 || positions.len() % n != 0 || directions.len() != positions.len() {
+        return Err(Error::ShapeMismatch {
+            argument: "positions/directions buffers",
+            expected: n,
+            got: positions.len(),
+        });
+    }
+    for (b, (pos, dir)) in positions
+        .chunks_exact_mut(n)
+        .zip(directions.chunks_exact_mut(n))
+        .enumerate()
+    {
+        if b % interrupt::CHECK_EVERY == 0 {
+            interrupt::check(keep_going)?;
+        }
+        fill(pos, dir);
     }
     Ok(())
 }
@@ -274,50 +288,40 @@ pub fn perturbed_layouts_with(
             });
         }
     }
-    let n = sensors.len();
-    if n == 0 || positions.len() % n != 0 || directions.len() != positions.len() {
-        return Err(Error::ShapeMismatch {
-            argument: "positions/directions buffers",
-            expected: n,
-            got: positions.len(),
-        });
-    }
     let mut rng = rng_for(seed, stream);
-    for (b, (pos, dir)) in positions
-        .chunks_exact_mut(n)
-        .zip(directions.chunks_exact_mut(n))
-        .enumerate()
-    {
-        if b % interrupt::CHECK_EVERY == 0 {
-            interrupt::check(keep_going)?;
-        }
-        for (k, s) in sensors.iter().enumerate() {
-            let p = s.position() + normal3(&mut rng) * position_sd;
-            let d = *s.direction();
-            // Two unit axes normal to d.
-            let helper = if d.x.abs() < 0.9 {
-                Vector3::x()
-            } else {
-                Vector3::y()
-            };
-            let u = d.cross(&helper).normalize();
-            let v = d.cross(&u);
-            let (a, b): (f64, f64) = (rng.sample(StandardNormal), rng.sample(StandardNormal));
-            let (a, b) = (a * direction_sd, b * direction_sd);
-            // Rotate d by the small rotation vector a u + b v (exact rotation, Rodrigues).
-            let axis = u * a + v * b;
-            let angle = axis.norm();
-            let dn = if angle > 0.0 {
-                let k_ = axis / angle;
-                d * libm::cos(angle)
-                    + k_.cross(&d) * libm::sin(angle)
-                    + k_ * k_.dot(&d) * (1.0 - libm::cos(angle))
-            } else {
-                d
-            };
-            pos[k] = p.into();
-            dir[k] = dn.into();
-        }
-    }
-    Ok(())
+    for_each_layout(
+        sensors.len(),
+        positions,
+        directions,
+        keep_going,
+        |pos, dir| {
+            for (k, s) in sensors.iter().enumerate() {
+                let p = s.position() + normal3(&mut rng) * position_sd;
+                let d = *s.direction();
+                // Two unit axes normal to d.
+                let helper = if d.x.abs() < 0.9 {
+                    Vector3::x()
+                } else {
+                    Vector3::y()
+                };
+                let u = d.cross(&helper).normalize();
+                let v = d.cross(&u);
+                let (a, b): (f64, f64) = (rng.sample(StandardNormal), rng.sample(StandardNormal));
+                let (a, b) = (a * direction_sd, b * direction_sd);
+                // Rotate d by the small rotation vector a u + b v (exact rotation, Rodrigues).
+                let axis = u * a + v * b;
+                let angle = axis.norm();
+                let dn = if angle > 0.0 {
+                    let k_ = axis / angle;
+                    d * libm::cos(angle)
+                        + k_.cross(&d) * libm::sin(angle)
+                        + k_ * k_.dot(&d) * (1.0 - libm::cos(angle))
+                } else {
+                    d
+                };
+                pos[k] = p.into();
+                dir[k] = dn.into();
+            }
+        },
+    )
 }

@@ -328,24 +328,19 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
         let h = self.model.constants();
         let (n_sensors, g) = (h.n_sensors(), h.gyro_axes().count());
         let n = y.len() / n_sensors.max(1);
-        for (argument, got, width) in [
-            ("y (n, N)", y.len(), n_sensors),
-            ("gyro (n, G)", gyro.len(), g),
-            ("omega (n, 3)", out.omega.len(), 3),
-            ("covariance (n, 3, 3)", out.covariance.len(), 9),
-            ("nis (n)", out.nis.len(), 1),
-            ("dof (n)", out.dof.len(), 1),
-            ("flags (n)", out.flags.len(), 1),
-            ("excluded (n, N)", out.excluded.len(), n_sensors),
-        ] {
-            if got != n * width {
-                return Err(Error::ShapeMismatch {
-                    argument,
-                    expected: n * width,
-                    got,
-                });
-            }
-        }
+        crate::error::check_rows(
+            n,
+            &[
+                ("y (n, N)", y.len(), n_sensors),
+                ("gyro (n, G)", gyro.len(), g),
+                ("omega (n, 3)", out.omega.len(), 3),
+                ("covariance (n, 3, 3)", out.covariance.len(), 9),
+                ("nis (n)", out.nis.len(), 1),
+                ("dof (n)", out.dof.len(), 1),
+                ("flags (n)", out.flags.len(), 1),
+                ("excluded (n, N)", out.excluded.len(), n_sensors),
+            ],
+        )?;
         for k in 0..n {
             if k % crate::interrupt::CHECK_EVERY == 0 {
                 crate::interrupt::check(keep_going)?;

@@ -8,7 +8,7 @@ use alloc::vec::Vec;
 
 use nalgebra::DMatrix;
 
-use super::{check_buffer, check_sensors, rows};
+use super::{check_buffer, check_sensors, gyro_dots, gyro_rates, rows};
 use crate::detail;
 use crate::equations::ProjectedEquations;
 use crate::error::{Error, Result};
@@ -108,29 +108,10 @@ impl DifferentialIntegrator {
             self.n_sensors,
         )?;
         check_buffer("out", out.len(), n, 3)?;
-        let g = if self.gyro.is_empty() {
-            None
-        } else {
-            let g = gyro.ok_or(Error::InvalidGeometry {
-                argument: "gyro",
-                reason: detail!(
-                    "gyro_axes = {:?} names gyros, so their rates (n, 3) are needed",
-                    self.gyro
-                ),
-            })?;
-            check_buffer("gyro (n, 3)", g.len(), n, 3)?;
-            Some(g)
-        };
-        match gyro_dot {
-            Some(d) => check_buffer("gyro_dot (n, 3)", d.len(), n, 3)?,
-            None if self.needs_gyro_dot() => {
-                return Err(Error::InvalidGeometry {
-                    argument: "gyro_dot",
-                    reason: "the differential equations involve a gyro axis' wdot; pass its derivative (n, 3)".into(),
-                });
-            }
-            None => {}
-        }
+        let g = gyro_rates(self.gyro, n, gyro)?;
+        let reason =
+            "the differential equations involve a gyro axis' wdot; pass its derivative (n, 3)";
+        gyro_dots(n, gyro_dot, self.needs_gyro_dot(), reason)?;
         let dt = 1.0 / fs;
         let mut w = omega0;
         for i in 0..n {

@@ -88,14 +88,38 @@ fn rows(argument: &'static str, len: usize, width: usize) -> Result<usize> {
 }
 
 fn check_buffer(argument: &'static str, got: usize, n: usize, width: usize) -> Result<()> {
-    if got != n * width {
-        return Err(Error::ShapeMismatch {
-            argument,
-            expected: n * width,
-            got,
-        });
+    crate::error::check_rows(n, &[(argument, got, width)])
+}
+
+/// The gyro rates (n x 3) the gyro axes `gyro` need (`None` without gyro axes).
+fn gyro_rates(gyro: GyroAxes, n: usize, rates: Option<&[f64]>) -> Result<Option<&[f64]>> {
+    if gyro.is_empty() {
+        return Ok(None);
     }
-    Ok(())
+    let g = rates.ok_or(Error::InvalidGeometry {
+        argument: "gyro",
+        reason: detail!("gyro_axes = {gyro:?} names gyros, so their rates (n, 3) are needed"),
+    })?;
+    check_buffer("gyro (n, 3)", g.len(), n, 3)?;
+    Ok(Some(g))
+}
+
+/// The derivative of the gyro rates (n x 3) when given, checked; an error naming `reason` when
+/// it is needed and missing.
+fn gyro_dots<'a>(
+    n: usize,
+    dots: Option<&'a [f64]>,
+    needed: bool,
+    reason: &'static str,
+) -> Result<Option<&'a [f64]>> {
+    match dots {
+        Some(d) => check_buffer("gyro_dot (n, 3)", d.len(), n, 3).map(|_| Some(d)),
+        None if needed => Err(Error::InvalidGeometry {
+            argument: "gyro_dot",
+            reason: reason.into(),
+        }),
+        None => Ok(None),
+    }
 }
 
 /// Gyro rates and their derivative as checked row-major (n x 3) buffers.

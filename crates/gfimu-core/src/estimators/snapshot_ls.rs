@@ -7,7 +7,9 @@ use alloc::vec::Vec;
 
 use nalgebra::DMatrix;
 
-use super::{GyroData, KnownFrom, check_buffer, check_sensors, known_from, rows};
+use super::{
+    GyroData, KnownFrom, check_buffer, check_sensors, gyro_dots, gyro_rates, known_from, rows,
+};
 use crate::detail;
 use crate::error::{Error, Result};
 use crate::indices::IDENTIFIABLE_TOL;
@@ -324,26 +326,12 @@ impl SnapshotLs {
         gyro: Option<&'a [f64]>,
         gyro_dot: Option<&'a [f64]>,
     ) -> Result<GyroData<'a>> {
-        if self.gyro.is_empty() {
+        let Some(g) = gyro_rates(self.gyro, n, gyro)? else {
             return Ok((None, None));
-        }
-        let g = gyro.ok_or(Error::InvalidGeometry {
-            argument: "gyro",
-            reason: detail!(
-                "gyro_axes = {:?} names gyros, so their rates (n, 3) are needed",
-                self.gyro
-            ),
-        })?;
-        check_buffer("gyro (n, 3)", g.len(), n, 3)?;
-        if let Some(d) = gyro_dot {
-            check_buffer("gyro_dot (n, 3)", d.len(), n, 3)?;
-        } else if self.needs_gyro_dot() {
-            return Err(Error::InvalidGeometry {
-                argument: "gyro_dot",
-                reason: "the layout's H has a non-zero column for a gyro axis' wdot; pass its derivative (n, 3)".into(),
-            });
-        }
-        Ok((Some(g), gyro_dot))
+        };
+        let reason = "the layout's H has a non-zero column for a gyro axis' wdot; pass its derivative (n, 3)";
+        let d = gyro_dots(n, gyro_dot, self.needs_gyro_dot(), reason)?;
+        Ok((Some(g), d))
     }
 
     /// Move the known columns to the measured side and fill the known variables.

@@ -15,6 +15,34 @@ use crate::linalg::{self, MAX_DIM, Square, ZERO};
 use crate::math::{frexp, pow2, sqrt};
 use crate::model::h_row;
 
+impl ColumnStats {
+    /// Write the covariance `p` (m x m) of the non-zero selected columns into the slots of their
+    /// variables, mark those `identifiable` says (by position in `nz`), and set rank and cond.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn put(
+        &mut self,
+        p: &Square,
+        m: usize,
+        sel: &[usize; MAX_DIM],
+        nz: &[usize; MAX_DIM],
+        identifiable: impl Fn(usize) -> bool,
+        rank: usize,
+        cond: f64,
+    ) {
+        for a in 0..m {
+            for b in 0..m {
+                self.cov[sel[nz[a]]][sel[nz[b]]] = p[a][b];
+            }
+            if identifiable(a) {
+                self.identifiable.0 |= 1 << sel[nz[a]];
+            }
+        }
+        self.rank = rank;
+        self.cond = cond;
+    }
+}
+
 /// The inverse of the symmetric positive-definite Gram matrix `g` (m x m) by a Cholesky
 /// factorisation after equilibration, or `None` when that would not be accurate.
 ///
@@ -94,14 +122,7 @@ pub(super) fn fast_path_tall(
     let Some(cond) = cond else {
         return false;
     };
-    for i in 0..m {
-        for j in 0..m {
-            out.cov[sel[nz[i]]][sel[nz[j]]] = p[i][j];
-        }
-        out.identifiable.0 |= 1 << sel[nz[i]];
-    }
-    out.rank = m;
-    out.cond = cond;
+    out.put(&p, m, sel, nz, |_| true, m, cond);
     true
 }
 
@@ -173,18 +194,12 @@ pub(super) fn qr_path_tall(
     if !(s_min.is_finite() && s_min > 1e3 * tol_factor * s_max) {
         return false;
     }
-    for i in 0..m {
-        for j in 0..m {
-            out.cov[sel[nz[i]]][sel[nz[j]]] = p[i][j];
-        }
-        out.identifiable.0 |= 1 << sel[nz[i]];
-    }
-    out.rank = m;
-    out.cond = if surplus_zero {
+    let cond = if surplus_zero {
         f64::INFINITY
     } else {
         s_max / s_min
     };
+    out.put(&p, m, sel, nz, |_| true, m, cond);
     true
 }
 
@@ -252,16 +267,15 @@ pub(super) fn fast_path_wide(
             *pa += h * x;
         }
     }
-    for a in 0..m {
-        for b in 0..m {
-            out.cov[sel[nz[a]]][sel[nz[b]]] = cov[a][b];
-        }
-        if proj[a] >= 1.0 - IDENTIFIABLE_TOL {
-            out.identifiable.0 |= 1 << sel[nz[a]];
-        }
-    }
-    out.rank = n;
-    out.cond = cond;
+    out.put(
+        &cov,
+        m,
+        sel,
+        nz,
+        |a| proj[a] >= 1.0 - IDENTIFIABLE_TOL,
+        n,
+        cond,
+    );
     true
 }
 
