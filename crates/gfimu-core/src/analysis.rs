@@ -33,13 +33,9 @@ use crate::error::Result;
 use crate::faults::{FaultCapability, fault_capability};
 use crate::indices::{IDENTIFIABLE_TOL, indices};
 use crate::layout::{GyroAxes, Sensor};
-use crate::model::{N_VARIABLES, VariableSet, h_row};
+use crate::model::{ALGEBRAIC_RANK_TOL, N_VARIABLES, VariableSet, h_row};
 
-/// Which axes a quadratic term `q_j` involves (`q = [wy wz, wx wz, wx wy, wx^2, wy^2, wz^2]`).
-pub const QUADRATIC_AXES: [(usize, usize); 6] = [(1, 2), (0, 2), (0, 1), (0, 0), (1, 1), (2, 2)];
-
-/// Relative size (to the unprojected quadratic columns) below which a singular value is zero.
-pub const RANK_TOL: f64 = crate::equations::ALGEBRAIC_RANK_TOL;
+pub use crate::model::QUADRATIC_AXES;
 
 /// Coefficients below this (relative to the largest of an equation) are printed as zero.
 pub const COEFFICIENT_TOL: f64 = 1e-9;
@@ -90,7 +86,7 @@ pub struct Analysis {
     pub n_sensors: usize,
     /// Sensors that see rotation (a non-zero `wdot` or quadratic coefficient in H).
     pub n_rotation: usize,
-    /// Variables unknown for this gyro set (DESIGN §4).
+    /// Variables unknown for this gyro set ([`VariableSet::unknown_for`]).
     pub unknowns: VariableSet,
     /// Rank of H over the unknowns (least squares on the variables, Section 4).
     pub rank: usize,
@@ -140,14 +136,14 @@ impl Analysis {
 }
 
 /// Numerical rank and orthonormal row-space basis (rows) of a matrix, from its SVD. Singular
-/// values at or below `RANK_TOL * scale` count as zero: `scale` is the size of the matrix
+/// values at or below `ALGEBRAIC_RANK_TOL * scale` count as zero: `scale` is the size of the matrix
 /// *before* projection (a projected matrix that should vanish holds only round-off).
 fn row_space(m: &DMatrix<f64>, scale: f64) -> (usize, DMatrix<f64>) {
     let cols = m.ncols();
     let Ok(d) = crate::svd::svd(m) else {
         return (0, DMatrix::zeros(0, cols));
     };
-    let floor = RANK_TOL * scale;
+    let floor = ALGEBRAIC_RANK_TOL * scale;
     let keep = d.singular_values.iter().take_while(|&&s| s > floor).count();
     let basis = DMatrix::from_fn(keep, cols, |r, c| d.v[(c, r)]);
     (keep, basis)
@@ -191,11 +187,9 @@ fn rref(mut m: DMatrix<f64>) -> DMatrix<f64> {
 /// The Section 2 analysis of `sensors` with gyros on `gyro`.
 ///
 /// ```
-/// use gfimu_core::{analysis::analyze, layout::{GyroAxes, Sensor}};
+/// use gfimu_core::{analysis::analyze, layout::GyroAxes, presets};
 /// // Origin triad + one tangential accelerometer per plane (Fig. 5 type).
-/// let e = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-/// let mut s: Vec<Sensor> = e.iter().map(|d| Sensor::new([0.0; 3], *d).unwrap()).collect();
-/// for (p, d) in [(0, 1), (1, 2), (2, 0)] { s.push(Sensor::new(e[p], e[d]).unwrap()); }
+/// let s = presets::TANGENTIAL3.sensors(1.0).unwrap();
 /// let a = analyze(&s, GyroAxes::NONE).unwrap();
 /// assert_eq!((a.differential.len(), a.algebraic_rank()), (3, 0));
 /// assert!(!a.kalman_filter);
@@ -326,8 +320,9 @@ pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
     }
     let positions: Vec<[f64; 3]> = sensors.iter().map(|s| (*s.position()).into()).collect();
     let plane = plane_of(&positions);
-    let cross_seen: [bool; 3] =
-        core::array::from_fn(|j| nt_c.column(j).norm() > RANK_TOL * c_scale.max(f64::MIN_POSITIVE));
+    let cross_seen: [bool; 3] = core::array::from_fn(|j| {
+        nt_c.column(j).norm() > ALGEBRAIC_RANK_TOL * c_scale.max(f64::MIN_POSITIVE)
+    });
     let images = rate_images(
         cross_seen,
         gyro,
@@ -458,33 +453,15 @@ pub fn is_identity(
 #[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
+    use crate::presets;
 
     fn s(p: [f64; 3], d: [f64; 3]) -> Sensor {
         Sensor::new(p, d).unwrap()
     }
 
-    fn triad() -> Vec<Sensor> {
-        vec![
-            s([0.0; 3], [1.0, 0.0, 0.0]),
-            s([0.0; 3], [0.0, 1.0, 0.0]),
-            s([0.0; 3], [0.0, 0.0, 1.0]),
-        ]
-    }
-
     #[test]
     fn fig6_gives_eqs_34_to_39() {
-        let l = 0.5;
-        let mut lay = triad();
-        for (p, d) in [
-            ([l, 0.0, 0.0], [-1.0, 0.0, 0.0]),
-            ([l, 0.0, 0.0], [0.0, 1.0, 0.0]),
-            ([0.0, l, 0.0], [0.0, -1.0, 0.0]),
-            ([0.0, l, 0.0], [0.0, 0.0, 1.0]),
-            ([0.0, 0.0, l], [1.0, 0.0, 0.0]),
-            ([0.0, 0.0, l], [0.0, 0.0, -1.0]),
-        ] {
-            lay.push(s(p, d));
-        }
+        let lay = presets::SON2026_FIG6.sensors(0.5).unwrap();
         let a = analyze(&lay, GyroAxes::NONE).unwrap();
         assert_eq!(a.differential.len(), 3);
         assert_eq!(a.algebraic_rank(), 3);
@@ -518,12 +495,9 @@ mod tests {
     fn gyro_reduced_fig10_rows() {
         let l = 0.3;
         let g = GyroAxes::parse("yz").unwrap();
-        let mut a_lay = triad();
-        a_lay.push(s([0.0, l, 0.0], [0.0, 0.0, 1.0]));
-        let mut b_lay = triad();
-        b_lay.push(s([0.0, l, 0.0], [0.0, 1.0, 0.0]));
-        let mut both = a_lay.clone();
-        both.push(b_lay[3]);
+        let a_lay = presets::GR_FIG10A.sensors(l).unwrap();
+        let b_lay = presets::GR_FIG10B.sensors(l).unwrap();
+        let both = presets::GR_FIG10.sensors(l).unwrap();
         let a = analyze(&a_lay, g).unwrap();
         assert!(a.axes[0].differential && !a.axes[0].algebraic && !a.kalman_filter);
         let b = analyze(&b_lay, g).unwrap();
@@ -603,21 +577,6 @@ mod tests {
         }
     }
 
-    fn fig6(l: f64) -> Vec<Sensor> {
-        let mut lay = triad();
-        for (p, d) in [
-            ([l, 0.0, 0.0], [-1.0, 0.0, 0.0]),
-            ([l, 0.0, 0.0], [0.0, 1.0, 0.0]),
-            ([0.0, l, 0.0], [0.0, -1.0, 0.0]),
-            ([0.0, l, 0.0], [0.0, 0.0, 1.0]),
-            ([0.0, 0.0, l], [1.0, 0.0, 0.0]),
-            ([0.0, 0.0, l], [0.0, 0.0, -1.0]),
-        ] {
-            lay.push(s(p, d));
-        }
-        lay
-    }
-
     /// What of the outputs at `w` no `wdot` of the axes without a gyro and no `f` explain
     /// (a least-squares fit), with a gyro axis' `wdot` fixed at 0.
     fn unexplained(sensors: &[Sensor], gyro: GyroAxes, w: [f64; 3]) -> Vec<f64> {
@@ -667,7 +626,7 @@ mod tests {
 
     #[test]
     fn images_and_faults_of_fig6() {
-        let lay = fig6(0.5);
+        let lay = presets::SON2026_FIG6.sensors(0.5).unwrap();
         // Squares only: every sign pattern fits.
         let a = analyze(&lay, GyroAxes::NONE).unwrap();
         assert_eq!(a.images.len(), 7);
@@ -724,12 +683,7 @@ mod tests {
             }
         }
         // A triad and one on each axis at 10 cm: rank 12, nothing unseen, only -I.
-        let mut edwan = triad();
-        for p in [[0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 0.1]] {
-            for d in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] {
-                edwan.push(s(p, d));
-            }
-        }
+        let edwan = presets::EDWAN2011.sensors(0.1).unwrap();
         let a = analyze(&edwan, GyroAxes::NONE).unwrap();
         assert_eq!(a.rank, 12);
         assert!(a.null_directions.is_empty());

@@ -30,7 +30,7 @@ use nalgebra::{SMatrix, Vector3};
 use crate::detail;
 use crate::error::{Error, Result};
 use crate::indices::IDENTIFIABLE_TOL;
-use crate::layout::{GyroAxes, Sensor};
+use crate::layout::{GyroAxes, Sensor, SigmaRule};
 use crate::math::sqrt;
 
 /// Number of parameters: `w` (3), `wdot` (3), `f` (3).
@@ -124,25 +124,10 @@ pub(crate) fn check_inputs(
     Ok(())
 }
 
-/// `accel_sigma` is one value for every sensor or one per sensor, each positive and finite.
+/// `accel_sigma` is one value for every sensor or one per sensor, each positive and finite
+/// ([`SigmaRule::ONE_OR_PER_SENSOR`]).
 pub(crate) fn check_sigmas(n: usize, accel_sigma: &[f64]) -> Result<()> {
-    if accel_sigma.len() != 1 && accel_sigma.len() != n {
-        return Err(Error::ShapeMismatch {
-            argument: "accel_sigma (one value, or one per sensor)",
-            expected: n,
-            got: accel_sigma.len(),
-        });
-    }
-    for &s in accel_sigma {
-        if !(s.is_finite() && s > 0.0) {
-            return Err(Error::OutOfRange {
-                argument: "accel_sigma",
-                requirement: "positive and finite",
-                value: s,
-            });
-        }
-    }
-    Ok(())
+    crate::layout::check_sigmas(accel_sigma, n, &SigmaRule::ONE_OR_PER_SENSOR)
 }
 
 #[inline]
@@ -201,7 +186,7 @@ pub fn fisher_information(
 /// // Origin triad + radial and tangential sensors on a ring of radius l in the xy plane,
 /// // spinning about z at W: sd(w_z) = sigma / (2 l W sqrt(M)) for M radial sensors.
 /// let (l, w, sigma, m) = (0.1, 5.0, 0.01, 4usize);
-/// let mut s: Vec<Sensor> = (0..3).map(|i| { let mut e = [0.0; 3]; e[i] = 1.0; Sensor::new([0.0; 3], e).unwrap() }).collect();
+/// let mut s = gfimu_core::presets::ORIGIN_TRIAD.sensors(1.0).unwrap();
 /// for k in 0..m {
 ///     let a = 2.0 * std::f64::consts::PI * k as f64 / m as f64;
 ///     s.push(Sensor::new([l * a.cos(), l * a.sin(), 0.0], [-a.cos(), -a.sin(), 0.0]).unwrap());
@@ -262,6 +247,55 @@ pub fn cramer_rao_bound(
     })
 }
 
+/// [`cramer_rao_bound`] at `M` rates `omegas` (M x 3, row-major, rad/s) into caller buffers:
+/// `covariance` (M x 9 x 9) and `estimable` (M x 9), row-major. No allocation; `keep_going` is
+/// called before every rate.
+///
+/// # Errors
+/// [`Error::ShapeMismatch`] for buffers that do not hold M rows, else as [`cramer_rao_bound`]
+/// (with more than one rate, a non-finite input is reported with its row).
+#[allow(clippy::too_many_arguments)]
+pub fn cramer_rao_bound_batch(
+    sensors: &[Sensor],
+    omegas: &[f64],
+    accel_sigma: &[f64],
+    gyro: GyroAxes,
+    gyro_sigma: &[f64; 3],
+    covariance: &mut [f64],
+    estimable: &mut [bool],
+    keep_going: crate::interrupt::KeepGoing<'_>,
+) -> Result<()> {
+    let m = omegas.len() / 3;
+    crate::error::check_rows(
+        m,
+        &[
+            ("omega (M, 3)", omegas.len(), 3),
+            (
+                "covariance (M, 9, 9)",
+                covariance.len(),
+                N_PARAMS * N_PARAMS,
+            ),
+            ("estimable (M, 9)", estimable.len(), N_PARAMS),
+        ],
+    )?;
+    let rows = omegas
+        .chunks_exact(3)
+        .zip(covariance.chunks_exact_mut(N_PARAMS * N_PARAMS))
+        .zip(estimable.chunks_exact_mut(N_PARAMS));
+    for (i, ((w, cov), est)) in rows.enumerate() {
+        crate::interrupt::check(keep_going)?;
+        let b = cramer_rao_bound(sensors, &[w[0], w[1], w[2]], accel_sigma, gyro, gyro_sigma)
+            .map_err(|e| if m > 1 { e.at("row", i) } else { e })?;
+        est.copy_from_slice(&b.estimable);
+        for a in 0..N_PARAMS {
+            for c in 0..N_PARAMS {
+                cov[a * N_PARAMS + c] = b.covariance[(a, c)];
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Cholesky inverse of the unit-diagonal matrix if it is well conditioned.
 fn fast_inverse(scaled: &Matrix9) -> Option<Matrix9> {
     let chol = nalgebra::linalg::Cholesky::new(*scaled)?;
@@ -306,19 +340,9 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    fn triad() -> Vec<Sensor> {
-        (0..3)
-            .map(|i| {
-                let mut e = [0.0; 3];
-                e[i] = 1.0;
-                Sensor::new([0.0; 3], e).unwrap()
-            })
-            .collect()
-    }
-
     /// Origin triad + M radial (inward) and M tangential sensors on a ring of radius l (xy).
     fn ring(l: f64, m: usize) -> Vec<Sensor> {
-        let mut s = triad();
+        let mut s = crate::presets::ORIGIN_TRIAD.sensors(1.0).unwrap();
         for k in 0..m {
             let a = 2.0 * core::f64::consts::PI * k as f64 / m as f64;
             let (c, sn) = (a.cos(), a.sin());
@@ -404,6 +428,66 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("gyro_sigma"), "{e}");
+    }
+
+    #[test]
+    fn batch_equals_one_by_one_and_names_the_row() {
+        let s = ring(0.2, 6);
+        let w = [0.0, 0.0, 7.0, 1.0, -2.0, 3.0];
+        let (mut cov, mut est) = (vec![0.0; 2 * 81], vec![false; 2 * 9]);
+        let mut go = crate::interrupt::never();
+        cramer_rao_bound_batch(
+            &s,
+            &w,
+            &[0.003],
+            GyroAxes::NONE,
+            &[0.0; 3],
+            &mut cov,
+            &mut est,
+            &mut go,
+        )
+        .unwrap();
+        for (i, wi) in w.chunks(3).enumerate() {
+            let b = cramer_rao_bound(
+                &s,
+                &[wi[0], wi[1], wi[2]],
+                &[0.003],
+                GyroAxes::NONE,
+                &[0.0; 3],
+            )
+            .unwrap();
+            assert_eq!(&est[9 * i..9 * i + 9], &b.estimable);
+            for a in 0..81 {
+                let want = b.covariance[(a / 9, a % 9)];
+                assert!(cov[81 * i + a] == want || (want.is_nan() && cov[81 * i + a].is_nan()));
+            }
+        }
+        let bad = [0.0, 0.0, 7.0, 1.0, f64::NAN, 3.0];
+        let e = cramer_rao_bound_batch(
+            &s,
+            &bad,
+            &[0.003],
+            GyroAxes::NONE,
+            &[0.0; 3],
+            &mut cov,
+            &mut est,
+            &mut go,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("row 1, "), "{e}");
+        assert!(
+            cramer_rao_bound_batch(
+                &s,
+                &w,
+                &[0.003],
+                GyroAxes::NONE,
+                &[0.0; 3],
+                &mut cov[..80],
+                &mut est,
+                &mut go
+            )
+            .is_err()
+        );
     }
 
     fn direct_output(s: &Sensor, th: &[f64; 9]) -> f64 {

@@ -1,225 +1,36 @@
-//! The filter: state, one step, and the bookkeeping of screening, fault isolation and the
-//! branch monitor.
+//! The filter: construction, one step, and the bookkeeping of screening, fault isolation and
+//! the branch monitor.
 
-use nalgebra::{Matrix3, Vector3, Vector6};
+use nalgebra::{Matrix3, Vector3};
 
-use super::constants::EkfConstants;
-use super::model::{Algebraic, EkfModel, Gram, OwnedAlgebraic, OwnedInput, ProcessInput};
+use super::model::{EkfModel, Gram};
 use super::options::{Integration, flags};
-use super::reinit::{
-    BRANCH_FORGETTING, evidence_gain, image_covariance, image_of, reinit_candidate,
-};
+use super::reinit::{image_covariance, image_of};
 use super::robust;
-use super::small::{Matrix3x6, chi2_gate, cholesky};
-use super::update::{mix, predict, predict_mean, update};
+use super::sample::{Attempt, Equations, NO_SUBSET, Subset, branch_monitor, prior_of, to_rows};
+use super::small::cholesky;
+use super::state::{
+    CHANNEL_STATE_LEN, EkfState, WS_ISOLATED, WS_WEIGHT, clear_workspace, initial_state, nis_gate,
+};
 use crate::detail;
 use crate::error::{Error, Result};
 use crate::layout::GyroAxes;
 
-/// Values per channel in a filter's workspace ([`EkfModel::workspace_len`]).
-pub const CHANNEL_STATE_LEN: usize = 6;
-/// Offsets in a channel's workspace entry.
-pub(crate) const WS_WEIGHT: usize = 0;
-pub(crate) const WS_ISOLATED: usize = 1;
-pub(crate) const WS_MEAN: usize = 2;
-pub(crate) const WS_STRIKES: usize = 3;
-pub(crate) const WS_LAST_STRIKE: usize = 4;
-pub(crate) const WS_CLEAN: usize = 5;
-
-impl<B: AsRef<[f64]>> EkfModel<B> {
-    /// Length of the per-channel workspace a filter of this model needs.
-    pub fn workspace_len(&self) -> usize {
-        self.constants().n_sensors * CHANNEL_STATE_LEN
-    }
-}
-
-/// A rate beyond this (rad/s) is a numerical breakdown, not an estimate: the filter starts over.
-pub const MAX_RATE: f64 = 1e15;
-
-/// No information (the rate is held constant).
-const ZERO_SC: Matrix3x6 = Matrix3x6::new(
-    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-);
-const ZERO_SST: Matrix3<f64> = Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-
-/// The filter's state: the joint posterior of the three rates, the process history and the
-/// bookkeeping of divergence, fault isolation and branch evidence.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EkfState {
-    pub(crate) omega: Vector3<f64>,
-    pub(crate) covariance: Matrix3<f64>,
-    pub(crate) started: bool,
-    /// Process input of the last usable sample: `u`, and `sc`, `sst` when they came from the
-    /// general path (`input_own`), else the constants'.
-    pub(crate) has_input: bool,
-    pub(crate) input_u: Vector3<f64>,
-    pub(crate) input_own: bool,
-    pub(crate) input_sc: Matrix3x6,
-    pub(crate) input_sst: Matrix3<f64>,
-    pub(crate) previous_fresh: bool,
-    /// Consecutive samples with the NIS above / below the gate.
-    pub(crate) exceed: u32,
-    pub(crate) within: u32,
-    /// Exceedances needed to try a re-initialisation: `reinit_after`, doubled after each
-    /// re-initialisation (persistent model error such as a sensor bias is not divergence), back
-    /// to `reinit_after` after 16 times as many samples in a row inside the gate.
-    pub(crate) patience: u32,
-    /// The NIS gate of `gate_dof` degrees of freedom.
-    pub(crate) gate_dof: usize,
-    pub(crate) gate: f64,
-    /// Whether some channel's weight is not 1 (the weights are rewritten every sample then).
-    pub(crate) weights_dirty: bool,
-    /// The last fit of the linear unknowns on the Gram path (coordinates in the orthonormal
-    /// basis of range(A)), the reference of the next.
-    pub(crate) theta_ref: Vector6<f64>,
-    /// The isolation set the workspace weights were last written for.
-    pub(crate) weights_generation: u32,
-    /// Samples processed.
-    pub(crate) time: u64,
-    /// Channels isolated now, and a counter of changes of that set.
-    pub(crate) n_isolated: usize,
-    pub(crate) isolation_generation: u32,
-    /// Evidence for each mirror image of the estimate, and the image looked at last.
-    pub(crate) branch_evidence: [f64; 7],
-    pub(crate) next_image: usize,
-    /// Samples until the next residual check of every channel.
-    pub(crate) until_monitor: u32,
-}
-
-impl EkfState {
-    /// The process input of the last usable sample.
-    fn last_input<'a>(&'a self, h: &'a EkfConstants) -> Option<ProcessInput<'a>> {
-        self.has_input.then_some(if self.input_own {
-            ProcessInput {
-                u: self.input_u,
-                sc: &self.input_sc,
-                sst: &self.input_sst,
-            }
-        } else {
-            ProcessInput {
-                u: self.input_u,
-                sc: &h.process_quadratic,
-                sst: &h.process_noise,
-            }
-        })
-    }
-}
-
-/// Length of [`EkfState::to_array`].
-pub const STATE_LEN: usize = 80;
-
-impl EkfState {
-    /// The state as a flat array (to save a filter and carry on later, e.g. a pickle).
-    pub fn to_array(&self) -> [f64; STATE_LEN] {
-        let mut a = [0.0; STATE_LEN];
-        let flag = |b: bool| if b { 1.0 } else { 0.0 };
-        let mut at = 0;
-        let mut put = |src: &[f64]| {
-            a[at..at + src.len()].copy_from_slice(src);
-            at += src.len();
-        };
-        put(self.omega.as_slice());
-        put(self.covariance.as_slice());
-        put(self.input_u.as_slice());
-        put(self.input_sc.as_slice());
-        put(self.input_sst.as_slice());
-        put(self.theta_ref.as_slice());
-        put(&self.branch_evidence);
-        put(&[
-            flag(self.started),
-            flag(self.has_input),
-            flag(self.input_own),
-            flag(self.previous_fresh),
-            flag(self.weights_dirty),
-            f64::from(self.exceed),
-            f64::from(self.within),
-            f64::from(self.patience),
-            self.gate_dof as f64,
-            self.gate,
-            f64::from(self.weights_generation),
-            self.time as f64,
-            self.n_isolated as f64,
-            f64::from(self.isolation_generation),
-            self.next_image as f64,
-            f64::from(self.until_monitor),
-        ]);
-        a
-    }
-
-    /// A state from [`EkfState::to_array`].
-    ///
-    /// # Errors
-    /// [`Error::ShapeMismatch`] / [`Error::InvalidGeometry`] when `a` is not such an array.
-    pub fn from_array(a: &[f64]) -> Result<Self> {
-        if a.len() != STATE_LEN {
-            return Err(Error::ShapeMismatch {
-                argument: "state",
-                expected: STATE_LEN,
-                got: a.len(),
-            });
-        }
-        let bad = |why: &str| Error::InvalidGeometry {
-            argument: "state",
-            reason: detail!("not a gfimu EKF state: {why}"),
-        };
-        if a.iter().any(|v| !v.is_finite()) {
-            return Err(bad("non-finite entries"));
-        }
-        let count = |v: f64| -> Result<u64> {
-            if (0.0..=9.007_199_254_740_992e15).contains(&v) && v == (v as u64) as f64 {
-                Ok(v as u64)
-            } else {
-                Err(bad("a count is not a non-negative integer"))
-            }
-        };
-        let small = |v: f64| -> Result<u32> {
-            u32::try_from(count(v)?).map_err(|_| bad("a count is too large"))
-        };
-        let mut at = 0;
-        let mut take = |len: usize| {
-            let s = &a[at..at + len];
-            at += len;
-            s
-        };
-        let omega = Vector3::from_column_slice(take(3));
-        let covariance = Matrix3::from_column_slice(take(9));
-        let input_u = Vector3::from_column_slice(take(3));
-        let input_sc = Matrix3x6::from_column_slice(take(18));
-        let input_sst = Matrix3::from_column_slice(take(9));
-        let theta_ref = Vector6::from_column_slice(take(6));
-        let mut branch_evidence = [0.0; 7];
-        branch_evidence.copy_from_slice(take(7));
-        let t = take(16);
-        let next_image = count(t[14])? as usize;
-        if next_image >= 7 {
-            return Err(bad("the image index is out of range"));
-        }
-        Ok(EkfState {
-            omega,
-            covariance,
-            started: t[0] != 0.0,
-            has_input: t[1] != 0.0,
-            input_u,
-            input_own: t[2] != 0.0,
-            input_sc,
-            input_sst,
-            previous_fresh: t[3] != 0.0,
-            exceed: small(t[5])?,
-            within: small(t[6])?,
-            patience: small(t[7])?,
-            gate_dof: count(t[8])? as usize,
-            gate: t[9],
-            weights_dirty: t[4] != 0.0,
-            theta_ref,
-            weights_generation: small(t[10])?,
-            time: count(t[11])?,
-            n_isolated: count(t[12])? as usize,
-            isolation_generation: small(t[13])?,
-            branch_evidence,
-            next_image,
-            until_monitor: small(t[15])?,
-        })
-    }
+/// Where [`Ekf::run`] writes one row per sample, row-major.
+#[derive(Debug)]
+pub struct RunOutput<'a> {
+    /// Posterior rates (n x 3, rad/s).
+    pub omega: &'a mut [f64],
+    /// Posterior covariances (n x 3 x 3, (rad/s)^2).
+    pub covariance: &'a mut [f64],
+    /// Normalised innovation squared (n).
+    pub nis: &'a mut [f64],
+    /// Degrees of freedom of the NIS (n).
+    pub dof: &'a mut [usize],
+    /// Status bits ([`flags`]) (n).
+    pub flags: &'a mut [u8],
+    /// The channels the sample left out, dropped, gated or isolated (n x N).
+    pub excluded: &'a mut [bool],
 }
 
 /// What one [`Ekf::step`] did.
@@ -254,19 +65,6 @@ pub struct Ekf<B, W> {
     omega0: Vector3<f64>,
     p0: Matrix3<f64>,
 }
-
-/// The equations of the channels left when some are isolated, for the isolation set of
-/// `generation`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Subset {
-    gram: Option<Gram>,
-    generation: u32,
-}
-
-const NO_SUBSET: Subset = Subset {
-    gram: None,
-    generation: u32::MAX,
-};
 
 fn check_initial(
     omega0: &[f64; 3],
@@ -512,6 +310,60 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
         Ok(())
     }
 
+    /// [`Ekf::step`] over `n` samples, `y` (n x N) and `gyro` (n x G, the gyro axes in x, y, z
+    /// order), row-major, writing one row per sample into `out`; `keep_going` is called every
+    /// [`crate::interrupt::CHECK_EVERY`] samples. No allocation. Interrupted, the filter holds
+    /// the state after the last sample it processed.
+    ///
+    /// # Errors
+    /// [`Error::ShapeMismatch`] for buffers that do not hold n rows, else as [`Ekf::step`], and
+    /// [`Error::Interrupted`] when `keep_going` returns `false`.
+    pub fn run(
+        &mut self,
+        y: &[f64],
+        gyro: &[f64],
+        out: RunOutput<'_>,
+        keep_going: crate::interrupt::KeepGoing<'_>,
+    ) -> Result<()> {
+        let h = self.model.constants();
+        let (n_sensors, g) = (h.n_sensors(), h.gyro_axes().count());
+        let n = y.len() / n_sensors.max(1);
+        crate::error::check_rows(
+            n,
+            &[
+                ("y (n, N)", y.len(), n_sensors),
+                ("gyro (n, G)", gyro.len(), g),
+                ("omega (n, 3)", out.omega.len(), 3),
+                ("covariance (n, 3, 3)", out.covariance.len(), 9),
+                ("nis (n)", out.nis.len(), 1),
+                ("dof (n)", out.dof.len(), 1),
+                ("flags (n)", out.flags.len(), 1),
+                ("excluded (n, N)", out.excluded.len(), n_sensors),
+            ],
+        )?;
+        for k in 0..n {
+            if k % crate::interrupt::CHECK_EVERY == 0 {
+                crate::interrupt::check(keep_going)?;
+            }
+            let r = self.step(
+                &y[k * n_sensors..(k + 1) * n_sensors],
+                &gyro[k * g..(k + 1) * g],
+            )?;
+            out.omega[3 * k..3 * k + 3].copy_from_slice(&r.omega);
+            for (i, row) in r.covariance.iter().enumerate() {
+                out.covariance[9 * k + 3 * i..9 * k + 3 * i + 3].copy_from_slice(row);
+            }
+            out.nis[k] = r.nis;
+            out.dof[k] = r.dof;
+            out.flags[k] = r.flags;
+            let excluded = &mut out.excluded[k * n_sensors..(k + 1) * n_sensors];
+            for (j, e) in excluded.iter_mut().enumerate() {
+                *e = r.flags & flags::EXCLUDING != 0 && self.excluded(j);
+            }
+        }
+        Ok(())
+    }
+
     /// Process one sample: `y` (N accelerometer outputs, m/s^2, NaN for a missing channel)
     /// and `gyro` (one reading per gyro axis in x, y, z order, rad/s; empty for a GF-IMU).
     ///
@@ -748,411 +600,5 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
             dof,
             flags: flag,
         })
-    }
-}
-
-/// A sample's equations: with every channel used, the constant tables; otherwise the Gram
-/// factors of the used channels (kept while only isolated channels are left out) and the
-/// sample's process input (if the used channels determine it) and algebraic equations.
-pub(crate) enum Equations<'m> {
-    Fast {
-        u: Vector3<f64>,
-        alg: Algebraic<'m>,
-    },
-    Gram {
-        u: Option<Vector3<f64>>,
-        gram: &'m Gram,
-        alg: OwnedAlgebraic,
-        /// The fitted coordinates of the linear unknowns (the next sample's reference).
-        theta: Vector6<f64>,
-    },
-    Unusable,
-}
-
-impl<'m> Equations<'m> {
-    /// The equations of `y`: the fast tables, the isolation set's cached Gram factors, or
-    /// this sample's own (computed into `scratch`).
-    #[allow(clippy::too_many_arguments)]
-    fn of<B: AsRef<[f64]>>(
-        model: &'m EkfModel<B>,
-        ws: &[f64],
-        y: &[f64],
-        n_dropped: usize,
-        state: &EkfState,
-        subset: &'m Subset,
-        scratch: &'m mut Option<Gram>,
-    ) -> Self {
-        let h = model.constants();
-        if n_dropped == h.n_sensors {
-            return Equations::Unusable;
-        }
-        if n_dropped == 0 && state.n_isolated == 0 {
-            let (u, alg) = model.fast_pass(y);
-            return Equations::Fast { u, alg };
-        }
-        if n_dropped == 0 {
-            return match &subset.gram {
-                Some(gram) => Self::with(model, ws, y, state, gram),
-                None => Equations::Unusable,
-            };
-        }
-        Self::weighted(model, ws, y, state, scratch)
-    }
-
-    /// The equations of the channels with the workspace's weights (Gram factors computed into
-    /// `scratch`).
-    pub(crate) fn weighted<B: AsRef<[f64]>>(
-        model: &'m EkfModel<B>,
-        ws: &[f64],
-        y: &[f64],
-        state: &EkfState,
-        scratch: &'m mut Option<Gram>,
-    ) -> Self {
-        *scratch = model.gram(|k| ws[k * CHANNEL_STATE_LEN + WS_WEIGHT]);
-        match scratch {
-            Some(gram) => Self::with(model, ws, y, state, gram),
-            None => Equations::Unusable,
-        }
-    }
-
-    fn with<B: AsRef<[f64]>>(
-        model: &EkfModel<B>,
-        ws: &[f64],
-        y: &[f64],
-        state: &EkfState,
-        gram: &'m Gram,
-    ) -> Self {
-        // Residuals about the last estimate's quadratic terms and the last fit.
-        let q_ref = super::small::quad(&state.omega);
-        let (u, alg, theta) = model.gram_pass(gram, y, ws, &q_ref, &state.theta_ref);
-        Equations::Gram {
-            u,
-            gram,
-            alg,
-            theta,
-        }
-    }
-
-    /// Whether the sample gives a process input.
-    pub(crate) fn usable(&self) -> bool {
-        self.u().is_some()
-    }
-
-    pub(crate) fn u(&self) -> Option<Vector3<f64>> {
-        match self {
-            Equations::Fast { u, .. } => Some(*u),
-            Equations::Gram { u, .. } => *u,
-            Equations::Unusable => None,
-        }
-    }
-
-    pub(crate) fn own_input(&self) -> Option<&OwnedInput> {
-        match self {
-            Equations::Gram {
-                gram, u: Some(_), ..
-            } => Some(&gram.input),
-            _ => None,
-        }
-    }
-
-    pub(crate) fn gram(&self) -> Option<&Gram> {
-        match self {
-            Equations::Gram { gram, .. } => Some(gram),
-            _ => None,
-        }
-    }
-
-    /// The sample's algebraic equations.
-    pub(crate) fn algebraic(&self) -> Option<Algebraic<'_>> {
-        match self {
-            Equations::Fast { alg, .. } => Some(*alg),
-            Equations::Gram { gram, alg, .. } => Some(gram.algebraic(alg)),
-            Equations::Unusable => None,
-        }
-    }
-
-    /// The process input of this sample, if usable.
-    fn input<'a>(&'a self, h: &'a EkfConstants) -> Option<ProcessInput<'a>> {
-        match self {
-            Equations::Fast { u, .. } => Some(ProcessInput {
-                u: *u,
-                sc: &h.process_quadratic,
-                sst: &h.process_noise,
-            }),
-            Equations::Gram {
-                u: Some(u), gram, ..
-            } => Some(ProcessInput {
-                u: *u,
-                sc: &gram.input.sc,
-                sst: &gram.input.sst,
-            }),
-            Equations::Gram { u: None, .. } | Equations::Unusable => None,
-        }
-    }
-}
-
-/// The posterior of one update.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Posterior {
-    mu: Vector3<f64>,
-    p: Matrix3<f64>,
-    nis: f64,
-    dof: usize,
-}
-
-/// The prediction to this sample and its update with the sample's equations.
-pub(crate) struct Attempt {
-    prior_mu: Vector3<f64>,
-    prior_p: Matrix3<f64>,
-    post: Option<Posterior>,
-    flag: u8,
-}
-
-impl Attempt {
-    #[allow(clippy::too_many_arguments)]
-    fn run<B: AsRef<[f64]>>(
-        model: &EkfModel<B>,
-        state: &mut EkfState,
-        eqs: &Equations<'_>,
-        mask: &Vector3<f64>,
-        g3: &Vector3<f64>,
-        omega0: &Vector3<f64>,
-        p0: &Matrix3<f64>,
-    ) -> Attempt {
-        let h = model.constants();
-        let mut flag = 0;
-        let now = eqs.input(h);
-        if now.is_none() {
-            flag |= flags::INPUT_HELD;
-        }
-        let (mut mu, mut p) = prior_of(model, state, mask, g3, now, h.options.integration, p0);
-        if !(mu.iter().all(|v| v.is_finite() && v.abs() <= MAX_RATE) && covariance_ok(&p, mask)) {
-            // Numerical breakdown (only with absurd inputs): start over (the channels'
-            // bookkeeping stays).
-            restart(state, omega0, p0, h.options.reinit_after);
-            mu = *omega0;
-            p = *p0;
-            flag |= flags::REINIT;
-        }
-        let (prior_mu, prior_p) = (mu, p);
-        let alg = eqs.algebraic();
-        let mut post = None;
-        if let Some(alg) = alg.filter(|a| a.p > 0 && a.dof > 0) {
-            if h.options.reinit_after > 0 && state.exceed >= state.patience {
-                state.exceed = 0;
-                if let Some(w) = reinit_candidate(h, &alg, &mu, g3, mask) {
-                    state.patience = state.patience.saturating_mul(2).min(1 << 24);
-                    mu = w;
-                    p = *p0;
-                    for i in 0..3 {
-                        if mask[i] == 0.0 {
-                            p[(i, i)] = h.gyro_variance[i];
-                        }
-                    }
-                    flag |= flags::REINIT;
-                }
-            }
-            post = update(h, &mu, &p, &alg)
-                .filter(|(_, c, _)| covariance_ok(c, mask))
-                .map(|(m, c, nis)| Posterior {
-                    mu: m,
-                    p: c,
-                    nis,
-                    dof: alg.dof,
-                });
-        }
-        Attempt {
-            prior_mu,
-            prior_p,
-            post,
-            flag,
-        }
-    }
-}
-
-/// Whether the state block of `p` is positive definite (its leading principal minors, in the
-/// order of the axes) and the rest finite.
-fn covariance_ok(p: &Matrix3<f64>, mask: &Vector3<f64>) -> bool {
-    if !p.iter().all(|v| v.is_finite()) {
-        return false;
-    }
-    let mut idx = [0usize; 3];
-    let mut n = 0;
-    for i in 0..3 {
-        if mask[i] > 0.0 {
-            idx[n] = i;
-            n += 1;
-        }
-    }
-    let m = |a: usize, b: usize| p[(idx[a], idx[b])];
-    let d1 = n < 1 || m(0, 0) > 0.0;
-    let d2 = n < 2 || m(0, 0) * m(1, 1) - m(0, 1) * m(1, 0) > 0.0;
-    let d3 = n < 3 || {
-        let det = m(0, 0) * (m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1))
-            - m(0, 1) * (m(1, 0) * m(2, 2) - m(1, 2) * m(2, 0))
-            + m(0, 2) * (m(1, 0) * m(2, 1) - m(1, 1) * m(2, 0));
-        det > 0.0
-    };
-    d1 && d2 && d3
-}
-
-/// The prior of this sample: the posterior of the last one predicted with the process input
-/// of the last usable sample and `now` (this sample's, `None` if unusable or not to be used).
-#[allow(clippy::too_many_arguments)]
-fn prior_of<B: AsRef<[f64]>>(
-    model: &EkfModel<B>,
-    state: &EkfState,
-    mask: &Vector3<f64>,
-    g3: &Vector3<f64>,
-    now: Option<ProcessInput<'_>>,
-    integration: Integration,
-    p0: &Matrix3<f64>,
-) -> (Vector3<f64>, Matrix3<f64>) {
-    let h = model.constants();
-    if !state.started {
-        let mu = mix(mask, &state.omega, g3);
-        let mut p = state.covariance;
-        for i in 0..3 {
-            if mask[i] == 0.0 {
-                for k in 0..3 {
-                    p[(i, k)] = 0.0;
-                    p[(k, i)] = 0.0;
-                }
-                p[(i, i)] = h.gyro_variance[i];
-            } else if p[(i, i)] == 0.0 {
-                // A gyro axis whose reading went missing before the first sample.
-                p[(i, i)] = p0[(i, i)].max(1.0);
-            }
-        }
-        return (mu, p);
-    }
-    let last = state.last_input(h);
-    let zero = ProcessInput {
-        u: Vector3::zeros(),
-        sc: &ZERO_SC,
-        sst: &ZERO_SST,
-    };
-    let fresh = now.is_some();
-    let in0 = last.or(now).unwrap_or(zero);
-    let in1 = now.unwrap_or(in0);
-    let q_factor = if fresh && state.previous_fresh {
-        1.0
-    } else {
-        h.options.hold_q_factor
-    };
-    predict(
-        h,
-        integration,
-        &state.omega,
-        &state.covariance,
-        &in0,
-        &in1,
-        g3,
-        mask,
-        q_factor,
-    )
-}
-
-/// The evidence for the mirror images of the estimate from this sample (see
-/// [`super::reinit`]): the image to move to, if one has enough.
-fn branch_monitor<B: AsRef<[f64]>>(
-    model: &EkfModel<B>,
-    state: &mut EkfState,
-    eqs: &Equations<'_>,
-    attempt: &Attempt,
-    mu_post: &Vector3<f64>,
-    mask: &Vector3<f64>,
-    g3: &Vector3<f64>,
-) -> Option<u8> {
-    let h = model.constants();
-    let now = eqs.input(h)?;
-    let i = if state.next_image + 1 >= h.n_images {
-        0
-    } else {
-        state.next_image + 1
-    };
-    let image = h.branch_images[i];
-    let from = image_of(image, &state.omega);
-    let v = predict_mean(
-        h,
-        &from,
-        &state.last_input(h).unwrap_or(now),
-        &now,
-        g3,
-        mask,
-    );
-    state.next_image = i;
-    let gain = evidence_gain(
-        &attempt.prior_p,
-        mask,
-        &(mu_post - attempt.prior_mu),
-        &(image_of(image, mu_post) - v),
-    )?;
-    let e = &mut state.branch_evidence[i];
-    *e = (BRANCH_FORGETTING * *e + gain).max(-h.options.branch_evidence);
-    (*e > h.options.branch_evidence && e.is_finite()).then_some(image)
-}
-
-pub(crate) fn to_rows(p: &Matrix3<f64>) -> [[f64; 3]; 3] {
-    [
-        [p[(0, 0)], p[(0, 1)], p[(0, 2)]],
-        [p[(1, 0)], p[(1, 1)], p[(1, 2)]],
-        [p[(2, 0)], p[(2, 1)], p[(2, 2)]],
-    ]
-}
-
-fn clear_workspace(ws: &mut [f64]) {
-    for e in ws.chunks_exact_mut(CHANNEL_STATE_LEN) {
-        e.fill(0.0);
-        e[WS_WEIGHT] = 1.0;
-        e[WS_LAST_STRIKE] = -1e300;
-    }
-}
-
-/// The NIS gate of `dof` degrees of freedom (kept for the last `dof` asked).
-fn nis_gate(state: &mut EkfState, dof: usize, z: f64) -> f64 {
-    if dof != state.gate_dof {
-        state.gate_dof = dof;
-        state.gate = chi2_gate(dof, z);
-    }
-    state.gate
-}
-
-/// The initial rate state, keeping the channels' bookkeeping.
-fn restart(state: &mut EkfState, omega0: &Vector3<f64>, p0: &Matrix3<f64>, patience: u32) {
-    let fresh = initial_state(omega0, p0, patience);
-    *state = EkfState {
-        time: state.time,
-        n_isolated: state.n_isolated,
-        isolation_generation: state.isolation_generation,
-        ..fresh
-    };
-}
-
-fn initial_state(omega0: &Vector3<f64>, p0: &Matrix3<f64>, patience: u32) -> EkfState {
-    EkfState {
-        omega: *omega0,
-        covariance: *p0,
-        started: false,
-        has_input: false,
-        input_u: Vector3::zeros(),
-        input_own: false,
-        input_sc: ZERO_SC,
-        input_sst: ZERO_SST,
-        previous_fresh: false,
-        exceed: 0,
-        within: 0,
-        patience,
-        gate_dof: 0,
-        gate: 0.0,
-        weights_dirty: true,
-        theta_ref: Vector6::zeros(),
-        weights_generation: u32::MAX,
-        time: 0,
-        n_isolated: 0,
-        isolation_generation: 0,
-        branch_evidence: [0.0; 7],
-        next_image: 0,
-        until_monitor: 0,
     }
 }

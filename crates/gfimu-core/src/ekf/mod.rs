@@ -83,14 +83,8 @@
 //! ```
 //! # #[cfg(feature = "alloc")] {
 //! use gfimu_core::ekf::{Ekf, EkfModel, EkfSpec};
-//! use gfimu_core::layout::{GyroAxes, Sensor};
 //! use gfimu_core::model::{output, variables};
-//! let l = 1.0;
-//! let spec = [([0.0; 3], [1.0, 0.0, 0.0]), ([0.0; 3], [0.0, 1.0, 0.0]), ([0.0; 3], [0.0, 0.0, 1.0]),
-//!     ([l, 0.0, 0.0], [-1.0, 0.0, 0.0]), ([l, 0.0, 0.0], [0.0, 1.0, 0.0]),
-//!     ([0.0, l, 0.0], [0.0, -1.0, 0.0]), ([0.0, l, 0.0], [0.0, 0.0, 1.0]),
-//!     ([0.0, 0.0, l], [1.0, 0.0, 0.0]), ([0.0, 0.0, l], [0.0, 0.0, -1.0])]; // Fig. 6
-//! let sensors: Vec<Sensor> = spec.iter().map(|(p, d)| Sensor::new(*p, *d).unwrap()).collect();
+//! let sensors = gfimu_core::presets::SON2026_FIG6.sensors(1.0)?; // Fig. 6, l = 1 m
 //! let sigma = vec![1e-3; 9];
 //! let model = EkfModel::new(&sensors, &EkfSpec::new(1000.0, &sigma))?;
 //! let w = [3.0, -4.0, 5.0];
@@ -117,7 +111,9 @@ mod model;
 mod options;
 pub mod reinit;
 pub mod robust;
+mod sample;
 pub(crate) mod small;
+mod state;
 mod update;
 
 #[cfg(feature = "alloc")]
@@ -125,9 +121,10 @@ pub use build::EkfSpec;
 #[allow(deprecated)]
 pub use constants::EkfHeader;
 pub use constants::{CONSTANTS_LEN, EkfConstants, FAST_LEN, RESIDUAL_LEN, ROW_LEN};
-pub use filter::{CHANNEL_STATE_LEN, Ekf, EkfState, STATE_LEN, StepReport};
+pub use filter::{Ekf, RunOutput, StepReport};
 pub use model::EkfModel;
 pub use options::{EkfOptions, Integration, flags};
+pub use state::{CHANNEL_STATE_LEN, EkfState, STATE_LEN};
 pub use update::SECOND_ORDER_NEGLIGIBLE;
 
 #[cfg(all(test, feature = "alloc"))]

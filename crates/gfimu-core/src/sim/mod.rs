@@ -1,4 +1,4 @@
-//! Simulation of an accelerometer array (and optional gyros) on a trajectory (DESIGN §6).
+//! Simulation of an accelerometer array (and optional gyros) on a trajectory.
 //!
 //! [`simulate`] runs the whole sample loop: at `t_i = t_0 + i / fs` it evaluates the exact
 //! motion ([`Trajectory`]), the 12 variables `x(t_i)` (the truth), and each accelerometer's output
@@ -65,7 +65,7 @@ pub struct SimOutput<'a> {
     pub t: &'a mut [f64],
     /// Accelerometer outputs (m/s^2), `n * N`.
     pub y: &'a mut [f64],
-    /// The 12 true variables (DESIGN §2 order), `n * 12`.
+    /// The 12 true variables (in the order of Eq. 73), `n * 12`.
     pub truth: &'a mut [f64],
     /// True angular rate (rad/s), `n * 3`.
     pub omega: &'a mut [f64],
@@ -391,21 +391,7 @@ mod tests {
     use nalgebra::Vector3;
 
     fn fig6(l: f64) -> Vec<Sensor> {
-        let (x, y, z) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]);
-        [
-            ([0.0; 3], x),
-            ([0.0; 3], y),
-            ([0.0; 3], z),
-            ([l, 0.0, 0.0], [-1.0, 0.0, 0.0]),
-            ([l, 0.0, 0.0], y),
-            ([0.0, l, 0.0], [0.0, -1.0, 0.0]),
-            ([0.0, l, 0.0], z),
-            ([0.0, 0.0, l], x),
-            ([0.0, 0.0, l], [0.0, 0.0, -1.0]),
-        ]
-        .iter()
-        .map(|(p, d)| Sensor::new(*p, *d).unwrap())
-        .collect()
+        crate::presets::SON2026_FIG6.sensors(l).unwrap()
     }
 
     #[derive(Debug)]

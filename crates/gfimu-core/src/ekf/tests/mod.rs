@@ -13,6 +13,7 @@ use crate::error::Error;
 use crate::layout::GyroAxes;
 use crate::layout::Sensor;
 use crate::model::{output, variables};
+use crate::presets;
 use alloc::vec;
 use alloc::vec::Vec;
 use nalgebra::{Matrix3, Vector3};
@@ -25,38 +26,15 @@ fn sensors(spec: &[([f64; 3], [f64; 3])]) -> Vec<Sensor> {
 }
 
 fn triad() -> Vec<([f64; 3], [f64; 3])> {
-    vec![
-        ([0.0; 3], [1.0, 0.0, 0.0]),
-        ([0.0; 3], [0.0, 1.0, 0.0]),
-        ([0.0; 3], [0.0, 0.0, 1.0]),
-    ]
+    presets::ORIGIN_TRIAD.rows(1.0).collect()
 }
 
 fn fig6(l: f64) -> Vec<Sensor> {
-    let mut s = triad();
-    s.extend([
-        ([l, 0.0, 0.0], [-1.0, 0.0, 0.0]),
-        ([l, 0.0, 0.0], [0.0, 1.0, 0.0]),
-        ([0.0, l, 0.0], [0.0, -1.0, 0.0]),
-        ([0.0, l, 0.0], [0.0, 0.0, 1.0]),
-        ([0.0, 0.0, l], [1.0, 0.0, 0.0]),
-        ([0.0, 0.0, l], [0.0, 0.0, -1.0]),
-    ]);
-    sensors(&s)
+    presets::SON2026_FIG6.sensors(l).unwrap()
 }
 
 fn edwan(l: f64) -> Vec<Sensor> {
-    let mut s = triad();
-    for a in 0..3 {
-        for d in 0..3 {
-            let mut p = [0.0; 3];
-            p[a] = l;
-            let mut e = [0.0; 3];
-            e[d] = 1.0;
-            s.push((p, e));
-        }
-    }
-    sensors(&s)
+    presets::EDWAN2011.sensors(l).unwrap()
 }
 
 fn outputs(s: &[Sensor], w: [f64; 3], wd: [f64; 3]) -> Vec<f64> {
@@ -474,8 +452,8 @@ fn check_process_model(s: &[Sensor], sigma: f64) {
 
 #[test]
 fn process_model_is_pinv_a_where_nalgebra_svd_was_off() {
-    // A layout a hypothesis run drew (numpy seed 982): nalgebra's SVD of its A, which built the
-    // process model before, was off by 1e-5 relative, and so was every prediction.
+    // A layout on which nalgebra's SVD of A is off by 1e-5 relative (numpy seed 982 of the
+    // Python property tests; see crate::svd): so would be every prediction built from it.
     let mut spec = triad();
     spec.extend([
         (
@@ -653,3 +631,51 @@ proptest! {
 }
 
 mod robust;
+
+#[test]
+fn run_is_step_by_step() {
+    let s = fig6(1.0);
+    let w = [3.0, -4.0, 5.0];
+    let mut y: Vec<f64> = (0..40).flat_map(|_| outputs(&s, w, [0.0; 3])).collect();
+    y[9 * 7 + 2] = f64::NAN;
+    let n = 40;
+    let mut a = Ekf::new(
+        model(&s, 1e-3, EkfOptions::default()),
+        [3.2, -3.9, 4.8],
+        1.0,
+    )
+    .unwrap();
+    let mut b = a.clone();
+    let (mut omega, mut cov, mut nis) = (vec![0.0; 3 * n], vec![0.0; 9 * n], vec![0.0; n]);
+    let (mut dof, mut fl, mut ex) = (vec![0; n], vec![0u8; n], vec![true; 9 * n]);
+    let out = super::RunOutput {
+        omega: &mut omega,
+        covariance: &mut cov,
+        nis: &mut nis,
+        dof: &mut dof,
+        flags: &mut fl,
+        excluded: &mut ex,
+    };
+    a.run(&y, &[], out, &mut crate::interrupt::never()).unwrap();
+    for k in 0..n {
+        let r = b.step(&y[9 * k..9 * k + 9], &[]).unwrap();
+        assert_eq!(&omega[3 * k..3 * k + 3], &r.omega);
+        assert_eq!(cov[9 * k + 4], r.covariance[1][1]);
+        assert_eq!((nis[k], dof[k], fl[k]), (r.nis, r.dof, r.flags));
+        for j in 0..9 {
+            let want = r.flags & flags::EXCLUDING != 0 && b.excluded(j);
+            assert_eq!(ex[9 * k + j], want, "{k} {j}");
+        }
+    }
+    assert!(ex[9 * 7 + 2] && !ex[9 * 8 + 2]);
+    assert_eq!(a.state(), b.state());
+    let out = super::RunOutput {
+        omega: &mut omega[..3],
+        covariance: &mut cov,
+        nis: &mut nis,
+        dof: &mut dof,
+        flags: &mut fl,
+        excluded: &mut ex,
+    };
+    assert!(a.run(&y, &[], out, &mut crate::interrupt::never()).is_err());
+}
