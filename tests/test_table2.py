@@ -4,37 +4,15 @@ import numpy as np
 import pytest
 
 import gfimu
+from _reference import h_by_probing, pinv_indices
 from gfimu import paper, presets
 
 
 def reference_indices(lay: gfimu.Layout) -> tuple[float, float, float, float, float]:
     """DOPs and cond straight from numpy, with H built from the vector formula y = d.(f + wd x r + w x (w x r))."""
-    # Column j of H is the output for the unit vector x = e_j: probe the direct formula.
-    h = np.zeros((lay.n, 12))
-    for j in range(12):
-        for k, (r, d) in enumerate(zip(lay.positions, lay.directions, strict=True)):
-            h[k, j] = direct_output(r, d, j)
-    p = np.linalg.pinv(h.T @ h)
-    var = np.clip(np.diag(p), 0, None)
-    sv = np.linalg.svd(h, compute_uv=False)
-    tol = max(h.shape) * np.finfo(float).eps * sv[0]
-    cond = np.inf if sv[-1] <= tol else sv[0] / sv[-1]
-    dops = [float(np.sqrt(var[i : i + 3].sum())) for i in (0, 3, 6, 9)]
-    return (*dops, float(cond))
-
-
-def direct_output(r: np.ndarray, d: np.ndarray, j: int) -> float:
-    """d . (f + wdot x r + w x (w x r)) for the variable vector e_j, written per term."""
-    wdot = np.eye(3)[j] if j < 3 else np.zeros(3)
-    f = np.eye(3)[j - 9] if j >= 9 else np.zeros(3)
-    centripetal = np.zeros(3)
-    if 3 <= j < 9:
-        # w x (w x r) = (w.r) w - |w|^2 r, with the quadratic monomial e_j set to 1.
-        m = np.zeros((3, 3))  # m[a, b] = w_a w_b
-        pair = {3: (1, 2), 4: (0, 2), 5: (0, 1), 6: (0, 0), 7: (1, 1), 8: (2, 2)}[j]
-        m[pair] = m[pair[::-1]] = 1.0
-        centripetal = m @ r - np.trace(m) * r
-    return float(d @ (f + np.cross(wdot, r) + centripetal))
+    ref = pinv_indices(h_by_probing(lay.positions, lay.directions))
+    dops = [float(np.sqrt(ref["var"][i : i + 3].sum())) for i in (0, 3, 6, 9)]
+    return (*dops, ref["cond"])
 
 
 @pytest.mark.parametrize("name", presets.FIG11)
