@@ -1,83 +1,16 @@
-"""Table 4 of Son, Han & Hwang (2026): least-squares errors of the 12 variables, reproduced.
-
-The procedure of the paper's Table 4: the four Fig. 11 layouts (l = 1 m), stationary for 100 s at
-100 Hz, RBA-500 velocity random walk only (sd 1.2233e-3 m/s^2 per sample), snapshot least
-squares with ``pinv(H)`` per sample, error = standard deviation over the run of
-``estimate - truth`` per variable. Each entry is set beside the paper's printed value and the
-index prediction ``sqrt(diag(pinv(H^T H))) * sd`` (the per-axis DOP times the noise).
-"""
+"""``gfimu reproduce table4``: Table 4 of Son, Han & Hwang (2026) beside its reproduction by
+:func:`gfimu.paper.reproduce_table4`."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-
-import numpy as np
 
 from gfimu import paper, presets
 from gfimu.cli._common import say, table
-from gfimu.estimators import estimate_ls, ls_error_std
 from gfimu.model import VARIABLES
-from gfimu.noise import AccelNoise
-from gfimu.sim import simulate
-from gfimu.trajectories import stationary
-
-FS = 100.0  # Hz
-DURATION = 100.0  # s
-#: Relative margin for "within a few percent": 4 standard deviations of the std of 10,000
-#: Gaussian samples (1 / sqrt(2 n) = 0.71 %), i.e. 2.83 %. The paper's own values are such a
-#: sample, and so is ours.
-REL_TOL = 4.0 / math.sqrt(2.0 * FS * DURATION)
-
-
-@dataclass(frozen=True)
-class Entry:
-    """One cell of Table 4."""
-
-    layout: str
-    variable: str
-    printed: str
-    predicted: float
-    simulated: float
-
-    @property
-    def printed_value(self) -> float:
-        return float(self.printed)
-
-    def half_unit(self) -> float:
-        """Half a unit in the last printed digit."""
-        places = paper.decimals(self.printed) or 0
-        return 0.5 * 10.0 ** (-(4 if self.printed == "0" else places))
-
-    def agrees(self, value: float) -> bool:
-        """``value`` matches the printed entry up to its rounding (half a unit in the last printed
-        digit) and the sampling spread of a 100 s std (:data:`REL_TOL`)."""
-        p = self.printed_value
-        if p == 0.0:
-            return abs(value) < self.half_unit()
-        return abs(value - p) <= self.half_unit() + REL_TOL * p
-
-    def simulated_matches_prediction(self) -> bool:
-        """The simulated std is within :data:`REL_TOL` of the prediction (exactly 0 when it is 0)."""
-        if self.predicted == 0.0:
-            return self.simulated == 0.0
-        return abs(self.simulated / self.predicted - 1.0) <= REL_TOL
-
-
-def compute(seed: int = 0) -> tuple[float, list[Entry]]:
-    """The white-noise sd and every entry of Table 4 (same seed, so the same noise, per layout)."""
-    noise = AccelNoise.rba500(include_bias=False)
-    sd = float(noise.white_sd(FS))
-    entries = []
-    for name in presets.FIG11:
-        lay = presets.get(name, l=1.0)
-        sim = simulate(lay, stationary(), FS, DURATION, noise, seed)
-        err = estimate_ls(lay, sim.y) - sim.truth
-        std = err.std(axis=0)
-        pred = ls_error_std(lay, sd)
-        for j, v in enumerate(VARIABLES):
-            entries.append(Entry(name, v, paper.TABLE4[name][j], float(pred[j]), float(std[j])))
-    return sd, entries
+from gfimu.paper import TABLE4_DURATION as DURATION
+from gfimu.paper import TABLE4_FS as FS
+from gfimu.paper import TABLE4_REL_TOL as REL_TOL
 
 
 def _fmt(v: float) -> str:
@@ -88,7 +21,7 @@ def _fmt(v: float) -> str:
 
 def table4(seed: int = 0) -> int:
     """Print Table 4 beside gfimu's reproduction; 1 if an entry disagrees."""
-    sd, entries = compute(seed)
+    sd, entries = paper.reproduce_table4(seed)
     say("Table 4 of Son, Han & Hwang (2026): std of the least-squares error of the 12 variables")
     say(
         f"Fig. 11 layouts (l = 1 m), stationary {DURATION:g} s at {FS:g} Hz, RBA-500 VRW only "
@@ -156,13 +89,3 @@ def table4(seed: int = 0) -> int:
         "sampling margin) and with the index prediction."
     )
     return 0
-
-
-def summary_array(entries: list[Entry]) -> np.ndarray:
-    """(4, 12, 3) array of (printed, predicted, simulated) per layout and variable."""
-    return np.array(
-        [
-            [[e.printed_value, e.predicted, e.simulated] for e in entries[i * 12 : (i + 1) * 12]]
-            for i in range(4)
-        ]
-    )
