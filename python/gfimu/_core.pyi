@@ -57,9 +57,11 @@ __all__ = [
     "recover_omega",
     "rule_based",
     "score_batch",
+    "self_calibrate",
     "set_memory_limit",
     "simulate",
     "snapshot_rates",
+    "static_intervals",
     "strapdown",
     "tolerance_indices",
     "track_rates",
@@ -372,6 +374,7 @@ def snapshot_rates(
     iterations: int = 20,
 ) -> dict[str, Any]: ...
 def plane_mirror_of(positions: npt.NDArray[np.float64]) -> npt.NDArray[np.float64] | None: ...
+
 # -- calibration from recordings (gfimu-py/src/calibration.rs) -------------------------------
 def static_intervals(
     accel: npt.NDArray[np.float64],
