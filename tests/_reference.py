@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-# Each quadratic variable as the pair of rate components it multiplies (DESIGN §2 order).
+# Each quadratic variable as the pair of rate components it multiplies (H's column order, Eq. 73).
 QUAD_PAIRS = {3: (1, 2), 4: (0, 2), 5: (0, 1), 6: (0, 0), 7: (1, 1), 8: (2, 2)}
 
 
@@ -36,7 +36,7 @@ def h_by_probing(positions: np.ndarray, directions: np.ndarray) -> np.ndarray:
 
 
 def pinv_indices(h: np.ndarray) -> dict:
-    """pinv(H^T H), group DOPs, cond and rank of a matrix H with columns in DESIGN order."""
+    """pinv(H^T H), group DOPs, cond and rank of a matrix H with columns in gfimu.VARIABLES order."""
     ph = np.linalg.pinv(h, rcond=max(h.shape) * np.finfo(float).eps)
     cov = ph @ ph.T
     var = np.clip(np.diag(cov), 0.0, None)
@@ -47,7 +47,7 @@ def pinv_indices(h: np.ndarray) -> dict:
 
 
 def unknown_columns(gyro_axes: str) -> list[int]:
-    """DESIGN §4: the unknown variables with gyros on `gyro_axes`."""
+    """The unknown variables with gyros on `gyro_axes` (Eqs. 67-70 and 82-84)."""
     g = {"xyz".index(c) for c in gyro_axes}
     keep = [i for i in range(3) if i not in g]
     keep += [j for j in range(3, 9) if not set(QUAD_PAIRS[j]) & g]

@@ -97,12 +97,12 @@ class NumpyEkf:
         positions,
         directions,
         fs,
-        accel_sigma,
+        accel_sd,
         omega0,
         p0,
         *,
         gyro_axes="",
-        gyro_sigma=None,
+        gyro_sd=None,
         accel_range=None,
         q_scale=1.0,
         hold_q_factor=100.0,
@@ -113,14 +113,14 @@ class NumpyEkf:
         directions = np.asarray(directions, float)
         self.n = len(positions)
         self.h = h_rows(positions, directions)
-        self.wt = 1.0 / np.broadcast_to(np.asarray(accel_sigma, float), (self.n,))
+        self.wt = 1.0 / np.broadcast_to(np.asarray(accel_sd, float), (self.n,))
         self.range = np.full(self.n, np.inf) if accel_range is None else np.asarray(accel_range, float)
         self.gyro = [i for i in range(3) if "xyz"[i] in gyro_axes]
         self.state_axes = [i for i in range(3) if i not in self.gyro]
         self.mask = np.array([0.0 if i in self.gyro else 1.0 for i in range(3)])
         self.gvar = np.zeros(3)
-        if gyro_sigma is not None:
-            self.gvar[self.gyro] = np.asarray(gyro_sigma, float) ** 2
+        if gyro_sd is not None:
+            self.gvar[self.gyro] = np.asarray(gyro_sd, float) ** 2
         self.dt = 1.0 / fs
         self.q_scale = q_scale
         self.hold = hold_q_factor

@@ -11,7 +11,7 @@ import gfimu
 from gfimu import presets
 from gfimu.cli import main
 
-# Columns of the 12-variable vector (DESIGN §2).
+# Columns of the 12-variable vector (the columns of H, Eq. 73).
 V = {name: i for i, name in enumerate(gfimu.VARIABLES)}
 Q_NAMES = ("wy_wz", "wx_wz", "wx_wy", "wx2", "wy2", "wz2")
 
@@ -80,7 +80,7 @@ def quad_vector(**coefs: float) -> np.ndarray:
 @pytest.mark.parametrize("l", [1.0, 0.07])
 def test_reported_equations_are_identities_of_the_model(name, l):
     lay = presets.get(name, l=l)
-    rep = gfimu.analyze(lay, lay.gyro_axes)
+    rep = gfimu.analyze(lay, gyro_axes=lay.gyro_axes)
     qn = gfimu.analysis.QUADRATIC_TERMS
     for d in rep.differential:
         # sum a_k y_k = wdot_i - sum b_j q_j  (the b_j are the equation's quadratic coefficients)
@@ -122,7 +122,7 @@ def test_section_3_2_single_plane_variants():
     tri = presets.get("tangential3", l=l).select(["O:x", "O:y", "O:z"])
     s = 1 / np.sqrt(2)
     cen = tri.concat(gfimu.Layout([[l, 0, 0]], [[-1, 0, 0]], ["y2"]))
-    rep = gfimu.analyze(cen, "xy")  # Eq. 27: an algebraic equation in the z rate only
+    rep = gfimu.analyze(cen, gyro_axes="xy")  # Eq. 27: an algebraic equation in the z rate only
     assert rep.algebraic_rank == 1 and not rep.differential
     assert_identity(cen, {"y2": 1 / l, "O:x": 1 / l}, wy2=1.0, wz2=1.0)
     diag = tri.concat(gfimu.Layout([[l, 0, 0]], [[-s, s, 0]], ["y3"]))
@@ -131,7 +131,7 @@ def test_section_3_2_single_plane_variants():
     assert_identity(
         diag, {"y3": np.sqrt(2) / l, "O:x": 1 / l, "O:y": -1 / l}, wdot_z=1.0, wx_wy=1.0, wy2=1.0, wz2=1.0
     )
-    rep = gfimu.analyze(diag, "xy")
+    rep = gfimu.analyze(diag, gyro_axes="xy")
     assert [d.axis for d in rep.differential] == ["z"] and rep.algebraic_rank == 0
 
 
@@ -167,7 +167,7 @@ def test_fig7_edwan_three_differential_six_algebraic():
         i: n
         for i, n in enumerate(["+x:x", "+x:y", "+x:z", "+y:x", "+y:y", "+y:z", "+z:x", "+z:y", "+z:z"], 1)
     }
-    # Eqs. 55-57 with the 1/(2l) of Eq. 64 (DESIGN §3 typo list).
+    # Eqs. 55-57 with the 1/(2l) of Eq. 64 (an erratum of the equation map in the gfimu-core docs).
     assert_identity(
         lay, {k: v / (2 * l) for k, v in {"O:y": 1, "O:z": -1, y[6]: 1, y[8]: -1}.items()}, wdot_x=1.0
     )
@@ -212,7 +212,7 @@ def test_vaknin_pairs_cancel_their_centripetal_parts():
 def test_planar_fig3_eqs_11_and_13():
     l = 0.4
     lay = presets.get("planar2d", l=l)
-    rep = gfimu.analyze(lay, "xy")
+    rep = gfimu.analyze(lay, gyro_axes="xy")
     assert [d.axis for d in rep.differential] == ["z"] and rep.algebraic_rank == 1 and rep.kalman_filter
     assert_identity(lay, {"+x:y": 1 / l, "O:y": -1 / l}, wdot_z=1.0, wx_wy=1.0)  # Eq. 11 (+ gyro term)
     assert_identity(lay, {"+x:-x": 1 / l, "O:x": 1 / l}, wy2=1.0, wz2=1.0)  # Eq. 13 (wy = 0 in 2-D)
@@ -221,27 +221,27 @@ def test_planar_fig3_eqs_11_and_13():
 
 def test_gr_imu_fig9_fig10_eqs_67_to_70():
     l = 0.25
-    rep9 = gfimu.analyze(presets.get("gr_fig9", l=l), "yz")
+    rep9 = gfimu.analyze(presets.get("gr_fig9", l=l), gyro_axes="yz")
     assert not rep9.differential and rep9.algebraic_rank == 0 and not rep9.kalman_filter
     assert rep9.axis("y").gyro and rep9.axis("z").gyro
     a = presets.get("gr_fig10a", l=l)
-    rep_a = gfimu.analyze(a, "yz")
+    rep_a = gfimu.analyze(a, gyro_axes="yz")
     assert [d.axis for d in rep_a.differential] == ["x"] and rep_a.algebraic_rank == 0
     assert_identity(a, {"+y:z": 1 / l, "O:z": -1 / l}, wdot_x=1.0, wy_wz=1.0)  # Eqs. 67, 69
     assert not rep_a.kalman_filter and "centripetal" in rep_a.summary
     b = presets.get("gr_fig10b", l=l)
-    rep_b = gfimu.analyze(b, "yz")
+    rep_b = gfimu.analyze(b, gyro_axes="yz")
     assert not rep_b.differential and rep_b.algebraic_rank == 1 and not rep_b.kalman_filter
     assert_identity(b, {"+y:y": -1 / l, "O:y": 1 / l}, wx2=1.0, wz2=1.0)  # Eqs. 68, 70
     assert rep_b.algebraic[0].quadratic == pytest.approx({"wx^2": 1.0, "wz^2(gyro)": 1.0})
     assert "tangential" in rep_b.summary
-    rep = gfimu.analyze(presets.get("gr_fig10", l=l), "yz")
+    rep = gfimu.analyze(presets.get("gr_fig10", l=l), gyro_axes="yz")
     assert rep.kalman_filter and rep.axis("x").differential and rep.axis("x").algebraic
 
 
 def test_bad_input_and_cli(capsys):
     with pytest.raises(gfimu.GfimuError, match="gyro_axes"):
-        gfimu.analyze(presets.get("edwan2011"), "q")
+        gfimu.analyze(presets.get("edwan2011"), gyro_axes="q")
     with pytest.raises(gfimu.GfimuError, match="Layout"):
         gfimu.analyze("edwan2011")
     assert main(["analyze", "tangential3"]) == 0

@@ -80,7 +80,7 @@ Call = Callable[..., object]
 
 
 def _ekf() -> gfimu.Ekf:
-    return gfimu.Ekf(LAY, fs=200.0, accel_sigma=1e-2, omega0=[1.0, 2.0, 3.0])
+    return gfimu.Ekf(LAY, fs=200.0, accel_sd=1e-2, omega0=[1.0, 2.0, 3.0])
 
 
 #: name -> (function, valid keyword arguments). Sizes are small so that a valid call is quick.
@@ -111,7 +111,7 @@ CASES: dict[str, tuple[Call, dict[str, object]]] = {
     "analyze": (gfimu.analyze, {"layout": LAY, "gyro_axes": ""}),
     "crb": (
         gfimu.crb,
-        {"layout": LAY, "omega": [1.0, 2.0, 3.0], "accel_sigma": 0.01, "gyro_axes": "", "gyro_sigma": None},
+        {"layout": LAY, "omega": [1.0, 2.0, 3.0], "accel_sd": 0.01, "gyro_axes": "", "gyro_sd": None},
     ),
     "estimate_ls": (
         gfimu.estimate_ls,
@@ -121,7 +121,7 @@ CASES: dict[str, tuple[Call, dict[str, object]]] = {
             "gyro_axes": "",
             "gyro": None,
             "gyro_dot": None,
-            "accel_sigma": None,
+            "weight_sd": None,
             "threads": 1,
         },
     ),
@@ -131,10 +131,10 @@ CASES: dict[str, tuple[Call, dict[str, object]]] = {
             "layout": EDWAN,
             "y": Y[:3],
             "omega_prior": W[:3],
-            "accel_sigma": 0.01,
+            "accel_sd": 0.01,
             "gyro_axes": "",
             "gyro": None,
-            "gyro_sigma": None,
+            "gyro_sd": None,
         },
     ),
     "recover_omega_algebraic": (
@@ -146,7 +146,7 @@ CASES: dict[str, tuple[Call, dict[str, object]]] = {
             "gyro_axes": "",
             "gyro": None,
             "gyro_dot": None,
-            "accel_sigma": None,
+            "weight_sd": None,
         },
     ),
     "integrate_differential": (
@@ -159,12 +159,12 @@ CASES: dict[str, tuple[Call, dict[str, object]]] = {
             "gyro_axes": "",
             "gyro": None,
             "gyro_dot": None,
-            "accel_sigma": None,
+            "weight_sd": None,
         },
     ),
     "ls_error_std": (
         gfimu.ls_error_std,
-        {"layout": EDWAN, "accel_sd": 0.01, "gyro_axes": "", "accel_sigma": None},
+        {"layout": EDWAN, "accel_sd": 0.01, "gyro_axes": "", "weight_sd": None},
     ),
     "kf_index": (
         gfimu.kf_index,
@@ -172,9 +172,9 @@ CASES: dict[str, tuple[Call, dict[str, object]]] = {
             "layout": LAY,
             "omega": [1.0, 2.0, 3.0],
             "fs": 200.0,
-            "accel_sigma": 0.01,
+            "accel_sd": 0.01,
             "gyro_axes": "",
-            "gyro_sigma": None,
+            "gyro_sd": None,
             "q_scale": 1.0,
             "integration": "trapezoid",
             "max_iterations": 2000,
@@ -185,11 +185,11 @@ CASES: dict[str, tuple[Call, dict[str, object]]] = {
         {
             "layout": LAY,
             "fs": 200.0,
-            "accel_sigma": 0.01,
+            "accel_sd": 0.01,
             "omega0": [1.0, 2.0, 3.0],
             "p0": 1.0,
             "gyro_axes": "",
-            "gyro_sigma": None,
+            "gyro_sd": None,
             "q_scale": 1.0,
             "accel_range": None,
             "integration": "trapezoid",
@@ -290,9 +290,9 @@ CASES: dict[str, tuple[Call, dict[str, object]]] = {
             "seed": 0,
             "budget": 64,
             "starts": 2,
-            "nominal_omega": None,
-            "accel_sigma": 1.0,
-            "gyro_sigma": None,
+            "omega": None,
+            "accel_sd": 1.0,
+            "gyro_sd": None,
             "fs": 1000.0,
         },
     ),
@@ -304,16 +304,16 @@ CASES: dict[str, tuple[Call, dict[str, object]]] = {
             "objective": "gdop",
             "gyro_axes": "",
             "require": "full_rank",
-            "nominal_omega": None,
-            "accel_sigma": 1.0,
-            "gyro_sigma": None,
+            "omega": None,
+            "accel_sd": 1.0,
+            "gyro_sd": None,
             "fs": 1000.0,
         },
     ),
     "design.objective_value": (design.objective_value, {"layout": LAY, "objective": "gdop"}),
     "design.rule_based": (
         design.rule_based,
-        {"n_rot": 6, "l": 0.1, "seed": 0, "gyro_axes": "", "include_origin_triad": True},
+        {"n_accel": 6, "l": 0.1, "seed": 0, "gyro_axes": "", "include_origin_triad": True},
     ),
     "design.random_sweep": (
         design.random_sweep,
@@ -516,7 +516,7 @@ def test_random_combinations_of_bad_values(case: str, data: st.DataObject) -> No
 def test_a_quantisation_step_below_the_resolution_leaves_outputs_finite_and_exact() -> None:
     exact = gfimu.simulate(LAY, trajectories.coning(), 100.0, 0.2)
     for q in (5e-324, 1e-310, 1e-300):
-        sim = gfimu.simulate(LAY, trajectories.coning(), 100.0, 0.2, gfimu.AccelNoise(quantization=q))
+        sim = gfimu.simulate(LAY, trajectories.coning(), 100.0, 0.2, noise=gfimu.AccelNoise(quantization=q))
         assert np.all(np.isfinite(sim.y)), q
         np.testing.assert_array_equal(sim.y, exact.y)
 
@@ -524,9 +524,9 @@ def test_a_quantisation_step_below_the_resolution_leaves_outputs_finite_and_exac
 def test_least_squares_weights_at_the_ends_of_the_floats() -> None:
     x = gfimu.estimate_ls(EDWAN, Y)
     for sigma in (1e308, 5e-324, [1e308] * 6 + [1e-300] * 6):
-        est = gfimu.estimate_ls(EDWAN, Y, accel_sigma=sigma)
+        est = gfimu.estimate_ls(EDWAN, Y, weight_sd=sigma)
         assert np.all(np.isfinite(est)), sigma
-    np.testing.assert_allclose(gfimu.estimate_ls(EDWAN, Y, accel_sigma=1e308), x, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(gfimu.estimate_ls(EDWAN, Y, weight_sd=1e308), x, rtol=1e-12, atol=1e-12)
 
 
 def test_strapdown_normalises_a_huge_initial_quaternion() -> None:
@@ -538,11 +538,11 @@ def test_strapdown_normalises_a_huge_initial_quaternion() -> None:
 @pytest.mark.parametrize(
     ("fn", "kwargs", "argument"),
     [
-        (gfimu.crb, {"layout": LAY, "omega": [1.0, 2.0, 3.0], "accel_sigma": 1e300}, "accel_sigma"),
+        (gfimu.crb, {"layout": LAY, "omega": [1.0, 2.0, 3.0], "accel_sd": 1e300}, "accel_sd"),
         (
             gfimu.estimate_ml,
-            {"layout": EDWAN, "y": Y[:2], "omega_prior": W[:2], "accel_sigma": 1e-300},
-            "accel_sigma",
+            {"layout": EDWAN, "y": Y[:2], "omega_prior": W[:2], "accel_sd": 1e-300},
+            "accel_sd",
         ),
         (gfimu.AccelNoise.from_datasheet, {"range_g": 0.0}, "range_g"),
         (gfimu.GyroNoise.from_datasheet, {"range_deg_s": 5e-324}, "range_deg_s"),

@@ -45,7 +45,7 @@ def test_compare_refuses_bad_input(capsys):
     assert main(["compare", "tangential3"]) == 2
     assert "no algebraic equations" in capsys.readouterr().err
     assert main(["compare", "son2026_fig6", "--fs", "-1"]) == 2
-    assert main(["compare", "son2026_fig6", "--accel-sigma", "0"]) == 2
+    assert main(["compare", "son2026_fig6", "--accel-sd", "0"]) == 2
 
 
 def test_compare_gr_imu_uses_the_simulated_gyros(capsys):

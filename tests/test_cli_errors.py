@@ -56,7 +56,7 @@ def assert_clean_error(
 def sim_file(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("sim") / "s.npz"
     lay = gfimu.presets.get("tan2001")
-    gfimu.simulate(lay, gfimu.trajectories.stationary(), 100.0, 0.5, None, 0).to_file(path)
+    gfimu.simulate(lay, gfimu.trajectories.stationary(), 100.0, 0.5, noise=None, seed=0).to_file(path)
     return path
 
 
@@ -331,7 +331,7 @@ USAGE = [
     ["indices", "tan2001", "--kf-omega"],
     ["indices", "tan2001", "--kf-omega", "nan", "0", "0"],
     ["indices", "tan2001", "--kf-omega", "1", "0", "0", "--fs", "-5"],
-    ["indices", "tan2001", "--kf-omega", "1", "0", "0", "--accel-sigma", "nan"],
+    ["indices", "tan2001", "--kf-omega", "1", "0", "0", "--accel-sd", "nan"],
     ["indices", "tan2001", "--l", "nan"],
     ["reproduce", "table9"],
     ["simulate", "tan2001"],

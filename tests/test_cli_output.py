@@ -39,8 +39,8 @@ def sim_file(tmp_path_factory) -> Path:
         gfimu.trajectories.spin(3.0, (1, 2, 3)),
         100.0,
         2.0,
-        gfimu.AccelNoise.rba500(include_bias=False),
-        0,
+        noise=gfimu.AccelNoise.rba500(include_bias=False),
+        seed=0,
     )
     sim.to_file(path)
     return path

@@ -58,8 +58,8 @@ def test_simulate_then_estimate(capsys, tmp_path, suffix: str) -> None:
         gfimu.trajectories.spin(3.0, (0.6, 0.8, 0.0)),
         200.0,
         2.0,
-        gfimu.AccelNoise.rba500(include_bias=False),
-        4,
+        noise=gfimu.AccelNoise.rba500(include_bias=False),
+        seed=4,
     )
     np.testing.assert_array_equal(sim.y, want.y)
     est_path = tmp_path / f"est{suffix}"

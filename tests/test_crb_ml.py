@@ -29,7 +29,7 @@ def ring(l: float, m: int) -> gfimu.Layout:
     return gfimu.Layout(pos, dirs)
 
 
-def numeric_fisher(lay, w, sigma, gyro_axes="", gyro_sigma=None) -> np.ndarray:
+def numeric_fisher(lay, w, sigma, gyro_axes="", gyro_sd=None) -> np.ndarray:
     """J^T J / sigma^2 with J by central differences of the direct formula in (w, wdot, f)."""
     theta = np.concatenate([w, [0.1, -0.2, 0.3], [0.5, -9.8, 1.0]])
     h = 1e-3  # y is quadratic in theta: central differences are exact up to round-off
@@ -44,7 +44,7 @@ def numeric_fisher(lay, w, sigma, gyro_axes="", gyro_sigma=None) -> np.ndarray:
     info = jac.T @ jac / sigma**2
     for axis in gyro_axes:
         i = "xyz".index(axis)
-        info[i, i] += 1 / gyro_sigma**2
+        info[i, i] += 1 / gyro_sd**2
     return info
 
 
@@ -53,23 +53,23 @@ def test_closed_form_spin_about_z():
     # and sum d = 0 decouples f: sd(w_z) = sigma / (2 l W sqrt(M)). Tangential: dy/dwdot_z = l.
     l, w, sigma, m = 0.15, 6.0, 0.02, 8
     b = gfimu.crb(ring(l, m), [0, 0, w], sigma)
-    assert b.omega_sd[2] == pytest.approx(sigma / (2 * l * w * np.sqrt(m)), rel=1e-12)
-    assert b.omega_dot_sd[2] == pytest.approx(sigma / (l * np.sqrt(m)), rel=1e-12)
-    assert b.f_sd[0] == pytest.approx(sigma / np.sqrt(1 + m), rel=1e-12)
-    assert b.f_sd[2] == pytest.approx(sigma, rel=1e-12)
-    assert np.isinf(b.omega_sd[:2]).all() and np.isinf(b.omega_dot_sd[:2]).all()
+    assert b.omega_std[2] == pytest.approx(sigma / (2 * l * w * np.sqrt(m)), rel=1e-12)
+    assert b.omega_dot_std[2] == pytest.approx(sigma / (l * np.sqrt(m)), rel=1e-12)
+    assert b.f_std[0] == pytest.approx(sigma / np.sqrt(1 + m), rel=1e-12)
+    assert b.f_std[2] == pytest.approx(sigma, rel=1e-12)
+    assert np.isinf(b.omega_std[:2]).all() and np.isinf(b.omega_dot_std[:2]).all()
     assert not b.estimable[0] and np.isnan(b.covariance[0, 2])
     # With a z gyro of noise sg the informations add.
     sg = 0.01
-    g = gfimu.crb(ring(l, m), [0, 0, w], sigma, gyro_axes="z", gyro_sigma=sg)
-    assert g.omega_sd[2] == pytest.approx((4 * m * (l * w / sigma) ** 2 + 1 / sg**2) ** -0.5, rel=1e-12)
+    g = gfimu.crb(ring(l, m), [0, 0, w], sigma, gyro_axes="z", gyro_sd=sg)
+    assert g.omega_std[2] == pytest.approx((4 * m * (l * w / sigma) ** 2 + 1 / sg**2) ** -0.5, rel=1e-12)
 
 
 def test_rate_not_estimable_at_rest_without_gyros():
     b = gfimu.crb(presets.get("edwan2011", l=0.1), [0, 0, 0], 0.01)
-    assert np.isinf(b.omega_sd).all() and np.isfinite(b.f_sd).all() and np.isfinite(b.omega_dot_sd).all()
-    g = gfimu.crb(presets.get("edwan2011", l=0.1), [0, 0, 0], 0.01, "xyz", [0.1, 0.2, 0.3])
-    np.testing.assert_allclose(g.omega_sd, [0.1, 0.2, 0.3], rtol=1e-12)
+    assert np.isinf(b.omega_std).all() and np.isfinite(b.f_std).all() and np.isfinite(b.omega_dot_std).all()
+    g = gfimu.crb(presets.get("edwan2011", l=0.1), [0, 0, 0], 0.01, gyro_axes="xyz", gyro_sd=[0.1, 0.2, 0.3])
+    np.testing.assert_allclose(g.omega_std, [0.1, 0.2, 0.3], rtol=1e-12)
 
 
 @given(
@@ -102,9 +102,9 @@ def test_batch_of_rates_matches_one_by_one():
     lay = presets.get("edwan2011", l=0.1)
     ws = np.array([[0, 0, 5.0], [1, 2, 3.0], [0, 0, 0.0]])
     b = gfimu.crb(lay, ws, 0.01)
-    assert b.omega_sd.shape == (3, 3) and b.covariance.shape == (3, 9, 9)
+    assert b.omega_std.shape == (3, 3) and b.covariance.shape == (3, 9, 9)
     for i, w in enumerate(ws):
-        np.testing.assert_array_equal(gfimu.crb(lay, w, 0.01).omega_sd, b.omega_sd[i])
+        np.testing.assert_array_equal(gfimu.crb(lay, w, 0.01).omega_std, b.omega_std[i])
 
 
 def least_squares_rates(lay, y, prior):
@@ -125,12 +125,12 @@ def test_ml_reaches_the_bound_where_least_squares_does_not(w):
     est = gfimu.estimate_ml(lay, y, w + 0.05, sigma)
     assert est.converged.all()
     # Standard deviations within 6% (the sampling error of an sd from 3000 samples is 1.3%).
-    np.testing.assert_allclose(est.omega.std(axis=0), b.omega_sd, rtol=0.06)
-    np.testing.assert_allclose(est.omega_dot.std(axis=0), b.omega_dot_sd, rtol=0.06)
-    np.testing.assert_allclose(est.f.std(axis=0), b.f_sd, rtol=0.06)
-    np.testing.assert_allclose(est.omega.mean(axis=0), w, atol=4 * b.omega_sd.max() / np.sqrt(n) + 1e-3)
+    np.testing.assert_allclose(est.omega.std(axis=0), b.omega_std, rtol=0.06)
+    np.testing.assert_allclose(est.omega_dot.std(axis=0), b.omega_dot_std, rtol=0.06)
+    np.testing.assert_allclose(est.f.std(axis=0), b.f_std, rtol=0.06)
+    np.testing.assert_allclose(est.omega.mean(axis=0), w, atol=4 * b.omega_std.max() / np.sqrt(n) + 1e-3)
     ls = least_squares_rates(lay, y, w).std(axis=0)
-    assert (ls > 1.25 * b.omega_sd).all(), (ls, b.omega_sd)
+    assert (ls > 1.25 * b.omega_std).all(), (ls, b.omega_std)
 
 
 def test_ml_with_gyros_and_sign_from_the_prior():
@@ -145,9 +145,7 @@ def test_ml_with_gyros_and_sign_from_the_prior():
     # A y gyro fixes the y sign whatever the prior says; gyro columns follow gyro_axes order.
     lay2 = presets.get("edwan2011", l=0.2)
     y2 = direct_y(lay2, w, wd, f)
-    e = gfimu.estimate_ml(
-        lay2, y2, [-4, 3, -6], 0.01, gyro_axes="zy", gyro=[6.0, -3.0], gyro_sigma=[1e-3, 1e-3]
-    )
+    e = gfimu.estimate_ml(lay2, y2, [-4, 3, -6], 0.01, gyro_axes="zy", gyro=[6.0, -3.0], gyro_sd=[1e-3, 1e-3])
     np.testing.assert_allclose(e.omega[0], w, atol=1e-6)
 
 
@@ -156,10 +154,10 @@ def test_bad_input():
     y = np.zeros((2, lay.n))
     with pytest.raises(gfimu.GfimuError, match="omega"):
         gfimu.crb(lay, [0, np.nan, 1], 0.01)
-    with pytest.raises(gfimu.GfimuError, match="accel_sigma"):
+    with pytest.raises(gfimu.GfimuError, match="accel_sd"):
         gfimu.crb(lay, [0, 0, 1], -1)
-    with pytest.raises(gfimu.GfimuError, match="gyro_sigma"):
-        gfimu.crb(lay, [0, 0, 1], 0.01, "x")
+    with pytest.raises(gfimu.GfimuError, match="gyro_sd"):
+        gfimu.crb(lay, [0, 0, 1], 0.01, gyro_axes="x")
     with pytest.raises(gfimu.GfimuError, match="shape"):
         gfimu.crb(lay, [0, 0], 0.01)
     bad = y.copy()

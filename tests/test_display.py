@@ -31,8 +31,8 @@ def sim(fig6):
         gfimu.trajectories.spin(10.0, (1, 2, 3)),
         1000.0,
         1.0,
-        gfimu.AccelNoise.rba500(include_bias=False),
-        1,
+        noise=gfimu.AccelNoise.rba500(include_bias=False),
+        seed=1,
     )
 
 
@@ -59,7 +59,7 @@ def test_indices_batch() -> None:
 
 def test_simulation_and_ekf(fig6, sim) -> None:
     check(str(sim), "1000 samples at 1000 Hz (1 s)", "spin", "seed 1", "|omega| 10 rad/s", "m/s^2 per sample")
-    ekf = gfimu.Ekf(fig6, fs=1000.0, accel_sigma=sim.accel_sd, omega0=sim.omega[0] + 0.3, p0=0.25)
+    ekf = gfimu.Ekf(fig6, fs=1000.0, accel_sd=sim.accel_sd, omega0=sim.omega[0] + 0.3, p0=0.25)
     run = ekf.run(sim.y)
     text = str(run)
     check(text, "EKF run of 1000 samples", "rad/s", "mean NIS")
@@ -76,7 +76,7 @@ def test_kf_index_crb_ml_nav(fig6, sim) -> None:
     kf = gfimu.kf_index(fig6, [3, -4, 5], 1000.0, 0.004)
     check(str(kf), "omega = (3, -4, 5) rad/s", "1000 Hz", "steady-state std", "rad/s")
     bound = gfimu.crb(fig6, [3, -4, 5], 0.004)
-    check(str(bound), "rad/s", "rad/s^2", "m/s^2", f"{bound.omega_sd[0]:.3g}")
+    check(str(bound), "rad/s", "rad/s^2", "m/s^2", f"{bound.omega_std[0]:.3g}")
     check(repr(bound))
     many = gfimu.crb(fig6, np.tile([3.0, -4.0, 5.0], (7, 1)), 0.004)
     check(str(many), "and 2 more rates")
@@ -97,11 +97,11 @@ def test_design_results(fig6) -> None:
         "son2026_fig6", {"l": list(np.linspace(0.01, 0.1, 20))}, executor="serial", progress=False
     )
     check(str(sw), "20 grid points", "...")
-    tol = gfimu.design.tolerance(fig6, 1e-4, 1e-3, 50, executor="serial", progress=False)
+    tol = gfimu.design.tolerance(fig6, 1e-4, 1e-3, n_samples=50, executor="serial", progress=False)
     check(str(tol), "50 mountings", "p95/nominal")
     rs = gfimu.design.random_sweep(3, 0.05, n_layouts=100, executor="serial", progress=False)
     check(str(rs), "100 layouts", "rank counts")
-    assert repr(rs) == "IndexSamples(100 layouts)"
+    assert repr(rs) == "IndicesBatch(100 layouts, gyro_axes='')"
 
 
 def test_number_helpers() -> None:

@@ -14,7 +14,7 @@ import gfimu
 from gfimu.ekf import FLAG_DROPPED, FLAG_HELD, FLAG_INPUT_HELD, FLAG_REINIT, FLAG_USED
 from numpy_ekf import Equations, NumpyEkf, h_rows, quad
 
-RBA500_SIGMA_1K = 0.00734 / 60 * math.sqrt(1000.0)  # m/s^2 per sample at 1 kHz (DESIGN §6)
+RBA500_SD_1K = 0.00734 / 60 * math.sqrt(1000.0)  # m/s^2 per sample at 1 kHz (Table 3's VRW)
 GRAVITY_REST = np.array([0.0, 0.0, -9.80665])
 
 
@@ -77,7 +77,7 @@ def _compare(name, l, w, *, gyro="", gsig=None, spoil=None, n=300, seed=0, **opt
     if gyro:
         cols = ["xyz".index(c) for c in gyro]
         g = wt[:, cols] + (0.0 if gsig is None else gsig * rng.standard_normal((n, len(gyro))))
-    kw = dict(gyro_axes=gyro, gyro_sigma=None if gsig is None else np.full(len(gyro), gsig), **options)
+    kw = dict(gyro_axes=gyro, gyro_sd=None if gsig is None else np.full(len(gyro), gsig), **options)
     w0 = w + 0.05
     ref = NumpyEkf(lay.positions, lay.directions, 1000.0, sigma, w0, np.eye(3) * 1e-2, **kw)
     r_omega, r_cov, r_nis, r_dof = ref.run(y, g)
@@ -189,8 +189,8 @@ def test_random_layouts_match_the_reference(seed, extra, gyro, integration):
 
 # -- the paper's equations ---------------------------------------------------------------------
 def test_fig6_model_and_the_papers_eqs_34_to_39():
-    """For Fig. 6 the filter's differential equations (``S`` = wdot rows of ``pinv(A)``, DESIGN
-    §7.4) and the paper's Eqs. 34-36 both give the exact angular acceleration, but ``S`` is the
+    """For Fig. 6 the filter's differential equations (``S`` = wdot rows of ``pinv(A)``) and the
+    paper's Eqs. 34-36 both give the exact angular acceleration, but ``S`` is the
     minimum-variance one (it also uses the centripetal sensors, whose quadratic terms are known
     in the process model, to estimate f) and its noise is independent of the algebraic
     equations' (``S N = 0``); Eqs. 34-36 have more noise, correlated with Eqs. 37-39. The
@@ -236,16 +236,16 @@ def test_fig6_model_and_the_papers_eqs_34_to_39():
 
 # -- accuracy ------------------------------------------------------------------------------------
 def test_fig6_settles_to_about_1e4_rad_s():
-    """DESIGN §7: Fig. 6, l = 1 m, RBA-500 at 1 kHz, 10 rad/s spin, 0.5 rad/s initial error."""
+    """The README's case: Fig. 6, l = 1 m, RBA-500 at 1 kHz, 10 rad/s spin, 0.5 rad/s initial error."""
     lay = gfimu.presets.get("son2026_fig6", l=1.0)
     fs, n = 1000.0, 5000
     rng = np.random.default_rng(11)
     for axis in (np.ones(3) / math.sqrt(3), np.array([1.0, 2.0, 3.0]) / math.sqrt(14)):
         w = 10.0 * axis
         y = outputs(lay, np.tile(w, (n, 1)), np.zeros((n, 3)), np.tile(GRAVITY_REST, (n, 1)))
-        y += RBA500_SIGMA_1K * rng.standard_normal(y.shape)
+        y += RBA500_SD_1K * rng.standard_normal(y.shape)
         e0 = 0.5 * np.array([1.0, -1.0, 1.0]) / math.sqrt(3)
-        out = gfimu.Ekf(lay, fs, RBA500_SIGMA_1K, w + e0, p0=0.25).run(y)
+        out = gfimu.Ekf(lay, fs, RBA500_SD_1K, w + e0, p0=0.25).run(y)
         err = out.omega - w
         rms = np.sqrt(np.mean(err[2000:] ** 2, axis=0))
         assert (rms < 1.5e-4).all() and (rms > 1e-5).all(), rms
@@ -258,7 +258,7 @@ def test_fig6_spinning_about_one_axis_is_not_observable_across():
     x and y, and the cross-coupled differential equations are unstable there: the KF index says
     so (inf), and the filter indeed cannot hold x and y."""
     lay = gfimu.presets.get("son2026_fig6", l=1.0)
-    ix = gfimu.kf_index(lay, [0.0, 0.0, 10.0], 1000.0, RBA500_SIGMA_1K)
+    ix = gfimu.kf_index(lay, [0.0, 0.0, 10.0], 1000.0, RBA500_SD_1K)
     assert math.isinf(ix.std[0]) and math.isinf(ix.std[1]) and ix.std[2] < 1e-4
     assert not ix.converged
 
@@ -269,8 +269,8 @@ def test_projectile_at_25_rev_s_stays_locked():
     fs, n = 1000.0, 2000
     w, wd, f = trajectory("projectile", n, fs)
     rng = np.random.default_rng(5)
-    y = outputs(lay, w, wd, f) + RBA500_SIGMA_1K * rng.standard_normal((n, lay.n))
-    out = gfimu.Ekf(lay, fs, RBA500_SIGMA_1K, w[0] + [3.0, 0.5, -0.5], p0=10.0).run(y)
+    y = outputs(lay, w, wd, f) + RBA500_SD_1K * rng.standard_normal((n, lay.n))
+    out = gfimu.Ekf(lay, fs, RBA500_SD_1K, w[0] + [3.0, 0.5, -0.5], p0=10.0).run(y)
     err = out.omega - w
     assert np.abs(err[200:]).max() < 2e-3, np.abs(err[200:]).max(axis=0)
     assert (np.sqrt(np.mean(err[200:] ** 2, axis=0)) < 5e-4).all()
@@ -287,14 +287,14 @@ def test_stable_where_differential_only_integration_diverges():
     w = 10.0 * np.array([1.0, 2.0, 3.0]) / math.sqrt(14)
     rng = np.random.default_rng(2)
     y = outputs(lay, np.tile(w, (n, 1)), np.zeros((n, 3)), np.tile(GRAVITY_REST, (n, 1)))
-    y += RBA500_SIGMA_1K * rng.standard_normal(y.shape)
+    y += RBA500_SD_1K * rng.standard_normal(y.shape)
     eq = Equations(h_rows(lay.positions, lay.directions))
     diff = np.empty((n, 3))
     wk = w.copy()
     for k in range(n):
         diff[k] = wk
         wk = wk + (eq.s @ y[k] - eq.s @ eq.c @ quad(wk)) / fs
-    ekf = gfimu.Ekf(lay, fs, RBA500_SIGMA_1K, w).run(y)
+    ekf = gfimu.Ekf(lay, fs, RBA500_SD_1K, w).run(y)
     diff_err = np.abs(diff - w).max(axis=1)
     ekf_err = np.abs(ekf.omega - w).max(axis=1)
     assert diff_err[-500:].mean() > 20 * ekf_err[-500:].mean()
@@ -312,9 +312,9 @@ def _monte_carlo(kind, runs, n, *, layout="son2026_fig6", l=1.0, p0=0.01, seed=7
     nees = np.zeros((runs, n))
     nis = np.zeros((runs, n))
     for r in range(runs):
-        y = clean + RBA500_SIGMA_1K * rng.standard_normal(clean.shape)
+        y = clean + RBA500_SD_1K * rng.standard_normal(clean.shape)
         w0 = w[0] + rng.normal(0.0, math.sqrt(p0), 3)
-        out = gfimu.Ekf(lay, fs, RBA500_SIGMA_1K, w0, p0=p0, **options).run(y)
+        out = gfimu.Ekf(lay, fs, RBA500_SD_1K, w0, p0=p0, **options).run(y)
         e = out.omega - w
         nees[r] = np.einsum("ki,kij,kj->k", e, np.linalg.inv(out.covariance), e)
         nis[r] = out.nis
@@ -334,7 +334,7 @@ def test_nees_and_nis_within_chi_square_bounds(kind):
 
 
 def test_euler_integration_lags_on_coning():
-    """Why the trapezoid is the default: the first-order Euler step of DESIGN §7.4 lags on
+    """Why the trapezoid is the default: the first-order Euler step of the paper's Eq. 40 lags on
     time-varying rates and the filter is grossly overconfident there."""
     nees, _, _ = _monte_carlo("coning", 5, 1500, integration="euler")
     assert nees[50:].mean() > 100
@@ -344,7 +344,7 @@ def test_at_rest_the_filter_is_not_overconfident():
     """w = 0: a quadratic measurement carries no first-order information, the true posterior is
     not Gaussian, and no Gaussian filter is exactly consistent. The second-order update never
     claims more than it knows (NEES below the upper bound, conservative); the first-order EKF
-    of DESIGN §7.4 is overconfident by an order of magnitude or more."""
+    of the paper's Eqs. 40-45 is overconfident by an order of magnitude or more."""
     runs = 40
     nees, nis, dof = _monte_carlo("stationary", runs, 1500)
     _, hi = (b / runs for b in chi2_bounds(3 * runs))
@@ -364,14 +364,14 @@ def test_kf_index_matches_monte_carlo(layout, l, w):
     lay = gfimu.presets.get(layout, l=l)
     fs, n, runs = 1000.0, 4000, 16
     w = np.asarray(w)
-    ix = gfimu.kf_index(lay, w, fs, RBA500_SIGMA_1K)
+    ix = gfimu.kf_index(lay, w, fs, RBA500_SD_1K)
     assert ix.converged
     clean = outputs(lay, np.tile(w, (n, 1)), np.zeros((n, 3)), np.tile(GRAVITY_REST, (n, 1)))
     rng = np.random.default_rng(1)
     errs = []
     for _ in range(runs):
-        y = clean + RBA500_SIGMA_1K * rng.standard_normal(clean.shape)
-        out = gfimu.Ekf(lay, fs, RBA500_SIGMA_1K, w + rng.normal(0, 0.05, 3), p0=0.0025).run(y)
+        y = clean + RBA500_SD_1K * rng.standard_normal(clean.shape)
+        out = gfimu.Ekf(lay, fs, RBA500_SD_1K, w + rng.normal(0, 0.05, 3), p0=0.0025).run(y)
         errs.append(out.omega[1000:] - w)
         # The filter's own covariance settles to the index.
         np.testing.assert_allclose(np.sqrt(np.diag(out.covariance[-1])), ix.std, rtol=1e-3)
@@ -381,18 +381,16 @@ def test_kf_index_matches_monte_carlo(layout, l, w):
 
 def test_kf_index_without_a_steady_state_is_infinite():
     lay = gfimu.presets.get("son2026_fig6", l=1.0)
-    ix = gfimu.kf_index(lay, [0.0, 0.0, 0.0], 1000.0, RBA500_SIGMA_1K, max_iterations=20_000)
+    ix = gfimu.kf_index(lay, [0.0, 0.0, 0.0], 1000.0, RBA500_SD_1K, max_iterations=20_000)
     assert np.isinf(ix.std).all() and not ix.converged
     assert ix.as_dict()["std"] == ["inf"] * 3
 
 
 def test_kf_index_improves_with_rate_and_lever_arm():
     lay1 = gfimu.presets.get("son2026_fig6", l=1.0)
-    a = gfimu.kf_index(lay1, [3.0, -4.0, 5.0], 1000.0, RBA500_SIGMA_1K).rms
-    b = gfimu.kf_index(lay1, [6.0, -8.0, 10.0], 1000.0, RBA500_SIGMA_1K).rms
-    c = gfimu.kf_index(
-        gfimu.presets.get("son2026_fig6", l=0.1), [3.0, -4.0, 5.0], 1000.0, RBA500_SIGMA_1K
-    ).rms
+    a = gfimu.kf_index(lay1, [3.0, -4.0, 5.0], 1000.0, RBA500_SD_1K).value
+    b = gfimu.kf_index(lay1, [6.0, -8.0, 10.0], 1000.0, RBA500_SD_1K).value
+    c = gfimu.kf_index(gfimu.presets.get("son2026_fig6", l=0.1), [3.0, -4.0, 5.0], 1000.0, RBA500_SD_1K).value
     assert b < a < c
 
 
@@ -408,15 +406,15 @@ def test_gr_imu_estimates_the_axis_without_gyro():
     y = outputs(lay, w, wd, np.tile(GRAVITY_REST, (n, 1))) + 2e-3 * rng.standard_normal((n, lay.n))
     gyro3 = w + 1e-3 * rng.standard_normal((n, 3))
     gyro3[:, 0] = np.nan  # as gfimu.Simulation gives it: NaN on the axes without gyro
-    ekf = gfimu.Ekf(lay, fs, 2e-3, [7.5, 0.0, 0.0], gyro_axes="yz", gyro_sigma=1e-3)
+    ekf = gfimu.Ekf(lay, fs, 2e-3, [7.5, 0.0, 0.0], gyro_axes="yz", gyro_sd=1e-3)
     out = ekf.run(y, gyro3)
     err = out.omega[500:, 0] - w[500:, 0]
     assert np.sqrt(np.mean(err**2)) < 3 * np.sqrt(np.mean(out.covariance[500:, 0, 0]))
     assert np.abs(err).max() < 0.05
     np.testing.assert_allclose(out.omega[:, 1:], gyro3[:, 1:], atol=5e-3)
-    same = gfimu.Ekf(lay, fs, 2e-3, [7.5, 0.0, 0.0], gyro_axes="yz", gyro_sigma=1e-3).run(y, gyro3[:, 1:])
+    same = gfimu.Ekf(lay, fs, 2e-3, [7.5, 0.0, 0.0], gyro_axes="yz", gyro_sd=1e-3).run(y, gyro3[:, 1:])
     np.testing.assert_array_equal(same.omega, out.omega)
-    stream = gfimu.Ekf(lay, fs, 2e-3, [7.5, 0.0, 0.0], gyro_axes="yz", gyro_sigma=1e-3)
+    stream = gfimu.Ekf(lay, fs, 2e-3, [7.5, 0.0, 0.0], gyro_axes="yz", gyro_sd=1e-3)
     for k in range(5):
         np.testing.assert_array_equal(stream.step(y[k], gyro3[k]).omega, out.omega[k])
 
@@ -494,12 +492,12 @@ def test_divergence_is_detected_and_the_rate_reinitialised():
     n, w = 400, np.array([20.0, -3.0, 5.0])
     rng = np.random.default_rng(9)
     y = outputs(lay, np.tile(w, (n, 1)), np.zeros((n, 3)), np.tile(GRAVITY_REST, (n, 1)))
-    y += RBA500_SIGMA_1K * rng.standard_normal(y.shape)
-    out = gfimu.Ekf(lay, 1000.0, RBA500_SIGMA_1K, [35.0, 4.0, -1.0], p0=1e-8).run(y)
+    y += RBA500_SD_1K * rng.standard_normal(y.shape)
+    out = gfimu.Ekf(lay, 1000.0, RBA500_SD_1K, [35.0, 4.0, -1.0], p0=1e-8).run(y)
     k = int(np.flatnonzero(out.reinitialized)[0])
     assert 20 <= k < 100
     assert np.abs(out.omega[k + 50 :] - w).max() < 2e-3
-    off = gfimu.Ekf(lay, 1000.0, RBA500_SIGMA_1K, [35.0, 4.0, -1.0], p0=1e-8, reinit_after=0).run(y)
+    off = gfimu.Ekf(lay, 1000.0, RBA500_SD_1K, [35.0, 4.0, -1.0], p0=1e-8, reinit_after=0).run(y)
     assert not (off.flags & FLAG_REINIT).any()
     assert np.abs(off.omega[k + 50] - w).max() > 1e-2
 
@@ -514,8 +512,8 @@ def test_sensor_bias_is_not_taken_for_divergence():
     rng = np.random.default_rng(1)
     clean = outputs(lay, np.tile(w, (n, 1)), np.zeros((n, 3)), np.tile(GRAVITY_REST, (n, 1)))
     bias = 0.00980665 * rng.choice([-1.0, 1.0], lay.n)
-    y = clean + bias + RBA500_SIGMA_1K * rng.standard_normal(clean.shape)
-    out = gfimu.Ekf(lay, 1000.0, RBA500_SIGMA_1K, w).run(y)
+    y = clean + bias + RBA500_SD_1K * rng.standard_normal(clean.shape)
+    out = gfimu.Ekf(lay, 1000.0, RBA500_SD_1K, w).run(y)
     assert not out.reinitialized.any()
     sigma = bias.__abs__().max() / 10
     y = clean + bias + sigma * rng.standard_normal(clean.shape)
@@ -556,11 +554,11 @@ def test_step_run_state_and_reset():
     [
         ({"fs": 0.0}, "fs must be positive"),
         ({"fs": float("nan")}, "fs must be positive"),
-        ({"accel_sigma": -1.0}, "accel_sigma must be positive"),
-        ({"accel_sigma": [1e-3] * 4}, "one value per sensor"),
-        ({"accel_sigma": float("inf")}, "accel_sigma must be positive and finite"),
-        ({"accel_sigma": 1e-300}, "accel_sigma must be between 1e-100 and 1e100"),
-        ({"accel_sigma": 1e300}, "accel_sigma must be between 1e-100 and 1e100"),
+        ({"accel_sd": -1.0}, "accel_sd must be positive"),
+        ({"accel_sd": [1e-3] * 4}, "one value per sensor"),
+        ({"accel_sd": float("inf")}, "accel_sd must be positive and finite"),
+        ({"accel_sd": 1e-300}, "accel_sd must be between 1e-100 and 1e100"),
+        ({"accel_sd": 1e300}, "accel_sd must be between 1e-100 and 1e100"),
         ({"p0": 0.0}, "p0 must be positive"),
         ({"p0": float("nan")}, "p0 must be positive"),
         ({"p0": [[1, 2, 0], [2, 1, 0], [0, 0, 1]]}, "p0"),
@@ -568,7 +566,7 @@ def test_step_run_state_and_reset():
         ({"omega0": [1.0, 2.0]}, "omega0 must be 3 numbers"),
         ({"gyro_axes": "xx"}, "repeated"),
         ({"gyro_axes": "xyz"}, "all three axes have gyroscopes"),
-        ({"gyro_sigma": 1e-3}, "gyro_sigma is given but gyro_axes is empty"),
+        ({"gyro_sd": 1e-3}, "gyro_sd is given but gyro_axes is empty"),
         ({"q_scale": 0.0}, "q_scale must be positive"),
         ({"integration": "rk4"}, "integration must be one of"),
         ({"hold_q_factor": 0.5}, "hold_q_factor"),
@@ -580,7 +578,7 @@ def test_step_run_state_and_reset():
 )
 def test_bad_arguments_raise_gfimu_error(kwargs, match):
     lay = gfimu.presets.get("son2026_fig6", l=1.0)
-    args = {"fs": 100.0, "accel_sigma": 1e-3, "omega0": [0.0, 0.0, 1.0], **kwargs}
+    args = {"fs": 100.0, "accel_sd": 1e-3, "omega0": [0.0, 0.0, 1.0], **kwargs}
     with pytest.raises(gfimu.GfimuError, match=match):
         gfimu.Ekf(lay, **args)
 
@@ -656,7 +654,7 @@ def test_extreme_parameters_give_an_error_or_finite_numbers(name, fs, sigma, w0,
     g = lay.gyro_axes
     rng = np.random.default_rng(0)
     try:
-        ekf = gfimu.Ekf(lay, fs, sigma, [w0, 1.0, 2.0], p0=p0, gyro_axes=g, gyro_sigma=1e-3 if g else None)
+        ekf = gfimu.Ekf(lay, fs, sigma, [w0, 1.0, 2.0], p0=p0, gyro_axes=g, gyro_sd=1e-3 if g else None)
     except gfimu.GfimuError:
         return
     a = ekf.run(rng.normal(size=(20, lay.n)) * 10, rng.normal(size=(20, len(g))) if g else None)

@@ -185,7 +185,7 @@ def test_a_missing_gyro_costs_accuracy_not_the_estimate():
     gap[2000:4000] = np.nan
 
     def run(g):
-        return gfimu.Ekf(lay, FS, sim.accel_sd, sim.omega[0], p0=0.01, gyro_axes="z", gyro_sigma=1e-3).run(
+        return gfimu.Ekf(lay, FS, sim.accel_sd, sim.omega[0], p0=0.01, gyro_axes="z", gyro_sd=1e-3).run(
             sim.y, g
         )
 

@@ -1,4 +1,4 @@
-"""The EKF on data from the simulator of issue 3 (gfimu.simulate), not only the formula."""
+"""The EKF on data from the simulator (gfimu.simulate), not only the formula."""
 
 from __future__ import annotations
 
@@ -21,10 +21,10 @@ def chi2_bounds(dof: int, z: float = 2.5758) -> tuple[float, float]:
 
 
 def test_fig6_spin_from_the_simulator_settles_to_about_1e4() -> None:
-    # DESIGN §7 / issue 4: Fig. 6, l = 1 m, RBA-500 at 1 kHz, 10 rad/s spin, 0.5 rad/s initial
+    # The README's case: Fig. 6, l = 1 m, RBA-500 at 1 kHz, 10 rad/s spin, 0.5 rad/s initial
     # error (a generic axis: about one body axis Fig. 6's squares cannot see the others).
     lay = gfimu.presets.get("son2026_fig6", l=1.0)
-    sim = gfimu.simulate(lay, trajectories.spin(10.0, (1.0, 2.0, 3.0)), FS, 5.0, RBA500, seed=3)
+    sim = gfimu.simulate(lay, trajectories.spin(10.0, (1.0, 2.0, 3.0)), FS, 5.0, noise=RBA500, seed=3)
     w0 = sim.omega[0] + 0.5 * np.array([1.0, -1.0, 1.0]) / math.sqrt(3)
     out = gfimu.Ekf(lay, FS, sim.accel_sd, w0, p0=0.25).run(sim.y)
     rms = np.sqrt(np.mean((out.omega - sim.omega)[2000:] ** 2, axis=0))
@@ -36,9 +36,9 @@ def test_fig6_spin_from_the_simulator_settles_to_about_1e4() -> None:
 
 
 def test_projectile_from_the_simulator_stays_locked() -> None:
-    # Issue 4: a projectile spinning 25 rev/s, 12 accelerometers at l = 5 cm.
+    # A projectile spinning 25 rev/s, 12 accelerometers at l = 5 cm.
     lay = gfimu.presets.get("edwan2011", l=0.05)
-    sim = gfimu.simulate(lay, trajectories.projectile(roll_rate_hz=25.0), FS, 2.0, RBA500, seed=4)
+    sim = gfimu.simulate(lay, trajectories.projectile(roll_rate_hz=25.0), FS, 2.0, noise=RBA500, seed=4)
     w0 = sim.omega[0] + np.array([3.0, 0.5, -0.5])
     out = gfimu.Ekf(lay, FS, sim.accel_sd, w0, p0=10.0).run(sim.y)
     err = out.omega - sim.omega
@@ -56,7 +56,7 @@ def test_nees_over_simulated_runs_within_chi_square_bounds(trajectory) -> None:
     rng = np.random.default_rng(9)
     nees = np.zeros((runs, n))
     for r in range(runs):
-        sim = gfimu.simulate(lay, trajectory, FS, n / FS, RBA500, seed=100 + r)
+        sim = gfimu.simulate(lay, trajectory, FS, n / FS, noise=RBA500, seed=100 + r)
         w0 = sim.omega[0] + rng.normal(0.0, math.sqrt(p0), 3)
         out = gfimu.Ekf(lay, FS, sim.accel_sd, w0, p0=p0).run(sim.y)
         e = out.omega - sim.omega

@@ -68,7 +68,7 @@ def test_weighted_ls_is_numpy_weighted_pinv() -> None:
     y = rng.normal(size=(20, 14))
     w = np.diag(1 / sig)
     want = y @ (np.linalg.pinv(w @ h_direct(lay)) @ w).T
-    np.testing.assert_allclose(gfimu.estimate_ls(lay, y, accel_sigma=sig), want, atol=1e-10)
+    np.testing.assert_allclose(gfimu.estimate_ls(lay, y, weight_sd=sig), want, atol=1e-10)
 
 
 def test_gyro_columns_move_to_the_measured_side() -> None:
@@ -77,7 +77,7 @@ def test_gyro_columns_move_to_the_measured_side() -> None:
     # Instead: the Fig. 10 GR-IMU (gyros y, z) and a numpy reduced LS.
     lay = gfimu.presets.get("gr_fig10", l=0.4)
     traj = tr.spin(6.0, (0.5, 0.8, -0.3))
-    sim = gfimu.simulate(lay, traj, 100.0, 0.5, gfimu.AccelNoise(vrw=1e-4), 1, gyro_axes="yz")
+    sim = gfimu.simulate(lay, traj, 100.0, 0.5, noise=gfimu.AccelNoise(vrw=1e-4), seed=1, gyro_axes="yz")
     h = h_direct(lay)
     unknown = [VAR[v] for v in ("wdot_x", "wx2", "f_x", "f_y", "f_z")]
     g = sim.gyro
@@ -86,25 +86,25 @@ def test_gyro_columns_move_to_the_measured_side() -> None:
     for j, v in known.items():
         rhs -= np.outer(v, h[:, j])
     want = rhs @ np.linalg.pinv(h[:, unknown]).T
-    got = gfimu.estimate_ls(lay, sim.y, "yz", sim.gyro)
+    got = gfimu.estimate_ls(lay, sim.y, gyro_axes="yz", gyro=sim.gyro)
     np.testing.assert_allclose(got[:, unknown], want, atol=1e-10)
     for j, v in known.items():
         np.testing.assert_allclose(got[:, j], v)
     # wdot of the gyro axes and the mixed products cannot come from a snapshot: NaN.
     assert np.all(np.isnan(got[:, [VAR["wdot_y"], VAR["wdot_z"], VAR["wx_wz"], VAR["wx_wy"]]]))
     with pytest.raises(gfimu.GfimuError, match="gyro"):
-        gfimu.estimate_ls(lay, sim.y, "yz")
+        gfimu.estimate_ls(lay, sim.y, gyro_axes="yz")
     with pytest.raises(gfimu.GfimuError, match="gyro_axes is empty"):
-        gfimu.estimate_ls(lay, sim.y, "", sim.gyro)
+        gfimu.estimate_ls(lay, sim.y, gyro_axes="", gyro=sim.gyro)
     with pytest.raises(gfimu.GfimuError, match=r"gyro must have shape \(n, 3\)"):
-        gfimu.estimate_ls(lay, sim.y, "yz", sim.gyro[:-1])
+        gfimu.estimate_ls(lay, sim.y, gyro_axes="yz", gyro=sim.gyro[:-1])
 
 
 def test_mixed_gyro_columns_are_refused_with_advice() -> None:
     lay = gfimu.presets.get("padgaonkar1975")  # +x:y carries wx_wy
     y = np.zeros((2, lay.n))
     with pytest.raises(gfimu.GfimuError, match="EKF"):
-        gfimu.estimate_ls(lay, y, "y", np.zeros((2, 3)))
+        gfimu.estimate_ls(lay, y, gyro_axes="y", gyro=np.zeros((2, 3)))
 
 
 def test_nan_in_y_gives_nan_for_that_sample_only() -> None:
@@ -163,7 +163,7 @@ def test_ls_errors_scale_with_the_dops_across_random_layouts() -> None:
         lay = random_layout(rng, 12, l=float(rng.uniform(0.05, 1.0)))
         if gfimu.indices(lay).rank < 12:
             continue
-        sim = gfimu.simulate(lay, tr.coning(2.0, 0.2), fs, duration, noise, b)
+        sim = gfimu.simulate(lay, tr.coning(2.0, 0.2), fs, duration, noise=noise, seed=b)
         std = sim.errors(gfimu.estimate_ls(lay, sim.y)).std(axis=0)
         pred = gfimu.indices(lay).std * float(noise.white_sd(fs))
         ratios.append(std / pred)
@@ -199,7 +199,7 @@ def test_algebraic_recovery_tracks_the_sign_and_survives_nan() -> None:
     # the small pitch/yaw rates, and the fast roll keeps the tracked global sign.
     lay = gfimu.presets.get("edwan2011", l=0.5)
     traj = tr.projectile(roll_rate_hz=3.0, pitch_yaw_amplitude=0.1)
-    sim = gfimu.simulate(lay, traj, 500.0, 2.0, gfimu.AccelNoise(vrw=1e-5), 3)
+    sim = gfimu.simulate(lay, traj, 500.0, 2.0, noise=gfimu.AccelNoise(vrw=1e-5), seed=3)
     y = np.array(sim.y)
     y[100, 2] = np.nan
     got = gfimu.recover_omega_algebraic(lay, y, sim.omega[0])
@@ -230,7 +230,7 @@ def test_gr_algebraic_recovery_uses_the_gyros() -> None:
     lay = gfimu.presets.get("gr_fig10b", l=0.3)  # centripetal: f_y - l wz^2 - l wx^2
     traj = tr.spin(8.0, (0.9, 0.2, 0.3))
     sim = gfimu.simulate(lay, traj, 100.0, 0.5, gyro_axes="yz")
-    got = gfimu.recover_omega_algebraic(lay, sim.y, [1.0, 0, 0], "yz", sim.gyro)
+    got = gfimu.recover_omega_algebraic(lay, sim.y, [1.0, 0, 0], gyro_axes="yz", gyro=sim.gyro)
     np.testing.assert_allclose(got, sim.omega, atol=1e-9)
 
 
@@ -251,7 +251,7 @@ def euler_reference(lay: gfimu.Layout, y: np.ndarray, fs: float, w0: np.ndarray)
 
 def test_differential_integration_is_forward_euler_on_the_differential_equations() -> None:
     lay = gfimu.presets.get("son2026_fig6", l=0.3)
-    sim = gfimu.simulate(lay, tr.coning(3.0, 0.3), 200.0, 1.0, gfimu.AccelNoise(vrw=1e-3), 2)
+    sim = gfimu.simulate(lay, tr.coning(3.0, 0.3), 200.0, 1.0, noise=gfimu.AccelNoise(vrw=1e-3), seed=2)
     got = gfimu.integrate_differential(lay, sim.y, 200.0, sim.omega[0])
     np.testing.assert_allclose(got, euler_reference(lay, np.asarray(sim.y), 200.0, sim.omega[0]), atol=1e-10)
 
@@ -272,7 +272,9 @@ def test_differential_integration_converges_at_first_order_without_noise() -> No
 def test_differential_integration_drifts_away_with_noise() -> None:
     lay = gfimu.presets.get("son2026_fig6", l=1.0)
     fs = 1000.0
-    sim = gfimu.simulate(lay, tr.spin(10.0), fs, 20.0, gfimu.AccelNoise.rba500(include_bias=False), 4)
+    sim = gfimu.simulate(
+        lay, tr.spin(10.0), fs, 20.0, noise=gfimu.AccelNoise.rba500(include_bias=False), seed=4
+    )
     w = gfimu.integrate_differential(lay, sim.y, fs, sim.omega[0])
     err = np.abs(w - sim.omega).max(axis=1)
     early, late = err[: int(fs)].max(), err[-int(fs) :].max()

@@ -60,8 +60,8 @@ def test_gr_imu_drops_the_known_columns() -> None:
         np.testing.assert_allclose(ix.covariance, ref["cov"], rtol=1e-9, atol=1e-12)
         assert ix.gyro_axes == gyro
     # Eq. 83: a single x gyro leaves exactly the wy_wz cross product; y and z gyros leave none.
-    assert gfimu.indices(lay, "x").variables[2:3] == ("wy_wz",)
-    assert gfimu.indices(lay, "yz").sq1_dop is None
+    assert gfimu.indices(lay, gyro_axes="x").variables[2:3] == ("wy_wz",)
+    assert gfimu.indices(lay, gyro_axes="yz").sq1_dop is None
 
 
 @given(seed=st.integers(0, 2**32 - 1), l=st.floats(0.01, 5.0))
@@ -130,7 +130,10 @@ def test_batch_equals_one_by_one() -> None:
             assert batch.rank[b] == one.rank
             np.testing.assert_array_equal(batch.variances[b], np.clip(np.diag(one.covariance), 0, None))
             np.testing.assert_array_equal(batch.identifiable[b], one.identifiable)
-            assert batch.f_dop[b] == one.f_dop
+            for group in ("wdot", "sq1", "sq2", "f"):  # NaN where the gyros leave the group known
+                want = one.dop(group)
+                assert batch.dop(group)[b] == want if want is not None else np.isnan(batch.dop(group)[b])
+            assert batch.gdop[b] == pytest.approx(np.sqrt(np.trace(one.covariance)), rel=1e-14)
     # The caller's arrays are read, never written.
     before = (pos.copy(), dirs.copy())
     gfimu.indices_batch(pos, dirs)
@@ -138,8 +141,8 @@ def test_batch_equals_one_by_one() -> None:
     np.testing.assert_array_equal(dirs, before[1])
     # Shared directions broadcast; sq1 absent with y and z gyros.
     shared = gfimu.indices_batch(pos, dirs[0], gyro_axes="yz")
-    assert shared.sq1_dop is None and shared.wdot_dop is not None
-    assert shared.cond[3] == gfimu.indices(gfimu.Layout(pos[3], dirs[0]), "yz").cond
+    assert np.isnan(shared.sq1_dop).all() and np.isfinite(shared.wdot_dop).all()
+    assert shared.cond[3] == gfimu.indices(gfimu.Layout(pos[3], dirs[0]), gyro_axes="yz").cond
 
 
 def test_batch_bad_input_names_layout_and_sensor() -> None:

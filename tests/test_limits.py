@@ -130,9 +130,9 @@ def test_random_sweep_refuses_a_job_list_that_would_not_fit() -> None:
 
 def test_the_kalman_filter_refuses_more_sensors_than_its_documented_limit() -> None:
     with pytest.raises(gfimu.GfimuError, match=r"at most 1024 accelerometers.*got 200000"):
-        gfimu.Ekf(random_layout(200_000), fs=1000.0, accel_sigma=1e-3, omega0=[1.0, 2.0, 3.0])
+        gfimu.Ekf(random_layout(200_000), fs=1000.0, accel_sd=1e-3, omega0=[1.0, 2.0, 3.0])
     with pytest.raises(gfimu.GfimuError, match=r"at most 1024"):
-        gfimu.kf_index(random_layout(2000), [1.0, 2.0, 3.0], fs=1000.0, accel_sigma=1e-3)
+        gfimu.kf_index(random_layout(2000), [1.0, 2.0, 3.0], fs=1000.0, accel_sd=1e-3)
 
 
 def test_the_kf_objective_has_a_size_limit() -> None:
@@ -148,7 +148,7 @@ def test_sweep_grids_and_monte_carlo_runs_are_sized(limit) -> None:
     lay = gfimu.presets.get("son2026_fig6")
     with pytest.raises(gfimu.GfimuError, match=r"seeds: 1000000000000 runs per layout would need"):
         gfimu.monte_carlo(
-            lay, gfimu.trajectories.stationary(), 100.0, 0.1, None, seeds=10**12, executor="serial"
+            lay, gfimu.trajectories.stationary(), 100.0, 0.1, noise=None, seeds=10**12, executor="serial"
         )
 
 
@@ -201,7 +201,7 @@ def test_many_sensors_for_the_linear_estimators() -> None:
     w = np.array([1.0, -2.0, 3.0])
     x = np.r_[np.zeros(3), w[1] * w[2], w[0] * w[2], w[0] * w[1], w**2, 0.0, 0.0, -9.8]
     y = lay.h_matrix() @ x
-    ml = gfimu.estimate_ml(lay, y[None], omega_prior=w + 0.1, accel_sigma=1e-3)
+    ml = gfimu.estimate_ml(lay, y[None], omega_prior=w + 0.1, accel_sd=1e-3)
     np.testing.assert_allclose(ml.omega[0], w, atol=1e-8)
     big = random_layout(100_000, seed=5)
     est = gfimu.estimate_ls(big, (big.h_matrix() @ x)[None])

@@ -15,7 +15,7 @@ vec3 = arrays(np.float64, 3, elements=finite)
 
 
 def state(w: np.ndarray, wdot: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """The 12 variables in DESIGN order, written out by hand."""
+    """The 12 variables in the order of H's columns (Eq. 73), written out by hand."""
     wx, wy, wz = w
     return np.array([*wdot, wy * wz, wx * wz, wx * wy, wx * wx, wy * wy, wz * wz, *f])
 
@@ -49,7 +49,8 @@ def test_h_columns_match_probing_and_j_is_hansons(positions, directions) -> None
 
 def test_paper_rows_with_the_typos_corrected() -> None:
     l = 0.3
-    # Eq. 67 (as corrected in DESIGN): +l e_y measuring e_z gives f_z + l wdot_x + l wy wz.
+    # Eq. 67 with its erratum corrected (the equation map in the gfimu-core crate docs): +l e_y
+    # measuring e_z gives f_z + l wdot_x + l wy wz.
     h = gfimu.Layout([[0, l, 0]], [[0, 0, 1]]).h_matrix()[0]
     want = np.zeros(12)
     want[[0, 3, 11]] = [l, l, 1.0]

@@ -20,13 +20,13 @@ def test_pooled_statistics_match_a_direct_computation() -> None:
     lays = {"fig6": gfimu.presets.get("son2026_fig6"), "edwan": gfimu.presets.get("edwan2011")}
     noise = gfimu.AccelNoise.rba500()  # with the per-run bias draw
     mc = gfimu.monte_carlo(
-        lays, tr.coning(), 50.0, 4.0, noise, seeds=[3, 5, 8], executor="serial", progress=False
+        lays, tr.coning(), 50.0, 4.0, noise=noise, seeds=[3, 5, 8], executor="serial", progress=False
     )
     assert mc.labels == ("fig6", "edwan") and mc.runs == 3 and mc.samples_per_run == 200
     for i, (_name, lay) in enumerate(lays.items()):
         errs = []
         for s in (3, 5, 8):
-            sim = gfimu.simulate(lay, tr.coning(), 50.0, 4.0, noise, s)
+            sim = gfimu.simulate(lay, tr.coning(), 50.0, 4.0, noise=noise, seed=s)
             errs.append(gfimu.estimate_ls(lay, sim.y) - sim.truth)
         e = np.vstack(errs)
         np.testing.assert_allclose(mc.mean[i], e.mean(axis=0), rtol=1e-9, atol=1e-15)
@@ -38,7 +38,7 @@ def test_pooled_statistics_match_a_direct_computation() -> None:
 
 def test_ratio_to_the_indices_is_one_for_white_noise_and_above_with_bias() -> None:
     mc = gfimu.monte_carlo(
-        fig11(), tr.stationary(), 100.0, 20.0, VRW, seeds=4, executor="serial", progress=False
+        fig11(), tr.stationary(), 100.0, 20.0, noise=VRW, seeds=4, executor="serial", progress=False
     )
     n = 4 * 2000
     r = mc.ratio[np.isfinite(mc.ratio)]
@@ -49,7 +49,7 @@ def test_ratio_to_the_indices_is_one_for_white_noise_and_above_with_bias() -> No
         tr.stationary(),
         100.0,
         20.0,
-        gfimu.AccelNoise.rba500(),
+        noise=gfimu.AccelNoise.rba500(),
         seeds=4,
         executor="serial",
         progress=False,
@@ -60,22 +60,22 @@ def test_ratio_to_the_indices_is_one_for_white_noise_and_above_with_bias() -> No
 
 
 def test_process_pool_gives_the_serial_result() -> None:
-    args = (gfimu.presets.get("son2026_fig6"), tr.coning(), 50.0, 2.0, VRW)
-    a = gfimu.monte_carlo(*args, seeds=3, executor="serial", progress=False)
-    b = gfimu.monte_carlo(*args, seeds=3, executor="process", workers=2, progress=False)
+    args = (gfimu.presets.get("son2026_fig6"), tr.coning(), 50.0, 2.0)
+    a = gfimu.monte_carlo(*args, noise=VRW, seeds=3, executor="serial", progress=False)
+    b = gfimu.monte_carlo(*args, noise=VRW, seeds=3, executor="process", workers=2, progress=False)
     np.testing.assert_array_equal(a.std, b.std)
     np.testing.assert_array_equal(a.run_mean, b.run_mean)
 
 
 def test_dask_local_cluster_gives_the_serial_result() -> None:
     pytest.importorskip("dask.distributed")
-    args = (gfimu.presets.get("edwan2011"), tr.spin(), 50.0, 1.0, VRW)
-    a = gfimu.monte_carlo(*args, seeds=4, executor="serial", progress=False)
+    args = (gfimu.presets.get("edwan2011"), tr.spin(), 50.0, 1.0)
+    a = gfimu.monte_carlo(*args, noise=VRW, seeds=4, executor="serial", progress=False)
     with warnings.catch_warnings():
         # A LocalCluster may warn about ports or resources on a busy machine; not gfimu's.
         warnings.filterwarnings("ignore", category=UserWarning, module=r"distributed(\..*)?")
         warnings.filterwarnings("ignore", category=ResourceWarning)
-        b = gfimu.monte_carlo(*args, seeds=4, executor="dask", workers=2, progress=False)
+        b = gfimu.monte_carlo(*args, noise=VRW, seeds=4, executor="dask", workers=2, progress=False)
     np.testing.assert_array_equal(a.std, b.std)
 
 
@@ -89,7 +89,7 @@ def test_custom_estimator_and_gyros() -> None:
         tr.spin(),
         20.0,
         1.0,
-        None,
+        noise=None,
         seeds=2,
         estimator=custom_estimator,
         executor="serial",
@@ -102,7 +102,7 @@ def test_custom_estimator_and_gyros() -> None:
         tr.spin(3.0, (1, 0.5, 0.2)),
         50.0,
         1.0,
-        VRW,
+        noise=VRW,
         seeds=2,
         gyro_axes="yz",
         gyro_noise=gfimu.GyroNoise(arw=1e-4),
@@ -127,9 +127,9 @@ def test_custom_estimator_and_gyros() -> None:
 def test_bad_arguments(kwargs: dict, match: str) -> None:
     with pytest.raises(gfimu.GfimuError, match=match):
         gfimu.monte_carlo(
-            gfimu.presets.get("tan2001"), tr.stationary(), 10.0, 1.0, VRW, progress=False, **kwargs
+            gfimu.presets.get("tan2001"), tr.stationary(), 10.0, 1.0, noise=VRW, progress=False, **kwargs
         )
     with pytest.raises(gfimu.GfimuError, match="layouts"):
-        gfimu.monte_carlo([], tr.stationary(), 10.0, 1.0, VRW, progress=False)
+        gfimu.monte_carlo([], tr.stationary(), 10.0, 1.0, noise=VRW, progress=False)
     with pytest.raises(gfimu.GfimuError, match="fs"):
-        gfimu.monte_carlo(gfimu.presets.get("tan2001"), tr.stationary(), -1.0, 1.0, VRW, progress=False)
+        gfimu.monte_carlo(gfimu.presets.get("tan2001"), tr.stationary(), -1.0, 1.0, noise=VRW, progress=False)

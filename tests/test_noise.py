@@ -27,7 +27,7 @@ def noise_only(
 ) -> np.ndarray:
     """Output minus the exact output, on a zero-g stationary trajectory."""
     traj = tr.stationary((0.0, 0.0, 0.0))
-    sim = gfimu.simulate(lay, traj, fs, duration, noise, seed)
+    sim = gfimu.simulate(lay, traj, fs, duration, noise=noise, seed=seed)
     return np.asarray(sim.y)
 
 
@@ -74,13 +74,15 @@ def test_drawn_bias_is_constant_per_run_with_its_sd() -> None:
     lay = many_sensors(500)
     e = noise_only(lay, gfimu.AccelNoise(bias=0.01, bias_sd=2e-3), 100.0, 0.5, seed=4)
     sim = gfimu.simulate(
-        lay, tr.stationary((0, 0, 0)), 100.0, 0.5, gfimu.AccelNoise(bias=0.01, bias_sd=2e-3), 4
+        lay, tr.stationary((0, 0, 0)), 100.0, 0.5, noise=gfimu.AccelNoise(bias=0.01, bias_sd=2e-3), seed=4
     )
     np.testing.assert_array_equal(e, np.tile(sim.bias, (50, 1)))  # constant over the run
     drawn = sim.bias - 0.01
     assert abs(drawn.var() / 2e-3**2 - 1) < 5 * math.sqrt(2 / 500)
     assert abs(drawn.mean()) < 5 * 2e-3 / math.sqrt(500)
-    other = gfimu.simulate(lay, tr.stationary((0, 0, 0)), 100.0, 0.5, gfimu.AccelNoise(bias_sd=2e-3), 5)
+    other = gfimu.simulate(
+        lay, tr.stationary((0, 0, 0)), 100.0, 0.5, noise=gfimu.AccelNoise(bias_sd=2e-3), seed=5
+    )
     assert abs(np.corrcoef(other.bias, drawn)[0, 1]) < 5 / math.sqrt(500)  # a new draw per run
 
 
@@ -88,10 +90,10 @@ def test_scale_factor_multiplies_the_exact_output() -> None:
     lay = gfimu.presets.get("edwan2011", l=0.1)
     sf = np.linspace(-1e-2, 1e-2, lay.n)
     exact = gfimu.simulate(lay, tr.coning(), 100.0, 1.0)
-    scaled = gfimu.simulate(lay, tr.coning(), 100.0, 1.0, gfimu.AccelNoise(scale_factor=sf))
+    scaled = gfimu.simulate(lay, tr.coning(), 100.0, 1.0, noise=gfimu.AccelNoise(scale_factor=sf))
     np.testing.assert_allclose(scaled.y, exact.y * (1 + sf), rtol=1e-14, atol=1e-14)
     drawn = gfimu.simulate(
-        many_sensors(400), tr.stationary(), 100.0, 0.1, gfimu.AccelNoise(scale_factor_sd=1e-3), 2
+        many_sensors(400), tr.stationary(), 100.0, 0.1, noise=gfimu.AccelNoise(scale_factor_sd=1e-3), seed=2
     )
     assert abs(drawn.scale_factor.var() / 1e-6 - 1) < 5 * math.sqrt(2 / 400)
 
@@ -117,13 +119,15 @@ def outputs(positions: np.ndarray, directions: np.ndarray, sim: gfimu.Simulation
 def test_misalignment_rotates_the_sensing_direction() -> None:
     lay = gfimu.presets.get("son2026_fig6", l=0.2)
     m = np.array([0.01, -0.02, 0.005])
-    sim = gfimu.simulate(lay, tr.coning(4.0, 0.3), 100.0, 1.0, gfimu.AccelNoise(misalignment=m))
+    sim = gfimu.simulate(lay, tr.coning(4.0, 0.3), 100.0, 1.0, noise=gfimu.AccelNoise(misalignment=m))
     want_dirs = np.array([rodrigues(m, d) for d in lay.directions])
     np.testing.assert_allclose(sim.directions, want_dirs, atol=1e-15)
     np.testing.assert_allclose(sim.y, outputs(lay.positions, want_dirs, sim), atol=1e-12)
     # Drawn: perpendicular to d, sd per axis; the angle^2 is a chi^2 with 2 dof times sd^2.
     big = many_sensors(1000)
-    drawn = gfimu.simulate(big, tr.stationary(), 100.0, 0.1, gfimu.AccelNoise(misalignment_sd=2e-3), 3)
+    drawn = gfimu.simulate(
+        big, tr.stationary(), 100.0, 0.1, noise=gfimu.AccelNoise(misalignment_sd=2e-3), seed=3
+    )
     cosang = np.clip(np.sum(drawn.directions * big.directions, axis=1), -1, 1)
     ang2 = np.arccos(cosang) ** 2
     assert abs(ang2.mean() / (2 * 2e-3**2) - 1) < 5 * 1 / math.sqrt(1000)
@@ -134,7 +138,7 @@ def test_position_error_moves_the_lever_arm() -> None:
     lay = gfimu.presets.get("edwan2011", l=0.05)
     dr = np.array([1e-3, -2e-3, 5e-4])
     noise = gfimu.AccelNoise(position_error=dr, position_error_sd=1e-4)
-    sim = gfimu.simulate(lay, tr.projectile(), 1000.0, 0.2, noise, 9)
+    sim = gfimu.simulate(lay, tr.projectile(), 1000.0, 0.2, noise=noise, seed=9)
     drawn = sim.positions - lay.positions - dr
     assert abs(drawn.var() / 1e-8 - 1) < 5 * math.sqrt(2 / drawn.size)
     np.testing.assert_allclose(sim.y, outputs(sim.positions, lay.directions, sim), rtol=1e-12, atol=1e-10)
@@ -144,7 +148,9 @@ def test_quantization_and_range() -> None:
     lay = gfimu.presets.get("edwan2011", l=0.05)
     exact = gfimu.simulate(lay, tr.projectile(), 1000.0, 0.2)
     step, full = 0.05, 300.0
-    q = gfimu.simulate(lay, tr.projectile(), 1000.0, 0.2, gfimu.AccelNoise(quantization=step, range=full))
+    q = gfimu.simulate(
+        lay, tr.projectile(), 1000.0, 0.2, noise=gfimu.AccelNoise(quantization=step, range=full)
+    )
     want = step * np.round(np.clip(exact.y, -full, full) / step)
     # numpy rounds halves to even, gfimu away from zero: they differ only on exact halves.
     np.testing.assert_allclose(q.y, want, atol=1e-9)
@@ -157,7 +163,7 @@ def test_datasheet_units_convert() -> None:
     n = gfimu.AccelNoise.rba500()
     assert n.vrw == pytest.approx(0.00734 / 60)
     assert n.bias_sd == pytest.approx(1e-3 * G) and n.bias == 0.0
-    assert float(n.white_sd(100.0)) == pytest.approx(1.2233e-3, rel=1e-4)  # DESIGN section 6
+    assert float(n.white_sd(100.0)) == pytest.approx(1.2233e-3, rel=1e-4)  # Table 4's noise
     v = gfimu.AccelNoise.rba500(include_bias=False)
     assert v.bias_sd == 0.0 and v.vrw == n.vrw
     d = gfimu.AccelNoise.from_datasheet(

@@ -92,24 +92,26 @@ def test_same_seed_same_samples_and_streams_per_sensor() -> None:
         vrw=1e-3, bias_sd=1e-2, bias_instability=1e-3, bias_instability_tau=5.0, misalignment_sd=1e-3
     )
     traj = tr.coning()
-    a = gfimu.simulate(lay, traj, 100.0, 2.0, noise, 11)
-    b = gfimu.simulate(lay, traj, 100.0, 2.0, noise, 11)
+    a = gfimu.simulate(lay, traj, 100.0, 2.0, noise=noise, seed=11)
+    b = gfimu.simulate(lay, traj, 100.0, 2.0, noise=noise, seed=11)
     np.testing.assert_array_equal(a.y, b.y)
-    c = gfimu.simulate(lay, traj, 100.0, 2.0, noise, 12)
+    c = gfimu.simulate(lay, traj, 100.0, 2.0, noise=noise, seed=12)
     assert not np.any(a.y == c.y)
     # Sensor k's noise does not depend on the sensors after it.
-    sub = gfimu.simulate(lay.select(range(5)), traj, 100.0, 2.0, noise, 11)
+    sub = gfimu.simulate(lay.select(range(5)), traj, 100.0, 2.0, noise=noise, seed=11)
     np.testing.assert_array_equal(sub.y, a.y[:, :5])
     # Switching a source off leaves the others' samples unchanged.
-    white = gfimu.simulate(lay, traj, 100.0, 2.0, gfimu.AccelNoise(vrw=1e-3), 11)
-    white_and_bias = gfimu.simulate(lay, traj, 100.0, 2.0, gfimu.AccelNoise(vrw=1e-3, bias_sd=1e-2), 11)
+    white = gfimu.simulate(lay, traj, 100.0, 2.0, noise=gfimu.AccelNoise(vrw=1e-3), seed=11)
+    white_and_bias = gfimu.simulate(
+        lay, traj, 100.0, 2.0, noise=gfimu.AccelNoise(vrw=1e-3, bias_sd=1e-2), seed=11
+    )
     np.testing.assert_allclose(white_and_bias.y - white.y, np.tile(white_and_bias.bias, (200, 1)), atol=1e-15)
 
 
 def test_noise_none_and_a_perfect_model_are_exact() -> None:
     lay = gfimu.presets.get("tan2001")
-    a = gfimu.simulate(lay, tr.spin(), 100.0, 1.0, None)
-    b = gfimu.simulate(lay, tr.spin(), 100.0, 1.0, gfimu.AccelNoise())
+    a = gfimu.simulate(lay, tr.spin(), 100.0, 1.0, noise=None)
+    b = gfimu.simulate(lay, tr.spin(), 100.0, 1.0, noise=gfimu.AccelNoise())
     np.testing.assert_array_equal(a.y, b.y)
     np.testing.assert_array_equal(a.accel_sd, 0.0)
 
@@ -190,7 +192,7 @@ def test_layout_and_trajectory_must_be_gfimu_objects() -> None:
 def test_per_sensor_noise_must_fit_the_layout() -> None:
     noise = gfimu.AccelNoise(vrw=np.full(4, 1e-3))
     with pytest.raises(gfimu.GfimuError, match="one value per sensor"):
-        gfimu.simulate(gfimu.presets.get("tan2001"), tr.stationary(), 100.0, 1.0, noise)
+        gfimu.simulate(gfimu.presets.get("tan2001"), tr.stationary(), 100.0, 1.0, noise=noise)
 
 
 def test_results_are_read_only_and_inputs_untouched() -> None:
@@ -199,7 +201,7 @@ def test_results_are_read_only_and_inputs_untouched() -> None:
     before = (pos.copy(), dirs.copy())
     bias = np.array([1e-3, 2e-3, 3e-3])
     lay = gfimu.Layout(pos, dirs)
-    sim = gfimu.simulate(lay, tr.coning(), 100.0, 0.5, gfimu.AccelNoise(bias=bias), 1)
+    sim = gfimu.simulate(lay, tr.coning(), 100.0, 0.5, noise=gfimu.AccelNoise(bias=bias), seed=1)
     np.testing.assert_array_equal(pos, before[0])
     np.testing.assert_array_equal(dirs, before[1])
     np.testing.assert_array_equal(bias, [1e-3, 2e-3, 3e-3])
@@ -216,8 +218,8 @@ def test_files_round_trip(tmp_path, suffix: str) -> None:
         tr.coning(),
         100.0,
         0.5,
-        gfimu.AccelNoise.rba500(),
-        5,
+        noise=gfimu.AccelNoise.rba500(),
+        seed=5,
         gyro_axes="yz",
         gyro_noise=gfimu.GyroNoise(arw=1e-4),
     )

@@ -15,8 +15,16 @@ Conventions (used everywhere in the package)
   (rad^2/s^2), ``f_x, f_y, f_z`` (m/s^2, specific force at the origin).
 * ``gyro_axes`` is a string of distinct axes ("", "x", "yz", ...) that a GR-IMU measures with
   gyroscopes; variables involving them are known, not estimated.
-* Noise is given as a standard deviation per sample (names ending in ``_sigma``/``_sd``) or as a
-  density through explicitly named constructors (``_psd``, datasheet units).
+* An input given as a standard deviation ends in ``_sd`` (``accel_sd``, ``gyro_sd``: per sample
+  for white noise; ``weight_sd``: the weights of least squares) or is a density through
+  explicitly named constructors (``_psd``, datasheet units); a result that is a standard
+  deviation is ``std`` or ends in ``_std`` (:attr:`Indices.std`, :attr:`KfIndex.std`,
+  :attr:`CramerRaoBound.omega_std`).
+* Data arguments (layouts, measurements, rates, the sample rate, the noise a model needs) are
+  positional; options (``gyro_axes``, seeds, weights, objectives, executors, ...) are
+  keyword-only. The previous spellings (``accel_sigma``, ``gyro_sigma``, ``n_rot``,
+  ``nominal_omega``, ``omega_sd``, options passed by position) still work until the next
+  release, with a :class:`DeprecationWarning` naming the new one.
 * Every invalid input raises :class:`GfimuError`, a :class:`ValueError` whose message names the
   argument (a wrong Python type may raise :class:`TypeError`); nothing else escapes, and an
   internal failure is a ``GfimuError("internal error ...")``.

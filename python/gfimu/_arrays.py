@@ -8,15 +8,21 @@ Numbers in messages are printed with ``%g`` (:func:`shown`), never as 70-digit i
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import re
 import warnings
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gfimu import _core
 from gfimu._core import GfimuError
+
+if TYPE_CHECKING:
+    from gfimu.layout import Layout
 
 #: Largest count (samples, layouts, iterations, ...) any function accepts: what fits a signed
 #: 64-bit integer.
@@ -152,12 +158,90 @@ def as_seed(value: object, name: str = "seed") -> int:
     return as_int(value, name, minimum=0, maximum=MAX_SEED)
 
 
-def frozen(arr: np.ndarray) -> np.ndarray:
-    """A read-only copy of ``arr``: a view of a read-only array, so that ``setflags`` cannot make
-    it writeable again."""
-    base = np.array(arr, dtype=np.float64, copy=True)
+def frozen(arr: object, dtype: type | None = np.float64) -> np.ndarray:
+    """A read-only copy of ``arr`` (as ``dtype``; ``None`` keeps its own): a view of a read-only
+    array, so that ``setflags`` cannot make it writeable again."""
+    base = np.array(arr, dtype=dtype, copy=True)
     base.setflags(write=False)
     return base.view()
+
+
+@contextlib.contextmanager
+def named_as_passed(**names: str) -> Iterator[None]:
+    """Errors of the core calls inside name the arguments as the public function calls them:
+    ``names`` maps the core's name of an argument to the public one (``accel_sigma="accel_sd"``)."""
+    try:
+        yield
+    except GfimuError as exc:
+        text = str(exc)
+        for core, public in names.items():
+            text = re.sub(rf"\b{core}\b", public, text)
+        if text == str(exc):
+            raise
+        raise GfimuError(text) from None
+
+
+# -- arguments shared by many functions ------------------------------------------------------
+
+
+def as_layout(value: object, name: str = "layout") -> Layout:
+    """``value`` if it is a :class:`gfimu.Layout`."""
+    from gfimu.layout import Layout
+
+    if not isinstance(value, Layout):
+        raise GfimuError(f"{name} must be a gfimu.Layout, got {type(value).__name__}")
+    return value
+
+
+def as_vector3(value: object, name: str, *, unit: str = "") -> np.ndarray:
+    """``value`` as 3 finite numbers, a (3,) float64 array."""
+    arr = as_float_array(value, name)
+    if arr.shape != (3,):
+        raise GfimuError(f"{name} must be 3 numbers{f' ({unit})' if unit else ''}, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise GfimuError(f"{name} must be finite, got {shown(arr.tolist())}")
+    return np.ascontiguousarray(arr)
+
+
+def as_each(
+    value: object,
+    n: int,
+    name: str,
+    *,
+    of: str = "sensor",
+    unit: str = "",
+    zero: bool = False,
+    inf: bool = False,
+    bounds: tuple[float, float] | None = None,
+    why: str = "",
+) -> np.ndarray:
+    """A number for all or one per ``of`` (sensor, gyro axis), as an (n,) float64 array.
+
+    Each value must be positive (``zero``: or 0) and finite (``inf``: or ``inf``), and within
+    ``bounds`` when given (``why`` says why, in the message). Noise sds, ranges and weights of
+    every estimator and bound go through here.
+    """
+    arr = as_float_array(value, name)
+    if arr.ndim == 0 or arr.shape == (1,):
+        arr = np.full(n, float(arr.reshape(-1)[0]))
+    if arr.shape != (n,):
+        raise GfimuError(f"{name} must be a number or one value per {of} ({n}), got shape {arr.shape}")
+    ok = (arr >= 0 if zero else arr > 0) & (np.isfinite(arr) | (inf & (arr > 0)))
+    units = f" ({unit})" if unit else ""
+    if not np.all(ok):
+        k = int(np.flatnonzero(~ok)[0])
+        want = ("non-negative" if zero else "positive") + ("" if inf else " and finite")
+        raise GfimuError(f"{name} must be {want}{units}, got {shown(arr[k])} for {of} {k}")
+    if bounds is not None:
+        lo, hi = bounds
+        out = (arr < lo) | (arr > hi)
+        if np.any(out):
+            k = int(np.flatnonzero(out)[0])
+            reason = f" ({why})" if why else ""
+            raise GfimuError(
+                f"{name} must be between {lo:g} and {hi:g}{units}{reason}, got {shown(arr[k])} for {of} {k}"
+            )
+    return np.ascontiguousarray(arr)
 
 
 # -- the memory limit ------------------------------------------------------------------------

@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from gfimu import _core
+from gfimu._arrays import as_layout
+from gfimu._deprecation import legacy_arguments
 from gfimu.layout import Layout
 from gfimu.model import VARIABLES, canonical_gyro_axes
 
@@ -347,7 +349,8 @@ def _summary(rep: dict[str, Any], gyro: str) -> tuple[str, tuple[str, ...]]:
     return text, tuple(advice)
 
 
-def analyze(layout: Layout, gyro_axes: str = "") -> LayoutAnalysis:
+@legacy_arguments(old_order=("layout", "gyro_axes"))
+def analyze(layout: Layout, *, gyro_axes: str = "") -> LayoutAnalysis:
     """Which variables a layout determines, which differential and algebraic equations it gives,
     and whether a Kalman filter can estimate the angular rate (the paper's Sections 2.1-2.3).
 
@@ -369,8 +372,7 @@ def analyze(layout: Layout, gyro_axes: str = "") -> LayoutAnalysis:
     >>> rep.kalman_filter, len(rep.differential), rep.algebraic_rank
     (True, 3, 3)
     """
-    if not isinstance(layout, Layout):
-        raise _core.GfimuError(f"layout must be a gfimu.Layout, got {type(layout).__name__}")
+    layout = as_layout(layout)
     g = canonical_gyro_axes(gyro_axes)
     rep = _core.analyze_layout(layout.positions, layout.directions, g)
     names = layout.names

@@ -1,12 +1,12 @@
 """Cramér-Rao bound of snapshot estimates of the angular rate, angular acceleration and force.
 
-For one sample of the accelerometers (white Gaussian noise, ``accel_sigma`` m/s^2 per sensor)
-and optional gyros (``gyro_sigma`` rad/s), the Fisher information of ``theta = (w, wdot, f)``
+For one sample of the accelerometers (white Gaussian noise of sd ``accel_sd`` m/s^2 per sensor)
+and optional gyros (sd ``gyro_sd`` rad/s), the Fisher information of ``theta = (w, wdot, f)``
 is ``I = J^T R^-1 J`` with the Jacobian rows (from ``y = d.(f + wdot x r + w x (w x r))``)::
 
     dy/dw = (w.d) r + (w.r) d - 2 (r.d) w,    dy/dwdot = r x d,    dy/df = d
 
-plus ``1/gyro_sigma^2`` on the diagonal of each gyro axis (Skog et al. 2016). Any unbiased
+plus ``1/gyro_sd^2`` on the diagonal of each gyro axis (Skog et al. 2016). Any unbiased
 snapshot estimator has covariance at least ``I^-1``. Without gyros the rate is not estimable at
 ``w = 0`` (its bound is ``inf``); in general a parameter whose information is degenerate gets
 ``inf``. :func:`gfimu.estimate_ml` reaches the bound at moderate and high rates.
@@ -19,8 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from gfimu import _core, _display
-from gfimu._arrays import as_float_array, shown
+from gfimu._arrays import as_each, as_float_array, as_layout, named_as_passed, shown
 from gfimu._core import GfimuError
+from gfimu._deprecation import legacy_arguments, renamed_property
 from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
 
@@ -36,11 +37,11 @@ class CramerRaoBound:
 
     Attributes
     ----------
-    omega_sd : (3,) ndarray
+    omega_std : (3,) ndarray
         Bound on the standard deviation of ``w``, rad/s (``inf`` where not estimable).
-    omega_dot_sd : (3,) ndarray
+    omega_dot_std : (3,) ndarray
         Of ``wdot``, rad/s^2.
-    f_sd : (3,) ndarray
+    f_std : (3,) ndarray
         Of ``f``, m/s^2.
     covariance : (9, 9) ndarray
         The bound in the order of :data:`PARAMETERS`; rows/columns of non-estimable parameters
@@ -50,21 +51,25 @@ class CramerRaoBound:
         The rate the bound was computed at, rad/s.
     """
 
-    omega_sd: np.ndarray
-    omega_dot_sd: np.ndarray
-    f_sd: np.ndarray
+    omega_std: np.ndarray
+    omega_dot_std: np.ndarray
+    f_std: np.ndarray
     covariance: np.ndarray
     estimable: np.ndarray
     omega: np.ndarray
 
+    omega_sd = renamed_property("omega_std", "omega_sd")
+    omega_dot_sd = renamed_property("omega_dot_std", "omega_dot_sd")
+    f_sd = renamed_property("f_std", "f_sd")
+
     def __repr__(self) -> str:
         shape = np.asarray(self.omega).shape
         at = f"omega={_display.vec(self.omega)}" if len(shape) == 1 else f"{shape[0]} rates"
-        return f"CramerRaoBound({at}, omega_sd={_display.vec(np.ravel(self.omega_sd)[:3])}{'' if len(shape) == 1 else ', ...'})"
+        return f"CramerRaoBound({at}, omega_std={_display.vec(np.ravel(self.omega_std)[:3])}{'' if len(shape) == 1 else ', ...'})"
 
     def __str__(self) -> str:
         w = np.atleast_2d(np.asarray(self.omega))
-        sd = [np.atleast_2d(np.asarray(a)) for a in (self.omega_sd, self.omega_dot_sd, self.f_sd)]
+        sd = [np.atleast_2d(np.asarray(a)) for a in (self.omega_std, self.omega_dot_std, self.f_std)]
         lines = []
         for k in range(min(w.shape[0], 5)):
             rows = [
@@ -80,56 +85,44 @@ class CramerRaoBound:
         return "\n".join(lines)
 
 
-#: Noise sds accepted (as the Kalman filter's): their information 1/sigma^2 stays finite and
+#: Noise sds accepted (as the Kalman filter's): their information 1/sd^2 stays finite and
 #: normal against the layout's coefficients.
-SIGMA_RANGE = (1e-100, 1e100)
+SD_RANGE = (1e-100, 1e100)
+_SD_WHY = "the information 1/sd^2 must stay finite"
 
 
-def gyro_sigmas(gyro_axes: str, gyro_sigma: object, name: str = "gyro_sigma") -> np.ndarray:
+def gyro_sds(gyro_axes: str, gyro_sd: object, name: str = "gyro_sd") -> np.ndarray:
     """(3,) per-axis gyro noise from a scalar or one value per named axis (in ``gyro_axes`` order)."""
     out = np.zeros(3)
     if not gyro_axes:
         return out
-    if gyro_sigma is None:
-        raise GfimuError(f"{name} is required with gyro_axes={shown(gyro_axes)} (the gyro noise std, rad/s)")
-    sig = as_float_array(gyro_sigma, name)
-    if sig.ndim == 0:
-        sig = np.full(len(gyro_axes), float(sig))
-    if sig.shape != (len(gyro_axes),):
-        raise GfimuError(
-            f"{name} must be one number or one per gyro axis ({len(gyro_axes)} for {shown(gyro_axes)}), "
-            f"got shape {sig.shape}"
-        )
-    for axis, s in zip(gyro_axes.lower(), sig, strict=True):
-        if not (np.isfinite(s) and SIGMA_RANGE[0] <= s <= SIGMA_RANGE[1]):
-            raise GfimuError(
-                f"{name} must be between {SIGMA_RANGE[0]:g} and {SIGMA_RANGE[1]:g} rad/s, got {shown(s)} for axis {axis}"
-            )
+    if gyro_sd is None:
+        raise GfimuError(f"{name} is required with gyro_axes={shown(gyro_axes)} (the gyro noise sd, rad/s)")
+    sd = as_each(gyro_sd, len(gyro_axes), name, of="gyro axis", unit="rad/s", bounds=SD_RANGE, why=_SD_WHY)
+    for axis, s in zip(gyro_axes.lower(), sd, strict=True):
         out["xyz".index(axis)] = s
     return out
 
 
-def accel_sigmas(accel_sigma: object, n: int) -> np.ndarray:
-    """One value, or one per sensor, each positive and finite."""
-    sig = np.atleast_1d(as_float_array(accel_sigma, "accel_sigma"))
-    if sig.ndim != 1 or sig.shape[0] not in (1, n):
-        raise GfimuError(f"accel_sigma must be one number or one per sensor ({n}), got shape {sig.shape}")
-    if not np.all(np.isfinite(sig) & (sig > 0)):
-        raise GfimuError(f"accel_sigma must be positive and finite (m/s^2), got {shown(sig.tolist())}")
-    if not np.all((sig >= SIGMA_RANGE[0]) & (sig <= SIGMA_RANGE[1])):
-        raise GfimuError(
-            f"accel_sigma must be between {SIGMA_RANGE[0]:g} and {SIGMA_RANGE[1]:g} m/s^2 (the information "
-            f"1/sigma^2 must stay finite), got {shown(sig.tolist())}"
-        )
-    return sig
+def accel_sds(accel_sd: object, n: int) -> np.ndarray:
+    """(n,) accelerometer noise sds: one value, or one per sensor, each in :data:`SD_RANGE`."""
+    return as_each(accel_sd, n, "accel_sd", unit="m/s^2", bounds=SD_RANGE, why=_SD_WHY)
 
 
+#: Noise inputs are ``_sd`` (standard deviations) everywhere.
+_SD_RENAMED = {"accel_sigma": "accel_sd", "gyro_sigma": "gyro_sd"}
+
+
+@legacy_arguments(
+    old_order=("layout", "omega", "accel_sigma", "gyro_axes", "gyro_sigma"), renamed=_SD_RENAMED
+)
 def crb(
     layout: Layout,
     omega: object,
-    accel_sigma: object,
+    accel_sd: object,
+    *,
     gyro_axes: str = "",
-    gyro_sigma: object = None,
+    gyro_sd: object = None,
 ) -> CramerRaoBound:
     """Cramér-Rao bound of a snapshot estimate of ``(w, wdot, f)`` at the rate ``omega``.
 
@@ -138,11 +131,11 @@ def crb(
     layout : Layout
     omega : (3,) or (M, 3) array_like
         Angular rate(s), rad/s (the bound does not depend on ``wdot`` or ``f``).
-    accel_sigma : float or (N,) array_like
+    accel_sd : float or (N,) array_like
         Accelerometer noise standard deviation per sample, m/s^2 (one for all, or per sensor).
     gyro_axes : str, default ""
         Axes with a gyro.
-    gyro_sigma : float or sequence, optional
+    gyro_sd : float or sequence, optional
         Noise std of the gyro on each named axis (rad/s), required with gyros: one number for
         all, or one per axis in the order of ``gyro_axes``.
 
@@ -153,34 +146,34 @@ def crb(
     Raises
     ------
     GfimuError
-        For NaN/inf ``omega``, non-positive sigmas, wrong shapes.
+        For NaN/inf ``omega``, non-positive sds, wrong shapes.
 
     Examples
     --------
     >>> import gfimu
-    >>> b = gfimu.crb(gfimu.presets.get("edwan2011", l=0.1), [0, 0, 10], accel_sigma=0.01)
-    >>> bool(b.omega_sd[2] < b.omega_sd[0])
+    >>> b = gfimu.crb(gfimu.presets.get("edwan2011", l=0.1), [0, 0, 10], accel_sd=0.01)
+    >>> bool(b.omega_std[2] < b.omega_std[0])
     True
     """
-    if not isinstance(layout, Layout):
-        raise GfimuError(f"layout must be a gfimu.Layout, got {type(layout).__name__}")
+    layout = as_layout(layout)
     g = canonical_gyro_axes(gyro_axes)
     w = as_float_array(omega, "omega")
     if w.shape not in ((3,),) and not (w.ndim == 2 and w.shape[1] == 3 and w.shape[0] > 0):
         raise GfimuError(f"omega must have shape (3,) or (M, 3), got {w.shape}")
     if not np.all(np.isfinite(w)):
         raise GfimuError("omega must be finite (rad/s); it contains NaN or inf")
-    sig = accel_sigmas(accel_sigma, layout.n)
-    gs = gyro_sigmas(gyro_axes.lower() if isinstance(gyro_axes, str) else g, gyro_sigma)
-    r = _core.cramer_rao(layout.positions, layout.directions, w, sig, g, gs)
+    sd = accel_sds(accel_sd, layout.n)
+    gs = gyro_sds(gyro_axes.lower() if isinstance(gyro_axes, str) else g, gyro_sd)
+    with named_as_passed(**_SD_RENAMED):
+        r = _core.cramer_rao(layout.positions, layout.directions, w, sd, g, gs)
     cov, est = r["covariance"], r["estimable"]
     if w.ndim == 1:
         cov, est = cov[0], est[0]
-    sd = np.sqrt(np.clip(np.diagonal(cov, axis1=-2, axis2=-1), 0.0, None))
+    std = np.sqrt(np.clip(np.diagonal(cov, axis1=-2, axis2=-1), 0.0, None))
     return CramerRaoBound(
-        omega_sd=sd[..., 0:3],
-        omega_dot_sd=sd[..., 3:6],
-        f_sd=sd[..., 6:9],
+        omega_std=std[..., 0:3],
+        omega_dot_std=std[..., 3:6],
+        f_std=std[..., 6:9],
         covariance=cov,
         estimable=est,
         omega=w.copy(),

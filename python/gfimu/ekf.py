@@ -6,7 +6,7 @@ accelerometers, Eqs. 25, 34-36, 55-57, 69) are the process model and its algebra
 an extended Kalman filter whose state is the angular rate. The filter runs in the Rust core;
 its constants are built once per layout, a step is fixed work without allocation.
 
-Model (whitened outputs ``y_k / sigma_k``; ``A = [J_wdot | J_f]``, ``C`` the quadratic columns
+Model (whitened outputs ``y_k / accel_sd_k``; ``A = [J_wdot | J_f]``, ``C`` the quadratic columns
 of H, ``q(w) = [wy wz, wx wz, wx wy, wx^2, wy^2, wz^2]``, ``S`` the ``wdot`` rows of ``pinv(A)``,
 ``N`` an orthonormal basis of the left null space of ``A``):
 
@@ -31,7 +31,7 @@ Joseph-form covariance update, gain from a Cholesky solve.
 GR-IMU and 2-D
 --------------
 With ``gyro_axes`` the state is the other axes (Eqs. 67-70): gyro readings enter ``q(w)`` at
-every sample, with variance ``gyro_sigma**2`` (exact gyros when None). The output holds all
+every sample, with variance ``gyro_sd**2`` (exact gyros when None). The output holds all
 three axes (gyro axes: the reading refined by the update). The planar case of Section 3.1 is
 ``gyro_axes="xy"`` with ``gyro=0.0`` (rotation about z only).
 
@@ -75,8 +75,23 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core, _display
-from gfimu._arrays import as_count, as_float_array, as_int, as_positive, as_real, contiguous, frozen, shown
+from gfimu._arrays import (
+    as_count,
+    as_each,
+    as_float_array,
+    as_int,
+    as_layout,
+    as_positive,
+    as_real,
+    as_vector3,
+    contiguous,
+    frozen,
+    named_as_passed,
+    shown,
+)
 from gfimu._core import GfimuError
+from gfimu._deprecation import legacy_arguments
+from gfimu._deprecation import warn as _deprecation_warning
 from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
 
@@ -122,36 +137,6 @@ DEFAULT_OPTIONS: dict[str, Any] = _core.ekf_default_options()
 _INTEGRATIONS = ("trapezoid", "euler")
 
 
-def _layout(layout: object) -> Layout:
-    if not isinstance(layout, Layout):
-        raise GfimuError(f"layout must be a gfimu.Layout, got {type(layout).__name__}")
-    return layout
-
-
-def _per_sensor(value: object, n: int, name: str, *, allow_inf: bool = False) -> np.ndarray:
-    """A scalar or (N,) array of positive numbers, as (N,) float64."""
-    arr = as_float_array(value, name)
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,):
-        raise GfimuError(f"{name} must be a number or one value per sensor ({n}), got shape {arr.shape}")
-    bad = np.isnan(arr) | (arr <= 0) | (~np.isfinite(arr) if not allow_inf else False)
-    if np.any(bad):
-        k = int(np.flatnonzero(bad)[0])
-        want = "positive" if allow_inf else "positive and finite"
-        raise GfimuError(f"{name} must be {want}, got {arr[k]} for sensor {k}")
-    return np.ascontiguousarray(arr)
-
-
-def _vector3(value: object, name: str) -> np.ndarray:
-    arr = as_float_array(value, name)
-    if arr.shape != (3,):
-        raise GfimuError(f"{name} must be 3 numbers (rad/s), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise GfimuError(f"{name} must be finite, got {shown(arr.tolist())}")
-    return np.ascontiguousarray(arr)
-
-
 def _covariance(value: object, name: str) -> np.ndarray:
     """A variance, (3,) variances or a (3, 3) covariance, (rad/s)^2, as (3, 3)."""
     arr = as_float_array(value, name)
@@ -169,19 +154,17 @@ def _covariance(value: object, name: str) -> np.ndarray:
     raise GfimuError(f"{name} must be a variance, 3 variances or a (3, 3) covariance, got shape {arr.shape}")
 
 
-def _gyro_sigma(value: object, g: int) -> np.ndarray | None:
+def _gyro_sd(value: object, axes: str) -> np.ndarray | None:
+    """The gyro noise sd per gyro axis (None: exact gyro rates)."""
     if value is None:
         return None
-    if g == 0:
-        raise GfimuError("gyro_sigma is given but gyro_axes is empty")
-    arr = as_float_array(value, "gyro_sigma")
-    if arr.ndim == 0:
-        arr = np.full(g, float(arr))
-    if arr.shape != (g,):
-        raise GfimuError(f"gyro_sigma must be a number or one per gyro axis ({g}), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr) & (arr >= 0)):
-        raise GfimuError(f"gyro_sigma must be finite and >= 0 (rad/s per sample), got {shown(arr.tolist())}")
-    return np.ascontiguousarray(arr)
+    if not axes:
+        raise GfimuError("gyro_sd is given but gyro_axes is empty")
+    return as_each(value, len(axes), "gyro_sd", of="gyro axis", unit="rad/s per sample", zero=True)
+
+
+#: Noise inputs are ``_sd`` (standard deviations) everywhere.
+_SD_RENAMED = {"accel_sigma": "accel_sd", "gyro_sigma": "gyro_sd"}
 
 
 def _integration(value: object) -> str:
@@ -326,7 +309,7 @@ class Ekf:
         otherwise :class:`GfimuError` says what to add.
     fs : float
         Sampling rate, Hz.
-    accel_sigma : float or (N,) array_like
+    accel_sd : float or (N,) array_like
         Accelerometer white noise, standard deviation per sample, m/s^2 (one per sensor or one
         for all); e.g. VRW (m/s/sqrt(s)) times sqrt(fs).
     omega0 : (3,) array_like
@@ -335,8 +318,9 @@ class Ekf:
         Prior covariance, (rad/s)^2: a variance, per-axis variances, or a matrix.
     gyro_axes : str, default ""
         Axes measured by gyroscopes ("" for a GF-IMU, "yz", "xy" for planar motion, ...).
-    gyro_sigma : float or (G,) array_like, optional
-        Gyro white noise, rad/s per sample; None: exact gyro rates.
+    gyro_sd : float or (G,) array_like, optional
+        Gyro white noise, standard deviation per sample, rad/s (one for all or one per gyro
+        axis, in x, y, z order); None: exact gyro rates.
     q_scale : float, default 1.0
         Multiplier of the process noise.
     accel_range : float or (N,) array_like, optional
@@ -387,7 +371,7 @@ class Ekf:
     >>> w = np.array([3.0, -4.0, 5.0])
     >>> x = np.r_[np.zeros(3), w[1] * w[2], w[0] * w[2], w[0] * w[1], w**2, 0.0, 0.0, -9.81]
     >>> y = np.tile(lay.h_matrix() @ x, (500, 1))
-    >>> ekf = gfimu.Ekf(lay, fs=1000.0, accel_sigma=1e-3, omega0=w + 0.2)
+    >>> ekf = gfimu.Ekf(lay, fs=1000.0, accel_sd=1e-3, omega0=w + 0.2)
     >>> out = ekf.run(y)
     >>> bool(np.allclose(out.omega[-1], w, atol=1e-6)), bool(out.valid.all())
     (True, True)
@@ -395,16 +379,17 @@ class Ekf:
 
     __slots__ = ("_args", "_core", "_fs", "_gyro_axes", "_info", "_layout")
 
+    @legacy_arguments(renamed=_SD_RENAMED)
     def __init__(
         self,
         layout: Layout,
         fs: float,
-        accel_sigma: object,
+        accel_sd: object,
         omega0: object,
         *,
         p0: object = 1.0,
         gyro_axes: str = "",
-        gyro_sigma: object = None,
+        gyro_sd: object = None,
         q_scale: float = DEFAULT_OPTIONS["q_scale"],
         accel_range: object = None,
         integration: str = DEFAULT_OPTIONS["integration"],
@@ -421,12 +406,16 @@ class Ekf:
         readmit_after: int = DEFAULT_OPTIONS["readmit_after"],
         branch_evidence: float = DEFAULT_OPTIONS["branch_evidence"],
     ) -> None:
-        lay = _layout(layout)
+        lay = as_layout(layout)
         rate = as_positive(fs, "fs")
-        sigma = _per_sensor(accel_sigma, lay.n, "accel_sigma")
+        sd = as_each(accel_sd, lay.n, "accel_sd", unit="m/s^2")
         axes = canonical_gyro_axes(gyro_axes)
-        gsig = _gyro_sigma(gyro_sigma, len(axes))
-        rng = None if accel_range is None else _per_sensor(accel_range, lay.n, "accel_range", allow_inf=True)
+        gsd = _gyro_sd(gyro_sd, axes)
+        rng = (
+            None
+            if accel_range is None
+            else as_each(accel_range, lay.n, "accel_range", unit="m/s^2", inf=True)
+        )
         reinit_after = as_int(reinit_after, "reinit_after", minimum=0)
         isolate_after = as_int(isolate_after, "isolate_after", minimum=0)
         isolate_window = as_int(isolate_window, "isolate_window", minimum=1)
@@ -434,13 +423,14 @@ class Ekf:
         readmit_after = as_int(readmit_after, "readmit_after", minimum=1)
         if not isinstance(second_order, bool):
             raise GfimuError(f"second_order must be True or False, got {shown(second_order)}")
+        # The core's keywords (kept in pickles).
         self._args: dict[str, Any] = dict(
             fs=rate,
-            accel_sigma=sigma,
-            omega0=_vector3(omega0, "omega0"),
+            accel_sigma=sd,
+            omega0=as_vector3(omega0, "omega0", unit="rad/s"),
             p0=_covariance(p0, "p0"),
             gyro_axes=axes,
-            gyro_sigma=gsig,
+            gyro_sigma=gsd,
             accel_range=rng,
             q_scale=as_positive(q_scale, "q_scale"),
             hold_q_factor=as_positive(hold_q_factor, "hold_q_factor"),
@@ -457,7 +447,8 @@ class Ekf:
             readmit_after=min(readmit_after, 2**32 - 1),
             branch_evidence=_evidence(branch_evidence),
         )
-        self._core = _core.Ekf(lay.positions, lay.directions, **self._args)
+        with named_as_passed(**_SD_RENAMED):
+            self._core = _core.Ekf(lay.positions, lay.directions, **self._args)
         self._layout = lay
         self._fs = rate
         self._gyro_axes = axes
@@ -532,7 +523,7 @@ class Ekf:
     def set_state(self, omega: object, covariance: object) -> None:
         """Make ``omega`` (3,), rad/s, and ``covariance`` (variance, (3,) or (3, 3)) the prior of
         the next sample (the process history is kept)."""
-        self._core.set_state(_vector3(omega, "omega"), _covariance(covariance, "covariance"))
+        self._core.set_state(as_vector3(omega, "omega", unit="rad/s"), _covariance(covariance, "covariance"))
 
     def reset(self) -> None:
         """Back to the initial state (``omega0``, ``p0``, no history)."""
@@ -568,9 +559,9 @@ class Ekf:
             omega=frozen(out["omega"]),
             covariance=frozen(out["covariance"]),
             nis=frozen(out["nis"]),
-            dof=_frozen_int(out["dof"]),
-            flags=_frozen_int(out["flags"]),
-            excluded=_frozen_int(out["excluded"]),
+            dof=frozen(out["dof"], None),
+            flags=frozen(out["flags"], None),
+            excluded=frozen(out["excluded"], None),
         )
 
     def step(self, y: object, gyro: object = None) -> EkfStep:
@@ -593,7 +584,7 @@ class Ekf:
             nis=float(nis),
             dof=int(dof),
             flags=int(flags),
-            excluded=_frozen_int(excluded),
+            excluded=frozen(excluded, None),
         )
 
 
@@ -611,12 +602,6 @@ def _evidence(value: object) -> float:
             f"branch_evidence must be positive (inf disables the branch monitor), got {shown(v)}"
         )
     return v
-
-
-def _frozen_int(arr: np.ndarray) -> np.ndarray:
-    out = np.array(arr, copy=True)
-    out.setflags(write=False)
-    return out
 
 
 @dataclass(frozen=True)
@@ -638,6 +623,8 @@ class KfIndex:
         The nominal rate, rad/s.
     fs : float
         Sampling rate, Hz.
+    gyro_axes : str
+        The gyro axes ("" for a GF-IMU).
     """
 
     std: np.ndarray
@@ -647,6 +634,7 @@ class KfIndex:
     iterations: int
     omega: np.ndarray = field(repr=False)
     fs: float = field(repr=False)
+    gyro_axes: str = field(default="", repr=False)
 
     def __str__(self) -> str:
         state = (
@@ -656,33 +644,54 @@ class KfIndex:
         )
         return (
             f"Kalman-filter index at omega = {_display.vec(self.omega, 'rad/s')}, fs {self.fs:g} Hz: {state}\n"
-            f"  steady-state std {_display.vec(self.std, 'rad/s', 3)} per axis, rms {_display.num(self.rms, 3)}"
+            f"  steady-state std {_display.vec(self.std, 'rad/s', 3)} per axis, "
+            f"index sqrt(trace P) {_display.num(self.value, 3)} rad/s"
         )
 
     @property
+    def value(self) -> float:
+        """The index, rad/s: ``sqrt(trace P) = sqrt(sum_i std_i**2)`` of the steady-state
+        posterior over the axes without gyro, ``inf`` unless every axis reached a steady state.
+
+        It is the ``kf`` objective of :func:`gfimu.design.optimize` (and the same scale as its
+        ``gdop = sqrt(trace pinv(H^T H))`` and ``crb = sqrt(trace CRB(w))``).
+        """
+        if not self.converged:
+            return math.inf
+        axes = [i for i in range(3) if "xyz"[i] not in self.gyro_axes]
+        return float(np.sqrt(np.sum(np.square(self.std[axes]))))
+
+    @property
     def rms(self) -> float:
-        """``sqrt(mean(std**2))`` over the axes, rad/s."""
+        """Deprecated: ``sqrt(mean(std**2))`` over the three axes; use :attr:`value`."""
+        _deprecation_warning(
+            "KfIndex.rms (sqrt(mean(std**2))) is deprecated, use KfIndex.value "
+            "(sqrt(trace P), sqrt(3) times rms without gyros)"
+        )
         return float(np.sqrt(np.mean(np.square(self.std))))
 
     def as_dict(self) -> dict[str, Any]:
-        """A JSON-ready summary."""
+        """A JSON-ready summary (``value`` is :attr:`value`)."""
         return {
             "omega": self.omega.tolist(),
             "fs": self.fs,
+            "gyro_axes": self.gyro_axes,
             "std": [float(v) if math.isfinite(v) else "inf" for v in self.std],
+            "value": self.value if math.isfinite(self.value) else "inf",
             "converged": self.converged,
             "iterations": self.iterations,
         }
 
 
+@legacy_arguments(renamed=_SD_RENAMED)
 def kf_index(
     layout: Layout,
     omega: object,
     fs: float,
-    accel_sigma: object,
+    accel_sd: object,
     *,
     gyro_axes: str = "",
-    gyro_sigma: object = None,
+    gyro_sd: object = None,
     q_scale: float = 1.0,
     integration: str = "trapezoid",
     max_iterations: int = 1_000_000,
@@ -693,9 +702,9 @@ def kf_index(
     linearised at ``omega``, ``omega_dot = 0``; first order, as the second-order terms vanish in
     steady state) from zero until it stops changing: the posterior standard deviation the filter
     settles to, per axis. An axis without a steady state (not observable at ``omega``) gets
-    ``inf``. Unlike the DOPs it accounts
-    for the dynamics (differential equations), the rate itself (the algebraic equations
-    measure ``q(w)``, so their information grows with ``|w|``) and the sample rate.
+    ``inf``. Unlike the DOPs it accounts for the dynamics (differential equations), the rate
+    itself (the algebraic equations measure ``q(w)``, so their information grows with ``|w|``)
+    and the sample rate. :attr:`KfIndex.value` is the scalar index, ``sqrt(trace P)``.
 
     Parameters
     ----------
@@ -704,9 +713,9 @@ def kf_index(
         Nominal rate, rad/s (gyro axes: the nominal reading).
     fs : float
         Sampling rate, Hz.
-    accel_sigma : float or (N,) array_like
+    accel_sd : float or (N,) array_like
         Accelerometer noise, standard deviation per sample, m/s^2.
-    gyro_axes, gyro_sigma, q_scale, integration
+    gyro_axes, gyro_sd, q_scale, integration
         As for :class:`Ekf`.
     max_iterations : int, default 1_000_000
         Cap on the iterations (samples).
@@ -719,29 +728,30 @@ def kf_index(
     --------
     >>> import gfimu
     >>> lay = gfimu.presets.get("son2026_fig6", l=1.0)
-    >>> ix = gfimu.kf_index(lay, [5.8, 5.8, 5.8], fs=1000.0, accel_sigma=0.0039)
+    >>> ix = gfimu.kf_index(lay, [5.8, 5.8, 5.8], fs=1000.0, accel_sd=0.0039)
     >>> ix.converged, bool((ix.std < 1e-4).all())
     (True, True)
-    >>> bool(gfimu.kf_index(lay, [0.0, 0.0, 10.0], fs=1000.0, accel_sigma=0.0039).std[0] == float("inf"))
+    >>> bool(gfimu.kf_index(lay, [0.0, 0.0, 10.0], fs=1000.0, accel_sd=0.0039).std[0] == float("inf"))
     True
     """
-    lay = _layout(layout)
+    lay = as_layout(layout)
     axes = canonical_gyro_axes(gyro_axes)
     max_iterations = as_count(max_iterations, "max_iterations")
-    w = _vector3(omega, "omega")
+    w = as_vector3(omega, "omega", unit="rad/s")
     rate = as_positive(fs, "fs")
-    out = _core.kf_index(
-        lay.positions,
-        lay.directions,
-        rate,
-        _per_sensor(accel_sigma, lay.n, "accel_sigma"),
-        w,
-        gyro_axes=axes,
-        gyro_sigma=_gyro_sigma(gyro_sigma, len(axes)),
-        q_scale=as_positive(q_scale, "q_scale"),
-        integration=_integration(integration),
-        max_iterations=max_iterations,
-    )
+    with named_as_passed(**_SD_RENAMED):
+        out = _core.kf_index(
+            lay.positions,
+            lay.directions,
+            rate,
+            as_each(accel_sd, lay.n, "accel_sd", unit="m/s^2"),
+            w,
+            gyro_axes=axes,
+            gyro_sigma=_gyro_sd(gyro_sd, axes),
+            q_scale=as_positive(q_scale, "q_scale"),
+            integration=_integration(integration),
+            max_iterations=max_iterations,
+        )
     return KfIndex(
         std=frozen(out["std"]),
         posterior=frozen(out["posterior"]),
@@ -750,4 +760,5 @@ def kf_index(
         iterations=int(out["iterations"]),
         omega=frozen(w),
         fs=rate,
+        gyro_axes=axes,
     )

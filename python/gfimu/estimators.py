@@ -1,18 +1,21 @@
-"""Snapshot estimators (DESIGN §7.1-7.3), batch over numpy arrays, run in the Rust core.
+"""Snapshot estimators, batch over numpy arrays, run in the Rust core.
 
-* :func:`estimate_ls` — least squares of the 12 variables per sample: the minimum-norm solution
-  ``pinv(H) y`` (unweighted, as in the paper's Table 4, or weighted by ``accel_sigma``). With
-  gyros on ``gyro_axes`` the known columns of H move to the measured side and only the unknown
-  variables (DESIGN §4) are estimated. Its error covariance for white noise of sd ``sigma`` is
-  ``sigma^2 pinv(H^T H)``, the covariance behind the DOPs (:func:`ls_error_std`).
-* :func:`recover_omega_algebraic` — ``omega`` from the estimated quadratic terms: magnitudes from
-  the squares, relative signs from the cross products (when identifiable), the global sign from a
-  prior (DESIGN §7.2).
+* :func:`estimate_ls` — least squares of the 12 variables per sample (``y = H x``, the paper's
+  Eqs. 73-76): the minimum-norm solution ``pinv(H) y`` (unweighted, as in the paper's Table 4, or
+  weighted by ``weight_sd``). With gyros on ``gyro_axes`` the known columns of H move to the
+  measured side and only the unknown variables (Eqs. 67-70) are estimated. Its error covariance
+  for white noise of sd ``accel_sd`` is ``accel_sd^2 pinv(H^T H)``, the covariance behind the
+  DOPs (:func:`ls_error_std`).
+* :func:`recover_omega_algebraic` — ``omega`` from the estimated quadratic terms (the algebraic
+  equations, Eqs. 27 and 37-39): magnitudes from the squares, relative signs from the cross
+  products (when identifiable), the global sign from a prior.
 * :func:`integrate_differential` — the differential-only baseline: forward-Euler integration of
-  ``wdot = S (y - C q(w))`` (Eqs. 25, 34-36; DESIGN §7.3). It drifts and diverges with noise.
+  ``wdot = S (y - C q(w))`` (the differential equations, Eqs. 25 and 34-36). It drifts and
+  diverges with noise.
 
-All take ``y`` as an (n, N) array of accelerometer outputs (m/s^2) in the layout's sensor order,
-release the GIL, and never modify their inputs.
+The equation map in the gfimu-core crate docs lists where each equation is implemented. All take
+``y`` as an (n, N) array of accelerometer outputs (m/s^2) in the layout's sensor order, release
+the GIL, and never modify their inputs.
 """
 
 from __future__ import annotations
@@ -20,18 +23,23 @@ from __future__ import annotations
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_float_array, as_int, as_positive, contiguous, shown
+from gfimu._arrays import (
+    as_each,
+    as_float_array,
+    as_int,
+    as_layout,
+    as_positive,
+    as_vector3,
+    contiguous,
+    named_as_passed,
+    shown,
+)
 from gfimu._core import GfimuError
+from gfimu._deprecation import legacy_arguments
 from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
 
 __all__ = ["estimate_ls", "integrate_differential", "ls_error_std", "recover_omega_algebraic"]
-
-
-def _layout(layout: object) -> Layout:
-    if not isinstance(layout, Layout):
-        raise GfimuError(f"layout must be a gfimu.Layout, got {type(layout).__name__}")
-    return layout
 
 
 def _outputs(y: object, layout: Layout) -> tuple[np.ndarray, bool]:
@@ -74,31 +82,26 @@ def _gyro_inputs(
     return g, _rates(gyro, "gyro", n, single), _rates(gyro_dot, "gyro_dot", n, single)
 
 
-def _sigma(
-    accel_sigma: object, layout: Layout, name: str = "accel_sigma", *, allow_zero: bool = False
-) -> np.ndarray | None:
-    if accel_sigma is None:
-        return None
-    s = as_float_array(accel_sigma, name)
-    s = np.broadcast_to(s, (layout.n,)) if s.ndim == 0 else s
-    if s.shape != (layout.n,):
-        raise GfimuError(f"{name} must be a number or one value per sensor ({layout.n},), got {s.shape}")
-    ok = np.isfinite(s) & ((s >= 0) if allow_zero else (s > 0))
-    if not np.all(ok):
-        raise GfimuError(
-            f"{name} must be {'non-negative' if allow_zero else 'positive'} and finite, got {shown(s.tolist())}"
-        )
-    return np.ascontiguousarray(s, dtype=np.float64)
+def _weights(weight_sd: object, layout: Layout) -> np.ndarray | None:
+    return None if weight_sd is None else as_each(weight_sd, layout.n, "weight_sd", unit="m/s^2")
 
 
+#: The deprecated keyword of the weights: their own name now, as accel_sd is the noise everywhere.
+_WEIGHTS_RENAMED = {"accel_sigma": "weight_sd"}
+_WEIGHTS_NOTE = {"accel_sigma": "the sd that weights the least squares; accel_sd names the noise"}
+
+
+@legacy_arguments(
+    old_order=("layout", "y", "gyro_axes", "gyro"), renamed=_WEIGHTS_RENAMED, notes=_WEIGHTS_NOTE
+)
 def estimate_ls(
     layout: Layout,
     y: object,
-    gyro_axes: str = "",
     gyro: object = None,
-    *,
     gyro_dot: object = None,
-    accel_sigma: object = None,
+    *,
+    gyro_axes: str = "",
+    weight_sd: object = None,
     threads: int | None = None,
 ) -> np.ndarray:
     """Snapshot least-squares estimate of the 12 variables at every sample.
@@ -108,15 +111,16 @@ def estimate_ls(
     layout : Layout
     y : (n, N) array_like
         Accelerometer outputs, m/s^2 (an (N,) array is one sample).
-    gyro_axes : str, default ""
-        Axes with gyros (GR-IMU): their variables are known and move to the measured side.
     gyro : (n, 3) array_like, optional
         Gyro rates, rad/s (required with ``gyro_axes``; only those columns are read).
     gyro_dot : (n, 3) array_like, optional
         Angular acceleration of the gyro axes, rad/s^2, needed only when a gyro axis' ``wdot``
         column of H is not zero (e.g. ``numpy.gradient(gyro, 1 / fs, axis=0)``).
-    accel_sigma : float or (N,) array_like, optional
-        Per-sensor noise sd (m/s^2) for weighted least squares; unweighted ``pinv(H)`` without.
+    gyro_axes : str, default ""
+        Axes with gyros (GR-IMU): their variables are known and move to the measured side.
+    weight_sd : float or (N,) array_like, optional
+        The weights of weighted least squares, as a noise sd per sensor (m/s^2): sensor k weighs
+        ``1 / weight_sd[k]**2`` (only the ratios matter). Unweighted ``pinv(H)`` without.
     threads : int, optional
         Threads for large batches (each takes a contiguous block of at least 16,384 samples);
         default one per CPU, like numpy's BLAS. The result does not depend on it (bit for bit).
@@ -137,18 +141,20 @@ def estimate_ls(
     >>> np.allclose(gfimu.estimate_ls(lay, lay.h_matrix() @ x), x)
     True
     """
-    lay = _layout(layout)
+    lay = as_layout(layout)
     arr, single = _outputs(y, lay)
     g, gyr, gyr_dot = _gyro_inputs(gyro_axes, gyro, gyro_dot, arr.shape[0], single)
     n_threads = 0 if threads is None else as_int(threads, "threads", minimum=1)
-    out = _core.estimate_ls(
-        lay.positions, lay.directions, arr, g, gyr, gyr_dot, _sigma(accel_sigma, lay), n_threads
-    )
+    with named_as_passed(**_WEIGHTS_RENAMED):
+        out = _core.estimate_ls(
+            lay.positions, lay.directions, arr, g, gyr, gyr_dot, _weights(weight_sd, lay), n_threads
+        )
     return out[0] if single else out
 
 
+@legacy_arguments(renamed=_WEIGHTS_RENAMED, notes=_WEIGHTS_NOTE)
 def ls_error_std(
-    layout: Layout, accel_sd: object, *, gyro_axes: str = "", accel_sigma: object = None
+    layout: Layout, accel_sd: object, *, gyro_axes: str = "", weight_sd: object = None
 ) -> np.ndarray:
     """Predicted sd of :func:`estimate_ls`'s error for white accelerometer noise.
 
@@ -162,7 +168,7 @@ def ls_error_std(
     accel_sd : float or (N,) array_like
         Noise sd per sample of each accelerometer, m/s^2 (e.g. ``AccelNoise.white_sd(fs)``).
     gyro_axes : str, default ""
-    accel_sigma : float or (N,) array_like, optional
+    weight_sd : float or (N,) array_like, optional
         The weights :func:`estimate_ls` uses (default: unweighted).
 
     Returns
@@ -170,12 +176,13 @@ def ls_error_std(
     (12,) ndarray
         Sd per variable (rad/s^2, rad^2/s^2, m/s^2); NaN for variables known from gyros.
     """
-    lay = _layout(layout)
+    lay = as_layout(layout)
     g = canonical_gyro_axes(gyro_axes)
     if accel_sd is None:
         raise GfimuError("accel_sd is required: the noise sd per sample of the accelerometers (m/s^2)")
-    sd = _sigma(accel_sd, lay, "accel_sd", allow_zero=True)
-    info = _core.ls_info(lay.positions, lay.directions, g, _sigma(accel_sigma, lay), sd)
+    sd = as_each(accel_sd, lay.n, "accel_sd", unit="m/s^2", zero=True)
+    with named_as_passed(**_WEIGHTS_RENAMED):
+        info = _core.ls_info(lay.positions, lay.directions, g, _weights(weight_sd, lay), sd)
     std = np.sqrt(np.clip(np.diag(info["covariance"]), 0.0, None))
     known = np.ones(12, dtype=bool)
     known[info["unknowns"]] = False
@@ -183,17 +190,22 @@ def ls_error_std(
     return std
 
 
+@legacy_arguments(
+    old_order=("layout", "y", "omega_prior", "gyro_axes", "gyro"),
+    renamed=_WEIGHTS_RENAMED,
+    notes=_WEIGHTS_NOTE,
+)
 def recover_omega_algebraic(
     layout: Layout,
     y: object,
     omega_prior: object,
-    gyro_axes: str = "",
     gyro: object = None,
-    *,
     gyro_dot: object = None,
-    accel_sigma: object = None,
+    *,
+    gyro_axes: str = "",
+    weight_sd: object = None,
 ) -> np.ndarray:
-    """Angular rate from the quadratic terms of the snapshot LS estimate (DESIGN §7.2).
+    """Angular rate from the quadratic terms of the snapshot LS estimate (Eqs. 27, 37-39).
 
     Magnitudes come from the estimated squares ``wi2`` (negative estimates clip to 0), the
     relative signs from the cross products when the layout identifies them (else each axis takes
@@ -210,7 +222,7 @@ def recover_omega_algebraic(
         rad/s. A (3,) prior is used for the first sample and each later sample takes the previous
         estimate (sign tracking); an (n, 3) array gives one prior per sample (e.g. a filter's
         prediction).
-    gyro_axes, gyro, gyro_dot, accel_sigma
+    gyro, gyro_dot, gyro_axes, weight_sd
         As for :func:`estimate_ls`; gyro axes take the gyro rate.
 
     Returns
@@ -223,7 +235,7 @@ def recover_omega_algebraic(
     GfimuError
         When the layout does not identify the squares (the message says what to add).
     """
-    lay = _layout(layout)
+    lay = as_layout(layout)
     arr, single = _outputs(y, lay)
     n = arr.shape[0]
     g, gyr, gyr_dot = _gyro_inputs(gyro_axes, gyro, gyro_dot, n, single)
@@ -234,31 +246,37 @@ def recover_omega_algebraic(
         raise GfimuError(f"omega_prior must have shape (3,) or (n, 3) = ({n}, 3), got {prior.shape}")
     if not np.all(np.isfinite(prior)) and prior.shape == (3,):
         raise GfimuError(f"omega_prior must be finite, got {shown(prior.tolist())}")
-    out = _core.recover_omega(
-        lay.positions,
-        lay.directions,
-        arr,
-        np.ascontiguousarray(prior),
-        g,
-        gyr,
-        gyr_dot,
-        _sigma(accel_sigma, lay),
-    )
+    with named_as_passed(**_WEIGHTS_RENAMED):
+        out = _core.recover_omega(
+            lay.positions,
+            lay.directions,
+            arr,
+            np.ascontiguousarray(prior),
+            g,
+            gyr,
+            gyr_dot,
+            _weights(weight_sd, lay),
+        )
     return out[0] if single else out
 
 
+@legacy_arguments(
+    old_order=("layout", "y", "fs", "omega0", "gyro_axes", "gyro"),
+    renamed=_WEIGHTS_RENAMED,
+    notes=_WEIGHTS_NOTE,
+)
 def integrate_differential(
     layout: Layout,
     y: object,
     fs: float,
     omega0: object,
-    gyro_axes: str = "",
     gyro: object = None,
-    *,
     gyro_dot: object = None,
-    accel_sigma: object = None,
+    *,
+    gyro_axes: str = "",
+    weight_sd: object = None,
 ) -> np.ndarray:
-    """Differential-only integration of the angular rate (the baseline of DESIGN §7.3).
+    """Differential-only integration of the angular rate, the baseline a Kalman filter beats.
 
     Forward Euler on the differential equations: ``w[k+1] = w[k] + S (y[k] - C q(w[k])) / fs``,
     with S the ``wdot`` rows of ``pinv(A)``, ``A = [J_wdot | J_f]`` and C the quadratic columns of
@@ -275,7 +293,7 @@ def integrate_differential(
         Sampling rate, Hz.
     omega0 : (3,) array_like
         Initial rate, rad/s (row 0 of the result).
-    gyro_axes, gyro, gyro_dot, accel_sigma
+    gyro, gyro_dot, gyro_axes, weight_sd
         As for :func:`estimate_ls`; gyro axes take the gyro rate.
 
     Returns
@@ -283,22 +301,21 @@ def integrate_differential(
     (n, 3) ndarray
         rad/s. A sample with NaN outputs is skipped (the rate is held over it).
     """
-    lay = _layout(layout)
+    lay = as_layout(layout)
     arr, _ = _outputs(y, lay)
     n = arr.shape[0]
     g, gyr, gyr_dot = _gyro_inputs(gyro_axes, gyro, gyro_dot, n, False)
-    w0 = as_float_array(omega0, "omega0")
-    if w0.shape != (3,) or not np.all(np.isfinite(w0)):
-        raise GfimuError(f"omega0 must be 3 finite numbers (rad/s), got {shown(w0.tolist())}")
+    w0 = as_vector3(omega0, "omega0", unit="rad/s")
     rate = as_positive(fs, "fs")
-    return _core.integrate_differential(
-        lay.positions,
-        lay.directions,
-        arr,
-        rate,
-        [float(v) for v in w0],
-        g,
-        gyr,
-        gyr_dot,
-        _sigma(accel_sigma, lay),
-    )
+    with named_as_passed(**_WEIGHTS_RENAMED):
+        return _core.integrate_differential(
+            lay.positions,
+            lay.directions,
+            arr,
+            rate,
+            [float(v) for v in w0],
+            g,
+            gyr,
+            gyr_dot,
+            _weights(weight_sd, lay),
+        )

@@ -3,7 +3,8 @@
 For H (N x m, the unknown columns; m = 12 for a GF-IMU):
 
 * ``covariance = pinv(H^T H)`` (Eq. 76): the covariance of the least-squares estimate of the
-  unknown variables for unit accelerometer noise; multiply by ``sigma**2`` for noise ``sigma``.
+  unknown variables for unit accelerometer noise; multiply by ``accel_sd**2`` for noise of sd
+  ``accel_sd``.
 * ``wdot_dop = sqrt(var(wdot_x) + var(wdot_y) + var(wdot_z))`` (Eq. 77), and likewise
   ``sq1_dop`` (Eq. 78), ``sq2_dop`` (Eq. 79), ``f_dop`` (Eq. 80); with gyros only the unknown
   members count (Eqs. 82-84) and a group with none is ``None``.
@@ -14,19 +15,31 @@ For H (N x m, the unknown columns; m = 12 for a GF-IMU):
 
 from __future__ import annotations
 
+import csv
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from gfimu import _core, _display
-from gfimu._arrays import as_float_array, shown
+from gfimu._arrays import as_float_array, as_layout, shown
 from gfimu._core import GfimuError
+from gfimu._deprecation import legacy_arguments
 from gfimu.layout import Layout
 from gfimu.model import GROUPS, VARIABLES, canonical_gyro_axes
 
-__all__ = ["HansonIndices", "Indices", "IndicesBatch", "hanson_indices", "indices", "indices_batch"]
+__all__ = [
+    "INDEX_NAMES",
+    "HansonIndices",
+    "Indices",
+    "IndicesBatch",
+    "hanson_indices",
+    "indices",
+    "indices_batch",
+]
 
 
 @dataclass(frozen=True)
@@ -147,33 +160,45 @@ class HansonIndices:
         }
 
 
+#: The indices of every batch of layouts (:class:`IndicesBatch`), in column order.
+INDEX_NAMES: tuple[str, ...] = ("wdot_dop", "sq1_dop", "sq2_dop", "f_dop", "gdop", "cond", "rank")
+
+
 @dataclass(frozen=True)
 class IndicesBatch:
-    """Indices of B layouts (from :func:`indices_batch`); every array has B rows.
+    """Indices of B layouts (:func:`indices_batch`, and the sweeps of :mod:`gfimu.design`).
 
     Attributes
     ----------
-    wdot_dop, sq1_dop, sq2_dop : (B,) ndarray or None
-        ``None`` when the group has no unknown variable for ``gyro_axes``.
-    f_dop, cond : (B,) ndarray
+    wdot_dop, sq1_dop, sq2_dop, f_dop : (B,) ndarray
+        Group DOPs per m/s^2 of accelerometer noise, as in :class:`Indices`; NaN where the gyros
+        leave no variable of the group unknown.
+    gdop : (B,) ndarray
+        ``sqrt(trace pinv(H^T H))`` over the unknown variables.
+    cond : (B,) ndarray
     rank : (B,) ndarray of int
-    variances : (B, m) ndarray
-        Diagonal of ``pinv(H^T H)`` over ``variables``.
-    identifiable : (B, m) ndarray of bool
-    variables : tuple of str
-    gyro_axes : str
+    variances : (B, m) ndarray or None
+        Diagonal of ``pinv(H^T H)`` over ``variables`` (from :func:`indices_batch`; None from
+        the sweeps, which score in the core without it).
+    identifiable : (B, m) ndarray of bool or None
+        Whether each layout determines each variable (as ``variances``).
+    variables : tuple of str or None
+        The unknown variables, in :data:`gfimu.VARIABLES` order (as ``variances``).
+    gyro_axes : str or None
+        The gyro axes of every layout; None for a sweep that used each layout's own.
     """
 
-    wdot_dop: np.ndarray | None
-    sq1_dop: np.ndarray | None
-    sq2_dop: np.ndarray | None
+    wdot_dop: np.ndarray
+    sq1_dop: np.ndarray
+    sq2_dop: np.ndarray
     f_dop: np.ndarray
+    gdop: np.ndarray
     cond: np.ndarray
     rank: np.ndarray
-    variances: np.ndarray
-    identifiable: np.ndarray
-    variables: tuple[str, ...]
-    gyro_axes: str = ""
+    variances: np.ndarray | None = field(default=None, repr=False)
+    identifiable: np.ndarray | None = field(default=None, repr=False)
+    variables: tuple[str, ...] | None = field(default=None, repr=False)
+    gyro_axes: str | None = ""
 
     def __len__(self) -> int:
         return int(self.cond.shape[0])
@@ -184,14 +209,20 @@ class IndicesBatch:
     def __str__(self) -> str:
         rows = []
         for group in GROUPS:
-            values = getattr(self, f"{group}_dop")
-            pct = ["-"] * 3 if values is None else _display.percentiles(values)
-            rows.append([f"{group}_dop", *pct, _display.GROUP_UNITS[group]])
+            rows.append([f"{group}_dop", *_display.percentiles(self.dop(group)), _display.GROUP_UNITS[group]])
+        rows.append(["gdop", *_display.percentiles(self.gdop), "(mixed)"])
         rows.append(["cond", *_display.percentiles(self.cond), ""])
         ranks = np.bincount(np.asarray(self.rank, dtype=np.int64))
+        gyro = (
+            "each layout's gyro axes"
+            if self.gyro_axes is None
+            else f"gyros on {self.gyro_axes}"
+            if self.gyro_axes
+            else "no gyros"
+        )
         return "\n".join(
             [
-                f"indices of {len(self)} layouts ({f'gyros on {self.gyro_axes}' if self.gyro_axes else 'no gyros'}):",
+                f"indices of {len(self)} layouts ({gyro}):",
                 _display.table(
                     ["index", "p5", "p50", "p95", "unit (per m/s^2 of noise)"], rows, left=(0, -1)
                 ),
@@ -199,18 +230,85 @@ class IndicesBatch:
             ]
         )
 
+    def dop(self, group: str) -> np.ndarray:
+        """(B,) DOPs of ``group`` ("wdot", "sq1", "sq2" or "f")."""
+        if group not in GROUPS:
+            raise GfimuError(f"group must be one of {', '.join(GROUPS)}, got {shown(group)}")
+        return getattr(self, f"{group}_dop")
+
+    def as_arrays(self) -> dict[str, np.ndarray]:
+        """Name of :data:`INDEX_NAMES` -> (B,) array."""
+        return {n: getattr(self, n) for n in INDEX_NAMES}
+
+    def percentiles(self, q: Sequence[float] = (5, 50, 95)) -> dict[str, np.ndarray]:
+        """Per index of :data:`INDEX_NAMES`, the given percentiles over the finite values (NaN
+        where there are none)."""
+        out = {}
+        for n in INDEX_NAMES:
+            v = np.asarray(getattr(self, n), dtype=float)
+            v = v[np.isfinite(v)]
+            out[n] = np.percentile(v, q) if v.size else np.full(len(q), np.nan)
+        return out
+
+    def to_csv(self, path: str | Path) -> None:
+        """Write one row per layout, the columns of :data:`INDEX_NAMES`."""
+        write_csv(path, self.as_arrays())
+
+
+def write_csv(path: str | Path, columns: Mapping[str, np.ndarray]) -> None:
+    """A CSV file of equal-length columns, a header of their names, numbers in full precision."""
+    with Path(path).open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(list(columns))
+        for row in zip(*columns.values(), strict=True):
+            w.writerow([repr(v.item()) if isinstance(v, np.generic) else v for v in row])
+
+
+def batch_from_core(r: Mapping[str, Any], **extra: Any) -> IndicesBatch:
+    """An :class:`IndicesBatch` from the core's scores of many layouts (``dops`` (4, B),
+    ``cond``, ``rank``, and ``gdop`` or the ``variances`` it is the root of the sum of)."""
+    dops = r["dops"]
+    gdop = r["gdop"] if "gdop" in r else np.sqrt(np.clip(extra["variances"], 0.0, None).sum(axis=1))
+    return IndicesBatch(
+        wdot_dop=dops[0],
+        sq1_dop=dops[1],
+        sq2_dop=dops[2],
+        f_dop=dops[3],
+        gdop=gdop,
+        cond=r["cond"],
+        rank=np.asarray(r["rank"], dtype=np.int64),
+        **extra,
+    )
+
+
+def batch_from_columns(columns: Mapping[str, np.ndarray], gyro_axes: str | None) -> IndicesBatch:
+    """An :class:`IndicesBatch` of the :data:`INDEX_NAMES` columns (rank as integers)."""
+    c = columns
+    return IndicesBatch(
+        wdot_dop=c["wdot_dop"],
+        sq1_dop=c["sq1_dop"],
+        sq2_dop=c["sq2_dop"],
+        f_dop=c["f_dop"],
+        gdop=c["gdop"],
+        cond=c["cond"],
+        rank=np.asarray(c["rank"]).astype(np.int64),
+        gyro_axes=gyro_axes,
+    )
+
+
+def concat_batches(parts: Sequence[IndicesBatch], gyro_axes: str | None) -> IndicesBatch:
+    """The batches of ``parts`` one after another (their :data:`INDEX_NAMES` columns)."""
+    return batch_from_columns(
+        {n: np.concatenate([getattr(p, n) for p in parts]) for n in INDEX_NAMES}, gyro_axes
+    )
+
 
 def _json_float(v: float) -> float | str:
     return v if math.isfinite(v) else ("inf" if v > 0 else "nan")
 
 
-def _check_layout(layout: object) -> Layout:
-    if not isinstance(layout, Layout):
-        raise GfimuError(f"layout must be a gfimu.Layout, got {type(layout).__name__}")
-    return layout
-
-
-def indices(layout: Layout, gyro_axes: str = "") -> Indices:
+@legacy_arguments(old_order=("layout", "gyro_axes"))
+def indices(layout: Layout, *, gyro_axes: str = "") -> Indices:
     """Extended placement indices of ``layout`` with gyros on ``gyro_axes``.
 
     Parameters
@@ -230,7 +328,7 @@ def indices(layout: Layout, gyro_axes: str = "") -> Indices:
     >>> round(ix.sq1_dop, 4), ix.rank
     (2.1213, 9)
     """
-    lay = _check_layout(layout)
+    lay = as_layout(layout)
     g = canonical_gyro_axes(gyro_axes)
     d = _core.layout_indices(lay.positions, lay.directions, g)
     return Indices(
@@ -249,12 +347,13 @@ def indices(layout: Layout, gyro_axes: str = "") -> Indices:
 
 def hanson_indices(layout: Layout) -> HansonIndices:
     """Hanson's indices of ``layout`` (wdot_dop, f_dop, cond, rank of J)."""
-    lay = _check_layout(layout)
+    lay = as_layout(layout)
     d = _core.layout_hanson_indices(lay.positions, lay.directions)
     return HansonIndices(wdot_dop=d["wdot_dop"], f_dop=d["f_dop"], cond=d["cond"], rank=d["rank"])
 
 
-def indices_batch(positions: object, directions: object, gyro_axes: str = "") -> IndicesBatch:
+@legacy_arguments(old_order=("positions", "directions", "gyro_axes"))
+def indices_batch(positions: object, directions: object, *, gyro_axes: str = "") -> IndicesBatch:
     """Indices of many layouts at once, evaluated in the Rust core without the GIL.
 
     Parameters
@@ -268,6 +367,7 @@ def indices_batch(positions: object, directions: object, gyro_axes: str = "") ->
     Returns
     -------
     IndicesBatch
+        With ``variances``, ``identifiable`` and ``variables``.
 
     Raises
     ------
@@ -281,19 +381,10 @@ def indices_batch(positions: object, directions: object, gyro_axes: str = "") ->
         d = np.broadcast_to(d, p.shape)
     g = canonical_gyro_axes(gyro_axes)
     r = _core.batch_indices(p, d, g)
-    dops = r["dops"]
-    unknown = r["unknowns"]
-    present = {name: any(VARIABLES.index(v) in unknown for v in members) for name, members in GROUPS.items()}
-    group_dops = {name: (dops[i] if present[name] else None) for i, name in enumerate(GROUPS)}
-    return IndicesBatch(
-        wdot_dop=group_dops["wdot"],
-        sq1_dop=group_dops["sq1"],
-        sq2_dop=group_dops["sq2"],
-        f_dop=dops[3],
-        cond=r["cond"],
-        rank=r["rank"],
+    return batch_from_core(
+        r,
         variances=r["variances"],
         identifiable=r["identifiable"],
-        variables=tuple(VARIABLES[i] for i in unknown),
+        variables=tuple(VARIABLES[i] for i in r["unknowns"]),
         gyro_axes=g,
     )

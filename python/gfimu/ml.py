@@ -15,9 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from gfimu import _core, _display
-from gfimu._arrays import as_float_array, shown
+from gfimu._arrays import as_float_array, as_layout, named_as_passed, shown
 from gfimu._core import GfimuError
-from gfimu.cramer_rao import accel_sigmas, gyro_sigmas
+from gfimu._deprecation import legacy_arguments
+from gfimu.cramer_rao import _SD_RENAMED, accel_sds, gyro_sds
 from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
 
@@ -60,14 +61,19 @@ class MLEstimate:
         )
 
 
+@legacy_arguments(
+    old_order=("layout", "y", "omega_prior", "accel_sigma", "gyro_axes", "gyro", "gyro_sigma"),
+    renamed=_SD_RENAMED,
+)
 def estimate_ml(
     layout: Layout,
     y: object,
     omega_prior: object,
-    accel_sigma: object,
-    gyro_axes: str = "",
+    accel_sd: object,
     gyro: object = None,
-    gyro_sigma: object = None,
+    *,
+    gyro_axes: str = "",
+    gyro_sd: object = None,
 ) -> MLEstimate:
     """Maximum-likelihood estimate of ``(w, wdot, f)`` from each sample of ``y``.
 
@@ -79,14 +85,14 @@ def estimate_ml(
     omega_prior : (3,) or (n, 3) array_like
         Prior angular rate, rad/s: the starting point, and the sign among equally likely
         solutions (``w`` and ``-w`` without gyros).
-    accel_sigma : float or (N,) array_like
-        Accelerometer noise std per sample, m/s^2.
-    gyro_axes : str, default ""
-        Axes with a gyro.
+    accel_sd : float or (N,) array_like
+        Accelerometer noise sd per sample, m/s^2.
     gyro : (n, G) or (G,) array_like, optional
         Gyro outputs, rad/s, one column per axis of ``gyro_axes`` in its order; required with gyros.
-    gyro_sigma : float or sequence, optional
-        Gyro noise std per axis, rad/s; required with gyros.
+    gyro_axes : str, default ""
+        Axes with a gyro.
+    gyro_sd : float or sequence, optional
+        Gyro noise sd per axis, rad/s; required with gyros.
 
     Returns
     -------
@@ -95,11 +101,10 @@ def estimate_ml(
     Raises
     ------
     GfimuError
-        For wrong shapes, non-finite data, non-positive sigmas, and layouts whose algebraic
+        For wrong shapes, non-finite data, non-positive sds, and layouts whose algebraic
         equations and gyros cannot determine every rate axis (see :func:`gfimu.analyze`).
     """
-    if not isinstance(layout, Layout):
-        raise GfimuError(f"layout must be a gfimu.Layout, got {type(layout).__name__}")
+    layout = as_layout(layout)
     canon = canonical_gyro_axes(gyro_axes)
     yy = as_float_array(y, "y")
     if yy.ndim == 1:
@@ -135,11 +140,12 @@ def estimate_ml(
             g3[:, "xyz".index(axis)] = gm[:, j]
     elif gyro is not None:
         raise GfimuError("gyro was given but gyro_axes is empty; name the gyro axes")
-    sig = accel_sigmas(accel_sigma, layout.n)
-    gs = gyro_sigmas(order, gyro_sigma)
-    r = _core.estimate_ml(
-        layout.positions, layout.directions, yy, np.ascontiguousarray(prior), sig, canon, g3, gs
-    )
+    sd = accel_sds(accel_sd, layout.n)
+    gs = gyro_sds(order, gyro_sd)
+    with named_as_passed(**_SD_RENAMED):
+        r = _core.estimate_ml(
+            layout.positions, layout.directions, yy, np.ascontiguousarray(prior), sd, canon, g3, gs
+        )
     return MLEstimate(
         omega=r["omega"],
         omega_dot=r["omega_dot"],

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from gfimu import _core
 
-#: The 12 variables of the measurement model, in the order used everywhere (DESIGN §2).
+#: The 12 variables of the measurement model, in the order used everywhere (the columns of H, Eq. 73).
 VARIABLES: tuple[str, ...] = tuple(_core.VARIABLES)
 
 #: The four groups whose DOPs the paper defines (Eqs. 77-80), with their variables.

@@ -23,6 +23,7 @@ import numpy as np
 from gfimu import _core
 from gfimu._arrays import as_bool, as_count, as_positive, as_seed, check_memory, shown
 from gfimu._core import GfimuError
+from gfimu._deprecation import legacy_arguments
 from gfimu._executors import check_executor, parallel_map
 from gfimu.estimators import estimate_ls, ls_error_std
 from gfimu.layout import Layout
@@ -134,7 +135,7 @@ def _least_squares(sim: Simulation) -> np.ndarray:
     assert sim.gyro is not None  # a simulation with gyro axes has their readings
     gyro = np.where(np.isnan(sim.gyro), 0.0, sim.gyro)
     gyro_dot = np.gradient(gyro, 1.0 / sim.fs, axis=0) if needs and sim.n > 1 else None
-    return estimate_ls(lay, sim.y, sim.gyro_axes, gyro, gyro_dot=gyro_dot, threads=1)
+    return estimate_ls(lay, sim.y, gyro, gyro_dot, gyro_axes=sim.gyro_axes, threads=1)
 
 
 def _run(job: _Job) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, int]:
@@ -144,8 +145,8 @@ def _run(job: _Job) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, int]:
         job.trajectory,
         job.fs,
         job.duration,
-        job.noise,
-        job.seed,
+        noise=job.noise,
+        seed=job.seed,
         gyro_axes=job.gyro_axes,
         gyro_noise=job.gyro_noise,
     )
@@ -205,13 +206,14 @@ def _seeds(seeds: object, n_layouts: int) -> np.ndarray:
     return np.array(vals, dtype=np.uint64)
 
 
+@legacy_arguments(old_order=("layouts", "trajectory", "fs", "duration", "noise"))
 def monte_carlo(
     layouts: Layout | Sequence[Layout] | Mapping[str, Layout],
     trajectory: Trajectory,
     fs: float,
     duration: float,
-    noise: AccelNoise | None,
     *,
+    noise: AccelNoise | None = None,
     seeds: int | Sequence[int] = 10,
     gyro_axes: str = "",
     gyro_noise: GyroNoise | None = None,
@@ -231,7 +233,8 @@ def monte_carlo(
         Sampling rate, Hz.
     duration : float
         Length of each run, s.
-    noise : AccelNoise or None
+    noise : AccelNoise, optional
+        The accelerometer errors (default none: exact outputs).
     seeds : int or sequence of int, default 10
         A run count (seeds 0 .. R-1) or the seeds themselves; the same seeds on every layout
         (common random numbers: layouts are compared on the same sensor noise).
@@ -259,7 +262,7 @@ def monte_carlo(
     >>> import gfimu
     >>> lays = {n: gfimu.presets.get(n) for n in gfimu.presets.FIG11}
     >>> mc = gfimu.monte_carlo(lays, gfimu.trajectories.stationary(), 100.0, 10.0,
-    ...                        gfimu.AccelNoise.rba500(include_bias=False), seeds=2,
+    ...                        noise=gfimu.AccelNoise.rba500(include_bias=False), seeds=2,
     ...                        executor="serial", progress=False)
     >>> bool(abs(mc.ratio[mc.index("tan2001"), 0] - 1) < 0.05)
     True
@@ -275,7 +278,7 @@ def monte_carlo(
     duration_f = as_positive(duration, "duration")
     # Validate every layout's set-up in this process before dispatching.
     for lay in lays:
-        simulate(lay, trajectory, fs_f, duration_f, noise, 0, gyro_axes=g, gyro_noise=gyro_noise)
+        simulate(lay, trajectory, fs_f, duration_f, noise=noise, seed=0, gyro_axes=g, gyro_noise=gyro_noise)
     jobs = [
         _Job(i, lay, trajectory, fs_f, duration_f, noise, int(s), g, gyro_noise, estimator)
         for i, lay in enumerate(lays)

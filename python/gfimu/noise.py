@@ -128,7 +128,7 @@ class AccelNoise:
     --------
     >>> import gfimu
     >>> n = gfimu.AccelNoise.rba500(include_bias=False)
-    >>> round(n.white_sd(100.0), 7)  # m/s^2 per sample at 100 Hz (DESIGN section 6)
+    >>> round(n.white_sd(100.0), 7)  # m/s^2 per sample at 100 Hz (Table 4's noise)
     0.0012233
     """
 

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from gfimu._arrays import as_layout
 from gfimu._core import GfimuError
 from gfimu.layout import Layout
 from gfimu.model import GROUPS, VARIABLES
@@ -189,8 +190,7 @@ def plot_layout(
     -------
     matplotlib.figure.Figure
     """
-    if not isinstance(layout, Layout):
-        raise GfimuError(f"layout must be a gfimu.Layout, got {type(layout).__name__}")
+    layout = as_layout(layout)
     plt = _pyplot()
     if ax is None:
         fig = plt.figure(figsize=(6.4, 6.0))

@@ -98,7 +98,7 @@ _PRESETS: dict[str, _Preset] = {
             "Fig. 11a / Fig. 8b",
             [*_TRIAD, ("x", "y+z"), ("-x", "y-z"), ("y", "x+z"), ("-y", "-x+z"), ("z", "x+y"), ("-z", "x-y")],
             "Six accelerometers at the centres of the faces of a cube of half-side l, measuring at 45 deg"
-            " in the face plane (DESIGN section 4, Fig. 11a).",
+            " in the face plane (Fig. 11a).",
         ),
         _p(
             "vaknin2016",

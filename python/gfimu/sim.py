@@ -18,8 +18,19 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core, _display
-from gfimu._arrays import as_float_array, as_path, as_positive, as_seed, as_text, check_memory, frozen, shown
+from gfimu._arrays import (
+    as_float_array,
+    as_layout,
+    as_path,
+    as_positive,
+    as_seed,
+    as_text,
+    check_memory,
+    frozen,
+    shown,
+)
 from gfimu._core import GfimuError
+from gfimu._deprecation import legacy_arguments
 from gfimu.layout import Layout
 from gfimu.model import VARIABLES, canonical_gyro_axes
 from gfimu.noise import AccelNoise, GyroNoise
@@ -310,22 +321,15 @@ def _readonly(arr: np.ndarray) -> np.ndarray:
     return arr
 
 
-def _seed(seed: object) -> int:
-    return as_seed(seed)
-
-
-def _positive(value: object, name: str) -> float:
-    return as_positive(value, name)
-
-
+@legacy_arguments(old_order=("layout", "trajectory", "fs", "duration", "noise", "seed"))
 def simulate(
     layout: Layout,
     trajectory: Trajectory,
     fs: float | None = None,
     duration: float | None = None,
+    *,
     noise: AccelNoise | None = None,
     seed: int = 0,
-    *,
     gyro_axes: str = "",
     gyro_noise: GyroNoise | None = None,
 ) -> Simulation:
@@ -371,8 +375,7 @@ def simulate(
     >>> sim.y.shape, sim.truth.shape
     ((100, 9), (100, 12))
     """
-    if not isinstance(layout, Layout):
-        raise GfimuError(f"layout must be a gfimu.Layout, got {type(layout).__name__}")
+    layout = as_layout(layout)
     if not isinstance(trajectory, Trajectory):
         raise GfimuError(
             f"trajectory must come from gfimu.trajectories (e.g. gfimu.trajectories.coning()), got {type(trajectory).__name__}"
@@ -383,13 +386,13 @@ def simulate(
                 "fs (Hz) is required (only a uniformly sampled from_arrays trajectory supplies its own)"
             )
         fs = trajectory.fs
-    rate = _positive(fs, "fs")
+    rate = as_positive(fs, "fs")
     if duration is None:
         if not isinstance(trajectory, Sampled):
             raise GfimuError("duration (s) is required for an analytic trajectory")
         span = (trajectory.end_time - trajectory.start_time) * rate
     else:
-        span = _positive(duration, "duration") * rate
+        span = as_positive(duration, "duration") * rate
     if not math.isfinite(span) or span > 2.0**62:
         raise GfimuError(
             f"duration * fs = {span:g} samples is more than any machine holds; simulate shorter runs"
@@ -406,7 +409,7 @@ def simulate(
         raise GfimuError(
             "gyro_noise is given but gyro_axes is empty: name the axes with gyros, e.g. gyro_axes='yz'"
         )
-    s = _seed(seed)
+    s = as_seed(seed)
     width = 1 + layout.n + 12 + 3 + (3 if g else 0)
     check_memory("duration", n * width * 8.0, f"duration * fs = {shown(n)} samples of {width} values")
     accel = None if noise is None or noise.is_exact() else noise.table(layout.n)

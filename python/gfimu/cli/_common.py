@@ -136,6 +136,36 @@ def add_vector_argument(
     )
 
 
+class _OldSpelling(argparse.Action):
+    """The previous spelling of an option: works as the new one, with a warning naming it."""
+
+    def __init__(self, *args: Any, new: str, **kwargs: Any) -> None:
+        self.new = new
+        super().__init__(*args, **kwargs)
+
+    def __call__(
+        self, parser: argparse.ArgumentParser, namespace: object, values: object, option: object = None
+    ) -> None:
+        print(f"gfimu: warning: {option} is deprecated; use {self.new} (the same meaning)", file=sys.stderr)
+        setattr(namespace, self.dest, values)
+
+
+def add_old_spelling(parser: argparse.ArgumentParser | Any, old: str, new: str) -> None:
+    """Accept ``old`` for the option ``new`` (added before), hidden from the help."""
+    action = next(a for a in parser._actions if new in a.option_strings)
+    typed: dict[str, Any] = {} if action.type is None else {"type": action.type}
+    parser.add_argument(
+        old,
+        dest=action.dest,
+        **typed,
+        metavar=action.metavar,
+        default=argparse.SUPPRESS,
+        action=_OldSpelling,
+        new=new,
+        help=argparse.SUPPRESS,
+    )
+
+
 # -- option types (each refuses non-finite and out-of-range values) -------------------------------
 
 

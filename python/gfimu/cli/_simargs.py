@@ -173,8 +173,8 @@ def simulation_from_args(args: argparse.Namespace) -> Simulation:
         trajectory_from_args(args),
         args.fs,
         args.duration,
-        noise_from_args(args),
-        args.seed,
+        noise=noise_from_args(args),
+        seed=args.seed,
         gyro_axes=gyro,
         gyro_noise=gyro_noise,
     )

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 from typing import Any
 
 import numpy as np
@@ -23,6 +22,7 @@ from gfimu import nav, trajectories
 from gfimu._core import GfimuError
 from gfimu.cli._common import (
     add_layout_arguments,
+    add_old_spelling,
     check_picture,
     fmt,
     load_layout,
@@ -81,12 +81,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=positive, default=5.0, metavar="S", help="seconds (default 5)")
     p.add_argument("--fs", type=positive, default=1000.0, metavar="HZ", help="sample rate (default 1000)")
     p.add_argument(
-        "--accel-sigma",
+        "--accel-sd",
         type=positive,
         default=None,
         metavar="M_S2",
-        help="white accelerometer noise per sample (default: RBA-500 VRW at --fs)",
+        help="white accelerometer noise sd per sample (default: RBA-500 VRW at --fs)",
     )
+    add_old_spelling(p, "--accel-sigma", "--accel-sd")
     p.add_argument("--bias", action="store_true", help="add the RBA-500's 1 mg bias, drawn per run (Table 3)")
     p.add_argument(
         "--gyro-arw-deg-sqrt-h",
@@ -95,13 +96,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="DEG_SQRT_H",
         help="angle random walk of the gyros of a GR-IMU, deg/sqrt(h) (default 0.3)",
     )
-    p.add_argument(  # the old name, same unit
-        "--gyro-arw",
-        type=nonnegative,
-        dest="gyro_arw_deg_sqrt_h",
-        action=_Deprecated,
-        help=argparse.SUPPRESS,
-    )
+    add_old_spelling(p, "--gyro-arw", "--gyro-arw-deg-sqrt-h")
     p.add_argument(
         "--omega0-error",
         type=nonnegative,
@@ -120,19 +115,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plot", default=None, metavar="FILE", help="save the error curves (png, pdf, svg)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=run)
-
-
-class _Deprecated(argparse.Action):
-    """A renamed option: works as before, with a warning naming the new one."""
-
-    def __call__(
-        self, parser: argparse.ArgumentParser, namespace: object, values: object, option: object = None
-    ) -> None:
-        print(
-            f"gfimu: warning: {option} is deprecated; use --gyro-arw-deg-sqrt-h (the same unit)",
-            file=sys.stderr,
-        )
-        setattr(namespace, self.dest, values)
 
 
 #: A rate estimate beyond this (rad/s) has diverged: its RMS and navigation error are infinite.
@@ -171,36 +153,34 @@ def run(args: argparse.Namespace) -> int:
         raise GfimuError("--duration * --fs must give at least 2 samples")
     rate = _DEFAULT_RATE[args.trajectory] if args.rate is None else args.rate
     noise = AccelNoise.rba500(include_bias=args.bias)
-    if args.accel_sigma is not None:
-        noise = AccelNoise(vrw=args.accel_sigma / math.sqrt(args.fs), bias_sd=noise.bias_sd)
+    if args.accel_sd is not None:
+        noise = AccelNoise(vrw=args.accel_sd / math.sqrt(args.fs), bias_sd=noise.bias_sd)
     gyro_noise = GyroNoise.from_datasheet(arw_deg_sqrt_h=args.gyro_arw_deg_sqrt_h) if gyro else None
     sim = simulate(
         lay,
         _trajectory(args.trajectory, rate),
         args.fs,
         args.duration,
-        noise,
-        args.seed,
+        noise=noise,
+        seed=args.seed,
         gyro_axes=gyro,
         gyro_noise=gyro_noise,
     )
     t, w, y = sim.t, sim.omega, sim.y
     f = sim.truth[:, 9:12]
-    sigma = sim.accel_sd
+    accel_sd = sim.accel_sd
     e0 = args.omega0_error * np.array([1.0, -1.0, 1.0]) / math.sqrt(3.0)
     w0 = w[0] + e0
-    gyro_sigma = None
+    gyro_sd = None
     if gyro and gyro_noise is not None:
         per_axis = np.broadcast_to(np.asarray(gyro_noise.white_sd(args.fs), float), (3,))
-        gyro_sigma = np.maximum(per_axis[["xyz".index(a) for a in gyro]], 1e-9)
-    ekf = Ekf(
-        lay, args.fs, sigma, w0, p0=max(args.omega0_error**2, 1e-6), gyro_axes=gyro, gyro_sigma=gyro_sigma
-    )
+        gyro_sd = np.maximum(per_axis[["xyz".index(a) for a in gyro]], 1e-9)
+    ekf = Ekf(lay, args.fs, accel_sd, w0, p0=max(args.omega0_error**2, 1e-6), gyro_axes=gyro, gyro_sd=gyro_sd)
     est = {"EKF": ekf.run(y, sim.gyro).omega}
     unavailable: dict[str, str] = {}
     for name, baseline in (
-        ("differential only", lambda: integrate_differential(lay, y, args.fs, w0, gyro, sim.gyro)),
-        ("algebraic only", lambda: recover_omega_algebraic(lay, y, w0, gyro, sim.gyro)),
+        ("differential only", lambda: integrate_differential(lay, y, args.fs, w0, sim.gyro, gyro_axes=gyro)),
+        ("algebraic only", lambda: recover_omega_algebraic(lay, y, w0, sim.gyro, gyro_axes=gyro)),
     ):
         try:
             est[name] = baseline()
@@ -237,7 +217,7 @@ def run(args: argparse.Namespace) -> int:
                 "rate": rate,
                 "fs": args.fs,
                 "duration": args.duration,
-                "accel_sigma": float(np.max(sigma)),
+                "accel_sd": float(np.max(accel_sd)),
                 "gyro_axes": gyro,
                 "settle": args.settle,
                 "estimators": report,
@@ -247,7 +227,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     say(
         f"{args.layout} (N = {lay.n}), {args.trajectory} at {rate:g} rad/s, {args.duration:g} s at {args.fs:g} Hz, "
-        f"accel noise {np.max(sigma):.3g} m/s^2 per sample{', gyros ' + gyro if gyro else ''}, "
+        f"accel noise {np.max(accel_sd):.3g} m/s^2 per sample{', gyros ' + gyro if gyro else ''}, "
         f"initial error {args.omega0_error:g} rad/s"
     )
     print(f"RMS and max rate error after {args.settle:g} s (rad/s); navigation error at the end:\n")

@@ -123,12 +123,12 @@ def run(args: argparse.Namespace) -> int:
         else (np.arange(y.shape[0]) / fs if fs else np.arange(y.shape[0], dtype=float))
     )
     if args.method == "ls":
-        est = estimate_ls(lay, y, gyro_axes, gyro, gyro_dot=gyro_dot)
+        est = estimate_ls(lay, y, gyro, gyro_dot, gyro_axes=gyro_axes)
         cols = list(VARIABLES)
         truth = np.asarray(sim.truth) if sim is not None else None
     else:
         if args.method == "algebraic":
-            est = recover_omega_algebraic(lay, y, np.array(args.prior), gyro_axes, gyro, gyro_dot=gyro_dot)
+            est = recover_omega_algebraic(lay, y, np.array(args.prior), gyro, gyro_dot, gyro_axes=gyro_axes)
         else:
             if not fs:
                 raise GfimuError("--method differential needs the sampling rate: --fs HZ")
@@ -136,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
                 w0 = np.array(args.omega0)
             else:
                 w0 = np.asarray(sim.omega[0]) if sim is not None else np.zeros(3)
-            est = integrate_differential(lay, y, fs, w0, gyro_axes, gyro, gyro_dot=gyro_dot)
+            est = integrate_differential(lay, y, fs, w0, gyro, gyro_dot, gyro_axes=gyro_axes)
         cols = ["omega_x", "omega_y", "omega_z"]
         truth = np.asarray(sim.omega) if sim is not None else None
     say(f"{args.data}: {est.shape[0]} samples, {lay.n} accelerometers, method {args.method}")
@@ -146,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
         pred = None
         determined = dict.fromkeys(cols, True)
         if args.method == "ls":
-            ix = indices(lay, gyro_axes)
+            ix = indices(lay, gyro_axes=gyro_axes)
             determined.update(zip(ix.variables, (bool(v) for v in ix.identifiable), strict=True))
             if sim is not None and np.all(np.isfinite(sim.accel_sd)):
                 pred = ls_error_std(lay, sim.accel_sd, gyro_axes=gyro_axes)

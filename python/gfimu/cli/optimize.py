@@ -9,6 +9,7 @@ from typing import Any
 
 from gfimu import presets
 from gfimu.cli._common import (
+    add_old_spelling,
     add_output_argument,
     add_vector_argument,
     check_output,
@@ -73,12 +74,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="nominal rate of the crb and kf objectives, rad/s (default 10 rad/s about (1,1,1))",
     )
     p.add_argument(
-        "--accel-sigma",
+        "--accel-sd",
         type=positive,
         default=1.0,
         metavar="M_S2",
-        help="accelerometer noise of crb/kf, m/s^2 (default 1)",
+        help="accelerometer noise sd of crb/kf, m/s^2 (default 1)",
     )
+    add_old_spelling(p, "--accel-sigma", "--accel-sd")
     p.add_argument(
         "--fs", type=positive, default=1000.0, metavar="HZ", help="sample rate of kf (default 1000)"
     )
@@ -110,9 +112,9 @@ def _name_unit_note(weights: dict[str, float], args: argparse.Namespace) -> tupl
     ((name, w),) = weights.items()
     note = ""
     if name == "crb":
-        note = f"at {args.accel_sigma:g} m/s^2 accelerometer noise"
+        note = f"at {args.accel_sd:g} m/s^2 accelerometer noise"
     elif name == "kf":
-        note = f"at {args.accel_sigma:g} m/s^2 per sample, {args.fs:g} Hz"
+        note = f"at {args.accel_sd:g} m/s^2 per sample, {args.fs:g} Hz"
     return ("" if w == 1 else f"{w:g} ") + name, OBJECTIVE_UNITS.get(name, ""), note
 
 
@@ -133,7 +135,7 @@ def objective_text(weights: dict[str, float], value: float, args: argparse.Names
 
 
 def _noise(args: argparse.Namespace) -> dict[str, Any]:
-    return {"nominal_omega": args.omega, "accel_sigma": args.accel_sigma, "fs": args.fs}
+    return {"omega": args.omega, "accel_sd": args.accel_sd, "fs": args.fs}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -146,8 +148,8 @@ def run(args: argparse.Namespace) -> int:
     res = optimize(
         args.n,
         args.l,
-        args.objective,
-        args.constraint,
+        objective=args.objective,
+        constraint=args.constraint,
         gyro_axes=args.gyro,
         include_origin_triad=not args.no_triad,
         require=require,
@@ -163,7 +165,9 @@ def run(args: argparse.Namespace) -> int:
         lay = presets.get(name, l=args.l)
         if lay.n != res.layout.n:
             continue
-        v = objective_value(lay, res.objective, gyro_axes=args.gyro, require=require, **_noise(args))
+        v = objective_value(
+            lay, objective=res.objective, gyro_axes=args.gyro, require=require, **_noise(args)
+        )
         if v < best_val or best_name is None:
             best_name, best_val = name, v
     label = objective_label(res.objective, args)
@@ -204,6 +208,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _index_cells(layout: Layout, gyro: str) -> list[str]:
-    ix = indices(layout, gyro)
+    ix = indices(layout, gyro_axes=gyro)
     dops = [ix.wdot_dop, ix.sq1_dop, ix.sq2_dop, ix.f_dop]
     return [*(fmt_dop(v) for v in dops), fmt(ix.cond, 2), str(ix.rank)]

@@ -91,10 +91,10 @@ def run_errors(args: argparse.Namespace) -> int:
     check_picture(args.output, "--out")
     sim = simulation_from_args(args)
     gyro = None if sim.gyro is None else np.where(np.isnan(sim.gyro), 0.0, sim.gyro)
-    est = estimate_ls(sim.layout, sim.y, sim.gyro_axes, gyro)
+    est = estimate_ls(sim.layout, sim.y, gyro, gyro_axes=sim.gyro_axes)
     pred = np.array(ls_error_std(sim.layout, sim.accel_sd, gyro_axes=sim.gyro_axes), dtype=float)
     # No prediction for what the layout does not determine (its error depends on the motion).
-    ix = indices(sim.layout, sim.gyro_axes)
+    ix = indices(sim.layout, gyro_axes=sim.gyro_axes)
     undetermined = [
         v for v, ok, sd in zip(ix.variables, ix.identifiable, ix.std, strict=True) if not ok and sd > 0
     ]
@@ -102,7 +102,7 @@ def run_errors(args: argparse.Namespace) -> int:
         pred[VARIABLES.index(v)] = np.nan
     # Least squares is linear: this run's constant bias b moves the error by pinv(H) b.
     zero_gyro = None if gyro is None else np.zeros((1, gyro.shape[1]))
-    shift = estimate_ls(sim.layout, np.asarray(sim.bias)[None, :], sim.gyro_axes, zero_gyro)[0]
+    shift = estimate_ls(sim.layout, np.asarray(sim.bias)[None, :], zero_gyro, gyro_axes=sim.gyro_axes)[0]
     has_bias = bool(np.any(np.asarray(sim.bias) != 0))
     band = "predicted mean $\\pm$1 sd (white noise + this run's bias)" if has_bias else "predicted $\\pm$1 sd"
     left = _left_out(noise_from_args(args))

@@ -8,9 +8,9 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_count, as_float_array, as_positive, as_real, as_seed, shown
+from gfimu._arrays import as_positive, as_real, as_vector3, shown
 from gfimu._core import GfimuError
-from gfimu.cramer_rao import gyro_sigmas
+from gfimu.cramer_rao import gyro_sds
 from gfimu.model import GROUPS, VARIABLES
 
 #: Objective metric names: the group DOPs, the total DOP sqrt(trace P), cond, and the CRB of w.
@@ -94,31 +94,23 @@ def parse_requirement(require: object) -> tuple[str, list[int]]:
 
 
 def crb_settings(
-    nominal_omega: object, accel_sigma: object, gyro_axes: str, gyro_sigma: object
+    omega: object, accel_sd: object, gyro_axes: str, gyro_sd: object
 ) -> tuple[list[float], float, float]:
-    """Nominal rate (rad/s), accelerometer and gyro noise for the ``crb`` objective."""
-    if nominal_omega is None:
+    """Nominal rate (rad/s), accelerometer and gyro noise sds for the ``crb`` and ``kf`` objectives."""
+    if omega is None:
         c = 10.0 / np.sqrt(3.0)
         w = [c, c, c]
     else:
-        arr = as_float_array(nominal_omega, "nominal_omega")
-        if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-            raise GfimuError(f"nominal_omega must be 3 finite numbers (rad/s), got {shown(arr.tolist())}")
-        w = [float(v) for v in arr]
-    a = as_positive(accel_sigma, "accel_sigma")
+        w = [float(v) for v in as_vector3(omega, "omega", unit="rad/s")]
+    a = as_positive(accel_sd, "accel_sd")
     if gyro_axes:
-        gs = gyro_sigmas(gyro_axes, 1.0 if gyro_sigma is None else gyro_sigma)
+        gs = gyro_sds(gyro_axes, 1.0 if gyro_sd is None else gyro_sd)
         g = float(gs[gs > 0].min())
     else:
         g = 1.0
     return w, a, g
 
 
-def positive_int(value: object, name: str) -> int:
-    """A positive integer argument (below 2**63)."""
-    return as_count(value, name)
-
-
-def seed_value(value: object) -> int:
-    """A seed: an integer in [0, 2**64)."""
-    return as_seed(value)
+#: The deprecated keywords of the design functions: noise sds are ``_sd``, the nominal rate of
+#: the crb and kf objectives is ``omega`` (as in :func:`gfimu.crb` and :func:`gfimu.kf_index`).
+RENAMED = {"accel_sigma": "accel_sd", "gyro_sigma": "gyro_sd", "nominal_omega": "omega"}

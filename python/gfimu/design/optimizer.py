@@ -9,16 +9,9 @@ from typing import Any, cast
 import numpy as np
 
 from gfimu import _core, _display
-from gfimu._arrays import as_bool, as_float_array, as_positive
-from gfimu._core import GfimuError
-from gfimu.design._spec import (
-    crb_settings,
-    parse_constraint,
-    parse_objective,
-    parse_requirement,
-    positive_int,
-    seed_value,
-)
+from gfimu._arrays import as_bool, as_count, as_float_array, as_layout, as_positive, as_seed, named_as_passed
+from gfimu._deprecation import legacy_arguments
+from gfimu.design._spec import RENAMED, crb_settings, parse_constraint, parse_objective, parse_requirement
 from gfimu.indices import Indices, indices
 from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
@@ -111,21 +104,22 @@ class OptimizeResult:
         }
 
 
+@legacy_arguments(old_order=("n_accel", "l", "objective", "constraint"), renamed=RENAMED)
 def optimize(
     n_accel: int,
     l: float,
+    *,
     objective: object = "gdop",
     constraint: str = "sphere",
-    *,
     gyro_axes: str = "",
     include_origin_triad: bool = True,
     require: object = "full_rank",
     seed: int = 0,
     budget: int = 100_000,
     starts: int = 8,
-    nominal_omega: object = None,
-    accel_sigma: float = 1.0,
-    gyro_sigma: object = None,
+    omega: object = None,
+    accel_sd: float = 1.0,
+    gyro_sd: object = None,
     fs: float = 1000.0,
 ) -> OptimizeResult:
     """Search positions and directions of ``n_accel`` accelerometers that minimise ``objective``.
@@ -144,12 +138,11 @@ def optimize(
     objective : str or mapping, default "gdop"
         A metric of :data:`OBJECTIVES` (``wdot_dop, sq1_dop, sq2_dop, f_dop, gdop, cond, crb,
         kf``), a weighted sum as ``{"wdot_dop": 1, "f_dop": 0.5}`` or ``"wdot_dop=1,f_dop=0.5"``.
-        ``gdop`` is ``sqrt(trace pinv(H^T H))``; ``crb`` is ``sqrt(trace CRB(w))`` at
-        ``nominal_omega``; ``kf`` is the Kalman-filter index (:func:`gfimu.kf_index`): the
-        steady-state posterior ``sqrt(trace P)`` of the EKF at ``nominal_omega`` with noise
-        ``accel_sigma`` per sample at ``fs`` (``inf`` where the filter cannot work). ``kf`` runs
-        the filter's Riccati recursion per candidate (about a millisecond): give it a budget of
-        thousands, not millions.
+        ``gdop`` is ``sqrt(trace pinv(H^T H))``; ``crb`` is ``sqrt(trace CRB(w))`` at ``omega``;
+        ``kf`` is the Kalman-filter index :attr:`gfimu.KfIndex.value`: the steady-state posterior
+        ``sqrt(trace P)`` of the EKF at ``omega`` with noise ``accel_sd`` per sample at ``fs``
+        (``inf`` where the filter cannot work). ``kf`` runs the filter's Riccati recursion per
+        candidate (about a millisecond): give it a budget of thousands, not millions.
     constraint : str, default "sphere"
         ``"sphere"`` (radius l), ``"cube"`` (inside [-l, l]^3) or ``"circles"`` (the three
         circles of radius l in the xy, yz, zx planes, Fig. 1).
@@ -163,10 +156,12 @@ def optimize(
         Candidate layouts to score in total.
     starts : int, default 8
         Local-refinement starts.
-    nominal_omega : (3,) array_like, optional
-        Rate for the ``crb`` objective, rad/s (default 10 rad/s about (1, 1, 1)/sqrt(3)).
-    accel_sigma, gyro_sigma : float, optional
-        Noise for the ``crb`` and ``kf`` objectives (m/s^2, rad/s; per sample for ``kf``).
+    omega : (3,) array_like, optional
+        Nominal rate of the ``crb`` and ``kf`` objectives, rad/s (default 10 rad/s about
+        (1, 1, 1)/sqrt(3)).
+    accel_sd, gyro_sd : float, optional
+        Noise sds for the ``crb`` and ``kf`` objectives (m/s^2, rad/s; per sample for ``kf``).
+        ``gyro_sd`` may give one value per gyro axis; the smallest is used.
     fs : float, default 1000.0
         Sample rate for the ``kf`` objective, Hz.
 
@@ -181,35 +176,36 @@ def optimize(
         non-positive ``l``/``budget``/``n_accel``, a requirement that more variables be
         identifiable than there are sensors, and when no candidate meets the requirement.
     """
-    n = positive_int(n_accel, "n_accel")
+    n = as_count(n_accel, "n_accel")
     arm = as_positive(l, "l")
     triad = as_bool(include_origin_triad, "include_origin_triad")
     weights = parse_objective(objective)
     surface = parse_constraint(constraint)
     kind, req_vars = parse_requirement(require)
     g = canonical_gyro_axes(gyro_axes)
-    b = positive_int(budget, "budget")
-    st = positive_int(starts, "starts")
-    sd = seed_value(seed)
-    w, a, gs = crb_settings(nominal_omega, accel_sigma, gyro_axes.lower(), gyro_sigma)
-    r = _core.optimize(
-        n,
-        arm,
-        surface,
-        list(weights),
-        list(weights.values()),
-        w,
-        a,
-        gs,
-        kind,
-        req_vars,
-        g,
-        triad,
-        sd,
-        b,
-        st,
-        as_positive(fs, "fs"),
-    )
+    b = as_count(budget, "budget")
+    st = as_count(starts, "starts")
+    sd = as_seed(seed)
+    w, a, gs = crb_settings(omega, accel_sd, gyro_axes.lower(), gyro_sd)
+    with named_as_passed(**RENAMED):
+        r = _core.optimize(
+            n,
+            arm,
+            surface,
+            list(weights),
+            list(weights.values()),
+            w,
+            a,
+            gs,
+            kind,
+            req_vars,
+            g,
+            triad,
+            sd,
+            b,
+            st,
+            as_positive(fs, "fs"),
+        )
     names = (["O:x", "O:y", "O:z"] if triad else []) + [f"s{k}" for k in range(n)]
     desc = "+".join(weights) if len(weights) == 1 else ",".join(f"{k}={v:g}" for k, v in weights.items())
     lay = Layout(
@@ -228,21 +224,22 @@ def optimize(
         require=require if isinstance(require, str) else tuple(cast(Iterable[str], require)),
         evaluations=int(r["evaluations"]),
         history=r["history"],
-        indices=indices(lay, g),
+        indices=indices(lay, gyro_axes=g),
         seed=sd,
     )
 
 
+@legacy_arguments(old_order=("positions", "directions", "objective"), renamed=RENAMED)
 def score(
     positions: object,
     directions: object,
-    objective: object = "gdop",
     *,
+    objective: object = "gdop",
     gyro_axes: str = "",
     require: object = "full_rank",
-    nominal_omega: object = None,
-    accel_sigma: float = 1.0,
-    gyro_sigma: object = None,
+    omega: object = None,
+    accel_sd: float = 1.0,
+    gyro_sd: object = None,
     fs: float = 1000.0,
 ) -> np.ndarray:
     """Objective values of B candidate layouts, scored in the Rust core without the GIL.
@@ -251,7 +248,7 @@ def score(
     ----------
     positions, directions : (B, N, 3) array_like
         Sensor positions (m) and directions of B layouts.
-    objective, gyro_axes, require, nominal_omega, accel_sigma, gyro_sigma, fs
+    objective, gyro_axes, require, omega, accel_sd, gyro_sd, fs
         As in :func:`optimize`.
 
     Returns
@@ -264,14 +261,28 @@ def score(
     weights = parse_objective(objective)
     kind, req_vars = parse_requirement(require)
     g = canonical_gyro_axes(gyro_axes)
-    w, a, gs = crb_settings(nominal_omega, accel_sigma, gyro_axes.lower(), gyro_sigma)
-    return _core.score_batch(
-        p, d, list(weights), list(weights.values()), w, a, gs, kind, req_vars, g, as_positive(fs, "fs")
-    )
+    w, a, gs = crb_settings(omega, accel_sd, gyro_axes.lower(), gyro_sd)
+    with named_as_passed(**RENAMED):
+        return _core.score_batch(
+            p, d, list(weights), list(weights.values()), w, a, gs, kind, req_vars, g, as_positive(fs, "fs")
+        )
 
 
-def objective_value(layout: Layout, objective: object = "gdop", **kwargs: Any) -> float:
-    """The objective of one layout (``inf`` if it misses ``require``); options as in :func:`score`."""
-    if not isinstance(layout, Layout):
-        raise GfimuError(f"layout must be a gfimu.Layout, got {type(layout).__name__}")
-    return float(score(layout.positions[None], layout.directions[None], objective, **kwargs)[0])
+@legacy_arguments(old_order=("layout", "objective"), renamed=RENAMED)
+def objective_value(layout: Layout, *, objective: object = "gdop", **options: Any) -> float:
+    """The objective of one layout (``inf`` if it misses ``require``).
+
+    Parameters
+    ----------
+    layout : Layout
+    objective : str or mapping, default "gdop"
+    **options
+        ``gyro_axes``, ``require``, ``omega``, ``accel_sd``, ``gyro_sd``, ``fs``, as in
+        :func:`optimize`.
+
+    Returns
+    -------
+    float
+    """
+    lay = as_layout(layout)
+    return float(score(lay.positions[None], lay.directions[None], objective=objective, **options)[0])

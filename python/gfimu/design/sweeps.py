@@ -9,7 +9,6 @@ of workers.
 
 from __future__ import annotations
 
-import csv
 import itertools
 import math
 from collections.abc import Callable, Mapping, Sequence
@@ -20,17 +19,26 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core, _display, presets
-from gfimu._arrays import as_bool, as_positive, as_real, check_memory, shown
+from gfimu._arrays import as_bool, as_count, as_layout, as_positive, as_real, as_seed, check_memory, shown
 from gfimu._core import GfimuError
+from gfimu._deprecation import legacy_arguments, module_getattr
 from gfimu._executors import check_executor, parallel_map
-from gfimu.design._spec import parse_constraint, positive_int, seed_value
-from gfimu.indices import indices
+from gfimu.design._spec import parse_constraint
+from gfimu.indices import (
+    INDEX_NAMES,
+    IndicesBatch,
+    batch_from_columns,
+    batch_from_core,
+    concat_batches,
+    indices,
+    write_csv,
+)
 from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
 
 __all__ = [
     "INDEX_NAMES",
-    "IndexSamples",
+    "IndicesBatch",
     "SweepResult",
     "ToleranceResult",
     "random_sweep",
@@ -38,87 +46,11 @@ __all__ = [
     "tolerance",
 ]
 
-#: The indices every sweep reports, in column order.
-INDEX_NAMES: tuple[str, ...] = ("wdot_dop", "sq1_dop", "sq2_dop", "f_dop", "gdop", "cond", "rank")
-
-
-def _columns_from_core(r: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    dops = r["dops"]
-    return {
-        "wdot_dop": dops[0],
-        "sq1_dop": dops[1],
-        "sq2_dop": dops[2],
-        "f_dop": dops[3],
-        "gdop": r["gdop"],
-        "cond": r["cond"],
-        "rank": r["rank"],
-    }
-
-
-def _write_csv(path: str | Path, columns: dict[str, np.ndarray]) -> None:
-    p = Path(path)
-    names = list(columns)
-    with p.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(names)
-        for row in zip(*(columns[n] for n in names), strict=True):
-            w.writerow([repr(v.item()) if isinstance(v, np.generic) else v for v in row])
-
-
-@dataclass(frozen=True)
-class IndexSamples:
-    """Indices of many layouts: one (B,) array per name of :data:`INDEX_NAMES` (NaN for a DOP
-    whose group has no unknown variable)."""
-
-    wdot_dop: np.ndarray
-    sq1_dop: np.ndarray
-    sq2_dop: np.ndarray
-    f_dop: np.ndarray
-    gdop: np.ndarray
-    cond: np.ndarray
-    rank: np.ndarray
-
-    def __len__(self) -> int:
-        return int(self.cond.shape[0])
-
-    def __repr__(self) -> str:
-        return f"IndexSamples({len(self)} layouts)"
-
-    def __str__(self) -> str:
-        rows = [[n, *_display.percentiles(getattr(self, n))] for n in INDEX_NAMES if n != "rank"]
-        ranks = np.bincount(np.asarray(self.rank[np.isfinite(self.rank)], dtype=np.int64))
-        return "\n".join(
-            [
-                f"indices of {len(self)} layouts (DOPs per m/s^2 of accelerometer noise):",
-                _display.table(["index", "p5", "p50", "p95"], rows),
-                "  rank counts: " + ", ".join(f"{r}: {c}" for r, c in enumerate(ranks) if c),
-            ]
-        )
-
-    def as_arrays(self) -> dict[str, np.ndarray]:
-        """Name -> (B,) array."""
-        return {n: getattr(self, n) for n in INDEX_NAMES}
-
-    def percentiles(self, q: Sequence[float] = (5, 50, 95)) -> dict[str, np.ndarray]:
-        """Per index, the given percentiles over the finite samples."""
-        out = {}
-        for n in INDEX_NAMES:
-            v = np.asarray(getattr(self, n), dtype=float)
-            v = v[np.isfinite(v)]
-            out[n] = np.percentile(v, q) if v.size else np.full(len(q), np.nan)
-        return out
-
-    def to_csv(self, path: str | Path) -> None:
-        """Write one row per layout."""
-        _write_csv(path, self.as_arrays())
+__getattr__ = module_getattr(__name__, {"IndexSamples": ("gfimu.IndicesBatch", IndicesBatch)})
 
 
 def _fixed3(v: float) -> str:
     return "-" if not np.isfinite(v) else f"{v:.3f}"
-
-
-def _concat(parts: list[dict[str, np.ndarray]]) -> IndexSamples:
-    return IndexSamples(**{n: np.concatenate([p[n] for p in parts]) for n in INDEX_NAMES})
 
 
 #: Bytes per sample of the index columns and their concatenation.
@@ -150,13 +82,13 @@ class SweepResult:
         One (P,) array per parameter (the Cartesian grid, row-major in the given order).
     n : (P,) ndarray of int
         Sensors of each layout.
-    indices : IndexSamples
+    indices : IndicesBatch
         (P,) arrays of every index.
     """
 
     params: dict[str, np.ndarray]
     n: np.ndarray
-    indices: IndexSamples = field(repr=False)
+    indices: IndicesBatch = field(repr=False)
 
     def __len__(self) -> int:
         return int(self.n.shape[0])
@@ -187,7 +119,7 @@ class SweepResult:
 
     def to_csv(self, path: str | Path) -> None:
         """Write one row per grid point."""
-        _write_csv(path, self.as_arrays())
+        write_csv(path, self.as_arrays())
 
 
 def _make_layout(layout: object, params: dict[str, Any]) -> Layout:
@@ -204,7 +136,7 @@ def _sweep_job(job: tuple[object, list[dict[str, Any]], str | None]) -> list[tup
     rows = []
     for p in points:
         lay = _make_layout(layout, p)
-        ix = indices(lay, lay.gyro_axes if gyro is None else gyro)
+        ix = indices(lay, gyro_axes=lay.gyro_axes if gyro is None else gyro)
         gdop = float(np.sqrt(np.clip(np.diag(ix.covariance), 0, None).sum()))
         vals = [ix.wdot_dop, ix.sq1_dop, ix.sq2_dop, ix.f_dop, gdop, ix.cond, ix.rank]
         rows.append((lay.n, [np.nan if v is None else float(v) for v in vals]))
@@ -269,7 +201,7 @@ def sweep(
         sequences.append(v)
     g = None if gyro_axes is None else canonical_gyro_axes(gyro_axes)
     check_executor(executor)
-    size = positive_int(chunk_size, "chunk_size")
+    size = as_count(chunk_size, "chunk_size")
     total = math.prod(len(v) for v in sequences)
     check_memory("grid", total * float(_BYTES_PER_GRID_POINT + 64 * len(keys)), f"{shown(total)} grid points")
     values = [list(v) for v in sequences]
@@ -280,8 +212,7 @@ def sweep(
     )
     rows = [r for chunk in results for r in chunk]
     cols = np.array([r[1] for r in rows], dtype=float)
-    ix = IndexSamples(**{n: cols[:, i] for i, n in enumerate(INDEX_NAMES)})
-    ix = IndexSamples(**{**ix.as_arrays(), "rank": ix.rank.astype(np.int64)})
+    ix = batch_from_columns({n: cols[:, i] for i, n in enumerate(INDEX_NAMES)}, g)
     params = {k: np.array([p[k] for p in points]) for k in keys}
     return SweepResult(params=params, n=np.array([r[0] for r in rows], dtype=np.int64), indices=ix)
 
@@ -289,17 +220,18 @@ def sweep(
 # -- random layouts ----------------------------------------------------------------------------
 
 
-def _random_job(job: tuple[int, float, str, bool, int, int, int, str]) -> dict[str, np.ndarray]:
+def _random_job(job: tuple[int, float, str, bool, int, int, int, str]) -> IndicesBatch:
     n_accel, l, surface, triad, seed, stream, count, gyro = job
-    return _columns_from_core(_core.random_indices(n_accel, l, surface, triad, seed, stream, count, gyro))
+    return batch_from_core(_core.random_indices(n_accel, l, surface, triad, seed, stream, count, gyro))
 
 
+@legacy_arguments(old_order=("n_accel", "l", "constraint", "n_layouts"))
 def random_sweep(
     n_accel: int,
     l: float,
+    *,
     constraint: str = "sphere",
     n_layouts: int = 100_000,
-    *,
     include_origin_triad: bool = True,
     gyro_axes: str = "",
     seed: int = 0,
@@ -308,25 +240,46 @@ def random_sweep(
     address: str | None = None,
     progress: bool = True,
     chunk_size: int = 50_000,
-) -> IndexSamples:
+) -> IndicesBatch:
     """Indices of ``n_layouts`` uniformly random layouts (generated and scored in the Rust core).
 
     Positions are uniform on the ``constraint`` surface (see :func:`gfimu.design.optimize`),
     directions uniform on the unit sphere. The same ``seed`` gives the same samples whatever the
     executor or worker count (chunk k uses stream k).
 
+    Parameters
+    ----------
+    n_accel : int
+        Accelerometers per layout, besides the origin triad.
+    l : float
+        Radius of the sphere or circles, or half-side of the cube, m.
+    constraint : str, default "sphere"
+        As in :func:`gfimu.design.optimize`.
+    n_layouts : int, default 100000
+    include_origin_triad : bool, default True
+    gyro_axes : str, default ""
+    seed : int, default 0
+    executor : {"process", "serial", "dask"}, default "process"
+    workers : int, optional
+    address : str, optional
+        Dask scheduler address (``executor="dask"``).
+    progress : bool, default True
+        Progress bar (tqdm).
+    chunk_size : int, default 50000
+        Layouts per job.
+
     Returns
     -------
-    IndexSamples
-        (n_layouts,) arrays.
+    IndicesBatch
+        (n_layouts,) arrays (no per-variable variances).
     """
-    n = positive_int(n_accel, "n_accel")
+    n = as_count(n_accel, "n_accel")
     arm = as_positive(l, "l")
     surface = parse_constraint(constraint)
-    total = positive_int(n_layouts, "n_layouts")
-    size = positive_int(chunk_size, "chunk_size")
+    total = as_count(n_layouts, "n_layouts")
+    size = as_count(chunk_size, "chunk_size")
     g = canonical_gyro_axes(gyro_axes)
-    sd = seed_value(seed)
+    sd = as_seed(seed)
     triad = as_bool(include_origin_triad, "include_origin_triad")
     check_executor(executor)
     _check_samples("n_layouts", total, size)
@@ -343,7 +296,7 @@ def random_sweep(
         progress=progress,
         desc="layouts",
     )
-    return _concat(parts)
+    return concat_batches(parts, g)
 
 
 # -- tolerance analysis ------------------------------------------------------------------------
@@ -357,7 +310,7 @@ class ToleranceResult:
     ----------
     nominal : dict of str to float
         The indices of the layout as designed (NaN for an absent DOP).
-    samples : IndexSamples
+    samples : IndicesBatch
         The indices of every mis-mounted copy.
     position_sd : float
         Position error std per axis, m.
@@ -366,7 +319,7 @@ class ToleranceResult:
     """
 
     nominal: dict[str, float]
-    samples: IndexSamples = field(repr=False)
+    samples: IndicesBatch = field(repr=False)
     position_sd: float
     direction_sd: float
 
@@ -432,17 +385,18 @@ _MAX_DIRECTION_SD = 2.0 * math.pi
 
 def _tolerance_job(
     job: tuple[np.ndarray, np.ndarray, float, float, int, int, int, str],
-) -> dict[str, np.ndarray]:
+) -> IndicesBatch:
     p, d, ps, ds, seed, stream, count, gyro = job
-    return _columns_from_core(_core.tolerance_indices(p, d, ps, ds, seed, stream, count, gyro))
+    return batch_from_core(_core.tolerance_indices(p, d, ps, ds, seed, stream, count, gyro))
 
 
+@legacy_arguments(old_order=("layout", "position_sd", "direction_sd", "n_samples"))
 def tolerance(
     layout: Layout,
     position_sd: float,
     direction_sd: float,
-    n_samples: int = 10_000,
     *,
+    n_samples: int = 10_000,
     gyro_axes: str | None = None,
     seed: int = 0,
     executor: str = "process",
@@ -474,8 +428,7 @@ def tolerance(
     -------
     ToleranceResult
     """
-    if not isinstance(layout, Layout):
-        raise GfimuError(f"layout must be a gfimu.Layout, got {type(layout).__name__}")
+    layout = as_layout(layout)
     for name, v, top, unit in (
         ("position_sd", position_sd, _MAX_POSITION_SD, "m"),
         ("direction_sd", direction_sd, _MAX_DIRECTION_SD, "rad"),
@@ -484,14 +437,14 @@ def tolerance(
         if not (np.isfinite(fv) and 0 <= fv <= top):
             raise GfimuError(f"{name} must be between 0 and {top:g} {unit}, got {shown(fv)}")
     g = layout.gyro_axes if gyro_axes is None else canonical_gyro_axes(gyro_axes)
-    total = positive_int(n_samples, "n_samples")
-    size = positive_int(chunk_size, "chunk_size")
-    sd = seed_value(seed)
+    total = as_count(n_samples, "n_samples")
+    size = as_count(chunk_size, "chunk_size")
+    sd = as_seed(seed)
     check_executor(executor)
     _check_samples("n_samples", total, size)
     p, d = layout.positions, layout.directions
-    nom = _columns_from_core(_core.tolerance_indices(p, d, 0.0, 0.0, sd, 0, 1, g))
-    nominal = {n: float(nom[n][0]) for n in INDEX_NAMES}
+    nom = batch_from_core(_core.tolerance_indices(p, d, 0.0, 0.0, sd, 0, 1, g))
+    nominal = {n: float(v[0]) for n, v in nom.as_arrays().items()}
     jobs = [
         (p, d, float(position_sd), float(direction_sd), sd, k, min(size, total - start), g)
         for k, start in enumerate(range(0, total, size))
@@ -507,7 +460,7 @@ def tolerance(
     )
     return ToleranceResult(
         nominal=nominal,
-        samples=_concat(parts),
+        samples=concat_batches(parts, g),
         position_sd=float(position_sd),
         direction_sd=float(direction_sd),
     )
