@@ -25,6 +25,9 @@ FS = 200.0
 SIM = gfimu.simulate(EDWAN, trajectories.spin(6.0, (0.3, -0.4, 1.0)), FS, 0.1, seed=1)
 SIM_GR = gfimu.simulate(GR, trajectories.spin(6.0, (0.5, 0.8, -0.3)), FS, 0.1, gyro_axes="yz", seed=2)
 WEIGHTS = np.linspace(0.5, 2.0, EDWAN.n)
+#: Layout, outputs and prior of three samples for estimate_ml, and their (exact) z gyro reading.
+ML_DATA = (EDWAN, SIM.y[:3], SIM.omega[:3])
+ML_GYRO = SIM.omega[:3, 2:]
 
 
 def equal(a: Any, b: Any) -> None:
@@ -81,24 +84,8 @@ RENAMED_KEYWORDS: dict[str, tuple[Callable[[], Any], Callable[[], Any], str]] = 
         "crb: accel_sigma is deprecated, use accel_sd",
     ),
     "estimate_ml accel_sigma, gyro_sigma": (
-        lambda: gfimu.estimate_ml(
-            EDWAN,
-            SIM.y[:3],
-            SIM.omega[:3],
-            accel_sigma=0.01,
-            gyro_axes="z",
-            gyro=SIM.omega[:3, 2:],
-            gyro_sigma=1e-3,
-        ),
-        lambda: gfimu.estimate_ml(
-            EDWAN,
-            SIM.y[:3],
-            SIM.omega[:3],
-            accel_sd=0.01,
-            gyro_axes="z",
-            gyro=SIM.omega[:3, 2:],
-            gyro_sd=1e-3,
-        ),
+        lambda: gfimu.estimate_ml(*ML_DATA, accel_sigma=0.01, gyro=ML_GYRO, gyro_axes="z", gyro_sigma=1e-3),
+        lambda: gfimu.estimate_ml(*ML_DATA, accel_sd=0.01, gyro=ML_GYRO, gyro_axes="z", gyro_sd=1e-3),
         "gyro_sigma is deprecated, use gyro_sd",
     ),
     # In the least squares, accel_sigma was the weights: weight_sd now.
@@ -172,7 +159,7 @@ def test_the_old_and_the_new_name_together_are_refused() -> None:
         gfimu.estimate_ls(EDWAN, SIM.y, weight_sd=1.0, accel_sigma=1.0)
 
 
-def test_errors_name_the_argument_as_the_caller_wrote_it_new() -> None:
+def test_errors_of_the_core_name_the_public_arguments() -> None:
     # The core's messages speak of accel_sigma; the public functions name their own argument.
     with pytest.raises(gfimu.GfimuError, match="accel_sd") as info:
         gfimu.Ekf(FIG6, FS, 1e-300, W)
@@ -221,10 +208,8 @@ POSITIONAL_OPTIONS: dict[str, tuple[Callable[[], Any], Callable[[], Any], str]] 
         "integrate_differential: passing gyro_axes, gyro by position",
     ),
     "estimate_ml gyro_axes, gyro, gyro_sigma": (
-        lambda: gfimu.estimate_ml(EDWAN, SIM.y[:3], SIM.omega[:3], 0.01, "z", SIM.omega[:3, 2:], 1e-3),
-        lambda: gfimu.estimate_ml(
-            EDWAN, SIM.y[:3], SIM.omega[:3], 0.01, SIM.omega[:3, 2:], gyro_axes="z", gyro_sd=1e-3
-        ),
+        lambda: gfimu.estimate_ml(*ML_DATA, 0.01, "z", ML_GYRO, 1e-3),
+        lambda: gfimu.estimate_ml(*ML_DATA, 0.01, ML_GYRO, gyro_axes="z", gyro_sd=1e-3),
         "estimate_ml: passing gyro_axes, gyro, gyro_sd by position",
     ),
     "simulate noise, seed": (

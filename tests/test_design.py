@@ -192,29 +192,15 @@ def test_sweeps_serial_process_and_results():
     )
     assert r2.n.tolist() == [6, 6, 9, 9, 12, 12]
     assert r2.indices.rank.tolist() == [6, 6, 9, 9, 12, 12]
-    a = design.random_sweep(
-        9,
-        1.0,
-        constraint="sphere",
-        n_layouts=3000,
-        include_origin_triad=False,
-        seed=3,
-        executor="serial",
-        progress=False,
-        chunk_size=1000,
-    )
-    b = design.random_sweep(
-        9,
-        1.0,
-        constraint="sphere",
-        n_layouts=3000,
-        include_origin_triad=False,
-        seed=3,
-        executor="process",
-        workers=2,
-        progress=False,
-        chunk_size=1000,
-    )
+    draw = {
+        "n_layouts": 3000,
+        "include_origin_triad": False,
+        "seed": 3,
+        "progress": False,
+        "chunk_size": 1000,
+    }
+    a = design.random_sweep(9, 1.0, executor="serial", **draw)
+    b = design.random_sweep(9, 1.0, executor="process", workers=2, **draw)
     np.testing.assert_array_equal(a.gdop, b.gdop)
     assert len(a) == 3000 and (a.rank == 9).all()
 

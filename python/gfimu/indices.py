@@ -252,10 +252,10 @@ class IndicesBatch:
 
     def to_csv(self, path: str | Path) -> None:
         """Write one row per layout, the columns of :data:`INDEX_NAMES`."""
-        write_csv(path, self.as_arrays())
+        _write_csv(path, self.as_arrays())
 
 
-def write_csv(path: str | Path, columns: Mapping[str, np.ndarray]) -> None:
+def _write_csv(path: str | Path, columns: Mapping[str, np.ndarray]) -> None:
     """A CSV file of equal-length columns, a header of their names, numbers in full precision."""
     with Path(path).open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
@@ -264,25 +264,18 @@ def write_csv(path: str | Path, columns: Mapping[str, np.ndarray]) -> None:
             w.writerow([repr(v.item()) if isinstance(v, np.generic) else v for v in row])
 
 
-def batch_from_core(r: Mapping[str, Any], **extra: Any) -> IndicesBatch:
+def _batch_from_core(r: Mapping[str, Any], **extra: Any) -> IndicesBatch:
     """An :class:`IndicesBatch` from the core's scores of many layouts (``dops`` (4, B),
     ``cond``, ``rank``, and ``gdop`` or the ``variances`` it is the root of the sum of)."""
     dops = r["dops"]
     gdop = r["gdop"] if "gdop" in r else np.sqrt(np.clip(extra["variances"], 0.0, None).sum(axis=1))
-    return IndicesBatch(
-        wdot_dop=dops[0],
-        sq1_dop=dops[1],
-        sq2_dop=dops[2],
-        f_dop=dops[3],
-        gdop=gdop,
-        cond=r["cond"],
-        rank=np.asarray(r["rank"], dtype=np.int64),
-        **extra,
-    )
+    groups = {f"{g}_dop": dops[i] for i, g in enumerate(GROUPS)}
+    return _batch_from_columns({**groups, "gdop": gdop, "cond": r["cond"], "rank": r["rank"]}, **extra)
 
 
-def batch_from_columns(columns: Mapping[str, np.ndarray], gyro_axes: str | None) -> IndicesBatch:
-    """An :class:`IndicesBatch` of the :data:`INDEX_NAMES` columns (rank as integers)."""
+def _batch_from_columns(columns: Mapping[str, np.ndarray], **extra: Any) -> IndicesBatch:
+    """An :class:`IndicesBatch` of the :data:`INDEX_NAMES` columns (rank as integers); ``extra``
+    are its other fields."""
     c = columns
     return IndicesBatch(
         wdot_dop=c["wdot_dop"],
@@ -292,15 +285,14 @@ def batch_from_columns(columns: Mapping[str, np.ndarray], gyro_axes: str | None)
         gdop=c["gdop"],
         cond=c["cond"],
         rank=np.asarray(c["rank"]).astype(np.int64),
-        gyro_axes=gyro_axes,
+        **extra,
     )
 
 
-def concat_batches(parts: Sequence[IndicesBatch], gyro_axes: str | None) -> IndicesBatch:
+def _concat_batches(parts: Sequence[IndicesBatch], gyro_axes: str | None) -> IndicesBatch:
     """The batches of ``parts`` one after another (their :data:`INDEX_NAMES` columns)."""
-    return batch_from_columns(
-        {n: np.concatenate([getattr(p, n) for p in parts]) for n in INDEX_NAMES}, gyro_axes
-    )
+    columns = {n: np.concatenate([getattr(p, n) for p in parts]) for n in INDEX_NAMES}
+    return _batch_from_columns(columns, gyro_axes=gyro_axes)
 
 
 def _json_float(v: float) -> float | str:
@@ -381,7 +373,7 @@ def indices_batch(positions: object, directions: object, *, gyro_axes: str = "")
         d = np.broadcast_to(d, p.shape)
     g = canonical_gyro_axes(gyro_axes)
     r = _core.batch_indices(p, d, g)
-    return batch_from_core(
+    return _batch_from_core(
         r,
         variances=r["variances"],
         identifiable=r["identifiable"],

@@ -24,15 +24,11 @@ from gfimu._core import GfimuError
 from gfimu._deprecation import legacy_arguments, module_getattr
 from gfimu._executors import check_executor, parallel_map
 from gfimu.design._spec import parse_constraint
-from gfimu.indices import (
-    INDEX_NAMES,
-    IndicesBatch,
-    batch_from_columns,
-    batch_from_core,
-    concat_batches,
-    indices,
-    write_csv,
-)
+from gfimu.indices import INDEX_NAMES, IndicesBatch, indices
+from gfimu.indices import _batch_from_columns as batch_from_columns
+from gfimu.indices import _batch_from_core as batch_from_core
+from gfimu.indices import _concat_batches as concat_batches
+from gfimu.indices import _write_csv as write_csv
 from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
 
@@ -212,7 +208,7 @@ def sweep(
     )
     rows = [r for chunk in results for r in chunk]
     cols = np.array([r[1] for r in rows], dtype=float)
-    ix = batch_from_columns({n: cols[:, i] for i, n in enumerate(INDEX_NAMES)}, g)
+    ix = batch_from_columns({n: cols[:, i] for i, n in enumerate(INDEX_NAMES)}, gyro_axes=g)
     params = {k: np.array([p[k] for p in points]) for k in keys}
     return SweepResult(params=params, n=np.array([r[0] for r in rows], dtype=np.int64), indices=ix)
 
@@ -249,22 +245,11 @@ def random_sweep(
 
     Parameters
     ----------
-    n_accel : int
-        Accelerometers per layout, besides the origin triad.
-    l : float
-        Radius of the sphere or circles, or half-side of the cube, m.
-    constraint : str, default "sphere"
+    n_accel, l, constraint, include_origin_triad, gyro_axes, seed
         As in :func:`gfimu.design.optimize`.
     n_layouts : int, default 100000
-    include_origin_triad : bool, default True
-    gyro_axes : str, default ""
-    seed : int, default 0
-    executor : {"process", "serial", "dask"}, default "process"
-    workers : int, optional
-    address : str, optional
-        Dask scheduler address (``executor="dask"``).
-    progress : bool, default True
-        Progress bar (tqdm).
+    executor, workers, address, progress
+        As in :func:`sweep`.
     chunk_size : int, default 50000
         Layouts per job.
 
