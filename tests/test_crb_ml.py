@@ -164,7 +164,7 @@ def test_bad_input():
     bad[1, 3] = np.inf
     with pytest.raises(gfimu.GfimuError, match=r"y\[1, 3\]"):
         gfimu.estimate_ml(lay, bad, [0, 0, 1], 0.01)
-    with pytest.raises(gfimu.GfimuError, match="y must have shape"):
+    with pytest.raises(gfimu.GfimuError, match=r"y must have one column per accelerometer \(N = 12\)"):
         gfimu.estimate_ml(lay, y[:, :5], [0, 0, 1], 0.01)
     with pytest.raises(gfimu.GfimuError, match="gyro"):
         gfimu.estimate_ml(lay, y, [0, 0, 1], 0.01, gyro_axes="x")

@@ -203,6 +203,22 @@ def as_vector3(value: object, name: str, *, unit: str = "") -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
+def as_samples(value: object, n: int, name: str = "y", *, one_sample: bool = True) -> tuple[np.ndarray, bool]:
+    """Samples of ``n`` channels as a C-contiguous (samples, n) float64 array, and whether
+    ``value`` was a single sample (an (n,) array, accepted when ``one_sample``)."""
+    arr = as_float_array(value, name)
+    if not one_sample and arr.ndim != 2:
+        raise GfimuError(f"{name} must be 2-dimensional, (n, {n}) samples, got shape {arr.shape}")
+    single = arr.ndim == 1
+    rows = arr[None, :] if single else arr
+    if rows.ndim != 2 or rows.shape[1] != n:
+        alt = f" (or ({n},) for one sample)" if one_sample else ""
+        raise GfimuError(
+            f"{name} must have one column per accelerometer (N = {n}): shape (n, {n}){alt}, got {arr.shape}"
+        )
+    return contiguous(rows, name), single
+
+
 def as_each(
     value: object,
     n: int,

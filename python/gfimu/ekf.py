@@ -83,6 +83,7 @@ from gfimu._arrays import (
     as_layout,
     as_positive,
     as_real,
+    as_samples,
     as_vector3,
     contiguous,
     frozen,
@@ -548,13 +549,9 @@ class Ekf:
             fraction of a second; the filter then holds the state after the last sample it
             processed.
         """
-        arr = as_float_array(y, "y", ndim=2)
-        if arr.shape[1] != self._layout.n:
-            raise GfimuError(
-                f"y must have one column per accelerometer: shape (n, {self._layout.n}), got {arr.shape}"
-            )
+        arr, _ = as_samples(y, self._layout.n, one_sample=False)
         g = _gyro_rows(gyro, arr.shape[0], self._gyro_axes)
-        out = self._core.run(contiguous(arr, "y"), g)
+        out = self._core.run(arr, g)
         return EkfResult(
             omega=frozen(out["omega"]),
             covariance=frozen(out["covariance"]),

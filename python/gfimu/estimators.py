@@ -29,6 +29,7 @@ from gfimu._arrays import (
     as_int,
     as_layout,
     as_positive,
+    as_samples,
     as_vector3,
     contiguous,
     named_as_passed,
@@ -40,20 +41,6 @@ from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
 
 __all__ = ["estimate_ls", "integrate_differential", "ls_error_std", "recover_omega_algebraic"]
-
-
-def _outputs(y: object, layout: Layout) -> tuple[np.ndarray, bool]:
-    arr = as_float_array(y, "y")
-    single = arr.ndim == 1
-    if single:
-        arr = arr[None, :]
-    if arr.ndim != 2:
-        raise GfimuError(f"y must have shape (n, N) with N = {layout.n} sensors, got {arr.shape}")
-    if arr.shape[1] != layout.n:
-        raise GfimuError(
-            f"y must have one column per accelerometer: the layout has N = {layout.n}, y has shape {arr.shape}"
-        )
-    return contiguous(arr, "y"), single
 
 
 def _rates(value: object, name: str, n: int, single: bool) -> np.ndarray | None:
@@ -142,7 +129,7 @@ def estimate_ls(
     True
     """
     lay = as_layout(layout)
-    arr, single = _outputs(y, lay)
+    arr, single = as_samples(y, lay.n)
     g, gyr, gyr_dot = _gyro_inputs(gyro_axes, gyro, gyro_dot, arr.shape[0], single)
     n_threads = 0 if threads is None else as_int(threads, "threads", minimum=1)
     with named_as_passed(**_WEIGHTS_RENAMED):
@@ -236,7 +223,7 @@ def recover_omega_algebraic(
         When the layout does not identify the squares (the message says what to add).
     """
     lay = as_layout(layout)
-    arr, single = _outputs(y, lay)
+    arr, single = as_samples(y, lay.n)
     n = arr.shape[0]
     g, gyr, gyr_dot = _gyro_inputs(gyro_axes, gyro, gyro_dot, n, single)
     prior = as_float_array(omega_prior, "omega_prior")
@@ -302,7 +289,7 @@ def integrate_differential(
         rad/s. A sample with NaN outputs is skipped (the rate is held over it).
     """
     lay = as_layout(layout)
-    arr, _ = _outputs(y, lay)
+    arr, _ = as_samples(y, lay.n)
     n = arr.shape[0]
     g, gyr, gyr_dot = _gyro_inputs(gyro_axes, gyro, gyro_dot, n, False)
     w0 = as_vector3(omega0, "omega0", unit="rad/s")

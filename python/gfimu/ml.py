@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gfimu import _core, _display
-from gfimu._arrays import as_float_array, as_layout, named_as_passed, shown
+from gfimu._arrays import as_float_array, as_layout, as_samples, named_as_passed, shown
 from gfimu._core import GfimuError
 from gfimu._deprecation import legacy_arguments
 from gfimu.cramer_rao import _SD_RENAMED, accel_sds, gyro_sds
@@ -106,12 +106,10 @@ def estimate_ml(
     """
     layout = as_layout(layout)
     canon = canonical_gyro_axes(gyro_axes)
-    yy = as_float_array(y, "y")
-    if yy.ndim == 1:
-        yy = yy[None, :]
-    if yy.ndim != 2 or yy.shape[1] != layout.n or yy.shape[0] == 0:
-        raise GfimuError(f"y must have shape (n, {layout.n}) (one column per sensor), got {yy.shape}")
+    yy, _ = as_samples(y, layout.n)
     n = yy.shape[0]
+    if n == 0:
+        raise GfimuError(f"y has no samples: shape {yy.shape}")
     if not np.all(np.isfinite(yy)):
         bad = np.argwhere(~np.isfinite(yy))[0]
         raise GfimuError(f"y must be finite; y[{bad[0]}, {bad[1]}] = {yy[bad[0], bad[1]]}")

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_bool, as_count, as_positive, as_seed, check_memory, shown
+from gfimu._arrays import as_bool, as_count, as_layout, as_positive, as_seed, check_memory, shown
 from gfimu._core import GfimuError
 from gfimu._deprecation import legacy_arguments
 from gfimu._executors import check_executor, parallel_map
@@ -176,10 +176,7 @@ def _labels(layouts: object) -> tuple[list[str], list[Layout]]:
         raise GfimuError("layouts is empty")
     labels, lays = [], []
     for i, (k, v) in enumerate(items):
-        if not isinstance(v, Layout):
-            raise GfimuError(
-                f"layouts[{k if k is not None else i}] must be a gfimu.Layout, got {type(v).__name__}"
-            )
+        as_layout(v, f"layouts[{k if k is not None else i}]")
         labels.append(str(k) if k is not None else (v.title or f"layout{i}"))
         lays.append(v)
     if len(set(labels)) != len(labels):

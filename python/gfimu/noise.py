@@ -35,7 +35,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_bool, as_count, as_float_array, as_positive, as_real, check_memory, shown
+from gfimu._arrays import as_bool, as_count, as_float_array, as_positive, as_real, check_memory, frozen, shown
 from gfimu._core import GfimuError
 
 __all__ = ["AccelNoise", "G", "GyroNoise"]
@@ -70,13 +70,7 @@ def _param(
             raise GfimuError(f"{prefix}.{name} must be finite, got {arr.ravel().tolist()}")
         if minimum is not None and np.any(arr < minimum):
             raise GfimuError(f"{prefix}.{name} must be >= {minimum:g}, got {arr.min()}")
-    return float(arr) if arr.ndim == 0 else _ro(arr)
-
-
-def _ro(arr: np.ndarray) -> np.ndarray:
-    out = np.array(arr, dtype=np.float64, copy=True)
-    out.setflags(write=False)
-    return out
+    return float(arr) if arr.ndim == 0 else frozen(arr)
 
 
 def _per_sensor(value: np.ndarray | float, name: str, n: int, width: int = 0) -> np.ndarray:

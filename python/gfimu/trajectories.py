@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_finite, as_float_array, frozen, shown
+from gfimu._arrays import as_finite, as_float_array, as_vector3, frozen, shown
 from gfimu._core import GfimuError
 
 __all__ = [
@@ -59,20 +59,12 @@ _REST = (0.0, 0.0, -STANDARD_GRAVITY)
 
 
 def _vec3(value: object, name: str) -> tuple[float, float, float]:
-    arr = as_float_array(value, name)
-    if arr.shape != (3,):
-        raise GfimuError(f"{name} must be 3 numbers, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise GfimuError(f"{name} must be finite, got {shown(arr.tolist())}")
-    return (float(arr[0]), float(arr[1]), float(arr[2]))
-
-
-def _scalar(value: object, name: str) -> float:
-    return as_finite(value, name)
+    x, y, z = (float(v) for v in as_vector3(value, name))
+    return (x, y, z)
 
 
 def _non_negative(value: object, name: str) -> float:
-    v = _scalar(value, name)
+    v = as_finite(value, name)
     if v < 0:
         raise GfimuError(f"{name} must be non-negative, got {v}")
     return v
@@ -202,7 +194,7 @@ class Spin(Trajectory):
     kind = "spin"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "rate", _scalar(self.rate, "rate"))
+        object.__setattr__(self, "rate", as_finite(self.rate, "rate"))
         object.__setattr__(self, "axis", _vec3(self.axis, "axis"))
         object.__setattr__(self, "f", _vec3(self.f, "f"))
         self._validate()
@@ -227,8 +219,8 @@ class Coning(Trajectory):
     kind = "coning"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "rate", _scalar(self.rate, "rate"))
-        object.__setattr__(self, "half_angle", _scalar(self.half_angle, "half_angle"))
+        object.__setattr__(self, "rate", as_finite(self.rate, "rate"))
+        object.__setattr__(self, "half_angle", as_finite(self.half_angle, "half_angle"))
         object.__setattr__(self, "gravity", _non_negative(self.gravity, "gravity"))
 
     def _params(self) -> tuple[float, ...]:
@@ -415,7 +407,7 @@ def projectile(
     gravity : float, default 0
         Sensed gravity reaction, m/s^2 (set 9.80665 for a spin test on the ground).
     """
-    roll = _scalar(roll_rate_hz, "roll_rate_hz")
+    roll = as_finite(roll_rate_hz, "roll_rate_hz")
     fy = _non_negative(pitch_yaw_hz, "pitch_yaw_hz")
     amp = _non_negative(pitch_yaw_amplitude, "pitch_yaw_amplitude")
     for name, v in (("roll_rate_hz", roll), ("pitch_yaw_hz", fy)):
