@@ -71,12 +71,12 @@ def main() -> None:
     p = rng.uniform(-0.1, 0.1, (b, n, 3))
     d = rng.standard_normal((b, n, 3))
     d /= np.linalg.norm(d, axis=-1, keepdims=True)
-    ours = design.score(p, d, "gdop", require="full_rank")
+    ours = design.score(p, d, objective="gdop", require="full_rank")
     ref = numpy_gdop_full_rank(p, d)
     # numpy's pinv of the Gram matrix is inaccurate for ill-conditioned draws; compare the rest.
     ok = np.linalg.cond(numpy_h(p, d)) < 1e5
     assert np.allclose(ours[ok], ref[ok], rtol=1e-6), "gfimu and numpy disagree"
-    t_g = best(lambda: design.score(p, d, "gdop", require="full_rank"))
+    t_g = best(lambda: design.score(p, d, objective="gdop", require="full_rank"))
     t_n = best(lambda: numpy_gdop_full_rank(p, d), repeat=3)
     print(f"score {b} layouts of {n} sensors (gdop, full rank):")
     print(f"  gfimu {t_g * 1e6 / b:.2f} us/layout = {60 * b / t_g / 1e6:.1f} M layouts/min (one core)")
@@ -85,7 +85,13 @@ def main() -> None:
 
     t_r = best(
         lambda: design.random_sweep(
-            n, 0.1, "sphere", b, include_origin_triad=False, executor="serial", progress=False
+            n,
+            0.1,
+            constraint="sphere",
+            n_layouts=b,
+            include_origin_triad=False,
+            executor="serial",
+            progress=False,
         )
     )
     print(f"random_sweep (generate + all indices, serial): {60 * b / t_r / 1e6:.1f} M layouts/min")

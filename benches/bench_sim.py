@@ -167,7 +167,7 @@ def main() -> None:
     diff = float(np.abs(exact.y - ref).max())
     assert diff < 1e-9, diff
 
-    t_gf = timed(lambda: gfimu.simulate(lay, traj, FS, n / FS, noise, 1), args.repeat)
+    t_gf = timed(lambda: gfimu.simulate(lay, traj, FS, n / FS, noise=noise, seed=1), args.repeat)
     t_np = timed(lambda: numpy_simulate(lay, traj, n, noise, 1), args.repeat)
     t_gf0 = timed(lambda: gfimu.simulate(lay, traj, FS, n / FS), args.repeat)
     print(f"simulate {n:,} samples x {lay.n} sensors, projectile, full error model, one core")
