@@ -49,7 +49,7 @@ _PRESETS: dict[str, PresetInfo] = {
             "Tan, Park, Mostov & Varaiya 2001; Chen, Lee & DeBra 1994",
             "Fig. 11a / Fig. 8b",
             "Six accelerometers at the centres of the faces of a cube of half-side l, measuring at 45 deg"
-            " in the face plane (DESIGN section 4, Fig. 11a).",
+            " in the face plane (Fig. 11a).",
         ),
         _p(
             "vaknin2016",

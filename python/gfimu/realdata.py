@@ -180,7 +180,7 @@ def evaluate_mimu4444(
             est[f"fused_{method}"] = e
         sd = cal.accel_dynamic_sd if np.all(np.isfinite(cal.accel_dynamic_sd)) else cal_a.accel_dynamic_sd
         bound = crb(seen.layout, aligned[scored], sd)
-        crb_rel = float(np.sqrt(np.sum(bound.omega_sd**2) / np.sum(aligned[scored] ** 2)))
+        crb_rel = float(np.sqrt(np.sum(bound.omega_std**2) / np.sum(aligned[scored] ** 2)))
         out.append(
             RecordingScore(
                 name=Path(path).stem,
