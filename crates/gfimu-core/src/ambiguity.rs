@@ -64,7 +64,8 @@ impl Plane {
 }
 
 /// The least-squares plane of `positions` (m): the direction of least spread about their
-/// mean. `None` for fewer than three positions or when they all coincide.
+/// mean. `None` for fewer than three positions, or when they lie on one line or point (no
+/// single plane holds them: the middle spread is at most [`PLANAR_TOL`] of the widest).
 pub fn plane_of(positions: &[[f64; 3]]) -> Option<Plane> {
     let n = positions.len();
     if n < 3 {
@@ -90,7 +91,8 @@ pub fn plane_of(positions: &[[f64; 3]]) -> Option<Plane> {
         }
     }
     let spread = |i: usize| sqrt(eig.eigenvalues[i].max(0.0) / n as f64);
-    if spread(hi) <= 0.0 || lo == hi {
+    let mid = 3 - lo - hi;
+    if spread(hi) <= 0.0 || lo == hi || spread(mid) <= PLANAR_TOL * spread(hi) {
         return None;
     }
     let mut normal: Vector3<f64> = eig.eigenvectors.column(lo).into_owned();
@@ -221,6 +223,17 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn points_on_a_line_span_no_single_plane() {
+        let line = [[0.0; 3], [0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]];
+        assert_eq!(plane_of(&line), None);
+        assert_eq!(plane_of(&[[1.0, 2.0, 3.0]; 4]), None);
+        let mut bent = line;
+        bent[3] = [2.0, 1e-3, 0.0];
+        let p = plane_of(&bent).unwrap();
+        assert!(p.is_exact() && (p.normal[2] - 1.0).abs() < 1e-12, "{p:?}");
     }
 
     #[test]

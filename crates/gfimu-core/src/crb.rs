@@ -248,8 +248,10 @@ pub fn cramer_rao_bound(
 }
 
 /// [`cramer_rao_bound`] at `M` rates `omegas` (M x 3, row-major, rad/s) into caller buffers:
-/// `covariance` (M x 9 x 9) and `estimable` (M x 9), row-major. No allocation; `keep_going` is
-/// called before every rate.
+/// `covariance` (M x 9 x 9) and `estimable` (M x 9), row-major. A gyro saturates where the rate
+/// of its axis reaches `gyro_range` (rad/s; `f64::INFINITY` for none) and then gives no
+/// information: the bound at that rate is the one without it ([`GyroAxes::reading`]). No
+/// allocation; `keep_going` is called before every rate.
 ///
 /// # Errors
 /// [`Error::ShapeMismatch`] for buffers that do not hold M rows, else as [`cramer_rao_bound`]
@@ -261,6 +263,7 @@ pub fn cramer_rao_bound_batch(
     accel_sigma: &[f64],
     gyro: GyroAxes,
     gyro_sigma: &[f64; 3],
+    gyro_range: f64,
     covariance: &mut [f64],
     estimable: &mut [bool],
     keep_going: crate::interrupt::KeepGoing<'_>,
@@ -284,7 +287,9 @@ pub fn cramer_rao_bound_batch(
         .zip(estimable.chunks_exact_mut(N_PARAMS));
     for (i, ((w, cov), est)) in rows.enumerate() {
         crate::interrupt::check(keep_going)?;
-        let b = cramer_rao_bound(sensors, &[w[0], w[1], w[2]], accel_sigma, gyro, gyro_sigma)
+        let w = [w[0], w[1], w[2]];
+        let reading = gyro.reading(&w, gyro_range);
+        let b = cramer_rao_bound(sensors, &w, accel_sigma, reading, gyro_sigma)
             .map_err(|e| if m > 1 { e.at("row", i) } else { e })?;
         est.copy_from_slice(&b.estimable);
         for a in 0..N_PARAMS {
@@ -442,6 +447,7 @@ mod tests {
             &[0.003],
             GyroAxes::NONE,
             &[0.0; 3],
+            f64::INFINITY,
             &mut cov,
             &mut est,
             &mut go,
@@ -469,6 +475,7 @@ mod tests {
             &[0.003],
             GyroAxes::NONE,
             &[0.0; 3],
+            f64::INFINITY,
             &mut cov,
             &mut est,
             &mut go,
@@ -482,12 +489,47 @@ mod tests {
                 &[0.003],
                 GyroAxes::NONE,
                 &[0.0; 3],
+                f64::INFINITY,
                 &mut cov[..80],
                 &mut est,
                 &mut go
             )
             .is_err()
         );
+    }
+
+    #[test]
+    fn a_saturated_gyro_gives_no_information() {
+        let s = ring(0.2, 6);
+        let z = GyroAxes::parse("z").unwrap();
+        let gs = [0.0, 0.0, 0.01];
+        // Below the range the z gyro reads; at or beyond it the bound is the gyro-free one.
+        let w = [1.0, -2.0, 20.0, 1.0, -2.0, 40.0, 1.0, -2.0, -30.0];
+        let (mut cov, mut est) = (vec![0.0; 3 * 81], vec![false; 3 * 9]);
+        cramer_rao_bound_batch(
+            &s,
+            &w,
+            &[0.003],
+            z,
+            &gs,
+            30.0,
+            &mut cov,
+            &mut est,
+            &mut crate::interrupt::never(),
+        )
+        .unwrap();
+        for (i, gyro) in [z, GyroAxes::NONE, GyroAxes::NONE].into_iter().enumerate() {
+            let wi = [w[3 * i], w[3 * i + 1], w[3 * i + 2]];
+            let b = cramer_rao_bound(&s, &wi, &[0.003], gyro, &gs).unwrap();
+            assert_eq!(&est[9 * i..9 * i + 9], &b.estimable);
+            for a in 0..81 {
+                let want = b.covariance[(a / 9, a % 9)];
+                assert!(cov[81 * i + a] == want || (want.is_nan() && cov[81 * i + a].is_nan()));
+            }
+        }
+        // The reading gyro makes the z rate better known than without it, at the same rate.
+        let free = cramer_rao_bound(&s, &[1.0, -2.0, 20.0], &[0.003], GyroAxes::NONE, &gs).unwrap();
+        assert!(cov[2 * 9 + 2] < free.covariance[(2, 2)]);
     }
 
     fn direct_output(s: &Sensor, th: &[f64; 9]) -> f64 {

@@ -77,27 +77,6 @@ pub enum Error {
     Interrupted,
 }
 
-impl Error {
-    /// The error of one sample of a series, with its `row` (0-based) in the detail of a
-    /// [`Error::NotFinite`]; other kinds are returned as they are.
-    ///
-    /// ```
-    /// use gfimu_core::{Error, detail};
-    /// let e = Error::NotFinite { argument: "y", detail: detail!("sensor 4: NaN") };
-    /// assert_eq!(e.at_row(7).to_string(), "y is not finite (row 7, sensor 4: NaN)");
-    /// ```
-    #[must_use]
-    pub fn at_row(self, row: usize) -> Error {
-        match self {
-            Error::NotFinite { argument, detail } => Error::NotFinite {
-                argument,
-                detail: crate::detail!("row {row}, {detail}"),
-            },
-            other => other,
-        }
-    }
-}
-
 /// A short, allocation-free detail string for error messages.
 ///
 /// It holds up to 96 bytes of UTF-8 (longer text is cut at a character boundary), so errors
@@ -232,7 +211,15 @@ macro_rules! detail {
 
 impl Error {
     /// The error with the detail of a non-finite or invalid input prefixed by where it is in a
-    /// batch (`e.at("row", 5)`: "row 5, ..."), as the batch functions report it.
+    /// batch (`e.at("row", 5)`: "row 5, ..."), as the batch functions report it; other kinds
+    /// are returned as they are.
+    ///
+    /// ```
+    /// use gfimu_core::{Error, detail};
+    /// let e = Error::NotFinite { argument: "y", detail: detail!("sensor 4: NaN") };
+    /// assert_eq!(e.at("row", 7).to_string(), "y is not finite (row 7, sensor 4: NaN)");
+    /// ```
+    #[must_use]
     pub fn at(self, place: &str, index: usize) -> Error {
         match self {
             Error::NotFinite { argument, detail } => Error::NotFinite {

@@ -225,6 +225,25 @@ impl GyroAxes {
     pub const fn is_empty(self) -> bool {
         self.0 == 0
     }
+
+    /// The axes whose gyro reads at `rates` (rad/s, x, y, z): a gyro axis whose rate is finite
+    /// and `|rate| < range`. NaN (missing) and `|rate| >= range` (saturated) do not read.
+    ///
+    /// ```
+    /// use gfimu_core::layout::GyroAxes;
+    /// let xyz = GyroAxes::parse("xyz").unwrap();
+    /// assert_eq!(xyz.reading(&[1.0, f64::NAN, -40.0], 34.9), GyroAxes::parse("x").unwrap());
+    /// ```
+    #[inline]
+    pub fn reading(self, rates: &[f64; 3], range: f64) -> GyroAxes {
+        let mut bits = 0u8;
+        for (i, g) in rates.iter().enumerate() {
+            if self.contains_index(i) && g.abs() < range {
+                bits |= 1 << i;
+            }
+        }
+        GyroAxes(bits)
+    }
 }
 
 impl core::fmt::Display for GyroAxes {

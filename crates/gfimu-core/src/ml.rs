@@ -294,18 +294,6 @@ impl MlEstimator {
         self.gyro
     }
 
-    /// The gyros whose readings count: on a gyro axis, finite and below the range.
-    #[inline]
-    fn gyros_reading(&self, gyro: &[f64; 3]) -> GyroAxes {
-        let mut bits = 0u8;
-        for (i, g) in gyro.iter().enumerate() {
-            if self.gyro.contains_index(i) && g.abs() < self.options.gyro_range {
-                bits |= 1 << i;
-            }
-        }
-        GyroAxes::from_bits(bits)
-    }
-
     /// Cost (up to a constant) at `w`, with gyro weights `gw` (0 on an axis not used).
     #[inline]
     fn cost(&self, w: &Vector3<f64>, bvec: &Vector6<f64>, gyro: &[f64; 3], gw: &[f64; 3]) -> f64 {
@@ -406,7 +394,7 @@ impl MlEstimator {
                 });
             }
         }
-        let used = self.gyros_reading(gyro);
+        let used = self.gyro.reading(gyro, self.options.gyro_range);
         let gw: [f64; 3] = core::array::from_fn(|i| {
             if used.contains_index(i) {
                 self.gyro_weight[i]
@@ -488,26 +476,23 @@ impl MlEstimator {
         keep_going: KeepGoing<'_>,
     ) -> Result<()> {
         let n = out.len();
-        let check = |argument: &'static str, expected: usize, got: usize| {
-            if expected == got {
-                Ok(())
-            } else {
-                Err(Error::ShapeMismatch {
-                    argument,
-                    expected,
-                    got,
-                })
-            }
-        };
-        check("y (samples x sensors)", n * self.n, y.len())?;
-        if !(self.gyro.is_empty() && gyro.is_empty()) {
-            check("gyro (3 per sample)", 3 * n, gyro.len())?;
-        }
         let per_sample = prior.len() != 3 || n == 1;
-        check(
-            "omega_prior (3, or 3 per sample)",
-            if per_sample { 3 * n } else { 3 },
-            prior.len(),
+        let gyro_width = if self.gyro.is_empty() && gyro.is_empty() {
+            0
+        } else {
+            3
+        };
+        crate::error::check_rows(
+            n,
+            &[
+                ("y (samples x sensors)", y.len(), self.n),
+                ("gyro (3 per sample)", gyro.len(), gyro_width),
+                (
+                    "omega_prior (3 per sample)",
+                    if per_sample { prior.len() } else { 3 * n },
+                    3,
+                ),
+            ],
         )?;
         let mut last = [0.0; 3];
         for i in 0..n {
@@ -528,7 +513,7 @@ impl MlEstimator {
             };
             let sol = self
                 .estimate(&y[i * self.n..(i + 1) * self.n], &g, &p)
-                .map_err(|e| e.at_row(i))?;
+                .map_err(|e| e.at("row", i))?;
             last = sol.omega;
             out[i] = sol;
         }
@@ -562,73 +547,6 @@ fn rate_rank(g: &Matrix6, gyro_weight: &[f64; 3], used: GyroAxes) -> usize {
         rank = rank.max(r);
     }
     rank
-}
-
-/// Where [`MlEstimator::estimate_batch`] writes its estimates: one row per sample, row-major.
-#[derive(Debug)]
-pub struct MlBatch<'a> {
-    /// Angular rates (n x 3, rad/s).
-    pub omega: &'a mut [f64],
-    /// Angular accelerations (n x 3, rad/s^2).
-    pub omega_dot: &'a mut [f64],
-    /// Specific forces at the origin (n x 3, m/s^2).
-    pub f: &'a mut [f64],
-    /// Whether Gauss-Newton converged (n).
-    pub converged: &'a mut [bool],
-    /// Iterations used (n).
-    pub iterations: &'a mut [u32],
-}
-
-impl MlEstimator {
-    /// [`MlEstimator::estimate`] for `n` samples: `y` (n x N), `gyro` and `prior` (n x 3),
-    /// row-major, into `out`. No allocation; `keep_going` is called every
-    /// [`crate::interrupt::CHECK_EVERY`] samples.
-    ///
-    /// # Errors
-    /// [`Error::ShapeMismatch`] for buffers that do not hold n rows, else as
-    /// [`MlEstimator::estimate`] with the row of the sample.
-    pub fn estimate_batch(
-        &self,
-        y: &[f64],
-        gyro: &[f64],
-        prior: &[f64],
-        out: MlBatch<'_>,
-        keep_going: crate::interrupt::KeepGoing<'_>,
-    ) -> Result<()> {
-        let n = y.len() / self.n.max(1);
-        crate::error::check_rows(
-            n,
-            &[
-                ("y (n, N)", y.len(), self.n),
-                ("gyro (n, 3)", gyro.len(), 3),
-                ("omega_prior (n, 3)", prior.len(), 3),
-                ("omega (n, 3)", out.omega.len(), 3),
-                ("omega_dot (n, 3)", out.omega_dot.len(), 3),
-                ("f (n, 3)", out.f.len(), 3),
-                ("converged (n)", out.converged.len(), 1),
-                ("iterations (n)", out.iterations.len(), 1),
-            ],
-        )?;
-        let three = |b: &[f64], i: usize| [b[3 * i], b[3 * i + 1], b[3 * i + 2]];
-        for i in 0..n {
-            if i % crate::interrupt::CHECK_EVERY == 0 {
-                crate::interrupt::check(keep_going)?;
-            }
-            let s = self
-                .estimate(
-                    &y[i * self.n..(i + 1) * self.n],
-                    &three(gyro, i),
-                    &three(prior, i),
-                )
-                .map_err(|e| e.at("row", i))?;
-            out.omega[3 * i..3 * i + 3].copy_from_slice(&s.omega);
-            out.omega_dot[3 * i..3 * i + 3].copy_from_slice(&s.omega_dot);
-            out.f[3 * i..3 * i + 3].copy_from_slice(&s.f);
-            out.converged[i] = s.converged;
-            out.iterations[i] = s.iterations;
-        }
-        Ok(())
-    }
 }
 
 #[cfg(test)]
@@ -919,69 +837,5 @@ mod tests {
             )
             .unwrap_err();
         assert!(e.to_string().contains("row 5, sensor 3"), "{e}");
-    }
-
-    #[test]
-    fn batch_equals_one_by_one_and_names_the_row() {
-        let s = edwan(0.1);
-        let est = MlEstimator::new(&s, &[0.01], GyroAxes::NONE, &[0.0; 3]).unwrap();
-        let mut y = Vec::new();
-        for w in [[3.0, -1.0, 0.5], [0.0, 0.0, 20.0]] {
-            let x = variables(&w, &[0.2, 0.3, -0.1], &[0.0, 0.1, -9.8]);
-            y.extend(s.iter().map(|k| output(k, &x)));
-        }
-        let prior = [3.2, -0.9, 0.4, 0.1, 0.0, 19.0];
-        let (mut w, mut wd, mut f) = ([0.0; 6], [0.0; 6], [0.0; 6]);
-        let (mut conv, mut it) = ([false; 2], [0u32; 2]);
-        let mut go = crate::interrupt::never();
-        let out = MlBatch {
-            omega: &mut w,
-            omega_dot: &mut wd,
-            f: &mut f,
-            converged: &mut conv,
-            iterations: &mut it,
-        };
-        est.estimate_batch(&y, &[0.0; 6], &prior, out, &mut go)
-            .unwrap();
-        for i in 0..2 {
-            let one = est
-                .estimate(
-                    &y[12 * i..12 * i + 12],
-                    &[0.0; 3],
-                    &[prior[3 * i], prior[3 * i + 1], prior[3 * i + 2]],
-                )
-                .unwrap();
-            assert_eq!(
-                (&w[3 * i..3 * i + 3], conv[i], it[i]),
-                (&one.omega[..], one.converged, one.iterations)
-            );
-            assert_eq!(
-                (&wd[3 * i..3 * i + 3], &f[3 * i..3 * i + 3]),
-                (&one.omega_dot[..], &one.f[..])
-            );
-        }
-        y[12 + 4] = f64::NAN;
-        let out = MlBatch {
-            omega: &mut w,
-            omega_dot: &mut wd,
-            f: &mut f,
-            converged: &mut conv,
-            iterations: &mut it,
-        };
-        let e = est
-            .estimate_batch(&y, &[0.0; 6], &prior, out, &mut go)
-            .unwrap_err();
-        assert!(e.to_string().contains("row 1, sensor 4"), "{e}");
-        let out = MlBatch {
-            omega: &mut w[..3],
-            omega_dot: &mut wd,
-            f: &mut f,
-            converged: &mut conv,
-            iterations: &mut it,
-        };
-        assert!(
-            est.estimate_batch(&y, &[0.0; 6], &prior, out, &mut go)
-                .is_err()
-        );
     }
 }
