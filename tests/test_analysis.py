@@ -251,3 +251,107 @@ def test_bad_input_and_cli(capsys):
     data = json.loads(capsys.readouterr().out)
     assert data["kalman_filter"] is True and data["axes"]["x"]["algebraic"] is True
     assert main(["analyze", "nosuch"]) == 2
+
+
+def q_of(w: np.ndarray) -> np.ndarray:
+    """The quadratic terms (wy wz, wx wz, wx wy, wx^2, wy^2, wz^2) of a rate."""
+    return np.array([w[1] * w[2], w[0] * w[2], w[0] * w[1], w[0] ** 2, w[1] ** 2, w[2] ** 2])
+
+
+def fits_equally(lay: gfimu.Layout, w: np.ndarray, m: np.ndarray, gyro_axes: str = "") -> bool:
+    """Whether the rate ``m w`` explains every output that ``w`` does, with some angular
+    acceleration (of the axes without gyro) and specific force: the difference of the quadratic
+    parts lies in the span of the linear columns of H."""
+    h = h_direct(lay)
+    free = [i for i in range(3) if "xyz"[i] not in gyro_axes] + [9, 10, 11]
+    a = h[:, free]
+    diff = h[:, 3:9] @ (q_of(w) - q_of(m @ w))
+    resid = diff - a @ np.linalg.lstsq(a, diff, rcond=None)[0]
+    return bool(np.linalg.norm(resid) <= 1e-9 * (1 + np.linalg.norm(diff)))
+
+
+SIGNS = [np.diag([sx, sy, sz]) for sx in (1, -1) for sy in (1, -1) for sz in (1, -1)][1:]
+
+
+@pytest.mark.parametrize(
+    ("name", "gyro_axes"),
+    [(n, "") for n in gfimu.presets.names()[:6]] + [("planar2d", "xy"), ("gr_fig10", "yz")],
+)
+def test_images_are_exactly_the_sign_patterns_that_fit_every_sample(name, gyro_axes):
+    """Each reported image fits a generic sample as well as w; each sign pattern that does is
+    reported (a gyro axis keeps its sign)."""
+    lay = presets.get(name)
+    rep = gfimu.analyze(lay, gyro_axes=gyro_axes)
+    w = np.array([0.83, -1.37, 2.11])
+    for m in rep.images:
+        assert fits_equally(lay, w, m, gyro_axes), f"{name}: {m}"
+    reported = {tuple(np.diag(m)) for m in rep.images if np.allclose(m, np.diag(np.diag(m)))}
+    for s in SIGNS:
+        keeps_gyros = all(s[i, i] > 0 for i in range(3) if "xyz"[i] in gyro_axes)
+        if keeps_gyros and fits_equally(lay, w, s, gyro_axes):
+            assert tuple(np.diag(s)) in reported, f"{name}: {np.diag(s)} fits but is not reported"
+    # A GF-IMU always has -w; Edwan's rank-12 layout has nothing else.
+    if not gyro_axes:
+        assert any(np.allclose(m, -np.eye(3)) for m in rep.images)
+    if name == "edwan2011":
+        assert len(rep.images) == 1 and "(-wx, -wy, -wz)" in str(rep)
+
+
+def test_the_plane_null_directions_and_faults_against_direct_computations():
+    # Planar (a triad and a ring in the xy plane): the plane, its normal and the mirror
+    # (wx, wy, -wz), which fits every sample as well as w.
+    ring = [[0.1 * np.cos(a), 0.1 * np.sin(a), 0.0] for a in np.arange(6) * np.pi / 3]
+    lay = gfimu.Layout([[0.0] * 3] * 3 + ring * 2, list(np.eye(3)) + [[1.0, 0, 0]] * 6 + [[0, 1.0, 0]] * 6)
+    rep = gfimu.analyze(lay)
+    assert rep.plane is not None and rep.plane.planar
+    np.testing.assert_allclose(rep.plane.normal, [0, 0, 1], atol=1e-12)
+    assert "planar (normal" in str(rep) and "(wx, wy, -wz)" in str(rep)
+    assert fits_equally(lay, np.array([0.83, -1.37, 2.11]), np.diag([1.0, 1.0, -1.0]))
+    # Positions on a line (Fig. 3's two points) span no single plane.
+    assert gfimu.analyze(presets.get("planar2d"), gyro_axes="xy").plane is None
+    # A board 1 mm thick over 5 cm: nearly planar, the thickness reported.
+    pos = [
+        [0.05 * np.cos(a), 0.05 * np.sin(a), 0.001 * (-1) ** k]
+        for k, a in enumerate(np.arange(8) * np.pi / 4)
+    ]
+    dirs = [np.eye(3)[k % 3] for k in range(8)]
+    thin = gfimu.analyze(gfimu.Layout(pos, dirs))
+    assert thin.plane is not None and not thin.plane.planar
+    np.testing.assert_allclose(thin.plane.thickness, 0.001, rtol=1e-12)
+    assert "m RMS from the plane" in str(thin)
+    # Null directions: H v = 0, and as many as 12 - rank.
+    lay = presets.get("son2026_fig6")
+    rep = gfimu.analyze(lay)
+    readable = {n: i for i, n in enumerate(gfimu.analysis._READABLE)}
+    h = h_direct(lay)
+    assert len(rep.null_directions) == 12 - rep.rank
+    for v in rep.null_directions:
+        x = np.zeros(12)
+        for k, c in v.items():
+            x[readable[k]] = c
+        np.testing.assert_allclose(h @ x, 0.0, atol=1e-12)
+    assert "wdot_x - wy*wz" in str(rep)
+    # Faults with the rate known: the residual projector of the linear columns.
+    for name in ("son2026_fig6", "edwan2011", "tan2001"):
+        lay = presets.get(name)
+        rep = gfimu.analyze(lay)
+        a = h_direct(lay)[:, [0, 1, 2, 9, 10, 11]]
+        p = np.eye(lay.n) - a @ np.linalg.pinv(a)
+        assert rep.redundancy == lay.n - np.linalg.matrix_rank(a)
+        cols = [
+            p[:, k] / np.linalg.norm(p[:, k]) if np.linalg.norm(p[:, k]) > 1e-9 else None
+            for k in range(lay.n)
+        ]
+        detectable = [lay.names[k] for k in range(lay.n) if cols[k] is not None]
+        isolable = [
+            lay.names[k]
+            for k in range(lay.n)
+            if cols[k] is not None
+            and all(j == k or cols[j] is None or abs(cols[j] @ cols[k]) < 1 - 1e-9 for j in range(lay.n))
+        ]
+        assert list(rep.detectable) == detectable, name
+        assert list(rep.isolable) == isolable, name
+        assert rep.snapshot_redundancy == lay.n - np.linalg.matrix_rank(h_direct(lay))
+    d = rep.as_dict()
+    json.dumps(d)
+    assert d["isolable"] == list(rep.isolable) and d["images"][0] == (-np.eye(3)).tolist()

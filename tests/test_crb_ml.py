@@ -162,7 +162,7 @@ def test_bad_input():
         gfimu.crb(lay, [0, 0], 0.01)
     bad = y.copy()
     bad[1, 3] = np.inf
-    with pytest.raises(gfimu.GfimuError, match=r"y\[1, 3\]"):
+    with pytest.raises(gfimu.GfimuError, match=r"y is not finite \(row 1, sensor 3: inf\)"):
         gfimu.estimate_ml(lay, bad, [0, 0, 1], 0.01)
     with pytest.raises(gfimu.GfimuError, match=r"y must have one column per accelerometer \(N = 12\)"):
         gfimu.estimate_ml(lay, y[:, :5], [0, 0, 1], 0.01)
@@ -173,3 +173,134 @@ def test_bad_input():
     before = y.copy()
     gfimu.estimate_ml(lay, y, [0, 0, 1], 0.01)
     np.testing.assert_array_equal(y, before)
+
+
+def test_a_saturated_gyro_leaves_the_bound_as_without_it():
+    """Each rate's bound is the inverse of the numeric Fisher information of the gyros that read
+    there (|w_i| < gyro_range), and the bound with those gyros alone."""
+    lay = presets.get("edwan2011", l=0.1)
+    ws = np.array([[1.0, -2.0, 20.0], [1.0, -2.0, 40.0], [30.5, 1.0, -30.0]])
+    b = gfimu.crb(lay, ws, 0.01, gyro_axes="xz", gyro_sd=0.02, gyro_range=30.0)
+    for i, reading in enumerate(["xz", "x", ""]):
+        sd = 0.02 if reading else None
+        info = numeric_fisher(lay, ws[i], 0.01, reading, sd)
+        dscale = np.sqrt(np.diag(info))
+        scaled = dscale[:, None] * (b.covariance[i] @ info) / dscale[None, :]
+        np.testing.assert_allclose(scaled, np.eye(9), atol=1e-6)
+        alone = gfimu.crb(lay, ws[i], 0.01, gyro_axes=reading, gyro_sd=sd)
+        np.testing.assert_array_equal(b.covariance[i], alone.covariance)
+    with pytest.raises(gfimu.GfimuError, match="gyro_range must be positive"):
+        gfimu.crb(lay, ws, 0.01, gyro_axes="z", gyro_sd=0.02, gyro_range=0.0)
+    with pytest.raises(gfimu.GfimuError, match="gyro_range"):
+        gfimu.crb(lay, ws, 0.01, gyro_range=float("nan"))
+
+
+def rate_turning(n: int) -> np.ndarray:
+    """A rate that turns through the x-y plane at 10 rad/s with 3 rad/s on z, never through 0."""
+    a = 0.1 * np.arange(n)
+    return np.column_stack([10 * np.cos(a), 10 * np.sin(a), np.full(n, 3.0)])
+
+
+def test_ml_estimator_is_estimate_ml_and_carries_the_sign():
+    lay = presets.get("edwan2011", l=0.1)
+    rng = np.random.default_rng(4)
+    ws = rate_turning(60)
+    y = np.array([direct_y(lay, w, [0.5, -0.2, 0.1], [0.1, 0.2, -9.8]) for w in ws])
+    y += rng.normal(0.0, 0.01, y.shape)
+    est = gfimu.MlEstimator(lay, 0.01)
+    # With one prior per sample it is estimate_ml.
+    priors = ws + 0.5
+    a, b = est.estimate(y, priors), gfimu.estimate_ml(lay, y, priors, 0.01)
+    for name in ("omega", "omega_dot", "f", "converged", "iterations", "determined", "gyros_used"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert a.determined.all() and not a.gyros_used.any()
+    # Carried: each sample starts from the previous estimate, so the sign follows the motion.
+    carried = est.estimate(y, ws[0] * 0.9, carry_sign=True)
+    prior = ws[0] * 0.9
+    for i in range(len(ws)):
+        one = est.estimate(y[i], prior)
+        np.testing.assert_array_equal(one.omega[0], carried.omega[i])
+        prior = one.omega[0]
+    assert np.abs(carried.omega - ws).max() < 0.1
+    # A fixed prior picks the sign by agreement with it, and loses the rate as it turns away.
+    fixed = est.estimate(y, ws[0] * 0.9)
+    assert np.abs(fixed.omega - ws).max(axis=1).max() > 5
+    # The same magnitudes, to the Gauss-Newton stopping rule (from other starts).
+    np.testing.assert_allclose(np.abs(fixed.omega), np.abs(carried.omega), rtol=1e-6)
+
+
+def test_a_missing_or_saturated_gyro_gives_no_information():
+    lay = presets.get("edwan2011", l=0.1)
+    w = np.array([3.0, -2.0, 35.0])
+    y = direct_y(lay, w, [1.0, 2.0, -3.0], [0.1, 0.2, -9.8]) + np.random.default_rng(7).normal(0, 0.05, lay.n)
+    free = gfimu.MlEstimator(lay, 0.05).estimate(y, w * 0.9)
+    with_gyro = gfimu.MlEstimator(lay, 0.05, gyro_axes="z", gyro_sd=0.02, gyro_range=30.0)
+    for reading in (np.nan, 30.0, -31.0):
+        e = with_gyro.estimate(y, w * 0.9, gyro=[reading])
+        assert not e.gyros_used.any() and e.determined.all()
+        np.testing.assert_array_equal(e.omega, free.omega)
+    e = with_gyro.estimate(y, w * 0.9, gyro=[29.0])
+    assert e.gyros_used[0].tolist() == [False, False, True]
+    assert abs(e.omega[0, 2] - 29.0) < abs(free.omega[0, 2] - 29.0)
+    with pytest.raises(gfimu.GfimuError, match="gyro must be finite or NaN"):
+        with_gyro.estimate(y, w, gyro=[np.inf])
+
+
+def test_a_gyro_reduced_layout_without_its_gyros_is_not_determined():
+    # A triad and one tangential accelerometer per axis: no algebraic equation, the gyros give w.
+    eye = np.eye(3)
+    lay = gfimu.Layout([np.zeros(3)] * 3 + list(0.1 * eye), [*eye, eye[1], eye[2], eye[0]])
+    w = np.array([1.0, 2.0, 3.0])
+    y = direct_y(lay, w, [0.0, 0.0, 0.0], [0.0, 0.0, -9.8])
+    est = gfimu.MlEstimator(lay, 0.01, gyro_axes="xyz", gyro_sd=0.01)
+    read = est.estimate(y, w, gyro=w)
+    assert read.determined.all() and read.gyros_used.all()
+    np.testing.assert_allclose(read.omega[0], w, atol=1e-9)
+    partly = est.estimate(y, w, gyro=[1.0, np.nan, 3.0])
+    assert partly.gyros_used[0].tolist() == [True, False, True]
+    lost = est.estimate(y, w, gyro=[np.nan] * 3)
+    assert not lost.determined.any() and not lost.gyros_used.any()
+    assert "not determined" in str(lost)
+
+
+def test_ml_estimator_bad_options_are_named():
+    lay = presets.get("edwan2011", l=0.1)
+    for kwargs, name in [
+        ({"max_iterations": 0}, "max_iterations"),
+        ({"max_iterations": 1.5}, "max_iterations"),
+        ({"tol": -1.0}, "tol"),
+        ({"gyro_range": -3.0}, "gyro_range"),
+        ({"gyro_axes": "q"}, "gyro_axes"),
+    ]:
+        with pytest.raises(gfimu.GfimuError, match=name):
+            gfimu.MlEstimator(lay, 0.01, **kwargs)
+    est = gfimu.MlEstimator(lay, 0.01)
+    with pytest.raises(gfimu.GfimuError, match="carry_sign"):
+        est.estimate(np.zeros((2, lay.n)), np.ones((2, 3)), carry_sign=True)
+    with pytest.raises(gfimu.GfimuError, match="gyro was given"):
+        est.estimate(np.zeros(lay.n), [0, 0, 1], gyro=[1.0])
+    y = np.zeros((3, lay.n))
+    y[2, 5] = np.nan
+    with pytest.raises(gfimu.GfimuError, match=r"row 2, sensor 5"):
+        est.estimate(y, [0, 0, 1], carry_sign=True)
+    assert repr(est) == "MlEstimator(12 sensors)"
+
+
+@given(
+    w=st.lists(st.floats(-30, 30), min_size=3, max_size=3).filter(lambda v: np.linalg.norm(v) > 1.0),
+    wd=st.lists(st.floats(-50, 50), min_size=3, max_size=3),
+    name=st.sampled_from(["edwan2011", "son2026_fig6", "tan2001"]),
+)
+def test_ml_estimator_recovers_noise_free_rates_up_to_their_images(w, wd, name):
+    """Without noise the estimate fits Eq. (1) exactly; where every component is away from 0 it
+    is the rate up to the signs the layout cannot see (-w, or a pattern of unseen products).
+    Near w_i = 0 a layout that sees only w_i^2 determines w_i to the square root of round-off,
+    so there only the fit is checked."""
+    lay = presets.get(name, l=0.1)
+    w = np.array(w)
+    y = direct_y(lay, w, np.array(wd), np.array([0.3, -0.1, -9.8]))
+    e = gfimu.MlEstimator(lay, 0.01).estimate(y, w + 0.01)
+    fitted = direct_y(lay, e.omega[0], e.omega_dot[0], e.f[0])
+    np.testing.assert_allclose(fitted, y, atol=1e-8 * (1 + np.abs(y).max()))
+    if np.abs(w).min() > 0.5:
+        np.testing.assert_allclose(np.abs(e.omega[0]), np.abs(w), rtol=1e-6)

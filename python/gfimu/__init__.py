@@ -58,7 +58,7 @@ from gfimu.indices import (
     indices_batch,
 )
 from gfimu.layout import Layout
-from gfimu.ml import MLEstimate, estimate_ml
+from gfimu.ml import MLEstimate, MlEstimator, estimate_ml
 from gfimu.model import VARIABLES
 from gfimu.montecarlo import MonteCarloResult, monte_carlo
 from gfimu.noise import AccelNoise, GyroNoise
@@ -81,6 +81,7 @@ __all__ = [
     "Layout",
     "LayoutAnalysis",
     "MLEstimate",
+    "MlEstimator",
     "MonteCarloResult",
     "MotionModel",
     "RateEstimate",

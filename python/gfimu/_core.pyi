@@ -45,8 +45,10 @@ __all__ = [
     "LayoutIndices",
     "LsInfo",
     "MlEstimates",
+    "MlEstimator",
     "Navigation",
     "OptimizedLayout",
+    "Plane",
     "PresetLayout",
     "RateSeries",
     "SelfCalibration",
@@ -61,7 +63,6 @@ __all__ = [
     "cramer_rao",
     "ekf_default_options",
     "estimate_ls",
-    "estimate_ml",
     "h_matrix",
     "integrate_differential",
     "j_matrix",
@@ -229,6 +230,31 @@ class LayoutAnalysis:
     def axes(self) -> list[tuple[bool, bool, bool]]: ...
     @property
     def kalman_filter(self) -> bool: ...
+    @property
+    def null_directions(self) -> list[list[float]]: ...
+    @property
+    def plane(self) -> Plane | None: ...
+    @property
+    def images(self) -> list[list[list[float]]]: ...
+    @property
+    def redundancy(self) -> int: ...
+    @property
+    def detectable(self) -> list[bool]: ...
+    @property
+    def isolable(self) -> list[bool]: ...
+    @property
+    def snapshot_redundancy(self) -> int: ...
+
+@final
+class Plane:
+    @property
+    def normal(self) -> list[float]: ...
+    @property
+    def thickness(self) -> float: ...
+    @property
+    def extent(self) -> float: ...
+    @property
+    def exact(self) -> bool: ...
 
 def analyze_layout(
     positions: npt.NDArray[np.float64], directions: npt.NDArray[np.float64], gyro_axes: str = ""
@@ -251,6 +277,7 @@ def cramer_rao(
     accel_sigma: npt.NDArray[np.float64],
     gyro_axes: str,
     gyro_sigma: npt.NDArray[np.float64],
+    gyro_range: float,
 ) -> CramerRaoBounds: ...
 
 # -- maximum-likelihood snapshot estimates (gfimu-py/src/ml.rs) ----------------------------------
@@ -266,17 +293,31 @@ class MlEstimates:
     def converged(self) -> npt.NDArray[np.bool_]: ...
     @property
     def iterations(self) -> npt.NDArray[np.uint32]: ...
+    @property
+    def determined(self) -> npt.NDArray[np.bool_]: ...
+    @property
+    def gyros_used(self) -> npt.NDArray[np.bool_]: ...
 
-def estimate_ml(
-    positions: npt.NDArray[np.float64],
-    directions: npt.NDArray[np.float64],
-    y: npt.NDArray[np.float64],
-    omega_prior: npt.NDArray[np.float64],
-    accel_sigma: npt.NDArray[np.float64],
-    gyro_axes: str,
-    gyro: npt.NDArray[np.float64],
-    gyro_sigma: npt.NDArray[np.float64],
-) -> MlEstimates: ...
+@final
+class MlEstimator:
+    def __new__(
+        cls,
+        positions: npt.NDArray[np.float64],
+        directions: npt.NDArray[np.float64],
+        accel_sigma: npt.NDArray[np.float64],
+        gyro_axes: str,
+        gyro_sigma: npt.NDArray[np.float64],
+        max_iterations: int,
+        step_tol: float,
+        gyro_range: float,
+    ) -> MlEstimator: ...
+    def estimate(
+        self,
+        y: npt.NDArray[np.float64],
+        gyro: npt.NDArray[np.float64],
+        omega_prior: npt.NDArray[np.float64],
+        carry_sign: bool,
+    ) -> MlEstimates: ...
 
 # -- placement design (gfimu-py/src/design.rs) --------------------------------------------------
 METRIC_NAMES: list[str]

@@ -21,18 +21,32 @@ import textwrap
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from gfimu import _core
-from gfimu._arrays import as_layout
+from gfimu._arrays import as_layout, frozen
 from gfimu._deprecation import legacy_arguments
 from gfimu.layout import Layout
 from gfimu.model import VARIABLES, canonical_gyro_axes
 
-__all__ = ["AlgebraicEquation", "AxisReport", "DifferentialEquation", "LayoutAnalysis", "analyze"]
+__all__ = [
+    "AlgebraicEquation",
+    "ArrayPlane",
+    "AxisReport",
+    "DifferentialEquation",
+    "LayoutAnalysis",
+    "analyze",
+]
 
 AXES = ("x", "y", "z")
 #: Readable names of the six quadratic terms, in the order of ``q(w)``.
 QUADRATIC_TERMS = ("wy*wz", "wx*wz", "wx*wy", "wx^2", "wy^2", "wz^2")
 _QUADRATIC_AXES = ((1, 2), (0, 2), (0, 1), (0, 0), (1, 1), (2, 2))
+#: The 12 variables of H, the quadratic terms written as products.
+_READABLE = (*VARIABLES[0:3], *QUADRATIC_TERMS, *VARIABLES[9:12])
+#: Thickness over extent below which the report shows the plane of the positions: the mirror
+#: image of the rate is then resolved only by the thickness.
+NEARLY_PLANAR = 0.1
 # Where to put a tangential / centripetal accelerometer for rotation about each axis.
 _TANGENTIAL_HINT = {0: "+l e_y along e_z", 1: "+l e_z along e_x", 2: "+l e_x along e_y"}
 _CENTRIPETAL_HINT = {0: "+l e_y along -e_y", 1: "+l e_z along -e_z", 2: "+l e_x along -e_x"}
@@ -141,6 +155,48 @@ class AxisReport:
 
 
 @dataclass(frozen=True)
+class ArrayPlane:
+    """The least-squares plane of the accelerometer positions.
+
+    Attributes
+    ----------
+    normal : (3,) ndarray
+        Unit normal (its largest component positive).
+    thickness : float
+        RMS distance of the positions from the plane, m.
+    extent : float
+        RMS spread of the positions along the plane's widest direction, m.
+    planar : bool
+        Whether the positions lie in the plane (to round-off): then the mirror image of the rate
+        in the plane fits every sample as well as the rate.
+    """
+
+    normal: np.ndarray
+    thickness: float
+    extent: float
+    planar: bool
+
+    def describe(self) -> str:
+        """One line in words."""
+        n = ", ".join(f"{c:.3g}" for c in self.normal)
+        if self.planar:
+            return f"planar (normal [{n}], extent {self.extent:.4g} m)"
+        return (
+            f"{self.thickness:.3g} m RMS from the plane with normal [{n}], extent {self.extent:.4g} m"
+            f" (thickness/extent {self.thickness / self.extent:.3g})"
+        )
+
+
+def describe_image(m: np.ndarray) -> str:
+    """A rate image ``w -> M w`` in words: a sign pattern such as ``(-wx, -wy, wz)``, or ``M``."""
+    m = np.asarray(m, dtype=float)
+    if np.allclose(m, np.diag(np.diag(m)), atol=1e-12):
+        return "(" + ", ".join(f"{'-' if m[i, i] < 0 else ''}w{AXES[i]}" for i in range(3)) + ")"
+    rows = "; ".join(" ".join(f"{v:.4g}" for v in row) for row in m)
+    return f"M w, M = [{rows}]"
+
+
+@dataclass(frozen=True)
 class LayoutAnalysis:
     """The Section 2 analysis of a layout (see the module docstring).
 
@@ -175,6 +231,22 @@ class LayoutAnalysis:
         One sentence in words.
     advice : tuple of str
         What to add, if anything.
+    null_directions : tuple of dict
+        Combinations of the unknown variables snapshot least squares cannot see (a basis of the
+        null space of H; variable name -> coefficient). Empty at full rank.
+    plane : ArrayPlane or None
+        The plane of the positions (``None`` when they do not span one).
+    images : tuple of (3, 3) ndarray
+        The maps ``w -> M w`` of the rate that one sample cannot tell from ``w`` (without gyros
+        ``-w``; the sign patterns of cross products no equation sees; the mirror of a planar
+        array): an estimator takes the sign from a prior or from the motion.
+    redundancy : int
+        Independent residuals of one sample with the rate known (a filter's): ``N - rank A``.
+    detectable, isolable : tuple of str
+        Sensors whose single fault leaves a residual, and those whose fault can be told from a
+        fault of any other sensor (with the rate known).
+    snapshot_redundancy : int
+        Parity equations of a snapshot that also estimates the rate: ``N - rank H``.
     """
 
     title: str
@@ -193,6 +265,13 @@ class LayoutAnalysis:
     kalman_filter: bool
     summary: str
     advice: tuple[str, ...]
+    null_directions: tuple[dict[str, float], ...] = ()
+    plane: ArrayPlane | None = None
+    images: tuple[np.ndarray, ...] = ()
+    redundancy: int = 0
+    detectable: tuple[str, ...] = ()
+    isolable: tuple[str, ...] = ()
+    snapshot_redundancy: int = 0
 
     @property
     def algebraic_rank(self) -> int:
@@ -226,6 +305,20 @@ class LayoutAnalysis:
             "kalman_filter": self.kalman_filter,
             "summary": self.summary,
             "advice": list(self.advice),
+            "null_directions": [dict(v) for v in self.null_directions],
+            "plane": None
+            if self.plane is None
+            else {
+                "normal": self.plane.normal.tolist(),
+                "thickness": self.plane.thickness,
+                "extent": self.plane.extent,
+                "planar": self.plane.planar,
+            },
+            "images": [m.tolist() for m in self.images],
+            "redundancy": self.redundancy,
+            "detectable": list(self.detectable),
+            "isolable": list(self.isolable),
+            "snapshot_redundancy": self.snapshot_redundancy,
         }
 
     def __str__(self) -> str:
@@ -248,6 +341,22 @@ class LayoutAnalysis:
             lines.append(f"  (+ {self.algebraic_checks} consistency check(s) in gyro-known terms only)")
         lines.append("Per axis:")
         lines += [f"  {a.describe()}" for a in self.axes]
+        if self.null_directions:
+            k = len(self.null_directions)
+            lines.append(
+                f"Unseen by snapshot least squares ({k} combination{'s' if k != 1 else ''}, the null space of H):"
+            )
+            lines += [f"  {_terms(v)}" for v in self.null_directions]
+        if self.plane is not None and self.plane.thickness <= NEARLY_PLANAR * self.plane.extent:
+            lines.append(f"Positions: {self.plane.describe()}")
+        if self.images:
+            # Each image kept on one line ("\0" is a space _fill does not break at).
+            images = (describe_image(m).replace(" ", "\0") for m in self.images)
+            lines.append("One sample cannot tell w from: " + ", ".join(images))
+        lines.append(
+            f"Faults with the rate known: redundancy {self.redundancy}; detectable "
+            f"{len(self.detectable)} of {self.n}; isolable: {', '.join(self.isolable) or 'none'}"
+        )
         if self.advice:
             lines.append("To improve:")
             lines += [f"  - {a}" for a in self.advice]
@@ -257,7 +366,7 @@ class LayoutAnalysis:
 def _fill(line: str, width: int = 100) -> str:
     """``line`` wrapped to ``width`` columns, continuing under its own indentation + 4."""
     if len(line) <= width:
-        return line
+        return line.replace("\0", " ")
     lead = " " * (len(line) - len(line.lstrip()))
     # Keep each term of an equation ("- 0.5 y[O:x]", "+ 0.2 wx*wz") on one line.
     glued = re.sub(r" ([+-]) (?=\S)", " \\1\0", line.strip())
@@ -415,6 +524,7 @@ def analyze(layout: Layout, *, gyro_axes: str = "") -> LayoutAnalysis:
         for i, (gy, df, al) in enumerate(rep.axes)
     )
     summary, advice = _summary(rep, g)
+    plane = rep.plane
     return LayoutAnalysis(
         title=layout.title,
         n=rep.n_sensors,
@@ -432,4 +542,15 @@ def analyze(layout: Layout, *, gyro_axes: str = "") -> LayoutAnalysis:
         kalman_filter=rep.kalman_filter,
         summary=summary,
         advice=advice,
+        null_directions=tuple(
+            {_READABLE[j]: float(c) for j, c in enumerate(v) if c != 0.0} for v in rep.null_directions
+        ),
+        plane=None
+        if plane is None
+        else ArrayPlane(frozen(plane.normal), float(plane.thickness), float(plane.extent), bool(plane.exact)),
+        images=tuple(frozen(m) for m in rep.images),
+        redundancy=rep.redundancy,
+        detectable=tuple(names[k] for k, d in enumerate(rep.detectable) if d),
+        isolable=tuple(names[k] for k, i in enumerate(rep.isolable) if i),
+        snapshot_redundancy=rep.snapshot_redundancy,
     )

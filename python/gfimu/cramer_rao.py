@@ -14,12 +14,13 @@ snapshot estimator has covariance at least ``I^-1``. Without gyros the rate is n
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from gfimu import _core, _display
-from gfimu._arrays import as_each, as_float_array, as_layout, named_as_passed, shown
+from gfimu._arrays import as_each, as_float_array, as_layout, as_real, named_as_passed, shown
 from gfimu._core import GfimuError
 from gfimu._deprecation import legacy_arguments, renamed_property
 from gfimu.layout import Layout
@@ -104,6 +105,14 @@ def gyro_sds(gyro_axes: str, gyro_sd: object, name: str = "gyro_sd") -> np.ndarr
     return out
 
 
+def gyro_range_of(gyro_range: object) -> float:
+    """The gyro range (rad/s): positive, ``inf`` for gyros that never saturate."""
+    rng = as_real(gyro_range, "gyro_range")
+    if not rng > 0:
+        raise GfimuError(f"gyro_range must be positive (rad/s; inf for no saturation), got {rng}")
+    return rng
+
+
 def accel_sds(accel_sd: object, n: int) -> np.ndarray:
     """(n,) accelerometer noise sds: one value, or one per sensor, each in :data:`SD_RANGE`."""
     return as_each(accel_sd, n, "accel_sd", unit="m/s^2", bounds=SD_RANGE, why=_SD_WHY)
@@ -123,6 +132,7 @@ def crb(
     *,
     gyro_axes: str = "",
     gyro_sd: object = None,
+    gyro_range: float = math.inf,
 ) -> CramerRaoBound:
     """Cramér-Rao bound of a snapshot estimate of ``(w, wdot, f)`` at the rate ``omega``.
 
@@ -138,6 +148,9 @@ def crb(
     gyro_sd : float or sequence, optional
         Noise std of the gyro on each named axis (rad/s), required with gyros: one number for
         all, or one per axis in the order of ``gyro_axes``.
+    gyro_range : float, default inf
+        Gyro range, rad/s: at a rate whose component on a gyro axis has ``|w_i| >= gyro_range``
+        that gyro is saturated and gives no information, so the bound there is the one without it.
 
     Returns
     -------
@@ -165,7 +178,7 @@ def crb(
     sd = accel_sds(accel_sd, layout.n)
     gs = gyro_sds(gyro_axes.lower() if isinstance(gyro_axes, str) else g, gyro_sd)
     with named_as_passed(**_SD_RENAMED):
-        r = _core.cramer_rao(layout.positions, layout.directions, w, sd, g, gs)
+        r = _core.cramer_rao(layout.positions, layout.directions, w, sd, g, gs, gyro_range_of(gyro_range))
     cov, est = r.covariance, r.estimable
     if w.ndim == 1:
         cov, est = cov[0], est[0]

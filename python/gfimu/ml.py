@@ -6,23 +6,38 @@ exactly, leaving a three-parameter Gauss-Newton problem in ``w`` on the algebrai
 ``q(w) = q(-w)``, a GF-IMU cannot tell ``w`` from ``-w`` in one sample: ``omega_prior`` (e.g. the
 previous estimate or a coarse known spin direction) starts the search and picks the sign.
 The estimate reaches the Cramér-Rao bound (:func:`gfimu.crb`) at moderate and high rates.
+
+:class:`MlEstimator` is built once per layout (the projections of Eqs. (12)-(14) and the sign
+patterns of the unseen cross products) and estimates any number of samples; a gyro reading that
+is NaN (missing) or at or beyond ``gyro_range`` (saturated) gives no information in its sample.
+:func:`estimate_ml` is the one-call form.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from gfimu import _core, _display
-from gfimu._arrays import as_float_array, as_layout, as_samples, named_as_passed, shown
+from gfimu._arrays import (
+    as_bool,
+    as_float_array,
+    as_int,
+    as_layout,
+    as_positive,
+    as_samples,
+    named_as_passed,
+    shown,
+)
 from gfimu._core import GfimuError
 from gfimu._deprecation import legacy_arguments
-from gfimu.cramer_rao import _SD_RENAMED, accel_sds, gyro_sds
+from gfimu.cramer_rao import _SD_RENAMED, accel_sds, gyro_range_of, gyro_sds
 from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
 
-__all__ = ["MLEstimate", "estimate_ml"]
+__all__ = ["MLEstimate", "MlEstimator", "estimate_ml"]
 
 
 @dataclass(frozen=True)
@@ -40,6 +55,11 @@ class MLEstimate:
     converged : (n,) ndarray of bool
         Whether Gauss-Newton met its step tolerance.
     iterations : (n,) ndarray of int
+    determined : (n,) ndarray of bool
+        Whether the accelerometers and the gyros that read determine every rate axis in that
+        sample (a gyro-reduced layout whose gyro is missing or saturated may not).
+    gyros_used : (n, 3) ndarray of bool
+        Per sample and axis x, y, z, whether its gyro read (a gyro axis, finite, below the range).
     """
 
     omega: np.ndarray
@@ -47,6 +67,8 @@ class MLEstimate:
     f: np.ndarray
     converged: np.ndarray
     iterations: np.ndarray
+    determined: np.ndarray
+    gyros_used: np.ndarray
 
     def __repr__(self) -> str:
         return f"MLEstimate(n={int(self.omega.shape[0])}, converged={int(np.count_nonzero(self.converged))})"
@@ -54,11 +76,170 @@ class MLEstimate:
     def __str__(self) -> str:
         n = int(self.omega.shape[0])
         it = np.asarray(self.iterations)
-        return (
+        lines = [
             f"maximum-likelihood estimates of {n} samples: {int(np.count_nonzero(self.converged))} converged, "
-            f"median {_display.num(np.median(it) if n else 0)} Gauss-Newton iterations\n"
-            "  omega (n, 3) rad/s, omega_dot (n, 3) rad/s^2, f (n, 3) m/s^2"
+            f"median {_display.num(np.median(it) if n else 0)} Gauss-Newton iterations",
+            "  omega (n, 3) rad/s, omega_dot (n, 3) rad/s^2, f (n, 3) m/s^2",
+        ]
+        undetermined = n - int(np.count_nonzero(self.determined))
+        if undetermined:
+            lines.append(f"  {undetermined} samples not determined (a gyro the layout needs did not read)")
+        return "\n".join(lines)
+
+
+class MlEstimator:
+    """The maximum-likelihood snapshot estimator of one layout, built once and reused.
+
+    Parameters
+    ----------
+    layout : Layout
+    accel_sd : float or (N,) array_like
+        Accelerometer noise sd per sample, m/s^2.
+    gyro_axes : str, default ""
+        Axes with a gyro.
+    gyro_sd : float or sequence, optional
+        Gyro noise sd per axis, rad/s; required with gyros.
+    gyro_range : float, default inf
+        Gyro range, rad/s: a reading with ``|g| >= gyro_range`` is saturated and not used.
+    max_iterations : int, default 100
+        Largest number of Gauss-Newton iterations per start.
+    tol : float, default 1e-12
+        Convergence: a step ``|dw| <= tol (1 + |w|)``.
+
+    Raises
+    ------
+    GfimuError
+        For non-positive sds, options out of range, and layouts whose algebraic equations and
+        gyros cannot determine every rate axis (see :func:`gfimu.analyze`).
+
+    Examples
+    --------
+    >>> import numpy as np, gfimu
+    >>> lay = gfimu.presets.get("edwan2011", l=0.1)
+    >>> est = gfimu.MlEstimator(lay, accel_sd=0.01)
+    >>> w, f = np.array([0.0, 0.0, 10.0]), np.array([0.0, 0.0, -9.8])
+    >>> y = np.sum(lay.directions * (f + np.cross(w, np.cross(w, lay.positions))), axis=1)  # Eq. (1)
+    >>> np.round(est.estimate(y, omega_prior=[0, 0, 1]).omega, 6)
+    array([[ 0.,  0., 10.]])
+    """
+
+    def __init__(
+        self,
+        layout: Layout,
+        accel_sd: object,
+        *,
+        gyro_axes: str = "",
+        gyro_sd: object = None,
+        gyro_range: float = math.inf,
+        max_iterations: int = 100,
+        tol: float = 1e-12,
+    ) -> None:
+        self._layout = as_layout(layout)
+        canon = canonical_gyro_axes(gyro_axes)  # checks that it is a string of axes
+        self._gyro_axes = canon
+        self._gyro_order = gyro_axes.lower()
+        sd = accel_sds(accel_sd, self._layout.n)
+        gs = gyro_sds(self._gyro_order, gyro_sd)
+        rng = gyro_range_of(gyro_range)
+        iters = as_int(max_iterations, "max_iterations", minimum=1, maximum=2**32 - 1)
+        step = as_positive(tol, "tol")
+        with named_as_passed(**_SD_RENAMED):
+            self._core = _core.MlEstimator(
+                self._layout.positions, self._layout.directions, sd, canon, gs, iters, step, rng
+            )
+
+    @property
+    def layout(self) -> Layout:
+        """The layout."""
+        return self._layout
+
+    @property
+    def gyro_axes(self) -> str:
+        """The axes with a gyro (canonical order)."""
+        return self._gyro_axes
+
+    def __repr__(self) -> str:
+        gyro = f", gyro_axes={self._gyro_axes!r}" if self._gyro_axes else ""
+        return f"MlEstimator({self._layout.n} sensors{gyro})"
+
+    def estimate(
+        self, y: object, omega_prior: object, gyro: object = None, *, carry_sign: bool = False
+    ) -> MLEstimate:
+        """The ML estimate of ``(w, wdot, f)`` from each sample of ``y``.
+
+        Parameters
+        ----------
+        y : (n, N) or (N,) array_like
+            Accelerometer outputs, m/s^2, one column per sensor of the layout.
+        omega_prior : (3,) or (n, 3) array_like
+            Prior angular rate, rad/s: the starting point, and the sign among equally likely
+            solutions (``w`` and ``-w`` without gyros).
+        gyro : (n, G) or (G,) array_like, optional
+            Gyro outputs, rad/s, one column per axis of ``gyro_axes`` in its order; required with
+            gyros. NaN marks a missing reading.
+        carry_sign : bool, default False
+            Each sample after the first starts from the previous estimate (``omega_prior`` is
+            then one rate, for the first sample): the sign of a gyro-free array is carried
+            through the motion.
+
+        Returns
+        -------
+        MLEstimate
+
+        Raises
+        ------
+        GfimuError
+            For wrong shapes and non-finite accelerometer outputs or priors (the message names
+            the sample), and infinite gyro outputs.
+        """
+        yy, _ = as_samples(y, self._layout.n)
+        n = yy.shape[0]
+        if n == 0:
+            raise GfimuError(f"y has no samples: shape {yy.shape}")
+        carry = as_bool(carry_sign, "carry_sign")
+        prior = as_float_array(omega_prior, "omega_prior")
+        if carry and prior.shape != (3,):
+            raise GfimuError(
+                f"omega_prior must have shape (3,) with carry_sign (the first sample's), got {prior.shape}"
+            )
+        if prior.shape == (3,) and not carry:
+            prior = np.broadcast_to(prior, (n, 3))
+        if not carry and prior.shape != (n, 3):
+            raise GfimuError(f"omega_prior must have shape (3,) or ({n}, 3), got {prior.shape}")
+        with named_as_passed(**_SD_RENAMED):
+            r = self._core.estimate(yy, self._gyro_table(gyro, n), np.ascontiguousarray(prior), carry)
+        return MLEstimate(
+            omega=r.omega,
+            omega_dot=r.omega_dot,
+            f=r.f,
+            converged=r.converged,
+            iterations=r.iterations.astype(np.int64),
+            determined=r.determined,
+            gyros_used=r.gyros_used,
         )
+
+    def _gyro_table(self, gyro: object, n: int) -> np.ndarray:
+        """The gyro outputs as (n, 3) in axis order x, y, z (NaN where an axis has no gyro)."""
+        order = self._gyro_order
+        g3 = np.full((n, 3), np.nan)
+        if not order:
+            if gyro is not None:
+                raise GfimuError("gyro was given but gyro_axes is empty; name the gyro axes")
+            return g3
+        if gyro is None:
+            raise GfimuError(f"gyro (the gyro outputs, rad/s) is required with gyro_axes={shown(order)}")
+        gm = as_float_array(gyro, "gyro")
+        if gm.ndim == 1:
+            gm = gm[None, :]
+        if gm.shape != (n, len(order)):
+            raise GfimuError(
+                f"gyro must have shape ({n}, {len(order)}) (one column per axis of {shown(order)}), got {gm.shape}"
+            )
+        if np.any(np.isinf(gm)):
+            raise GfimuError("gyro must be finite or NaN (a missing reading), rad/s; it contains inf")
+        for j, axis in enumerate(order):
+            g3[:, "xyz".index(axis)] = gm[:, j]
+        return g3
 
 
 @legacy_arguments(
@@ -74,8 +255,10 @@ def estimate_ml(
     *,
     gyro_axes: str = "",
     gyro_sd: object = None,
+    gyro_range: float = math.inf,
 ) -> MLEstimate:
-    """Maximum-likelihood estimate of ``(w, wdot, f)`` from each sample of ``y``.
+    """Maximum-likelihood estimate of ``(w, wdot, f)`` from each sample of ``y``:
+    ``MlEstimator(layout, accel_sd, ...).estimate(y, omega_prior, gyro)``.
 
     Parameters
     ----------
@@ -88,11 +271,14 @@ def estimate_ml(
     accel_sd : float or (N,) array_like
         Accelerometer noise sd per sample, m/s^2.
     gyro : (n, G) or (G,) array_like, optional
-        Gyro outputs, rad/s, one column per axis of ``gyro_axes`` in its order; required with gyros.
+        Gyro outputs, rad/s, one column per axis of ``gyro_axes`` in its order; required with
+        gyros. NaN marks a missing reading.
     gyro_axes : str, default ""
         Axes with a gyro.
     gyro_sd : float or sequence, optional
         Gyro noise sd per axis, rad/s; required with gyros.
+    gyro_range : float, default inf
+        Gyro range, rad/s: a reading with ``|g| >= gyro_range`` is saturated and not used.
 
     Returns
     -------
@@ -104,50 +290,5 @@ def estimate_ml(
         For wrong shapes, non-finite data, non-positive sds, and layouts whose algebraic
         equations and gyros cannot determine every rate axis (see :func:`gfimu.analyze`).
     """
-    layout = as_layout(layout)
-    canon = canonical_gyro_axes(gyro_axes)
-    yy, _ = as_samples(y, layout.n)
-    n = yy.shape[0]
-    if n == 0:
-        raise GfimuError(f"y has no samples: shape {yy.shape}")
-    if not np.all(np.isfinite(yy)):
-        bad = np.argwhere(~np.isfinite(yy))[0]
-        raise GfimuError(f"y must be finite; y[{bad[0]}, {bad[1]}] = {yy[bad[0], bad[1]]}")
-    prior = as_float_array(omega_prior, "omega_prior")
-    if prior.shape == (3,):
-        prior = np.broadcast_to(prior, (n, 3))
-    if prior.shape != (n, 3):
-        raise GfimuError(f"omega_prior must have shape (3,) or ({n}, 3), got {prior.shape}")
-    if not np.all(np.isfinite(prior)):
-        raise GfimuError("omega_prior must be finite (rad/s)")
-    order = gyro_axes.lower()
-    g3 = np.zeros((n, 3))
-    if canon:
-        if gyro is None:
-            raise GfimuError(f"gyro (the gyro outputs, rad/s) is required with gyro_axes={shown(gyro_axes)}")
-        gm = as_float_array(gyro, "gyro")
-        if gm.ndim == 1:
-            gm = gm[None, :]
-        if gm.shape != (n, len(order)):
-            raise GfimuError(
-                f"gyro must have shape ({n}, {len(order)}) (one column per axis of {shown(gyro_axes)}), got {gm.shape}"
-            )
-        if not np.all(np.isfinite(gm)):
-            raise GfimuError("gyro must be finite (rad/s)")
-        for j, axis in enumerate(order):
-            g3[:, "xyz".index(axis)] = gm[:, j]
-    elif gyro is not None:
-        raise GfimuError("gyro was given but gyro_axes is empty; name the gyro axes")
-    sd = accel_sds(accel_sd, layout.n)
-    gs = gyro_sds(order, gyro_sd)
-    with named_as_passed(**_SD_RENAMED):
-        r = _core.estimate_ml(
-            layout.positions, layout.directions, yy, np.ascontiguousarray(prior), sd, canon, g3, gs
-        )
-    return MLEstimate(
-        omega=r.omega,
-        omega_dot=r.omega_dot,
-        f=r.f,
-        converged=r.converged,
-        iterations=r.iterations.astype(np.int64),
-    )
+    est = MlEstimator(layout, accel_sd, gyro_axes=gyro_axes, gyro_sd=gyro_sd, gyro_range=gyro_range)
+    return est.estimate(y, omega_prior, gyro)

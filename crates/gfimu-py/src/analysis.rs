@@ -28,7 +28,19 @@ pub struct AlgebraicEquation {
     known_coefficients: Vec<f64>,
 }
 
-/// The Section 2 analysis of a layout; `axes` holds (gyro, differential, algebraic) per axis.
+/// The least-squares plane of the positions: unit `normal`, RMS `thickness` and `extent` (m),
+/// and whether the positions lie in it (`exact`).
+#[pyclass(frozen, get_all, module = "gfimu._core")]
+pub struct Plane {
+    normal: [f64; 3],
+    thickness: f64,
+    extent: f64,
+    exact: bool,
+}
+
+/// The Section 2 analysis of a layout; `axes` holds (gyro, differential, algebraic) per axis;
+/// `images` the 3 x 3 maps of the rate one sample cannot tell from `w`; the faults' per-channel
+/// `detectable` and `isolable`.
 #[pyclass(frozen, get_all, module = "gfimu._core")]
 pub struct LayoutAnalysis {
     gyro_axes: String,
@@ -45,6 +57,13 @@ pub struct LayoutAnalysis {
     observable_rank: usize,
     axes: Vec<(bool, bool, bool)>,
     kalman_filter: bool,
+    null_directions: Vec<Vec<f64>>,
+    plane: Option<Py<Plane>>,
+    images: Vec<[[f64; 3]; 3]>,
+    redundancy: usize,
+    detectable: Vec<bool>,
+    isolable: Vec<bool>,
+    snapshot_redundancy: usize,
 }
 
 /// The Section 2 analysis of one layout.
@@ -94,6 +113,20 @@ fn analyze_layout(
                 )
             })
             .collect::<PyResult<_>>()?;
+        let plane = a
+            .plane
+            .map(|p| {
+                Py::new(
+                    py,
+                    Plane {
+                        normal: p.normal,
+                        thickness: p.thickness,
+                        extent: p.extent,
+                        exact: p.is_exact(),
+                    },
+                )
+            })
+            .transpose()?;
         Ok(LayoutAnalysis {
             gyro_axes: a.gyro.to_string(),
             n_sensors: a.n_sensors,
@@ -113,6 +146,17 @@ fn analyze_layout(
                 .map(|x| (x.gyro, x.differential, x.algebraic))
                 .collect(),
             kalman_filter: a.kalman_filter,
+            null_directions: a.null_directions.iter().map(|v| v.to_vec()).collect(),
+            plane,
+            images: a
+                .images
+                .iter()
+                .map(|m| core::array::from_fn(|r| core::array::from_fn(|c| m[(r, c)])))
+                .collect(),
+            redundancy: a.faults.redundancy,
+            detectable: a.faults.detectable,
+            isolable: a.faults.isolable,
+            snapshot_redundancy: a.snapshot_redundancy,
         })
     })
 }
@@ -120,6 +164,7 @@ fn analyze_layout(
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<DifferentialEquation>()?;
     m.add_class::<AlgebraicEquation>()?;
+    m.add_class::<Plane>()?;
     m.add_class::<LayoutAnalysis>()?;
     m.add_function(wrap_pyfunction!(analyze_layout, m)?)?;
     Ok(())

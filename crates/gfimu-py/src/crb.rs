@@ -25,9 +25,10 @@ pub fn gyro_sigma3(gyro_sigma: &PyReadonlyArrayDyn<'_, f64>) -> PyResult<[f64; 3
     Ok([v[0], v[1], v[2]])
 }
 
-/// CRB at M rates ((M, 3) or (3,)). Releases the GIL.
+/// CRB at M rates ((M, 3) or (3,)), a gyro saturated at `gyro_range` left out. Releases the GIL.
 #[pyfunction]
-#[pyo3(signature = (positions, directions, omega, accel_sigma, gyro_axes, gyro_sigma))]
+#[pyo3(signature = (positions, directions, omega, accel_sigma, gyro_axes, gyro_sigma, gyro_range))]
+#[allow(clippy::too_many_arguments)]
 fn cramer_rao(
     py: Python<'_>,
     positions: PyReadonlyArrayDyn<'_, f64>,
@@ -36,6 +37,7 @@ fn cramer_rao(
     accel_sigma: PyReadonlyArrayDyn<'_, f64>,
     gyro_axes: &str,
     gyro_sigma: PyReadonlyArrayDyn<'_, f64>,
+    gyro_range: f64,
 ) -> PyResult<CramerRaoBounds> {
     guard(|| {
         let lay = layout_from(&positions, &directions)?;
@@ -58,6 +60,7 @@ fn cramer_rao(
                 &sig,
                 gyro,
                 &gs,
+                gyro_range,
                 cov.as_slice_mut().unwrap_or(&mut []),
                 est.as_slice_mut().unwrap_or(&mut []),
                 &mut || signals.keep_going(),
