@@ -5,7 +5,8 @@ The reference solves each sample's maximum-likelihood problem directly: the 9 pa
 analytic Jacobian), started at the same prior. gfimu eliminates wdot and f and runs Gauss-Newton
 in w (the Rust core). Both see the same noisy samples of a rate that turns through 10-40 rad/s;
 the script prints the median time per sample of each over the repeats, their ratio, and how far
-the two estimates are apart (relative to |w|).
+the two estimates are apart (relative to |w|). Then, on a 32-triad board (96 channels), the cost
+of building the estimator, of one call on one sample, and of a long series.
 
 Run: .venv/bin/python benches/bench_ml.py [--samples 2000] [--repeat 5]
 """
@@ -86,6 +87,41 @@ def main() -> None:
             f"{name:13s} N={lay.n:2d}  gfimu {1e6 * om:8.2f} us/sample  scipy {1e6 * rm:8.1f} us/sample"
             f"  ratio (scipy / gfimu, median) {rm / om:7.0f}  max |w_gfimu - w_scipy|/|w| {gap:.1e}"
         )
+    setup_cost(max(args.repeat, 21))
+
+
+def board_of_triads(rows: int = 4, cols: int = 8, pitch: float = 0.01) -> gfimu.Layout:
+    """Triads on a grid with 1 mm alternating heights (a two-sided board)."""
+    pos, dirs = [], []
+    for i in range(rows):
+        for j in range(cols):
+            for a in range(3):
+                pos.append([pitch * i, pitch * j, 0.001 * ((i + j) % 2)])
+                dirs.append(np.eye(3)[a])
+    return gfimu.Layout(pos, dirs)
+
+
+def setup_cost(repeat: int) -> None:
+    lay = board_of_triads()
+    w = np.array([3.0, -2.0, 20.0])
+    y = outputs(lay, w, np.zeros(3), np.array([0.0, 0.0, -9.8]))
+    build, one = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        est = gfimu.MlEstimator(lay, 0.01)
+        t1 = time.perf_counter()
+        est.estimate(y, w)
+        t2 = time.perf_counter()
+        build.append(t1 - t0)
+        one.append(t2 - t1)
+    ys = np.tile(y, (10_000, 1)) + np.random.default_rng(1).normal(0, 0.01, (10_000, lay.n))
+    t0 = time.perf_counter()
+    est.estimate(ys, w, carry_sign=True)
+    series = (time.perf_counter() - t0) / len(ys)
+    print(
+        f"32 triads, N={lay.n}: build {1e6 * np.median(build):.0f} us, one call on one sample"
+        f" {1e6 * np.median(one):.1f} us, a 10000-sample series {1e6 * series:.2f} us/sample (medians)"
+    )
 
 
 if __name__ == "__main__":
