@@ -202,9 +202,7 @@ class MlEstimator:
             raise GfimuError(
                 f"omega_prior must have shape (3,) with carry_sign (the first sample's), got {prior.shape}"
             )
-        if prior.shape == (3,) and not carry:
-            prior = np.broadcast_to(prior, (n, 3))
-        if not carry and prior.shape != (n, 3):
+        if prior.shape not in ((3,), (n, 3)):
             raise GfimuError(f"omega_prior must have shape (3,) or ({n}, 3), got {prior.shape}")
         with named_as_passed(**_SD_RENAMED):
             r = self._core.estimate(yy, self._gyro_table(gyro, n), np.ascontiguousarray(prior), carry)

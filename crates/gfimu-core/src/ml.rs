@@ -476,7 +476,6 @@ impl MlEstimator {
         keep_going: KeepGoing<'_>,
     ) -> Result<()> {
         let n = out.len();
-        let per_sample = prior.len() != 3 || n == 1;
         let gyro_width = if self.gyro.is_empty() && gyro.is_empty() {
             0
         } else {
@@ -487,13 +486,16 @@ impl MlEstimator {
             &[
                 ("y (samples x sensors)", y.len(), self.n),
                 ("gyro (3 per sample)", gyro.len(), gyro_width),
-                (
-                    "omega_prior (3 per sample)",
-                    if per_sample { prior.len() } else { 3 * n },
-                    3,
-                ),
             ],
         )?;
+        let per_sample = prior.len() == 3 * n;
+        if !per_sample && prior.len() != 3 {
+            return Err(Error::ShapeMismatch {
+                argument: "omega_prior (3, or 3 per sample)",
+                expected: 3 * n,
+                got: prior.len(),
+            });
+        }
         let mut last = [0.0; 3];
         for i in 0..n {
             if i % CHECK_EVERY == 0 && i > 0 {
