@@ -68,6 +68,6 @@ fi
 stage "sdist: built, installed into a new venv outside the checkout, imported and run (about 15 s)"
 ./scripts/check_sdist.sh
 
-stage "Python tests (about 30 s)"
+stage "Python tests (about 3 min; the six-recording checks when ../shared/data/mimu4444 is present)"
 GFIMU_HYPOTHESIS_PROFILE=${GFIMU_HYPOTHESIS_PROFILE:-ci} python -m pytest -q
 end_stage
