@@ -29,6 +29,35 @@ def _ro(x: object) -> np.ndarray:
     return a
 
 
+#: The fields of a channel in a calibration file: (field, constructor argument, a 3-vector,
+#: optional (missing -> NaN), default when absent).
+_ACCEL_FILE_FIELDS = (
+    ("bias", "accel_bias", False, False, None),
+    ("bias_std", "accel_bias_std", False, True, None),
+    ("gain", "accel_gain", False, False, None),
+    ("gain_std", "accel_gain_std", False, True, None),
+    ("direction", "accel_directions", True, False, None),
+    ("direction_std", "accel_directions_std", True, True, None),
+    ("position", "accel_positions", True, False, None),
+    ("position_std", "accel_positions_std", True, True, None),
+    ("noise_sd", "accel_noise_sd", False, True, None),
+    ("dynamic_sd", "accel_dynamic_sd", False, True, None),
+    ("static_rms", "accel_static_rms", False, True, None),
+)
+_GYRO_FILE_FIELDS = (
+    ("bias", "gyro_bias", False, False, None),
+    ("bias_std", "gyro_bias_std", False, True, None),
+    ("gain", "gyro_gain", False, False, None),
+    ("gain_std", "gyro_gain_std", False, True, None),
+    ("direction", "gyro_directions", True, False, None),
+    ("direction_std", "gyro_directions_std", True, True, None),
+    ("time_offset", "gyro_time_offset", False, False, 0.0),
+    ("time_offset_std", "gyro_time_offset_std", False, True, None),
+    ("noise_sd", "gyro_noise_sd", False, True, None),
+    ("dynamic_sd", "gyro_dynamic_sd", False, True, None),
+)
+
+
 @dataclass(frozen=True, eq=False)
 class ArrayCalibration:
     """The calibration of one board: per-channel parameters with standard deviations.
@@ -373,94 +402,28 @@ class ArrayCalibration:
         def put(key: str, value: Any) -> None:
             cols.setdefault(key, []).append(value)
 
-        a_fields = {
-            "name",
-            "bias",
-            "bias_std",
-            "gain",
-            "gain_std",
-            "direction",
-            "direction_std",
-            "position",
-            "position_std",
-            "noise_sd",
-            "dynamic_sd",
-            "static_rms",
-            "status",
-        }
-        for j, ch in enumerate(accel):
-            w = f"{source}: accel[{j}]"
-            if not isinstance(ch, dict):
-                raise GfimuError(f"{w} must be a table")
-            extra = sorted(set(ch) - a_fields)
-            if extra:
-                raise GfimuError(f"{w}: unknown field(s) {', '.join(extra)}")
-            name = ch.get("name")
-            if not isinstance(name, str) or not name:
-                raise GfimuError(f"{w}.name: expected a non-empty string")
-            put("names", name)
-            put("accel_bias", number(ch.get("bias"), f"{w}.bias"))
-            put("accel_bias_std", number(ch.get("bias_std"), f"{w}.bias_std", optional=True))
-            put("accel_gain", number(ch.get("gain"), f"{w}.gain"))
-            put("accel_gain_std", number(ch.get("gain_std"), f"{w}.gain_std", optional=True))
-            put("accel_directions", vector(ch.get("direction"), f"{w}.direction"))
-            put(
-                "accel_directions_std",
-                vector(ch.get("direction_std", [None] * 3), f"{w}.direction_std", optional=True),
-            )
-            put("accel_positions", vector(ch.get("position"), f"{w}.position"))
-            put(
-                "accel_positions_std",
-                vector(ch.get("position_std", [None] * 3), f"{w}.position_std", optional=True),
-            )
-            put("accel_noise_sd", number(ch.get("noise_sd"), f"{w}.noise_sd", optional=True))
-            put("accel_dynamic_sd", number(ch.get("dynamic_sd"), f"{w}.dynamic_sd", optional=True))
-            put("accel_static_rms", number(ch.get("static_rms"), f"{w}.static_rms", optional=True))
-            for k, v in dict(ch.get("status", {})).items():
-                status.setdefault(k, []).append(str(v))
-        g_fields = {
-            "name",
-            "bias",
-            "bias_std",
-            "gain",
-            "gain_std",
-            "direction",
-            "direction_std",
-            "time_offset",
-            "time_offset_std",
-            "noise_sd",
-            "dynamic_sd",
-            "status",
-        }
-        for i, ch in enumerate(gyro):
-            w = f"{source}: gyro[{i}]"
-            if not isinstance(ch, dict):
-                raise GfimuError(f"{w} must be a table")
-            extra = sorted(set(ch) - g_fields)
-            if extra:
-                raise GfimuError(f"{w}: unknown field(s) {', '.join(extra)}")
-            name = ch.get("name")
-            if not isinstance(name, str) or not name:
-                raise GfimuError(f"{w}.name: expected a non-empty string")
-            put("gyro_names", name)
-            put("gyro_bias", number(ch.get("bias"), f"{w}.bias"))
-            put("gyro_bias_std", number(ch.get("bias_std"), f"{w}.bias_std", optional=True))
-            put("gyro_gain", number(ch.get("gain"), f"{w}.gain"))
-            put("gyro_gain_std", number(ch.get("gain_std"), f"{w}.gain_std", optional=True))
-            put("gyro_directions", vector(ch.get("direction"), f"{w}.direction"))
-            put(
-                "gyro_directions_std",
-                vector(ch.get("direction_std", [None] * 3), f"{w}.direction_std", optional=True),
-            )
-            put("gyro_time_offset", number(ch.get("time_offset", 0.0), f"{w}.time_offset"))
-            put(
-                "gyro_time_offset_std",
-                number(ch.get("time_offset_std"), f"{w}.time_offset_std", optional=True),
-            )
-            put("gyro_noise_sd", number(ch.get("noise_sd"), f"{w}.noise_sd", optional=True))
-            put("gyro_dynamic_sd", number(ch.get("dynamic_sd"), f"{w}.dynamic_sd", optional=True))
-            for k, v in dict(ch.get("status", {})).items():
-                status.setdefault("gyro_" + k, []).append(str(v))
+        for kind, channels, names_key, spec in (
+            ("accel", accel, "names", _ACCEL_FILE_FIELDS),
+            ("gyro", gyro, "gyro_names", _GYRO_FILE_FIELDS),
+        ):
+            allowed = {"name", "status", *(entry[0] for entry in spec)}
+            for j, ch in enumerate(channels):
+                w = f"{source}: {kind}[{j}]"
+                if not isinstance(ch, dict):
+                    raise GfimuError(f"{w} must be a table")
+                extra = sorted(set(ch) - allowed)
+                if extra:
+                    raise GfimuError(f"{w}: unknown field(s) {', '.join(extra)}")
+                name = ch.get("name")
+                if not isinstance(name, str) or not name:
+                    raise GfimuError(f"{w}.name: expected a non-empty string")
+                put(names_key, name)
+                for in_file, key, is_vector, optional, default in spec:
+                    v = ch.get(in_file, [default] * 3 if is_vector and optional else default)
+                    read = vector if is_vector else number
+                    put(key, read(v, f"{w}.{in_file}", optional=optional))
+                for k, v in dict(ch.get("status", {})).items():
+                    status.setdefault(k if kind == "accel" else "gyro_" + k, []).append(str(v))
         if len(set(cols["names"])) != len(cols["names"]):
             raise GfimuError(f"{source}: accelerometer channel names must be distinct")
         summary = data.get("summary", {})
@@ -468,19 +431,8 @@ class ArrayCalibration:
             raise GfimuError(f"{source}: summary must be a table")
         kwargs: dict[str, Any] = {k: v for k, v in cols.items()}
         kwargs.setdefault("gyro_names", [])
-        for key in (
-            "gyro_bias",
-            "gyro_bias_std",
-            "gyro_gain",
-            "gyro_gain_std",
-            "gyro_time_offset",
-            "gyro_time_offset_std",
-            "gyro_noise_sd",
-            "gyro_dynamic_sd",
-        ):
-            kwargs.setdefault(key, np.zeros(0))
-        for key in ("gyro_directions", "gyro_directions_std"):
-            kwargs.setdefault(key, np.zeros((0, 3)))
+        for _, key, is_vector, _, _ in _GYRO_FILE_FIELDS:
+            kwargs.setdefault(key, np.zeros((0, 3) if is_vector else 0))
         try:
             return cls(
                 gravity=number(data.get("gravity", GRAVITY), f"{source}: gravity"),
