@@ -362,6 +362,12 @@ def test_bad_calibration_files(tmp_path):
     p.write_text('format = "gfimu-calibration"\nversion = 1\n[[accel]]\nname = "a"\nbias = "x"\n')
     with pytest.raises(gfimu.GfimuError, match=r"accel\[0\].bias: expected a number"):
         ArrayCalibration.from_file(p)
+    p.write_text("a = " + "1" * 5000)  # an integer beyond Python's conversion limit
+    with pytest.raises(gfimu.GfimuError, match=r"x\.toml: not valid TOML"):
+        ArrayCalibration.from_file(p)
+    p.write_text("a = " + "[" * 100_000)
+    with pytest.raises(gfimu.GfimuError, match=r"x\.toml: not a calibration \(nested too deeply"):
+        ArrayCalibration.from_file(p)
     with pytest.raises(gfimu.GfimuError, match=r"end in \.toml or \.json"):
         ArrayCalibration.from_file(tmp_path / "x.yaml")
     with pytest.raises(gfimu.GfimuError, match="cannot read"):

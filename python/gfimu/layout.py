@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import tomllib
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -11,8 +10,9 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_finite, as_float_array, as_path, as_positive, as_text, frozen, shown
+from gfimu._arrays import as_finite, as_float_array, as_positive, as_text, frozen, shown
 from gfimu._core import GfimuError
+from gfimu._files import parse_document, read_document, write_document
 from gfimu.model import canonical_gyro_axes
 
 #: Length units accepted in layout files, in metres.
@@ -332,15 +332,7 @@ class Layout:
     @classmethod
     def from_json(cls, text: str, *, source: str = "layout JSON") -> Layout:
         """A layout from JSON text."""
-        text = as_text(text, "text")
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise GfimuError(f"{source}: not valid JSON ({exc})") from None
-        except RecursionError:
-            raise GfimuError(f"{source}: not a layout (nested too deeply to read)") from None
-        except ValueError as exc:  # e.g. an integer literal of more than 4300 digits
-            raise GfimuError(f"{source}: not valid JSON ({exc})") from None
+        data = parse_document(as_text(text, "text"), "JSON", source, "layout")
         return cls.from_dict(data, source=source)
 
     def as_toml(self) -> str:
@@ -363,41 +355,15 @@ class Layout:
     @classmethod
     def from_toml(cls, text: str, *, source: str = "layout TOML") -> Layout:
         """A layout from TOML text."""
-        text = as_text(text, "text")
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise GfimuError(f"{source}: not valid TOML ({exc})") from None
-        except RecursionError:
-            raise GfimuError(f"{source}: not a layout (nested too deeply to read)") from None
-        except ValueError as exc:  # e.g. an integer literal of more than 4300 digits
-            raise GfimuError(f"{source}: not valid TOML ({exc})") from None
+        data = parse_document(as_text(text, "text"), "TOML", source, "layout")
         return cls.from_dict(data, source=source)
 
     def to_file(self, path: str | Path) -> None:
         """Write the layout; the format follows the suffix (``.toml`` or ``.json``)."""
-        p = Path(as_path(path, "path"))
-        text = {".toml": self.as_toml, ".json": self.as_json}.get(p.suffix.lower())
-        if text is None:
-            raise GfimuError(f"path: layout files end in .toml or .json, got {shown(p.name)}")
-        try:
-            p.write_text(text(), encoding="utf-8")
-        except OSError as exc:
-            raise GfimuError(f"path: cannot write {p} ({exc.strerror or exc})") from None
+        write_document(path, "layout", {".toml": self.as_toml, ".json": self.as_json})
 
     @classmethod
     def from_file(cls, path: str | Path) -> Layout:
         """Read a ``.toml`` or ``.json`` layout file."""
-        p = Path(as_path(path, "path"))
-        reader = {".toml": cls.from_toml, ".json": cls.from_json}.get(p.suffix.lower())
-        if reader is None:
-            raise GfimuError(f"path: layout files end in .toml or .json, got {shown(p.name)}")
-        try:
-            text = p.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise GfimuError(f"path: cannot read {p} ({exc.strerror or exc})") from None
-        except UnicodeDecodeError as exc:
-            raise GfimuError(
-                f"{p.name}: not a text file in UTF-8 ({exc.reason} at byte {exc.start})"
-            ) from None
-        return reader(text, source=p.name)
+        data, name = read_document(path, "layout")
+        return cls.from_dict(data, source=name)

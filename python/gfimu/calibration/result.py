@@ -6,7 +6,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from gfimu._core import GfimuError
+from gfimu._files import read_document, write_document
 from gfimu.calibration.constants import FILE_FORMAT, FILE_VERSION, GRAVITY
 from gfimu.calibration.intervals import as_recording
 from gfimu.calibration.report import report
@@ -486,34 +486,13 @@ class ArrayCalibration:
 
     def to_file(self, path: str | Path) -> None:
         """Write the calibration; the format follows the suffix (``.toml`` or ``.json``)."""
-        p = Path(path)
-        text = {".toml": self.as_toml, ".json": self.as_json}.get(p.suffix.lower())
-        if text is None:
-            raise GfimuError(f"path: calibration files end in .toml or .json, got {p.name!r}")
-        try:
-            p.write_text(text(), encoding="utf-8")
-        except OSError as exc:
-            raise GfimuError(f"path: cannot write {p} ({exc.strerror})") from None
+        write_document(path, "calibration", {".toml": self.as_toml, ".json": self.as_json})
 
     @classmethod
     def from_file(cls, path: str | Path) -> ArrayCalibration:
         """Read a ``.toml`` or ``.json`` calibration file."""
-        p = Path(path)
-        suffix = p.suffix.lower()
-        if suffix not in (".toml", ".json"):
-            raise GfimuError(f"path: calibration files end in .toml or .json, got {p.name!r}")
-        try:
-            text = p.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise GfimuError(f"path: cannot read {p} ({exc.strerror})") from None
-        except UnicodeDecodeError:
-            raise GfimuError(f"{p.name}: not a calibration file (not UTF-8 text)") from None
-        try:
-            data = tomllib.loads(text) if suffix == ".toml" else json.loads(text)
-        except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
-            kind = "TOML" if suffix == ".toml" else "JSON"
-            raise GfimuError(f"{p.name}: not valid {kind} ({exc})") from None
-        return cls.from_dict(data, source=p.name)
+        data, name = read_document(path, "calibration")
+        return cls.from_dict(data, source=name)
 
 
 def _corrected_range(full: float, bias: np.ndarray, gain: np.ndarray) -> float:

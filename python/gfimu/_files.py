@@ -1,0 +1,55 @@
+"""Text files of the library's documents (layouts, calibrations): the suffix picks the format
+(``.toml`` or ``.json``), and every way reading or writing can fail is a :class:`GfimuError`
+naming the file."""
+
+from __future__ import annotations
+
+import json
+import os
+import tomllib
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+from gfimu._arrays import as_path, shown
+from gfimu._core import GfimuError
+
+#: The suffixes of document files, and the names of their formats.
+FORMATS = {".toml": "TOML", ".json": "JSON"}
+
+
+def _path(path: str | os.PathLike[str], what: str) -> Path:
+    p = Path(as_path(path, "path"))
+    if p.suffix.lower() not in FORMATS:
+        raise GfimuError(f"path: {what} files end in .toml or .json, got {shown(p.name)}")
+    return p
+
+
+def write_document(path: str | os.PathLike[str], what: str, texts: Mapping[str, Callable[[], str]]) -> None:
+    """Write the text ``texts[suffix]()`` of a ``what`` (e.g. "layout") to ``path``."""
+    p = _path(path, what)
+    try:
+        p.write_text(texts[p.suffix.lower()](), encoding="utf-8")
+    except OSError as exc:
+        raise GfimuError(f"path: cannot write {p} ({exc.strerror or exc})") from None
+
+
+def parse_document(text: str, fmt: str, source: str, what: str) -> object:
+    """The data of ``text`` in ``fmt`` ("TOML" or "JSON"); ``source`` names it in errors."""
+    try:
+        return tomllib.loads(text) if fmt == "TOML" else json.loads(text)
+    except RecursionError:
+        raise GfimuError(f"{source}: not a {what} (nested too deeply to read)") from None
+    except ValueError as exc:  # the decode errors, and e.g. an integer of more than 4300 digits
+        raise GfimuError(f"{source}: not valid {fmt} ({exc})") from None
+
+
+def read_document(path: str | os.PathLike[str], what: str) -> tuple[object, str]:
+    """The data of the ``what`` file at ``path``, and the file's name (for later errors)."""
+    p = _path(path, what)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise GfimuError(f"path: cannot read {p} ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise GfimuError(f"{p.name}: not a text file in UTF-8 ({exc.reason} at byte {exc.start})") from None
+    return parse_document(text, FORMATS[p.suffix.lower()], p.name, what), p.name
