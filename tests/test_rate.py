@@ -44,10 +44,9 @@ def _recording(n=400, sigma=0.02, seed=0, gyro_sd=0.01):
     w, wd = _motion(t)
     s = np.tile([0.5, -0.3, -9.81], (n, 1))
     d = dirs / np.linalg.norm(dirs, axis=1)[:, None]
-    acc = np.empty((n, len(pos)))
-    for k in range(n):
-        a = s[k][None, :] + np.cross(wd[k], pos) + np.cross(w[k], np.cross(w[k], pos))
-        acc[k] = np.sum(a * d, axis=1)
+    wk, wdk = w[:, None, :], wd[:, None, :]
+    a = s[:, None, :] + np.cross(wdk, pos) + np.cross(wk, np.cross(wk, pos))  # Eq. (1), (n, N, 3)
+    acc = np.einsum("nkj,kj->nk", a, d)
     acc += sigma * rng.standard_normal(acc.shape)
     gyro = w @ dirs.T + gyro_sd * rng.standard_normal((n, len(dirs)))
     rec = SimpleNamespace(
@@ -114,12 +113,11 @@ def _reference(rec, motion, *, gyro=False, gyro_range=np.inf, smooth=False):
 )
 def test_matches_the_numpy_tracker(method, motion):
     rec, _ = _recording(n=200)
-    # The rate starts at the sample's own, known from the gyros for the reference.
-    w0 = _motion(np.zeros(1))[0][0]
     rec.accel[17, 3] = np.nan  # a missing channel
+    # Both start from rest (omega0 = 0; the reference does too).
     out = estimate_rate(rec, method, use_gyro=False, omega0=np.zeros(3), motion=motion)
     xs, ps = _reference(rec, motion, smooth=method == "smoother")
-    np.testing.assert_allclose(out.omega, xs[:, :3], rtol=0, atol=1e-8 * (1 + np.abs(w0).max()))
+    np.testing.assert_allclose(out.omega, xs[:, :3], rtol=0, atol=1e-8 * (1 + np.abs(xs[:, :3]).max()))
     np.testing.assert_allclose(out.omega_dot, xs[:, 3:], rtol=0, atol=1e-6)
     np.testing.assert_allclose(out.covariance, ps[:, :3, :3], rtol=1e-6, atol=1e-14)
 

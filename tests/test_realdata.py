@@ -57,7 +57,7 @@ def test_saturated_window_holds_the_longest_saturated_stretch(flags, span, fs) -
         lengths = edges[1::2] - edges[::2]
         inside = sat[w.start : w.stop]
         # The window is centred on a longest stretch: it holds min(width, longest) of its samples.
-        assert inside.sum() >= min(lengths.max(), width) // 2
+        assert inside.sum() >= min(lengths.max(), width)
 
 
 def test_gyro_reference_of_exp_1() -> None:
@@ -66,10 +66,10 @@ def test_gyro_reference_of_exp_1() -> None:
     g = np.asarray(rec.gyro)
     assert ref.shape == (rec.n, 3) and sat.shape == (rec.n,)
     np.testing.assert_array_equal(sat, (np.abs(g) >= rec.gyro_range).any(axis=1))
-    # At rest the bias-free mean of the eight gyros reads (almost) nothing; in the hand shaking it
-    # reaches the gyros' range.
-    at_rest = np.concatenate([ref[a:b] for a, b in static_intervals(rec)])
-    assert np.abs(at_rest.mean(axis=0)).max() < 1e-3 and np.abs(at_rest).max() < 0.05
+    # The bias is the mean over all the rests together; each rest on its own then reads (almost)
+    # nothing, as a stable bias does. In the hand shaking the reference reaches the gyros' range.
+    for a, b in static_intervals(rec):
+        assert np.abs(ref[a:b].mean(axis=0)).max() < 2e-3 and np.abs(ref[a:b]).max() < 0.05
     assert np.linalg.norm(ref, axis=1).max() > 30.0
     with pytest.raises(GfimuError, match="paths is empty"):
         evaluate_mimu4444([])

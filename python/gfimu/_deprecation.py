@@ -38,6 +38,10 @@ def _signature_text(sig: inspect.Signature) -> str:
     return str(sig.replace(parameters=params, return_annotation=sig.empty))
 
 
+#: Noise inputs are ``_sd`` (standard deviations) everywhere; the old ``_sigma`` keywords.
+SD_RENAMED = {"accel_sigma": "accel_sd", "gyro_sigma": "gyro_sd"}
+
+
 def legacy_arguments(
     *,
     old_order: Sequence[str] = (),

@@ -22,7 +22,7 @@ import numpy as np
 from gfimu import _core, _display
 from gfimu._arrays import as_each, as_float_array, as_layout, as_real, named_as_passed, shown
 from gfimu._core import GfimuError
-from gfimu._deprecation import legacy_arguments, renamed_property
+from gfimu._deprecation import SD_RENAMED, legacy_arguments, renamed_property
 from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
 
@@ -118,13 +118,7 @@ def accel_sds(accel_sd: object, n: int) -> np.ndarray:
     return as_each(accel_sd, n, "accel_sd", unit="m/s^2", bounds=SD_RANGE, why=_SD_WHY)
 
 
-#: Noise inputs are ``_sd`` (standard deviations) everywhere.
-_SD_RENAMED = {"accel_sigma": "accel_sd", "gyro_sigma": "gyro_sd"}
-
-
-@legacy_arguments(
-    old_order=("layout", "omega", "accel_sigma", "gyro_axes", "gyro_sigma"), renamed=_SD_RENAMED
-)
+@legacy_arguments(old_order=("layout", "omega", "accel_sigma", "gyro_axes", "gyro_sigma"), renamed=SD_RENAMED)
 def crb(
     layout: Layout,
     omega: object,
@@ -177,7 +171,7 @@ def crb(
         raise GfimuError("omega must be finite (rad/s); it contains NaN or inf")
     sd = accel_sds(accel_sd, layout.n)
     gs = gyro_sds(gyro_axes.lower() if isinstance(gyro_axes, str) else g, gyro_sd)
-    with named_as_passed(**_SD_RENAMED):
+    with named_as_passed(**SD_RENAMED):
         r = _core.cramer_rao(layout.positions, layout.directions, w, sd, g, gs, gyro_range_of(gyro_range))
     cov, est = r.covariance, r.estimable
     if w.ndim == 1:

@@ -91,7 +91,7 @@ from gfimu._arrays import (
     shown,
 )
 from gfimu._core import GfimuError
-from gfimu._deprecation import legacy_arguments
+from gfimu._deprecation import SD_RENAMED, legacy_arguments
 from gfimu._deprecation import warn as _deprecation_warning
 from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
@@ -166,7 +166,6 @@ def _gyro_sd(value: object, axes: str) -> np.ndarray | None:
 
 
 #: Noise inputs are ``_sd`` (standard deviations) everywhere.
-_SD_RENAMED = {"accel_sigma": "accel_sd", "gyro_sigma": "gyro_sd"}
 
 
 def _integration(value: object) -> str:
@@ -381,7 +380,7 @@ class Ekf:
 
     __slots__ = ("_args", "_core", "_fs", "_gyro_axes", "_info", "_layout")
 
-    @legacy_arguments(renamed=_SD_RENAMED)
+    @legacy_arguments(renamed=SD_RENAMED)
     def __init__(
         self,
         layout: Layout,
@@ -449,7 +448,7 @@ class Ekf:
             readmit_after=min(readmit_after, 2**32 - 1),
             branch_evidence=_evidence(branch_evidence),
         )
-        with named_as_passed(**_SD_RENAMED):
+        with named_as_passed(**SD_RENAMED):
             self._core = _core.Ekf(lay.positions, lay.directions, **self._args)
         self._layout = lay
         self._fs = rate
@@ -681,7 +680,7 @@ class KfIndex:
         }
 
 
-@legacy_arguments(renamed=_SD_RENAMED)
+@legacy_arguments(renamed=SD_RENAMED)
 def kf_index(
     layout: Layout,
     omega: object,
@@ -737,7 +736,7 @@ def kf_index(
     max_iterations = as_count(max_iterations, "max_iterations")
     w = as_vector3(omega, "omega", unit="rad/s")
     rate = as_positive(fs, "fs")
-    with named_as_passed(**_SD_RENAMED):
+    with named_as_passed(**SD_RENAMED):
         out = _core.kf_index(
             lay.positions,
             lay.directions,

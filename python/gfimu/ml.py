@@ -32,8 +32,8 @@ from gfimu._arrays import (
     shown,
 )
 from gfimu._core import GfimuError
-from gfimu._deprecation import legacy_arguments
-from gfimu.cramer_rao import _SD_RENAMED, accel_sds, gyro_range_of, gyro_sds
+from gfimu._deprecation import SD_RENAMED, legacy_arguments
+from gfimu.cramer_rao import accel_sds, gyro_range_of, gyro_sds
 from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
 
@@ -143,7 +143,7 @@ class MlEstimator:
         rng = gyro_range_of(gyro_range)
         iters = as_int(max_iterations, "max_iterations", minimum=1, maximum=2**32 - 1)
         step = as_positive(tol, "tol")
-        with named_as_passed(**_SD_RENAMED):
+        with named_as_passed(**SD_RENAMED):
             self._core = _core.MlEstimator(
                 self._layout.positions, self._layout.directions, sd, canon, gs, iters, step, rng
             )
@@ -204,7 +204,7 @@ class MlEstimator:
             )
         if prior.shape not in ((3,), (n, 3)):
             raise GfimuError(f"omega_prior must have shape (3,) or ({n}, 3), got {prior.shape}")
-        with named_as_passed(**_SD_RENAMED):
+        with named_as_passed(**SD_RENAMED):
             r = self._core.estimate(yy, self._gyro_table(gyro, n), np.ascontiguousarray(prior), carry)
         return MLEstimate(
             omega=r.omega,
@@ -242,7 +242,7 @@ class MlEstimator:
 
 @legacy_arguments(
     old_order=("layout", "y", "omega_prior", "accel_sigma", "gyro_axes", "gyro", "gyro_sigma"),
-    renamed=_SD_RENAMED,
+    renamed=SD_RENAMED,
 )
 def estimate_ml(
     layout: Layout,

@@ -291,7 +291,7 @@ def estimate_rate(
         covariance=frozen(cov),
         method=chosen,
         used_gyro=gyro is not None,
-        flags=_readonly_int(out.flags),
+        flags=frozen(out.flags, None),
         residual=frozen(out.residual),
         gamma=frozen(out.gamma),
     )
@@ -347,9 +347,3 @@ def _start(omega0: object, gyro_kw: dict[str, Any]) -> np.ndarray:
             # Least squares over the gyros that read; axes none of them sees start at 0.
             return np.ascontiguousarray(np.linalg.lstsq(d[ok], g0[ok], rcond=None)[0])
     return np.zeros(3)
-
-
-def _readonly_int(arr: np.ndarray) -> np.ndarray:
-    out = np.array(arr, copy=True)
-    out.setflags(write=False)
-    return out

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from gfimu._core import GfimuError
-from gfimu.calibration import ArrayCalibration, calibrate, dynamic_phase, static_intervals
+from gfimu.calibration import PARAMETER_KINDS, ArrayCalibration, calibrate, dynamic_phase, static_intervals
 from gfimu.cramer_rao import crb
 from gfimu.io import ArrayRecording, read_mimu4444
 from gfimu.rate import RateEstimate, estimate_rate
@@ -81,6 +81,8 @@ def gyro_reference(
         raise GfimuError(f"gyro_reference: recording {rec.meta.get('source', '')!r} has no gyros")
     g = np.asarray(rec.gyro, dtype=np.float64)
     iv = static_intervals(rec) if intervals is None else intervals
+    if not iv:
+        raise GfimuError("gyro_reference: no interval at rest to take the gyro biases from")
     rest = np.concatenate([g[a:b] for a, b in iv])
     w = (g - np.nanmean(rest, axis=0)).reshape(len(g), -1, 3).mean(axis=1)
     return w, np.asarray(sat.any(axis=1))
@@ -127,6 +129,7 @@ class Evaluation:
     calibration: ArrayCalibration = field(repr=False)
     scores: list[RecordingScore]
     budget: ErrorBudget
+    clip: float
 
 
 def evaluate_mimu4444(
@@ -140,15 +143,16 @@ def evaluate_mimu4444(
     if not 0 <= calibration_index < len(paths):
         raise GfimuError(f"calibration_index must be in [0, {len(paths)}), got {calibration_index}")
     recs = [read_mimu4444(p) for p in paths]
+    rests = [static_intervals(rec) for rec in recs]
     base = recs[calibration_index]
-    cal_a = calibrate(base)
+    cal_a = calibrate(base, intervals=rests[calibration_index])
     out = []
     for i, (path, rec) in enumerate(zip(paths, recs, strict=True)):
         if len(recs) > 1 and i == calibration_index:
             continue
         in_sample = len(recs) == 1
-        ref, sat = gyro_reference(rec)
-        a, b = dynamic_phase(rec)
+        ref, sat = gyro_reference(rec, rests[i])
+        a, b = dynamic_phase(rec, rests[i])
         scored = np.zeros(rec.n, bool)
         scored[a:b] = True
         scored &= ~sat & (np.linalg.norm(ref, axis=1) > MIN_RATE)
@@ -157,7 +161,8 @@ def evaluate_mimu4444(
         else:
             hidden = rec.with_gyro_hidden(a, b)
             cal = calibrate(hidden, prior=cal_a)
-        seen = cal.apply(hidden)
+        # The accelerometer-only estimates never read the gyros, so the calibrated recording
+        # with its gyros serves both.
         full = cal.apply(rec)
         aligned = triad_rates(full).mean(axis=1)
         clipped = (np.abs(np.asarray(rec.gyro)) >= clip).any(axis=1)
@@ -166,7 +171,7 @@ def evaluate_mimu4444(
         est: dict[str, RateEstimate] = {}
         accel_only, fused_c, fused_o, vs_aligned = {}, {}, {}, {}
         for method in ("ml", "ekf", "smoother"):
-            e = estimate_rate(seen, method, use_gyro=False, accel_sd=accel_sd)
+            e = estimate_rate(full, method, use_gyro=False, accel_sd=accel_sd)
             accel_only[method] = relative_rms(e.omega, ref, scored)
             vs_aligned[method] = relative_rms(e.omega, aligned, scored)
             est[method] = e
@@ -179,7 +184,7 @@ def evaluate_mimu4444(
             vs_aligned[f"fused_{method}_other"] = relative_rms(e.omega, aligned, scored & ~clipped)
             est[f"fused_{method}"] = e
         sd = cal.accel_dynamic_sd if np.all(np.isfinite(cal.accel_dynamic_sd)) else cal_a.accel_dynamic_sd
-        bound = crb(seen.layout, aligned[scored], sd)
+        bound = crb(full.layout, aligned[scored], sd)
         crb_rel = float(np.sqrt(np.sum(bound.omega_std**2) / np.sum(aligned[scored] ** 2)))
         out.append(
             RecordingScore(
@@ -202,17 +207,8 @@ def evaluate_mimu4444(
                 scored=scored if keep else np.empty(0, bool),
             )
         )
-    return Evaluation(Path(paths[calibration_index]).stem, cal_a, out, error_budget(base, cal_a))
-
-
-_KINDS = {
-    "bias": "accelerometer biases",
-    "vector": "accelerometer gains and directions",
-    "position": "positions",
-    "gyro_bias": "gyro biases",
-    "gyro_vector": "gyro gains and directions",
-    "gyro_time_offset": "gyro time offsets",
-}
+    budget = error_budget(base, cal_a, intervals=rests[calibration_index])
+    return Evaluation(Path(paths[calibration_index]).stem, cal_a, out, budget, clip)
 
 
 def calibration_summary(cal: ArrayCalibration) -> list[str]:
@@ -239,7 +235,8 @@ def calibration_summary(cal: ArrayCalibration) -> list[str]:
     kept = sorted({k for k, vals in cal.status.items() for v in vals if v != "estimated"})
     if kept:
         lines.append(
-            "not identifiable here (from the prior or nominal): " + ", ".join(_KINDS.get(k, k) for k in kept)
+            "not identifiable here (from the prior or nominal): "
+            + ", ".join(PARAMETER_KINDS.get(k, k) for k in kept)
         )
     return lines
 

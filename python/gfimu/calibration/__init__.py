@@ -51,6 +51,7 @@ from gfimu.calibration.constants import (
     GRAVITY,
     MIN_RICH_SAMPLES,
     NOMINAL,
+    PARAMETER_KINDS,
 )
 from gfimu.calibration.fit import calibrate
 from gfimu.calibration.intervals import dynamic_phase, static_intervals
@@ -65,6 +66,7 @@ __all__ = [
     "GRAVITY",
     "MIN_RICH_SAMPLES",
     "NOMINAL",
+    "PARAMETER_KINDS",
     "ArrayCalibration",
     "calibrate",
     "dynamic_phase",

@@ -19,3 +19,13 @@ FILE_VERSION = 1
 ESTIMATED = "estimated"
 FROM_PRIOR = "from prior"
 NOMINAL = "nominal"
+
+#: The kinds of parameter a calibration reports a status for, in words.
+PARAMETER_KINDS = {
+    "bias": "accelerometer biases",
+    "vector": "accelerometer gains and directions",
+    "position": "positions",
+    "gyro_bias": "gyro biases",
+    "gyro_vector": "gyro gains and directions",
+    "gyro_time_offset": "gyro time offsets",
+}

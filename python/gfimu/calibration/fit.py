@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from gfimu import _core
+from gfimu._arrays import as_int, as_positive
 from gfimu._core import GfimuError
 from gfimu.calibration.constants import ESTIMATED, FROM_PRIOR, GRAVITY, MIN_RICH_SAMPLES, NOMINAL
 from gfimu.calibration.intervals import as_recording, checked_intervals, static_intervals
@@ -130,9 +130,7 @@ def calibrate(
     ):
         if v not in ok:
             raise GfimuError(f"{name} must be one of {', '.join(map(repr, ok))}, got {v!r}")
-    g = float(gravity)
-    if not (math.isfinite(g) and g > 0):
-        raise GfimuError(f"gravity must be a positive number of m/s^2, got {gravity!r}")
+    g = as_positive(gravity, "gravity")
     iv = static_intervals(rec) if intervals is None else checked_intervals(intervals, rec.n)
     lay = rec.layout
     n = rec.n_accel
@@ -195,9 +193,9 @@ def calibrate(
         min_rich_samples=0 if dynamic == "on" else MIN_RICH_SAMPLES,
         scale_gauge=scale_gauge,
         gravity=g,
-        max_iterations=int(max_iterations),
-        tolerance=float(tolerance),
-        variance_rounds=int(variance_rounds),
+        max_iterations=as_int(max_iterations, "max_iterations", minimum=1, maximum=2**32 - 1),
+        tolerance=as_positive(tolerance, "tolerance"),
+        variance_rounds=as_int(variance_rounds, "variance_rounds", maximum=2**32 - 1),
     )
     if dynamic == "on" and res.dynamic_samples.size == 0:
         raise GfimuError(

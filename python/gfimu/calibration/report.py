@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from gfimu.calibration.constants import ESTIMATED, FROM_PRIOR, NOMINAL
+from gfimu.calibration.constants import ESTIMATED, FROM_PRIOR, NOMINAL, PARAMETER_KINDS
 
 if TYPE_CHECKING:
     from gfimu.calibration.result import ArrayCalibration
@@ -77,15 +77,7 @@ def report(cal: ArrayCalibration) -> str:
                 f"{cal.gyro_noise_sd[i]:>9.5f} {cal.gyro_dynamic_sd[i]:>9.4f}"
             )
     notes = []
-    labels = {
-        "bias": "accelerometer biases",
-        "vector": "accelerometer gains and directions",
-        "position": "positions",
-        "gyro_bias": "gyro biases",
-        "gyro_vector": "gyro gains and directions",
-        "gyro_time_offset": "gyro time offsets",
-    }
-    for key, label in labels.items():
+    for key, label in PARAMETER_KINDS.items():
         vals = cal.status.get(key, ())
         bad = [i for i, v in enumerate(vals) if v != ESTIMATED]
         if bad:

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from gfimu._arrays import frozen
 from gfimu._core import GfimuError
 from gfimu._files import read_document, write_document
 from gfimu.calibration.constants import FILE_FORMAT, FILE_VERSION, GRAVITY
@@ -21,13 +22,6 @@ from gfimu.calibration.intervals import as_recording
 from gfimu.calibration.report import report
 from gfimu.io.recording import ArrayRecording
 from gfimu.layout import Layout
-
-
-def _ro(x: object) -> np.ndarray:
-    a = np.array(x, dtype=np.float64, copy=True)
-    a.setflags(write=False)
-    return a
-
 
 #: The fields of a channel in a calibration file: (field, constructor argument, a 3-vector,
 #: optional (missing -> NaN), default when absent).
@@ -165,7 +159,7 @@ class ArrayCalibration:
                 raise GfimuError(f"{key} must be an array of numbers") from None
             if a.shape != shape:
                 raise GfimuError(f"{key} must have shape {shape}, got {a.shape}")
-            set_(self, key, _ro(a))
+            set_(self, key, frozen(a))
         for key in (
             "accel_bias",
             "accel_gain",
@@ -183,7 +177,7 @@ class ArrayCalibration:
         for key in ("accel_directions", "gyro_directions"):
             d = getattr(self, key)
             if d.size and not np.allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-9):
-                set_(self, key, _ro(d / np.linalg.norm(d, axis=1, keepdims=True)))
+                set_(self, key, frozen(d / np.linalg.norm(d, axis=1, keepdims=True)))
         g = float(self.gravity)
         if not (math.isfinite(g) and g > 0):
             raise GfimuError(f"gravity must be positive, got {self.gravity!r}")
@@ -194,7 +188,7 @@ class ArrayCalibration:
         set_(self, "status", MappingProxyType(status))
         set_(self, "summary", MappingProxyType(dict(self.summary)))
         if self.covariance is not None:
-            set_(self, "covariance", _ro(self.covariance))
+            set_(self, "covariance", frozen(self.covariance))
         set_(self, "parameter_names", tuple(self.parameter_names))
 
     # -- shape ------------------------------------------------------------------------------

@@ -108,6 +108,7 @@ def mimu4444(folder: str | None, plot: str | None) -> int:
     print()
     print(results_text(ev))
     if picture is not None:
+        from gfimu.io.mimu4444 import GYRO_RANGE
         from gfimu.plots import plot_rates
         from gfimu.realdata import saturated_window
 
@@ -120,11 +121,11 @@ def mimu4444(folder: str | None, plot: str | None) -> int:
             {
                 "accelerometers only, smoother": sc.estimates["smoother"].omega,
                 "accelerometers only, ekf": sc.estimates["ekf"].omega,
-                "fused, gyros clipped at 10 rad/s, ekf": sc.estimates["fused_ekf"].omega,
+                f"fused, gyros clipped at {ev.clip:g} rad/s, ekf": sc.estimates["fused_ekf"].omega,
             },
             shade=sc.saturated,
             window=window,
-            title=f"{sc.name}: angular rate against the gyros (shaded: a gyro saturated at 34.9 rad/s)",
+            title=f"{sc.name}: angular rate against the gyros (shaded: a gyro saturated at {GYRO_RANGE:.1f} rad/s)",
             path=picture,
         )
         print(f"\nfigure: {picture}")
@@ -194,7 +195,7 @@ def results_text(ev: Evaluation) -> str:
         wrap(
             "Relative RMS error |e|/|w| against the reference (the mean of the 8 gyros less their "
             f"static bias), over the dynamic samples where no gyro saturated and |w| > {MIN_RATE:g} rad/s. "
-            "Accelerometers only: gyros never read. Fused: gyros clipped at +-10 rad/s, scored where a "
+            f"Accelerometers only: gyros never read. Fused: gyros clipped at +-{ev.clip:g} rad/s, scored where a "
             "gyro clipped and on the other samples. CRB: the same ratio for an efficient snapshot "
             "estimator, with the accelerometers' noise in motion."
         ),

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from gfimu._arrays import frozen
 from gfimu._core import GfimuError
 from gfimu.layout import Layout
 
@@ -51,12 +52,6 @@ def _thaw(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return str(value)
     return value
-
-
-def _readonly(arr: np.ndarray) -> np.ndarray:
-    out = np.array(arr, dtype=np.float64, copy=True)
-    out.setflags(write=False)
-    return out
 
 
 def _table(value: object, name: str, rows: int | None = None, cols: int | None = None) -> np.ndarray:
@@ -162,8 +157,8 @@ class ArrayRecording:
             raise GfimuError(
                 f"accel has {accel.shape[1]} columns but the layout has {self.layout.n} channels"
             )
-        set_(self, "t", _readonly(t))
-        set_(self, "accel", _readonly(accel))
+        set_(self, "t", frozen(t))
+        set_(self, "accel", frozen(accel))
         if self.gyro is None:
             for name in ("gyro_directions", "gyro_positions", "gyro_names"):
                 if getattr(self, name) is not None:
@@ -195,11 +190,11 @@ class ArrayRecording:
                 raise GfimuError(f"gyro_names must be {m} non-empty strings")
             if len(set(names)) != m:
                 raise GfimuError("gyro_names must be distinct")
-            set_(self, "gyro", _readonly(gyro))
+            set_(self, "gyro", frozen(gyro))
             # Rows already of unit length (to rounding) are kept bit for bit (files round-trip).
             unit = np.abs(norms - 1.0) <= 4e-16
-            set_(self, "gyro_directions", _readonly(np.where(unit[:, None], dirs, dirs / norms[:, None])))
-            set_(self, "gyro_positions", _readonly(pos))
+            set_(self, "gyro_directions", frozen(np.where(unit[:, None], dirs, dirs / norms[:, None])))
+            set_(self, "gyro_positions", frozen(pos))
             set_(self, "gyro_names", names)
         set_(self, "accel_range", _positive(self.accel_range, "accel_range"))
         set_(self, "gyro_range", _positive(self.gyro_range, "gyro_range"))
@@ -408,8 +403,7 @@ class ArrayRecording:
             lines.append(f"# gyro_directions: {json.dumps(np.asarray(self.gyro_directions).tolist())}")
             lines.append(f"# gyro_positions: {json.dumps(np.asarray(self.gyro_positions).tolist())}")
         lines.append(f"# meta: {json.dumps(_thaw(self.meta))}")
-        cols = ["t", *self.layout.names, *(self.gyro_names or ())]
-        lines.append(",".join(cols))
+        lines.append(",".join(column_names(self)))
         data = np.column_stack([self.t, self.accel] + ([] if self.gyro is None else [self.gyro]))
         try:
             with p.open("w", encoding="utf-8", newline="\n") as fh:
