@@ -73,7 +73,6 @@ __all__ = [
     "memory_limit",
     "normalized_directions",
     "optimize",
-    "plane_mirror_of",
     "preset_layout",
     "preset_names",
     "random_indices",
@@ -621,8 +620,6 @@ def simulate(
 @final
 class LsInfo:
     @property
-    def matrix(self) -> npt.NDArray[np.float64]: ...
-    @property
     def rank(self) -> int: ...
     @property
     def unknowns(self) -> list[int]: ...
@@ -733,7 +730,6 @@ def snapshot_rates(
     guide: npt.NDArray[np.float64] | None = None,
     iterations: int = 20,
 ) -> RateSeries: ...
-def plane_mirror_of(positions: npt.NDArray[np.float64]) -> npt.NDArray[np.float64] | None: ...
 
 # -- calibration from recordings (gfimu-py/src/calibration.rs) -------------------------------
 @final

@@ -15,26 +15,24 @@ use numpy::{
 };
 use pyo3::prelude::*;
 
-use crate::convert::{entries, row_major, rows_array};
+use crate::convert::{entries, fixed_rows, row_major, rows_array};
 use crate::errors::{CoreError, invalid};
+use crate::guard::{bytes_of, check_memory, g, guard};
 
-/// A 2-D float table as one row-major slice and its shape.
-fn table<'a>(arr: &'a PyReadonlyArray2<'_, f64>) -> PyResult<(usize, usize, Cow<'a, [f64]>)> {
+/// A 2-D float table (named `name` in errors) as one row-major slice and its shape.
+fn table<'a>(
+    arr: &'a PyReadonlyArray2<'_, f64>,
+    name: &str,
+) -> PyResult<(usize, usize, Cow<'a, [f64]>)> {
     let shape = arr.shape();
-    Ok((shape[0], shape[1], row_major(arr, "a table")?))
+    Ok((shape[0], shape[1], row_major(arr, name)?))
 }
 
 /// An `(rows, 3)` array as vectors.
 fn vec3s(arr: &PyReadonlyArray2<'_, f64>, name: &str, rows: usize) -> PyResult<Vec<Vec3>> {
-    let (r, c, data) = table(arr)?;
-    if r != rows || c != 3 {
-        return Err(invalid(format!(
-            "{name} must have shape ({rows}, 3), got ({r}, {c})"
-        )));
-    }
-    Ok(data
-        .chunks_exact(3)
-        .map(|v| Vec3::new(v[0], v[1], v[2]))
+    Ok(fixed_rows::<3>(arr, name, rows)?
+        .into_iter()
+        .map(Vec3::from)
         .collect())
 }
 
@@ -144,30 +142,49 @@ fn static_intervals<'py>(
     min_length: usize,
     margin: usize,
 ) -> PyResult<Bound<'py, numpy::PyArray2<i64>>> {
-    let (n, na, a) = table(&accel)?;
-    let g = gyro.as_ref().map(table).transpose()?;
-    if let Some((ng, _, _)) = &g
+    guard(|| {
+        static_intervals_checked(
+            py,
+            &accel,
+            accel_range,
+            gyro.as_ref(),
+            gyro_range,
+            &StaticDetector {
+                window,
+                threshold,
+                floor_quantile,
+                min_length,
+                margin,
+            },
+        )
+    })
+}
+
+fn static_intervals_checked<'py>(
+    py: Python<'py>,
+    accel: &PyReadonlyArray2<'py, f64>,
+    accel_range: f64,
+    gyro: Option<&PyReadonlyArray2<'py, f64>>,
+    gyro_range: f64,
+    det: &StaticDetector,
+) -> PyResult<Bound<'py, numpy::PyArray2<i64>>> {
+    let (n, na, a) = table(accel, "accel")?;
+    let gy = gyro.map(|g| table(g, "gyro")).transpose()?;
+    if let Some((ng, _, _)) = &gy
         && *ng != n
     {
         return Err(invalid(format!(
             "gyro must have one row per accelerometer sample: {n} samples, {ng} rows"
         )));
     }
-    let det = StaticDetector {
-        window,
-        threshold,
-        floor_quantile,
-        min_length,
-        margin,
-    };
     let iv = py
         .detach(|| {
             detect(
                 &a,
                 na,
                 accel_range,
-                g.as_ref().map(|(_, m, d)| (d.as_ref(), *m, gyro_range)),
-                &det,
+                gy.as_ref().map(|(_, m, d)| (d.as_ref(), *m, gyro_range)),
+                det,
             )
         })
         .map_err(CoreError)?;
@@ -222,164 +239,179 @@ fn self_calibrate<'py>(
     tolerance: f64,
     variance_rounds: usize,
 ) -> PyResult<SelfCalibration> {
-    let (n_samples, na, a) = table(&accel)?;
-    let (gn, ng, gdata) = match gyro.as_ref() {
-        Some(gy) => table(gy)?,
-        None => (n_samples, 0, Cow::Owned(Vec::new())),
-    };
-    if gn != n_samples {
-        return Err(invalid(format!(
-            "gyro must have one row per accelerometer sample: {n_samples} samples, {gn} rows"
-        )));
-    }
-    let iv_shape = intervals.shape();
-    if iv_shape[1] != 2 {
-        return Err(invalid("intervals must have shape (K, 2)"));
-    }
-    let iv: Vec<(usize, usize)> = intervals
-        .as_array()
-        .rows()
-        .into_iter()
-        .map(|r| {
-            let ok = r[0] >= 0 && r[1] >= 0;
-            ok.then(|| (r[0] as usize, r[1] as usize))
-                .ok_or_else(|| invalid("intervals must be non-negative sample indices"))
-        })
-        .collect::<PyResult<_>>()?;
-    let groups = indices(&accel_group, "accel_group", na)?;
-    let delay_groups = indices(&gyro_delay_group, "gyro_delay_group", ng)?;
-    let n_groups = position.shape()[0];
-    let n_delay = gyro_delay.as_array().len();
-    let start = BoardParameters {
-        accel_vector: vec3s(&accel_vector, "accel_vector", na)?,
-        accel_bias: entries(&accel_bias, "accel_bias", na)?,
-        position: vec3s(&position, "position", n_groups)?,
-        gyro_vector: vec3s(&gyro_vector, "gyro_vector", ng)?,
-        gyro_bias: entries(&gyro_bias, "gyro_bias", ng)?,
-        gyro_delay: entries(&gyro_delay, "gyro_delay", n_delay)?,
-    };
-    let reference = GaugeReference {
-        accel_direction: vec3s(&reference_directions, "reference_directions", na)?,
-        position: vec3s(&reference_positions, "reference_positions", n_groups)?,
-        gyro_vector: vec3s(&reference_gyro_vectors, "reference_gyro_vectors", ng)?,
-        position_class: indices(&position_class, "position_class", n_groups)?,
-    };
-    let scale_gauge = match scale_gauge {
-        "gyro" => ScaleGauge::GyroGain,
-        "positions" => ScaleGauge::Positions,
-        other => {
+    guard(|| {
+        let (n_samples, na, a) = table(&accel, "accel")?;
+        let (gn, ng, gdata) = match gyro.as_ref() {
+            Some(gy) => table(gy, "gyro")?,
+            None => (n_samples, 0, Cow::Owned(Vec::new())),
+        };
+        if gn != n_samples {
             return Err(invalid(format!(
-                "scale_gauge must be 'gyro' or 'positions', got {other:?}"
+                "gyro must have one row per accelerometer sample: {n_samples} samples, {gn} rows"
             )));
         }
-    };
-    let estimate = Estimate {
-        accel_vector: estimate_accel_vector,
-        position: estimate_position,
-        gyro_vector: estimate_gyro_vector,
-        gyro_delay: estimate_gyro_delay,
-        dynamic,
-    };
-    let setup = Setup {
-        intervals: iv,
-        accel_group: groups,
-        gyro_delay_group: delay_groups,
-        start,
-        reference,
-        estimate,
-        scale_gauge,
-        gravity,
-        max_iterations,
-        tolerance,
-        variance_rounds,
-        min_rich_samples,
-    };
-    let rec = Recording {
-        accel: &a,
-        n_accel: na,
-        accel_range,
-        gyro: &gdata,
-        n_gyro: ng,
-        gyro_range,
-    };
-    let cal = py.detach(|| calibrate(&rec, &setup)).map_err(CoreError)?;
-    let sm = cal.summary(&estimate);
-    let p = &cal.parameters;
-    let ix = &cal.index;
-    let np = ix.len;
-    let cov = &cal.fisher.covariance;
-    let motion = |f: fn(&Motion) -> Vec3| -> Vec<Vec3> { cal.motion.iter().map(f).collect() };
-    let arr = |v: &[f64]| v.to_vec().into_pyarray(py).unbind();
-    let codes = |v: &[Status]| status_codes(v).into_pyarray(py).unbind();
-    let at = |v: &[Option<usize>]| index_array(v).into_pyarray(py).unbind();
-    Ok(SelfCalibration {
-        accel_vector: rows_array(py, &p.accel_vector),
-        accel_bias: arr(&p.accel_bias),
-        position: rows_array(py, &p.position),
-        gyro_vector: rows_array(py, &p.gyro_vector),
-        gyro_bias: arr(&p.gyro_bias),
-        gyro_delay: arr(&p.gyro_delay),
-        accel_gain: arr(&sm.accel_gain),
-        accel_gain_std: arr(&sm.accel_gain_std),
-        accel_direction: rows_array(py, &sm.accel_direction),
-        accel_direction_std: rows_array(py, &sm.accel_direction_std),
-        accel_vector_status: codes(&sm.accel_vector_status),
-        accel_bias_std: arr(&sm.accel_bias_std),
-        accel_bias_status: codes(&sm.accel_bias_status),
-        position_std: rows_array(py, &sm.position_std),
-        position_status: codes(&sm.position_status),
-        gyro_gain: arr(&sm.gyro_gain),
-        gyro_gain_std: arr(&sm.gyro_gain_std),
-        gyro_direction: rows_array(py, &sm.gyro_direction),
-        gyro_direction_std: rows_array(py, &sm.gyro_direction_std),
-        gyro_vector_status: codes(&sm.gyro_vector_status),
-        gyro_bias_std: arr(&sm.gyro_bias_std),
-        gyro_bias_status: codes(&sm.gyro_bias_status),
-        gyro_delay_std: arr(&sm.gyro_delay_std),
-        gyro_delay_status: codes(&sm.gyro_delay_status),
-        index_accel_vector: at(&ix.accel_vector),
-        index_accel_bias: at(&ix.accel_bias),
-        index_position: at(&ix.position),
-        index_gyro_vector: at(&ix.gyro_vector),
-        index_gyro_bias: at(&ix.gyro_bias),
-        index_gyro_delay: at(&ix.gyro_delay),
-        covariance: Array2::from_shape_fn((np, np), |(i, k)| cov[(i, k)])
-            .into_pyarray(py)
-            .unbind(),
-        identifiable: cal.fisher.identifiable.clone().into_pyarray(py).unbind(),
-        null_directions: cal.fisher.null_directions,
-        accel_static_sd: arr(&cal.accel_static_sd),
-        gyro_static_sd: arr(&cal.gyro_static_sd),
-        accel_dynamic_sd: arr(&cal.accel_dynamic_sd),
-        gyro_dynamic_sd: arr(&cal.gyro_dynamic_sd),
-        static_rms: cal.static_rms,
-        static_gyro_rms: cal.static_gyro_rms,
-        dynamic_rms: cal.dynamic_rms,
-        dynamic_gyro_rms: cal.dynamic_gyro_rms,
-        static_variance_factor: cal.static_variance_factor,
-        accel_static_factor: arr(&cal.accel_static_factor),
-        accel_static_rms: arr(&cal.accel_static_rms),
-        static_forces: rows_array(py, &cal.static_forces),
-        dynamic_samples: cal
-            .dynamic_samples
-            .iter()
-            .map(|&i| i as i64)
-            .collect::<Vec<_>>()
-            .into_pyarray(py)
-            .unbind(),
-        dynamic_omega: rows_array(py, &motion(|m| m.w)),
-        dynamic_omega_dot: rows_array(py, &motion(|m| m.a)),
-        dynamic_specific_force: rows_array(py, &motion(|m| m.s)),
-        gauge_rotation: cal.gauges.rotation,
-        gauge_translation: cal.gauges.translation,
-        gauge_scale: match cal.gauges.scale {
-            Some(ScaleGauge::GyroGain) => "gyro",
-            Some(ScaleGauge::Positions) => "positions",
-            None => "",
-        },
-        iterations: cal.iterations,
-        converged: cal.converged,
-        cost: cal.cost,
+        // The normal equations of the parameters (a few p x p matrices) and the per-sample
+        // buffers of the motion and the residuals.
+        let n_params = 4 * (na + ng) + 3 * position.shape()[0] + gyro_delay.as_array().len();
+        check_memory(
+            "accel",
+            bytes_of((n_params * n_params) as f64, 4 * 8)
+                + bytes_of(n_samples as f64, (na + ng + 9) * 4 * 8),
+            &format!(
+                "the calibration of {} parameters over {} samples",
+                g(n_params as f64),
+                g(n_samples as f64)
+            ),
+        )?;
+        let iv_shape = intervals.shape();
+        if iv_shape[1] != 2 {
+            return Err(invalid("intervals must have shape (K, 2)"));
+        }
+        let iv: Vec<(usize, usize)> = intervals
+            .as_array()
+            .rows()
+            .into_iter()
+            .map(|r| {
+                let ok = r[0] >= 0 && r[1] >= 0;
+                ok.then(|| (r[0] as usize, r[1] as usize))
+                    .ok_or_else(|| invalid("intervals must be non-negative sample indices"))
+            })
+            .collect::<PyResult<_>>()?;
+        let groups = indices(&accel_group, "accel_group", na)?;
+        let delay_groups = indices(&gyro_delay_group, "gyro_delay_group", ng)?;
+        let n_groups = position.shape()[0];
+        let n_delay = gyro_delay.as_array().len();
+        let start = BoardParameters {
+            accel_vector: vec3s(&accel_vector, "accel_vector", na)?,
+            accel_bias: entries(&accel_bias, "accel_bias", na)?,
+            position: vec3s(&position, "position", n_groups)?,
+            gyro_vector: vec3s(&gyro_vector, "gyro_vector", ng)?,
+            gyro_bias: entries(&gyro_bias, "gyro_bias", ng)?,
+            gyro_delay: entries(&gyro_delay, "gyro_delay", n_delay)?,
+        };
+        let reference = GaugeReference {
+            accel_direction: vec3s(&reference_directions, "reference_directions", na)?,
+            position: vec3s(&reference_positions, "reference_positions", n_groups)?,
+            gyro_vector: vec3s(&reference_gyro_vectors, "reference_gyro_vectors", ng)?,
+            position_class: indices(&position_class, "position_class", n_groups)?,
+        };
+        let scale_gauge = match scale_gauge {
+            "gyro" => ScaleGauge::GyroGain,
+            "positions" => ScaleGauge::Positions,
+            other => {
+                return Err(invalid(format!(
+                    "scale_gauge must be 'gyro' or 'positions', got {other:?}"
+                )));
+            }
+        };
+        let estimate = Estimate {
+            accel_vector: estimate_accel_vector,
+            position: estimate_position,
+            gyro_vector: estimate_gyro_vector,
+            gyro_delay: estimate_gyro_delay,
+            dynamic,
+        };
+        let setup = Setup {
+            intervals: iv,
+            accel_group: groups,
+            gyro_delay_group: delay_groups,
+            start,
+            reference,
+            estimate,
+            scale_gauge,
+            gravity,
+            max_iterations,
+            tolerance,
+            variance_rounds,
+            min_rich_samples,
+        };
+        let rec = Recording {
+            accel: &a,
+            n_accel: na,
+            accel_range,
+            gyro: &gdata,
+            n_gyro: ng,
+            gyro_range,
+        };
+        let cal = py.detach(|| calibrate(&rec, &setup)).map_err(CoreError)?;
+        let sm = cal.summary(&estimate);
+        let p = &cal.parameters;
+        let ix = &cal.index;
+        let np = ix.len;
+        let cov = &cal.fisher.covariance;
+        let motion = |f: fn(&Motion) -> Vec3| -> Vec<Vec3> { cal.motion.iter().map(f).collect() };
+        let arr = |v: &[f64]| v.to_vec().into_pyarray(py).unbind();
+        let codes = |v: &[Status]| status_codes(v).into_pyarray(py).unbind();
+        let at = |v: &[Option<usize>]| index_array(v).into_pyarray(py).unbind();
+        Ok(SelfCalibration {
+            accel_vector: rows_array(py, &p.accel_vector),
+            accel_bias: arr(&p.accel_bias),
+            position: rows_array(py, &p.position),
+            gyro_vector: rows_array(py, &p.gyro_vector),
+            gyro_bias: arr(&p.gyro_bias),
+            gyro_delay: arr(&p.gyro_delay),
+            accel_gain: arr(&sm.accel_gain),
+            accel_gain_std: arr(&sm.accel_gain_std),
+            accel_direction: rows_array(py, &sm.accel_direction),
+            accel_direction_std: rows_array(py, &sm.accel_direction_std),
+            accel_vector_status: codes(&sm.accel_vector_status),
+            accel_bias_std: arr(&sm.accel_bias_std),
+            accel_bias_status: codes(&sm.accel_bias_status),
+            position_std: rows_array(py, &sm.position_std),
+            position_status: codes(&sm.position_status),
+            gyro_gain: arr(&sm.gyro_gain),
+            gyro_gain_std: arr(&sm.gyro_gain_std),
+            gyro_direction: rows_array(py, &sm.gyro_direction),
+            gyro_direction_std: rows_array(py, &sm.gyro_direction_std),
+            gyro_vector_status: codes(&sm.gyro_vector_status),
+            gyro_bias_std: arr(&sm.gyro_bias_std),
+            gyro_bias_status: codes(&sm.gyro_bias_status),
+            gyro_delay_std: arr(&sm.gyro_delay_std),
+            gyro_delay_status: codes(&sm.gyro_delay_status),
+            index_accel_vector: at(&ix.accel_vector),
+            index_accel_bias: at(&ix.accel_bias),
+            index_position: at(&ix.position),
+            index_gyro_vector: at(&ix.gyro_vector),
+            index_gyro_bias: at(&ix.gyro_bias),
+            index_gyro_delay: at(&ix.gyro_delay),
+            covariance: Array2::from_shape_fn((np, np), |(i, k)| cov[(i, k)])
+                .into_pyarray(py)
+                .unbind(),
+            identifiable: cal.fisher.identifiable.clone().into_pyarray(py).unbind(),
+            null_directions: cal.fisher.null_directions,
+            accel_static_sd: arr(&cal.accel_static_sd),
+            gyro_static_sd: arr(&cal.gyro_static_sd),
+            accel_dynamic_sd: arr(&cal.accel_dynamic_sd),
+            gyro_dynamic_sd: arr(&cal.gyro_dynamic_sd),
+            static_rms: cal.static_rms,
+            static_gyro_rms: cal.static_gyro_rms,
+            dynamic_rms: cal.dynamic_rms,
+            dynamic_gyro_rms: cal.dynamic_gyro_rms,
+            static_variance_factor: cal.static_variance_factor,
+            accel_static_factor: arr(&cal.accel_static_factor),
+            accel_static_rms: arr(&cal.accel_static_rms),
+            static_forces: rows_array(py, &cal.static_forces),
+            dynamic_samples: cal
+                .dynamic_samples
+                .iter()
+                .map(|&i| i as i64)
+                .collect::<Vec<_>>()
+                .into_pyarray(py)
+                .unbind(),
+            dynamic_omega: rows_array(py, &motion(|m| m.w)),
+            dynamic_omega_dot: rows_array(py, &motion(|m| m.a)),
+            dynamic_specific_force: rows_array(py, &motion(|m| m.s)),
+            gauge_rotation: cal.gauges.rotation,
+            gauge_translation: cal.gauges.translation,
+            gauge_scale: match cal.gauges.scale {
+                Some(ScaleGauge::GyroGain) => "gyro",
+                Some(ScaleGauge::Positions) => "positions",
+                None => "",
+            },
+            iterations: cal.iterations,
+            converged: cal.converged,
+            cost: cal.cost,
+        })
     })
 }
 

@@ -267,3 +267,12 @@ pub fn empty<'py>(py: Python<'py>, shape: &[usize]) -> PyResult<Bound<'py, PyArr
     let arr = np.getattr("empty")?.call1((shape.to_vec(),))?;
     Ok(arr.cast_into::<PyArrayDyn<f64>>()?)
 }
+
+/// The gyro noise of the axes x, y, z.
+pub fn gyro_sigma3(gyro_sigma: &PyReadonlyArrayDyn<'_, f64>) -> PyResult<[f64; 3]> {
+    let v = flat(gyro_sigma);
+    if v.len() != 3 {
+        return Err(invalid("gyro_sigma must hold one value per axis x, y, z"));
+    }
+    Ok([v[0], v[1], v[2]])
+}

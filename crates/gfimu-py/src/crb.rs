@@ -5,8 +5,7 @@ use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
 
-use crate::convert::{flat, layout_from, parse_gyro_axes, table_or_row};
-use crate::errors::invalid;
+use crate::convert::{flat, gyro_sigma3, layout_from, parse_gyro_axes, table_or_row};
 use crate::guard::{Signals, bytes_of, check_memory, g, guard};
 
 /// The bounds at M rates: `covariance` (M, 9, 9) and `estimable` (M, 9).
@@ -14,15 +13,6 @@ use crate::guard::{Signals, bytes_of, check_memory, g, guard};
 pub struct CramerRaoBounds {
     covariance: Py<PyArray3<f64>>,
     estimable: Py<PyArray2<bool>>,
-}
-
-/// The gyro noise of the axes x, y, z.
-pub fn gyro_sigma3(gyro_sigma: &PyReadonlyArrayDyn<'_, f64>) -> PyResult<[f64; 3]> {
-    let v = flat(gyro_sigma);
-    if v.len() != 3 {
-        return Err(invalid("gyro_sigma must hold one value per axis x, y, z"));
-    }
-    Ok([v[0], v[1], v[2]])
 }
 
 /// CRB at M rates ((M, 3) or (3,)), a gyro saturated at `gyro_range` left out. Releases the GIL.

@@ -1,7 +1,6 @@
 //! The angular-rate Kalman filter and its steady-state index (`gfimu_core::ekf`).
 
 use gfimu_core::ekf::{Ekf, EkfModel, EkfOptions, EkfSpec, Integration, RunOutput, flags};
-use gfimu_core::layout::GyroAxes;
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2,
@@ -9,7 +8,7 @@ use numpy::{
 };
 use pyo3::prelude::*;
 
-use crate::convert::{fixed, layout_from, matrix_array, matrix3, row_major, vec1};
+use crate::convert::{fixed, layout_from, matrix_array, matrix3, parse_gyro_axes, row_major, vec1};
 use crate::errors::{CoreError, invalid, renamed};
 use crate::guard::{Signals, bytes_of, check_memory, guard, interruptible};
 
@@ -208,7 +207,7 @@ pub(crate) fn model_from(
         bytes_of(n as f64 * (n as f64 + 64.0), 4 * 8),
         &format!("the Kalman-filter model of {n} sensors"),
     )?;
-    let gyro = GyroAxes::parse(gyro_axes).map_err(CoreError)?;
+    let gyro = parse_gyro_axes(gyro_axes)?;
     let sigma = vec1(accel_sigma);
     let range = accel_range.map(vec1);
     let gsig = gyro_sigma.map(vec1);

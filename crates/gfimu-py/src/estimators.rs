@@ -13,16 +13,15 @@ use numpy::{
 };
 use pyo3::prelude::*;
 
-use crate::convert::{empty, layout_from, table, vec1};
+use crate::convert::{empty, layout_from, parse_gyro_axes, table, vec1};
 use crate::errors::{CoreError, invalid};
 use crate::guard::{Signals, bytes_of, check_memory, g, guard};
 
-/// The snapshot least-squares solver of a layout: its matrix (12, N), rank, unknown and
-/// identifiable variables, the known columns of H it uses, whether it needs `gyro_dot`, and the
-/// covariance (12, 12) for the noise asked (`None` without).
+/// The snapshot least-squares solver of a layout: its rank, unknown and identifiable variables,
+/// the known columns of H it uses, whether it needs `gyro_dot`, and the covariance (12, 12) for
+/// the noise asked (`None` without).
 #[pyclass(frozen, get_all, module = "gfimu._core")]
 pub struct LsInfo {
-    matrix: Py<PyArray2<f64>>,
     rank: usize,
     unknowns: Vec<usize>,
     identifiable: Vec<usize>,
@@ -84,7 +83,7 @@ fn setup<'a>(
         )));
     }
     let (n, data) = table(y, "y", lay_n)?;
-    let g = GyroAxes::parse(gyro_axes).map_err(CoreError)?;
+    let g = parse_gyro_axes(gyro_axes)?;
     Ok((n, data, g))
 }
 
@@ -165,11 +164,10 @@ fn ls_info(
 ) -> PyResult<LsInfo> {
     guard(|| {
         let lay = layout_from(&positions, &directions)?;
-        let g = GyroAxes::parse(gyro_axes).map_err(CoreError)?;
+        let g = parse_gyro_axes(gyro_axes)?;
         check_solver_size(lay.len(), 0, 0)?;
         let ls = SnapshotLs::new(lay.sensors(), g, sigmas(&accel_sigma).as_deref())
             .map_err(CoreError)?;
-        let m = ls.matrix();
         let covariance = match noise_sigma {
             Some(s) => {
                 let cov = ls.covariance(&vec1(&s)).map_err(CoreError)?;
@@ -179,9 +177,6 @@ fn ls_info(
             None => None,
         };
         Ok(LsInfo {
-            matrix: Array2::from_shape_fn((N_VARIABLES, ls.n_sensors()), |(i, k)| m[(i, k)])
-                .into_pyarray(py)
-                .unbind(),
             rank: ls.rank(),
             unknowns: ls.unknowns().iter().collect(),
             identifiable: ls.identifiable().iter().collect(),

@@ -6,8 +6,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
 
 use crate::analysis::ANALYSIS_BYTES_PER_SENSOR;
-use crate::convert::{flat, layout_from, parse_gyro_axes, table_or_row};
-use crate::crb::gyro_sigma3;
+use crate::convert::{flat, gyro_sigma3, layout_from, parse_gyro_axes, table_or_row};
 use crate::errors::{CoreError, invalid};
 use crate::guard::{Signals, bytes_of, check_memory, g, guard};
 
@@ -91,7 +90,7 @@ impl PyMlEstimator {
                     "gyro must have one row per sample of y: {n} samples, {ng} gyro rows"
                 )));
             }
-            let priors = flat(&omega_prior);
+            let (_, priors) = table_or_row(&omega_prior, "omega_prior", 3)?;
             check_memory(
                 "y",
                 bytes_of(n as f64, size_of::<MlSolution>() + 11 * 8 + 5),

@@ -1,6 +1,5 @@
 //! Trajectories and the simulator (`gfimu_core::sim`).
 
-use gfimu_core::layout::GyroAxes;
 use gfimu_core::model::N_VARIABLES;
 use gfimu_core::sim::{
     self, AccelErrors, AngleProfile, GyroErrors, SampledMotion, SimConfig, SimOutput, Trajectory,
@@ -12,7 +11,7 @@ use numpy::{
 };
 use pyo3::prelude::*;
 
-use crate::convert::{empty, layout_from, rows_array, rows3, vec1};
+use crate::convert::{empty, layout_from, parse_gyro_axes, rows_array, rows3, vec1};
 use crate::errors::{CoreError, invalid};
 use crate::guard::{Signals, bytes_of, check_memory, guard};
 
@@ -255,7 +254,7 @@ fn simulate<'py>(
         let n_sensors = lay.len();
         let traj = trajectory_from(kind, &params, samples)?;
         let accel = accel.map(|a| accel_table(&a, n_sensors)).transpose()?;
-        let gyro_axes = GyroAxes::parse(gyro_axes).map_err(CoreError)?;
+        let gyro_axes = parse_gyro_axes(gyro_axes)?;
         let gyro = gyro_table(gyro)?;
         let width = 1 + n_sensors + N_VARIABLES + 3 + if gyro_axes.is_empty() { 0 } else { 3 };
         check_memory(

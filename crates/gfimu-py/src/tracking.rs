@@ -3,7 +3,7 @@
 
 use gfimu_core::tracking::series::{RateSeries, Samples, plane_mirror, snapshot_series, track};
 use gfimu_core::tracking::{NoiseModel, RateTracker, TrackerOptions, TrackingModel, gyro_row};
-use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::ndarray::{Array1, Array3};
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2,
     PyReadonlyArrayDyn, PyUntypedArrayMethods,
@@ -260,24 +260,10 @@ fn snapshot_rates<'py>(
     })
 }
 
-/// The mirror image of a near-planar layout (3, 3), or None.
-#[pyfunction]
-fn plane_mirror_of<'py>(
-    py: Python<'py>,
-    positions: PyReadonlyArrayDyn<'py, f64>,
-) -> PyResult<Option<Bound<'py, numpy::PyArray2<f64>>>> {
-    guard(|| {
-        let (_, pos) = rows3(&positions, "positions", 1)?;
-        Ok(plane_mirror(&pos, 0.2)
-            .map(|m| Array2::from_shape_fn((3, 3), |(i, j)| m[(i, j)]).into_pyarray(py)))
-    })
-}
-
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRateSeries>()?;
     m.add_function(wrap_pyfunction!(track_rates, m)?)?;
     m.add_function(wrap_pyfunction!(snapshot_rates, m)?)?;
-    m.add_function(wrap_pyfunction!(plane_mirror_of, m)?)?;
     m.add("TRACK_USED", gfimu_core::tracking::track_flags::USED)?;
     m.add("TRACK_DROPPED", gfimu_core::tracking::track_flags::DROPPED)?;
     m.add("TRACK_HELD", gfimu_core::tracking::track_flags::HELD)?;
