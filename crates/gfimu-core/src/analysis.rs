@@ -634,8 +634,24 @@ mod tests {
         assert!(a.plane.is_some_and(|p| !p.is_exact()));
         // rank H = 9 of 12: the three cross products are not seen.
         assert_eq!(a.null_directions.len(), 3);
-        assert_eq!(a.faults, fault_capability(&lay, GyroAxes::NONE).unwrap());
+        // With the rate known, a fault of channel k leaves the residual P e_k, P = I - A A^+
+        // (A: the columns of wdot and f, full column rank here): N - rank A = 3 residuals.
         assert_eq!((a.faults.redundancy, a.snapshot_redundancy), (3, 0));
+        let cols = [0, 1, 2, 9, 10, 11];
+        let big_a = DMatrix::from_fn(9, 6, |k, c| h_row(&lay[k])[cols[c]]);
+        let ata = (big_a.transpose() * &big_a).try_inverse().unwrap();
+        let p = DMatrix::identity(9, 9) - &big_a * ata * big_a.transpose();
+        // Isolable: detectable, and its residual direction is no other channel's.
+        let unit = |k: usize| p.column(k) / p.column(k).norm();
+        for k in 0..9 {
+            let detectable = p.column(k).norm() > 1e-9;
+            assert_eq!(a.faults.detectable[k], detectable, "channel {k}");
+            let alone = detectable
+                && (0..9).all(|j| {
+                    j == k || p.column(j).norm() <= 1e-9 || unit(j).dot(&unit(k)).abs() < 1.0 - 1e-9
+                });
+            assert_eq!(a.faults.isolable[k], alone, "channel {k}");
+        }
         for g in ["x", "yz", "xyz"] {
             let gyro = GyroAxes::parse(g).unwrap();
             let a = analyze(&lay, gyro).unwrap();

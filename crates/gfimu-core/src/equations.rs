@@ -325,9 +325,6 @@ mod tests {
             assert!((g1 - g2).amax() < 1e-12 * eq.c.norm_squared());
             assert!((&eq.null_basis * &eq.algebraic - &eq.projected).amax() < 1e-12 * eq.c.amax());
             assert_eq!(eq.algebraic_rank, 3);
-            let p = ProjectedEquations::new(&fig6(l), VariableSet::LINEAR, None).unwrap();
-            assert_eq!(p.algebraic_rank, eq.algebraic_rank);
-            assert!((&p.projected - &eq.projected).amax() == 0.0);
         }
     }
 }

@@ -559,13 +559,16 @@ mod tests {
             let r = run(&s, &traj, &cfg(2, Some(&[e]))).unwrap();
             assert_eq!(r.y, [-9.8, -9.8], "q = {q:e}");
         }
-        // A step just coarse enough still rounds: -9.8 / 2^-48 is below 2^52.
-        let q = 2f64.powi(-48);
+        // A step just coarse enough still rounds: -9.8 / 2^-46 has a fractional part (2^-48
+        // would divide it exactly), so the output moves to the nearest multiple of the step.
+        let q = 2f64.powi(-46);
+        assert_ne!((-9.8 / q).fract(), 0.0);
         let e = AccelErrors {
             quantization: q,
             ..Default::default()
         };
         let r = run(&s, &traj, &cfg(1, Some(&[e]))).unwrap();
+        assert_ne!(r.y[0], -9.8);
         assert_eq!(r.y[0], q * (-9.8 / q).round());
     }
 

@@ -663,8 +663,8 @@ fn run_is_step_by_step() {
         assert_eq!(cov[9 * k + 4], r.covariance[1][1]);
         assert_eq!((nis[k], dof[k], fl[k]), (r.nis, r.dof, r.flags));
         for j in 0..9 {
-            let want = r.flags & flags::EXCLUDING != 0 && b.excluded(j);
-            assert_eq!(ex[9 * k + j], want, "{k} {j}");
+            // Only the NaN channel of sample 7 is left out of this clean spin.
+            assert_eq!(ex[9 * k + j], k == 7 && j == 2, "{k} {j}");
         }
     }
     assert!(ex[9 * 7 + 2] && !ex[9 * 8 + 2]);
