@@ -234,7 +234,6 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
             mq,
             m_bound: small::gershgorin(&mq),
             p,
-            n_used,
             dof: n_used - rank,
             determined,
         })
@@ -531,7 +530,6 @@ pub(crate) struct Gram {
     pub(crate) mq: Matrix6<f64>,
     pub(crate) m_bound: f64,
     pub(crate) p: usize,
-    pub(crate) n_used: usize,
     pub(crate) dof: usize,
     /// Whether the used channels determine every linear unknown (else the process input of
     /// the sample is not available, only its algebraic equations).

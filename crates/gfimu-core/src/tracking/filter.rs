@@ -20,7 +20,7 @@
 //! image across its plane), the process model can: the estimate keeps the branch of its
 //! initial state (a rest, or a start the gyros know) through the motion.
 
-use nalgebra::{Matrix3, Vector3, Vector6};
+use nalgebra::{Vector3, Vector6};
 
 use super::model::{Matrix6, TrackingModel};
 use super::update::{GyroInformation, Posterior, UpdateSetup, update};
@@ -434,10 +434,4 @@ pub fn snapshot<B: AsRef<[f64]>>(
     };
     Ok(update(&setup, start, &Matrix6::zeros(), start)
         .map(|p| (p.x, p.covariance, p.residual / (n_used - 9) as f64)))
-}
-
-/// The rate `w` mirrored by `image` (a sign pattern applied in the array's frame).
-#[inline]
-pub fn apply_image(image: &Matrix3<f64>, w: &Vector3<f64>) -> Vector3<f64> {
-    image * w
 }

@@ -38,8 +38,6 @@ pub struct Tensors {
     pub(crate) t: [Matrix3x6; 3],
     /// `Q_jl = sum w M[:, j] M[:, l]^T` (3 x 3) for j <= l: xx, yy, zz, yz, xz, xy.
     pub(crate) q: [Matrix3<f64>; 6],
-    /// Channels in the set.
-    pub(crate) n_used: usize,
 }
 
 /// The sums over one sample: `sum w y c`, `sum w y M`, `sum w y^2`.
@@ -222,13 +220,11 @@ fn tensors(table: &[f64], used: impl Fn(usize) -> bool) -> Tensors {
         ncc: Matrix6::zeros(),
         t: [Matrix3x6::zeros(); 3],
         q: [Matrix3::zeros(); 6],
-        n_used: 0,
     };
     for (k, row) in table.chunks_exact(CHANNEL_LEN).enumerate() {
         if !used(k) {
             continue;
         }
-        out.n_used += 1;
         let w = row[0];
         let c = Vector6::from_column_slice(&row[1..7]);
         let m = sym3(&row[7..13]);

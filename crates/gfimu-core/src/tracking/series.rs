@@ -10,7 +10,7 @@ use super::gyro::{GYRO_LEN, gyro_information};
 use super::model::{Matrix6, TrackingModel};
 use super::update::GyroInformation;
 use crate::error::{Error, Result};
-use crate::interrupt::CHECK_EVERY;
+use crate::interrupt::{self, CHECK_EVERY, KeepGoing};
 
 /// Rates of a recording, sample by sample.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -108,15 +108,15 @@ pub fn track<B: AsRef<[f64]>>(
     tracker: &mut RateTracker<B>,
     samples: &Samples<'_>,
     smooth: bool,
-    keep_going: &mut dyn FnMut() -> bool,
+    keep_going: KeepGoing<'_>,
 ) -> Result<RateSeries> {
     let n_ch = tracker.model().n_channels();
     let n = samples.check(n_ch)?;
     let mut reports: Vec<TrackReport> = Vec::with_capacity(if smooth { n } else { 0 });
     let mut out = RateSeries::with_capacity(n);
     for k in 0..n {
-        if k % CHECK_EVERY == 0 && !keep_going() {
-            return Err(Error::Interrupted);
+        if k % CHECK_EVERY == 0 {
+            interrupt::check(keep_going)?;
         }
         let r = tracker.step(
             &samples.accel[k * n_ch..(k + 1) * n_ch],
@@ -132,8 +132,8 @@ pub fn track<B: AsRef<[f64]>>(
         let mut xs = reports[n - 1].posterior;
         let mut ps = reports[n - 1].covariance;
         for k in (0..n - 1).rev() {
-            if k % CHECK_EVERY == 0 && !keep_going() {
-                return Err(Error::Interrupted);
+            if k % CHECK_EVERY == 0 {
+                interrupt::check(keep_going)?;
             }
             let (now, next) = (&reports[k], &reports[k + 1]);
             // C = P_k F^T (P^-_{k+1})^{-1}.
@@ -180,7 +180,7 @@ pub fn snapshot_series<B: AsRef<[f64]>>(
     images: &[Matrix3<f64>],
     guide: Option<&[[f64; 3]]>,
     iterations: u32,
-    keep_going: &mut dyn FnMut() -> bool,
+    keep_going: KeepGoing<'_>,
 ) -> Result<RateSeries> {
     let n_ch = model.n_channels();
     let n = samples.check(n_ch)?;
@@ -196,8 +196,8 @@ pub fn snapshot_series<B: AsRef<[f64]>>(
     let mut out = RateSeries::with_capacity(n);
     let mut last = Vector6::new(omega0[0], omega0[1], omega0[2], 0.0, 0.0, 0.0);
     for k in 0..n {
-        if k % CHECK_EVERY == 0 && !keep_going() {
-            return Err(Error::Interrupted);
+        if k % CHECK_EVERY == 0 {
+            interrupt::check(keep_going)?;
         }
         let y = &samples.accel[k * n_ch..(k + 1) * n_ch];
         let gyro = samples.gyro_at(k);

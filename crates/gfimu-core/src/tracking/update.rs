@@ -59,7 +59,6 @@ pub(crate) struct UpdateSetup<'a> {
 pub(crate) struct Posterior {
     pub(crate) x: Vector6<f64>,
     pub(crate) covariance: Matrix6,
-    pub(crate) theta: Vector6<f64>,
     /// The data part of the cost at the solution, in units of the sample's noise.
     pub(crate) residual: f64,
 }
@@ -109,7 +108,7 @@ fn reduced(
     x0: &Vector6<f64>,
     x: &Vector6<f64>,
     theta: &Vector6<f64>,
-) -> Option<Reduced> {
+) -> Reduced {
     let w = Vector3::new(x[0], x[1], x[2]);
     let wdot = Vector3::new(x[3], x[4], x[5]);
     let a = Vector3::new(theta[0], theta[1], theta[2]);
@@ -160,12 +159,12 @@ fn reduced(
     nz.k.solve(&mut kv);
     let h = crate::ekf::small::symmetric(&(hxx - hxt * kc));
     let v = vx - hxt * Vector6::from(kv);
-    Some(Reduced {
+    Reduced {
         h,
         v,
         coupling: hxt,
         v_theta: vt,
-    })
+    }
 }
 
 /// The data part of the cost `sum w (y - h)^2 / gamma` at `w`, `theta`.
@@ -194,7 +193,7 @@ pub(crate) fn update(
     theta[2] = x[5];
     let mut factor = None;
     for _ in 0..s.iterations.max(1) {
-        let r = reduced(s, &nz, prior_info, x0, &x, &theta)?;
+        let r = reduced(s, &nz, prior_info, x0, &x, &theta);
         let c = cholesky(&r.h, 0.0)?;
         let mut dx = nalgebra::SMatrix::<f64, 6, 1>::from(r.v);
         c.solve(&mut dx);
@@ -221,7 +220,6 @@ pub(crate) fn update(
     Some(Posterior {
         x,
         covariance: cov,
-        theta,
         residual: data_cost(s, &w, &theta),
     })
 }

@@ -367,7 +367,8 @@ pub fn calibrate(rec: &Recording<'_>, setup: &Setup) -> Result<Calibration> {
             }
         })
         .collect();
-    let cost = prob.cost(&params, &forces, &motion);
+    // The cost at the optimum, accumulated by the normal equations above.
+    let cost = ne.cost;
     Ok(Calibration {
         parameters: params,
         index: prob.index.clone(),

@@ -238,7 +238,8 @@ pub(super) fn prepare<'s>(rec: &Recording<'_>, setup: &'s Setup) -> Result<Prepa
             let mut cover = Matrix3::zeros();
             for i in 0..g {
                 let v = grow[i];
-                if usable(v, rec.gyro_range) || (v.is_finite() && v.abs() >= rec.gyro_range) {
+                // A reading or a saturation: either shows the rate's axis.
+                if v.is_finite() {
                     let k = start.gyro_vector[i].normalize();
                     cover += k * k.transpose();
                 }

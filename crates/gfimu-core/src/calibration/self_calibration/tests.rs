@@ -449,6 +449,8 @@ fn information_is_the_curvature_of_the_reduced_cost() {
     } = prepare(&rec, &sim.setup).unwrap();
     let ne = prob.normal_equations(&params, &forces, &motion);
     let c0 = prob.cost(&params, &forces, &motion);
+    // The normal equations accumulate the same cost over the same rows.
+    assert!((ne.cost - c0).abs() <= 1e-10 * c0, "{} vs {c0}", ne.cost);
     let p = prob.index.len;
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
     for _ in 0..4 {
