@@ -146,26 +146,14 @@ pub fn constrained_covariance(s: &DMatrix<f64>, c: &DMatrix<f64>) -> Fisher {
             ss[(i, j)] = d[i] * s[(i, j)] * d[j];
         }
     }
-    // Orthonormal basis U of null(C): eigenvectors of the projector I - Q Q^T with Q an
-    // orthonormal basis of the (scaled) constraint rows.
+    // Orthonormal basis U of null(C): the left null space of C^T, from the crate's SVD
+    // (crate::svd; not nalgebra's). Non-finite constraints leave nothing identifiable.
     let cs = &basis.constraints;
     let u = if cs.nrows() == 0 {
         DMatrix::identity(p, p)
     } else {
-        let mut proj = DMatrix::identity(p, p);
-        let svd = cs.clone().svd(false, true);
-        if let Some(vt) = svd.v_t {
-            let smax = svd.singular_values.max();
-            for (r, &sv) in svd.singular_values.iter().enumerate() {
-                if sv > 1e-10 * smax.max(1e-300) {
-                    let q = vt.row(r).transpose();
-                    proj -= &q * q.transpose();
-                }
-            }
-        }
-        let eig = proj.symmetric_eigen();
-        let keep: Vec<usize> = (0..p).filter(|&i| eig.eigenvalues[i] > 0.5).collect();
-        DMatrix::from_fn(p, keep.len(), |r, k| eig.eigenvectors[(r, keep[k])])
+        crate::svd::svd(&cs.transpose())
+            .map_or_else(|_| DMatrix::zeros(p, 0), |f| f.left_null_basis().clone())
     };
     let reduced = u.transpose() * &ss * &u;
     let eig = reduced.symmetric_eigen();

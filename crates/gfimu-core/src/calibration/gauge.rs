@@ -97,21 +97,43 @@ impl GaugeReference {
     }
 }
 
-/// The rotation `R` that maximises `sum_j d_j . (R k_j)` (proper, by SVD).
+/// The rotation `R` that maximises `sum_j d_j . (R k_j)` (proper): with
+/// `M = sum_j k_j d_j^T = U S V^T`, `R = V F U^T`, `F` the identity but for `det(V U^T)` at the
+/// smallest singular value. The SVD is the crate's one-sided Jacobi
+/// ([`crate::linalg::jacobi_svd`]; [`crate::svd`] says why not nalgebra's). The identity when
+/// fewer than two directions are independent (no rotation is determined).
 pub fn procrustes(k: &[Vec3], d: &[Vec3]) -> Matrix3<f64> {
     let mut m = Matrix3::zeros();
     for (kj, dj) in k.iter().zip(d) {
         m += kj * dj.transpose();
     }
-    // maximise tr(R M): M = U S V^T -> R = V diag(1, 1, det(V U^T)) U^T
-    let svd = m.svd(true, true);
-    let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
+    // Column-major, as nalgebra stores it: on return column j of `us` is s_j u_j.
+    let mut us: [f64; 9] = m.as_slice().try_into().unwrap_or([0.0; 9]);
+    let (mut v, mut s) = ([0.0; 9], [0.0; 3]);
+    if !crate::linalg::jacobi_svd(&mut us, 3, 3, &mut v, &mut s) {
         return Matrix3::identity();
-    };
-    let v = vt.transpose();
-    let det = (v * u.transpose()).determinant();
-    let fix = Matrix3::from_diagonal(&Vec3::new(1.0, 1.0, det.signum()));
-    v * fix * u.transpose()
+    }
+    let smax = s.iter().copied().fold(0.0, f64::max);
+    let kept: Vec<usize> = (0..3).filter(|&j| s[j] > 1e-12 * smax).collect();
+    let mut u = Matrix3::zeros();
+    for &j in &kept {
+        u.set_column(j, &(Vec3::from_column_slice(&us[3 * j..3 * j + 3]) / s[j]));
+    }
+    match kept.as_slice() {
+        [_, _, _] => {}
+        // One direction unseen: the third left singular vector completes the other two.
+        [a, b] => {
+            let c = 3 - a - b;
+            let third = u.column(*a).cross(&u.column(*b));
+            u.set_column(c, &third);
+        }
+        _ => return Matrix3::identity(),
+    }
+    let v = Matrix3::from_column_slice(&v);
+    let smallest = (0..3).fold(0, |lo, j| if s[j] < s[lo] { j } else { lo });
+    let mut f = Vec3::new(1.0, 1.0, 1.0);
+    f[smallest] = (v * u.transpose()).determinant().signum();
+    v * Matrix3::from_diagonal(&f) * u.transpose()
 }
 
 /// Enforce the gauge conditions exactly, moving the free parameters and the motion (the
