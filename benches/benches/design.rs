@@ -4,6 +4,7 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 use gfimu_benches::SplitMix;
 use gfimu_core::crb::cramer_rao_bound;
 use gfimu_core::design::{Metric, Objective, Requirement, score, score_batch};
+use gfimu_core::estimators::Prior;
 use gfimu_core::interrupt::never;
 use gfimu_core::layout::{GyroAxes, Sensor};
 use gfimu_core::ml::{MlEstimator, MlSolution};
@@ -113,8 +114,7 @@ fn bench_design(c: &mut Criterion) {
             est.estimate_series(
                 black_box(&ys),
                 &[],
-                &[0.0, 20.0, 10.0],
-                true,
+                Prior::Tracking([0.0, 20.0, 10.0]),
                 &mut out,
                 &mut never(),
             )

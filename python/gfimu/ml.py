@@ -204,6 +204,8 @@ class MlEstimator:
             )
         if prior.shape not in ((3,), (n, 3)):
             raise GfimuError(f"omega_prior must have shape (3,) or ({n}, 3), got {prior.shape}")
+        if not carry and prior.shape == (3,):
+            prior = np.broadcast_to(prior, (n, 3))
         with named_as_passed(**SD_RENAMED):
             r = self._core.estimate(yy, self._gyro_table(gyro, n), np.ascontiguousarray(prior), carry)
         return MLEstimate(

@@ -131,7 +131,7 @@ pub(crate) fn check_sigmas(n: usize, accel_sigma: &[f64]) -> Result<()> {
 }
 
 #[inline]
-fn sigma_of(accel_sigma: &[f64], k: usize) -> f64 {
+pub(crate) fn sigma_of(accel_sigma: &[f64], k: usize) -> f64 {
     if accel_sigma.len() == 1 {
         accel_sigma[0]
     } else {
@@ -269,6 +269,8 @@ pub fn cramer_rao_bound_batch(
     keep_going: crate::interrupt::KeepGoing<'_>,
 ) -> Result<()> {
     let m = omegas.len() / 3;
+    // The noise once, for every gyro (whether or not it reads at a given rate).
+    check_inputs(sensors.len(), &[0.0; 3], accel_sigma, gyro, gyro_sigma)?;
     crate::error::check_rows(
         m,
         &[
@@ -290,7 +292,7 @@ pub fn cramer_rao_bound_batch(
         let w = [w[0], w[1], w[2]];
         let reading = gyro.reading(&w, gyro_range);
         let b = cramer_rao_bound(sensors, &w, accel_sigma, reading, gyro_sigma)
-            .map_err(|e| if m > 1 { e.at("row", i) } else { e })?;
+            .map_err(|e| e.at("row", i))?;
         est.copy_from_slice(&b.estimable);
         for a in 0..N_PARAMS {
             for c in 0..N_PARAMS {

@@ -51,10 +51,11 @@ use alloc::vec::Vec;
 
 use nalgebra::{DMatrix, Matrix3, SMatrix, Vector3, Vector6};
 
-use crate::crb::{check_inputs, check_sigmas};
+use crate::crb::{check_inputs, sigma_of};
 use crate::detail;
 use crate::equations::ProjectedEquations;
 use crate::error::{Error, Result};
+use crate::estimators::Prior;
 use crate::interrupt::{self, CHECK_EVERY, KeepGoing};
 use crate::layout::{GyroAxes, Sensor};
 use crate::model::{VariableSet, omega_from_quadratic, quadratic_terms};
@@ -201,16 +202,7 @@ impl MlEstimator {
     ) -> Result<Self> {
         let n = sensors.len();
         check_inputs(n, &[0.0; 3], accel_sigma, gyro, gyro_sigma)?;
-        check_sigmas(n, accel_sigma)?;
-        let sig: Vec<f64> = (0..n)
-            .map(|k| {
-                if accel_sigma.len() == 1 {
-                    accel_sigma[0]
-                } else {
-                    accel_sigma[k]
-                }
-            })
-            .collect();
+        let sig: Vec<f64> = (0..n).map(|k| sigma_of(accel_sigma, k)).collect();
         let eq = ProjectedEquations::new(sensors, VariableSet::LINEAR, Some(&sig))?;
         // C^T N N^T = (P C)^T, P = N N^T the projector onto the left null space of A.
         let b = eq.projected.transpose();
@@ -458,9 +450,9 @@ impl MlEstimator {
 
     /// The ML estimates of `out.len()` samples: `y` holds them row by row (`N` values each),
     /// `gyro` three values per sample (ignored without gyros; may then be empty), and `prior`
-    /// one rate for all samples (3 values) or one per sample. With `carry_sign`, each sample
-    /// after the first takes the previous estimate as its prior, which carries the sign of a
-    /// gyro-free array through the motion. Calls `keep_going` every
+    /// either one rate per sample ([`Prior::PerSample`]) or the first sample's, each later
+    /// sample then taking the previous estimate ([`Prior::Tracking`], which carries the sign of
+    /// a gyro-free array through the motion). Calls `keep_going` every
     /// [`crate::interrupt::CHECK_EVERY`] samples. Allocates nothing.
     ///
     /// # Errors
@@ -470,8 +462,7 @@ impl MlEstimator {
         &self,
         y: &[f64],
         gyro: &[f64],
-        prior: &[f64],
-        carry_sign: bool,
+        prior: Prior<'_>,
         out: &mut [MlSolution],
         keep_going: KeepGoing<'_>,
     ) -> Result<()> {
@@ -481,32 +472,29 @@ impl MlEstimator {
         } else {
             3
         };
+        let prior_len = match prior {
+            Prior::PerSample(p) => p.len(),
+            Prior::Tracking(_) => 3 * n,
+        };
         crate::error::check_rows(
             n,
             &[
                 ("y (samples x sensors)", y.len(), self.n),
                 ("gyro (3 per sample)", gyro.len(), gyro_width),
+                ("omega_prior (n, 3)", prior_len, 3),
             ],
         )?;
-        let per_sample = prior.len() == 3 * n;
-        if !per_sample && prior.len() != 3 {
-            return Err(Error::ShapeMismatch {
-                argument: "omega_prior (3, or 3 per sample)",
-                expected: 3 * n,
-                got: prior.len(),
-            });
-        }
-        let mut last = [0.0; 3];
+        let mut last = match prior {
+            Prior::Tracking(p) => p,
+            Prior::PerSample(_) => [0.0; 3],
+        };
         for i in 0..n {
             if i % CHECK_EVERY == 0 && i > 0 {
                 interrupt::check(keep_going)?;
             }
-            let p: [f64; 3] = if carry_sign && i > 0 {
-                last
-            } else if per_sample {
-                core::array::from_fn(|a| prior[3 * i + a])
-            } else {
-                core::array::from_fn(|a| prior[a])
+            let p: [f64; 3] = match prior {
+                Prior::Tracking(_) => last,
+                Prior::PerSample(p) => core::array::from_fn(|a| p[3 * i + a]),
             };
             let g: [f64; 3] = if gyro.is_empty() {
                 [f64::NAN; 3]
@@ -779,8 +767,7 @@ mod tests {
         est.estimate_series(
             &y,
             &[],
-            &[9.0, 1.0, 2.0],
-            true,
+            Prior::Tracking([9.0, 1.0, 2.0]),
             &mut out,
             &mut interrupt::never(),
         )
@@ -800,14 +787,13 @@ mod tests {
                 truth[i]
             );
         }
-        // Without carrying, the fixed prior picks the sign; here it is the true one only
+        // With the same prior for every sample, that prior picks the sign; here it is the true one only
         // while the rate agrees with it.
         let mut fixed = vec![MlSolution::ZERO; n];
         est.estimate_series(
             &y,
             &[],
-            &[9.0, 1.0, 2.0],
-            false,
+            Prior::PerSample(&[9.0, 1.0, 2.0].repeat(n)),
             &mut fixed,
             &mut interrupt::never(),
         )
@@ -819,8 +805,7 @@ mod tests {
             .estimate_series(
                 &y[..100],
                 &[],
-                &[0.0; 3],
-                true,
+                Prior::Tracking([0.0; 3]),
                 &mut out,
                 &mut interrupt::never(),
             )
@@ -832,8 +817,7 @@ mod tests {
             .estimate_series(
                 &bad,
                 &[],
-                &[1.0; 3],
-                true,
+                Prior::Tracking([1.0; 3]),
                 &mut out,
                 &mut interrupt::never(),
             )

@@ -1,8 +1,9 @@
 //! Maximum-likelihood snapshot estimates (`gfimu_core::ml`).
 
+use gfimu_core::estimators::Prior;
 use gfimu_core::ml::{MlEstimator, MlOptions, MlSolution};
 use numpy::ndarray::{Array1, Array2};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArrayDyn};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 use crate::analysis::ANALYSIS_BYTES_PER_SENSOR;
@@ -71,8 +72,8 @@ impl PyMlEstimator {
     }
 
     /// Estimates of the n samples `y` (n, N) with the gyro rates `gyro` (n, 3; NaN missing) and
-    /// the prior `omega_prior` ((3,) or (n, 3)); with `carry_sign` each sample after the first
-    /// starts from the previous estimate. Releases the GIL.
+    /// the prior `omega_prior`: (n, 3), or with `carry_sign` the first sample's (3,), each later
+    /// sample starting from the previous estimate. Releases the GIL.
     #[pyo3(signature = (y, gyro, omega_prior, carry_sign))]
     fn estimate(
         &self,
@@ -90,7 +91,22 @@ impl PyMlEstimator {
                     "gyro must have one row per sample of y: {n} samples, {ng} gyro rows"
                 )));
             }
-            let (_, priors) = table_or_row(&omega_prior, "omega_prior", 3)?;
+            let (rows, priors) = table_or_row(&omega_prior, "omega_prior", 3)?;
+            let prior = if carry_sign {
+                if omega_prior.ndim() != 1 {
+                    return Err(invalid(
+                        "omega_prior must have shape (3,) with carry_sign (the first sample's)",
+                    ));
+                }
+                Prior::Tracking([priors[0], priors[1], priors[2]])
+            } else {
+                if rows != n {
+                    return Err(invalid(format!(
+                        "omega_prior must have one row per sample: {n} samples, {rows} rows"
+                    )));
+                }
+                Prior::PerSample(&priors)
+            };
             check_memory(
                 "y",
                 bytes_of(n as f64, size_of::<MlSolution>() + 11 * 8 + 5),
@@ -100,9 +116,7 @@ impl PyMlEstimator {
             let mut signals = Signals::new();
             let result = py.detach(|| {
                 self.inner
-                    .estimate_series(&ys, &gyros, &priors, carry_sign, &mut out, &mut || {
-                        signals.keep_going()
-                    })
+                    .estimate_series(&ys, &gyros, prior, &mut out, &mut || signals.keep_going())
             });
             signals.result(result)?;
             let rows = |pick: fn(&MlSolution) -> [f64; 3]| {
