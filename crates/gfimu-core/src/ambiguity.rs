@@ -39,6 +39,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::layout::GyroAxes;
 use crate::math::sqrt;
+use crate::model::QUADRATIC_AXES;
 
 /// Relative thickness (`thickness / extent`) at or below which an array is planar and its
 /// mirror an exact image.
@@ -119,11 +120,13 @@ pub fn mirror(normal: &[f64; 3]) -> Matrix3<f64> {
 /// Sign patterns `s` (`w -> diag(s) w`) that keep the cross products seen:
 /// `cross_seen[j]` for `wy wz`, `wx wz`, `wx wy`. The identity comes first.
 pub fn sign_patterns(cross_seen: [bool; 3]) -> Vec<[f64; 3]> {
-    let pairs = [(1usize, 2usize), (0, 2), (0, 1)];
     (0..8u8)
         .map(|bits| core::array::from_fn(|i| if bits & (1 << i) != 0 { -1.0 } else { 1.0 }))
         .filter(|s: &[f64; 3]| {
-            (0..3).all(|j| !cross_seen[j] || s[pairs[j].0] * s[pairs[j].1] > 0.0)
+            (0..3).all(|j| {
+                let (a, b) = QUADRATIC_AXES[j];
+                !cross_seen[j] || s[a] * s[b] > 0.0
+            })
         })
         .collect()
 }

@@ -30,7 +30,7 @@ use nalgebra::{DMatrix, Matrix3};
 use crate::ambiguity::{Plane, plane_of, rate_images};
 use crate::equations::ProjectedEquations;
 use crate::error::Result;
-use crate::faults::{FaultCapability, fault_capability};
+use crate::faults::{FaultCapability, fault_capability_of};
 use crate::indices::{IDENTIFIABLE_TOL, indices};
 use crate::layout::{GyroAxes, Sensor};
 use crate::model::{ALGEBRAIC_RANK_TOL, N_VARIABLES, VariableSet, h_row};
@@ -200,9 +200,7 @@ fn rref(mut m: DMatrix<f64>) -> DMatrix<f64> {
 pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
     let n = sensors.len();
     let ix = indices(sensors, gyro)?;
-    let unknown_wdot = VariableSet(0b111 & !(gyro.bits() as u16));
-    let linear = VariableSet(unknown_wdot.0 | (0b111 << 9));
-    let eq = ProjectedEquations::new(sensors, linear, None)?;
+    let eq = ProjectedEquations::new(sensors, VariableSet::linear_unknowns(gyro), None)?;
     let n_rotation = sensors
         .iter()
         .filter(|s| {
@@ -255,7 +253,6 @@ pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
     });
     let c_scale = eq.c.norm();
     let (alg_rank, basis_u) = row_space(&nt_cu, c_scale);
-    let (total_rank, _) = row_space(nt_c, c_scale);
     let mut algebraic = Vec::new();
     if alg_rank > 0 {
         let echelon = rref(basis_u.clone());
@@ -320,11 +317,8 @@ pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
     }
     let positions: Vec<[f64; 3]> = sensors.iter().map(|s| (*s.position()).into()).collect();
     let plane = plane_of(&positions);
-    let cross_seen: [bool; 3] = core::array::from_fn(|j| {
-        nt_c.column(j).norm() > ALGEBRAIC_RANK_TOL * c_scale.max(f64::MIN_POSITIVE)
-    });
     let images = rate_images(
-        cross_seen,
+        eq.cross_seen(),
         gyro,
         plane.filter(Plane::is_exact).map(|p| p.normal),
     );
@@ -347,7 +341,7 @@ pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
         linear_rank: eq.a_rank,
         linear_identifiable: eq.a_identifiable,
         differential,
-        algebraic_checks: total_rank.saturating_sub(alg_rank),
+        algebraic_checks: eq.algebraic_rank.saturating_sub(alg_rank),
         algebraic,
         observable_rank,
         axes,
@@ -359,7 +353,7 @@ pub fn analyze(sensors: &[Sensor], gyro: GyroAxes) -> Result<Analysis> {
         )?,
         plane,
         images,
-        faults: fault_capability(sensors, gyro)?,
+        faults: fault_capability_of(&eq),
         snapshot_redundancy: n.saturating_sub(ix.rank),
     })
 }

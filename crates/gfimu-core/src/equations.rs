@@ -108,6 +108,15 @@ impl Equations {
 }
 
 impl ProjectedEquations {
+    /// Which cross products `wy wz, wx wz, wx wy` (columns 0-2 of `q`) the algebraic equations
+    /// see: their column of `P C` above [`ALGEBRAIC_RANK_TOL`] `|C|` (a column the truncation of
+    /// `P C` leaves holds round-off only). An unseen one leaves the signs of its two rates free
+    /// ([`crate::ambiguity::sign_patterns`]).
+    pub fn cross_seen(&self) -> [bool; 3] {
+        let floor = ALGEBRAIC_RANK_TOL * self.c.norm().max(f64::MIN_POSITIVE);
+        core::array::from_fn(|j| self.projected.column(j).norm() > floor)
+    }
+
     /// The equations of `sensors` with linear unknowns `linear` (a subset of
     /// [`VariableSet::LINEAR`]) and optional per-sensor noise `sigmas` (m/s^2, one per sensor).
     ///

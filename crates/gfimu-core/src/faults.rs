@@ -83,21 +83,25 @@ pub fn isolable_channels(n: usize, hat: impl Fn(usize, usize) -> f64) -> Vec<boo
 /// # Errors
 /// As [`ProjectedEquations::new`].
 pub fn fault_capability(sensors: &[Sensor], gyro: GyroAxes) -> Result<FaultCapability> {
-    let unknown_wdot = VariableSet(0b111 & !(gyro.bits() as u16));
-    let linear = VariableSet(unknown_wdot.0 | (0b111 << 9));
-    let eq = ProjectedEquations::new(sensors, linear, None)?;
-    let n = sensors.len();
+    let eq = ProjectedEquations::new(sensors, VariableSet::linear_unknowns(gyro), None)?;
+    Ok(fault_capability_of(&eq))
+}
+
+/// The fault capability of the equations `eq` (their `A` and its pseudo-inverse, with the
+/// linear unknowns of the rate known: [`VariableSet::linear_unknowns`]).
+pub fn fault_capability_of(eq: &ProjectedEquations) -> FaultCapability {
+    let n = eq.a.nrows();
     let hat = |k: usize, j: usize| -> f64 {
         (0..eq.a.ncols())
             .map(|c| eq.a[(k, c)] * eq.a_pinv[(c, j)])
             .sum()
     };
     let detectable = (0..n).map(|k| 1.0 - hat(k, k) > DETECTABLE_TOL).collect();
-    Ok(FaultCapability {
+    FaultCapability {
         redundancy: n - eq.a_rank,
         detectable,
         isolable: isolable_channels(n, hat),
-    })
+    }
 }
 
 #[cfg(test)]

@@ -228,7 +228,6 @@ impl MlEstimator {
                 g_pinv += v * v.transpose() / l;
             }
         }
-        let seen = |j: usize| lmax > 0.0 && g[(j, j)] > 1e-12 * lmax;
         let determined: [bool; 8] = core::array::from_fn(|bits| {
             let used = GyroAxes::from_bits(bits as u8 & gyro.bits());
             rate_rank(&g, &gyro_weight, used) == 3
@@ -242,7 +241,7 @@ impl MlEstimator {
                 advice: "the algebraic equations (and gyros) leave a rate axis undetermined; add accelerometers with a centripetal component or a gyro (gfimu.analyze says which axis)",
             });
         }
-        let cross = [seen(0), seen(1), seen(2)];
+        let cross = eq.cross_seen();
         let symmetries = crate::ambiguity::sign_patterns(cross);
         Ok(MlEstimator {
             n,

@@ -76,6 +76,12 @@ impl VariableSet {
     /// The six quadratic terms `q(w)`: `wy_wz, wx_wz, wx_wy, wx2, wy2, wz2`.
     pub const QUADRATIC: VariableSet = VariableSet(0b111111 << 3);
 
+    /// The linear unknowns (the columns of `A`) with gyros on `gyro`: the `wdot` of the axes
+    /// without a gyro, and `f`.
+    pub const fn linear_unknowns(gyro: GyroAxes) -> VariableSet {
+        VariableSet(VariableSet::LINEAR.0 & VariableSet::unknown_for(gyro).0)
+    }
+
     /// The variables still unknown when gyroscopes measure the rates on `gyro` (the reduction
     /// of Eqs. 82-84):
     /// `wdot_i` (i not in G), `wi_wj` (i, j not in G), `wi2` (i not in G), and `f`.

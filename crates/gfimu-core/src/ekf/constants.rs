@@ -8,6 +8,7 @@ use super::small::{self, Matrix3x6, symmetric};
 use crate::detail;
 use crate::error::{Error, Result};
 use crate::layout::GyroAxes;
+use crate::model::QUADRATIC_AXES;
 
 /// Values per sensor in the row table: `1/sigma`, range, isolable (0/1), `a` (6), `c` (6).
 pub const ROW_LEN: usize = 15;
@@ -139,8 +140,7 @@ impl EkfConstants {
             }
             let flipped = |i: usize, j: usize| ((s >> i) ^ (s >> j)) & 1 == 1;
             // Columns 0, 1, 2 of q are wy wz, wx wz, wx wy.
-            let pairs = [(1usize, 2usize), (0, 2), (0, 1)];
-            let invisible = pairs.iter().enumerate().all(|(c, &(i, j))| {
+            let invisible = QUADRATIC_AXES[..3].iter().enumerate().all(|(c, &(i, j))| {
                 !flipped(i, j) || self.algebraic.column(c).amax() <= 1e-12 * scale
             });
             if invisible {

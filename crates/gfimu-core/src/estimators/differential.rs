@@ -38,7 +38,7 @@ impl DifferentialIntegrator {
     pub fn new(sensors: &[Sensor], gyro: GyroAxes, sigmas: Option<&[f64]>) -> Result<Self> {
         check_sensors(sensors)?;
         let axes: Vec<usize> = (0..3).filter(|&i| !gyro.contains_index(i)).collect();
-        let linear = VariableSet(VariableSet::LINEAR.0 & VariableSet::unknown_for(gyro).0);
+        let linear = VariableSet::linear_unknowns(gyro);
         let eq = ProjectedEquations::new(sensors, linear, sigmas)?;
         if axes.iter().any(|&i| !eq.a_identifiable.contains(i)) {
             return Err(Error::RankDeficient {
