@@ -179,7 +179,13 @@ def test_random_layouts_match_the_reference(seed, extra, gyro, integration):
     )
     r_omega, _, r_nis, _ = ref.run(y, g)
     scale = 1.0 + np.abs(r_omega).max()
-    np.testing.assert_allclose(out.omega / scale, r_omega / scale, rtol=0, atol=1e-9)
+    # The reference has no fault screening: the two agree exactly up to the first sample the
+    # filter's NIS gate screens (white noise alone crosses the gate now and then), and after
+    # it differ only by the reweighting of that sample.
+    gated = np.flatnonzero(out.flags & gfimu.ekf.FLAG_GATED)
+    first = gated[0] if gated.size else n
+    np.testing.assert_allclose(out.omega[:first] / scale, r_omega[:first] / scale, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(out.omega[first:] / scale, r_omega[first:] / scale, rtol=0, atol=1e-4)
     np.testing.assert_array_equal(out.valid, ~np.isnan(r_nis))
     # Covariance: symmetric positive semi-definite at every step.
     c = out.covariance
