@@ -1,8 +1,6 @@
 //! Scoring of candidate layouts: [`Metric`]s, their weighted sum ([`Objective`]), the
 //! [`Requirement`] on what least squares must determine, and the lexicographic [`Score`].
 
-use alloc::vec::Vec;
-
 use crate::crb::cramer_rao_bound;
 use crate::detail;
 use crate::ekf::kf_index::kf_index;
@@ -396,27 +394,14 @@ pub fn score_batch_with(
     keep_going: KeepGoing<'_>,
 ) -> Result<()> {
     objective.validate(gyro)?;
-    if n_sensors == 0 || positions.len() % n_sensors != 0 || directions.len() != positions.len() {
-        return Err(Error::ShapeMismatch {
-            argument: "positions/directions (rows, a multiple of n_sensors)",
-            expected: n_sensors,
-            got: positions.len(),
-        });
-    }
-    let b = positions.len() / n_sensors;
+    let sensors = crate::indices::batch_sensors(positions, directions, n_sensors, keep_going)?;
+    let b = sensors.len() / n_sensors;
     if out.len() != b {
         return Err(Error::ShapeMismatch {
             argument: "out",
             expected: b,
             got: out.len(),
         });
-    }
-    let mut sensors = Vec::with_capacity(positions.len());
-    for (i, (p, d)) in positions.iter().zip(directions).enumerate() {
-        if i % interrupt::CHECK_EVERY == 0 {
-            interrupt::check(keep_going)?;
-        }
-        sensors.push(Sensor::at_index(*p, *d, i % n_sensors)?);
     }
     for (layout, o) in sensors.chunks_exact(n_sensors).zip(out.iter_mut()) {
         interrupt::check(keep_going)?;

@@ -53,6 +53,31 @@ pub fn indices_batch_with(
     keep_going: crate::interrupt::KeepGoing<'_>,
 ) -> Result<()> {
     use crate::interrupt::{CHECK_EVERY, check};
+    let sensors = batch_sensors(positions, directions, n_sensors, keep_going)?;
+    for (b, layout) in sensors.chunks_exact(n_sensors).enumerate() {
+        if b % CHECK_EVERY == 0 {
+            check(keep_going)?;
+        }
+        let ix = indices(layout, gyro)?;
+        sink.put(b, &ix);
+    }
+    Ok(())
+}
+
+/// The sensors of a batch of layouts of `n_sensors` each (`positions` / `directions` row by
+/// row, layout after layout), checked; an invalid sensor is named with its layout.
+///
+/// # Errors
+/// [`Error::InvalidGeometry`] for `n_sensors == 0` or an invalid sensor;
+/// [`Error::ShapeMismatch`] for buffers that do not hold whole layouts;
+/// [`Error::Interrupted`].
+pub(crate) fn batch_sensors(
+    positions: &[[f64; 3]],
+    directions: &[[f64; 3]],
+    n_sensors: usize,
+    keep_going: crate::interrupt::KeepGoing<'_>,
+) -> Result<Vec<Sensor>> {
+    use crate::interrupt::{CHECK_EVERY, check};
     if n_sensors == 0 {
         return Err(Error::InvalidGeometry {
             argument: "positions",
@@ -82,12 +107,5 @@ pub fn indices_batch_with(
             Sensor::at_index(*p, *d, i % n_sensors).map_err(|e| e.at("layout", i / n_sensors))?;
         sensors.push(s);
     }
-    for (b, layout) in sensors.chunks_exact(n_sensors).enumerate() {
-        if b % CHECK_EVERY == 0 {
-            check(keep_going)?;
-        }
-        let ix = indices(layout, gyro)?;
-        sink.put(b, &ix);
-    }
-    Ok(())
+    Ok(sensors)
 }

@@ -307,4 +307,6 @@ mod paths;
 mod tests;
 
 #[cfg(feature = "alloc")]
+pub(crate) use batch::batch_sensors;
+#[cfg(feature = "alloc")]
 pub use batch::{BatchSink, indices_batch, indices_batch_with};
