@@ -180,9 +180,40 @@ pub fn attitude_error(a: [f64; 4], b: [f64; 4]) -> Result<f64> {
     Ok(qa.angle_to(&qb))
 }
 
+/// [`attitude_error`] of each pair of `a` and `b` (scalar-first quaternions) into `out`.
+///
+/// # Errors
+/// [`Error::ShapeMismatch`] for lengths that differ; as [`attitude_error`] (a non-finite
+/// entry with its row).
+pub fn attitude_errors(a: &[[f64; 4]], b: &[[f64; 4]], out: &mut [f64]) -> Result<()> {
+    crate::error::check_rows(a.len(), &[("b", b.len(), 1), ("out", out.len(), 1)])?;
+    for (i, ((x, y), o)) in a.iter().zip(b).zip(out.iter_mut()).enumerate() {
+        *o = attitude_error(*x, *y).map_err(|e| e.at("row", i))?;
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn attitude_errors_are_the_angles_between_pairs() {
+        let h = core::f64::consts::FRAC_1_SQRT_2;
+        // Identity against itself, and against a quarter turn about z (angle pi/2).
+        let a = [[1.0, 0.0, 0.0, 0.0]; 2];
+        let b = [[1.0, 0.0, 0.0, 0.0], [h, 0.0, 0.0, h]];
+        let mut out = [f64::NAN; 2];
+        attitude_errors(&a, &b, &mut out).unwrap();
+        assert!(out[0].abs() < 1e-15 && (out[1] - core::f64::consts::FRAC_PI_2).abs() < 1e-15);
+        let bad = [[1.0, 0.0, 0.0, 0.0], [f64::NAN, 0.0, 0.0, 1.0]];
+        let e = attitude_errors(&a, &bad, &mut out).unwrap_err();
+        assert!(e.to_string().contains("row 1"), "{e}");
+        let zero = [[1.0, 0.0, 0.0, 0.0], [0.0; 4]];
+        let e = attitude_errors(&a, &zero, &mut out).unwrap_err();
+        assert!(e.to_string().starts_with("b "), "{e}");
+        assert!(attitude_errors(&a, &b[..1], &mut out).is_err());
+    }
 
     #[test]
     fn constant_rate_is_exact() {

@@ -80,11 +80,8 @@ fn attitude_errors<'py>(
             &format!("the errors of {} attitudes", g(n as f64)),
         )?;
         let (qa, qb) = (fixed_rows::<4>(&a, "a", n)?, fixed_rows::<4>(&b, "b", n)?);
-        let out = qa
-            .iter()
-            .zip(&qb)
-            .map(|(x, y)| nav::attitude_error(*x, *y))
-            .collect::<gfimu_core::Result<Vec<f64>>>()
+        let mut out = vec![0.0; n];
+        py.detach(|| nav::attitude_errors(&qa, &qb, &mut out))
             .map_err(CoreError)?;
         Ok(Array1::from(out).into_pyarray(py))
     })

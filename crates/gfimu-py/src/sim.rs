@@ -2,7 +2,8 @@
 
 use gfimu_core::model::N_VARIABLES;
 use gfimu_core::sim::{
-    self, AccelErrors, AngleProfile, GyroErrors, SampledMotion, SimConfig, SimOutput, Trajectory,
+    self, AccelErrors, AngleProfile, GyroErrors, Motion, SampledMotion, SimConfig, SimOutput,
+    Trajectory,
 };
 use numpy::ndarray::Array2;
 use numpy::{
@@ -157,23 +158,19 @@ fn trajectory_motion<'py>(
             bytes_of(n as f64, 9 * 8),
             &format!("the motion at {} times", crate::guard::g(n as f64)),
         )?;
-        let (mut w, mut wd, mut f) = (
-            Array2::<f64>::zeros((n, 3)),
-            Array2::<f64>::zeros((n, 3)),
-            Array2::<f64>::zeros((n, 3)),
-        );
-        for (i, &ti) in t.iter().enumerate() {
-            let m = traj.motion(ti);
-            for j in 0..3 {
-                w[(i, j)] = m.omega[j];
-                wd[(i, j)] = m.omega_dot[j];
-                f[(i, j)] = m.f[j];
-            }
-        }
+        let times: Vec<f64> = t.iter().copied().collect();
+        let mut motion = vec![Motion::default(); n];
+        py.detach(|| traj.motions(&times, &mut motion))
+            .map_err(CoreError)?;
+        let rows = |pick: fn(&Motion) -> [f64; 3]| {
+            Array2::from_shape_fn((n, 3), |(i, j)| pick(&motion[i])[j])
+                .into_pyarray(py)
+                .unbind()
+        };
         Ok(TrajectoryMotion {
-            omega: w.into_pyarray(py).unbind(),
-            omega_dot: wd.into_pyarray(py).unbind(),
-            f: f.into_pyarray(py).unbind(),
+            omega: rows(|m| m.omega),
+            omega_dot: rows(|m| m.omega_dot),
+            f: rows(|m| m.f),
             start: traj.start_time(),
             end: traj.end_time(),
         })

@@ -388,6 +388,20 @@ impl Trajectory {
         self.motion_from(t, 0).0
     }
 
+    /// [`Trajectory::motion`] at every time of `t` (s) into `out`, one sweep that carries the
+    /// search position of sampled motion from time to time (fastest for increasing times).
+    ///
+    /// # Errors
+    /// [`Error::ShapeMismatch`] unless `out` has one entry per time.
+    pub fn motions(&self, t: &[f64], out: &mut [Motion]) -> Result<()> {
+        crate::error::check_rows(t.len(), &[("out (one motion per time)", out.len(), 1)])?;
+        let mut hint = 0;
+        for (o, &ti) in out.iter_mut().zip(t) {
+            (*o, hint) = self.motion_from(ti, hint);
+        }
+        Ok(())
+    }
+
     /// [`Trajectory::motion`] with a search hint for sampled motion (monotone sweeps).
     #[inline]
     pub(crate) fn motion_from(&self, t: f64, hint: usize) -> (Motion, usize) {
@@ -700,6 +714,21 @@ mod tests {
         let (m, hint) = s.eval_from(2.5, 0);
         assert_eq!((m.omega, hint), ([2.5, 2.0, 1.5], 1));
         assert_eq!(s.eval_from(0.25, hint).0.omega, [0.25, 0.5, 0.75]);
+        // A sweep over times in any order: the linear interpolation of the samples.
+        let times = [0.5, 2.0, 0.25, 3.0, 1.0];
+        let mut out = [Motion::default(); 5];
+        traj.motions(&times, &mut out).unwrap();
+        let want = [
+            [0.5, 1.0, 1.5],
+            [2.0; 3],
+            [0.25, 0.5, 0.75],
+            [3.0, 2.0, 1.0],
+            [1.0, 2.0, 3.0],
+        ];
+        for (o, w) in out.iter().zip(want) {
+            assert_eq!(o.omega, w);
+        }
+        assert!(traj.motions(&times, &mut out[..4]).is_err());
         assert!(matches!(
             SampledMotion::new(
                 vec![0.0, 1.0],
