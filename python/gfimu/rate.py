@@ -25,7 +25,16 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_float_array, as_int, as_positive, as_real, frozen, shown
+from gfimu._arrays import (
+    as_bool,
+    as_each,
+    as_int,
+    as_positive,
+    as_real,
+    as_vector3,
+    frozen,
+    shown,
+)
 from gfimu._core import GfimuError
 
 __all__ = ["METHODS", "MotionModel", "RateEstimate", "estimate_rate"]
@@ -164,28 +173,14 @@ def _accel_sd(rec: Any, accel_sd: object) -> np.ndarray:
                 "accel_sd is needed: the recording does not carry the accelerometers' noise "
                 "(calibrate it, or pass accel_sd in m/s^2 per sample)"
             )
-    arr = as_float_array(accel_sd, "accel_sd")
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,) or not np.all(np.isfinite(arr) & (arr > 0)):
-        raise GfimuError(
-            f"accel_sd must be a positive number or one per channel ({n}), got {shown(accel_sd)}"
-        )
-    return np.ascontiguousarray(arr)
+    return as_each(accel_sd, n, "accel_sd", of="channel", unit="m/s^2")
 
 
 def _gyro_sd(rec: Any, gyro_sd: object, m: int) -> np.ndarray:
     if gyro_sd is None:
         meta = getattr(rec, "meta", {}) or {}
         gyro_sd = meta.get("gyro_noise_sd", 0.2)
-    arr = as_float_array(gyro_sd, "gyro_sd")
-    if arr.ndim == 0:
-        arr = np.full(m, float(arr))
-    if arr.shape != (m,) or not np.all(np.isfinite(arr) & (arr > 0)):
-        raise GfimuError(
-            f"gyro_sd must be a positive number or one per gyro channel ({m}), got {shown(gyro_sd)}"
-        )
-    return np.ascontiguousarray(arr)
+    return as_each(gyro_sd, m, "gyro_sd", of="gyro channel", unit="rad/s")
 
 
 def estimate_rate(
@@ -241,8 +236,7 @@ def estimate_rate(
     """
     if method not in METHODS:
         raise GfimuError(f"method must be one of {', '.join(METHODS)}, got {shown(method)}")
-    if not isinstance(use_gyro, bool):
-        raise GfimuError(f"use_gyro must be True or False, got {shown(use_gyro)}")
+    use_gyro = as_bool(use_gyro, "use_gyro")
     mm = motion if motion is not None else MotionModel()
     if not isinstance(mm, MotionModel):
         raise GfimuError(f"motion must be a gfimu.MotionModel, got {type(motion).__name__}")
@@ -334,10 +328,7 @@ def _track(
 
 def _start(omega0: object, gyro_kw: dict[str, Any]) -> np.ndarray:
     if omega0 is not None:
-        w = as_float_array(omega0, "omega0")
-        if w.shape != (3,) or not np.all(np.isfinite(w)):
-            raise GfimuError(f"omega0 must be 3 finite numbers (rad/s), got {shown(omega0)}")
-        return np.ascontiguousarray(w)
+        return as_vector3(omega0, "omega0", unit="rad/s")
     if gyro_kw:
         g0 = gyro_kw["gyro"][0]
         d = gyro_kw["gyro_directions"]
