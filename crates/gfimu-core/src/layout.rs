@@ -345,6 +345,17 @@ impl SigmaRule {
         length: "accel_sd (one per sensor)",
         ..SigmaRule::FILTER
     };
+    /// The noise of a gyro channel in the rate tracker (rad/s per sample).
+    pub const TRACKER_GYRO: SigmaRule = SigmaRule {
+        argument: "gyro_sd",
+        length: "gyro_sd (one per gyro channel)",
+        range: Some((
+            SIGMA_RANGE.0,
+            SIGMA_RANGE.1,
+            "between 1e-100 and 1e100 (rad/s per sample)",
+        )),
+        ..SigmaRule::WEIGHTS
+    };
 }
 
 /// Check the noise standard deviation of one sensor by `rule`.

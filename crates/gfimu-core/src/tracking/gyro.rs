@@ -30,13 +30,7 @@ pub fn gyro_row(direction: &[f64; 3], sigma: f64, range: f64) -> Result<[f64; GY
             reason: detail!("a gyro channel needs a finite, non-zero direction"),
         });
     }
-    if !(sigma.is_finite() && (1e-100..=1e100).contains(&sigma)) {
-        return Err(Error::OutOfRange {
-            argument: "gyro_sd",
-            requirement: "between 1e-100 and 1e100 (rad/s per sample)",
-            value: sigma,
-        });
-    }
+    crate::layout::check_sigma(sigma, &crate::layout::SigmaRule::TRACKER_GYRO)?;
     if range.is_nan() || range <= 0.0 {
         return Err(Error::OutOfRange {
             argument: "gyro_range",
