@@ -196,20 +196,17 @@ def read_mimu4444(path: str | Path, *, gaps: str = "nan", layout: Layout | None 
                 {"sample": int(k), "packet_step": int(dnum[k]), "time_step": float(t[k + 1] - t[k])}
             )
     raw_vals = values.astype(np.float64)
-    sat = np.abs(values.astype(np.int32)) >= RAW_FULL_SCALE
     accel = raw_vals[:, :, :3] * ACCEL_SCALE
     gyro = raw_vals[:, :, 3:] * GYRO_SCALE
-    sat_a = sat[:, :, :3].copy()
-    sat_g = sat[:, :, 3:].copy()
     for imu in range(1, N_IMU, 2):
         accel[:, imu] = accel[:, imu] @ BOTTOM_FRAME.T
         gyro[:, imu] = gyro[:, imu] @ BOTTOM_FRAME.T
-        sat_a[:, imu] = sat_a[:, imu][:, [1, 0, 2]]
-        sat_g[:, imu] = sat_g[:, imu][:, [1, 0, 2]]
     accel = accel.reshape(-1, 3 * N_IMU)
     gyro = gyro.reshape(-1, 3 * N_IMU)
-    sat_a = sat_a.reshape(-1, 3 * N_IMU)
-    sat_g = sat_g.reshape(-1, 3 * N_IMU)
+    # A count at full scale reads +-range once scaled (the bottom frame only permutes and flips
+    # axes): the saturation of the recording as ArrayRecording.accel_saturated() sees it.
+    sat_a = np.abs(accel) >= ACCEL_RANGE
+    sat_g = np.abs(gyro) >= GYRO_RANGE
     if gaps == "nan" and gap_rows:
         total = t.size + missing
         shift = np.zeros(t.size, dtype=np.int64)
