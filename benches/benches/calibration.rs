@@ -5,7 +5,7 @@
 //! sample. The time is dominated by the Schur complement of the per-sample motion (a stacked
 //! rank-9 update per sample).
 use criterion::{Criterion, criterion_group, criterion_main};
-use gfimu_benches::SplitMix;
+use gfimu_benches::{MIMU4444_IMUS, SplitMix};
 use gfimu_core::calibration::Vec3;
 use gfimu_core::calibration::gauge::{GaugeReference, ScaleGauge};
 use gfimu_core::calibration::self_calibration::{
@@ -34,12 +34,7 @@ fn nvec(r: &mut SplitMix) -> Vec3 {
 
 fn board(n_dynamic: usize) -> Board {
     let mut r = SplitMix::new(7);
-    let l = 9.45e-3;
-    let mut imu = Vec::new();
-    for (x, y) in [(-l, l), (-l, -l), (l, l), (l, -l)] {
-        imu.push(Vec3::new(x, y, 1e-3));
-        imu.push(Vec3::new(x, y, -1e-3));
-    }
+    let imu: Vec<Vec3> = MIMU4444_IMUS.iter().map(|&p| Vec3::from(p)).collect();
     let axes = [Vec3::x(), Vec3::y(), Vec3::z()];
     let dirs: Vec<Vec3> = (0..24).map(|j| axes[j % 3]).collect();
     let pos: Vec<Vec3> = (0..24).map(|j| imu[j / 3]).collect();

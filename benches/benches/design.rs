@@ -1,7 +1,7 @@
 //! Placement design: candidate scoring throughput (12 sensors), Cramér-Rao bound, ML estimate
 //! (one sample of 12 sensors, and a series on the 24-channel MIMU4444 board).
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use gfimu_benches::SplitMix;
+use gfimu_benches::{SplitMix, flatten, mimu4444_board};
 use gfimu_core::crb::cramer_rao_bound;
 use gfimu_core::design::{Metric, Objective, Requirement, score, score_batch};
 use gfimu_core::estimators::Prior;
@@ -33,16 +33,7 @@ fn bench_design(c: &mut Criterion) {
         })
     });
     // The batch entry point, as the Python `score` calls it (validation included).
-    let pos: Vec<[f64; 3]> = layouts
-        .iter()
-        .flatten()
-        .map(|s| (*s.position()).into())
-        .collect();
-    let dir: Vec<[f64; 3]> = layouts
-        .iter()
-        .flatten()
-        .map(|s| (*s.direction()).into())
-        .collect();
+    let (pos, dir) = flatten(&layouts);
     let mut out = vec![0.0; layouts.len()];
     group.throughput(Throughput::Elements(layouts.len() as u64));
     group.bench_function(BenchmarkId::new("score_batch_1024", 12), |b| {
@@ -92,11 +83,11 @@ fn bench_design(c: &mut Criterion) {
     });
     // The MIMU4444 board (8 IMUs at the corners of a 18.9 mm square, +-1 mm thick): 24
     // channels, a gyro-free series with the sign carried, as `gfimu.MlEstimator` runs it.
-    let board: Vec<Sensor> = MIMU4444_IMUS
+    let (pos, dir) = mimu4444_board();
+    let board: Vec<Sensor> = pos
         .iter()
-        .flat_map(|&p| {
-            [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]].map(|d| Sensor::new(p, d).unwrap())
-        })
+        .zip(&dir)
+        .map(|(&p, &d)| Sensor::new(p, d).unwrap())
         .collect();
     let est = MlEstimator::new(&board, &[0.04], GyroAxes::NONE, &[0.0; 3]).unwrap();
     let n = 1000;
@@ -124,18 +115,6 @@ fn bench_design(c: &mut Criterion) {
     });
     group.finish();
 }
-
-/// Nominal positions (m) of the MIMU4444 board's eight IMUs.
-const MIMU4444_IMUS: [[f64; 3]; 8] = [
-    [-0.00945, 0.00945, 0.001],
-    [-0.00945, 0.00945, -0.001],
-    [-0.00945, -0.00945, 0.001],
-    [-0.00945, -0.00945, -0.001],
-    [0.00945, 0.00945, 0.001],
-    [0.00945, 0.00945, -0.001],
-    [0.00945, -0.00945, 0.001],
-    [0.00945, -0.00945, -0.001],
-];
 
 criterion_group!(benches, bench_design);
 criterion_main!(benches);

@@ -1,6 +1,6 @@
 //! H assembly + full indices per layout, and Hanson's indices, for N = 9, 12, 24.
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use gfimu_benches::SplitMix;
+use gfimu_benches::{SplitMix, flatten};
 use gfimu_core::indices::{Indices, hanson_indices, indices, indices_batch};
 use gfimu_core::layout::GyroAxes;
 use std::hint::black_box;
@@ -37,16 +37,7 @@ fn bench_indices(c: &mut Criterion) {
     let mut group = c.benchmark_group("indices_batch");
     let mut rng = SplitMix::new(7);
     let layouts: Vec<_> = (0..1000).map(|_| rng.layout(12, 0.05)).collect();
-    let pos: Vec<[f64; 3]> = layouts
-        .iter()
-        .flatten()
-        .map(|s| (*s.position()).into())
-        .collect();
-    let dir: Vec<[f64; 3]> = layouts
-        .iter()
-        .flatten()
-        .map(|s| (*s.direction()).into())
-        .collect();
+    let (pos, dir) = flatten(&layouts);
     group.throughput(criterion::Throughput::Elements(1000));
     group.bench_function("1000x12", |b| {
         b.iter(|| {

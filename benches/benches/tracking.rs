@@ -2,26 +2,13 @@
 //! corners of a 19 x 19 x 2 mm box (24 channels), hand-like motion at 62.5 Hz: one step of the
 //! filter, the snapshot solution, and a whole recording through the filter and the smoother.
 use criterion::{Criterion, criterion_group, criterion_main};
-use gfimu_benches::SplitMix;
+use gfimu_benches::{SplitMix, mimu4444_board};
 use gfimu_core::tracking::series::{Samples, track};
 use gfimu_core::tracking::{
     GyroInformation, NoiseModel, RateTracker, TrackerOptions, TrackingModel, snapshot,
 };
 use nalgebra::{Vector3, Vector6};
 use std::hint::black_box;
-
-fn board() -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
-    let (mut pos, mut dir) = (vec![], vec![]);
-    for c in 0..8 {
-        let s = |b: usize| if c >> b & 1 == 0 { -1.0 } else { 1.0 };
-        let p = [0.00945 * s(0), 0.00945 * s(1), 0.001 * s(2)];
-        for d in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] {
-            pos.push(p);
-            dir.push(d);
-        }
-    }
-    (pos, dir)
-}
 
 fn samples(pos: &[[f64; 3]], dir: &[[f64; 3]], n: usize) -> Vec<f64> {
     let mut rng = SplitMix::new(11);
@@ -67,7 +54,7 @@ fn p0() -> [[f64; 6]; 6] {
 }
 
 fn bench_tracking(c: &mut Criterion) {
-    let (pos, dir) = board();
+    let (pos, dir) = mimu4444_board();
     let n_ch = pos.len();
     let data = samples(&pos, &dir, 4096);
     let mut group = c.benchmark_group("tracking");

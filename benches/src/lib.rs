@@ -41,3 +41,33 @@ pub fn fig6(l: f64) -> Vec<Sensor> {
 pub fn edwan(l: f64) -> Vec<Sensor> {
     presets::EDWAN2011.sensors(l).expect("valid lever arm")
 }
+
+/// Nominal positions (m) of the MIMU4444 board's eight IMUs: the corners of a 18.9 mm square,
+/// top and bottom of a board +-1 mm thick.
+pub const MIMU4444_IMUS: [[f64; 3]; 8] = [
+    [-0.00945, 0.00945, 0.001],
+    [-0.00945, 0.00945, -0.001],
+    [-0.00945, -0.00945, 0.001],
+    [-0.00945, -0.00945, -0.001],
+    [0.00945, 0.00945, 0.001],
+    [0.00945, 0.00945, -0.001],
+    [0.00945, -0.00945, 0.001],
+    [0.00945, -0.00945, -0.001],
+];
+
+/// The board's 24 accelerometer channels: positions and unit directions, an x, y, z triad per
+/// IMU of [`MIMU4444_IMUS`].
+pub fn mimu4444_board() -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    let axes = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let pos = MIMU4444_IMUS.iter().flat_map(|&p| [p; 3]).collect();
+    let dir = MIMU4444_IMUS.iter().flat_map(|_| axes).collect();
+    (pos, dir)
+}
+
+/// The positions and directions of `layouts`, layout after layout (the batch functions' input).
+pub fn flatten(layouts: &[Vec<Sensor>]) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    let sensors = layouts.iter().flatten();
+    let pos = sensors.clone().map(|s| (*s.position()).into()).collect();
+    let dir = sensors.map(|s| (*s.direction()).into()).collect();
+    (pos, dir)
+}
