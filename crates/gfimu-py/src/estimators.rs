@@ -4,7 +4,7 @@
 use std::borrow::Cow;
 
 use gfimu_core::estimators::{AlgebraicRecovery, DifferentialIntegrator, Prior, SnapshotLs};
-use gfimu_core::layout::GyroAxes;
+use gfimu_core::layout::{GyroAxes, Layout};
 use gfimu_core::model::N_VARIABLES;
 use numpy::ndarray::Array2;
 use numpy::{
@@ -69,12 +69,30 @@ fn check_solver_size(n_sensors: usize, n_samples: usize, width: usize) -> PyResu
     )
 }
 
-/// Validate `y` against the layout and parse the gyro axes.
-fn setup<'a>(
-    lay_n: usize,
+/// The checked inputs of a snapshot estimator over `y`: its layout, n, the samples row-major,
+/// the gyro axes, and the gyro rates and their derivative (n, 3) when given.
+struct Inputs<'a> {
+    lay: Layout,
+    n: usize,
+    y: Cow<'a, [f64]>,
+    gyro: GyroAxes,
+    rates: Option<Cow<'a, [f64]>>,
+    dots: Option<Cow<'a, [f64]>>,
+}
+
+/// [`Inputs`], with the memory of the solver and of an (n, `width`) output checked.
+#[allow(clippy::too_many_arguments)]
+fn inputs<'a>(
+    positions: &PyReadonlyArrayDyn<'_, f64>,
+    directions: &PyReadonlyArrayDyn<'_, f64>,
     y: &'a PyReadonlyArray2<'_, f64>,
     gyro_axes: &str,
-) -> PyResult<(usize, Cow<'a, [f64]>, GyroAxes)> {
+    gyro: &'a Option<PyReadonlyArray2<'_, f64>>,
+    gyro_dot: &'a Option<PyReadonlyArray2<'_, f64>>,
+    width: usize,
+) -> PyResult<Inputs<'a>> {
+    let lay = layout_from(positions, directions)?;
+    let lay_n = lay.len();
     let shape = y.shape();
     if shape[1] != lay_n {
         return Err(invalid(format!(
@@ -83,8 +101,18 @@ fn setup<'a>(
         )));
     }
     let (n, data) = table(y, "y", lay_n)?;
-    let g = parse_gyro_axes(gyro_axes)?;
-    Ok((n, data, g))
+    let gyro_axes = parse_gyro_axes(gyro_axes)?;
+    let rates = gyro_rows(gyro, "gyro", n)?;
+    let dots = gyro_rows(gyro_dot, "gyro_dot", n)?;
+    check_solver_size(lay_n, n, width)?;
+    Ok(Inputs {
+        lay,
+        n,
+        y: data,
+        gyro: gyro_axes,
+        rates,
+        dots,
+    })
 }
 
 /// Snapshot least squares of the 12 variables, (n, 12), on `threads` threads (0: one per CPU).
@@ -104,11 +132,22 @@ fn estimate_ls<'py>(
     threads: usize,
 ) -> PyResult<Bound<'py, numpy::PyArrayDyn<f64>>> {
     guard(|| {
-        let lay = layout_from(&positions, &directions)?;
-        let (n, yd, g) = setup(lay.len(), &y, gyro_axes)?;
-        let gd = gyro_rows(&gyro, "gyro", n)?;
-        let gdd = gyro_rows(&gyro_dot, "gyro_dot", n)?;
-        check_solver_size(lay.len(), n, N_VARIABLES)?;
+        let Inputs {
+            lay,
+            n,
+            y: yd,
+            gyro: g,
+            rates: gd,
+            dots: gdd,
+        } = inputs(
+            &positions,
+            &directions,
+            &y,
+            gyro_axes,
+            &gyro,
+            &gyro_dot,
+            N_VARIABLES,
+        )?;
         let ls = SnapshotLs::new(lay.sensors(), g, sigmas(&accel_sigma).as_deref())
             .map_err(CoreError)?;
         let threads = if threads == 0 {
@@ -204,11 +243,14 @@ fn recover_omega<'py>(
     accel_sigma: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Bound<'py, numpy::PyArrayDyn<f64>>> {
     guard(|| {
-        let lay = layout_from(&positions, &directions)?;
-        let (n, yd, g) = setup(lay.len(), &y, gyro_axes)?;
-        let gd = gyro_rows(&gyro, "gyro", n)?;
-        let gdd = gyro_rows(&gyro_dot, "gyro_dot", n)?;
-        check_solver_size(lay.len(), n, 3)?;
+        let Inputs {
+            lay,
+            n,
+            y: yd,
+            gyro: g,
+            rates: gd,
+            dots: gdd,
+        } = inputs(&positions, &directions, &y, gyro_axes, &gyro, &gyro_dot, 3)?;
         check_memory(
             "omega_prior",
             bytes_of(omega_prior.len() as f64, 8),
@@ -255,11 +297,14 @@ fn integrate_differential<'py>(
     accel_sigma: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Bound<'py, numpy::PyArrayDyn<f64>>> {
     guard(|| {
-        let lay = layout_from(&positions, &directions)?;
-        let (n, yd, g) = setup(lay.len(), &y, gyro_axes)?;
-        let gd = gyro_rows(&gyro, "gyro", n)?;
-        let gdd = gyro_rows(&gyro_dot, "gyro_dot", n)?;
-        check_solver_size(lay.len(), n, 3)?;
+        let Inputs {
+            lay,
+            n,
+            y: yd,
+            gyro: g,
+            rates: gd,
+            dots: gdd,
+        } = inputs(&positions, &directions, &y, gyro_axes, &gyro, &gyro_dot, 3)?;
         let di = DifferentialIntegrator::new(lay.sensors(), g, sigmas(&accel_sigma).as_deref())
             .map_err(CoreError)?;
         let out = empty(py, &[n, 3])?;
