@@ -65,6 +65,11 @@ else
   with_clippy cargo build -p gfimu-core --no-default-features --locked -q
 fi
 
+if command -v rustup >/dev/null 2>&1; then
+  stage "Rust: the filter step on a Cortex-M4F under QEMU (mps2-an386): instructions and deviation (about 1.5 min)"
+  ./scripts/embedded.sh
+fi
+
 stage "sdist: built, installed into a new venv outside the checkout, imported and run (about 15 s)"
 ./scripts/check_sdist.sh
 
