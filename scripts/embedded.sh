@@ -20,9 +20,10 @@ rustup target list --installed | grep -qx "$target" || rustup target add "$targe
 
 out="$PWD/target/embedded"
 mkdir -p "$out"
-# The fixture: samples, the filter's tables and the host's f64 rates (the test profile shares
-# the build of the core's tests).
-cargo run --profile test --locked -q -p gfimu-core --example embedded_fixture -- \
+# The fixture: samples, the filter's tables and the host's f64 rates. Built as test.sh's core
+# tests build their examples (test profile, clippy-driver), so it reuses that build.
+RUSTC_WORKSPACE_WRAPPER=clippy-driver CLIPPY_ARGS=-Dwarnings \
+  cargo run --profile test --locked -q -p gfimu-core --example embedded_fixture -- \
   "$out/fixture.bin" "$steps"
 # Formatted and linted like the workspace (clippy-driver as the compiler of the firmware crate).
 (cd embedded && cargo fmt --check &&
