@@ -36,7 +36,8 @@
 //! - [`nav`]: strapdown integration of rates and specific force into attitude, velocity, position.
 //! - [`interrupt`]: the check by which long computations can be stopped (Ctrl-C).
 //! - [`linalg`]: fixed-size kernels behind the indices (no allocation).
-//! - `sim` (with `alloc`): trajectories, sensor error models and the seeded sample loop (§6).
+//! - `sim` (with `alloc`): trajectories, sensor error models (the RBA-500 of Table 3 among them)
+//!   and the seeded sample loop.
 //! - `svd` (with `alloc`): SVD and left null space of small dense matrices (N x m) by one-sided
 //!   Jacobi ([`linalg::jacobi_svd`]); its docs say why not nalgebra's.
 //! - [`tracking`]: the rate of a recorded array (a Kalman filter of the rate and its

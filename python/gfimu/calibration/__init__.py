@@ -38,7 +38,7 @@ Example
 >>> print(cal)  # doctest: +SKIP
 >>> rec_c = cal.apply(rec)  # doctest: +SKIP
 
-Modules: :mod:`~gfimu.calibration.intervals` (the phases of a recording),
+Modules: :mod:`gfimu.io.phases` (the phases of a recording),
 :mod:`~gfimu.calibration.fit` (:func:`calibrate`), :mod:`~gfimu.calibration.result`
 (:class:`ArrayCalibration`, applying it, its files), :mod:`~gfimu.calibration.report`.
 """
@@ -54,9 +54,9 @@ from gfimu.calibration.constants import (
     PARAMETER_KINDS,
 )
 from gfimu.calibration.fit import calibrate
-from gfimu.calibration.intervals import dynamic_phase, static_intervals
 from gfimu.calibration.report import report
 from gfimu.calibration.result import ArrayCalibration
+from gfimu.io.phases import dynamic_phase, static_intervals
 
 __all__ = [
     "ESTIMATED",

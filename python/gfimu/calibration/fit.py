@@ -11,8 +11,8 @@ from gfimu import _core
 from gfimu._arrays import as_int, as_positive
 from gfimu._core import GfimuError
 from gfimu.calibration.constants import ESTIMATED, FROM_PRIOR, GRAVITY, MIN_RICH_SAMPLES, NOMINAL
-from gfimu.calibration.intervals import as_recording, checked_intervals, static_intervals
 from gfimu.calibration.result import ArrayCalibration
+from gfimu.io.phases import as_recording, checked_intervals, static_intervals
 from gfimu.io.recording import ArrayRecording
 
 

@@ -18,8 +18,8 @@ from gfimu._arrays import frozen
 from gfimu._core import GfimuError
 from gfimu._files import read_document, write_document
 from gfimu.calibration.constants import FILE_FORMAT, FILE_VERSION, GRAVITY
-from gfimu.calibration.intervals import as_recording
 from gfimu.calibration.report import report
+from gfimu.io.phases import as_recording
 from gfimu.io.recording import ArrayRecording
 from gfimu.layout import Layout
 

@@ -4,7 +4,8 @@ Units and frames (everywhere in a recording): time ``t`` in s, accelerometer sam
 gyro samples in rad/s, positions in m, all vectors in the array frame of the recording's
 layout. NaN is a missing sample; ``|value| >= accel_range`` (``gyro_range``) is a saturated
 one. Files: :meth:`ArrayRecording.save` / :meth:`ArrayRecording.load` (``.npz``, loss-free) and
-:meth:`ArrayRecording.to_csv` / :meth:`ArrayRecording.from_csv` (documented columns).
+:meth:`ArrayRecording.to_csv` / :meth:`ArrayRecording.from_csv` (documented columns). The phases
+of a recording (:func:`static_intervals`, :func:`dynamic_phase`) are in :mod:`gfimu.io.phases`.
 
 Example
 -------
@@ -16,6 +17,14 @@ Example
 """
 
 from gfimu.io.mimu4444 import mimu4444_layout, read_mimu4444, write_mimu4444_packet
+from gfimu.io.phases import dynamic_phase, static_intervals
 from gfimu.io.recording import ArrayRecording
 
-__all__ = ["ArrayRecording", "mimu4444_layout", "read_mimu4444", "write_mimu4444_packet"]
+__all__ = [
+    "ArrayRecording",
+    "dynamic_phase",
+    "mimu4444_layout",
+    "read_mimu4444",
+    "static_intervals",
+    "write_mimu4444_packet",
+]

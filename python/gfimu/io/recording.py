@@ -275,16 +275,16 @@ class ArrayRecording:
 
     def static_phase(self) -> ArrayRecording:
         """The recording up to the start of its dynamic phase (see
-        :func:`gfimu.calibration.dynamic_phase`)."""
-        from gfimu.calibration import dynamic_phase
+        :func:`gfimu.io.phases.dynamic_phase`)."""
+        from gfimu.io.phases import dynamic_phase
 
         a, _ = dynamic_phase(self)
         return self.select(0, a)
 
     def dynamic_phase(self) -> ArrayRecording:
         """The longest stretch of motion between intervals at rest (see
-        :func:`gfimu.calibration.dynamic_phase`)."""
-        from gfimu.calibration import dynamic_phase
+        :func:`gfimu.io.phases.dynamic_phase`)."""
+        from gfimu.io.phases import dynamic_phase
 
         a, b = dynamic_phase(self)
         return self.select(a, b)

@@ -1,4 +1,9 @@
-"""The phases of a recording: the intervals at rest (multi-position calibration) and the motion."""
+"""The phases of a recording: the intervals at rest (the static orientations of a
+multi-position calibration) and the dynamic phase between them.
+
+The readers and the calibration both use them; :mod:`gfimu.calibration` re-exports
+:func:`static_intervals` and :func:`dynamic_phase`.
+"""
 
 from __future__ import annotations
 
