@@ -291,7 +291,7 @@ def test_files_round_trip(full, tmp_path):
                 assert set(a) == set(b)
             else:
                 assert a == b, f.name
-        assert str(back).splitlines()[5:] == str(cal).splitlines()[5:]
+        assert str(back).split("\n\n", 1)[1] == str(cal).split("\n\n", 1)[1]  # the tables
 
 
 def test_report_lists_every_parameter_with_its_std(full):

@@ -4,6 +4,7 @@ significant digits, vectors with units, small aligned tables (at most 100 column
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Iterable, Sequence
 
 import numpy as np
@@ -49,6 +50,13 @@ def table(
     return "\n".join([line(headers), *(line(r) for r in rows)])
 
 
+def wrapped(text: str, width: int = 100) -> str:
+    """A one-line ``text`` (a repr) wrapped at ``width`` columns, continuation lines indented."""
+    return textwrap.fill(
+        text, width, subsequent_indent="    ", break_long_words=False, break_on_hyphens=False
+    )
+
+
 def percentiles(values: np.ndarray, q: Sequence[float] = (5, 50, 95)) -> list[str]:
     """The ``q`` percentiles of the finite ``values`` ("-" when there are none)."""
     v = np.asarray(values, dtype=float)
@@ -56,3 +64,18 @@ def percentiles(values: np.ndarray, q: Sequence[float] = (5, 50, 95)) -> list[st
     if v.size == 0:
         return ["-"] * len(q)
     return [num(x) for x in np.percentile(v, q)]
+
+
+def sensor_table(positions: np.ndarray, directions: np.ndarray, names: Sequence[str], unit: str = "") -> str:
+    """The sensors as a table: name, position (in ``unit``, "m" or "mm"; by default mm when every
+    coordinate is below 1 m) and unit direction."""
+    p = np.asarray(positions, dtype=float)
+    if not unit:
+        unit = "mm" if p.size == 0 or float(np.max(np.abs(p))) < 1.0 else "m"
+    scale, digits = {"m": (1.0, 4), "mm": (1e3, 3)}[unit]
+    rows = [
+        [name, *(f"{scale * v:.{digits}f}" for v in r), *(f"{v:.4f}" for v in d)]
+        for name, r, d in zip(names, p, np.asarray(directions, dtype=float), strict=True)
+    ]
+    headers = ["sensor", *(f"{a} ({unit})" for a in "xyz"), "d_x", "d_y", "d_z"]
+    return table(headers, rows)

@@ -298,6 +298,18 @@ class EkfStep:
         """Whether the sample updated the estimate."""
         return bool(self.flags & FLAG_USED)
 
+    def __str__(self) -> str:
+        std = np.sqrt(np.clip(np.diagonal(np.asarray(self.covariance)), 0.0, None))
+        names = [
+            k.replace("_", " ")
+            for k, b in sorted(_flag_bits().items(), key=lambda kv: kv[1])
+            if self.flags & b
+        ]
+        return (
+            f"EKF step: omega {_display.vec(self.omega, 'rad/s')}, std {_display.vec(std, 'rad/s', 2)}\n"
+            f"  NIS {_display.num(self.nis)} over {self.dof} dof; flags: {', '.join(names) or 'none'}"
+        )
+
 
 class Ekf:
     """Extended Kalman filter of the angular rate of a GF-IMU or GR-IMU (see the module docs).

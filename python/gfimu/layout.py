@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import json
+import textwrap
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from gfimu import _core
+from gfimu import _core, _display
 from gfimu._arrays import as_finite, as_float_array, as_positive, as_text, frozen, shown
 from gfimu._core import GfimuError
 from gfimu._files import parse_document, read_document, write_document
@@ -126,6 +127,13 @@ class Layout:
         extra = f", title={self._title!r}" if self._title else ""
         extra += f", gyro_axes={self._gyro_axes!r}" if self._gyro_axes else ""
         return f"Layout(n={self.n}{extra})"
+
+    def __str__(self) -> str:
+        head = self._title or "layout"
+        gyros = f", meant for gyros on {self._gyro_axes}" if self._gyro_axes else ""
+        count = f"{self.n} accelerometer{'s' if self.n != 1 else ''}{gyros}"
+        lines = textwrap.wrap(f"{head} ({count})", 100, subsequent_indent="    ")
+        return "\n".join([*lines, _display.sensor_table(self._positions, self._directions, self._names)])
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Layout):

@@ -34,7 +34,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from gfimu import _core
+from gfimu import _core, _display
 from gfimu._arrays import as_bool, as_count, as_float_array, as_positive, as_real, check_memory, frozen, shown
 from gfimu._core import GfimuError
 
@@ -262,6 +262,9 @@ class AccelNoise:
                 parts.append(f"{f.name}={np.asarray(v).tolist()!r}")
         return f"AccelNoise({', '.join(parts)})"
 
+    def __str__(self) -> str:
+        return _display.wrapped(repr(self))
+
 
 def _scalar_ds(value: object, name: str) -> float:
     v = as_real(value, name)
@@ -345,3 +348,6 @@ class GyroNoise:
     def __repr__(self) -> str:
         parts = [f"{f.name}={np.asarray(getattr(self, f.name)).tolist()!r}" for f in fields(self)]
         return f"GyroNoise({', '.join(parts)})"
+
+    def __str__(self) -> str:
+        return _display.wrapped(repr(self))

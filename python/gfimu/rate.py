@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from gfimu import _core
+from gfimu import _core, _display
 from gfimu._arrays import (
     as_bool,
     as_each,
@@ -36,6 +36,7 @@ from gfimu._arrays import (
     shown,
 )
 from gfimu._core import GfimuError
+from gfimu.io.recording import ArrayRecording
 
 __all__ = ["METHODS", "MotionModel", "RateEstimate", "estimate_rate"]
 
@@ -103,6 +104,9 @@ class MotionModel:
             raise GfimuError(f"noise_gain must be in (0, 1], got {shown(g)}")
         as_int(self.iterations, "iterations", minimum=1, maximum=100)
 
+    def __str__(self) -> str:
+        return _display.wrapped(repr(self))
+
 
 @dataclass(frozen=True)
 class RateEstimate:
@@ -158,12 +162,12 @@ class RateEstimate:
         return (
             f"angular rate of {self.n} samples by {self.method}"
             f"{' with the gyros' if self.used_gyro else ' (accelerometers only)'}: "
-            f"{used} updated, {gyro} with gyro information; peak |w| {peak:.4g} rad/s, "
-            f"median std {med:.3g} rad/s"
+            f"{used} updated, {gyro} with gyro information\n"
+            f"  peak |w| {peak:.4g} rad/s, median std {med:.3g} rad/s"
         )
 
 
-def _accel_sd(rec: Any, accel_sd: object) -> np.ndarray:
+def _accel_sd(rec: ArrayRecording, accel_sd: object) -> np.ndarray:
     n = rec.layout.n
     if accel_sd is None:
         meta = getattr(rec, "meta", {}) or {}
@@ -176,7 +180,7 @@ def _accel_sd(rec: Any, accel_sd: object) -> np.ndarray:
     return as_each(accel_sd, n, "accel_sd", of="channel", unit="m/s^2")
 
 
-def _gyro_sd(rec: Any, gyro_sd: object, m: int) -> np.ndarray:
+def _gyro_sd(rec: ArrayRecording, gyro_sd: object, m: int) -> np.ndarray:
     if gyro_sd is None:
         meta = getattr(rec, "meta", {}) or {}
         gyro_sd = meta.get("gyro_noise_sd", 0.2)
@@ -184,7 +188,7 @@ def _gyro_sd(rec: Any, gyro_sd: object, m: int) -> np.ndarray:
 
 
 def estimate_rate(
-    rec: Any,
+    rec: ArrayRecording,
     method: str = "auto",
     use_gyro: bool = True,
     *,

@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import math
+import textwrap
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from gfimu._display import table
 from gfimu.calibration.constants import ESTIMATED, FROM_PRIOR, NOMINAL, PARAMETER_KINDS
+
+#: The width of the report, columns.
+WIDTH = 100
 
 if TYPE_CHECKING:
     from gfimu.calibration.result import ArrayCalibration
@@ -19,9 +24,14 @@ def _pm(v: float, s: float, fmt: str) -> str:
     return f"{v:{fmt}}"
 
 
+def _vectors(kind: str, names: list[str], d: np.ndarray, ds: np.ndarray) -> str:
+    rows = [[name, *(_pm(d[j, a], ds[j, a], ".5f") for a in range(3))] for j, name in enumerate(names)]
+    return table([kind, "direction x", "y", "z"], rows, indent="")
+
+
 def report(cal: ArrayCalibration) -> str:
     """The printed report of a calibration: every parameter with its standard deviation, and
-    what the recording could not determine."""
+    what the recording could not determine, in tables of at most 100 columns."""
     s = cal.summary
     out = [
         f"Array calibration: {cal.n_accel} accelerometer and {cal.n_gyro} gyro channels, gravity {cal.gravity:g} m/s^2",
@@ -42,40 +52,42 @@ def report(cal: ArrayCalibration) -> str:
             f"dynamic {float(s.get('dynamic_rms', math.nan)):.3f} m/s^2 (accel), "
             f"{float(s.get('dynamic_gyro_rms', math.nan)):.4f} rad/s (gyro)"
         )
-    out.append("")
-    out.append(
-        f"{'accelerometer':<14} {'bias m/s^2':>22} {'gain':>22} {'direction (x, y, z)':>62} "
-        f"{'position mm (x, y, z)':>54} {'noise sd':>9} {'in motion':>9} {'static res':>10}"
-    )
-    for j, name in enumerate(cal.names):
-        d = cal.accel_directions[j]
-        ds = cal.accel_directions_std[j]
-        r = 1e3 * cal.accel_positions[j]
-        rs = 1e3 * cal.accel_positions_std[j]
-        out.append(
-            f"{name:<14} {_pm(cal.accel_bias[j], cal.accel_bias_std[j], '.4f'):>22} "
-            f"{_pm(cal.accel_gain[j], cal.accel_gain_std[j], '.5f'):>22} "
-            f"{', '.join(_pm(d[a], ds[a], '.5f') for a in range(3)):>62} "
-            f"{', '.join(_pm(r[a], rs[a], '.3f') for a in range(3)):>54} "
-            f"{cal.accel_noise_sd[j]:>9.4f} {cal.accel_dynamic_sd[j]:>9.3f} "
-            f"{1e3 * np.asarray(cal.accel_static_rms)[j]:>8.2f}mm"
-        )
+    out = [line for text in out for line in textwrap.wrap(text, WIDTH, subsequent_indent="    ")]
+    names, gnames = list(cal.names), list(cal.gyro_names)
+    r, rs = 1e3 * cal.accel_positions, 1e3 * cal.accel_positions_std
+    static_res = 1e3 * np.asarray(cal.accel_static_rms)
+    accel = [
+        [
+            name,
+            _pm(cal.accel_bias[j], cal.accel_bias_std[j], ".4f"),
+            _pm(cal.accel_gain[j], cal.accel_gain_std[j], ".5f"),
+            f"{cal.accel_noise_sd[j]:.4f}",
+            f"{cal.accel_dynamic_sd[j]:.3f}",
+            f"{static_res[j]:.2f}",
+        ]
+        for j, name in enumerate(names)
+    ]
+    heads = ["accelerometer", "bias (m/s^2)", "gain", "noise (m/s^2)", "in motion", "rest RMS (mm/s^2)"]
+    out += ["", table(heads, accel, indent="")]
+    out.append("noise, in motion: sd per sample at rest and in motion; rest RMS: residuals at rest")
+    out += ["", _vectors("accelerometer", names, cal.accel_directions, cal.accel_directions_std)]
+    pos = [[name, *(_pm(r[j, a], rs[j, a], ".3f") for a in range(3))] for j, name in enumerate(names)]
+    out += ["", table(["accelerometer", "position x (mm)", "y (mm)", "z (mm)"], pos, indent="")]
     if cal.n_gyro:
-        out.append("")
-        out.append(
-            f"{'gyro':<14} {'bias rad/s':>22} {'gain':>22} {'direction (x, y, z)':>62} "
-            f"{'time offset ms':>20} {'noise sd':>9} {'in motion':>9}"
-        )
-        for i, name in enumerate(cal.gyro_names):
-            d = cal.gyro_directions[i]
-            ds = cal.gyro_directions_std[i]
-            out.append(
-                f"{name:<14} {_pm(cal.gyro_bias[i], cal.gyro_bias_std[i], '.5f'):>22} "
-                f"{_pm(cal.gyro_gain[i], cal.gyro_gain_std[i], '.5f'):>22} "
-                f"{', '.join(_pm(d[a], ds[a], '.5f') for a in range(3)):>62} "
-                f"{_pm(1e3 * cal.gyro_time_offset[i], 1e3 * cal.gyro_time_offset_std[i], '.4f'):>20} "
-                f"{cal.gyro_noise_sd[i]:>9.5f} {cal.gyro_dynamic_sd[i]:>9.4f}"
-            )
+        gyro = [
+            [
+                name,
+                _pm(cal.gyro_bias[i], cal.gyro_bias_std[i], ".5f"),
+                _pm(cal.gyro_gain[i], cal.gyro_gain_std[i], ".5f"),
+                _pm(1e3 * cal.gyro_time_offset[i], 1e3 * cal.gyro_time_offset_std[i], ".4f"),
+                f"{cal.gyro_noise_sd[i]:.5f}",
+                f"{cal.gyro_dynamic_sd[i]:.4f}",
+            ]
+            for i, name in enumerate(gnames)
+        ]
+        heads = ["gyro", "bias (rad/s)", "gain", "time offset (ms)", "noise (rad/s)", "in motion"]
+        out += ["", table(heads, gyro, indent="")]
+        out += ["", _vectors("gyro", gnames, cal.gyro_directions, cal.gyro_directions_std)]
     notes = []
     for key, label in PARAMETER_KINDS.items():
         vals = cal.status.get(key, ())

@@ -122,21 +122,25 @@ def run(args: argparse.Namespace) -> int:
         if sim is not None
         else (np.arange(y.shape[0]) / fs if fs else np.arange(y.shape[0], dtype=float))
     )
+    if args.method == "differential" and not fs:
+        raise GfimuError("--method differential needs the sampling rate: --fs HZ")
+
+    def estimate(y: np.ndarray) -> np.ndarray:
+        if args.method == "ls":
+            return estimate_ls(lay, y, gyro, gyro_dot, gyro_axes=gyro_axes)
+        if args.method == "algebraic":
+            return recover_omega_algebraic(lay, y, np.array(args.prior), gyro, gyro_dot, gyro_axes=gyro_axes)
+        if args.omega0 is not None:
+            w0 = np.array(args.omega0)
+        else:
+            w0 = np.asarray(sim.omega[0]) if sim is not None else np.zeros(3)
+        return integrate_differential(lay, y, float(fs or 0.0), w0, gyro, gyro_dot, gyro_axes=gyro_axes)
+
+    est = estimate(y)
     if args.method == "ls":
-        est = estimate_ls(lay, y, gyro, gyro_dot, gyro_axes=gyro_axes)
         cols = list(VARIABLES)
         truth = np.asarray(sim.truth) if sim is not None else None
     else:
-        if args.method == "algebraic":
-            est = recover_omega_algebraic(lay, y, np.array(args.prior), gyro, gyro_dot, gyro_axes=gyro_axes)
-        else:
-            if not fs:
-                raise GfimuError("--method differential needs the sampling rate: --fs HZ")
-            if args.omega0 is not None:
-                w0 = np.array(args.omega0)
-            else:
-                w0 = np.asarray(sim.omega[0]) if sim is not None else np.zeros(3)
-            est = integrate_differential(lay, y, fs, w0, gyro, gyro_dot, gyro_axes=gyro_axes)
         cols = ["omega_x", "omega_y", "omega_z"]
         truth = np.asarray(sim.omega) if sim is not None else None
     say(f"{args.data}: {est.shape[0]} samples, {lay.n} accelerometers, method {args.method}")
@@ -150,6 +154,13 @@ def run(args: argparse.Namespace) -> int:
             determined.update(zip(ix.variables, (bool(v) for v in ix.identifiable), strict=True))
             if sim is not None and np.all(np.isfinite(sim.accel_sd)):
                 pred = ls_error_std(lay, sim.accel_sd, gyro_axes=gyro_axes)
+        # The part of the mean error that the simulated accelerometer biases cause: the same
+        # estimate on the outputs less the biases, subtracted.
+        bias = None if sim is None or sim.layout.n != lay.n else np.asarray(sim.bias)
+        by_bias = None
+        if bias is not None and np.all(np.isfinite(bias)) and np.any(bias != 0):
+            with np.errstate(invalid="ignore"):
+                by_bias = np.nanmean(est - estimate(y - bias), axis=0)
         for j, c in enumerate(cols):
             e = err[:, j][np.isfinite(err[:, j])]
             p = None if pred is None or not math.isfinite(pred[j]) else float(pred[j])
@@ -157,12 +168,22 @@ def run(args: argparse.Namespace) -> int:
                 [
                     c,
                     fmt(float(e.mean()) if e.size else None, 7),
+                    *([fmt(float(by_bias[j]), 7)] if by_bias is not None else []),
                     fmt(float(e.std()) if e.size else None, 7),
                     fmt(float(np.sqrt(np.mean(e**2))) if e.size else None, 7),
                     fmt(p, 7) if determined[c] else "not identifiable",
                 ]
             )
-        print(table(["variable", "mean error", "std", "rms", "predicted std"], rows))
+        bias_head = ["from bias"] if by_bias is not None else []
+        print(table(["variable", "mean error", *bias_head, "std", "rms", "predicted std"], rows))
+        if by_bias is not None and bias is not None:
+            white = "; the predicted std is the white noise's alone" if args.method == "ls" else ""
+            say(
+                "from bias: the part of the mean error that the simulated accelerometer biases (up to "
+                f"{fmt(float(np.max(np.abs(bias))), 7)} m/s^2) cause, from the same estimate on y less "
+                f"the biases{white}. Simulate with --noise rba500-vrw for white noise only.",
+                indent="    ",
+            )
         if not all(determined.values()):
             say(
                 "not identifiable: the layout does not determine the variable on its own (rank H < "

@@ -106,15 +106,26 @@ def _value(v: float) -> str:
     return "inf" if math.isinf(v) else f"{v:.4g}"
 
 
+def evaluation_point(weights: dict[str, float], args: argparse.Namespace) -> str:
+    """Where the ``crb`` and ``kf`` objectives are evaluated: the nominal rate and the noise
+    ("" when neither is in ``weights``)."""
+    if "crb" not in weights and "kf" not in weights:
+        return ""
+    if args.omega is None:
+        rate = "w = 10 rad/s about (1, 1, 1)"
+    else:
+        rate = "w = (" + ", ".join(f"{v:g}" for v in args.omega) + ") rad/s"
+    note = f"evaluated at {rate}, accelerometer noise {args.accel_sd:g} m/s^2 per sample"
+    if args.gyro:
+        note += ", gyro noise 1 rad/s"
+    return note + (f", {args.fs:g} Hz" if "kf" in weights else "")
+
+
 def _name_unit_note(weights: dict[str, float], args: argparse.Namespace) -> tuple[str, str, str]:
+    note = evaluation_point(weights, args)
     if len(weights) != 1:  # a sum of different units has none
-        return " + ".join(f"{w:g} {k}" if w != 1 else k for k, w in weights.items()), "", ""
+        return " + ".join(f"{w:g} {k}" if w != 1 else k for k, w in weights.items()), "", note
     ((name, w),) = weights.items()
-    note = ""
-    if name == "crb":
-        note = f"at {args.accel_sd:g} m/s^2 accelerometer noise"
-    elif name == "kf":
-        note = f"at {args.accel_sd:g} m/s^2 per sample, {args.fs:g} Hz"
     return ("" if w == 1 else f"{w:g} ") + name, OBJECTIVE_UNITS.get(name, ""), note
 
 

@@ -71,19 +71,15 @@ class OptimizeResult:
             f"{g}_dop {'-' if ix.dop(g) is None or ix.dop(g) == 0 else _display.num(ix.dop(g))}"
             for g in ("wdot", "sq1", "sq2", "f")
         )
-        rows = [
-            [name, *(f"{v:.4f}" for v in p), *(f"{v:.4f}" for v in d)]
-            for name, p, d in zip(
-                self.layout.names, self.layout.positions, self.layout.directions, strict=True
-            )
-        ]
         return "\n".join(
             [
                 f"{self.layout.title}",
                 f"  {objective} = {_display.num(self.value)}{' ' + unit if unit else ''} after "
                 f"{self.evaluations} candidates (requirement: {self._require_text()})",
                 f"  {dops}  cond {_display.num(ix.cond)}  rank {ix.rank}",
-                _display.table(["sensor", "x (m)", "y (m)", "z (m)", "d_x", "d_y", "d_z"], rows),
+                _display.sensor_table(
+                    self.layout.positions, self.layout.directions, self.layout.names, unit="m"
+                ),
             ]
         )
 
