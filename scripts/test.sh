@@ -2,8 +2,9 @@
 # Set up, then run every check and test: formatting, lints and typing; the Rust tests; the
 # no_std build of the core for a Cortex-M4F; the sdist installed outside the checkout; and the
 # Python tests. Each stage prints what it does and about how long it takes on 2 cores from a
-# cold cache, then how long it took. A fresh clone took 8 min in all on a 2-core machine busy
-# with other builds (6.8 min of CPU time); a re-run with nothing changed, under a minute.
+# cold cache, then how long it took; the compilers and pip show their own progress, so no stage
+# is silent for long. A fresh clone took 13 m 43 s in all on a 2-core machine (set-up 3 min, the
+# Rust tests 6 m 20 s of it); a re-run with nothing changed takes a few minutes (the tests).
 #
 # By default the property tests draw a fixed set of cases (a fixed proptest seed, derandomised
 # hypothesis), so a run is reproducible and CI cannot fail on a draw no one has seen before.
@@ -33,7 +34,7 @@ end_stage() {
 # while they are compiled for real, so the tests and the lints share one build.
 with_clippy() { RUSTC_WORKSPACE_WRAPPER=clippy-driver CLIPPY_ARGS=-Dwarnings "$@"; }
 
-stage "set-up: .venv with the pinned Python tools, gfimu built in release (about 1.5 min)"
+stage "set-up: .venv with the pinned Python tools, gfimu built in release (about 3 min)"
 ./scripts/setup.sh
 export PATH="$PWD/.venv/bin:$PATH"
 
@@ -41,13 +42,14 @@ stage "format and lint: cargo fmt, ruff; clippy of the bindings and the benches 
 cargo fmt --all -- --check
 ruff check python tests benches
 ruff format --check python tests benches
-cargo clippy -p gfimu-py -p gfimu-benches --all-targets --locked -q -- -D warnings
+cargo clippy -p gfimu-py -p gfimu-benches --all-targets --locked -- -D warnings
 
 stage "typing: mypy, and stubtest of the stub of gfimu._core against the built module (about 15 s)"
 mypy
 python -m mypy.stubtest gfimu._core
 
-stage "Rust: gfimu-core tests, linted by clippy as they compile (about 3 min)"
+stage "Rust: gfimu-core tests, linted by clippy as they compile (about 6.5 min: 5 to compile)"
+with_clippy cargo test -p gfimu-core --locked --no-run  # cargo lists the crates as it compiles
 with_clippy cargo test -p gfimu-core --locked -q
 
 stage "Rust: gfimu-core docs without broken links, with and without default features (about 30 s)"

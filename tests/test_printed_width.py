@@ -88,7 +88,7 @@ def _rate() -> gfimu.RateEstimate:
     y = gfimu.simulate(lay, gfimu.trajectories.spin(3.0, (0, 0, 1)), 62.5, 2.0, seed=2).y
     rec = gfimu.io.ArrayRecording(t=np.arange(y.shape[0]) / 62.5, accel=y, layout=lay)
     del sim
-    return gfimu.estimate_rate(rec, "ekf", use_gyro=False, accel_sd=0.05, omega0=[0, 0, 3.0])
+    return gfimu.estimate_rate(rec, "ekf", use_gyro=False, accel_sd=0.05, omega0=[0, 0, 3.0], progress=False)
 
 
 def _ekf() -> gfimu.Ekf:

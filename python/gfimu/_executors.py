@@ -2,7 +2,8 @@
 
 Used by the Monte-Carlo and sweep functions. Jobs must be picklable top-level callables with
 picklable arguments; results come back in input order. A tqdm progress bar (stderr) is shown
-when tqdm is installed and ``progress`` is true.
+when tqdm is installed and ``progress`` is true, on a terminal or in a notebook (see
+:mod:`gfimu._progress`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from typing import Any, TypeVar
 
 from gfimu._arrays import as_bool, as_int, shown
 from gfimu._core import GfimuError
+from gfimu._progress import bar as progress_bar
+from gfimu._progress import wanted
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -24,13 +27,7 @@ EXECUTORS = ("serial", "process", "dask")
 
 
 def _progress(total: int, desc: str, enabled: bool) -> Any:
-    if not enabled:
-        return None
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:
-        return None
-    return tqdm(total=total, desc=desc, leave=False)
+    return progress_bar(total, desc, wanted(enabled))
 
 
 def check_executor(executor: str) -> str:
@@ -66,7 +63,7 @@ def parallel_map(
         Scheduler address of an existing Dask cluster; a ``LocalCluster`` is started (and
         closed) when not given.
     progress : bool
-        Show a progress bar when tqdm is available.
+        Show a progress bar when tqdm is available (on a terminal or in a notebook).
     desc : str
         Progress-bar label.
     """

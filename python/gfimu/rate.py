@@ -36,6 +36,7 @@ from gfimu._arrays import (
     shown,
 )
 from gfimu._core import GfimuError
+from gfimu._progress import Status, wanted
 from gfimu.io.recording import ArrayRecording
 
 __all__ = ["METHODS", "MotionModel", "RateEstimate", "estimate_rate"]
@@ -197,6 +198,7 @@ def estimate_rate(
     gyro_range: float | None = None,
     omega0: object = None,
     motion: MotionModel | None = None,
+    progress: bool = True,
 ) -> RateEstimate:
     """The angular rate of a recording.
 
@@ -227,6 +229,9 @@ def estimate_rate(
         starts at 0), else 0 (a recording that starts at rest).
     motion : MotionModel, optional
         Process and noise model; default :class:`MotionModel`'s.
+    progress : bool
+        A one-line status with the time elapsed when the estimate takes more than 2 s (a long
+        recording), on a terminal or in a notebook; ``False`` never shows it.
 
     Returns
     -------
@@ -262,11 +267,13 @@ def estimate_rate(
             gyro=g, gyro_directions=dirs, gyro_sd=_gyro_sd(rec, gyro_sd, g.shape[1]), gyro_range=float(grange)
         )
     w0 = _start(omega0, gyro_kw)
+    status = Status(f"estimate_rate: {chosen} over {accel.shape[0]} samples", wanted(progress))
     args = _Arrays(np.ascontiguousarray(lay.positions), np.ascontiguousarray(lay.directions), sd, accel, fs)
     if chosen == "ml":
         # The branch of each sample from the causal filter's estimate of it.
-        guide = _track(args, w0, mm, gyro_kw, smooth=False).omega
-        out = _core.snapshot_rates(
+        guide = status.run(_track, args, w0, mm, gyro_kw, smooth=False).omega
+        out = status.run(
+            _core.snapshot_rates,
             args.positions,
             args.directions,
             args.accel_sd,
@@ -278,7 +285,7 @@ def estimate_rate(
             **gyro_kw,
         )
     else:
-        out = _track(args, w0, mm, gyro_kw, smooth=chosen == "smoother")
+        out = status.run(_track, args, w0, mm, gyro_kw, smooth=chosen == "smoother")
     cov = out.covariance
     std = np.sqrt(np.clip(np.diagonal(cov, axis1=1, axis2=2), 0.0, None))
     return RateEstimate(

@@ -25,10 +25,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from gfimu._core import GfimuError
+from gfimu._progress import bar as progress_bar
+from gfimu._progress import wanted
 from gfimu.calibration import PARAMETER_KINDS, ArrayCalibration, calibrate, dynamic_phase, static_intervals
 from gfimu.cramer_rao import crb
 from gfimu.io import ArrayRecording, read_mimu4444
@@ -133,11 +136,18 @@ class Evaluation:
 
 
 def evaluate_mimu4444(
-    paths: list[Path], *, calibration_index: int = 0, clip: float = 10.0, keep: bool = False
+    paths: list[Path],
+    *,
+    calibration_index: int = 0,
+    clip: float = 10.0,
+    keep: bool = False,
+    progress: bool = True,
 ) -> Evaluation:
     """Score the methods on each of ``paths`` (MIMU4444 ``.bin`` files), the board calibrated on
     ``paths[calibration_index]``; with a single file, that one (in sample). ``keep`` keeps the
-    estimates, the references and the sample masks (for plots); otherwise they are empty."""
+    estimates, the references and the sample masks (for plots); otherwise they are empty.
+    ``progress`` shows a bar of the steps (the calibration, each recording, the error budget) on
+    a terminal or in a notebook."""
     if not paths:
         raise GfimuError("evaluate_mimu4444: paths is empty; give at least one recording")
     if not 0 <= calibration_index < len(paths):
@@ -145,11 +155,14 @@ def evaluate_mimu4444(
     recs = [read_mimu4444(p) for p in paths]
     rests = [static_intervals(rec) for rec in recs]
     base = recs[calibration_index]
-    cal_a = calibrate(base, intervals=rests[calibration_index])
+    steps = progress_bar(len(recs) + 1 + (len(recs) == 1), "mimu4444", wanted(progress), unit="step")
+    _step(steps, f"calibrating {Path(paths[calibration_index]).stem}", 0)
+    cal_a = calibrate(base, intervals=rests[calibration_index], progress=False)
     out = []
     for i, (path, rec) in enumerate(zip(paths, recs, strict=True)):
         if len(recs) > 1 and i == calibration_index:
             continue
+        _step(steps, f"scoring {Path(path).stem}")
         in_sample = len(recs) == 1
         ref, sat = gyro_reference(rec, rests[i])
         a, b = dynamic_phase(rec, rests[i])
@@ -160,7 +173,7 @@ def evaluate_mimu4444(
             cal, hidden = cal_a, rec
         else:
             hidden = rec.with_gyro_hidden(a, b)
-            cal = calibrate(hidden, prior=cal_a)
+            cal = calibrate(hidden, prior=cal_a, progress=False)
         # The accelerometer-only estimates never read the gyros, so the calibrated recording
         # with its gyros serves both.
         full = cal.apply(rec)
@@ -171,13 +184,19 @@ def evaluate_mimu4444(
         est: dict[str, RateEstimate] = {}
         accel_only, fused_c, fused_o, vs_aligned = {}, {}, {}, {}
         for method in ("ml", "ekf", "smoother"):
-            e = estimate_rate(full, method, use_gyro=False, accel_sd=accel_sd)
+            e = estimate_rate(full, method, use_gyro=False, accel_sd=accel_sd, progress=False)
             accel_only[method] = relative_rms(e.omega, ref, scored)
             vs_aligned[method] = relative_rms(e.omega, aligned, scored)
             est[method] = e
         for method in ("ekf", "smoother"):
             e = estimate_rate(
-                full, method, use_gyro=True, accel_sd=accel_sd, gyro_sd=gyro_sd, gyro_range=clip
+                full,
+                method,
+                use_gyro=True,
+                accel_sd=accel_sd,
+                gyro_sd=gyro_sd,
+                gyro_range=clip,
+                progress=False,
             )
             fused_c[method] = relative_rms(e.omega, ref, scored & clipped)
             fused_o[method] = relative_rms(e.omega, ref, scored & ~clipped)
@@ -207,8 +226,18 @@ def evaluate_mimu4444(
                 scored=scored if keep else np.empty(0, bool),
             )
         )
+    _step(steps, "error budget")
     budget = error_budget(base, cal_a, intervals=rests[calibration_index])
+    _step(steps, "done")
+    if steps is not None:
+        steps.close()
     return Evaluation(Path(paths[calibration_index]).stem, cal_a, out, budget, clip)
+
+
+def _step(bar: Any, what: str, advance: int = 1) -> None:
+    if bar is not None:
+        bar.update(advance)
+        bar.set_postfix_str(what)
 
 
 def calibration_summary(cal: ArrayCalibration) -> list[str]:

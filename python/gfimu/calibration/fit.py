@@ -10,6 +10,7 @@ import numpy as np
 from gfimu import _core
 from gfimu._arrays import as_int, as_positive
 from gfimu._core import GfimuError
+from gfimu._progress import Status, wanted
 from gfimu.calibration.constants import ESTIMATED, FROM_PRIOR, GRAVITY, MIN_RICH_SAMPLES, NOMINAL
 from gfimu.calibration.result import ArrayCalibration
 from gfimu.io.phases import as_recording, checked_intervals, static_intervals
@@ -65,6 +66,7 @@ def calibrate(
     max_iterations: int = 100,
     tolerance: float = 1e-10,
     variance_rounds: int = 6,
+    progress: bool = True,
 ) -> ArrayCalibration:
     """Calibrate an array from a recording (multi-position static + dynamic self-calibration).
 
@@ -104,6 +106,9 @@ def calibrate(
     max_iterations, tolerance, variance_rounds
         Levenberg-Marquardt iterations per fit, relative decrease of the cost at convergence,
         and the largest number of fits with re-estimated noise variances.
+    progress : bool
+        A one-line status with the time elapsed while the fit runs (about 7 s for 600 s of the
+        MIMU4444 board), on a terminal or in a notebook; ``False`` never shows it.
 
     Returns
     -------
@@ -167,7 +172,9 @@ def calibrate(
     ref_rg = np.array([np.asarray(ref_r)[groups == q].mean(axis=0) for q in range(n_groups)])
     tau0 = np.array([tau_ch[dgroups == q].mean() for q in range(n_delay)]) if m else np.zeros(0)
     classes = _position_classes(lay.directions, groups)
-    res = _core.self_calibrate(
+    status = Status(f"calibrate: fitting {rec.n} samples of {lay.n} + {m} channels", wanted(progress))
+    res = status.run(
+        _core.self_calibrate,
         np.ascontiguousarray(rec.accel),
         rec.accel_range,
         np.ascontiguousarray(rec.gyro) if m else None,
