@@ -40,8 +40,8 @@ export PATH="$PWD/.venv/bin:$PATH"
 
 stage "format and lint: cargo fmt, ruff; clippy of the bindings and the benches (about 1.5 min)"
 cargo fmt --all -- --check
-ruff check python tests benches
-ruff format --check python tests benches
+ruff check python tests benches docs
+ruff format --check python tests benches docs
 cargo clippy -p gfimu-py -p gfimu-benches --all-targets --locked -- -D warnings
 
 stage "typing: mypy, and stubtest of the stub of gfimu._core against the built module (about 15 s)"
@@ -69,6 +69,9 @@ fi
 
 stage "sdist: built, installed into a new venv outside the checkout, imported and run (about 15 s)"
 ./scripts/check_sdist.sh
+
+stage "docs: the API reference and the walk-throughs, their code run, warnings as errors (about 40 s)"
+./scripts/docs.sh
 
 stage "Python tests (about 3 min; the six-recording checks when ../shared/data/mimu4444 is present)"
 GFIMU_HYPOTHESIS_PROFILE=${GFIMU_HYPOTHESIS_PROFILE:-ci} python -m pytest -q

@@ -4,8 +4,21 @@ Arrays of single-axis accelerometers that measure a rigid body's rotation where 
 saturate. gfimu models such an array, scores placements (the extended DOP and condition-number
 indices of Son, Han & Hwang 2026, and Hanson's), simulates it and estimates angular velocity.
 
+Real arrays: :mod:`gfimu.io` reads a recording into an :class:`~gfimu.io.ArrayRecording`
+(:func:`gfimu.io.read_mimu4444` for the MIMU4444 board), :mod:`gfimu.calibration` calibrates
+the array from it (:func:`gfimu.calibration.calibrate`, then ``cal.apply(rec)``), and
+:func:`estimate_rate` tracks its angular rate, the gyros fused where they read::
+
+    rec = gfimu.io.read_mimu4444("data/mimu4444/exp_1.bin")
+    cal = gfimu.calibration.calibrate(rec)
+    est = gfimu.estimate_rate(cal.apply(rec), "ekf")   # est.omega (n, 3) rad/s, est.std
+
+Simulated arrays: :class:`Layout` and :mod:`presets`, :func:`indices`, :func:`analyze`,
+:func:`simulate`, the estimators (:func:`estimate_ls`, :class:`Ekf`, :func:`estimate_ml`) and
+:mod:`design`. Built docs: ``./scripts/docs.sh`` writes them to ``docs/_build/html``.
+
 Conventions (used everywhere in the package)
--------------------------------------------
+--------------------------------------------
 * Body frame b, origin at the reference point (centre of gravity); SI units: m, s, m/s^2,
   rad/s, rad/s^2.
 * A sensor is a position ``r`` (m) and a sensitive direction ``d`` (normalised on input). It

@@ -244,7 +244,9 @@ class ArrayCalibration:
         saturated sample is still ``|value| >= range`` (and a few samples within a bias of full
         scale count as saturated too).
 
-        A calibration without gyros leaves a recording's gyros as they are.
+        A calibration without gyros leaves a recording's gyros as they are. ``meta`` gains
+        ``"accel_noise_sd"``, the accelerometers' noise at rest (m/s^2 per sample; the default
+        of :func:`gfimu.estimate_rate`).
 
         Raises
         ------
@@ -267,6 +269,8 @@ class ArrayCalibration:
                 gyro_range=_corrected_range(rec.gyro_range, self.gyro_bias, self.gyro_gain),
             )
         meta = dict(rec.meta)
+        # The accelerometers' noise at rest, the default of gfimu.estimate_rate.
+        meta["accel_noise_sd"] = [float(v) for v in self.accel_noise_sd]
         meta["calibration"] = {
             "source": str(self.summary.get("source", "")),
             "gravity": self.gravity,
