@@ -27,7 +27,9 @@ def test_layout_legend_lever_arm_and_upright_z_label() -> None:
     ax = fig.axes[0]
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert labels[0] == "largest lever arm 0.05 m"
-    assert {"origin", "tangential", "centripetal"} <= set(labels)
+    kinds = {label.split(" (")[0]: label for label in labels[1:]}
+    assert set(kinds) == {"origin", "tangential", "centripetal"}
+    assert kinds["centripetal"] == "centripetal (d along r: w x (w x r))"  # each kind explained
     assert ax.zaxis.label.get_rotation() == 90 and not ax.zaxis.get_rotate_label(ax.zaxis.label.get_text())
 
 
@@ -173,3 +175,23 @@ def test_plot_errors_with_the_bias_centres_the_band_on_its_effect(capsys, tmp_pa
             # The mean error is the bias's effect (within 5 sd of a mean of n samples), far from 0.
             assert abs(err[:, j].mean() - mean[j]) < 5 * pred[j] / np.sqrt(n)
             assert err[:, j].std() == pytest.approx(pred[j], rel=0.06)
+
+
+def test_rate_plot_draws_every_trace_visibly() -> None:
+    from gfimu.plots import plot_rates
+
+    t = np.arange(200) / 62.5
+    ref = np.column_stack([np.sin(t), np.cos(t), t])
+    est = {"a": ref + 0.01, "b": ref - 0.01, "c": ref}
+    fig = plot_rates(t, ref, est, shade=t > 2.0)
+    for ax in fig.axes:
+        assert len(ax.get_lines()) == 4  # the reference and the three estimates on every axis
+    ax = fig.axes[0]
+    drawn = ax.get_lines()
+    ref_line, a, b, c = drawn
+    # Later estimates narrower and above the earlier ones, the reference a wide band beneath all.
+    assert ref_line.get_zorder() < a.get_zorder() < b.get_zorder() < c.get_zorder()
+    assert ref_line.get_linewidth() > a.get_linewidth() > b.get_linewidth() > c.get_linewidth()
+    assert len({x.get_color() for x in (a, b, c)}) == 3
+    labels = [x.get_text() for x in ax.get_legend().get_texts()]
+    assert set(labels) == {"gyro reference", "gyros saturated", "a", "b", "c"}

@@ -24,6 +24,14 @@ __all__ = ["plot_errors", "plot_layout", "plot_rates", "sensor_kinds"]
 #: Colours of the sensor kinds (the paper draws the linear-motion triad in black).
 KIND_COLORS = {"origin": "black", "tangential": "tab:blue", "centripetal": "tab:red", "mixed": "tab:green"}
 
+#: The legend entry of each kind of sensor: what its direction is to its position, and what it sees.
+KIND_LABELS = {
+    "origin": "origin (at the reference point: f only)",
+    "tangential": "tangential (d across r: wdot x r)",
+    "centripetal": "centripetal (d along r: w x (w x r))",
+    "mixed": "mixed (d oblique to r: both terms)",
+}
+
 _UNITS = {"wdot": "rad/s$^2$", "sq1": "rad$^2$/s$^2$", "sq2": "rad$^2$/s$^2$", "f": "m/s$^2$"}
 _TITLES = {
     "wdot": r"angular acceleration $\dot\omega$",
@@ -237,7 +245,7 @@ def plot_layout(
             color=color,
             lw=2.0,
             arrow_length_ratio=0.3,
-            label=None if kind in seen else kind,
+            label=None if kind in seen else KIND_LABELS[kind],
         )
         seen.add(kind)
         ax.scatter(*r, color=color, s=14, depthshade=False)
@@ -406,6 +414,10 @@ def plot_errors(
 #: Axis letters.
 AXES = "xyz"
 
+#: Colours and line styles of the estimates of :func:`plot_rates`, in order.
+TRACE_COLORS = ("tab:blue", "tab:orange", "tab:red", "tab:green", "tab:purple")
+TRACE_STYLES = ("-", "-", (0, (4, 1.5)), "-.", ":")
+
 
 def plot_rates(
     t: object,
@@ -420,6 +432,9 @@ def plot_rates(
     path: str | Path | None = None,
 ) -> Any:
     """The angular rate against a reference, one panel per axis.
+
+    The reference is a wide grey band; the estimates follow in their order, each narrower than
+    the one before and drawn over it (the last dashed), so every trace shows where they agree.
 
     Parameters
     ----------
@@ -471,9 +486,27 @@ def plot_rates(
                 lw=0,
                 label=shade_label if a == 0 else None,
             )
-        ax.plot(ts, ref[sl, a], color="black", lw=1.4, label=reference_label if a == 0 else None)
-        for k, v in est.items():
-            ax.plot(ts, v[sl, a], lw=0.9, label=k if a == 0 else None)
+        ax.plot(
+            ts,
+            ref[sl, a],
+            color="black",
+            lw=2.6,
+            alpha=0.35,
+            zorder=2,
+            label=reference_label if a == 0 else None,
+        )
+        # Each later trace narrower and on top, so that none hides another where they agree.
+        for j, (label, v) in enumerate(est.items()):
+            ax.plot(
+                ts,
+                v[sl, a],
+                color=TRACE_COLORS[j % len(TRACE_COLORS)],
+                lw=max(0.6, 1.8 - 0.45 * j),
+                ls=TRACE_STYLES[j % len(TRACE_STYLES)],
+                alpha=0.9,
+                zorder=3 + j,
+                label=label if a == 0 else None,
+            )
         ax.set_ylabel(f"$\\omega_{AXES[a]}$ (rad/s)")
         ax.tick_params(labelsize=8)
     axes[0].legend(fontsize=8, ncol=3, loc="lower right", bbox_to_anchor=(1.0, 1.0), frameon=False)

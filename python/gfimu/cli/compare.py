@@ -251,6 +251,14 @@ def _sci(v: float) -> str:
     return "inf" if not math.isfinite(v) else f"{v:.3e}"
 
 
+#: What each estimator of the plot is, for its legend entry.
+METHOD_NOTES = {
+    "EKF": "differential eqs. predict,\nalgebraic eqs. update",
+    "differential only": "wdot integrated",
+    "algebraic only": "w from the squared terms\nof one sample",
+}
+
+
 def _plot(
     path: str,
     t: np.ndarray,
@@ -267,11 +275,13 @@ def _plot(
     except ImportError:
         raise GfimuError("--plot needs matplotlib: pip install 'gfimu[plot]'") from None
     fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
-    for name, omega in est.items():
+    for i, (name, omega) in enumerate(est.items()):
         gone = _gone(omega)
         diff = np.where(gone[:, None], 0.0, omega - w)
         err = np.where(gone, np.nan, np.linalg.norm(diff, axis=1))
-        (line,) = ax.semilogy(t, err, label=name, lw=1)
+        label = f"{name}\n({METHOD_NOTES[name]})" if name in METHOD_NOTES else name
+        # The first (the filter) on top: the noisier snapshot estimates would hide it.
+        (line,) = ax.semilogy(t, err, label=label, lw=1, zorder=3 + len(est) - i)
         if name in diverged:
             k = int(np.argmax(gone))
             last = k - 1 if k > 0 else 0
