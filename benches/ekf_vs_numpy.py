@@ -1,4 +1,4 @@
-"""gfimu.Ekf against a straightforward numpy implementation of the same filter, in one run.
+"""gfimu.DifferentialAlgebraicEkf against a straightforward numpy implementation of the same filter, in one run.
 
 Both filter the same samples of Edwan et al.'s 12-accelerometer layout (l = 5 cm, RBA-500 noise
 at 1 kHz, 20 rad/s spin); the numpy reference (tests/numpy_ekf.py: explicit N^T measurement,
@@ -45,7 +45,7 @@ def main() -> None:
 
     best = math.inf
     for _ in range(args.repeats):
-        ekf = gfimu.Ekf(lay, fs, sigma, w0, p0=1e-2)
+        ekf = gfimu.DifferentialAlgebraicEkf(lay, fs, sigma, w0, p0=1e-2)
         t0 = time.perf_counter()
         out = ekf.run(y)
         best = min(best, time.perf_counter() - t0)
@@ -60,7 +60,7 @@ def main() -> None:
     diff = np.abs(out.omega[:m] - r_omega).max()
     print(f"layout edwan2011 (N = {lay.n}), fs = {fs:g} Hz, default options (trapezoid, second order)")
     print(
-        f"gfimu.Ekf.run : {gf_rate / 1e6:8.3f} M samples/s  ({1e9 / gf_rate:7.1f} ns/sample, {args.samples} samples, best of {args.repeats})"
+        f"gfimu.DifferentialAlgebraicEkf.run : {gf_rate / 1e6:8.3f} M samples/s  ({1e9 / gf_rate:7.1f} ns/sample, {args.samples} samples, best of {args.repeats})"
     )
     print(f"numpy EKF     : {np_rate / 1e3:8.3f} k samples/s  ({1e6 / np_rate:7.1f} us/sample, {m} samples)")
     print(f"ratio         : {gf_rate / np_rate:8.0f} x")

@@ -6,7 +6,7 @@ Written from first principles and independently of gfimu's code: H from the vect
 the Kalman update in that explicit measurement space (gain by a matrix inverse, Joseph form).
 Dropped channels rebuild every matrix for the valid rows by SVD; when the valid rows no longer
 determine every linear unknown, the sample gives no process input but its algebraic equations
-(the null space of the valid rows of ``A``) still update. Same conventions as ``gfimu.Ekf``
+(the null space of the valid rows of ``A``) still update. Same conventions as ``gfimu.DifferentialAlgebraicEkf``
 (see its docstring): trapezoid or Euler prediction, second-order (Gaussian) measurement, gyro
 axes as a joint prior each sample, a missing gyro reading's axis estimated like the others when
 ``A`` determines its angular acceleration. The screening of outliers, fault isolation and the
@@ -90,7 +90,7 @@ class Equations:
 
 
 class NumpyEkf:
-    """The reference filter. Arguments as :class:`gfimu.Ekf` (arrays already broadcast)."""
+    """The reference filter. Arguments as :class:`gfimu.DifferentialAlgebraicEkf` (arrays already broadcast)."""
 
     def __init__(
         self,

@@ -79,8 +79,8 @@ BAD: dict[str, object] = {
 Call = Callable[..., object]
 
 
-def _ekf() -> gfimu.Ekf:
-    return gfimu.Ekf(LAY, fs=200.0, accel_sd=1e-2, omega0=[1.0, 2.0, 3.0])
+def _ekf() -> gfimu.DifferentialAlgebraicEkf:
+    return gfimu.DifferentialAlgebraicEkf(LAY, fs=200.0, accel_sd=1e-2, omega0=[1.0, 2.0, 3.0])
 
 
 #: name -> (function, valid keyword arguments). Sizes are small so that a valid call is quick.
@@ -181,7 +181,7 @@ CASES: dict[str, tuple[Call, dict[str, object]]] = {
         },
     ),
     "Ekf": (
-        gfimu.Ekf,
+        gfimu.DifferentialAlgebraicEkf,
         {
             "layout": LAY,
             "fs": 200.0,

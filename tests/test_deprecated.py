@@ -64,13 +64,19 @@ def same_result(old: Callable[[], Any], new: Callable[[], Any], match: str) -> N
 
 RENAMED_KEYWORDS: dict[str, tuple[Callable[[], Any], Callable[[], Any], str]] = {
     "Ekf accel_sigma": (
-        lambda: gfimu.Ekf(FIG6, FS, omega0=W, accel_sigma=1e-3).run(np.zeros((5, FIG6.n))),
-        lambda: gfimu.Ekf(FIG6, FS, omega0=W, accel_sd=1e-3).run(np.zeros((5, FIG6.n))),
+        lambda: gfimu.DifferentialAlgebraicEkf(FIG6, FS, omega0=W, accel_sigma=1e-3).run(
+            np.zeros((5, FIG6.n))
+        ),
+        lambda: gfimu.DifferentialAlgebraicEkf(FIG6, FS, omega0=W, accel_sd=1e-3).run(np.zeros((5, FIG6.n))),
         "accel_sigma is deprecated, use accel_sd",
     ),
     "Ekf gyro_sigma": (
-        lambda: gfimu.Ekf(GR, FS, 1e-3, W, gyro_axes="yz", gyro_sigma=1e-3).run(SIM_GR.y, SIM_GR.gyro),
-        lambda: gfimu.Ekf(GR, FS, 1e-3, W, gyro_axes="yz", gyro_sd=1e-3).run(SIM_GR.y, SIM_GR.gyro),
+        lambda: gfimu.DifferentialAlgebraicEkf(GR, FS, 1e-3, W, gyro_axes="yz", gyro_sigma=1e-3).run(
+            SIM_GR.y, SIM_GR.gyro
+        ),
+        lambda: gfimu.DifferentialAlgebraicEkf(GR, FS, 1e-3, W, gyro_axes="yz", gyro_sd=1e-3).run(
+            SIM_GR.y, SIM_GR.gyro
+        ),
         "gyro_sigma is deprecated, use gyro_sd",
     ),
     "kf_index accel_sigma, gyro_sigma": (
@@ -162,7 +168,7 @@ def test_the_old_and_the_new_name_together_are_refused() -> None:
 def test_errors_of_the_core_name_the_public_arguments() -> None:
     # The core's messages speak of accel_sigma; the public functions name their own argument.
     with pytest.raises(gfimu.GfimuError, match="accel_sd") as info:
-        gfimu.Ekf(FIG6, FS, 1e-300, W)
+        gfimu.DifferentialAlgebraicEkf(FIG6, FS, 1e-300, W)
     assert "sigma" not in str(info.value)
     with pytest.raises(gfimu.GfimuError, match="n_accel") as info:
         design.rule_based(5, 0.1)
@@ -338,3 +344,15 @@ def test_accel_sigma_on_the_command_line_is_accel_sd(argv, capsys) -> None:
     old = capsys.readouterr()
     assert old.out == new.out
     assert "--accel-sigma is deprecated; use --accel-sd" in old.err
+
+
+def test_the_papers_filter_under_its_former_name_ekf():
+    with pytest.warns(
+        DeprecationWarning, match="gfimu.Ekf is deprecated, use gfimu.DifferentialAlgebraicEkf"
+    ):
+        old = gfimu.Ekf
+    assert old is gfimu.DifferentialAlgebraicEkf
+    with pytest.warns(DeprecationWarning, match="gfimu.ekf.Ekf is deprecated"):
+        from gfimu.ekf import Ekf
+    assert Ekf is gfimu.DifferentialAlgebraicEkf
+    assert "Ekf" not in gfimu.__all__ and "DifferentialAlgebraicEkf" in gfimu.__all__

@@ -59,7 +59,9 @@ def test_indices_batch() -> None:
 
 def test_simulation_and_ekf(fig6, sim) -> None:
     check(str(sim), "1000 samples at 1000 Hz (1 s)", "spin", "seed 1", "|omega| 10 rad/s", "m/s^2 per sample")
-    ekf = gfimu.Ekf(fig6, fs=1000.0, accel_sd=sim.accel_sd, omega0=sim.omega[0] + 0.3, p0=0.25)
+    ekf = gfimu.DifferentialAlgebraicEkf(
+        fig6, fs=1000.0, accel_sd=sim.accel_sd, omega0=sim.omega[0] + 0.3, p0=0.25
+    )
     run = ekf.run(sim.y)
     text = str(run)
     check(text, "EKF run of 1000 samples", "rad/s", "mean NIS")

@@ -39,9 +39,9 @@ def test_a_calibrated_recording_carries_the_accelerometer_noise() -> None:
     y = gfimu.simulate(lay, gfimu.trajectories.spin(3.0, (0, 0, 1)), 62.5, 1.0, seed=2).y
     rec = gfimu.io.ArrayRecording(t=np.arange(y.shape[0]) / 62.5, accel=y, layout=lay)
     with pytest.raises(gfimu.GfimuError, match="accel_sd is needed"):
-        gfimu.estimate_rate(rec, "ekf", use_gyro=False, progress=False)
+        gfimu.estimate_rate(rec, "tracker", use_gyro=False, progress=False)
     out = cal.apply(rec)
     assert out.meta["accel_noise_sd"] == pytest.approx(list(cal.accel_noise_sd))
-    default = gfimu.estimate_rate(out, "ekf", use_gyro=False, progress=False)
-    given = gfimu.estimate_rate(out, "ekf", use_gyro=False, accel_sd=cal.accel_noise_sd, progress=False)
+    default = gfimu.estimate_rate(out, "tracker", use_gyro=False, progress=False)
+    given = gfimu.estimate_rate(out, "tracker", use_gyro=False, accel_sd=cal.accel_noise_sd, progress=False)
     np.testing.assert_array_equal(default.omega, given.omega)

@@ -1,4 +1,4 @@
-"""gfimu.Ekf against an independent numpy implementation, and its accuracy, consistency and
+"""gfimu.DifferentialAlgebraicEkf against an independent numpy implementation, and its accuracy, consistency and
 robustness on data generated from the measurement model written out here."""
 
 from __future__ import annotations
@@ -81,7 +81,7 @@ def _compare(name, l, w, *, gyro="", gsig=None, spoil=None, n=300, seed=0, **opt
     w0 = w + 0.05
     ref = NumpyEkf(lay.positions, lay.directions, 1000.0, sigma, w0, np.eye(3) * 1e-2, **kw)
     r_omega, r_cov, r_nis, r_dof = ref.run(y, g)
-    out = gfimu.Ekf(lay, 1000.0, sigma, w0, p0=1e-2, reinit_after=0, **kw).run(y, g)
+    out = gfimu.DifferentialAlgebraicEkf(lay, 1000.0, sigma, w0, p0=1e-2, reinit_after=0, **kw).run(y, g)
     return out, (r_omega, r_cov, r_nis, r_dof)
 
 
@@ -137,8 +137,8 @@ def test_dropped_channels_equal_a_filter_without_them():
     keep = [k for k in range(lay.n) if k != 7]
     y_missing = y.copy()
     y_missing[:, 7] = np.nan
-    full = gfimu.Ekf(lay, 1000.0, 4e-3, w + 0.1, p0=1e-2).run(y_missing)
-    part = gfimu.Ekf(lay.select(keep), 1000.0, 4e-3, w + 0.1, p0=1e-2).run(y[:, keep])
+    full = gfimu.DifferentialAlgebraicEkf(lay, 1000.0, 4e-3, w + 0.1, p0=1e-2).run(y_missing)
+    part = gfimu.DifferentialAlgebraicEkf(lay.select(keep), 1000.0, 4e-3, w + 0.1, p0=1e-2).run(y[:, keep])
     np.testing.assert_allclose(full.omega, part.omega, rtol=0, atol=1e-9)
     np.testing.assert_allclose(full.nis, part.nis, rtol=1e-7, atol=1e-7)
     assert (full.flags & FLAG_DROPPED).all() and full.valid.all()
@@ -159,7 +159,9 @@ def test_random_layouts_match_the_reference(seed, extra, gyro, integration):
     dirs = np.vstack([np.eye(3), rng.uniform(-1, 1, (extra, 3)) + np.array([0.0, 0.0, 0.5])])
     lay = gfimu.Layout(pos, dirs)
     try:
-        ekf = gfimu.Ekf(lay, 500.0, 3e-3, [0.0, 0.0, 0.0], p0=0.5, gyro_axes=gyro, integration=integration)
+        ekf = gfimu.DifferentialAlgebraicEkf(
+            lay, 500.0, 3e-3, [0.0, 0.0, 0.0], p0=0.5, gyro_axes=gyro, integration=integration
+        )
     except gfimu.GfimuError:
         return  # a layout the filter cannot use (also refused by the reference's own checks below)
     n = 60
@@ -172,7 +174,9 @@ def test_random_layouts_match_the_reference(seed, extra, gyro, integration):
     w0 = w + rng.normal(0, 0.3, 3)
     cols = ["xyz".index(c) for c in gyro]
     g = wt[:, cols] if gyro else None
-    ekf = gfimu.Ekf(lay, 500.0, 3e-3, w0, p0=0.5, gyro_axes=gyro, integration=integration, reinit_after=0)
+    ekf = gfimu.DifferentialAlgebraicEkf(
+        lay, 500.0, 3e-3, w0, p0=0.5, gyro_axes=gyro, integration=integration, reinit_after=0
+    )
     out = ekf.run(y, g)
     ref = NumpyEkf(
         pos, dirs, 500.0, np.full(lay.n, 3e-3), w0, 0.5 * np.eye(3), gyro_axes=gyro, integration=integration
@@ -251,7 +255,7 @@ def test_fig6_settles_to_about_1e4_rad_s():
         y = outputs(lay, np.tile(w, (n, 1)), np.zeros((n, 3)), np.tile(GRAVITY_REST, (n, 1)))
         y += RBA500_SD_1K * rng.standard_normal(y.shape)
         e0 = 0.5 * np.array([1.0, -1.0, 1.0]) / math.sqrt(3)
-        out = gfimu.Ekf(lay, fs, RBA500_SD_1K, w + e0, p0=0.25).run(y)
+        out = gfimu.DifferentialAlgebraicEkf(lay, fs, RBA500_SD_1K, w + e0, p0=0.25).run(y)
         err = out.omega - w
         rms = np.sqrt(np.mean(err[2000:] ** 2, axis=0))
         assert (rms < 1.5e-4).all() and (rms > 1e-5).all(), rms
@@ -276,7 +280,7 @@ def test_projectile_at_25_rev_s_stays_locked():
     w, wd, f = trajectory("projectile", n, fs)
     rng = np.random.default_rng(5)
     y = outputs(lay, w, wd, f) + RBA500_SD_1K * rng.standard_normal((n, lay.n))
-    out = gfimu.Ekf(lay, fs, RBA500_SD_1K, w[0] + [3.0, 0.5, -0.5], p0=10.0).run(y)
+    out = gfimu.DifferentialAlgebraicEkf(lay, fs, RBA500_SD_1K, w[0] + [3.0, 0.5, -0.5], p0=10.0).run(y)
     err = out.omega - w
     assert np.abs(err[200:]).max() < 2e-3, np.abs(err[200:]).max(axis=0)
     assert (np.sqrt(np.mean(err[200:] ** 2, axis=0)) < 5e-4).all()
@@ -300,7 +304,7 @@ def test_stable_where_differential_only_integration_diverges():
     for k in range(n):
         diff[k] = wk
         wk = wk + (eq.s @ y[k] - eq.s @ eq.c @ quad(wk)) / fs
-    ekf = gfimu.Ekf(lay, fs, RBA500_SD_1K, w).run(y)
+    ekf = gfimu.DifferentialAlgebraicEkf(lay, fs, RBA500_SD_1K, w).run(y)
     diff_err = np.abs(diff - w).max(axis=1)
     ekf_err = np.abs(ekf.omega - w).max(axis=1)
     assert diff_err[-500:].mean() > 20 * ekf_err[-500:].mean()
@@ -320,7 +324,7 @@ def _monte_carlo(kind, runs, n, *, layout="son2026_fig6", l=1.0, p0=0.01, seed=7
     for r in range(runs):
         y = clean + RBA500_SD_1K * rng.standard_normal(clean.shape)
         w0 = w[0] + rng.normal(0.0, math.sqrt(p0), 3)
-        out = gfimu.Ekf(lay, fs, RBA500_SD_1K, w0, p0=p0, **options).run(y)
+        out = gfimu.DifferentialAlgebraicEkf(lay, fs, RBA500_SD_1K, w0, p0=p0, **options).run(y)
         e = out.omega - w
         nees[r] = np.einsum("ki,kij,kj->k", e, np.linalg.inv(out.covariance), e)
         nis[r] = out.nis
@@ -377,7 +381,9 @@ def test_kf_index_matches_monte_carlo(layout, l, w):
     errs = []
     for _ in range(runs):
         y = clean + RBA500_SD_1K * rng.standard_normal(clean.shape)
-        out = gfimu.Ekf(lay, fs, RBA500_SD_1K, w + rng.normal(0, 0.05, 3), p0=0.0025).run(y)
+        out = gfimu.DifferentialAlgebraicEkf(
+            lay, fs, RBA500_SD_1K, w + rng.normal(0, 0.05, 3), p0=0.0025
+        ).run(y)
         errs.append(out.omega[1000:] - w)
         # The filter's own covariance settles to the index.
         np.testing.assert_allclose(np.sqrt(np.diag(out.covariance[-1])), ix.std, rtol=1e-3)
@@ -412,15 +418,17 @@ def test_gr_imu_estimates_the_axis_without_gyro():
     y = outputs(lay, w, wd, np.tile(GRAVITY_REST, (n, 1))) + 2e-3 * rng.standard_normal((n, lay.n))
     gyro3 = w + 1e-3 * rng.standard_normal((n, 3))
     gyro3[:, 0] = np.nan  # as gfimu.Simulation gives it: NaN on the axes without gyro
-    ekf = gfimu.Ekf(lay, fs, 2e-3, [7.5, 0.0, 0.0], gyro_axes="yz", gyro_sd=1e-3)
+    ekf = gfimu.DifferentialAlgebraicEkf(lay, fs, 2e-3, [7.5, 0.0, 0.0], gyro_axes="yz", gyro_sd=1e-3)
     out = ekf.run(y, gyro3)
     err = out.omega[500:, 0] - w[500:, 0]
     assert np.sqrt(np.mean(err**2)) < 3 * np.sqrt(np.mean(out.covariance[500:, 0, 0]))
     assert np.abs(err).max() < 0.05
     np.testing.assert_allclose(out.omega[:, 1:], gyro3[:, 1:], atol=5e-3)
-    same = gfimu.Ekf(lay, fs, 2e-3, [7.5, 0.0, 0.0], gyro_axes="yz", gyro_sd=1e-3).run(y, gyro3[:, 1:])
+    same = gfimu.DifferentialAlgebraicEkf(lay, fs, 2e-3, [7.5, 0.0, 0.0], gyro_axes="yz", gyro_sd=1e-3).run(
+        y, gyro3[:, 1:]
+    )
     np.testing.assert_array_equal(same.omega, out.omega)
-    stream = gfimu.Ekf(lay, fs, 2e-3, [7.5, 0.0, 0.0], gyro_axes="yz", gyro_sd=1e-3)
+    stream = gfimu.DifferentialAlgebraicEkf(lay, fs, 2e-3, [7.5, 0.0, 0.0], gyro_axes="yz", gyro_sd=1e-3)
     for k in range(5):
         np.testing.assert_array_equal(stream.step(y[k], gyro3[k]).omega, out.omega[k])
 
@@ -435,10 +443,10 @@ def test_planar_case_of_section_3_1():
     f = np.column_stack([0.3 * np.sin(t), 0.1 * np.ones(n), np.zeros(n)])
     rng = np.random.default_rng(8)
     y = outputs(lay, w, wd, f) + 2e-3 * rng.standard_normal((n, lay.n))
-    out = gfimu.Ekf(lay, fs, 2e-3, [0.0, 0.0, 3.0], gyro_axes="xy").run(y, 0.0)
+    out = gfimu.DifferentialAlgebraicEkf(lay, fs, 2e-3, [0.0, 0.0, 3.0], gyro_axes="xy").run(y, 0.0)
     assert np.abs(out.omega[200:, 2] - w[200:, 2]).max() < 5e-3
     assert (out.omega[:, :2] == 0).all() and (out.dof == 1).all()
-    stream = gfimu.Ekf(lay, fs, 2e-3, [0.0, 0.0, 3.0], gyro_axes="xy")
+    stream = gfimu.DifferentialAlgebraicEkf(lay, fs, 2e-3, [0.0, 0.0, 3.0], gyro_axes="xy")
     np.testing.assert_array_equal(stream.step(y[0], 0.0).omega, out.omega[0])
 
 
@@ -458,7 +466,7 @@ def test_bad_samples_are_skipped_and_flagged():
     # algebraic equations of the rest still update
     y[200, 3] = np.nan  # a centripetal channel: one algebraic equation fewer
     y[250, 5] = 1e6  # past the range
-    ekf = gfimu.Ekf(lay, 1000.0, 1e-3, w + 0.1, p0=0.1, accel_range=200.0)
+    ekf = gfimu.DifferentialAlgebraicEkf(lay, 1000.0, 1e-3, w + 0.1, p0=0.1, accel_range=200.0)
     out = ekf.run(y)
     assert not out.valid[100] and out.flags[100] & FLAG_HELD and math.isnan(out.nis[100])
     assert out.valid[150:160].all() and (out.flags[150:160] & FLAG_INPUT_HELD).all()
@@ -473,7 +481,7 @@ def test_bad_samples_are_skipped_and_flagged():
 
 def test_all_nan_data_neither_crashes_nor_moves():
     lay, w, y = _fig6_data(50)
-    out = gfimu.Ekf(lay, 1000.0, 1e-3, w).run(np.full_like(y, np.nan))
+    out = gfimu.DifferentialAlgebraicEkf(lay, 1000.0, 1e-3, w).run(np.full_like(y, np.nan))
     assert not out.valid.any() and np.isnan(out.nis).all()
     np.testing.assert_array_equal(out.omega, np.tile(w, (50, 1)))
     assert np.isfinite(out.covariance).all()
@@ -489,7 +497,7 @@ def test_all_nan_data_neither_crashes_nor_moves():
 def test_garbage_never_crashes(data):
     lay = gfimu.presets.get("son2026_fig6", l=1.0)
     y = np.array(data).reshape(8, 9)
-    out = gfimu.Ekf(lay, 100.0, 1e-3, [1.0, 2.0, 3.0]).run(y)
+    out = gfimu.DifferentialAlgebraicEkf(lay, 100.0, 1e-3, [1.0, 2.0, 3.0]).run(y)
     assert np.isfinite(out.omega).all() and np.isfinite(out.covariance).all()
 
 
@@ -499,11 +507,13 @@ def test_divergence_is_detected_and_the_rate_reinitialised():
     rng = np.random.default_rng(9)
     y = outputs(lay, np.tile(w, (n, 1)), np.zeros((n, 3)), np.tile(GRAVITY_REST, (n, 1)))
     y += RBA500_SD_1K * rng.standard_normal(y.shape)
-    out = gfimu.Ekf(lay, 1000.0, RBA500_SD_1K, [35.0, 4.0, -1.0], p0=1e-8).run(y)
+    out = gfimu.DifferentialAlgebraicEkf(lay, 1000.0, RBA500_SD_1K, [35.0, 4.0, -1.0], p0=1e-8).run(y)
     k = int(np.flatnonzero(out.reinitialized)[0])
     assert 20 <= k < 100
     assert np.abs(out.omega[k + 50 :] - w).max() < 2e-3
-    off = gfimu.Ekf(lay, 1000.0, RBA500_SD_1K, [35.0, 4.0, -1.0], p0=1e-8, reinit_after=0).run(y)
+    off = gfimu.DifferentialAlgebraicEkf(
+        lay, 1000.0, RBA500_SD_1K, [35.0, 4.0, -1.0], p0=1e-8, reinit_after=0
+    ).run(y)
     assert not (off.flags & FLAG_REINIT).any()
     assert np.abs(off.omega[k + 50] - w).max() > 1e-2
 
@@ -519,11 +529,11 @@ def test_sensor_bias_is_not_taken_for_divergence():
     clean = outputs(lay, np.tile(w, (n, 1)), np.zeros((n, 3)), np.tile(GRAVITY_REST, (n, 1)))
     bias = 0.00980665 * rng.choice([-1.0, 1.0], lay.n)
     y = clean + bias + RBA500_SD_1K * rng.standard_normal(clean.shape)
-    out = gfimu.Ekf(lay, 1000.0, RBA500_SD_1K, w).run(y)
+    out = gfimu.DifferentialAlgebraicEkf(lay, 1000.0, RBA500_SD_1K, w).run(y)
     assert not out.reinitialized.any()
     sigma = bias.__abs__().max() / 10
     y = clean + bias + sigma * rng.standard_normal(clean.shape)
-    out = gfimu.Ekf(lay, 1000.0, sigma, w).run(y)
+    out = gfimu.DifferentialAlgebraicEkf(lay, 1000.0, sigma, w).run(y)
     count = int(out.reinitialized.sum())
     assert count <= math.log2(n / 20) + 1, count
     assert np.abs(out.omega[-1000:] - w).max() < 0.05
@@ -532,12 +542,12 @@ def test_sensor_bias_is_not_taken_for_divergence():
 # -- API -------------------------------------------------------------------------------------------
 def test_step_run_state_and_reset():
     lay, w, y = _fig6_data(100)
-    a = gfimu.Ekf(lay, 1000.0, 1e-3, w + 0.2)
+    a = gfimu.DifferentialAlgebraicEkf(lay, 1000.0, 1e-3, w + 0.2)
     whole = a.run(y)
-    b = gfimu.Ekf(lay, 1000.0, 1e-3, w + 0.2)
+    b = gfimu.DifferentialAlgebraicEkf(lay, 1000.0, 1e-3, w + 0.2)
     first, second = b.run(y[:40]), b.run(y[40:])
     np.testing.assert_array_equal(np.vstack([first.omega, second.omega]), whole.omega)
-    c = gfimu.Ekf(lay, 1000.0, 1e-3, w + 0.2)
+    c = gfimu.DifferentialAlgebraicEkf(lay, 1000.0, 1e-3, w + 0.2)
     steps = [c.step(row) for row in y]
     np.testing.assert_array_equal(np.array([s.omega for s in steps]), whole.omega)
     assert all(s.valid for s in steps) and steps[-1].dof == 3
@@ -548,10 +558,10 @@ def test_step_run_state_and_reset():
     c.set_state(w, 1e-6)
     np.testing.assert_array_equal(c.omega, w)
     assert c.covariance[0, 0] == 1e-6
-    assert repr(c) == "Ekf(N=9, fs=1000 Hz, dof=3)"
+    assert repr(c) == "DifferentialAlgebraicEkf(N=9, fs=1000 Hz, dof=3)"
     assert not whole.omega.flags.writeable
     y_copy = y.copy()
-    gfimu.Ekf(lay, 1000.0, 1e-3, w).run(y)
+    gfimu.DifferentialAlgebraicEkf(lay, 1000.0, 1e-3, w).run(y)
     np.testing.assert_array_equal(y, y_copy)  # inputs are not modified
 
 
@@ -586,27 +596,27 @@ def test_bad_arguments_raise_gfimu_error(kwargs, match):
     lay = gfimu.presets.get("son2026_fig6", l=1.0)
     args = {"fs": 100.0, "accel_sd": 1e-3, "omega0": [0.0, 0.0, 1.0], **kwargs}
     with pytest.raises(gfimu.GfimuError, match=match):
-        gfimu.Ekf(lay, **args)
+        gfimu.DifferentialAlgebraicEkf(lay, **args)
 
 
 def test_layouts_the_filter_cannot_use_are_refused_with_the_reason():
     with pytest.raises(gfimu.GfimuError, match=r"no algebraic equations.*centripetal"):
-        gfimu.Ekf(gfimu.presets.get("tangential3"), 100.0, 1e-3, [0, 0, 1])
+        gfimu.DifferentialAlgebraicEkf(gfimu.presets.get("tangential3"), 100.0, 1e-3, [0, 0, 1])
     with pytest.raises(gfimu.GfimuError, match="no differential equation for w_x"):
-        gfimu.Ekf(gfimu.presets.get("gr_fig10b"), 100.0, 1e-3, [0, 0, 1], gyro_axes="yz")
+        gfimu.DifferentialAlgebraicEkf(gfimu.presets.get("gr_fig10b"), 100.0, 1e-3, [0, 0, 1], gyro_axes="yz")
     with pytest.raises(gfimu.GfimuError, match="no algebraic equations"):
-        gfimu.Ekf(gfimu.presets.get("gr_fig10a"), 100.0, 1e-3, [0, 0, 1], gyro_axes="yz")
+        gfimu.DifferentialAlgebraicEkf(gfimu.presets.get("gr_fig10a"), 100.0, 1e-3, [0, 0, 1], gyro_axes="yz")
     # Tangential pairs: every quadratic term comes with an angular acceleration (numerically
     # N^T C is rounding noise, which must not count as equations).
     with pytest.raises(gfimu.GfimuError, match="no algebraic equations"):
-        gfimu.Ekf(gfimu.presets.get("vaknin2016"), 100.0, 1e-3, [0, 0, 1])
+        gfimu.DifferentialAlgebraicEkf(gfimu.presets.get("vaknin2016"), 100.0, 1e-3, [0, 0, 1])
     with pytest.raises(gfimu.GfimuError, match=r"layout must be a gfimu\.Layout"):
-        gfimu.Ekf("son2026_fig6", 100.0, 1e-3, [0, 0, 1])
+        gfimu.DifferentialAlgebraicEkf("son2026_fig6", 100.0, 1e-3, [0, 0, 1])
 
 
 def test_bad_data_raise_gfimu_error():
     lay, w, y = _fig6_data(10)
-    ekf = gfimu.Ekf(lay, 1000.0, 1e-3, w)
+    ekf = gfimu.DifferentialAlgebraicEkf(lay, 1000.0, 1e-3, w)
     with pytest.raises(gfimu.GfimuError, match=r"one column per accelerometer.*\(n, 9\)"):
         ekf.run(y[:, :8])
     with pytest.raises(gfimu.GfimuError, match="must be 2-dimensional"):
@@ -619,7 +629,9 @@ def test_bad_data_raise_gfimu_error():
         ekf.step(y[0, :5])
     empty = ekf.run(np.zeros((0, 9)))
     assert empty.omega.shape == (0, 3) and empty.covariance.shape == (0, 3, 3) and empty.n == 0
-    gr = gfimu.Ekf(gfimu.presets.get("gr_fig10"), 1000.0, 1e-3, [1, 0, 0], gyro_axes="yz")
+    gr = gfimu.DifferentialAlgebraicEkf(
+        gfimu.presets.get("gr_fig10"), 1000.0, 1e-3, [1, 0, 0], gyro_axes="yz"
+    )
     yg = np.zeros((10, 5))
     with pytest.raises(gfimu.GfimuError, match="gyro data is required"):
         gr.run(yg)
@@ -635,12 +647,12 @@ def test_bad_data_raise_gfimu_error():
 
 @pytest.mark.parametrize("name", gfimu.presets.names())
 def test_the_filter_accepts_exactly_the_layouts_analyze_says_it_can(name):
-    """gfimu.analyze (Section 2.3 in words) and gfimu.Ekf agree on every preset."""
+    """gfimu.analyze (Section 2.3 in words) and gfimu.DifferentialAlgebraicEkf agree on every preset."""
     lay = gfimu.presets.get(name, l=0.1)
     gyro = lay.gyro_axes
     possible = gfimu.analyze(lay, gyro_axes=gyro).kalman_filter
     try:
-        gfimu.Ekf(lay, 1000.0, 1e-3, [0.3, 0.2, 0.1], gyro_axes=gyro)
+        gfimu.DifferentialAlgebraicEkf(lay, 1000.0, 1e-3, [0.3, 0.2, 0.1], gyro_axes=gyro)
         built = True
     except gfimu.GfimuError:
         built = False
@@ -660,7 +672,9 @@ def test_extreme_parameters_give_an_error_or_finite_numbers(name, fs, sigma, w0,
     g = lay.gyro_axes
     rng = np.random.default_rng(0)
     try:
-        ekf = gfimu.Ekf(lay, fs, sigma, [w0, 1.0, 2.0], p0=p0, gyro_axes=g, gyro_sd=1e-3 if g else None)
+        ekf = gfimu.DifferentialAlgebraicEkf(
+            lay, fs, sigma, [w0, 1.0, 2.0], p0=p0, gyro_axes=g, gyro_sd=1e-3 if g else None
+        )
     except gfimu.GfimuError:
         return
     a = ekf.run(rng.normal(size=(20, lay.n)) * 10, rng.normal(size=(20, len(g))) if g else None)

@@ -41,13 +41,13 @@ def _spin(lay: gfimu.Layout, w: np.ndarray = W, duration: float = 2.0, seed: int
 def edwan_spin():
     lay = gfimu.presets.get("edwan2011", l=0.05)
     sim = _spin(lay)
-    base = gfimu.Ekf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(sim.y)
+    base = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(sim.y)
     rms = float(np.sqrt(np.mean((base.omega[500:] - W) ** 2)))
     return lay, sim, rms
 
 
 def _filter(lay, sim, **kw):
-    return gfimu.Ekf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01, **kw)
+    return gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01, **kw)
 
 
 def _on_branch(omega: np.ndarray, w: np.ndarray = W) -> bool:
@@ -116,7 +116,7 @@ def test_isolation_needs_redundancy():
     sim = _spin(lay, duration=0.5)
     y = np.array(sim.y)
     y[:, 1] += 0.0980665
-    out = gfimu.Ekf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(y)
+    out = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(y)
     assert not (out.flags & FLAG_ISOLATED).any()
     assert ((out.flags & (FLAG_USED | FLAG_HELD)) != 0).all()
 
@@ -185,9 +185,9 @@ def test_a_missing_gyro_costs_accuracy_not_the_estimate():
     gap[2000:4000] = np.nan
 
     def run(g):
-        return gfimu.Ekf(lay, FS, sim.accel_sd, sim.omega[0], p0=0.01, gyro_axes="z", gyro_sd=1e-3).run(
-            sim.y, g
-        )
+        return gfimu.DifferentialAlgebraicEkf(
+            lay, FS, sim.accel_sd, sim.omega[0], p0=0.01, gyro_axes="z", gyro_sd=1e-3
+        ).run(sim.y, g)
 
     full, holes = run(gz), run(gap)
     assert (holes.flags[2000:4000] & FLAG_GYRO_MISSING).all() and holes.valid[2000:4000].all()
@@ -209,11 +209,13 @@ def test_the_branch_monitor_finds_the_branch_the_dynamics_support(wdot):
     traj = gfimu.trajectories.from_arrays(t, omega, acc, np.tile([0.0, 0.0, -9.80665], (n, 1)))
     sim = gfimu.simulate(lay, traj, fs=FS, duration=n / FS, noise=RBA500, seed=4)
     truth = np.asarray(sim.omega)
-    on = gfimu.Ekf(lay, FS, sim.accel_sd, -truth[0], p0=1e-4, reinit_after=0).run(sim.y)
+    on = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, -truth[0], p0=1e-4, reinit_after=0).run(sim.y)
     first = int(np.flatnonzero(on.flags & FLAG_REINIT)[0])
     assert first < 1500
     assert np.abs(on.omega[first + 500 :] - truth[first + 500 :]).max() < 0.01
-    off = gfimu.Ekf(lay, FS, sim.accel_sd, -truth[0], p0=1e-4, reinit_after=0, branch_evidence=np.inf)
+    off = gfimu.DifferentialAlgebraicEkf(
+        lay, FS, sim.accel_sd, -truth[0], p0=1e-4, reinit_after=0, branch_evidence=np.inf
+    )
     o = off.run(sim.y)
     assert not (o.flags & FLAG_REINIT).any()
     assert np.abs(o.omega[-500:] + truth[-500:]).max() < np.abs(o.omega[-500:] - truth[-500:]).max()
@@ -223,7 +225,7 @@ def test_about_a_constant_rate_nothing_tells_the_images_apart(edwan_spin):
     """-w fits a constant spin exactly as well as w: the monitor must not move (it cannot know),
     and the estimate keeps the branch it was given."""
     lay, sim, _ = edwan_spin
-    out = gfimu.Ekf(lay, FS, sim.accel_sd, -W, p0=1e-4).run(sim.y)
+    out = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, -W, p0=1e-4).run(sim.y)
     assert not (out.flags & FLAG_REINIT).any()
     assert np.abs(out.omega[-100:] + W).max() < 0.01
 

@@ -26,7 +26,7 @@ def test_fig6_spin_from_the_simulator_settles_to_about_1e4() -> None:
     lay = gfimu.presets.get("son2026_fig6", l=1.0)
     sim = gfimu.simulate(lay, trajectories.spin(10.0, (1.0, 2.0, 3.0)), FS, 5.0, noise=RBA500, seed=3)
     w0 = sim.omega[0] + 0.5 * np.array([1.0, -1.0, 1.0]) / math.sqrt(3)
-    out = gfimu.Ekf(lay, FS, sim.accel_sd, w0, p0=0.25).run(sim.y)
+    out = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, w0, p0=0.25).run(sim.y)
     rms = np.sqrt(np.mean((out.omega - sim.omega)[2000:] ** 2, axis=0))
     assert np.all((rms > 1e-5) & (rms < 1.5e-4)), rms
     # Differential-only integration of the same samples diverges.
@@ -40,7 +40,7 @@ def test_projectile_from_the_simulator_stays_locked() -> None:
     lay = gfimu.presets.get("edwan2011", l=0.05)
     sim = gfimu.simulate(lay, trajectories.projectile(roll_rate_hz=25.0), FS, 2.0, noise=RBA500, seed=4)
     w0 = sim.omega[0] + np.array([3.0, 0.5, -0.5])
-    out = gfimu.Ekf(lay, FS, sim.accel_sd, w0, p0=10.0).run(sim.y)
+    out = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, w0, p0=10.0).run(sim.y)
     err = out.omega - sim.omega
     assert np.abs(err[200:]).max() < 2e-3, np.abs(err[200:]).max(axis=0)
     assert np.all(np.sqrt(np.mean(err[200:] ** 2, axis=0)) < 5e-4)
@@ -58,7 +58,7 @@ def test_nees_over_simulated_runs_within_chi_square_bounds(trajectory) -> None:
     for r in range(runs):
         sim = gfimu.simulate(lay, trajectory, FS, n / FS, noise=RBA500, seed=100 + r)
         w0 = sim.omega[0] + rng.normal(0.0, math.sqrt(p0), 3)
-        out = gfimu.Ekf(lay, FS, sim.accel_sd, w0, p0=p0).run(sim.y)
+        out = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, w0, p0=p0).run(sim.y)
         e = out.omega - sim.omega
         nees[r] = np.einsum("ki,kij,kj->k", e, np.linalg.inv(out.covariance), e)
     lo, hi = (b / runs for b in chi2_bounds(3 * runs))

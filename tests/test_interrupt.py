@@ -55,14 +55,14 @@ CASES = {
         "gfimu.simulate(lay, traj, fs=1000.0, duration=2e4, noise=gfimu.AccelNoise(vrw=1e-3))",
     ),
     "ekf_run": (
-        "ekf = gfimu.Ekf(lay, fs=1000.0, accel_sd=1e-3, omega0=[1.0, 2.0, 3.0])\n"
+        "ekf = gfimu.DifferentialAlgebraicEkf(lay, fs=1000.0, accel_sd=1e-3, omega0=[1.0, 2.0, 3.0])\n"
         "y = np.tile(lay.h_matrix() @ np.r_[0, 0, 0, 6.0, 3.0, 2.0, 1.0, 4.0, 9.0, 0, 0, -9.8], (4 * 10**6, 1))",
         "ekf.run(y)",
     ),
     "ekf_construction": (
         "rng = np.random.default_rng(0)\n"
         "big = gfimu.Layout(rng.normal(size=(1000, 3)) * 0.1, rng.normal(size=(1000, 3)))",
-        "gfimu.Ekf(big, fs=1000.0, accel_sd=1e-3, omega0=[1.0, 2.0, 3.0])",
+        "gfimu.DifferentialAlgebraicEkf(big, fs=1000.0, accel_sd=1e-3, omega0=[1.0, 2.0, 3.0])",
     ),
     "estimate_ls": (
         "lay12 = gfimu.presets.get('edwan2011', l=0.1)\ny = np.ones((10**7, 12))",

@@ -130,7 +130,9 @@ def test_random_sweep_refuses_a_job_list_that_would_not_fit() -> None:
 
 def test_the_kalman_filter_refuses_more_sensors_than_its_documented_limit() -> None:
     with pytest.raises(gfimu.GfimuError, match=r"at most 1024 accelerometers.*got 200000"):
-        gfimu.Ekf(random_layout(200_000), fs=1000.0, accel_sd=1e-3, omega0=[1.0, 2.0, 3.0])
+        gfimu.DifferentialAlgebraicEkf(
+            random_layout(200_000), fs=1000.0, accel_sd=1e-3, omega0=[1.0, 2.0, 3.0]
+        )
     with pytest.raises(gfimu.GfimuError, match=r"at most 1024"):
         gfimu.kf_index(random_layout(2000), [1.0, 2.0, 3.0], fs=1000.0, accel_sd=1e-3)
 

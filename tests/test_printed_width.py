@@ -88,11 +88,13 @@ def _rate() -> gfimu.RateEstimate:
     y = gfimu.simulate(lay, gfimu.trajectories.spin(3.0, (0, 0, 1)), 62.5, 2.0, seed=2).y
     rec = gfimu.io.ArrayRecording(t=np.arange(y.shape[0]) / 62.5, accel=y, layout=lay)
     del sim
-    return gfimu.estimate_rate(rec, "ekf", use_gyro=False, accel_sd=0.05, omega0=[0, 0, 3.0], progress=False)
+    return gfimu.estimate_rate(
+        rec, "tracker", use_gyro=False, accel_sd=0.05, omega0=[0, 0, 3.0], progress=False
+    )
 
 
-def _ekf() -> gfimu.Ekf:
-    return gfimu.Ekf(_fig6(), fs=1000.0, accel_sd=0.004, omega0=[3.0, -4.0, 5.0])
+def _ekf() -> gfimu.DifferentialAlgebraicEkf:
+    return gfimu.DifferentialAlgebraicEkf(_fig6(), fs=1000.0, accel_sd=0.004, omega0=[3.0, -4.0, 5.0])
 
 
 def _analysis() -> gfimu.LayoutAnalysis:
@@ -117,7 +119,7 @@ EXAMPLES: dict[str, Callable[[], object]] = {
     ),
     "gfimu.ekf.EkfResult": lambda: _ekf().run(_sim().y),
     "gfimu.ekf.EkfStep": lambda: _ekf().step(_sim().y[0]),
-    "gfimu.ekf.Ekf": _ekf,
+    "gfimu.ekf.DifferentialAlgebraicEkf": _ekf,
     "gfimu.ekf.KfIndex": lambda: gfimu.kf_index(_fig6(), [3, -4, 5], 1000.0, 0.004),
     "gfimu.indices.Indices": lambda: gfimu.indices(_fig6()),
     "gfimu.indices.HansonIndices": lambda: gfimu.hanson_indices(_fig6()),

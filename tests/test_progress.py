@@ -59,16 +59,16 @@ def test_estimate_rate_shows_a_status_when_asked(monkeypatch, capsys) -> None:
     rec = _recording()
     monkeypatch.setattr(_progress, "STATUS_DELAY", 0.0)
     monkeypatch.setenv("GFIMU_PROGRESS", "1")
-    quiet = gfimu.estimate_rate(rec, "ekf", use_gyro=False, accel_sd=0.05, progress=False)
+    quiet = gfimu.estimate_rate(rec, "tracker", use_gyro=False, accel_sd=0.05, progress=False)
     assert capsys.readouterr().err == ""
-    shown = gfimu.estimate_rate(rec, "ekf", use_gyro=False, accel_sd=0.05)
-    assert "estimate_rate: ekf over 125 samples ..." in capsys.readouterr().err
+    shown = gfimu.estimate_rate(rec, "tracker", use_gyro=False, accel_sd=0.05)
+    assert "estimate_rate: tracker over 125 samples ..." in capsys.readouterr().err
     np.testing.assert_array_equal(shown.omega, quiet.omega)  # the same estimate either way
     monkeypatch.delenv("GFIMU_PROGRESS")
-    gfimu.estimate_rate(rec, "ekf", use_gyro=False, accel_sd=0.05)
+    gfimu.estimate_rate(rec, "tracker", use_gyro=False, accel_sd=0.05)
     assert capsys.readouterr().err == ""  # not a terminal
     with pytest.raises(gfimu.GfimuError, match="progress"):
-        gfimu.estimate_rate(rec, "ekf", use_gyro=False, accel_sd=0.05, progress="no")
+        gfimu.estimate_rate(rec, "tracker", use_gyro=False, accel_sd=0.05, progress="no")
 
 
 def test_parallel_map_shows_no_bar_off_a_terminal(monkeypatch, capsys) -> None:

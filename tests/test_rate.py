@@ -92,7 +92,7 @@ def _reference(rec, motion, *, gyro=False, gyro_range=np.inf, smooth=False):
     return ref.run(rec.accel, x0, p0, rec.gyro if gyro else None, smooth=smooth)
 
 
-@pytest.mark.parametrize("method", ["ekf", "smoother"])
+@pytest.mark.parametrize("method", ["tracker", "smoother"])
 @pytest.mark.parametrize(
     "motion",
     [
@@ -124,7 +124,7 @@ def test_matches_the_numpy_tracker(method, motion):
 
 def test_fused_gyros_match_the_numpy_tracker_and_a_saturated_axis_rides_on_the_accelerometers():
     rec, w = _recording(n=300)
-    out = estimate_rate(rec, "ekf", use_gyro=True, gyro_range=7.0, motion=MOTION)
+    out = estimate_rate(rec, "tracker", use_gyro=True, gyro_range=7.0, motion=MOTION)
     xs, _ = _reference(rec, MOTION, gyro=True, gyro_range=7.0)
     np.testing.assert_allclose(out.omega, xs[:, :3], rtol=0, atol=1e-8)
     assert (out.flags & FLAG_GYRO).all() and (out.flags & FLAG_USED).all()
@@ -137,7 +137,7 @@ def test_fused_gyros_match_the_numpy_tracker_and_a_saturated_axis_rides_on_the_a
 
 def test_accelerometers_alone_follow_the_motion_from_rest_on_the_right_branch():
     rec, w = _recording(n=600, sigma=0.005)
-    for method in ("ekf", "smoother", "ml"):
+    for method in ("tracker", "smoother", "ml"):
         out = estimate_rate(rec, method, use_gyro=False, omega0=w[0], motion=MOTION)
         err = np.linalg.norm(out.omega - w, axis=1)
         assert np.sqrt(np.mean(err[50:] ** 2)) < 0.1 * np.sqrt(np.mean(np.sum(w**2, axis=1))), method
@@ -153,7 +153,7 @@ def test_use_gyro_false_never_reads_the_gyros():
             raise AssertionError("read the gyros")
 
     blind = NoGyro(**{k: v for k, v in vars(rec).items() if k != "gyro"})
-    out = estimate_rate(blind, "ekf", use_gyro=False, omega0=w[0], motion=MOTION)
+    out = estimate_rate(blind, "tracker", use_gyro=False, omega0=w[0], motion=MOTION)
     assert not out.used_gyro and not (out.flags & FLAG_GYRO).any()
 
 
@@ -162,15 +162,24 @@ def test_bad_input_is_refused_with_the_argument_named():
     with pytest.raises(gfimu.GfimuError, match="method"):
         estimate_rate(rec, "kalman")
     with pytest.raises(gfimu.GfimuError, match="use_gyro"):
-        estimate_rate(rec, "ekf", use_gyro="yes")
+        estimate_rate(rec, "tracker", use_gyro="yes")
     with pytest.raises(gfimu.GfimuError, match="accel_sd"):
-        estimate_rate(rec, "ekf", accel_sd=-1.0)
+        estimate_rate(rec, "tracker", accel_sd=-1.0)
     with pytest.raises(gfimu.GfimuError, match="omega0"):
-        estimate_rate(rec, "ekf", omega0=[1.0, np.nan, 0.0])
+        estimate_rate(rec, "tracker", omega0=[1.0, np.nan, 0.0])
     with pytest.raises(gfimu.GfimuError, match="wdot_noise"):
         MotionModel(wdot_noise=0.0)
     with pytest.raises(gfimu.GfimuError, match="noise"):
         MotionModel(noise="loud")
     bare = SimpleNamespace(**{**vars(rec), "meta": {}})
     with pytest.raises(gfimu.GfimuError, match="accel_sd is needed"):
-        estimate_rate(bare, "ekf", use_gyro=False)
+        estimate_rate(bare, "tracker", use_gyro=False)
+
+
+def test_the_former_method_name_ekf_still_works_with_a_warning():
+    rec, w = _recording(n=200, sigma=0.005)
+    new = estimate_rate(rec, "tracker", use_gyro=False, omega0=w[0], motion=MOTION)
+    with pytest.warns(DeprecationWarning, match="method 'ekf' is deprecated, use 'tracker'"):
+        old = estimate_rate(rec, "ekf", use_gyro=False, omega0=w[0], motion=MOTION)
+    assert old.method == new.method == "tracker"
+    np.testing.assert_array_equal(old.omega, new.omega)

@@ -166,9 +166,9 @@ def test_out_of_sample_scores(six) -> None:
     for s in six.scores:
         assert not s.in_sample and s.n_scored > 4000 and s.n_clipped > 1000
         acc = s.accel_only
-        assert 0.1 < acc["smoother"] <= acc["ekf"] <= acc["ml"] < 0.3
+        assert 0.1 < acc["smoother"] <= acc["tracker"] <= acc["ml"] < 0.3
         assert s.fused_clipped["smoother"] < acc["smoother"]
-        assert s.fused_clipped["ekf"] < acc["ekf"]
+        assert s.fused_clipped["tracker"] < acc["tracker"]
         assert s.fused_clipped["smoother"] < 0.125
         # Against the gyros calibrated and aligned in time, the fused rate off the clipped
         # stretches is within a tenth.

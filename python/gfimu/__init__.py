@@ -11,10 +11,11 @@ the array from it (:func:`gfimu.calibration.calibrate`, then ``cal.apply(rec)``)
 
     rec = gfimu.io.read_mimu4444("data/mimu4444/exp_1.bin")
     cal = gfimu.calibration.calibrate(rec)
-    est = gfimu.estimate_rate(cal.apply(rec), "ekf")   # est.omega (n, 3) rad/s, est.std
+    est = gfimu.estimate_rate(cal.apply(rec), "tracker")   # est.omega (n, 3) rad/s, est.std
 
 Simulated arrays: :class:`Layout` and :mod:`presets`, :func:`indices`, :func:`analyze`,
-:func:`simulate`, the estimators (:func:`estimate_ls`, :class:`Ekf`, :func:`estimate_ml`) and
+:func:`simulate`, the estimators (:func:`estimate_ls`, the paper's Kalman filter
+:class:`DifferentialAlgebraicEkf`, :func:`estimate_ml`) and
 :mod:`design`. Built docs: ``./scripts/docs.sh`` writes them to ``docs/_build/html``.
 
 Conventions (used everywhere in the package)
@@ -55,12 +56,12 @@ Example
 (1.2247, 2.1213, 4.22)
 """
 
-from gfimu import calibration, design, io, nav, plots, presets, trajectories
+from gfimu import _deprecation, calibration, design, io, nav, plots, presets, trajectories
 from gfimu._arrays import memory_limit, set_memory_limit
 from gfimu._core import GfimuError, __version__
 from gfimu.analysis import LayoutAnalysis, analyze
 from gfimu.cramer_rao import CramerRaoBound, crb
-from gfimu.ekf import Ekf, EkfResult, EkfStep, KfIndex, kf_index
+from gfimu.ekf import DifferentialAlgebraicEkf, EkfResult, EkfStep, KfIndex, kf_index
 from gfimu.estimators import estimate_ls, integrate_differential, ls_error_std, recover_omega_algebraic
 from gfimu.indices import (
     HansonIndices,
@@ -82,7 +83,7 @@ __all__ = [
     "VARIABLES",
     "AccelNoise",
     "CramerRaoBound",
-    "Ekf",
+    "DifferentialAlgebraicEkf",
     "EkfResult",
     "EkfStep",
     "GfimuError",
@@ -124,3 +125,8 @@ __all__ = [
     "simulate",
     "trajectories",
 ]
+
+# Former names, still served until the next release with a DeprecationWarning.
+__getattr__ = _deprecation.module_getattr(
+    __name__, {"Ekf": ("gfimu.DifferentialAlgebraicEkf", DifferentialAlgebraicEkf)}
+)

@@ -1,4 +1,4 @@
-"""Kalman-filter estimation of the angular rate (the paper's Section 2.3).
+"""The paper's Kalman filter of the angular rate, :class:`DifferentialAlgebraicEkf` (Section 2.3).
 
 The differential equations of a layout (angular accelerations from the tangential
 accelerometers, Eqs. 25, 34-36, 55-57, 69) are the process model and its algebraic equations
@@ -15,7 +15,7 @@ of H, ``q(w) = [wy wz, wx wz, wx wy, wx^2, wy^2, wz^2]``, ``S`` the ``wdot`` row
 
 Timing
 ------
-Row ``k`` of :meth:`Ekf.run` is the **posterior after sample k**. The prior of sample 0 is
+Row ``k`` of :meth:`DifferentialAlgebraicEkf.run` is the **posterior after sample k**. The prior of sample 0 is
 ``omega0`` with covariance ``p0``. From sample ``k-1`` to ``k`` the rate is propagated by the
 differential equations evaluated at ``y[k-1]`` and ``y[k]`` (Heun's trapezoid, the default; it
 does not lag on coning motion) or at ``y[k-1]`` only (``integration="euler"``, Eq. 40), then
@@ -91,7 +91,7 @@ from gfimu._arrays import (
     shown,
 )
 from gfimu._core import GfimuError
-from gfimu._deprecation import SD_RENAMED, legacy_arguments
+from gfimu._deprecation import SD_RENAMED, legacy_arguments, module_getattr
 from gfimu._deprecation import warn as _deprecation_warning
 from gfimu.layout import Layout
 from gfimu.model import canonical_gyro_axes
@@ -105,7 +105,7 @@ __all__ = [
     "FLAG_ISOLATED",
     "FLAG_REINIT",
     "FLAG_USED",
-    "Ekf",
+    "DifferentialAlgebraicEkf",
     "EkfResult",
     "EkfStep",
     "KfIndex",
@@ -204,7 +204,7 @@ def _flag_bits() -> dict[str, int]:
 
 @dataclass(frozen=True)
 class EkfResult:
-    """The output of :meth:`Ekf.run` (read-only arrays), row k = posterior after sample k.
+    """The output of :meth:`DifferentialAlgebraicEkf.run` (read-only arrays), row k = posterior after sample k.
 
     Attributes
     ----------
@@ -284,7 +284,7 @@ class EkfResult:
 
 @dataclass(frozen=True)
 class EkfStep:
-    """The output of :meth:`Ekf.step` for one sample (fields as in :class:`EkfResult`)."""
+    """The output of :meth:`DifferentialAlgebraicEkf.step` for one sample (fields as in :class:`EkfResult`)."""
 
     omega: np.ndarray
     covariance: np.ndarray = field(repr=False)
@@ -311,8 +311,12 @@ class EkfStep:
         )
 
 
-class Ekf:
-    """Extended Kalman filter of the angular rate of a GF-IMU or GR-IMU (see the module docs).
+class DifferentialAlgebraicEkf:
+    """The paper's extended Kalman filter of the angular rate of a GF-IMU or GR-IMU: the layout's
+    differential equations predict, its algebraic equations update (Section 2.3; see the module
+    docs). ``gfimu.Ekf``, its former name, still works until the next release, with a
+    :class:`DeprecationWarning`. For recordings of real arrays see :func:`gfimu.estimate_rate`,
+    whose tracker follows ``[w; wdot]`` over every channel.
 
     Parameters
     ----------
@@ -384,7 +388,7 @@ class Ekf:
     >>> w = np.array([3.0, -4.0, 5.0])
     >>> x = np.r_[np.zeros(3), w[1] * w[2], w[0] * w[2], w[0] * w[1], w**2, 0.0, 0.0, -9.81]
     >>> y = np.tile(lay.h_matrix() @ x, (500, 1))
-    >>> ekf = gfimu.Ekf(lay, fs=1000.0, accel_sd=1e-3, omega0=w + 0.2)
+    >>> ekf = gfimu.DifferentialAlgebraicEkf(lay, fs=1000.0, accel_sd=1e-3, omega0=w + 0.2)
     >>> out = ekf.run(y)
     >>> bool(np.allclose(out.omega[-1], w, atol=1e-6)), bool(out.valid.all())
     (True, True)
@@ -468,15 +472,15 @@ class Ekf:
         self._info = self._core.info()
 
     # -- copies ----------------------------------------------------------------------------------
-    def __copy__(self) -> Ekf:
+    def __copy__(self) -> DifferentialAlgebraicEkf:
         """An independent filter with the same model and state."""
-        new = object.__new__(Ekf)
+        new = object.__new__(DifferentialAlgebraicEkf)
         for name in ("_args", "_fs", "_gyro_axes", "_info", "_layout"):
             setattr(new, name, getattr(self, name))
         new._core = self._core.copy()
         return new
 
-    def __deepcopy__(self, memo: dict[int, Any]) -> Ekf:
+    def __deepcopy__(self, memo: dict[int, Any]) -> DifferentialAlgebraicEkf:
         return self.__copy__()
 
     def __getstate__(self) -> dict[str, Any]:
@@ -520,7 +524,7 @@ class Ekf:
 
     def __repr__(self) -> str:
         gyro = f", gyro_axes={self._gyro_axes!r}" if self._gyro_axes else ""
-        return f"Ekf(N={self._layout.n}, fs={self._fs:g} Hz, dof={self.dof}{gyro})"
+        return f"DifferentialAlgebraicEkf(N={self._layout.n}, fs={self._fs:g} Hz, dof={self.dof}{gyro})"
 
     # -- state -----------------------------------------------------------------------------------
     @property
@@ -707,7 +711,7 @@ def kf_index(
 ) -> KfIndex:
     """Steady-state accuracy of the Kalman filter at a constant rate (the paper's future work).
 
-    Iterates the filter's own covariance recursion (prediction and update of :class:`Ekf`,
+    Iterates the filter's own covariance recursion (prediction and update of :class:`DifferentialAlgebraicEkf`,
     linearised at ``omega``, ``omega_dot = 0``; first order, as the second-order terms vanish in
     steady state) from zero until it stops changing: the posterior standard deviation the filter
     settles to, per axis. An axis without a steady state (not observable at ``omega``) gets
@@ -725,7 +729,7 @@ def kf_index(
     accel_sd : float or (N,) array_like
         Accelerometer noise, standard deviation per sample, m/s^2.
     gyro_axes, gyro_sd, q_scale, integration
-        As for :class:`Ekf`.
+        As for :class:`DifferentialAlgebraicEkf`.
     max_iterations : int, default 1_000_000
         Cap on the iterations (samples).
 
@@ -771,3 +775,7 @@ def kf_index(
         fs=rate,
         gyro_axes=axes,
     )
+
+
+# The filter's former name (deprecated: it did not say which of the package's filters it is).
+__getattr__ = module_getattr(__name__, {"Ekf": ("gfimu.DifferentialAlgebraicEkf", DifferentialAlgebraicEkf)})

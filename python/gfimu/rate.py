@@ -2,7 +2,7 @@
 
 Three methods, all in the Rust core over the whole recording:
 
-* ``"ekf"``: causal, real-time. A Kalman filter of ``[w; wdot]`` whose measurement is every
+* ``"tracker"``: causal, real-time. A Kalman filter of ``[w; wdot]`` whose measurement is every
   accelerometer channel of the sample, with the specific force and the instantaneous angular
   acceleration as nuisance unknowns, iterated to convergence (Gauss-Newton), the channels'
   noise following the motion. The gyros, where they read (not NaN, not saturated), are further
@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from gfimu import _core, _display
+from gfimu import _core, _deprecation, _display
 from gfimu._arrays import (
     as_bool,
     as_each,
@@ -42,7 +42,11 @@ from gfimu.io.recording import ArrayRecording
 __all__ = ["METHODS", "MotionModel", "RateEstimate", "estimate_rate"]
 
 #: The methods of :func:`estimate_rate`.
-METHODS = ("auto", "ekf", "smoother", "ml")
+METHODS = ("auto", "tracker", "smoother", "ml")
+
+#: Former method names (deprecated): ``"ekf"`` did not tell this tracker from the paper's filter,
+#: :class:`gfimu.DifferentialAlgebraicEkf`.
+RENAMED_METHODS = {"ekf": "tracker"}
 
 #: Flag bits of :attr:`RateEstimate.flags`.
 FLAG_USED: int = _core.TRACK_USED
@@ -207,10 +211,12 @@ def estimate_rate(
     rec : gfimu.io.ArrayRecording
         The recording (calibrated: :meth:`gfimu.calibration.ArrayCalibration.apply`). Samples
         with ``|accel| >= rec.accel_range`` are saturated and left out, as are NaN ones.
-    method : {"auto", "ekf", "smoother", "ml"}
-        ``"ekf"`` causal (real-time), ``"smoother"`` offline (Rauch-Tung-Striebel over the
-        filter), ``"ml"`` per-sample maximum likelihood with the sign carried; ``"auto"`` is the
-        smoother.
+    method : {"auto", "tracker", "smoother", "ml"}
+        ``"tracker"`` causal (real-time; the rate-and-derivative tracker, not the paper's
+        :class:`gfimu.DifferentialAlgebraicEkf`; ``"ekf"``, its former name, still works until
+        the next release, with a DeprecationWarning), ``"smoother"`` offline
+        (Rauch-Tung-Striebel over the tracker), ``"ml"`` per-sample maximum likelihood with the
+        sign carried; ``"auto"`` is the smoother.
     use_gyro : bool
         Fuse the gyros (each channel a measurement of its component of ``w``, left out where
         NaN or saturated). ``False`` never reads ``rec.gyro``.
@@ -243,6 +249,10 @@ def estimate_rate(
         For an unknown method, bad noise values, or a recording the filter cannot use (fewer
         than ten accelerometer channels).
     """
+    if isinstance(method, str) and method in RENAMED_METHODS:
+        new = RENAMED_METHODS[method]
+        _deprecation.warn(f"estimate_rate: method {method!r} is deprecated, use {new!r}")
+        method = new
     if method not in METHODS:
         raise GfimuError(f"method must be one of {', '.join(METHODS)}, got {shown(method)}")
     use_gyro = as_bool(use_gyro, "use_gyro")

@@ -8,8 +8,8 @@ Protocol (per evaluated recording):
 2. Every other recording is seen with its dynamic-phase gyros hidden: its calibration is its
    own static phase with the first recording's as the prior (biases re-estimated, the rest
    from the prior).
-3. Accelerometer-only rates (``ml``, ``ekf``, ``smoother``) on the hidden recording; fused rates
-   (``ekf``, ``smoother``) on the recording with its gyros clipped at ``clip`` rad/s.
+3. Accelerometer-only rates (``ml``, ``tracker``, ``smoother``) on the hidden recording; fused
+   rates (``tracker``, ``smoother``) on the recording with its gyros clipped at ``clip`` rad/s.
 4. The reference is the mean of the eight gyros less their static-phase bias (raw timing and
    gains, as the recordings' README defines it), and, beside it, the same gyros calibrated
    (gains, directions, and the 1.5 ms by which they lead the accelerometers).
@@ -183,12 +183,12 @@ def evaluate_mimu4444(
         gyro_sd = cal_a.gyro_dynamic_sd
         est: dict[str, RateEstimate] = {}
         accel_only, fused_c, fused_o, vs_aligned = {}, {}, {}, {}
-        for method in ("ml", "ekf", "smoother"):
+        for method in ("ml", "tracker", "smoother"):
             e = estimate_rate(full, method, use_gyro=False, accel_sd=accel_sd, progress=False)
             accel_only[method] = relative_rms(e.omega, ref, scored)
             vs_aligned[method] = relative_rms(e.omega, aligned, scored)
             est[method] = e
-        for method in ("ekf", "smoother"):
+        for method in ("tracker", "smoother"):
             e = estimate_rate(
                 full,
                 method,

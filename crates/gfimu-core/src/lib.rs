@@ -29,7 +29,9 @@
 //! - [`crb`]: Cramér-Rao bound of snapshot estimates of `(w, wdot, f)`.
 //! - `ml` (with `alloc`): Gauss-Newton maximum-likelihood snapshot estimator.
 //! - `design` (with `alloc`): rule-based placement, scoring, optimiser, sweep generators.
-//! - [`ekf`]: the Kalman filter of the angular rate (Section 2.3) and its steady-state index.
+//! - [`ekf`]: the paper's differential-algebraic Kalman filter of the angular rate (Section 2.3:
+//!   the differential equations predict, the algebraic ones update; `DifferentialAlgebraicEkf` in
+//!   Python) and its steady-state index.
 //! - `calibration` (with `std`): recordings of real arrays: intervals at rest, multi-position
 //!   and dynamic self-calibration of gains, directions, biases, positions and gyros, with Fisher
 //!   standard deviations.
@@ -40,8 +42,9 @@
 //!   and the seeded sample loop.
 //! - `svd` (with `alloc`): SVD and left null space of small dense matrices (N x m) by one-sided
 //!   Jacobi ([`linalg::jacobi_svd`]); its docs say why not nalgebra's.
-//! - [`tracking`]: the rate of a recorded array (a Kalman filter of the rate and its
-//!   derivative over every channel, its smoother, snapshot ML, gyros fused where they read).
+//! - [`tracking`]: the rate of a recorded array: the rate-and-derivative tracker (a Kalman filter
+//!   of `[w; wdot]` over every channel, `estimate_rate(rec, "tracker")` in Python; another filter
+//!   than [`ekf`]'s), its smoother, snapshot ML, gyros fused where they read.
 //! - `estimators` (with `alloc`): snapshot least squares, algebraic recovery of w,
 //!   differential-only integration.
 //!

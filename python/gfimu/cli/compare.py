@@ -2,7 +2,7 @@
 
 Simulates a preset (or layout file) on a trajectory with :func:`gfimu.simulate` (RBA-500
 accelerometer noise by default, and gyros on the layout's gyro axes for a GR-IMU), runs the
-three estimators on the same samples (:class:`gfimu.Ekf`,
+three estimators on the same samples (:class:`gfimu.DifferentialAlgebraicEkf`,
 :func:`gfimu.integrate_differential`, :func:`gfimu.recover_omega_algebraic`) and prints the RMS
 error per axis of each, with the attitude and position error that rate error becomes through
 strapdown navigation (true specific force, so only the rate error counts). An estimator whose
@@ -35,7 +35,7 @@ from gfimu.cli._common import (
     seed,
     table,
 )
-from gfimu.ekf import Ekf
+from gfimu.ekf import DifferentialAlgebraicEkf
 from gfimu.estimators import integrate_differential, recover_omega_algebraic
 from gfimu.noise import AccelNoise, GyroNoise
 from gfimu.sim import simulate
@@ -175,7 +175,9 @@ def run(args: argparse.Namespace) -> int:
     if gyro and gyro_noise is not None:
         per_axis = np.broadcast_to(np.asarray(gyro_noise.white_sd(args.fs), float), (3,))
         gyro_sd = np.maximum(per_axis[["xyz".index(a) for a in gyro]], 1e-9)
-    ekf = Ekf(lay, args.fs, accel_sd, w0, p0=max(args.omega0_error**2, 1e-6), gyro_axes=gyro, gyro_sd=gyro_sd)
+    ekf = DifferentialAlgebraicEkf(
+        lay, args.fs, accel_sd, w0, p0=max(args.omega0_error**2, 1e-6), gyro_axes=gyro, gyro_sd=gyro_sd
+    )
     est = {"EKF": ekf.run(y, sim.gyro).omega}
     unavailable: dict[str, str] = {}
     for name, baseline in (

@@ -120,8 +120,8 @@ def mimu4444(folder: str | None, plot: str | None) -> int:
             sc.reference,
             {
                 "accelerometers only, smoother": sc.estimates["smoother"].omega,
-                "accelerometers only, ekf": sc.estimates["ekf"].omega,
-                f"fused, gyros clipped at {ev.clip:g} rad/s, ekf": sc.estimates["fused_ekf"].omega,
+                "accelerometers only, tracker": sc.estimates["tracker"].omega,
+                f"fused, gyros clipped at {ev.clip:g} rad/s, tracker": sc.estimates["fused_tracker"].omega,
             },
             shade=sc.saturated,
             window=window,
@@ -201,7 +201,7 @@ def results_text(ev: Evaluation) -> str:
         ),
         "",
     ]
-    heads = ["recording", "samples", "ml", "ekf", "smoother", "ekf clip", "smth clip", "ekf other"]
+    heads = ["recording", "samples", "ml", "tracker", "smoother", "trk clip", "smth clip", "trk other"]
     heads += ["smth other", "CRB"]
     rows = []
     for sc in scores:
@@ -209,10 +209,10 @@ def results_text(ev: Evaluation) -> str:
             [
                 sc.name,
                 str(sc.n_scored),
-                *(fmt(sc.accel_only[m], 3) for m in ("ml", "ekf", "smoother")),
-                fmt(sc.fused_clipped["ekf"], 3),
+                *(fmt(sc.accel_only[m], 3) for m in ("ml", "tracker", "smoother")),
+                fmt(sc.fused_clipped["tracker"], 3),
                 fmt(sc.fused_clipped["smoother"], 3),
-                fmt(sc.fused_other["ekf"], 3),
+                fmt(sc.fused_other["tracker"], 3),
                 fmt(sc.fused_other["smoother"], 3),
                 fmt(sc.crb, 3),
             ]
@@ -229,13 +229,13 @@ def results_text(ev: Evaluation) -> str:
     rows = [
         [
             sc.name,
-            *(fmt(sc.aligned[m], 3) for m in ("ml", "ekf", "smoother")),
-            fmt(sc.aligned["fused_ekf_other"], 3),
+            *(fmt(sc.aligned[m], 3) for m in ("ml", "tracker", "smoother")),
+            fmt(sc.aligned["fused_tracker_other"], 3),
             fmt(sc.aligned["fused_smoother_other"], 3),
         ]
         for sc in scores
     ]
-    out.append(table(["recording", "ml", "ekf", "smoother", "ekf other", "smth other"], rows))
+    out.append(table(["recording", "ml", "tracker", "smoother", "trk other", "smth other"], rows))
     bud = ev.budget
     ps = bud.pair_sd
     out += ["", f"Error budget, on {ev.calibrated_on} with the board's calibration:"]
