@@ -70,7 +70,7 @@ fi
 stage "sdist: built, installed into a new venv outside the checkout, imported and run (about 15 s)"
 ./scripts/check_sdist.sh
 
-stage "docs: the API reference and the walk-throughs, their code run, warnings as errors (about 40 s)"
+stage "docs: the API reference and the walk-throughs, their code run, warnings as errors (about 1 min)"
 ./scripts/docs.sh
 
 stage "Python tests (about 3 min; the six-recording checks when ../shared/data/mimu4444 is present)"
