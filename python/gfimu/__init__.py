@@ -4,8 +4,22 @@ Arrays of single-axis accelerometers that measure a rigid body's rotation where 
 saturate. gfimu models such an array, scores placements (the extended DOP and condition-number
 indices of Son, Han & Hwang 2026, and Hanson's), simulates it and estimates angular velocity.
 
+Real arrays: :mod:`gfimu.io` reads a recording into an :class:`~gfimu.io.ArrayRecording`
+(:func:`gfimu.io.read_mimu4444` for the MIMU4444 board), :mod:`gfimu.calibration` calibrates
+the array from it (:func:`gfimu.calibration.calibrate`, then ``cal.apply(rec)``), and
+:func:`estimate_rate` tracks its angular rate, the gyros fused where they read::
+
+    rec = gfimu.io.read_mimu4444("data/mimu4444/exp_1.bin")
+    cal = gfimu.calibration.calibrate(rec)
+    est = gfimu.estimate_rate(cal.apply(rec), "tracker")   # est.omega (n, 3) rad/s, est.std
+
+Simulated arrays: :class:`Layout` and :mod:`presets`, :func:`indices`, :func:`analyze`,
+:func:`simulate`, the estimators (:func:`estimate_ls`, the paper's Kalman filter
+:class:`DifferentialAlgebraicEkf`, :func:`estimate_ml`) and
+:mod:`design`. Built docs: ``./scripts/docs.sh`` writes them to ``docs/_build/html``.
+
 Conventions (used everywhere in the package)
--------------------------------------------
+--------------------------------------------
 * Body frame b, origin at the reference point (centre of gravity); SI units: m, s, m/s^2,
   rad/s, rad/s^2.
 * A sensor is a position ``r`` (m) and a sensitive direction ``d`` (normalised on input). It
@@ -42,12 +56,12 @@ Example
 (1.2247, 2.1213, 4.22)
 """
 
-from gfimu import calibration, design, io, nav, plots, presets, trajectories
+from gfimu import _deprecation, calibration, design, io, nav, plots, presets, trajectories
 from gfimu._arrays import memory_limit, set_memory_limit
 from gfimu._core import GfimuError, __version__
 from gfimu.analysis import LayoutAnalysis, analyze
 from gfimu.cramer_rao import CramerRaoBound, crb
-from gfimu.ekf import Ekf, EkfResult, EkfStep, KfIndex, kf_index
+from gfimu.ekf import DifferentialAlgebraicEkf, EkfResult, EkfStep, KfIndex, kf_index
 from gfimu.estimators import estimate_ls, integrate_differential, ls_error_std, recover_omega_algebraic
 from gfimu.indices import (
     HansonIndices,
@@ -69,7 +83,7 @@ __all__ = [
     "VARIABLES",
     "AccelNoise",
     "CramerRaoBound",
-    "Ekf",
+    "DifferentialAlgebraicEkf",
     "EkfResult",
     "EkfStep",
     "GfimuError",
@@ -111,3 +125,8 @@ __all__ = [
     "simulate",
     "trajectories",
 ]
+
+# Former names, still served until the next release with a DeprecationWarning.
+__getattr__ = _deprecation.module_getattr(
+    __name__, {"Ekf": ("gfimu.DifferentialAlgebraicEkf", DifferentialAlgebraicEkf)}
+)

@@ -2,7 +2,7 @@
 
 Three methods, all in the Rust core over the whole recording:
 
-* ``"ekf"``: causal, real-time. A Kalman filter of ``[w; wdot]`` whose measurement is every
+* ``"tracker"``: causal, real-time. A Kalman filter of ``[w; wdot]`` whose measurement is every
   accelerometer channel of the sample, with the specific force and the instantaneous angular
   acceleration as nuisance unknowns, iterated to convergence (Gauss-Newton), the channels'
   noise following the motion. The gyros, where they read (not NaN, not saturated), are further
@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from gfimu import _core
+from gfimu import _core, _deprecation, _display
 from gfimu._arrays import (
     as_bool,
     as_each,
@@ -36,11 +36,17 @@ from gfimu._arrays import (
     shown,
 )
 from gfimu._core import GfimuError
+from gfimu._progress import Status, wanted
+from gfimu.io.recording import ArrayRecording
 
 __all__ = ["METHODS", "MotionModel", "RateEstimate", "estimate_rate"]
 
 #: The methods of :func:`estimate_rate`.
-METHODS = ("auto", "ekf", "smoother", "ml")
+METHODS = ("auto", "tracker", "smoother", "ml")
+
+#: Former method names (deprecated): ``"ekf"`` did not tell this tracker from the paper's filter,
+#: :class:`gfimu.DifferentialAlgebraicEkf`.
+RENAMED_METHODS = {"ekf": "tracker"}
 
 #: Flag bits of :attr:`RateEstimate.flags`.
 FLAG_USED: int = _core.TRACK_USED
@@ -103,6 +109,9 @@ class MotionModel:
             raise GfimuError(f"noise_gain must be in (0, 1], got {shown(g)}")
         as_int(self.iterations, "iterations", minimum=1, maximum=100)
 
+    def __str__(self) -> str:
+        return _display.wrapped(repr(self))
+
 
 @dataclass(frozen=True)
 class RateEstimate:
@@ -158,12 +167,12 @@ class RateEstimate:
         return (
             f"angular rate of {self.n} samples by {self.method}"
             f"{' with the gyros' if self.used_gyro else ' (accelerometers only)'}: "
-            f"{used} updated, {gyro} with gyro information; peak |w| {peak:.4g} rad/s, "
-            f"median std {med:.3g} rad/s"
+            f"{used} updated, {gyro} with gyro information\n"
+            f"  peak |w| {peak:.4g} rad/s, median std {med:.3g} rad/s"
         )
 
 
-def _accel_sd(rec: Any, accel_sd: object) -> np.ndarray:
+def _accel_sd(rec: ArrayRecording, accel_sd: object) -> np.ndarray:
     n = rec.layout.n
     if accel_sd is None:
         meta = getattr(rec, "meta", {}) or {}
@@ -176,7 +185,7 @@ def _accel_sd(rec: Any, accel_sd: object) -> np.ndarray:
     return as_each(accel_sd, n, "accel_sd", of="channel", unit="m/s^2")
 
 
-def _gyro_sd(rec: Any, gyro_sd: object, m: int) -> np.ndarray:
+def _gyro_sd(rec: ArrayRecording, gyro_sd: object, m: int) -> np.ndarray:
     if gyro_sd is None:
         meta = getattr(rec, "meta", {}) or {}
         gyro_sd = meta.get("gyro_noise_sd", 0.2)
@@ -184,7 +193,7 @@ def _gyro_sd(rec: Any, gyro_sd: object, m: int) -> np.ndarray:
 
 
 def estimate_rate(
-    rec: Any,
+    rec: ArrayRecording,
     method: str = "auto",
     use_gyro: bool = True,
     *,
@@ -193,6 +202,7 @@ def estimate_rate(
     gyro_range: float | None = None,
     omega0: object = None,
     motion: MotionModel | None = None,
+    progress: bool = True,
 ) -> RateEstimate:
     """The angular rate of a recording.
 
@@ -201,10 +211,12 @@ def estimate_rate(
     rec : gfimu.io.ArrayRecording
         The recording (calibrated: :meth:`gfimu.calibration.ArrayCalibration.apply`). Samples
         with ``|accel| >= rec.accel_range`` are saturated and left out, as are NaN ones.
-    method : {"auto", "ekf", "smoother", "ml"}
-        ``"ekf"`` causal (real-time), ``"smoother"`` offline (Rauch-Tung-Striebel over the
-        filter), ``"ml"`` per-sample maximum likelihood with the sign carried; ``"auto"`` is the
-        smoother.
+    method : {"auto", "tracker", "smoother", "ml"}
+        ``"tracker"`` causal (real-time; the rate-and-derivative tracker, not the paper's
+        :class:`gfimu.DifferentialAlgebraicEkf`; ``"ekf"``, its former name, still works until
+        the next release, with a DeprecationWarning), ``"smoother"`` offline
+        (Rauch-Tung-Striebel over the tracker), ``"ml"`` per-sample maximum likelihood with the
+        sign carried; ``"auto"`` is the smoother.
     use_gyro : bool
         Fuse the gyros (each channel a measurement of its component of ``w``, left out where
         NaN or saturated). ``False`` never reads ``rec.gyro``.
@@ -223,6 +235,9 @@ def estimate_rate(
         starts at 0), else 0 (a recording that starts at rest).
     motion : MotionModel, optional
         Process and noise model; default :class:`MotionModel`'s.
+    progress : bool
+        A one-line status with the time elapsed when the estimate takes more than 2 s (a long
+        recording), on a terminal or in a notebook; ``False`` never shows it.
 
     Returns
     -------
@@ -234,6 +249,10 @@ def estimate_rate(
         For an unknown method, bad noise values, or a recording the filter cannot use (fewer
         than ten accelerometer channels).
     """
+    if isinstance(method, str) and method in RENAMED_METHODS:
+        new = RENAMED_METHODS[method]
+        _deprecation.warn(f"estimate_rate: method {method!r} is deprecated, use {new!r}")
+        method = new
     if method not in METHODS:
         raise GfimuError(f"method must be one of {', '.join(METHODS)}, got {shown(method)}")
     use_gyro = as_bool(use_gyro, "use_gyro")
@@ -258,11 +277,13 @@ def estimate_rate(
             gyro=g, gyro_directions=dirs, gyro_sd=_gyro_sd(rec, gyro_sd, g.shape[1]), gyro_range=float(grange)
         )
     w0 = _start(omega0, gyro_kw)
+    status = Status(f"estimate_rate: {chosen} over {accel.shape[0]} samples", wanted(progress))
     args = _Arrays(np.ascontiguousarray(lay.positions), np.ascontiguousarray(lay.directions), sd, accel, fs)
     if chosen == "ml":
         # The branch of each sample from the causal filter's estimate of it.
-        guide = _track(args, w0, mm, gyro_kw, smooth=False).omega
-        out = _core.snapshot_rates(
+        guide = status.run(_track, args, w0, mm, gyro_kw, smooth=False).omega
+        out = status.run(
+            _core.snapshot_rates,
             args.positions,
             args.directions,
             args.accel_sd,
@@ -274,7 +295,7 @@ def estimate_rate(
             **gyro_kw,
         )
     else:
-        out = _track(args, w0, mm, gyro_kw, smooth=chosen == "smoother")
+        out = status.run(_track, args, w0, mm, gyro_kw, smooth=chosen == "smoother")
     cov = out.covariance
     std = np.sqrt(np.clip(np.diagonal(cov, axis1=1, axis2=2), 0.0, None))
     return RateEstimate(
