@@ -213,3 +213,125 @@ def test_shared_recordings_parse_cleanly(k):
     assert m["checksum_errors"] == 0 and m["missing_packets"] == 0 and m["skipped"] == ()
     assert 37000 <= m["packets"] <= 39500
     assert_array_equal(np.diff(rec.t) > 0, True)
+
+
+# -- bounded in memory, in order ------------------------------------------------------------------
+@pytest.fixture
+def limit():
+    before = gfimu.memory_limit()
+    yield
+    gfimu.set_memory_limit(before)
+
+
+def _forged(n: int, step: int) -> bytes:
+    """Valid packets whose numbers and time stamps (in periods) both jump by ``step``."""
+    vals = _values(np.random.default_rng(2), n)
+    numbers = [(k * step) % 65536 for k in range(n)]
+    stamps = [(k * step * TICKS) % (1 << 32) for k in range(n)]
+    return b"".join(_stream(vals, numbers, stamps))
+
+
+@pytest.mark.parametrize("step", [65534, 30000, 4000, 2100])
+def test_a_gap_the_recording_cannot_confirm_is_a_discontinuity(tmp_path, step):
+    n = 40
+    path = tmp_path / "forged.bin"
+    path.write_bytes(_forged(n, step))
+    rec = read_mimu4444(path)
+    # No rows of NaN: every row is a packet read; each jump is reported with its reason.
+    assert rec.n <= 2 * n and rec.meta["missing_packets"] <= n
+    assert not np.isnan(rec.accel).any()
+    assert len(rec.meta["discontinuities"]) == n - 1
+    assert all(d["reason"] for d in rec.meta["discontinuities"])
+    assert_array_equal(np.diff(rec.t) > 0, True)
+
+
+def test_gaps_fill_at_most_as_many_rows_as_packets_read(tmp_path):
+    # A forged clock of 1 tick per packet: 300 packets in a row, then 100 packets with 100
+    # missing before each. The time stamps agree with the numbers, yet the gaps filled hold
+    # no more samples than the 400 packets read.
+    n = 400
+    vals = _values(np.random.default_rng(3), n)
+    numbers = [k if k < 300 else 299 + (k - 299) * 101 for k in range(n)]
+    path = tmp_path / "sparse.bin"
+    path.write_bytes(b"".join(_stream(vals, numbers, numbers)))
+    rec = read_mimu4444(path)
+    assert rec.meta["missing_packets"] == 400 and rec.n == 800
+    assert [g["missing"] for g in rec.meta["gaps"]] == [100] * 4
+    assert len(rec.meta["discontinuities"]) == 96
+    assert {d["reason"] for d in rec.meta["discontinuities"]} == {"more packets missing than read"}
+
+
+def test_reading_is_checked_against_the_memory_limit(tmp_path, limit):
+    path = tmp_path / "big.bin"
+    path.write_bytes(_forged(4000, 1))  # 424 kB
+    assert read_mimu4444(path).n == 4000
+    gfimu.set_memory_limit(2**20)
+    with pytest.raises(
+        gfimu.GfimuError, match=r"path: reading big\.bin .* would need .* more than the limit"
+    ):
+        read_mimu4444(path)
+
+
+def _swap(raw: bytes, first: int, k: int) -> bytes:
+    """``raw`` with packets ``k`` and ``k + 1`` (after ``first`` leading bytes) swapped."""
+    a, b, c = first + k * 106, first + (k + 1) * 106, first + (k + 2) * 106
+    return raw[:a] + raw[b:c] + raw[a:b] + raw[c:]
+
+
+def test_swapped_packets_are_put_back_in_order(tmp_path):
+    raw = (DATA / "exp_1.bin").read_bytes()
+    ref = read_mimu4444(DATA / "exp_1.bin")
+    path = tmp_path / "swapped.bin"
+    path.write_bytes(_swap(_swap(raw, 4, 1000), 4, 20000))
+    rec = read_mimu4444(path)
+    assert rec.n == ref.n and rec.meta["reordered_packets"] == 2
+    assert_array_equal(rec.t, ref.t)
+    assert_array_equal(rec.accel, ref.accel)
+    assert_array_equal(rec.gyro, ref.gyro)
+    assert rec.meta["discontinuities"] == () and rec.meta["missing_packets"] == 0
+
+
+def test_a_packet_whose_time_stamp_disagrees_with_its_number_is_dropped(tmp_path):
+    n = 10
+    vals = _values(np.random.default_rng(5), n)
+    stamps = [k * TICKS for k in range(n)]
+    stamps[5] = 3 * TICKS  # number 5, but the time of packet 3
+    path = tmp_path / "late.bin"
+    path.write_bytes(b"".join(_stream(vals, list(range(n)), stamps)))
+    rec = read_mimu4444(path)
+    assert rec.meta["out_of_order_dropped"] == 1 and rec.meta["missing_packets"] == 1
+    assert rec.n == n
+    assert_allclose(rec.t, np.arange(n) * TICKS / 64e6, rtol=0, atol=1e-12)
+    assert np.isnan(rec.accel[5]).all() and not np.isnan(np.delete(rec.accel, 5, axis=0)).any()
+    dropped = read_mimu4444(path, gaps="drop")
+    assert dropped.n == n - 1
+
+
+def test_a_restarted_packet_counter_is_a_discontinuity_in_file_order(tmp_path):
+    n = 20
+    vals = _values(np.random.default_rng(6), n)
+    numbers = [5000 + k for k in range(10)] + list(range(10))  # the counter restarts
+    stamps = [k * TICKS for k in range(n)]
+    path = tmp_path / "restart.bin"
+    path.write_bytes(b"".join(_stream(vals, numbers, stamps)))
+    rec = read_mimu4444(path)
+    acc, _ = _expected(vals.astype(float))
+    assert rec.n == n and rec.meta["reordered_packets"] == 0
+    assert_allclose(rec.accel, acc, rtol=0, atol=1e-12)
+    (d,) = rec.meta["discontinuities"]
+    assert d["sample"] == 9 and d["packet_step"] == (0 - 5009) % 65536
+
+
+def test_write_packet_checks_its_arguments():
+    for args, match in (
+        ((1, 2, np.nan), "values"),
+        ((1, 2, np.full((8, 6), np.nan)), "values must be integers"),
+        ((1, 2, np.full((8, 6), 0.5)), "values must be integers"),
+        ((1, 2, np.full((8, 6), 40000)), "int16"),
+        ((65536, 2, np.zeros((8, 6))), "number"),
+        ((1.5, 2, np.zeros((8, 6))), "number"),
+        ((1, -1, np.zeros((8, 6))), "stamp"),
+        ((1, 2, "abc"), "values"),
+    ):
+        with pytest.raises(gfimu.GfimuError, match=match):
+            write_mimu4444_packet(*args)

@@ -9,11 +9,14 @@ formats out of the numerical core.
 from __future__ import annotations
 
 import math
+import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from gfimu._arrays import as_float_array, as_int, as_path, check_memory, shown
 from gfimu._core import GfimuError
 from gfimu.io.recording import ArrayRecording
 from gfimu.layout import Layout
@@ -25,6 +28,15 @@ PACKET_BYTES = 106
 PAYLOAD_LENGTH = 100
 #: Time-stamp clock, Hz (the stamp wraps at 2**32 ticks, about 67 s).
 CLOCK_HZ = 64e6
+#: Ticks after which the time stamp wraps.
+STAMP_WRAP = 1 << 32
+#: Packet numbers wrap after this many packets.
+COUNTER_WRAP = 1 << 16
+#: A packet whose number is at most this many behind the stream's arrived late (it is put back
+#: in its place); a larger step back is a discontinuity of the stream.
+REORDER_WINDOW = 64
+# The jump of the unwrapped packet numbers at a discontinuity (beyond any gap).
+_SEGMENT = 1 << 20
 #: Nominal sample rate of the recordings, Hz.
 SAMPLE_RATE = 62.5
 #: Accelerometer scale, m/s^2 per count (+-16 g).
@@ -52,6 +64,12 @@ IMU_POSITIONS = np.array(
     ]
 )
 N_IMU = 8
+# Memory per byte of the file while it is parsed (the bytes, the header masks, the running
+# checksum and its temporaries, the gathered packets and the samples they become), and per
+# sample of the result (t, accelerometers and gyros, their NaN-filled and read-only copies, the
+# saturation masks).
+_BYTES_PER_FILE_BYTE = 48
+_BYTES_PER_ROW = 3 * 8 * (1 + 6 * N_IMU) + 6 * N_IMU
 
 
 def mimu4444_layout() -> Layout:
@@ -78,7 +96,11 @@ def read_mimu4444(path: str | Path, *, gaps: str = "nan", layout: Layout | None 
         Packets missing from the stream (a gap in the packet numbers, e.g. a packet skipped for
         a bad checksum) become rows of NaN at their interpolated times ("nan", default: the
         sample grid stays uniform), or are left out ("drop"). Either way they are counted in
-        ``meta``.
+        ``meta``. Only gaps the recording itself confirms are filled: the time stamps agree
+        with the packet numbers, the gap is shorter than half the time-stamp wrap (33.5 s), and
+        the filled gaps hold no more samples than the packets read. Any other jump is a
+        discontinuity (``meta["discontinuities"]``, with its reason): ``t`` follows the time
+        stamps across it, without rows of NaN.
     layout : Layout, optional
         The 24 accelerometer channels; default :func:`mimu4444_layout`.
 
@@ -90,22 +112,29 @@ def read_mimu4444(path: str | Path, *, gaps: str = "nan", layout: Layout | None 
         (the even IMUs rotated by :data:`BOTTOM_FRAME`); saturated samples keep their clipped
         value (``|value| >= accel_range`` / ``gyro_range``). ``meta`` holds the source, the
         packet count, every skipped byte range with its offset and reason, checksum errors,
-        leading and trailing (truncated) bytes, missing and duplicate packets, time-stamp
-        wraps and the saturated samples per channel.
+        leading and trailing (truncated) bytes, missing and duplicate packets, packets that
+        arrived out of order (``reordered_packets``: put back in their place by packet number;
+        ``out_of_order_dropped``: dropped because their time stamp disagrees with their
+        number), the gaps filled and the discontinuities (``sample``: the row before the
+        jump), time-stamp wraps and the saturated samples per channel.
 
     Raises
     ------
     GfimuError
         If the file cannot be read, holds no valid packet (another format) or only a
-        truncated one; naming the file and the byte offset.
+        truncated one; naming the file and the byte offset. If reading it would need more
+        memory than :func:`gfimu.memory_limit`.
     """
-    p = Path(path)
-    if gaps not in ("nan", "drop"):
-        raise GfimuError(f"gaps must be 'nan' or 'drop', got {gaps!r}")
+    p = Path(as_path(path, "path"))
+    if not (isinstance(gaps, str) and gaps in ("nan", "drop")):
+        raise GfimuError(f"gaps must be 'nan' or 'drop', got {shown(gaps)}")
     try:
-        raw = p.read_bytes()
+        with p.open("rb") as fh:
+            size = os.fstat(fh.fileno()).st_size
+            check_memory("path", size * _BYTES_PER_FILE_BYTE, f"reading {p.name} ({shown(size)} bytes)")
+            raw = fh.read()
     except OSError as exc:
-        raise GfimuError(f"path: cannot read {p} ({exc.strerror})") from None
+        raise GfimuError(f"path: cannot read {p} ({exc.strerror or exc})") from None
     b = np.frombuffer(raw, dtype=np.uint8)
     size = b.size
     name = p.name
@@ -170,31 +199,21 @@ def read_mimu4444(path: str | Path, *, gaps: str = "nan", layout: Layout | None 
     values = ((counts[:, :, 0].astype(np.int16) << 8) | counts[:, :, 1].astype(np.int16)).reshape(
         -1, N_IMU, 6
     )
-    # Duplicates (same time stamp as the previous packet) are dropped and counted.
-    dts = np.diff(stamp) % (1 << 32)
-    keep = np.concatenate([[True], dts != 0])
-    duplicates = int(np.count_nonzero(~keep))
-    number, stamp, values = number[keep], stamp[keep], values[keep]
-    dts = np.diff(stamp) % (1 << 32)
+    order = _packet_order(number, stamp)
+    number, stamp, values = number[order.keep], stamp[order.keep], values[order.keep]
+    dts = np.diff(stamp) % STAMP_WRAP
     wraps = int(np.count_nonzero(np.diff(stamp) < 0))
     ticks = np.concatenate([[0], np.cumsum(dts)])
     t = ticks / CLOCK_HZ
-    period = float(np.median(np.diff(t))) if t.size > 1 else 1.0 / SAMPLE_RATE
-    # Packet-number gaps (mod 2**16), confirmed by the time stamps.
-    dnum = np.diff(number) % (1 << 16)
-    gap_rows: list[tuple[int, int]] = []
-    missing = 0
-    unexplained: list[dict[str, Any]] = []
-    for k in np.flatnonzero(dnum != 1).tolist():
-        lost = int(dnum[k]) - 1
-        span = (t[k + 1] - t[k]) / period
-        if lost >= 1 and abs(span - (lost + 1)) <= 0.5 * (lost + 1):
-            gap_rows.append((int(k), lost))
-            missing += lost
-        else:
-            unexplained.append(
-                {"sample": int(k), "packet_step": int(dnum[k]), "time_step": float(t[k + 1] - t[k])}
-            )
+    period = order.period / CLOCK_HZ
+    gap_rows, discontinuities = _gaps(order.key, number, dts, order.period)
+    missing = sum(lost for _, lost in gap_rows)
+    if gaps == "nan" and missing:
+        check_memory(
+            "path",
+            (t.size + missing) * _BYTES_PER_ROW,
+            f"{name}: the {shown(t.size + missing)} samples of the recording with its gaps filled (NaN)",
+        )
     raw_vals = values.astype(np.float64)
     accel = raw_vals[:, :, :3] * ACCEL_SCALE
     gyro = raw_vals[:, :, 3:] * GYRO_SCALE
@@ -207,12 +226,14 @@ def read_mimu4444(path: str | Path, *, gaps: str = "nan", layout: Layout | None 
     # axes): the saturation of the recording as ArrayRecording.accel_saturated() sees it.
     sat_a = np.abs(accel) >= ACCEL_RANGE
     sat_g = np.abs(gyro) >= GYRO_RANGE
-    if gaps == "nan" and gap_rows:
-        total = t.size + missing
-        shift = np.zeros(t.size, dtype=np.int64)
+    # The row of each packet in the result.
+    shift = np.zeros(t.size, dtype=np.int64)
+    if gaps == "nan":
         for k, lost in gap_rows:
             shift[k + 1] += lost
-        idx = np.arange(t.size) + np.cumsum(shift)
+    idx = np.arange(t.size) + np.cumsum(shift)
+    if gaps == "nan" and gap_rows:
+        total = t.size + missing
         full_t = np.empty(total)
         full_a = np.full((total, 3 * N_IMU), np.nan)
         full_g = np.full((total, 3 * N_IMU), np.nan)
@@ -236,11 +257,13 @@ def read_mimu4444(path: str | Path, *, gaps: str = "nan", layout: Layout | None 
         "checksum_errors": checksum_errors,
         "trailing_bytes": int(trailing),
         "trailing_offset": int(size - trailing),
-        "duplicate_packets": duplicates,
+        "duplicate_packets": order.duplicates,
+        "reordered_packets": order.reordered,
+        "out_of_order_dropped": order.dropped,
         "missing_packets": int(missing),
-        "gaps": [{"sample": k, "missing": lost} for k, lost in gap_rows],
+        "gaps": [{"sample": int(idx[k]), "missing": lost} for k, lost in gap_rows],
         "gaps_filled": gaps == "nan",
-        "unexplained_gaps": unexplained,
+        "discontinuities": [dict(d, sample=int(idx[d["sample"]])) for d in discontinuities],
         "timestamp_wraps": wraps,
         "first_timestamp_ticks": int(stamp[0]),
         "first_packet_number": int(number[0]),
@@ -268,14 +291,123 @@ def read_mimu4444(path: str | Path, *, gaps: str = "nan", layout: Layout | None 
         raise GfimuError(f"{name}: {exc}") from None
 
 
-def write_mimu4444_packet(number: int, stamp: int, values: np.ndarray) -> bytes:
-    """One 106-byte packet (for tests and tools): ``values`` is (8, 6) int16 counts
-    ``ax ay az gx gy gz`` per IMU in each IMU's own frame."""
-    v = np.asarray(values, dtype=np.int64).reshape(N_IMU * 6)
-    if np.any(v < -32768) or np.any(v > 32767):
-        raise GfimuError("values must fit in int16")
-    body = bytearray([0xAA, (number >> 8) & 0xFF, number & 0xFF, PAYLOAD_LENGTH])
-    body += int(stamp % (1 << 32)).to_bytes(4, "big")
+@dataclass(frozen=True)
+class _Order:
+    """Which packets are kept, in which order, and the counts of :func:`_packet_order`."""
+
+    keep: np.ndarray  # indices of the kept packets, in sample order
+    key: np.ndarray  # their packet numbers unwrapped (a jump of _SEGMENT at a discontinuity)
+    duplicates: int
+    reordered: int
+    dropped: int
+    period: float  # the sample period, ticks: the median step of consecutive packet numbers
+
+
+def _signed(step: np.ndarray, wrap: int) -> np.ndarray:
+    """A step of a counter that wraps at ``wrap``, in ``[-wrap / 2, wrap / 2)``."""
+    return (step + wrap // 2) % wrap - wrap // 2
+
+
+def _packet_order(number: np.ndarray, stamp: np.ndarray) -> _Order:
+    """The packets in the order of their numbers, each once, with time stamps that increase.
+
+    A packet whose number is at most :data:`REORDER_WINDOW` behind the one before it arrived
+    late and is put back in its place; a larger step back (or a forward step of half the
+    counter range or more) starts a new stretch of the stream (a discontinuity, kept in file
+    order). A number seen before (within the window) is a duplicate: the first copy is kept.
+    A packet whose time stamp is not after the previous kept packet's (by less than the window)
+    disagrees with its number and is dropped.
+    """
+    n = number.size
+    step = _signed(np.diff(number), COUNTER_WRAP)
+    late = (step < 0) & (step >= -REORDER_WINDOW)
+    key = np.concatenate([[0], np.cumsum(np.where(step < -REORDER_WINDOW, _SEGMENT, step))])
+    order = np.argsort(key, kind="stable")
+    first = np.concatenate([[True], np.diff(key[order]) != 0])
+    duplicates = int(n - np.count_nonzero(first))
+    order = order[first]
+    # The period from consecutive packets (nominal without any), and the window of a late
+    # time stamp, in ticks.
+    one = np.diff(number) % COUNTER_WRAP == 1
+    dstamp = np.diff(stamp) % STAMP_WRAP
+    period = float(np.median(dstamp[one])) if np.any(one) else CLOCK_HZ / SAMPLE_RATE
+    window = REORDER_WINDOW * max(period, 1.0)
+    ds = _signed(np.diff(stamp[order]), STAMP_WRAP)
+    dropped = 0
+    if np.any((ds <= 0) & (ds > -window)):
+        kept = [int(order[0])]
+        for i in order[1:].tolist():
+            d = (int(stamp[i] - stamp[kept[-1]]) + STAMP_WRAP // 2) % STAMP_WRAP - STAMP_WRAP // 2
+            if -window < d <= 0:
+                if d == 0:
+                    duplicates += 1
+                else:
+                    dropped += 1
+                continue
+            kept.append(i)
+        order = np.asarray(kept, dtype=np.int64)
+    return _Order(order, key[order], duplicates, int(np.count_nonzero(late)), dropped, period)
+
+
+def _gaps(
+    key: np.ndarray, number: np.ndarray, dts: np.ndarray, period: float
+) -> tuple[list[tuple[int, int]], list[dict[str, Any]]]:
+    """The gaps of the stream that the recording itself confirms, as (packet before the gap,
+    packets missing), and the jumps it does not confirm (discontinuities).
+
+    A step of ``k > 1`` in the packet numbers is a gap of ``k - 1`` lost packets when the time
+    stamps say so too (``k`` periods, within half of it), the time it spans is shorter than
+    half the time-stamp wrap (longer ones the stamps cannot measure) and the gaps filled so far
+    hold no more samples than the packets read (a stream more missing than read is not one
+    recording with gaps). ``period`` is in ticks.
+    """
+    filled: list[tuple[int, int]] = []
+    jumps: list[dict[str, Any]] = []
+    budget = key.size
+    dk = np.diff(key)
+    for k in np.flatnonzero(dk != 1).tolist():
+        step = int(dk[k])
+        lost = step - 1
+        span = float(dts[k])
+        if step > COUNTER_WRAP // 2:
+            reason = "the packet number jumps back or by half its range"
+        elif abs(span / period - step) > 0.5 * step:
+            reason = "the time stamps disagree with the packet numbers"
+        elif span >= STAMP_WRAP // 2:
+            reason = "longer than the time stamps can measure"
+        elif lost > budget:
+            reason = "more packets missing than read"
+        else:
+            filled.append((k, lost))
+            budget -= lost
+            continue
+        jumps.append(
+            {
+                "sample": k,
+                "packet_step": int((number[k + 1] - number[k]) % COUNTER_WRAP),
+                "time_step": span / CLOCK_HZ,
+                "reason": reason,
+            }
+        )
+    return filled, jumps
+
+
+def write_mimu4444_packet(number: int, stamp: int, values: object) -> bytes:
+    """One 106-byte packet (for tests and tools): packet ``number`` in [0, 2**16), time stamp
+    ``stamp`` (ticks, taken modulo 2**32), ``values`` (8, 6) integer counts
+    ``ax ay az gx gy gz`` per IMU in each IMU's own frame, in the int16 range."""
+    num = as_int(number, "number", maximum=COUNTER_WRAP - 1)
+    tick = as_int(stamp, "stamp", maximum=2**63 - 1)
+    arr = as_float_array(values, "values")
+    if arr.size != N_IMU * 6:
+        raise GfimuError(f"values must be ({N_IMU}, 6) counts, got shape {arr.shape}")
+    v = arr.reshape(N_IMU * 6)
+    bad = ~(np.isfinite(v) & (v == np.round(v)) & (v >= -32768) & (v <= 32767))
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[0])
+        raise GfimuError(f"values must be integers in the int16 range, got {shown(v[k])} at {k}")
+    body = bytearray([0xAA, (num >> 8) & 0xFF, num & 0xFF, PAYLOAD_LENGTH])
+    body += int(tick % STAMP_WRAP).to_bytes(4, "big")
     body += b"".join(int(x).to_bytes(2, "big", signed=True) for x in v)
     body += (sum(body) & 0xFFFF).to_bytes(2, "big")
     return bytes(body)
