@@ -502,3 +502,40 @@ def test_too_few_orientations_are_reported_not_identifiable():
     cal2 = calibrate(rec2, intervals=iv2)
     assert set(cal2.status["bias"]) == {"estimated"}
     assert np.max(np.abs(cal2.accel_bias - bias) / cal2.accel_bias_std) < 5
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("direction", [0, 0, 0], r"accel_directions\[0\] must be a non-zero vector"),
+        ("gain", 5e-324, "accel_gain must be between 1e-06 and 1e\\+06"),
+        ("gain", 1e300, "accel_gain must be between"),
+        ("gain", 0, "accel_gain must be positive"),
+        ("bias", 10**400, r"accel\[0\]\.bias = 1e\+400 is beyond the range of a float"),
+        ("bias", 1e400, "accel_bias must be finite"),
+        ("status", [1, 2], r"accel\[0\]\.status: expected a table of strings"),
+        ("status", {"bias": 3}, r"accel\[0\]\.status: expected a table of strings"),
+        ("status", "x", r"accel\[0\]\.status: expected a table of strings"),
+    ],
+)
+def test_bad_channel_fields_are_refused_naming_the_file(full, tmp_path, field, value, match):
+    cal = full[3]
+    d = cal.as_dict()
+    d["accel"][0][field] = value
+    with pytest.raises(gfimu.GfimuError, match=rf"^f: .*{match}"):
+        ArrayCalibration.from_dict(d, source="f")
+
+
+def test_a_status_of_some_channels_only_is_refused(full):
+    d = full[3].as_dict()
+    del d["accel"][1]["status"]
+    with pytest.raises(gfimu.GfimuError, match=r"^f: status\.bias must be 24 strings"):
+        ArrayCalibration.from_dict(d, source="f")
+
+
+def test_huge_numbers_in_a_toml_calibration(full, tmp_path):
+    p = tmp_path / "c.toml"
+    text = full[3].as_toml()
+    p.write_text(text.replace("gravity = ", "gravity = 1" + "0" * 400 + " # ", 1))
+    with pytest.raises(gfimu.GfimuError, match=r"c\.toml: gravity = 1e\+400 is beyond the range"):
+        ArrayCalibration.from_file(p)

@@ -224,3 +224,169 @@ def test_round_trips_are_exact(tmp_path_factory, n, nacc, ngyro, nan_frac, seed)
     _same(rec, ArrayRecording.load(d / "r.npz"))
     rec.to_csv(d / "r.csv")
     _same(rec, ArrayRecording.from_csv(d / "r.csv"))
+
+
+# -- corrupt and malformed files -------------------------------------------------------------------
+def test_a_truncated_or_bit_flipped_npz_is_a_gfimu_error(tmp_path):
+    p = tmp_path / "r.npz"
+    _rec(200).save(p)
+    raw = p.read_bytes()
+    bad = tmp_path / "bad.npz"
+    rng = np.random.default_rng(0)
+    cases = [raw[:cut] for cut in range(0, len(raw), max(1, len(raw) // 60))]
+    for k in rng.integers(0, len(raw), 150):
+        b = bytearray(raw)
+        b[k] ^= 1 << int(rng.integers(0, 8))
+        cases.append(bytes(b))
+    kinds = set()
+    for data in cases:
+        bad.write_bytes(data)
+        try:
+            ArrayRecording.load(bad)
+        except gfimu.GfimuError as exc:
+            assert str(exc).startswith("bad.npz: "), exc
+            kinds.add(str(exc).split("(")[0])
+    assert len(kinds) > 1  # the archive, its fields, their contents: each named
+
+
+def _npz(path, **fields: Any) -> None:
+    """A recording's .npz with some of its fields replaced."""
+    base = tmp = path.with_name("base.npz")
+    _rec().save(tmp)
+    with np.load(base) as z:
+        arrays = dict(z)
+    arrays.update({k: np.asarray(v) for k, v in fields.items()})
+    np.savez(path, **arrays)
+
+
+HEADER = '{"format": "gfimu-recording", "version": 1, '
+
+
+@pytest.mark.parametrize(
+    ("fields", "match"),
+    [
+        ({"header_json": "[" * 100_000}, r"header_json: not a recording header \(nested too deeply"),
+        ({"header_json": HEADER + '"fs": ' + "1" * 5000 + "}"}, r"header_json: not valid JSON"),
+        ({"header_json": HEADER + '"fs": 1e400}'}, "fs must be finite"),
+        (
+            {"header_json": HEADER + '"accel_range": ' + "1" + "0" * 400 + "}"},
+            "accel_range .* beyond the range",
+        ),
+        ({"header_json": HEADER + '"gyro_names": 7}'}, "gyro_names must be 3 non-empty strings"),
+        (
+            {"header_json": HEADER + '"meta": ' + '{"a": ' * 3000 + "1" + "}" * 3000 + "}"},
+            "nested too deeply",
+        ),
+        ({"header_json": np.array([1, 2])}, "field 'header_json' must be one string"),
+        ({"t": np.array([1j, 2j])}, "t must hold real numbers"),
+        ({"accel": np.array(["a", "b"])}, "accel must hold real numbers"),
+    ],
+)
+def test_bad_fields_of_an_npz_name_the_file_and_the_field(tmp_path, fields, match):
+    p = tmp_path / "f.npz"
+    _npz(p, **fields)
+    with pytest.raises(gfimu.GfimuError, match=rf"^f\.npz: .*{match}"):
+        ArrayRecording.load(p)
+
+
+@pytest.mark.parametrize(
+    ("value", "match"),
+    [
+        ("[" * 100_000, "nested too deeply"),
+        ("1" * 5000, "not valid JSON"),
+        ("1" + "0" * 400, "beyond the range of a float"),
+        ('{"a": ' * 2000 + "1" + "}" * 2000, "nested too deeply"),
+        ("[[1]]", "expected a number"),
+    ],
+)
+@pytest.mark.parametrize("key", ["fs", "accel_range", "meta", "gyro_positions"])
+def test_bad_header_lines_of_a_csv_name_the_file(tmp_path, key, value, match):
+    p = tmp_path / "r.csv"
+    _rec().to_csv(p)
+    lines = p.read_text().split("\n")
+    at = next(i for i, line in enumerate(lines) if line.startswith(f"# {key}:"))
+    lines[at] = f"# {key}: {value}"
+    p.write_text("\n".join(lines))
+    with pytest.raises(gfimu.GfimuError, match=r"^r\.csv: "):
+        ArrayRecording.from_csv(p)
+
+
+def test_every_reader_and_writer_refuses_a_nul_byte_in_a_path(tmp_path):
+    rec = _rec()
+    cal_path = str(tmp_path / "a\0b.toml")
+    sim = gfimu.simulate(
+        gfimu.presets.get("edwan2011", l=0.1), gfimu.trajectories.coning(), fs=100.0, duration=0.1
+    )
+    batch = gfimu.indices_batch(
+        np.zeros((1, 12, 3)) + gfimu.presets.get("edwan2011", l=0.1).positions,
+        gfimu.presets.get("edwan2011", l=0.1).directions[None],
+    )
+    calls = [
+        lambda: ArrayRecording.load(str(tmp_path / "a\0b.npz")),
+        lambda: ArrayRecording.from_csv(str(tmp_path / "a\0b.csv")),
+        lambda: rec.save(str(tmp_path / "a\0b.npz")),
+        lambda: rec.to_csv(str(tmp_path / "a\0b.csv")),
+        lambda: gfimu.io.read_mimu4444(str(tmp_path / "a\0b.bin")),
+        lambda: gfimu.calibration.ArrayCalibration.from_file(cal_path),
+        lambda: gfimu.Layout.from_file(cal_path),
+        lambda: rec.layout.to_file(cal_path),
+        lambda: sim.to_file(str(tmp_path / "a\0b.npz")),
+        lambda: gfimu.Simulation.from_file(str(tmp_path / "a\0b.npz")),
+        lambda: batch.to_csv(str(tmp_path / "a\0b.csv")),
+    ]
+    for call in calls:
+        with pytest.raises(gfimu.GfimuError, match="NUL"):
+            call()
+
+
+def test_writers_name_a_path_they_cannot_write(tmp_path):
+    missing = tmp_path / "no" / "such" / "folder"
+    lay = gfimu.presets.get("edwan2011", l=0.1)
+    sim = gfimu.simulate(lay, gfimu.trajectories.coning(), fs=100.0, duration=0.1)
+    batch = gfimu.indices_batch(lay.positions[None], lay.directions[None])
+    rec = _rec()
+    for call, name in [
+        (lambda: sim.to_file(missing / "s.npz"), "s.npz"),
+        (lambda: sim.to_file(missing / "s.csv"), "s.csv"),
+        (lambda: batch.to_csv(missing / "b.csv"), "b.csv"),
+        (lambda: rec.save(missing / "r.npz"), "r.npz"),
+        (lambda: rec.to_csv(missing / "r.csv"), "r.csv"),
+    ]:
+        with pytest.raises(
+            gfimu.GfimuError, match=rf"path: cannot write .*{name} \(No such file or directory\)"
+        ):
+            call()
+
+
+def test_complex_samples_and_deep_metadata_are_refused():
+    rec = _rec()
+    for key in ("t", "accel", "gyro"):
+        value = getattr(rec, key) * (1 + 1j)
+        with pytest.raises(
+            gfimu.GfimuError, match=f"{key} must hold real numbers, got an array of dtype complex"
+        ):
+            dataclasses.replace(rec, **{key: value})
+    deep: dict[str, Any] = {}
+    for _ in range(5000):
+        deep = {"a": deep}
+    with pytest.raises(gfimu.GfimuError, match="meta: metadata nested too deeply"):
+        dataclasses.replace(rec, meta=deep)
+
+
+@pytest.fixture
+def limit():
+    before = gfimu.memory_limit()
+    yield
+    gfimu.set_memory_limit(before)
+
+
+def test_broadcast_inputs_are_checked_against_the_memory_limit(limit):
+    gfimu.set_memory_limit(2**30)
+    rec = _rec()
+    n = 10**9
+    with pytest.raises(gfimu.GfimuError, match=r"^t: .* would need .* more than the limit"):
+        ArrayRecording(t=np.broadcast_to(1.0, (n,)), accel=np.broadcast_to(0.0, (n, 6)), layout=rec.layout)
+    t = np.arange(2 * 10**6, dtype=float)
+    with pytest.raises(gfimu.GfimuError, match=r"^t: the copies of 2000000 samples would need"):
+        gfimu.set_memory_limit(2**26)
+        ArrayRecording(t=t, accel=np.broadcast_to(0.0, (t.size, 6)), layout=rec.layout)

@@ -140,12 +140,16 @@ def as_text(value: object, name: str) -> str:
 
 
 def as_path(value: object, name: str) -> str | os.PathLike[str]:
-    """``value`` as a file path (a string or a path-like object)."""
-    if isinstance(value, str) and value:
-        return value
-    if isinstance(value, os.PathLike) and isinstance(os.fspath(value), str):
-        return value
-    raise GfimuError(f"{name} must be a file path, got {shown(value)}")
+    """``value`` as a file path (a non-empty string or a path-like object, without NUL bytes)."""
+    text = value if isinstance(value, str) else None
+    if isinstance(value, os.PathLike):
+        fs = os.fspath(value)
+        text = fs if isinstance(fs, str) else None
+    if not text:
+        raise GfimuError(f"{name} must be a file path, got {shown(value)}")
+    if "\0" in text:
+        raise GfimuError(f"{name} must be a file path without NUL bytes, got {shown(text)}")
+    return value  # type: ignore[return-value]
 
 
 def as_count(value: object, name: str) -> int:

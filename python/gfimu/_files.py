@@ -4,10 +4,11 @@ naming the file."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import tomllib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 
 from gfimu._arrays import as_path, shown
@@ -24,13 +25,26 @@ def _path(path: str | os.PathLike[str], what: str) -> Path:
     return p
 
 
+def checked_path(path: object, name: str = "path") -> Path:
+    """``path`` as a :class:`~pathlib.Path` (see :func:`gfimu._arrays.as_path`)."""
+    return Path(as_path(path, name))
+
+
+@contextlib.contextmanager
+def writing(path: Path, name: str = "path") -> Iterator[None]:
+    """Errors of the operating system inside (a missing folder, no permission, a full disk)
+    become :class:`GfimuError` ``"{name}: cannot write {path} (reason)"``."""
+    try:
+        yield
+    except OSError as exc:
+        raise GfimuError(f"{name}: cannot write {path} ({exc.strerror or exc})") from None
+
+
 def write_document(path: str | os.PathLike[str], what: str, texts: Mapping[str, Callable[[], str]]) -> None:
     """Write the text ``texts[suffix]()`` of a ``what`` (e.g. "layout") to ``path``."""
     p = _path(path, what)
-    try:
+    with writing(p):
         p.write_text(texts[p.suffix.lower()](), encoding="utf-8")
-    except OSError as exc:
-        raise GfimuError(f"path: cannot write {p} ({exc.strerror or exc})") from None
 
 
 def parse_document(text: str, fmt: str, source: str, what: str) -> object:

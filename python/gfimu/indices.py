@@ -28,6 +28,7 @@ from gfimu import _core, _display
 from gfimu._arrays import as_float_array, as_layout, shown
 from gfimu._core import GfimuError
 from gfimu._deprecation import legacy_arguments
+from gfimu._files import checked_path, writing
 from gfimu.layout import Layout
 from gfimu.model import GROUPS, VARIABLES, canonical_gyro_axes
 
@@ -257,7 +258,8 @@ class IndicesBatch:
 
 def _write_csv(path: str | Path, columns: Mapping[str, np.ndarray]) -> None:
     """A CSV file of equal-length columns, a header of their names, numbers in full precision."""
-    with Path(path).open("w", newline="", encoding="utf-8") as fh:
+    p = checked_path(path)
+    with writing(p), p.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(list(columns))
         for row in zip(*columns.values(), strict=True):

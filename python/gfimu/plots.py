@@ -16,6 +16,7 @@ import numpy as np
 
 from gfimu._arrays import as_layout
 from gfimu._core import GfimuError
+from gfimu._files import checked_path, writing
 from gfimu.layout import Layout
 from gfimu.model import GROUPS, VARIABLES
 
@@ -57,7 +58,9 @@ def sensor_kinds(layout: Layout, *, tol: float = 1e-9) -> list[str]:
 
 def _finish(fig: Any, path: str | Path | None, plt: Any) -> Any:
     if path is not None:
-        fig.savefig(Path(path), dpi=150, bbox_inches="tight")
+        out = checked_path(path)
+        with writing(out):
+            fig.savefig(out, dpi=150, bbox_inches="tight")
         plt.close(fig)
     return fig
 

@@ -31,6 +31,7 @@ from gfimu._arrays import (
 )
 from gfimu._core import GfimuError
 from gfimu._deprecation import legacy_arguments
+from gfimu._files import checked_path, writing
 from gfimu.layout import Layout
 from gfimu.model import VARIABLES, canonical_gyro_axes
 from gfimu.noise import AccelNoise, GyroNoise
@@ -158,8 +159,10 @@ class Simulation:
     def to_file(self, path: str | Path) -> None:
         """Save as ``.npz`` (every array, with the layout) or ``.csv`` (one row per sample,
         the layout and settings in a ``#`` header line)."""
-        p = Path(path)
+        p = checked_path(path)
         meta = self._meta()
+        if p.suffix.lower() not in (".npz", ".csv"):
+            raise GfimuError(f"path: simulations are saved as .npz or .csv, got {shown(p.name)}")
         if p.suffix.lower() == ".npz":
             arrays: dict[str, Any] = {
                 "t": self.t,
@@ -175,16 +178,16 @@ class Simulation:
             }
             if self.gyro is not None:
                 arrays["gyro"] = self.gyro
-            np.savez(p, meta=np.array(json.dumps(meta)), **arrays)
-        elif p.suffix.lower() == ".csv":
+            with writing(p), p.open("wb") as fh:
+                np.savez(fh, meta=np.array(json.dumps(meta)), **arrays)
+        else:
             parts = [self.t[:, None], self.y, self.truth, self.omega]
             if self.gyro is not None:
                 parts.append(self.gyro)
             meta["accel_sd"] = self.accel_sd.tolist()
             header = f"{json.dumps(meta)}\n{','.join(self.columns())}"
-            np.savetxt(p, np.hstack(parts), delimiter=",", header=header, comments="# ", fmt="%.17g")
-        else:
-            raise GfimuError(f"path: simulations are saved as .npz or .csv, got {shown(p.name)}")
+            with writing(p), p.open("w", encoding="utf-8") as fh:
+                np.savetxt(fh, np.hstack(parts), delimiter=",", header=header, comments="# ", fmt="%.17g")
 
     @classmethod
     def from_file(cls, path: str | Path) -> Simulation:

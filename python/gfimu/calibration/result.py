@@ -6,7 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from gfimu._arrays import frozen
+from gfimu._arrays import as_each, as_real, frozen, shown
 from gfimu._core import GfimuError
 from gfimu._files import read_document, write_document
 from gfimu.calibration.constants import FILE_FORMAT, FILE_VERSION, GRAVITY
@@ -22,6 +22,9 @@ from gfimu.calibration.intervals import as_recording
 from gfimu.calibration.report import report
 from gfimu.io.recording import ArrayRecording
 from gfimu.layout import Layout
+
+#: The gains a calibration accepts (outside them a gain is a typo or a corrupt file).
+GAIN_BOUNDS = (1e-6, 1e6)
 
 #: The fields of a channel in a calibration file: (field, constructor argument, a 3-vector,
 #: optional (missing -> NaN), default when absent).
@@ -172,20 +175,32 @@ class ArrayCalibration:
         ):
             if not np.all(np.isfinite(getattr(self, key))):
                 raise GfimuError(f"{key} must be finite")
-        if np.any(self.accel_gain <= 0) or np.any(self.gyro_gain <= 0):
-            raise GfimuError("gains must be positive")
+        for key, count, of in (("accel_gain", n, "channel"), ("gyro_gain", m, "gyro channel")):
+            if count:
+                as_each(getattr(self, key), count, key, of=of, bounds=GAIN_BOUNDS, why="a scale factor")
         for key in ("accel_directions", "gyro_directions"):
             d = getattr(self, key)
-            if d.size and not np.allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-9):
-                set_(self, key, frozen(d / np.linalg.norm(d, axis=1, keepdims=True)))
-        g = float(self.gravity)
+            norms = np.linalg.norm(d, axis=1)
+            if np.any(norms < 1e-9):
+                k = int(np.flatnonzero(norms < 1e-9)[0])
+                raise GfimuError(f"{key}[{k}] must be a non-zero vector, got {shown(d[k].tolist())}")
+            if d.size and not np.allclose(norms, 1.0, atol=1e-9):
+                set_(self, key, frozen(d / norms[:, None]))
+        g = as_real(self.gravity, "gravity")
         if not (math.isfinite(g) and g > 0):
-            raise GfimuError(f"gravity must be positive, got {self.gravity!r}")
+            raise GfimuError(f"gravity must be positive, got {shown(self.gravity)}")
         set_(self, "gravity", g)
+        if not isinstance(self.status, Mapping):
+            raise GfimuError(f"status must be a mapping, got {type(self.status).__name__}")
         status = {}
-        for key, vals in dict(self.status).items():
+        for key, vals in self.status.items():
+            want = m if str(key).startswith("gyro") else n
+            if isinstance(vals, str) or not isinstance(vals, Sequence) or len(vals) != want:
+                raise GfimuError(f"status.{key} must be {want} strings, one per channel, got {shown(vals)}")
             status[str(key)] = tuple(str(v) for v in vals)
         set_(self, "status", MappingProxyType(status))
+        if not isinstance(self.summary, Mapping):
+            raise GfimuError(f"summary must be a mapping, got {type(self.summary).__name__}")
         set_(self, "summary", MappingProxyType(dict(self.summary)))
         if self.covariance is not None:
             set_(self, "covariance", frozen(self.covariance))
@@ -376,12 +391,12 @@ class ArrayCalibration:
                     return math.nan
                 raise GfimuError(f"{where}: a number is required")
             if isinstance(v, bool) or not isinstance(v, int | float):
-                raise GfimuError(f"{where}: expected a number, got {v!r}")
-            return float(v)
+                raise GfimuError(f"{where}: expected a number, got {shown(v)}")
+            return as_real(v, where)
 
         def vector(v: object, where: str, *, optional: bool = False) -> list[float]:
             if not (isinstance(v, list) and len(v) == 3):
-                raise GfimuError(f"{where}: expected a list of 3 numbers, got {v!r}")
+                raise GfimuError(f"{where}: expected a list of 3 numbers, got {shown(v)}")
             return [number(x, f"{where}[{k}]", optional=optional) for k, x in enumerate(v)]
 
         accel = data.get("accel")
@@ -416,8 +431,11 @@ class ArrayCalibration:
                     v = ch.get(in_file, [default] * 3 if is_vector and optional else default)
                     read = vector if is_vector else number
                     put(key, read(v, f"{w}.{in_file}", optional=optional))
-                for k, v in dict(ch.get("status", {})).items():
-                    status.setdefault(k if kind == "accel" else "gyro_" + k, []).append(str(v))
+                st = ch.get("status", {})
+                if not isinstance(st, dict) or not all(isinstance(v, str) for v in st.values()):
+                    raise GfimuError(f"{w}.status: expected a table of strings, got {shown(st)}")
+                for k, v in st.items():
+                    status.setdefault(k if kind == "accel" else "gyro_" + k, []).append(v)
         if len(set(cols["names"])) != len(cols["names"]):
             raise GfimuError(f"{source}: accelerometer channel names must be distinct")
         summary = data.get("summary", {})

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from gfimu._core import GfimuError
+from gfimu._files import checked_path, writing
 from gfimu.layout import Layout
 
 __all__ = ["draw_layouts"]
@@ -62,7 +63,8 @@ def draw_layouts(
         wrapped = "\n".join(textwrap.fill(t, 60) for t in str(title).split("\n"))
         plot_layout(lay, ax=ax, title=wrapped, extent=extent, arrow_length=arrow, names=names)
     fig.subplots_adjust(left=0.02, right=0.98, bottom=0.04, top=0.9, wspace=0.08)
-    out = Path(path)
-    fig.savefig(out, dpi=110, bbox_inches="tight")
+    out = checked_path(path)
+    with writing(out):
+        fig.savefig(out, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return out

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -13,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from gfimu._arrays import frozen
+from gfimu._arrays import as_float_array, as_layout, as_real, check_memory, frozen, shown
 from gfimu._core import GfimuError
+from gfimu._files import checked_path, parse_document, writing
 from gfimu.layout import Layout
 
 FILE_FORMAT = "gfimu-recording"
@@ -23,17 +25,24 @@ FILE_VERSION = 1
 
 def _freeze(value: Any, where: str) -> Any:
     """A read-only copy of JSON-like metadata (dicts become mappings, lists tuples)."""
+    try:
+        return _frozen(value, where)
+    except RecursionError:
+        raise GfimuError(f"{where}: metadata nested too deeply") from None
+
+
+def _frozen(value: Any, where: str) -> Any:
     if isinstance(value, Mapping):
         out = {}
         for k, v in value.items():
             if not isinstance(k, str):
-                raise GfimuError(f"{where}: keys must be strings, got {k!r}")
-            out[k] = _freeze(v, f"{where}.{k}")
+                raise GfimuError(f"{where}: keys must be strings, got {shown(k)}")
+            out[k] = _frozen(v, f"{where}.{k}")
         return MappingProxyType(out)
     if isinstance(value, list | tuple):
-        return tuple(_freeze(v, f"{where}[{i}]") for i, v in enumerate(value))
+        return tuple(_frozen(v, f"{where}[{i}]") for i, v in enumerate(value))
     if isinstance(value, np.ndarray):
-        return _freeze(value.tolist(), where)
+        return _frozen(value.tolist(), where)
     if isinstance(value, np.generic):
         return value.item()
     if value is None or isinstance(value, bool | int | float | str):
@@ -55,10 +64,7 @@ def _thaw(value: Any) -> Any:
 
 
 def _table(value: object, name: str, rows: int | None = None, cols: int | None = None) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise GfimuError(f"{name} cannot be read as an array of numbers ({exc})") from None
+    arr = as_float_array(value, name)
     if arr.ndim != 2:
         raise GfimuError(f"{name} must be 2-dimensional, got shape {arr.shape}")
     if rows is not None and arr.shape[0] != rows:
@@ -69,12 +75,9 @@ def _table(value: object, name: str, rows: int | None = None, cols: int | None =
 
 
 def _positive(value: object, name: str) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise GfimuError(f"{name} must be a positive number, got {value!r}") from None
+    v = as_real(value, name, what="a positive number")
     if not v > 0.0:
-        raise GfimuError(f"{name} must be positive (inf for no limit), got {v}")
+        raise GfimuError(f"{name} must be positive (inf for no limit), got {shown(v)}")
     return v
 
 
@@ -134,12 +137,10 @@ class ArrayRecording:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        try:
-            t = np.asarray(self.t, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise GfimuError(f"t cannot be read as an array of numbers ({exc})") from None
+        t = as_float_array(self.t, "t")
         if t.ndim != 1 or t.size == 0:
             raise GfimuError(f"t must be a non-empty 1-dimensional array, got shape {t.shape}")
+        check_memory("t", 24.0 * t.size, f"the checks and the copy of {shown(t.size)} sample times")
         if not np.all(np.isfinite(t)):
             bad = int(np.flatnonzero(~np.isfinite(t))[0])
             raise GfimuError(f"t must be finite; t[{bad}] = {t[bad]}")
@@ -157,6 +158,8 @@ class ArrayRecording:
             raise GfimuError(
                 f"accel has {accel.shape[1]} columns but the layout has {self.layout.n} channels"
             )
+        # The read-only copies (of a broadcast input too: a full copy each).
+        check_memory("t", 8.0 * n * (1 + accel.shape[1]), f"the copies of {shown(n)} samples")
         set_(self, "t", frozen(t))
         set_(self, "accel", frozen(accel))
         if self.gyro is None:
@@ -185,11 +188,15 @@ class ArrayRecording:
                 pos = _table(self.gyro_positions, "gyro_positions", cols=3)
                 if pos.shape[0] != m or not np.all(np.isfinite(pos)):
                     raise GfimuError(f"gyro_positions must be a finite ({m}, 3) array, got shape {pos.shape}")
-            names = tuple(f"g{k}" for k in range(m)) if self.gyro_names is None else tuple(self.gyro_names)
+            given = self.gyro_names
+            if given is not None and (isinstance(given, str) or not isinstance(given, Sequence)):
+                raise GfimuError(f"gyro_names must be {m} non-empty strings, got {shown(given)}")
+            names = tuple(f"g{k}" for k in range(m)) if given is None else tuple(given)
             if len(names) != m or not all(isinstance(x, str) and x for x in names):
                 raise GfimuError(f"gyro_names must be {m} non-empty strings")
             if len(set(names)) != m:
                 raise GfimuError("gyro_names must be distinct")
+            check_memory("gyro", 8.0 * gyro.size, f"a copy of {shown(gyro.size)} gyro samples")
             set_(self, "gyro", frozen(gyro))
             # Rows already of unit length (to rounding) are kept bit for bit (files round-trip).
             unit = np.abs(norms - 1.0) <= 4e-16
@@ -308,7 +315,7 @@ class ArrayRecording:
         Arrays ``t``, ``accel``, ``layout_json``, ``header_json`` (ranges, fs, metadata, gyro
         names) and, with gyros, ``gyro``, ``gyro_directions``, ``gyro_positions``.
         """
-        p = Path(path)
+        p = checked_path(path)
         if p.suffix.lower() != ".npz":
             raise GfimuError(f"path: recordings are saved as .npz, got {p.name!r}")
         header = {
@@ -330,56 +337,80 @@ class ArrayRecording:
             arrays["gyro"] = self.gyro
             arrays["gyro_directions"] = np.asarray(self.gyro_directions)
             arrays["gyro_positions"] = np.asarray(self.gyro_positions)
-        try:
-            with p.open("wb") as fh:
-                np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
-        except OSError as exc:
-            raise GfimuError(f"path: cannot write {p} ({exc.strerror})") from None
+        with writing(p), p.open("wb") as fh:
+            np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
 
     @classmethod
     def load(cls, path: str | Path) -> ArrayRecording:
         """Read a recording written by :meth:`save`. Errors name the file and the field."""
-        p = Path(path)
+        p = checked_path(path)
         try:
-            z = np.load(p, allow_pickle=False)
+            if p.is_file() and not zipfile.is_zipfile(p):
+                raise GfimuError(f"{p.name}: not a .npz recording (not a zip archive)")
+            # Our own handle: np.load leaves its own open when the archive is corrupt.
+            with p.open("rb") as raw, np.load(raw, allow_pickle=False) as z:
+                if not hasattr(z, "files"):
+                    raise GfimuError(f"{p.name}: not a .npz recording (a single array)")
+                return cls._from_npz(z, p.name)
         except OSError as exc:
             raise GfimuError(f"{p.name}: cannot read ({exc.strerror or exc})") from None
-        except (ValueError, EOFError) as exc:
-            raise GfimuError(f"{p.name}: not a .npz recording ({exc})") from None
-        if not hasattr(z, "files"):
-            raise GfimuError(f"{p.name}: not a .npz recording (a single array)")
-        with z:
-            for key in ("t", "accel", "layout_json", "header_json"):
-                if key not in z.files:
-                    raise GfimuError(f"{p.name}: not a gfimu recording (no field {key!r})")
+        except GfimuError:
+            raise
+        except Exception as exc:  # a corrupt archive: BadZipFile, zlib.error, EOFError, ...
+            raise GfimuError(
+                f"{p.name}: not a readable .npz recording ({type(exc).__name__}: {exc})"
+            ) from None
+
+    @classmethod
+    def _from_npz(cls, z: Any, name: str) -> ArrayRecording:
+        for key in ("t", "accel", "layout_json", "header_json"):
+            if key not in z.files:
+                raise GfimuError(f"{name}: not a gfimu recording (no field {key!r})")
+        # What the arrays would take once read (a small corrupt archive can claim terabytes).
+        sizes = {info.filename: info.file_size for info in z.zip.infolist()}
+        check_memory("path", float(sum(sizes.values())), f"the arrays of {name}")
+
+        def field(key: str) -> np.ndarray:
             try:
-                header = json.loads(str(z["header_json"]))
-            except json.JSONDecodeError as exc:
-                raise GfimuError(f"{p.name}: header_json is not valid JSON ({exc})") from None
-            if not isinstance(header, dict) or header.get("format") != FILE_FORMAT:
-                raise GfimuError(f"{p.name}: header_json.format must be {FILE_FORMAT!r}")
-            if header.get("version") != FILE_VERSION:
-                raise GfimuError(f"{p.name}: header_json.version {header.get('version')!r} is not supported")
-            layout = Layout.from_json(str(z["layout_json"]), source=f"{p.name}: layout_json")
-            gyro = z["gyro"] if "gyro" in z.files else None
-            try:
-                return cls(
-                    t=z["t"],
-                    accel=z["accel"],
-                    layout=layout,
-                    gyro=gyro,
-                    gyro_directions=z["gyro_directions"] if gyro is not None else None,
-                    gyro_positions=z["gyro_positions"] if gyro is not None else None,
-                    accel_range=_unnum(header.get("accel_range", math.inf)),
-                    gyro_range=_unnum(header.get("gyro_range", math.inf)),
-                    fs=_unnum(header.get("fs", math.nan)),
-                    meta=header.get("meta", {}),
-                    gyro_names=header.get("gyro_names"),
+                return np.asarray(z[key])
+            except Exception as exc:  # a corrupt member: BadZipFile, zlib.error, EOFError, ...
+                raise GfimuError(
+                    f"{name}: field {key!r} cannot be read ({type(exc).__name__}: {exc})"
+                ) from None
+
+        def text(key: str) -> str:
+            arr = field(key)
+            if arr.shape != () or arr.dtype.kind != "U":
+                raise GfimuError(
+                    f"{name}: field {key!r} must be one string, got {arr.dtype} of shape {arr.shape}"
                 )
-            except GfimuError as exc:
-                raise GfimuError(f"{p.name}: {exc}") from None
-            except KeyError as exc:
-                raise GfimuError(f"{p.name}: missing field {exc}") from None
+            return str(arr)
+
+        header = parse_document(text("header_json"), "JSON", f"{name}: header_json", "recording header")
+        if not isinstance(header, dict) or header.get("format") != FILE_FORMAT:
+            raise GfimuError(f"{name}: header_json.format must be {FILE_FORMAT!r}")
+        if header.get("version") != FILE_VERSION:
+            raise GfimuError(f"{name}: header_json.version {shown(header.get('version'))} is not supported")
+        layout = Layout.from_json(text("layout_json"), source=f"{name}: layout_json")
+        gyro = field("gyro") if "gyro" in z.files else None
+        try:
+            return cls(
+                t=field("t"),
+                accel=field("accel"),
+                layout=layout,
+                gyro=gyro,
+                gyro_directions=field("gyro_directions") if gyro is not None else None,
+                gyro_positions=field("gyro_positions") if gyro is not None else None,
+                accel_range=_unnum(header.get("accel_range", math.inf), "header_json.accel_range"),
+                gyro_range=_unnum(header.get("gyro_range", math.inf), "header_json.gyro_range"),
+                fs=_unnum(header.get("fs", math.nan), "header_json.fs"),
+                meta=header.get("meta", {}),
+                gyro_names=header.get("gyro_names"),
+            )
+        except GfimuError as exc:
+            raise GfimuError(f"{name}: {exc}") from None
+        except KeyError as exc:
+            raise GfimuError(f"{name}: missing field {exc}") from None
 
     # -- CSV --------------------------------------------------------------------------------
     def to_csv(self, path: str | Path) -> None:
@@ -391,7 +422,7 @@ class ArrayRecording:
         ``t`` (s), one column per accelerometer channel named as in the layout (m/s^2), one
         column per gyro channel named by ``gyro_names`` (rad/s). Missing samples are ``nan``.
         """
-        p = Path(path)
+        p = checked_path(path)
         lines = [
             f"# {FILE_FORMAT} {FILE_VERSION}",
             f"# fs: {json.dumps(self.fs)}",
@@ -405,12 +436,9 @@ class ArrayRecording:
         lines.append(f"# meta: {json.dumps(_thaw(self.meta))}")
         lines.append(",".join(column_names(self)))
         data = np.column_stack([self.t, self.accel] + ([] if self.gyro is None else [self.gyro]))
-        try:
-            with p.open("w", encoding="utf-8", newline="\n") as fh:
-                fh.write("\n".join(lines) + "\n")
-                np.savetxt(fh, data, delimiter=",", fmt="%.17g")
-        except OSError as exc:
-            raise GfimuError(f"path: cannot write {p} ({exc.strerror})") from None
+        with writing(p), p.open("w", encoding="utf-8", newline="\n") as fh:
+            fh.write("\n".join(lines) + "\n")
+            np.savetxt(fh, data, delimiter=",", fmt="%.17g")
 
     @classmethod
     def from_csv(
@@ -429,11 +457,13 @@ class ArrayRecording:
         then the layout's channel names, then any gyro columns (which need
         ``gyro_directions`` unless they come in x, y, z triples). Keywords override the header.
         """
-        p = Path(path)
+        p = checked_path(path)
+        if layout is not None:
+            layout = as_layout(layout)
         try:
             text = p.read_text(encoding="utf-8")
         except OSError as exc:
-            raise GfimuError(f"path: cannot read {p} ({exc.strerror})") from None
+            raise GfimuError(f"path: cannot read {p} ({exc.strerror or exc})") from None
         except UnicodeDecodeError:
             raise GfimuError(f"{p.name}: not a CSV recording (not UTF-8 text)") from None
         header: dict[str, Any] = {}
@@ -449,12 +479,8 @@ class ArrayRecording:
             key, sep, value = content.partition(":")
             if not sep:
                 continue
-            try:
-                header[key.strip()] = json.loads(value)
-            except json.JSONDecodeError as exc:
-                raise GfimuError(
-                    f"{p.name}: header line {i + 1} ({key.strip()}) is not valid JSON ({exc})"
-                ) from None
+            where = f"{p.name}: header line {i + 1} ({shown(key.strip())})"
+            header[key.strip()] = parse_document(value, "JSON", where, "recording header")
         else:
             body_start = len(lines)
         if body_start >= len(lines):
@@ -493,11 +519,11 @@ class ArrayRecording:
                 gyro_positions=header.get("gyro_positions") if gyro is not None else None,
                 accel_range=accel_range
                 if accel_range is not None
-                else _unnum(header.get("accel_range", math.inf)),
+                else _unnum(header.get("accel_range", math.inf), "accel_range"),
                 gyro_range=gyro_range
                 if gyro_range is not None
-                else _unnum(header.get("gyro_range", math.inf)),
-                fs=fs if fs is not None else _unnum(header.get("fs", math.nan)),
+                else _unnum(header.get("gyro_range", math.inf), "gyro_range"),
+                fs=fs if fs is not None else _unnum(header.get("fs", math.nan), "fs"),
                 meta=header.get("meta", {}),
                 gyro_names=tuple(gyro_cols) if gyro_cols else None,
             )
@@ -510,15 +536,16 @@ def _num(x: float) -> float | str:
     return x if math.isfinite(x) else str(x)
 
 
-def _unnum(x: object) -> float:
+def _unnum(x: object, name: str) -> float:
+    """A number of a file's header (``"inf"`` and ``"nan"`` as strings)."""
     if isinstance(x, str):
         try:
             return float(x)
         except ValueError:
-            raise GfimuError(f"expected a number, got {x!r}") from None
+            raise GfimuError(f"{name}: expected a number, got {shown(x)}") from None
     if not isinstance(x, int | float) or isinstance(x, bool):
-        raise GfimuError(f"expected a number, got {x!r}")
-    return float(x)
+        raise GfimuError(f"{name}: expected a number, got {shown(x)}")
+    return as_real(x, name)
 
 
 def column_names(rec: ArrayRecording) -> Sequence[str]:
