@@ -539,3 +539,50 @@ def test_huge_numbers_in_a_toml_calibration(full, tmp_path):
     p.write_text(text.replace("gravity = ", "gravity = 1" + "0" * 400 + " # ", 1))
     with pytest.raises(gfimu.GfimuError, match=r"c\.toml: gravity = 1e\+400 is beyond the range"):
         ArrayCalibration.from_file(p)
+
+
+def test_arguments_of_the_phase_functions_are_checked(full):
+    _, rec, iv, _ = full
+    with pytest.raises(gfimu.GfimuError, match=r"cal must be a gfimu\.calibration\.ArrayCalibration"):
+        gfimu.calibration.report(None)  # type: ignore[arg-type]
+    for kw, match in (
+        ({"threshold": "abc"}, "threshold must be a number"),
+        ({"threshold": np.array([3.0, 4.0])}, "threshold must be a number"),
+        ({"window": 1e308}, r"window = 1e\+308 s is longer than the recording"),
+        ({"window": "1"}, "window must be a number of seconds"),
+        ({"min_duration": math.inf}, "min_duration must be a non-negative number of seconds"),
+        ({"margin": -1.0}, "margin must be a non-negative"),
+        ({"floor_quantile": None}, "floor_quantile must be a number"),
+        ({"use_gyro": "no"}, "use_gyro must be True or False"),
+    ):
+        with pytest.raises(gfimu.GfimuError, match=match):
+            static_intervals(rec, **kw)
+    for bad, match in (
+        ([(0, math.inf)], r"\(0, inf\) is not a non-empty range"),
+        ([(0, 10.5)], r"\(0, 10.5\) is not a non-empty range"),
+        ([(0, "x")], r"intervals\[0\] is \(0, 'x'\)"),
+        (5, "intervals must be a sequence"),
+        (np.broadcast_to([[0, 60]], (10**9, 2)), r"1000000000 intervals at rest in a recording of"),
+    ):
+        with pytest.raises(gfimu.GfimuError, match=match):
+            calibrate(rec, intervals=bad)
+        with pytest.raises(gfimu.GfimuError, match=match):
+            dynamic_phase(rec, bad)
+    with pytest.raises(gfimu.GfimuError, match="dynamic must be one of"):
+        calibrate(rec, intervals=iv, dynamic=np.array(["on", "off"]))  # type: ignore[arg-type]
+    assert calibrate(rec, intervals=np.asarray(iv), dynamic="off").n_accel == 24
+
+
+def test_calibrations_and_recordings_pickle_and_copy(full):
+    import copy
+    import pickle
+
+    _, rec, _, cal = full
+    for other in (pickle.loads(pickle.dumps(cal)), copy.deepcopy(cal), copy.copy(cal)):
+        assert other.as_dict() == cal.as_dict()
+        assert other.parameter_names == cal.parameter_names
+        np.testing.assert_array_equal(other.covariance, cal.covariance)
+        assert dict(other.status) == dict(cal.status)
+        out, want = other.apply(rec), cal.apply(rec)
+        np.testing.assert_array_equal(out.accel, want.accel)
+        np.testing.assert_array_equal(out.gyro, want.gyro)

@@ -305,3 +305,19 @@ def test_ml_estimator_recovers_noise_free_rates_up_to_their_images(w, wd, name):
     np.testing.assert_allclose(fitted, y, atol=1e-8 * (1 + np.abs(y).max()))
     if np.abs(w).min() > 0.5:
         np.testing.assert_allclose(np.abs(e.omega[0]), np.abs(w), rtol=1e-6)
+
+
+def test_the_ml_estimator_pickles_and_copies():
+    import copy
+    import pickle
+
+    lay = presets.get("edwan2011", l=0.1)
+    est = gfimu.MlEstimator(lay, accel_sd=0.01, gyro_axes="zx", gyro_sd=[0.1, 0.2], gyro_range=30.0)
+    y = np.random.default_rng(0).normal(size=(20, 12))
+    g = np.ones((20, 2))
+    want = est.estimate(y, [0.0, 0.0, 1.0], g)
+    for other in (pickle.loads(pickle.dumps(est)), copy.deepcopy(est), copy.copy(est)):
+        assert repr(other) == repr(est) and other.gyro_axes == est.gyro_axes
+        got = other.estimate(y, [0.0, 0.0, 1.0], g)
+        np.testing.assert_array_equal(got.omega, want.omega)
+        np.testing.assert_array_equal(got.f, want.f)

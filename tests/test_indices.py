@@ -204,3 +204,15 @@ def test_degenerate_layouts_match_numpy(seed) -> None:
         assert ix.cond == pytest.approx(ref["cond"], rel=1e-7)
     else:
         assert np.isinf(ix.cond)
+
+
+def test_percentiles_are_checked_and_a_scalar_works():
+    lay = presets.get("edwan2011", l=0.1)
+    batch = gfimu.indices_batch(
+        np.repeat(lay.positions[None], 3, axis=0), np.repeat(lay.directions[None], 3, axis=0)
+    )
+    for bad in ([-1], [101], [np.nan], "50", [[5, 50]], []):
+        with pytest.raises(gfimu.GfimuError, match=r"q must be percentiles in \[0, 100\]|q must hold real"):
+            batch.percentiles(bad)  # type: ignore[arg-type]
+    assert batch.percentiles(50)["gdop"] == pytest.approx(batch.gdop[0])
+    assert batch.percentiles([5, 95])["gdop"].shape == (2,)

@@ -226,3 +226,23 @@ def test_per_sensor_parameters_apply_per_sensor() -> None:
     assert noise.bias[0] == 1.0
     with pytest.raises(ValueError, match="read-only"):
         noise.bias[0] = 5.0
+
+
+@pytest.fixture
+def limit():
+    before = gfimu.memory_limit()
+    yield
+    gfimu.set_memory_limit(before)
+
+
+def test_broadcast_parameters_are_checked_against_the_memory_limit(limit):
+    gfimu.set_memory_limit(2**30)
+    huge = np.broadcast_to(1e-3, (10**9,))
+    with pytest.raises(gfimu.GfimuError, match=r"^noise\.vrw: a copy of its 1000000000 values would need"):
+        gfimu.AccelNoise(vrw=huge)
+    with pytest.raises(gfimu.GfimuError, match=r"^noise\.misalignment: .* would need"):
+        gfimu.AccelNoise(misalignment=np.broadcast_to(1e-3, (10**9, 3)))
+    with pytest.raises(
+        gfimu.GfimuError, match=r"^gyro_noise\.arw: a copy of its 1000000000 values would need"
+    ):
+        gfimu.GyroNoise(arw=huge)

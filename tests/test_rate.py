@@ -174,3 +174,14 @@ def test_bad_input_is_refused_with_the_argument_named():
     bare = SimpleNamespace(**{**vars(rec), "meta": {}})
     with pytest.raises(gfimu.GfimuError, match="accel_sd is needed"):
         estimate_rate(bare, "ekf", use_gyro=False)
+
+
+def test_a_recording_method_or_noise_of_the_wrong_kind_is_refused():
+    rec, _ = _recording(n=20)
+    for bad in (None, 3, "exp_1.bin"):
+        with pytest.raises(gfimu.GfimuError, match=r"rec must be a gfimu\.io\.ArrayRecording"):
+            estimate_rate(bad, "ekf")
+    with pytest.raises(gfimu.GfimuError, match="method must be one of"):
+        estimate_rate(rec, np.array(["ekf", "ml"]))  # type: ignore[arg-type]
+    with pytest.raises(gfimu.GfimuError, match="noise must be one of"):
+        MotionModel(noise=np.array(["motion", "static"]))  # type: ignore[arg-type]

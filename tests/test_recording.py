@@ -390,3 +390,14 @@ def test_broadcast_inputs_are_checked_against_the_memory_limit(limit):
     with pytest.raises(gfimu.GfimuError, match=r"^t: the copies of 2000000 samples would need"):
         gfimu.set_memory_limit(2**26)
         ArrayRecording(t=t, accel=np.broadcast_to(0.0, (t.size, 6)), layout=rec.layout)
+
+
+def test_recordings_pickle_and_copy():
+    import copy
+    import pickle
+
+    rec = dataclasses.replace(_rec(), meta={"a": {"b": [1, math.inf, {"c": None}]}, "s": "x"})
+    for other in (pickle.loads(pickle.dumps(rec)), copy.deepcopy(rec), copy.copy(rec)):
+        _same(rec, other)
+        assert other.meta["a"]["b"][1] == math.inf
+        assert not other.t.flags.writeable

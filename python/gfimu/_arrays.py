@@ -9,11 +9,12 @@ Numbers in messages are printed with ``%g`` (:func:`shown`), never as 70-digit i
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import os
 import re
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -139,6 +140,13 @@ def as_text(value: object, name: str) -> str:
     return value
 
 
+def as_choice(value: object, name: str, choices: tuple[str, ...]) -> str:
+    """``value`` if it is one of the strings ``choices``."""
+    if not (isinstance(value, str) and value in choices):
+        raise GfimuError(f"{name} must be one of {', '.join(map(repr, choices))}, got {shown(value)}")
+    return value
+
+
 def as_path(value: object, name: str) -> str | os.PathLike[str]:
     """``value`` as a file path (a non-empty string or a path-like object, without NUL bytes)."""
     text = value if isinstance(value, str) else None
@@ -168,6 +176,28 @@ def frozen(arr: object, dtype: type | None = np.float64) -> np.ndarray:
     base = np.array(arr, dtype=dtype, copy=True)
     base.setflags(write=False)
     return base.view()
+
+
+def thawed(value: object) -> object:
+    """Plain dicts for the read-only mappings of a frozen object's fields (tables in tuples
+    too), so that it can be pickled; everything else as it is."""
+    if isinstance(value, Mapping):
+        return {k: thawed(v) for k, v in value.items()}
+    if isinstance(value, tuple):
+        return tuple(thawed(v) for v in value)
+    return value
+
+
+def rebuilt(cls: type, fields: dict[str, object]) -> object:
+    """``cls(**fields)``: how a pickled frozen dataclass is made again (validated anew)."""
+    return cls(**fields)
+
+
+def reduced(obj: object) -> tuple[object, tuple[type, dict[str, object]]]:
+    """The ``__reduce__`` of a frozen dataclass whose fields are its constructor's arguments:
+    pickling and copying rebuild it through the constructor."""
+    fields = {f.name: thawed(getattr(obj, f.name)) for f in dataclasses.fields(obj)}  # type: ignore[arg-type]
+    return rebuilt, (type(obj), fields)
 
 
 @contextlib.contextmanager

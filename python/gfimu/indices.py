@@ -243,12 +243,15 @@ class IndicesBatch:
 
     def percentiles(self, q: Sequence[float] = (5, 50, 95)) -> dict[str, np.ndarray]:
         """Per index of :data:`INDEX_NAMES`, the given percentiles over the finite values (NaN
-        where there are none)."""
+        where there are none). ``q`` in [0, 100]."""
+        qs = as_float_array(q, "q")
+        if qs.ndim > 1 or qs.size == 0 or not np.all((qs >= 0) & (qs <= 100)):
+            raise GfimuError(f"q must be percentiles in [0, 100], got {shown(qs.tolist())}")
         out = {}
         for n in INDEX_NAMES:
             v = np.asarray(getattr(self, n), dtype=float)
             v = v[np.isfinite(v)]
-            out[n] = np.percentile(v, q) if v.size else np.full(len(q), np.nan)
+            out[n] = np.percentile(v, qs) if v.size else np.full(qs.shape, np.nan)
         return out
 
     def to_csv(self, path: str | Path) -> None:

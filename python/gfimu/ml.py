@@ -143,10 +143,27 @@ class MlEstimator:
         rng = gyro_range_of(gyro_range)
         iters = as_int(max_iterations, "max_iterations", minimum=1, maximum=2**32 - 1)
         step = as_positive(tol, "tol")
+        # The validated arguments: how the estimator is pickled and copied.
+        self._arguments = dict(
+            layout=self._layout,
+            accel_sd=sd,
+            gyro_axes=gyro_axes,
+            gyro_sd=np.array([gs["xyz".index(a)] for a in self._gyro_order]) if canon else None,
+            gyro_range=rng,
+            max_iterations=iters,
+            tol=step,
+        )
         with named_as_passed(**SD_RENAMED):
             self._core = _core.MlEstimator(
                 self._layout.positions, self._layout.directions, sd, canon, gs, iters, step, rng
             )
+
+    def __getstate__(self) -> dict[str, object]:
+        # Pickled and copied as its arguments: the estimator is built again from them.
+        return dict(self._arguments)
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__init__(**state)  # type: ignore[misc]
 
     @property
     def layout(self) -> Layout:

@@ -53,6 +53,8 @@ def _param(
     """A common or per-sensor parameter, validated: a float (or (3,) array for a vector
     parameter) when common, a read-only (N,) (or (N, 3)) array when per sensor."""
     arr = as_float_array(value, f"{prefix}.{name}")
+    # Its checks and its read-only copy (a broadcast array is copied in full).
+    check_memory(f"{prefix}.{name}", 10.0 * arr.size, f"a copy of its {shown(arr.size)} values")
     ok = arr.ndim in (1, 2) and arr.shape[-1] == 3 if vector else arr.ndim in (0, 1)
     if not ok:
         want = "3 numbers or an (N, 3) array" if vector else "a number or an (N,) array"
@@ -67,7 +69,7 @@ def _param(
             )
     else:
         if not np.all(np.isfinite(arr)):
-            raise GfimuError(f"{prefix}.{name} must be finite, got {arr.ravel().tolist()}")
+            raise GfimuError(f"{prefix}.{name} must be finite, got {shown(arr.ravel().tolist())}")
         if minimum is not None and np.any(arr < minimum):
             raise GfimuError(f"{prefix}.{name} must be >= {minimum:g}, got {arr.min()}")
     return float(arr) if arr.ndim == 0 else frozen(arr)

@@ -27,6 +27,7 @@ import numpy as np
 from gfimu import _core
 from gfimu._arrays import (
     as_bool,
+    as_choice,
     as_each,
     as_int,
     as_positive,
@@ -96,8 +97,7 @@ class MotionModel:
             if not (math.isfinite(v) and v >= 0.0):
                 raise GfimuError(f"{name} must be finite and >= 0, got {shown(v)}")
         as_positive(self.wdot_noise, "wdot_noise")
-        if self.noise not in ("motion", "adaptive", "static"):
-            raise GfimuError(f"noise must be 'motion', 'adaptive' or 'static', got {shown(self.noise)}")
+        as_choice(self.noise, "noise", ("motion", "adaptive", "static"))
         g = as_real(self.noise_gain, "noise_gain")
         if not 0.0 < g <= 1.0:
             raise GfimuError(f"noise_gain must be in (0, 1], got {shown(g)}")
@@ -234,8 +234,9 @@ def estimate_rate(
         For an unknown method, bad noise values, or a recording the filter cannot use (fewer
         than ten accelerometer channels).
     """
-    if method not in METHODS:
-        raise GfimuError(f"method must be one of {', '.join(METHODS)}, got {shown(method)}")
+    method = as_choice(method, "method", METHODS)
+    if not all(hasattr(rec, a) for a in ("layout", "accel", "accel_range", "fs", "t")):
+        raise GfimuError(f"rec must be a gfimu.io.ArrayRecording, got {type(rec).__name__}")
     use_gyro = as_bool(use_gyro, "use_gyro")
     mm = motion if motion is not None else MotionModel()
     if not isinstance(mm, MotionModel):

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from gfimu import _core
-from gfimu._arrays import as_int, as_positive
+from gfimu._arrays import as_choice, as_int, as_positive
 from gfimu._core import GfimuError
 from gfimu.calibration.constants import ESTIMATED, FROM_PRIOR, GRAVITY, MIN_RICH_SAMPLES, NOMINAL
 from gfimu.calibration.intervals import as_recording, checked_intervals, static_intervals
@@ -128,8 +128,7 @@ def calibrate(
         ("gyro_time_offset", gyro_time_offset, ("common", "group", "none")),
         ("scale_gauge", scale_gauge, ("gyro", "positions")),
     ):
-        if v not in ok:
-            raise GfimuError(f"{name} must be one of {', '.join(map(repr, ok))}, got {v!r}")
+        as_choice(v, name, ok)
     g = as_positive(gravity, "gravity")
     iv = static_intervals(rec) if intervals is None else checked_intervals(intervals, rec.n)
     lay = rec.layout

@@ -8,6 +8,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from gfimu import _core
+from gfimu._arrays import as_bool, as_real, shown
 from gfimu._core import GfimuError
 from gfimu.io.recording import ArrayRecording
 
@@ -60,19 +61,25 @@ def static_intervals(
     """
     rec = as_recording(rec)
     fs = float(rec.fs)
+    duration = rec.n / fs
+    samples = {}
     for name, v in (("window", window), ("min_duration", min_duration), ("margin", margin)):
-        if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-            raise GfimuError(f"{name} must be a non-negative number of seconds, got {v!r}")
+        s = as_real(v, name, what="a number of seconds")
+        if not (math.isfinite(s) and s >= 0):
+            raise GfimuError(f"{name} must be a non-negative number of seconds, got {shown(v)}")
+        if s > duration:
+            raise GfimuError(f"{name} = {shown(s)} s is longer than the recording ({shown(duration)} s)")
+        samples[name] = round(s * fs)
     iv = _core.static_intervals(
         np.ascontiguousarray(rec.accel),
         rec.accel_range,
-        np.ascontiguousarray(rec.gyro) if (use_gyro and rec.gyro is not None) else None,
+        np.ascontiguousarray(rec.gyro) if (as_bool(use_gyro, "use_gyro") and rec.gyro is not None) else None,
         rec.gyro_range,
-        window=max(3, round(window * fs) | 1),
-        threshold=float(threshold),
-        floor_quantile=float(floor_quantile),
-        min_length=round(min_duration * fs),
-        margin=round(margin * fs),
+        window=max(3, samples["window"] | 1),
+        threshold=as_real(threshold, "threshold"),
+        floor_quantile=as_real(floor_quantile, "floor_quantile"),
+        min_length=samples["min_duration"],
+        margin=samples["margin"],
     )
     return [(int(a), int(b)) for a, b in iv]
 
@@ -91,11 +98,25 @@ def dynamic_phase(rec: ArrayRecording, intervals: Sequence[tuple[int, int]] | No
 
 
 def checked_intervals(intervals: object, n: int) -> list[tuple[int, int]]:
+    """``intervals`` as sorted ``(start, stop)`` sample ranges of a recording of ``n`` samples."""
+    what = "intervals must be a sequence of (start, stop) sample indices"
     try:
-        iv = [(int(a), int(b)) for a, b in intervals]  # type: ignore[attr-defined]
-    except (TypeError, ValueError):
-        raise GfimuError("intervals must be a sequence of (start, stop) sample indices") from None
-    for a, b in iv:
-        if not 0 <= a < b <= n:
-            raise GfimuError(f"intervals: ({a}, {b}) is not a non-empty range of the {n} samples")
+        count = len(intervals)  # type: ignore[arg-type]
+    except TypeError:
+        raise GfimuError(what) from None
+    if count > n:
+        raise GfimuError(f"intervals: {shown(count)} intervals at rest in a recording of {n} samples")
+    iv = []
+    pairs: Sequence[object] = intervals  # type: ignore[assignment]
+    for k, pair in enumerate(pairs):
+        try:
+            a, b = pair  # type: ignore[misc]
+            a_, b_ = as_real(a, "start"), as_real(b, "stop")  # type: ignore[has-type]
+        except (TypeError, ValueError, GfimuError):
+            raise GfimuError(f"{what}; intervals[{k}] is {shown(pair)}") from None
+        if not (0 <= a_ < b_ <= n and a_ == int(a_) and b_ == int(b_)):
+            raise GfimuError(
+                f"intervals: ({shown(a_)}, {shown(b_)}) is not a non-empty range of the {n} samples"
+            )
+        iv.append((int(a_), int(b_)))
     return sorted(iv)

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from gfimu._core import GfimuError
 from gfimu.calibration.constants import ESTIMATED, FROM_PRIOR, NOMINAL, PARAMETER_KINDS
 
 if TYPE_CHECKING:
@@ -22,6 +23,10 @@ def _pm(v: float, s: float, fmt: str) -> str:
 def report(cal: ArrayCalibration) -> str:
     """The printed report of a calibration: every parameter with its standard deviation, and
     what the recording could not determine."""
+    from gfimu.calibration.result import ArrayCalibration
+
+    if not isinstance(cal, ArrayCalibration):
+        raise GfimuError(f"cal must be a gfimu.calibration.ArrayCalibration, got {type(cal).__name__}")
     s = cal.summary
     out = [
         f"Array calibration: {cal.n_accel} accelerometer and {cal.n_gyro} gyro channels, gravity {cal.gravity:g} m/s^2",

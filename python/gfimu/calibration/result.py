@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from gfimu._arrays import as_each, as_real, frozen, shown
+from gfimu._arrays import as_each, as_real, frozen, reduced, shown
 from gfimu._core import GfimuError
 from gfimu._files import read_document, write_document
 from gfimu.calibration.constants import FILE_FORMAT, FILE_VERSION, GRAVITY
@@ -205,6 +205,10 @@ class ArrayCalibration:
         if self.covariance is not None:
             set_(self, "covariance", frozen(self.covariance))
         set_(self, "parameter_names", tuple(self.parameter_names))
+
+    def __reduce__(self) -> tuple[object, tuple[type, dict[str, object]]]:
+        # Pickling and copying rebuild the calibration from its fields (its tables are read-only).
+        return reduced(self)
 
     # -- shape ------------------------------------------------------------------------------
     @property

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from gfimu._arrays import as_float_array, as_int, as_path, check_memory, shown
+from gfimu._arrays import as_choice, as_float_array, as_int, as_path, check_memory, shown
 from gfimu._core import GfimuError
 from gfimu.io.recording import ArrayRecording
 from gfimu.layout import Layout
@@ -126,8 +126,7 @@ def read_mimu4444(path: str | Path, *, gaps: str = "nan", layout: Layout | None 
         memory than :func:`gfimu.memory_limit`.
     """
     p = Path(as_path(path, "path"))
-    if not (isinstance(gaps, str) and gaps in ("nan", "drop")):
-        raise GfimuError(f"gaps must be 'nan' or 'drop', got {shown(gaps)}")
+    as_choice(gaps, "gaps", ("nan", "drop"))
     try:
         with p.open("rb") as fh:
             size = os.fstat(fh.fileno()).st_size

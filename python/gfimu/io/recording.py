@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from gfimu._arrays import as_float_array, as_layout, as_real, check_memory, frozen, shown
+from gfimu._arrays import as_float_array, as_layout, as_real, check_memory, frozen, reduced, shown
 from gfimu._core import GfimuError
 from gfimu._files import checked_path, parse_document, writing
 from gfimu.layout import Layout
@@ -215,6 +215,10 @@ class ArrayRecording:
         if not isinstance(self.meta, Mapping):
             raise GfimuError(f"meta must be a mapping, got {type(self.meta).__name__}")
         set_(self, "meta", _freeze(self.meta, "meta"))
+
+    def __reduce__(self) -> tuple[object, tuple[type, dict[str, object]]]:
+        # Pickling and copying rebuild the recording from its fields (its metadata is read-only).
+        return reduced(self)
 
     # -- shape ------------------------------------------------------------------------------
     @property
