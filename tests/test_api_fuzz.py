@@ -717,3 +717,24 @@ def test_a_simulation_file_round_trips(tmp_path) -> None:
         back = gfimu.Simulation.from_file(path)
         np.testing.assert_array_equal(back.y, SIM.y)
         assert back.fs == SIM.fs and back.seed == SIM.seed and back.layout == SIM.layout
+
+
+def test_huge_numbers_inside_arguments_are_abbreviated_in_messages() -> None:
+    from gfimu._arrays import shown
+
+    assert shown([(0, 10**300)]) == "[(0, 1e+300)]"
+    assert shown((10**30,)) == "(1e+30,)"
+    assert shown([[[[1]]]]) == "[[[[...]]]]"
+    assert shown(list(range(100))) == "[0, 1, 2, 3, 4, 5, ...]"
+    lay = gfimu.io.mimu4444_layout()
+    rec = gfimu.io.ArrayRecording(t=np.arange(5.0), accel=np.zeros((5, 24)), layout=lay)
+    for call in (
+        lambda: gfimu.calibration.static_intervals(rec, window=(0, 10**300)),  # type: ignore[arg-type]
+        lambda: gfimu.calibration.dynamic_phase(rec, [(0, 10**300)]),
+        lambda: gfimu.calibration.dynamic_phase(rec, [(10**300, 10**301)]),
+        lambda: rec.select(10**300),
+        lambda: gfimu.io.write_mimu4444_packet(10**300, 0, np.zeros((8, 6))),
+    ):
+        with pytest.raises(gfimu.GfimuError) as info:
+            call()
+        assert not _LONG_DIGITS.search(str(info.value)), info.value

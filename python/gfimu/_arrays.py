@@ -36,8 +36,9 @@ _GIB = 2**30
 FALLBACK_MEMORY_LIMIT = 8 * _GIB
 
 
-def shown(value: object) -> str:
-    """``value`` for an error message: numbers in ``%g`` form, long text cut to 60 characters."""
+def shown(value: object, *, _depth: int = 0) -> str:
+    """``value`` for an error message: numbers in ``%g`` form (in lists and tuples too), long
+    text cut to 60 characters."""
     if isinstance(value, bool):
         return repr(value)
     if isinstance(value, int | np.integer):
@@ -49,10 +50,19 @@ def shown(value: object) -> str:
         return f"{'-' if v < 0 else ''}{mantissa}e+{len(digits) - 1:02d}"
     if isinstance(value, float | np.floating):
         return f"{float(value):g}"
-    try:
-        text = repr(value)
-    except Exception:  # a value too deep or too odd to print
-        return f"a {type(value).__name__}"
+    if isinstance(value, list | tuple):
+        # Each number as above (a 300-digit integer inside a pair is abbreviated too), the
+        # first few items of a long or deep one.
+        if _depth > 2:
+            return "[...]" if isinstance(value, list) else "(...)"
+        items = [shown(v, _depth=_depth + 1) for v in value[:6]] + (["..."] if len(value) > 6 else [])
+        text = ", ".join(items) + ("," if isinstance(value, tuple) and len(value) == 1 else "")
+        text = f"[{text}]" if isinstance(value, list) else f"({text})"
+    else:
+        try:
+            text = repr(value)
+        except Exception:  # a value too deep or too odd to print
+            return f"a {type(value).__name__}"
     return text if len(text) <= 60 else text[:57] + "..."
 
 

@@ -266,7 +266,7 @@ class ArrayRecording:
         sl = slice(start, stop)
         a, b, _ = sl.indices(self.n)
         if b <= a:
-            raise GfimuError(f"select({start}, {stop}) holds no sample of the {self.n}")
+            raise GfimuError(f"select({shown(start)}, {shown(stop)}) holds no sample of the {self.n}")
         meta = dict(self.meta)
         offset = int(self.meta.get("selected", (0, 0))[0])
         meta["selected"] = [offset + a, offset + b]
