@@ -5,8 +5,11 @@ numbers. Whatever goes wrong, the command exits with 1 or 2 and prints one line,
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import subprocess
 import sys
+import time
 import zipfile
 from pathlib import Path
 
@@ -392,3 +395,46 @@ def test_parser_walk_finds_every_command() -> None:
     found = {p for p, _ in subparsers()}
     assert found == set(BASE)
     assert all(isinstance(p, argparse.ArgumentParser) for _, p in subparsers())
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full (a device that is always full)")
+@pytest.mark.parametrize("writer", sorted(WRITERS))
+def test_an_output_that_cannot_be_written_at_run_time_exits_1(capsys, tmp_path, sim_file, writer) -> None:
+    # A name every check accepts, whose writing fails (a full disk): a run-time error, exit 1,
+    # whichever command writes it.
+    argv, suffix = WRITERS[writer]
+    target = tmp_path / f"full{suffix}"
+    target.symlink_to("/dev/full")
+    full = [*expand(argv, tmp_path, sim_file), str(target)]
+    code, out, err = run(capsys, full)
+    # The run started (a progress bar may have been drawn): the last line is the error.
+    assert code == 1, (full, code, err)
+    assert err.strip().splitlines()[-1].startswith("gfimu: error: "), err
+    assert "No space left on device" in err and "Traceback" not in err + out, err
+
+
+def test_a_huge_initial_error_of_compare_is_refused_by_name(capsys) -> None:
+    argv = ["compare", "tan2001", "--duration", "0.2", "--omega0-error", "1e308"]
+    code, out, err = run(capsys, argv)
+    assert_clean_error(code, out, err, argv, codes=(2,))
+    assert "--omega0-error" in err and "internal error" not in err
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="process groups and SIGINT are POSIX")
+def test_ctrl_c_on_a_process_pool_sweep_prints_one_line() -> None:
+    argv = [sys.executable, "-m", "gfimu.cli", "sweep", "random", "--n", "6", "--count", "10000000"]
+    argv += ["--executor", "process", "--workers", "2"]
+    proc = subprocess.Popen(
+        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    try:
+        time.sleep(4.0)  # the workers are up and busy
+        os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole group
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, (proc.returncode, err[-2000:])
+    assert "Traceback" not in err and "concurrent.futures" not in err, err[-2000:]
+    assert err.strip().splitlines()[-1] == "gfimu: error: interrupted", err[-2000:]

@@ -12,6 +12,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+import gfimu
 from _mimu4444 import DATA, HAVE_SHARED, SHARED
 from _simrec import simulate, truth
 from gfimu import GfimuError
@@ -89,6 +90,15 @@ def test_error_budget_of_a_rigid_body_with_white_noise() -> None:
     assert bud.gyro_spread["rest"] < 0.01 and bud.gyro_spread["motion"] < 0.02
     assert bud.gyro_lead_ms == pytest.approx(-1e3 * tr.tau, abs=0.1)
     assert bud.above_20_hz < 0.01  # the motion is a sum of sinusoids below 3 Hz
+    # A dropped packet in the motion (a row of NaN, as read_mimu4444 fills it) leaves the
+    # budget finite.
+    a, b = gfimu.calibration.dynamic_phase(rec, iv)
+    accel, gyro = np.array(rec.accel), np.array(rec.gyro)
+    accel[(a + b) // 2] = np.nan
+    gyro[(a + b) // 2] = np.nan
+    holed = error_budget(dataclasses.replace(rec, accel=accel, gyro=gyro), cal, intervals=iv)
+    assert holed.above_20_hz == pytest.approx(bud.above_20_hz, rel=0.1, abs=1e-3)
+    assert np.isfinite(holed.raw_vs_calibrated)
 
 
 def test_triad_rates_undo_the_gyro_directions() -> None:

@@ -7,9 +7,12 @@ when tqdm is installed and ``progress`` is true.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
-from collections.abc import Callable, Iterable, Sequence
+import signal
+import threading
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any, TypeVar
 
@@ -95,9 +98,12 @@ def _process_map(fn: Callable[[T], R], jobs: Sequence[T], workers: int | None, b
     n = min(workers or os.cpu_count() or 1, len(jobs))
     results: list[Any] = [None] * len(jobs)
     # "spawn": safe with threads in the parent and identical on every platform.
-    pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+    pool = ProcessPoolExecutor(
+        max_workers=n, mp_context=multiprocessing.get_context("spawn"), initializer=_ignore_ctrl_c
+    )
     try:
-        futures = {pool.submit(fn, job): i for i, job in enumerate(jobs)}
+        with _workers_ignore_ctrl_c():
+            futures = {pool.submit(fn, job): i for i, job in enumerate(jobs)}
         for fut in as_completed(futures):
             results[futures[fut]] = fut.result()
             if bar is not None:
@@ -109,6 +115,27 @@ def _process_map(fn: Callable[[T], R], jobs: Sequence[T], workers: int | None, b
         raise
     pool.shutdown(wait=True)
     return results
+
+
+@contextlib.contextmanager
+def _workers_ignore_ctrl_c() -> Iterator[None]:
+    """While the pool starts its workers (the first submissions spawn them): SIGINT ignored,
+    which a spawned process inherits, so that a Ctrl-C while a worker is still starting up
+    does not print its traceback. Only the main thread can change it; elsewhere a no-op."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _ignore_ctrl_c() -> None:
+    """In a worker process: Ctrl-C (SIGINT, sent to the whole process group by a terminal) is
+    the parent's to handle; it ends the workers itself, without their tracebacks."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _terminate(pool: ProcessPoolExecutor) -> None:

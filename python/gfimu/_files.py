@@ -30,14 +30,19 @@ def checked_path(path: object, name: str = "path") -> Path:
     return Path(as_path(path, name))
 
 
+class WriteError(GfimuError):
+    """A file could not be written (a missing folder, no permission, a full disk): the run
+    failed, the arguments may be fine (the command line exits with 1 for it, not 2)."""
+
+
 @contextlib.contextmanager
 def writing(path: Path, name: str = "path") -> Iterator[None]:
-    """Errors of the operating system inside (a missing folder, no permission, a full disk)
-    become :class:`GfimuError` ``"{name}: cannot write {path} (reason)"``."""
+    """Errors of the operating system inside become :class:`WriteError`
+    ``"{name}: cannot write {path} (reason)"``."""
     try:
         yield
     except OSError as exc:
-        raise GfimuError(f"{name}: cannot write {path} ({exc.strerror or exc})") from None
+        raise WriteError(f"{name}: cannot write {path} ({exc.strerror or exc})") from None
 
 
 def write_document(path: str | os.PathLike[str], what: str, texts: Mapping[str, Callable[[], str]]) -> None:

@@ -167,7 +167,8 @@ def evaluate_mimu4444(
         aligned = triad_rates(full).mean(axis=1)
         clipped = (np.abs(np.asarray(rec.gyro)) >= clip).any(axis=1)
         accel_sd = cal.accel_noise_sd
-        gyro_sd = cal_a.gyro_dynamic_sd
+        # The gyros' sd in motion; without a dynamic phase to measure it, estimate_rate's default.
+        gyro_sd = cal_a.gyro_dynamic_sd if np.all(np.isfinite(cal_a.gyro_dynamic_sd)) else None
         est: dict[str, RateEstimate] = {}
         accel_only, fused_c, fused_o, vs_aligned = {}, {}, {}, {}
         for method in ("ml", "ekf", "smoother"):
@@ -348,7 +349,13 @@ def error_budget(
     spread = g - w[:, None, :]
     gyro_spread = {"rest": _rms(spread[rest]), "motion": _rms(spread[moving])}
     scored = moving & (speed > MIN_RATE)
-    spec = np.fft.rfft(ref[a:b], axis=0)
+    # A dropped packet is a row of NaN: interpolated over, for the spectrum only.
+    seg = np.array(ref[a:b])
+    ok = np.isfinite(seg).all(axis=1)
+    if ok.any() and not ok.all():
+        for k in range(3):
+            seg[~ok, k] = np.interp(t[a:b][~ok], t[a:b][ok], seg[ok, k])
+    spec = np.fft.rfft(seg, axis=0)
     freq = np.fft.rfftfreq(b - a, d=float(np.median(np.diff(t))))
     power = np.sum(np.abs(spec) ** 2, axis=1)
     gain = np.asarray(cal.gyro_gain) - 1.0

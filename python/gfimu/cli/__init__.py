@@ -6,8 +6,9 @@ single line ``gfimu: error: ...`` on stderr and
 
 * exit status 2 for a usage error: a malformed command line, or an option value, input file or
   output name that gfimu refuses (:class:`gfimu.GfimuError`);
-* exit status 1 when the run itself fails: an output that cannot be written, memory exhausted,
-  an internal error; a reproduction that does not match the paper also exits with 1;
+* exit status 1 when the run itself fails: an output that cannot be written (refused names
+  aside: a missing directory or a wrong suffix is found before any work, exit 2), memory
+  exhausted, an internal error; a reproduction that does not match the paper also exits with 1;
 * exit status 130 on Ctrl-C.
 
 No traceback is printed unless ``--debug`` is given (anywhere on the command line).
@@ -22,6 +23,7 @@ from collections.abc import Sequence
 
 from gfimu import __version__
 from gfimu._core import GfimuError
+from gfimu._files import WriteError
 from gfimu.cli import analyze as _analyze
 from gfimu.cli import compare as _compare
 from gfimu.cli import estimate as _estimate
@@ -96,6 +98,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except UsageError as exc:
         return _fail(str(exc), 2, debug)
+    except WriteError as exc:
+        return _fail(str(exc), 1, debug)
     except GfimuError as exc:
         message = _one_line(exc)
         return _fail(message, 1 if message.startswith("internal error") else 2, debug)

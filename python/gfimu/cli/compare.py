@@ -175,7 +175,10 @@ def run(args: argparse.Namespace) -> int:
     if gyro and gyro_noise is not None:
         per_axis = np.broadcast_to(np.asarray(gyro_noise.white_sd(args.fs), float), (3,))
         gyro_sd = np.maximum(per_axis[["xyz".index(a) for a in gyro]], 1e-9)
-    ekf = Ekf(lay, args.fs, accel_sd, w0, p0=max(args.omega0_error**2, 1e-6), gyro_axes=gyro, gyro_sd=gyro_sd)
+    variance = args.omega0_error * args.omega0_error
+    if not math.isfinite(variance):
+        raise GfimuError(f"--omega0-error: {args.omega0_error:g} rad/s is too large (its square overflows)")
+    ekf = Ekf(lay, args.fs, accel_sd, w0, p0=max(variance, 1e-6), gyro_axes=gyro, gyro_sd=gyro_sd)
     est = {"EKF": ekf.run(y, sim.gyro).omega}
     unavailable: dict[str, str] = {}
     for name, baseline in (
