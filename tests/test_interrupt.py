@@ -16,6 +16,8 @@ import time
 
 import pytest
 
+from _mimu4444 import DATA
+
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to a subprocess is POSIX")
 
 SETUP = """
@@ -63,6 +65,17 @@ CASES = {
         "rng = np.random.default_rng(0)\n"
         "big = gfimu.Layout(rng.normal(size=(1000, 3)) * 0.1, rng.normal(size=(1000, 3)))",
         "gfimu.Ekf(big, fs=1000.0, accel_sd=1e-3, omega0=[1.0, 2.0, 3.0])",
+    ),
+    "calibrate": (
+        "from gfimu.calibration import calibrate, static_intervals\n"
+        f"rec = gfimu.io.read_mimu4444({str(DATA / 'exp_1.bin')!r})\niv = static_intervals(rec)",
+        "calibrate(rec, intervals=iv)",
+    ),
+    "static_intervals": (
+        "from gfimu.calibration import static_intervals\n"
+        "lay24 = gfimu.io.mimu4444_layout()\nn = 1_500_000\n"
+        "rec = gfimu.io.ArrayRecording(t=np.arange(n) / 62.5, accel=np.random.default_rng(0).normal(size=(n, 24)), layout=lay24)",
+        "static_intervals(rec)",
     ),
     "estimate_ls": (
         "lay12 = gfimu.presets.get('edwan2011', l=0.1)\ny = np.ones((10**7, 12))",

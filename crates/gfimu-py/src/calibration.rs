@@ -6,9 +6,9 @@ use std::borrow::Cow;
 use gfimu_core::calibration::Vec3;
 use gfimu_core::calibration::gauge::{GaugeReference, ScaleGauge};
 use gfimu_core::calibration::self_calibration::{
-    BoardParameters, Estimate, Motion, Recording, Setup, Status, calibrate,
+    BoardParameters, Estimate, Motion, Recording, Setup, Status, calibrate_with,
 };
-use gfimu_core::calibration::static_intervals::{StaticDetector, static_intervals as detect};
+use gfimu_core::calibration::static_intervals::{StaticDetector, static_intervals_with as detect};
 use numpy::ndarray::Array2;
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
@@ -16,8 +16,8 @@ use numpy::{
 use pyo3::prelude::*;
 
 use crate::convert::{entries, fixed_rows, row_major, rows_array};
-use crate::errors::{CoreError, invalid};
-use crate::guard::{bytes_of, check_memory, g, guard};
+use crate::errors::invalid;
+use crate::guard::{Signals, bytes_of, check_memory, g, guard};
 
 /// A 2-D float table (named `name` in errors) as one row-major slice and its shape.
 fn table<'a>(
@@ -126,7 +126,8 @@ pub struct SelfCalibration {
     cost: f64,
 }
 
-/// Intervals at rest as a `(K, 2)` array of half-open sample ranges. Releases the GIL.
+/// Intervals at rest as a `(K, 2)` array of half-open sample ranges. Releases the GIL;
+/// Ctrl-C stops it.
 #[pyfunction]
 #[pyo3(signature = (accel, accel_range, gyro, gyro_range, *, window, threshold, floor_quantile, min_length, margin))]
 #[allow(clippy::too_many_arguments)]
@@ -177,17 +178,18 @@ fn static_intervals_checked<'py>(
             "gyro must have one row per accelerometer sample: {n} samples, {ng} rows"
         )));
     }
-    let iv = py
-        .detach(|| {
-            detect(
-                &a,
-                na,
-                accel_range,
-                gy.as_ref().map(|(_, m, d)| (d.as_ref(), *m, gyro_range)),
-                det,
-            )
-        })
-        .map_err(CoreError)?;
+    let mut signals = Signals::new();
+    let result = py.detach(|| {
+        detect(
+            &a,
+            na,
+            accel_range,
+            gy.as_ref().map(|(_, m, d)| (d.as_ref(), *m, gyro_range)),
+            det,
+            &mut || signals.keep_going(),
+        )
+    });
+    let iv = signals.result(result)?;
     Ok(Array2::from_shape_fn((iv.len(), 2), |(i, k)| {
         if k == 0 {
             iv[i].0 as i64
@@ -198,7 +200,7 @@ fn static_intervals_checked<'py>(
     .into_pyarray(py))
 }
 
-/// Joint ML self-calibration. Releases the GIL.
+/// Joint ML self-calibration. Releases the GIL; Ctrl-C stops it.
 #[pyfunction]
 #[pyo3(signature = (
     accel, accel_range, gyro, gyro_range, intervals, accel_group, gyro_delay_group,
@@ -333,7 +335,9 @@ fn self_calibrate<'py>(
             n_gyro: ng,
             gyro_range,
         };
-        let cal = py.detach(|| calibrate(&rec, &setup)).map_err(CoreError)?;
+        let mut signals = Signals::new();
+        let result = py.detach(|| calibrate_with(&rec, &setup, &mut || signals.keep_going()));
+        let cal = signals.result(result)?;
         let sm = cal.summary(&estimate);
         let p = &cal.parameters;
         let ix = &cal.index;

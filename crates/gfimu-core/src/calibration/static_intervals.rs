@@ -28,6 +28,7 @@ use alloc::vec::Vec;
 
 use super::static_positions::usable;
 use crate::error::{Error, Result};
+use crate::interrupt::{self, KeepGoing};
 
 /// Settings of [`static_intervals`] (all lengths in samples).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -118,6 +119,29 @@ pub fn static_intervals(
     gyro: Option<(&[f64], usize, f64)>,
     det: &StaticDetector,
 ) -> Result<Vec<(usize, usize)>> {
+    static_intervals_with(
+        accel,
+        n_accel,
+        accel_range,
+        gyro,
+        det,
+        &mut interrupt::never(),
+    )
+}
+
+/// [`static_intervals`] that calls `keep_going` before each channel's pass over the samples
+/// (see [`crate::interrupt`]).
+///
+/// # Errors
+/// Those of [`static_intervals`], and [`Error::Interrupted`] when `keep_going` says stop.
+pub fn static_intervals_with(
+    accel: &[f64],
+    n_accel: usize,
+    accel_range: f64,
+    gyro: Option<(&[f64], usize, f64)>,
+    det: &StaticDetector,
+    keep_going: KeepGoing<'_>,
+) -> Result<Vec<(usize, usize)>> {
     if n_accel == 0 || accel.len() % n_accel != 0 {
         return Err(Error::ShapeMismatch {
             argument: "accel (a multiple of the channel count)",
@@ -184,6 +208,7 @@ pub fn static_intervals(
     let mut seen = vec![false; n];
     let mut gyro_stats = Vec::new();
     for (col, is_gyro) in &columns {
+        interrupt::check(keep_going)?;
         let (mean, sd) = windowed(col, n, det.window);
         let mut finite: Vec<f64> = sd.iter().copied().filter(|v| v.is_finite()).collect();
         let Some(floor) = quantile(&mut finite, det.floor_quantile) else {
@@ -213,6 +238,7 @@ pub fn static_intervals(
     }
     // A steady rotation: the gyro's windowed mean away from its level at rest.
     for (mean, floor) in &gyro_stats {
+        interrupt::check(keep_going)?;
         let mut at_rest: Vec<f64> = (0..n)
             .filter(|&i| rest[i] && mean[i].is_finite())
             .map(|i| mean[i])

@@ -92,6 +92,7 @@ use super::fisher::{Fisher, GaugedBasis, constrained_covariance};
 use super::gauge::{GaugeReference, Gauges, ScaleGauge, constraint_rows, impose};
 use super::{Vec3, v3};
 use crate::error::Result;
+use crate::interrupt::{self, KeepGoing};
 
 mod normal;
 mod prepare;
@@ -296,12 +297,25 @@ pub struct Calibration {
 /// [`crate::Error::OutOfRange`] for settings, [`crate::Error::InvalidGeometry`] when the
 /// recording has neither intervals at rest nor a usable dynamic phase.
 pub fn calibrate(rec: &Recording<'_>, setup: &Setup) -> Result<Calibration> {
+    calibrate_with(rec, setup, &mut interrupt::never())
+}
+
+/// [`calibrate`] that calls `keep_going` every few dozen dynamic samples of each pass over
+/// the recording (see [`crate::interrupt`]).
+///
+/// # Errors
+/// Those of [`calibrate`], and [`crate::Error::Interrupted`] when `keep_going` says stop.
+pub fn calibrate_with(
+    rec: &Recording<'_>,
+    setup: &Setup,
+    keep_going: KeepGoing<'_>,
+) -> Result<Calibration> {
     let Prepared {
         mut prob,
         mut params,
         mut forces,
         mut motion,
-    } = prepare(rec, setup)?;
+    } = prepare(rec, setup, keep_going)?;
     let (n, g) = (prob.n_accel, prob.n_gyro);
     let (iterations, converged) = levenberg_marquardt(
         &mut prob,
@@ -311,11 +325,12 @@ pub fn calibrate(rec: &Recording<'_>, setup: &Setup) -> Result<Calibration> {
         setup.max_iterations,
         setup.tolerance,
         setup.variance_rounds.max(1),
-    );
+        keep_going,
+    )?;
     let factor = median(&prob.static_factor);
 
     // --- Fisher information at the optimum ---
-    let ne = prob.normal_equations(&params, &forces, &motion);
+    let ne = prob.normal_equations(&params, &forces, &motion, keep_going)?;
     let c = constraint_rows(&prob.gauges, &setup.reference, &prob.index, &params);
     let fisher = constrained_covariance(&ne.s, &c);
 
@@ -346,7 +361,7 @@ pub fn calibrate(rec: &Recording<'_>, setup: &Setup) -> Result<Calibration> {
             }
         }
     }
-    let res = prob.dynamic_residuals(&params, &motion);
+    let res = prob.dynamic_residuals(&params, &motion, keep_going)?;
     let rms = |s: f64, c: f64| if c > 0.0 { (s / c).sqrt() } else { f64::NAN };
     let sum = |v: &[f64]| v.iter().sum::<f64>();
     let accel_dynamic_sd = (0..n)
@@ -398,6 +413,7 @@ pub fn calibrate(rec: &Recording<'_>, setup: &Setup) -> Result<Calibration> {
 /// step, and the noise variances re-estimated after accepted steps (at most `reweights`
 /// times; the reference cost is reset at the new weights). Returns (iterations, converged):
 /// converged when the relative decrease of the cost is below `tolerance` at settled weights.
+#[allow(clippy::too_many_arguments)]
 fn levenberg_marquardt(
     prob: &mut Problem<'_>,
     params: &mut BoardParameters,
@@ -406,23 +422,25 @@ fn levenberg_marquardt(
     max_iterations: usize,
     tolerance: f64,
     reweights: usize,
-) -> (usize, bool) {
+    keep_going: KeepGoing<'_>,
+) -> Result<(usize, bool)> {
     if prob.index.len == 0 {
-        return (0, true);
+        return Ok((0, true));
     }
-    let mut cost = prob.cost(params, forces, motion);
+    let mut cost = prob.cost(params, forces, motion, keep_going)?;
     let mut lambda = 1e-4;
     let mut reweights_left = reweights.saturating_sub(1);
     let mut settled = reweights_left == 0;
     for it in 0..max_iterations {
-        let ne = prob.normal_equations(params, forces, motion);
+        interrupt::check(keep_going)?;
+        let ne = prob.normal_equations(params, forces, motion, keep_going)?;
         let c = constraint_rows(&prob.gauges, &prob.setup.reference, &prob.index, params);
         let basis = GaugedBasis::new(&ne.s, &c);
         let small_step = loop {
             let Some(delta) = basis.step(&ne.s, &ne.g, lambda) else {
                 lambda *= 10.0;
                 if lambda > 1e10 {
-                    return (it + 1, false);
+                    return Ok((it + 1, false));
                 }
                 continue;
             };
@@ -441,8 +459,8 @@ fn levenberg_marquardt(
                 &mut f2,
                 &mut m2,
             );
-            prob.refine_locals(&p2, &mut f2, &mut m2);
-            let c2 = prob.cost(&p2, &f2, &m2);
+            prob.refine_locals(&p2, &mut f2, &mut m2, keep_going)?;
+            let c2 = prob.cost(&p2, &f2, &m2, keep_going)?;
             if c2 <= cost {
                 let dec = cost - c2;
                 *params = p2;
@@ -457,21 +475,21 @@ fn levenberg_marquardt(
             }
             lambda *= 10.0;
             if lambda > 1e10 {
-                return (it + 1, false);
+                return Ok((it + 1, false));
             }
         };
         if small_step && settled {
-            return (it + 1, true);
+            return Ok((it + 1, true));
         }
         if reweights_left > 0 {
             reweights_left -= 1;
-            let change = prob.reestimate_variances(params, forces, motion, true);
-            prob.refine_locals(params, forces, motion);
-            cost = prob.cost(params, forces, motion);
+            let change = prob.reestimate_variances(params, forces, motion, true, keep_going)?;
+            prob.refine_locals(params, forces, motion, keep_going)?;
+            cost = prob.cost(params, forces, motion, keep_going)?;
             settled = change < VARIANCE_TOL || reweights_left == 0;
         } else {
             settled = true;
         }
     }
-    (max_iterations, false)
+    Ok((max_iterations, false))
 }

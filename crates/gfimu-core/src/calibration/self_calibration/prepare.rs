@@ -17,6 +17,7 @@ use crate::calibration::static_positions::{
 };
 use crate::detail;
 use crate::error::{Error, Result};
+use crate::interrupt::KeepGoing;
 
 /// A prepared problem with its starting point.
 pub(super) struct Prepared<'s> {
@@ -27,7 +28,11 @@ pub(super) struct Prepared<'s> {
 }
 
 /// Validate, compute the statistics, choose the free parameters and gauges, and start.
-pub(super) fn prepare<'s>(rec: &Recording<'_>, setup: &'s Setup) -> Result<Prepared<'s>> {
+pub(super) fn prepare<'s>(
+    rec: &Recording<'_>,
+    setup: &'s Setup,
+    keep_going: KeepGoing<'_>,
+) -> Result<Prepared<'s>> {
     let n = rec.n_accel;
     let g = rec.n_gyro;
     if n == 0 || rec.accel.len() % n != 0 {
@@ -453,9 +458,9 @@ pub(super) fn prepare<'s>(rec: &Recording<'_>, setup: &'s Setup) -> Result<Prepa
             prev = Some(w);
         }
     }
-    prob.refine_locals(&params, &mut forces, &mut motion);
+    prob.refine_locals(&params, &mut forces, &mut motion, keep_going)?;
     // The starting motion used the static noise for every channel: re-weight before fitting.
-    prob.reestimate_variances(&params, &forces, &motion, false);
+    prob.reestimate_variances(&params, &forces, &motion, false, keep_going)?;
     impose(
         &prob.gauges,
         &setup.reference,
@@ -464,7 +469,7 @@ pub(super) fn prepare<'s>(rec: &Recording<'_>, setup: &'s Setup) -> Result<Prepa
         &mut forces,
         &mut motion,
     );
-    prob.refine_locals(&params, &mut forces, &mut motion);
+    prob.refine_locals(&params, &mut forces, &mut motion, keep_going)?;
 
     Ok(Prepared {
         prob,

@@ -16,6 +16,22 @@ use crate::calibration::array_model::{accel_model, gyro_model};
 use crate::calibration::gauge::Gauges;
 use crate::calibration::static_positions::{IntervalStatistics, gravity_vector};
 use crate::error::{Error, Result};
+use crate::interrupt::{self, KeepGoing};
+
+/// Dynamic samples between two calls of the `KeepGoing` check in a pass over the recording
+/// (each sample is tens of microseconds of work: its motion refined, or its block of the
+/// normal equations eliminated).
+pub(super) const CHECK_SAMPLES: usize = 64;
+
+/// The `KeepGoing` check at every [`CHECK_SAMPLES`]-th sample `d` of a pass.
+#[inline]
+pub(super) fn every(d: usize, keep_going: KeepGoing<'_>) -> Result<()> {
+    if d % CHECK_SAMPLES == 0 {
+        interrupt::check(keep_going)
+    } else {
+        Ok(())
+    }
+}
 
 /// The data of the problem, prepared from the recording.
 pub(super) struct Problem<'s> {
@@ -172,7 +188,8 @@ impl<'s> Problem<'s> {
         p: &BoardParameters,
         forces: &mut [Vec3],
         motion: &mut [Motion],
-    ) {
+        keep_going: KeepGoing<'_>,
+    ) -> Result<()> {
         let n = self.n_accel;
         let mut y = vec![0.0; n];
         for (m, f) in forces.iter_mut().enumerate() {
@@ -190,8 +207,10 @@ impl<'s> Problem<'s> {
         }
         let mut rows = Vec::with_capacity(self.n_accel + self.n_gyro);
         for (d, x) in motion.iter_mut().enumerate() {
+            every(d, keep_going)?;
             self.refine_sample(d, p, x, &mut rows);
         }
+        Ok(())
     }
 
     pub(super) fn refine_sample(
@@ -247,7 +266,13 @@ impl<'s> Problem<'s> {
         }
     }
 
-    pub(super) fn cost(&self, p: &BoardParameters, forces: &[Vec3], motion: &[Motion]) -> f64 {
+    pub(super) fn cost(
+        &self,
+        p: &BoardParameters,
+        forces: &[Vec3],
+        motion: &[Motion],
+        keep_going: KeepGoing<'_>,
+    ) -> Result<f64> {
         let mut c = 0.0;
         let mut srows = Vec::new();
         let mut grows = Vec::new();
@@ -265,10 +290,11 @@ impl<'s> Problem<'s> {
                 .sum::<f64>();
         }
         for (d, x) in motion.iter().enumerate() {
+            every(d, keep_going)?;
             self.dynamic_rows(d, p, x, &mut drows);
             c += Self::sample_cost(&drows);
         }
-        c
+        Ok(c)
     }
 
     pub(super) fn normal_equations(
@@ -276,7 +302,8 @@ impl<'s> Problem<'s> {
         p: &BoardParameters,
         forces: &[Vec3],
         motion: &[Motion],
-    ) -> Normal {
+        keep_going: KeepGoing<'_>,
+    ) -> Result<Normal> {
         let np = self.index.len;
         let mut ne = Normal::new(np);
         let mut v2 = DMatrix::zeros(2, np);
@@ -292,11 +319,12 @@ impl<'s> Problem<'s> {
             ne.add_block(&grows, &mut v0);
         }
         for (d, x) in motion.iter().enumerate() {
+            every(d, keep_going)?;
             self.dynamic_rows(d, p, x, &mut drows);
             ne.add_block(&drows, &mut v9);
         }
         ne.finish();
-        ne
+        Ok(ne)
     }
 
     pub(super) fn apply_step(&self, p: &BoardParameters, delta: &DVector<f64>) -> BoardParameters {
@@ -339,7 +367,8 @@ impl<'s> Problem<'s> {
         &self,
         p: &BoardParameters,
         motion: &[Motion],
-    ) -> DynamicResiduals {
+        keep_going: KeepGoing<'_>,
+    ) -> Result<DynamicResiduals> {
         let (n, g) = (self.n_accel, self.n_gyro);
         let mut r = DynamicResiduals {
             accel_ss: vec![0.0; n],
@@ -351,6 +380,7 @@ impl<'s> Problem<'s> {
         };
         let mut rows = Vec::with_capacity(n + g);
         for (d, x) in motion.iter().enumerate() {
+            every(d, keep_going)?;
             self.dynamic_rows(d, p, x, &mut rows);
             let mut u = SMatrix::<f64, 9, 9>::zeros();
             for row in &rows {
@@ -382,7 +412,7 @@ impl<'s> Problem<'s> {
                 }
             }
         }
-        r
+        Ok(r)
     }
 
     /// Re-estimate the variance components from the residuals (the static ones only with
@@ -393,7 +423,8 @@ impl<'s> Problem<'s> {
         forces: &[Vec3],
         motion: &[Motion],
         with_static: bool,
-    ) -> f64 {
+        keep_going: KeepGoing<'_>,
+    ) -> Result<f64> {
         let (n, g) = (self.n_accel, self.n_gyro);
         let mut change: f64 = 0.0;
         let mut rel = |old_w: f64, new_w: f64| {
@@ -452,7 +483,7 @@ impl<'s> Problem<'s> {
         }
         // Dynamic: per channel, each row counting 1 - its leverage.
         if !motion.is_empty() {
-            let res = self.dynamic_residuals(p, motion);
+            let res = self.dynamic_residuals(p, motion, keep_going)?;
             for j in 0..n {
                 let dof = res.accel_dof[j] - 4.0;
                 if dof >= 1.0 && res.accel_ss[j] > 0.0 {
@@ -470,7 +501,7 @@ impl<'s> Problem<'s> {
                 }
             }
         }
-        change
+        Ok(change)
     }
 }
 

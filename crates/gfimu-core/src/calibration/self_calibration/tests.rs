@@ -2,6 +2,7 @@
 
 use super::*;
 use crate::calibration::gauge::impose;
+use crate::interrupt::never;
 use nalgebra::DVector;
 use rand_distr::{Distribution, StandardNormal};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -308,6 +309,39 @@ fn check_against_truth(sim: &Sim, cal: &Calibration) -> (f64, usize, f64) {
 }
 
 #[test]
+fn an_interrupted_calibration_stops_with_interrupted_at_every_stage() {
+    let sim = simulate(&Opts {
+        n_dynamic: 800,
+        ..Opts::default()
+    });
+    let rec = recording(&sim);
+    // Count the checks of a whole fit, then stop at the first and a middle one.
+    let mut total = 0usize;
+    calibrate_with(&rec, &sim.setup, &mut || {
+        total += 1;
+        true
+    })
+    .unwrap();
+    // A check per iteration, and per 64 dynamic samples of each pass over them.
+    let cal = calibrate(&rec, &sim.setup).unwrap();
+    assert!(!cal.dynamic_samples.is_empty());
+    assert!(
+        total > cal.iterations * (cal.dynamic_samples.len() / 64),
+        "{total} checks"
+    );
+    for stop_at in [1, total / 2] {
+        let mut calls = 0usize;
+        let e = calibrate_with(&rec, &sim.setup, &mut || {
+            calls += 1;
+            calls < stop_at
+        })
+        .unwrap_err();
+        assert_eq!(e, crate::Error::Interrupted);
+        assert_eq!(calls, stop_at, "the fit went on after its check said stop");
+    }
+}
+
+#[test]
 fn recovers_a_simulated_board_within_its_fisher_std() {
     let sim = simulate(&Opts::default());
     let cal = calibrate(&recording(&sim), &sim.setup).unwrap();
@@ -391,14 +425,17 @@ fn gradient_is_that_of_the_reduced_cost() {
         params,
         mut forces,
         mut motion,
-    } = prepare(&rec, &sim.setup).unwrap();
-    let ne = prob.normal_equations(&params, &forces, &motion);
+    } = prepare(&rec, &sim.setup, &mut never()).unwrap();
+    let ne = prob
+        .normal_equations(&params, &forces, &motion, &mut never())
+        .unwrap();
     let reduced = |delta: &DVector<f64>, f: &mut Vec<Vec3>, m: &mut Vec<Motion>| -> f64 {
         let q = prob.apply_step(&params, delta);
         let mut f2 = f.clone();
         let mut m2 = m.clone();
-        prob.refine_locals(&q, &mut f2, &mut m2);
-        prob.cost(&q, &f2, &m2)
+        prob.refine_locals(&q, &mut f2, &mut m2, &mut never())
+            .unwrap();
+        prob.cost(&q, &f2, &m2, &mut never()).unwrap()
     };
     let p = prob.index.len;
     let picks = [
@@ -446,9 +483,11 @@ fn information_is_the_curvature_of_the_reduced_cost() {
         params,
         forces,
         motion,
-    } = prepare(&rec, &sim.setup).unwrap();
-    let ne = prob.normal_equations(&params, &forces, &motion);
-    let c0 = prob.cost(&params, &forces, &motion);
+    } = prepare(&rec, &sim.setup, &mut never()).unwrap();
+    let ne = prob
+        .normal_equations(&params, &forces, &motion, &mut never())
+        .unwrap();
+    let c0 = prob.cost(&params, &forces, &motion, &mut never()).unwrap();
     // The normal equations accumulate the same cost over the same rows.
     assert!((ne.cost - c0).abs() <= 1e-10 * c0, "{} vs {c0}", ne.cost);
     let p = prob.index.len;
@@ -459,8 +498,9 @@ fn information_is_the_curvature_of_the_reduced_cost() {
         let q = prob.apply_step(&params, &(&v * h));
         let mut f2 = forces.clone();
         let mut m2 = motion.clone();
-        prob.refine_locals(&q, &mut f2, &mut m2);
-        let c = prob.cost(&q, &f2, &m2) - c0;
+        prob.refine_locals(&q, &mut f2, &mut m2, &mut never())
+            .unwrap();
+        let c = prob.cost(&q, &f2, &m2, &mut never()).unwrap() - c0;
         let quad = h * h * (v.transpose() * &ne.s * &v)[(0, 0)];
         assert!(
             (c - quad).abs() < 1e-2 * quad,
