@@ -668,3 +668,36 @@ def test_extreme_parameters_give_an_error_or_finite_numbers(name, fs, sigma, w0,
     assert np.isfinite(a.omega).all() and np.isfinite(b.omega).all()
     assert np.isfinite(a.covariance).all() and np.isfinite(b.covariance).all()
     gfimu.kf_index(lay, [1.0, 1.0, 2.0], fs, sigma, gyro_axes=g, max_iterations=200)
+
+
+def test_one_filter_shared_by_threads_takes_turns():
+    import threading
+
+    lay = gfimu.presets.get("son2026_fig6", l=0.1)
+    ekf = gfimu.Ekf(lay, fs=1000.0, accel_sd=1e-3, omega0=[1.0, 2.0, 3.0])
+    twin = gfimu.Ekf(lay, fs=1000.0, accel_sd=1e-3, omega0=[1.0, 2.0, 3.0])
+    y = np.tile(lay.h_matrix() @ np.r_[0, 0, 0, 6.0, 3.0, 2.0, 1.0, 4.0, 9.0, 0, 0, -9.8], (20_000, 1))
+    errors: list[BaseException] = []
+    start = threading.Barrier(3)
+
+    def work(call) -> None:
+        start.wait()
+        try:
+            call()
+        except BaseException as exc:  # whatever a call raises is the failure
+            errors.append(exc)
+
+    calls = [lambda: ekf.run(y), lambda: ekf.run(y), lambda: [ekf.step(y[0]) for _ in range(200)]]
+    threads = [threading.Thread(target=work, args=(c,)) for c in calls]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+    # The calls took turns: the filter saw every sample once, as one thread running them all.
+    twin.run(y)
+    twin.run(y)
+    for _ in range(200):
+        twin.step(y[0])
+    np.testing.assert_allclose(ekf.omega, twin.omega, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(ekf.covariance, twin.covariance, rtol=1e-9, atol=1e-15)

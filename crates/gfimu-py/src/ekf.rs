@@ -7,6 +7,7 @@ use numpy::{
     PyReadonlyArrayDyn, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
+use std::sync::{Mutex, PoisonError};
 
 use crate::convert::{fixed, layout_from, matrix_array, matrix3, parse_gyro_axes, row_major, vec1};
 use crate::errors::{CoreError, invalid, renamed};
@@ -231,10 +232,29 @@ pub(crate) fn model_from(
     Ok(model.map_err(CoreError)?)
 }
 
+type Filter = Ekf<Vec<f64>, Vec<f64>>;
+
 /// The filter (thin wrapper of `gfimu_core::ekf::Ekf`); use `gfimu.Ekf`.
-#[pyclass(name = "Ekf", module = "gfimu._core")]
+///
+/// One filter may be shared by threads: its calls take turns (each holds the filter's lock
+/// while it runs).
+#[pyclass(name = "Ekf", module = "gfimu._core", frozen)]
 pub struct PyEkf {
-    inner: Ekf<Vec<f64>, Vec<f64>>,
+    inner: Mutex<Filter>,
+}
+
+impl PyEkf {
+    /// `f` on the filter, under its lock. The lock is taken without the GIL: a call of another
+    /// thread that holds it releases the GIL while it runs and takes the GIL back to check for
+    /// Ctrl-C, so waiting for it with the GIL held would deadlock.
+    fn with<T: Send>(&self, py: Python<'_>, f: impl FnOnce(&mut Filter) -> T + Send) -> T {
+        py.detach(|| {
+            // A panic inside a call (a bug, reported as a GfimuError) leaves the filter as it
+            // was when the panic happened; later calls still work on it.
+            let mut filter = self.inner.lock().unwrap_or_else(PoisonError::into_inner);
+            f(&mut filter)
+        })
+    }
 }
 
 #[pymethods]
@@ -300,20 +320,22 @@ impl PyEkf {
             let w0 = fixed::<3>(&omega0, "omega0")?;
             let p = matrix3(&p0, "p0")?;
             let inner = Ekf::with_covariance(model, w0, p).map_err(CoreError)?;
-            Ok(PyEkf { inner })
+            Ok(PyEkf {
+                inner: Mutex::new(inner),
+            })
         })
     }
 
     /// Run over `y` (n, N) and `gyro` (n, G). Releases the GIL.
     #[pyo3(signature = (y, gyro = None))]
     fn run(
-        &mut self,
+        &self,
         py: Python<'_>,
         y: PyReadonlyArray2<'_, f64>,
         gyro: Option<PyReadonlyArray2<'_, f64>>,
     ) -> PyResult<EkfRun> {
         guard(|| {
-            let h = *self.inner.model().constants();
+            let h = self.with(py, |f| *f.model().constants());
             let (n, width) = (y.shape()[0], y.shape()[1]);
             if width != h.n_sensors() {
                 return Err(invalid(format!(
@@ -352,9 +374,8 @@ impl PyEkf {
             let mut dof = vec![0usize; n];
             let mut flag = Array1::<u8>::zeros(n);
             let mut excluded = Array2::<bool>::from_elem((n, width), false);
-            let inner = &mut self.inner;
             let mut signals = Signals::new();
-            let result = py.detach(|| {
+            let result = self.with(py, |inner| {
                 let out = RunOutput {
                     omega: omega.as_slice_mut().unwrap_or(&mut []),
                     covariance: cov.as_slice_mut().unwrap_or(&mut []),
@@ -385,7 +406,7 @@ impl PyEkf {
     #[pyo3(signature = (y, gyro = None))]
     #[allow(clippy::type_complexity)]
     fn step<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         y: PyReadonlyArray1<'py, f64>,
         gyro: Option<PyReadonlyArray1<'py, f64>>,
@@ -398,7 +419,7 @@ impl PyEkf {
         Bound<'py, numpy::PyArray1<bool>>,
     )> {
         guard(|| {
-            let h = *self.inner.model().constants();
+            let h = self.with(py, |f| *f.model().constants());
             if y.len() != h.n_sensors() {
                 return Err(invalid(format!(
                     "y must have one value per accelerometer ({}), got {}",
@@ -423,7 +444,13 @@ impl PyEkf {
                     gv.len()
                 )));
             }
-            let r = self.inner.step(&vec1(&y), &gv).map_err(CoreError)?;
+            let yv = vec1(&y);
+            let (r, excluded) = self.with(py, |f| {
+                let r = f.step(&yv, &gv);
+                let excluded: Vec<bool> = (0..h.n_sensors()).map(|j| f.excluded(j)).collect();
+                (r, excluded)
+            });
+            let r = r.map_err(CoreError)?;
             let cov = Array2::from_shape_fn((3, 3), |(i, j)| r.covariance[i][j]);
             Ok((
                 Array1::from(r.omega.to_vec()).into_pyarray(py),
@@ -431,7 +458,7 @@ impl PyEkf {
                 r.nis,
                 r.dof,
                 r.flags,
-                Array1::from_shape_fn(h.n_sensors(), |j| self.inner.excluded(j)).into_pyarray(py),
+                Array1::from(excluded).into_pyarray(py),
             ))
         })
     }
@@ -446,9 +473,9 @@ impl PyEkf {
         Bound<'py, numpy::PyArray2<f64>>,
     )> {
         guard(|| {
-            let c = self.inner.covariance();
+            let (w, c) = self.with(py, |f| (f.omega(), f.covariance()));
             Ok((
-                Array1::from(self.inner.omega().to_vec()).into_pyarray(py),
+                Array1::from(w.to_vec()).into_pyarray(py),
                 Array2::from_shape_fn((3, 3), |(i, j)| c[i][j]).into_pyarray(py),
             ))
         })
@@ -456,7 +483,8 @@ impl PyEkf {
 
     /// Replace the estimate (the next sample's prior).
     fn set_state(
-        &mut self,
+        &self,
+        py: Python<'_>,
         omega: PyReadonlyArray1<'_, f64>,
         covariance: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<()> {
@@ -465,15 +493,15 @@ impl PyEkf {
             let p = matrix3(&covariance, "covariance")?;
             // The core's check is the constructor's: name this method's arguments.
             let named = |e| CoreError(renamed(renamed(e, "p0", "covariance"), "omega0", "omega"));
-            Ok(self.inner.set_state(w, p).map_err(named)?)
+            Ok(self.with(py, |f| f.set_state(w, p)).map_err(named)?)
         })
     }
 
     /// An independent copy (same model, same state).
-    fn copy(&self) -> PyResult<Self> {
+    fn copy(&self, py: Python<'_>) -> PyResult<Self> {
         guard(|| {
             Ok(PyEkf {
-                inner: self.inner.clone(),
+                inner: Mutex::new(self.with(py, |f| f.clone())),
             })
         })
     }
@@ -489,39 +517,41 @@ impl PyEkf {
         Bound<'py, numpy::PyArray1<f64>>,
     )> {
         guard(|| {
+            let (state, workspace) = self.with(py, |f| {
+                (f.state().to_array().to_vec(), f.workspace().to_vec())
+            });
             Ok((
-                Array1::from(self.inner.state().to_array().to_vec()).into_pyarray(py),
-                Array1::from(self.inner.workspace().to_vec()).into_pyarray(py),
+                Array1::from(state).into_pyarray(py),
+                Array1::from(workspace).into_pyarray(py),
             ))
         })
     }
 
     /// Carry on from `export_state` of a filter of the same model.
     fn restore(
-        &mut self,
+        &self,
+        py: Python<'_>,
         state: PyReadonlyArray1<'_, f64>,
         workspace: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<()> {
         guard(|| {
-            Ok(self
-                .inner
-                .restore(&vec1(&state), &vec1(&workspace))
-                .map_err(CoreError)?)
+            let (s, w) = (vec1(&state), vec1(&workspace));
+            Ok(self.with(py, |f| f.restore(&s, &w)).map_err(CoreError)?)
         })
     }
 
     /// Back to the initial state.
-    fn reset(&mut self) -> PyResult<()> {
+    fn reset(&self, py: Python<'_>) -> PyResult<()> {
         guard(|| {
-            self.inner.reset();
+            self.with(py, |f| f.reset());
             Ok(())
         })
     }
 
     /// Sizes of the model.
-    fn info(&self) -> PyResult<EkfInfo> {
+    fn info(&self, py: Python<'_>) -> PyResult<EkfInfo> {
         guard(|| {
-            let h = self.inner.model().constants();
+            let h = self.with(py, |f| *f.model().constants());
             Ok(EkfInfo {
                 n_sensors: h.n_sensors(),
                 dof: h.dof(),

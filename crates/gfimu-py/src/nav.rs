@@ -6,7 +6,7 @@ use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntyped
 use pyo3::prelude::*;
 
 use crate::convert::{fixed, fixed_rows, rows_array, vec1};
-use crate::errors::CoreError;
+use crate::errors::{CoreError, renamed};
 use crate::guard::{bytes_of, check_memory, g, guard};
 
 /// Strapdown navigation: attitude quaternions `q` (n, 4), velocity `v` and position `p` (n, 3).
@@ -79,10 +79,14 @@ fn attitude_errors<'py>(
             bytes_of(n as f64, (4 + 4 + 1 + 1) * 8),
             &format!("the errors of {} attitudes", g(n as f64)),
         )?;
-        let (qa, qb) = (fixed_rows::<4>(&a, "a", n)?, fixed_rows::<4>(&b, "b", n)?);
+        let (qa, qb) = (
+            fixed_rows::<4>(&a, "q", n)?,
+            fixed_rows::<4>(&b, "q_ref", n)?,
+        );
         let mut out = vec![0.0; n];
+        // The core calls the two histories a and b: name them as `gfimu.nav.attitude_error`.
         py.detach(|| nav::attitude_errors(&qa, &qb, &mut out))
-            .map_err(CoreError)?;
+            .map_err(|e| CoreError(renamed(renamed(e, "a", "q"), "b", "q_ref")))?;
         Ok(Array1::from(out).into_pyarray(py))
     })
 }
