@@ -118,3 +118,14 @@ def test_bad_inputs_raise(args, match):
         strapdown(base["t"], base["omega"], base["f"], base["q0"], gravity=gravity)
     with pytest.raises(gfimu.GfimuError, match="q must have shape"):
         attitude_error(np.zeros(4), np.zeros((1, 4)))
+
+
+def test_attitude_error_names_its_own_arguments():
+    good = np.tile([1.0, 0.0, 0.0, 0.0], (3, 1))
+    bad = good.copy()
+    bad[2] = 0.0
+    with pytest.raises(gfimu.GfimuError, match=r"^q_ref must be a quaternion with non-zero norm"):
+        attitude_error(good, bad)
+    bad[2] = [np.nan, 0.0, 0.0, 1.0]
+    with pytest.raises(gfimu.GfimuError, match=r"^q .*row 2"):
+        attitude_error(bad, good)
