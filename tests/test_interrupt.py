@@ -123,3 +123,24 @@ def test_ctrl_c_raises_keyboard_interrupt_within_half_a_second(case: str) -> Non
     latency = float(words[1]) - sent
     print(f"{case}: KeyboardInterrupt {latency * 1e3:.0f} ms after SIGINT")
     assert latency < 0.5, f"{case}: KeyboardInterrupt {latency:.3f} s after SIGINT"
+
+
+def test_ctrl_c_ends_reproduce_mimu4444_within_half_a_second() -> None:
+    # Five seconds in, the reproduction is calibrating the board (or past it): SIGINT ends the
+    # process with status 130 and one line, the process exit included.
+    argv = [sys.executable, "-m", "gfimu.cli", "reproduce", "mimu4444", str(DATA)]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(5.0)
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+        latency = time.monotonic() - sent
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, err[-2000:]
+    assert err.strip().splitlines()[-1] == "gfimu: error: interrupted"
+    print(f"reproduce mimu4444: exited {latency * 1e3:.0f} ms after SIGINT")
+    assert latency < 0.5, f"reproduce mimu4444 exited {latency:.3f} s after SIGINT"

@@ -195,3 +195,15 @@ def test_the_readme_shows_what_reproduce_mimu4444_prints(six) -> None:
     opening = "prints the\ncalibrations, then (about 25 s):\n\n```text\n"
     start = text.index(opening) + len(opening)
     assert text[start : text.index("```", start)].rstrip("\n") == results_text(six)
+
+
+def test_reproduce_mimu4444_on_a_recording_without_a_dynamic_phase(capsys, tmp_path) -> None:
+    # The first 28,000 packets of exp_1: rest in several orientations and the turns between
+    # them, no shaking. The message says what is missing, not an option the user never gave.
+    raw = (DATA / "exp_1.bin").read_bytes()
+    (tmp_path / "exp_1.bin").write_bytes(raw[: 4 + 28_000 * 106])
+    code = main(["reproduce", "mimu4444", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "exp_1.bin: nothing to score: no sample in motion" in err
+    assert "gyro_sd" not in err and "nan" not in err

@@ -156,6 +156,11 @@ def evaluate_mimu4444(
         scored = np.zeros(rec.n, bool)
         scored[a:b] = True
         scored &= ~sat & (np.linalg.norm(ref, axis=1) > MIN_RATE)
+        if not scored.any():
+            raise GfimuError(
+                f"{Path(path).name}: nothing to score: no sample in motion (the gyros' reference above "
+                f"{MIN_RATE:g} rad/s outside the intervals at rest, unsaturated); a recording needs a dynamic phase"
+            )
         if in_sample:
             cal, hidden = cal_a, rec
         else:
