@@ -77,6 +77,11 @@ CASES = {
         "rec = gfimu.io.ArrayRecording(t=np.arange(n) / 62.5, accel=np.random.default_rng(0).normal(size=(n, 24)), layout=lay24)",
         "static_intervals(rec)",
     ),
+    "indices_batch": (
+        "p = np.broadcast_to(lay.positions, (3 * 10**6, *lay.positions.shape))\n"
+        "d = np.broadcast_to(lay.directions, p.shape)",
+        "gfimu.indices_batch(p, d)",
+    ),
     "estimate_ls": (
         "lay12 = gfimu.presets.get('edwan2011', l=0.1)\ny = np.ones((10**7, 12))",
         "gfimu.estimate_ls(lay12, y, threads=1)",

@@ -44,15 +44,23 @@ pub fn rows3(
         bytes_of(count, 24),
         &format!("a copy of its {} rows", g(count)),
     )?;
+    if let Ok(flat) = arr.as_slice() {
+        let rows = flat.chunks_exact(3).map(|r| [r[0], r[1], r[2]]).collect();
+        return Ok((shape[..leading_dims].to_vec(), rows));
+    }
     // Lanes along the last axis in logical order: no intermediate contiguous copy of a
-    // strided or broadcast array.
+    // strided or broadcast array. Millions of them take seconds: Ctrl-C is checked (the GIL is
+    // held, so that is a flag read) every ROWS_PER_SIGNAL_CHECK rows.
+    const ROWS_PER_SIGNAL_CHECK: usize = 1 << 16;
     let view = arr.as_array();
     let last = numpy::ndarray::Axis(leading_dims);
-    let rows = view
-        .lanes(last)
-        .into_iter()
-        .map(|r| [r[0], r[1], r[2]])
-        .collect();
+    let mut rows = Vec::with_capacity(count as usize);
+    for (k, r) in view.lanes(last).into_iter().enumerate() {
+        if k % ROWS_PER_SIGNAL_CHECK == 0 {
+            arr.py().check_signals()?;
+        }
+        rows.push([r[0], r[1], r[2]]);
+    }
     Ok((shape[..leading_dims].to_vec(), rows))
 }
 
