@@ -16,6 +16,8 @@ import time
 
 import pytest
 
+from _mimu4444 import DATA
+
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to a subprocess is POSIX")
 
 SETUP = """
@@ -64,6 +66,22 @@ CASES = {
         "big = gfimu.Layout(rng.normal(size=(1000, 3)) * 0.1, rng.normal(size=(1000, 3)))",
         "gfimu.DifferentialAlgebraicEkf(big, fs=1000.0, accel_sd=1e-3, omega0=[1.0, 2.0, 3.0])",
     ),
+    "calibrate": (
+        "from gfimu.calibration import calibrate, static_intervals\n"
+        f"rec = gfimu.io.read_mimu4444({str(DATA / 'exp_1.bin')!r})\niv = static_intervals(rec)",
+        "calibrate(rec, intervals=iv)",
+    ),
+    "static_intervals": (
+        "from gfimu.calibration import static_intervals\n"
+        "lay24 = gfimu.io.mimu4444_layout()\nn = 1_500_000\n"
+        "rec = gfimu.io.ArrayRecording(t=np.arange(n) / 62.5, accel=np.random.default_rng(0).normal(size=(n, 24)), layout=lay24)",
+        "static_intervals(rec)",
+    ),
+    "indices_batch": (
+        "p = np.broadcast_to(lay.positions, (3 * 10**6, *lay.positions.shape))\n"
+        "d = np.broadcast_to(lay.directions, p.shape)",
+        "gfimu.indices_batch(p, d)",
+    ),
     "estimate_ls": (
         "lay12 = gfimu.presets.get('edwan2011', l=0.1)\ny = np.ones((10**7, 12))",
         "gfimu.estimate_ls(lay12, y, threads=1)",
@@ -110,3 +128,24 @@ def test_ctrl_c_raises_keyboard_interrupt_within_half_a_second(case: str) -> Non
     latency = float(words[1]) - sent
     print(f"{case}: KeyboardInterrupt {latency * 1e3:.0f} ms after SIGINT")
     assert latency < 0.5, f"{case}: KeyboardInterrupt {latency:.3f} s after SIGINT"
+
+
+def test_ctrl_c_ends_reproduce_mimu4444_within_half_a_second() -> None:
+    # Five seconds in, the reproduction is calibrating the board (or past it): SIGINT ends the
+    # process with status 130 and one line, the process exit included.
+    argv = [sys.executable, "-m", "gfimu.cli", "reproduce", "mimu4444", str(DATA)]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(5.0)
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+        latency = time.monotonic() - sent
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, err[-2000:]
+    assert err.strip().splitlines()[-1] == "gfimu: error: interrupted"
+    print(f"reproduce mimu4444: exited {latency * 1e3:.0f} ms after SIGINT")
+    assert latency < 0.5, f"reproduce mimu4444 exited {latency:.3f} s after SIGINT"

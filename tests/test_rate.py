@@ -183,3 +183,14 @@ def test_the_former_method_name_ekf_still_works_with_a_warning():
         old = estimate_rate(rec, "ekf", use_gyro=False, omega0=w[0], motion=MOTION)
     assert old.method == new.method == "tracker"
     np.testing.assert_array_equal(old.omega, new.omega)
+
+
+def test_a_recording_method_or_noise_of_the_wrong_kind_is_refused():
+    rec, _ = _recording(n=20)
+    for bad in (None, 3, "exp_1.bin"):
+        with pytest.raises(gfimu.GfimuError, match=r"rec must be a gfimu\.io\.ArrayRecording"):
+            estimate_rate(bad, "tracker")
+    with pytest.raises(gfimu.GfimuError, match="method must be one of"):
+        estimate_rate(rec, np.array(["ekf", "ml"]))  # type: ignore[arg-type]
+    with pytest.raises(gfimu.GfimuError, match="noise must be one of"):
+        MotionModel(noise=np.array(["motion", "static"]))  # type: ignore[arg-type]

@@ -12,6 +12,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+import gfimu
 from _mimu4444 import DATA, HAVE_SHARED, SHARED
 from _simrec import simulate, truth
 from gfimu import GfimuError
@@ -89,6 +90,15 @@ def test_error_budget_of_a_rigid_body_with_white_noise() -> None:
     assert bud.gyro_spread["rest"] < 0.01 and bud.gyro_spread["motion"] < 0.02
     assert bud.gyro_lead_ms == pytest.approx(-1e3 * tr.tau, abs=0.1)
     assert bud.above_20_hz < 0.01  # the motion is a sum of sinusoids below 3 Hz
+    # A dropped packet in the motion (a row of NaN, as read_mimu4444 fills it) leaves the
+    # budget finite.
+    a, b = gfimu.calibration.dynamic_phase(rec, iv)
+    accel, gyro = np.array(rec.accel), np.array(rec.gyro)
+    accel[(a + b) // 2] = np.nan
+    gyro[(a + b) // 2] = np.nan
+    holed = error_budget(dataclasses.replace(rec, accel=accel, gyro=gyro), cal, intervals=iv)
+    assert holed.above_20_hz == pytest.approx(bud.above_20_hz, rel=0.1, abs=1e-3)
+    assert np.isfinite(holed.raw_vs_calibrated)
 
 
 def test_triad_rates_undo_the_gyro_directions() -> None:
@@ -185,3 +195,15 @@ def test_the_readme_shows_what_reproduce_mimu4444_prints(six) -> None:
     opening = "prints the\ncalibrations, then (about 25 s):\n\n```text\n"
     start = text.index(opening) + len(opening)
     assert text[start : text.index("```", start)].rstrip("\n") == results_text(six)
+
+
+def test_reproduce_mimu4444_on_a_recording_without_a_dynamic_phase(capsys, tmp_path) -> None:
+    # The first 28,000 packets of exp_1: rest in several orientations and the turns between
+    # them, no shaking. The message says what is missing, not an option the user never gave.
+    raw = (DATA / "exp_1.bin").read_bytes()
+    (tmp_path / "exp_1.bin").write_bytes(raw[: 4 + 28_000 * 106])
+    code = main(["reproduce", "mimu4444", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "exp_1.bin: nothing to score: no sample in motion" in err
+    assert "gyro_sd" not in err and "nan" not in err

@@ -9,11 +9,12 @@ Numbers in messages are printed with ``%g`` (:func:`shown`), never as 70-digit i
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import os
 import re
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -35,8 +36,9 @@ _GIB = 2**30
 FALLBACK_MEMORY_LIMIT = 8 * _GIB
 
 
-def shown(value: object) -> str:
-    """``value`` for an error message: numbers in ``%g`` form, long text cut to 60 characters."""
+def shown(value: object, *, _depth: int = 0) -> str:
+    """``value`` for an error message: numbers in ``%g`` form (in lists and tuples too), long
+    text cut to 60 characters."""
     if isinstance(value, bool):
         return repr(value)
     if isinstance(value, int | np.integer):
@@ -48,10 +50,19 @@ def shown(value: object) -> str:
         return f"{'-' if v < 0 else ''}{mantissa}e+{len(digits) - 1:02d}"
     if isinstance(value, float | np.floating):
         return f"{float(value):g}"
-    try:
-        text = repr(value)
-    except Exception:  # a value too deep or too odd to print
-        return f"a {type(value).__name__}"
+    if isinstance(value, list | tuple):
+        # Each number as above (a 300-digit integer inside a pair is abbreviated too), the
+        # first few items of a long or deep one.
+        if _depth > 2:
+            return "[...]" if isinstance(value, list) else "(...)"
+        items = [shown(v, _depth=_depth + 1) for v in value[:6]] + (["..."] if len(value) > 6 else [])
+        text = ", ".join(items) + ("," if isinstance(value, tuple) and len(value) == 1 else "")
+        text = f"[{text}]" if isinstance(value, list) else f"({text})"
+    else:
+        try:
+            text = repr(value)
+        except Exception:  # a value too deep or too odd to print
+            return f"a {type(value).__name__}"
     return text if len(text) <= 60 else text[:57] + "..."
 
 
@@ -139,13 +150,24 @@ def as_text(value: object, name: str) -> str:
     return value
 
 
+def as_choice(value: object, name: str, choices: tuple[str, ...]) -> str:
+    """``value`` if it is one of the strings ``choices``."""
+    if not (isinstance(value, str) and value in choices):
+        raise GfimuError(f"{name} must be one of {', '.join(map(repr, choices))}, got {shown(value)}")
+    return value
+
+
 def as_path(value: object, name: str) -> str | os.PathLike[str]:
-    """``value`` as a file path (a string or a path-like object)."""
-    if isinstance(value, str) and value:
-        return value
-    if isinstance(value, os.PathLike) and isinstance(os.fspath(value), str):
-        return value
-    raise GfimuError(f"{name} must be a file path, got {shown(value)}")
+    """``value`` as a file path (a non-empty string or a path-like object, without NUL bytes)."""
+    text = value if isinstance(value, str) else None
+    if isinstance(value, os.PathLike):
+        fs = os.fspath(value)
+        text = fs if isinstance(fs, str) else None
+    if not text:
+        raise GfimuError(f"{name} must be a file path, got {shown(value)}")
+    if "\0" in text:
+        raise GfimuError(f"{name} must be a file path without NUL bytes, got {shown(text)}")
+    return value  # type: ignore[return-value]
 
 
 def as_count(value: object, name: str) -> int:
@@ -164,6 +186,28 @@ def frozen(arr: object, dtype: type | None = np.float64) -> np.ndarray:
     base = np.array(arr, dtype=dtype, copy=True)
     base.setflags(write=False)
     return base.view()
+
+
+def thawed(value: object) -> object:
+    """Plain dicts for the read-only mappings of a frozen object's fields (tables in tuples
+    too), so that it can be pickled; everything else as it is."""
+    if isinstance(value, Mapping):
+        return {k: thawed(v) for k, v in value.items()}
+    if isinstance(value, tuple):
+        return tuple(thawed(v) for v in value)
+    return value
+
+
+def rebuilt(cls: type, fields: dict[str, object]) -> object:
+    """``cls(**fields)``: how a pickled frozen dataclass is made again (validated anew)."""
+    return cls(**fields)
+
+
+def reduced(obj: object) -> tuple[object, tuple[type, dict[str, object]]]:
+    """The ``__reduce__`` of a frozen dataclass whose fields are its constructor's arguments:
+    pickling and copying rebuild it through the constructor."""
+    fields = {f.name: thawed(getattr(obj, f.name)) for f in dataclasses.fields(obj)}  # type: ignore[arg-type]
+    return rebuilt, (type(obj), fields)
 
 
 @contextlib.contextmanager

@@ -28,6 +28,7 @@ from gfimu import _core, _display
 from gfimu._arrays import as_float_array, as_layout, shown
 from gfimu._core import GfimuError
 from gfimu._deprecation import legacy_arguments
+from gfimu._files import checked_path, writing
 from gfimu.layout import Layout
 from gfimu.model import GROUPS, VARIABLES, canonical_gyro_axes
 
@@ -242,12 +243,15 @@ class IndicesBatch:
 
     def percentiles(self, q: Sequence[float] = (5, 50, 95)) -> dict[str, np.ndarray]:
         """Per index of :data:`INDEX_NAMES`, the given percentiles over the finite values (NaN
-        where there are none)."""
+        where there are none). ``q`` in [0, 100]."""
+        qs = as_float_array(q, "q")
+        if qs.ndim > 1 or qs.size == 0 or not np.all((qs >= 0) & (qs <= 100)):
+            raise GfimuError(f"q must be percentiles in [0, 100], got {shown(qs.tolist())}")
         out = {}
         for n in INDEX_NAMES:
             v = np.asarray(getattr(self, n), dtype=float)
             v = v[np.isfinite(v)]
-            out[n] = np.percentile(v, q) if v.size else np.full(len(q), np.nan)
+            out[n] = np.percentile(v, qs) if v.size else np.full(qs.shape, np.nan)
         return out
 
     def to_csv(self, path: str | Path) -> None:
@@ -257,7 +261,8 @@ class IndicesBatch:
 
 def _write_csv(path: str | Path, columns: Mapping[str, np.ndarray]) -> None:
     """A CSV file of equal-length columns, a header of their names, numbers in full precision."""
-    with Path(path).open("w", newline="", encoding="utf-8") as fh:
+    p = checked_path(path)
+    with writing(p), p.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(list(columns))
         for row in zip(*columns.values(), strict=True):
