@@ -688,8 +688,8 @@ def test_one_filter_shared_by_threads_takes_turns():
     import threading
 
     lay = gfimu.presets.get("son2026_fig6", l=0.1)
-    ekf = gfimu.Ekf(lay, fs=1000.0, accel_sd=1e-3, omega0=[1.0, 2.0, 3.0])
-    twin = gfimu.Ekf(lay, fs=1000.0, accel_sd=1e-3, omega0=[1.0, 2.0, 3.0])
+    ekf = gfimu.DifferentialAlgebraicEkf(lay, fs=1000.0, accel_sd=1e-3, omega0=[1.0, 2.0, 3.0])
+    twin = gfimu.DifferentialAlgebraicEkf(lay, fs=1000.0, accel_sd=1e-3, omega0=[1.0, 2.0, 3.0])
     y = np.tile(lay.h_matrix() @ np.r_[0, 0, 0, 6.0, 3.0, 2.0, 1.0, 4.0, 9.0, 0, 0, -9.8], (20_000, 1))
     errors: list[BaseException] = []
     start = threading.Barrier(3)
