@@ -296,6 +296,8 @@ impl EkfModel<Vec<f64>> {
             algebraic: rm,
             algebraic_information: Matrix6::zeros(),
             algebraic_bound: 0.0,
+            algebraic_pinv: Matrix6::zeros(),
+            projected_parity: false,
             branch_images: [0; 7],
             n_images: 0,
             options: spec.options,

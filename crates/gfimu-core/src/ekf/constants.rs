@@ -61,6 +61,12 @@ pub struct EkfConstants {
     pub(crate) algebraic_information: Matrix6<f64>,
     /// Gershgorin bound on the largest eigenvalue of `algebraic_information` (derived).
     pub(crate) algebraic_bound: f64,
+    /// `R^+ = R^T (R R^T)^{-1}` (columns beyond p zero; derived): the quadratic terms of the
+    /// fit of the compressed measurement.
+    pub(crate) algebraic_pinv: Matrix6<f64>,
+    /// Whether the `w`-independent residual comes from the fit on `[U, C]` rather than from
+    /// the parity rows (more than [`super::model::DIRECT_PARITY_ROWS`] of them; derived).
+    pub(crate) projected_parity: bool,
     /// The sign flips `s` (bit i: axis i flipped) with `R q(s w) = R q(w)` for every `w`:
     /// mirror images of the rate that the algebraic equations cannot tell apart (derived).
     pub(crate) branch_images: [u8; 7],
@@ -129,6 +135,19 @@ impl EkfConstants {
     pub(crate) fn with_derived(mut self) -> Self {
         self.algebraic_information = symmetric(&(self.algebraic.transpose() * self.algebraic));
         self.algebraic_bound = small::gershgorin(&self.algebraic_information);
+        let p = self.algebraic_rank.min(6);
+        let mut rrt = self.algebraic * self.algebraic.transpose();
+        for i in p..6 {
+            rrt[(i, i)] = 1.0;
+        }
+        let pinv = small::cholesky(&rrt, 0.0).map(|l| {
+            let mut x = self.algebraic;
+            l.solve(&mut x);
+            x.transpose()
+        });
+        self.projected_parity =
+            pinv.is_some() && self.parity_rows > super::model::DIRECT_PARITY_ROWS;
+        self.algebraic_pinv = pinv.unwrap_or_else(Matrix6::zeros);
         // Mirror images: flipping the axes in `s` flips the cross product w_i w_j when exactly
         // one of i, j is flipped; the image is invisible when R has no such column. Gyro axes
         // are measured and never flipped.
@@ -300,6 +319,8 @@ impl EkfConstants {
             algebraic: Matrix6::from_column_slice(take(36)),
             algebraic_information: Matrix6::zeros(),
             algebraic_bound: 0.0,
+            algebraic_pinv: Matrix6::zeros(),
+            projected_parity: false,
             branch_images: [0; 7],
             n_images: 0,
             options,

@@ -3,11 +3,12 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::model::{EkfModel, Gram};
+use super::model::{EkfModel, SetEquations};
 use super::options::{Integration, flags};
 use super::reinit::{image_covariance, image_of};
 use super::robust;
-use super::sample::{Attempt, Equations, NO_SUBSET, Subset, branch_monitor, prior_of, to_rows};
+use super::sample::{Attempt, Equations, branch_monitor, prior_of, to_rows};
+use super::sets::{SetCache, SetKey};
 use super::small::cholesky;
 use super::state::{
     CHANNEL_STATE_LEN, EkfState, WS_ISOLATED, WS_WEIGHT, clear_workspace, initial_state, nis_gate,
@@ -59,9 +60,10 @@ pub struct Ekf<B, W> {
     model: EkfModel<B>,
     workspace: W,
     state: EkfState,
-    subset: Subset,
-    /// The Gram factors of a sample whose used channels are not the isolation set's.
-    scratch: Option<Gram>,
+    /// The equations of the channel sets met (a channel dropped, rejected or isolated).
+    sets: SetCache,
+    /// The equations of a sample's channels when its set is not kept.
+    scratch: Option<SetEquations>,
     omega0: Vector3<f64>,
     p0: Matrix3<f64>,
 }
@@ -187,7 +189,7 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
             state: initial_state(&omega0, &p, model.constants().options.reinit_after),
             model,
             workspace,
-            subset: NO_SUBSET,
+            sets: SetCache::EMPTY,
             scratch: None,
             omega0,
             p0: p,
@@ -266,8 +268,6 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
         }
         ws.copy_from_slice(workspace);
         self.state = s;
-        self.subset = NO_SUBSET;
-        self.scratch = None;
         Ok(())
     }
 
@@ -279,7 +279,6 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
             self.model.constants().options.reinit_after,
         );
         clear_workspace(self.workspace.as_mut());
-        self.subset = NO_SUBSET;
     }
 
     /// Replace the estimate: the next sample's prior is `omega`, `covariance` (as for
@@ -377,7 +376,7 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
             model,
             workspace,
             state,
-            subset,
+            sets,
             scratch,
             omega0,
             p0,
@@ -457,15 +456,25 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
             flag |= flags::ISOLATED;
         }
 
-        // This sample's equations.
-        if n_dropped == 0 && state.n_isolated > 0 && subset.generation != state.isolation_generation
-        {
-            subset.gram = model.gram(|k| ws[k * CHANNEL_STATE_LEN + WS_WEIGHT]);
-            subset.generation = state.isolation_generation;
-        }
-        // A second slot for the factors of a screened sample (the first may hold the sample's own).
-        let mut rescreened: Option<Gram> = None;
-        let mut eqs = Equations::of(model, ws, y, n_dropped, state, subset, scratch);
+        // This sample's equations: every channel, or a set of them (kept in the cache when its
+        // key fits, else formed into `scratch` for this sample).
+        let all_used = n_dropped == 0 && state.n_isolated == 0;
+        let set = if all_used || n_dropped == h.n_sensors {
+            None
+        } else if let Some(key) = SetKey::of(ws) {
+            let i = sets.slot(model, &key, ws, state.time);
+            sets.get(i)
+        } else {
+            *scratch = model
+                .gram(|k| ws[k * CHANNEL_STATE_LEN + WS_WEIGHT])
+                .map(SetEquations::new);
+            scratch.as_ref()
+        };
+        let mut eqs = Equations::of(model, ws, y, all_used, set);
+        // A set screening leaves, to keep once this sample no longer looks at it, and a slot
+        // for its equations if they are not kept (`scratch` may hold the sample's own).
+        let mut rescreened: Option<SetEquations> = None;
+        let mut to_keep: Option<SetKey> = None;
         let mut attempt = Attempt::run(model, state, &eqs, &mask, &g3, omega0, p0);
         flag |= attempt.flag;
 
@@ -488,7 +497,18 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
             if screening.changed() {
                 flag |= flags::GATED;
                 state.weights_dirty = true;
-                eqs = Equations::weighted(model, ws, y, state, &mut rescreened);
+                let key = SetKey::of(ws);
+                let set = match key.as_ref().and_then(|k| sets.find(k)) {
+                    Some(i) => sets.get(i),
+                    None => {
+                        rescreened = model
+                            .gram(|k| ws[k * CHANNEL_STATE_LEN + WS_WEIGHT])
+                            .map(SetEquations::new);
+                        to_keep = key;
+                        rescreened.as_ref()
+                    }
+                };
+                eqs = Equations::of(model, ws, y, false, set);
                 attempt = Attempt::run(model, state, &eqs, &mask, &g3, omega0, p0);
                 flag |= attempt.flag;
                 for &k in screening.rejected() {
@@ -575,7 +595,11 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
         state.omega = mu;
         state.covariance = p;
         state.started = true;
-        if used && let Equations::Gram { theta, .. } = &eqs {
+        if used
+            && let Equations::Gram {
+                theta: Some(theta), ..
+            } = &eqs
+        {
             state.theta_ref = *theta;
         }
         if fresh {
@@ -590,6 +614,9 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
             }
         }
         state.previous_fresh = fresh;
+        if let Some(key) = to_keep {
+            sets.insert(&key, rescreened, state.time);
+        }
         if state.n_isolated > 0 {
             flag |= flags::ISOLATED;
         }

@@ -46,8 +46,9 @@
 //!
 //! ## Bad samples, outliers and faults
 //! A channel that is NaN/inf or at or past its range (`|y| >= range`) is dropped for that
-//! sample; the differential and algebraic equations are rebuilt for the used channels by
-//! fixed-size accumulations (no allocation). If the used channels no longer span the range of
+//! sample; the differential and algebraic equations are those of the used channels, formed by
+//! fixed-size accumulations (no allocation) once for each set of used channels the filter
+//! meets and kept ([`sets`]). If the used channels no longer span the range of
 //! `A` (or nothing is valid) the sample is not used: the prediction carries on with the last
 //! good process input and `hold_q_factor` times the process noise. A missing gyro reading
 //! makes its axis a state axis for that sample when the accelerometers determine its angular
@@ -76,8 +77,26 @@
 //! firmware via [`EkfModel::from_parts`]); [`Ekf`] keeps its per-channel state in a workspace
 //! `W` ([`EkfModel::workspace_len`] values; a `Vec` from `Ekf::new`, any mutable slice with
 //! [`Ekf::with_workspace`]). [`Ekf::step`] does fixed work and never allocates. The
-//! equations of the channels left when some are isolated are factored once, when that set
-//! changes.
+//! equations of the channel sets left when some channels are dropped, rejected or isolated are
+//! kept in a cache of [`sets::SET_CACHE_LEN`] sets inside the filter.
+//!
+//! ## Cost
+//! With `N` accelerometers, `r = rank A <= 6` and `p <= 6` (constants of the layout):
+//!
+//! - **set-up** ([`EkfModel::new`]): the SVDs of the whitened `A` and of `N^T C` and the
+//!   parity rows of `N^T`: `O(N^3)` time, `O(N^2)` memory for the `(N - r - p) x N` parity
+//!   rows, `O(N)` for the rest;
+//! - **step**, every channel used: `9 N` products for the process input and the compressed
+//!   measurement `z'`, plus the `w`-independent part of the residual, `(N - r - p) N`
+//!   products from the parity rows while there are at most 16 of them, else `22 N` from the
+//!   residual of the fit on `[U, C]`; then fixed work (3 x 3 and 6 x 6) for the prediction and
+//!   the update, whatever `N`: `O(N)` in all;
+//! - **step** on a channel set met before: `13 N` products, `28 N` when it has more
+//!   equations than `p`, and the same fixed work: `O(N)`. A new set costs `O(N)` more once
+//!   (its Gram matrices, `108 N` products, and fixed-size factorisations);
+//! - a sample above its NIS gate is screened in `O(N)` per channel it examines
+//!   ([`robust::CANDIDATES`] per round), and every `monitor_every` samples the residual check
+//!   of every channel costs `O(N)`.
 //!
 //! ## Example
 //! ```
@@ -112,6 +131,7 @@ mod options;
 pub mod reinit;
 pub mod robust;
 mod sample;
+pub mod sets;
 pub(crate) mod small;
 mod state;
 mod update;

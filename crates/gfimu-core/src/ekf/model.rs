@@ -18,6 +18,10 @@ use crate::error::{Error, Result};
 /// Smallest pivot accepted in the Gram matrix of the used channels (it is the identity when
 /// all channels are used): below it the used channels no longer span the range of `A`.
 const MIN_GRAM_PIVOT: f64 = 1e-8;
+/// With every channel used, at most this many parity rows of `N^T` are applied to `y`
+/// directly; beyond, the residual of the fit on `[U, C]` gives their energy in a fixed number
+/// of products per channel (see [`EkfModel::fast_pass`]).
+pub(crate) const DIRECT_PARITY_ROWS: usize = 16;
 
 /// The constants of a filter: a fixed-size [`EkfConstants`] and the N-sized tables in `B`.
 ///
@@ -116,21 +120,52 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
     }
 
     /// All channels used: constant matrices applied to `y`.
+    ///
+    /// `u` and `z'` are the fast table applied to `y` (`9 N` products). The `w`-independent
+    /// part `e2` of the squared residual comes from the parity rows of `N^T` when there are at
+    /// most [`DIRECT_PARITY_ROWS`] of them (`(dof - p) N` products); beyond that from a second
+    /// pass over the channels: with `b = U^T y`, `zeta = R^+ z'` and `theta = b - (U^T C) zeta`,
+    /// `e2 = |y - U theta - C zeta|^2`, the residual of the fit of `y` on `[U, C]` (`22 N`
+    /// products, whatever the number of equations).
+    #[inline(always)]
     pub(crate) fn fast_pass(&self, y: &[f64]) -> (Vector3<f64>, Algebraic<'_>) {
         let h = &self.constants;
         let mut acc = [0.0f64; FAST_LEN];
-        for (col, &v) in self.fast().chunks_exact(FAST_LEN).zip(y) {
-            for i in 0..FAST_LEN {
-                acc[i] += v * col[i];
+        let e2 = if h.projected_parity {
+            let mut b = [0.0f64; 6];
+            for ((col, row), &v) in self
+                .fast()
+                .chunks_exact(FAST_LEN)
+                .zip(self.rows().chunks_exact(ROW_LEN))
+                .zip(y)
+            {
+                for i in 0..FAST_LEN {
+                    acc[i] += v * col[i];
+                }
+                let yw = v * row[0];
+                for i in 0..6 {
+                    b[i] += row[ROW_A + i] * yw;
+                }
             }
-        }
-        let mut e2 = 0.0;
-        if h.parity_rows > 0 {
-            for row in self.parity_table().chunks_exact(h.n_sensors) {
-                let s: f64 = row.iter().zip(y).map(|(a, b)| a * b).sum();
-                e2 += s * s;
+            let z = Vector6::new(acc[3], acc[4], acc[5], acc[6], acc[7], acc[8]);
+            let zeta = h.algebraic_pinv * z;
+            let theta = Vector6::from(b) - h.quadratic_in_range * zeta;
+            self.fit_residual(y, |_| 1.0, &theta, &zeta)
+        } else {
+            for (col, &v) in self.fast().chunks_exact(FAST_LEN).zip(y) {
+                for i in 0..FAST_LEN {
+                    acc[i] += v * col[i];
+                }
             }
-        }
+            let mut e2 = 0.0;
+            if h.parity_rows > 0 {
+                for row in self.parity_table().chunks_exact(h.n_sensors) {
+                    let s: f64 = row.iter().zip(y).map(|(a, b)| a * b).sum();
+                    e2 += s * s;
+                }
+            }
+            e2
+        };
         let alg = Algebraic {
             z: Vector6::new(acc[3], acc[4], acc[5], acc[6], acc[7], acc[8]),
             rm: &h.algebraic,
@@ -141,6 +176,73 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
             dof: h.dof,
         };
         (Vector3::new(acc[0], acc[1], acc[2]), alg)
+    }
+
+    /// `sum_k w_k (y_k / sigma_k - a_k . theta - c_k . zeta)^2` over the channels with weight
+    /// `w_k > 0`: the squared residual of the whitened outputs at the linear unknowns `theta`
+    /// (coordinates in the basis `U` of range(A)) and the quadratic terms `zeta`.
+    fn fit_residual(
+        &self,
+        y: &[f64],
+        weight: impl Fn(usize) -> f64,
+        theta: &Vector6<f64>,
+        zeta: &Vector6<f64>,
+    ) -> f64 {
+        let mut e2 = 0.0;
+        for (k, (row, &v)) in self.rows().chunks_exact(ROW_LEN).zip(y).enumerate() {
+            let w = weight(k);
+            if w <= 0.0 {
+                continue;
+            }
+            let r = v * row[0]
+                - dot6(&row[ROW_A..ROW_A + 6], theta)
+                - dot6(&row[ROW_C..ROW_C + 6], zeta);
+            e2 += w * r * r;
+        }
+        e2
+    }
+
+    /// The equations of `y` on the used channels of a [`SetEquations`] (weights: entry
+    /// [`super::state::WS_WEIGHT`] of each `ws` chunk): the process input (`None` when the
+    /// channels do not determine it), the compressed algebraic equations and, when there are
+    /// more equations than quadratic terms they determine, the fitted linear unknowns.
+    ///
+    /// One pass for the sums `b = sum w a y`, `g = sum w c y` of the whitened outputs (`12`
+    /// products a channel), fixed-size maps from them, and a second pass for the residual
+    /// `e2` only when the set has more equations than `p`.
+    #[inline]
+    pub(crate) fn set_pass(
+        &self,
+        set: &SetEquations,
+        y: &[f64],
+        ws: &[f64],
+    ) -> (Option<Vector3<f64>>, OwnedAlgebraic, Option<Vector6<f64>>) {
+        let stride = ws.len() / y.len().max(1);
+        let weight = |k: usize| ws[k * stride + super::state::WS_WEIGHT];
+        let mut b = [0.0f64; 6];
+        let mut g = [0.0f64; 6];
+        for (k, (row, &v)) in self.rows().chunks_exact(ROW_LEN).zip(y).enumerate() {
+            let w = weight(k);
+            if w <= 0.0 {
+                continue;
+            }
+            let wy = w * v * row[0];
+            for i in 0..6 {
+                b[i] += row[ROW_A + i] * wy;
+                g[i] += row[ROW_C + i] * wy;
+            }
+        }
+        let (b, g) = (Vector6::from(b), Vector6::from(g));
+        let z = set.z_of_b * b + set.z_of_g * g;
+        let u = set.gram.determined.then(|| set.input_of_b * b);
+        let (e2, theta) = if set.gram.dof > set.gram.p {
+            let zeta = set.zeta_of_z * z;
+            let theta = set.theta_of_b * b - set.theta_of_zeta * zeta;
+            (self.fit_residual(y, weight, &theta, &zeta), Some(theta))
+        } else {
+            (0.0, None)
+        };
+        (u, OwnedAlgebraic { z, e2 }, theta)
     }
 
     /// The y-independent part of the equations of the channels with weights `weight(k)`
@@ -534,4 +636,50 @@ pub(crate) struct Gram {
     /// Whether the used channels determine every linear unknown (else the process input of
     /// the sample is not available, only its algebraic equations).
     pub(crate) determined: bool,
+}
+
+/// The equations of a set of used channels (weights) ready for its samples: the [`Gram`]
+/// factors and the fixed-size linear maps from the sums `b = sum w a y`, `g = sum w c y` of a
+/// sample's whitened outputs to its process input, compressed algebraic equations and fit
+/// (see [`EkfModel::set_pass`]).
+///
+/// With `G = L L^T`, `X = L^{-1} G_uq`, `K = (rm rm^T)^{-1} rm`: `z = K (g - X^T L^{-1} b)`,
+/// `u = E_s G^{-1} b`, the fitted quadratic terms `zeta = K^T z` (in the row space of `rm`)
+/// and linear unknowns `theta = G^{-1} b - L^{-T} X zeta`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct SetEquations {
+    pub(crate) gram: Gram,
+    /// `E_s G^{-1}`.
+    input_of_b: Matrix3x6,
+    /// `-K X^T L^{-1}`.
+    z_of_b: Matrix6<f64>,
+    /// `K`.
+    z_of_g: Matrix6<f64>,
+    /// `K^T`.
+    zeta_of_z: Matrix6<f64>,
+    /// `G^{-1}`.
+    theta_of_b: Matrix6<f64>,
+    /// `L^{-T} X`.
+    theta_of_zeta: Matrix6<f64>,
+}
+
+impl SetEquations {
+    /// The maps of the channels of `gram`.
+    pub(crate) fn new(gram: Gram) -> Self {
+        let mut l_inv = Matrix6::<f64>::identity();
+        gram.l.solve_lower(&mut l_inv);
+        let mut k = gram.rm;
+        gram.rrt.solve(&mut k);
+        let mut theta_of_zeta = gram.x;
+        gram.l.solve_lower_transpose(&mut theta_of_zeta);
+        SetEquations {
+            input_of_b: gram.yt.transpose() * l_inv,
+            z_of_b: -(k * gram.x.transpose() * l_inv),
+            z_of_g: k,
+            zeta_of_z: k.transpose(),
+            theta_of_b: gram.l.inverse(),
+            theta_of_zeta,
+            gram,
+        }
+    }
 }

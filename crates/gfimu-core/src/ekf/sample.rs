@@ -4,28 +4,17 @@
 use nalgebra::{Matrix3, Vector3, Vector6};
 
 use super::constants::EkfConstants;
-use super::model::{Algebraic, EkfModel, Gram, OwnedAlgebraic, OwnedInput, ProcessInput};
+use super::model::{
+    Algebraic, EkfModel, Gram, OwnedAlgebraic, OwnedInput, ProcessInput, SetEquations,
+};
 use super::options::{Integration, flags};
 use super::reinit::{BRANCH_FORGETTING, evidence_gain, image_of, reinit_candidate};
-use super::state::{CHANNEL_STATE_LEN, EkfState, MAX_RATE, WS_WEIGHT, ZERO_SC, ZERO_SST, restart};
+use super::state::{EkfState, MAX_RATE, ZERO_SC, ZERO_SST, restart};
 use super::update::{mix, predict, predict_mean, update};
 
-/// The equations of the channels left when some are isolated, for the isolation set of
-/// `generation`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct Subset {
-    pub(super) gram: Option<Gram>,
-    pub(super) generation: u32,
-}
-
-pub(super) const NO_SUBSET: Subset = Subset {
-    gram: None,
-    generation: u32::MAX,
-};
-
-/// A sample's equations: with every channel used, the constant tables; otherwise the Gram
-/// factors of the used channels (kept while only isolated channels are left out) and the
-/// sample's process input (if the used channels determine it) and algebraic equations.
+/// A sample's equations: with every channel used, the constant tables; otherwise those of the
+/// set of used channels (kept in the filter's [`super::sets::SetCache`], or formed for this
+/// sample alone) applied to the sample.
 pub(crate) enum Equations<'m> {
     Fast {
         u: Vector3<f64>,
@@ -33,75 +22,37 @@ pub(crate) enum Equations<'m> {
     },
     Gram {
         u: Option<Vector3<f64>>,
-        gram: &'m Gram,
+        set: &'m SetEquations,
         alg: OwnedAlgebraic,
-        /// The fitted coordinates of the linear unknowns (the next sample's reference).
-        theta: Vector6<f64>,
+        /// The fitted coordinates of the linear unknowns (the next sample's reference), when
+        /// the sample has more equations than quadratic terms they determine.
+        theta: Option<Vector6<f64>>,
     },
     Unusable,
 }
 
 impl<'m> Equations<'m> {
-    /// The equations of `y`: the fast tables, the isolation set's cached Gram factors, or
-    /// this sample's own (computed into `scratch`).
-    #[allow(clippy::too_many_arguments)]
+    /// The equations of `y`: the fast tables when every channel is used (`set` is then not
+    /// looked at), else those of `set`, the set of the used channels (`None`: they do not
+    /// support the filter).
+    #[inline(always)]
     pub(super) fn of<B: AsRef<[f64]>>(
         model: &'m EkfModel<B>,
         ws: &[f64],
         y: &[f64],
-        n_dropped: usize,
-        state: &EkfState,
-        subset: &'m Subset,
-        scratch: &'m mut Option<Gram>,
+        all_used: bool,
+        set: Option<&'m SetEquations>,
     ) -> Self {
-        let h = model.constants();
-        if n_dropped == h.n_sensors {
-            return Equations::Unusable;
-        }
-        if n_dropped == 0 && state.n_isolated == 0 {
+        if all_used {
             let (u, alg) = model.fast_pass(y);
             return Equations::Fast { u, alg };
         }
-        if n_dropped == 0 {
-            return match &subset.gram {
-                Some(gram) => Self::with(model, ws, y, state, gram),
-                None => Equations::Unusable,
-            };
-        }
-        Self::weighted(model, ws, y, state, scratch)
-    }
-
-    /// The equations of the channels with the workspace's weights (Gram factors computed into
-    /// `scratch`).
-    pub(crate) fn weighted<B: AsRef<[f64]>>(
-        model: &'m EkfModel<B>,
-        ws: &[f64],
-        y: &[f64],
-        state: &EkfState,
-        scratch: &'m mut Option<Gram>,
-    ) -> Self {
-        *scratch = model.gram(|k| ws[k * CHANNEL_STATE_LEN + WS_WEIGHT]);
-        match scratch {
-            Some(gram) => Self::with(model, ws, y, state, gram),
+        match set {
+            Some(set) => {
+                let (u, alg, theta) = model.set_pass(set, y, ws);
+                Equations::Gram { u, set, alg, theta }
+            }
             None => Equations::Unusable,
-        }
-    }
-
-    pub(super) fn with<B: AsRef<[f64]>>(
-        model: &EkfModel<B>,
-        ws: &[f64],
-        y: &[f64],
-        state: &EkfState,
-        gram: &'m Gram,
-    ) -> Self {
-        // Residuals about the last estimate's quadratic terms and the last fit.
-        let q_ref = super::small::quad(&state.omega);
-        let (u, alg, theta) = model.gram_pass(gram, y, ws, &q_ref, &state.theta_ref);
-        Equations::Gram {
-            u,
-            gram,
-            alg,
-            theta,
         }
     }
 
@@ -110,6 +61,7 @@ impl<'m> Equations<'m> {
         self.u().is_some()
     }
 
+    #[inline]
     pub(crate) fn u(&self) -> Option<Vector3<f64>> {
         match self {
             Equations::Fast { u, .. } => Some(*u),
@@ -121,29 +73,31 @@ impl<'m> Equations<'m> {
     pub(crate) fn own_input(&self) -> Option<&OwnedInput> {
         match self {
             Equations::Gram {
-                gram, u: Some(_), ..
-            } => Some(&gram.input),
+                set, u: Some(_), ..
+            } => Some(&set.gram.input),
             _ => None,
         }
     }
 
     pub(crate) fn gram(&self) -> Option<&Gram> {
         match self {
-            Equations::Gram { gram, .. } => Some(gram),
+            Equations::Gram { set, .. } => Some(&set.gram),
             _ => None,
         }
     }
 
     /// The sample's algebraic equations.
+    #[inline]
     pub(crate) fn algebraic(&self) -> Option<Algebraic<'_>> {
         match self {
             Equations::Fast { alg, .. } => Some(*alg),
-            Equations::Gram { gram, alg, .. } => Some(gram.algebraic(alg)),
+            Equations::Gram { set, alg, .. } => Some(set.gram.algebraic(alg)),
             Equations::Unusable => None,
         }
     }
 
     /// The process input of this sample, if usable.
+    #[inline]
     pub(super) fn input<'a>(&'a self, h: &'a EkfConstants) -> Option<ProcessInput<'a>> {
         match self {
             Equations::Fast { u, .. } => Some(ProcessInput {
@@ -152,11 +106,11 @@ impl<'m> Equations<'m> {
                 sst: &h.process_noise,
             }),
             Equations::Gram {
-                u: Some(u), gram, ..
+                u: Some(u), set, ..
             } => Some(ProcessInput {
                 u: *u,
-                sc: &gram.input.sc,
-                sst: &gram.input.sst,
+                sc: &set.gram.input.sc,
+                sst: &set.gram.input.sst,
             }),
             Equations::Gram { u: None, .. } | Equations::Unusable => None,
         }
@@ -182,6 +136,7 @@ pub(crate) struct Attempt {
 
 impl Attempt {
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     pub(super) fn run<B: AsRef<[f64]>>(
         model: &EkfModel<B>,
         state: &mut EkfState,
@@ -244,33 +199,34 @@ impl Attempt {
 
 /// Whether the state block of `p` is positive definite (its leading principal minors, in the
 /// order of the axes) and the rest finite.
+#[inline(always)]
 pub(super) fn covariance_ok(p: &Matrix3<f64>, mask: &Vector3<f64>) -> bool {
     if !p.iter().all(|v| v.is_finite()) {
         return false;
     }
-    let mut idx = [0usize; 3];
-    let mut n = 0;
-    for i in 0..3 {
-        if mask[i] > 0.0 {
-            idx[n] = i;
-            n += 1;
+    // The gyro axes' rows and columns replaced by those of the identity: the leading minors
+    // are then those of the state block (a unit pivot for each gyro axis).
+    let m = Matrix3::from_fn(|i, j| {
+        if mask[i] > 0.0 && mask[j] > 0.0 {
+            p[(i, j)]
+        } else if i == j {
+            1.0
+        } else {
+            0.0
         }
-    }
-    let m = |a: usize, b: usize| p[(idx[a], idx[b])];
-    let d1 = n < 1 || m(0, 0) > 0.0;
-    let d2 = n < 2 || m(0, 0) * m(1, 1) - m(0, 1) * m(1, 0) > 0.0;
-    let d3 = n < 3 || {
-        let det = m(0, 0) * (m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1))
-            - m(0, 1) * (m(1, 0) * m(2, 2) - m(1, 2) * m(2, 0))
-            + m(0, 2) * (m(1, 0) * m(2, 1) - m(1, 1) * m(2, 0));
-        det > 0.0
-    };
-    d1 && d2 && d3
+    });
+    let d1 = m[(0, 0)];
+    let d2 = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];
+    let d3 = m[(0, 0)] * (m[(1, 1)] * m[(2, 2)] - m[(1, 2)] * m[(2, 1)])
+        - m[(0, 1)] * (m[(1, 0)] * m[(2, 2)] - m[(1, 2)] * m[(2, 0)])
+        + m[(0, 2)] * (m[(1, 0)] * m[(2, 1)] - m[(1, 1)] * m[(2, 0)]);
+    d1 > 0.0 && d2 > 0.0 && d3 > 0.0
 }
 
 /// The prior of this sample: the posterior of the last one predicted with the process input
 /// of the last usable sample and `now` (this sample's, `None` if unusable or not to be used).
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub(super) fn prior_of<B: AsRef<[f64]>>(
     model: &EkfModel<B>,
     state: &EkfState,
@@ -327,6 +283,7 @@ pub(super) fn prior_of<B: AsRef<[f64]>>(
 
 /// The evidence for the mirror images of the estimate from this sample (see
 /// [`super::reinit`]): the image to move to, if one has enough.
+#[inline(always)]
 pub(super) fn branch_monitor<B: AsRef<[f64]>>(
     model: &EkfModel<B>,
     state: &mut EkfState,

@@ -82,6 +82,7 @@ pub struct EkfState {
 
 impl EkfState {
     /// The process input of the last usable sample.
+    #[inline]
     pub(super) fn last_input<'a>(&'a self, h: &'a EkfConstants) -> Option<ProcessInput<'a>> {
         self.has_input.then_some(if self.input_own {
             ProcessInput {
@@ -226,6 +227,7 @@ pub(super) fn clear_workspace(ws: &mut [f64]) {
 }
 
 /// The NIS gate of `dof` degrees of freedom (kept for the last `dof` asked).
+#[inline]
 pub(super) fn nis_gate(state: &mut EkfState, dof: usize, z: f64) -> f64 {
     if dof != state.gate_dof {
         state.gate_dof = dof;

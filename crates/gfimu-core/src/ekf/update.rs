@@ -16,6 +16,7 @@ pub const SECOND_ORDER_NEGLIGIBLE: f64 = 1e-9;
 
 /// The quadratic terms the measurement is linearised about: `E[q(w)]` (second order) or
 /// `q(mu)`.
+#[inline]
 pub(crate) fn reference_q(h: &EkfConstants, mu: &Vector3<f64>, p: &Matrix3<f64>) -> Vector6<f64> {
     if h.options.second_order {
         quad(mu) + quad_bias(p)
@@ -65,6 +66,7 @@ fn masked_rows<const C: usize>(m: SMatrix<f64, 3, C>, mask: &Vector3<f64>) -> SM
 /// process inputs of samples k-1 (`in0`) and k (`in1`) and the readings `g3` of the axes
 /// outside `mask` (the state axes of this sample). Returns the prior mean and covariance.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub(crate) fn predict(
     h: &EkfConstants,
     integration: Integration,
@@ -112,6 +114,7 @@ pub(crate) fn predict(
 }
 
 /// The mean of [`predict`] only.
+#[inline(always)]
 pub(crate) fn predict_mean(
     h: &EkfConstants,
     mu: &Vector3<f64>,
@@ -135,6 +138,7 @@ pub(crate) fn predict_mean(
 /// The measurement update of the prior `(mu, p)` with the compressed algebraic equations
 /// `alg`: returns the posterior and the NIS (>= 0), or `None` when the update breaks down
 /// numerically. Joseph form; gain from a Cholesky solve.
+#[inline(always)]
 pub(crate) fn update(
     h: &EkfConstants,
     mu: &Vector3<f64>,
@@ -165,6 +169,7 @@ pub(crate) fn update(
 /// Update in the p-dimensional measurement space with `R = I + R2`,
 /// `R2_ij = 2 tr(A_i P A_j P)` the second-order covariance (`row_i . q(w) = w^T A_i w`):
 /// `S = H P H^T + R`, `K = P H^T S^{-1}` (Cholesky solve), Joseph form.
+#[inline(always)]
 pub(crate) fn update_measurement_space(
     h: &EkfConstants,
     mu: &Vector3<f64>,
@@ -214,6 +219,7 @@ pub(crate) fn update_measurement_space(
 /// and `X = L V^{-T}`, the optimal posterior is `X X^T`, the gain is `K H = X X^T Phi`,
 /// `K nu = X X^T J^T rm^T nu`, and the Joseph form is
 /// `(I - K H) P (I - K H)^T + X X^T Phi X X^T` (`= K K^T`, R = I).
+#[inline(always)]
 pub(crate) fn update_information(
     h: &EkfConstants,
     mu: &Vector3<f64>,

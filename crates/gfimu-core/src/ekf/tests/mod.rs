@@ -679,3 +679,5 @@ fn run_is_step_by_step() {
     };
     assert!(a.run(&y, &[], out, &mut crate::interrupt::never()).is_err());
 }
+
+mod sets;
