@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Set up, then run every check and test: formatting, lints and typing; the Rust tests; the
-# no_std build of the core for a Cortex-M4F; the sdist installed outside the checkout; and the
-# Python tests. Each stage prints what it does and about how long it takes on 2 cores from a
-# cold cache, then how long it took. A fresh clone took 8 min in all on a 2-core machine busy
+# instruction count of a filter step against its baseline; the no_std build of the core for a
+# Cortex-M4F; the sdist installed outside the checkout; and the Python tests. Each stage prints
+# what it does and about how long it takes on 2 cores from a cold cache, then how long it took. A fresh clone took 8 min in all on a 2-core machine busy
 # with other builds (6.8 min of CPU time); a re-run with nothing changed, under a minute.
 #
 # By default the property tests draw a fixed set of cases (a fixed proptest seed, derandomised
@@ -49,6 +49,9 @@ python -m mypy.stubtest gfimu._core
 
 stage "Rust: gfimu-core tests, linted by clippy as they compile (about 3 min)"
 with_clippy cargo test -p gfimu-core --locked -q
+
+stage "Rust: instructions per EKF step against benches/icount_baseline.toml (callgrind, about 1 min)"
+./scripts/icount.sh
 
 stage "Rust: gfimu-core docs without broken links, with and without default features (about 30 s)"
 RUSTDOCFLAGS=-Dwarnings cargo doc -p gfimu-core --no-deps --locked -q
