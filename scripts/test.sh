@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Set up, then run every check and test: formatting, lints and typing; the Rust tests; the
 # instruction count of a filter step against its baseline; the no_std build of the core for a
-# Cortex-M4F; the sdist installed outside the checkout; and the Python tests. Each stage prints
-# what it does and about how long it takes on 2 cores from a cold cache, then how long it took. A fresh clone took 8 min in all on a 2-core machine busy
-# with other builds (6.8 min of CPU time); a re-run with nothing changed, under a minute.
+# Cortex-M4F; the sdist installed outside the checkout; and the Python tests. Each stage prints what
+# it does and about how long it takes on 2 cores from a cold cache, then how long it took. A fresh
+# clone took 8 min in all on a 2-core machine busy with other builds (6.8 min of CPU time); a re-run
+# with nothing changed, under a minute.
 #
 # By default the property tests draw a fixed set of cases (a fixed proptest seed, derandomised
 # hypothesis), so a run is reproducible and CI cannot fail on a draw no one has seen before.
