@@ -1,6 +1,7 @@
 """gfimu.Ekf.run: what a channel out costs, and how the cost per sample grows with N, in one run.
 
-Two ratios, each from timings taken back to back in this process (best of --repeats):
+Two ratios, each from timings taken back to back in this process (best of --repeats; CPU time
+of the process, which a machine busy with other jobs inflates far less than wall time):
 
 - one channel NaN for the whole run against the clean run, Edwan et al.'s 12-accelerometer
   layout (l = 5 cm, RBA-500 noise at 1 kHz, 20 rad/s spin);
@@ -42,13 +43,13 @@ def samples(lay: gfimu.Layout, n: int, seed: int) -> np.ndarray:
 
 
 def best_run(lay: gfimu.Layout, y: np.ndarray, repeats: int) -> float:
-    """Best wall time (s) of `Ekf.run` over `y` from a new filter."""
+    """Best CPU time (s) of `Ekf.run` over `y` from a new filter."""
     best = math.inf
     for _ in range(repeats):
         ekf = gfimu.Ekf(lay, FS, SIGMA, W + 0.05, p0=1e-2)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         ekf.run(y)
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return best
 
 

@@ -83,7 +83,7 @@
 //! ## Cost
 //! With `N` accelerometers, `r = rank A <= 6` and `p <= 6` (constants of the layout):
 //!
-//! - **set-up** ([`EkfModel::new`]): the SVDs of the whitened `A` and of `N^T C` and the
+//! - **set-up** (`EkfModel::new`): the SVDs of the whitened `A` and of `N^T C` and the
 //!   parity rows of `N^T`: `O(N^3)` time, `O(N^2)` memory for the `(N - r - p) x N` parity
 //!   rows, `O(N)` for the rest;
 //! - **step**, every channel used: `9 N` products for the process input and the compressed

@@ -1,8 +1,9 @@
 //! The equations of the channel sets a filter meets: a channel dropped (NaN, past its range),
 //! rejected by screening or isolated leaves a set of used channels whose Gram factors and
-//! per-sample maps ([`SetEquations`]) are formed once and kept in a small cache of fixed
-//! capacity inside the filter, so that a sample of a known set costs one pass over its
-//! channels, as a sample with every channel does.
+//! per-sample maps are formed once and kept in a small cache of fixed capacity inside the
+//! filter, so that a sample of a known set costs a pass over its channels (two when the set has
+//! more equations than quadratic terms it determines) and fixed-size work, as a sample with
+//! every channel does.
 //!
 //! A set is keyed by the channels it leaves out (weight 0, all others weight 1), at most
 //! [`SET_KEY_LEN`] of them; the cache holds [`SET_CACHE_LEN`] sets and replaces the one used
