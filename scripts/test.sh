@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Set up, then run every check and test: formatting, lints and typing; the Rust tests; the
-# no_std build of the core for a Cortex-M4F; the sdist installed outside the checkout; and the
-# Python tests. Each stage prints what it does and about how long it takes on 2 cores from a
-# cold cache, then how long it took; the compilers and pip show their own progress, so no stage
-# is silent for long. A fresh clone took 13 m 43 s in all on a 2-core machine (set-up 3 min, the
-# Rust tests 6 m 20 s of it); a re-run with nothing changed takes a few minutes (the tests).
+# instruction count of a filter step against its baseline; the no_std build of the core for a
+# Cortex-M4F and its filter step run under QEMU; the sdist installed outside the checkout; the
+# docs; and the Python tests. Each stage prints what it does and about how long it takes on 2
+# cores from a cold cache, then how long it took; the compilers and pip show their own progress,
+# so no stage is silent for long. A fresh clone took 13 m 43 s in all on a 2-core machine (set-up
+# 3 min, the Rust tests 6 m 20 s of it); a re-run with nothing changed takes a few minutes.
 #
 # By default the property tests draw a fixed set of cases (a fixed proptest seed, derandomised
 # hypothesis), so a run is reproducible and CI cannot fail on a draw no one has seen before.
@@ -51,6 +52,9 @@ python -m mypy.stubtest gfimu._core
 stage "Rust: gfimu-core tests, linted by clippy as they compile (about 6.5 min: 5 to compile)"
 with_clippy cargo test -p gfimu-core --locked --no-run  # cargo lists the crates as it compiles
 with_clippy cargo test -p gfimu-core --locked -q
+
+stage "Rust: instructions per EKF step against benches/icount_baseline.toml (callgrind, about 1 min)"
+./scripts/icount.sh
 
 stage "Rust: gfimu-core docs without broken links, with and without default features (about 30 s)"
 RUSTDOCFLAGS=-Dwarnings cargo doc -p gfimu-core --no-deps --locked -q
