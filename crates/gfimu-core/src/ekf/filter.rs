@@ -469,6 +469,22 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
         let mut attempt = Attempt::run(model, state, &eqs, &mask, &g3, omega0, p0);
         flag |= attempt.flag;
 
+        // Euler: a sample off the prediction that agrees with the prediction from its own
+        // input instead of the last sample's had a glitch in that input (see
+        // `Attempt::with_own_input`): the glitch does not drive the estimate.
+        let mut own_input = false;
+        if o.integration == Integration::Euler
+            && attempt.flag & flags::REINIT == 0
+            && let Some(post) = attempt.post
+            && post.nis > nis_gate(state, post.dof, o.nis_gate_z)
+            && let Some(alt) = Attempt::with_own_input(model, state, &eqs, &mask, &g3)
+            && let Some(alt_post) = alt.post
+            && alt_post.nis <= nis_gate(state, alt_post.dof, o.nis_gate_z)
+        {
+            attempt = alt;
+            own_input = true;
+        }
+
         // Screening: a sample above the NIS gate is looked at channel by channel.
         if let Some(post) = attempt.post
             && post.nis > nis_gate(state, post.dof, o.nis_gate_z)
@@ -545,6 +561,22 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
             }
         }
 
+        // The fault test of a sample that used every channel.
+        if used
+            && o.isolate_after > 0
+            && let Equations::Fast { alg, .. } = &eqs
+        {
+            robust::fault_test(
+                model,
+                ws,
+                state,
+                nis,
+                alg,
+                &attempt.prior_mu,
+                &attempt.prior_p,
+            );
+        }
+
         // The branch the dynamics support.
         // Not for a diverged filter: that is the divergence check's (a filter on a mirror image
         // is mildly inconsistent, by the differential equations).
@@ -552,6 +584,7 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
             && nis <= o.reject_nis_factor * nis_gate(state, dof, o.nis_gate_z)
             && !gyro_missing
             && attempt.flag & flags::REINIT == 0
+            && !own_input
             && h.n_images > 0
             && o.branch_evidence.is_finite()
             && state.started

@@ -92,6 +92,14 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
         &self.tables.as_ref()[n * ROW_LEN..n * (ROW_LEN + FAST_LEN)]
     }
 
+    /// Channel `k`'s column of the compressed algebraic equations with every channel used
+    /// (`U_p^T N^T e_k / sigma_k`, `p` entries): the direction in which a fault of the channel
+    /// moves their innovation.
+    pub(crate) fn compressed_column(&self, k: usize) -> &[f64] {
+        let p = self.constants.algebraic_rank;
+        &self.fast()[k * FAST_LEN + 3..k * FAST_LEN + 3 + p]
+    }
+
     fn parity_table(&self) -> &[f64] {
         let n = self.constants.n_sensors;
         let start = n * (ROW_LEN + FAST_LEN);

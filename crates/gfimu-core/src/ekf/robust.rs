@@ -34,9 +34,10 @@
 
 use nalgebra::{Matrix3, Vector3, Vector6};
 
-use super::model::{ChannelFit, EkfModel, Gram};
+use super::constants::ROW_A;
+use super::model::{Algebraic, ChannelFit, EkfModel, Gram};
 use super::sample::Equations;
-use super::small::chi2_gate;
+use super::small::{chi2_gate, norm2_head};
 use super::state::{
     CHANNEL_STATE_LEN, EkfState, WS_CLEAN, WS_ISOLATED, WS_LAST_STRIKE, WS_MEAN, WS_STRIKES,
     WS_WEIGHT,
@@ -155,17 +156,26 @@ pub(crate) fn screen<B: AsRef<[f64]>>(
         n_rejected: 0,
         n_weighted: 0,
     };
-    let wide = p * CHECK_WIDENING;
-    // The NIS of the channels with the current weights, from the prior widened, or `None`
-    // when they keep no more equations than the state has axes.
+    // With more algebraic equations than the state has axes the checks free the rate (the
+    // prior widened); with no more, a sample cannot be checked with the rate free, and the
+    // checks are at the prediction itself: the parity residual with the rate known, whose
+    // redundancy `N - rank A` is what [`crate::faults`] reports isolable.
+    let rate_free = eqs.algebraic().is_some_and(|a| a.dof > state_axes);
+    let (cov, min_dof) = if rate_free {
+        (p * CHECK_WIDENING, state_axes)
+    } else {
+        (*p, 0)
+    };
+    // The NIS of the channels with the current weights (over its gate), or `None` when they
+    // keep no more equations than `min_dof`.
     let check = |ws: &[f64]| -> Option<f64> {
         let g = model
             .gram(|k| weight_of(ws, k))
-            .filter(|g| g.dof > state_axes)?;
-        let (_, own, _) = model.gram_pass(&g, y, ws, &reference_q(h, mu, &wide), theta_ref);
+            .filter(|g| g.dof > min_dof)?;
+        let (_, own, _) = model.gram_pass(&g, y, ws, &reference_q(h, mu, &cov), theta_ref);
         let alg = g.algebraic(&own);
         let gate = chi2_gate(alg.dof, o.nis_gate_z);
-        update(h, mu, &wide, &alg).map(|(_, _, nis)| nis / gate)
+        update(h, mu, &cov, &alg).map(|(_, _, nis)| nis / gate)
     };
     // Detection: the used channels agree among themselves (with the rate free to move): the
     // sample is off the prediction, not a channel off the others.
@@ -182,7 +192,9 @@ pub(crate) fn screen<B: AsRef<[f64]>>(
         };
         let mut cand = [(usize::MAX, 0.0f64); CANDIDATES];
         for (k, &v) in y.iter().enumerate() {
-            if weight_of(ws, k) <= 0.0 {
+            // With the rate known only a fault the layout tells apart from any other channel's
+            // is rejected (else the prediction's own error would be put on some channel).
+            if weight_of(ws, k) <= 0.0 || !(rate_free || model.isolable(k)) {
                 continue;
             }
             if let Some(r) = normalised(model, &fit, ws, k, v, mu, p).map(f64::abs)
@@ -207,14 +219,28 @@ pub(crate) fn screen<B: AsRef<[f64]>>(
         if !best.is_finite() {
             break;
         }
-        // Candidates whose removal is exactly as good cannot be told apart (a pair that alone
-        // measures one angular acceleration): they go together.
+        // Candidates whose removal is exactly as good cannot be told apart, and neither can
+        // channels whose faults leave parallel residuals (a pair that alone measures one
+        // angular acceleration; decided by the geometry, which rounding cannot tip at any size
+        // of the fault): they go together.
         let mut n_group = 0;
-        let mut group = [0usize; CANDIDATES];
-        for (c, &(k, _)) in cand.iter().enumerate() {
-            if k != usize::MAX && ratios[c] <= best * (1.0 + TIE) + TIE {
+        let mut group = [0usize; MAX_REJECTED];
+        let mut add = |k: usize, group: &mut [usize; MAX_REJECTED]| {
+            if !group[..n_group].contains(&k) && n_group < MAX_REJECTED {
                 group[n_group] = k;
                 n_group += 1;
+            }
+        };
+        for (c, &(k, _)) in cand.iter().enumerate() {
+            if k != usize::MAX && ratios[c] <= best * (1.0 + TIE) + TIE {
+                add(k, &mut group);
+                if !model.isolable(k) {
+                    for j in 0..y.len() {
+                        if j != k && weight_of(ws, j) > 0.0 && parallel_faults(model, k, j) {
+                            add(j, &mut group);
+                        }
+                    }
+                }
             }
         }
         if out.n_rejected + n_group > MAX_REJECTED {
@@ -243,6 +269,97 @@ pub(crate) fn screen<B: AsRef<[f64]>>(
         return out;
     }
     screen_huber(model, ws, y, eqs, mu, p, out)
+}
+
+/// The fault test's slack: the CUSUM adds `NIS - (1 + CUSUM_SLACK) dof` per sample.
+pub const CUSUM_SLACK: f64 = 1.0;
+/// The CUSUM at which the fault test decides (a fault is detected).
+pub const CUSUM_ALARM: f64 = 40.0;
+/// The GLR of the likeliest channel must exceed that of any other by this much to isolate it.
+pub const GLR_MARGIN: f64 = 25.0;
+/// ... and explain at least this share of the accumulated innovations.
+pub const GLR_SHARE: f64 = 0.75;
+
+/// The fault test of a sample that used every channel, at its prediction `(mu, p)`: a CUSUM of
+/// the NIS excess over `(1 + CUSUM_SLACK) dof` detects a persistent fault too small for the
+/// per-sample gate; while it is above zero the whitened innovations `nu = z' - R q(mu)`
+/// accumulate. At [`CUSUM_ALARM`] the channel whose column `c_k` of the compressed algebraic
+/// equations best explains their sum is the likeliest fault (the GLR of a bias of channel `k`
+/// over `n` samples is `(c_k . sum nu)^2 / (n |c_k|^2)`, the innovation being linear in the
+/// channel faults with the rate known): it is isolated when its GLR exceeds every other's by
+/// [`GLR_MARGIN`] and explains [`GLR_SHARE`] of the sum (and the layout can tell its fault
+/// apart, [`EkfModel::isolable`]). Returns whether a fault was detected.
+pub(crate) fn fault_test<B: AsRef<[f64]>>(
+    model: &EkfModel<B>,
+    ws: &mut [f64],
+    state: &mut EkfState,
+    nis: f64,
+    alg: &Algebraic<'_>,
+    mu: &Vector3<f64>,
+    p: &Matrix3<f64>,
+) -> bool {
+    let h = model.constants();
+    let dof = alg.dof as f64;
+    state.cusum = (state.cusum + nis - (1.0 + CUSUM_SLACK) * dof).max(0.0);
+    if state.cusum.is_nan() || state.cusum <= 0.0 {
+        state.cusum = 0.0;
+        state.fault_n = 0;
+        state.fault_sum = Vector6::zeros();
+        return false;
+    }
+    let nu = alg.z - alg.rm * reference_q(h, mu, p);
+    state.fault_sum += nu;
+    state.fault_n = state.fault_n.saturating_add(1);
+    if state.cusum < CUSUM_ALARM {
+        return false;
+    }
+    let n = f64::from(state.fault_n);
+    let sum = state.fault_sum;
+    let total = norm2_head(&sum, alg.p) / n;
+    let mut best = (usize::MAX, 0.0f64);
+    let mut second = 0.0f64;
+    for k in 0..h.n_sensors {
+        let e = k * CHANNEL_STATE_LEN;
+        if ws[e + WS_WEIGHT] < 1.0 || ws[e + WS_ISOLATED] > 0.5 {
+            continue;
+        }
+        let c = model.compressed_column(k);
+        let cc: f64 = c.iter().map(|v| v * v).sum();
+        if cc.is_nan() || cc <= 0.0 {
+            continue;
+        }
+        let cs: f64 = c.iter().zip(sum.iter()).map(|(a, b)| a * b).sum();
+        let t = cs * cs / (n * cc);
+        if t > best.1 {
+            second = best.1;
+            best = (k, t);
+        } else {
+            second = second.max(t);
+        }
+    }
+    state.cusum = 0.0;
+    state.fault_n = 0;
+    state.fault_sum = Vector6::zeros();
+    if best.0 != usize::MAX && best.1 - second > GLR_MARGIN && best.1 >= GLR_SHARE * total {
+        isolate(model, ws, state, best.0);
+    }
+    true
+}
+
+/// Whether faults of channels `k` and `j` leave parallel residuals with every channel used:
+/// `|P_kj| >= sqrt(P_kk P_jj)` (to [`crate::faults::ISOLATION_MARGIN`]) for the residual
+/// projector `P = I - U U^T`, `U` the orthonormal basis of range(A) in the row table. Parallel
+/// there, they are parallel for every set of channels that holds both.
+pub(crate) fn parallel_faults<B: AsRef<[f64]>>(model: &EkfModel<B>, k: usize, j: usize) -> bool {
+    let (a, b) = (
+        &model.row(k)[ROW_A..ROW_A + 6],
+        &model.row(j)[ROW_A..ROW_A + 6],
+    );
+    let dot = |u: &[f64], v: &[f64]| u.iter().zip(v).map(|(x, y)| x * y).sum::<f64>();
+    let (pkk, pjj, pkj) = (1.0 - dot(a, a), 1.0 - dot(b, b), -dot(a, b));
+    pkk > crate::faults::DETECTABLE_TOL
+        && pjj > crate::faults::DETECTABLE_TOL
+        && pkj.abs() >= (1.0 - crate::faults::ISOLATION_MARGIN) * math::sqrt(pkk * pjj)
 }
 
 /// Huber weights, at the prediction, for the used channels between the threshold and the
@@ -386,12 +503,23 @@ pub(crate) fn monitor<B: AsRef<[f64]>>(
             }
         }
     }
-    // Isolate on a mean only in a consistent filter, and only for the one channel whose bias
-    // explains the pattern of the means (of the worst few; a tie, e.g. a pair that alone
-    // measures one angular acceleration, isolates nothing).
-    if !(consistent && worst.1 > BIAS_Z * sd) {
+    // Isolate on a mean only for the one channel whose bias explains the pattern of the means
+    // (of the worst few; a tie, e.g. a pair that alone measures one angular acceleration,
+    // isolates nothing): with the rate fitted too in a consistent filter that has more
+    // algebraic equations than state axes, else with the rate known (the parity residual
+    // of [`crate::faults`], a GLR: a bias `b` of channel `k` moves the normalised mean of
+    // channel `j` by `b P_jk / sqrt(P_jj)`, and the channel whose column best explains the
+    // means is the likeliest).
+    if worst.1 <= BIAS_Z * sd {
         return;
     }
+    let state_axes = model
+        .constants()
+        .state_mask()
+        .iter()
+        .filter(|&&m| m > 0.0)
+        .count();
+    let rate_free = consistent && eqs.algebraic().is_some_and(|a| a.dof > state_axes);
     let mut cand = [(usize::MAX, 0.0f64); CANDIDATES];
     for k in 0..y.len() {
         let e = k * CHANNEL_STATE_LEN;
@@ -401,7 +529,11 @@ pub(crate) fn monitor<B: AsRef<[f64]>>(
             cand.sort_unstable_by(|a, b| b.1.total_cmp(&a.1));
         }
     }
-    let mask = model.constants().state_mask();
+    let mask = if rate_free {
+        model.constants().state_mask()
+    } else {
+        Vector3::zeros()
+    };
     let used = |j: usize| {
         let e = j * CHANNEL_STATE_LEN;
         ws[e + WS_WEIGHT] >= 1.0 && ws[e + WS_ISOLATED] < 0.5

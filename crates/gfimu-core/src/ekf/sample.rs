@@ -197,8 +197,22 @@ impl Attempt {
         if now.is_none() {
             flag |= flags::INPUT_HELD;
         }
+        let sound = |mu: &Vector3<f64>, p: &Matrix3<f64>| {
+            mu.iter().all(|v| v.is_finite() && v.abs() <= MAX_RATE) && covariance_ok(p, mask)
+        };
         let (mut mu, mut p) = prior_of(model, state, mask, g3, now, h.options.integration, p0);
-        if !(mu.iter().all(|v| v.is_finite() && v.abs() <= MAX_RATE) && covariance_ok(&p, mask)) {
+        // A prediction that this sample's own input breaks is the sample's fault, not the
+        // filter's: the prediction without it stands, and the sample is screened (its NIS is
+        // infinite) or not used.
+        let mut input_breaks = false;
+        if !sound(&mu, &p) && now.is_some() {
+            let (m, c) = prior_of(model, state, mask, g3, None, h.options.integration, p0);
+            if sound(&m, &c) {
+                (mu, p) = (m, c);
+                input_breaks = true;
+            }
+        }
+        if !sound(&mu, &p) {
             // Numerical breakdown (only with absurd inputs): start over (the channels'
             // bookkeeping stays).
             restart(state, omega0, p0, h.options.reinit_after);
@@ -229,7 +243,7 @@ impl Attempt {
                 .map(|(m, c, nis)| Posterior {
                     mu: m,
                     p: c,
-                    nis,
+                    nis: if input_breaks { f64::INFINITY } else { nis },
                     dof: alg.dof,
                 });
         }
@@ -239,6 +253,56 @@ impl Attempt {
             post,
             flag,
         }
+    }
+}
+
+impl Attempt {
+    /// Euler only: the prediction of this sample with its own process input in place of the
+    /// last sample's, and its update. The Euler prediction rests on the last sample's input
+    /// alone, and a glitch there on a channel that only the differential equations see (its
+    /// fault leaves no residual in its own sample's algebraic equations) shows only here,
+    /// as a sample off the prediction. `None` without an input or a sound prediction.
+    pub(super) fn with_own_input<B: AsRef<[f64]>>(
+        model: &EkfModel<B>,
+        state: &EkfState,
+        eqs: &Equations<'_>,
+        mask: &Vector3<f64>,
+        g3: &Vector3<f64>,
+    ) -> Option<Attempt> {
+        let h = model.constants();
+        let now = eqs.input(h)?;
+        if !state.started {
+            return None;
+        }
+        let (mu, p) = predict(
+            h,
+            Integration::Euler,
+            &state.omega,
+            &state.covariance,
+            &now,
+            &now,
+            g3,
+            mask,
+            h.options.hold_q_factor,
+        );
+        if !(mu.iter().all(|v| v.is_finite() && v.abs() <= MAX_RATE) && covariance_ok(&p, mask)) {
+            return None;
+        }
+        let alg = eqs.algebraic().filter(|a| a.p > 0 && a.dof > 0)?;
+        let post = update(h, &mu, &p, &alg)
+            .filter(|(_, c, _)| covariance_ok(c, mask))
+            .map(|(m, c, nis)| Posterior {
+                mu: m,
+                p: c,
+                nis,
+                dof: alg.dof,
+            })?;
+        Some(Attempt {
+            prior_mu: mu,
+            prior_p: p,
+            post: Some(post),
+            flag: 0,
+        })
     }
 }
 

@@ -78,6 +78,11 @@ pub struct EkfState {
     pub(crate) next_image: usize,
     /// Samples until the next residual check of every channel.
     pub(crate) until_monitor: u32,
+    /// The fault test ([`super::robust::fault_test`]): the CUSUM of the NIS excess, and the
+    /// sum and number of the innovations since it last left zero.
+    pub(crate) cusum: f64,
+    pub(crate) fault_sum: Vector6<f64>,
+    pub(crate) fault_n: u32,
 }
 
 impl EkfState {
@@ -100,7 +105,7 @@ impl EkfState {
 }
 
 /// Length of [`EkfState::to_array`].
-pub const STATE_LEN: usize = 80;
+pub const STATE_LEN: usize = 88;
 
 impl EkfState {
     /// The state as a flat array (to save a filter and carry on later, e.g. a pickle).
@@ -137,6 +142,8 @@ impl EkfState {
             self.next_image as f64,
             f64::from(self.until_monitor),
         ]);
+        put(self.fault_sum.as_slice());
+        put(&[self.cusum, f64::from(self.fault_n)]);
         a
     }
 
@@ -184,6 +191,11 @@ impl EkfState {
         let mut branch_evidence = [0.0; 7];
         branch_evidence.copy_from_slice(take(7));
         let t = take(16);
+        let fault_sum = Vector6::from_column_slice(take(6));
+        let f = take(2);
+        if f[0] < 0.0 {
+            return Err(bad("the fault test's sum is negative"));
+        }
         let next_image = count(t[14])? as usize;
         if next_image >= 7 {
             return Err(bad("the image index is out of range"));
@@ -212,6 +224,9 @@ impl EkfState {
             branch_evidence,
             next_image,
             until_monitor: small(t[15])?,
+            cusum: f[0],
+            fault_sum,
+            fault_n: small(f[1])?,
         })
     }
 }
@@ -275,5 +290,8 @@ pub(super) fn initial_state(omega0: &Vector3<f64>, p0: &Matrix3<f64>, patience: 
         branch_evidence: [0.0; 7],
         next_image: 0,
         until_monitor: 0,
+        cusum: 0.0,
+        fault_sum: Vector6::zeros(),
+        fault_n: 0,
     }
 }

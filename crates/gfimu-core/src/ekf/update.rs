@@ -55,6 +55,19 @@ pub(crate) fn dquad_t_mul(w: &Vector3<f64>, v: &Vector6<f64>) -> Vector3<f64> {
     )
 }
 
+/// `J(w) d`, the change of `q` along `d` to first order.
+#[inline]
+pub(crate) fn dquad_mul(w: &Vector3<f64>, d: &Vector3<f64>) -> Vector6<f64> {
+    Vector6::new(
+        w.z * d.y + w.y * d.z,
+        w.z * d.x + w.x * d.z,
+        w.y * d.x + w.x * d.y,
+        2.0 * w.x * d.x,
+        2.0 * w.y * d.y,
+        2.0 * w.z * d.z,
+    )
+}
+
 /// Rows of the state axes (`mask`) of `m`, the others zero.
 #[inline]
 fn masked_rows<const C: usize>(m: SMatrix<f64, 3, C>, mask: &Vector3<f64>) -> SMatrix<f64, 3, C> {
@@ -238,7 +251,14 @@ pub(crate) fn update_information(
     let mu_post = mu + post * b;
     let ikh = Matrix3::identity() - kh;
     let p_post = symmetric(&(ikh * p * ikh.transpose() + kh * post));
-    let xb = xt * b;
-    let nis = norm2_head(&nu, alg.p) - xb.norm_squared() + alg.e2;
+    // NIS = nu^T (I + H P H^T)^{-1} nu as the sum of two squares, `|nu - H dx|^2 +
+    // dx^T P^{-1} dx` with `dx = K nu = L s`, `s = V^{-T} V^{-1} L^T b`: no cancellation however
+    // large the innovation (the difference `|nu|^2 - b^T X X^T b` loses all its digits when
+    // `H P H^T` is large, e.g. a prior driven far off by a glitch).
+    let mut s = xt * b;
+    v.solve_lower_transpose(&mut s);
+    let dx = l * s;
+    let fitted = alg.rm * dquad_mul(mu, &dx);
+    let nis = norm2_head(&(nu - fitted), alg.p) + s.norm_squared() + alg.e2;
     Some((mu_post, p_post, nis))
 }

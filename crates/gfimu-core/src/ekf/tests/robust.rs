@@ -103,3 +103,159 @@ fn a_saved_state_carries_on_exactly() {
     assert!(b.restore(&nan, &ws).is_err());
     assert!(b.restore(&saved, &ws[1..]).is_err());
 }
+
+/// Exact outputs of a spin at `w` with the deterministic dither of [`samples`].
+fn spin_samples(s: &[crate::layout::Sensor], w: [f64; 3], n: usize, sigma: f64) -> Vec<Vec<f64>> {
+    let y = outputs(s, w, [0.0; 3]);
+    (0..n)
+        .map(|k| {
+            y.iter()
+                .enumerate()
+                .map(|(j, v)| v + sigma * (((k * 7 + j * 13) % 11) as f64 / 5.0 - 1.0))
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn no_sample_after_a_huge_finite_glitch_is_valid_and_absurd() {
+    // A glitch on a tangential channel drives the trapezoid's prior far off (|w| ~ 1e11); the
+    // NIS of that prior must say so (it used to cancel to 0 and the sample was used, P ~ 1e-26).
+    let s = edwan(0.05);
+    let m = model(&s, 4e-3, EkfOptions::default());
+    for w in [[10.0, 0.0, 0.0], [0.0, 0.0, 10.0], W] {
+        let data = spin_samples(&s, w, 160, 4e-3);
+        let speed = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+        for channel in 0..12 {
+            for e in [3, 8, 11, 14, 17, 20] {
+                for sign in [1.0, -1.0] {
+                    let mut ekf = Ekf::new(m.clone(), w, 1e-2).unwrap();
+                    for (k, y) in data.iter().enumerate() {
+                        let mut y = y.clone();
+                        if k == 100 {
+                            y[channel] = sign * 10f64.powi(e);
+                        }
+                        let r = ekf.step(&y, &[]).unwrap();
+                        let size = r.omega.iter().map(|v| v * v).sum::<f64>().sqrt();
+                        assert!(
+                            r.flags & flags::USED == 0 || size < 10.0 * speed,
+                            "w {w:?}, y[{channel}] = {}: sample {k} valid at {:?}",
+                            sign * 10f64.powi(e),
+                            r.omega
+                        );
+                        if k == 100 {
+                            assert!(r.flags & flags::REINIT == 0, "re-initialised on the glitch");
+                        }
+                    }
+                    assert!(close(ekf.omega(), w, 1e-2), "{:?}", ekf.omega());
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_glitch_of_any_size_excludes_its_own_channel() {
+    // A tangential pair (the two channels that alone measure one angular acceleration) cannot be
+    // told apart and goes together; no other channel is excluded, whatever the size (rounding
+    // used to pick the partner alone from 1e9 on).
+    let s = edwan(0.05);
+    let m = model(&s, 4e-3, EkfOptions::default());
+    let data = samples(&s, 120, 4e-3);
+    for channel in 0..12 {
+        for e in 3..=11 {
+            for sign in [1.0, -1.0] {
+                let v = sign * 10f64.powi(e);
+                let mut ekf = Ekf::new(m.clone(), W, 1e-2).unwrap();
+                for (k, y) in data.iter().enumerate() {
+                    let mut y = y.clone();
+                    if k == 100 {
+                        y[channel] = v;
+                    }
+                    let r = ekf.step(&y, &[]).unwrap();
+                    if k == 100 {
+                        assert!(
+                            r.flags & flags::GATED != 0,
+                            "y[{channel}] = {v}: {}",
+                            r.flags
+                        );
+                        assert!(ekf.excluded(channel), "y[{channel}] = {v}");
+                        for j in (0..12).filter(|&j| j != channel && ekf.excluded(j)) {
+                            assert!(
+                                crate::ekf::robust::parallel_faults(ekf.model(), channel, j),
+                                "y[{channel}] = {v} excludes {j} too"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn an_euler_filter_survives_a_glitch_only_its_differential_equations_see() {
+    // Fig. 6's tangential channels enter the differential equations only: with Euler the
+    // glitch drove the next prediction, and the filter stayed about 14 rad/s off.
+    let s = fig6(0.05);
+    let opts = EkfOptions {
+        integration: crate::ekf::Integration::Euler,
+        ..EkfOptions::default()
+    };
+    let m = model(&s, 4e-3, opts);
+    let n = (W[0] * W[0] + W[1] * W[1] + W[2] * W[2]).sqrt();
+    let w = [10.0 * W[0] / n, 10.0 * W[1] / n, 10.0 * W[2] / n];
+    let data = spin_samples(&s, w, 400, 4e-3);
+    for channel in 0..9 {
+        for v in [3e3, -3e3, 3e1, 1e5] {
+            let mut ekf = Ekf::new(m.clone(), w, 1e-2).unwrap();
+            for (k, y) in data.iter().enumerate() {
+                let mut y = y.clone();
+                if k == 100 {
+                    y[channel] = v;
+                }
+                ekf.step(&y, &[]).unwrap();
+            }
+            assert!(
+                close(ekf.omega(), w, 1e-2),
+                "y[{channel}] = {v}: {:?}",
+                ekf.omega()
+            );
+        }
+    }
+}
+
+#[test]
+fn tan2001_isolates_a_bias_of_ten_sd_on_any_channel() {
+    // Three algebraic equations for three rate axes: nothing is left to check a sample with the
+    // rate free, but with the rate known (the prediction) every channel is isolable.
+    let s = crate::presets::TAN2001.sensors(1.0).unwrap();
+    let sigma = 3.9e-3;
+    let m = model(&s, sigma, EkfOptions::default());
+    let cap = crate::faults::fault_capability(&s, crate::layout::GyroAxes::NONE).unwrap();
+    assert!(cap.isolable.iter().all(|&i| i));
+    let data = samples(&s, 1400, sigma);
+    for channel in 0..9 {
+        let mut ekf = Ekf::new(m.clone(), W, 1e-2).unwrap();
+        let mut excluded = 0;
+        for (k, y) in data.iter().enumerate() {
+            let mut y = y.clone();
+            if k >= 100 {
+                y[channel] += 10.0 * sigma;
+            }
+            ekf.step(&y, &[]).unwrap();
+            if k >= 1100 && ekf.excluded(channel) {
+                excluded += 1;
+            }
+        }
+        assert!(
+            excluded >= 270,
+            "channel {channel}: excluded {excluded} of 300"
+        );
+        assert!(
+            close(ekf.omega(), W, 1e-3),
+            "channel {channel}: {:?}",
+            ekf.omega()
+        );
+    }
+}
