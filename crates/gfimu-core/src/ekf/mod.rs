@@ -59,8 +59,17 @@
 //! channel isolated until it recovers), moderate outliers are down-weighted (Huber), and a
 //! sample that stays inconsistent beyond `reject_nis_factor` times the gate is not used at
 //! all (within a burst of [`robust::REJECT_BURST`] samples: a longer inconsistency is a model
-//! error, not a glitch). Every step reports [`flags::USED`] or [`flags::HELD`]; the covariance stays symmetric
-//! positive definite on the state axes for any finite input, and the NIS is never negative.
+//! error, not a glitch). A layout with no more algebraic equations than rate axes leaves
+//! nothing to check one sample with the rate free; its samples are screened at the prediction
+//! (the rate known), rejecting only channels whose fault the layout tells apart. A persistent
+//! fault below the per-sample gate is found by a CUSUM of the NIS excess and isolated by a
+//! GLR on the accumulated innovations ([`robust`]). A prediction that the sample's own process
+//! input breaks is replaced by the one without it and the sample screened; with Euler
+//! integration a sample off the prediction that agrees with the prediction from its own input
+//! had a glitch in the last input, which is then not used. Every step reports [`flags::USED`]
+//! or [`flags::HELD`]; the covariance stays symmetric positive definite on the state axes for
+//! any finite input, and the NIS is never negative (it is a sum of squares at any size of the
+//! innovation).
 //!
 //! When the NIS exceeds its gate for `reinit_after` samples in a row, the rate is
 //! re-initialised from the algebraic solution of the current sample, provided that solution

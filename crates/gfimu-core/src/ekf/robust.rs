@@ -31,6 +31,15 @@
 //! the others (variance `1 + h_k`); after `readmit_after` consecutive checks inside the Huber
 //! threshold whose mean is within 3 of its standard deviations of zero, it is used again. A channel is isolated only when the layout can tell its fault from any other
 //! channel's ([`super::EkfModel::isolable`]) and the others still support the filter.
+//!
+//! **Fault test.** A bias too small for the per-sample gate is absorbed by the rate within a
+//! few hundred samples (the posterior residuals shrink, and on a layout with as many algebraic
+//! equations as rate axes vanish). `fault_test` acts first, at the prediction of every sample
+//! that used every channel: a CUSUM of the NIS excess detects the fault within a few samples,
+//! and a GLR on the innovations accumulated meanwhile (linear in the channel faults with the
+//! rate known: a fault of channel `k` moves them along its column of the compressed algebraic
+//! equations) picks the channel, which is isolated when the pick is clear. Channels whose
+//! faults leave parallel residuals (`parallel_faults`) are rejected together by screening.
 
 use nalgebra::{Matrix3, Vector3, Vector6};
 

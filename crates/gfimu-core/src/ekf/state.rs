@@ -78,7 +78,7 @@ pub struct EkfState {
     pub(crate) next_image: usize,
     /// Samples until the next residual check of every channel.
     pub(crate) until_monitor: u32,
-    /// The fault test ([`super::robust::fault_test`]): the CUSUM of the NIS excess, and the
+    /// The fault test (see [`super::robust`]): the CUSUM of the NIS excess, and the
     /// sum and number of the innovations since it last left zero.
     pub(crate) cusum: f64,
     pub(crate) fault_sum: Vector6<f64>,
