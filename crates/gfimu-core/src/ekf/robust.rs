@@ -291,8 +291,8 @@ pub const GLR_SHARE: f64 = 0.75;
 
 /// The fault test of a sample that used every channel, at its prediction `(mu, p)`: a CUSUM of
 /// the NIS excess over `(1 + CUSUM_SLACK) dof` detects a persistent fault too small for the
-/// per-sample gate; while it is above zero the whitened innovations `nu = z' - R q(mu)`
-/// accumulate. At [`CUSUM_ALARM`] the channel whose column `c_k` of the compressed algebraic
+/// per-sample gate; while it is above `dof` the whitened innovations `nu = z' - R q(mu)`
+/// accumulate (their sum is cleared when it returns to zero). At [`CUSUM_ALARM`] the channel whose column `c_k` of the compressed algebraic
 /// equations best explains their sum is the likeliest fault (the GLR of a bias of channel `k`
 /// over `n` samples is `(c_k . sum nu)^2 / (n |c_k|^2)`, the innovation being linear in the
 /// channel faults with the rate known): it is isolated when its GLR exceeds every other's by
@@ -309,11 +309,20 @@ pub(crate) fn fault_test<B: AsRef<[f64]>>(
 ) -> bool {
     let h = model.constants();
     let dof = alg.dof as f64;
-    state.cusum = (state.cusum + nis - (1.0 + CUSUM_SLACK) * dof).max(0.0);
+    let reference = (1.0 + CUSUM_SLACK) * dof;
+    if state.cusum == 0.0 && nis <= reference {
+        return false;
+    }
+    state.cusum = (state.cusum + nis - reference).max(0.0);
     if state.cusum.is_nan() || state.cusum <= 0.0 {
         state.cusum = 0.0;
         state.fault_n = 0;
         state.fault_sum = Vector6::zeros();
+        return false;
+    }
+    // The innovations accumulate once the CUSUM holds more than one sample's share of evidence
+    // (a clean filter rarely gets there, so its step does not pay for them).
+    if state.cusum <= dof {
         return false;
     }
     let nu = alg.z - alg.rm * reference_q(h, mu, p);

@@ -205,14 +205,16 @@ impl Attempt {
         // filter's: the prediction without it stands, and the sample is screened (its NIS is
         // infinite) or not used.
         let mut input_breaks = false;
-        if !sound(&mu, &p) && now.is_some() {
+        let mut ok = sound(&mu, &p);
+        if !ok && now.is_some() {
             let (m, c) = prior_of(model, state, mask, g3, None, h.options.integration, p0);
             if sound(&m, &c) {
                 (mu, p) = (m, c);
                 input_breaks = true;
+                ok = true;
             }
         }
-        if !sound(&mu, &p) {
+        if !ok {
             // Numerical breakdown (only with absurd inputs): start over (the channels'
             // bookkeeping stays).
             restart(state, omega0, p0, h.options.reinit_after);

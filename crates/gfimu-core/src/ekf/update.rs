@@ -14,6 +14,11 @@ use super::small::{self, cholesky, norm2_head, quad, quad_bias, quadratic_form, 
 /// term scales with `P^2` and is far smaller; it matters near `w = 0` and at start-up).
 pub const SECOND_ORDER_NEGLIGIBLE: f64 = 1e-9;
 
+/// The information form's NIS is `|nu|^2 - |t|^2` while that difference keeps at least this
+/// share of `|nu|^2` (a relative error below `f64::EPSILON / NIS_CANCELLATION`), else the sum
+/// of squares that cannot cancel.
+const NIS_CANCELLATION: f64 = 1e-6;
+
 /// The quadratic terms the measurement is linearised about: `E[q(w)]` (second order) or
 /// `q(mu)`.
 pub(crate) fn reference_q(h: &EkfConstants, mu: &Vector3<f64>, p: &Matrix3<f64>) -> Vector6<f64> {
@@ -251,14 +256,19 @@ pub(crate) fn update_information(
     let mu_post = mu + post * b;
     let ikh = Matrix3::identity() - kh;
     let p_post = symmetric(&(ikh * p * ikh.transpose() + kh * post));
-    // NIS = nu^T (I + H P H^T)^{-1} nu as the sum of two squares, `|nu - H dx|^2 +
-    // dx^T P^{-1} dx` with `dx = K nu = L s`, `s = V^{-T} V^{-1} L^T b`: no cancellation however
-    // large the innovation (the difference `|nu|^2 - b^T X X^T b` loses all its digits when
-    // `H P H^T` is large, e.g. a prior driven far off by a glitch).
-    let mut s = xt * b;
-    v.solve_lower_transpose(&mut s);
-    let dx = l * s;
-    let fitted = alg.rm * dquad_mul(mu, &dx);
-    let nis = norm2_head(&(nu - fitted), alg.p) + s.norm_squared() + alg.e2;
+    // NIS = nu^T (I + H P H^T)^{-1} nu = |nu|^2 - |t|^2, `t = V^{-1} L^T b`. The difference
+    // loses its digits when `H P H^T` is large (e.g. a prior driven far off by a glitch): then
+    // it is the sum of two squares `|nu - H dx|^2 + dx^T P^{-1} dx`, `dx = K nu = L s`,
+    // `s = V^{-T} t`, which cannot cancel at any size of the innovation.
+    let t = xt * b;
+    let (nu2, t2) = (norm2_head(&nu, alg.p), t.norm_squared());
+    let nis = if nu2 - t2 > NIS_CANCELLATION * nu2 {
+        nu2 - t2 + alg.e2
+    } else {
+        let mut s = t;
+        v.solve_lower_transpose(&mut s);
+        let fitted = alg.rm * dquad_mul(mu, &(l * s));
+        norm2_head(&(nu - fitted), alg.p) + s.norm_squared() + alg.e2
+    };
     Some((mu_post, p_post, nis))
 }

@@ -679,3 +679,26 @@ fn run_is_step_by_step() {
     };
     assert!(a.run(&y, &[], out, &mut crate::interrupt::never()).is_err());
 }
+
+#[test]
+fn the_information_form_nis_does_not_cancel_for_a_prior_far_off() {
+    // A prior driven to |w| ~ 1e4 (H P H^T ~ 1e8): nu^T S^-1 nu from the 6 x 6 measurement
+    // space form (no cancellation there) and from the information form agree.
+    let s = edwan(0.05);
+    let opts = EkfOptions {
+        second_order: false,
+        ..EkfOptions::default()
+    };
+    let m = model(&s, 4e-3, opts);
+    let h = m.constants();
+    let y = outputs(&s, [20.0, -3.0, 5.0], [0.0; 3]);
+    let (_, alg) = m.fast_pass(&y);
+    for size in [1e3, 1e4, 1e5, 3e5] {
+        let mu = Vector3::new(size, -0.5 * size, 0.3 * size);
+        let p = Matrix3::from_diagonal(&Vector3::new(1e-3, 2e-3, 1.5e-3));
+        let (_, _, n1) = update_information(h, &mu, &p, &alg).unwrap();
+        let (_, _, n2) = update_measurement_space(h, &mu, &p, &alg).unwrap();
+        assert!(n2 > 1e3, "{n2}");
+        assert!((n1 - n2).abs() <= 1e-6 * n2, "{size}: {n1} vs {n2}");
+    }
+}
