@@ -14,6 +14,11 @@ use super::small::{self, cholesky, norm2_head, quad, quad_bias, quadratic_form, 
 /// term scales with `P^2` and is far smaller; it matters near `w = 0` and at start-up).
 pub const SECOND_ORDER_NEGLIGIBLE: f64 = 1e-9;
 
+/// The information form's NIS is `|nu|^2 - |t|^2` while that difference keeps at least this
+/// share of `|nu|^2` (a relative error below `f64::EPSILON / NIS_CANCELLATION`), else the sum
+/// of squares that cannot cancel.
+const NIS_CANCELLATION: f64 = 1e-6;
+
 /// The quadratic terms the measurement is linearised about: `E[q(w)]` (second order) or
 /// `q(mu)`.
 #[inline]
@@ -53,6 +58,19 @@ pub(crate) fn dquad_t_mul(w: &Vector3<f64>, v: &Vector6<f64>) -> Vector3<f64> {
         v[1] * w.z + v[2] * w.y + 2.0 * v[3] * w.x,
         v[0] * w.z + v[2] * w.x + 2.0 * v[4] * w.y,
         v[0] * w.y + v[1] * w.x + 2.0 * v[5] * w.z,
+    )
+}
+
+/// `J(w) d`, the change of `q` along `d` to first order.
+#[inline]
+pub(crate) fn dquad_mul(w: &Vector3<f64>, d: &Vector3<f64>) -> Vector6<f64> {
+    Vector6::new(
+        w.z * d.y + w.y * d.z,
+        w.z * d.x + w.x * d.z,
+        w.y * d.x + w.x * d.y,
+        2.0 * w.x * d.x,
+        2.0 * w.y * d.y,
+        2.0 * w.z * d.z,
     )
 }
 
@@ -244,7 +262,19 @@ pub(crate) fn update_information(
     let mu_post = mu + post * b;
     let ikh = Matrix3::identity() - kh;
     let p_post = symmetric(&(ikh * p * ikh.transpose() + kh * post));
-    let xb = xt * b;
-    let nis = norm2_head(&nu, alg.p) - xb.norm_squared() + alg.e2;
+    // NIS = nu^T (I + H P H^T)^{-1} nu = |nu|^2 - |t|^2, `t = V^{-1} L^T b`. The difference
+    // loses its digits when `H P H^T` is large (e.g. a prior driven far off by a glitch): then
+    // it is the sum of two squares `|nu - H dx|^2 + dx^T P^{-1} dx`, `dx = K nu = L s`,
+    // `s = V^{-T} t`, which cannot cancel at any size of the innovation.
+    let t = xt * b;
+    let (nu2, t2) = (norm2_head(&nu, alg.p), t.norm_squared());
+    let nis = if nu2 - t2 > NIS_CANCELLATION * nu2 {
+        nu2 - t2 + alg.e2
+    } else {
+        let mut s = t;
+        v.solve_lower_transpose(&mut s);
+        let fitted = alg.rm * dquad_mul(mu, &(l * s));
+        norm2_head(&(nu - fitted), alg.p) + s.norm_squared() + alg.e2
+    };
     Some((mu_post, p_post, nis))
 }
