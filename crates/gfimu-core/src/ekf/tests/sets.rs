@@ -165,7 +165,13 @@ fn a_channel_out_for_a_whole_run_is_the_layout_without_it() {
         let mut full = Ekf::new(model(&s, 1e-3, EkfOptions::default()), w0, 1e-2).unwrap();
         let mut without = Ekf::new(model(&fewer, 1e-3, EkfOptions::default()), w0, 1e-2).unwrap();
         for k in 0..300 {
-            let mut y = noisy(&s, 1e-3, 100 + k);
+            // A constant spin (the samples agree with the filter's process model, so the
+            // fault test of the full channel set has nothing to find).
+            let mut y = outputs(&s, [2.0, -3.0, 5.0], [0.0; 3]);
+            let mut uni = uniform(100 + k);
+            for v in &mut y {
+                *v += 1e-3 * 1.7 * uni();
+            }
             let mut y_fewer = y.clone();
             y_fewer.remove(1);
             y[1] = f64::NAN;
