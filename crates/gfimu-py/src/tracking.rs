@@ -1,9 +1,10 @@
 //! The rate of a recorded array: the tracker, its smoother and snapshot ML over a whole
 //! recording (GIL released, Ctrl-C checked).
 
+use gfimu_core::tracking::images::{ImageOptions, ImageSeries, ImageSet, track_images};
 use gfimu_core::tracking::series::{RateSeries, Samples, plane_mirror, snapshot_series, track};
 use gfimu_core::tracking::{NoiseModel, RateTracker, TrackerOptions, TrackingModel, gyro_row};
-use numpy::ndarray::{Array1, Array3};
+use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2,
     PyReadonlyArrayDyn, PyUntypedArrayMethods,
@@ -15,7 +16,9 @@ use crate::errors::{CoreError, invalid};
 use crate::guard::{Signals, bytes_of, check_memory, guard};
 
 /// The rate of a recording: `omega`, `omega_dot` (n, 3), `covariance` (n, 3, 3), the
-/// normalised `residual`, the noise scale `gamma` and the `flags` (n,) of every sample.
+/// normalised `residual`, the noise scale `gamma` and the `flags` (n,) of every sample; with
+/// the image chosen, the `images` (K, 3, 3), the chosen `image` (n,), its `image_posterior`
+/// (n, K) and the rate under every image, `image_rates` (n, K, 3) (else None).
 #[pyclass(frozen, get_all, name = "RateSeries", module = "gfimu._core")]
 pub struct PyRateSeries {
     omega: Py<PyArray2<f64>>,
@@ -24,6 +27,10 @@ pub struct PyRateSeries {
     residual: Py<PyArray1<f64>>,
     gamma: Py<PyArray1<f64>>,
     flags: Py<PyArray1<u8>>,
+    images: Option<Py<PyArray3<f64>>>,
+    image: Option<Py<PyArray1<u8>>>,
+    image_posterior: Option<Py<PyArray2<f64>>>,
+    image_rates: Option<Py<PyArray3<f64>>>,
 }
 
 /// The gyro rows and readings, checked against the number of samples.
@@ -78,10 +85,31 @@ fn model_of(
     Ok((TrackingModel::new(&pos, &dir, &sd).map_err(CoreError)?, pos))
 }
 
-fn series(py: Python<'_>, s: RateSeries) -> PyRateSeries {
+fn series(py: Python<'_>, s: RateSeries, im: Option<ImageSeries>) -> PyRateSeries {
     let n = s.omega.len();
     let cov = Array3::from_shape_fn((n, 3, 3), |(k, i, j)| s.covariance[k][i][j]);
+    let (images, image, image_posterior, image_rates) = match im {
+        Some(im) => {
+            let k = im.images.len();
+            let maps = Array3::from_shape_fn((k, 3, 3), |(j, a, b)| im.images[j][a][b]);
+            let post = Array2::from_shape_vec((n, k), im.posterior)
+                .expect("one posterior per sample and image");
+            let rates =
+                Array3::from_shape_vec((n, k, 3), im.rates).expect("one rate per sample and image");
+            (
+                Some(maps.into_pyarray(py).unbind()),
+                Some(Array1::from(im.label).into_pyarray(py).unbind()),
+                Some(post.into_pyarray(py).unbind()),
+                Some(rates.into_pyarray(py).unbind()),
+            )
+        }
+        None => (None, None, None, None),
+    };
     PyRateSeries {
+        images,
+        image,
+        image_posterior,
+        image_rates,
         omega: rows_array(py, &s.omega),
         omega_dot: rows_array(py, &s.omega_dot),
         covariance: cov.into_pyarray(py).unbind(),
@@ -92,9 +120,10 @@ fn series(py: Python<'_>, s: RateSeries) -> PyRateSeries {
 }
 
 /// The tracker (and, with `smooth`, the smoother) over a recording. `x0` (6,) and `p0` (6, 6)
-/// are the initial `[w; wdot]` and its covariance.
+/// are the initial `[w; wdot]` and its covariance. With `images`, the image of the rate is
+/// chosen over the whole record, or causally `image_lag` samples late (not with `smooth`).
 #[pyfunction]
-#[pyo3(signature = (positions, directions, accel_sd, accel, fs, x0, p0, *, gyro = None, gyro_directions = None, gyro_sd = None, gyro_range = f64::INFINITY, jerk_psd, rate_noise, wdot_noise, noise, noise_gain, noise_floor, noise_per_rate, iterations, smooth))]
+#[pyo3(signature = (positions, directions, accel_sd, accel, fs, x0, p0, *, gyro = None, gyro_directions = None, gyro_sd = None, gyro_range = f64::INFINITY, jerk_psd, rate_noise, wdot_noise, noise, noise_gain, noise_floor, noise_per_rate, iterations, smooth, images = false, image_lag = None, switch_probability = 1e-3, image_iterations = 3, planar_ratio = 0.2))]
 #[allow(clippy::too_many_arguments)]
 fn track_rates<'py>(
     py: Python<'py>,
@@ -118,13 +147,33 @@ fn track_rates<'py>(
     noise_per_rate: f64,
     iterations: u32,
     smooth: bool,
+    images: bool,
+    image_lag: Option<usize>,
+    switch_probability: f64,
+    image_iterations: u32,
+    planar_ratio: f64,
 ) -> PyResult<PyRateSeries> {
     guard(|| {
-        let (model, _) = model_of(&positions, &directions, &accel_sd)?;
+        let (model, pos) = model_of(&positions, &directions, &accel_sd)?;
         let n_ch = model.n_channels();
         let n = accel.shape()[0];
-        // The outputs, and with the smoother every sample's prior and posterior.
-        let per_sample = (3 + 3 + 9 + 3) * 8 + if smooth { 84 * 8 } else { 0 };
+        let set = if images {
+            let (_, dir) = rows3(&directions, "directions", 1)?;
+            Some(ImageSet::of_layout(&pos, &dir, planar_ratio).map_err(CoreError)?)
+        } else {
+            None
+        };
+        let k = set.as_ref().map_or(0, ImageSet::len);
+        // The outputs, with the smoother every sample's prior and posterior, with the images
+        // every sample's reports, candidates, transitions and the outputs per image.
+        let per_sample = (3 + 3 + 9 + 3) * 8
+            + if smooth { 84 * 8 } else { 0 }
+            + if images && image_lag.is_none() {
+                (84 + 25 * 8 + 2 * k * k + 2 * k) * 8
+            } else {
+                0
+            }
+            + k * 4 * 8;
         check_memory(
             "accel",
             bytes_of(n as f64, per_sample),
@@ -167,15 +216,33 @@ fn track_rates<'py>(
             gyro_sd.as_ref(),
             gyro_range,
         )?;
+        let image_options = ImageOptions {
+            lag: image_lag,
+            switch_probability,
+            iterations: image_iterations,
+        };
+        if set.is_some() {
+            image_options.validate().map_err(CoreError)?;
+        }
         let mut signals = Signals::new();
         let out = py.detach(|| {
             let samples = Samples {
                 accel: &y,
                 gyro: g.as_ref().map(|(r, z)| (r.as_slice(), z.as_slice())),
             };
-            track(&mut tracker, &samples, smooth, &mut || signals.keep_going())
+            match set {
+                Some(set) => {
+                    track_images(tracker, set, image_options, &samples, smooth, &mut || {
+                        signals.keep_going()
+                    })
+                    .map(|(s, im)| (s, Some(im)))
+                }
+                None => track(&mut tracker, &samples, smooth, &mut || signals.keep_going())
+                    .map(|s| (s, None)),
+            }
         });
-        Ok(series(py, signals.result(out)?))
+        let (s, im) = signals.result(out)?;
+        Ok(series(py, s, im))
     })
 }
 
@@ -256,7 +323,7 @@ fn snapshot_rates<'py>(
                 &mut || signals.keep_going(),
             )
         });
-        Ok(series(py, signals.result(out)?))
+        Ok(series(py, signals.result(out)?, None))
     })
 }
 

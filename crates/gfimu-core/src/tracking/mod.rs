@@ -17,6 +17,8 @@
 //! - [`filter`]: the causal tracker ([`RateTracker`]) and the snapshot solution.
 //! - [`gyro`]: gyro channels as information about `w`.
 //! - `series` (with `alloc`): whole recordings, the smoother, and ML with the sign carried.
+//! - `images` (with `alloc`): the image of the rate (`-w`, a planar array's mirror) chosen
+//!   over a window, causally at a fixed delay or over the whole record.
 //!
 //! ## Example
 //! ```
@@ -58,6 +60,8 @@
 
 pub mod filter;
 pub mod gyro;
+#[cfg(feature = "alloc")]
+pub mod images;
 pub mod model;
 #[cfg(feature = "alloc")]
 pub mod series;

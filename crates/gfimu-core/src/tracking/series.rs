@@ -65,7 +65,7 @@ pub struct Samples<'a> {
 }
 
 impl Samples<'_> {
-    fn check(&self, n_channels: usize) -> Result<usize> {
+    pub(crate) fn check(&self, n_channels: usize) -> Result<usize> {
         if n_channels == 0 || self.accel.len() % n_channels != 0 {
             return Err(Error::ShapeMismatch {
                 argument: "accel (whole samples of one value per channel)",
@@ -87,7 +87,7 @@ impl Samples<'_> {
         Ok(n)
     }
 
-    fn gyro_at(&self, k: usize) -> GyroInformation {
+    pub(crate) fn gyro_at(&self, k: usize) -> GyroInformation {
         match self.gyro {
             Some((rows, z)) => {
                 let m = rows.len() / GYRO_LEN;
