@@ -115,7 +115,8 @@ def test_matches_the_numpy_tracker(method, motion):
     rec, _ = _recording(n=200)
     rec.accel[17, 3] = np.nan  # a missing channel
     # Both start from rest (omega0 = 0; the reference does too).
-    out = estimate_rate(rec, method, use_gyro=False, omega0=np.zeros(3), motion=motion)
+    # The tracker itself: its own image carried.
+    out = estimate_rate(rec, method, use_gyro=False, omega0=np.zeros(3), motion=motion, choose_image=False)
     xs, ps = _reference(rec, motion, smooth=method == "smoother")
     np.testing.assert_allclose(out.omega, xs[:, :3], rtol=0, atol=1e-8 * (1 + np.abs(xs[:, :3]).max()))
     np.testing.assert_allclose(out.omega_dot, xs[:, 3:], rtol=0, atol=1e-6)
@@ -124,8 +125,12 @@ def test_matches_the_numpy_tracker(method, motion):
 
 def test_fused_gyros_match_the_numpy_tracker_and_a_saturated_axis_rides_on_the_accelerometers():
     rec, w = _recording(n=300)
-    out = estimate_rate(rec, "ekf", use_gyro=True, gyro_range=7.0, motion=MOTION)
+    out = estimate_rate(rec, "ekf", use_gyro=True, gyro_range=7.0, motion=MOTION, choose_image=False)
     xs, _ = _reference(rec, MOTION, gyro=True, gyro_range=7.0)
+    # The gyros decide the image: choosing it changes nothing.
+    chosen = estimate_rate(rec, "ekf", use_gyro=True, gyro_range=7.0, motion=MOTION)
+    np.testing.assert_array_equal(chosen.omega, out.omega)
+    assert (chosen.image == 0).all() and (chosen.image_probability > 0.999).all()
     np.testing.assert_allclose(out.omega, xs[:, :3], rtol=0, atol=1e-8)
     assert (out.flags & FLAG_GYRO).all() and (out.flags & FLAG_USED).all()
     saturated = (np.abs(w) >= 7.0).any(axis=1)
@@ -167,6 +172,10 @@ def test_bad_input_is_refused_with_the_argument_named():
         estimate_rate(rec, "ekf", accel_sd=-1.0)
     with pytest.raises(gfimu.GfimuError, match="omega0"):
         estimate_rate(rec, "ekf", omega0=[1.0, np.nan, 0.0])
+    with pytest.raises(gfimu.GfimuError, match="image_lag"):
+        estimate_rate(rec, "ekf", image_lag=-0.1)
+    with pytest.raises(gfimu.GfimuError, match="choose_image"):
+        estimate_rate(rec, "ekf", choose_image="yes")
     with pytest.raises(gfimu.GfimuError, match="wdot_noise"):
         MotionModel(wdot_noise=0.0)
     with pytest.raises(gfimu.GfimuError, match="noise"):
@@ -174,3 +183,55 @@ def test_bad_input_is_refused_with_the_argument_named():
     bare = SimpleNamespace(**{**vars(rec), "meta": {}})
     with pytest.raises(gfimu.GfimuError, match="accel_sd is needed"):
         estimate_rate(bare, "ekf", use_gyro=False)
+
+
+@pytest.mark.parametrize("method", ["ekf", "smoother", "ml"])
+def test_a_wrong_start_is_corrected_by_the_image_chosen_over_a_window(method):
+    # Started at -w (the image one sample cannot tell), the carried estimate stays there; the
+    # window's evidence (the dynamics) finds the true image and says it is sure.
+    rec, w = _recording(n=400, sigma=0.01)
+    carried = estimate_rate(rec, method, use_gyro=False, omega0=-w[0], motion=MOTION, choose_image=False)
+    chosen = estimate_rate(rec, method, use_gyro=False, omega0=-w[0], motion=MOTION)
+    scale = np.sqrt(np.mean(np.sum(w**2, axis=1)))
+
+    def rms(x):
+        return np.sqrt(np.mean(np.sum((x[50:] - w[50:]) ** 2, axis=1))) / scale
+
+    assert rms(carried.omega) > 1.5
+    assert rms(chosen.omega) < 0.1
+    assert chosen.images.shape[1:] == (3, 3) and np.allclose(chosen.images[0], np.eye(3))
+    minus = int(np.flatnonzero([np.allclose(m, -np.eye(3)) for m in chosen.images])[0])
+    assert np.mean(chosen.image[50:] == minus) > 0.95
+    assert np.median(chosen.image_probability[50:]) > 0.99
+    np.testing.assert_allclose(chosen.image_posterior.sum(axis=1), 1.0, rtol=1e-12)
+    k = np.arange(rec.accel.shape[0])
+    np.testing.assert_array_equal(chosen.image_rates[k, chosen.image], chosen.omega)
+    # The estimate under every image: the images of one another.
+    np.testing.assert_allclose(chosen.image_rates[:, minus], -chosen.image_rates[:, 0], atol=1e-12)
+    assert np.isnan(carried.image_probability).all() and carried.images.shape == (1, 3, 3)
+
+
+def test_a_constant_spin_is_reported_as_undecided():
+    # No angular acceleration: w and -w fit every sample and the dynamics alike.
+    pos, dirs = _board((0.01, 0.01, 0.01))
+    n, w = 300, np.array([3.0, -5.0, 8.0])
+    rng = np.random.default_rng(1)
+    a = np.array([0.5, -0.3, -9.81]) + np.cross(w, np.cross(w, pos))
+    acc = np.sum(a * dirs, axis=1)[None, :] + 0.02 * rng.standard_normal((n, len(pos)))
+    rec = SimpleNamespace(
+        t=np.arange(n) / FS,
+        accel=acc,
+        layout=gfimu.Layout(pos, dirs),
+        gyro=None,
+        gyro_directions=None,
+        gyro_range=np.inf,
+        accel_range=np.inf,
+        fs=FS,
+        meta={"accel_noise_sd": 0.02},
+    )
+    for method in ("ekf", "smoother"):
+        out = estimate_rate(rec, method, use_gyro=False, omega0=w, motion=MOTION)
+        assert out.images.shape == (2, 3, 3)
+        assert out.image_probability.max() < 0.75, method
+        right = np.linalg.norm(out.omega - w, axis=1) < 0.1 * np.linalg.norm(w)
+        assert np.all(right | (out.image_probability < 0.6)), method

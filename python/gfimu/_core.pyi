@@ -691,6 +691,14 @@ class RateSeries:
     def gamma(self) -> npt.NDArray[np.float64]: ...
     @property
     def flags(self) -> npt.NDArray[np.uint8]: ...
+    @property
+    def images(self) -> npt.NDArray[np.float64] | None: ...
+    @property
+    def image(self) -> npt.NDArray[np.uint8] | None: ...
+    @property
+    def image_posterior(self) -> npt.NDArray[np.float64] | None: ...
+    @property
+    def image_rates(self) -> npt.NDArray[np.float64] | None: ...
 
 def track_rates(
     positions: npt.NDArray[np.float64],
@@ -714,6 +722,11 @@ def track_rates(
     noise_per_rate: float,
     iterations: int,
     smooth: bool,
+    images: bool = False,
+    image_lag: int | None = None,
+    switch_probability: float = 0.001,
+    image_iterations: int = 3,
+    planar_ratio: float = 0.2,
 ) -> RateSeries: ...
 def snapshot_rates(
     positions: npt.NDArray[np.float64],

@@ -11,9 +11,16 @@ Three methods, all in the Rust core over the whole recording:
 * ``"ml"``: per-sample maximum likelihood (no motion model); each sample is solved from the
   causal filter's estimate of it, which carries the sign from sample to sample.
 
-The accelerometers alone cannot tell ``w`` from ``-w`` (nor, for a planar array, from its mirror
-image across the plane): the estimate keeps the branch of its start, a rest (``w = 0``) or a
-start the gyros know, and the process model carries it through the motion.
+The accelerometers alone cannot tell ``w`` from ``-w`` in one sample (nor, for a planar array,
+from its mirror image across the plane; a near-planar one barely). With ``choose_image`` (the
+default) the image is chosen from the evidence of a window: every sample's snapshot modes at
+each image, linked by the dynamics (the channels' angular acceleration at an image has to be
+what the image's rate does from sample to sample), the gyros where they read, and a
+forward-backward recursion over the images; over the whole record for ``"smoother"`` and
+``"ml"``, ``image_lag`` seconds late for the causal ``"ekf"``. :attr:`RateEstimate.image` says
+which image of the filter's own estimate was taken, :attr:`RateEstimate.image_probability` how
+sure. Without it the estimate keeps the branch of its start (a rest, ``w = 0``, or a start the
+gyros know) as far as the process model carries it.
 """
 
 from __future__ import annotations
@@ -132,6 +139,19 @@ class RateEstimate:
         the noise model fits).
     gamma : (n,) ndarray
         The accelerometers' noise variance in units of their static noise.
+    images : (K, 3, 3) ndarray
+        The images of the rate the layout leaves open, the identity first (only the identity
+        when the image was not chosen).
+    image : (n,) ndarray of int
+        Which image of the filter's own estimate each sample took (index into ``images``).
+    image_probability : (n,) ndarray
+        Posterior probability of that image (NaN when the image was not chosen): near 1, the
+        data decided; near ``1/2``, ``w`` and ``-w`` fit equally (a spin without angular
+        acceleration, say).
+    image_posterior : (n, K) ndarray
+        Posterior probability of every image.
+    image_rates : (n, K, 3) ndarray
+        The estimate under every image, rad/s (``image_rates[k, image[k]] == omega[k]``).
     """
 
     t: np.ndarray = field(repr=False)
@@ -144,6 +164,11 @@ class RateEstimate:
     flags: np.ndarray = field(repr=False)
     residual: np.ndarray = field(repr=False)
     gamma: np.ndarray = field(repr=False)
+    images: np.ndarray = field(repr=False)
+    image: np.ndarray = field(repr=False)
+    image_probability: np.ndarray = field(repr=False)
+    image_posterior: np.ndarray = field(repr=False)
+    image_rates: np.ndarray = field(repr=False)
 
     @property
     def n(self) -> int:
@@ -193,6 +218,8 @@ def estimate_rate(
     gyro_range: float | None = None,
     omega0: object = None,
     motion: MotionModel | None = None,
+    choose_image: bool = True,
+    image_lag: float = 0.5,
 ) -> RateEstimate:
     """The angular rate of a recording.
 
@@ -223,6 +250,13 @@ def estimate_rate(
         starts at 0), else 0 (a recording that starts at rest).
     motion : MotionModel, optional
         Process and noise model; default :class:`MotionModel`'s.
+    choose_image : bool
+        Choose the image of the rate (``w``, ``-w``, a near-planar array's mirror and its
+        negative) from the evidence of a window (see the module docs); ``False`` keeps the branch
+        of the start.
+    image_lag : float
+        ``"ekf"``: the delay, s, at which the causal filter decides a sample's image (from the
+        data up to that much later). The smoother and ``"ml"`` choose over the whole record.
 
     Returns
     -------
@@ -237,6 +271,10 @@ def estimate_rate(
     if method not in METHODS:
         raise GfimuError(f"method must be one of {', '.join(METHODS)}, got {shown(method)}")
     use_gyro = as_bool(use_gyro, "use_gyro")
+    choose_image = as_bool(choose_image, "choose_image")
+    lag_s = as_real(image_lag, "image_lag")
+    if not (math.isfinite(lag_s) and lag_s >= 0.0):
+        raise GfimuError(f"image_lag must be finite and >= 0 (s), got {shown(lag_s)}")
     mm = motion if motion is not None else MotionModel()
     if not isinstance(mm, MotionModel):
         raise GfimuError(f"motion must be a gfimu.MotionModel, got {type(motion).__name__}")
@@ -259,9 +297,17 @@ def estimate_rate(
         )
     w0 = _start(omega0, gyro_kw)
     args = _Arrays(np.ascontiguousarray(lay.positions), np.ascontiguousarray(lay.directions), sd, accel, fs)
+    # The image: over the whole record (smoother, ml) or `image_lag` late (ekf).
+    image_kw: dict[str, Any] = {}
+    if choose_image:
+        lag = None if chosen != "ekf" else round(lag_s * fs)
+        image_kw = dict(images=True, image_lag=lag)
+    chosen_images = None
     if chosen == "ml":
-        # The branch of each sample from the causal filter's estimate of it.
-        guide = _track(args, w0, mm, gyro_kw, smooth=False).omega
+        # The branch of each sample from the causal filter's estimate of it (its image chosen
+        # over the record).
+        chosen_images = _track(args, w0, mm, gyro_kw, smooth=False, image_kw=image_kw)
+        guide = chosen_images.omega
         out = _core.snapshot_rates(
             args.positions,
             args.directions,
@@ -274,7 +320,8 @@ def estimate_rate(
             **gyro_kw,
         )
     else:
-        out = _track(args, w0, mm, gyro_kw, smooth=chosen == "smoother")
+        out = _track(args, w0, mm, gyro_kw, smooth=chosen == "smoother", image_kw=image_kw)
+        chosen_images = out
     cov = out.covariance
     std = np.sqrt(np.clip(np.diagonal(cov, axis1=1, axis2=2), 0.0, None))
     return RateEstimate(
@@ -288,6 +335,37 @@ def estimate_rate(
         flags=frozen(out.flags, None),
         residual=frozen(out.residual),
         gamma=frozen(out.gamma),
+        **_image_fields(chosen_images, np.asarray(out.omega)),
+    )
+
+
+def _image_fields(series: Any, omega: np.ndarray) -> dict[str, np.ndarray]:
+    """The image fields of :class:`RateEstimate` from the core's series (its image chosen, or
+    not: then the identity alone)."""
+    n = omega.shape[0]
+    if series is None or series.image is None:
+        return dict(
+            images=frozen(np.eye(3)[None]),
+            image=frozen(np.zeros(n, np.intp), None),
+            image_probability=frozen(np.full(n, np.nan)),
+            image_posterior=frozen(np.full((n, 1), np.nan)),
+            image_rates=frozen(omega[:, None, :]),
+        )
+    label = np.asarray(series.image, dtype=np.intp)
+    post = np.asarray(series.image_posterior)
+    rates = np.array(series.image_rates)
+    if not np.array_equal(rates[np.arange(n), label], omega):
+        # ml: its estimate is not the filter's; the images of it instead.
+        maps = np.asarray(series.images)
+        base = np.einsum("nba,nb->na", maps[label], omega)
+        rates = np.einsum("jab,nb->nja", maps, base)
+        rates[np.arange(n), label] = omega
+    return dict(
+        images=frozen(series.images),
+        image=frozen(label, None),
+        image_probability=frozen(post[np.arange(n), label]),
+        image_posterior=frozen(post),
+        image_rates=frozen(rates),
     )
 
 
@@ -301,7 +379,13 @@ class _Arrays:
 
 
 def _track(
-    args: _Arrays, w0: np.ndarray, mm: MotionModel, gyro_kw: dict[str, Any], *, smooth: bool
+    args: _Arrays,
+    w0: np.ndarray,
+    mm: MotionModel,
+    gyro_kw: dict[str, Any],
+    *,
+    smooth: bool,
+    image_kw: dict[str, Any] | None = None,
 ) -> _core.RateSeries:
     x0 = np.r_[w0, 0.0, 0.0, 0.0]
     p0 = np.diag([1.0, 1.0, 1.0, 1e4, 1e4, 1e4])
@@ -323,6 +407,7 @@ def _track(
         iterations=int(mm.iterations),
         smooth=smooth,
         **gyro_kw,
+        **(image_kw or {}),
     )
 
 
