@@ -128,7 +128,7 @@ def test_fused_gyros_match_the_numpy_tracker_and_a_saturated_axis_rides_on_the_a
     out = estimate_rate(rec, "ekf", use_gyro=True, gyro_range=7.0, motion=MOTION, choose_image=False)
     xs, _ = _reference(rec, MOTION, gyro=True, gyro_range=7.0)
     # The gyros decide the image: choosing it changes nothing.
-    chosen = estimate_rate(rec, "ekf", use_gyro=True, gyro_range=7.0, motion=MOTION)
+    chosen = estimate_rate(rec, "ekf", use_gyro=True, gyro_range=7.0, motion=MOTION, choose_image=True)
     np.testing.assert_array_equal(chosen.omega, out.omega)
     assert (chosen.image == 0).all() and (chosen.image_probability > 0.999).all()
     np.testing.assert_allclose(out.omega, xs[:, :3], rtol=0, atol=1e-8)

@@ -182,6 +182,6 @@ def test_the_readme_shows_what_reproduce_mimu4444_prints(six) -> None:
     from gfimu.cli.reproduce import results_text
 
     text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
-    opening = "prints the\ncalibrations, then (about 25 s):\n\n```text\n"
+    opening = "prints the\ncalibrations, then (about two minutes on a shared 2-core machine):\n\n```text\n"
     start = text.index(opening) + len(opening)
     assert text[start : text.index("```", start)].rstrip("\n") == results_text(six)

@@ -1,8 +1,10 @@
 //! The rate tracker (`gfimu_core::tracking`) for a MIMU4444-like board: eight triads on the
 //! corners of a 19 x 19 x 2 mm box (24 channels), hand-like motion at 62.5 Hz: one step of the
-//! filter, the snapshot solution, and a whole recording through the filter and the smoother.
+//! filter, the snapshot solution, and a whole recording through the filter and the smoother;
+//! the filter with the bank of images (the image chosen 31 samples late) beside it.
 use criterion::{Criterion, criterion_group, criterion_main};
 use gfimu_benches::{SplitMix, mimu4444_board};
+use gfimu_core::tracking::images::{ImageOptions, ImageSet, ImageTracker, track_images};
 use gfimu_core::tracking::series::{Samples, track};
 use gfimu_core::tracking::{
     GyroInformation, NoiseModel, RateTracker, TrackerOptions, TrackingModel, snapshot,
@@ -71,6 +73,50 @@ fn bench_tracking(c: &mut Criterion) {
                         &GyroInformation::NONE,
                     )
                     .unwrap(),
+            )
+        })
+    });
+    let set = ImageSet::of_layout(&pos, &dir, 0.2).unwrap();
+    let image_options = ImageOptions {
+        lag: Some(31),
+        switch_probability: 1e-3,
+        iterations: 3,
+    };
+    let mut bank = ImageTracker::new(
+        RateTracker::new(model.clone(), options(), [0.0; 6], p0()).unwrap(),
+        set.clone(),
+        image_options,
+    )
+    .unwrap();
+    group.bench_function("images_step/board24", |b| {
+        let mut i = 0;
+        b.iter(|| {
+            i = (i + 1) % 4096;
+            black_box(
+                bank.step(
+                    black_box(&data[i * n_ch..(i + 1) * n_ch]),
+                    &GyroInformation::NONE,
+                )
+                .unwrap(),
+            )
+        })
+    });
+    group.bench_function("images_filter_4096/board24", |b| {
+        b.iter(|| {
+            let t = RateTracker::new(model.clone(), options(), [0.0; 6], p0()).unwrap();
+            black_box(
+                track_images(
+                    t,
+                    set.clone(),
+                    image_options,
+                    &Samples {
+                        accel: &data,
+                        gyro: None,
+                    },
+                    false,
+                    &mut || true,
+                )
+                .unwrap(),
             )
         })
     });

@@ -13,7 +13,7 @@ Three methods, all in the Rust core over the whole recording:
 
 The accelerometers alone cannot tell ``w`` from ``-w`` in one sample (nor, for a planar array,
 from its mirror image across the plane; a near-planar one barely). With ``choose_image`` (the
-default) the image is chosen from the evidence of a window: every sample's snapshot modes at
+default for the accelerometers alone) the image is chosen from the evidence of a window: every sample's snapshot modes at
 each image, linked by the dynamics (the channels' angular acceleration at an image has to be
 what the image's rate does from sample to sample), the gyros where they read, and a
 forward-backward recursion over the images; over the whole record for ``"smoother"`` and
@@ -218,7 +218,7 @@ def estimate_rate(
     gyro_range: float | None = None,
     omega0: object = None,
     motion: MotionModel | None = None,
-    choose_image: bool = True,
+    choose_image: bool | None = None,
     image_lag: float = 0.5,
 ) -> RateEstimate:
     """The angular rate of a recording.
@@ -250,10 +250,12 @@ def estimate_rate(
         starts at 0), else 0 (a recording that starts at rest).
     motion : MotionModel, optional
         Process and noise model; default :class:`MotionModel`'s.
-    choose_image : bool
+    choose_image : bool, optional
         Choose the image of the rate (``w``, ``-w``, a near-planar array's mirror and its
         negative) from the evidence of a window (see the module docs); ``False`` keeps the branch
-        of the start.
+        of the start. Default: chosen for the accelerometers alone, carried when the gyros are
+        fused (they hold the branch where they read; the window's choice does not yet fuse well
+        across stretches where they clip).
     image_lag : float
         ``"ekf"``: the delay, s, at which the causal filter decides a sample's image (from the
         data up to that much later). The smoother and ``"ml"`` choose over the whole record.
@@ -271,7 +273,6 @@ def estimate_rate(
     if method not in METHODS:
         raise GfimuError(f"method must be one of {', '.join(METHODS)}, got {shown(method)}")
     use_gyro = as_bool(use_gyro, "use_gyro")
-    choose_image = as_bool(choose_image, "choose_image")
     lag_s = as_real(image_lag, "image_lag")
     if not (math.isfinite(lag_s) and lag_s >= 0.0):
         raise GfimuError(f"image_lag must be finite and >= 0 (s), got {shown(lag_s)}")
@@ -295,6 +296,7 @@ def estimate_rate(
         gyro_kw = dict(
             gyro=g, gyro_directions=dirs, gyro_sd=_gyro_sd(rec, gyro_sd, g.shape[1]), gyro_range=float(grange)
         )
+    choose_image = not gyro_kw if choose_image is None else as_bool(choose_image, "choose_image")
     w0 = _start(omega0, gyro_kw)
     args = _Arrays(np.ascontiguousarray(lay.positions), np.ascontiguousarray(lay.directions), sd, accel, fs)
     # The image: over the whole record (smoother, ml) or `image_lag` late (ekf).

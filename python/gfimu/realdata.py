@@ -13,7 +13,11 @@ Protocol (per evaluated recording):
 4. The reference is the mean of the eight gyros less their static-phase bias (raw timing and
    gains, as the recordings' README defines it), and, beside it, the same gyros calibrated
    (gains, directions, and the 1.5 ms by which they lead the accelerometers).
-5. The figure of merit is the relative RMS error ``sqrt(sum |e|^2 / sum |w|^2)`` over the
+5. The image of the rate (``w``, ``-w``, the board's mirror and its negative) is chosen over a
+   window (:func:`gfimu.estimate_rate`); beside it the smoother with its image carried from the
+   start, an oracle that takes on every sample the image nearest the reference (for scale only:
+   it reads the reference), and a control whose choices are shifted by half the record.
+6. The figure of merit is the relative RMS error ``sqrt(sum |e|^2 / sum |w|^2)`` over the
    dynamic-phase samples where no gyro saturated and ``|w| > 10`` rad/s; the fused rates are
    scored separately on the samples where a clipped gyro clipped and on the others. The
    snapshot Cramér-Rao bound at the reference rate, with the accelerometers' noise in motion,
@@ -43,6 +47,7 @@ __all__ = [
     "error_budget",
     "evaluate_mimu4444",
     "gyro_reference",
+    "image_scores",
     "relative_rms",
     "saturated_window",
     "triad_rates",
@@ -108,6 +113,7 @@ class RecordingScore:
     fused_clipped: dict[str, float]
     fused_other: dict[str, float]
     aligned: dict[str, float]
+    images: dict[str, float]
     crb: float
     n_scored: int
     n_clipped: int
@@ -175,6 +181,7 @@ def evaluate_mimu4444(
             accel_only[method] = relative_rms(e.omega, ref, scored)
             vs_aligned[method] = relative_rms(e.omega, aligned, scored)
             est[method] = e
+        images = image_scores(full, est["smoother"], ref, scored, accel_sd)
         for method in ("ekf", "smoother"):
             e = estimate_rate(
                 full, method, use_gyro=True, accel_sd=accel_sd, gyro_sd=gyro_sd, gyro_range=clip
@@ -194,6 +201,7 @@ def evaluate_mimu4444(
                 fused_clipped=fused_c,
                 fused_other=fused_o,
                 aligned=vs_aligned,
+                images=images,
                 crb=crb_rel,
                 n_scored=int(scored.sum()),
                 n_clipped=int((scored & clipped).sum()),
@@ -209,6 +217,30 @@ def evaluate_mimu4444(
         )
     budget = error_budget(base, cal_a, intervals=rests[calibration_index])
     return Evaluation(Path(paths[calibration_index]).stem, cal_a, out, budget, clip)
+
+
+def image_scores(
+    rec: ArrayRecording, chosen: RateEstimate, ref: np.ndarray, scored: np.ndarray, accel_sd: np.ndarray
+) -> dict[str, float]:
+    """How much the image choice of the accelerometer-only estimate ``chosen`` is worth, scored
+    as :func:`relative_rms` against ``ref`` on ``scored``: ``"chosen"`` (the estimate itself),
+    ``"carried"`` (the same method with the image carried from the start), ``"oracle"`` (on each
+    sample the image nearest the reference: the scale of what a perfect choice would give; it
+    reads the reference), ``"shifted"`` (a control: the choices shifted by half the record), and
+    ``"undecided"``, the share of the scored samples whose image has a posterior below 0.9."""
+    n = chosen.n
+    carried = estimate_rate(rec, chosen.method, use_gyro=False, accel_sd=accel_sd, choose_image=False)
+    rates = chosen.image_rates
+    nearest = np.argmin(np.linalg.norm(rates - ref[:, None, :], axis=2), axis=1)
+    shifted = np.roll(chosen.image, n // 2)
+    k = np.arange(n)
+    return {
+        "chosen": relative_rms(chosen.omega, ref, scored),
+        "carried": relative_rms(carried.omega, ref, scored),
+        "oracle": relative_rms(rates[k, nearest], ref, scored),
+        "shifted": relative_rms(rates[k, shifted], ref, scored),
+        "undecided": float(np.mean(chosen.image_probability[scored] < 0.9)) if scored.any() else float("nan"),
+    }
 
 
 def calibration_summary(cal: ArrayCalibration) -> list[str]:

@@ -236,6 +236,26 @@ def results_text(ev: Evaluation) -> str:
         for sc in scores
     ]
     out.append(table(["recording", "ml", "ekf", "smoother", "ekf other", "smth other"], rows))
+    out += [
+        "",
+        wrap(
+            "The image of the rate (w, -w, the board's mirror (wx, wy, -wz) and its negative), "
+            "accelerometers only, smoother: chosen over the record (the default, as above), carried "
+            "from the start, picked nearest the reference on every sample (an oracle: it reads the "
+            "reference), and the choices shifted by half the record (a control); undecided: the "
+            "share of samples whose image has a posterior below 0.9."
+        ),
+        "",
+    ]
+    rows = [
+        [
+            sc.name,
+            *(fmt(sc.images[m], 3) for m in ("chosen", "carried", "oracle", "shifted")),
+            f"{100 * sc.images['undecided']:.1f} %",
+        ]
+        for sc in scores
+    ]
+    out.append(table(["recording", "chosen", "carried", "oracle", "shifted", "undecided"], rows))
     bud = ev.budget
     ps = bud.pair_sd
     out += ["", f"Error budget, on {ev.calibrated_on} with the board's calibration:"]
