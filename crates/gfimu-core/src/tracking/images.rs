@@ -34,8 +34,8 @@
 //!
 //! The estimate of a sample is the tracker's, mapped to the chosen image; the smoother runs on
 //! the tracker's reports mapped to their chosen images, so that it never averages across two
-//! images. A constant spin leaves `w` and `-w` equally likely: the posterior says so
-//! (0.5 each) and the label stays with the tracker's.
+//! images. A constant spin leaves `w` and `-w` equally likely: the posterior says so (near
+//! 0.5 each, the noise's evidence only) and the label mostly stays with the tracker's.
 //!
 //! ```
 //! use gfimu_core::tracking::images::ImageSet;
@@ -191,7 +191,7 @@ pub struct ImageOptions {
     pub lag: Option<usize>,
     /// Probability per sample that the tracker's estimate moves to another image.
     pub switch_probability: f64,
-    /// Gauss-Newton iterations refining each sample's snapshot modes.
+    /// Gauss-Newton iterations refining each sample's snapshot mode.
     pub iterations: u32,
 }
 
