@@ -11,9 +11,16 @@ Three methods, all in the Rust core over the whole recording:
 * ``"ml"``: per-sample maximum likelihood (no motion model); each sample is solved from the
   causal filter's estimate of it, which carries the sign from sample to sample.
 
-The accelerometers alone cannot tell ``w`` from ``-w`` (nor, for a planar array, from its mirror
-image across the plane): the estimate keeps the branch of its start, a rest (``w = 0``) or a
-start the gyros know, and the process model carries it through the motion.
+The accelerometers alone cannot tell ``w`` from ``-w`` in one sample (nor, for a planar array,
+from its mirror image across the plane; a near-planar one barely). With ``choose_image`` (the
+default for the accelerometers alone) the image is chosen from the evidence of a window: every sample's snapshot modes at
+each image, linked by the dynamics (the channels' angular acceleration at an image has to be
+what the image's rate does from sample to sample), the gyros where they read, and a
+forward-backward recursion over the images; over the whole record for ``"smoother"`` and
+``"ml"``, ``image_lag`` seconds late for the causal ``"tracker"``. :attr:`RateEstimate.image` says
+which image of the filter's own estimate was taken, :attr:`RateEstimate.image_probability` how
+sure. Without it the estimate keeps the branch of its start (a rest, ``w = 0``, or a start the
+gyros know) as far as the process model carries it.
 """
 
 from __future__ import annotations
@@ -141,6 +148,19 @@ class RateEstimate:
         the noise model fits).
     gamma : (n,) ndarray
         The accelerometers' noise variance in units of their static noise.
+    images : (K, 3, 3) ndarray
+        The images of the rate the layout leaves open, the identity first (only the identity
+        when the image was not chosen).
+    image : (n,) ndarray of int
+        Which image of the filter's own estimate each sample took (index into ``images``).
+    image_probability : (n,) ndarray
+        Posterior probability of that image (NaN when the image was not chosen): near 1, the
+        data decided; near ``1/2``, ``w`` and ``-w`` fit equally (a spin without angular
+        acceleration, say).
+    image_posterior : (n, K) ndarray
+        Posterior probability of every image.
+    image_rates : (n, K, 3) ndarray
+        The estimate under every image, rad/s (``image_rates[k, image[k]] == omega[k]``).
     """
 
     t: np.ndarray = field(repr=False)
@@ -153,6 +173,11 @@ class RateEstimate:
     flags: np.ndarray = field(repr=False)
     residual: np.ndarray = field(repr=False)
     gamma: np.ndarray = field(repr=False)
+    images: np.ndarray = field(repr=False)
+    image: np.ndarray = field(repr=False)
+    image_probability: np.ndarray = field(repr=False)
+    image_posterior: np.ndarray = field(repr=False)
+    image_rates: np.ndarray = field(repr=False)
 
     @property
     def n(self) -> int:
@@ -203,6 +228,8 @@ def estimate_rate(
     omega0: object = None,
     motion: MotionModel | None = None,
     progress: bool = True,
+    choose_image: bool | None = None,
+    image_lag: float = 0.5,
 ) -> RateEstimate:
     """The angular rate of a recording.
 
@@ -238,6 +265,15 @@ def estimate_rate(
     progress : bool
         A one-line status with the time elapsed when the estimate takes more than 2 s (a long
         recording), on a terminal or in a notebook; ``False`` never shows it.
+    choose_image : bool, optional
+        Choose the image of the rate (``w``, ``-w``, a near-planar array's mirror and its
+        negative) from the evidence of a window (see the module docs); ``False`` keeps the branch
+        of the start. Default: chosen for the accelerometers alone, carried when the gyros are
+        fused (they hold the branch where they read; the window's choice does not yet fuse well
+        across stretches where they clip).
+    image_lag : float
+        ``"tracker"``: the delay, s, at which the causal filter decides a sample's image (from the
+        data up to that much later). The smoother and ``"ml"`` choose over the whole record.
 
     Returns
     -------
@@ -257,6 +293,9 @@ def estimate_rate(
     if not all(hasattr(rec, a) for a in ("layout", "accel", "accel_range", "fs", "t")):
         raise GfimuError(f"rec must be a gfimu.io.ArrayRecording, got {type(rec).__name__}")
     use_gyro = as_bool(use_gyro, "use_gyro")
+    lag_s = as_real(image_lag, "image_lag")
+    if not (math.isfinite(lag_s) and lag_s >= 0.0):
+        raise GfimuError(f"image_lag must be finite and >= 0 (s), got {shown(lag_s)}")
     mm = motion if motion is not None else MotionModel()
     if not isinstance(mm, MotionModel):
         raise GfimuError(f"motion must be a gfimu.MotionModel, got {type(motion).__name__}")
@@ -277,12 +316,21 @@ def estimate_rate(
         gyro_kw = dict(
             gyro=g, gyro_directions=dirs, gyro_sd=_gyro_sd(rec, gyro_sd, g.shape[1]), gyro_range=float(grange)
         )
+    choose_image = not gyro_kw if choose_image is None else as_bool(choose_image, "choose_image")
     w0 = _start(omega0, gyro_kw)
     status = Status(f"estimate_rate: {chosen} over {accel.shape[0]} samples", wanted(progress))
     args = _Arrays(np.ascontiguousarray(lay.positions), np.ascontiguousarray(lay.directions), sd, accel, fs)
+    # The image: over the whole record (smoother, ml) or `image_lag` late (ekf).
+    image_kw: dict[str, Any] = {}
+    if choose_image:
+        lag = None if chosen != "tracker" else round(lag_s * fs)
+        image_kw = dict(images=True, image_lag=lag)
+    chosen_images = None
     if chosen == "ml":
-        # The branch of each sample from the causal filter's estimate of it.
-        guide = status.run(_track, args, w0, mm, gyro_kw, smooth=False).omega
+        # The branch of each sample from the causal filter's estimate of it (its image chosen
+        # over the record).
+        chosen_images = status.run(_track, args, w0, mm, gyro_kw, smooth=False, image_kw=image_kw)
+        guide = chosen_images.omega
         out = status.run(
             _core.snapshot_rates,
             args.positions,
@@ -296,7 +344,8 @@ def estimate_rate(
             **gyro_kw,
         )
     else:
-        out = status.run(_track, args, w0, mm, gyro_kw, smooth=chosen == "smoother")
+        out = status.run(_track, args, w0, mm, gyro_kw, smooth=chosen == "smoother", image_kw=image_kw)
+        chosen_images = out
     cov = out.covariance
     std = np.sqrt(np.clip(np.diagonal(cov, axis1=1, axis2=2), 0.0, None))
     return RateEstimate(
@@ -310,6 +359,37 @@ def estimate_rate(
         flags=frozen(out.flags, None),
         residual=frozen(out.residual),
         gamma=frozen(out.gamma),
+        **_image_fields(chosen_images, np.asarray(out.omega)),
+    )
+
+
+def _image_fields(series: Any, omega: np.ndarray) -> dict[str, np.ndarray]:
+    """The image fields of :class:`RateEstimate` from the core's series (its image chosen, or
+    not: then the identity alone)."""
+    n = omega.shape[0]
+    if series is None or series.image is None:
+        return dict(
+            images=frozen(np.eye(3)[None]),
+            image=frozen(np.zeros(n, np.intp), None),
+            image_probability=frozen(np.full(n, np.nan)),
+            image_posterior=frozen(np.full((n, 1), np.nan)),
+            image_rates=frozen(omega[:, None, :]),
+        )
+    label = np.asarray(series.image, dtype=np.intp)
+    post = np.asarray(series.image_posterior)
+    rates = np.array(series.image_rates)
+    if not np.array_equal(rates[np.arange(n), label], omega):
+        # ml: its estimate is not the filter's; the images of it instead.
+        maps = np.asarray(series.images)
+        base = np.einsum("nba,nb->na", maps[label], omega)
+        rates = np.einsum("jab,nb->nja", maps, base)
+        rates[np.arange(n), label] = omega
+    return dict(
+        images=frozen(series.images),
+        image=frozen(label, None),
+        image_probability=frozen(post[np.arange(n), label]),
+        image_posterior=frozen(post),
+        image_rates=frozen(rates),
     )
 
 
@@ -323,7 +403,13 @@ class _Arrays:
 
 
 def _track(
-    args: _Arrays, w0: np.ndarray, mm: MotionModel, gyro_kw: dict[str, Any], *, smooth: bool
+    args: _Arrays,
+    w0: np.ndarray,
+    mm: MotionModel,
+    gyro_kw: dict[str, Any],
+    *,
+    smooth: bool,
+    image_kw: dict[str, Any] | None = None,
 ) -> _core.RateSeries:
     x0 = np.r_[w0, 0.0, 0.0, 0.0]
     p0 = np.diag([1.0, 1.0, 1.0, 1e4, 1e4, 1e4])
@@ -345,6 +431,7 @@ def _track(
         iterations=int(mm.iterations),
         smooth=smooth,
         **gyro_kw,
+        **(image_kw or {}),
     )
 
 
