@@ -224,3 +224,94 @@ def test_round_trips_are_exact(tmp_path_factory, n, nacc, ngyro, nan_frac, seed)
     _same(rec, ArrayRecording.load(d / "r.npz"))
     rec.to_csv(d / "r.csv")
     _same(rec, ArrayRecording.from_csv(d / "r.csv"))
+
+
+def _timed(n: int = 20, ngyro: int | None = 3, ages: bool = True) -> ArrayRecording:
+    rec = _rec(n=n, ngyro=ngyro)
+    rng = np.random.default_rng(7)
+    return dataclasses.replace(
+        rec,
+        accel_clock=np.array([0, 0, 1, 1, 2, 2]),
+        gyro_clock=np.array([2, 1, 0]) if ngyro else None,
+        sample_age=rng.uniform(0, 1e-3, (n, 4)) if ages else None,
+    )
+
+
+def _same_clocks(a: ArrayRecording, b: ArrayRecording) -> None:
+    for name in ("accel_clock", "gyro_clock", "sample_age"):
+        x, y = getattr(a, name), getattr(b, name)
+        if x is None:
+            assert y is None, name
+        else:
+            assert_array_equal(x, y)
+            assert x.dtype == y.dtype, name
+
+
+def test_clocks_and_ages_are_kept():
+    rec = _timed()
+    assert rec.accel_clock is not None and rec.accel_clock.dtype == np.int64
+    assert rec.n_clocks == 4 and _rec().n_clocks == 0 and _timed(ages=False).n_clocks == 3
+    for arr in (rec.accel_clock, rec.gyro_clock, rec.sample_age):
+        with pytest.raises(ValueError):
+            arr[0] = 1  # type: ignore[index]
+    part = rec.select(3, 9)
+    assert_array_equal(part.sample_age, rec.sample_age[3:9])
+    assert_array_equal(part.accel_clock, rec.accel_clock)
+    _same_clocks(rec, dataclasses.replace(rec, fs=62.5))
+    _same_clocks(rec.with_gyro_hidden(2, 5), rec)
+    # A recording without timing information has none of it.
+    plain = _rec()
+    assert plain.accel_clock is None and plain.gyro_clock is None and plain.sample_age is None
+
+
+def test_bad_clocks_name_the_argument():
+    rec = _rec()
+    bad: list[tuple[dict[str, Any], str]] = [
+        (dict(sample_age=np.zeros((20, 2))), "sample_age is given but accel_clock is None"),
+        (dict(gyro_clock=[0, 0, 0]), "gyro_clock is given but accel_clock is None"),
+        (dict(accel_clock=[0, 0, 1]), r"accel_clock must be a 1-dimensional array of 6"),
+        (dict(accel_clock=[0, 0, 1, 1, 2, -1]), r"accel_clock must be >= 0"),
+        (dict(accel_clock=[0, 0, 1, 1, 2, 2.5]), r"accel_clock must hold integer"),
+        (dict(accel_clock=[True] * 6), r"accel_clock must hold integer"),
+        (
+            dict(accel_clock=np.zeros(6, int), gyro_clock=[0, 1]),
+            r"gyro_clock must be a 1-dimensional array of 3",
+        ),
+        (dict(accel_clock=np.zeros(6, int), sample_age=np.zeros((19, 1))), r"sample_age has 19 rows"),
+        (dict(accel_clock=[0, 0, 1, 1, 2, 2], sample_age=np.zeros((20, 2))), r"sample_age has 2 columns"),
+        (
+            dict(accel_clock=np.zeros(6, int), gyro_clock=[0, 0, 3], sample_age=np.zeros((20, 3))),
+            r"sample_age has 3 columns but the clock indices reach 3",
+        ),
+        (
+            dict(accel_clock=np.zeros(6, int), sample_age=np.full((20, 1), np.nan)),
+            r"sample_age must be finite; sample_age\[0, 0\]",
+        ),
+    ]
+    for kw, msg in bad:
+        with pytest.raises(gfimu.GfimuError, match=msg):
+            dataclasses.replace(rec, **kw)
+    with pytest.raises(gfimu.GfimuError, match="gyro_clock is given but gyro is None"):
+        dataclasses.replace(_rec(ngyro=None), accel_clock=np.zeros(6, int), gyro_clock=[0, 0, 0])
+
+
+def test_clock_round_trips(tmp_path):
+    for rec in (_timed(), _timed(ages=False), _timed(ngyro=None), _rec()):
+        rec.save(tmp_path / "r.npz")
+        back = ArrayRecording.load(tmp_path / "r.npz")
+        _same(rec, back)
+        _same_clocks(rec, back)
+        rec.to_csv(tmp_path / "r.csv")
+        back = ArrayRecording.from_csv(tmp_path / "r.csv")
+        _same(rec, back)
+        _same_clocks(rec, back)
+    head = (tmp_path / "r.csv").read_text()
+    assert "accel_clock" not in head and "age.c" not in head
+    _timed().to_csv(tmp_path / "t.csv")
+    text = (tmp_path / "t.csv").read_text().splitlines()
+    assert "# accel_clock: [0, 0, 1, 1, 2, 2]" in text and "# sample_age_columns: 4" in text
+    assert next(x for x in text if x.startswith("t,")).endswith(",g0,g1,g2,age.c0,age.c1,age.c2,age.c3")
+    broken = [x.replace("# sample_age_columns: 4", "# sample_age_columns: 99") for x in text]
+    (tmp_path / "b.csv").write_text("\n".join(broken) + "\n")
+    with pytest.raises(gfimu.GfimuError, match="sample_age_columns must be a count"):
+        ArrayRecording.from_csv(tmp_path / "b.csv")

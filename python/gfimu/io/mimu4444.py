@@ -91,7 +91,9 @@ def read_mimu4444(path: str | Path, *, gaps: str = "nan", layout: Layout | None 
         value (``|value| >= accel_range`` / ``gyro_range``). ``meta`` holds the source, the
         packet count, every skipped byte range with its offset and reason, checksum errors,
         leading and trailing (truncated) bytes, missing and duplicate packets, time-stamp
-        wraps and the saturated samples per channel.
+        wraps and the saturated samples per channel. Each IMU samples on its own clock:
+        ``accel_clock`` and ``gyro_clock`` are ``k`` for the six channels of IMU ``k + 1``;
+        ``sample_age`` is None (the recording does not say when each chip sampled).
 
     Raises
     ------
@@ -263,6 +265,8 @@ def read_mimu4444(path: str | Path, *, gaps: str = "nan", layout: Layout | None 
             fs=SAMPLE_RATE,
             meta=meta,
             gyro_names=tuple(names),
+            accel_clock=np.repeat(np.arange(N_IMU), 3),
+            gyro_clock=np.repeat(np.arange(N_IMU), 3),
         )
     except GfimuError as exc:
         raise GfimuError(f"{name}: {exc}") from None

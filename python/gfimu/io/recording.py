@@ -112,12 +112,24 @@ class ArrayRecording:
         skipped and why, saturation counts, ...
     gyro_names : sequence of str, optional (keyword)
         One distinct name per gyro channel; default ``"g0", "g1", ...``.
+    accel_clock : (N,) array_like of int, optional (keyword)
+        The clock that samples each accelerometer channel, ``0 .. K-1`` (channels of one chip
+        share its clock). Default None: one common sampling instant (no timing model).
+    gyro_clock : (M,) array_like of int, optional (keyword)
+        The clock of each gyro channel (needs ``gyro`` and ``accel_clock``; the clocks are the
+        same ``0 .. K-1`` as the accelerometers').
+    sample_age : (n, K) array_like, optional (keyword)
+        How long before the record time ``t`` each clock's sample was taken, s: channel ``i``
+        of record ``k`` holds the signal at ``t[k] - sample_age[k, clock[i]]``. Needs
+        ``accel_clock``; ``K`` is at least one more than the largest clock index. Default None:
+        no timing information (every channel read at ``t``).
 
     Raises
     ------
     GfimuError
         For arrays whose shapes disagree (naming the field), a ``t`` that is not strictly
-        increasing (naming the sample), a layout of another size, bad ranges or metadata.
+        increasing (naming the sample), a layout of another size, bad ranges or metadata,
+        clock indices that are not integers in range, or non-finite sample ages.
     """
 
     t: np.ndarray
@@ -131,6 +143,9 @@ class ArrayRecording:
     fs: float = math.nan
     meta: Mapping[str, Any] = field(default_factory=dict)
     gyro_names: tuple[str, ...] | None = field(default=None, kw_only=True)
+    accel_clock: np.ndarray | None = field(default=None, kw_only=True)
+    gyro_clock: np.ndarray | None = field(default=None, kw_only=True)
+    sample_age: np.ndarray | None = field(default=None, kw_only=True)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -208,6 +223,38 @@ class ArrayRecording:
         if not isinstance(self.meta, Mapping):
             raise GfimuError(f"meta must be a mapping, got {type(self.meta).__name__}")
         set_(self, "meta", _freeze(self.meta, "meta"))
+        self._check_clocks(n)
+
+    def _check_clocks(self, n: int) -> None:
+        set_ = object.__setattr__
+        if self.accel_clock is None:
+            for name in ("gyro_clock", "sample_age"):
+                if getattr(self, name) is not None:
+                    raise GfimuError(
+                        f"{name} is given but accel_clock is None (say which clock samples each channel)"
+                    )
+            return
+        accel_clock = _clock_indices(self.accel_clock, "accel_clock", self.n_accel)
+        k = int(accel_clock.max()) + 1
+        gyro_clock = None
+        if self.gyro_clock is not None:
+            if self.gyro is None:
+                raise GfimuError("gyro_clock is given but gyro is None")
+            gyro_clock = _clock_indices(self.gyro_clock, "gyro_clock", self.n_gyro)
+            k = max(k, int(gyro_clock.max()) + 1)
+        set_(self, "accel_clock", frozen(accel_clock, None))
+        set_(self, "gyro_clock", None if gyro_clock is None else frozen(gyro_clock, None))
+        if self.sample_age is not None:
+            age = _table(self.sample_age, "sample_age", rows=n)
+            if age.shape[1] < k:
+                raise GfimuError(
+                    f"sample_age has {age.shape[1]} columns but the clock indices reach {k - 1} "
+                    f"(one column per clock, at least {k})"
+                )
+            if not np.all(np.isfinite(age)):
+                r, c = (int(x[0]) for x in np.nonzero(~np.isfinite(age)))
+                raise GfimuError(f"sample_age must be finite; sample_age[{r}, {c}] = {age[r, c]}")
+            set_(self, "sample_age", frozen(age))
 
     # -- shape ------------------------------------------------------------------------------
     @property
@@ -224,6 +271,19 @@ class ArrayRecording:
     def n_gyro(self) -> int:
         """Number of gyro channels M (0 without gyros)."""
         return 0 if self.gyro is None else int(self.gyro.shape[1])
+
+    @property
+    def n_clocks(self) -> int:
+        """Number of sampling clocks K (0 without ``accel_clock``): the columns of
+        ``sample_age``, else one more than the largest clock index."""
+        if self.accel_clock is None:
+            return 0
+        if self.sample_age is not None:
+            return int(self.sample_age.shape[1])
+        k = int(np.max(self.accel_clock)) + 1
+        if self.gyro_clock is not None:
+            k = max(k, int(np.max(self.gyro_clock)) + 1)
+        return k
 
     def __len__(self) -> int:
         return self.n
@@ -264,6 +324,7 @@ class ArrayRecording:
             t=self.t[a:b],
             accel=self.accel[a:b],
             gyro=None if self.gyro is None else self.gyro[a:b],
+            sample_age=None if self.sample_age is None else self.sample_age[a:b],
             meta=meta,
         )
 
@@ -306,7 +367,9 @@ class ArrayRecording:
         """Write the recording to a ``.npz`` file (loss-free; read it with :meth:`load`).
 
         Arrays ``t``, ``accel``, ``layout_json``, ``header_json`` (ranges, fs, metadata, gyro
-        names) and, with gyros, ``gyro``, ``gyro_directions``, ``gyro_positions``.
+        names); with gyros, ``gyro``, ``gyro_directions``, ``gyro_positions``; with clocks,
+        ``accel_clock`` (N,) and, where given, ``gyro_clock`` (M,) (int64) and ``sample_age``
+        (n, K) (s).
         """
         p = Path(path)
         if p.suffix.lower() != ".npz":
@@ -330,6 +393,10 @@ class ArrayRecording:
             arrays["gyro"] = self.gyro
             arrays["gyro_directions"] = np.asarray(self.gyro_directions)
             arrays["gyro_positions"] = np.asarray(self.gyro_positions)
+        for key in ("accel_clock", "gyro_clock", "sample_age"):
+            value = getattr(self, key)
+            if value is not None:
+                arrays[key] = np.asarray(value)
         try:
             with p.open("wb") as fh:
                 np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
@@ -375,6 +442,7 @@ class ArrayRecording:
                     fs=_unnum(header.get("fs", math.nan)),
                     meta=header.get("meta", {}),
                     gyro_names=header.get("gyro_names"),
+                    **{k: z[k] for k in ("accel_clock", "gyro_clock", "sample_age") if k in z.files},
                 )
             except GfimuError as exc:
                 raise GfimuError(f"{p.name}: {exc}") from None
@@ -387,9 +455,11 @@ class ArrayRecording:
 
         Layout: header lines starting with ``#`` (``# gfimu-recording 1``, then ``# key: JSON``
         for ``fs``, ``accel_range``, ``gyro_range``, ``layout``, ``gyro_directions``,
-        ``gyro_positions``, ``meta``), one line of column names, then one row per sample:
-        ``t`` (s), one column per accelerometer channel named as in the layout (m/s^2), one
-        column per gyro channel named by ``gyro_names`` (rad/s). Missing samples are ``nan``.
+        ``gyro_positions``, ``accel_clock``, ``gyro_clock``, ``sample_age_columns``, ``meta``),
+        one line of column names, then one row per sample: ``t`` (s), one column per
+        accelerometer channel named as in the layout (m/s^2), one column per gyro channel named
+        by ``gyro_names`` (rad/s), and with ``sample_age`` its K columns ``age.c0``,
+        ``age.c1``, ... (s; ``sample_age_columns`` says how many). Missing samples are ``nan``.
         """
         p = Path(path)
         lines = [
@@ -402,9 +472,18 @@ class ArrayRecording:
         if self.gyro is not None:
             lines.append(f"# gyro_directions: {json.dumps(np.asarray(self.gyro_directions).tolist())}")
             lines.append(f"# gyro_positions: {json.dumps(np.asarray(self.gyro_positions).tolist())}")
+        if self.accel_clock is not None:
+            lines.append(f"# accel_clock: {json.dumps(np.asarray(self.accel_clock).tolist())}")
+        if self.gyro_clock is not None:
+            lines.append(f"# gyro_clock: {json.dumps(np.asarray(self.gyro_clock).tolist())}")
+        if self.sample_age is not None:
+            lines.append(f"# sample_age_columns: {self.sample_age.shape[1]}")
         lines.append(f"# meta: {json.dumps(_thaw(self.meta))}")
         lines.append(",".join(column_names(self)))
-        data = np.column_stack([self.t, self.accel] + ([] if self.gyro is None else [self.gyro]))
+        blocks = [self.t, self.accel]
+        blocks += [] if self.gyro is None else [self.gyro]
+        blocks += [] if self.sample_age is None else [self.sample_age]
+        data = np.column_stack(blocks)
         try:
             with p.open("w", encoding="utf-8", newline="\n") as fh:
                 fh.write("\n".join(lines) + "\n")
@@ -472,7 +551,19 @@ class ArrayRecording:
                 f"{p.name}: columns 2-{1 + len(names)} must be the layout's channels "
                 f"{', '.join(names[:3])}, ...; got {', '.join(cols[1:4])}, ..."
             )
-        gyro_cols = cols[1 + len(names) :]
+        n_age = header.get("sample_age_columns", 0)
+        if (
+            not isinstance(n_age, int)
+            or isinstance(n_age, bool)
+            or not 0 <= n_age <= len(cols) - 1 - len(names)
+        ):
+            raise GfimuError(
+                f"{p.name}: sample_age_columns must be a count of trailing columns, got {n_age!r}"
+            )
+        age_cols = cols[len(cols) - n_age :] if n_age else []
+        if age_cols != [f"age.c{k}" for k in range(n_age)]:
+            raise GfimuError(f"{p.name}: the last {n_age} columns must be age.c0 .. age.c{n_age - 1}")
+        gyro_cols = cols[1 + len(names) : len(cols) - n_age]
         try:
             data = np.loadtxt(lines[body_start + 1 :], delimiter=",", ndmin=2, dtype=np.float64)
         except ValueError as exc:
@@ -481,7 +572,7 @@ class ArrayRecording:
             raise GfimuError(f"{p.name}: no data rows")
         if data.shape[1] != len(cols):
             raise GfimuError(f"{p.name}: {len(cols)} column names but rows of {data.shape[1]} values")
-        gyro = data[:, 1 + len(names) :] if gyro_cols else None
+        gyro = data[:, 1 + len(names) : 1 + len(names) + len(gyro_cols)] if gyro_cols else None
         gd: Any = gyro_directions if gyro_directions is not None else header.get("gyro_directions")
         try:
             return cls(
@@ -500,9 +591,34 @@ class ArrayRecording:
                 fs=fs if fs is not None else _unnum(header.get("fs", math.nan)),
                 meta=header.get("meta", {}),
                 gyro_names=tuple(gyro_cols) if gyro_cols else None,
+                accel_clock=header.get("accel_clock"),
+                gyro_clock=header.get("gyro_clock"),
+                sample_age=data[:, len(cols) - n_age :] if n_age else None,
             )
         except GfimuError as exc:
             raise GfimuError(f"{p.name}: {exc}") from None
+
+
+def _clock_indices(value: object, name: str, size: int) -> np.ndarray:
+    """(size,) int64 clock indices >= 0 (a GfimuError naming ``name`` otherwise)."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise GfimuError(f"{name} cannot be read as an array of integers ({exc})") from None
+    if arr.ndim != 1 or arr.size != size:
+        raise GfimuError(
+            f"{name} must be a 1-dimensional array of {size} clock indices, got shape {arr.shape}"
+        )
+    if arr.dtype == bool or not (
+        np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)
+    ):
+        raise GfimuError(f"{name} must hold integer clock indices, got dtype {arr.dtype}")
+    if np.issubdtype(arr.dtype, np.floating) and not np.all(np.isfinite(arr) & (arr == np.round(arr))):
+        raise GfimuError(f"{name} must hold integer clock indices")
+    out = arr.astype(np.int64)
+    if np.any(out < 0):
+        raise GfimuError(f"{name} must be >= 0, got {int(out.min())}")
+    return out
 
 
 def _num(x: float) -> float | str:
@@ -522,5 +638,7 @@ def _unnum(x: object) -> float:
 
 
 def column_names(rec: ArrayRecording) -> Sequence[str]:
-    """The CSV column names of a recording: ``t``, accelerometer channels, gyro channels."""
-    return ["t", *rec.layout.names, *(rec.gyro_names or ())]
+    """The CSV column names of a recording: ``t``, accelerometer channels, gyro channels,
+    sample ages (``age.c0``, ...)."""
+    ages = [] if rec.sample_age is None else [f"age.c{k}" for k in range(rec.sample_age.shape[1])]
+    return ["t", *rec.layout.names, *(rec.gyro_names or ()), *ages]
