@@ -106,6 +106,7 @@ fn bench_tracking(c: &mut Criterion) {
                         &Samples {
                             accel: &data,
                             gyro: None,
+                            timing: None,
                         },
                         smooth,
                         &mut || true,

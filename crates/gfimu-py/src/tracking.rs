@@ -172,6 +172,7 @@ fn track_rates<'py>(
             let samples = Samples {
                 accel: &y,
                 gyro: g.as_ref().map(|(r, z)| (r.as_slice(), z.as_slice())),
+                timing: None,
             };
             track(&mut tracker, &samples, smooth, &mut || signals.keep_going())
         });
@@ -244,6 +245,7 @@ fn snapshot_rates<'py>(
             let samples = Samples {
                 accel: &y,
                 gyro: g.as_ref().map(|(r, z)| (r.as_slice(), z.as_slice())),
+                timing: None,
             };
             snapshot_series(
                 &model,

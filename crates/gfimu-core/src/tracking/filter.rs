@@ -285,39 +285,20 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
     /// # Errors
     /// [`Error::ShapeMismatch`] for a `y` of the wrong length.
     pub fn step(&mut self, y: &[f64], gyro: &GyroInformation) -> Result<TrackReport> {
-        let n = self.model.n_channels();
-        if y.len() != n {
-            return Err(Error::ShapeMismatch {
-                argument: "accel (one value per channel)",
-                expected: n,
-                got: y.len(),
-            });
-        }
-        let mut flags = 0u8;
-        let (prior, prior_p) = if self.started {
-            (
-                self.f * self.x,
-                crate::ekf::small::symmetric(&(self.f * self.p * self.f.transpose() + self.q)),
-            )
-        } else {
-            (self.x, self.p)
-        };
+        self.check_sample(y)?;
+        let (prior, prior_p) = self.predict();
         let gyro_used = gyro.information.iter().any(|&v| v != 0.0)
             && gyro.information.iter().all(|v| v.is_finite())
             && gyro.weighted.iter().all(|v| v.is_finite());
         let gyro = if gyro_used {
-            flags |= track_flags::GYRO;
             *gyro
         } else {
             GyroInformation::NONE
         };
         let n_used = y.iter().filter(|v| v.is_finite()).count();
-        if n_used < n {
-            flags |= track_flags::DROPPED;
-        }
-        let w_prior = Vector3::new(prior[0], prior[1], prior[2]);
-        let gamma = self.gamma_for(&w_prior);
+        let gamma = self.gamma_for(&Vector3::new(prior[0], prior[1], prior[2]));
         let post = if n_used >= 10 {
+            let n = self.model.n_channels();
             let subset;
             let tensors = if n_used == n {
                 self.model.all()
@@ -339,6 +320,95 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
         } else {
             None
         };
+        Ok(self.finish(prior, prior_p, post, gamma, n_used, 9, gyro_used))
+    }
+
+    /// [`RateTracker::step`] for channels sampled before the record time
+    /// ([`super::age`]): `clocks` says which clock samples each channel, `ages` (s, one per
+    /// clock) how long before the record time each clock's sample was taken, and `gyro` is the
+    /// gyros' information about `[w; wdot]` ([`super::age::aged_gyro_information`]). All-zero
+    /// ages give the estimate of [`RateTracker::step`]. No allocation.
+    ///
+    /// # Errors
+    /// [`Error::ShapeMismatch`] for a `y` of the wrong length, `clocks` of another model or
+    /// `ages` of another number of clocks; [`Error::NotFinite`] for an age that is not finite.
+    #[cfg(feature = "alloc")]
+    pub fn step_aged(
+        &mut self,
+        y: &[f64],
+        gyro: &super::age::StateInformation,
+        clocks: &mut super::age::SampleClocks,
+        ages: &[f64],
+    ) -> Result<TrackReport> {
+        self.check_sample(y)?;
+        check_timing(clocks, ages, self.model.n_channels())?;
+        let (prior, prior_p) = self.predict();
+        let gyro_used = gyro.usable();
+        let gyro = if gyro_used {
+            *gyro
+        } else {
+            super::age::StateInformation::NONE
+        };
+        let n_used = y.iter().filter(|v| v.is_finite()).count();
+        let gamma = self.gamma_for(&Vector3::new(prior[0], prior[1], prior[2]));
+        let post = if n_used >= 10 {
+            let options = super::age::AgedOptions {
+                scale: 1.0 / gamma,
+                nuisance: 1.0 / (self.options.wdot_noise * self.options.wdot_noise),
+                gyro: &gyro,
+                iterations: self.options.iterations,
+                damping: 0.0,
+            };
+            let setup = clocks.setup(&self.model, y, ages, options);
+            information(&prior_p)
+                .and_then(|info| super::age::update_aged(&setup, &prior, &info, &prior))
+        } else {
+            None
+        };
+        Ok(self.finish(prior, prior_p, post, gamma, n_used, 12, gyro_used))
+    }
+
+    fn check_sample(&self, y: &[f64]) -> Result<()> {
+        let n = self.model.n_channels();
+        if y.len() != n {
+            return Err(Error::ShapeMismatch {
+                argument: "accel (one value per channel)",
+                expected: n,
+                got: y.len(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The prior of the next sample.
+    fn predict(&self) -> (Vector6<f64>, Matrix6) {
+        if self.started {
+            (
+                self.f * self.x,
+                crate::ekf::small::symmetric(&(self.f * self.p * self.f.transpose() + self.q)),
+            )
+        } else {
+            (self.x, self.p)
+        }
+    }
+
+    /// Take the sample's posterior (or hold the prior without one); `unknowns` per sample
+    /// set the residual's degrees of freedom.
+    #[allow(clippy::too_many_arguments)]
+    fn finish(
+        &mut self,
+        prior: Vector6<f64>,
+        prior_p: Matrix6,
+        post: Option<Posterior>,
+        gamma: f64,
+        n_used: usize,
+        unknowns: usize,
+        gyro_used: bool,
+    ) -> TrackReport {
+        let mut flags = if gyro_used { track_flags::GYRO } else { 0 };
+        if n_used < self.model.n_channels() {
+            flags |= track_flags::DROPPED;
+        }
         let report = match post {
             Some(Posterior {
                 x,
@@ -347,7 +417,7 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
                 ..
             }) => {
                 flags |= track_flags::USED;
-                let dof = (n_used - 9) as f64;
+                let dof = n_used.saturating_sub(unknowns).max(1) as f64;
                 let r = residual / dof;
                 if let NoiseModel::Adaptive { gain } = self.options.noise {
                     self.gamma = ((1.0 - gain) * self.gamma + gain * r * gamma).max(1.0);
@@ -380,8 +450,34 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
             }
         };
         self.started = true;
-        Ok(report)
+        report
     }
+}
+
+/// `clocks` fit a model of `n` channels and `ages` has one finite value per clock.
+#[cfg(feature = "alloc")]
+fn check_timing(clocks: &super::age::SampleClocks, ages: &[f64], n: usize) -> Result<()> {
+    if clocks.clock().len() != n {
+        return Err(Error::ShapeMismatch {
+            argument: "accel_clock (one clock per accelerometer channel)",
+            expected: n,
+            got: clocks.clock().len(),
+        });
+    }
+    if ages.len() != clocks.n_clocks() {
+        return Err(Error::ShapeMismatch {
+            argument: "sample_age (one age per clock)",
+            expected: clocks.n_clocks(),
+            got: ages.len(),
+        });
+    }
+    if let Some(i) = ages.iter().position(|a| !a.is_finite()) {
+        return Err(Error::NotFinite {
+            argument: "sample_age",
+            detail: crate::detail!("clock {i}"),
+        });
+    }
+    Ok(())
 }
 
 /// `P^{-1}` of a symmetric positive-definite 6 x 6 matrix.
@@ -434,4 +530,60 @@ pub fn snapshot<B: AsRef<[f64]>>(
     };
     Ok(update(&setup, start, &Matrix6::zeros(), start)
         .map(|p| (p.x, p.covariance, p.residual / (n_used - 9) as f64)))
+}
+
+/// [`snapshot`] for channels sampled before the record time ([`super::age`]; see
+/// [`RateTracker::step_aged`] for `gyro`, `clocks` and `ages`).
+///
+/// # Errors
+/// As [`RateTracker::step_aged`].
+#[cfg(feature = "alloc")]
+pub fn snapshot_aged<B: AsRef<[f64]>>(
+    model: &TrackingModel<B>,
+    y: &[f64],
+    gyro: &super::age::StateInformation,
+    clocks: &mut super::age::SampleClocks,
+    ages: &[f64],
+    start: &Vector6<f64>,
+    iterations: u32,
+) -> Result<Option<(Vector6<f64>, Matrix6, f64)>> {
+    let n = model.n_channels();
+    if y.len() != n {
+        return Err(Error::ShapeMismatch {
+            argument: "accel (one value per channel)",
+            expected: n,
+            got: y.len(),
+        });
+    }
+    check_timing(clocks, ages, n)?;
+    let n_used = y.iter().filter(|v| v.is_finite()).count();
+    if n_used < 10 {
+        return Ok(None);
+    }
+    let trace: f64 = {
+        let t = if n_used == n {
+            *model.all()
+        } else {
+            model.tensors(|k| y[k].is_finite())
+        };
+        (0..3).map(|i| t.ncc[(i, i)]).sum()
+    };
+    let gyro = if gyro.usable() {
+        *gyro
+    } else {
+        super::age::StateInformation::NONE
+    };
+    let options = super::age::AgedOptions {
+        scale: 1.0,
+        nuisance: 1e6 * (1.0 + trace),
+        gyro: &gyro,
+        iterations,
+        damping: 1e-9,
+    };
+    let setup = clocks.setup(model, y, ages, options);
+    let dof = n_used.saturating_sub(12).max(1) as f64;
+    Ok(
+        super::age::update_aged(&setup, start, &Matrix6::zeros(), start)
+            .map(|p| (p.x, p.covariance, p.residual / dof)),
+    )
 }

@@ -16,6 +16,8 @@
 //! - [`update`]: the Gauss-Newton update with the nuisance eliminated.
 //! - [`filter`]: the causal tracker ([`RateTracker`]) and the snapshot solution.
 //! - [`gyro`]: gyro channels as information about `w`.
+//! - `age` (with `alloc`): channels sampled before the record time (each chip on its own
+//!   clock): the measurement model with every clock's sample age.
 //! - `series` (with `alloc`): whole recordings, the smoother, and ML with the sign carried.
 //!
 //! ## Example
@@ -56,6 +58,8 @@
 //! # Ok::<(), gfimu_core::Error>(())
 //! ```
 
+#[cfg(feature = "alloc")]
+pub mod age;
 pub mod filter;
 pub mod gyro;
 pub mod model;
@@ -68,5 +72,7 @@ pub use gyro::{GYRO_LEN, gyro_information, gyro_row};
 pub use model::{CHANNEL_LEN, TrackingModel, channel_row};
 pub use update::GyroInformation;
 
+#[cfg(all(test, feature = "alloc"))]
+mod age_tests;
 #[cfg(all(test, feature = "alloc"))]
 mod tests;

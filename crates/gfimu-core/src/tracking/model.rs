@@ -260,4 +260,13 @@ impl Tensors {
         }
         s * 4.0
     }
+
+    /// The unscaled data cost `sum w (y - c . theta - w^T M w)^2` of a sample with sums `s`.
+    #[inline]
+    pub(crate) fn cost(&self, s: &SampleSums, w: &Vector3<f64>, theta: &Vector6<f64>) -> f64 {
+        s.yy - 2.0 * theta.dot(&s.yc) - 2.0 * (w.transpose() * s.ym * w)[0]
+            + (theta.transpose() * self.ncc * theta)[0]
+            + (theta.transpose() * self.nmc(w).transpose() * w)[0]
+            + 0.25 * (w.transpose() * self.nmm(w) * w)[0]
+    }
 }

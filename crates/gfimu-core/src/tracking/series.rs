@@ -5,7 +5,8 @@ use alloc::vec::Vec;
 
 use nalgebra::{Matrix3, Vector3, Vector6};
 
-use super::filter::{RateTracker, TrackReport, information, snapshot, track_flags};
+use super::age::{SampleClocks, StateInformation, aged_gyro_information, check_clocks};
+use super::filter::{RateTracker, TrackReport, information, snapshot, snapshot_aged, track_flags};
 use super::gyro::{GYRO_LEN, gyro_information};
 use super::model::{Matrix6, TrackingModel};
 use super::update::GyroInformation;
@@ -54,14 +55,31 @@ impl RateSeries {
     }
 }
 
-/// A recording's samples: `accel` (n x N, row-major, m/s^2, NaN missing) and, optionally, the
-/// gyros: their rows ([`super::gyro::gyro_row`]) and readings (n x M, rad/s).
+/// A recording's samples: `accel` (n x N, row-major, m/s^2, NaN missing), optionally the
+/// gyros: their rows ([`super::gyro::gyro_row`]) and readings (n x M, rad/s), and optionally
+/// when each channel was sampled ([`Timing`]).
 #[derive(Debug, Clone, Copy)]
 pub struct Samples<'a> {
     /// Accelerometer outputs.
     pub accel: &'a [f64],
     /// Gyro channel rows and readings, if the gyros are used.
     pub gyro: Option<(&'a [f64], &'a [f64])>,
+    /// The channels' clocks and sample ages; `None`: every channel sampled at the record time.
+    pub timing: Option<Timing<'a>>,
+}
+
+/// Which clock samples each channel and how old each clock's sample is ([`super::age`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Timing<'a> {
+    /// The clock of each accelerometer channel (below `n_clocks`).
+    pub accel_clock: &'a [usize],
+    /// The clock of each gyro channel; `None`: the gyros are read at the record time.
+    pub gyro_clock: Option<&'a [usize]>,
+    /// Sample ages, s (n x `n_clocks`, row-major): clock `g`'s sample of record `k` was taken
+    /// `ages[k * n_clocks + g]` before the record time.
+    pub ages: &'a [f64],
+    /// Number of clocks.
+    pub n_clocks: usize,
 }
 
 impl Samples<'_> {
@@ -84,7 +102,48 @@ impl Samples<'_> {
                 });
             }
         }
+        if let Some(t) = &self.timing {
+            if t.n_clocks == 0 || t.ages.len() != n * t.n_clocks {
+                return Err(Error::ShapeMismatch {
+                    argument: "sample_age (one age per clock and sample)",
+                    expected: n * t.n_clocks.max(1),
+                    got: t.ages.len(),
+                });
+            }
+            if let Some(i) = t.ages.iter().position(|a| !a.is_finite()) {
+                return Err(Error::NotFinite {
+                    argument: "sample_age",
+                    detail: crate::detail!("sample {}, clock {}", i / t.n_clocks, i % t.n_clocks),
+                });
+            }
+            check_clocks(t.accel_clock, t.n_clocks, "accel_clock")?;
+            if let (Some(gc), Some((rows, _))) = (t.gyro_clock, self.gyro) {
+                if gc.len() != rows.len() / GYRO_LEN {
+                    return Err(Error::ShapeMismatch {
+                        argument: "gyro_clock (one clock per gyro channel)",
+                        expected: rows.len() / GYRO_LEN,
+                        got: gc.len(),
+                    });
+                }
+                check_clocks(gc, t.n_clocks, "gyro_clock")?;
+            }
+        }
         Ok(n)
+    }
+
+    /// The gyros' information about `[w; wdot]` at record `k`, the clocks' ages `ages`.
+    fn aged_gyro_at(&self, t: &Timing<'_>, k: usize, ages: &[f64]) -> StateInformation {
+        match self.gyro {
+            Some((rows, z)) => {
+                let m = rows.len() / GYRO_LEN;
+                let z = &z[k * m..(k + 1) * m];
+                match t.gyro_clock {
+                    Some(clock) => aged_gyro_information(rows, z, clock, ages).0,
+                    None => gyro_information(rows, z).0.into(),
+                }
+            }
+            None => StateInformation::NONE,
+        }
     }
 
     fn gyro_at(&self, k: usize) -> GyroInformation {
@@ -114,14 +173,26 @@ pub fn track<B: AsRef<[f64]>>(
     let n = samples.check(n_ch)?;
     let mut reports: Vec<TrackReport> = Vec::with_capacity(if smooth { n } else { 0 });
     let mut out = RateSeries::with_capacity(n);
+    let mut clocks = match &samples.timing {
+        Some(t) => Some(SampleClocks::new(
+            tracker.model(),
+            t.accel_clock,
+            t.n_clocks,
+        )?),
+        None => None,
+    };
     for k in 0..n {
         if k % CHECK_EVERY == 0 {
             interrupt::check(keep_going)?;
         }
-        let r = tracker.step(
-            &samples.accel[k * n_ch..(k + 1) * n_ch],
-            &samples.gyro_at(k),
-        )?;
+        let y = &samples.accel[k * n_ch..(k + 1) * n_ch];
+        let r = match (&samples.timing, clocks.as_mut()) {
+            (Some(t), Some(c)) => {
+                let ages = &t.ages[k * t.n_clocks..(k + 1) * t.n_clocks];
+                tracker.step_aged(y, &samples.aged_gyro_at(t, k, ages), c, ages)?
+            }
+            _ => tracker.step(y, &samples.gyro_at(k))?,
+        };
         out.push(&r.posterior, &r.covariance, r.residual, r.gamma, r.flags);
         if smooth {
             reports.push(r);
@@ -195,12 +266,28 @@ pub fn snapshot_series<B: AsRef<[f64]>>(
     }
     let mut out = RateSeries::with_capacity(n);
     let mut last = Vector6::new(omega0[0], omega0[1], omega0[2], 0.0, 0.0, 0.0);
+    let mut clocks = match &samples.timing {
+        Some(t) => Some(SampleClocks::new(model, t.accel_clock, t.n_clocks)?),
+        None => None,
+    };
     for k in 0..n {
         if k % CHECK_EVERY == 0 {
             interrupt::check(keep_going)?;
         }
         let y = &samples.accel[k * n_ch..(k + 1) * n_ch];
         let gyro = samples.gyro_at(k);
+        let aged = match (&samples.timing, clocks.as_mut()) {
+            (Some(t), Some(c)) => {
+                let ages = &t.ages[k * t.n_clocks..(k + 1) * t.n_clocks];
+                Some((samples.aged_gyro_at(t, k, ages), c, ages))
+            }
+            _ => None,
+        };
+        let mut aged = aged;
+        let mut solve = |start: &Vector6<f64>| match aged.as_mut() {
+            Some((g, c, ages)) => snapshot_aged(model, y, g, c, ages, start, iterations),
+            None => snapshot(model, y, &gyro, start, iterations),
+        };
         let w_last = Vector3::new(last[0], last[1], last[2]);
         let a_last = Vector3::new(last[3], last[4], last[5]);
         let start_w = match guide {
@@ -210,14 +297,13 @@ pub fn snapshot_series<B: AsRef<[f64]>>(
         let start = Vector6::new(
             start_w.x, start_w.y, start_w.z, a_last.x, a_last.y, a_last.z,
         );
-        let mut best: Option<(Vector6<f64>, Matrix6, f64)> =
-            snapshot(model, y, &gyro, &start, iterations)?;
+        let mut best: Option<(Vector6<f64>, Matrix6, f64)> = solve(&start)?;
         // A guide knows the branch; without one, look at the images too.
         let looked_at: &[Matrix3<f64>] = if guide.is_some() { &[] } else { images };
         for image in looked_at {
             let iw = image * start_w;
             let s = Vector6::new(iw.x, iw.y, iw.z, a_last.x, a_last.y, a_last.z);
-            if let Some(c) = snapshot(model, y, &gyro, &s, iterations)? {
+            if let Some(c) = solve(&s)? {
                 let better = match &best {
                     None => true,
                     Some(b) => c.2 + 1e-9 * (1.0 + b.2) < b.2,
@@ -235,6 +321,14 @@ pub fn snapshot_series<B: AsRef<[f64]>>(
                     x[0] = -x[0];
                     x[1] = -x[1];
                     x[2] = -x[2];
+                    // With sample ages -w fits only nearly as well (w - alpha wdot is not
+                    // odd in w alone): the solution from the flipped start.
+                    if samples.timing.is_some() {
+                        let flipped = Vector6::new(x[0], x[1], x[2], -x[3], -x[4], -x[5]);
+                        if let Some(c) = solve(&flipped)? {
+                            x = c.0;
+                        }
+                    }
                 }
                 out.push(&x, &p, res, 1.0, track_flags::USED);
                 last = x;

@@ -186,6 +186,7 @@ fn the_tracker_follows_a_coning_motion_and_the_smoother_improves_it() {
     let samples = Samples {
         accel: &accel,
         gyro: None,
+        timing: None,
     };
     let filtered = track(&mut tracker, &samples, false, &mut || true).unwrap();
     tracker.reset();
@@ -271,6 +272,7 @@ fn the_ml_series_keeps_the_branch_of_its_start() {
         &Samples {
             accel: &accel,
             gyro: None,
+            timing: None,
         },
         [w0.x + 0.2, w0.y - 0.1, w0.z],
         1.0 / 200.0,

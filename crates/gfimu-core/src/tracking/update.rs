@@ -169,12 +169,7 @@ fn reduced(
 
 /// The data part of the cost `sum w (y - h)^2 / gamma` at `w`, `theta`.
 pub(crate) fn data_cost(s: &UpdateSetup<'_>, w: &Vector3<f64>, theta: &Vector6<f64>) -> f64 {
-    let t = s.tensors;
-    let j = s.sums.yy - 2.0 * theta.dot(&s.sums.yc) - 2.0 * (w.transpose() * s.sums.ym * w)[0]
-        + (theta.transpose() * t.ncc * theta)[0]
-        + (theta.transpose() * t.nmc(w).transpose() * w)[0]
-        + 0.25 * (w.transpose() * t.nmm(w) * w)[0];
-    (j * s.scale).max(0.0)
+    (s.tensors.cost(s.sums, w, theta) * s.scale).max(0.0)
 }
 
 /// Minimise the cost from the prior `(x0, p0_info = P0^{-1})`, starting at `start`.
