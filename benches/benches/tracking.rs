@@ -3,7 +3,8 @@
 //! filter, the snapshot solution, and a whole recording through the filter and the smoother.
 use criterion::{Criterion, criterion_group, criterion_main};
 use gfimu_benches::{SplitMix, mimu4444_board};
-use gfimu_core::tracking::series::{Samples, track};
+use gfimu_core::tracking::age::{SampleClocks, StateInformation};
+use gfimu_core::tracking::series::{Samples, Timing, track};
 use gfimu_core::tracking::{
     GyroInformation, NoiseModel, RateTracker, TrackerOptions, TrackingModel, snapshot,
 };
@@ -71,6 +72,57 @@ fn bench_tracking(c: &mut Criterion) {
                         &GyroInformation::NONE,
                     )
                     .unwrap(),
+            )
+        })
+    });
+    // The same step with each triad on its own clock, sampled 0-1 ms before the record time
+    // (a sawtooth per chip).
+    let clock: Vec<usize> = (0..n_ch).map(|k| k / 3).collect();
+    let ages: Vec<f64> = (0..4096 * 8)
+        .map(|i| {
+            let (k, g) = (i / 8, i % 8);
+            let v = 0.37 * g as f64 + 0.002 * (g as f64 - 3.5) * k as f64;
+            1e-3 * (v - v.floor())
+        })
+        .collect();
+    let mut clocks = SampleClocks::new(&model, &clock, 8).unwrap();
+    let mut aged = RateTracker::new(model.clone(), options(), [0.0; 6], p0()).unwrap();
+    group.bench_function("step_aged/board24", |b| {
+        let mut i = 0;
+        b.iter(|| {
+            i = (i + 1) % 4096;
+            black_box(
+                aged.step_aged(
+                    black_box(&data[i * n_ch..(i + 1) * n_ch]),
+                    &StateInformation::NONE,
+                    &mut clocks,
+                    &ages[i * 8..(i + 1) * 8],
+                )
+                .unwrap(),
+            )
+        })
+    });
+    group.bench_function("filter_aged_4096/board24", |b| {
+        b.iter(|| {
+            let mut t = RateTracker::new(model.clone(), options(), [0.0; 6], p0()).unwrap();
+            let timing = Timing {
+                accel_clock: &clock,
+                gyro_clock: None,
+                ages: &ages,
+                n_clocks: 8,
+            };
+            black_box(
+                track(
+                    &mut t,
+                    &Samples {
+                        accel: &data,
+                        gyro: None,
+                        timing: Some(timing),
+                    },
+                    false,
+                    &mut || true,
+                )
+                .unwrap(),
             )
         })
     });

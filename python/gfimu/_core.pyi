@@ -714,6 +714,9 @@ def track_rates(
     noise_per_rate: float,
     iterations: int,
     smooth: bool,
+    accel_clock: npt.NDArray[np.int64] | None = None,
+    gyro_clock: npt.NDArray[np.int64] | None = None,
+    sample_age: npt.NDArray[np.float64] | None = None,
 ) -> RateSeries: ...
 def snapshot_rates(
     positions: npt.NDArray[np.float64],
@@ -729,6 +732,9 @@ def snapshot_rates(
     gyro_range: float = ...,
     guide: npt.NDArray[np.float64] | None = None,
     iterations: int = 20,
+    accel_clock: npt.NDArray[np.int64] | None = None,
+    gyro_clock: npt.NDArray[np.int64] | None = None,
+    sample_age: npt.NDArray[np.float64] | None = None,
 ) -> RateSeries: ...
 
 # -- calibration from recordings (gfimu-py/src/calibration.rs) -------------------------------

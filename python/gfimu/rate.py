@@ -193,6 +193,7 @@ def estimate_rate(
     gyro_range: float | None = None,
     omega0: object = None,
     motion: MotionModel | None = None,
+    use_timing: bool = True,
 ) -> RateEstimate:
     """The angular rate of a recording.
 
@@ -223,6 +224,13 @@ def estimate_rate(
         starts at 0), else 0 (a recording that starts at rest).
     motion : MotionModel, optional
         Process and noise model; default :class:`MotionModel`'s.
+    use_timing : bool
+        Model when each channel was sampled: with ``rec.sample_age`` (and ``rec.accel_clock``,
+        ``rec.gyro_clock``) a channel of clock ``g`` reads the motion ``rec.sample_age[:, g]``
+        seconds before the record time, to first order ``y(t - a) = y(t) - a dy/dt`` with the
+        rate of change of the specific force as three more nuisance unknowns per sample and the
+        centripetal term at ``w - a wdot`` (see the core's ``tracking::age``); a gyro reads
+        ``w - a wdot``. ``False``, or a recording without ages: every channel at ``t``.
 
     Returns
     -------
@@ -258,6 +266,8 @@ def estimate_rate(
             gyro=g, gyro_directions=dirs, gyro_sd=_gyro_sd(rec, gyro_sd, g.shape[1]), gyro_range=float(grange)
         )
     w0 = _start(omega0, gyro_kw)
+    if as_bool(use_timing, "use_timing") and getattr(rec, "sample_age", None) is not None:
+        gyro_kw = dict(gyro_kw, **_timing(rec, gyro is not None))
     args = _Arrays(np.ascontiguousarray(lay.positions), np.ascontiguousarray(lay.directions), sd, accel, fs)
     if chosen == "ml":
         # The branch of each sample from the causal filter's estimate of it.
@@ -324,6 +334,19 @@ def _track(
         smooth=smooth,
         **gyro_kw,
     )
+
+
+def _timing(rec: Any, with_gyro: bool) -> dict[str, Any]:
+    """The clocks and ages of a recording, as the core takes them."""
+    if rec.accel_clock is None:
+        raise GfimuError("rec.sample_age needs rec.accel_clock (the clock of each accelerometer channel)")
+    out: dict[str, Any] = dict(
+        accel_clock=np.ascontiguousarray(rec.accel_clock, dtype=np.int64),
+        sample_age=np.ascontiguousarray(rec.sample_age, dtype=np.float64),
+    )
+    if with_gyro and rec.gyro_clock is not None:
+        out["gyro_clock"] = np.ascontiguousarray(rec.gyro_clock, dtype=np.int64)
+    return out
 
 
 def _start(omega0: object, gyro_kw: dict[str, Any]) -> np.ndarray:

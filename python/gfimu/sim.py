@@ -74,6 +74,10 @@ class Simulation:
         Constant gyro bias of each axis in this run, rad/s.
     trajectory, noise, gyro_noise
         What was simulated (None when read back from a file).
+    sample_age : (n, K) ndarray or None
+        How long before ``t`` each clock sampled, s (None: every channel at ``t``).
+    clock : (N,) ndarray of int or None
+        The clock of each accelerometer channel (with ``sample_age``).
     """
 
     t: np.ndarray = field(repr=False)
@@ -94,6 +98,8 @@ class Simulation:
     trajectory: Trajectory | None = None
     noise: AccelNoise | None = field(default=None, repr=False)
     gyro_noise: GyroNoise | None = field(default=None, repr=False)
+    sample_age: np.ndarray | None = field(default=None, repr=False)
+    clock: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def n(self) -> int:
@@ -332,6 +338,8 @@ def simulate(
     seed: int = 0,
     gyro_axes: str = "",
     gyro_noise: GyroNoise | None = None,
+    sample_age: object = None,
+    clock: object = None,
 ) -> Simulation:
     """Simulate ``layout`` on ``trajectory``: n = round(duration * fs) samples at t_0 + i / fs.
 
@@ -354,6 +362,15 @@ def simulate(
         Axes with gyroscopes (GR-IMU), e.g. "yz": their outputs come back in ``gyro``.
     gyro_noise : GyroNoise, optional
         Gyro errors (needs ``gyro_axes``).
+    sample_age : (n, K) array_like or callable, optional
+        Channels sampled before the record time, s: accelerometer channel ``i`` of sample ``k``
+        is the exact output (Eq. 2) at ``t[k] - sample_age[k, clock[i]]``, its errors (gain,
+        bias, noise) those of sample ``k``. A callable takes the (n,) sample times and returns
+        the (n, K) ages (a sawtooth per chip, say). The gyros read at ``t``. Needs a trajectory
+        defined at ``t - age``.
+    clock : (N,) array_like of int, optional
+        The clock of each accelerometer channel, ``0 .. K-1``. Default with ``K == N``: a clock
+        per channel; otherwise required.
 
     Returns
     -------
@@ -427,9 +444,13 @@ def simulate(
         g,
         gyro_noise.table() if gyro_noise is not None else None,
     )
+    y = np.asarray(r.y)
+    ages, clocks = _timing(sample_age, clock, np.asarray(r.t), layout.n)
+    if ages is not None and clocks is not None:
+        y = y + _age_shift(trajectory, np.asarray(r.t), ages[:, clocks], r)
     return Simulation(
         t=_readonly(r.t),
-        y=_readonly(r.y),
+        y=_readonly(y),
         truth=_readonly(r.truth),
         omega=_readonly(r.omega),
         gyro=_readonly(r.gyro) if r.gyro is not None else None,
@@ -446,4 +467,60 @@ def simulate(
         trajectory=trajectory,
         noise=noise,
         gyro_noise=gyro_noise,
+        sample_age=None if ages is None else _readonly(ages),
+        clock=None if clocks is None else _readonly(clocks),
     )
+
+
+def _timing(
+    sample_age: object, clock: object, t: np.ndarray, n_channels: int
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The (n, K) ages and (N,) clocks of :func:`simulate`, checked."""
+    if sample_age is None:
+        if clock is not None:
+            raise GfimuError("clock is given but sample_age is None")
+        return None, None
+    raw = sample_age(t.copy()) if callable(sample_age) else sample_age
+    try:
+        ages = np.array(raw, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise GfimuError(f"sample_age cannot be read as an array of numbers ({exc})") from None
+    if ages.ndim != 2 or ages.shape[0] != t.size or ages.shape[1] == 0:
+        raise GfimuError(
+            f"sample_age must be ({t.size}, K): one age (s) per sample and clock, got shape {ages.shape}"
+        )
+    if not np.all(np.isfinite(ages)):
+        raise GfimuError("sample_age must be finite (s)")
+    k = ages.shape[1]
+    if clock is None:
+        if k != n_channels:
+            raise GfimuError(f"clock is needed: sample_age has {k} clocks for {n_channels} channels")
+        clocks = np.arange(n_channels)
+    else:
+        c = np.asarray(clock)
+        if c.shape != (n_channels,) or not np.issubdtype(c.dtype, np.integer):
+            raise GfimuError(
+                f"clock must be {n_channels} integer clock indices, got {c.dtype} shape {c.shape}"
+            )
+        if np.any(c < 0) or np.any(c >= k):
+            raise GfimuError(f"clock indices must be in [0, {k}) (the columns of sample_age)")
+        clocks = c.astype(np.int64)
+    return ages, clocks
+
+
+def _age_shift(trajectory: Trajectory, t: np.ndarray, age: np.ndarray, r: Any) -> np.ndarray:
+    """``gain_i (y_i(t - age_i) - y_i(t))`` of the exact outputs (Eq. 2), (n, N)."""
+    h = _core.h_matrix(np.ascontiguousarray(r.positions), np.ascontiguousarray(r.directions))
+    gain = 1.0 + np.asarray(r.scale_factor)
+    now = _variables(trajectory.evaluate(t)) @ h.T
+    out = np.empty_like(now)
+    for i in range(h.shape[0]):
+        out[:, i] = _variables(trajectory.evaluate(t - age[:, i])) @ h[i]
+    return gain * (out - now)
+
+
+def _variables(m: Any) -> np.ndarray:
+    """The 12 variables (:data:`gfimu.VARIABLES` order) of a motion, (n, 12)."""
+    w = np.asarray(m.omega)
+    q = np.column_stack([w[:, 1] * w[:, 2], w[:, 0] * w[:, 2], w[:, 0] * w[:, 1], w**2])
+    return np.column_stack([np.asarray(m.omega_dot), q, np.asarray(m.f)])

@@ -1,7 +1,9 @@
 //! The rate of a recorded array: the tracker, its smoother and snapshot ML over a whole
 //! recording (GIL released, Ctrl-C checked).
 
-use gfimu_core::tracking::series::{RateSeries, Samples, plane_mirror, snapshot_series, track};
+use gfimu_core::tracking::series::{
+    RateSeries, Samples, Timing, plane_mirror, snapshot_series, track,
+};
 use gfimu_core::tracking::{NoiseModel, RateTracker, TrackerOptions, TrackingModel, gyro_row};
 use numpy::ndarray::{Array1, Array3};
 use numpy::{
@@ -64,6 +66,82 @@ fn gyro_table(
     Ok(Some((rows, table(gyro, "gyro", m)?.1.into_owned())))
 }
 
+/// The channels' clocks and ages, checked: `(accel_clock, gyro_clock, ages, n_clocks)`.
+type TimingTable = (Vec<usize>, Option<Vec<usize>>, Vec<f64>, usize);
+
+fn clock_indices(
+    c: &PyReadonlyArray1<'_, i64>,
+    name: &str,
+    len: usize,
+    k: usize,
+) -> PyResult<Vec<usize>> {
+    if c.len() != len {
+        return Err(invalid(format!(
+            "{name} must have one clock per channel ({len}), got {}",
+            c.len()
+        )));
+    }
+    c.as_array()
+        .iter()
+        .map(|&v| {
+            usize::try_from(v).ok().filter(|&v| v < k).ok_or_else(|| {
+                invalid(format!(
+                    "{name}: clock index {v} is not in [0, {k}) (the columns of sample_age)"
+                ))
+            })
+        })
+        .collect()
+}
+
+fn timing_table(
+    n: usize,
+    n_ch: usize,
+    n_gyro: Option<usize>,
+    accel_clock: Option<&PyReadonlyArray1<'_, i64>>,
+    gyro_clock: Option<&PyReadonlyArray1<'_, i64>>,
+    sample_age: Option<&PyReadonlyArray2<'_, f64>>,
+) -> PyResult<Option<TimingTable>> {
+    let (Some(ac), Some(age)) = (accel_clock, sample_age) else {
+        if accel_clock.is_some() || sample_age.is_some() || gyro_clock.is_some() {
+            return Err(invalid(
+                "sample_age and accel_clock come together (gyro_clock needs both)",
+            ));
+        }
+        return Ok(None);
+    };
+    let shape = age.shape();
+    if shape[0] != n || shape[1] == 0 {
+        return Err(invalid(format!(
+            "sample_age must have one row per sample ({n}) and one column per clock, got shape {shape:?}"
+        )));
+    }
+    let k = shape[1];
+    let (_, ages) = table(age, "sample_age", k)?;
+    if let Some(i) = ages.iter().position(|a| !a.is_finite()) {
+        return Err(invalid(format!(
+            "sample_age must be finite; sample_age[{}, {}] is {}",
+            i / k,
+            i % k,
+            ages[i]
+        )));
+    }
+    let accel = clock_indices(ac, "accel_clock", n_ch, k)?;
+    let gyro = match (gyro_clock, n_gyro) {
+        (Some(g), Some(m)) => Some(clock_indices(g, "gyro_clock", m, k)?),
+        _ => None,
+    };
+    Ok(Some((accel, gyro, ages.into_owned(), k)))
+}
+
+fn timing_of(t: Option<&TimingTable>) -> Option<Timing<'_>> {
+    t.map(|(a, g, ages, k)| Timing {
+        accel_clock: a,
+        gyro_clock: g.as_deref(),
+        ages,
+        n_clocks: *k,
+    })
+}
+
 /// The model and the channel positions.
 type ModelAndPositions = (TrackingModel<Vec<f64>>, Vec<[f64; 3]>);
 
@@ -94,7 +172,7 @@ fn series(py: Python<'_>, s: RateSeries) -> PyRateSeries {
 /// The tracker (and, with `smooth`, the smoother) over a recording. `x0` (6,) and `p0` (6, 6)
 /// are the initial `[w; wdot]` and its covariance.
 #[pyfunction]
-#[pyo3(signature = (positions, directions, accel_sd, accel, fs, x0, p0, *, gyro = None, gyro_directions = None, gyro_sd = None, gyro_range = f64::INFINITY, jerk_psd, rate_noise, wdot_noise, noise, noise_gain, noise_floor, noise_per_rate, iterations, smooth))]
+#[pyo3(signature = (positions, directions, accel_sd, accel, fs, x0, p0, *, gyro = None, gyro_directions = None, gyro_sd = None, gyro_range = f64::INFINITY, jerk_psd, rate_noise, wdot_noise, noise, noise_gain, noise_floor, noise_per_rate, iterations, smooth, accel_clock = None, gyro_clock = None, sample_age = None))]
 #[allow(clippy::too_many_arguments)]
 fn track_rates<'py>(
     py: Python<'py>,
@@ -118,6 +196,9 @@ fn track_rates<'py>(
     noise_per_rate: f64,
     iterations: u32,
     smooth: bool,
+    accel_clock: Option<PyReadonlyArray1<'py, i64>>,
+    gyro_clock: Option<PyReadonlyArray1<'py, i64>>,
+    sample_age: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<PyRateSeries> {
     guard(|| {
         let (model, _) = model_of(&positions, &directions, &accel_sd)?;
@@ -167,12 +248,21 @@ fn track_rates<'py>(
             gyro_sd.as_ref(),
             gyro_range,
         )?;
+        let timing = timing_table(
+            n,
+            n_ch,
+            g.as_ref()
+                .map(|(r, _)| r.len() / gfimu_core::tracking::GYRO_LEN),
+            accel_clock.as_ref(),
+            gyro_clock.as_ref(),
+            sample_age.as_ref(),
+        )?;
         let mut signals = Signals::new();
         let out = py.detach(|| {
             let samples = Samples {
                 accel: &y,
                 gyro: g.as_ref().map(|(r, z)| (r.as_slice(), z.as_slice())),
-                timing: None,
+                timing: timing_of(timing.as_ref()),
             };
             track(&mut tracker, &samples, smooth, &mut || signals.keep_going())
         });
@@ -183,7 +273,7 @@ fn track_rates<'py>(
 /// Snapshot ML over a recording, the sign carried from `omega0` sample to sample, or each
 /// sample started from `guide` (n, 3) (with the mirror image of a near-planar array tried too).
 #[pyfunction]
-#[pyo3(signature = (positions, directions, accel_sd, accel, fs, omega0, *, gyro = None, gyro_directions = None, gyro_sd = None, gyro_range = f64::INFINITY, guide = None, iterations = 20))]
+#[pyo3(signature = (positions, directions, accel_sd, accel, fs, omega0, *, gyro = None, gyro_directions = None, gyro_sd = None, gyro_range = f64::INFINITY, guide = None, iterations = 20, accel_clock = None, gyro_clock = None, sample_age = None))]
 #[allow(clippy::too_many_arguments)]
 fn snapshot_rates<'py>(
     py: Python<'py>,
@@ -199,6 +289,9 @@ fn snapshot_rates<'py>(
     gyro_range: f64,
     guide: Option<PyReadonlyArray2<'py, f64>>,
     iterations: u32,
+    accel_clock: Option<PyReadonlyArray1<'py, i64>>,
+    gyro_clock: Option<PyReadonlyArray1<'py, i64>>,
+    sample_age: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<PyRateSeries> {
     guard(|| {
         if !(fs.is_finite() && fs > 0.0) {
@@ -232,6 +325,15 @@ fn snapshot_rates<'py>(
             gyro_sd.as_ref(),
             gyro_range,
         )?;
+        let timing = timing_table(
+            n,
+            n_ch,
+            g.as_ref()
+                .map(|(r, _)| r.len() / gfimu_core::tracking::GYRO_LEN),
+            accel_clock.as_ref(),
+            gyro_clock.as_ref(),
+            sample_age.as_ref(),
+        )?;
         let images: Vec<_> = plane_mirror(&pos, 0.2).into_iter().collect();
         let guide: Option<Vec<[f64; 3]>> = match &guide {
             Some(gd) => {
@@ -245,7 +347,7 @@ fn snapshot_rates<'py>(
             let samples = Samples {
                 accel: &y,
                 gyro: g.as_ref().map(|(r, z)| (r.as_slice(), z.as_slice())),
-                timing: None,
+                timing: timing_of(timing.as_ref()),
             };
             snapshot_series(
                 &model,

@@ -1,0 +1,139 @@
+"""Channels sampled before the record time: the simulator's exact delayed outputs, and the rate
+estimators with the clocks' ages against the same estimators without them."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import gfimu
+from gfimu import trajectories as tr
+from gfimu.io import ArrayRecording
+
+FS = 62.5
+SD = 0.003
+# Eight triads on the corners of a 19 x 19 x 12 mm box (not near-planar: no mirror image of the
+# rate competes), each a chip on its own clock.
+CORNERS = np.array(
+    [[sx * 0.0095, sy * 0.0095, sz * 0.006] for sz in (-1, 1) for sy in (-1, 1) for sx in (-1, 1)]
+)
+LAYOUT = gfimu.Layout(np.repeat(CORNERS, 3, axis=0), np.tile(np.eye(3), (8, 1)))
+CLOCK = np.repeat(np.arange(8), 3)
+# Phases and drifts (sawtooth periods per second) of no pattern over the corners: ages that are
+# an affine function of the chips' positions would let fdot stand in for the rotational terms.
+PHASE = np.array([0.12, 0.83, 0.47, 0.05, 0.66, 0.29, 0.91, 0.38])
+DRIFT = np.array([-2.6, 1.1, -0.4, 2.3, -1.7, 0.6, -3.1, 1.9])
+TUMBLE = tr.sinusoidal(amplitude=(1.0, 0.8, 0.6), frequency_hz=(3.0, 2.5, 2.0), rate=(5.0, 0.0, 10.0))
+
+
+def sawtooth(t: np.ndarray) -> np.ndarray:
+    """Per-chip ages, s: ``P frac(phase_g + drift_g t)`` with P = 1 ms."""
+    return 1e-3 * np.mod(PHASE + DRIFT * np.asarray(t)[:, None], 1.0)
+
+
+def test_delayed_outputs_are_the_trajectory_at_the_sampling_instants() -> None:
+    sim = gfimu.simulate(LAYOUT, TUMBLE, fs=FS, duration=1.0, sample_age=sawtooth, clock=CLOCK)
+    assert sim.sample_age is not None and sim.sample_age.shape == (sim.n, 8)
+    np.testing.assert_array_equal(sim.clock, CLOCK)
+    # Channel i of sample k: Eq. 2 at t_k - age, from the trajectory's exact motion.
+    pos, dirs = np.asarray(LAYOUT.positions), np.asarray(LAYOUT.directions)
+    for k in (0, 17, 40):
+        for i in (0, 5, 23):
+            t = sim.t[k] - sim.sample_age[k, CLOCK[i]]
+            m = TUMBLE.evaluate(t)
+            w, wd, f = m.omega[0], m.omega_dot[0], m.f[0]
+            y = dirs[i] @ (f + np.cross(wd, pos[i]) + np.cross(w, np.cross(w, pos[i])))
+            assert sim.y[k, i] == pytest.approx(y, abs=1e-12)
+    # Without ages: the outputs at t; the same noise stream either way.
+    plain = gfimu.simulate(LAYOUT, TUMBLE, fs=FS, duration=1.0)
+    assert plain.sample_age is None and plain.clock is None
+    assert 1e-3 < np.abs(sim.y - plain.y).max() < 1.0
+
+
+def test_linearised_age_model_against_finite_differences() -> None:
+    # y(t - a) = y(t) - a dy/dt + O(a^2), dy/dt = d . (fdot + d/dt[(Wdot + W^2) r]).
+    t0, a = 0.4, 8e-4
+    m = TUMBLE.evaluate(np.array([t0 - a, t0, t0 - 1e-6, t0 + 1e-6]))
+    pos, dirs = np.asarray(LAYOUT.positions), np.asarray(LAYOUT.directions)
+
+    def out(j: int) -> np.ndarray:
+        w, wd, f = m.omega[j], m.omega_dot[j], m.f[j]
+        return np.einsum("ij,ij->i", dirs, f + np.cross(wd, pos) + np.cross(w, np.cross(w, pos)))
+
+    fdot = (m.f[3] - m.f[2]) / 2e-6
+    w, wd = m.omega[1], m.omega_dot[1]
+    wddot = (m.omega_dot[3] - m.omega_dot[2]) / 2e-6
+    # d/dt[(Wdot + W^2) r] = wddot x r + wdot x (w x r) + w x (wdot x r).
+    rot = np.cross(wddot, pos) + np.cross(wd, np.cross(w, pos)) + np.cross(w, np.cross(wd, pos))
+    dydt = np.einsum("ij,ij->i", dirs, fdot + rot)
+    numeric = (out(3) - out(2)) / 2e-6
+    np.testing.assert_allclose(dydt, numeric, rtol=1e-5, atol=1e-5)
+    first = out(1) - a * dydt
+    err_first = np.abs(out(0) - first).max()
+    err_none = np.abs(out(0) - out(1)).max()
+    assert err_first < 0.02 * err_none, (err_first, err_none)
+
+
+def _recording(seed: int = 3) -> tuple[ArrayRecording, np.ndarray]:
+    sim = gfimu.simulate(
+        LAYOUT,
+        TUMBLE,
+        fs=FS,
+        duration=8.0,
+        noise=gfimu.AccelNoise(vrw=SD / np.sqrt(FS)),
+        sample_age=sawtooth,
+        clock=CLOCK,
+        seed=seed,
+    )
+    rec = ArrayRecording(t=sim.t, accel=sim.y, layout=LAYOUT, accel_clock=CLOCK, sample_age=sim.sample_age)
+    return rec, np.asarray(sim.omega)
+
+
+@pytest.mark.parametrize(("method", "gain"), [("ekf", 0.8), ("smoother", 0.8), ("ml", 0.4)])
+def test_estimators_with_the_ages_remove_the_timing_bias(method: str, gain: float) -> None:
+    # ``gain``: how much of the error without ages is left at most. The filter and smoother
+    # keep more (a few samples near a zero crossing of a rate component stop at another local
+    # fit: the model neglects the tangential term's age, alpha wddot x r, about 0.02-0.09
+    # m/s^2 on this fast tumble, far above the noise).
+    rec, omega = _recording()
+    # Wrong phases: each chip given another chip's ages.
+    shuffled = dataclasses.replace(rec, sample_age=np.roll(rec.sample_age, 3, axis=1))
+    motion = gfimu.MotionModel(rate_noise=0.3, iterations=6, noise="static")
+
+    def rms(r: ArrayRecording, use_timing: bool) -> tuple[float, float]:
+        e = gfimu.estimate_rate(r, method, accel_sd=SD, omega0=omega[0], motion=motion, use_timing=use_timing)
+        err = (e.omega - omega)[20:]
+        return float(np.sqrt(np.mean(np.sum(err**2, axis=1)))), float(np.median(e.std[20:]))
+
+    with_ages, _ = rms(rec, True)
+    without, _ = rms(rec, False)
+    wrong, _ = rms(shuffled, True)
+    assert with_ages < gain * without, (with_ages, without)
+    assert with_ages < 0.5 * wrong, (with_ages, wrong)
+
+
+def test_a_recording_without_ages_is_estimated_as_before() -> None:
+    rec, omega = _recording()
+    plain = dataclasses.replace(rec, sample_age=None)
+    for method in ("ekf", "ml"):
+        a = gfimu.estimate_rate(plain, method, accel_sd=SD, omega0=omega[0])
+        b = gfimu.estimate_rate(rec, method, accel_sd=SD, omega0=omega[0], use_timing=False)
+        np.testing.assert_array_equal(a.omega, b.omega)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(sample_age=np.zeros((10, 8))), r"sample_age must be \(62, K\)"),
+        (dict(sample_age=np.zeros((62, 8))), "clock is needed"),
+        (dict(sample_age=np.zeros((62, 8)), clock=np.zeros(24)), "clock must be 24 integer"),
+        (dict(sample_age=np.zeros((62, 8)), clock=np.full(24, 8)), r"clock indices must be in \[0, 8\)"),
+        (dict(sample_age=np.full((62, 24), np.nan)), "sample_age must be finite"),
+        (dict(clock=CLOCK), "clock is given but sample_age is None"),
+    ],
+)
+def test_bad_timing_is_refused(kwargs: dict, match: str) -> None:
+    with pytest.raises(gfimu.GfimuError, match=match):
+        gfimu.simulate(LAYOUT, TUMBLE, fs=FS, duration=1.0, **kwargs)
