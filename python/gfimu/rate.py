@@ -11,6 +11,10 @@ Three methods, all in the Rust core over the whole recording:
 * ``"ml"``: per-sample maximum likelihood (no motion model); each sample is solved from the
   causal filter's estimate of it, which carries the sign from sample to sample.
 
+A recording that says when each chip sampled (``sample_age`` with ``accel_clock``, e.g. the
+0-1 ms sawtooth of a board whose chips run on their own clocks) is modelled to first order in
+the ages: each channel sees the motion of its own sampling instant.
+
 The accelerometers alone cannot tell ``w`` from ``-w`` (nor, for a planar array, from its mirror
 image across the plane): the estimate keeps the branch of its start, a rest (``w = 0``) or a
 start the gyros know, and the process model carries it through the motion.

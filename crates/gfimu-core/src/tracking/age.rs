@@ -40,6 +40,15 @@
 //! [`FDOT_PRIOR_SD`]) keeps it determined when all the ages are equal. Without ages (all
 //! zero) the solution is the one of [`super::update`].
 //!
+//! **What the ages cost.** For triads (one point per clock, `r_g`), ages that are an affine
+//! function of the clocks' positions, `alpha_g = alpha_0 + c . r_g`, make `-alpha_g fdot`
+//! equal to `-alpha_0 fdot - (fdot c^T) r_g`: a rank-one matrix that stands in for part of
+//! `Wdot + W^2`, so the rate is less determined; the further the ages are from such a
+//! pattern, the less the three extra unknowns cost. The neglected terms are of the order
+//! `alpha |wddot| |r|` (tangential) and `alpha^2 |fddot|`: on a fast tumble (wddot of several
+//! 10^3 rad/s^3) they exceed a quiet sensor's noise, and the estimate is then only as good as
+//! the model.
+//!
 //! ## Example
 //! ```
 //! use gfimu_core::tracking::age::SampleClocks;
