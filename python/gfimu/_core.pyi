@@ -727,6 +727,9 @@ def track_rates(
     switch_probability: float = 0.001,
     image_iterations: int = 3,
     planar_ratio: float = 0.2,
+    accel_clock: npt.NDArray[np.int64] | None = None,
+    gyro_clock: npt.NDArray[np.int64] | None = None,
+    sample_age: npt.NDArray[np.float64] | None = None,
 ) -> RateSeries: ...
 def snapshot_rates(
     positions: npt.NDArray[np.float64],
@@ -742,6 +745,9 @@ def snapshot_rates(
     gyro_range: float = ...,
     guide: npt.NDArray[np.float64] | None = None,
     iterations: int = 20,
+    accel_clock: npt.NDArray[np.int64] | None = None,
+    gyro_clock: npt.NDArray[np.int64] | None = None,
+    sample_age: npt.NDArray[np.float64] | None = None,
 ) -> RateSeries: ...
 
 # -- calibration from recordings (gfimu-py/src/calibration.rs) -------------------------------

@@ -11,6 +11,11 @@ Three methods, all in the Rust core over the whole recording:
 * ``"ml"``: per-sample maximum likelihood (no motion model); each sample is solved from the
   causal filter's estimate of it, which carries the sign from sample to sample.
 
+A recording that says when each chip sampled (``sample_age`` with ``accel_clock``, e.g. the
+0-1 ms sawtooth of a board whose chips run on their own clocks) is modelled to first order in
+the ages: each channel sees the motion of its own sampling instant (not yet together with the image
+choice below: with ages the image is carried).
+
 The accelerometers alone cannot tell ``w`` from ``-w`` in one sample (nor, for a planar array,
 from its mirror image across the plane; a near-planar one barely). With ``choose_image`` (the
 default for the accelerometers alone) the image is chosen from the evidence of a window: every sample's snapshot modes at
@@ -230,6 +235,7 @@ def estimate_rate(
     progress: bool = True,
     choose_image: bool | None = None,
     image_lag: float = 0.5,
+    use_timing: bool = True,
 ) -> RateEstimate:
     """The angular rate of a recording.
 
@@ -270,10 +276,18 @@ def estimate_rate(
         negative) from the evidence of a window (see the module docs); ``False`` keeps the branch
         of the start. Default: chosen for the accelerometers alone, carried when the gyros are
         fused (they hold the branch where they read; the window's choice does not yet fuse well
-        across stretches where they clip).
+        across stretches where they clip) or the recording's sample ages are used (the choice
+        does not take them yet; asking for both is an error).
     image_lag : float
         ``"tracker"``: the delay, s, at which the causal filter decides a sample's image (from the
         data up to that much later). The smoother and ``"ml"`` choose over the whole record.
+    use_timing : bool
+        Model when each channel was sampled: with ``rec.sample_age`` (and ``rec.accel_clock``,
+        ``rec.gyro_clock``) a channel of clock ``g`` reads the motion ``rec.sample_age[:, g]``
+        seconds before the record time, to first order ``y(t - a) = y(t) - a dy/dt`` with the
+        rate of change of the specific force as three more nuisance unknowns per sample and the
+        centripetal term at ``w - a wdot`` (see the core's ``tracking::age``); a gyro reads
+        ``w - a wdot``. ``False``, or a recording without ages: every channel at ``t``.
 
     Returns
     -------
@@ -316,9 +330,18 @@ def estimate_rate(
         gyro_kw = dict(
             gyro=g, gyro_directions=dirs, gyro_sd=_gyro_sd(rec, gyro_sd, g.shape[1]), gyro_range=float(grange)
         )
-    choose_image = not gyro_kw if choose_image is None else as_bool(choose_image, "choose_image")
+    timing = as_bool(use_timing, "use_timing") and getattr(rec, "sample_age", None) is not None
+    if choose_image is None:
+        choose_image = not gyro_kw and not timing
+    elif as_bool(choose_image, "choose_image") and timing:
+        raise GfimuError(
+            "choose_image: the image choice does not take sample ages yet "
+            "(pass use_timing=False, or choose_image=False to carry the image)"
+        )
     w0 = _start(omega0, gyro_kw)
     status = Status(f"estimate_rate: {chosen} over {accel.shape[0]} samples", wanted(progress))
+    if timing:
+        gyro_kw = dict(gyro_kw, **_timing(rec, gyro is not None))
     args = _Arrays(np.ascontiguousarray(lay.positions), np.ascontiguousarray(lay.directions), sd, accel, fs)
     # The image: over the whole record (smoother, ml) or `image_lag` late (ekf).
     image_kw: dict[str, Any] = {}
@@ -433,6 +456,19 @@ def _track(
         **gyro_kw,
         **(image_kw or {}),
     )
+
+
+def _timing(rec: Any, with_gyro: bool) -> dict[str, Any]:
+    """The clocks and ages of a recording, as the core takes them."""
+    if rec.accel_clock is None:
+        raise GfimuError("rec.sample_age needs rec.accel_clock (the clock of each accelerometer channel)")
+    out: dict[str, Any] = dict(
+        accel_clock=np.ascontiguousarray(rec.accel_clock, dtype=np.int64),
+        sample_age=np.ascontiguousarray(rec.sample_age, dtype=np.float64),
+    )
+    if with_gyro and rec.gyro_clock is not None:
+        out["gyro_clock"] = np.ascontiguousarray(rec.gyro_clock, dtype=np.int64)
+    return out
 
 
 def _start(omega0: object, gyro_kw: dict[str, Any]) -> np.ndarray:

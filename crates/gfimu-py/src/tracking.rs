@@ -2,7 +2,9 @@
 //! recording (GIL released, Ctrl-C checked).
 
 use gfimu_core::tracking::images::{ImageOptions, ImageSeries, ImageSet, track_images};
-use gfimu_core::tracking::series::{RateSeries, Samples, plane_mirror, snapshot_series, track};
+use gfimu_core::tracking::series::{
+    RateSeries, Samples, Timing, plane_mirror, snapshot_series, track,
+};
 use gfimu_core::tracking::{NoiseModel, RateTracker, TrackerOptions, TrackingModel, gyro_row};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{
@@ -71,6 +73,82 @@ fn gyro_table(
     Ok(Some((rows, table(gyro, "gyro", m)?.1.into_owned())))
 }
 
+/// The channels' clocks and ages, checked: `(accel_clock, gyro_clock, ages, n_clocks)`.
+type TimingTable = (Vec<usize>, Option<Vec<usize>>, Vec<f64>, usize);
+
+fn clock_indices(
+    c: &PyReadonlyArray1<'_, i64>,
+    name: &str,
+    len: usize,
+    k: usize,
+) -> PyResult<Vec<usize>> {
+    if c.len() != len {
+        return Err(invalid(format!(
+            "{name} must have one clock per channel ({len}), got {}",
+            c.len()
+        )));
+    }
+    c.as_array()
+        .iter()
+        .map(|&v| {
+            usize::try_from(v).ok().filter(|&v| v < k).ok_or_else(|| {
+                invalid(format!(
+                    "{name}: clock index {v} is not in [0, {k}) (the columns of sample_age)"
+                ))
+            })
+        })
+        .collect()
+}
+
+fn timing_table(
+    n: usize,
+    n_ch: usize,
+    n_gyro: Option<usize>,
+    accel_clock: Option<&PyReadonlyArray1<'_, i64>>,
+    gyro_clock: Option<&PyReadonlyArray1<'_, i64>>,
+    sample_age: Option<&PyReadonlyArray2<'_, f64>>,
+) -> PyResult<Option<TimingTable>> {
+    let (Some(ac), Some(age)) = (accel_clock, sample_age) else {
+        if accel_clock.is_some() || sample_age.is_some() || gyro_clock.is_some() {
+            return Err(invalid(
+                "sample_age and accel_clock come together (gyro_clock needs both)",
+            ));
+        }
+        return Ok(None);
+    };
+    let shape = age.shape();
+    if shape[0] != n || shape[1] == 0 {
+        return Err(invalid(format!(
+            "sample_age must have one row per sample ({n}) and one column per clock, got shape {shape:?}"
+        )));
+    }
+    let k = shape[1];
+    let (_, ages) = table(age, "sample_age", k)?;
+    if let Some(i) = ages.iter().position(|a| !a.is_finite()) {
+        return Err(invalid(format!(
+            "sample_age must be finite; sample_age[{}, {}] is {}",
+            i / k,
+            i % k,
+            ages[i]
+        )));
+    }
+    let accel = clock_indices(ac, "accel_clock", n_ch, k)?;
+    let gyro = match (gyro_clock, n_gyro) {
+        (Some(g), Some(m)) => Some(clock_indices(g, "gyro_clock", m, k)?),
+        _ => None,
+    };
+    Ok(Some((accel, gyro, ages.into_owned(), k)))
+}
+
+fn timing_of(t: Option<&TimingTable>) -> Option<Timing<'_>> {
+    t.map(|(a, g, ages, k)| Timing {
+        accel_clock: a,
+        gyro_clock: g.as_deref(),
+        ages,
+        n_clocks: *k,
+    })
+}
+
 /// The model and the channel positions.
 type ModelAndPositions = (TrackingModel<Vec<f64>>, Vec<[f64; 3]>);
 
@@ -123,7 +201,7 @@ fn series(py: Python<'_>, s: RateSeries, im: Option<ImageSeries>) -> PyRateSerie
 /// are the initial `[w; wdot]` and its covariance. With `images`, the image of the rate is
 /// chosen over the whole record, or causally `image_lag` samples late (not with `smooth`).
 #[pyfunction]
-#[pyo3(signature = (positions, directions, accel_sd, accel, fs, x0, p0, *, gyro = None, gyro_directions = None, gyro_sd = None, gyro_range = f64::INFINITY, jerk_psd, rate_noise, wdot_noise, noise, noise_gain, noise_floor, noise_per_rate, iterations, smooth, images = false, image_lag = None, switch_probability = 1e-3, image_iterations = 3, planar_ratio = 0.2))]
+#[pyo3(signature = (positions, directions, accel_sd, accel, fs, x0, p0, *, gyro = None, gyro_directions = None, gyro_sd = None, gyro_range = f64::INFINITY, jerk_psd, rate_noise, wdot_noise, noise, noise_gain, noise_floor, noise_per_rate, iterations, smooth, images = false, image_lag = None, switch_probability = 1e-3, image_iterations = 3, planar_ratio = 0.2, accel_clock = None, gyro_clock = None, sample_age = None))]
 #[allow(clippy::too_many_arguments)]
 fn track_rates<'py>(
     py: Python<'py>,
@@ -152,6 +230,9 @@ fn track_rates<'py>(
     switch_probability: f64,
     image_iterations: u32,
     planar_ratio: f64,
+    accel_clock: Option<PyReadonlyArray1<'py, i64>>,
+    gyro_clock: Option<PyReadonlyArray1<'py, i64>>,
+    sample_age: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<PyRateSeries> {
     guard(|| {
         let (model, pos) = model_of(&positions, &directions, &accel_sd)?;
@@ -216,6 +297,20 @@ fn track_rates<'py>(
             gyro_sd.as_ref(),
             gyro_range,
         )?;
+        let timing = timing_table(
+            n,
+            n_ch,
+            g.as_ref()
+                .map(|(r, _)| r.len() / gfimu_core::tracking::GYRO_LEN),
+            accel_clock.as_ref(),
+            gyro_clock.as_ref(),
+            sample_age.as_ref(),
+        )?;
+        if set.is_some() && timing.is_some() {
+            return Err(invalid(
+                "images: the image choice does not take sample ages yet (pass one of images, sample_age)",
+            ));
+        }
         let image_options = ImageOptions {
             lag: image_lag,
             switch_probability,
@@ -229,6 +324,7 @@ fn track_rates<'py>(
             let samples = Samples {
                 accel: &y,
                 gyro: g.as_ref().map(|(r, z)| (r.as_slice(), z.as_slice())),
+                timing: timing_of(timing.as_ref()),
             };
             match set {
                 Some(set) => {
@@ -249,7 +345,7 @@ fn track_rates<'py>(
 /// Snapshot ML over a recording, the sign carried from `omega0` sample to sample, or each
 /// sample started from `guide` (n, 3) (with the mirror image of a near-planar array tried too).
 #[pyfunction]
-#[pyo3(signature = (positions, directions, accel_sd, accel, fs, omega0, *, gyro = None, gyro_directions = None, gyro_sd = None, gyro_range = f64::INFINITY, guide = None, iterations = 20))]
+#[pyo3(signature = (positions, directions, accel_sd, accel, fs, omega0, *, gyro = None, gyro_directions = None, gyro_sd = None, gyro_range = f64::INFINITY, guide = None, iterations = 20, accel_clock = None, gyro_clock = None, sample_age = None))]
 #[allow(clippy::too_many_arguments)]
 fn snapshot_rates<'py>(
     py: Python<'py>,
@@ -265,6 +361,9 @@ fn snapshot_rates<'py>(
     gyro_range: f64,
     guide: Option<PyReadonlyArray2<'py, f64>>,
     iterations: u32,
+    accel_clock: Option<PyReadonlyArray1<'py, i64>>,
+    gyro_clock: Option<PyReadonlyArray1<'py, i64>>,
+    sample_age: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<PyRateSeries> {
     guard(|| {
         if !(fs.is_finite() && fs > 0.0) {
@@ -298,6 +397,15 @@ fn snapshot_rates<'py>(
             gyro_sd.as_ref(),
             gyro_range,
         )?;
+        let timing = timing_table(
+            n,
+            n_ch,
+            g.as_ref()
+                .map(|(r, _)| r.len() / gfimu_core::tracking::GYRO_LEN),
+            accel_clock.as_ref(),
+            gyro_clock.as_ref(),
+            sample_age.as_ref(),
+        )?;
         let images: Vec<_> = plane_mirror(&pos, 0.2).into_iter().collect();
         let guide: Option<Vec<[f64; 3]>> = match &guide {
             Some(gd) => {
@@ -311,6 +419,7 @@ fn snapshot_rates<'py>(
             let samples = Samples {
                 accel: &y,
                 gyro: g.as_ref().map(|(r, z)| (r.as_slice(), z.as_slice())),
+                timing: timing_of(timing.as_ref()),
             };
             snapshot_series(
                 &model,

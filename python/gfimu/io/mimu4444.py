@@ -116,7 +116,9 @@ def read_mimu4444(path: str | Path, *, gaps: str = "nan", layout: Layout | None 
         arrived out of order (``reordered_packets``: put back in their place by packet number;
         ``out_of_order_dropped``: dropped because their time stamp disagrees with their
         number), the gaps filled and the discontinuities (``sample``: the row before the
-        jump), time-stamp wraps and the saturated samples per channel.
+        jump), time-stamp wraps and the saturated samples per channel. Each IMU samples on its own clock:
+        ``accel_clock`` and ``gyro_clock`` are ``k`` for the six channels of IMU ``k + 1``;
+        ``sample_age`` is None (the recording does not say when each chip sampled).
 
     Raises
     ------
@@ -285,6 +287,8 @@ def read_mimu4444(path: str | Path, *, gaps: str = "nan", layout: Layout | None 
             fs=SAMPLE_RATE,
             meta=meta,
             gyro_names=tuple(names),
+            accel_clock=np.repeat(np.arange(N_IMU), 3),
+            gyro_clock=np.repeat(np.arange(N_IMU), 3),
         )
     except GfimuError as exc:
         raise GfimuError(f"{name}: {exc}") from None

@@ -1157,6 +1157,7 @@ mod tests {
         let samples = Samples {
             accel: y,
             gyro: None,
+            timing: None,
         };
         track_images(tr, set, o, &samples, smooth, &mut || true).unwrap()
     }
@@ -1168,6 +1169,7 @@ mod tests {
         let samples = Samples {
             accel: y,
             gyro: None,
+            timing: None,
         };
         super::super::series::track(&mut tr, &samples, false, &mut || true).unwrap()
     }
@@ -1460,6 +1462,7 @@ mod tests {
         let samples = Samples {
             accel: &y,
             gyro: None,
+            timing: None,
         };
         assert!(track_images(tr, set, ok, &samples, true, &mut || true).is_err());
     }
