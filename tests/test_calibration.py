@@ -271,8 +271,69 @@ def test_apply_keeps_saturation():
     assert out.gyro_range == pytest.approx(min((5 - 0.01) / 1.01, 5 / 1.0, (5 - 0.01) / 0.99))
     gs = out.gyro_saturated()
     assert gs[2, 0] and gs[2, 1]  # shifted by 0.2 samples / unshifted: still saturated
-    assert gs[1, 0]  # interpolated toward the saturated neighbour takes its value
+    # Next to a saturated sample the nearer sample as it is: row 1 is resampled 0.2 samples
+    # later, so it keeps its own (unsaturated) value, not its saturated neighbour's.
+    assert not gs[1, 0] and out.gyro[1, 0] == pytest.approx((0.0 - 0.01) / 1.01)
     assert np.isnan(out.accel[5, 0])
+
+
+def _gyro_calibration(m: int, offset: float) -> ArrayCalibration:
+    nan = [np.nan] * m
+    return ArrayCalibration(
+        names=("a0",),
+        accel_bias=[0.0],
+        accel_bias_std=[np.nan],
+        accel_gain=[1.0],
+        accel_gain_std=[np.nan],
+        accel_directions=[[1.0, 0.0, 0.0]],
+        accel_directions_std=np.full((1, 3), np.nan),
+        accel_positions=np.zeros((1, 3)),
+        accel_positions_std=np.full((1, 3), np.nan),
+        accel_noise_sd=[0.1],
+        accel_dynamic_sd=[np.nan],
+        gyro_names=tuple(f"g{k}" for k in range(m)),
+        gyro_bias=[0.0] * m,
+        gyro_bias_std=nan,
+        gyro_gain=[1.0] * m,
+        gyro_gain_std=nan,
+        gyro_directions=np.tile(np.eye(3), (m // 3, 1)),
+        gyro_directions_std=np.full((m, 3), np.nan),
+        gyro_time_offset=[offset] * m,
+        gyro_time_offset_std=nan,
+        gyro_noise_sd=[0.01] * m,
+        gyro_dynamic_sd=nan,
+    )
+
+
+@pytest.mark.parametrize("offset", [-0.0015, 0.0015, -0.012, 0.012])
+def test_apply_never_mixes_in_a_value_from_beyond_a_clip(offset):
+    # A fast sine clipped at +-10 rad/s, sampled at 62.5 Hz, resampled by a fraction of a sample.
+    t = np.arange(400) / 62.5
+    w = 25.0 * np.sin(2 * np.pi * 3.1 * t)[:, None] * np.array([1.0, -0.7, 0.4])
+    clip = 10.0
+    g = np.clip(w, -clip, clip)
+    lay = gfimu.Layout(np.zeros((1, 3)), [[1.0, 0.0, 0.0]])
+    rec = gfimu.io.ArrayRecording(t=t, accel=np.zeros((t.size, 1)), layout=lay, gyro=g, gyro_range=clip)
+    out = _gyro_calibration(3, offset).apply(rec)
+    sat = rec.gyro_saturated()
+    frac = (offset * 62.5) % 1.0  # where in the sample interval each instant falls
+    step = int(np.floor(offset * 62.5))
+    nearer = step + (1 if frac >= 0.5 else 0)
+    for c in range(3):
+        for k in range(2, t.size - 2):
+            lo, hi = k + step, k + step + 1
+            v = out.gyro[k, c]
+            if sat[lo, c] or sat[hi, c]:
+                assert v == g[k + nearer, c]  # the nearer sample exactly, saturated or not
+            else:
+                assert v == pytest.approx((1 - frac) * g[lo, c] + frac * g[hi, c])
+    if abs(offset) * 62.5 < 0.5:
+        # The nearer sample is the row's own: an unsaturated one moves by at most what the
+        # signal does over the offset, a saturated one stays saturated.
+        inside = np.isfinite(out.gyro)
+        ok = ~sat & inside
+        assert np.abs(out.gyro - g)[ok].max() <= 25.0 * 2 * np.pi * 3.1 * abs(offset) * (1 + 1e-9)
+        assert np.all(out.gyro_saturated()[sat & inside])
 
 
 def test_files_round_trip(full, tmp_path):

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -122,14 +124,54 @@ def test_prior_for_a_recording_whose_dynamic_gyros_are_hidden(exp1):
     assert rms(cal.gyro_bias - full.gyro_bias) < 0.1 * rms(c1.gyro_bias - full.gyro_bias)
 
 
-def test_the_readme_calibration_example_runs(tmp_path, monkeypatch, capsys):
-    text = (DATA.parents[1] / "README.md").read_text(encoding="utf-8")
-    at = text.index("## Real arrays: recordings and calibration")
+def _readme_block(text: str, heading: str) -> str:
+    at = text.index(heading)
     start = text.index("```python", at) + len("```python")
-    code = text[start : text.index("```", start)].replace("data/mimu4444/exp_1.bin", str(DATA / "exp_1.bin"))
+    return text[start : text.index("```", start)].replace("data/mimu4444/exp_1.bin", str(DATA / "exp_1.bin"))
+
+
+def test_the_readme_calibration_and_rate_examples_run(tmp_path, monkeypatch, capsys):
+    text = (DATA.parents[1] / "README.md").read_text(encoding="utf-8")
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
+    code = _readme_block(text, "## Real arrays: recordings and calibration")
     exec(compile(code, "README.md", "exec"), namespace)
     assert (tmp_path / "board.toml").exists()
     assert "imu8.gz" in capsys.readouterr().out
     assert namespace["rec_c"].layout.names == namespace["rec"].layout.names
+    # The next block goes on from the calibration, as written: the calibrated recording carries
+    # the noise the filter needs.
+    code = _readme_block(text, "## Real data: the rate through gyro saturation")
+    exec(compile(code, "README.md", "exec"), namespace)
+    est, cal = namespace["est"], namespace["cal"]
+    assert est.omega.shape == (namespace["rec"].n, 3)
+    assert_allclose(namespace["rec"].meta["accel_noise_sd"], cal.accel_noise_sd)
+    assert_allclose(namespace["rec"].meta["gyro_dynamic_sd"], cal.gyro_dynamic_sd)
+    moving = np.linalg.norm(est.omega, axis=1) > 10
+    g = namespace["rec"].gyro.reshape(-1, 8, 3).mean(axis=1)
+    ok = moving & np.all(np.abs(namespace["rec"].gyro) < 30, axis=1)
+    err = np.linalg.norm(est.omega[ok] - g[ok], axis=1) / np.linalg.norm(g[ok], axis=1)
+    assert ok.sum() > 1000 and np.sqrt(np.mean(err**2)) < 0.1  # fused with the gyros: close to them
+
+
+@pytest.mark.skipif(not HAVE_SHARED, reason="../shared/data/mimu4444 not present")
+def test_apply_next_to_saturated_gyros_on_exp_2():
+    # The calibrated gyros are resampled by the ~1.5 ms gyro delay; next to a saturated sample
+    # (as recorded at 34.9 rad/s, or clipped at 10 rad/s) an unsaturated one keeps its own value
+    # (corrected), never its saturated neighbour's.
+    rec = read_mimu4444(SHARED / "exp_2.bin")
+    cal = calibrate(rec, dynamic="on")
+    clipped = dataclasses.replace(rec, gyro=np.clip(rec.gyro, -10, 10), gyro_range=10.0)
+    for r in (rec, clipped):
+        sat = r.gyro_saturated()
+        out = cal.apply(r)
+        ok = ~sat & np.isfinite(out.gyro)
+        # the neighbour each sample is interpolated with: the previous one for a negative delay
+        side = np.where(cal.gyro_time_offset < 0, 1, -1)
+        beside = np.stack([np.roll(sat[:, c], side[c]) for c in range(r.n_gyro)], axis=1)
+        next_to_sat = ok & beside
+        assert next_to_sat.sum() > 1000
+        corrected = (r.gyro - cal.gyro_bias) / cal.gyro_gain
+        assert np.abs(out.gyro - corrected)[next_to_sat].max() < 1e-12
+        assert np.abs(out.gyro - r.gyro)[ok].max() < 3.0
+        assert np.all(out.gyro_saturated()[sat & np.isfinite(out.gyro)])

@@ -163,11 +163,20 @@ class RateEstimate:
         )
 
 
+def _carried(rec: Any, key: str) -> object:
+    """A noise value the recording carries in ``meta`` (set by ``ArrayCalibration.apply``), or
+    None when it is absent or not known for every channel."""
+    meta = getattr(rec, "meta", {}) or {}
+    v = meta.get(key)
+    if isinstance(v, tuple | list) and any(x is None for x in v):
+        return None
+    return v
+
+
 def _accel_sd(rec: Any, accel_sd: object) -> np.ndarray:
     n = rec.layout.n
     if accel_sd is None:
-        meta = getattr(rec, "meta", {}) or {}
-        accel_sd = meta.get("accel_noise_sd")
+        accel_sd = _carried(rec, "accel_noise_sd")
         if accel_sd is None:
             raise GfimuError(
                 "accel_sd is needed: the recording does not carry the accelerometers' noise "
@@ -178,8 +187,12 @@ def _accel_sd(rec: Any, accel_sd: object) -> np.ndarray:
 
 def _gyro_sd(rec: Any, gyro_sd: object, m: int) -> np.ndarray:
     if gyro_sd is None:
-        meta = getattr(rec, "meta", {}) or {}
-        gyro_sd = meta.get("gyro_noise_sd", 0.2)
+        for key in ("gyro_dynamic_sd", "gyro_noise_sd"):
+            gyro_sd = _carried(rec, key)
+            if gyro_sd is not None:
+                break
+        else:
+            gyro_sd = 0.2
     return as_each(gyro_sd, m, "gyro_sd", of="gyro channel", unit="rad/s")
 
 
@@ -212,8 +225,10 @@ def estimate_rate(
         Accelerometer noise at rest, m/s^2 per sample. Default: ``rec.meta["accel_noise_sd"]``
         (set by calibration).
     gyro_sd : float or (M,) array_like, optional
-        Gyro noise, rad/s per sample. Default ``rec.meta["gyro_noise_sd"]``, else 0.2 rad/s (the
-        gyros of one board disagree by about that in motion).
+        Gyro noise, rad/s per sample. Default: the calibrated recording's noise in motion
+        (``rec.meta["gyro_dynamic_sd"]``, set by calibration), else its noise at rest
+        (``rec.meta["gyro_noise_sd"]``), else 0.2 rad/s (the gyros of one board disagree by
+        about that in motion).
     gyro_range : float, optional
         Gyro full scale, rad/s: readings at or beyond it are saturated (say nothing). Default
         ``rec.gyro_range``; a smaller value clips the gyros (to test the fusion).

@@ -237,14 +237,18 @@ class ArrayCalibration:
 
         Accelerometers: ``(y - bias) / gain``, layout with the calibrated positions and
         directions. Gyros: ``(y - bias) / gain``, resampled at ``t + time_offset`` (linear
-        interpolation; an interpolated sample next to a saturated one takes the saturated
-        value), calibrated directions. NaN stays NaN (and a sample interpolated from a NaN is
+        interpolation; next to a saturated sample the nearer of the two samples as it is, so a
+        saturated reading stays saturated and no value from the other side of a clip is mixed
+        in), calibrated directions. NaN stays NaN (and a sample interpolated from a NaN is
         NaN). Saturation is carried over conservatively: the new range is the smallest
         corrected full scale over the channels, ``min_j (range - |bias_j|) / gain_j``, so every
         saturated sample is still ``|value| >= range`` (and a few samples within a bias of full
         scale count as saturated too).
 
-        A calibration without gyros leaves a recording's gyros as they are.
+        A calibration without gyros leaves a recording's gyros as they are. The recording's
+        ``meta`` carries the calibration's noise per channel, at rest (``accel_noise_sd``,
+        ``gyro_noise_sd``) and in motion (``accel_dynamic_sd``, ``gyro_dynamic_sd``; None where
+        not estimated), which :func:`gfimu.estimate_rate` reads when no noise is passed.
 
         Raises
         ------
@@ -272,6 +276,7 @@ class ArrayCalibration:
             "gravity": self.gravity,
             "gyro_time_offset_applied": bool("gyro" in kw and np.any(self.gyro_time_offset != 0)),
         }
+        meta.update(self._noise_meta())
         layout = Layout(
             self.accel_positions,
             self.accel_directions,
@@ -280,6 +285,20 @@ class ArrayCalibration:
             gyro_axes=rec.layout.gyro_axes,
         )
         return dataclasses.replace(rec, accel=accel, layout=layout, accel_range=arange, meta=meta, **kw)
+
+    def _noise_meta(self) -> dict[str, list[float | None]]:
+        """The channels' noise as a corrected recording carries it in ``meta`` (what the
+        estimators read when no noise is passed): at rest and in motion, NaN (not estimated)
+        as None."""
+
+        def vals(v: np.ndarray) -> list[float | None]:
+            return [float(x) if math.isfinite(x) else None for x in v]
+
+        out = {"accel_noise_sd": vals(self.accel_noise_sd), "accel_dynamic_sd": vals(self.accel_dynamic_sd)}
+        if self.n_gyro:
+            out["gyro_noise_sd"] = vals(self.gyro_noise_sd)
+            out["gyro_dynamic_sd"] = vals(self.gyro_dynamic_sd)
+        return out
 
     # -- report -----------------------------------------------------------------------------
     def __str__(self) -> str:
@@ -497,8 +516,10 @@ def _corrected_range(full: float, bias: np.ndarray, gain: np.ndarray) -> float:
 
 
 def _shift(t: np.ndarray, y: np.ndarray, sat: np.ndarray, offset: np.ndarray) -> np.ndarray:
-    """Each column resampled at ``t + offset`` by linear interpolation; next to a saturated
-    sample the saturated value, outside the recording NaN."""
+    """Each column resampled at ``t + offset``: linear interpolation between the two samples
+    around the instant, or, where one of them is saturated, the nearer of the two as it is (a
+    saturated value stays saturated; a value from the other side of a clip is never mixed in);
+    outside the recording NaN."""
     out = np.array(y)
     n = t.size
     for c in np.flatnonzero(offset != 0):
@@ -512,9 +533,8 @@ def _shift(t: np.ndarray, y: np.ndarray, sat: np.ndarray, offset: np.ndarray) ->
             alpha = np.where(span > 0, (tq - t[lo]) / span, 0.0)
         col = y[:, c]
         v = (1 - alpha) * col[lo] + alpha * col[hi]
-        s_lo, s_hi = sat[lo, c], sat[hi, c]
-        v = np.where(s_lo & ((alpha < 0.5) | ~s_hi), col[lo], v)
-        v = np.where(s_hi & ((alpha >= 0.5) | ~s_lo), col[hi], v)
+        nearer = np.where(alpha < 0.5, col[lo], col[hi])
+        v = np.where(sat[lo, c] | sat[hi, c], nearer, v)
         v[~inside] = np.nan
         out[:, c] = v
     return out
