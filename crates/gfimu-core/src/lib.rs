@@ -39,6 +39,8 @@
 //! - `sim` (with `alloc`): trajectories, sensor error models and the seeded sample loop (§6).
 //! - `svd` (with `alloc`): SVD and left null space of small dense matrices (N x m) by one-sided
 //!   Jacobi ([`linalg::jacobi_svd`]); its docs say why not nalgebra's.
+//! - `timing` (with `std`): when each chip of an array samples (its own clock): the sawtooth
+//!   age model, its fit from gyros and its tracking from accelerometers.
 //! - [`tracking`]: the rate of a recorded array (a Kalman filter of the rate and its
 //!   derivative over every channel, its smoother, snapshot ML, gyros fused where they read).
 //! - `estimators` (with `alloc`): snapshot least squares, algebraic recovery of w,
@@ -115,6 +117,8 @@ mod reference;
 pub mod sim;
 #[cfg(feature = "alloc")]
 pub mod svd;
+#[cfg(feature = "std")]
+pub mod timing;
 pub mod tracking;
 
 /// The snapshot estimators under their former name (not all of them least squares).

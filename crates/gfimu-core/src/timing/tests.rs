@@ -1,0 +1,297 @@
+#![allow(clippy::needless_range_loop)]
+
+use super::*;
+
+/// A small deterministic noise stream (uniform in [-1, 1)).
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+const RATES: [f64; 8] = [-2.546, -2.249, -0.333, -2.452, 0.828, -0.037, 1.120, -0.649];
+const PHASES: [f64; 8] = [0.13, 0.35, 0.07, 0.56, 0.93, 0.76, 0.82, 0.63];
+
+fn truth() -> ClockModel {
+    ClockModel::new(1e-3, 0.0, RATES.to_vec(), PHASES.to_vec())
+        .unwrap()
+        .with_drift(vec![0.0, 30.0, 60.0], vec![0.0, 0.08, -0.02])
+        .unwrap()
+}
+
+/// A rate with content up to 25 Hz, rad/s (and its derivative), in the body frame.
+fn omega(t: f64) -> Vec3 {
+    let mut w = Vec3::zeros();
+    for (i, (f, a)) in [
+        (0.7, 12.0),
+        (2.3, 8.0),
+        (5.1, 5.0),
+        (11.0, 2.0),
+        (23.0, 0.8),
+    ]
+    .iter()
+    .enumerate()
+    {
+        for ax in 0..3 {
+            let ph = 1.3 * i as f64 + 2.1 * ax as f64;
+            w[ax] += a * (TAU * f * t + ph).sin() * (1.0 + 0.3 * ax as f64);
+        }
+    }
+    w
+}
+
+/// A specific force with content up to 60 Hz (folded at 62.5 Hz), m/s^2.
+fn force(t: f64) -> Vec3 {
+    let mut s = Vec3::new(0.0, 0.0, 9.81);
+    for (i, (f, a)) in [
+        (0.9, 6.0),
+        (3.7, 4.0),
+        (13.0, 2.0),
+        (41.0, 1.5),
+        (57.0, 1.0),
+    ]
+    .iter()
+    .enumerate()
+    {
+        for ax in 0..3 {
+            let ph = 0.7 * i as f64 + 1.9 * ax as f64;
+            s[ax] += a * (TAU * f * t + ph).cos();
+        }
+    }
+    s
+}
+
+fn times(n: usize) -> Vec<f64> {
+    (0..n).map(|i| i as f64 / 62.5).collect()
+}
+
+fn gyro_data(t: &[f64], model: &ClockModel, sd: f64) -> ClockData {
+    let mut rng = Lcg(7);
+    let m = 24;
+    let mut y = vec![0.0; t.len() * m];
+    for (r, &tt) in t.iter().enumerate() {
+        for c in 0..8 {
+            let w = omega(tt - model.age(c, tt));
+            for a in 0..3 {
+                y[r * m + 3 * c + a] = w[a] + sd * rng.next();
+            }
+        }
+    }
+    let mut common = vec![0.0; m * 3];
+    let mut dirs = vec![0.0; m * 3];
+    for j in 0..m {
+        common[j * 3 + j % 3] = 1.0;
+        dirs[j * 3 + j % 3] = 1.0;
+    }
+    let clock: Vec<usize> = (0..m).map(|j| j / 3).collect();
+    let valid = vec![true; t.len()];
+    ClockData::new(
+        t,
+        &y,
+        &valid,
+        m,
+        &common,
+        3,
+        &dirs,
+        &clock,
+        0,
+        (0.02f64 / 600.0).powi(2),
+    )
+    .unwrap()
+}
+
+const POS: [[f64; 3]; 8] = [
+    [-0.00945, 0.00945, 0.001],
+    [-0.00945, 0.00945, -0.001],
+    [-0.00945, -0.00945, 0.001],
+    [-0.00945, -0.00945, -0.001],
+    [0.00945, 0.00945, 0.001],
+    [0.00945, 0.00945, -0.001],
+    [0.00945, -0.00945, 0.001],
+    [0.00945, -0.00945, -0.001],
+];
+
+fn accel_data(t: &[f64], model: &ClockModel, sd: f64) -> ClockData {
+    let mut rng = Lcg(11);
+    let m = 24;
+    let h = 1e-6;
+    let mut y = vec![0.0; t.len() * m];
+    for (r, &tt) in t.iter().enumerate() {
+        for c in 0..8 {
+            let ts = tt - model.age(c, tt);
+            let w = omega(ts);
+            let wd = (omega(ts + h) - omega(ts - h)) / (2.0 * h);
+            let p = Vec3::new(POS[c][0], POS[c][1], POS[c][2]);
+            let f = force(ts) + wd.cross(&p) + w.cross(&w.cross(&p));
+            for a in 0..3 {
+                y[r * m + 3 * c + a] = f[a] + sd * rng.next();
+            }
+        }
+    }
+    // The free rigid-body model d . (s + W r): 12 columns.
+    let mut common = vec![0.0; m * 12];
+    let mut dirs = vec![0.0; m * 3];
+    for j in 0..m {
+        let (c, a) = (j / 3, j % 3);
+        common[j * 12 + a] = 1.0;
+        for b in 0..3 {
+            common[j * 12 + 3 + 3 * a + b] = POS[c][b];
+        }
+        dirs[j * 3 + a] = 1.0;
+    }
+    let clock: Vec<usize> = (0..m).map(|j| j / 3).collect();
+    let valid = vec![true; t.len()];
+    ClockData::new(t, &y, &valid, m, &common, 12, &dirs, &clock, 0, 0.0).unwrap()
+}
+
+fn age_error(fit: &ClockModel, truth: &ClockModel, t: &[f64]) -> f64 {
+    let mut worst: f64 = 0.0;
+    let mut s = 0.0;
+    for &tt in t {
+        for c in 0..8 {
+            let d = age_difference(fit.age(c, tt), truth.age(c, tt), 1e-3);
+            s += d * d;
+            worst = worst.max(d.abs());
+        }
+    }
+    (s / (8 * t.len()) as f64).sqrt()
+}
+
+#[test]
+fn ages_follow_the_sawtooth_equation() {
+    let m = truth();
+    for &t in &[0.0, 0.37, 12.5, 29.9, 45.0, 75.0] {
+        let d = if t <= 30.0 {
+            0.08 * t / 30.0
+        } else if t <= 60.0 {
+            0.08 - 0.1 * (t - 30.0) / 30.0
+        } else {
+            -0.02
+        };
+        assert!((m.drift_at(t) - d).abs() < 1e-15);
+        for c in 0..8 {
+            let cyc = PHASES[c] + RATES[c] * t + d;
+            let want = 1e-3 * (cyc - cyc.floor());
+            assert!((m.age(c, t) - want).abs() < 1e-15, "{c} {t}");
+            assert!((0.0..1e-3).contains(&m.age(c, t)));
+        }
+    }
+    let t = [0.0, 1.0, 2.0];
+    let mut out = vec![0.0; 24];
+    m.ages_into(&t, &mut out).unwrap();
+    assert_eq!(out[8 + 3], m.age(3, 1.0));
+    assert!(m.ages_into(&t, &mut [0.0; 5]).is_err());
+    assert!(ClockModel::new(0.0, 0.0, vec![1.0], vec![0.0]).is_err());
+    assert!(ClockModel::new(1e-3, 0.0, vec![1.0], vec![0.0, 1.0]).is_err());
+    assert!(
+        ClockModel::new(1e-3, 0.0, vec![1.0], vec![0.0])
+            .unwrap()
+            .with_drift(vec![1.0, 1.0], vec![0.0, 0.0])
+            .is_err()
+    );
+}
+
+#[test]
+fn the_cost_is_the_least_squares_residual_of_a_direct_fit() {
+    // One record, the cost against an explicit least squares over x of |e + sum a_c U_c x|^2.
+    let model = truth();
+    let t = times(40);
+    let d = gyro_data(&t, &model, 0.0);
+    let ages: Vec<f64> = (0..8).map(|c| model.age(c, t[20])).collect();
+    let (cost, x) = d.record_cost(20, &ages);
+    // Direct: e = y - mean per axis; column c of the design: chip c's axes times x, centred.
+    let mut rng = Lcg(3);
+    let mut best = f64::INFINITY;
+    for _ in 0..200 {
+        let xt = x + Vec3::new(rng.next(), rng.next(), rng.next()) * 5.0;
+        let (nm, _) = d.normal(20, &ages);
+        let mut ah = Vec3::zeros();
+        for c in 0..8 {
+            ah += d.h[20 * 8 + c] * ages[c];
+        }
+        let v = d.ee[20]
+            + 2.0 * xt.dot(&ah)
+            + xt.dot(&((nm - Mat3::identity() * d.ridge) * xt))
+            + d.ridge * (xt - d.start[20]).norm_squared();
+        best = best.min(v);
+    }
+    assert!(cost <= best + 1e-12);
+    // x is the angular acceleration, to the model's first order in the ages (the second-order
+    // term a^2 wddot / 2 of the 11 and 23 Hz content is a few per cent of a wdot here).
+    let h = 1e-6;
+    let wd = (omega(t[20] + h) - omega(t[20] - h)) / (2.0 * h);
+    assert!((x - wd).norm() < 0.05 * wd.norm(), "{x} {wd}");
+}
+
+#[test]
+fn gyros_give_the_ages_within_five_microseconds_of_a_tenth_of_a_period() {
+    let model = truth();
+    let t = times(62 * 60);
+    let d = gyro_data(&t, &model, 0.01);
+    let fit = fit_clocks(&d, &ClockOptions::default()).unwrap();
+    let err = age_error(&fit.model, &model, &t);
+    assert!(err < 0.05e-3, "age error {err}");
+    for c in 0..8 {
+        assert!(
+            (fit.model.rate[c] - RATES[c]).abs() < 3.0 * fit.rate_std[c] + 1e-3,
+            "{c}"
+        );
+        assert!(fit.rate_std[c] > 0.0 && fit.rate_std[c] < 0.01);
+    }
+    assert!(fit.residual.0 < 0.2 * fit.residual.1);
+}
+
+#[test]
+fn accelerometers_track_the_phases_from_known_rate_offsets() {
+    let model = truth();
+    let t = times(62 * 40);
+    let d = accel_data(&t, &model, 0.01);
+    let mean = RATES.iter().sum::<f64>() / 8.0;
+    let offsets: Vec<f64> = RATES.iter().map(|r| r - mean).collect();
+    let fit = track_clocks(&d, &offsets, mean + 0.04, &ClockOptions::default()).unwrap();
+    let err = age_error(&fit.model, &model, &t);
+    assert!(err < 0.05e-3, "age error {err}");
+    // Wrong phases do not explain the data.
+    let wrong = ClockModel::new(
+        1e-3,
+        0.0,
+        RATES.to_vec(),
+        PHASES.iter().map(|p| p + 0.4).collect(),
+    )
+    .unwrap();
+    let wa = model_ages(&wrong, &t);
+    let ra = model_ages(&fit.model, &t);
+    let (fitted, wrong) = (
+        d.residual_power(&ra).unwrap(),
+        d.residual_power(&wa).unwrap(),
+    );
+    let without = d.residual_power_without();
+    assert!(
+        fitted < 0.9 * wrong && fitted < 0.9 * without,
+        "{fitted} {wrong} {without}"
+    );
+    let truth_ages = model_ages(&model, &t);
+    assert!(fitted <= 1.05 * d.residual_power(&truth_ages).unwrap());
+}
+
+#[test]
+fn bad_input_is_an_error() {
+    let t = times(10);
+    let y = vec![0.0; 10 * 3];
+    let ok = vec![true; 10];
+    let common = [1.0, 1.0, 1.0];
+    let dirs = [1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0];
+    assert!(ClockData::new(&t, &y[..29], &ok, 3, &common, 1, &dirs, &[0, 1, 2], 0, 0.0).is_err());
+    assert!(ClockData::new(&t, &y, &ok, 3, &common, 1, &dirs, &[0, 1, 2], 0, 0.0).is_err()); // start_from
+    assert!(ClockData::new(&t, &y, &ok, 3, &common, 1, &dirs, &[0, 1, 2], 0, -1.0).is_err());
+    let opts = ClockOptions {
+        window: 0.0,
+        ..ClockOptions::default()
+    };
+    assert!(opts.check().is_err());
+}
