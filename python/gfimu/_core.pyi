@@ -32,6 +32,7 @@ __all__ = [
     "VARIABLES",
     "AlgebraicEquation",
     "BatchIndices",
+    "ClockFitResult",
     "CramerRaoBounds",
     "DifferentialEquation",
     "Ekf",
@@ -60,9 +61,12 @@ __all__ = [
     "attitude_errors",
     "batch_indices",
     "canonical_gyro_axes",
+    "clock_ages",
+    "clock_residuals",
     "cramer_rao",
     "ekf_default_options",
     "estimate_ls",
+    "fit_clocks",
     "h_matrix",
     "integrate_differential",
     "j_matrix",
@@ -86,6 +90,7 @@ __all__ = [
     "static_intervals",
     "strapdown",
     "tolerance_indices",
+    "track_clocks",
     "track_rates",
     "trajectory_motion",
 ]
@@ -905,3 +910,84 @@ class PresetLayout:
 
 def preset_names() -> list[str]: ...
 def preset_layout(name: str, l: float) -> PresetLayout: ...
+
+# -- sample timing (gfimu-py/src/timing.rs) ----------------------------------------------------
+@final
+class ClockFitResult:
+    @property
+    def period(self) -> float: ...
+    @property
+    def t0(self) -> float: ...
+    @property
+    def rate(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def phase(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def drift_t(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def drift(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def rate_std(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def phase_std(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def window_t(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def window_phase(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def residual(self) -> float: ...
+    @property
+    def residual_without(self) -> float: ...
+    @property
+    def records(self) -> int: ...
+
+def fit_clocks(
+    t: npt.NDArray[np.float64],
+    y: npt.NDArray[np.float64],
+    valid: npt.NDArray[np.bool_],
+    common: npt.NDArray[np.float64],
+    directions: npt.NDArray[np.float64],
+    clock: npt.NDArray[np.int64],
+    start_from: int,
+    ridge: float,
+    period: float,
+    rate_min: float,
+    rate_max: float,
+    rate_step: float,
+    window: float,
+    rounds: int,
+) -> ClockFitResult: ...
+def track_clocks(
+    t: npt.NDArray[np.float64],
+    y: npt.NDArray[np.float64],
+    valid: npt.NDArray[np.bool_],
+    common: npt.NDArray[np.float64],
+    directions: npt.NDArray[np.float64],
+    clock: npt.NDArray[np.int64],
+    ridge: float,
+    offsets: npt.NDArray[np.float64],
+    common_rate: float,
+    period: float,
+    window: float,
+    common_rate_span: float,
+) -> ClockFitResult: ...
+def clock_residuals(
+    t: npt.NDArray[np.float64],
+    y: npt.NDArray[np.float64],
+    valid: npt.NDArray[np.bool_],
+    common: npt.NDArray[np.float64],
+    directions: npt.NDArray[np.float64],
+    clock: npt.NDArray[np.int64],
+    start_from: int,
+    ridge: float,
+    ages: npt.NDArray[np.float64],
+) -> tuple[float, float]: ...
+def clock_ages(
+    t: npt.NDArray[np.float64],
+    period: float,
+    t0: float,
+    rate: npt.NDArray[np.float64],
+    phase: npt.NDArray[np.float64],
+    drift_t: npt.NDArray[np.float64],
+    drift: npt.NDArray[np.float64],
+) -> npt.NDArray[np.float64]: ...

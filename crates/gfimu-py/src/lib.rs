@@ -24,6 +24,7 @@ mod model;
 mod nav;
 mod presets;
 mod sim;
+mod timing;
 mod tracking;
 
 pub use errors::GfimuError;
@@ -44,6 +45,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     nav::register(m)?;
     sim::register(m)?;
     tracking::register(m)?;
+    timing::register(m)?;
     estimators::register(m)?;
     calibration::register(m)?;
     presets::register(m)?;

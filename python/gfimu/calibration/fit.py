@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -11,9 +13,10 @@ from gfimu import _core
 from gfimu._arrays import as_int, as_positive
 from gfimu._core import GfimuError
 from gfimu.calibration.constants import ESTIMATED, FROM_PRIOR, GRAVITY, MIN_RICH_SAMPLES, NOMINAL
-from gfimu.calibration.intervals import as_recording, checked_intervals, static_intervals
+from gfimu.calibration.intervals import as_recording, checked_intervals, dynamic_phase, static_intervals
 from gfimu.calibration.result import ArrayCalibration
 from gfimu.io.recording import ArrayRecording
+from gfimu.timing import fit_gyro_clocks, track_clocks
 
 
 def _groups(positions: np.ndarray) -> np.ndarray:
@@ -65,6 +68,7 @@ def calibrate(
     max_iterations: int = 100,
     tolerance: float = 1e-10,
     variance_rounds: int = 6,
+    clocks: bool = True,
 ) -> ArrayCalibration:
     """Calibrate an array from a recording (multi-position static + dynamic self-calibration).
 
@@ -104,6 +108,13 @@ def calibrate(
     max_iterations, tolerance, variance_rounds
         Levenberg-Marquardt iterations per fit, relative decrease of the cost at convergence,
         and the largest number of fits with re-estimated noise variances.
+    clocks : bool
+        For a recording that says which clock samples each channel (``accel_clock``,
+        ``gyro_clock``): fit each chip clock's rate and phase (:mod:`gfimu.timing`) from the
+        calibrated gyros in its dynamic phase, or, where they are hidden or saturated and the
+        prior has the board's rate offsets, track the phases from the accelerometers. Kept as
+        ``clock_rate``, ``clock_rate_std`` and ``clocks``; a recording with too little motion
+        gets a warning and, with a prior, the prior's rates.
 
     Returns
     -------
@@ -202,7 +213,60 @@ def calibrate(
             "dynamic='on' but the recording has no usable dynamic phase (at least 100 samples outside "
             "the intervals at rest whose gyros see every axis)"
         )
-    return _build(rec, prior, res, groups, dgroups, g, iv, int(classes.max()) + 1)
+    cal = _build(rec, prior, res, groups, dgroups, g, iv, int(classes.max()) + 1)
+    return _with_clocks(rec, cal, prior) if clocks else cal
+
+
+def _with_clocks(
+    rec: ArrayRecording, cal: ArrayCalibration, prior: ArrayCalibration | None
+) -> ArrayCalibration:
+    """The calibration with the chip clocks of the recording (see :func:`calibrate`)."""
+    if rec.accel_clock is None:
+        return cal
+    has_prior = prior is not None and prior.clock_rate.size > 0
+    rc = cal.apply(rec, timing=False)
+    try:
+        span: tuple[int, int] | None = dynamic_phase(rec)
+    except GfimuError:
+        span = None
+    problems = []
+    if rec.gyro is not None and rec.gyro_clock is not None:
+        try:
+            fit = fit_gyro_clocks(rc, span=span)
+            return dataclasses.replace(
+                cal, clock_period=fit.period, clock_rate=fit.rate, clock_rate_std=fit.rate_std, clocks=fit
+            )
+        except GfimuError as exc:
+            problems.append(f"from the gyros: {exc}")
+    if has_prior:
+        assert prior is not None
+        try:
+            fit = track_clocks(
+                rc,
+                prior.clock_rate - prior.clock_rate.mean(),
+                float(prior.clock_rate.mean()),
+                span=span,
+                period=prior.clock_period,
+            )
+            return dataclasses.replace(
+                cal,
+                clock_period=fit.period,
+                clock_rate=fit.rate,
+                clock_rate_std=prior.clock_rate_std,
+                clocks=fit,
+            )
+        except GfimuError as exc:
+            problems.append(f"from the accelerometers: {exc}")
+        warnings.warn(f"calibrate: the chip clocks are the prior's ({'; '.join(problems)})", stacklevel=3)
+        return dataclasses.replace(
+            cal,
+            clock_period=prior.clock_period,
+            clock_rate=prior.clock_rate,
+            clock_rate_std=prior.clock_rate_std,
+        )
+    if problems:
+        warnings.warn(f"calibrate: no chip clocks ({'; '.join(problems)})", stacklevel=3)
+    return cal
 
 
 def _status(codes: np.ndarray, prior: ArrayCalibration | None) -> tuple[str, ...]:

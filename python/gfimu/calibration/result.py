@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +23,7 @@ from gfimu.calibration.intervals import as_recording
 from gfimu.calibration.report import report
 from gfimu.io.recording import ArrayRecording
 from gfimu.layout import Layout
+from gfimu.timing import ClockFit, track_clocks
 
 #: The fields of a channel in a calibration file: (field, constructor argument, a 3-vector,
 #: optional (missing -> NaN), default when absent).
@@ -81,6 +83,12 @@ class ArrayCalibration:
     gyro_time_offset, gyro_time_offset_std : (M,) s, delay of each gyro behind the
         accelerometers (a gyro sample at t shows the rate at t - offset)
     gyro_noise_sd, gyro_dynamic_sd : (M,) rad/s
+    clock_period : float, s, the chips' internal sample period (keyword; NaN without clocks)
+    clock_rate, clock_rate_std : (K,) cycles/s, each chip clock's rate against the processor's
+        (keyword; see :mod:`gfimu.timing`): the offsets between them are the board's, the
+        common part moves a little between recordings
+    clocks : gfimu.timing.ClockFit or None, the clocks fitted on the calibration's recording
+        (phases and drift hold for that recording only; kept in memory, not in files)
     gravity : float, m/s^2 used
     status : mapping of parameter kind -> tuple of per-channel status strings
     summary : mapping of fit statistics (residuals, counts, gauges, source, ...)
@@ -116,6 +124,10 @@ class ArrayCalibration:
     accel_static_rms: np.ndarray | None = field(default=None, kw_only=True)
     covariance: np.ndarray | None = field(default=None, kw_only=True)
     parameter_names: tuple[str, ...] = field(default=(), kw_only=True)
+    clock_period: float = field(default=math.nan, kw_only=True)
+    clock_rate: np.ndarray = field(default_factory=lambda: np.zeros(0), kw_only=True)
+    clock_rate_std: np.ndarray = field(default_factory=lambda: np.zeros(0), kw_only=True)
+    clocks: ClockFit | None = field(default=None, kw_only=True, repr=False)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -190,6 +202,21 @@ class ArrayCalibration:
         if self.covariance is not None:
             set_(self, "covariance", frozen(self.covariance))
         set_(self, "parameter_names", tuple(self.parameter_names))
+        for key in ("clock_rate", "clock_rate_std"):
+            try:
+                a = np.asarray(getattr(self, key), dtype=np.float64).reshape(-1)
+            except (TypeError, ValueError):
+                raise GfimuError(f"{key} must be an array of numbers") from None
+            set_(self, key, frozen(a))
+        if self.clock_rate_std.shape != self.clock_rate.shape:
+            raise GfimuError(
+                f"clock_rate_std must have shape {self.clock_rate.shape}, got {self.clock_rate_std.shape}"
+            )
+        if not np.all(np.isfinite(self.clock_rate)):
+            raise GfimuError("clock_rate must be finite")
+        set_(self, "clock_period", float(self.clock_period))
+        if self.clock_rate.size and not (math.isfinite(self.clock_period) and self.clock_period > 0):
+            raise GfimuError(f"clock_period must be positive with clock rates, got {self.clock_period!r}")
 
     # -- shape ------------------------------------------------------------------------------
     @property
@@ -232,7 +259,7 @@ class ArrayCalibration:
             raise GfimuError(f"calibration for another layout: the gyro channel names of {src} differ")
 
     # -- applying ---------------------------------------------------------------------------
-    def apply(self, rec: ArrayRecording) -> ArrayRecording:
+    def apply(self, rec: ArrayRecording, *, timing: bool = True) -> ArrayRecording:
         """The recording with corrected channels and the calibrated layout.
 
         Accelerometers: ``(y - bias) / gain``, layout with the calibrated positions and
@@ -244,6 +271,12 @@ class ArrayCalibration:
         corrected full scale over the channels, ``min_j (range - |bias_j|) / gain_j``, so every
         saturated sample is still ``|value| >= range`` (and a few samples within a bias of full
         scale count as saturated too).
+
+        With ``timing`` (default) and clock rates in the calibration, a recording that says
+        which clock samples each channel gets its ``sample_age``: from the clocks fitted on
+        this very recording (the calibration's own), else tracked from its accelerometers
+        in motion (:func:`gfimu.timing.track_clocks`, the board's rate offsets); a recording
+        with too little motion for that gets a warning and no ages.
 
         A calibration without gyros leaves a recording's gyros as they are. The recording's
         ``meta`` carries the calibration's noise per channel, at rest (``accel_noise_sd``,
@@ -270,13 +303,6 @@ class ArrayCalibration:
                 gyro_directions=self.gyro_directions,
                 gyro_range=_corrected_range(rec.gyro_range, self.gyro_bias, self.gyro_gain),
             )
-        meta = dict(rec.meta)
-        meta["calibration"] = {
-            "source": str(self.summary.get("source", "")),
-            "gravity": self.gravity,
-            "gyro_time_offset_applied": bool("gyro" in kw and np.any(self.gyro_time_offset != 0)),
-        }
-        meta.update(self._noise_meta())
         layout = Layout(
             self.accel_positions,
             self.accel_directions,
@@ -284,7 +310,45 @@ class ArrayCalibration:
             title=(rec.layout.title + " (calibrated)").strip(),
             gyro_axes=rec.layout.gyro_axes,
         )
-        return dataclasses.replace(rec, accel=accel, layout=layout, accel_range=arange, meta=meta, **kw)
+        meta = dict(rec.meta)
+        meta["calibration"] = {
+            "source": str(self.summary.get("source", "")),
+            "gravity": self.gravity,
+            "gyro_time_offset_applied": bool("gyro" in kw and np.any(self.gyro_time_offset != 0)),
+        }
+        meta.update(self._noise_meta())
+        out = dataclasses.replace(rec, accel=accel, layout=layout, accel_range=arange, meta=meta, **kw)
+        if timing and self.clock_rate.size and rec.accel_clock is not None:
+            return dataclasses.replace(out, sample_age=self._ages(out))
+        return out
+
+    def _ages(self, rec: ArrayRecording) -> np.ndarray | None:
+        """The sample ages of a corrected recording (see :meth:`apply`), or None (warned)."""
+        own = self.clocks
+        if (
+            own is not None
+            and rec.n == self.summary.get("samples")
+            and str(rec.meta.get("source", "")) == str(self.summary.get("source", ""))
+        ):
+            return own.ages(rec.t)
+        from gfimu.calibration.intervals import dynamic_phase
+
+        try:
+            span = dynamic_phase(rec)
+        except GfimuError:
+            span = None
+        try:
+            fit = track_clocks(
+                rec,
+                self.clock_rate - self.clock_rate.mean(),
+                float(self.clock_rate.mean()),
+                span=span,
+                period=self.clock_period,
+            )
+        except GfimuError as exc:
+            warnings.warn(f"apply: no sample ages for this recording: {exc}", stacklevel=3)
+            return None
+        return fit.ages(rec.t)
 
     def _noise_meta(self) -> dict[str, list[float | None]]:
         """The channels' noise as a corrected recording carries it in ``meta`` (what the
@@ -364,7 +428,7 @@ class ArrayCalibration:
         summary = {
             k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in summary.items()
         }
-        return {
+        out: dict[str, Any] = {
             "format": FILE_FORMAT,
             "version": FILE_VERSION,
             "gravity": self.gravity,
@@ -372,6 +436,13 @@ class ArrayCalibration:
             "accel": accel,
             "gyro": gyro,
         }
+        if self.clock_rate.size:
+            out["clock"] = {
+                "period": self.clock_period,
+                "rate": vec(self.clock_rate),
+                "rate_std": vec(self.clock_rate_std),
+            }
+        return out
 
     @classmethod
     def from_dict(cls, data: object, *, source: str = "calibration") -> ArrayCalibration:
@@ -384,7 +455,7 @@ class ArrayCalibration:
             raise GfimuError(
                 f"{source}: version {data.get('version')!r} is not supported (this gfimu reads {FILE_VERSION})"
             )
-        known = {"format", "version", "gravity", "summary", "accel", "gyro"}
+        known = {"format", "version", "gravity", "summary", "accel", "gyro", "clock"}
         unknown = sorted(set(data) - known)
         if unknown:
             raise GfimuError(f"{source}: unknown field(s) {', '.join(unknown)}")
@@ -446,6 +517,21 @@ class ArrayCalibration:
         kwargs.setdefault("gyro_names", [])
         for _, key, is_vector, _, _ in _GYRO_FILE_FIELDS:
             kwargs.setdefault(key, np.zeros((0, 3) if is_vector else 0))
+        clock = data.get("clock", {})
+        if not isinstance(clock, dict) or sorted(set(clock) - {"period", "rate", "rate_std"}):
+            raise GfimuError(f"{source}: clock must be a table of period, rate and rate_std")
+        if clock:
+            for key in ("rate", "rate_std"):
+                if not isinstance(clock.get(key), list):
+                    raise GfimuError(f"{source}: clock.{key}: expected a list of numbers")
+            kwargs["clock_period"] = number(clock.get("period"), f"{source}: clock.period")
+            kwargs["clock_rate"] = [
+                number(x, f"{source}: clock.rate[{i}]") for i, x in enumerate(clock["rate"])
+            ]
+            kwargs["clock_rate_std"] = [
+                number(x, f"{source}: clock.rate_std[{i}]", optional=True)
+                for i, x in enumerate(clock["rate_std"])
+            ]
         try:
             return cls(
                 gravity=number(data.get("gravity", GRAVITY), f"{source}: gravity"),
@@ -491,6 +577,8 @@ class ArrayCalibration:
             "[summary]",
         ]
         lines += [f"{k} = {val(v)}" for k, v in d["summary"].items()]
+        if "clock" in d:
+            lines += ["", "[clock]"] + [f"{k} = {val(v)}" for k, v in d["clock"].items()]
         for section in ("accel", "gyro"):
             for ch in d[section]:
                 lines += ["", f"[[{section}]]"]
