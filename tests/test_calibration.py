@@ -343,10 +343,10 @@ def test_files_round_trip(full, tmp_path):
         cal.to_file(p)
         back = ArrayCalibration.from_file(p)
         for f in dataclasses.fields(ArrayCalibration):
-            if f.name in ("covariance", "parameter_names"):
+            if f.name in ("covariance", "parameter_names", "clocks"):  # kept in memory only
                 continue
             a, b = getattr(cal, f.name), getattr(back, f.name)
-            if isinstance(a, np.ndarray):
+            if isinstance(a, np.ndarray) or (isinstance(a, float) and np.isnan(a)):
                 assert_allclose(b, a, rtol=0, atol=0, equal_nan=True, err_msg=f.name)
             elif f.name == "summary":
                 assert set(a) == set(b)

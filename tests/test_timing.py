@@ -183,3 +183,13 @@ def test_rate_offsets_are_the_boards_and_track_another_recording(exp1):
     assert _age_rms(tracked.ages(rec.t)[a:b], own.clocks.ages(rec.t)[a:b]) < 0.15e-3
     with_, without = timing.residuals(rc, tracked.ages(rec.t), sensor="accel", span=(a, b))
     assert with_ < 0.8 * without
+
+
+def test_the_plot_of_the_fitted_ages(exp1, tmp_path):
+    pytest.importorskip("matplotlib")
+    from gfimu.plots import plot_clock_ages
+
+    rec, cal, _ = exp1
+    out = tmp_path / "ages.png"
+    plot_clock_ages(cal.clocks, rec.t[dynamic_phase(rec)[0] :], path=out)
+    assert out.stat().st_size > 10_000

@@ -481,3 +481,70 @@ def plot_rates(
     if title:
         fig.suptitle(title, fontsize=10)
     return _finish(fig, path, plt)
+
+
+def plot_clock_ages(
+    fit: Any,
+    t: object,
+    *,
+    span: float = 2.0,
+    title: str | None = None,
+    path: str | Path | None = None,
+) -> Any:
+    """The fitted sample ages of each chip (a :class:`gfimu.timing.ClockFit`).
+
+    Top: each clock's sawtooth age (ms) over ``span`` seconds from the middle of ``t``, at the
+    record times (points) and between them (lines). Bottom: each clock's phase per window less
+    the line through it (cycles, thin) and the common drift (thick).
+
+    Parameters
+    ----------
+    fit : gfimu.timing.ClockFit
+    t : (n,) array_like
+        Record times of the recording the fit is for, s.
+    span : float
+        Seconds drawn in the top panel.
+    title : str, optional
+    path : str or Path, optional
+        Save the figure there and close it.
+    """
+    plt = _pyplot()
+    tt = np.asarray(t, dtype=np.float64)
+    if tt.ndim != 1 or tt.size < 2:
+        raise GfimuError("t must be a 1-dimensional array of at least 2 times")
+    mid = tt[tt.size // 2]
+    sel = tt[(tt >= mid) & (tt < mid + span)]
+    fine = np.linspace(sel[0], sel[-1], 2000)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 7), gridspec_kw={"height_ratios": [3, 2]})
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    ages_fine = fit.ages(fine) * 1e3
+    ages_rec = fit.ages(sel) * 1e3
+    for c in range(fit.n_clocks):
+        col = colors[c % len(colors)]
+        line = ages_fine[:, c].copy()
+        line[1:][np.abs(np.diff(line)) > 0.5 * fit.period * 1e3] = np.nan  # no line across a wrap
+        top.plot(fine - sel[0], line, color=col, lw=0.8, alpha=0.6)
+        top.plot(
+            sel - sel[0], ages_rec[:, c], ".", color=col, ms=4, label=f"chip {c + 1}: {fit.rate[c]:+.3f} c/s"
+        )
+    top.set_xlabel(f"time from {sel[0] - tt[0]:.1f} s, s")
+    top.set_ylabel("sample age at the read, ms")
+    top.set_ylim(-0.05, fit.period * 1e3 + 0.05)
+    top.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.15))
+    wt = np.asarray(fit.window_t) - tt[0]
+    wp = np.asarray(fit.window_phase)
+    if wt.size:
+        for c in range(fit.n_clocks):
+            bottom.plot(wt, wp[:, c] - np.nanmean(wp[:, c]), color=colors[c % len(colors)], lw=0.7, alpha=0.6)
+        drift = (
+            np.interp(np.asarray(fit.window_t), fit.drift_t, fit.drift)
+            if fit.drift.size
+            else np.zeros(wt.size)
+        )
+        bottom.plot(wt, drift, color="black", lw=2, label="common drift")
+        bottom.legend(fontsize=8)
+    bottom.set_xlabel("time in the recording, s")
+    bottom.set_ylabel("phase per window, cycles")
+    fig.suptitle(title or f"chip sample ages from the {fit.source}")
+    fig.tight_layout()
+    return _finish(fig, path, plt)

@@ -40,14 +40,22 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="IMAGE",
         help="mimu4444: draw w(t) against the gyros over a window with a saturated stretch",
     )
+    p.add_argument(
+        "--plot-timing",
+        default=None,
+        metavar="IMAGE",
+        help="mimu4444: draw each chip's fitted sample age (sawtooth) and the phases' drift",
+    )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     if args.table == "mimu4444":
-        return mimu4444(args.dir, args.plot)
-    if args.dir is not None or args.plot is not None:
-        raise UsageError(f"reproduce {args.table} takes no DIR or --plot (see `gfimu reproduce --help`)")
+        return mimu4444(args.dir, args.plot, args.plot_timing)
+    if args.dir is not None or args.plot is not None or args.plot_timing is not None:
+        raise UsageError(
+            f"reproduce {args.table} takes no DIR, --plot or --plot-timing (see `gfimu reproduce --help`)"
+        )
     return TABLES[args.table]()
 
 
@@ -75,12 +83,13 @@ def _recordings(folder: str | None) -> list[Path]:
     return paths
 
 
-def mimu4444(folder: str | None, plot: str | None) -> int:
+def mimu4444(folder: str | None, plot: str | None, plot_timing: str | None = None) -> int:
     """The rate estimators on the MIMU4444 recordings against their gyros."""
     from gfimu.realdata import calibration_summary, evaluate_mimu4444
 
     paths = _recordings(folder)
     picture = check_picture(plot, "--plot") if plot else None
+    timing_picture = check_picture(plot_timing, "--plot-timing") if plot_timing else None
     say(
         f"MIMU4444 board (8 MPU-9150 IMUs: 24 accelerometer and 24 gyro channels, 62.5 Hz), "
         f"{len(paths)} recording{'s' if len(paths) > 1 else ''} in {paths[0].parent}"
@@ -107,6 +116,20 @@ def mimu4444(folder: str | None, plot: str | None) -> int:
             say("  " + line, indent="  ")
     print()
     print(results_text(ev))
+    if timing_picture is not None:
+        from gfimu.io import read_mimu4444
+        from gfimu.plots import plot_clock_ages
+
+        fit = ev.calibration.clocks
+        if fit is None:
+            raise GfimuError(f"--plot-timing: the calibration on {ev.calibrated_on} found no chip clocks")
+        rec = read_mimu4444(paths[0])
+        plot_clock_ages(
+            fit,
+            rec.t,
+            title=f"{ev.calibrated_on}: each chip's sample age from its gyros (1 ms sawtooth) and the drift",
+            path=timing_picture,
+        )
     if picture is not None:
         from gfimu.io.mimu4444 import GYRO_RANGE
         from gfimu.plots import plot_rates
