@@ -113,7 +113,12 @@ def test_prior_for_a_recording_whose_dynamic_gyros_are_hidden(exp1):
     assert set(cal.status["gyro_vector"]) == {"from prior"}
     assert set(cal.status["bias"]) == {"estimated"}
     assert_allclose(cal.accel_positions, c1.accel_positions)
+    # The chip clocks: the board's rate offsets from the prior, the phases tracked from the
+    # accelerometers of the dynamic phase (its gyros hidden).
+    assert cal.clocks is not None and cal.clocks.source == "accelerometers"
+    assert_allclose(cal.clock_rate - cal.clock_rate.mean(), c1.clock_rate - c1.clock_rate.mean(), atol=1e-12)
     full = calibrate(rec)
+    assert full.clocks is not None and full.clocks.source == "gyros"
 
     def rms(x: np.ndarray) -> float:
         return float(np.sqrt(np.mean(x**2)))

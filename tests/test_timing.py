@@ -146,13 +146,17 @@ def exp1():
     return rec, cal, cal.apply(rec)
 
 
-def test_exp_1_gyro_clocks_explain_the_disagreement(exp1):
+def test_exp_1_gyro_clocks_explain_the_disagreement(exp1, tmp_path):
     rec, cal, rc = exp1
     fit = cal.clocks
     assert fit is not None and fit.source == "gyros"
     # Rate offsets of a few tenths of a percent of the 1 ms period, to a few 1e-4 cycles/s.
     assert -3.0 < fit.rate.min() < -2.0 and 0.9 < fit.rate.max() < 1.5
     assert np.all(fit.rate_std < 1e-3)
+    cal.to_file(tmp_path / "board.toml")
+    back = gfimu.calibration.ArrayCalibration.from_file(tmp_path / "board.toml")
+    np.testing.assert_array_equal(back.clock_rate, cal.clock_rate)
+    assert back.clock_period == P and back.clocks is None
     span = dynamic_phase(rec)
     ages = rc.sample_age
     assert ages is not None and ages.shape == (rec.n, 8) and np.all((ages >= 0) & (ages < P))

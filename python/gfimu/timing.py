@@ -18,6 +18,19 @@ disagreement is the age difference times the angular acceleration) by :func:`fit
 and from the accelerometers (the age times the rate of change of the specific force, left
 over by a free rigid-body fit) by :func:`track_clocks`, which needs the rate offsets (e.g. of
 another recording of the board). The numerics are in ``gfimu_core::timing``.
+
+The gyro-to-accelerometer delay. The MPU-9150's datasheet gives its gyro filter 0.98 ms of
+delay and its accelerometer filter 0 ms at ``DLPF_CFG = 0``, so the gyros should lag the
+accelerometers by about 1 ms. The six MIMU4444 recordings say the opposite: the calibration
+finds the gyro stream 1.44-1.53 ms *ahead* (``gyro_time_offset`` about -1.5 ms, Fisher std
+0.014 ms). The chips' ages do not explain that: a chip's gyro and accelerometer share its
+clock, so its age is common to both and averages out of the delay over the motion; with the
+ages fitted from the gyros and the accelerometers' rate of change solved for, a fit of the
+delay against the rigid-body accelerometer model moves to about -1.8 ms, not towards +1 ms.
+The delay the calibration estimates is therefore a property of the board's data (the
+accelerometer path lagging the gyro path by about 1.5 ms more than the datasheet says) and is
+kept as it is estimated; the ages are modelled on top of it, the same for a chip's
+accelerometer and gyro channels.
 """
 
 from __future__ import annotations
@@ -233,8 +246,9 @@ def track_clocks(
         Each clock's rate less the mean rate, cycles/s (a board property, e.g.
         :attr:`ClockFit.rate_offset` of another recording).
     common_rate : float
-        The mean rate, cycles/s, searched within ``common_rate_span`` of this value (it moves
-        by a few hundredths between recordings).
+        The mean rate, cycles/s, searched within ``common_rate_span`` of this value in steps of
+        0.01 (on the MIMU4444 it moves by up to 0.17 cycles/s between recordings: widen the
+        span where the tracked ages do not explain the residual).
     span, period, window
         As in :func:`fit_gyro_clocks`.
 
