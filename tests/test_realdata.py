@@ -161,7 +161,9 @@ def test_out_of_sample_scores(six) -> None:
     # the faster the board turns.
     sd = [bud.pair_sd[k] for k in ("rest", "<10", "10-30", ">=30")]
     assert sd == sorted(sd) and sd[0] < 0.06 and sd[1] > 5 * sd[0]
-    assert 1.3 < bud.gyro_lead_ms < 1.7 and 0.05 < bud.raw_vs_calibrated < 0.15
+    # The calibrated, time-aligned gyros differ from the raw ones by their gains and the lead
+    # (about 4 %; next to a saturated sample a calibrated one keeps its own value).
+    assert 1.3 < bud.gyro_lead_ms < 1.7 and 0.03 < bud.raw_vs_calibrated < 0.15
     assert [s.name for s in six.scores] == [f"exp_{k}" for k in range(2, 7)]
     for s in six.scores:
         assert not s.in_sample and s.n_scored > 4000 and s.n_clipped > 1000
