@@ -42,6 +42,8 @@
 //!   and the seeded sample loop.
 //! - `svd` (with `alloc`): SVD and left null space of small dense matrices (N x m) by one-sided
 //!   Jacobi ([`linalg::jacobi_svd`]); its docs say why not nalgebra's.
+//! - `timing` (with `std`): when each chip of an array samples (its own clock): the sawtooth
+//!   age model, its fit from gyros and its tracking from accelerometers.
 //! - [`tracking`]: the rate of a recorded array: the rate-and-derivative tracker (a Kalman filter
 //!   of `[w; wdot]` over every channel, `estimate_rate(rec, "tracker")` in Python; another filter
 //!   than [`ekf`]'s), its smoother, snapshot ML, gyros fused where they read.
@@ -119,6 +121,8 @@ mod reference;
 pub mod sim;
 #[cfg(feature = "alloc")]
 pub mod svd;
+#[cfg(feature = "std")]
+pub mod timing;
 pub mod tracking;
 
 /// The snapshot estimators under their former name (not all of them least squares).

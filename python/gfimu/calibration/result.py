@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +23,7 @@ from gfimu.calibration.report import report
 from gfimu.io.phases import as_recording
 from gfimu.io.recording import ArrayRecording
 from gfimu.layout import Layout
+from gfimu.timing import ClockFit, track_clocks
 
 #: The gains a calibration accepts (outside them a gain is a typo or a corrupt file).
 GAIN_BOUNDS = (1e-6, 1e6)
@@ -84,6 +86,12 @@ class ArrayCalibration:
     gyro_time_offset, gyro_time_offset_std : (M,) s, delay of each gyro behind the
         accelerometers (a gyro sample at t shows the rate at t - offset)
     gyro_noise_sd, gyro_dynamic_sd : (M,) rad/s
+    clock_period : float, s, the chips' internal sample period (keyword; NaN without clocks)
+    clock_rate, clock_rate_std : (K,) cycles/s, each chip clock's rate against the processor's
+        (keyword; see :mod:`gfimu.timing`): the offsets between them are the board's, the
+        common part moves a little between recordings
+    clocks : gfimu.timing.ClockFit or None, the clocks fitted on the calibration's recording
+        (phases and drift hold for that recording only; kept in memory, not in files)
     gravity : float, m/s^2 used
     status : mapping of parameter kind -> tuple of per-channel status strings
     summary : mapping of fit statistics (residuals, counts, gauges, source, ...)
@@ -119,6 +127,10 @@ class ArrayCalibration:
     accel_static_rms: np.ndarray | None = field(default=None, kw_only=True)
     covariance: np.ndarray | None = field(default=None, kw_only=True)
     parameter_names: tuple[str, ...] = field(default=(), kw_only=True)
+    clock_period: float = field(default=math.nan, kw_only=True)
+    clock_rate: np.ndarray = field(default_factory=lambda: np.zeros(0), kw_only=True)
+    clock_rate_std: np.ndarray = field(default_factory=lambda: np.zeros(0), kw_only=True)
+    clocks: ClockFit | None = field(default=None, kw_only=True, repr=False)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -205,6 +217,21 @@ class ArrayCalibration:
         if self.covariance is not None:
             set_(self, "covariance", frozen(self.covariance))
         set_(self, "parameter_names", tuple(self.parameter_names))
+        for key in ("clock_rate", "clock_rate_std"):
+            try:
+                a = np.asarray(getattr(self, key), dtype=np.float64).reshape(-1)
+            except (TypeError, ValueError):
+                raise GfimuError(f"{key} must be an array of numbers") from None
+            set_(self, key, frozen(a))
+        if self.clock_rate_std.shape != self.clock_rate.shape:
+            raise GfimuError(
+                f"clock_rate_std must have shape {self.clock_rate.shape}, got {self.clock_rate_std.shape}"
+            )
+        if not np.all(np.isfinite(self.clock_rate)):
+            raise GfimuError("clock_rate must be finite")
+        set_(self, "clock_period", float(self.clock_period))
+        if self.clock_rate.size and not (math.isfinite(self.clock_period) and self.clock_period > 0):
+            raise GfimuError(f"clock_period must be positive with clock rates, got {self.clock_period!r}")
 
     def __reduce__(self) -> tuple[object, tuple[type, dict[str, object]]]:
         # Pickling and copying rebuild the calibration from its fields (its tables are read-only).
@@ -251,21 +278,29 @@ class ArrayCalibration:
             raise GfimuError(f"calibration for another layout: the gyro channel names of {src} differ")
 
     # -- applying ---------------------------------------------------------------------------
-    def apply(self, rec: ArrayRecording) -> ArrayRecording:
+    def apply(self, rec: ArrayRecording, *, timing: bool = True) -> ArrayRecording:
         """The recording with corrected channels and the calibrated layout.
 
         Accelerometers: ``(y - bias) / gain``, layout with the calibrated positions and
         directions. Gyros: ``(y - bias) / gain``, resampled at ``t + time_offset`` (linear
-        interpolation; an interpolated sample next to a saturated one takes the saturated
-        value), calibrated directions. NaN stays NaN (and a sample interpolated from a NaN is
+        interpolation; next to a saturated sample the nearer of the two samples as it is, so a
+        saturated reading stays saturated and no value from the other side of a clip is mixed
+        in), calibrated directions. NaN stays NaN (and a sample interpolated from a NaN is
         NaN). Saturation is carried over conservatively: the new range is the smallest
         corrected full scale over the channels, ``min_j (range - |bias_j|) / gain_j``, so every
         saturated sample is still ``|value| >= range`` (and a few samples within a bias of full
         scale count as saturated too).
 
-        A calibration without gyros leaves a recording's gyros as they are. ``meta`` gains
-        ``"accel_noise_sd"``, the accelerometers' noise at rest (m/s^2 per sample; the default
-        of :func:`gfimu.estimate_rate`).
+        With ``timing`` (default) and clock rates in the calibration, a recording that says
+        which clock samples each channel gets its ``sample_age``: from the clocks fitted on
+        this very recording (the calibration's own), else tracked from its accelerometers
+        in motion (:func:`gfimu.timing.track_clocks`, the board's rate offsets); a recording
+        with too little motion for that gets a warning and no ages.
+
+        A calibration without gyros leaves a recording's gyros as they are. The recording's
+        ``meta`` carries the calibration's noise per channel, at rest (``accel_noise_sd``,
+        ``gyro_noise_sd``) and in motion (``accel_dynamic_sd``, ``gyro_dynamic_sd``; None where
+        not estimated), which :func:`gfimu.estimate_rate` reads when no noise is passed.
 
         Raises
         ------
@@ -287,14 +322,6 @@ class ArrayCalibration:
                 gyro_directions=self.gyro_directions,
                 gyro_range=_corrected_range(rec.gyro_range, self.gyro_bias, self.gyro_gain),
             )
-        meta = dict(rec.meta)
-        # The accelerometers' noise at rest, the default of gfimu.estimate_rate.
-        meta["accel_noise_sd"] = [float(v) for v in self.accel_noise_sd]
-        meta["calibration"] = {
-            "source": str(self.summary.get("source", "")),
-            "gravity": self.gravity,
-            "gyro_time_offset_applied": bool("gyro" in kw and np.any(self.gyro_time_offset != 0)),
-        }
         layout = Layout(
             self.accel_positions,
             self.accel_directions,
@@ -302,7 +329,59 @@ class ArrayCalibration:
             title=(rec.layout.title + " (calibrated)").strip(),
             gyro_axes=rec.layout.gyro_axes,
         )
-        return dataclasses.replace(rec, accel=accel, layout=layout, accel_range=arange, meta=meta, **kw)
+        meta = dict(rec.meta)
+        meta["calibration"] = {
+            "source": str(self.summary.get("source", "")),
+            "gravity": self.gravity,
+            "gyro_time_offset_applied": bool("gyro" in kw and np.any(self.gyro_time_offset != 0)),
+        }
+        meta.update(self._noise_meta())
+        out = dataclasses.replace(rec, accel=accel, layout=layout, accel_range=arange, meta=meta, **kw)
+        if timing and self.clock_rate.size and rec.accel_clock is not None:
+            return dataclasses.replace(out, sample_age=self._ages(out))
+        return out
+
+    def _ages(self, rec: ArrayRecording) -> np.ndarray | None:
+        """The sample ages of a corrected recording (see :meth:`apply`), or None (warned)."""
+        own = self.clocks
+        if (
+            own is not None
+            and rec.n == self.summary.get("samples")
+            and str(rec.meta.get("source", "")) == str(self.summary.get("source", ""))
+        ):
+            return own.ages(rec.t)
+        from gfimu.io.phases import dynamic_phase
+
+        try:
+            span = dynamic_phase(rec)
+        except GfimuError:
+            span = None
+        try:
+            fit = track_clocks(
+                rec,
+                self.clock_rate - self.clock_rate.mean(),
+                float(self.clock_rate.mean()),
+                span=span,
+                period=self.clock_period,
+            )
+        except GfimuError as exc:
+            warnings.warn(f"apply: no sample ages for this recording: {exc}", stacklevel=3)
+            return None
+        return fit.ages(rec.t)
+
+    def _noise_meta(self) -> dict[str, list[float | None]]:
+        """The channels' noise as a corrected recording carries it in ``meta`` (what the
+        estimators read when no noise is passed): at rest and in motion, NaN (not estimated)
+        as None."""
+
+        def vals(v: np.ndarray) -> list[float | None]:
+            return [float(x) if math.isfinite(x) else None for x in v]
+
+        out = {"accel_noise_sd": vals(self.accel_noise_sd), "accel_dynamic_sd": vals(self.accel_dynamic_sd)}
+        if self.n_gyro:
+            out["gyro_noise_sd"] = vals(self.gyro_noise_sd)
+            out["gyro_dynamic_sd"] = vals(self.gyro_dynamic_sd)
+        return out
 
     # -- report -----------------------------------------------------------------------------
     def __str__(self) -> str:
@@ -368,7 +447,7 @@ class ArrayCalibration:
         summary = {
             k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in summary.items()
         }
-        return {
+        out: dict[str, Any] = {
             "format": FILE_FORMAT,
             "version": FILE_VERSION,
             "gravity": self.gravity,
@@ -376,6 +455,13 @@ class ArrayCalibration:
             "accel": accel,
             "gyro": gyro,
         }
+        if self.clock_rate.size:
+            out["clock"] = {
+                "period": self.clock_period,
+                "rate": vec(self.clock_rate),
+                "rate_std": vec(self.clock_rate_std),
+            }
+        return out
 
     @classmethod
     def from_dict(cls, data: object, *, source: str = "calibration") -> ArrayCalibration:
@@ -388,7 +474,7 @@ class ArrayCalibration:
             raise GfimuError(
                 f"{source}: version {data.get('version')!r} is not supported (this gfimu reads {FILE_VERSION})"
             )
-        known = {"format", "version", "gravity", "summary", "accel", "gyro"}
+        known = {"format", "version", "gravity", "summary", "accel", "gyro", "clock"}
         unknown = sorted(set(data) - known)
         if unknown:
             raise GfimuError(f"{source}: unknown field(s) {', '.join(unknown)}")
@@ -453,6 +539,21 @@ class ArrayCalibration:
         kwargs.setdefault("gyro_names", [])
         for _, key, is_vector, _, _ in _GYRO_FILE_FIELDS:
             kwargs.setdefault(key, np.zeros((0, 3) if is_vector else 0))
+        clock = data.get("clock", {})
+        if not isinstance(clock, dict) or sorted(set(clock) - {"period", "rate", "rate_std"}):
+            raise GfimuError(f"{source}: clock must be a table of period, rate and rate_std")
+        if clock:
+            for key in ("rate", "rate_std"):
+                if not isinstance(clock.get(key), list):
+                    raise GfimuError(f"{source}: clock.{key}: expected a list of numbers")
+            kwargs["clock_period"] = number(clock.get("period"), f"{source}: clock.period")
+            kwargs["clock_rate"] = [
+                number(x, f"{source}: clock.rate[{i}]") for i, x in enumerate(clock["rate"])
+            ]
+            kwargs["clock_rate_std"] = [
+                number(x, f"{source}: clock.rate_std[{i}]", optional=True)
+                for i, x in enumerate(clock["rate_std"])
+            ]
         try:
             return cls(
                 gravity=number(data.get("gravity", GRAVITY), f"{source}: gravity"),
@@ -498,6 +599,8 @@ class ArrayCalibration:
             "[summary]",
         ]
         lines += [f"{k} = {val(v)}" for k, v in d["summary"].items()]
+        if "clock" in d:
+            lines += ["", "[clock]"] + [f"{k} = {val(v)}" for k, v in d["clock"].items()]
         for section in ("accel", "gyro"):
             for ch in d[section]:
                 lines += ["", f"[[{section}]]"]
@@ -523,8 +626,10 @@ def _corrected_range(full: float, bias: np.ndarray, gain: np.ndarray) -> float:
 
 
 def _shift(t: np.ndarray, y: np.ndarray, sat: np.ndarray, offset: np.ndarray) -> np.ndarray:
-    """Each column resampled at ``t + offset`` by linear interpolation; next to a saturated
-    sample the saturated value, outside the recording NaN."""
+    """Each column resampled at ``t + offset``: linear interpolation between the two samples
+    around the instant, or, where one of them is saturated, the nearer of the two as it is (a
+    saturated value stays saturated; a value from the other side of a clip is never mixed in);
+    outside the recording NaN."""
     out = np.array(y)
     n = t.size
     for c in np.flatnonzero(offset != 0):
@@ -538,9 +643,8 @@ def _shift(t: np.ndarray, y: np.ndarray, sat: np.ndarray, offset: np.ndarray) ->
             alpha = np.where(span > 0, (tq - t[lo]) / span, 0.0)
         col = y[:, c]
         v = (1 - alpha) * col[lo] + alpha * col[hi]
-        s_lo, s_hi = sat[lo, c], sat[hi, c]
-        v = np.where(s_lo & ((alpha < 0.5) | ~s_hi), col[lo], v)
-        v = np.where(s_hi & ((alpha >= 0.5) | ~s_lo), col[hi], v)
+        nearer = np.where(alpha < 0.5, col[lo], col[hi])
+        v = np.where(sat[lo, c] | sat[hi, c], nearer, v)
         v[~inside] = np.nan
         out[:, c] = v
     return out
