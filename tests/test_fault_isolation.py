@@ -35,7 +35,7 @@ def _rms(omega: np.ndarray, w: np.ndarray, start: int) -> float:
 def tan2001_spin():
     lay = gfimu.presets.get("tan2001", l=1.0)
     sim = _spin(lay)
-    clean = gfimu.Ekf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(sim.y)
+    clean = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(sim.y)
     return lay, sim, _rms(clean.omega, W, ONSET + 1000)
 
 
@@ -56,7 +56,7 @@ def test_tan2001_isolates_a_faulty_channel(tan2001_spin, kind, channel):
         y[ONSET:, channel] += 10.0 * sim.accel_sd[channel]
     else:
         y[ONSET:, channel] = y[ONSET, channel]
-    out = gfimu.Ekf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(y)
+    out = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(y)
     assert out.excluded[ONSET + 1000 :, channel].mean() >= 0.9
     assert _rms(out.omega, W, ONSET + 1000) <= 3.0 * clean
 
@@ -82,13 +82,13 @@ def test_isolable_channels_are_isolated_on_every_layout(case, kind, sign):
     name, l, channel = case
     lay = gfimu.presets.get(name, l=l)
     sim = _spin(lay, duration=2.5, seed=2)
-    clean = _rms(gfimu.Ekf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(sim.y).omega, W, ONSET + 1000)
+    clean = _rms(gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(sim.y).omega, W, ONSET + 1000)
     y = np.array(sim.y)
     if kind == "bias":
         y[ONSET:, channel] += sign * 10.0 * sim.accel_sd[channel]
     else:
         y[ONSET:, channel] = y[ONSET, channel]
-    out = gfimu.Ekf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(y)
+    out = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(y)
     assert out.excluded[ONSET + 1000 :, channel].mean() >= 0.9
     assert _rms(out.omega, W, ONSET + 1000) <= 3.0 * clean
 
@@ -106,10 +106,10 @@ def test_a_huge_glitch_on_a_tangential_channel_is_not_a_valid_estimate(edwan_fas
     lay, w, sim = edwan_fast_spin
     y = np.array(sim.y)
     y[1000, 7] = 1e14
-    out = gfimu.Ekf(lay, FS, sim.accel_sd, w, p0=0.01).run(y)
+    out = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, w, p0=0.01).run(y)
     assert np.abs(out.omega[out.valid]).max() < 10.0 * np.linalg.norm(w)
     assert np.abs(out.omega[-1] - w).max() < 0.01
-    ekf = gfimu.Ekf(lay, FS, sim.accel_sd, w, p0=0.01)
+    ekf = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, w, p0=0.01)
     ekf.run(sim.y[:1000])
     s = ekf.step(y[1000])
     assert not s.valid or np.abs(s.omega).max() < 10.0 * np.linalg.norm(w)
@@ -121,7 +121,7 @@ def test_no_valid_sample_is_absurd_after_a_finite_glitch(edwan_fast_spin, channe
     lay, w, sim = edwan_fast_spin
     y = np.array(sim.y)
     y[1000, channel] = sign * 10.0**exponent
-    out = gfimu.Ekf(lay, FS, sim.accel_sd, w, p0=0.01).run(y)
+    out = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, w, p0=0.01).run(y)
     speed = np.linalg.norm(out.omega, axis=1)
     assert not (out.valid & (speed > 10.0 * np.linalg.norm(w))).any()
     assert not out.flags[1000] & FLAG_REINIT, "re-initialised on the glitch (reinit_after is 20)"
@@ -136,7 +136,7 @@ def test_a_glitch_on_a_tangential_pair_channel_excludes_it(value):
     sim = _spin(lay, duration=1.2)
     y = np.array(sim.y)
     y[1000, 10] = value
-    out = gfimu.Ekf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(y)
+    out = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(y)
     assert out.excluded[1000, 10]
     assert set(np.flatnonzero(out.excluded[1000])) <= {8, 10}
 
@@ -150,10 +150,10 @@ def test_one_glitch_never_fails_for_good(integration, channel, value):
     lay = gfimu.presets.get("son2026_fig6", l=0.05)
     w = 10.0 * W / np.linalg.norm(W)
     sim = _spin(lay, w, duration=2.0)
-    clean = gfimu.Ekf(lay, FS, sim.accel_sd, w + 0.1, p0=0.01, integration=integration).run(sim.y)
+    clean = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, w + 0.1, p0=0.01, integration=integration).run(sim.y)
     y = np.array(sim.y)
     y[1000, channel] = value
-    out = gfimu.Ekf(lay, FS, sim.accel_sd, w + 0.1, p0=0.01, integration=integration).run(y)
+    out = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, w + 0.1, p0=0.01, integration=integration).run(y)
     assert _rms(out.omega, w, 1200) <= 1.5 * _rms(clean.omega, w, 1200)
     speed = np.linalg.norm(out.omega, axis=1)
     assert not (out.valid & (speed > 10.0 * np.linalg.norm(w))).any()

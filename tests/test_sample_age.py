@@ -91,7 +91,7 @@ def _recording(seed: int = 3) -> tuple[ArrayRecording, np.ndarray]:
     return rec, np.asarray(sim.omega)
 
 
-@pytest.mark.parametrize(("method", "gain"), [("ekf", 0.8), ("smoother", 0.8), ("ml", 0.4)])
+@pytest.mark.parametrize(("method", "gain"), [("tracker", 0.8), ("smoother", 0.8), ("ml", 0.4)])
 def test_estimators_with_the_ages_remove_the_timing_bias(method: str, gain: float) -> None:
     # ``gain``: how much of the error without ages is left at most. The filter and smoother
     # keep more (a few samples near a zero crossing of a rate component stop at another local
@@ -117,7 +117,7 @@ def test_estimators_with_the_ages_remove_the_timing_bias(method: str, gain: floa
 def test_a_recording_without_ages_is_estimated_as_before() -> None:
     rec, omega = _recording()
     plain = dataclasses.replace(rec, sample_age=None)
-    for method in ("ekf", "ml"):
+    for method in ("tracker", "ml"):
         a = gfimu.estimate_rate(plain, method, accel_sd=SD, omega0=omega[0])
         b = gfimu.estimate_rate(rec, method, accel_sd=SD, omega0=omega[0], use_timing=False)
         np.testing.assert_array_equal(a.omega, b.omega)

@@ -248,7 +248,7 @@ def estimate_rate(
     progress: bool = True,
     choose_image: bool | None = None,
     image_lag: float = 0.5,
-    use_timing: bool = True,
+    use_timing: bool = False,
 ) -> RateEstimate:
     """The angular rate of a recording.
 
@@ -291,13 +291,15 @@ def estimate_rate(
         negative) from the evidence of a window (see the module docs); ``False`` keeps the branch
         of the start. Default: chosen for the accelerometers alone, carried when the gyros are
         fused (they hold the branch where they read; the window's choice does not yet fuse well
-        across stretches where they clip) or the recording's sample ages are used (the choice
-        does not take them yet; asking for both is an error).
+        across stretches where they clip) or with ``use_timing`` (the choice does not take the
+        sample ages yet; asking for both is an error).
     image_lag : float
         ``"tracker"``: the delay, s, at which the causal filter decides a sample's image (from the
         data up to that much later). The smoother and ``"ml"`` choose over the whole record.
     use_timing : bool
-        Model when each channel was sampled: with ``rec.sample_age`` (and ``rec.accel_clock``,
+        Model when each channel was sampled (off by default: on the MIMU4444 recordings the
+        chosen image measured better for the accelerometers alone, and with the gyros fused and
+        clipped the ages made the clipped samples worse): with ``rec.sample_age`` (and ``rec.accel_clock``,
         ``rec.gyro_clock``) a channel of clock ``g`` reads the motion ``rec.sample_age[:, g]``
         seconds before the record time, to first order ``y(t - a) = y(t) - a dy/dt`` with the
         rate of change of the specific force as three more nuisance unknowns per sample and the
@@ -345,10 +347,16 @@ def estimate_rate(
         gyro_kw = dict(
             gyro=g, gyro_directions=dirs, gyro_sd=_gyro_sd(rec, gyro_sd, g.shape[1]), gyro_range=float(grange)
         )
+    # The image choice does not take sample ages yet, and the ages are used only when asked
+    # for: on the MIMU4444 recordings the chosen image measured better than the ages for the
+    # accelerometers alone, and with gyros clipped at 10 rad/s the ages made the clipped
+    # samples worse (the README's real-data section).
     timing = as_bool(use_timing, "use_timing") and getattr(rec, "sample_age", None) is not None
     if choose_image is None:
         choose_image = not gyro_kw and not timing
-    elif as_bool(choose_image, "choose_image") and timing:
+    else:
+        choose_image = as_bool(choose_image, "choose_image")
+    if choose_image and timing:
         raise GfimuError(
             "choose_image: the image choice does not take sample ages yet "
             "(pass use_timing=False, or choose_image=False to carry the image)"

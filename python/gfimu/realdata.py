@@ -259,12 +259,15 @@ def image_scores(
 ) -> dict[str, float]:
     """How much the image choice of the accelerometer-only estimate ``chosen`` is worth, scored
     as :func:`relative_rms` against ``ref`` on ``scored``: ``"chosen"`` (the estimate itself),
-    ``"carried"`` (the same method with the image carried from the start), ``"oracle"`` (on each
+    ``"carried"`` (the same method with the image carried from the start), ``"ages"`` (carried,
+    with the recording's sample ages), ``"oracle"`` (on each
     sample the image nearest the reference: the scale of what a perfect choice would give; it
     reads the reference), ``"shifted"`` (a control: the choices shifted by half the record), and
     ``"undecided"``, the share of the scored samples whose image has a posterior below 0.9."""
     n = chosen.n
-    carried = estimate_rate(rec, chosen.method, use_gyro=False, accel_sd=accel_sd, choose_image=False)
+    kw: dict[str, Any] = dict(use_gyro=False, accel_sd=accel_sd, choose_image=False, progress=False)
+    carried = estimate_rate(rec, chosen.method, use_timing=False, **kw)
+    aged = estimate_rate(rec, chosen.method, use_timing=True, **kw) if rec.sample_age is not None else None
     rates = chosen.image_rates
     nearest = np.argmin(np.linalg.norm(rates - ref[:, None, :], axis=2), axis=1)
     shifted = np.roll(chosen.image, n // 2)
@@ -272,6 +275,7 @@ def image_scores(
     return {
         "chosen": relative_rms(chosen.omega, ref, scored),
         "carried": relative_rms(carried.omega, ref, scored),
+        "ages": relative_rms(aged.omega, ref, scored) if aged is not None else float("nan"),
         "oracle": relative_rms(rates[k, nearest], ref, scored),
         "shifted": relative_rms(rates[k, shifted], ref, scored),
         "undecided": float(np.mean(chosen.image_probability[scored] < 0.9)) if scored.any() else float("nan"),

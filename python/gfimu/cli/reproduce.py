@@ -264,7 +264,8 @@ def results_text(ev: Evaluation) -> str:
         wrap(
             "The image of the rate (w, -w, the board's mirror (wx, wy, -wz) and its negative), "
             "accelerometers only, smoother: chosen over the record (the default, as above), carried "
-            "from the start, picked nearest the reference on every sample (an oracle: it reads the "
+            "from the start, carried with the chips' sample ages (ages: tracked from the "
+            "accelerometers), picked nearest the reference on every sample (an oracle: it reads the "
             "reference), and the choices shifted by half the record (a control); undecided: the "
             "share of samples whose image has a posterior below 0.9."
         ),
@@ -273,12 +274,12 @@ def results_text(ev: Evaluation) -> str:
     rows = [
         [
             sc.name,
-            *(fmt(sc.images[m], 3) for m in ("chosen", "carried", "oracle", "shifted")),
+            *(fmt(sc.images[m], 3) for m in ("chosen", "carried", "ages", "oracle", "shifted")),
             f"{100 * sc.images['undecided']:.1f} %",
         ]
         for sc in scores
     ]
-    out.append(table(["recording", "chosen", "carried", "oracle", "shifted", "undecided"], rows))
+    out.append(table(["recording", "chosen", "carried", "ages", "oracle", "shifted", "undecided"], rows))
     bud = ev.budget
     ps = bud.pair_sd
     out += ["", f"Error budget, on {ev.calibrated_on} with the board's calibration:"]
