@@ -82,7 +82,11 @@ def test_isolable_channels_are_isolated_on_every_layout(case, kind, sign):
     name, l, channel = case
     lay = gfimu.presets.get(name, l=l)
     sim = _spin(lay, duration=2.5, seed=2)
-    clean = _rms(gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(sim.y).omega, W, ONSET + 1000)
+    clean = _rms(
+        gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(sim.y).omega,
+        W,
+        ONSET + 1000,
+    )
     y = np.array(sim.y)
     if kind == "bias":
         y[ONSET:, channel] += sign * 10.0 * sim.accel_sd[channel]
@@ -150,10 +154,14 @@ def test_one_glitch_never_fails_for_good(integration, channel, value):
     lay = gfimu.presets.get("son2026_fig6", l=0.05)
     w = 10.0 * W / np.linalg.norm(W)
     sim = _spin(lay, w, duration=2.0)
-    clean = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, w + 0.1, p0=0.01, integration=integration).run(sim.y)
+    clean = gfimu.DifferentialAlgebraicEkf(
+        lay, FS, sim.accel_sd, w + 0.1, p0=0.01, integration=integration
+    ).run(sim.y)
     y = np.array(sim.y)
     y[1000, channel] = value
-    out = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, w + 0.1, p0=0.01, integration=integration).run(y)
+    out = gfimu.DifferentialAlgebraicEkf(
+        lay, FS, sim.accel_sd, w + 0.1, p0=0.01, integration=integration
+    ).run(y)
     assert _rms(out.omega, w, 1200) <= 1.5 * _rms(clean.omega, w, 1200)
     speed = np.linalg.norm(out.omega, axis=1)
     assert not (out.valid & (speed > 10.0 * np.linalg.norm(w))).any()
