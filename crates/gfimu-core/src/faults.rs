@@ -30,11 +30,16 @@
 //! assert!(f.detectable.iter().all(|&d| d));
 //! ```
 
+#[cfg(feature = "alloc")]
 use alloc::vec::Vec;
 
+#[cfg(feature = "alloc")]
 use crate::equations::ProjectedEquations;
+#[cfg(feature = "alloc")]
 use crate::error::Result;
+#[cfg(feature = "alloc")]
 use crate::layout::{GyroAxes, Sensor};
+#[cfg(feature = "alloc")]
 use crate::model::VariableSet;
 
 /// Residual share (`P_kk`) at or below which a channel's fault leaves no residual.
@@ -43,10 +48,12 @@ pub const DETECTABLE_TOL: f64 = 1e-9;
 /// Relative margin by which two fault residuals must differ in direction to be told apart.
 pub const ISOLATION_MARGIN: f64 = 1e-6;
 
-/// Channel count above which [`isolable_channels`] skips the pairwise check (quadratic in N)
+/// Channel count above which `isolable_channels` skips the pairwise check (quadratic in N)
 /// and calls every detectable channel isolable.
+#[cfg(feature = "alloc")]
 pub const ISOLATION_CHECK_LIMIT: usize = 4096;
 
+#[cfg(feature = "alloc")]
 /// What the redundancy of a layout shows of single-channel faults (see the module docs).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FaultCapability {
@@ -58,6 +65,7 @@ pub struct FaultCapability {
     pub isolable: Vec<bool>,
 }
 
+#[cfg(feature = "alloc")]
 /// Isolable channels from the hat matrix `A A^+` of the whitened outputs, given entry by entry
 /// (`hat(k, j)`; `P = I - hat`).
 pub fn isolable_channels(n: usize, hat: impl Fn(usize, usize) -> f64) -> Vec<bool> {
@@ -78,6 +86,7 @@ pub fn isolable_channels(n: usize, hat: impl Fn(usize, usize) -> f64) -> Vec<boo
         .collect()
 }
 
+#[cfg(feature = "alloc")]
 /// The fault capability of `sensors` with gyros on `gyro` (equal noise on every channel).
 ///
 /// # Errors
@@ -87,6 +96,7 @@ pub fn fault_capability(sensors: &[Sensor], gyro: GyroAxes) -> Result<FaultCapab
     Ok(fault_capability_of(&eq))
 }
 
+#[cfg(feature = "alloc")]
 /// The fault capability of the equations `eq` (their `A` and its pseudo-inverse, with the
 /// linear unknowns of the rate known: [`VariableSet::linear_unknowns`]).
 pub fn fault_capability_of(eq: &ProjectedEquations) -> FaultCapability {

@@ -25,7 +25,8 @@
 //! - `analysis` (with `alloc`): what a layout can estimate, per axis (Sections 2.1-2.3).
 //! - `ambiguity` (with `alloc`): the rates one sample cannot tell apart (`-w`, sign patterns,
 //!   the mirror of a planar array).
-//! - `faults` (with `alloc`): which single-channel faults the redundancy detects and isolates.
+//! - [`faults`]: which single-channel faults the redundancy detects and isolates (the analysis
+//!   with `alloc`; its tolerances, which the filter's isolation uses, without).
 //! - [`crb`]: Cramér-Rao bound of snapshot estimates of `(w, wdot, f)`.
 //! - `ml` (with `alloc`): Gauss-Newton maximum-likelihood snapshot estimator.
 //! - `design` (with `alloc`): rule-based placement, scoring, optimiser, sweep generators.
@@ -103,7 +104,6 @@ pub mod equations_map {}
 pub mod error;
 #[cfg(feature = "alloc")]
 pub mod estimators;
-#[cfg(feature = "alloc")]
 pub mod faults;
 pub mod indices;
 pub mod interrupt;
