@@ -26,6 +26,7 @@ Protocol (per evaluated recording):
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -163,7 +164,11 @@ def evaluate_mimu4444(
     base = recs[calibration_index]
     steps = progress_bar(len(recs) + 1 + (len(recs) == 1), "mimu4444", wanted(progress), unit="step")
     _step(steps, f"calibrating {Path(paths[calibration_index]).stem}", 0)
-    cal_a = calibrate(base, intervals=rests[calibration_index], progress=False)
+    with warnings.catch_warnings():
+        # A recording with too little motion has no chip clocks; the scores below say what is
+        # missing, and --plot-timing says it of the clocks.
+        warnings.filterwarnings("ignore", message="calibrate: no chip clocks", category=UserWarning)
+        cal_a = calibrate(base, intervals=rests[calibration_index], progress=False)
     out = []
     for i, (path, rec) in enumerate(zip(paths, recs, strict=True)):
         if len(recs) > 1 and i == calibration_index:
