@@ -58,9 +58,9 @@ use alloc::vec::Vec;
 
 use nalgebra::{Matrix3, SMatrix, Vector3, Vector6};
 
-use super::filter::{RateTracker, TrackReport, TrackerOptions, information, track_flags};
+use super::filter::{RateTracker, TrackReport, TrackerOptions, track_flags};
 use super::model::{Matrix6, SampleSums, Tensors, TrackingModel};
-use super::series::{RateSeries, Samples};
+use super::series::{RateSeries, Samples, smooth_backward};
 use super::update::GyroInformation;
 use crate::ekf::small::{Cholesky, cholesky, symmetric};
 use crate::error::{Error, Result};
@@ -870,7 +870,8 @@ pub fn track_images<B: AsRef<[f64]>>(
         rates: Vec::with_capacity(n * k * 3),
     };
     let record = |out: &mut RateSeries, img: &mut ImageSeries, d: &ImageDecision| {
-        push_report(out, &d.report);
+        let r = &d.report;
+        out.push(&r.posterior, &r.covariance, r.residual, r.gamma, r.flags);
         img.label.push(d.label as u8);
         img.posterior.extend_from_slice(&d.posterior[..k]);
         for r in &d.rates[..k] {
@@ -997,58 +998,19 @@ pub fn track_images<B: AsRef<[f64]>>(
             mapped_reports.push(rep);
         }
     }
-    if smooth && n > 1 {
+    if smooth {
         let (f, _) = tracker.transition();
-        let mut xs = mapped_reports[n - 1].posterior;
-        let mut ps = mapped_reports[n - 1].covariance;
-        for kk in (0..n - 1).rev() {
-            if kk % CHECK_EVERY == 0 {
-                interrupt::check(keep_going)?;
-            }
-            let (now, next) = (&mapped_reports[kk], &mapped_reports[kk + 1]);
-            match information(&next.prior_covariance) {
-                Some(inv) => {
-                    let c = now.covariance * f.transpose() * inv;
-                    xs = now.posterior + c * (xs - next.prior);
-                    ps = symmetric(
-                        &(now.covariance + c * (ps - next.prior_covariance) * c.transpose()),
-                    );
-                }
-                None => {
-                    xs = now.posterior;
-                    ps = now.covariance;
-                }
-            }
-            set_state(&mut out, kk, &xs, &ps);
+        smooth_backward(&mapped_reports, &f, keep_going, |kk, xs, ps| {
+            out.set(kk, xs, ps);
             // The smoothed rate under every image, from the smoothed rate of the chosen one.
-            let l = labels[kk];
-            let base = set.map(l).transpose() * Vector3::new(xs[0], xs[1], xs[2]);
+            let base = set.map(labels[kk]).transpose() * Vector3::new(xs[0], xs[1], xs[2]);
             for j in 0..k {
                 let r = set.map(j) * base;
                 img.rates[(kk * k + j) * 3..(kk * k + j + 1) * 3].copy_from_slice(r.as_slice());
             }
-        }
+        })?;
     }
     Ok((out, img))
-}
-
-fn push_report(out: &mut RateSeries, r: &TrackReport) {
-    out.omega
-        .push([r.posterior[0], r.posterior[1], r.posterior[2]]);
-    out.omega_dot
-        .push([r.posterior[3], r.posterior[4], r.posterior[5]]);
-    out.covariance.push(core::array::from_fn(|i| {
-        core::array::from_fn(|j| r.covariance[(i, j)])
-    }));
-    out.residual.push(r.residual);
-    out.gamma.push(r.gamma);
-    out.flags.push(r.flags);
-}
-
-fn set_state(out: &mut RateSeries, k: usize, x: &Vector6<f64>, p: &Matrix6) {
-    out.omega[k] = [x[0], x[1], x[2]];
-    out.omega_dot[k] = [x[3], x[4], x[5]];
-    out.covariance[k] = core::array::from_fn(|i| core::array::from_fn(|j| p[(i, j)]));
 }
 
 #[cfg(test)]

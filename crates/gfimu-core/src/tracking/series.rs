@@ -43,7 +43,14 @@ impl RateSeries {
         }
     }
 
-    fn push(&mut self, x: &Vector6<f64>, p: &Matrix6, residual: f64, gamma: f64, flags: u8) {
+    pub(crate) fn push(
+        &mut self,
+        x: &Vector6<f64>,
+        p: &Matrix6,
+        residual: f64,
+        gamma: f64,
+        flags: u8,
+    ) {
         self.omega.push([x[0], x[1], x[2]]);
         self.omega_dot.push([x[3], x[4], x[5]]);
         self.covariance.push(core::array::from_fn(|i| {
@@ -198,35 +205,50 @@ pub fn track<B: AsRef<[f64]>>(
             reports.push(r);
         }
     }
-    if smooth && n > 1 {
+    if smooth {
         let (f, _) = tracker.transition();
-        let mut xs = reports[n - 1].posterior;
-        let mut ps = reports[n - 1].covariance;
-        for k in (0..n - 1).rev() {
-            if k % CHECK_EVERY == 0 {
-                interrupt::check(keep_going)?;
-            }
-            let (now, next) = (&reports[k], &reports[k + 1]);
-            // C = P_k F^T (P^-_{k+1})^{-1}.
-            let Some(inv) = information(&next.prior_covariance) else {
-                xs = now.posterior;
-                ps = now.covariance;
-                out.set(k, &xs, &ps);
-                continue;
-            };
+        smooth_backward(&reports, &f, keep_going, |k, x, p| out.set(k, x, p))?;
+    }
+    Ok(out)
+}
+
+/// The Rauch-Tung-Striebel backward pass over the filter's `reports` (transition `f`):
+/// `C = P_k F^T (P^-_{k+1})^{-1}`, `x_k^s = x_k + C (x_{k+1}^s - x^-_{k+1})`,
+/// `P_k^s = P_k + C (P_{k+1}^s - P^-_{k+1}) C^T`, handed to `each(k, x_k^s, P_k^s)` from the
+/// last-but-one sample back to the first (a prior that cannot be inverted restarts the pass
+/// at the filtered estimate).
+pub(crate) fn smooth_backward(
+    reports: &[TrackReport],
+    f: &Matrix6,
+    keep_going: KeepGoing<'_>,
+    mut each: impl FnMut(usize, &Vector6<f64>, &Matrix6),
+) -> Result<()> {
+    let Some(last) = reports.last() else {
+        return Ok(());
+    };
+    let (mut xs, mut ps) = (last.posterior, last.covariance);
+    for k in (0..reports.len() - 1).rev() {
+        if k % CHECK_EVERY == 0 {
+            interrupt::check(keep_going)?;
+        }
+        let (now, next) = (&reports[k], &reports[k + 1]);
+        if let Some(inv) = information(&next.prior_covariance) {
             let c = now.covariance * f.transpose() * inv;
             xs = now.posterior + c * (xs - next.prior);
             ps = crate::ekf::small::symmetric(
                 &(now.covariance + c * (ps - next.prior_covariance) * c.transpose()),
             );
-            out.set(k, &xs, &ps);
+        } else {
+            xs = now.posterior;
+            ps = now.covariance;
         }
+        each(k, &xs, &ps);
     }
-    Ok(out)
+    Ok(())
 }
 
 impl RateSeries {
-    fn set(&mut self, k: usize, x: &Vector6<f64>, p: &Matrix6) {
+    pub(crate) fn set(&mut self, k: usize, x: &Vector6<f64>, p: &Matrix6) {
         self.omega[k] = [x[0], x[1], x[2]];
         self.omega_dot[k] = [x[3], x[4], x[5]];
         self.covariance[k] = core::array::from_fn(|i| core::array::from_fn(|j| p[(i, j)]));
