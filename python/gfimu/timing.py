@@ -234,9 +234,9 @@ def track_clocks(
     span: tuple[int, int] | None = None,
     period: float = MPU9150_PERIOD,
     window: float = WINDOW,
-    common_rate_span: float = 0.1,
+    common_rate_span: float = 0.2,
 ) -> ClockFit:
-    """Phases and drift of the clocks from the accelerometers alone, the rate offsets known.
+    """Phases, rates and drift of the clocks from the accelerometers alone, from the board's rate offsets.
 
     Parameters
     ----------
@@ -247,8 +247,10 @@ def track_clocks(
         :attr:`ClockFit.rate_offset` of another recording).
     common_rate : float
         The mean rate, cycles/s, searched within ``common_rate_span`` of this value in steps of
-        0.01 (on the MIMU4444 it moves by up to 0.17 cycles/s between recordings: widen the
-        span where the tracked ages do not explain the residual).
+        0.02 (on the MIMU4444 it moves by up to 0.17 cycles/s between recordings: widen the
+        span where the tracked ages do not explain the residual). Each clock's own rate is
+        then fitted to the recording (the offsets move by up to 0.02 cycles/s, whole cycles
+        over a minute), window by window (see the core's ``timing::track_clocks``).
     span, period, window
         As in :func:`fit_gyro_clocks`.
 

@@ -465,24 +465,50 @@ impl ClockData {
         Ok(out)
     }
 
-    /// Cost over `records` of clock `c` at the ages `age_c[i]` (one per record of `records`),
-    /// the other clocks at `ages`.
-    fn clock_cost(
+    /// Costs over `records` of clock `c` at each of `out.len()` alternatives, clock `c` of
+    /// record `i` at age `age_c(i, j)` in alternative `j`, the other clocks at `ages`: the
+    /// sums of [`ClockData::record_cost`]. The part of each record's normal equations without
+    /// clock `c` is formed once, so an alternative costs a 3 x 3 solve.
+    fn clock_costs(
         &self,
         records: &[usize],
         ages: &[f64],
         c: usize,
-        age_c: &[f64],
-        buf: &mut [f64],
-    ) -> f64 {
+        age_c: impl Fn(usize, usize) -> f64,
+        out: &mut [f64],
+    ) {
         let k = self.k;
-        let mut s = 0.0;
+        out.fill(0.0);
         for (i, &r) in records.iter().enumerate() {
-            buf.copy_from_slice(&ages[r * k..(r + 1) * k]);
-            buf[c] = age_c[i];
-            s += self.record_cost(r, buf).0;
+            let a = &ages[r * k..(r + 1) * k];
+            let h = &self.h[r * k..(r + 1) * k];
+            // nm(a_c) = rest + a_c lin + a_c^2 Q_cc, rhs(a_c) = rhs0 - a_c h_c.
+            let mut rest = Mat3::zeros();
+            let mut lin = Mat3::zeros();
+            let mut ah0 = Vec3::zeros();
+            for d in (0..k).filter(|&d| d != c) {
+                ah0 += h[d] * a[d];
+                lin += (self.q[c * k + d] + self.q[d * k + c]) * a[d];
+                for e in (0..k).filter(|&e| e != c) {
+                    rest += self.q[d * k + e] * (a[d] * a[e]);
+                }
+            }
+            let qcc = self.q[c * k + c];
+            let start = self.start[r];
+            for (j, o) in out.iter_mut().enumerate() {
+                let ac = age_c(i, j);
+                let quad = rest + lin * ac + qcc * (ac * ac);
+                let ah = ah0 + h[c] * ac;
+                let nm = quad + Mat3::identity() * self.ridge;
+                let rhs = start * self.ridge - ah;
+                let x = nm.cholesky().map_or(Vec3::zeros(), |ch| ch.solve(&rhs));
+                let d = x - start;
+                *o += self.ee[r]
+                    + 2.0 * x.dot(&ah)
+                    + x.dot(&(quad * x))
+                    + self.ridge * d.norm_squared();
+            }
         }
-        s
     }
 }
 
@@ -514,7 +540,7 @@ impl Default for ClockOptions {
             rate_step: 0.002,
             window: 4.0,
             rounds: 4,
-            common_rate_span: 0.1,
+            common_rate_span: 0.2,
         }
     }
 }
@@ -595,7 +621,8 @@ fn windows(data: &ClockData, length: f64) -> Vec<(f64, Vec<usize>)> {
 }
 
 /// One-dimensional search of the phase offset of clock `c` in `records`: the offset in
-/// `-span ..= span` cycles (steps of `step`) with the least cost, refined by a parabola.
+/// `centre - span ..= centre + span` cycles (steps of `step`) with the least cost, refined by
+/// a parabola.
 #[allow(clippy::too_many_arguments)]
 fn search_offset(
     data: &ClockData,
@@ -603,26 +630,26 @@ fn search_offset(
     ages: &[f64],
     c: usize,
     records: &[usize],
+    centre: f64,
     span: f64,
     step: f64,
-    buf: &mut [f64],
 ) -> f64 {
     let steps = (span / step).round() as i64;
-    let mut age_c = vec![0.0; records.len()];
-    let mut costs = Vec::with_capacity((2 * steps + 1) as usize);
-    for s in -steps..=steps {
-        let off = s as f64 * step;
-        for (i, &r) in records.iter().enumerate() {
-            age_c[i] = model.period * frac(model.cycles(c, data.t[r]) + off);
-        }
-        costs.push(data.clock_cost(records, ages, c, &age_c, buf));
-    }
+    let mut costs = vec![0.0; (2 * steps + 1) as usize];
+    let offset = |j: usize| centre + (j as i64 - steps) as f64 * step;
+    data.clock_costs(
+        records,
+        ages,
+        c,
+        |i, j| model.period * frac(model.cycles(c, data.t[records[i]]) + offset(j)),
+        &mut costs,
+    );
     let j = costs
         .iter()
         .enumerate()
         .min_by(|a, b| a.1.total_cmp(b.1))
         .map_or(0, |(j, _)| j);
-    let mut off = (j as i64 - steps) as f64 * step;
+    let mut off = offset(j);
     if j > 0 && j + 1 < costs.len() {
         let (a, b, cc) = (costs[j - 1], costs[j], costs[j + 1]);
         let den = a - 2.0 * b + cc;
@@ -714,7 +741,6 @@ fn refine(data: &ClockData, mut model: ClockModel, opts: &ClockOptions, span: f6
     let k = data.k;
     let wins = windows(data, opts.window);
     let nw = wins.len();
-    let mut buf = vec![0.0; k];
     let mut phase = vec![f64::NAN; nw * k];
     for _ in 0..2 {
         let ages = model_ages(&model, &data.t);
@@ -722,8 +748,7 @@ fn refine(data: &ClockData, mut model: ClockModel, opts: &ClockOptions, span: f6
             let mut local = ages.clone();
             for _sweep in 0..2 {
                 for c in 0..k {
-                    let off =
-                        search_offset(data, &model, &local, c, recs, span, span / 20.0, &mut buf);
+                    let off = search_offset(data, &model, &local, c, recs, 0.0, span, span / 20.0);
                     phase[w * k + c] = off;
                     for &r in recs {
                         local[r * k + c] = model.period * frac(model.cycles(c, data.t[r]) + off);
@@ -873,11 +898,25 @@ fn circular_fit(
     (best.1, frac(best.2))
 }
 
-/// Tracks the clocks where their rate offsets are known: the rates are `offsets + common`, the
-/// common rate searched within [`ClockOptions::common_rate_span`] of `common_rate`, the
-/// phases searched (each clock in turn over a grid of 32 phases, from every clock at phase 0,
-/// three sweeps), then refined per window with the common drift (see [`fit_clocks`]). Works
-/// from data without a usable first guess of the rate of change (the accelerometers).
+/// Tracks the clocks where their rate offsets are known (e.g. from the gyros of another
+/// recording of the board), from any data (the accelerometers alone), window by window
+/// ([`ClockOptions::window`]):
+///
+/// 1. an anchor, a window of much motion (the largest residual power of the common model)
+///    with its neighbours: the rates `offsets + common`, the common rate searched within
+///    [`ClockOptions::common_rate_span`] of `common_rate` in steps of [`COMMON_RATE_STEP`],
+///    the phases searched (each clock in turn over a grid of 32 phases, from every clock at
+///    phase 0, three sweeps);
+/// 2. outward from the anchor, window by window, the offsets of every clock's phase from that
+///    model, predicted by a line through the last four windows' offsets, then a shift common
+///    to all searched over the whole cycle, then each clock within a quarter cycle of it: a
+///    recording's rate offsets differ from the given ones by up to a few hundredths of a cycle
+///    per second, whole cycles over a minute, and its common rate by tenths;
+/// 3. per clock a line (its own rate and phase) and the common drift through the windows'
+///    offsets, refined as in [`fit_clocks`].
+///
+/// Of the [`ANCHORS`] windows of the most motion tried as the anchor, the fit with the least
+/// residual is kept (a search from one anchor can settle in a wrong minimum).
 ///
 /// # Errors
 /// Bad options, offsets of another length than the clocks, or no usable record.
@@ -897,44 +936,169 @@ pub fn track_clocks(
             detail: detail!("{common_rate}"),
         });
     }
-    let n = data.n();
+    let wins = windows(data, opts.window);
+    let motion = |recs: &[usize]| recs.iter().map(|&r| data.ee[r]).sum::<f64>() / recs.len() as f64;
+    let mut by_motion: Vec<usize> = (0..wins.len()).collect();
+    by_motion.sort_by(|&a, &b| motion(&wins[b].1).total_cmp(&motion(&wins[a].1)));
+    let mut best: Option<ClockFit> = None;
+    for &anchor in by_motion.iter().take(ANCHORS) {
+        let fit = track_from(data, &wins, anchor, offsets, common_rate, opts)?;
+        if best.as_ref().is_none_or(|b| fit.residual.0 < b.residual.0) {
+            best = Some(fit);
+        }
+    }
+    best.ok_or(Error::Unsupported("timing: no usable record".into()))
+}
+
+/// How many windows of the most motion [`track_clocks`] tries as the anchor.
+pub const ANCHORS: usize = 3;
+
+/// [`track_clocks`] from the window `anchor`.
+fn track_from(
+    data: &ClockData,
+    wins: &[(f64, Vec<usize>)],
+    anchor: usize,
+    offsets: &[f64],
+    common_rate: f64,
+    opts: &ClockOptions,
+) -> Result<ClockFit> {
+    let k = data.k;
     let p = opts.period;
-    let used: Vec<usize> = (0..n).filter(|&r| data.valid[r]).collect();
-    let t0 = data.t[used[0]];
-    // The search runs on every third usable record (the phases are constant and the cost is
-    // smooth in them); the windows' refinement uses them all.
-    let sub: Vec<usize> = used.iter().copied().step_by(3).collect();
-    let mut buf = vec![0.0; k];
+    let t0 = wins[anchor].0;
+    let block: Vec<usize> = wins[anchor.saturating_sub(1)..(anchor + 2).min(wins.len())]
+        .iter()
+        .flat_map(|w| w.1.iter().copied())
+        .step_by(2)
+        .collect();
+    let model = anchor_model(data, &block, offsets, common_rate, t0, opts)?;
+
+    // Each window's offsets, outward from the anchor.
+    let nw = wins.len();
+    let mut phase = vec![f64::NAN; nw * k];
+    let base = model_ages(&model, &data.t);
+    let order = (anchor..nw).chain((0..anchor).rev());
+    for w in order {
+        let step_dir: isize = if w >= anchor { -1 } else { 1 };
+        let mut local = base.clone();
+        let mut centre = vec![0.0; k];
+        for (c, cen) in centre.iter_mut().enumerate() {
+            *cen = predicted_offset(wins, &phase, k, c, w, step_dir);
+        }
+        // A common shift first (over the whole cycle: the prediction's common rate may be
+        // off), then each clock near it.
+        let shift = common_shift(data, &model, &wins[w].1, &centre);
+        for (c, cen) in centre.iter_mut().enumerate() {
+            *cen += shift;
+            for &r in &wins[w].1 {
+                local[r * k + c] = p * frac(model.cycles(c, data.t[r]) + *cen);
+            }
+        }
+        for _sweep in 0..2 {
+            for c in 0..k {
+                let off =
+                    search_offset(data, &model, &local, c, &wins[w].1, centre[c], 0.25, 0.0125);
+                phase[w * k + c] = off;
+                for &r in &wins[w].1 {
+                    local[r * k + c] = p * frac(model.cycles(c, data.t[r]) + off);
+                }
+            }
+        }
+    }
+    let wt: Vec<f64> = wins.iter().map(|w| w.0).collect();
+    let (fits, drift) = lines(&wt, &phase, k, t0);
+    let mut model = model;
+    for (c, f) in fits.iter().enumerate() {
+        model.rate[c] += f.0;
+        model.phase[c] = frac(model.phase[c] + f.1);
+    }
+    model.drift_t = wt;
+    model.drift = drift;
+    Ok(refine(data, model, opts, 0.25))
+}
+
+/// The shift in `-0.5 .. 0.5` cycles (a grid of 40, refined by a parabola) common to every
+/// clock's offset `centre` with the least cost over `records`.
+fn common_shift(data: &ClockData, model: &ClockModel, records: &[usize], centre: &[f64]) -> f64 {
+    let k = data.k;
+    let grid = 40usize;
+    let mut a = vec![0.0; k];
+    let costs: Vec<f64> = (0..grid)
+        .map(|g| {
+            let shift = g as f64 / grid as f64 - 0.5;
+            records
+                .iter()
+                .map(|&r| {
+                    for (c, v) in a.iter_mut().enumerate() {
+                        *v = model.period * frac(model.cycles(c, data.t[r]) + centre[c] + shift);
+                    }
+                    data.record_cost(r, &a).0
+                })
+                .sum()
+        })
+        .collect();
+    let j = costs
+        .iter()
+        .enumerate()
+        .min_by(|x, y| x.1.total_cmp(y.1))
+        .map_or(0, |(j, _)| j);
+    let (lo, hi) = (costs[(j + grid - 1) % grid], costs[(j + 1) % grid]);
+    let den = lo - 2.0 * costs[j] + hi;
+    let frac_step = if den > 0.0 {
+        0.5 * (lo - hi) / den
+    } else {
+        0.0
+    };
+    (j as f64 + frac_step) / grid as f64 - 0.5
+}
+
+/// The step of the common rates [`track_clocks`] searches, cycles/s.
+pub const COMMON_RATE_STEP: f64 = 0.02;
+
+/// The model of the anchor `records`: rates `offsets + common`, the common rate and the
+/// phases at `t0` searched (see [`track_clocks`]).
+fn anchor_model(
+    data: &ClockData,
+    records: &[usize],
+    offsets: &[f64],
+    common_rate: f64,
+    t0: f64,
+    opts: &ClockOptions,
+) -> Result<ClockModel> {
+    let k = data.k;
+    let p = opts.period;
     let grid = 32usize;
     let n_common = if opts.common_rate_span > 0.0 {
-        (2.0 * opts.common_rate_span / 0.01).round() as usize + 1
+        (2.0 * opts.common_rate_span / COMMON_RATE_STEP).round() as usize + 1
     } else {
         1
     };
     let mut best: Option<(f64, ClockModel)> = None;
+    let mut costs = vec![0.0; grid];
     for jr in 0..n_common {
-        let cr = common_rate - opts.common_rate_span + jr as f64 * 0.01;
+        let cr = common_rate - opts.common_rate_span + jr as f64 * COMMON_RATE_STEP;
         let rates: Vec<f64> = offsets.iter().map(|o| o + cr).collect();
         let mut model = ClockModel::new(p, t0, rates, vec![0.0; k])?;
         let mut ages = model_ages(&model, &data.t);
-        let mut age_c = vec![0.0; sub.len()];
         let mut cost = f64::INFINITY;
         for _sweep in 0..3 {
             for c in 0..k {
-                let mut bc = (f64::INFINITY, 0.0);
-                for g in 0..grid {
-                    let ph = g as f64 / grid as f64;
-                    for (i, &r) in sub.iter().enumerate() {
-                        age_c[i] = p * frac(ph + model.rate[c] * (data.t[r] - t0));
-                    }
-                    let v = data.clock_cost(&sub, &ages, c, &age_c, &mut buf);
-                    if v < bc.0 {
-                        bc = (v, ph);
-                    }
-                }
+                let rate = model.rate[c];
+                data.clock_costs(
+                    records,
+                    &ages,
+                    c,
+                    |i, g| p * frac(g as f64 / grid as f64 + rate * (data.t[records[i]] - t0)),
+                    &mut costs,
+                );
+                let g = costs
+                    .iter()
+                    .enumerate()
+                    .min_by(|a, b| a.1.total_cmp(b.1))
+                    .map_or(0, |(g, _)| g);
+                let bc = (costs[g], g as f64 / grid as f64);
                 model.phase[c] = bc.1;
                 cost = bc.0;
-                for &r in &sub {
+                for &r in records {
                     ages[r * k + c] = model.age(c, data.t[r]);
                 }
             }
@@ -943,39 +1107,40 @@ pub fn track_clocks(
             best = Some((cost, model));
         }
     }
-    let (_, model) = best.ok_or(Error::Unsupported("timing: no usable record".into()))?;
-    // Rates keep their offsets: the refinement's per-clock lines are replaced by their mean
-    // slope (a common rate) before the drift is taken.
-    let fit = refine(data, model, opts, 0.25);
-    Ok(keep_offsets(data, fit, offsets, opts))
+    best.map(|b| b.1)
+        .ok_or(Error::Unsupported("timing: no usable record".into()))
 }
 
-/// The fit with every clock's rate moved to `offsets + common` (the mean rate less the mean
-/// offset): what [`track_clocks`] estimates is a common rate, not the clocks' own.
-fn keep_offsets(
-    data: &ClockData,
-    mut fit: ClockFit,
-    offsets: &[f64],
-    _opts: &ClockOptions,
-) -> ClockFit {
-    let k = offsets.len();
-    let mean_rate = fit.model.rate.iter().sum::<f64>() / k as f64;
-    let mean_off = offsets.iter().sum::<f64>() / k as f64;
-    for (c, &off) in offsets.iter().enumerate() {
-        let new = off + mean_rate - mean_off;
-        let delta = new - fit.model.rate[c];
-        fit.model.rate[c] = new;
-        // Keep the phase at the centre of the records where the rate changed.
-        let used: Vec<f64> = (0..data.n())
-            .filter(|&r| data.valid[r])
-            .map(|r| data.t[r])
-            .collect();
-        let tc = used.iter().sum::<f64>() / used.len().max(1) as f64;
-        fit.model.phase[c] = frac(fit.model.phase[c] - delta * (tc - fit.model.t0));
+/// The offset of clock `c` in window `w` predicted from the windows already tracked on the
+/// side `step` (-1: earlier, +1: later): a line through up to four of them, their value if one,
+/// 0 if none.
+fn predicted_offset(
+    wins: &[(f64, Vec<usize>)],
+    phase: &[f64],
+    k: usize,
+    c: usize,
+    w: usize,
+    step: isize,
+) -> f64 {
+    let pts: Vec<(f64, f64)> = (1..=4)
+        .map(|i| w as isize + step * i)
+        .take_while(|&j| j >= 0 && (j as usize) < wins.len())
+        .map(|j| (wins[j as usize].0, phase[j as usize * k + c]))
+        .take_while(|p| p.1.is_finite())
+        .collect();
+    match pts.len() {
+        0 => 0.0,
+        1 => pts[0].1,
+        m => {
+            let m = m as f64;
+            let (tb, pb) = pts
+                .iter()
+                .fold((0.0, 0.0), |s, q| (s.0 + q.0 / m, s.1 + q.1 / m));
+            let stt: f64 = pts.iter().map(|q| (q.0 - tb).powi(2)).sum();
+            let slope = pts.iter().map(|q| (q.0 - tb) * (q.1 - pb)).sum::<f64>() / stt;
+            pb + slope * (wins[w].0 - tb)
+        }
     }
-    let ages = model_ages(&fit.model, &data.t);
-    fit.residual.0 = data.residual_power(&ages).unwrap_or(f64::NAN);
-    fit
 }
 
 /// The circular difference of two ages, s, in `[-P/2, P/2)`.

@@ -295,3 +295,61 @@ fn bad_input_is_an_error() {
     };
     assert!(opts.check().is_err());
 }
+
+#[test]
+fn tracking_follows_offsets_and_a_common_rate_that_moved() {
+    // The recording's rate offsets differ from the given ones by up to 0.02 cycles/s (1.6
+    // cycles over the 80 s) and its common rate by 0.15 cycles/s.
+    const MOVED: [f64; 8] = [-0.018, -0.008, 0.013, 0.004, -0.008, -0.012, 0.011, 0.018];
+    let rates: Vec<f64> = RATES.iter().zip(MOVED).map(|(r, m)| r + m).collect();
+    let model = ClockModel::new(1e-3, 0.0, rates, PHASES.to_vec())
+        .unwrap()
+        .with_drift(vec![0.0, 40.0, 80.0], vec![0.0, 0.1, -0.05])
+        .unwrap();
+    let t = times(62 * 80);
+    let d = accel_data(&t, &model, 0.01);
+    let mean = RATES.iter().sum::<f64>() / 8.0;
+    let offsets: Vec<f64> = RATES.iter().map(|r| r - mean).collect();
+    let fit = track_clocks(&d, &offsets, mean - 0.15, &ClockOptions::default()).unwrap();
+    let err = age_error(&fit.model, &model, &t);
+    assert!(err < 0.05e-3, "age error {err}");
+    // The given offsets held fixed (each clock's phase from the start, no rate of its own)
+    // miss by much more.
+    let held = ClockModel::new(
+        1e-3,
+        0.0,
+        offsets.iter().map(|o| o + mean).collect(),
+        PHASES.to_vec(),
+    )
+    .unwrap();
+    assert!(age_error(&held, &model, &t) > 0.2e-3);
+}
+
+#[test]
+fn clock_costs_are_the_record_costs() {
+    let model = truth();
+    let t = times(200);
+    let d = accel_data(&t, &model, 0.01);
+    let ages = model_ages(&model, &t);
+    let records: Vec<usize> = (5..60).collect();
+    let alt = |i: usize, j: usize| 1e-4 * ((i * 7 + j * 3) % 10) as f64;
+    let mut out = vec![0.0; 4];
+    for c in [0, 3, 7] {
+        d.clock_costs(&records, &ages, c, alt, &mut out);
+        for (j, &got) in out.iter().enumerate() {
+            let direct: f64 = records
+                .iter()
+                .enumerate()
+                .map(|(i, &r)| {
+                    let mut a = ages[r * 8..(r + 1) * 8].to_vec();
+                    a[c] = alt(i, j);
+                    d.record_cost(r, &a).0
+                })
+                .sum();
+            assert!(
+                (got - direct).abs() <= 1e-9 * direct.abs().max(1e-12),
+                "{c} {j}: {got} {direct}"
+            );
+        }
+    }
+}
