@@ -1001,6 +1001,17 @@ def clock_residuals(
     ridge: float,
     ages: npt.NDArray[np.float64],
 ) -> tuple[float, float]: ...
+def clock_at_record_time(
+    t: npt.NDArray[np.float64],
+    y: npt.NDArray[np.float64],
+    valid: npt.NDArray[np.bool_],
+    common: npt.NDArray[np.float64],
+    directions: npt.NDArray[np.float64],
+    clock: npt.NDArray[np.int64],
+    start_from: int,
+    ridge: float,
+    ages: npt.NDArray[np.float64],
+) -> npt.NDArray[np.float64]: ...
 def clock_ages(
     t: npt.NDArray[np.float64],
     period: float,

@@ -51,6 +51,7 @@ from gfimu._arrays import (
 from gfimu._core import GfimuError
 from gfimu._progress import Status, wanted
 from gfimu.io.recording import ArrayRecording
+from gfimu.timing import at_record_time
 
 __all__ = ["METHODS", "MotionModel", "RateEstimate", "estimate_rate"]
 
@@ -248,7 +249,7 @@ def estimate_rate(
     progress: bool = True,
     choose_image: bool | None = None,
     image_lag: float = 0.5,
-    use_timing: bool = False,
+    use_timing: bool | None = None,
 ) -> RateEstimate:
     """The angular rate of a recording.
 
@@ -291,20 +292,22 @@ def estimate_rate(
         negative) from the evidence of a window (see the module docs); ``False`` keeps the branch
         of the start. Default: chosen for the accelerometers alone, carried when the gyros are
         fused (they hold the branch where they read; the window's choice does not yet fuse well
-        across stretches where they clip) or with ``use_timing`` (the choice does not take the
-        sample ages yet; asking for both is an error).
+        across stretches where they clip).
     image_lag : float
         ``"tracker"``: the delay, s, at which the causal filter decides a sample's image (from the
         data up to that much later). The smoother and ``"ml"`` choose over the whole record.
-    use_timing : bool
-        Model when each channel was sampled (off by default: on the MIMU4444 recordings the
-        chosen image measured better for the accelerometers alone, and with the gyros fused and
-        clipped the ages made the clipped samples worse): with ``rec.sample_age`` (and ``rec.accel_clock``,
-        ``rec.gyro_clock``) a channel of clock ``g`` reads the motion ``rec.sample_age[:, g]``
-        seconds before the record time, to first order ``y(t - a) = y(t) - a dy/dt`` with the
-        rate of change of the specific force as three more nuisance unknowns per sample and the
-        centripetal term at ``w - a wdot`` (see the core's ``tracking::age``); a gyro reads
-        ``w - a wdot``. ``False``, or a recording without ages: every channel at ``t``.
+    use_timing : bool, optional
+        Model when each channel was sampled, from ``rec.sample_age`` (and ``rec.accel_clock``,
+        ``rec.gyro_clock``): a channel of clock ``g`` reads the motion ``rec.sample_age[:, g]``
+        seconds before the record time. Default: whenever the recording has ages
+        (:meth:`gfimu.calibration.ArrayCalibration.apply` fills them); ``False``, or a
+        recording without ages: every channel at ``t``. With the image chosen, the
+        accelerometers are moved to the record time first
+        (:func:`gfimu.timing.at_record_time`: to first order, with the rate of change of the
+        specific force fitted per sample); with the image carried, the filter models the ages
+        itself, ``y(t - a) = y(t) - a dy/dt`` with the rate of change of the specific force as
+        three more nuisance unknowns per sample and the centripetal term at ``w - a wdot``
+        (see the core's ``tracking::age``), and a gyro reads ``w - a wdot``.
 
     Returns
     -------
@@ -347,23 +350,21 @@ def estimate_rate(
         gyro_kw = dict(
             gyro=g, gyro_directions=dirs, gyro_sd=_gyro_sd(rec, gyro_sd, g.shape[1]), gyro_range=float(grange)
         )
-    # The image choice does not take sample ages yet, and the ages are used only when asked
-    # for: on the MIMU4444 recordings the chosen image measured better than the ages for the
-    # accelerometers alone, and with gyros clipped at 10 rad/s the ages made the clipped
-    # samples worse (the README's real-data section).
-    timing = as_bool(use_timing, "use_timing") and getattr(rec, "sample_age", None) is not None
+    ages = getattr(rec, "sample_age", None)
+    timing = ages is not None and (use_timing is None or as_bool(use_timing, "use_timing"))
     if choose_image is None:
-        choose_image = not gyro_kw and not timing
+        choose_image = not gyro_kw
     else:
         choose_image = as_bool(choose_image, "choose_image")
-    if choose_image and timing:
-        raise GfimuError(
-            "choose_image: the image choice does not take sample ages yet "
-            "(pass use_timing=False, or choose_image=False to carry the image)"
-        )
+    if timing and choose_image:
+        # The image bank on the channels moved to the record time (first order, the rate of
+        # change of the specific force fitted per sample); the gyros, if fused, read at it.
+        accel = at_record_time(rec)
+        with np.errstate(invalid="ignore"):
+            accel[np.abs(np.asarray(rec.accel)) >= rng] = np.nan
     w0 = _start(omega0, gyro_kw)
     status = Status(f"estimate_rate: {chosen} over {accel.shape[0]} samples", wanted(progress))
-    if timing:
+    if timing and not choose_image:
         gyro_kw = dict(gyro_kw, **_timing(rec, gyro is not None))
     args = _Arrays(np.ascontiguousarray(lay.positions), np.ascontiguousarray(lay.directions), sd, accel, fs)
     # The image: over the whole record (smoother, ml) or `image_lag` late (ekf).

@@ -283,6 +283,55 @@ def track_clocks(
     return _checked(_fit(res, "accelerometers"))
 
 
+def at_record_time(rec: ArrayRecording, ages: np.ndarray | None = None) -> np.ndarray:
+    """The accelerometers moved to the record time, ``(n, N)`` m/s^2.
+
+    A channel of clock ``c`` sampled ``a_c`` before the record time reads, to first order,
+    ``y_k(t - a_c) = y_k(t) - a_c d_k . fdot`` with ``fdot`` the rate of change of the specific
+    force; ``fdot`` is fitted per record with the free rigid-body model ``d . (s + W r)`` (15
+    unknowns from the ``N`` channels) and the term added back. What is left of the ages is the
+    rotational part's, ``a_c d_k . d/dt (W r_k)``, and the second order. Records with a
+    missing channel are returned as they are; a saturated reading enters the record's fit as
+    it is (the estimators leave it out; on the MIMU4444 recordings moving the records next to
+    a clip this way measured better than leaving them at their sampling instants).
+
+    Parameters
+    ----------
+    rec : ArrayRecording
+        Calibrated, with ``accel_clock``.
+    ages : (n, K) array_like, optional
+        Each clock's sample age, s; default ``rec.sample_age``.
+
+    Raises
+    ------
+    GfimuError
+        Without clocks or ages, or ages of another shape.
+    """
+    clock = _clocks(rec, "accel")
+    a = rec.sample_age if ages is None else ages
+    if a is None:
+        raise GfimuError("rec: the recording has no sample ages (rec.sample_age is None; pass ages)")
+    k = int(clock.max()) + 1
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    if a.shape != (rec.n, k) or not np.all(np.isfinite(a)):
+        raise GfimuError(f"ages must be ({rec.n}, {k}) finite numbers (s), got shape {a.shape}")
+    y = np.asarray(rec.accel, dtype=np.float64)
+    ok = np.isfinite(y).all(axis=1)
+    out = _core.clock_at_record_time(
+        np.ascontiguousarray(rec.t),
+        np.ascontiguousarray(np.nan_to_num(y)),
+        ok,
+        _rigid_model(rec),
+        np.ascontiguousarray(rec.layout.directions, dtype=np.float64),
+        clock,
+        0,
+        0.0,
+        a,
+    )
+    out[~ok] = y[~ok]  # as they are, NaN included
+    return out
+
+
 def _enough(records: int, what: str) -> None:
     if records < MIN_RECORDS:
         raise GfimuError(

@@ -229,6 +229,49 @@ fn clock_residuals(
     })
 }
 
+/// The channels `y` moved to the record time with the ages `(n, K)`, `(n, M)`; see
+/// `gfimu_core::timing::ClockData::at_record_time`. Releases the GIL.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (t, y, valid, common, directions, clock, start_from, ridge, ages))]
+fn clock_at_record_time<'py>(
+    py: Python<'py>,
+    t: PyReadonlyArray1<'py, f64>,
+    y: PyReadonlyArray2<'py, f64>,
+    valid: PyReadonlyArray1<'py, bool>,
+    common: PyReadonlyArray2<'py, f64>,
+    directions: PyReadonlyArray2<'py, f64>,
+    clock: PyReadonlyArray1<'py, i64>,
+    start_from: usize,
+    ridge: f64,
+    ages: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    guard(|| {
+        let d = data(
+            &t,
+            &y,
+            &valid,
+            &common,
+            &directions,
+            &clock,
+            start_from,
+            ridge,
+        )?;
+        let (yv, dirs, a) = (
+            row_major(&y, "y")?,
+            row_major(&directions, "directions")?,
+            row_major(&ages, "ages")?,
+        );
+        let cl = clocks(&clock, y.shape()[1])?;
+        let out = py
+            .detach(|| d.at_record_time(&yv, &dirs, &cl, &a))
+            .map_err(CoreError)?;
+        Ok(Array2::from_shape_vec((y.shape()[0], y.shape()[1]), out)
+            .map_err(|e| invalid(e.to_string()))?
+            .into_pyarray(py))
+    })
+}
+
 /// The ages `(n, K)` of the sawtooth model at times `t`, s.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
@@ -267,5 +310,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(track_clocks, m)?)?;
     m.add_function(wrap_pyfunction!(clock_residuals, m)?)?;
     m.add_function(wrap_pyfunction!(clock_ages, m)?)?;
+    m.add_function(wrap_pyfunction!(clock_at_record_time, m)?)?;
     Ok(())
 }

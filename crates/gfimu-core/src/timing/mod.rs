@@ -465,6 +465,54 @@ impl ClockData {
         Ok(out)
     }
 
+    /// The channels `y` (n, M) row-major, sampled at the ages `(n, K)`, moved to the record
+    /// time to first order: `y_k(t) = y_k(t - a_c) + a_c d_k . x`, `c` the clock of channel `k`,
+    /// `d_k` its direction (`directions`, (M, 3)) and `x` the record's rate of change fitted
+    /// with the common model ([`ClockData::rate_of_change`]; for accelerometers the rate of
+    /// change of the specific force, what explains most of a chip's age). Records this data
+    /// does not use are returned as they are.
+    ///
+    /// ```text
+    /// y_k(t) = y_k(t - a_c) + a_c d_k . x + O(a_c |d/dt (W r_k)|, a_c^2)
+    /// ```
+    ///
+    /// # Errors
+    /// Shapes that do not fit these statistics, clocks out of range.
+    pub fn at_record_time(
+        &self,
+        y: &[f64],
+        directions: &[f64],
+        clock: &[usize],
+        ages: &[f64],
+    ) -> Result<Vec<f64>> {
+        let (n, k) = (self.n(), self.k);
+        let m = clock.len();
+        shape("y", n * m, y.len())?;
+        shape("directions", m * 3, directions.len())?;
+        shape("ages", n * k, ages.len())?;
+        if let Some(&c) = clock.iter().find(|&&c| c >= k) {
+            return Err(Error::OutOfRange {
+                argument: "clock",
+                requirement: "below the number of clocks",
+                value: c as f64,
+            });
+        }
+        let mut out = y.to_vec();
+        for r in (0..n).filter(|&r| self.valid[r]) {
+            let a = &ages[r * k..(r + 1) * k];
+            let x = self.record_cost(r, a).1;
+            for (j, v) in out[r * m..(r + 1) * m].iter_mut().enumerate() {
+                let d = Vec3::new(
+                    directions[3 * j],
+                    directions[3 * j + 1],
+                    directions[3 * j + 2],
+                );
+                *v += a[clock[j]] * d.dot(&x);
+            }
+        }
+        Ok(out)
+    }
+
     /// Costs over `records` of clock `c` at each of `out.len()` alternatives, clock `c` of
     /// record `i` at age `age_c(i, j)` in alternative `j`, the other clocks at `ages`: the
     /// sums of [`ClockData::record_cost`]. The part of each record's normal equations without
