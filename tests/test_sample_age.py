@@ -103,7 +103,9 @@ def test_estimators_with_the_ages_remove_the_timing_bias(method: str, gain: floa
     motion = gfimu.MotionModel(rate_noise=0.3, iterations=6, noise="static")
 
     def rms(r: ArrayRecording, use_timing: bool) -> tuple[float, float]:
-        e = gfimu.estimate_rate(r, method, accel_sd=SD, omega0=omega[0], motion=motion, use_timing=use_timing)
+        e = gfimu.estimate_rate(
+            r, method, accel_sd=SD, omega0=omega[0], motion=motion, use_timing=use_timing, choose_image=False
+        )
         err = (e.omega - omega)[20:]
         return float(np.sqrt(np.mean(np.sum(err**2, axis=1)))), float(np.median(e.std[20:]))
 
@@ -112,6 +114,62 @@ def test_estimators_with_the_ages_remove_the_timing_bias(method: str, gain: floa
     wrong, _ = rms(shuffled, True)
     assert with_ages < gain * without, (with_ages, without)
     assert with_ages < 0.5 * wrong, (with_ages, wrong)
+
+
+def _shaken_motion(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A slow tumble shaken at 9-14 Hz (up to 20 m/s^2 of specific force), body frame: the
+    rate, its derivative and the specific force at times ``t``. The ages' error is mostly the
+    specific force's rate of change, what :func:`gfimu.timing.at_record_time` removes."""
+    c, s = np.cos, np.sin
+    omega = np.stack([3 * s(1.1 * t), 2 * c(0.8 * t), 10 + 2 * s(0.5 * t)], axis=1)
+    omega_dot = np.stack([3.3 * c(1.1 * t), -1.6 * s(0.8 * t), 1.0 * c(0.5 * t)], axis=1)
+    f = np.stack(
+        [20 * s(2 * np.pi * 14 * t), 12 * c(2 * np.pi * 11 * t), 9.81 + 15 * s(2 * np.pi * 9 * t)], axis=1
+    )
+    return omega, omega_dot, f
+
+
+def _outputs(t: np.ndarray) -> np.ndarray:
+    """Eq. 2 of every channel at times ``t`` (n, N)."""
+    pos, dirs = np.asarray(LAYOUT.positions), np.asarray(LAYOUT.directions)
+    w, wd, f = (m[:, None, :] for m in _shaken_motion(t))
+    acc = f + np.cross(wd, pos) + np.cross(w, np.cross(w, pos))
+    return np.einsum("nij,ij->ni", acc, dirs)
+
+
+def _shaken(seed: int = 5) -> tuple[ArrayRecording, np.ndarray, np.ndarray]:
+    """The shaken board at 62.5 Hz, each chip sampled at its age: the recording, the true rate
+    and the exact outputs at the record times."""
+    t = np.arange(1, 500) / FS
+    ages = sawtooth(t)
+    aged = np.stack([_outputs(t - ages[:, CLOCK[i]])[:, i] for i in range(LAYOUT.n)], axis=1)
+    y = aged + SD * np.random.default_rng(seed).standard_normal(aged.shape)
+    rec = ArrayRecording(t=t, accel=y, layout=LAYOUT, accel_clock=CLOCK, sample_age=ages)
+    return rec, _shaken_motion(t)[0], _outputs(t)
+
+
+def test_channels_moved_to_the_record_time_remove_most_of_a_shaken_board_s_timing_error() -> None:
+    rec, omega, exact = _shaken()
+    moved = gfimu.timing.at_record_time(rec)
+    before = np.sqrt(np.mean((rec.accel - exact) ** 2))
+    after = np.sqrt(np.mean((moved - exact) ** 2))
+    assert after < 0.25 * before, (after, before)
+    # With the chips' ages shuffled the channels move the wrong way.
+    wrong = gfimu.timing.at_record_time(rec, np.roll(rec.sample_age, 3, axis=1))
+    assert np.sqrt(np.mean((wrong - exact) ** 2)) > 0.9 * before
+    # The default estimate (the image chosen) takes the ages: better than without them, and
+    # than with the shuffled ones.
+    motion = gfimu.MotionModel(rate_noise=0.3, noise="static")
+
+    def rms(r: ArrayRecording, use_timing: bool) -> float:
+        e = gfimu.estimate_rate(r, accel_sd=SD, omega0=omega[0], motion=motion, use_timing=use_timing)
+        return float(np.sqrt(np.mean(np.sum((e.omega - omega)[20:] ** 2, axis=1))))
+
+    with_ages, without = rms(rec, True), rms(rec, False)
+    shuffled = rms(dataclasses.replace(rec, sample_age=np.roll(rec.sample_age, 3, axis=1)), True)
+    assert with_ages < 0.5 * without, (with_ages, without)
+    assert with_ages < 0.5 * shuffled, (with_ages, shuffled)
+    np.testing.assert_array_equal(rec.accel, _shaken()[0].accel)  # the recording is not changed
 
 
 def test_a_recording_without_ages_is_estimated_as_before() -> None:

@@ -1012,6 +1012,12 @@ def clock_at_record_time(
     ridge: float,
     ages: npt.NDArray[np.float64],
 ) -> npt.NDArray[np.float64]: ...
+def rotational_rate_of_change(
+    positions: npt.NDArray[np.float64],
+    directions: npt.NDArray[np.float64],
+    omega: npt.NDArray[np.float64],
+    omega_dot: npt.NDArray[np.float64],
+) -> npt.NDArray[np.float64]: ...
 def clock_ages(
     t: npt.NDArray[np.float64],
     period: float,

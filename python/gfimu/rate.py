@@ -31,7 +31,7 @@ gyros know) as far as the process model carries it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -304,7 +304,8 @@ def estimate_rate(
         recording without ages: every channel at ``t``. With the image chosen, the
         accelerometers are moved to the record time first
         (:func:`gfimu.timing.at_record_time`: to first order, with the rate of change of the
-        specific force fitted per sample); with the image carried, the filter models the ages
+        specific force fitted per sample; for the smoother also the centripetal term's, from a
+        first pass of the smoother, so it runs twice); with the image carried, the filter models the ages
         itself, ``y(t - a) = y(t) - a dy/dt`` with the rate of change of the specific force as
         three more nuisance unknowns per sample and the centripetal term at ``w - a wdot``
         (see the core's ``tracking::age``), and a gyro reads ``w - a wdot``.
@@ -356,12 +357,11 @@ def estimate_rate(
         choose_image = not gyro_kw
     else:
         choose_image = as_bool(choose_image, "choose_image")
-    if timing and choose_image:
+    moved = timing and choose_image
+    if moved:
         # The image bank on the channels moved to the record time (first order, the rate of
         # change of the specific force fitted per sample); the gyros, if fused, read at it.
-        accel = at_record_time(rec)
-        with np.errstate(invalid="ignore"):
-            accel[np.abs(np.asarray(rec.accel)) >= rng] = np.nan
+        accel = _moved(rec, rng)
     w0 = _start(omega0, gyro_kw)
     status = Status(f"estimate_rate: {chosen} over {accel.shape[0]} samples", wanted(progress))
     if timing and not choose_image:
@@ -372,6 +372,14 @@ def estimate_rate(
     if choose_image:
         lag = None if chosen != "tracker" else round(lag_s * fs)
         image_kw = dict(images=True, image_lag=lag)
+    if moved and chosen == "smoother":
+        # Offline, the centripetal term's rate of change too, from a first estimate (on the
+        # MIMU4444 recordings this helped the smoother, 0.131 -> 0.128 at worst, and not the
+        # snapshot ML, whose image choice it upset on one recording).
+        first = status.run(
+            _track, args, w0, mm, gyro_kw, smooth=True, image_kw=dict(images=True, image_lag=None)
+        )
+        args = replace(args, accel=_moved(rec, rng, first.omega, first.omega_dot))
     chosen_images = None
     if chosen == "ml":
         # The branch of each sample from the causal filter's estimate of it (its image chosen
@@ -480,6 +488,15 @@ def _track(
         **gyro_kw,
         **(image_kw or {}),
     )
+
+
+def _moved(rec: ArrayRecording, accel_range: float, omega: Any = None, omega_dot: Any = None) -> np.ndarray:
+    """The accelerometers at the record time (:func:`gfimu.timing.at_record_time`), saturated
+    readings (of the raw channels) NaN."""
+    accel = at_record_time(rec, omega=omega, omega_dot=omega_dot)
+    with np.errstate(invalid="ignore"):
+        accel[np.abs(np.asarray(rec.accel)) >= accel_range] = np.nan
+    return np.ascontiguousarray(accel)
 
 
 def _timing(rec: Any, with_gyro: bool) -> dict[str, Any]:

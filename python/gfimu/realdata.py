@@ -13,10 +13,13 @@ Protocol (per evaluated recording):
 4. The reference is the mean of the eight gyros less their static-phase bias (raw timing and
    gains, as the recordings' README defines it), and, beside it, the same gyros calibrated
    (gains, directions, and the 1.5 ms by which they lead the accelerometers).
-5. The image of the rate (``w``, ``-w``, the board's mirror and its negative) is chosen over a
-   window (:func:`gfimu.estimate_rate`); beside it the smoother with its image carried from the
-   start, an oracle that takes on every sample the image nearest the reference (for scale only:
-   it reads the reference), and a control whose choices are shifted by half the record.
+5. Each chip's sample ages are tracked from the accelerometers (the clocks' rate offsets of the
+   first recording's gyros) and the image of the rate (``w``, ``-w``, the board's mirror and its
+   negative) is chosen over a window (:func:`gfimu.estimate_rate`, both by default); beside it
+   the smoother without the ages, with its image carried from the start, with each chip given
+   another chip's ages (a control), an oracle that takes on every sample the image nearest the
+   reference (for scale only: it reads the reference), and a control whose choices are shifted
+   by half the record.
 6. The figure of merit is the relative RMS error ``sqrt(sum |e|^2 / sum |w|^2)`` over the
    dynamic-phase samples where no gyro saturated and ``|w| > 10`` rad/s; the fused rates are
    scored separately on the samples where a clipped gyro clipped and on the others. The
@@ -28,7 +31,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -262,28 +265,35 @@ def _step(bar: Any, what: str, advance: int = 1) -> None:
 def image_scores(
     rec: ArrayRecording, chosen: RateEstimate, ref: np.ndarray, scored: np.ndarray, accel_sd: np.ndarray
 ) -> dict[str, float]:
-    """How much the image choice of the accelerometer-only estimate ``chosen`` is worth, scored
-    as :func:`relative_rms` against ``ref`` on ``scored``: ``"chosen"`` (the estimate itself),
-    ``"carried"`` (the same method with the image carried from the start), ``"ages"`` (carried,
-    with the recording's sample ages), ``"oracle"`` (on each
-    sample the image nearest the reference: the scale of what a perfect choice would give; it
-    reads the reference), ``"shifted"`` (a control: the choices shifted by half the record), and
-    ``"undecided"``, the share of the scored samples whose image has a posterior below 0.9."""
+    """How much the image choice and the sample ages of the accelerometer-only estimate
+    ``chosen`` (the default, both used) are worth, scored as :func:`relative_rms` against
+    ``ref`` on ``scored``: ``"chosen"`` (the estimate itself), ``"no_ages"`` (the image chosen,
+    every channel at the record time), ``"carried"`` (the ages modelled by the filter, the image
+    carried from the start), ``"wrong_ages"`` (a control: each chip given another chip's ages),
+    ``"oracle"`` (on each sample the image nearest the reference: the scale of what a perfect
+    choice would give; it reads the reference), ``"shifted"`` (a control: the choices shifted
+    by half the record), and ``"undecided"``, the share of the scored samples whose image has a
+    posterior below 0.9. Without ages in ``rec`` the ages' columns are NaN."""
     n = chosen.n
-    kw: dict[str, Any] = dict(use_gyro=False, accel_sd=accel_sd, choose_image=False, progress=False)
-    carried = estimate_rate(rec, chosen.method, use_timing=False, **kw)
-    aged = estimate_rate(rec, chosen.method, use_timing=True, **kw) if rec.sample_age is not None else None
+    kw: dict[str, Any] = dict(use_gyro=False, accel_sd=accel_sd, progress=False)
+    aged = rec.sample_age is not None
+    nan = float("nan")
+
+    def score(r: ArrayRecording, **extra: Any) -> float:
+        return relative_rms(estimate_rate(r, chosen.method, **kw, **extra).omega, ref, scored)
+
     rates = chosen.image_rates
     nearest = np.argmin(np.linalg.norm(rates - ref[:, None, :], axis=2), axis=1)
     shifted = np.roll(chosen.image, n // 2)
     k = np.arange(n)
     return {
         "chosen": relative_rms(chosen.omega, ref, scored),
-        "carried": relative_rms(carried.omega, ref, scored),
-        "ages": relative_rms(aged.omega, ref, scored) if aged is not None else float("nan"),
+        "no_ages": score(rec, use_timing=False) if aged else nan,
+        "carried": score(rec, choose_image=False),
+        "wrong_ages": score(replace(rec, sample_age=np.roll(rec.sample_age, 3, axis=1))) if aged else nan,
         "oracle": relative_rms(rates[k, nearest], ref, scored),
         "shifted": relative_rms(rates[k, shifted], ref, scored),
-        "undecided": float(np.mean(chosen.image_probability[scored] < 0.9)) if scored.any() else float("nan"),
+        "undecided": float(np.mean(chosen.image_probability[scored] < 0.9)) if scored.any() else nan,
     }
 
 

@@ -283,17 +283,26 @@ def track_clocks(
     return _checked(_fit(res, "accelerometers"))
 
 
-def at_record_time(rec: ArrayRecording, ages: np.ndarray | None = None) -> np.ndarray:
+def at_record_time(
+    rec: ArrayRecording,
+    ages: np.ndarray | None = None,
+    *,
+    omega: np.ndarray | None = None,
+    omega_dot: np.ndarray | None = None,
+) -> np.ndarray:
     """The accelerometers moved to the record time, ``(n, N)`` m/s^2.
 
     A channel of clock ``c`` sampled ``a_c`` before the record time reads, to first order,
-    ``y_k(t - a_c) = y_k(t) - a_c d_k . fdot`` with ``fdot`` the rate of change of the specific
-    force; ``fdot`` is fitted per record with the free rigid-body model ``d . (s + W r)`` (15
-    unknowns from the ``N`` channels) and the term added back. What is left of the ages is the
-    rotational part's, ``a_c d_k . d/dt (W r_k)``, and the second order. Records with a
-    missing channel are returned as they are; a saturated reading enters the record's fit as
-    it is (the estimators leave it out; on the MIMU4444 recordings moving the records next to
-    a clip this way measured better than leaving them at their sampling instants).
+    ``y_k(t - a_c) = y_k(t) - a_c dy_k/dt``, ``dy_k/dt = d_k . (fdot + d/dt (Wdot + W^2) r_k)``
+    (Eqs. 1-2, ``fdot`` the rate of change of the specific force). With an estimate of the
+    motion (``omega``, ``omega_dot``) the centripetal term's part, ``d_k . (wdot x (w x r_k) +
+    w x (wdot x r_k))``, is added back first; then ``fdot`` is fitted per record with the free
+    rigid-body model ``d . (s + W r)`` (15 unknowns from the ``N`` channels) and its term added
+    back. What is left is the tangential term's, ``a_c d_k . (wddot x r_k)``, and the second
+    order. Records with a missing channel are returned as they are; a saturated reading enters
+    the record's fit as it is (the estimators leave it out; on the MIMU4444 recordings moving
+    the records next to a clip this way measured better than leaving them at their sampling
+    instants).
 
     Parameters
     ----------
@@ -301,11 +310,14 @@ def at_record_time(rec: ArrayRecording, ages: np.ndarray | None = None) -> np.nd
         Calibrated, with ``accel_clock``.
     ages : (n, K) array_like, optional
         Each clock's sample age, s; default ``rec.sample_age``.
+    omega, omega_dot : (n, 3) array_like, optional
+        The rate (rad/s) and its derivative (rad/s^2) at each record, e.g. a first estimate's
+        (:attr:`gfimu.RateEstimate.omega`, ``omega_dot``); both or neither.
 
     Raises
     ------
     GfimuError
-        Without clocks or ages, or ages of another shape.
+        Without clocks or ages, or arguments of another shape.
     """
     clock = _clocks(rec, "accel")
     a = rec.sample_age if ages is None else ages
@@ -315,7 +327,21 @@ def at_record_time(rec: ArrayRecording, ages: np.ndarray | None = None) -> np.nd
     a = np.ascontiguousarray(a, dtype=np.float64)
     if a.shape != (rec.n, k) or not np.all(np.isfinite(a)):
         raise GfimuError(f"ages must be ({rec.n}, {k}) finite numbers (s), got shape {a.shape}")
-    y = np.asarray(rec.accel, dtype=np.float64)
+    y = np.array(rec.accel, dtype=np.float64)
+    if (omega is None) != (omega_dot is None):
+        raise GfimuError("omega and omega_dot: give both (the motion's estimate) or neither")
+    if omega is not None:
+        rot = _core.rotational_rate_of_change(
+            np.ascontiguousarray(rec.layout.positions, dtype=np.float64),
+            np.ascontiguousarray(rec.layout.directions, dtype=np.float64),
+            np.ascontiguousarray(omega, dtype=np.float64),
+            np.ascontiguousarray(omega_dot, dtype=np.float64),
+        )
+        if rot.shape != y.shape:
+            raise GfimuError(
+                f"omega and omega_dot must have one row per record ({rec.n}), got {rot.shape[0]}"
+            )
+        y += a[:, clock] * rot  # y(t - a) + a d . d/dt (W^2 r)
     ok = np.isfinite(y).all(axis=1)
     out = _core.clock_at_record_time(
         np.ascontiguousarray(rec.t),

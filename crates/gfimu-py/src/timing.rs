@@ -7,7 +7,7 @@ use numpy::{
 };
 use pyo3::prelude::*;
 
-use crate::convert::{row_major, vec1};
+use crate::convert::{fixed_rows, row_major, vec1};
 use crate::errors::{CoreError, invalid};
 use crate::guard::{bytes_of, check_memory, g, guard};
 
@@ -272,6 +272,46 @@ fn clock_at_record_time<'py>(
     })
 }
 
+/// Each channel's rotational rate of change `(n, M)`, m/s^3; see
+/// `gfimu_core::timing::rotational_rate_of_change`.
+#[pyfunction]
+fn rotational_rate_of_change<'py>(
+    py: Python<'py>,
+    positions: PyReadonlyArray2<'py, f64>,
+    directions: PyReadonlyArray2<'py, f64>,
+    omega: PyReadonlyArray2<'py, f64>,
+    omega_dot: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    guard(|| {
+        let m = positions.shape()[0];
+        let n = omega.shape()[0];
+        let pos = fixed_rows::<3>(&positions, "positions", m)?;
+        let dirs = fixed_rows::<3>(&directions, "directions", m)?;
+        let (w, wd) = (
+            row_major(&omega, "omega")?,
+            row_major(&omega_dot, "omega_dot")?,
+        );
+        if omega.shape() != [n, 3] || omega_dot.shape() != [n, 3] {
+            return Err(invalid(format!(
+                "omega and omega_dot must have shape ({n}, 3), got {:?} and {:?}",
+                omega.shape(),
+                omega_dot.shape()
+            )));
+        }
+        check_memory(
+            "omega",
+            bytes_of(n as f64, m * 8),
+            &format!("the rates of change of {} samples", g(n as f64)),
+        )?;
+        let out = py
+            .detach(|| timing::rotational_rate_of_change(&pos, &dirs, &w, &wd))
+            .map_err(CoreError)?;
+        Ok(Array2::from_shape_vec((n, m), out)
+            .map_err(|e| invalid(e.to_string()))?
+            .into_pyarray(py))
+    })
+}
+
 /// The ages `(n, K)` of the sawtooth model at times `t`, s.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
@@ -311,5 +351,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(clock_residuals, m)?)?;
     m.add_function(wrap_pyfunction!(clock_ages, m)?)?;
     m.add_function(wrap_pyfunction!(clock_at_record_time, m)?)?;
+    m.add_function(wrap_pyfunction!(rotational_rate_of_change, m)?)?;
     Ok(())
 }

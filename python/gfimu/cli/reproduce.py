@@ -262,24 +262,29 @@ def results_text(ev: Evaluation) -> str:
     out += [
         "",
         wrap(
-            "The image of the rate (w, -w, the board's mirror (wx, wy, -wz) and its negative), "
-            "accelerometers only, smoother: chosen over the record (the default, as above), carried "
-            "from the start, carried with the chips' sample ages (ages: tracked from the "
-            "accelerometers), picked nearest the reference on every sample (an oracle: it reads the "
-            "reference), and the choices shifted by half the record (a control); undecided: the "
-            "share of samples whose image has a posterior below 0.9."
+            "The chips' sample ages (tracked from the accelerometers) and the image of the rate (w, "
+            "-w, the board's mirror (wx, wy, -wz) and its negative), accelerometers only, smoother: "
+            "both used (the default, as above), without the ages, with the image carried from the "
+            "start, with each chip given another chip's ages (a control), the image picked nearest "
+            "the reference on every sample (an oracle: it reads the reference), and the choices "
+            "shifted by half the record (a control); undecided: the share of samples whose image "
+            "has a posterior below 0.9."
         ),
         "",
     ]
     rows = [
         [
             sc.name,
-            *(fmt(sc.images[m], 3) for m in ("chosen", "carried", "ages", "oracle", "shifted")),
+            *(
+                fmt(sc.images[m], 3)
+                for m in ("chosen", "no_ages", "carried", "wrong_ages", "oracle", "shifted")
+            ),
             f"{100 * sc.images['undecided']:.1f} %",
         ]
         for sc in scores
     ]
-    out.append(table(["recording", "chosen", "carried", "ages", "oracle", "shifted", "undecided"], rows))
+    heads = ["recording", "default", "no ages", "carried", "wrong ages", "oracle", "shifted", "undecided"]
+    out.append(table(heads, rows))
     bud = ev.budget
     ps = bud.pair_sd
     out += ["", f"Error budget, on {ev.calibrated_on} with the board's calibration:"]

@@ -1191,6 +1191,55 @@ fn predicted_offset(
     }
 }
 
+/// The rate of change of each channel's rotational term, `(n, M)` row-major, m/s^3:
+///
+/// ```text
+/// d_k . d/dt [w x (w x r_k)] = d_k . (wdot x (w x r_k) + w x (wdot x r_k))
+/// ```
+///
+/// (the tangential term's, `d_k . (wddot x r_k)`, left out), at the rates `omega` and their
+/// derivatives `omega_dot` (`(n, 3)` each, rad/s and rad/s^2; a non-finite row gives 0): what
+/// [`ClockData::at_record_time`] does not fit, to be moved first when an estimate of the motion
+/// is known.
+///
+/// # Errors
+/// Shapes that do not fit.
+///
+/// # Example
+/// ```
+/// use gfimu_core::timing::rotational_rate_of_change;
+/// // Spinning at 10 rad/s about z, speeding up at 100 rad/s^2: a radial channel at 1 cm.
+/// let v = rotational_rate_of_change(&[[0.01, 0.0, 0.0]], &[[1.0, 0.0, 0.0]], &[0.0, 0.0, 10.0], &[0.0, 0.0, 100.0])?;
+/// assert!((v[0] - (-2.0 * 100.0 * 10.0 * 0.01)).abs() < 1e-12); // d/dt (-w^2 r) = -2 w wdot r
+/// # Ok::<(), gfimu_core::Error>(())
+/// ```
+pub fn rotational_rate_of_change(
+    positions: &[[f64; 3]],
+    directions: &[[f64; 3]],
+    omega: &[f64],
+    omega_dot: &[f64],
+) -> Result<Vec<f64>> {
+    let m = positions.len();
+    shape("directions", m, directions.len())?;
+    let n = omega.len() / 3;
+    shape("omega", 3 * n, omega.len())?;
+    shape("omega_dot", 3 * n, omega_dot.len())?;
+    let mut out = vec![0.0; n * m];
+    for r in 0..n {
+        let w = Vec3::new(omega[3 * r], omega[3 * r + 1], omega[3 * r + 2]);
+        let wd = Vec3::new(omega_dot[3 * r], omega_dot[3 * r + 1], omega_dot[3 * r + 2]);
+        if !(w.iter().chain(wd.iter()).all(|v| v.is_finite())) {
+            continue;
+        }
+        for (j, v) in out[r * m..(r + 1) * m].iter_mut().enumerate() {
+            let p = Vec3::from(positions[j]);
+            let d = Vec3::from(directions[j]);
+            *v = d.dot(&(wd.cross(&w.cross(&p)) + w.cross(&wd.cross(&p))));
+        }
+    }
+    Ok(out)
+}
+
 /// The circular difference of two ages, s, in `[-P/2, P/2)`.
 pub fn age_difference(a: f64, b: f64, period: f64) -> f64 {
     period * wrap((a - b) / period)

@@ -399,7 +399,10 @@ fn channels_moved_to_the_record_time() {
     // Here 0.278 m/s^2 before, 0.149 with the exact specific force, 0.206 fitted: this
     // motion's rotational part is large (content up to 23 Hz at 1.3 cm), and part of it
     // leaks into the fitted rate of change.
-    assert!(after < 0.8 * before && after < 1.5 * best, "{before} {after} {best}");
+    assert!(
+        after < 0.8 * before && after < 1.5 * best,
+        "{before} {after} {best}"
+    );
     // Each channel moved by its own clock's age along its direction times one x per record.
     let x = d.rate_of_change(&ages).unwrap();
     for r in [3, 100, 250] {
@@ -414,4 +417,30 @@ fn channels_moved_to_the_record_time() {
     let x_wrong = d.at_record_time(&y, &dirs, &clock, &wrong).unwrap();
     assert!(err(&x_wrong) > 0.8 * before);
     assert!(d.at_record_time(&y[1..], &dirs, &clock, &ages).is_err());
+}
+
+#[test]
+fn the_rotational_rate_of_change_is_the_centripetal_term_differenced() {
+    let pos = [[0.01, -0.004, 0.002], [-0.007, 0.009, -0.001]];
+    let dir = [[0.6, 0.0, 0.8], [0.0, 1.0, 0.0]];
+    // w(t) = w0 + wd t exactly (no wddot): the derivative of d . (w x (w x r)) at t = 0.
+    let (w0, wd) = (Vec3::new(3.0, -20.0, 7.0), Vec3::new(150.0, 40.0, -300.0));
+    let centripetal = |t: f64, j: usize| {
+        let w = w0 + wd * t;
+        let p = Vec3::from(pos[j]);
+        Vec3::from(dir[j]).dot(&w.cross(&w.cross(&p)))
+    };
+    let h = 1e-6;
+    let v = rotational_rate_of_change(&pos, &dir, w0.as_slice(), wd.as_slice()).unwrap();
+    for j in 0..2 {
+        let numeric = (centripetal(h, j) - centripetal(-h, j)) / (2.0 * h);
+        assert!(
+            (v[j] - numeric).abs() < 1e-6 * numeric.abs().max(1.0),
+            "{} {numeric}",
+            v[j]
+        );
+    }
+    let nan = rotational_rate_of_change(&pos, &dir, &[f64::NAN, 0.0, 0.0], &[0.0; 3]).unwrap();
+    assert_eq!(nan, vec![0.0, 0.0]);
+    assert!(rotational_rate_of_change(&pos, &dir[..1], w0.as_slice(), wd.as_slice()).is_err());
 }
