@@ -116,9 +116,21 @@ def test_prior_for_a_recording_whose_dynamic_gyros_are_hidden(exp1):
     # The chip clocks: the board's rate offsets from the prior, the phases tracked from the
     # accelerometers of the dynamic phase (its gyros hidden).
     assert cal.clocks is not None and cal.clocks.source == "accelerometers"
-    assert_allclose(cal.clock_rate - cal.clock_rate.mean(), c1.clock_rate - c1.clock_rate.mean(), atol=1e-12)
+    # Each chip's rate is refitted to the recording (the offsets move by up to 0.02 cycles/s
+    # between recordings, whole cycles of the sawtooth over a minute).
+    offsets = cal.clock_rate - cal.clock_rate.mean()
+    assert_allclose(offsets, c1.clock_rate - c1.clock_rate.mean(), atol=0.02)
     full = calibrate(rec)
     assert full.clocks is not None and full.clocks.source == "gyros"
+    # The ages tracked from the accelerometers alone are those the gyros of the same motion say,
+    # to a few hundredths of the 1 ms period (here 0.057 ms RMS; uniform ages on the circle would
+    # differ by 0.29 ms, and a chip given another's by more than 0.2 ms).
+    t = np.asarray(rec.t)
+    tracked, from_gyros = cal.clocks.ages(t)[a:], full.clocks.ages(t)[a:]
+    d = (tracked - from_gyros + 0.5e-3) % 1e-3 - 0.5e-3
+    assert float(np.sqrt(np.mean(d**2))) < 0.1e-3
+    shuffled = (np.roll(tracked, 3, axis=1) - from_gyros + 0.5e-3) % 1e-3 - 0.5e-3
+    assert float(np.sqrt(np.mean(shuffled**2))) > 0.2e-3
 
     def rms(x: np.ndarray) -> float:
         return float(np.sqrt(np.mean(x**2)))

@@ -126,7 +126,10 @@ def test_reproduce_mimu4444_on_the_shipped_recording(capsys, tmp_path, monkeypat
     assert all(len(line) <= 100 for line in out.splitlines())
     assert "calibration of the board, on exp_1" in out and "converged" in out
     ml, ekf, smoother, ekf_clip, smth_clip, ekf_other, smth_other, crb = _numbers(out, "exp_1")
-    assert 0.0 < smoother <= ekf <= ml < 0.25
+    # In sample (its own calibration, the ages from its gyros) the three agree to 0.002: the
+    # causal filter is not behind the offline estimates by more than the last digit.
+    assert 0.0 < smoother < 0.12 and 0.0 < ml < 0.12 and 0.0 < ekf < 0.12
+    assert max(smoother, ml) <= ekf + 0.002
     # Fusing the clipped gyros helps where they clip.
     assert smth_clip < smoother and ekf_clip < ekf
     assert 0.1 < crb < 0.3
@@ -178,10 +181,17 @@ def test_out_of_sample_scores(six) -> None:
     for s in six.scores:
         assert not s.in_sample and s.n_scored > 4000 and s.n_clipped > 1000
         acc = s.accel_only
-        assert 0.1 < acc["smoother"] <= acc["tracker"] <= acc["ml"] < 0.3
+        # The accelerometers alone, the chips' ages tracked from them: the default (smoother)
+        # within 13 %, the causal filter within 15 %, the smoother not behind it.
+        assert 0.05 < acc["smoother"] <= 0.13 and acc["tracker"] <= 0.15 and acc["ml"] < 0.15
+        assert acc["smoother"] <= acc["tracker"] + 0.002
+        # The ages are what helps: without them, or each chip given another's, it is worse.
+        img = s.images
+        assert img["no_ages"] > 1.15 * img["chosen"] and img["wrong_ages"] > 1.15 * img["chosen"]
+        assert img["oracle"] < img["chosen"] < 0.5 * img["shifted"]
         assert s.fused_clipped["smoother"] < acc["smoother"]
         assert s.fused_clipped["tracker"] < acc["tracker"]
-        assert s.fused_clipped["smoother"] < 0.125
+        assert s.fused_clipped["smoother"] < 0.12
         # Against the gyros calibrated and aligned in time, the fused rate off the clipped
         # stretches is within a tenth.
         assert s.aligned["fused_smoother_other"] < 0.1

@@ -195,3 +195,43 @@ def test_a_recording_without_ages_is_estimated_as_before() -> None:
 def test_bad_timing_is_refused(kwargs: dict, match: str) -> None:
     with pytest.raises(gfimu.GfimuError, match=match):
         gfimu.simulate(LAYOUT, TUMBLE, fs=FS, duration=1.0, **kwargs)
+
+
+def test_the_centripetal_term_s_rate_of_change_is_moved_with_the_motion_known() -> None:
+    # The fast tumble: the ages' error is mostly rotational, which the fitted rate of change of
+    # the specific force cannot take; with the true rate and its derivative it is moved too.
+    rec, _ = _recording()
+    plain = gfimu.simulate(
+        LAYOUT, TUMBLE, fs=FS, duration=8.0, noise=gfimu.AccelNoise(vrw=SD / np.sqrt(FS)), seed=3
+    )
+    m = TUMBLE.evaluate(np.asarray(rec.t))
+
+    def err(y: np.ndarray) -> float:
+        return float(np.sqrt(np.mean((y - plain.y) ** 2)))
+
+    before = err(np.asarray(rec.accel))
+    fitted = err(gfimu.timing.at_record_time(rec))
+    known = err(gfimu.timing.at_record_time(rec, omega=m.omega, omega_dot=m.omega_dot))
+    assert known < 0.8 * fitted, (before, fitted, known)
+    # What is left is the tangential term's, a d . (wddot x r) (this tumble's wddot reaches
+    # several 10^3 rad/s^3): added from the trajectory, the rest is second order.
+    pos, dirs = np.asarray(LAYOUT.positions), np.asarray(LAYOUT.directions)
+    h = 1e-6
+    wddot = (
+        TUMBLE.evaluate(np.asarray(rec.t) + h).omega_dot - TUMBLE.evaluate(np.asarray(rec.t) - h).omega_dot
+    ) / (2 * h)
+    tangential = np.einsum("nij,ij->ni", np.cross(wddot[:, None, :], pos), dirs)
+    with_tangential = dataclasses.replace(
+        rec, accel=rec.accel + np.asarray(rec.sample_age)[:, CLOCK] * tangential
+    )
+    rest = err(gfimu.timing.at_record_time(with_tangential, omega=m.omega, omega_dot=m.omega_dot))
+    assert rest < 0.2 * before, (before, fitted, known, rest)
+    # The term by itself, against the centripetal term differenced in time.
+    rot = gfimu._core.rotational_rate_of_change(
+        pos, dirs, np.ascontiguousarray(m.omega), np.ascontiguousarray(m.omega_dot)
+    )
+    ends = TUMBLE.evaluate(np.r_[rec.t[40] - h, rec.t[40] + h])
+    cen = [np.einsum("ij,ij->i", dirs, np.cross(w, np.cross(w, pos))) for w in ends.omega]
+    np.testing.assert_allclose(rot[40], (cen[1] - cen[0]) / (2 * h), rtol=1e-5, atol=1e-6)
+    with pytest.raises(gfimu.GfimuError, match="both"):
+        gfimu.timing.at_record_time(rec, omega=m.omega)
