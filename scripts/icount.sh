@@ -2,7 +2,7 @@
 # Instructions per EKF step, counted by valgrind's callgrind (deterministic, unlike wall time
 # on a busy machine), against the counts kept in benches/icount_baseline.toml.
 #
-# For each case of the baseline (a layout and a mode of benches/examples/ekf_steps.rs) the
+# For each case of the baseline (a layout and a mode of benches/src/bin/ekf_steps.rs) the
 # example runs twice, STEPS_A and STEPS_B steps; the difference of the two counts over
 # STEPS_B - STEPS_A is the cost of one step without the set-up. The check fails when a count
 # is more than 10 % above its baseline (a slowdown), and when it is more than 30 % below it
@@ -11,7 +11,10 @@
 #     scripts/icount.sh            check
 #     scripts/icount.sh --update   measure and write the counts into the baseline
 #
-# valgrind is installed with apt-get when it is missing. About 30 s from a warm build cache.
+# valgrind is installed with apt-get when it is missing. The step binary is a [[bin]] of
+# gfimu-benches, not an example, so that building it does not build criterion (a dev-dependency
+# every example gets) and reuses the release gfimu-core of ./scripts/setup.sh: about 15 s of
+# CPU after set-up (the linking with fat LTO), 5 s for the counts.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 baseline=benches/icount_baseline.toml
@@ -35,8 +38,8 @@ if ! command -v valgrind >/dev/null 2>&1; then
   $sudo apt-get update -qq && $sudo apt-get install -y -qq valgrind >/dev/null
 fi
 
-cargo build --release --locked -q -p gfimu-benches --example ekf_steps
-bin=target/release/examples/ekf_steps
+cargo build --release --locked -q -p gfimu-benches --bin ekf_steps
+bin=target/release/ekf_steps
 
 # Instructions of one run of `bin LAYOUT MODE STEPS`.
 count() {

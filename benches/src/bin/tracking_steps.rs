@@ -1,5 +1,5 @@
 //! Runs `STEPS` tracker steps on the bench board, for instruction counts under valgrind.
-//! `cargo run --release -p gfimu-benches --example tracking_steps -- STEPS`
+//! `cargo run --release -p gfimu-benches --bin tracking_steps -- STEPS`
 use gfimu_core::tracking::{
     GyroInformation, NoiseModel, RateTracker, TrackerOptions, TrackingModel,
 };

@@ -2,7 +2,7 @@
 //! (`valgrind --tool=callgrind`; the difference of two step counts is the per-step cost,
 //! independent of how busy the machine is).
 //!
-//! `cargo run --release -p gfimu-benches --example ekf_steps -- LAYOUT MODE STEPS` with
+//! `cargo run --release -p gfimu-benches --bin ekf_steps -- LAYOUT MODE STEPS` with
 //! LAYOUT `fig6 | edwan12 | random24`, MODE `default | dropped | isolated | glitch`.
 use gfimu_benches::{SplitMix, edwan, fig6};
 use gfimu_core::ekf::{Ekf, EkfModel, EkfSpec};
