@@ -2,10 +2,18 @@
 # Set up, then run every check and test: formatting, lints and typing; the Rust tests; the
 # instruction count of a filter step against its baseline; the no_std build of the core for a
 # Cortex-M4F and its filter step run under QEMU; the sdist installed outside the checkout; the
-# docs; and the Python tests. Each stage prints what it does and about how long it takes on 2
-# cores from a cold cache, then how long it took; the compilers and pip show their own progress,
-# so no stage is silent for long. A fresh clone took 13 m 43 s in all on a 2-core machine (set-up
-# 3 min, the Rust tests 6 m 20 s of it); a re-run with nothing changed takes a few minutes.
+# docs; and the Python tests.
+#
+# The work runs in two lanes, one per core of a 2-core machine: the Python lane in the
+# foreground (set-up, Python lints and typing, the instruction counts, the sdist, the docs, the
+# Python tests) and the Rust lane in the background (the core's tests, clippy, rustdoc, the
+# Cortex-M4F build and its QEMU run). The Rust lane writes to target/test-logs/rust.log and is
+# printed whole when it is done, just before the Python tests that are sensitive to a busy
+# machine (the Ctrl-C latencies, marked `latency`) run last. Each stage prints what it does and
+# about how long it takes on 2 cores from a cold cache, then its wall time and the CPU time
+# (user + sys) of its processes, which does not depend on how busy the machine is. A fresh
+# clone takes about REPLACE_TOTAL in all on a 2-core machine (REPLACE_CPU of CPU); a re-run
+# with nothing changed takes a few minutes.
 #
 # By default the property tests draw a fixed set of cases (a fixed proptest seed, derandomised
 # hypothesis), so a run is reproducible and CI cannot fail on a draw no one has seen before.
@@ -18,70 +26,121 @@ if [[ "${GFIMU_STRESS:-0}" == 1 ]]; then
 else
   export PROPTEST_RNG_SEED=${PROPTEST_RNG_SEED:-20261212}
 fi
+# A from-scratch build gains nothing from rustc's incremental cache but the time to write it.
+export CARGO_INCREMENTAL=${CARGO_INCREMENTAL:-0}
+logs=target/test-logs
+mkdir -p "$logs"
 
-stage_name="" stage_start=$SECONDS
-stage() {
-  end_stage
-  stage_name=$1 stage_start=$SECONDS
-  echo "== $1"
+# CPU seconds (user + sys) of the finished children of the calling (sub)shell, into $cpu.
+# Fields 16 and 17 of /proc/PID/stat; 14 and 15 after the command name.
+tick=$(getconf CLK_TCK)
+children_cpu() {
+  local line
+  read -r line <"/proc/$BASHPID/stat"
+  read -r -a f <<<"${line##*) }"
+  cpu=$(((f[13] + f[14]) / tick))
 }
-end_stage() {
-  if [[ -n "$stage_name" ]]; then
-    local s=$((SECONDS - stage_start))
-    printf '   took %dm%02ds\n' $((s / 60)) $((s % 60))
-  fi
+# stage "what it does (about N)" FUNCTION: prints the title, runs the function in a subshell,
+# then prints the wall time and the CPU time of the processes it ran.
+stage() {
+  echo "== $1"
+  local start=$SECONDS
+  (
+    "$2"
+    children_cpu
+    s=$((SECONDS - start))
+    printf '   took %dm%02ds, %d s of CPU\n' $((s / 60)) $((s % 60)) "$cpu"
+  )
 }
 # clippy-driver is rustc with clippy's lints: as the workspace's compiler it lints the crates
 # while they are compiled for real, so the tests and the lints share one build.
 with_clippy() { RUSTC_WORKSPACE_WRAPPER=clippy-driver CLIPPY_ARGS=-Dwarnings "$@"; }
-
-stage "set-up: .venv with the pinned Python tools, gfimu built in release (about 3 min)"
-./scripts/setup.sh
-export PATH="$PWD/.venv/bin:$PATH"
-
-stage "format and lint: cargo fmt, ruff; clippy of the bindings and the benches (about 1.5 min)"
-cargo fmt --all -- --check
-ruff check python tests benches docs
-ruff format --check python tests benches docs
-cargo clippy -p gfimu-py -p gfimu-benches --all-targets --locked -- -D warnings
-
-stage "typing: mypy, and stubtest of the stub of gfimu._core against the built module (about 15 s)"
-mypy
-python -m mypy.stubtest gfimu._core
-
-stage "Rust: gfimu-core tests, linted by clippy as they compile (about 6.5 min: 5 to compile)"
-with_clippy cargo test -p gfimu-core --locked --no-run  # cargo lists the crates as it compiles
-with_clippy cargo test -p gfimu-core --locked -q
-
-stage "Rust: instructions per EKF step against benches/icount_baseline.toml (callgrind, about 1 min)"
-./scripts/icount.sh
-
-stage "Rust: gfimu-core docs without broken links, with and without default features (about 30 s)"
-RUSTDOCFLAGS=-Dwarnings cargo doc -p gfimu-core --no-deps --locked -q
-RUSTDOCFLAGS=-Dwarnings cargo doc -p gfimu-core --no-deps --no-default-features --locked -q
-
 embedded=thumbv7em-none-eabihf
-if command -v rustup >/dev/null 2>&1; then
-  stage "Rust: no_std gfimu-core for a Cortex-M4F ($embedded), linted by clippy (about 25 s)"
-  installed=$(rustup target list --installed)
-  grep -qx "$embedded" <<<"$installed" || rustup target add "$embedded" >/dev/null
-  with_clippy cargo build -p gfimu-core --no-default-features --target "$embedded" --locked -q
-else
-  stage "Rust: no_std gfimu-core on the host (rustup is absent: the $embedded build is SKIPPED)"
-  with_clippy cargo build -p gfimu-core --no-default-features --locked -q
+has_rustup() { command -v rustup >/dev/null 2>&1; }
+
+# ---- the Rust lane
+rust_fmt() { cargo fmt --all -- --check; }
+rust_tests() {
+  with_clippy cargo test -p gfimu-core --locked --no-run  # cargo lists the crates as it compiles
+  with_clippy cargo test -p gfimu-core --locked -q
+}
+rust_clippy() { cargo clippy -p gfimu-py -p gfimu-benches --all-targets --locked -q -- -D warnings; }
+rust_doc() {
+  RUSTDOCFLAGS=-Dwarnings cargo doc -p gfimu-core --no-deps --locked -q
+  RUSTDOCFLAGS=-Dwarnings cargo doc -p gfimu-core --no-deps --no-default-features --locked -q
+}
+# Lints only: the embedded stage compiles the same no_std gfimu-core for this target for real.
+rust_no_std() {
+  if has_rustup; then
+    grep -qx "$embedded" <<<"$(rustup target list --installed)" || rustup target add "$embedded" >/dev/null
+    cargo clippy -p gfimu-core --no-default-features --target "$embedded" --locked -q -- -D warnings
+  else
+    with_clippy cargo build -p gfimu-core --no-default-features --locked -q
+  fi
+}
+rust_embedded() { ./scripts/embedded.sh; }
+rust_lane() {
+  stage "Rust: cargo fmt (about 2 s)" rust_fmt
+  stage "Rust: gfimu-core tests, linted by clippy as they compile (about REPLACE_RT)" rust_tests
+  stage "Rust: clippy of the bindings and the benches (about REPLACE_CL)" rust_clippy
+  stage "Rust: gfimu-core docs without broken links, with and without default features (about REPLACE_DOC)" rust_doc
+  if has_rustup; then
+    stage "Rust: clippy of the no_std gfimu-core for a Cortex-M4F ($embedded) (about REPLACE_NS)" rust_no_std
+    stage "Rust: the filter step built for a Cortex-M4F and run under QEMU (mps2-an386): instructions and deviation (about REPLACE_EMB)" rust_embedded
+  else
+    stage "Rust: no_std gfimu-core on the host (rustup is absent: the $embedded build and its QEMU run are SKIPPED)" rust_no_std
+  fi
+}
+
+# ---- the Python lane
+setup() { ./scripts/setup.sh; }
+python_lint() {
+  ruff check python tests benches docs
+  ruff format --check python tests benches docs
+  mypy
+  python -m mypy.stubtest gfimu._core
+}
+icount() { ./scripts/icount.sh; }
+sdist() { ./scripts/check_sdist.sh; }
+docs() { ./scripts/docs.sh; }
+hypothesis_profile=${GFIMU_HYPOTHESIS_PROFILE:-ci}
+# Test files go to the two workers whole, so a module's fixtures are computed once.
+python_tests() {
+  GFIMU_HYPOTHESIS_PROFILE=$hypothesis_profile python -m pytest -q -n 2 --dist loadfile -m "not latency"
+}
+python_latency() { GFIMU_HYPOTHESIS_PROFILE=$hypothesis_profile python -m pytest -q -m latency; }
+
+echo "== the Rust lane starts in the background (output: $logs/rust.log, printed when it is done)"
+# In a process group of its own (job control on while it starts), so that a failure or Ctrl-C
+# of this script stops the whole lane, compilers included.
+set -m
+(
+  rust_lane
+  children_cpu
+  echo "   the Rust lane: $cpu s of CPU"
+) >"$logs/rust.log" 2>&1 &
+rust_pid=$!
+set +m
+trap 'kill -- -"$rust_pid" 2>/dev/null && echo "stopped the Rust lane (its output so far: $logs/rust.log)" >&2' EXIT
+
+stage "set-up: .venv with the pinned Python tools, gfimu built in release (about REPLACE_SETUP)" setup
+export PATH="$PWD/.venv/bin:$PATH"
+stage "Python: ruff check, ruff format, mypy, stubtest of gfimu._core against the built module (about REPLACE_PL)" python_lint
+stage "Rust: instructions per EKF step against benches/icount_baseline.toml (callgrind, about REPLACE_IC)" icount
+stage "sdist: built, installed into a new venv outside the checkout, imported and run (about REPLACE_SD)" sdist
+stage "docs: the API reference and the walk-throughs, their code run, warnings as errors (about REPLACE_DOCS)" docs
+stage "Python tests on 2 workers, all but the latency ones (about REPLACE_PT; the six-recording checks when ../shared/data/mimu4444 is present)" python_tests
+
+echo "== waiting for the Rust lane"
+rust_status=0
+wait "$rust_pid" || rust_status=$?
+trap - EXIT
+sed 's/^/   | /' "$logs/rust.log"
+if ((rust_status != 0)); then
+  echo "the Rust lane failed (exit status $rust_status): see above" >&2
+  exit "$rust_status"
 fi
-
-if command -v rustup >/dev/null 2>&1; then
-  stage "Rust: the filter step on a Cortex-M4F under QEMU (mps2-an386): instructions and deviation (about 1.5 min)"
-  ./scripts/embedded.sh
-fi
-
-stage "sdist: built, installed into a new venv outside the checkout, imported and run (about 15 s)"
-./scripts/check_sdist.sh
-
-stage "docs: the API reference and the walk-throughs, their code run, warnings as errors (about 1 min)"
-./scripts/docs.sh
-
-stage "Python tests (about 3 min; the six-recording checks when ../shared/data/mimu4444 is present)"
-GFIMU_HYPOTHESIS_PROFILE=${GFIMU_HYPOTHESIS_PROFILE:-ci} python -m pytest -q
-end_stage
+stage "Python tests of the Ctrl-C latency, on a quieter machine (about REPLACE_LAT)" python_latency
+children_cpu
+s=$SECONDS
+printf '== all done in %dm%02ds, %d s of CPU\n' $((s / 60)) $((s % 60)) "$cpu"

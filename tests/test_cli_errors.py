@@ -421,6 +421,7 @@ def test_a_huge_initial_error_of_compare_is_refused_by_name(capsys) -> None:
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="process groups and SIGINT are POSIX")
+@pytest.mark.latency  # the workers must be up and busy 4 s after the start
 def test_ctrl_c_on_a_process_pool_sweep_prints_one_line() -> None:
     argv = [sys.executable, "-m", "gfimu.cli", "sweep", "random", "--n", "6", "--count", "10000000"]
     argv += ["--executor", "process", "--workers", "2"]

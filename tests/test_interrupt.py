@@ -18,7 +18,10 @@ import pytest
 
 from _mimu4444 import DATA
 
-pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to a subprocess is POSIX")
+pytestmark = [
+    pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to a subprocess is POSIX"),
+    pytest.mark.latency,
+]
 
 SETUP = """
 import numpy as np, gfimu
