@@ -12,9 +12,11 @@
 #     scripts/icount.sh --update   measure and write the counts into the baseline
 #
 # valgrind is installed with apt-get when it is missing. The step binary is a [[bin]] of
-# gfimu-benches, not an example, so that building it does not build criterion (a dev-dependency
-# every example gets) and reuses the release gfimu-core of ./scripts/setup.sh: about 15 s of
-# CPU after set-up (the linking with fat LTO), 5 s for the counts.
+# gfimu-benches, not an example, so that building it does not build criterion and its
+# dependencies (dev-dependencies, which every example gets). After ./scripts/setup.sh it
+# compiles nalgebra and gfimu-core in release once more (numpy turns on other features of their
+# dependencies in the build of gfimu-py) and links with fat LTO: about 1 min of CPU, then 5 s
+# for the counts.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 baseline=benches/icount_baseline.toml

@@ -15,7 +15,7 @@ export PATH="$VIRTUAL_ENV/bin:$PATH"
 echo "setup: the pinned Python tools into .venv (pip; about 1 min the first time, seconds after)"
 python -m pip install --disable-pip-version-check --progress-bar on -r requirements-dev.txt |
   { grep -v '^Requirement already satisfied' || true; }
-echo "setup: gfimu built in release and installed into .venv (cargo inside maturin; about 5 min on"
+echo "setup: gfimu built in release and installed into .venv (cargo inside maturin; about 3 min on"
 echo "       2 cores from a cold cache, seconds when nothing changed)"
 # maturin installs the package's dependencies with pip; PIP_QUIET keeps pip from listing every
 # optional dependency it skips.

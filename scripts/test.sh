@@ -12,7 +12,8 @@
 # machine (the Ctrl-C latencies, marked `latency`) run last. Each stage prints what it does and
 # about how long it takes on 2 cores from a cold cache, then its wall time and the CPU time
 # (user + sys) of its processes, which does not depend on how busy the machine is. A fresh
-# clone takes about REPLACE_TOTAL in all on a 2-core machine (REPLACE_CPU of CPU); a re-run
+# clone needs about 1270 s of CPU in all (Rust lane 600, Python lane 670), so about 11 min on
+# an otherwise idle 2-core machine, more on a busy one; a re-run
 # with nothing changed takes a few minutes.
 #
 # By default the property tests draw a fixed set of cases (a fixed proptest seed, derandomised
@@ -81,12 +82,12 @@ rust_no_std() {
 rust_embedded() { ./scripts/embedded.sh; }
 rust_lane() {
   stage "Rust: cargo fmt (about 2 s)" rust_fmt
-  stage "Rust: gfimu-core tests, linted by clippy as they compile (about REPLACE_RT)" rust_tests
-  stage "Rust: clippy of the bindings and the benches (about REPLACE_CL)" rust_clippy
-  stage "Rust: gfimu-core docs without broken links, with and without default features (about REPLACE_DOC)" rust_doc
+  stage "Rust: gfimu-core tests, linted by clippy as they compile (about 6.5 min, 400 s of CPU: 250 to compile)" rust_tests
+  stage "Rust: clippy of the bindings and the benches (about 1.5 min)" rust_clippy
+  stage "Rust: gfimu-core docs without broken links, with and without default features (about 30 s)" rust_doc
   if has_rustup; then
-    stage "Rust: clippy of the no_std gfimu-core for a Cortex-M4F ($embedded) (about REPLACE_NS)" rust_no_std
-    stage "Rust: the filter step built for a Cortex-M4F and run under QEMU (mps2-an386): instructions and deviation (about REPLACE_EMB)" rust_embedded
+    stage "Rust: clippy of the no_std gfimu-core for a Cortex-M4F ($embedded) (about 20 s)" rust_no_std
+    stage "Rust: the filter step built for a Cortex-M4F and run under QEMU (mps2-an386): instructions and deviation (about 1 min)" rust_embedded
   else
     stage "Rust: no_std gfimu-core on the host (rustup is absent: the $embedded build and its QEMU run are SKIPPED)" rust_no_std
   fi
@@ -106,7 +107,8 @@ docs() { ./scripts/docs.sh; }
 hypothesis_profile=${GFIMU_HYPOTHESIS_PROFILE:-ci}
 # Test files go to the two workers whole, so a module's fixtures are computed once.
 python_tests() {
-  GFIMU_HYPOTHESIS_PROFILE=$hypothesis_profile python -m pytest -q -n 2 --dist loadfile -m "not latency"
+  GFIMU_HYPOTHESIS_PROFILE=$hypothesis_profile python -m pytest -q -n 2 --dist loadfile -m "not latency" \
+    --durations=15
 }
 python_latency() { GFIMU_HYPOTHESIS_PROFILE=$hypothesis_profile python -m pytest -q -m latency; }
 
@@ -123,13 +125,13 @@ rust_pid=$!
 set +m
 trap 'kill -- -"$rust_pid" 2>/dev/null && echo "stopped the Rust lane (its output so far: $logs/rust.log)" >&2' EXIT
 
-stage "set-up: .venv with the pinned Python tools, gfimu built in release (about REPLACE_SETUP)" setup
+stage "set-up: .venv with the pinned Python tools, gfimu built in release (about 3.5 min, 200 s of CPU)" setup
 export PATH="$PWD/.venv/bin:$PATH"
-stage "Python: ruff check, ruff format, mypy, stubtest of gfimu._core against the built module (about REPLACE_PL)" python_lint
-stage "Rust: instructions per EKF step against benches/icount_baseline.toml (callgrind, about REPLACE_IC)" icount
-stage "sdist: built, installed into a new venv outside the checkout, imported and run (about REPLACE_SD)" sdist
-stage "docs: the API reference and the walk-throughs, their code run, warnings as errors (about REPLACE_DOCS)" docs
-stage "Python tests on 2 workers, all but the latency ones (about REPLACE_PT; the six-recording checks when ../shared/data/mimu4444 is present)" python_tests
+stage "Python: ruff check, ruff format, mypy, stubtest of gfimu._core against the built module (about 20 s)" python_lint
+stage "Rust: instructions per EKF step against benches/icount_baseline.toml (callgrind, about 1 min)" icount
+stage "sdist: built, installed into a new venv outside the checkout, imported and run (about 15 s)" sdist
+stage "docs: the API reference and the walk-throughs, their code run, warnings as errors (about 25 s)" docs
+stage "Python tests on 2 workers, all but the latency ones (about 3 min, 300 s of CPU; the six-recording checks when ../shared/data/mimu4444 is present)" python_tests
 
 echo "== waiting for the Rust lane"
 rust_status=0
@@ -140,7 +142,7 @@ if ((rust_status != 0)); then
   echo "the Rust lane failed (exit status $rust_status): see above" >&2
   exit "$rust_status"
 fi
-stage "Python tests of the Ctrl-C latency, on a quieter machine (about REPLACE_LAT)" python_latency
+stage "Python tests of the Ctrl-C latency, on a quieter machine (about 1 min)" python_latency
 children_cpu
 s=$SECONDS
 printf '== all done in %dm%02ds, %d s of CPU\n' $((s / 60)) $((s % 60)) "$cpu"
