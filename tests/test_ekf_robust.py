@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 
 import gfimu
 from gfimu.ekf import (
+    FLAG_FAULT_DETECTED,
     FLAG_GATED,
     FLAG_GYRO_MISSING,
     FLAG_HELD,
@@ -119,6 +120,53 @@ def test_isolation_needs_redundancy():
     out = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(y)
     assert not (out.flags & FLAG_ISOLATED).any()
     assert ((out.flags & (FLAG_USED | FLAG_HELD)) != 0).all()
+
+
+def _biased(lay: gfimu.Layout, sim, channel: int, start: int, sds: float = 10.0) -> np.ndarray:
+    y = np.array(sim.y)
+    y[start:, channel] += sds * sim.accel_sd[channel]
+    return y
+
+
+def test_a_fault_the_layout_only_detects_is_flagged_and_counted():
+    """Fig. 6 (9 channels, 3 algebraic equations): the fault of its origin x channel is
+    detectable but not isolable (analyze says so). A 10 sd bias from t = 0.5 s is flagged within
+    1 s and counted; nothing is isolated, and the clean run flags and counts nothing."""
+    lay = gfimu.presets.get("son2026_fig6", l=1.0)
+    caps = gfimu.analyze(lay)
+    assert lay.names[0] in caps.detectable and lay.names[0] not in caps.isolable
+    sim = _spin(lay)
+    clean = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(sim.y)
+    assert clean.fault_detected_count == 0
+    assert not (clean.flags & FLAG_FAULT_DETECTED).any()
+    start = 500
+    out = gfimu.DifferentialAlgebraicEkf(lay, FS, sim.accel_sd, W + 0.1, p0=0.01).run(
+        _biased(lay, sim, 0, start)
+    )
+    hits = np.flatnonzero(out.flags & FLAG_FAULT_DETECTED)
+    assert hits.size > 0 and hits[0] >= start and hits[0] < start + FS
+    assert out.fault_detected_count == hits.size == int(out.fault_detected.sum())
+    assert out.flags.dtype == np.uint16
+    assert not (out.flags & FLAG_ISOLATED).any()
+    # Flagged samples still used every channel (the filter cannot exclude the faulty one).
+    assert (out.flags[hits] & FLAG_USED).all() and not out.excluded[hits].any()
+    assert "fault detected" in str(out)
+
+
+@pytest.mark.parametrize("channel", [0, 3, 7])
+def test_a_fault_the_layout_isolates_is_isolated_not_only_flagged(channel):
+    """Edwan's layout isolates the faults of its triad and radial channels: the same 10 sd bias
+    is isolated (FLAG_ISOLATED) within 1 s, never flagged as unattributed."""
+    lay = gfimu.presets.get("edwan2011", l=0.05)
+    caps = gfimu.analyze(lay)
+    assert lay.names[channel] in caps.isolable
+    sim = _spin(lay)
+    start = 500
+    out = _filter(lay, sim).run(_biased(lay, sim, channel, start))
+    isolated = np.flatnonzero(out.flags & FLAG_ISOLATED)
+    assert isolated.size > 0 and start <= isolated[0] < start + FS
+    assert out.excluded[isolated[0] :, channel].all()
+    assert out.fault_detected_count == 0
 
 
 @pytest.mark.parametrize("value", [1e10, 1e30, 1e300, -1e300])

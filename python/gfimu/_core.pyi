@@ -14,6 +14,7 @@ __all__ = [
     "ACCEL_ERROR_FIELDS",
     "CRB_PARAMETERS",
     "EKF_DROPPED",
+    "EKF_FAULT_DETECTED",
     "EKF_GATED",
     "EKF_GYRO_MISSING",
     "EKF_HELD",
@@ -404,6 +405,7 @@ EKF_GYRO_MISSING: int
 EKF_GATED: int
 EKF_ISOLATED: int
 EKF_INPUT_HELD: int
+EKF_FAULT_DETECTED: int
 
 @final
 class EkfDefaults:
@@ -448,7 +450,7 @@ class EkfRun:
     @property
     def dof(self) -> npt.NDArray[np.int64]: ...
     @property
-    def flags(self) -> npt.NDArray[np.uint8]: ...
+    def flags(self) -> npt.NDArray[np.uint16]: ...
     @property
     def excluded(self) -> npt.NDArray[np.bool_]: ...
 

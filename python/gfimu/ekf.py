@@ -55,7 +55,10 @@ absorbed. A channel rejected ``isolate_after`` times within ``isolate_window`` s
 running residual mean shows a persistent bias, is isolated (excluded from every sample) where
 the layout can tell its fault from any other channel's (:func:`gfimu.analyze` reports it), and
 re-admitted after ``readmit_after`` consistent checks. :attr:`EkfResult.excluded` says which
-channels each sample left out.
+channels each sample left out. A persistent fault that the fault test detects but no channel can
+be isolated for (the layout's parity space detects the channel's fault and cannot tell it from
+another's: in ``gfimu.analyze(layout).detectable``, not in ``.isolable``) is flagged
+:data:`FLAG_FAULT_DETECTED`, and :attr:`EkfResult.fault_detected_count` counts those samples.
 
 When the NIS stays above its gate for ``reinit_after`` samples, the rate is re-initialised from
 the algebraic solution of the sample if that fits the data significantly better. Each
@@ -98,6 +101,7 @@ from gfimu.model import canonical_gyro_axes
 
 __all__ = [
     "FLAG_DROPPED",
+    "FLAG_FAULT_DETECTED",
     "FLAG_GATED",
     "FLAG_GYRO_MISSING",
     "FLAG_HELD",
@@ -131,6 +135,11 @@ FLAG_ISOLATED: int = _core.EKF_ISOLATED
 #: ``flags`` bit: the sample's differential equations could not be formed (the channels that
 #: determine an angular acceleration were left out); the prediction used the last good input.
 FLAG_INPUT_HELD: int = _core.EKF_INPUT_HELD
+#: ``flags`` bit: the fault test found a persistent fault that no channel could be isolated for
+#: (the layout detects the channel's fault but cannot tell it from another's,
+#: ``gfimu.analyze(layout).detectable`` but not ``.isolable``): the sample still used every
+#: channel. :attr:`EkfResult.fault_detected_count` counts these samples.
+FLAG_FAULT_DETECTED: int = _core.EKF_FAULT_DETECTED
 
 #: The filter's default options (defined once, in the Rust core).
 _DEFAULTS = _core.ekf_default_options()
@@ -217,10 +226,10 @@ class EkfResult:
         degrees of freedom when the filter is consistent); NaN where the sample was not used.
     dof : (n,) ndarray of int
         Number of algebraic equations used (fewer when channels were dropped; 0 when unused).
-    flags : (n,) ndarray of uint8
+    flags : (n,) ndarray of uint16
         Bits :data:`FLAG_USED`, :data:`FLAG_DROPPED`, :data:`FLAG_HELD`, :data:`FLAG_REINIT`,
         :data:`FLAG_GYRO_MISSING`, :data:`FLAG_GATED`, :data:`FLAG_ISOLATED`,
-        :data:`FLAG_INPUT_HELD`.
+        :data:`FLAG_INPUT_HELD`, :data:`FLAG_FAULT_DETECTED`.
     excluded : (n, N) ndarray of bool
         The channel was left out of the sample: dropped (NaN/inf, past its range), rejected by
         screening, or isolated.
@@ -275,6 +284,16 @@ class EkfResult:
     def reinitialized(self) -> np.ndarray:
         """(n,) bool: the estimate was re-initialised at the sample."""
         return (self.flags & FLAG_REINIT) != 0
+
+    @property
+    def fault_detected(self) -> np.ndarray:
+        """(n,) bool: a fault was detected at the sample that no channel could be isolated for."""
+        return (self.flags & FLAG_FAULT_DETECTED) != 0
+
+    @property
+    def fault_detected_count(self) -> int:
+        """Number of samples with :data:`FLAG_FAULT_DETECTED` (0 on a run without faults)."""
+        return int(np.count_nonzero(self.fault_detected))
 
     @property
     def std(self) -> np.ndarray:

@@ -63,7 +63,7 @@ impl EkfDefaults {
     ];
 }
 
-/// A run of the filter: `omega` (n, 3), `covariance` (n, 3, 3), `nis`, `dof`, `flags` (n,) and
+/// A run of the filter: `omega` (n, 3), `covariance` (n, 3, 3), `nis`, `dof`, `flags` (n, u16) and
 /// the channels each sample left out, `excluded` (n, N).
 #[pyclass(frozen, get_all, module = "gfimu._core")]
 pub struct EkfRun {
@@ -71,7 +71,7 @@ pub struct EkfRun {
     covariance: Py<PyArray3<f64>>,
     nis: Py<PyArray1<f64>>,
     dof: Py<PyArray1<i64>>,
-    flags: Py<PyArray1<u8>>,
+    flags: Py<PyArray1<u16>>,
     excluded: Py<PyArray2<bool>>,
 }
 
@@ -363,7 +363,7 @@ impl PyEkf {
             // The outputs, and contiguous copies of inputs that are not.
             check_memory(
                 "y",
-                bytes_of(n as f64, (3 + 9 + 1 + 1) * 8 + 1 + width),
+                bytes_of(n as f64, (3 + 9 + 1 + 1) * 8 + 2 + width),
                 &format!("the estimates of {n} samples"),
             )?;
             let ys = row_major(&y, "y")?;
@@ -372,7 +372,7 @@ impl PyEkf {
             let mut cov = Array3::<f64>::zeros((n, 3, 3));
             let mut nis = Array1::<f64>::zeros(n);
             let mut dof = vec![0usize; n];
-            let mut flag = Array1::<u8>::zeros(n);
+            let mut flag = Array1::<u16>::zeros(n);
             let mut excluded = Array2::<bool>::from_elem((n, width), false);
             let mut signals = Signals::new();
             let result = self.with(py, |inner| {
@@ -415,7 +415,7 @@ impl PyEkf {
         Bound<'py, numpy::PyArray2<f64>>,
         f64,
         usize,
-        u8,
+        u16,
         Bound<'py, numpy::PyArray1<bool>>,
     )> {
         guard(|| {
@@ -577,6 +577,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("EKF_GATED", flags::GATED)?;
     m.add("EKF_ISOLATED", flags::ISOLATED)?;
     m.add("EKF_INPUT_HELD", flags::INPUT_HELD)?;
+    m.add("EKF_FAULT_DETECTED", flags::FAULT_DETECTED)?;
     m.add_function(wrap_pyfunction!(ekf_default_options, m)?)?;
     register_index(m)
 }

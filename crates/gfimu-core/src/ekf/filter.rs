@@ -29,7 +29,7 @@ pub struct RunOutput<'a> {
     /// Degrees of freedom of the NIS (n).
     pub dof: &'a mut [usize],
     /// Status bits ([`flags`]) (n).
-    pub flags: &'a mut [u8],
+    pub flags: &'a mut [u16],
     /// The channels the sample left out, dropped, gated or isolated (n x N).
     pub excluded: &'a mut [bool],
 }
@@ -47,7 +47,7 @@ pub struct StepReport {
     /// Degrees of freedom of the NIS (number of algebraic equations used; 0 without update).
     pub dof: usize,
     /// [`flags`] bits.
-    pub flags: u8,
+    pub flags: u16,
 }
 
 /// An extended Kalman filter of the angular rate. See the [module docs](super).
@@ -399,7 +399,7 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
         }
         let ws = workspace.as_mut();
         state.time += 1;
-        let mut flag = 0u8;
+        let mut flag = 0u16;
 
         // Gyro readings in axis order. A missing one makes its axis a state axis for this
         // sample when the accelerometers determine its angular acceleration; else it is held.
@@ -586,7 +586,7 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
             && o.isolate_after > 0
             && let Equations::Fast { alg, .. } = &eqs
         {
-            robust::fault_test(
+            let alarm = robust::fault_test(
                 model,
                 ws,
                 state,
@@ -595,6 +595,9 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
                 &attempt.prior_mu,
                 &attempt.prior_p,
             );
+            if alarm == robust::FaultAlarm::Unattributed {
+                flag |= flags::FAULT_DETECTED;
+            }
         }
 
         // The branch the dynamics support.

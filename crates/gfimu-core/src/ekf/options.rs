@@ -161,30 +161,35 @@ impl EkfOptions {
     }
 }
 
-/// Bits of [`super::StepReport::flags`]. Every step sets [`flags::USED`] or [`flags::HELD`].
+/// Bits of [`super::StepReport::flags`] (a `u16`). Every step sets [`flags::USED`] or [`flags::HELD`].
 pub mod flags {
     /// The sample's algebraic equations updated the estimate.
-    pub const USED: u8 = 1;
+    pub const USED: u16 = 1;
     /// At least one channel was dropped (NaN/inf or past its range).
-    pub const DROPPED: u8 = 2;
+    pub const DROPPED: u16 = 2;
     /// The sample did not update the estimate: the prediction carried on from the last good
     /// data with inflated process noise.
-    pub const HELD: u8 = 4;
+    pub const HELD: u16 = 4;
     /// The estimate was re-initialised at this sample (from the algebraic solution, to a
     /// mirror image the process model supports, or from the initial state after a numerical
     /// breakdown).
-    pub const REINIT: u8 = 8;
+    pub const REINIT: u16 = 8;
     /// A gyro reading was not finite: its axis was estimated from the accelerometers (or held
     /// when they do not determine it).
-    pub const GYRO_MISSING: u8 = 16;
+    pub const GYRO_MISSING: u16 = 16;
     /// Screening rejected or down-weighted at least one channel, or rejected the sample.
-    pub const GATED: u8 = 32;
+    pub const GATED: u16 = 32;
     /// At least one channel is isolated (excluded until it is consistent again).
-    pub const ISOLATED: u8 = 64;
+    pub const ISOLATED: u16 = 64;
     /// The sample's differential equations could not be formed (the channels that determine
     /// an angular acceleration were left out): the prediction used the last good input with
     /// inflated process noise.
-    pub const INPUT_HELD: u8 = 128;
+    pub const INPUT_HELD: u16 = 128;
+    /// The fault test (the CUSUM of the NIS excess) found a persistent fault that no channel
+    /// explains: the layout's parity space detects a fault of that channel but does not tell
+    /// it apart from another (`faults::isolable` false, `faults::detectable` true), so nothing
+    /// was isolated and the sample still used every channel.
+    pub const FAULT_DETECTED: u16 = 256;
     /// The flags of a sample that left a channel out (dropped, gated or isolated).
-    pub const EXCLUDING: u8 = DROPPED | GATED | ISOLATED;
+    pub const EXCLUDING: u16 = DROPPED | GATED | ISOLATED;
 }

@@ -289,6 +289,19 @@ pub const GLR_MARGIN: f64 = 25.0;
 /// ... and explain at least this share of the accumulated innovations.
 pub const GLR_SHARE: f64 = 0.75;
 
+/// What [`fault_test`] found at one sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum FaultAlarm {
+    /// No alarm.
+    None,
+    /// An alarm, and the channel that explains it was isolated.
+    Isolated,
+    /// An alarm that no channel could be isolated for: the pick was unclear, or the layout
+    /// detects the fault of the likeliest channel but cannot tell it from another's, or the
+    /// other channels would not support the filter ([`super::flags::FAULT_DETECTED`]).
+    Unattributed,
+}
+
 /// The fault test of a sample that used every channel, at its prediction `(mu, p)`: a CUSUM of
 /// the NIS excess over `(1 + CUSUM_SLACK) dof` detects a persistent fault too small for the
 /// per-sample gate; while it is above `dof` the whitened innovations `nu = z' - R q(mu)`
@@ -297,7 +310,8 @@ pub const GLR_SHARE: f64 = 0.75;
 /// over `n` samples is `(c_k . sum nu)^2 / (n |c_k|^2)`, the innovation being linear in the
 /// channel faults with the rate known): it is isolated when its GLR exceeds every other's by
 /// [`GLR_MARGIN`] and explains [`GLR_SHARE`] of the sum (and the layout can tell its fault
-/// apart, [`EkfModel::isolable`]). Returns whether a fault was detected.
+/// apart, [`EkfModel::isolable`], and the others still support the filter). Returns what the
+/// test found.
 pub(crate) fn fault_test<B: AsRef<[f64]>>(
     model: &EkfModel<B>,
     ws: &mut [f64],
@@ -306,30 +320,30 @@ pub(crate) fn fault_test<B: AsRef<[f64]>>(
     alg: &Algebraic<'_>,
     mu: &Vector3<f64>,
     p: &Matrix3<f64>,
-) -> bool {
+) -> FaultAlarm {
     let h = model.constants();
     let dof = alg.dof as f64;
     let reference = (1.0 + CUSUM_SLACK) * dof;
     if state.cusum == 0.0 && nis <= reference {
-        return false;
+        return FaultAlarm::None;
     }
     state.cusum = (state.cusum + nis - reference).max(0.0);
     if state.cusum.is_nan() || state.cusum <= 0.0 {
         state.cusum = 0.0;
         state.fault_n = 0;
         state.fault_sum = Vector6::zeros();
-        return false;
+        return FaultAlarm::None;
     }
     // The innovations accumulate once the CUSUM holds more than one sample's share of evidence
     // (a clean filter rarely gets there, so its step does not pay for them).
     if state.cusum <= dof {
-        return false;
+        return FaultAlarm::None;
     }
     let nu = alg.z - alg.rm * reference_q(h, mu, p);
     state.fault_sum += nu;
     state.fault_n = state.fault_n.saturating_add(1);
     if state.cusum < CUSUM_ALARM {
-        return false;
+        return FaultAlarm::None;
     }
     let n = f64::from(state.fault_n);
     let sum = state.fault_sum;
@@ -358,10 +372,15 @@ pub(crate) fn fault_test<B: AsRef<[f64]>>(
     state.cusum = 0.0;
     state.fault_n = 0;
     state.fault_sum = Vector6::zeros();
-    if best.0 != usize::MAX && best.1 - second > GLR_MARGIN && best.1 >= GLR_SHARE * total {
-        isolate(model, ws, state, best.0);
+    if best.0 != usize::MAX
+        && best.1 - second > GLR_MARGIN
+        && best.1 >= GLR_SHARE * total
+        && isolate(model, ws, state, best.0)
+    {
+        FaultAlarm::Isolated
+    } else {
+        FaultAlarm::Unattributed
     }
-    true
 }
 
 /// Whether faults of channels `k` and `j` leave parallel residuals with every channel used:
@@ -435,10 +454,15 @@ pub(crate) fn strike<B: AsRef<[f64]>>(
 
 /// Isolate channel `k` if the layout can tell its fault apart and the other channels still
 /// support the filter.
-fn isolate<B: AsRef<[f64]>>(model: &EkfModel<B>, ws: &mut [f64], state: &mut EkfState, k: usize) {
+fn isolate<B: AsRef<[f64]>>(
+    model: &EkfModel<B>,
+    ws: &mut [f64],
+    state: &mut EkfState,
+    k: usize,
+) -> bool {
     let e = k * CHANNEL_STATE_LEN;
     if ws[e + WS_ISOLATED] > 0.5 || !model.isolable(k) {
-        return;
+        return false;
     }
     let keeps = model
         .gram(|j| {
@@ -450,7 +474,7 @@ fn isolate<B: AsRef<[f64]>>(model: &EkfModel<B>, ws: &mut [f64], state: &mut Ekf
         })
         .is_some();
     if !keeps {
-        return;
+        return false;
     }
     ws[e + WS_ISOLATED] = 1.0;
     ws[e + WS_WEIGHT] = 0.0;
@@ -458,6 +482,7 @@ fn isolate<B: AsRef<[f64]>>(model: &EkfModel<B>, ws: &mut [f64], state: &mut Ekf
     ws[e + WS_CLEAN] = 0.0;
     state.n_isolated += 1;
     state.isolation_generation = state.isolation_generation.wrapping_add(1);
+    true
 }
 
 fn readmit(ws: &mut [f64], state: &mut EkfState, k: usize) {

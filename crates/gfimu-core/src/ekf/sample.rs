@@ -131,7 +131,7 @@ pub(crate) struct Attempt {
     pub(super) prior_mu: Vector3<f64>,
     pub(super) prior_p: Matrix3<f64>,
     pub(super) post: Option<Posterior>,
-    pub(super) flag: u8,
+    pub(super) flag: u16,
 }
 
 impl Attempt {

@@ -647,7 +647,7 @@ fn run_is_step_by_step() {
     .unwrap();
     let mut b = a.clone();
     let (mut omega, mut cov, mut nis) = (vec![0.0; 3 * n], vec![0.0; 9 * n], vec![0.0; n]);
-    let (mut dof, mut fl, mut ex) = (vec![0; n], vec![0u8; n], vec![true; 9 * n]);
+    let (mut dof, mut fl, mut ex) = (vec![0; n], vec![0u16; n], vec![true; 9 * n]);
     let out = super::RunOutput {
         omega: &mut omega,
         covariance: &mut cov,

@@ -259,3 +259,73 @@ fn tan2001_isolates_a_bias_of_ten_sd_on_any_channel() {
         );
     }
 }
+
+/// The first sample at or after `start` whose flags hold `bit`, over `n` samples with a bias of
+/// `bias` on `channel` from `start` on (`None`: never).
+fn first_flagged(
+    s: &[crate::layout::Sensor],
+    sigma: f64,
+    channel: usize,
+    bias: f64,
+    start: usize,
+    n: usize,
+    bit: u16,
+) -> (Option<usize>, usize, Ekf<Vec<f64>, Vec<f64>>) {
+    let data = samples(s, n, sigma);
+    let mut ekf = Ekf::new(model(s, sigma, EkfOptions::default()), W, 1e-4).unwrap();
+    let (mut first, mut count) = (None, 0);
+    for (k, y) in data.iter().enumerate() {
+        let mut y = y.clone();
+        if k >= start {
+            y[channel] += bias;
+        }
+        let r = ekf.step(&y, &[]).unwrap();
+        if r.flags & bit != 0 {
+            count += 1;
+            first = first.or(Some(k));
+        }
+    }
+    (first, count, ekf)
+}
+
+#[test]
+fn a_fault_the_layout_only_detects_is_flagged_not_isolated() {
+    // Fig. 6: channel 0 (the origin's x) leaves a residual that another channel's fault
+    // leaves too.
+    let s = fig6(1.0);
+    let caps = crate::faults::fault_capability(&s, crate::layout::GyroAxes::NONE).unwrap();
+    assert!(caps.detectable[0] && !caps.isolable[0]);
+    let sigma = 4e-3;
+    let (start, n) = (200, 1400);
+    let (first, count, ekf) =
+        first_flagged(&s, sigma, 0, 10.0 * sigma, start, n, flags::FAULT_DETECTED);
+    let first = first.expect("the fault is flagged");
+    assert!(
+        (start..start + 1000).contains(&first),
+        "first flag at {first}"
+    );
+    assert!(count > 0);
+    assert!((0..9).all(|j| !ekf.isolated(j)));
+    // The clean run flags nothing.
+    let (clean, clean_count, _) = first_flagged(&s, sigma, 0, 0.0, start, n, flags::FAULT_DETECTED);
+    assert_eq!((clean, clean_count), (None, 0));
+}
+
+#[test]
+fn a_fault_the_layout_isolates_is_isolated_rather_than_flagged() {
+    let s = edwan(0.05);
+    let caps = crate::faults::fault_capability(&s, crate::layout::GyroAxes::NONE).unwrap();
+    assert!(caps.isolable[0]);
+    let sigma = 4e-3;
+    let (start, n) = (200, 1400);
+    let (first, _, ekf) = first_flagged(&s, sigma, 0, 10.0 * sigma, start, n, flags::ISOLATED);
+    let first = first.expect("the channel is isolated");
+    assert!(
+        (start..start + 1000).contains(&first),
+        "isolated at {first}"
+    );
+    assert!(ekf.isolated(0));
+    let (_, unattributed, _) =
+        first_flagged(&s, sigma, 0, 10.0 * sigma, start, n, flags::FAULT_DETECTED);
+    assert_eq!(unattributed, 0);
+}
