@@ -64,19 +64,21 @@ rust_fmt() { cargo fmt --all -- --check; }
 rust_tests() {
   with_clippy cargo test -p gfimu-core --locked --no-run  # cargo lists the crates as it compiles
   with_clippy cargo test -p gfimu-core --locked -q
+  # The single-precision filter's doc example (`ekf32` is compiled into the tests, not the docs).
+  with_clippy cargo test -p gfimu-core --features f32 --doc --locked -q ekf32
 }
 rust_clippy() { cargo clippy -p gfimu-py -p gfimu-benches --all-targets --locked -q -- -D warnings; }
 rust_doc() {
-  RUSTDOCFLAGS=-Dwarnings cargo doc -p gfimu-core --no-deps --locked -q
-  RUSTDOCFLAGS=-Dwarnings cargo doc -p gfimu-core --no-deps --no-default-features --locked -q
+  RUSTDOCFLAGS=-Dwarnings cargo doc -p gfimu-core --no-deps --features f32 --locked -q
+  RUSTDOCFLAGS=-Dwarnings cargo doc -p gfimu-core --no-deps --no-default-features --features f32 --locked -q
 }
 # Lints only: the embedded stage compiles the same no_std gfimu-core for this target for real.
 rust_no_std() {
   if has_rustup; then
     grep -qx "$embedded" <<<"$(rustup target list --installed)" || rustup target add "$embedded" >/dev/null
-    cargo clippy -p gfimu-core --no-default-features --target "$embedded" --locked -q -- -D warnings
+    cargo clippy -p gfimu-core --no-default-features --features f32 --target "$embedded" --locked -q -- -D warnings
   else
-    with_clippy cargo build -p gfimu-core --no-default-features --locked -q
+    with_clippy cargo build -p gfimu-core --no-default-features --features f32 --locked -q
   fi
 }
 rust_embedded() { ./scripts/embedded.sh; }

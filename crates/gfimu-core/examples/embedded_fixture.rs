@@ -1,7 +1,8 @@
 //! Writes the fixture that `scripts/embedded.sh` runs on a Cortex-M4F under QEMU: a recorded
 //! 12-channel spin (Edwan et al.'s layout at 5 cm, the rate ramping from (20, -3, 5) rad/s at
 //! 10 rad/s^2 about x, 1 kHz, white noise of 4 mg), the filter's constants and tables, and
-//! the rates of the host's f64 filter on the same samples.
+//! the rates of the host's f64 filter on the same samples. The firmware rounds the constants,
+//! tables and samples to `f32` and runs `gfimu_core::ekf32` on them.
 //!
 //! `cargo run -p gfimu-core --example embedded_fixture -- OUT [STEPS]`
 //!

@@ -30,7 +30,7 @@
 //! - [`crb`]: Cramér-Rao bound of snapshot estimates of `(w, wdot, f)`.
 //! - `ml` (with `alloc`): Gauss-Newton maximum-likelihood snapshot estimator.
 //! - `design` (with `alloc`): rule-based placement, scoring, optimiser, sweep generators.
-//! - [`ekf`]: the paper's differential-algebraic Kalman filter of the angular rate (Section 2.3:
+//! - [`ekf`] (`ekf32` in `f32` with the `f32` feature): the paper's differential-algebraic Kalman filter of the angular rate (Section 2.3:
 //!   the differential equations predict, the algebraic ones update; `DifferentialAlgebraicEkf` in
 //!   Python) and its steady-state index.
 //! - `calibration` (with `std`): recordings of real arrays: intervals at rest, multi-position
@@ -54,6 +54,8 @@
 //! ## Features
 //! - `std` (default): implies `alloc`.
 //! - `alloc`: owned `layout::Layout`, N x 12 matrices, batch evaluation.
+//! - `f32`: `ekf32`, the Kalman-filter step of [`ekf`] in single precision (for an FPU without
+//!   double precision, e.g. a Cortex-M4F); the host and the bindings use the `f64` one.
 //! - Without default features the crate is `#![no_std]` and allocation-free (float math from
 //!   libm): layouts, H and J, the indices, the Cramér-Rao bound, strapdown navigation and the
 //!   Kalman-filter step (with a model built elsewhere and embedded, see [`ekf`]).
@@ -97,6 +99,11 @@ pub mod crb;
 #[cfg(feature = "alloc")]
 pub mod design;
 pub mod ekf;
+// The files of `ekf`, compiled a second time with `Real = f32`.
+#[cfg(any(test, feature = "f32"))]
+#[allow(clippy::duplicate_mod)]
+#[path = "ekf/single_precision.rs"]
+pub mod ekf32;
 #[cfg(feature = "alloc")]
 pub mod equations;
 #[doc = include_str!("equations_map.md")]

@@ -1,15 +1,44 @@
 //! Float functions that work with and without `std` (libm when there is no std).
 
+/// The float types the crate computes in: `f64` everywhere, `f32` in the single-precision
+/// filter step (`ekf32`).
+pub(crate) trait Float: Copy {
+    /// The square root (`std`'s, or libm's without `std`).
+    fn square_root(self) -> Self;
+}
+
+impl Float for f64 {
+    #[inline]
+    fn square_root(self) -> f64 {
+        #[cfg(feature = "std")]
+        {
+            self.sqrt()
+        }
+        #[cfg(not(feature = "std"))]
+        {
+            libm::sqrt(self)
+        }
+    }
+}
+
+impl Float for f32 {
+    #[inline]
+    fn square_root(self) -> f32 {
+        #[cfg(feature = "std")]
+        {
+            self.sqrt()
+        }
+        #[cfg(not(feature = "std"))]
+        {
+            libm::sqrtf(self)
+        }
+    }
+}
+
+/// `sqrt(x)` in the precision of `x`.
 #[inline]
-pub(crate) fn sqrt(x: f64) -> f64 {
-    #[cfg(feature = "std")]
-    {
-        x.sqrt()
-    }
-    #[cfg(not(feature = "std"))]
-    {
-        libm::sqrt(x)
-    }
+pub(crate) fn sqrt<T: Float>(x: T) -> T {
+    x.square_root()
 }
 
 #[inline]

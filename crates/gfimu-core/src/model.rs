@@ -249,7 +249,8 @@ pub fn output(sensor: &Sensor, x: &[f64; N_VARIABLES]) -> f64 {
 /// clipped to 0). `cross_known` says whether the cross products are available; without them
 /// each axis takes its sign from `prior`. Among the four sign patterns up to a global sign,
 /// the one whose products best match the cross products is chosen, then the global sign that
-/// agrees best with `prior`.
+/// agrees best with `prior`. In the precision of `T` (`f64`, or `f32` for the single-precision
+/// filter).
 ///
 /// ```
 /// use gfimu_core::model::{omega_from_quadratic, quadratic_terms};
@@ -258,23 +259,28 @@ pub fn output(sensor: &Sensor, x: &[f64; N_VARIABLES]) -> f64 {
 /// assert_eq!(omega_from_quadratic(&q, true, &[1.0, 0.0, 0.0]), w);
 /// assert_eq!(omega_from_quadratic(&q, true, &[-1.0, 0.0, 0.0]), [-3.0, 1.0, -0.5]);
 /// ```
-pub fn omega_from_quadratic(q: &[f64; 6], cross_known: bool, prior: &[f64; 3]) -> [f64; 3] {
+pub fn omega_from_quadratic<T: nalgebra::RealField + Copy>(
+    q: &[T; 6],
+    cross_known: bool,
+    prior: &[T; 3],
+) -> [T; 3] {
+    let (zero, one) = (T::zero(), T::one());
     let mag = [
-        crate::math::sqrt(q[3].max(0.0)),
-        crate::math::sqrt(q[4].max(0.0)),
-        crate::math::sqrt(q[5].max(0.0)),
+        q[3].max(zero).sqrt(),
+        q[4].max(zero).sqrt(),
+        q[5].max(zero).sqrt(),
     ];
     if !cross_known {
-        return core::array::from_fn(|i| if prior[i] < 0.0 { -mag[i] } else { mag[i] });
+        return core::array::from_fn(|i| if prior[i] < zero { -mag[i] } else { mag[i] });
     }
     // Sign patterns with s_x = +1 (the global sign is fixed below).
     let patterns = [
-        [1.0, 1.0, 1.0],
-        [1.0, 1.0, -1.0],
-        [1.0, -1.0, 1.0],
-        [1.0, -1.0, -1.0],
+        [one, one, one],
+        [one, one, -one],
+        [one, -one, one],
+        [one, -one, -one],
     ];
-    let misfit = |s: &[f64; 3]| {
+    let misfit = |s: &[T; 3]| {
         let w = [s[0] * mag[0], s[1] * mag[1], s[2] * mag[2]];
         let e = [w[1] * w[2] - q[0], w[0] * w[2] - q[1], w[0] * w[1] - q[2]];
         e[0] * e[0] + e[1] * e[1] + e[2] * e[2]
@@ -290,7 +296,7 @@ pub fn omega_from_quadratic(q: &[f64; 6], cross_known: bool, prior: &[f64; 3]) -
     }
     let w = [best[0] * mag[0], best[1] * mag[1], best[2] * mag[2]];
     let agree = w[0] * prior[0] + w[1] * prior[1] + w[2] * prior[2];
-    if agree < 0.0 {
+    if agree < zero {
         [-w[0], -w[1], -w[2]]
     } else {
         w

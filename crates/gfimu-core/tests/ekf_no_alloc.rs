@@ -85,7 +85,7 @@ fn steps_do_not_allocate() {
     }
     let index_model = EkfModel::new(&s, &EkfSpec::new(1000.0, &sigma)).unwrap();
     let gyro = [5.0];
-    let mut seen = 0u8;
+    let mut seen = 0u16;
     let (count, ix) = allocations_in(|| {
         for (ekf, g) in cases.iter_mut() {
             for k in 0..3000 {

@@ -1,9 +1,11 @@
 //! The layout-dependent constants of a filter (fixed size), and their flat-array form for
 //! firmware that embeds a filter built elsewhere.
 
+use super::Real;
 use nalgebra::{Matrix3, Matrix6, Vector3};
 
 use super::options::{EkfOptions, Integration};
+use super::precision::rounding_tol;
 use super::small::{self, Matrix3x6, symmetric};
 use crate::detail;
 use crate::error::{Error, Result};
@@ -26,7 +28,7 @@ pub const RESIDUAL_LEN: usize = 7;
 /// Length of [`EkfConstants::to_array`].
 pub const CONSTANTS_LEN: usize = 160;
 /// The format version written by [`EkfConstants::to_array`].
-const FORMAT_VERSION: f64 = 2.0;
+const FORMAT_VERSION: Real = 2.0;
 /// Entries of the array before the matrices (counts and options; the rest of them is spare).
 const HEAD_LEN: usize = 32;
 
@@ -43,27 +45,27 @@ pub struct EkfConstants {
     /// `dof - p`: rows of `N^T` that do not involve `w` (they only enter the NIS).
     pub(crate) parity_rows: usize,
     pub(crate) gyro_axes: GyroAxes,
-    pub(crate) dt: f64,
+    pub(crate) dt: Real,
     /// Per-axis gyro noise variance ((rad/s)^2 per sample; 0 for non-gyro axes).
-    pub(crate) gyro_variance: Vector3<f64>,
+    pub(crate) gyro_variance: Vector3<Real>,
     /// Angular accelerations from the coordinates of the linear fit in the orthonormal basis of
     /// range(A): `wdot = E_s t` (zero rows for axes whose `wdot` the layout does not determine).
     pub(crate) wdot_from_range: Matrix3x6,
     /// `U^T C`: the quadratic columns in the basis of range(A) (rows beyond rank A zero).
-    pub(crate) quadratic_in_range: Matrix6<f64>,
+    pub(crate) quadratic_in_range: Matrix6<Real>,
     /// `S C`: the quadratic terms' part of the differential equations.
     pub(crate) process_quadratic: Matrix3x6,
     /// `S S^T`: the shape of the process noise (the whitened accelerometer noise through `S`).
-    pub(crate) process_noise: Matrix3<f64>,
+    pub(crate) process_noise: Matrix3<Real>,
     /// `R` of the compressed algebraic equations `z' = R q(w) + v'` (rows beyond p zero).
-    pub(crate) algebraic: Matrix6<f64>,
+    pub(crate) algebraic: Matrix6<Real>,
     /// `R^T R` (derived from `algebraic`).
-    pub(crate) algebraic_information: Matrix6<f64>,
+    pub(crate) algebraic_information: Matrix6<Real>,
     /// Gershgorin bound on the largest eigenvalue of `algebraic_information` (derived).
-    pub(crate) algebraic_bound: f64,
+    pub(crate) algebraic_bound: Real,
     /// `R^+ = R^T (R R^T)^{-1}` (columns beyond p zero; derived): the quadratic terms of the
     /// fit of the compressed measurement.
-    pub(crate) algebraic_pinv: Matrix6<f64>,
+    pub(crate) algebraic_pinv: Matrix6<Real>,
     /// Whether the `w`-independent residual comes from the fit on `[U, C]` rather than from
     /// the parity rows (more than [`super::model::DIRECT_PARITY_ROWS`] of them; derived).
     pub(crate) projected_parity: bool,
@@ -101,7 +103,7 @@ impl EkfConstants {
     }
 
     /// Sample interval (s).
-    pub fn dt(&self) -> f64 {
+    pub fn dt(&self) -> Real {
         self.dt
     }
 
@@ -114,7 +116,7 @@ impl EkfConstants {
     /// patterns (`[sx, sy, sz]`, each +1 or -1): `w -> -w` for every GF-IMU, more for layouts
     /// whose algebraic equations miss some cross products. The process model tells them apart
     /// whenever the angular acceleration is not zero.
-    pub fn branch_images(&self) -> impl Iterator<Item = [f64; 3]> + '_ {
+    pub fn branch_images(&self) -> impl Iterator<Item = [Real; 3]> + '_ {
         self.branch_images[..self.n_images]
             .iter()
             .map(|&b| signs(b))
@@ -160,7 +162,8 @@ impl EkfConstants {
             let flipped = |i: usize, j: usize| ((s >> i) ^ (s >> j)) & 1 == 1;
             // Columns 0, 1, 2 of q are wy wz, wx wz, wx wy.
             let invisible = QUADRATIC_AXES[..3].iter().enumerate().all(|(c, &(i, j))| {
-                !flipped(i, j) || self.algebraic.column(c).amax() <= 1e-12 * scale
+                !flipped(i, j)
+                    || self.algebraic.column(c).amax() <= rounding_tol(1e-12, 64.0) * scale
             });
             if invisible {
                 self.branch_images[self.n_images] = s;
@@ -171,7 +174,7 @@ impl EkfConstants {
     }
 
     /// The per-axis mask of the state (1 for axes without a gyro, 0 for gyro axes).
-    pub(crate) fn state_mask(&self) -> Vector3<f64> {
+    pub(crate) fn state_mask(&self) -> Vector3<Real> {
         Vector3::from_fn(|i, _| {
             if self.gyro_axes.contains_index(i) {
                 0.0
@@ -182,17 +185,17 @@ impl EkfConstants {
     }
 
     /// The constants as a flat array (for firmware that embeds a precomputed filter).
-    pub fn to_array(&self) -> [f64; CONSTANTS_LEN] {
+    pub fn to_array(&self) -> [Real; CONSTANTS_LEN] {
         let mut a = [0.0; CONSTANTS_LEN];
         let o = &self.options;
         let head = [
             FORMAT_VERSION,
-            self.n_sensors as f64,
-            self.rank_a as f64,
-            self.dof as f64,
-            self.algebraic_rank as f64,
-            self.parity_rows as f64,
-            self.gyro_axes.bits() as f64,
+            self.n_sensors as Real,
+            self.rank_a as Real,
+            self.dof as Real,
+            self.algebraic_rank as Real,
+            self.parity_rows as Real,
+            self.gyro_axes.bits() as Real,
             self.dt,
             o.q_scale,
             o.hold_q_factor,
@@ -201,15 +204,15 @@ impl EkfConstants {
                 Integration::Trapezoid => 1.0,
             },
             if o.second_order { 1.0 } else { 0.0 },
-            o.reinit_after as f64,
+            o.reinit_after as Real,
             o.nis_gate_z,
             o.channel_gate_z,
             o.huber_k,
             o.reject_nis_factor,
-            o.isolate_after as f64,
-            o.isolate_window as f64,
-            o.monitor_every as f64,
-            o.readmit_after as f64,
+            o.isolate_after as Real,
+            o.isolate_window as Real,
+            o.monitor_every as Real,
+            o.readmit_after as Real,
             if o.branch_evidence.is_finite() {
                 o.branch_evidence
             } else {
@@ -236,7 +239,7 @@ impl EkfConstants {
     ///
     /// # Errors
     /// [`Error::ShapeMismatch`] / [`Error::InvalidGeometry`] when `a` is not such an array.
-    pub fn from_array(a: &[f64]) -> Result<Self> {
+    pub fn from_array(a: &[Real]) -> Result<Self> {
         if a.len() != CONSTANTS_LEN {
             return Err(Error::ShapeMismatch {
                 argument: "constants",
@@ -251,14 +254,14 @@ impl EkfConstants {
         if a[0] != FORMAT_VERSION || a.iter().any(|v| !v.is_finite()) {
             return Err(bad("wrong version or non-finite entries"));
         }
-        let count = |v: f64| -> Result<usize> {
-            if (0.0..=1e9).contains(&v) && v == (v as u64) as f64 {
+        let count = |v: Real| -> Result<usize> {
+            if (0.0..=1e9).contains(&v) && v == (v as u64) as Real {
                 Ok(v as usize)
             } else {
                 Err(bad("a count is not a non-negative integer"))
             }
         };
-        let small_count = |v: f64| -> Result<u32> { Ok(count(v)?.min(u32::MAX as usize) as u32) };
+        let small_count = |v: Real| -> Result<u32> { Ok(count(v)?.min(u32::MAX as usize) as u32) };
         let (n, rank_a, dof, p, parity) = (
             count(a[1])?,
             count(a[2])?,
@@ -287,7 +290,7 @@ impl EkfConstants {
             isolate_window: small_count(a[18])?,
             monitor_every: small_count(a[19])?,
             readmit_after: small_count(a[20])?,
-            branch_evidence: if a[21] < 0.0 { f64::INFINITY } else { a[21] },
+            branch_evidence: if a[21] < 0.0 { Real::INFINITY } else { a[21] },
         };
         options.validate()?;
         if a[7] <= 0.0 {
@@ -331,10 +334,6 @@ impl EkfConstants {
 
 /// The sign pattern of an image bit set (bit i: axis i flipped).
 #[inline]
-pub(crate) fn signs(bits: u8) -> [f64; 3] {
+pub(crate) fn signs(bits: u8) -> [Real; 3] {
     core::array::from_fn(|i| if bits >> i & 1 == 1 { -1.0 } else { 1.0 })
 }
-
-/// The constants were called the header in gfimu 0.1.
-#[deprecated(since = "0.2.0", note = "renamed to EkfConstants")]
-pub type EkfHeader = EkfConstants;

@@ -1,10 +1,12 @@
 //! The filter: construction, one step, and the bookkeeping of screening, fault isolation and
 //! the branch monitor.
 
+use super::Real;
 use nalgebra::{Matrix3, Vector3};
 
 use super::model::{EkfModel, SetEquations};
 use super::options::{Integration, flags};
+use super::precision::{rounding_tol, to_f64};
 use super::reinit::{image_covariance, image_of};
 use super::robust;
 use super::sample::{Attempt, Equations, branch_monitor, prior_of, to_rows};
@@ -21,11 +23,11 @@ use crate::layout::GyroAxes;
 #[derive(Debug)]
 pub struct RunOutput<'a> {
     /// Posterior rates (n x 3, rad/s).
-    pub omega: &'a mut [f64],
+    pub omega: &'a mut [Real],
     /// Posterior covariances (n x 3 x 3, (rad/s)^2).
-    pub covariance: &'a mut [f64],
+    pub covariance: &'a mut [Real],
     /// Normalised innovation squared (n).
-    pub nis: &'a mut [f64],
+    pub nis: &'a mut [Real],
     /// Degrees of freedom of the NIS (n).
     pub dof: &'a mut [usize],
     /// Status bits ([`flags`]) (n).
@@ -39,11 +41,11 @@ pub struct RunOutput<'a> {
 pub struct StepReport {
     /// Posterior rate after this sample (rad/s), all three axes (gyro axes: the gyro reading
     /// refined by the update).
-    pub omega: [f64; 3],
+    pub omega: [Real; 3],
     /// Posterior covariance ((rad/s)^2), row-major.
-    pub covariance: [[f64; 3]; 3],
+    pub covariance: [[Real; 3]; 3],
     /// Normalised innovation squared of the algebraic equations (NaN without an update).
-    pub nis: f64,
+    pub nis: Real,
     /// Degrees of freedom of the NIS (number of algebraic equations used; 0 without update).
     pub dof: usize,
     /// [`flags`] bits.
@@ -53,7 +55,7 @@ pub struct StepReport {
 /// An extended Kalman filter of the angular rate. See the [module docs](super).
 ///
 /// `B` holds the model's tables, `W` the per-channel workspace ([`EkfModel::workspace_len`]
-/// values: weights, isolation and residual statistics); both are `Vec<f64>` with
+/// values: weights, isolation and residual statistics); both are `Vec<Real>` with
 /// `Ekf::new`, or borrowed / static arrays in firmware ([`Ekf::with_workspace`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ekf<B, W> {
@@ -64,13 +66,13 @@ pub struct Ekf<B, W> {
     sets: SetCache,
     /// The equations of a sample's channels when its set is not kept.
     scratch: Option<SetEquations>,
-    omega0: Vector3<f64>,
-    p0: Matrix3<f64>,
+    omega0: Vector3<Real>,
+    p0: Matrix3<Real>,
 }
 
 fn check_initial(
-    omega0: &[f64; 3],
-    p0: &Matrix3<f64>,
+    omega0: &[Real; 3],
+    p0: &Matrix3<Real>,
     gyro: GyroAxes,
     name: &'static str,
 ) -> Result<()> {
@@ -89,7 +91,7 @@ fn check_initial(
         });
     }
     // The state block must be symmetric positive definite.
-    let mut block = Matrix3::<f64>::identity();
+    let mut block = Matrix3::<Real>::identity();
     for i in 0..3 {
         for j in 0..3 {
             if !gyro.contains_index(i) && !gyro.contains_index(j) {
@@ -98,24 +100,24 @@ fn check_initial(
         }
     }
     let asym = (block - block.transpose()).amax();
-    if asym > 1e-12 * block.amax() || cholesky(&block, 0.0).is_none() {
+    if asym > rounding_tol(1e-12, 64.0) * block.amax() || cholesky(&block, 0.0).is_none() {
         return Err(Error::OutOfRange {
             argument: name,
             requirement: "a positive variance or a symmetric positive-definite matrix",
-            value: p0[(0, 0)],
+            value: to_f64(p0[(0, 0)]),
         });
     }
     Ok(())
 }
 
 #[cfg(feature = "alloc")]
-impl<B: AsRef<[f64]>> Ekf<B, alloc::vec::Vec<f64>> {
+impl<B: AsRef<[Real]>> Ekf<B, alloc::vec::Vec<Real>> {
     /// A filter with prior `omega0` (rad/s; entries of gyro axes are ignored) and initial
     /// covariance `p0 * I` ((rad/s)^2, > 0) on the state axes.
     ///
     /// # Errors
     /// [`Error::NotFinite`] / [`Error::OutOfRange`] for a bad `omega0` or `p0`.
-    pub fn new(model: EkfModel<B>, omega0: [f64; 3], p0: f64) -> Result<Self> {
+    pub fn new(model: EkfModel<B>, omega0: [Real; 3], p0: Real) -> Result<Self> {
         let ws = alloc::vec![0.0; model.workspace_len()];
         Self::with_workspace(model, ws, omega0, p0)
     }
@@ -127,15 +129,15 @@ impl<B: AsRef<[f64]>> Ekf<B, alloc::vec::Vec<f64>> {
     /// As `Ekf::new`.
     pub fn with_covariance(
         model: EkfModel<B>,
-        omega0: [f64; 3],
-        p0: [[f64; 3]; 3],
+        omega0: [Real; 3],
+        p0: [[Real; 3]; 3],
     ) -> Result<Self> {
         let ws = alloc::vec![0.0; model.workspace_len()];
         Self::with_workspace_and_covariance(model, ws, omega0, p0)
     }
 }
 
-impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
+impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
     /// As `Ekf::new`, with the per-channel workspace in `workspace`
     /// ([`EkfModel::workspace_len`] values; its contents are overwritten).
     ///
@@ -144,14 +146,14 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
     pub fn with_workspace(
         model: EkfModel<B>,
         workspace: W,
-        omega0: [f64; 3],
-        p0: f64,
+        omega0: [Real; 3],
+        p0: Real,
     ) -> Result<Self> {
         if !(p0.is_finite() && p0 > 0.0) {
             return Err(Error::OutOfRange {
                 argument: "p0",
                 requirement: "positive and finite",
-                value: p0,
+                value: to_f64(p0),
             });
         }
         Self::with_workspace_and_covariance(
@@ -169,8 +171,8 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
     pub fn with_workspace_and_covariance(
         model: EkfModel<B>,
         mut workspace: W,
-        omega0: [f64; 3],
-        p0: [[f64; 3]; 3],
+        omega0: [Real; 3],
+        p0: [[Real; 3]; 3],
     ) -> Result<Self> {
         if workspace.as_ref().len() != model.workspace_len() {
             return Err(Error::ShapeMismatch {
@@ -207,12 +209,12 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
     }
 
     /// Current estimate of the rate (rad/s).
-    pub fn omega(&self) -> [f64; 3] {
+    pub fn omega(&self) -> [Real; 3] {
         self.state.omega.into()
     }
 
     /// Current covariance ((rad/s)^2).
-    pub fn covariance(&self) -> [[f64; 3]; 3] {
+    pub fn covariance(&self) -> [[Real; 3]; 3] {
         to_rows(&self.state.covariance)
     }
 
@@ -223,7 +225,7 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
 
     /// The weight channel `k` had in the last sample: 1 used, 0 excluded, in between
     /// down-weighted by screening.
-    pub fn channel_weight(&self, k: usize) -> f64 {
+    pub fn channel_weight(&self, k: usize) -> Real {
         self.workspace.as_ref()[k * CHANNEL_STATE_LEN + WS_WEIGHT]
     }
 
@@ -233,7 +235,7 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
     }
 
     /// The per-channel workspace (weights of the last sample, isolation, residual statistics).
-    pub fn workspace(&self) -> &[f64] {
+    pub fn workspace(&self) -> &[Real] {
         self.workspace.as_ref()
     }
 
@@ -243,7 +245,7 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
     /// # Errors
     /// As [`EkfState::from_array`]; [`Error::ShapeMismatch`] / [`Error::InvalidGeometry`] for
     /// a workspace of the wrong length or contents, or a state that does not fit the model.
-    pub fn restore(&mut self, state: &[f64], workspace: &[f64]) -> Result<()> {
+    pub fn restore(&mut self, state: &[Real], workspace: &[Real]) -> Result<()> {
         let s = EkfState::from_array(state)?;
         let ws = self.workspace.as_mut();
         if workspace.len() != ws.len() {
@@ -286,7 +288,7 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
     ///
     /// # Errors
     /// As `Ekf::with_covariance`, naming `covariance`.
-    pub fn set_state(&mut self, omega: [f64; 3], covariance: [[f64; 3]; 3]) -> Result<()> {
+    pub fn set_state(&mut self, omega: [Real; 3], covariance: [[Real; 3]; 3]) -> Result<()> {
         let p = Matrix3::from_fn(|i, j| covariance[i][j]);
         check_initial(&omega, &p, self.model.constants().gyro_axes, "covariance").map_err(|e| {
             match e {
@@ -319,8 +321,8 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
     /// [`Error::Interrupted`] when `keep_going` returns `false`.
     pub fn run(
         &mut self,
-        y: &[f64],
-        gyro: &[f64],
+        y: &[Real],
+        gyro: &[Real],
         out: RunOutput<'_>,
         keep_going: crate::interrupt::KeepGoing<'_>,
     ) -> Result<()> {
@@ -371,7 +373,7 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
     /// # Errors
     /// [`Error::ShapeMismatch`] for wrong lengths (the only error; bad values are handled as
     /// described in the module docs).
-    pub fn step(&mut self, y: &[f64], gyro: &[f64]) -> Result<StepReport> {
+    pub fn step(&mut self, y: &[Real], gyro: &[Real]) -> Result<StepReport> {
         let Ekf {
             model,
             workspace,
@@ -535,7 +537,7 @@ impl<B: AsRef<[f64]>, W: AsRef<[f64]> + AsMut<[f64]>> Ekf<B, W> {
 
         // A sample whose NIS stays far outside the gate, or whose update broke down, does not
         // update: the prediction carries on without it.
-        let mut nis = f64::NAN;
+        let mut nis = Real::NAN;
         let mut dof = 0;
         let mut used = false;
         let (mut mu, mut p);

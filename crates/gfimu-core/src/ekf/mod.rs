@@ -132,6 +132,10 @@
 
 #![allow(clippy::needless_range_loop)] // index loops over fixed-size blocks
 
+/// The scalar of this filter (`f32` in `ekf32`, the same source compiled in single precision
+/// with the `f32` feature).
+pub type Real = f64;
+
 #[cfg(feature = "alloc")]
 mod build;
 mod constants;
@@ -139,6 +143,7 @@ mod filter;
 pub mod kf_index;
 mod model;
 mod options;
+mod precision;
 pub mod reinit;
 pub mod robust;
 mod sample;
@@ -149,14 +154,16 @@ mod update;
 
 #[cfg(feature = "alloc")]
 pub use build::EkfSpec;
-#[allow(deprecated)]
-pub use constants::EkfHeader;
 pub use constants::{CONSTANTS_LEN, EkfConstants, FAST_LEN, RESIDUAL_LEN, ROW_LEN};
 pub use filter::{Ekf, RunOutput, StepReport};
 pub use model::EkfModel;
 pub use options::{EkfOptions, Integration, flags};
 pub use state::{CHANNEL_STATE_LEN, EkfState, STATE_LEN};
 pub use update::SECOND_ORDER_NEGLIGIBLE;
+
+/// The constants were called the header in gfimu 0.1.
+#[deprecated(since = "0.2.0", note = "renamed to EkfConstants")]
+pub type EkfHeader = EkfConstants;
 
 #[cfg(all(test, feature = "alloc"))]
 mod tests;

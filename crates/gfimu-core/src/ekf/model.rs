@@ -8,16 +8,22 @@
 //! of the used rows ([`EkfModel::gram`], fixed size, no allocation); the y-independent part of
 //! that ([`Gram`]) is kept for as long as the set of excluded channels does not change.
 
+use super::Real;
 use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3, Vector6};
 
 use super::constants::{EkfConstants, FAST_LEN, RESIDUAL_LEN, ROW_A, ROW_C, ROW_LEN};
+use super::precision::rounding_tol;
 use super::small::{self, Cholesky, Matrix3x6, cholesky, norm2_head, symmetric};
 use crate::detail;
 use crate::error::{Error, Result};
+use crate::math;
 
 /// Smallest pivot accepted in the Gram matrix of the used channels (it is the identity when
-/// all channels are used): below it the used channels no longer span the range of `A`.
-const MIN_GRAM_PIVOT: f64 = 1e-8;
+/// all channels are used): below it the used channels no longer span the range of `A`
+/// (1e-8 in double precision, 1000 unit roundoffs in single).
+/// [`crate::model::ALGEBRAIC_RANK_TOL`] in double precision, 100 unit roundoffs in single.
+const ALGEBRAIC_RANK_TOL: Real = rounding_tol(crate::model::ALGEBRAIC_RANK_TOL as Real, 100.0);
+const MIN_GRAM_PIVOT: Real = rounding_tol(1e-8, 1000.0);
 /// With every channel used, at most this many parity rows of `N^T` are applied to `y`
 /// directly; beyond, the residual of the fit on `[U, C]` gives their energy in a fixed number
 /// of products per channel (see [`EkfModel::fast_pass`]).
@@ -38,7 +44,7 @@ pub struct EkfModel<B> {
     tables: B,
 }
 
-impl<B: AsRef<[f64]>> EkfModel<B> {
+impl<B: AsRef<[Real]>> EkfModel<B> {
     /// A model from its constants and tables (e.g. exported from a model built with `alloc`
     /// and embedded in firmware).
     ///
@@ -79,19 +85,19 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
     }
 
     /// The N-sized tables.
-    pub fn tables(&self) -> &[f64] {
+    pub fn tables(&self) -> &[Real] {
         self.tables.as_ref()
     }
 
-    pub(crate) fn rows(&self) -> &[f64] {
+    pub(crate) fn rows(&self) -> &[Real] {
         &self.tables.as_ref()[..self.constants.n_sensors * ROW_LEN]
     }
 
-    pub(crate) fn row(&self, k: usize) -> &[f64] {
+    pub(crate) fn row(&self, k: usize) -> &[Real] {
         &self.rows()[k * ROW_LEN..(k + 1) * ROW_LEN]
     }
 
-    fn fast(&self) -> &[f64] {
+    fn fast(&self) -> &[Real] {
         let n = self.constants.n_sensors;
         &self.tables.as_ref()[n * ROW_LEN..n * (ROW_LEN + FAST_LEN)]
     }
@@ -99,18 +105,18 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
     /// Channel `k`'s column of the compressed algebraic equations with every channel used
     /// (`U_p^T N^T e_k / sigma_k`, `p` entries): the direction in which a fault of the channel
     /// moves their innovation.
-    pub(crate) fn compressed_column(&self, k: usize) -> &[f64] {
+    pub(crate) fn compressed_column(&self, k: usize) -> &[Real] {
         let p = self.constants.algebraic_rank;
         &self.fast()[k * FAST_LEN + 3..k * FAST_LEN + 3 + p]
     }
 
-    fn parity_table(&self) -> &[f64] {
+    fn parity_table(&self) -> &[Real] {
         let n = self.constants.n_sensors;
         let start = n * (ROW_LEN + FAST_LEN);
         &self.tables.as_ref()[start..start + self.constants.parity_rows * n]
     }
 
-    fn residual_row(&self, k: usize) -> &[f64] {
+    fn residual_row(&self, k: usize) -> &[Real] {
         let n = self.constants.n_sensors;
         let start = n * (ROW_LEN + FAST_LEN) + self.constants.parity_rows * n;
         &self.tables.as_ref()[start + k * RESIDUAL_LEN..start + (k + 1) * RESIDUAL_LEN]
@@ -118,7 +124,7 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
 
     /// Whether channel `k` with output `v` can be used (finite and inside its range).
     #[inline]
-    pub(crate) fn channel_ok(&self, k: usize, v: f64) -> bool {
+    pub(crate) fn channel_ok(&self, k: usize, v: Real) -> bool {
         v.is_finite() && v.abs() < self.rows()[k * ROW_LEN + 1]
     }
 
@@ -136,11 +142,11 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
     /// `e2 = |y - U theta - C zeta|^2`, the residual of the fit of `y` on `[U, C]` (`22 N`
     /// products, whatever the number of equations).
     #[inline(always)]
-    pub(crate) fn fast_pass(&self, y: &[f64]) -> (Vector3<f64>, Algebraic<'_>) {
+    pub(crate) fn fast_pass(&self, y: &[Real]) -> (Vector3<Real>, Algebraic<'_>) {
         let h = &self.constants;
-        let mut acc = [0.0f64; FAST_LEN];
+        let mut acc: [Real; FAST_LEN] = [0.0; FAST_LEN];
         let e2 = if h.projected_parity {
-            let mut b = [0.0f64; 6];
+            let mut b: [Real; 6] = [0.0; 6];
             for ((col, row), &v) in self
                 .fast()
                 .chunks_exact(FAST_LEN)
@@ -168,7 +174,7 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
             let mut e2 = 0.0;
             if h.parity_rows > 0 {
                 for row in self.parity_table().chunks_exact(h.n_sensors) {
-                    let s: f64 = row.iter().zip(y).map(|(a, b)| a * b).sum();
+                    let s: Real = row.iter().zip(y).map(|(a, b)| a * b).sum();
                     e2 += s * s;
                 }
             }
@@ -191,11 +197,11 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
     /// (coordinates in the basis `U` of range(A)) and the quadratic terms `zeta`.
     fn fit_residual(
         &self,
-        y: &[f64],
-        weight: impl Fn(usize) -> f64,
-        theta: &Vector6<f64>,
-        zeta: &Vector6<f64>,
-    ) -> f64 {
+        y: &[Real],
+        weight: impl Fn(usize) -> Real,
+        theta: &Vector6<Real>,
+        zeta: &Vector6<Real>,
+    ) -> Real {
         let mut e2 = 0.0;
         for (k, (row, &v)) in self.rows().chunks_exact(ROW_LEN).zip(y).enumerate() {
             let w = weight(k);
@@ -222,13 +228,13 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
     pub(crate) fn set_pass(
         &self,
         set: &SetEquations,
-        y: &[f64],
-        ws: &[f64],
-    ) -> (Option<Vector3<f64>>, OwnedAlgebraic, Option<Vector6<f64>>) {
+        y: &[Real],
+        ws: &[Real],
+    ) -> (Option<Vector3<Real>>, OwnedAlgebraic, Option<Vector6<Real>>) {
         let stride = ws.len() / y.len().max(1);
         let weight = |k: usize| ws[k * stride + super::state::WS_WEIGHT];
-        let mut b = [0.0f64; 6];
-        let mut g = [0.0f64; 6];
+        let mut b: [Real; 6] = [0.0; 6];
+        let mut g: [Real; 6] = [0.0; 6];
         for (k, (row, &v)) in self.rows().chunks_exact(ROW_LEN).zip(y).enumerate() {
             let w = weight(k);
             if w <= 0.0 {
@@ -256,11 +262,11 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
     /// The y-independent part of the equations of the channels with weights `weight(k)`
     /// (`0` = excluded): Gram matrices, their factors and the process matrices. `None` if the
     /// used channels give no algebraic equation.
-    pub(crate) fn gram(&self, weight: impl Fn(usize) -> f64) -> Option<Gram> {
+    pub(crate) fn gram(&self, weight: impl Fn(usize) -> Real) -> Option<Gram> {
         let h = &self.constants;
-        let mut guu = Matrix6::<f64>::zeros();
-        let mut guq = Matrix6::<f64>::zeros();
-        let mut gqq = Matrix6::<f64>::zeros();
+        let mut guu = Matrix6::<Real>::zeros();
+        let mut guq = Matrix6::<Real>::zeros();
+        let mut gqq = Matrix6::<Real>::zeros();
         let mut n_used = 0;
         for (k, row) in self.rows().chunks_exact(ROW_LEN).enumerate() {
             let w = weight(k);
@@ -320,7 +326,7 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
         let m = symmetric(&(gqq - x.transpose() * x));
         let mut yt = h.wdot_from_range.transpose();
         l.solve_lower(&mut yt);
-        let (rm, p) = small::psd_factor6(&m, crate::model::ALGEBRAIC_RANK_TOL);
+        let (rm, p) = small::psd_factor6(&m, ALGEBRAIC_RANK_TOL);
         if p == 0 {
             return None;
         }
@@ -362,14 +368,14 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
     pub(crate) fn gram_pass(
         &self,
         g: &Gram,
-        y: &[f64],
-        weights: &[f64],
-        q_ref: &Vector6<f64>,
-        theta_ref: &Vector6<f64>,
-    ) -> (Option<Vector3<f64>>, OwnedAlgebraic, Vector6<f64>) {
+        y: &[Real],
+        weights: &[Real],
+        q_ref: &Vector6<Real>,
+        theta_ref: &Vector6<Real>,
+    ) -> (Option<Vector3<Real>>, OwnedAlgebraic, Vector6<Real>) {
         let stride = weights.len() / y.len().max(1);
-        let mut b = SMatrix::<f64, 6, 1>::zeros();
-        let mut cy = Vector6::<f64>::zeros();
+        let mut b = SMatrix::<Real, 6, 1>::zeros();
+        let mut cy = Vector6::<Real>::zeros();
         let mut s2 = 0.0;
         for ((row, &v), ws) in self
             .rows()
@@ -399,13 +405,13 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
         let theta = theta_ref + Vector6::from(d);
         // L^{-1} sum w a y = L^{-1} (b + G_uq q_ref + G theta_ref) = t + X q_ref + L^T theta_ref.
         let u = g.determined.then(|| {
-            let lt = g.l.l.transpose() * SMatrix::<f64, 6, 1>::from(*theta_ref);
-            Vector3::from(g.yt.transpose() * (b + g.x * SMatrix::<f64, 6, 1>::from(*q_ref) + lt))
+            let lt = g.l.l.transpose() * SMatrix::<Real, 6, 1>::from(*theta_ref);
+            Vector3::from(g.yt.transpose() * (b + g.x * SMatrix::<Real, 6, 1>::from(*q_ref) + lt))
         });
         let nu2 = (s2 - t.norm_squared()).max(0.0);
         let gr = cy - g.x.transpose() * t;
         // nu' with rm^T nu' = gr: nu' = (rm rm^T)^{-1} rm gr.
-        let mut nu = SMatrix::<f64, 6, 1>::from(g.rm * gr);
+        let mut nu = SMatrix::<Real, 6, 1>::from(g.rm * gr);
         g.rrt.solve(&mut nu);
         let nu = Vector6::from(nu);
         let e2 = (nu2 - norm2_head(&nu, g.p)).max(0.0);
@@ -425,13 +431,13 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
         &self,
         fit: &ChannelFit,
         k: usize,
-        y: f64,
+        y: Real,
         used: bool,
-        w: &Vector3<f64>,
-        p: &Matrix3<f64>,
-    ) -> (f64, f64) {
+        w: &Vector3<Real>,
+        p: &Matrix3<Real>,
+    ) -> (Real, Real) {
         let row = self.row(k);
-        let c = Vector6::<f64>::from_column_slice(&row[ROW_C..ROW_C + 6]);
+        let c = Vector6::<Real>::from_column_slice(&row[ROW_C..ROW_C + 6]);
         let (a, ct, base) = self.lifted(fit, k);
         let e = y * row[0] - c.dot(&fit.q_ref) - a.dot(&fit.theta);
         let t = super::update::dquad_t_mul(w, &ct);
@@ -443,19 +449,19 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
     /// A channel's row in the fit's channel set: `a~` (`L^{-1} a`, or `a` with every channel
     /// used), `c~ = c - X^T a~` (the derivative of its residual by the quadratic terms) and
     /// `1 - |a~|^2` (its residual variance for unit noise).
-    fn lifted(&self, fit: &ChannelFit, k: usize) -> (Vector6<f64>, Vector6<f64>, f64) {
+    fn lifted(&self, fit: &ChannelFit, k: usize) -> (Vector6<Real>, Vector6<Real>, Real) {
         let row = self.row(k);
-        let a = Vector6::<f64>::from_column_slice(&row[ROW_A..ROW_A + 6]);
+        let a = Vector6::<Real>::from_column_slice(&row[ROW_A..ROW_A + 6]);
         match &fit.l {
             None => {
                 let t = self.residual_row(k);
-                (a, Vector6::<f64>::from_column_slice(&t[..6]), t[6])
+                (a, Vector6::<Real>::from_column_slice(&t[..6]), t[6])
             }
             Some(l) => {
-                let mut m = SMatrix::<f64, 6, 1>::from(a);
+                let mut m = SMatrix::<Real, 6, 1>::from(a);
                 l.solve_lower(&mut m);
                 let a = Vector6::from(m);
-                let c = Vector6::<f64>::from_column_slice(&row[ROW_C..ROW_C + 6]);
+                let c = Vector6::<Real>::from_column_slice(&row[ROW_C..ROW_C + 6]);
                 (a, c - fit.x.transpose() * a, 1.0 - a.norm_squared())
             }
         }
@@ -472,14 +478,14 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
         &self,
         fit: &ChannelFit,
         k: usize,
-        w: &Vector3<f64>,
-        mask: &Vector3<f64>,
+        w: &Vector3<Real>,
+        mask: &Vector3<Real>,
         used: impl Fn(usize) -> bool,
-        mean: impl Fn(usize) -> f64,
-    ) -> f64 {
+        mean: impl Fn(usize) -> Real,
+    ) -> Real {
         let n = self.constants.n_sensors;
-        let g_of = |c: &Vector6<f64>| super::update::dquad_t_mul(w, c).component_mul(mask);
-        let mut gg = Matrix3::<f64>::zeros();
+        let g_of = |c: &Vector6<Real>| super::update::dquad_t_mul(w, c).component_mul(mask);
+        let mut gg = Matrix3::<Real>::zeros();
         for j in (0..n).filter(|&j| used(j)) {
             let g = g_of(&self.lifted(fit, j).1);
             gg += g * g.transpose();
@@ -494,14 +500,14 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
         };
         let (ak, ck, vk) = self.lifted(fit, k);
         let gk = g_of(&ck);
-        let mut sk = SMatrix::<f64, 3, 1>::from(gk);
+        let mut sk = SMatrix::<Real, 3, 1>::from(gk);
         chol.solve(&mut sk);
         let sk = Vector3::from(sk);
         let pkk = vk - gk.dot(&sk);
         if !(pkk > 0.0 && vk > 0.0) {
             return 1.0;
         }
-        let unit = pkk / crate::math::sqrt(vk);
+        let unit = pkk / math::sqrt(vk);
         let mk = mean(k);
         let (mut misfit, mut total) = (0.0, 0.0);
         for j in (0..n).filter(|&j| used(j)) {
@@ -512,7 +518,7 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
                 -aj.dot(&ak) - g_of(&cj).dot(&sk)
             };
             let m = mean(j);
-            let d = m - pjk / crate::math::sqrt(vj.max(f64::MIN_POSITIVE)) / unit * mk;
+            let d = m - pjk / math::sqrt(vj.max(Real::MIN_POSITIVE)) / unit * mk;
             misfit += d * d;
             total += m * m;
         }
@@ -523,11 +529,11 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
     pub(crate) fn channel_fit(
         &self,
         g: Option<&Gram>,
-        y: &[f64],
-        weight: impl Fn(usize) -> f64,
-        q_ref: Vector6<f64>,
+        y: &[Real],
+        weight: impl Fn(usize) -> Real,
+        q_ref: Vector6<Real>,
     ) -> ChannelFit {
-        let mut b = SMatrix::<f64, 6, 1>::zeros();
+        let mut b = SMatrix::<Real, 6, 1>::zeros();
         for (k, (row, &v)) in self.rows().chunks_exact(ROW_LEN).zip(y).enumerate() {
             let w = weight(k);
             if w <= 0.0 {
@@ -561,14 +567,14 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
 
 /// The linear fit behind [`EkfModel::channel_residual`].
 pub(crate) struct ChannelFit {
-    theta: Vector6<f64>,
-    x: Matrix6<f64>,
+    theta: Vector6<Real>,
+    x: Matrix6<Real>,
     l: Option<Cholesky<6>>,
-    q_ref: Vector6<f64>,
+    q_ref: Vector6<Real>,
 }
 
 #[inline]
-pub(crate) fn dot6(a: &[f64], b: &Vector6<f64>) -> f64 {
+pub(crate) fn dot6(a: &[Real], b: &Vector6<Real>) -> Real {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5]
 }
 
@@ -576,16 +582,16 @@ pub(crate) fn dot6(a: &[f64], b: &Vector6<f64>) -> f64 {
 /// noise covariance `sst` of `u`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct ProcessInput<'a> {
-    pub(crate) u: Vector3<f64>,
+    pub(crate) u: Vector3<Real>,
     pub(crate) sc: &'a Matrix3x6,
-    pub(crate) sst: &'a Matrix3<f64>,
+    pub(crate) sst: &'a Matrix3<Real>,
 }
 
 /// The matrices of a [`ProcessInput`] from the used channels of one sample (general path).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct OwnedInput {
     pub(crate) sc: Matrix3x6,
-    pub(crate) sst: Matrix3<f64>,
+    pub(crate) sst: Matrix3<Real>,
 }
 
 /// A sample's compressed algebraic equations: `z = rm q(w) + v`, `cov v = I` (first `p`
@@ -593,12 +599,12 @@ pub(crate) struct OwnedInput {
 /// `mq = rm^T rm` and `m_bound >= |mq|_2` (Gershgorin).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Algebraic<'a> {
-    pub(crate) z: Vector6<f64>,
-    pub(crate) rm: &'a Matrix6<f64>,
-    pub(crate) mq: &'a Matrix6<f64>,
-    pub(crate) m_bound: f64,
+    pub(crate) z: Vector6<Real>,
+    pub(crate) rm: &'a Matrix6<Real>,
+    pub(crate) mq: &'a Matrix6<Real>,
+    pub(crate) m_bound: Real,
     pub(crate) p: usize,
-    pub(crate) e2: f64,
+    pub(crate) e2: Real,
     pub(crate) dof: usize,
 }
 
@@ -606,8 +612,8 @@ pub(crate) struct Algebraic<'a> {
 /// the matrices stay in the [`Gram`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct OwnedAlgebraic {
-    z: Vector6<f64>,
-    e2: f64,
+    z: Vector6<Real>,
+    e2: Real,
 }
 
 impl Gram {
@@ -631,14 +637,14 @@ impl Gram {
 pub(crate) struct Gram {
     pub(crate) l: Cholesky<6>,
     /// `L^{-1} G_uq`.
-    pub(crate) x: Matrix6<f64>,
+    pub(crate) x: Matrix6<Real>,
     /// `L^{-1} E_s^T`.
-    pub(crate) yt: SMatrix<f64, 6, 3>,
+    pub(crate) yt: SMatrix<Real, 6, 3>,
     pub(crate) input: OwnedInput,
-    pub(crate) rm: Matrix6<f64>,
+    pub(crate) rm: Matrix6<Real>,
     pub(crate) rrt: Cholesky<6>,
-    pub(crate) mq: Matrix6<f64>,
-    pub(crate) m_bound: f64,
+    pub(crate) mq: Matrix6<Real>,
+    pub(crate) m_bound: Real,
     pub(crate) p: usize,
     pub(crate) dof: usize,
     /// Whether the used channels determine every linear unknown (else the process input of
@@ -660,21 +666,21 @@ pub(crate) struct SetEquations {
     /// `E_s G^{-1}`.
     input_of_b: Matrix3x6,
     /// `-K X^T L^{-1}`.
-    z_of_b: Matrix6<f64>,
+    z_of_b: Matrix6<Real>,
     /// `K`.
-    z_of_g: Matrix6<f64>,
+    z_of_g: Matrix6<Real>,
     /// `K^T`.
-    zeta_of_z: Matrix6<f64>,
+    zeta_of_z: Matrix6<Real>,
     /// `G^{-1}`.
-    theta_of_b: Matrix6<f64>,
+    theta_of_b: Matrix6<Real>,
     /// `L^{-T} X`.
-    theta_of_zeta: Matrix6<f64>,
+    theta_of_zeta: Matrix6<Real>,
 }
 
 impl SetEquations {
     /// The maps of the channels of `gram`.
     pub(crate) fn new(gram: Gram) -> Self {
-        let mut l_inv = Matrix6::<f64>::identity();
+        let mut l_inv = Matrix6::<Real>::identity();
         gram.l.solve_lower(&mut l_inv);
         let mut k = gram.rm;
         gram.rrt.solve(&mut k);

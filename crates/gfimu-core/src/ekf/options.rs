@@ -1,6 +1,8 @@
 //! Tuning of the filter: everything that does not depend on the layout, and the status bits
 //! of a step.
 
+use super::Real;
+use super::precision::to_f64;
 use crate::error::{Error, Result};
 
 /// How the differential equation is integrated from one sample to the next.
@@ -21,9 +23,9 @@ pub enum Integration {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EkfOptions {
     /// Multiplier of the process noise `dt^2 S S^T` (> 0).
-    pub q_scale: f64,
+    pub q_scale: Real,
     /// Multiplier of the process noise for predictions that use a held (stale) input (>= 1).
-    pub hold_q_factor: f64,
+    pub hold_q_factor: Real,
     /// Integration of the differential equation.
     pub integration: Integration,
     /// Second-order (Gaussian) measurement update; `false` gives the first-order EKF.
@@ -33,16 +35,16 @@ pub struct EkfOptions {
     pub reinit_after: u32,
     /// The NIS gate in standard deviations of a normal (Wilson-Hilferty chi-square quantile;
     /// 4 is about the 0.99997 quantile). A sample above it is screened channel by channel.
-    pub nis_gate_z: f64,
+    pub nis_gate_z: Real,
     /// Gate of one channel's normalised residual, in standard deviations (> 0): a channel
     /// beyond it is rejected for the sample.
-    pub channel_gate_z: f64,
+    pub channel_gate_z: Real,
     /// Huber threshold of the normalised residual (> 0, at most `channel_gate_z`): in a
     /// screened sample, a channel between this and the gate gets the weight `huber_k / |r|`.
-    pub huber_k: f64,
+    pub huber_k: Real,
     /// A sample whose NIS stays above `reject_nis_factor` times the gate after screening is
     /// rejected as a whole (>= 1): the prediction carries on without it.
-    pub reject_nis_factor: f64,
+    pub reject_nis_factor: Real,
     /// A channel rejected this many times within `isolate_window` samples is isolated
     /// (excluded until it recovers); 0 disables fault isolation.
     pub isolate_after: u32,
@@ -56,7 +58,7 @@ pub struct EkfOptions {
     pub readmit_after: u32,
     /// Evidence (log-likelihood ratio, > 0) at which the branch monitor moves the estimate to
     /// a mirror image of it that the process model supports better; `inf` disables it.
-    pub branch_evidence: f64,
+    pub branch_evidence: Real,
 }
 
 impl Default for EkfOptions {
@@ -86,18 +88,18 @@ impl EkfOptions {
     /// # Errors
     /// [`Error::OutOfRange`] naming the option.
     pub fn validate(&self) -> Result<()> {
-        let check = |ok: bool, argument: &'static str, requirement: &'static str, value: f64| {
+        let check = |ok: bool, argument: &'static str, requirement: &'static str, value: Real| {
             if ok {
                 Ok(())
             } else {
                 Err(Error::OutOfRange {
                     argument,
                     requirement,
-                    value,
+                    value: to_f64(value),
                 })
             }
         };
-        let positive = |v: f64| v.is_finite() && v > 0.0;
+        let positive = |v: Real| v.is_finite() && v > 0.0;
         check(
             positive(self.q_scale),
             "q_scale",
@@ -138,19 +140,19 @@ impl EkfOptions {
             self.isolate_window >= 1,
             "isolate_window",
             "at least 1 sample",
-            self.isolate_window as f64,
+            self.isolate_window as Real,
         )?;
         check(
             self.monitor_every >= 1,
             "monitor_every",
             "at least 1 sample",
-            self.monitor_every as f64,
+            self.monitor_every as Real,
         )?;
         check(
             self.readmit_after >= 1,
             "readmit_after",
             "at least 1 check",
-            self.readmit_after as f64,
+            self.readmit_after as Real,
         )?;
         check(
             self.branch_evidence > 0.0,

@@ -13,6 +13,8 @@
 //! estimate moves to the image. About a constant rate (`wdot = 0`) nothing tells the images
 //! apart, and nothing moves.
 
+use super::Real;
+use super::precision::rounding_tol;
 use nalgebra::{Matrix3, SMatrix, Vector3, Vector6};
 
 use super::constants::{EkfConstants, signs};
@@ -21,10 +23,10 @@ use super::small::{chi2_gate, cholesky, dquad, norm2_head, quad};
 use super::update::mix;
 
 /// Forgetting factor of the branch evidence per sample.
-pub(crate) const BRANCH_FORGETTING: f64 = 0.9999;
+pub(crate) const BRANCH_FORGETTING: Real = 0.9999;
 
 /// Squared residual of the compressed algebraic equations at `w`.
-pub(crate) fn algebraic_cost(alg: &Algebraic, w: &Vector3<f64>) -> f64 {
+pub(crate) fn algebraic_cost(alg: &Algebraic, w: &Vector3<Real>) -> Real {
     norm2_head(&(alg.z - alg.rm * quad(w)), alg.p)
 }
 
@@ -33,10 +35,10 @@ pub(crate) fn algebraic_cost(alg: &Algebraic, w: &Vector3<f64>) -> f64 {
 pub(crate) fn reinit_candidate(
     h: &EkfConstants,
     alg: &Algebraic,
-    mu: &Vector3<f64>,
-    g3: &Vector3<f64>,
-    mask: &Vector3<f64>,
-) -> Option<Vector3<f64>> {
+    mu: &Vector3<Real>,
+    g3: &Vector3<Real>,
+    mask: &Vector3<Real>,
+) -> Option<Vector3<Real>> {
     let mut starts = [*mu; 5];
     let mut n_starts = 1;
     if mask.iter().all(|&m| m > 0.0) {
@@ -48,20 +50,17 @@ pub(crate) fn reinit_candidate(
         }
         let l = cholesky(&rrt, 0.0)?;
         let q_mu = quad(mu);
-        let mut t = SMatrix::<f64, 6, 1>::from(alg.z - rm * q_mu);
+        let mut t = SMatrix::<Real, 6, 1>::from(alg.z - rm * q_mu);
         l.solve(&mut t);
         let q_hat = q_mu + rm.transpose() * Vector6::from(t);
         // A cross product is determined if its unit vector lies in the row space of rm.
         let mut proj = rm;
         l.solve(&mut proj);
         let proj = rm.transpose() * proj;
-        let cross_known = (0..3).all(|i| proj[(i, i)] > 1.0 - 1e-6);
-        let q: [f64; 6] = q_hat.into();
-        starts[1] = Vector3::from(crate::model::omega_from_quadratic(
-            &q,
-            cross_known,
-            &(*mu).into(),
-        ));
+        let cross_known = (0..3).all(|i| proj[(i, i)] > 1.0 - rounding_tol(1e-6, 64.0));
+        let q: [Real; 6] = q_hat.into();
+        let prior: [Real; 3] = (*mu).into();
+        starts[1] = Vector3::from(crate::model::omega_from_quadratic(&q, cross_known, &prior));
         n_starts = 2;
     } else {
         // Sign flips of the state axes.
@@ -83,7 +82,7 @@ pub(crate) fn reinit_candidate(
         }
     }
     let mut best = *mu;
-    let mut best_cost = f64::INFINITY;
+    let mut best_cost = Real::INFINITY;
     for s in starts.iter().take(n_starts) {
         let w = gauss_newton(alg, &mix(mask, s, g3), mask);
         let c = algebraic_cost(alg, &w);
@@ -98,7 +97,7 @@ pub(crate) fn reinit_candidate(
 }
 
 /// A fixed number of damped Gauss-Newton steps on the algebraic equations over the state axes.
-fn gauss_newton(alg: &Algebraic, start: &Vector3<f64>, mask: &Vector3<f64>) -> Vector3<f64> {
+fn gauss_newton(alg: &Algebraic, start: &Vector3<Real>, mask: &Vector3<Real>) -> Vector3<Real> {
     let mut w = *start;
     let mut cost = algebraic_cost(alg, &w);
     let mut damping = 1e-6;
@@ -106,21 +105,21 @@ fn gauss_newton(alg: &Algebraic, start: &Vector3<f64>, mask: &Vector3<f64>) -> V
         let res = alg.z - alg.rm * quad(&w);
         let jac = alg.rm * dquad(&w) * Matrix3::from_diagonal(mask);
         let mut n = jac.transpose() * jac;
-        let scale = n.trace().max(f64::MIN_POSITIVE);
+        let scale = n.trace().max(Real::MIN_POSITIVE);
         for i in 0..3 {
             n[(i, i)] += damping * scale + if mask[i] == 0.0 { 1.0 } else { 0.0 };
         }
         let Some(l) = cholesky(&n, 0.0) else {
             break;
         };
-        let mut d = SMatrix::<f64, 3, 1>::from(jac.transpose() * res);
+        let mut d = SMatrix::<Real, 3, 1>::from(jac.transpose() * res);
         l.solve(&mut d);
         let trial = w + Vector3::from(d);
         let c = algebraic_cost(alg, &trial);
         if c < cost {
             w = trial;
             cost = c;
-            damping = (damping * 0.1).max(1e-12);
+            damping = (damping * 0.1).max(rounding_tol(1e-12, 1.0));
         } else {
             damping *= 100.0;
         }
@@ -130,14 +129,14 @@ fn gauss_newton(alg: &Algebraic, start: &Vector3<f64>, mask: &Vector3<f64>) -> V
 
 /// The image `s w` of a rate (bit i of `image`: axis i flipped).
 #[inline]
-pub(crate) fn image_of(image: u8, w: &Vector3<f64>) -> Vector3<f64> {
+pub(crate) fn image_of(image: u8, w: &Vector3<Real>) -> Vector3<Real> {
     let s = signs(image);
     Vector3::new(s[0] * w.x, s[1] * w.y, s[2] * w.z)
 }
 
 /// The covariance of the image `s w` given that of `w`.
 #[inline]
-pub(crate) fn image_covariance(image: u8, p: &Matrix3<f64>) -> Matrix3<f64> {
+pub(crate) fn image_covariance(image: u8, p: &Matrix3<Real>) -> Matrix3<Real> {
     let s = signs(image);
     Matrix3::from_fn(|i, j| s[i] * s[j] * p[(i, j)])
 }
@@ -147,11 +146,11 @@ pub(crate) fn image_covariance(image: u8, p: &Matrix3<f64>) -> Matrix3<f64> {
 /// are left out: the evidence is a score, not a likelihood). `None` if a variance is not
 /// positive.
 pub(crate) fn evidence_gain(
-    p: &Matrix3<f64>,
-    mask: &Vector3<f64>,
-    own: &Vector3<f64>,
-    image: &Vector3<f64>,
-) -> Option<f64> {
+    p: &Matrix3<Real>,
+    mask: &Vector3<Real>,
+    own: &Vector3<Real>,
+    image: &Vector3<Real>,
+) -> Option<Real> {
     let mut s = 0.0;
     for i in 0..3 {
         if mask[i] > 0.0 {

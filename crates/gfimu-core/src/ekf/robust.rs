@@ -41,10 +41,12 @@
 //! equations) picks the channel, which is isolated when the pick is clear. Channels whose
 //! faults leave parallel residuals (`parallel_faults`) are rejected together by screening.
 
+use super::Real;
 use nalgebra::{Matrix3, Vector3, Vector6};
 
 use super::constants::ROW_A;
 use super::model::{Algebraic, ChannelFit, EkfModel, Gram};
+use super::precision::rounding_tol;
 use super::sample::Equations;
 use super::small::{chi2_gate, norm2_head};
 use super::state::{
@@ -61,25 +63,26 @@ use crate::math;
 pub const REJECT_BURST: u32 = 3;
 /// A sample whose NIS exceeds this many times the gate is never used, burst or not (the
 /// divergence check re-initialises a filter that stays that far off).
-pub const ABSURD_NIS: f64 = 1e6;
+pub const ABSURD_NIS: Real = 1e6;
 /// At most this many channels are rejected in one sample.
 pub const MAX_REJECTED: usize = 3;
 /// Factor of the running mean of a channel's normalised residual.
-pub const MEAN_ALPHA: f64 = 0.125;
+pub const MEAN_ALPHA: Real = 0.125;
 /// A running mean beyond this many of its standard deviations isolates the channel.
-pub const BIAS_Z: f64 = 6.0;
+pub const BIAS_Z: Real = 6.0;
 /// The part of the running means' energy a single channel's bias may leave unexplained for that
 /// channel to be isolated on its mean.
-pub const SINGLE_FAULT_MISFIT: f64 = 0.25;
+pub const SINGLE_FAULT_MISFIT: Real = 0.25;
 /// The prior covariance is widened by this factor for the consistency checks of screening.
-pub const CHECK_WIDENING: f64 = 100.0;
+pub const CHECK_WIDENING: Real = 100.0;
 /// Channels examined for exclusion in each round of screening.
 pub const CANDIDATES: usize = 3;
-/// Normalised residuals within this relative tolerance of the worst one are ties.
-const TIE: f64 = 1e-6;
+/// Normalised residuals within this relative tolerance of the worst one are ties (1e-6 in
+/// double precision, 64 unit roundoffs in single).
+const TIE: Real = rounding_tol(1e-6, 64.0);
 /// Residual variances below this (for unit noise) cannot be checked: the channel's residual
 /// is reproduced by the fit of the others (a leverage of 1).
-const MIN_RESIDUAL_VARIANCE: f64 = 1e-9;
+const MIN_RESIDUAL_VARIANCE: Real = rounding_tol(1e-9, 64.0);
 
 /// What screening did to one sample.
 #[derive(Debug, Clone, Copy)]
@@ -100,21 +103,21 @@ impl Screening {
 }
 
 #[inline]
-fn weight_of(ws: &[f64], k: usize) -> f64 {
+fn weight_of(ws: &[Real], k: usize) -> Real {
     ws[k * CHANNEL_STATE_LEN + WS_WEIGHT]
 }
 
 /// The linear fit of the used channels of `y` at `(mu, p)` with the current weights. `None`
 /// if the used channels do not determine the equations.
 /// `known`: the Gram factors of the current weights, if already at hand.
-fn fit_at<B: AsRef<[f64]>>(
+fn fit_at<B: AsRef<[Real]>>(
     model: &EkfModel<B>,
-    ws: &[f64],
-    y: &[f64],
+    ws: &[Real],
+    y: &[Real],
     all_used: bool,
     known: Option<&Gram>,
-    mu: &Vector3<f64>,
-    p: &Matrix3<f64>,
+    mu: &Vector3<Real>,
+    p: &Matrix3<Real>,
 ) -> Option<ChannelFit> {
     let h = model.constants();
     let computed;
@@ -130,15 +133,15 @@ fn fit_at<B: AsRef<[f64]>>(
 }
 
 /// The normalised residual of channel `k` (`None` if it has no data or cannot be checked).
-fn normalised<B: AsRef<[f64]>>(
+fn normalised<B: AsRef<[Real]>>(
     model: &EkfModel<B>,
     fit: &ChannelFit,
-    ws: &[f64],
+    ws: &[Real],
     k: usize,
-    v: f64,
-    mu: &Vector3<f64>,
-    p: &Matrix3<f64>,
-) -> Option<f64> {
+    v: Real,
+    mu: &Vector3<Real>,
+    p: &Matrix3<Real>,
+) -> Option<Real> {
     if !model.channel_ok(k, v) {
         return None;
     }
@@ -148,15 +151,15 @@ fn normalised<B: AsRef<[f64]>>(
 
 /// Screen one sample at the prior `(mu, p)` that does not use it; sets the workspace weights.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn screen<B: AsRef<[f64]>>(
+pub(crate) fn screen<B: AsRef<[Real]>>(
     model: &EkfModel<B>,
-    ws: &mut [f64],
-    y: &[f64],
+    ws: &mut [Real],
+    y: &[Real],
     eqs: &Equations<'_>,
-    mu: &Vector3<f64>,
-    p: &Matrix3<f64>,
+    mu: &Vector3<Real>,
+    p: &Matrix3<Real>,
     state_axes: usize,
-    theta_ref: &Vector6<f64>,
+    theta_ref: &Vector6<Real>,
 ) -> Screening {
     let h = model.constants();
     let o = &h.options;
@@ -177,7 +180,7 @@ pub(crate) fn screen<B: AsRef<[f64]>>(
     };
     // The NIS of the channels with the current weights (over its gate), or `None` when they
     // keep no more equations than `min_dof`.
-    let check = |ws: &[f64]| -> Option<f64> {
+    let check = |ws: &[Real]| -> Option<Real> {
         let g = model
             .gram(|k| weight_of(ws, k))
             .filter(|g| g.dof > min_dof)?;
@@ -199,14 +202,14 @@ pub(crate) fn screen<B: AsRef<[f64]>>(
         let Some(fit) = fit_at(model, ws, y, all_used, None, mu, p) else {
             break;
         };
-        let mut cand = [(usize::MAX, 0.0f64); CANDIDATES];
+        let mut cand: [(usize, Real); CANDIDATES] = [(usize::MAX, 0.0); CANDIDATES];
         for (k, &v) in y.iter().enumerate() {
             // With the rate known only a fault the layout tells apart from any other channel's
             // is rejected (else the prediction's own error would be put on some channel).
             if weight_of(ws, k) <= 0.0 || !(rate_free || model.isolable(k)) {
                 continue;
             }
-            if let Some(r) = normalised(model, &fit, ws, k, v, mu, p).map(f64::abs)
+            if let Some(r) = normalised(model, &fit, ws, k, v, mu, p).map(Real::abs)
                 && r > o.channel_gate_z
                 && r > cand[CANDIDATES - 1].1
             {
@@ -215,16 +218,16 @@ pub(crate) fn screen<B: AsRef<[f64]>>(
             }
         }
         // Exclusion: the candidate whose removal leaves the others consistent, best first.
-        let mut ratios = [f64::INFINITY; CANDIDATES];
+        let mut ratios = [Real::INFINITY; CANDIDATES];
         for (c, &(k, _)) in cand.iter().enumerate() {
             if k == usize::MAX {
                 continue;
             }
             ws[k * CHANNEL_STATE_LEN + WS_WEIGHT] = 0.0;
-            ratios[c] = check(ws).unwrap_or(f64::INFINITY);
+            ratios[c] = check(ws).unwrap_or(Real::INFINITY);
             ws[k * CHANNEL_STATE_LEN + WS_WEIGHT] = 1.0;
         }
-        let best = ratios.iter().copied().fold(f64::INFINITY, f64::min);
+        let best = ratios.iter().copied().fold(Real::INFINITY, Real::min);
         if !best.is_finite() {
             break;
         }
@@ -281,13 +284,13 @@ pub(crate) fn screen<B: AsRef<[f64]>>(
 }
 
 /// The fault test's slack: the CUSUM adds `NIS - (1 + CUSUM_SLACK) dof` per sample.
-pub const CUSUM_SLACK: f64 = 1.0;
+pub const CUSUM_SLACK: Real = 1.0;
 /// The CUSUM at which the fault test decides (a fault is detected).
-pub const CUSUM_ALARM: f64 = 40.0;
+pub const CUSUM_ALARM: Real = 40.0;
 /// The GLR of the likeliest channel must exceed that of any other by this much to isolate it.
-pub const GLR_MARGIN: f64 = 25.0;
+pub const GLR_MARGIN: Real = 25.0;
 /// ... and explain at least this share of the accumulated innovations.
-pub const GLR_SHARE: f64 = 0.75;
+pub const GLR_SHARE: Real = 0.75;
 
 /// What [`fault_test`] found at one sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -312,17 +315,17 @@ pub(crate) enum FaultAlarm {
 /// [`GLR_MARGIN`] and explains [`GLR_SHARE`] of the sum (and the layout can tell its fault
 /// apart, [`EkfModel::isolable`], and the others still support the filter). Returns what the
 /// test found.
-pub(crate) fn fault_test<B: AsRef<[f64]>>(
+pub(crate) fn fault_test<B: AsRef<[Real]>>(
     model: &EkfModel<B>,
-    ws: &mut [f64],
+    ws: &mut [Real],
     state: &mut EkfState,
-    nis: f64,
+    nis: Real,
     alg: &Algebraic<'_>,
-    mu: &Vector3<f64>,
-    p: &Matrix3<f64>,
+    mu: &Vector3<Real>,
+    p: &Matrix3<Real>,
 ) -> FaultAlarm {
     let h = model.constants();
-    let dof = alg.dof as f64;
+    let dof = alg.dof as Real;
     let reference = (1.0 + CUSUM_SLACK) * dof;
     if state.cusum == 0.0 && nis <= reference {
         return FaultAlarm::None;
@@ -345,22 +348,22 @@ pub(crate) fn fault_test<B: AsRef<[f64]>>(
     if state.cusum < CUSUM_ALARM {
         return FaultAlarm::None;
     }
-    let n = f64::from(state.fault_n);
+    let n = state.fault_n as Real;
     let sum = state.fault_sum;
     let total = norm2_head(&sum, alg.p) / n;
-    let mut best = (usize::MAX, 0.0f64);
-    let mut second = 0.0f64;
+    let mut best: (usize, Real) = (usize::MAX, 0.0);
+    let mut second: Real = 0.0;
     for k in 0..h.n_sensors {
         let e = k * CHANNEL_STATE_LEN;
         if ws[e + WS_WEIGHT] < 1.0 || ws[e + WS_ISOLATED] > 0.5 {
             continue;
         }
         let c = model.compressed_column(k);
-        let cc: f64 = c.iter().map(|v| v * v).sum();
+        let cc: Real = c.iter().map(|v| v * v).sum();
         if cc.is_nan() || cc <= 0.0 {
             continue;
         }
-        let cs: f64 = c.iter().zip(sum.iter()).map(|(a, b)| a * b).sum();
+        let cs: Real = c.iter().zip(sum.iter()).map(|(a, b)| a * b).sum();
         let t = cs * cs / (n * cc);
         if t > best.1 {
             second = best.1;
@@ -387,27 +390,31 @@ pub(crate) fn fault_test<B: AsRef<[f64]>>(
 /// `|P_kj| >= sqrt(P_kk P_jj)` (to [`crate::faults::ISOLATION_MARGIN`]) for the residual
 /// projector `P = I - U U^T`, `U` the orthonormal basis of range(A) in the row table. Parallel
 /// there, they are parallel for every set of channels that holds both.
-pub(crate) fn parallel_faults<B: AsRef<[f64]>>(model: &EkfModel<B>, k: usize, j: usize) -> bool {
+pub(crate) fn parallel_faults<B: AsRef<[Real]>>(model: &EkfModel<B>, k: usize, j: usize) -> bool {
     let (a, b) = (
         &model.row(k)[ROW_A..ROW_A + 6],
         &model.row(j)[ROW_A..ROW_A + 6],
     );
-    let dot = |u: &[f64], v: &[f64]| u.iter().zip(v).map(|(x, y)| x * y).sum::<f64>();
+    let dot = |u: &[Real], v: &[Real]| u.iter().zip(v).map(|(x, y)| x * y).sum::<Real>();
     let (pkk, pjj, pkj) = (1.0 - dot(a, a), 1.0 - dot(b, b), -dot(a, b));
-    pkk > crate::faults::DETECTABLE_TOL
-        && pjj > crate::faults::DETECTABLE_TOL
-        && pkj.abs() >= (1.0 - crate::faults::ISOLATION_MARGIN) * math::sqrt(pkk * pjj)
+    // The tables' rows `a` carry rounding errors of a few unit roundoffs: the tolerances of
+    // `crate::faults` in double precision, multiples of the unit roundoff in single.
+    const DETECTABLE_TOL: Real = rounding_tol(crate::faults::DETECTABLE_TOL as Real, 64.0);
+    const ISOLATION_MARGIN: Real = rounding_tol(crate::faults::ISOLATION_MARGIN as Real, 256.0);
+    pkk > DETECTABLE_TOL
+        && pjj > DETECTABLE_TOL
+        && pkj.abs() >= (1.0 - ISOLATION_MARGIN) * math::sqrt(pkk * pjj)
 }
 
 /// Huber weights, at the prediction, for the used channels between the threshold and the
 /// gate.
-fn screen_huber<B: AsRef<[f64]>>(
+fn screen_huber<B: AsRef<[Real]>>(
     model: &EkfModel<B>,
-    ws: &mut [f64],
-    y: &[f64],
+    ws: &mut [Real],
+    y: &[Real],
     eqs: &Equations<'_>,
-    mu: &Vector3<f64>,
-    p: &Matrix3<f64>,
+    mu: &Vector3<Real>,
+    p: &Matrix3<Real>,
     mut out: Screening,
 ) -> Screening {
     let o = &model.constants().options;
@@ -428,9 +435,9 @@ fn screen_huber<B: AsRef<[f64]>>(
 
 /// Count a rejection of channel `k` at sample `time`; isolate it after `isolate_after` within
 /// the window.
-pub(crate) fn strike<B: AsRef<[f64]>>(
+pub(crate) fn strike<B: AsRef<[Real]>>(
     model: &EkfModel<B>,
-    ws: &mut [f64],
+    ws: &mut [Real],
     state: &mut EkfState,
     k: usize,
     time: u64,
@@ -440,23 +447,23 @@ pub(crate) fn strike<B: AsRef<[f64]>>(
         return;
     }
     let e = k * CHANNEL_STATE_LEN;
-    let t = time as f64;
-    if t - ws[e + WS_LAST_STRIKE] > f64::from(o.isolate_window) {
+    let t = time as Real;
+    if t - ws[e + WS_LAST_STRIKE] > o.isolate_window as Real {
         ws[e + WS_STRIKES] = 1.0;
     } else {
         ws[e + WS_STRIKES] += 1.0;
     }
     ws[e + WS_LAST_STRIKE] = t;
-    if ws[e + WS_STRIKES] >= f64::from(o.isolate_after) {
+    if ws[e + WS_STRIKES] >= o.isolate_after as Real {
         isolate(model, ws, state, k);
     }
 }
 
 /// Isolate channel `k` if the layout can tell its fault apart and the other channels still
 /// support the filter.
-fn isolate<B: AsRef<[f64]>>(
+fn isolate<B: AsRef<[Real]>>(
     model: &EkfModel<B>,
-    ws: &mut [f64],
+    ws: &mut [Real],
     state: &mut EkfState,
     k: usize,
 ) -> bool {
@@ -485,7 +492,7 @@ fn isolate<B: AsRef<[f64]>>(
     true
 }
 
-fn readmit(ws: &mut [f64], state: &mut EkfState, k: usize) {
+fn readmit(ws: &mut [Real], state: &mut EkfState, k: usize) {
     let e = k * CHANNEL_STATE_LEN;
     ws[e + WS_ISOLATED] = 0.0;
     ws[e + WS_MEAN] = 0.0;
@@ -498,14 +505,14 @@ fn readmit(ws: &mut [f64], state: &mut EkfState, k: usize) {
 /// The periodic residual check at the posterior `(mu, p)` of a used sample: running means of
 /// the used channels (isolating a persistent bias), recovery of the isolated ones.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn monitor<B: AsRef<[f64]>>(
+pub(crate) fn monitor<B: AsRef<[Real]>>(
     model: &EkfModel<B>,
-    ws: &mut [f64],
+    ws: &mut [Real],
     state: &mut EkfState,
-    y: &[f64],
+    y: &[Real],
     eqs: &Equations<'_>,
-    mu: &Vector3<f64>,
-    p: &Matrix3<f64>,
+    mu: &Vector3<Real>,
+    p: &Matrix3<Real>,
     consistent: bool,
 ) {
     let o = model.constants().options;
@@ -514,7 +521,7 @@ pub(crate) fn monitor<B: AsRef<[f64]>>(
     let Some(fit) = fit_at(model, ws, y, all_used, eqs.gram(), mu, p) else {
         return;
     };
-    let mut worst = (usize::MAX, 0.0f64);
+    let mut worst: (usize, Real) = (usize::MAX, 0.0);
     for (k, &v) in y.iter().enumerate() {
         let e = k * CHANNEL_STATE_LEN;
         let used = ws[e + WS_WEIGHT] > 0.0;
@@ -531,7 +538,7 @@ pub(crate) fn monitor<B: AsRef<[f64]>>(
                 let mean = ws[e + WS_MEAN] + (r - ws[e + WS_MEAN]) / n;
                 ws[e + WS_CLEAN] = n;
                 ws[e + WS_MEAN] = mean;
-                if n >= f64::from(o.readmit_after) && mean.abs() * math::sqrt(n) <= 3.0 {
+                if n >= o.readmit_after as Real && mean.abs() * math::sqrt(n) <= 3.0 {
                     readmit(ws, state, k);
                 }
             } else {
@@ -563,7 +570,7 @@ pub(crate) fn monitor<B: AsRef<[f64]>>(
         .filter(|&&m| m > 0.0)
         .count();
     let rate_free = consistent && eqs.algebraic().is_some_and(|a| a.dof > state_axes);
-    let mut cand = [(usize::MAX, 0.0f64); CANDIDATES];
+    let mut cand: [(usize, Real); CANDIDATES] = [(usize::MAX, 0.0); CANDIDATES];
     for k in 0..y.len() {
         let e = k * CHANNEL_STATE_LEN;
         let m = ws[e + WS_MEAN].abs();
@@ -582,8 +589,8 @@ pub(crate) fn monitor<B: AsRef<[f64]>>(
         ws[e + WS_WEIGHT] >= 1.0 && ws[e + WS_ISOLATED] < 0.5
     };
     let mean = |j: usize| ws[j * CHANNEL_STATE_LEN + WS_MEAN];
-    let mut best = (usize::MAX, f64::INFINITY);
-    let mut next = f64::INFINITY;
+    let mut best = (usize::MAX, Real::INFINITY);
+    let mut next = Real::INFINITY;
     for &(k, _) in cand.iter().filter(|c| c.0 != usize::MAX) {
         let f = model.fault_pattern_misfit(&fit, k, mu, &mask, used, mean);
         if f < best.1 {

@@ -1,6 +1,7 @@
 //! One sample's equations (of the channels it uses) and an attempt at its update, with the
 //! checks and the branch monitor that decide what the step keeps.
 
+use super::Real;
 use nalgebra::{Matrix3, Vector3, Vector6};
 
 use super::constants::EkfConstants;
@@ -17,16 +18,16 @@ use super::update::{mix, predict, predict_mean, update};
 /// sample alone) applied to the sample.
 pub(crate) enum Equations<'m> {
     Fast {
-        u: Vector3<f64>,
+        u: Vector3<Real>,
         alg: Algebraic<'m>,
     },
     Gram {
-        u: Option<Vector3<f64>>,
+        u: Option<Vector3<Real>>,
         set: &'m SetEquations,
         alg: OwnedAlgebraic,
         /// The fitted coordinates of the linear unknowns (the next sample's reference), when
         /// the sample has more equations than quadratic terms they determine.
-        theta: Option<Vector6<f64>>,
+        theta: Option<Vector6<Real>>,
     },
     Unusable,
 }
@@ -36,10 +37,10 @@ impl<'m> Equations<'m> {
     /// looked at), else those of `set`, the set of the used channels (`None`: they do not
     /// support the filter).
     #[inline(always)]
-    pub(super) fn of<B: AsRef<[f64]>>(
+    pub(super) fn of<B: AsRef<[Real]>>(
         model: &'m EkfModel<B>,
-        ws: &[f64],
-        y: &[f64],
+        ws: &[Real],
+        y: &[Real],
         all_used: bool,
         set: Option<&'m SetEquations>,
     ) -> Self {
@@ -62,7 +63,7 @@ impl<'m> Equations<'m> {
     }
 
     #[inline]
-    pub(crate) fn u(&self) -> Option<Vector3<f64>> {
+    pub(crate) fn u(&self) -> Option<Vector3<Real>> {
         match self {
             Equations::Fast { u, .. } => Some(*u),
             Equations::Gram { u, .. } => *u,
@@ -120,16 +121,16 @@ impl<'m> Equations<'m> {
 /// The posterior of one update.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Posterior {
-    pub(super) mu: Vector3<f64>,
-    pub(super) p: Matrix3<f64>,
-    pub(super) nis: f64,
+    pub(super) mu: Vector3<Real>,
+    pub(super) p: Matrix3<Real>,
+    pub(super) nis: Real,
     pub(super) dof: usize,
 }
 
 /// The prediction to this sample and its update with the sample's equations.
 pub(crate) struct Attempt {
-    pub(super) prior_mu: Vector3<f64>,
-    pub(super) prior_p: Matrix3<f64>,
+    pub(super) prior_mu: Vector3<Real>,
+    pub(super) prior_p: Matrix3<Real>,
     pub(super) post: Option<Posterior>,
     pub(super) flag: u16,
 }
@@ -137,14 +138,14 @@ pub(crate) struct Attempt {
 impl Attempt {
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    pub(super) fn run<B: AsRef<[f64]>>(
+    pub(super) fn run<B: AsRef<[Real]>>(
         model: &EkfModel<B>,
         state: &mut EkfState,
         eqs: &Equations<'_>,
-        mask: &Vector3<f64>,
-        g3: &Vector3<f64>,
-        omega0: &Vector3<f64>,
-        p0: &Matrix3<f64>,
+        mask: &Vector3<Real>,
+        g3: &Vector3<Real>,
+        omega0: &Vector3<Real>,
+        p0: &Matrix3<Real>,
     ) -> Attempt {
         let h = model.constants();
         let mut flag = 0;
@@ -152,7 +153,7 @@ impl Attempt {
         if now.is_none() {
             flag |= flags::INPUT_HELD;
         }
-        let sound = |mu: &Vector3<f64>, p: &Matrix3<f64>| {
+        let sound = |mu: &Vector3<Real>, p: &Matrix3<Real>| {
             mu.iter().all(|v| v.is_finite() && v.abs() <= MAX_RATE) && covariance_ok(p, mask)
         };
         let (mut mu, mut p) = prior_of(model, state, mask, g3, now, h.options.integration, p0);
@@ -200,7 +201,7 @@ impl Attempt {
                 .map(|(m, c, nis)| Posterior {
                     mu: m,
                     p: c,
-                    nis: if input_breaks { f64::INFINITY } else { nis },
+                    nis: if input_breaks { Real::INFINITY } else { nis },
                     dof: alg.dof,
                 });
         }
@@ -219,12 +220,12 @@ impl Attempt {
     /// alone, and a glitch there on a channel that only the differential equations see (its
     /// fault leaves no residual in its own sample's algebraic equations) shows only here,
     /// as a sample off the prediction. `None` without an input or a sound prediction.
-    pub(super) fn with_own_input<B: AsRef<[f64]>>(
+    pub(super) fn with_own_input<B: AsRef<[Real]>>(
         model: &EkfModel<B>,
         state: &EkfState,
         eqs: &Equations<'_>,
-        mask: &Vector3<f64>,
-        g3: &Vector3<f64>,
+        mask: &Vector3<Real>,
+        g3: &Vector3<Real>,
     ) -> Option<Attempt> {
         let h = model.constants();
         let now = eqs.input(h)?;
@@ -266,7 +267,7 @@ impl Attempt {
 /// Whether the state block of `p` is positive definite (its leading principal minors, in the
 /// order of the axes) and the rest finite.
 #[inline(always)]
-pub(super) fn covariance_ok(p: &Matrix3<f64>, mask: &Vector3<f64>) -> bool {
+pub(super) fn covariance_ok(p: &Matrix3<Real>, mask: &Vector3<Real>) -> bool {
     if !p.iter().all(|v| v.is_finite()) {
         return false;
     }
@@ -293,15 +294,15 @@ pub(super) fn covariance_ok(p: &Matrix3<f64>, mask: &Vector3<f64>) -> bool {
 /// of the last usable sample and `now` (this sample's, `None` if unusable or not to be used).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(super) fn prior_of<B: AsRef<[f64]>>(
+pub(super) fn prior_of<B: AsRef<[Real]>>(
     model: &EkfModel<B>,
     state: &EkfState,
-    mask: &Vector3<f64>,
-    g3: &Vector3<f64>,
+    mask: &Vector3<Real>,
+    g3: &Vector3<Real>,
     now: Option<ProcessInput<'_>>,
     integration: Integration,
-    p0: &Matrix3<f64>,
-) -> (Vector3<f64>, Matrix3<f64>) {
+    p0: &Matrix3<Real>,
+) -> (Vector3<Real>, Matrix3<Real>) {
     let h = model.constants();
     if !state.started {
         let mu = mix(mask, &state.omega, g3);
@@ -350,14 +351,14 @@ pub(super) fn prior_of<B: AsRef<[f64]>>(
 /// The evidence for the mirror images of the estimate from this sample (see
 /// [`super::reinit`]): the image to move to, if one has enough.
 #[inline(always)]
-pub(super) fn branch_monitor<B: AsRef<[f64]>>(
+pub(super) fn branch_monitor<B: AsRef<[Real]>>(
     model: &EkfModel<B>,
     state: &mut EkfState,
     eqs: &Equations<'_>,
     attempt: &Attempt,
-    mu_post: &Vector3<f64>,
-    mask: &Vector3<f64>,
-    g3: &Vector3<f64>,
+    mu_post: &Vector3<Real>,
+    mask: &Vector3<Real>,
+    g3: &Vector3<Real>,
 ) -> Option<u8> {
     let h = model.constants();
     let now = eqs.input(h)?;
@@ -388,7 +389,7 @@ pub(super) fn branch_monitor<B: AsRef<[f64]>>(
     (*e > h.options.branch_evidence && e.is_finite()).then_some(image)
 }
 
-pub(crate) fn to_rows(p: &Matrix3<f64>) -> [[f64; 3]; 3] {
+pub(crate) fn to_rows(p: &Matrix3<Real>) -> [[Real; 3]; 3] {
     [
         [p[(0, 0)], p[(0, 1)], p[(0, 2)]],
         [p[(1, 0)], p[(1, 1)], p[(1, 2)]],

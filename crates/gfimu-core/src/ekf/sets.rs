@@ -10,6 +10,7 @@
 //! least recently. A sample whose weights are not all 0 or 1 (down-weighted by screening), or
 //! that leaves out more channels, has its equations formed for it alone.
 
+use super::Real;
 use super::model::{EkfModel, SetEquations};
 use super::state::{CHANNEL_STATE_LEN, WS_WEIGHT};
 
@@ -28,7 +29,7 @@ pub(crate) struct SetKey {
 impl SetKey {
     /// The key of the weights of a workspace `ws` (entry [`WS_WEIGHT`] of each channel):
     /// `None` when a weight is neither 0 nor 1, or more than [`SET_KEY_LEN`] are 0.
-    pub(crate) fn of(ws: &[f64]) -> Option<Self> {
+    pub(crate) fn of(ws: &[Real]) -> Option<Self> {
         let mut key = SetKey {
             len: 0,
             excluded: [0; SET_KEY_LEN],
@@ -77,11 +78,11 @@ impl SetCache {
 
     /// The slot of the set of `key` at sample `time`, its equations formed from the weights
     /// `ws` (which are those of `key`) if they are not kept yet.
-    pub(crate) fn slot<B: AsRef<[f64]>>(
+    pub(crate) fn slot<B: AsRef<[Real]>>(
         &mut self,
         model: &EkfModel<B>,
         key: &SetKey,
-        ws: &[f64],
+        ws: &[Real],
         time: u64,
     ) -> usize {
         if let Some(i) = self.find(key) {
@@ -129,7 +130,7 @@ impl SetCache {
 mod tests {
     use super::*;
 
-    fn ws_of(weights: &[f64]) -> [f64; 10 * CHANNEL_STATE_LEN] {
+    fn ws_of(weights: &[Real]) -> [Real; 10 * CHANNEL_STATE_LEN] {
         let mut ws = [0.0; 10 * CHANNEL_STATE_LEN];
         for (k, &w) in weights.iter().enumerate() {
             ws[k * CHANNEL_STATE_LEN + WS_WEIGHT] = w;

@@ -3,18 +3,19 @@
 
 #![allow(clippy::needless_range_loop)] // index loops mirror the textbook algorithms
 
+use super::Real;
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 
 use crate::math;
 
 /// 6 x 3 matrix (Jacobians of the quadratic terms).
-pub(crate) type Matrix6x3 = SMatrix<f64, 6, 3>;
+pub(crate) type Matrix6x3 = SMatrix<Real, 6, 3>;
 /// 3 x 6 matrix.
-pub(crate) type Matrix3x6 = SMatrix<f64, 3, 6>;
+pub(crate) type Matrix3x6 = SMatrix<Real, 3, 6>;
 
 /// `q(w)`.
 #[inline]
-pub(crate) fn quad(w: &Vector3<f64>) -> Vector6<f64> {
+pub(crate) fn quad(w: &Vector3<Real>) -> Vector6<Real> {
     Vector6::new(
         w.y * w.z,
         w.x * w.z,
@@ -25,15 +26,24 @@ pub(crate) fn quad(w: &Vector3<f64>) -> Vector6<f64> {
     )
 }
 
-/// `dq/dw` (6 x 3), [`crate::model::quadratic_jacobian`].
+/// `dq/dw` (6 x 3), [`crate::model::quadratic_jacobian`] in the filter's precision.
 #[inline]
-pub(crate) fn dquad(w: &Vector3<f64>) -> Matrix6x3 {
-    crate::model::quadratic_jacobian(&[w.x, w.y, w.z])
+#[rustfmt::skip]
+pub(crate) fn dquad(w: &Vector3<Real>) -> Matrix6x3 {
+    let (x, y, z) = (w.x, w.y, w.z);
+    Matrix6x3::new(
+        0.0, z, y,         // wy wz
+        z, 0.0, x,         // wx wz
+        y, x, 0.0,         // wx wy
+        2.0 * x, 0.0, 0.0, // wx^2
+        0.0, 2.0 * y, 0.0, // wy^2
+        0.0, 0.0, 2.0 * z, // wz^2
+    )
 }
 
 /// `E[q(w)] - q(E[w])` for Gaussian `w` with covariance `p`: `[p_yz, p_xz, p_xy, p_xx, p_yy, p_zz]`.
 #[inline]
-pub(crate) fn quad_bias(p: &Matrix3<f64>) -> Vector6<f64> {
+pub(crate) fn quad_bias(p: &Matrix3<Real>) -> Vector6<Real> {
     Vector6::new(
         p[(1, 2)],
         p[(0, 2)],
@@ -46,7 +56,7 @@ pub(crate) fn quad_bias(p: &Matrix3<f64>) -> Vector6<f64> {
 
 /// The symmetric 3 x 3 matrix `A` with `w^T A w = row . q(w)`.
 #[inline]
-pub(crate) fn quadratic_form(row: &[f64; 6]) -> Matrix3<f64> {
+pub(crate) fn quadratic_form(row: &[Real; 6]) -> Matrix3<Real> {
     let [a, b, c, d, e, f] = *row;
     Matrix3::new(
         d,
@@ -62,8 +72,8 @@ pub(crate) fn quadratic_form(row: &[f64; 6]) -> Matrix3<f64> {
 }
 
 /// Gershgorin bound on the spectral radius of a square matrix: the largest row sum of `|a|`.
-pub(crate) fn gershgorin<const D: usize>(a: &SMatrix<f64, D, D>) -> f64 {
-    let mut best = 0.0f64;
+pub(crate) fn gershgorin<const D: usize>(a: &SMatrix<Real, D, D>) -> Real {
+    let mut best: Real = 0.0;
     for i in 0..D {
         let mut s = 0.0;
         for j in 0..D {
@@ -76,7 +86,7 @@ pub(crate) fn gershgorin<const D: usize>(a: &SMatrix<f64, D, D>) -> f64 {
 
 /// Symmetric part `(a + a^T) / 2`.
 #[inline]
-pub(crate) fn symmetric<const D: usize>(a: &SMatrix<f64, D, D>) -> SMatrix<f64, D, D> {
+pub(crate) fn symmetric<const D: usize>(a: &SMatrix<Real, D, D>) -> SMatrix<Real, D, D> {
     (a + a.transpose()) * 0.5
 }
 
@@ -84,18 +94,18 @@ pub(crate) fn symmetric<const D: usize>(a: &SMatrix<f64, D, D>) -> SMatrix<f64, 
 /// solves multiply instead of dividing.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Cholesky<const D: usize> {
-    pub(crate) l: SMatrix<f64, D, D>,
-    inv: SVector<f64, D>,
+    pub(crate) l: SMatrix<Real, D, D>,
+    inv: SVector<Real, D>,
 }
 
 /// Cholesky factorisation of the symmetric matrix `a` (lower triangle read). `None` unless
 /// every pivot is at least `min_pivot`, positive and finite.
 pub(crate) fn cholesky<const D: usize>(
-    a: &SMatrix<f64, D, D>,
-    min_pivot: f64,
+    a: &SMatrix<Real, D, D>,
+    min_pivot: Real,
 ) -> Option<Cholesky<D>> {
-    let mut l = SMatrix::<f64, D, D>::zeros();
-    let mut inv = SVector::<f64, D>::zeros();
+    let mut l = SMatrix::<Real, D, D>::zeros();
+    let mut inv = SVector::<Real, D>::zeros();
     for j in 0..D {
         let mut d = a[(j, j)];
         for k in 0..j {
@@ -121,7 +131,7 @@ pub(crate) fn cholesky<const D: usize>(
 
 impl<const D: usize> Cholesky<D> {
     /// Solve `L x = b` in place for each column of `b`.
-    pub(crate) fn solve_lower<const C: usize>(&self, b: &mut SMatrix<f64, D, C>) {
+    pub(crate) fn solve_lower<const C: usize>(&self, b: &mut SMatrix<Real, D, C>) {
         for c in 0..C {
             for i in 0..D {
                 let mut s = b[(i, c)];
@@ -134,7 +144,7 @@ impl<const D: usize> Cholesky<D> {
     }
 
     /// Solve `L^T x = b` in place for each column of `b`.
-    pub(crate) fn solve_lower_transpose<const C: usize>(&self, b: &mut SMatrix<f64, D, C>) {
+    pub(crate) fn solve_lower_transpose<const C: usize>(&self, b: &mut SMatrix<Real, D, C>) {
         for c in 0..C {
             for i in (0..D).rev() {
                 let mut s = b[(i, c)];
@@ -147,16 +157,16 @@ impl<const D: usize> Cholesky<D> {
     }
 
     /// Solve `A x = b` in place.
-    pub(crate) fn solve<const C: usize>(&self, b: &mut SMatrix<f64, D, C>) {
+    pub(crate) fn solve<const C: usize>(&self, b: &mut SMatrix<Real, D, C>) {
         self.solve_lower(b);
         self.solve_lower_transpose(b);
     }
 
     /// `A^{-1} = L^{-T} L^{-1}`, from the triangular inverse (a third of the work of solving
     /// for the identity).
-    pub(crate) fn inverse(&self) -> SMatrix<f64, D, D> {
+    pub(crate) fn inverse(&self) -> SMatrix<Real, D, D> {
         // M = L^{-1}, lower triangular, column by column.
-        let mut m = SMatrix::<f64, D, D>::zeros();
+        let mut m = SMatrix::<Real, D, D>::zeros();
         for j in 0..D {
             m[(j, j)] = self.inv[j];
             for i in j + 1..D {
@@ -168,7 +178,7 @@ impl<const D: usize> Cholesky<D> {
             }
         }
         // A^{-1} = M^T M (symmetric: the lower triangle, mirrored).
-        let mut a = SMatrix::<f64, D, D>::zeros();
+        let mut a = SMatrix::<Real, D, D>::zeros();
         for i in 0..D {
             for j in 0..=i {
                 let mut s = 0.0;
@@ -185,8 +195,8 @@ impl<const D: usize> Cholesky<D> {
 
 /// Lower-triangular `L` with `L L^T = p` for a symmetric positive semi-definite 3 x 3 `p`
 /// (a pivot that is not positive gives a zero column: exact gyro axes have zero variance).
-pub(crate) fn psd_cholesky3(p: &Matrix3<f64>) -> Matrix3<f64> {
-    let mut l = Matrix3::<f64>::zeros();
+pub(crate) fn psd_cholesky3(p: &Matrix3<Real>) -> Matrix3<Real> {
+    let mut l = Matrix3::<Real>::zeros();
     for j in 0..3 {
         let mut d = p[(j, j)];
         for k in 0..j {
@@ -212,15 +222,15 @@ pub(crate) fn psd_cholesky3(p: &Matrix3<f64>) -> Matrix3<f64> {
 /// Rank-revealing factor of a symmetric positive semi-definite 6 x 6 matrix `m`:
 /// returns `(r, p)` with `r^T r = m` (to rounding), the first `p` rows of `r` non-zero and
 /// the rest zero. Diagonally pivoted Cholesky; pivots below `rel_tol * max(diag m)` end it.
-pub(crate) fn psd_factor6(m: &Matrix6<f64>, rel_tol: f64) -> (Matrix6<f64>, usize) {
+pub(crate) fn psd_factor6(m: &Matrix6<Real>, rel_tol: Real) -> (Matrix6<Real>, usize) {
     let mut a = *m;
     let mut perm = [0usize, 1, 2, 3, 4, 5];
-    let mut l = Matrix6::<f64>::zeros();
-    let mut max_diag = 0.0f64;
+    let mut l = Matrix6::<Real>::zeros();
+    let mut max_diag: Real = 0.0;
     for i in 0..6 {
         max_diag = max_diag.max(a[(i, i)]);
     }
-    let mut r = Matrix6::<f64>::zeros();
+    let mut r = Matrix6::<Real>::zeros();
     if !(max_diag > 0.0 && max_diag.is_finite()) {
         return (r, 0);
     }
@@ -268,11 +278,11 @@ pub(crate) fn psd_factor6(m: &Matrix6<f64>, rel_tol: f64) -> (Matrix6<f64>, usiz
 
 /// Upper chi-square gate for `dof` degrees of freedom at `z` standard deviations
 /// (Wilson-Hilferty: `dof (1 - 2/(9 dof) + z sqrt(2/(9 dof)))^3`).
-pub(crate) fn chi2_gate(dof: usize, z: f64) -> f64 {
+pub(crate) fn chi2_gate(dof: usize, z: Real) -> Real {
     if dof == 0 {
         return 0.0;
     }
-    let k = dof as f64;
+    let k = dof as Real;
     let c = 2.0 / (9.0 * k);
     let t = 1.0 - c + z * math::sqrt(c);
     k * t * t * t
@@ -280,7 +290,7 @@ pub(crate) fn chi2_gate(dof: usize, z: f64) -> f64 {
 
 /// `|x|^2` of the first `p` entries.
 #[inline]
-pub(crate) fn norm2_head<const D: usize>(x: &SVector<f64, D>, p: usize) -> f64 {
+pub(crate) fn norm2_head<const D: usize>(x: &SVector<Real, D>, p: usize) -> Real {
     let mut s = 0.0;
     for i in 0..p.min(D) {
         s += x[i] * x[i];
@@ -291,18 +301,21 @@ pub(crate) fn norm2_head<const D: usize>(x: &SVector<f64, D>, p: usize) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    // The tolerances are those of double precision, and multiples of the unit roundoff where
+    // these are larger (the copy of this module in single precision, `crate::ekf32`).
+    use super::super::precision::rounding_tol;
 
     #[test]
     fn dquad_is_the_derivative_of_quad() {
         let w = Vector3::new(0.3, -1.2, 2.5);
         let j = dquad(&w);
-        let h = 1e-6;
+        let h = rounding_tol(1e-6, 1e4);
         for c in 0..3 {
             let mut e = Vector3::zeros();
             e[c] = h;
             let num = (quad(&(w + e)) - quad(&(w - e))) / (2.0 * h);
             for r in 0..6 {
-                assert!((num[r] - j[(r, c)]).abs() < 1e-8);
+                assert!((num[r] - j[(r, c)]).abs() < rounding_tol(1e-8, 1e5));
             }
         }
     }
@@ -312,19 +325,20 @@ mod tests {
         let row = [0.5, -1.0, 2.0, 3.0, -0.25, 1.5];
         let a = quadratic_form(&row);
         let w = Vector3::new(0.7, -0.4, 1.1);
-        let want: f64 = quad(&w).iter().zip(row).map(|(q, r)| q * r).sum();
-        assert!(((w.transpose() * a * w)[0] - want).abs() < 1e-14);
+        let want: Real = quad(&w).iter().zip(row).map(|(q, r)| q * r).sum();
+        assert!(((w.transpose() * a * w)[0] - want).abs() < rounding_tol(1e-14, 16.0));
     }
 
     #[test]
     fn psd_factor_of_a_rank_three_matrix() {
-        let b = SMatrix::<f64, 3, 6>::from_fn(|i, j| {
-            ((i * 7 + j * 3) % 5) as f64 - 2.0 + 0.1 * j as f64
+        let b = SMatrix::<Real, 3, 6>::from_fn(|i, j| {
+            ((i * 7 + j * 3) % 5) as Real - 2.0 + 0.1 * j as Real
         });
         let m = b.transpose() * b;
-        let (r, p) = psd_factor6(&m, 1e-12);
+        let tol = rounding_tol(1e-12, 100.0);
+        let (r, p) = psd_factor6(&m, tol);
         assert_eq!(p, 3);
-        assert!((r.transpose() * r - m).amax() < 1e-12 * m.amax());
+        assert!((r.transpose() * r - m).amax() < tol * m.amax());
         for i in p..6 {
             assert!(r.row(i).amax() == 0.0);
         }
@@ -334,11 +348,11 @@ mod tests {
     fn cholesky_solves_and_refuses_indefinite() {
         let a = Matrix3::new(4.0, 2.0, 0.6, 2.0, 5.0, 1.0, 0.6, 1.0, 3.0);
         let c = cholesky(&a, 0.0).unwrap();
-        assert!((c.l * c.l.transpose() - a).amax() < 1e-14);
-        let mut b = SMatrix::<f64, 3, 1>::new(1.0, -2.0, 0.5);
+        assert!((c.l * c.l.transpose() - a).amax() < rounding_tol(1e-14, 32.0));
+        let mut b = SMatrix::<Real, 3, 1>::new(1.0, -2.0, 0.5);
         let want = a.try_inverse().unwrap() * b;
         c.solve(&mut b);
-        assert!((b - want).amax() < 1e-14);
+        assert!((b - want).amax() < rounding_tol(1e-14, 32.0));
         assert!(
             cholesky(
                 &Matrix3::new(1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0),
@@ -350,12 +364,12 @@ mod tests {
 
     #[test]
     fn the_inverse_from_the_factor_is_the_inverse() {
-        let b = SMatrix::<f64, 6, 6>::from_fn(|i, j| {
-            ((i * 5 + j * 3) % 7) as f64 - 3.0 + 0.2 * (i == j) as u8 as f64
+        let b = SMatrix::<Real, 6, 6>::from_fn(|i, j| {
+            ((i * 5 + j * 3) % 7) as Real - 3.0 + 0.2 * (i == j) as u8 as Real
         });
-        let a = b * b.transpose() + SMatrix::<f64, 6, 6>::identity();
+        let a = b * b.transpose() + SMatrix::<Real, 6, 6>::identity();
         let inv = cholesky(&a, 0.0).unwrap().inverse();
-        assert!((inv * a - SMatrix::<f64, 6, 6>::identity()).amax() < 1e-12);
+        assert!((inv * a - SMatrix::<Real, 6, 6>::identity()).amax() < rounding_tol(1e-12, 1000.0));
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! divergence, fault isolation and branch evidence; its flat form ([`EkfState::to_array`]) and
 //! the per-channel workspace.
 
+use super::Real;
 use nalgebra::{Matrix3, Vector3, Vector6};
 
 use super::constants::EkfConstants;
@@ -19,8 +20,12 @@ pub(crate) const WS_MEAN: usize = 2;
 pub(crate) const WS_STRIKES: usize = 3;
 pub(crate) const WS_LAST_STRIKE: usize = 4;
 pub(crate) const WS_CLEAN: usize = 5;
+/// The time of the last strike of a channel that has none (-1e300 in double precision, -inf in
+/// single).
+const LONG_AGO: Real = LONG_AGO_F64 as Real;
+const LONG_AGO_F64: f64 = -1e300;
 
-impl<B: AsRef<[f64]>> EkfModel<B> {
+impl<B: AsRef<[Real]>> EkfModel<B> {
     /// Length of the per-channel workspace a filter of this model needs.
     pub fn workspace_len(&self) -> usize {
         self.constants().n_sensors * CHANNEL_STATE_LEN
@@ -28,28 +33,29 @@ impl<B: AsRef<[f64]>> EkfModel<B> {
 }
 
 /// A rate beyond this (rad/s) is a numerical breakdown, not an estimate: the filter starts over.
-pub const MAX_RATE: f64 = 1e15;
+pub const MAX_RATE: Real = 1e15;
 
 /// No information (the rate is held constant).
 pub(super) const ZERO_SC: Matrix3x6 = Matrix3x6::new(
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
 );
-pub(super) const ZERO_SST: Matrix3<f64> = Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+pub(super) const ZERO_SST: Matrix3<Real> =
+    Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
 
 /// The filter's state: the joint posterior of the three rates, the process history and the
 /// bookkeeping of divergence, fault isolation and branch evidence.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EkfState {
-    pub(crate) omega: Vector3<f64>,
-    pub(crate) covariance: Matrix3<f64>,
+    pub(crate) omega: Vector3<Real>,
+    pub(crate) covariance: Matrix3<Real>,
     pub(crate) started: bool,
     /// Process input of the last usable sample: `u`, and `sc`, `sst` when they came from the
     /// general path (`input_own`), else the constants'.
     pub(crate) has_input: bool,
-    pub(crate) input_u: Vector3<f64>,
+    pub(crate) input_u: Vector3<Real>,
     pub(crate) input_own: bool,
     pub(crate) input_sc: Matrix3x6,
-    pub(crate) input_sst: Matrix3<f64>,
+    pub(crate) input_sst: Matrix3<Real>,
     pub(crate) previous_fresh: bool,
     /// Consecutive samples with the NIS above / below the gate.
     pub(crate) exceed: u32,
@@ -60,12 +66,12 @@ pub struct EkfState {
     pub(crate) patience: u32,
     /// The NIS gate of `gate_dof` degrees of freedom.
     pub(crate) gate_dof: usize,
-    pub(crate) gate: f64,
+    pub(crate) gate: Real,
     /// Whether some channel's weight is not 1 (the weights are rewritten every sample then).
     pub(crate) weights_dirty: bool,
     /// The last fit of the linear unknowns on the Gram path (coordinates in the orthonormal
     /// basis of range(A)), the reference of the next.
-    pub(crate) theta_ref: Vector6<f64>,
+    pub(crate) theta_ref: Vector6<Real>,
     /// The isolation set the workspace weights were last written for.
     pub(crate) weights_generation: u32,
     /// Samples processed.
@@ -74,14 +80,14 @@ pub struct EkfState {
     pub(crate) n_isolated: usize,
     pub(crate) isolation_generation: u32,
     /// Evidence for each mirror image of the estimate, and the image looked at last.
-    pub(crate) branch_evidence: [f64; 7],
+    pub(crate) branch_evidence: [Real; 7],
     pub(crate) next_image: usize,
     /// Samples until the next residual check of every channel.
     pub(crate) until_monitor: u32,
     /// The fault test (see [`super::robust`]): the CUSUM of the NIS excess, and the
     /// sum and number of the innovations since it last left zero.
-    pub(crate) cusum: f64,
-    pub(crate) fault_sum: Vector6<f64>,
+    pub(crate) cusum: Real,
+    pub(crate) fault_sum: Vector6<Real>,
     pub(crate) fault_n: u32,
 }
 
@@ -105,16 +111,19 @@ impl EkfState {
     }
 }
 
+/// The largest count a saved state holds (`2^53`, where f64 still counts by ones).
+const MAX_COUNT: Real = (1u64 << 53) as Real;
+
 /// Length of [`EkfState::to_array`].
 pub const STATE_LEN: usize = 88;
 
 impl EkfState {
     /// The state as a flat array (to save a filter and carry on later, e.g. a pickle).
-    pub fn to_array(&self) -> [f64; STATE_LEN] {
+    pub fn to_array(&self) -> [Real; STATE_LEN] {
         let mut a = [0.0; STATE_LEN];
         let flag = |b: bool| if b { 1.0 } else { 0.0 };
         let mut at = 0;
-        let mut put = |src: &[f64]| {
+        let mut put = |src: &[Real]| {
             a[at..at + src.len()].copy_from_slice(src);
             at += src.len();
         };
@@ -131,20 +140,20 @@ impl EkfState {
             flag(self.input_own),
             flag(self.previous_fresh),
             flag(self.weights_dirty),
-            f64::from(self.exceed),
-            f64::from(self.within),
-            f64::from(self.patience),
-            self.gate_dof as f64,
+            self.exceed as Real,
+            self.within as Real,
+            self.patience as Real,
+            self.gate_dof as Real,
             self.gate,
-            f64::from(self.weights_generation),
-            self.time as f64,
-            self.n_isolated as f64,
-            f64::from(self.isolation_generation),
-            self.next_image as f64,
-            f64::from(self.until_monitor),
+            self.weights_generation as Real,
+            self.time as Real,
+            self.n_isolated as Real,
+            self.isolation_generation as Real,
+            self.next_image as Real,
+            self.until_monitor as Real,
         ]);
         put(self.fault_sum.as_slice());
-        put(&[self.cusum, f64::from(self.fault_n)]);
+        put(&[self.cusum, self.fault_n as Real]);
         a
     }
 
@@ -152,7 +161,7 @@ impl EkfState {
     ///
     /// # Errors
     /// [`Error::ShapeMismatch`] / [`Error::InvalidGeometry`] when `a` is not such an array.
-    pub fn from_array(a: &[f64]) -> Result<Self> {
+    pub fn from_array(a: &[Real]) -> Result<Self> {
         if a.len() != STATE_LEN {
             return Err(Error::ShapeMismatch {
                 argument: "state",
@@ -167,14 +176,14 @@ impl EkfState {
         if a.iter().any(|v| !v.is_finite()) {
             return Err(bad("non-finite entries"));
         }
-        let count = |v: f64| -> Result<u64> {
-            if (0.0..=9.007_199_254_740_992e15).contains(&v) && v == (v as u64) as f64 {
+        let count = |v: Real| -> Result<u64> {
+            if (0.0..=MAX_COUNT).contains(&v) && v == (v as u64) as Real {
                 Ok(v as u64)
             } else {
                 Err(bad("a count is not a non-negative integer"))
             }
         };
-        let small = |v: f64| -> Result<u32> {
+        let small = |v: Real| -> Result<u32> {
             u32::try_from(count(v)?).map_err(|_| bad("a count is too large"))
         };
         let mut at = 0;
@@ -233,17 +242,17 @@ impl EkfState {
 }
 
 /// Every channel used with weight 1, no strike, no running residual.
-pub(super) fn clear_workspace(ws: &mut [f64]) {
+pub(super) fn clear_workspace(ws: &mut [Real]) {
     for e in ws.chunks_exact_mut(CHANNEL_STATE_LEN) {
         e.fill(0.0);
         e[WS_WEIGHT] = 1.0;
-        e[WS_LAST_STRIKE] = -1e300;
+        e[WS_LAST_STRIKE] = LONG_AGO;
     }
 }
 
 /// The NIS gate of `dof` degrees of freedom (kept for the last `dof` asked).
 #[inline]
-pub(super) fn nis_gate(state: &mut EkfState, dof: usize, z: f64) -> f64 {
+pub(super) fn nis_gate(state: &mut EkfState, dof: usize, z: Real) -> Real {
     if dof != state.gate_dof {
         state.gate_dof = dof;
         state.gate = chi2_gate(dof, z);
@@ -254,8 +263,8 @@ pub(super) fn nis_gate(state: &mut EkfState, dof: usize, z: f64) -> f64 {
 /// The initial rate state, keeping the channels' bookkeeping.
 pub(super) fn restart(
     state: &mut EkfState,
-    omega0: &Vector3<f64>,
-    p0: &Matrix3<f64>,
+    omega0: &Vector3<Real>,
+    p0: &Matrix3<Real>,
     patience: u32,
 ) {
     let fresh = initial_state(omega0, p0, patience);
@@ -267,7 +276,7 @@ pub(super) fn restart(
     };
 }
 
-pub(super) fn initial_state(omega0: &Vector3<f64>, p0: &Matrix3<f64>, patience: u32) -> EkfState {
+pub(super) fn initial_state(omega0: &Vector3<Real>, p0: &Matrix3<Real>, patience: u32) -> EkfState {
     EkfState {
         omega: *omega0,
         covariance: *p0,

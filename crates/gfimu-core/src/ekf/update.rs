@@ -1,28 +1,36 @@
 //! The prediction by the differential equations and the measurement update by the algebraic
 //! equations (the paper's Section 2.3, Eqs. 40-45 in general form).
 
+use super::Real;
 use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3, Vector6};
 
 use super::constants::EkfConstants;
 use super::model::{Algebraic, ProcessInput};
 use super::options::Integration;
+use super::precision::rounding_tol;
 use super::small::{self, cholesky, norm2_head, quad, quad_bias, quadratic_form, symmetric};
 
 /// Below this bound on `|R2|_2` (relative to the unit measurement noise) the second-order
 /// covariance term is dropped and the update takes the 3 x 3 information form: the neglected
 /// covariance is below 1e-9 of the accelerometer noise it is added to (in steady state the
-/// term scales with `P^2` and is far smaller; it matters near `w = 0` and at start-up).
-pub const SECOND_ORDER_NEGLIGIBLE: f64 = 1e-9;
+/// term scales with `P^2` and is far smaller; it matters near `w = 0` and at start-up). In
+/// single precision it is the unit roundoff, below which adding the term changes nothing.
+pub const SECOND_ORDER_NEGLIGIBLE: Real = rounding_tol(1e-9, 1.0);
 
 /// The information form's NIS is `|nu|^2 - |t|^2` while that difference keeps at least this
-/// share of `|nu|^2` (a relative error below `f64::EPSILON / NIS_CANCELLATION`), else the sum
-/// of squares that cannot cancel.
-const NIS_CANCELLATION: f64 = 1e-6;
+/// share of `|nu|^2` (a relative error below `Real::EPSILON / NIS_CANCELLATION`: 2e-10 in
+/// double precision with 1e-6, 1e-5 in single with `1e5 Real::EPSILON`), else the sum of
+/// squares that cannot cancel.
+const NIS_CANCELLATION: Real = rounding_tol(1e-6, 1e5);
 
 /// The quadratic terms the measurement is linearised about: `E[q(w)]` (second order) or
 /// `q(mu)`.
 #[inline]
-pub(crate) fn reference_q(h: &EkfConstants, mu: &Vector3<f64>, p: &Matrix3<f64>) -> Vector6<f64> {
+pub(crate) fn reference_q(
+    h: &EkfConstants,
+    mu: &Vector3<Real>,
+    p: &Matrix3<Real>,
+) -> Vector6<Real> {
     if h.options.second_order {
         quad(mu) + quad_bias(p)
     } else {
@@ -32,7 +40,7 @@ pub(crate) fn reference_q(h: &EkfConstants, mu: &Vector3<f64>, p: &Matrix3<f64>)
 
 /// State axes from `a`, the others (gyro axes) from `g`.
 #[inline]
-pub(crate) fn mix(mask: &Vector3<f64>, a: &Vector3<f64>, g: &Vector3<f64>) -> Vector3<f64> {
+pub(crate) fn mix(mask: &Vector3<Real>, a: &Vector3<Real>, g: &Vector3<Real>) -> Vector3<Real> {
     Vector3::from_fn(|i, _| if mask[i] > 0.0 { a[i] } else { g[i] })
 }
 
@@ -40,11 +48,11 @@ pub(crate) fn mix(mask: &Vector3<f64>, a: &Vector3<f64>, g: &Vector3<f64>) -> Ve
 /// non-zero entries).
 #[inline]
 pub(crate) fn mul_dquad<const R: usize>(
-    a: &SMatrix<f64, R, 6>,
-    w: &Vector3<f64>,
-) -> SMatrix<f64, R, 3> {
+    a: &SMatrix<Real, R, 6>,
+    w: &Vector3<Real>,
+) -> SMatrix<Real, R, 3> {
     let (x, y, z) = (2.0 * w.x, 2.0 * w.y, 2.0 * w.z);
-    SMatrix::<f64, R, 3>::from_fn(|r, c| match c {
+    SMatrix::<Real, R, 3>::from_fn(|r, c| match c {
         0 => a[(r, 1)] * w.z + a[(r, 2)] * w.y + a[(r, 3)] * x,
         1 => a[(r, 0)] * w.z + a[(r, 2)] * w.x + a[(r, 4)] * y,
         _ => a[(r, 0)] * w.y + a[(r, 1)] * w.x + a[(r, 5)] * z,
@@ -53,7 +61,7 @@ pub(crate) fn mul_dquad<const R: usize>(
 
 /// `J(w)^T v`.
 #[inline]
-pub(crate) fn dquad_t_mul(w: &Vector3<f64>, v: &Vector6<f64>) -> Vector3<f64> {
+pub(crate) fn dquad_t_mul(w: &Vector3<Real>, v: &Vector6<Real>) -> Vector3<Real> {
     Vector3::new(
         v[1] * w.z + v[2] * w.y + 2.0 * v[3] * w.x,
         v[0] * w.z + v[2] * w.x + 2.0 * v[4] * w.y,
@@ -63,7 +71,7 @@ pub(crate) fn dquad_t_mul(w: &Vector3<f64>, v: &Vector6<f64>) -> Vector3<f64> {
 
 /// `J(w) d`, the change of `q` along `d` to first order.
 #[inline]
-pub(crate) fn dquad_mul(w: &Vector3<f64>, d: &Vector3<f64>) -> Vector6<f64> {
+pub(crate) fn dquad_mul(w: &Vector3<Real>, d: &Vector3<Real>) -> Vector6<Real> {
     Vector6::new(
         w.z * d.y + w.y * d.z,
         w.z * d.x + w.x * d.z,
@@ -76,8 +84,11 @@ pub(crate) fn dquad_mul(w: &Vector3<f64>, d: &Vector3<f64>) -> Vector6<f64> {
 
 /// Rows of the state axes (`mask`) of `m`, the others zero.
 #[inline]
-fn masked_rows<const C: usize>(m: SMatrix<f64, 3, C>, mask: &Vector3<f64>) -> SMatrix<f64, 3, C> {
-    SMatrix::<f64, 3, C>::from_fn(|r, c| m[(r, c)] * mask[r])
+fn masked_rows<const C: usize>(
+    m: SMatrix<Real, 3, C>,
+    mask: &Vector3<Real>,
+) -> SMatrix<Real, 3, C> {
+    SMatrix::<Real, 3, C>::from_fn(|r, c| m[(r, c)] * mask[r])
 }
 
 /// Propagate the joint posterior `(mu, p)` of sample k-1 to the prior of sample k, with the
@@ -88,21 +99,21 @@ fn masked_rows<const C: usize>(m: SMatrix<f64, 3, C>, mask: &Vector3<f64>) -> SM
 pub(crate) fn predict(
     h: &EkfConstants,
     integration: Integration,
-    mu: &Vector3<f64>,
-    p: &Matrix3<f64>,
+    mu: &Vector3<Real>,
+    p: &Matrix3<Real>,
     in0: &ProcessInput<'_>,
     in1: &ProcessInput<'_>,
-    g3: &Vector3<f64>,
-    mask: &Vector3<f64>,
-    q_factor: f64,
-) -> (Vector3<f64>, Matrix3<f64>) {
+    g3: &Vector3<Real>,
+    mask: &Vector3<Real>,
+    q_factor: Real,
+) -> (Vector3<Real>, Matrix3<Real>) {
     let dt = h.dt;
     // Every axis a state axis (a GF-IMU): the masks are identities.
     let all = mask.iter().all(|&m| m > 0.0);
     let e = Matrix3::from_diagonal(mask);
-    let keep = |v: Vector3<f64>| if all { v } else { v.component_mul(mask) };
-    let rows = |m: SMatrix<f64, 3, 3>| if all { m } else { masked_rows(m, mask) };
-    let noise = |m: Matrix3<f64>| if all { m } else { e * m * e };
+    let keep = |v: Vector3<Real>| if all { v } else { v.component_mul(mask) };
+    let rows = |m: SMatrix<Real, 3, 3>| if all { m } else { masked_rows(m, mask) };
+    let noise = |m: Matrix3<Real>| if all { m } else { e * m * e };
     let d1 = keep(in0.u - in0.sc * quad(mu));
     let a0 = rows(mul_dquad(in0.sc, mu));
     let fe = e - a0 * dt;
@@ -135,12 +146,12 @@ pub(crate) fn predict(
 #[inline(always)]
 pub(crate) fn predict_mean(
     h: &EkfConstants,
-    mu: &Vector3<f64>,
+    mu: &Vector3<Real>,
     in0: &ProcessInput<'_>,
     in1: &ProcessInput<'_>,
-    g3: &Vector3<f64>,
-    mask: &Vector3<f64>,
-) -> Vector3<f64> {
+    g3: &Vector3<Real>,
+    mask: &Vector3<Real>,
+) -> Vector3<Real> {
     let dt = h.dt;
     let d1 = (in0.u - in0.sc * quad(mu)).component_mul(mask);
     let euler = mix(mask, &(mu + d1 * dt), g3);
@@ -159,10 +170,10 @@ pub(crate) fn predict_mean(
 #[inline(always)]
 pub(crate) fn update(
     h: &EkfConstants,
-    mu: &Vector3<f64>,
-    p: &Matrix3<f64>,
+    mu: &Vector3<Real>,
+    p: &Matrix3<Real>,
     alg: &Algebraic<'_>,
-) -> Option<(Vector3<f64>, Matrix3<f64>, f64)> {
+) -> Option<(Vector3<Real>, Matrix3<Real>, Real)> {
     let out = if h.options.second_order
         // R2 = 2 rm Sym(P (x) P) rm^T, |Sym(P (x) P)|_2 = |P|_2^2: |R2|_2 <= 2 |mq|_2 |P|_2^2.
         && {
@@ -180,7 +191,7 @@ pub(crate) fn update(
     let ok = m.iter().all(|v| v.is_finite())
         && c.iter().all(|v| v.is_finite())
         && nis.is_finite()
-        && nis >= -1e-9 * scale;
+        && nis >= -rounding_tol(1e-9, 64.0) * scale;
     ok.then_some((m, c, nis.max(0.0)))
 }
 
@@ -190,18 +201,18 @@ pub(crate) fn update(
 #[inline(always)]
 pub(crate) fn update_measurement_space(
     h: &EkfConstants,
-    mu: &Vector3<f64>,
-    p: &Matrix3<f64>,
+    mu: &Vector3<Real>,
+    p: &Matrix3<Real>,
     alg: &Algebraic<'_>,
-) -> Option<(Vector3<f64>, Matrix3<f64>, f64)> {
+) -> Option<(Vector3<Real>, Matrix3<Real>, Real)> {
     let nu = alg.z - alg.rm * reference_q(h, mu, p);
     let hm = mul_dquad(alg.rm, mu);
     let hp = hm * p;
-    let mut r = Matrix6::<f64>::identity();
-    let mut t = [Matrix3::<f64>::zeros(); 6];
+    let mut r = Matrix6::<Real>::identity();
+    let mut t = [Matrix3::<Real>::zeros(); 6];
     let terms = if h.options.second_order { alg.p } else { 0 };
     for i in 0..terms {
-        let row: [f64; 6] = core::array::from_fn(|c| alg.rm[(i, c)]);
+        let row: [Real; 6] = core::array::from_fn(|c| alg.rm[(i, c)]);
         t[i] = quadratic_form(&row) * p;
     }
     for i in 0..terms {
@@ -226,7 +237,7 @@ pub(crate) fn update_measurement_space(
     let mu_post = mu + k * nu;
     let ikh = Matrix3::identity() - k * hm;
     let p_post = symmetric(&(ikh * p * ikh.transpose() + k * r * k.transpose()));
-    let mut w = SMatrix::<f64, 6, 1>::from(nu);
+    let mut w = SMatrix::<Real, 6, 1>::from(nu);
     l.solve_lower(&mut w);
     let nis = norm2_head(&Vector6::from(w), 6) + alg.e2;
     Some((mu_post, p_post, nis))
@@ -240,10 +251,10 @@ pub(crate) fn update_measurement_space(
 #[inline(always)]
 pub(crate) fn update_information(
     h: &EkfConstants,
-    mu: &Vector3<f64>,
-    p: &Matrix3<f64>,
+    mu: &Vector3<Real>,
+    p: &Matrix3<Real>,
     alg: &Algebraic<'_>,
-) -> Option<(Vector3<f64>, Matrix3<f64>, f64)> {
+) -> Option<(Vector3<Real>, Matrix3<Real>, Real)> {
     let nu = alg.z - alg.rm * reference_q(h, mu, p);
     let b = dquad_t_mul(mu, &(alg.rm.transpose() * nu));
     let mj = mul_dquad(alg.mq, mu);
