@@ -107,6 +107,45 @@ fn a_biased_channel_is_isolated_as_in_double_precision() {
 }
 
 #[test]
+fn strikes_are_counted_across_the_wrap_of_the_sample_clock() {
+    // Rejections of one channel at `times` (samples), the f32 sample clock of the strikes
+    // wrapping at 2^24: isolated (3 strikes within the 20-sample window) as with a clock that
+    // does not wrap.
+    let sigma = 4e-3 * 9.80665;
+    let sensors = presets::EDWAN2011.sensors(0.05).unwrap();
+    let sd = alloc::vec![sigma; 12];
+    let m64 = ekf::EkfModel::new(&sensors, &ekf::EkfSpec::new(1000.0, &sd)).unwrap();
+    let model = EkfModel::from_f64(&m64).unwrap();
+    let isolated_after = |times: &[u64]| {
+        let mut ws = alloc::vec![0.0f32; model.workspace_len()];
+        super::state::clear_workspace(&mut ws);
+        let mut state = super::state::initial_state(
+            &nalgebra::Vector3::new(3.0, -4.0, 5.0),
+            &Matrix3::identity(),
+            20,
+        );
+        for &t in times {
+            super::robust::strike(&model, &mut ws, &mut state, 7, t);
+        }
+        state.n_isolated
+    };
+    let wrap = 1u64 << 24;
+    assert_eq!(isolated_after(&[wrap - 3, wrap + 2, wrap + 7]), 1);
+    assert_eq!(isolated_after(&[100, 105, 110]), 1);
+    // Far apart (beyond the window) the count starts again, across the wrap too.
+    assert_eq!(isolated_after(&[wrap - 3, wrap + 100, wrap + 105]), 0);
+    assert_eq!(
+        isolated_after(&[3 * wrap - 40, 3 * wrap - 10, 3 * wrap + 15]),
+        0
+    );
+    // At 2^30 samples f32 spaces its integers 128 apart: the time itself would not tell
+    // 30 samples from 0.
+    let late = 1u64 << 30;
+    assert_eq!(isolated_after(&[late, late + 30, late + 60]), 0);
+    assert_eq!(isolated_after(&[late, late + 5, late + 10]), 1);
+}
+
+#[test]
 fn the_local_jacobian_is_the_models() {
     let w = [0.3f32, -1.7, 2.9];
     let local = super::small::dquad(&nalgebra::Vector3::from(w));
@@ -125,6 +164,35 @@ fn precision_dependent_tolerances_scale_with_the_unit_roundoff() {
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(24))]
+
+    /// Garbage in single precision (NaN channels, a NaN sample, values near f32's overflow,
+    /// infinities): the covariance stays finite, symmetric and positive semi-definite, the NIS
+    /// non-negative, nothing panics.
+    #[test]
+    fn garbage_keeps_the_covariance_spd(seed in any::<u64>(), bad in 0u8..5) {
+        let sigma = 4e-3 * 9.80665;
+        let (s, y) = spin([20.0, -3.0, 5.0], [10.0, 0.0, 0.0], sigma, 300, seed);
+        let sd = alloc::vec![sigma; 12];
+        let m64 = ekf::EkfModel::new(&s, &ekf::EkfSpec::new(1000.0, &sd)).unwrap();
+        let mut f = Ekf::new(EkfModel::from_f64(&m64).unwrap(), [20.0, -3.0, 5.0], 1e-2).unwrap();
+        for (k, row) in y.chunks_exact(12).enumerate() {
+            let mut y32: Vec<f32> = row.iter().map(|&v| v as f32).collect();
+            match bad {
+                1 if k % 5 == 0 => y32[k % 12] = f32::NAN,
+                2 if k % 11 == 0 => y32.iter_mut().for_each(|v| *v = f32::NAN),
+                3 if k % 13 == 0 => y32[0] = 1e37,
+                4 if k % 7 == 0 => y32[k % 12] = f32::INFINITY,
+                _ => {}
+            }
+            let r = f.step(&y32, &[]).unwrap();
+            let p = Matrix3::from_fn(|i, j| r.covariance[i][j]);
+            prop_assert!(p.iter().all(|v| v.is_finite()));
+            prop_assert!(p == p.transpose());
+            let eig = p.symmetric_eigenvalues();
+            prop_assert!(eig.min() >= -64.0 * f32::EPSILON * eig.max(), "{eig}");
+            prop_assert!(r.nis >= 0.0 || (r.nis.is_nan() && r.flags & flags::USED == 0));
+        }
+    }
 
     /// Random spins (rates of 5-30 rad/s about any axis, angular accelerations up to 5
     /// rad/s^2 per axis over 0.6 s, so the rate stays above 2 rad/s; noise seeds): the f32 rates stay within 1e-4 of the f64 ones, the covariance

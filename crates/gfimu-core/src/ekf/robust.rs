@@ -433,6 +433,10 @@ fn screen_huber<B: AsRef<[Real]>>(
     out
 }
 
+/// The period of the sample clock of the strikes: `2^24` samples in single precision, `2^53` in
+/// double (integers below it are exact in `Real`).
+const STRIKE_CLOCK: u64 = 1 << Real::MANTISSA_DIGITS;
+
 /// Count a rejection of channel `k` at sample `time`; isolate it after `isolate_after` within
 /// the window.
 pub(crate) fn strike<B: AsRef<[Real]>>(
@@ -447,8 +451,14 @@ pub(crate) fn strike<B: AsRef<[Real]>>(
         return;
     }
     let e = k * CHANNEL_STATE_LEN;
-    let t = time as Real;
-    if t - ws[e + WS_LAST_STRIKE] > o.isolate_window as Real {
+    // The time modulo 2^(mantissa digits), so that it is exact in `Real` (the wrap is never
+    // met in double precision; in single precision it comes after 2^24 samples).
+    let t = (time % STRIKE_CLOCK) as Real;
+    let mut since = t - ws[e + WS_LAST_STRIKE];
+    if since < 0.0 {
+        since += STRIKE_CLOCK as Real;
+    }
+    if since > o.isolate_window as Real {
         ws[e + WS_STRIKES] = 1.0;
     } else {
         ws[e + WS_STRIKES] += 1.0;
