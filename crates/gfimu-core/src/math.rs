@@ -12,6 +12,34 @@ pub(crate) fn sqrt(x: f64) -> f64 {
     }
 }
 
+/// `e^x` (std's where there is one: several times faster than libm's).
+#[inline]
+#[allow(dead_code)]
+pub(crate) fn exp(x: f64) -> f64 {
+    #[cfg(feature = "std")]
+    {
+        x.exp()
+    }
+    #[cfg(not(feature = "std"))]
+    {
+        libm::exp(x)
+    }
+}
+
+/// The natural logarithm (std's where there is one).
+#[inline]
+#[allow(dead_code)]
+pub(crate) fn ln(x: f64) -> f64 {
+    #[cfg(feature = "std")]
+    {
+        x.ln()
+    }
+    #[cfg(not(feature = "std"))]
+    {
+        libm::log(x)
+    }
+}
+
 #[inline]
 #[allow(dead_code)]
 pub(crate) fn hypot(a: f64, b: f64) -> f64 {

@@ -22,7 +22,7 @@
 
 use nalgebra::{Vector3, Vector6};
 
-use super::model::{Matrix6, TrackingModel};
+use super::model::{Matrix6, SampleSums, TrackingModel};
 use super::update::{GyroInformation, Posterior, UpdateSetup, update};
 use crate::ekf::small::cholesky;
 use crate::error::{Error, Result};
@@ -285,6 +285,16 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
     /// # Errors
     /// [`Error::ShapeMismatch`] for a `y` of the wrong length.
     pub fn step(&mut self, y: &[f64], gyro: &GyroInformation) -> Result<TrackReport> {
+        self.step_with_sums(y, gyro).map(|(report, _, _)| report)
+    }
+
+    /// [`RateTracker::step`], with the sample's sums over its finite channels and how many
+    /// channels are finite (for what else looks at the sample).
+    pub(crate) fn step_with_sums(
+        &mut self,
+        y: &[f64],
+        gyro: &GyroInformation,
+    ) -> Result<(TrackReport, SampleSums, usize)> {
         self.check_sample(y)?;
         let (prior, prior_p) = self.predict();
         let gyro_used = gyro.information.iter().any(|&v| v != 0.0)
@@ -297,8 +307,13 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
         };
         let n_used = y.iter().filter(|v| v.is_finite()).count();
         let gamma = self.gamma_for(&Vector3::new(prior[0], prior[1], prior[2]));
+        let n = self.model.n_channels();
+        let sums = if n_used == n {
+            self.model.sums(y, |_| true)
+        } else {
+            self.model.sums(y, |k| y[k].is_finite())
+        };
         let post = if n_used >= 10 {
-            let n = self.model.n_channels();
             let subset;
             let tensors = if n_used == n {
                 self.model.all()
@@ -306,7 +321,6 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
                 subset = self.model.tensors(|k| y[k].is_finite());
                 &subset
             };
-            let sums = self.model.sums(y, |k| y[k].is_finite());
             let setup = UpdateSetup {
                 tensors,
                 sums: &sums,
@@ -320,7 +334,8 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
         } else {
             None
         };
-        Ok(self.finish(prior, prior_p, post, gamma, n_used, 9, gyro_used))
+        let report = self.finish(prior, prior_p, post, gamma, n_used, 9, gyro_used);
+        Ok((report, sums, n_used))
     }
 
     /// [`RateTracker::step`] for channels sampled before the record time
@@ -380,13 +395,26 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
         Ok(())
     }
 
-    /// The prior of the next sample.
+    /// The prior of the next sample: `F x`, `F P F^T + Q` with `F = [I, dt I; 0, I]` applied
+    /// as row and column operations (the products' arithmetic without their zero terms).
     fn predict(&self) -> (Vector6<f64>, Matrix6) {
         if self.started {
-            (
-                self.f * self.x,
-                crate::ekf::small::symmetric(&(self.f * self.p * self.f.transpose() + self.q)),
-            )
+            let dt = self.f[(0, 3)];
+            let mut x = self.x;
+            let mut fp = self.p;
+            for i in 0..3 {
+                x[i] += dt * self.x[3 + i];
+                for j in 0..6 {
+                    fp[(i, j)] += dt * self.p[(3 + i, j)];
+                }
+            }
+            let mut fpf = fp;
+            for j in 0..3 {
+                for i in 0..6 {
+                    fpf[(i, j)] += dt * fp[(i, 3 + j)];
+                }
+            }
+            (x, crate::ekf::small::symmetric(&(fpf + self.q)))
         } else {
             (self.x, self.p)
         }

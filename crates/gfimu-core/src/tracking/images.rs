@@ -77,6 +77,9 @@ pub struct ImageSet {
     exact: [bool; MAX_IMAGES],
     /// The earlier image `-M` of each image `M`, when there is one.
     negative_of: [Option<usize>; MAX_IMAGES],
+    /// The first image whose candidate shares the covariances of image `j`'s (`-M` takes
+    /// `M`'s): the classes of [`Link::transition`].
+    class: [usize; MAX_IMAGES],
     len: usize,
 }
 
@@ -87,6 +90,7 @@ impl ImageSet {
             maps: [Matrix3::identity(); MAX_IMAGES],
             exact: [true; MAX_IMAGES],
             negative_of: [None; MAX_IMAGES],
+            class: core::array::from_fn(|j| j),
             len: 1,
         }
     }
@@ -157,6 +161,7 @@ impl ImageSet {
             set.maps[j] = m;
             set.exact[j] = planar_exact || patterns.iter().any(|p| (p - m).amax() < 1e-12);
             set.negative_of[j] = (0..j).find(|&i| (set.maps[i] + m).amax() < 1e-12);
+            set.class[j] = set.negative_of[j].map_or(j, |i| set.class[i]);
             set.len += 1;
         }
         Ok(set)
@@ -271,6 +276,60 @@ impl SampleImages {
     };
 }
 
+/// The factor of a set of channels' `N_cc` and the solves with it that do not depend on the
+/// sample: `K^{-1} T_j^T` (j = x, y, z) and the angular-acceleration block of `N_cc^{-1}`.
+/// Built once per layout for complete samples, so that a candidate costs no 6 x 6 solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ChannelBasis {
+    factor: Cholesky<6>,
+    /// `N_cc^{-1} T_j^T` (6 x 3).
+    kt: [SMatrix<f64, 6, 3>; 3],
+    /// `(N_cc^{-1})_{aa}` (3 x 3), rad^2/s^4 per unit weight.
+    inverse_aa: Matrix3<f64>,
+}
+
+impl ChannelBasis {
+    /// `None` where `N_cc` is singular.
+    pub(crate) fn new(t: &Tensors) -> Option<Self> {
+        let factor = cholesky(&t.ncc, 0.0)?;
+        let kt = core::array::from_fn(|j| {
+            let mut m = t.t[j].transpose();
+            factor.solve(&mut m);
+            m
+        });
+        let inverse_aa = factor.inverse().fixed_view::<3, 3>(0, 0).into_owned();
+        Some(ChannelBasis {
+            factor,
+            kt,
+            inverse_aa,
+        })
+    }
+}
+
+/// One sample's channels for the projected cost: their tensors, [`ChannelBasis`], the sums and
+/// `N_cc^{-1} sum w y c`.
+#[derive(Clone, Copy)]
+struct SampleFit<'a> {
+    tensors: &'a Tensors,
+    basis: &'a ChannelBasis,
+    sums: &'a SampleSums,
+    /// `N_cc^{-1} sum w y c`.
+    ky: Vector6<f64>,
+}
+
+impl<'a> SampleFit<'a> {
+    fn new(tensors: &'a Tensors, basis: &'a ChannelBasis, sums: &'a SampleSums) -> Self {
+        let mut ky = SMatrix::<f64, 6, 1>::from(sums.yc);
+        basis.factor.solve(&mut ky);
+        SampleFit {
+            tensors,
+            basis,
+            sums,
+            ky: Vector6::from(ky),
+        }
+    }
+}
+
 /// The channels' cost with `theta = [a; s]` eliminated, at one rate: `J(w) = min_theta sum
 /// w_k (y_k - c_k . theta - w^T M_k w)^2` (static noise units), its Gauss-Newton normal matrix
 /// `H = N_mm - N_mc N_cc^-1 N_mc^T` and half its negative gradient.
@@ -283,17 +342,18 @@ struct Projected {
     kn: SMatrix<f64, 6, 3>,
 }
 
-fn projected(t: &Tensors, s: &SampleSums, k: &Cholesky<6>, w: &Vector3<f64>) -> Projected {
+/// [`Projected`] at `w`: `theta = N_cc^{-1} (sum w y c - N_mc^T w / 2)`, with
+/// `N_cc^{-1} N_mc^T = 2 sum_j w_j N_cc^{-1} T_j^T` from the basis (no solve).
+#[inline]
+fn projected(f: &SampleFit<'_>, w: &Vector3<f64>) -> Projected {
+    let (t, s, b) = (f.tensors, f.sums, f.basis);
     let nmc = t.nmc(w);
     let nmm = t.nmm(w);
+    let kn = (b.kt[0] * w.x + b.kt[1] * w.y + b.kt[2] * w.z) * 2.0;
+    let theta = f.ky - kn * w * 0.5;
     let rhs = s.yc - nmc.transpose() * w * 0.5;
-    let mut theta = SMatrix::<f64, 6, 1>::from(rhs);
-    k.solve(&mut theta);
-    let theta = Vector6::from(theta);
     let cost = s.yy - 2.0 * (w.transpose() * s.ym * w)[0] + 0.25 * (w.transpose() * nmm * w)[0]
         - rhs.dot(&theta);
-    let mut kn = nmc.transpose();
-    k.solve(&mut kn);
     let h = symmetric(&(nmm - nmc * kn));
     let g = s.ym * w * 2.0 - nmc * theta - nmm * w * 0.5;
     Projected {
@@ -308,18 +368,15 @@ fn projected(t: &Tensors, s: &SampleSums, k: &Cholesky<6>, w: &Vector3<f64>) -> 
 /// The snapshot mode near `start` (`iterations` Gauss-Newton steps at most) and its candidate,
 /// the channels' noise `gamma` times the static noise; `None` where the normal matrix is
 /// singular.
-#[allow(clippy::too_many_arguments)]
 fn mode(
-    t: &Tensors,
-    s: &SampleSums,
-    k: &Cholesky<6>,
+    f: &SampleFit<'_>,
     start: &Vector3<f64>,
     iterations: u32,
     gamma: f64,
     gyro: &GyroInformation,
 ) -> Option<Candidate> {
     let mut w = *start;
-    let mut p = projected(t, s, k, &w);
+    let mut p = projected(f, &w);
     for _ in 0..iterations {
         let c = cholesky(&p.h, 0.0)?;
         let mut dw = SMatrix::<f64, 3, 1>::from(p.g);
@@ -329,11 +386,11 @@ fn mode(
         if !next.iter().all(|v| v.is_finite()) {
             return None;
         }
-        let q = projected(t, s, k, &next);
+        let q = projected(f, &next);
         // Gauss-Newton with the step halved while the cost rises.
         if q.cost > p.cost * (1.0 + 1e-12) + 1e-300 {
             let half = w + dw * 0.5;
-            let r = projected(t, s, k, &half);
+            let r = projected(f, &half);
             if r.cost > p.cost {
                 break;
             }
@@ -349,53 +406,79 @@ fn mode(
     }
     let c = cholesky(&p.h, 0.0)?;
     let hinv = c.inverse();
-    let mut kinv = SMatrix::<f64, 6, 6>::identity();
-    k.solve(&mut kinv);
-    let theta_cov = kinv + p.kn * hinv * p.kn.transpose();
+    // Cov(a) = (N_cc^{-1})_aa + (K^{-1} N_mc^T)_a H^{-1} (K^{-1} N_mc^T)_a^T.
+    let kn_a = p.kn.fixed_view::<3, 3>(0, 0).into_owned();
+    let alpha_cov = f.basis.inverse_aa + kn_a * hinv * kn_a.transpose();
     let gyro_cost = (w.transpose() * gyro.information * w)[0] - 2.0 * w.dot(&gyro.weighted);
     Some(Candidate {
         omega: w,
         alpha: Vector3::new(p.theta[0], p.theta[1], p.theta[2]),
         omega_cov: hinv * gamma,
-        alpha_cov: theta_cov.fixed_view::<3, 3>(0, 0).into_owned() * gamma,
+        alpha_cov: alpha_cov * gamma,
         log_evidence: -0.5 * (p.cost / gamma + gyro_cost),
     })
 }
 
-/// The candidates of sample `y` (one value per channel, NaN missing) near the images of
-/// `omega` (the tracker's estimate, rad/s), the channels' noise `gamma` times their static
-/// noise; `full` is the Cholesky factor of the full sample's `N_cc` (when known).
+/// The candidates of sample `y` (one value per channel, NaN missing; `n_used` of them finite,
+/// `sums` their sums) near the images of `omega` (the tracker's estimate, rad/s), the channels'
+/// noise `gamma` times their static noise; `full` is the [`ChannelBasis`] of every channel
+/// (when `N_cc` is not singular).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sample_images<B: AsRef<[f64]>>(
     model: &TrackingModel<B>,
     set: &ImageSet,
     y: &[f64],
+    sums: &SampleSums,
+    n_used: usize,
     gamma: f64,
     omega: &Vector3<f64>,
     gyro: &GyroInformation,
     iterations: u32,
-    full: Option<&Cholesky<6>>,
+    full: Option<&ChannelBasis>,
 ) -> SampleImages {
+    let mut out = SampleImages::NONE;
+    sample_images_into(
+        model, set, y, sums, n_used, gamma, omega, gyro, iterations, full, &mut out,
+    );
+    out
+}
+
+/// [`sample_images`] written into `out` (in place: a bank's slot); `out.valid` false leaves
+/// its candidates unspecified.
+#[allow(clippy::too_many_arguments)]
+fn sample_images_into<B: AsRef<[f64]>>(
+    model: &TrackingModel<B>,
+    set: &ImageSet,
+    y: &[f64],
+    sums: &SampleSums,
+    n_used: usize,
+    gamma: f64,
+    omega: &Vector3<f64>,
+    gyro: &GyroInformation,
+    iterations: u32,
+    full: Option<&ChannelBasis>,
+    out: &mut SampleImages,
+) {
+    out.valid = false;
     let n = model.n_channels();
-    let n_used = y.iter().filter(|v| v.is_finite()).count();
     if n_used < 10 || !(gamma.is_finite() && gamma > 0.0) || !omega.iter().all(|v| v.is_finite()) {
-        return SampleImages::NONE;
+        return;
     }
-    let subset;
-    let (tensors, factor) = match full {
-        Some(f) if n_used == n => (model.all(), *f),
+    let (subset, subset_basis);
+    let (tensors, basis) = match full {
+        Some(b) if n_used == n => (model.all(), b),
         _ => {
             subset = model.tensors(|k| y[k].is_finite());
-            let Some(f) = cholesky(&subset.ncc, 0.0) else {
-                return SampleImages::NONE;
+            let Some(b) = ChannelBasis::new(&subset) else {
+                return;
             };
-            (&subset, f)
+            subset_basis = b;
+            (&subset, &subset_basis)
         }
     };
-    let sums = model.sums(y, |k| y[k].is_finite());
-    let mut out = SampleImages::NONE;
-    let Some(mut base) = mode(tensors, &sums, &factor, omega, iterations, gamma, gyro) else {
-        return out;
+    let fit = SampleFit::new(tensors, basis, sums);
+    let Some(mut base) = mode(&fit, omega, iterations, gamma, gyro) else {
+        return;
     };
     // The labels are images of the tracker's estimate: the base is the image of the mode
     // nearest it (the mode may have slid into another image's basin).
@@ -405,9 +488,9 @@ pub(crate) fn sample_images<B: AsRef<[f64]>>(
     });
     if nearest != 0 {
         let start = set.maps[nearest] * base.omega;
-        match mode(tensors, &sums, &factor, &start, 0, gamma, gyro) {
+        match mode(&fit, &start, 0, gamma, gyro) {
             Some(b) => base = b,
-            None => return out,
+            None => return,
         }
     }
     out.candidates[0] = base;
@@ -423,15 +506,14 @@ pub(crate) fn sample_images<B: AsRef<[f64]>>(
         } else {
             // The fit at the mapped mode: for an inexact image (a near-planar mirror) the
             // misfit of exactly that image; a refinement could slide into another basin.
-            mode(tensors, &sums, &factor, &(m * base.omega), 0, gamma, gyro)
+            mode(&fit, &(m * base.omega), 0, gamma, gyro)
         };
         match c {
             Some(c) => out.candidates[j] = c,
-            None => return SampleImages::NONE,
+            None => return,
         }
     }
     out.valid = true;
-    out
 }
 
 /// The dynamics that link two samples' candidates.
@@ -460,9 +542,23 @@ impl Link {
     }
 
     /// The transition matrix `T[i * K + j]` from `prev`'s image `i` to `next`'s image `j`
-    /// (the destination's evidence included), scaled so that its largest entry is 1.
-    fn transition(&self, k: usize, prev: &SampleImages, next: &SampleImages, out: &mut [f64]) {
+    /// (the destination's evidence included), scaled so that its largest entry is 1. `class`
+    /// maps each image to the first of those that share its candidate's covariances (an image
+    /// `-M` shares them with `M`), so that each pair of classes factors its covariance once.
+    fn transition(
+        &self,
+        k: usize,
+        class: &[usize; MAX_IMAGES],
+        prev: &SampleImages,
+        next: &SampleImages,
+        out: &mut [f64],
+    ) {
         let dt = self.dt;
+        let linked = next.valid && prev.valid;
+        // The Gaussian's factor and log-determinant per pair of classes (i, j), the first time
+        // it is needed.
+        let mut factors: [[Option<Option<Gaussian>>; MAX_IMAGES]; MAX_IMAGES] =
+            [[None; MAX_IMAGES]; MAX_IMAGES];
         for i in 0..k {
             for j in 0..k {
                 let mut l = if i == j {
@@ -473,17 +569,25 @@ impl Link {
                 if next.valid {
                     let b = &next.candidates[j];
                     l += b.log_evidence;
-                    if prev.valid {
+                    if linked {
                         let a = &prev.candidates[i];
                         let r = b.omega - a.omega - (a.alpha + b.alpha) * (0.5 * dt);
-                        let mut s = a.omega_cov
-                            + b.omega_cov
-                            + (a.alpha_cov + b.alpha_cov) * (0.25 * dt * dt);
-                        let extra = self.rate_var + 0.25 * dt * dt * self.alpha_var;
-                        for d in 0..3 {
-                            s[(d, d)] += extra;
-                        }
-                        l += gaussian_log(&symmetric(&s), &r);
+                        let factor = *factors[class[i]][class[j]].get_or_insert_with(|| {
+                            let mut s = a.omega_cov
+                                + b.omega_cov
+                                + (a.alpha_cov + b.alpha_cov) * (0.25 * dt * dt);
+                            let extra = self.rate_var + 0.25 * dt * dt * self.alpha_var;
+                            for d in 0..3 {
+                                s[(d, d)] += extra;
+                            }
+                            cholesky(&symmetric(&s), 0.0).map(|c| {
+                                // log det(L) = log(l_00 l_11 l_22): one logarithm.
+                                let logdet =
+                                    crate::math::ln(c.l[(0, 0)] * c.l[(1, 1)] * c.l[(2, 2)]);
+                                (c, logdet)
+                            })
+                        });
+                        l += gaussian_log(factor.as_ref(), &r);
                     }
                 }
                 out[i * k + j] = l;
@@ -495,7 +599,7 @@ impl Link {
             .fold(f64::NEG_INFINITY, f64::max);
         for v in &mut out[..k * k] {
             *v = if top.is_finite() {
-                libm::exp(*v - top)
+                crate::math::exp(*v - top)
             } else {
                 1.0
             };
@@ -503,14 +607,17 @@ impl Link {
     }
 }
 
-/// `log N(r; 0, s)` up to `-1.5 log(2 pi)`; `-inf` for a singular `s`.
-fn gaussian_log(s: &Matrix3<f64>, r: &Vector3<f64>) -> f64 {
-    let Some(c) = cholesky(s, 0.0) else {
+/// The Cholesky factor `L` of a transition's covariance and `log det L`.
+type Gaussian = (Cholesky<3>, f64);
+
+/// `log N(r; 0, s)` up to `-1.5 log(2 pi)`, from the Cholesky factor `L` of `s` and
+/// `log det L`; `-inf` for a singular `s` (no factor).
+fn gaussian_log(factor: Option<&Gaussian>, r: &Vector3<f64>) -> f64 {
+    let Some((c, logdet)) = factor else {
         return f64::NEG_INFINITY;
     };
     let mut z = SMatrix::<f64, 3, 1>::from(*r);
     c.solve_lower(&mut z);
-    let logdet: f64 = (0..3).map(|d| libm::log(c.l[(d, d)])).sum::<f64>();
     -0.5 * z.norm_squared() - logdet
 }
 
@@ -522,6 +629,24 @@ fn forward(k: usize, prev: &[f64], t: &[f64], out: &mut [f64]) {
     normalise(&mut out[..k]);
 }
 
+/// [`backward`] through the transitions of `slots` in turn, `K` images (a size the compiler
+/// unrolls).
+fn backward_over<'a, const K: usize>(
+    mut beta: [f64; MAX_IMAGES],
+    slots: impl Iterator<Item = &'a Slot>,
+) -> [f64; MAX_IMAGES] {
+    for slot in slots {
+        let t = &slot.trans;
+        let mut out = [0.0; K];
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = (0..K).map(|j| t[i * K + j] * beta[j]).sum();
+        }
+        normalise(&mut out);
+        beta[..K].copy_from_slice(&out);
+    }
+    beta
+}
+
 /// `v <- T v`, normalised.
 fn backward(k: usize, next: &[f64], t: &[f64], out: &mut [f64]) {
     for i in 0..k {
@@ -530,11 +655,13 @@ fn backward(k: usize, next: &[f64], t: &[f64], out: &mut [f64]) {
     normalise(&mut out[..k]);
 }
 
+#[inline(always)]
 fn normalise(v: &mut [f64]) {
     let s: f64 = v.iter().sum();
     if s > 0.0 && s.is_finite() {
+        let r = 1.0 / s;
         for x in v.iter_mut() {
-            *x /= s;
+            *x *= r;
         }
     } else {
         let u = 1.0 / v.len() as f64;
@@ -589,7 +716,7 @@ pub struct ImageTracker<B> {
     set: ImageSet,
     options: ImageOptions,
     link: Link,
-    full: Option<Cholesky<6>>,
+    full: Option<ChannelBasis>,
     lag: usize,
     ring: Vec<Slot>,
     /// Samples seen.
@@ -607,7 +734,7 @@ impl<B: AsRef<[f64]>> ImageTracker<B> {
         options.validate()?;
         let lag = options.lag.unwrap_or(0);
         let link = Link::new(tracker.options(), options.switch_probability, set.len());
-        let full = cholesky(&tracker.model().all().ncc, 0.0);
+        let full = ChannelBasis::new(tracker.model().all());
         let empty = Slot {
             report: TrackReport {
                 prior: Vector6::zeros(),
@@ -629,7 +756,7 @@ impl<B: AsRef<[f64]>> ImageTracker<B> {
             link,
             full,
             lag,
-            ring: alloc::vec![empty; lag + 1],
+            ring: alloc::vec![empty; lag + 2],
             count: 0,
             beta: [0.0; MAX_IMAGES],
             scratch: [0.0; MAX_IMAGES],
@@ -652,27 +779,34 @@ impl<B: AsRef<[f64]>> ImageTracker<B> {
     /// # Errors
     /// As [`RateTracker::step`].
     pub fn step(&mut self, y: &[f64], gyro: &GyroInformation) -> Result<Option<ImageDecision>> {
-        let report = self.tracker.step(y, gyro)?;
-        let images = if report.flags & track_flags::USED != 0 {
+        let (report, sums, n_used) = self.tracker.step_with_sums(y, gyro)?;
+        let idx = self.count % self.ring.len();
+        let slot = &mut self.ring[idx];
+        slot.report = report;
+        if report.flags & track_flags::USED != 0 {
             let w = Vector3::new(
                 report.posterior[0],
                 report.posterior[1],
                 report.posterior[2],
             );
-            sample_images(
+            sample_images_into(
                 self.tracker.model(),
                 &self.set,
                 y,
+                &sums,
+                n_used,
                 report.gamma,
                 &w,
                 gyro,
                 self.options.iterations,
                 self.full.as_ref(),
-            )
+                &mut slot.images,
+            );
         } else {
-            SampleImages::NONE
-        };
-        self.push(report, images);
+            slot.images.valid = false;
+        }
+        self.link(idx);
+        self.count += 1;
         Ok(if self.count > self.lag {
             Some(self.decide(self.lag))
         } else {
@@ -680,20 +814,15 @@ impl<B: AsRef<[f64]>> ImageTracker<B> {
         })
     }
 
-    fn push(&mut self, report: TrackReport, images: SampleImages) {
+    /// The forward probabilities of slot `idx` (the newest sample) and its transition from
+    /// the slot before it (the ring holds two more slots than the lag, so they are distinct).
+    fn link(&mut self, idx: usize) {
         let k = self.set.len;
-        let cap = self.ring.len();
-        let idx = self.count % cap;
-        let mut slot = Slot {
-            report,
-            images,
-            alpha: [0.0; MAX_IMAGES],
-            trans: [0.0; MAX_IMAGES * MAX_IMAGES],
-        };
         if self.count == 0 {
+            let slot = &mut self.ring[idx];
             for j in 0..k {
-                slot.alpha[j] = if images.valid {
-                    images.candidates[j].log_evidence
+                slot.alpha[j] = if slot.images.valid {
+                    slot.images.candidates[j].log_evidence
                 } else {
                     0.0
                 };
@@ -703,17 +832,27 @@ impl<B: AsRef<[f64]>> ImageTracker<B> {
                 .copied()
                 .fold(f64::NEG_INFINITY, f64::max);
             for a in &mut slot.alpha[..k] {
-                *a = libm::exp(*a - top);
+                *a = crate::math::exp(*a - top);
             }
             normalise(&mut slot.alpha[..k]);
         } else {
-            let prev = &self.ring[(self.count - 1) % cap];
-            self.link
-                .transition(k, &prev.images, &images, &mut slot.trans);
+            let p = (idx + self.ring.len() - 1) % self.ring.len();
+            let (prev, slot) = if p < idx {
+                let (a, b) = self.ring.split_at_mut(idx);
+                (&a[p], &mut b[0])
+            } else {
+                let (a, b) = self.ring.split_at_mut(p);
+                (&b[0], &mut a[idx])
+            };
+            self.link.transition(
+                k,
+                &self.set.class,
+                &prev.images,
+                &slot.images,
+                &mut slot.trans,
+            );
             forward(k, &prev.alpha, &slot.trans, &mut slot.alpha);
         }
-        self.ring[idx] = slot;
-        self.count += 1;
     }
 
     /// The decision about the sample `back` samples before the last (`back <= lag`, `back <
@@ -722,12 +861,24 @@ impl<B: AsRef<[f64]>> ImageTracker<B> {
         let k = self.set.len;
         let cap = self.ring.len();
         let last = self.count - 1;
-        self.beta[..k].iter_mut().for_each(|b| *b = 1.0);
-        for m in (last - back + 1..=last).rev() {
-            let t = &self.ring[m % cap].trans;
-            backward(k, &self.beta, t, &mut self.scratch);
-            self.beta = self.scratch;
-        }
+        self.beta = [1.0; MAX_IMAGES];
+        // The slots from the last back to the decided one's successor, newest first.
+        let newest = last % cap;
+        let (older, newer) = self.ring.split_at(newest + 1);
+        let slots = older.iter().rev().chain(newer.iter().rev()).take(back);
+        self.beta = match k {
+            1 => self.beta,
+            2 => backward_over::<2>(self.beta, slots),
+            4 => backward_over::<4>(self.beta, slots),
+            8 => backward_over::<8>(self.beta, slots),
+            _ => {
+                for slot in slots {
+                    backward(k, &self.beta, &slot.trans, &mut self.scratch);
+                    self.beta = self.scratch;
+                }
+                self.beta
+            }
+        };
         let slot = &self.ring[(last - back) % cap];
         let post: [f64; MAX_IMAGES] = core::array::from_fn(|j| slot.alpha[j] * self.beta[j]);
         let mut post = post;
@@ -801,11 +952,40 @@ fn mapped(
     label: usize,
 ) -> (TrackReport, [Vector3<f64>; MAX_IMAGES]) {
     let mut out = *report;
-    let m6 = block(set.map(label));
-    out.prior = m6 * report.prior;
-    out.prior_covariance = m6 * report.prior_covariance * m6.transpose();
-    out.posterior = m6 * report.posterior;
-    out.covariance = m6 * report.covariance * m6.transpose();
+    let m = set.map(label);
+    if label != 0 {
+        match diagonal_signs(m) {
+            // A sign pattern (or an axis-aligned mirror): the state's entries flip, exactly.
+            Some(d) => {
+                let d6 = [d[0], d[1], d[2], d[0], d[1], d[2]];
+                for (x, r) in [
+                    (&mut out.prior, &report.prior),
+                    (&mut out.posterior, &report.posterior),
+                ] {
+                    for i in 0..6 {
+                        x[i] = d6[i] * r[i];
+                    }
+                }
+                for (p, r) in [
+                    (&mut out.prior_covariance, &report.prior_covariance),
+                    (&mut out.covariance, &report.covariance),
+                ] {
+                    for i in 0..6 {
+                        for j in 0..6 {
+                            p[(i, j)] = d6[i] * d6[j] * r[(i, j)];
+                        }
+                    }
+                }
+            }
+            None => {
+                let m6 = block(m);
+                out.prior = m6 * report.prior;
+                out.prior_covariance = m6 * report.prior_covariance * m6.transpose();
+                out.posterior = m6 * report.posterior;
+                out.covariance = m6 * report.covariance * m6.transpose();
+            }
+        }
+    }
     let w = Vector3::new(
         report.posterior[0],
         report.posterior[1],
@@ -816,6 +996,13 @@ fn mapped(
         *r = set.maps[j] * w;
     }
     (out, rates)
+}
+
+/// The diagonal of `m` when `m` is diagonal with entries +-1.
+fn diagonal_signs(m: &Matrix3<f64>) -> Option<[f64; 3]> {
+    let diagonal = (0..3).all(|i| (0..3).all(|j| i == j || m[(i, j)] == 0.0));
+    let d = [m[(0, 0)], m[(1, 1)], m[(2, 2)]];
+    (diagonal && d.iter().all(|v| v.abs() == 1.0)).then_some(d)
 }
 
 fn block(m: &Matrix3<f64>) -> Matrix6 {
@@ -929,7 +1116,7 @@ pub fn track_images<B: AsRef<[f64]>>(
     // forward-backward recursions.
     let mut tracker = tracker;
     let link = Link::new(tracker.options(), options.switch_probability, k);
-    let full = cholesky(&tracker.model().all().ncc, 0.0);
+    let full = ChannelBasis::new(tracker.model().all());
     let mut reports: Vec<TrackReport> = Vec::with_capacity(n);
     let mut cands: Vec<SampleImages> = Vec::with_capacity(n);
     let mut trans: Vec<f64> = alloc::vec![0.0; n * k * k];
@@ -940,13 +1127,15 @@ pub fn track_images<B: AsRef<[f64]>>(
         }
         let y = &samples.accel[kk * n_ch..(kk + 1) * n_ch];
         let gyro = samples.gyro_at(kk);
-        let r = tracker.step(y, &gyro)?;
+        let (r, sums, n_used) = tracker.step_with_sums(y, &gyro)?;
         let c = if r.flags & track_flags::USED != 0 {
             let w = Vector3::new(r.posterior[0], r.posterior[1], r.posterior[2]);
             sample_images(
                 tracker.model(),
                 &set,
                 y,
+                &sums,
+                n_used,
                 r.gamma,
                 &w,
                 &gyro,
@@ -963,12 +1152,12 @@ pub fn track_images<B: AsRef<[f64]>>(
             }
             let top = tail[..k].iter().copied().fold(f64::NEG_INFINITY, f64::max);
             for a in &mut tail[..k] {
-                *a = libm::exp(*a - top);
+                *a = crate::math::exp(*a - top);
             }
             normalise(&mut tail[..k]);
         } else {
             let t = &mut trans[kk * k * k..(kk + 1) * k * k];
-            link.transition(k, &cands[kk - 1], &c, t);
+            link.transition(k, &set.class, &cands[kk - 1], &c, t);
             forward(k, &head[(kk - 1) * k..], t, &mut tail[..k]);
         }
         reports.push(r);
@@ -1223,9 +1412,10 @@ mod tests {
             .collect();
         let t = model.all();
         let sums = model.sums(&y, |_| true);
-        let k = cholesky(&t.ncc, 0.0).unwrap();
+        let basis = ChannelBasis::new(t).unwrap();
+        let fit = SampleFit::new(t, &basis, &sums);
         let w = Vector3::new(4.5, -6.0, 8.0);
-        let p = projected(t, &sums, &k, &w);
+        let p = projected(&fit, &w);
         // Direct: weighted least squares of y - q(w) on [b, d] over the channels.
         let n = pos.len();
         let wt = 1.0 / (0.05f64 * 0.05);
@@ -1247,11 +1437,37 @@ mod tests {
             assert!((p.theta[i] - theta[i]).abs() < 1e-8 * (1.0 + theta[i].abs()));
         }
         // The mode: the projected gradient vanishes, the cost is at most the start's.
-        let m = mode(t, &sums, &k, &w, 20, 1.0, &GyroInformation::NONE).unwrap();
-        let q = projected(t, &sums, &k, &m.omega);
+        let m = mode(&fit, &w, 20, 1.0, &GyroInformation::NONE).unwrap();
+        let q = projected(&fit, &m.omega);
         assert!(q.g.norm() < 1e-6 * (1.0 + p.g.norm()), "{}", q.g.norm());
         assert!(q.cost <= p.cost);
         assert!((m.omega - w_true).norm() < 0.5, "{}", m.omega);
+        // The covariances: blocks of the inverse of the Gauss-Newton information of the joint
+        // unknowns [a; s; w] at the mode, rows [c_k, 2 M_k w] weighted by 1 / sigma^2.
+        let jac = nalgebra::DMatrix::from_fn(n, 9, |i, j| {
+            let r = Vector3::from(pos[i]);
+            let d = Vector3::from(dir[i]).normalize();
+            let mw = (d * r.transpose() + r * d.transpose()) * 0.5 * m.omega - m.omega * d.dot(&r);
+            match j {
+                0..3 => r.cross(&d)[j],
+                3..6 => d[j - 3],
+                _ => 2.0 * mw[j - 6],
+            }
+        });
+        let cov = (jac.transpose() * &jac * wt).try_inverse().unwrap();
+        for a in 0..3 {
+            for b in 0..3 {
+                let (ca, cw) = (cov[(a, b)], cov[(6 + a, 6 + b)]);
+                assert!(
+                    (m.alpha_cov[(a, b)] - ca).abs() < 1e-7 * cov[(a, a)],
+                    "{a} {b}"
+                );
+                assert!(
+                    (m.omega_cov[(a, b)] - cw).abs() < 1e-7 * cov[(6 + a, 6 + a)],
+                    "{a} {b}"
+                );
+            }
+        }
     }
 
     #[test]
@@ -1289,6 +1505,107 @@ mod tests {
                 assert!((post[s * k + j] - brute[s * k + j]).abs() < 1e-12);
             }
         }
+    }
+
+    #[test]
+    fn the_transition_gaussian_is_the_normal_density() {
+        let mut u = uniform(5);
+        for _ in 0..20 {
+            let a = Matrix3::from_fn(|_, _| u());
+            let s = a * a.transpose() + Matrix3::identity() * 0.1;
+            let r = Vector3::new(u(), u(), u());
+            let c = cholesky(&s, 0.0).unwrap();
+            let logdet = crate::math::ln(c.l[(0, 0)] * c.l[(1, 1)] * c.l[(2, 2)]);
+            let direct = -0.5 * (r.transpose() * s.try_inverse().unwrap() * r)[0]
+                - 0.5 * s.determinant().ln();
+            let got = gaussian_log(Some(&(c, logdet)), &r);
+            assert!(
+                (got - direct).abs() < 1e-10 * (1.0 + direct.abs()),
+                "{got} vs {direct}"
+            );
+        }
+        assert_eq!(gaussian_log(None, &Vector3::zeros()), f64::NEG_INFINITY);
+    }
+
+    #[test]
+    fn the_unrolled_backward_pass_is_the_generic_one() {
+        let mut u = uniform(9);
+        for k in [2usize, 4, 8] {
+            let slots: Vec<Slot> = (0..7)
+                .map(|_| Slot {
+                    report: TrackReport {
+                        prior: Vector6::zeros(),
+                        prior_covariance: Matrix6::zeros(),
+                        posterior: Vector6::zeros(),
+                        covariance: Matrix6::zeros(),
+                        residual: 0.0,
+                        gamma: 1.0,
+                        flags: 0,
+                    },
+                    images: SampleImages::NONE,
+                    alpha: [0.0; MAX_IMAGES],
+                    trans: core::array::from_fn(|i| if i < k * k { 0.5 + 0.5 * u() } else { 0.0 }),
+                })
+                .collect();
+            let mut beta = [1.0; MAX_IMAGES];
+            let mut scratch = [0.0; MAX_IMAGES];
+            for slot in &slots {
+                backward(k, &beta, &slot.trans, &mut scratch);
+                beta = scratch;
+            }
+            let unrolled = match k {
+                2 => backward_over::<2>([1.0; MAX_IMAGES], slots.iter()),
+                4 => backward_over::<4>([1.0; MAX_IMAGES], slots.iter()),
+                _ => backward_over::<8>([1.0; MAX_IMAGES], slots.iter()),
+            };
+            assert_eq!(beta[..k], unrolled[..k]);
+        }
+    }
+
+    #[test]
+    fn a_report_mapped_by_a_sign_pattern_is_the_block_product() {
+        let mut u = uniform(13);
+        let mut set = ImageSet::identity();
+        set.maps[1] = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
+        set.maps[2] = -Matrix3::identity();
+        // A rotation: not a sign pattern, mapped by the product.
+        set.maps[3] = Matrix3::new(0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
+        set.len = 4;
+        let p = Matrix6::from_fn(|_, _| u());
+        let report = TrackReport {
+            prior: Vector6::from_fn(|_, _| u()),
+            prior_covariance: p * p.transpose(),
+            posterior: Vector6::from_fn(|_, _| u()),
+            covariance: p.transpose() * p,
+            residual: 1.0,
+            gamma: 1.0,
+            flags: track_flags::USED,
+        };
+        for label in 0..4 {
+            let (m, rates) = mapped(&set, &report, label);
+            let m6 = block(set.map(label));
+            let close = |a: &Matrix6, b: &Matrix6| (a - b).amax() < 1e-14;
+            assert!((m.prior - m6 * report.prior).amax() < 1e-14);
+            assert!((m.posterior - m6 * report.posterior).amax() < 1e-14);
+            assert!(close(
+                &m.prior_covariance,
+                &(m6 * report.prior_covariance * m6.transpose())
+            ));
+            assert!(close(
+                &m.covariance,
+                &(m6 * report.covariance * m6.transpose())
+            ));
+            let w = Vector3::new(
+                report.posterior[0],
+                report.posterior[1],
+                report.posterior[2],
+            );
+            for (j, rate) in rates.iter().enumerate().take(4) {
+                assert_eq!(*rate, set.map(j) * w);
+            }
+        }
+        assert_eq!(diagonal_signs(&set.maps[3]), None);
+        assert_eq!(diagonal_signs(&set.maps[1]), Some([1.0, 1.0, -1.0]));
     }
 
     #[test]

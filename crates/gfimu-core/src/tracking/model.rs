@@ -38,6 +38,10 @@ pub struct Tensors {
     pub(crate) t: [Matrix3x6; 3],
     /// `Q_jl = sum w M[:, j] M[:, l]^T` (3 x 3) for j <= l: xx, yy, zz, yz, xz, xy.
     pub(crate) q: [Matrix3<f64>; 6],
+    /// The same, symmetrised and by entry: `qs[e][p]` is entry `e` (xx, yy, zz, yz, xz, xy) of
+    /// `Q_p` for the pairs `p = (j, j)` and of `Q_p + Q_p^T` for `j != l`, so that
+    /// `N_mm[e] = 4 sum_p qs[e][p] w_j w_l`.
+    pub(crate) qs: [[f64; 6]; 6],
 }
 
 /// The sums over one sample: `sum w y c`, `sum w y M`, `sum w y^2`.
@@ -220,6 +224,7 @@ fn tensors(table: &[f64], used: impl Fn(usize) -> bool) -> Tensors {
         ncc: Matrix6::zeros(),
         t: [Matrix3x6::zeros(); 3],
         q: [Matrix3::zeros(); 6],
+        qs: [[0.0; 6]; 6],
     };
     for (k, row) in table.chunks_exact(CHANNEL_LEN).enumerate() {
         if !used(k) {
@@ -236,6 +241,16 @@ fn tensors(table: &[f64], used: impl Fn(usize) -> bool) -> Tensors {
             out.q[p] += m.column(j) * m.column(l).transpose() * w;
         }
     }
+    for (p, &(j, l)) in PAIRS.iter().enumerate() {
+        let q = if j == l {
+            out.q[p]
+        } else {
+            out.q[p] + out.q[p].transpose()
+        };
+        for (e, &(a, b)) in PAIRS.iter().enumerate() {
+            out.qs[e][p] = q[(a, b)];
+        }
+    }
     out
 }
 
@@ -246,19 +261,27 @@ impl Tensors {
         (self.t[0] * w.x + self.t[1] * w.y + self.t[2] * w.z) * 2.0
     }
 
-    /// `N_mm = sum w (2 M w)(2 M w)^T` (3 x 3).
+    /// `N_mm = sum w (2 M w)(2 M w)^T` (3 x 3): `4 sum_jl w_j w_l Q_jl`, its six distinct
+    /// entries from [`Tensors::qs`].
     #[inline]
     pub(crate) fn nmm(&self, w: &Vector3<f64>) -> Matrix3<f64> {
-        let mut s = Matrix3::zeros();
-        for (p, &(j, l)) in PAIRS.iter().enumerate() {
-            let f = w[j] * w[l];
-            if j == l {
-                s += self.q[p] * f;
-            } else {
-                s += (self.q[p] + self.q[p].transpose()) * f;
+        let f = [
+            w.x * w.x,
+            w.y * w.y,
+            w.z * w.z,
+            w.y * w.z,
+            w.x * w.z,
+            w.x * w.y,
+        ];
+        let mut e = [0.0; 6];
+        for (v, row) in e.iter_mut().zip(&self.qs) {
+            let mut s = 0.0;
+            for p in 0..6 {
+                s += row[p] * f[p];
             }
+            *v = s * 4.0;
         }
-        s * 4.0
+        sym3(&e)
     }
 
     /// The unscaled data cost `sum w (y - c . theta - w^T M w)^2` of a sample with sums `s`.

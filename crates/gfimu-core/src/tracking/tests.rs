@@ -6,9 +6,9 @@ use alloc::vec::Vec;
 use nalgebra::{Matrix3, Vector3, Vector6};
 use proptest::prelude::*;
 
-use super::filter::{NoiseModel, RateTracker, TrackerOptions, snapshot};
+use super::filter::{NoiseModel, RateTracker, TrackerOptions, snapshot, track_flags};
 use super::gyro::{gyro_information, gyro_row};
-use super::model::TrackingModel;
+use super::model::{Matrix6, TrackingModel};
 use super::series::{Samples, plane_mirror, snapshot_series, track};
 use super::update::{GyroInformation, UpdateSetup};
 use crate::ekf::small::cholesky;
@@ -285,4 +285,33 @@ fn the_ml_series_keeps_the_branch_of_its_start() {
     for (e, w) in out.omega.iter().zip(&truth) {
         assert!((Vector3::from(*e) - w).norm() < 1e-6, "{e:?} vs {w}");
     }
+}
+
+#[test]
+fn the_prediction_is_the_transition_of_the_state_and_its_covariance() {
+    let (pos, dir) = corners([0.01, 0.01, 0.01]);
+    let model = TrackingModel::new(&pos, &dir, &[0.04; 24]).unwrap();
+    let mut u = uniform(21);
+    let a = Matrix6::from_fn(|_, _| u());
+    let p0 = a * a.transpose() + Matrix6::identity();
+    let x0: [f64; 6] = core::array::from_fn(|_| u());
+    let o = options(NoiseModel::Static);
+    let mut t = RateTracker::new(
+        model,
+        o,
+        x0,
+        core::array::from_fn(|i| core::array::from_fn(|j| p0[(i, j)])),
+    )
+    .unwrap();
+    // Every channel missing: the step holds the prediction.
+    let y = [f64::NAN; 24];
+    let first = t.step(&y, &GyroInformation::NONE).unwrap();
+    let second = t.step(&y, &GyroInformation::NONE).unwrap();
+    let (f, q) = t.transition();
+    let x = Vector6::from(x0);
+    assert_eq!(first.prior, x);
+    assert!((second.prior - f * x).amax() < 1e-14);
+    let direct = f * p0 * f.transpose() + q;
+    assert!((second.prior_covariance - direct).amax() < 1e-12 * direct.amax());
+    assert_eq!(second.flags & track_flags::HELD, track_flags::HELD);
 }

@@ -64,11 +64,13 @@ pub(crate) struct Posterior {
 }
 
 /// The reduced normal equations at `x`, `theta` (`k` the Cholesky factor of the nuisance
-/// block): `(H_r, v_r)`, the coupling `H_x theta` and the nuisance gradient.
+/// block): `(H_r, v_r)`, the rate rows of the coupling `H_x theta` (its `wdot` rows are
+/// `-nu [I, 0]`) and the nuisance gradient.
 struct Reduced {
     h: Matrix6,
     v: Vector6<f64>,
-    coupling: Matrix6,
+    /// `N_mc / gamma` (3 x 6): the rows of `H_x theta` of the rate.
+    coupling_w: Matrix3x6,
     v_theta: Vector6<f64>,
 }
 
@@ -78,11 +80,14 @@ struct Nuisance {
     k: Cholesky<6>,
     kt: [nalgebra::SMatrix<f64, 6, 3>; 3],
     ke: nalgebra::SMatrix<f64, 6, 3>,
+    /// `N_cc / gamma`.
+    ncc: Matrix6,
 }
 
 impl Nuisance {
     fn new(s: &UpdateSetup<'_>) -> Option<Self> {
-        let mut htt = s.tensors.ncc * s.scale;
+        let ncc = s.tensors.ncc * s.scale;
+        let mut htt = ncc;
         for i in 0..3 {
             htt[(i, i)] += s.nuisance;
         }
@@ -97,10 +102,18 @@ impl Nuisance {
             ke[(i, i)] = -s.nuisance;
         }
         k.solve(&mut ke);
-        Some(Nuisance { k, kt, ke })
+        Some(Nuisance { k, kt, ke, ncc })
     }
 }
 
+/// `H_x theta y` for the coupling with rate rows `nmc` and `wdot` rows `-nu [I, 0]`.
+#[inline]
+fn couple(nmc: &Matrix3x6, nu: f64, y: &Vector6<f64>) -> Vector6<f64> {
+    let top = nmc * y;
+    Vector6::new(top[0], top[1], top[2], -nu * y[0], -nu * y[1], -nu * y[2])
+}
+
+#[inline]
 fn reduced(
     s: &UpdateSetup<'_>,
     nz: &Nuisance,
@@ -114,21 +127,15 @@ fn reduced(
     let a = Vector3::new(theta[0], theta[1], theta[2]);
     let nmc: Matrix3x6 = s.tensors.nmc(&w) * s.scale;
     let nmm = s.tensors.nmm(&w) * s.scale;
-    let ncc = s.tensors.ncc * s.scale;
     let nu = s.nuisance;
-    // Blocks over [w, wdot | a, s].
+    // Blocks over [w, wdot | a, s]: H_x theta = [N_mc; -nu [I, 0]].
     let mut hxx = *prior_info;
-    let mut hxt = Matrix6::zeros();
     for i in 0..3 {
         hxx[(3 + i, 3 + i)] += nu;
-        hxt[(3 + i, i)] -= nu;
     }
     for i in 0..3 {
         for j in 0..3 {
             hxx[(i, j)] += nmm[(i, j)] + s.gyro.information[(i, j)];
-        }
-        for j in 0..6 {
-            hxt[(i, j)] += nmc[(i, j)];
         }
     }
     // Gradient (minus half the derivative of the cost).
@@ -141,7 +148,7 @@ fn reduced(
         vx[i] += vw[i] + g[i];
         vx[3 + i] += d[i];
     }
-    let mut vt = s.sums.yc * s.scale - ncc * theta - nmc.transpose() * w * 0.5;
+    let mut vt = s.sums.yc * s.scale - nz.ncc * theta - nmc.transpose() * w * 0.5;
     for i in 0..3 {
         vt[i] -= d[i];
     }
@@ -157,12 +164,21 @@ fn reduced(
     kc.fixed_view_mut::<6, 3>(0, 3).copy_from(&nz.ke);
     let mut kv = nalgebra::SMatrix::<f64, 6, 1>::from(vt);
     nz.k.solve(&mut kv);
-    let h = crate::ekf::small::symmetric(&(hxx - hxt * kc));
-    let v = vx - hxt * Vector6::from(kv);
+    // H_x theta K^{-1} H_theta x: the rate rows N_mc kc, the wdot rows -nu kc[a, :].
+    let top = nmc * kc;
+    let mut h = hxx;
+    for j in 0..6 {
+        for i in 0..3 {
+            h[(i, j)] -= top[(i, j)];
+            h[(3 + i, j)] -= -nu * kc[(i, j)];
+        }
+    }
+    let h = crate::ekf::small::symmetric(&h);
+    let v = vx - couple(&nmc, nu, &Vector6::from(kv));
     Reduced {
         h,
         v,
-        coupling: hxt,
+        coupling_w: nmc,
         v_theta: vt,
     }
 }
@@ -194,7 +210,12 @@ pub(crate) fn update(
         c.solve(&mut dx);
         let dx = Vector6::from(dx);
         // theta step: K^{-1} (v_theta - H_theta_x dx).
-        let mut dt = nalgebra::SMatrix::<f64, 6, 1>::from(r.v_theta - r.coupling.transpose() * dx);
+        let dx_w = Vector3::new(dx[0], dx[1], dx[2]);
+        let mut coupled = r.coupling_w.transpose() * dx_w;
+        for i in 0..3 {
+            coupled[i] -= s.nuisance * dx[3 + i];
+        }
+        let mut dt = nalgebra::SMatrix::<f64, 6, 1>::from(r.v_theta - coupled);
         nz.k.solve(&mut dt);
         x += dx;
         theta += Vector6::from(dt);
