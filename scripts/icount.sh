@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
-# Instructions per EKF step, counted by valgrind's callgrind (deterministic, unlike wall time
+# Instructions per filter step, counted by valgrind's callgrind (deterministic, unlike wall time
 # on a busy machine), against the counts kept in benches/icount_baseline.toml.
 #
-# For each case of the baseline (a layout and a mode of benches/src/bin/ekf_steps.rs) the
-# example runs twice, STEPS_A and STEPS_B steps; the difference of the two counts over
-# STEPS_B - STEPS_A is the cost of one step without the set-up. The check fails when a count
+# For each case of the baseline (a layout and a mode of benches/src/bin/ekf_steps.rs, or, in
+# the [tracking_board24] table, a mode of benches/src/bin/tracking_steps.rs: the rate tracker
+# on the MIMU4444-like board) the step binary runs twice, STEPS_A and STEPS_B steps; the
+# difference of the two counts over STEPS_B - STEPS_A is the cost of one step without the
+# set-up. The check fails when a count
 # is more than 10 % above its baseline (a slowdown), and when it is more than 30 % below it
 # (a speed-up the baseline does not record yet: update it so that the next slowdown shows).
 #
@@ -40,12 +42,18 @@ if ! command -v valgrind >/dev/null 2>&1; then
   $sudo apt-get update -qq && $sudo apt-get install -y -qq valgrind >/dev/null
 fi
 
-cargo build --release --locked -q -p gfimu-benches --bin ekf_steps
-bin=target/release/ekf_steps
+cargo build --release --locked -q -p gfimu-benches --bin ekf_steps --bin tracking_steps
 
-# Instructions of one run of `bin LAYOUT MODE STEPS`.
+# Instructions of one run of `ekf_steps LAYOUT MODE STEPS` (`tracking_steps MODE STEPS` for the
+# layout tracking_board24).
 count() {
-  valgrind --tool=callgrind --callgrind-out-file=/dev/null "$bin" "$1" "$2" "$3" 2>&1 >/dev/null |
+  local run
+  if [[ "$1" == tracking_board24 ]]; then
+    run=(target/release/tracking_steps "$2" "$3")
+  else
+    run=(target/release/ekf_steps "$1" "$2" "$3")
+  fi
+  valgrind --tool=callgrind --callgrind-out-file=/dev/null "${run[@]}" 2>&1 >/dev/null |
     sed -n 's/.*Collected : \([0-9]*\).*/\1/p'
 }
 
@@ -67,8 +75,8 @@ while read -r layout mode kept; do
   a=$(count "$layout" "$mode" "$steps_a")
   b=$(count "$layout" "$mode" "$steps_b")
   per_step=$(((b - a) / (steps_b - steps_a)))
-  change=$(awk -v n="$per_step" -v k="$kept" 'BEGIN { printf "%+.1f", 100 * (n - k) / k }')
-  printf '   %-10s %-9s %6d instructions per step (baseline %d, %s %%)\n' \
+  change=$(awk -v n="$per_step" -v k="$kept" 'BEGIN { if (k > 0) printf "%+.1f %%", 100 * (n - k) / k; else printf "new" }')
+  printf '   %-16s %-9s %6d instructions per step (baseline %d, %s)\n' \
     "$layout" "$mode" "$per_step" "$kept" "$change"
   if ((update)); then
     # Replace the count of this mode inside the table of this layout.

@@ -128,7 +128,7 @@ trap 'kill -- -"$rust_pid" 2>/dev/null && echo "stopped the Rust lane (its outpu
 stage "set-up: .venv with the pinned Python tools, gfimu built in release (about 3.5 min, 200 s of CPU)" setup
 export PATH="$PWD/.venv/bin:$PATH"
 stage "Python: ruff check, ruff format, mypy, stubtest of gfimu._core against the built module (about 20 s)" python_lint
-stage "Rust: instructions per EKF step against benches/icount_baseline.toml (callgrind, about 1 min)" icount
+stage "Rust: instructions per EKF and tracker step against benches/icount_baseline.toml (callgrind, about 1 min)" icount
 stage "sdist: built, installed into a new venv outside the checkout, imported and run (about 15 s)" sdist
 stage "docs: the API reference and the walk-throughs, their code run, warnings as errors (about 25 s)" docs
 stage "Python tests on 2 workers, all but the latency ones (about 3 min, 300 s of CPU; the six-recording checks when ../shared/data/mimu4444 is present)" python_tests
