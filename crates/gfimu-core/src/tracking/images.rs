@@ -516,6 +516,9 @@ fn sample_images_into<B: AsRef<[f64]>>(
     out.valid = true;
 }
 
+/// Below this `e^x` rounds to 0 in f64 (the smallest subnormal is `e^-744.44`).
+const EXP_UNDERFLOW: f64 = -745.2;
+
 /// The dynamics that link two samples' candidates.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Link {
@@ -598,10 +601,13 @@ impl Link {
             .copied()
             .fold(f64::NEG_INFINITY, f64::max);
         for v in &mut out[..k * k] {
-            *v = if top.is_finite() {
-                crate::math::exp(*v - top)
-            } else {
+            *v = if !top.is_finite() {
                 1.0
+            } else if *v - top < EXP_UNDERFLOW {
+                // e^x is 0 in f64 below this: the exponential would return it.
+                0.0
+            } else {
+                crate::math::exp(*v - top)
             };
         }
     }
@@ -1525,6 +1531,15 @@ mod tests {
             );
         }
         assert_eq!(gaussian_log(None, &Vector3::zeros()), f64::NEG_INFINITY);
+    }
+
+    #[test]
+    fn the_exponential_underflows_to_zero_below_the_cut() {
+        for x in [EXP_UNDERFLOW, EXP_UNDERFLOW - 1e-9, -800.0, -1e4] {
+            assert_eq!(crate::math::exp(x), 0.0, "{x}");
+            assert_eq!(libm::exp(x), 0.0, "{x}");
+        }
+        assert!(crate::math::exp(-744.4) > 0.0);
     }
 
     #[test]
