@@ -255,3 +255,32 @@ def test_a_constant_spin_is_reported_as_undecided():
         assert out.image_probability.max() < 0.75, method
         right = np.linalg.norm(out.omega - w, axis=1) < 0.1 * np.linalg.norm(w)
         assert np.all(right | (out.image_probability < 0.6)), method
+
+
+@pytest.mark.parametrize("method", ["tracker", "smoother", "ml"])
+@pytest.mark.parametrize("choose_image", [True, False])
+def test_every_array_of_the_estimate_is_read_only_for_good(method: str, choose_image: bool) -> None:
+    rec, _ = _recording(n=120)
+    e = estimate_rate(rec, method, use_gyro=False, choose_image=choose_image, progress=False)
+    for name in (
+        "t",
+        "omega",
+        "std",
+        "omega_dot",
+        "covariance",
+        "flags",
+        "residual",
+        "gamma",
+        "images",
+        "image",
+        "image_probability",
+        "image_posterior",
+        "image_rates",
+    ):
+        arr = getattr(e, name)
+        assert not arr.flags.writeable, name
+        with pytest.raises(ValueError):
+            arr.setflags(write=True)
+    # The estimate under the chosen image is the estimate.
+    np.testing.assert_array_equal(e.image_rates[np.arange(e.n), e.image], e.omega)
+    np.testing.assert_array_equal(e.std, np.sqrt(np.diagonal(e.covariance, axis1=1, axis2=2)))

@@ -405,15 +405,15 @@ def estimate_rate(
     std = np.sqrt(np.clip(np.diagonal(cov, axis1=1, axis2=2), 0.0, None))
     return RateEstimate(
         t=frozen(np.asarray(rec.t, dtype=np.float64)),
-        omega=frozen(out.omega),
-        std=frozen(std),
-        omega_dot=frozen(out.omega_dot),
-        covariance=frozen(cov),
+        omega=_fresh(out.omega),
+        std=_fresh(std),
+        omega_dot=_fresh(out.omega_dot),
+        covariance=_fresh(cov),
         method=chosen,
         used_gyro=gyro is not None,
-        flags=frozen(out.flags, None),
-        residual=frozen(out.residual),
-        gamma=frozen(out.gamma),
+        flags=_fresh(out.flags, None),
+        residual=_fresh(out.residual),
+        gamma=_fresh(out.gamma),
         **_image_fields(chosen_images, np.asarray(out.omega)),
     )
 
@@ -432,7 +432,7 @@ def _image_fields(series: Any, omega: np.ndarray) -> dict[str, np.ndarray]:
         )
     label = np.asarray(series.image, dtype=np.intp)
     post = np.asarray(series.image_posterior)
-    rates = np.array(series.image_rates)
+    rates = np.asarray(series.image_rates)
     if not np.array_equal(rates[np.arange(n), label], omega):
         # ml: its estimate is not the filter's; the images of it instead.
         maps = np.asarray(series.images)
@@ -440,12 +440,23 @@ def _image_fields(series: Any, omega: np.ndarray) -> dict[str, np.ndarray]:
         rates = np.einsum("jab,nb->nja", maps, base)
         rates[np.arange(n), label] = omega
     return dict(
-        images=frozen(series.images),
+        images=_fresh(series.images),
         image=frozen(label, None),
-        image_probability=frozen(post[np.arange(n), label]),
-        image_posterior=frozen(post),
-        image_rates=frozen(rates),
+        image_probability=_fresh(post[np.arange(n), label]),
+        image_posterior=_fresh(post),
+        image_rates=_fresh(rates),
     )
+
+
+def _fresh(arr: Any, dtype: type | None = np.float64) -> np.ndarray:
+    """:func:`gfimu._arrays.frozen` for an array made for this call alone (by the core, or
+    computed here): made read-only in place and returned as a view, without a copy, when it is
+    C-contiguous, of ``dtype`` and not a view of another array; else a read-only copy."""
+    a = np.asarray(arr)
+    if a.flags.c_contiguous and (dtype is None or a.dtype == dtype) and not isinstance(a.base, np.ndarray):
+        a.setflags(write=False)
+        return a.view()
+    return frozen(a, dtype)
 
 
 @dataclass(frozen=True)
