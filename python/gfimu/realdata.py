@@ -276,7 +276,7 @@ def image_scores(
     posterior below 0.9. Without ages in ``rec`` the ages' columns are NaN."""
     n = chosen.n
     kw: dict[str, Any] = dict(use_gyro=False, accel_sd=accel_sd, progress=False)
-    aged = rec.sample_age is not None
+    ages = rec.sample_age
     nan = float("nan")
 
     def score(r: ArrayRecording, **extra: Any) -> float:
@@ -288,9 +288,9 @@ def image_scores(
     k = np.arange(n)
     return {
         "chosen": relative_rms(chosen.omega, ref, scored),
-        "no_ages": score(rec, use_timing=False) if aged else nan,
+        "no_ages": score(rec, use_timing=False) if ages is not None else nan,
         "carried": score(rec, choose_image=False),
-        "wrong_ages": score(replace(rec, sample_age=np.roll(rec.sample_age, 3, axis=1))) if aged else nan,
+        "wrong_ages": score(replace(rec, sample_age=np.roll(ages, 3, axis=1))) if ages is not None else nan,
         "oracle": relative_rms(rates[k, nearest], ref, scored),
         "shifted": relative_rms(rates[k, shifted], ref, scored),
         "undecided": float(np.mean(chosen.image_probability[scored] < 0.9)) if scored.any() else nan,

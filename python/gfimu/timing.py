@@ -342,7 +342,7 @@ def at_record_time(
                 f"omega and omega_dot must have one row per record ({rec.n}), got {rot.shape[0]}"
             )
         y += a[:, clock] * rot  # y(t - a) + a d . d/dt (W^2 r)
-    ok = np.isfinite(y).all(axis=1)
+    ok = np.asarray(np.isfinite(y).all(axis=1), dtype=bool)
     out = _core.clock_at_record_time(
         np.ascontiguousarray(rec.t),
         np.ascontiguousarray(np.nan_to_num(y)),
