@@ -36,13 +36,11 @@ import numpy as np
 import gfimu
 from gfimu import trajectories as tr
 from gfimu.io import ArrayRecording
+from gfimu.io.mimu4444 import IMU_POSITIONS
 
 FS = 62.5
 SD = 0.04
-CORNERS = np.array(
-    [[sx * 0.00945, sy * 0.00945, sz * 0.001] for sz in (-1, 1) for sy in (-1, 1) for sx in (-1, 1)]
-)
-LAYOUT = gfimu.Layout(np.repeat(CORNERS, 3, axis=0), np.tile(np.eye(3), (8, 1)))
+LAYOUT = gfimu.Layout(np.repeat(IMU_POSITIONS, 3, axis=0), np.tile(np.eye(3), (8, 1)))
 CLOCK = np.repeat(np.arange(8), 3)
 PHASE = np.array([0.12, 0.83, 0.47, 0.05, 0.66, 0.29, 0.91, 0.38])
 DRIFT = np.array([-2.6, 1.1, -0.4, 2.3, -1.7, 0.6, -3.1, 1.9])

@@ -1023,11 +1023,13 @@ fn track_from(
     // Each window's offsets, outward from the anchor.
     let nw = wins.len();
     let mut phase = vec![f64::NAN; nw * k];
+    // Only a window's own records are read by its searches: they are set in `local` and put
+    // back afterwards.
     let base = model_ages(&model, &data.t);
+    let mut local = base.clone();
     let order = (anchor..nw).chain((0..anchor).rev());
     for w in order {
         let step_dir: isize = if w >= anchor { -1 } else { 1 };
-        let mut local = base.clone();
         let mut centre = vec![0.0; k];
         for (c, cen) in centre.iter_mut().enumerate() {
             *cen = predicted_offset(wins, &phase, k, c, w, step_dir);
@@ -1050,6 +1052,9 @@ fn track_from(
                     local[r * k + c] = p * frac(model.cycles(c, data.t[r]) + off);
                 }
             }
+        }
+        for &r in &wins[w].1 {
+            local[r * k..(r + 1) * k].copy_from_slice(&base[r * k..(r + 1) * k]);
         }
     }
     let wt: Vec<f64> = wins.iter().map(|w| w.0).collect();
