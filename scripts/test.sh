@@ -61,11 +61,11 @@ has_rustup() { command -v rustup >/dev/null 2>&1; }
 
 # ---- the Rust lane
 rust_fmt() { cargo fmt --all -- --check; }
+# With `f32`, so that one build of the library serves the unit tests and every doc example,
+# the single-precision filter's (`ekf32`) included.
 rust_tests() {
-  with_clippy cargo test -p gfimu-core --locked --no-run  # cargo lists the crates as it compiles
-  with_clippy cargo test -p gfimu-core --locked -q
-  # The single-precision filter's doc example (`ekf32` is compiled into the tests, not the docs).
-  with_clippy cargo test -p gfimu-core --features f32 --doc --locked -q ekf32
+  with_clippy cargo test -p gfimu-core --features f32 --locked --no-run  # cargo lists the crates as it compiles
+  with_clippy cargo test -p gfimu-core --features f32 --locked -q
 }
 rust_clippy() { cargo clippy -p gfimu-py -p gfimu-benches --all-targets --locked -q -- -D warnings; }
 rust_doc() {
