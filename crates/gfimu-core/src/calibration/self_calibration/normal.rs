@@ -5,7 +5,7 @@
 // Index loops over small fixed-size blocks read more clearly than iterator chains.
 #![allow(clippy::needless_range_loop)]
 
-use nalgebra::{DMatrix, DVector, SMatrix, SVector};
+use nalgebra::{DMatrix, DMatrixView, DVector, SMatrix, SVector};
 
 /// One row of the least-squares problem: weight, residual, Jacobian in the local block and
 /// up to 7 entries in the board parameters.
@@ -73,17 +73,26 @@ impl Normal {
         if self.batch_rows == 0 {
             return;
         }
-        let rows = self.batch.rows(0, self.batch_rows);
+        let (n, p) = (self.batch_rows, self.p);
+        let rows = self.batch.rows(0, n);
+        // L^T as a view of the same storage (strides swapped), so that the products below run
+        // as packed matrix multiplications rather than a dot product per entry.
+        let rows_t = DMatrixView::from_slice_with_strides(
+            self.batch.as_slice(),
+            p,
+            n,
+            self.batch.nrows(),
+            1,
+        );
         // S -= L^T L for the stacked L = C^-1 V of the eliminated blocks, upper block
         // triangle only (mirrored in `finish`).
-        let p = self.p;
         let mut j0 = 0;
         while j0 < p {
             let jw = GEMM_BLOCK.min(p - j0);
-            let left = rows.columns(0, j0 + jw);
+            let left = rows_t.rows(0, j0 + jw);
             let right = rows.columns(j0, jw);
             let mut target = self.s.view_mut((0, j0), (j0 + jw, jw));
-            target.gemm_tr(-1.0, &left, &right, 1.0);
+            target.gemm(-1.0, &left, &right, 1.0);
             j0 += jw;
         }
         self.batch_rows = 0;
