@@ -80,7 +80,7 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3, Vector6};
 
 use super::gyro::GYRO_LEN;
 use super::model::{CHANNEL_LEN, Matrix6, SampleSums, Tensors, TrackingModel, sym3};
-use super::update::{Posterior, STEP_TOL};
+use super::update::{Phase, Posterior, STEP_TOL, Saturated};
 use crate::ekf::small::{Cholesky, cholesky, symmetric};
 use crate::error::{Error, Result};
 
@@ -101,6 +101,8 @@ pub struct StateInformation {
     pub information: Matrix6,
     /// `sum e z / sigma^2`.
     pub weighted: Vector6<f64>,
+    /// The saturated channels: each rate beyond its range.
+    pub saturated: Saturated,
 }
 
 impl StateInformation {
@@ -112,13 +114,15 @@ impl StateInformation {
             0.0, 0.0,
         ),
         weighted: Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        saturated: Saturated::NONE,
     };
 
-    /// Whether it holds finite, non-zero information.
+    /// Whether it says anything: finite, non-zero information, or a saturated channel.
     pub(crate) fn usable(&self) -> bool {
-        self.information.iter().any(|&v| v != 0.0)
+        (self.information.iter().any(|&v| v != 0.0)
             && self.information.iter().all(|v| v.is_finite())
-            && self.weighted.iter().all(|v| v.is_finite())
+            && self.weighted.iter().all(|v| v.is_finite()))
+            || self.saturated.len > 0
     }
 }
 
@@ -130,13 +134,15 @@ impl From<super::update::GyroInformation> for StateInformation {
             .fixed_view_mut::<3, 3>(0, 0)
             .copy_from(&g.information);
         out.weighted.fixed_rows_mut::<3>(0).copy_from(&g.weighted);
+        out.saturated = g.saturated;
         out
     }
 }
 
 /// The information of one sample `z` of the gyro channels `rows` ([`super::gyro_row`] after
 /// [`super::gyro_row`]) of clocks `clock` (one per channel) with ages `ages` (s, one per
-/// clock), and how many channels it used (finite and inside the range).
+/// clock), and how many channels it used (finite and inside the range; a saturated channel
+/// enters as a bound, [`Saturated`]).
 ///
 /// # Panics
 /// Never for consistent inputs; a clock index beyond `ages` is a caller's error checked by
@@ -149,13 +155,27 @@ pub fn aged_gyro_information(
 ) -> (StateInformation, usize) {
     let mut l = Matrix6::zeros();
     let mut b = Vector6::zeros();
+    let mut saturated = Saturated::NONE;
     let mut used = 0;
     for ((row, &v), &g) in rows.chunks_exact(GYRO_LEN).zip(z).zip(clock) {
-        if !(v.is_finite() && v.abs() < row[4]) {
+        if !v.is_finite() {
+            continue;
+        }
+        let alpha = ages[g];
+        if v.abs() >= row[4] {
+            let s = v.signum();
+            let e = Vector6::new(
+                s * row[0],
+                s * row[1],
+                s * row[2],
+                -s * alpha * row[0],
+                -s * alpha * row[1],
+                -s * alpha * row[2],
+            );
+            saturated.push(&e, row[3], row[4]);
             continue;
         }
         used += 1;
-        let alpha = ages[g];
         let e = Vector6::new(
             row[0],
             row[1],
@@ -171,6 +191,7 @@ pub fn aged_gyro_information(
         StateInformation {
             information: l,
             weighted: b,
+            saturated,
         },
         used,
     )
@@ -476,15 +497,28 @@ pub(crate) fn update_aged(
     theta[1] = x[4];
     theta[2] = x[5];
     let mut factor = None;
-    for _ in 0..s.options.iterations.max(1) {
+    let mut free = None;
+    let saturated = &s.options.gyro.saturated;
+    let mut phase = Phase::new(s.options.iterations);
+    while phase.next(|| saturated.active(&x).is_some()) {
+        if phase.entered_bounds() {
+            saturated.reflect(&mut x);
+        }
         let (hxx, hxt, vx, vt) = s.normal(prior_info, x0, &x, &theta);
         // K^{-1} H_theta x and K^{-1} v_theta.
         let mut kc: SMatrix<f64, 9, 6> = hxt.transpose();
         k.solve(&mut kc);
         let mut kv = vt;
         k.solve(&mut kv);
-        let h = symmetric(&(hxx - hxt * kc));
-        let v = vx - hxt * kv;
+        let mut h = symmetric(&(hxx - hxt * kc));
+        let mut v = vx - hxt * kv;
+        // The saturated gyros' bounds (rows in `x` only) steer the step, not the covariance.
+        free = None;
+        if let Some((hb, vb)) = phase.bounded.then(|| saturated.active(&x)).flatten() {
+            free = Some(h);
+            h += hb;
+            v += vb;
+        }
         let c = cholesky(&h, 0.0)?;
         let mut dx = v;
         c.solve(&mut dx);
@@ -497,10 +531,13 @@ pub(crate) fn update_aged(
             return None;
         }
         if dx.dot(&v) <= STEP_TOL {
-            break;
+            phase.converged();
         }
     }
-    let cov = factor?.inverse();
+    let cov = match free {
+        Some(h) => cholesky(&h, 0.0)?.inverse(),
+        None => factor?.inverse(),
+    };
     Some(Posterior {
         x,
         covariance: cov,

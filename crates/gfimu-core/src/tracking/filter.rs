@@ -297,9 +297,7 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
     ) -> Result<(TrackReport, SampleSums, usize)> {
         self.check_sample(y)?;
         let (prior, prior_p) = self.predict();
-        let gyro_used = gyro.information.iter().any(|&v| v != 0.0)
-            && gyro.information.iter().all(|v| v.is_finite())
-            && gyro.weighted.iter().all(|v| v.is_finite());
+        let gyro_used = gyro.usable();
         let gyro = if gyro_used {
             *gyro
         } else {

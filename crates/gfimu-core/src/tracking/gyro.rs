@@ -5,11 +5,13 @@
 //! `|z_j| < range_j`, a saturated gyro says nothing) give the information
 //! `L = sum g_j g_j^T / sigma_j^2` and `L w_g = sum g_j z_j / sigma_j^2` about `w`; axes that
 //! every usable channel misses stay unknown (`L` singular there), which is what a saturated
-//! axis needs: the accelerometers carry it.
+//! axis needs: the accelerometers carry it. A saturated channel (`|z_j| >= range_j`, finite)
+//! still says on which side of its range the rate is, `sign(z_j) g_j . w >= range_j`: a
+//! one-sided bound ([`super::update::Saturated`]).
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Vector3, Vector6};
 
-use super::update::GyroInformation;
+use super::update::{GyroInformation, Saturated};
 use crate::detail;
 use crate::error::{Error, Result};
 
@@ -43,13 +45,20 @@ pub fn gyro_row(direction: &[f64; 3], sigma: f64, range: f64) -> Result<[f64; GY
 }
 
 /// The information of one sample `z` (one reading per channel of `rows`, [`gyro_row`] after
-/// [`gyro_row`]), and how many channels it used.
+/// [`gyro_row`]), and how many channels it used (read inside their range).
 pub fn gyro_information(rows: &[f64], z: &[f64]) -> (GyroInformation, usize) {
     let mut l = Matrix3::<f64>::zeros();
     let mut b = Vector3::<f64>::zeros();
+    let mut saturated = Saturated::NONE;
     let mut used = 0;
     for (row, &v) in rows.chunks_exact(GYRO_LEN).zip(z) {
-        if !(v.is_finite() && v.abs() < row[4]) {
+        if !v.is_finite() {
+            continue;
+        }
+        if v.abs() >= row[4] {
+            let s = v.signum();
+            let e = Vector6::new(s * row[0], s * row[1], s * row[2], 0.0, 0.0, 0.0);
+            saturated.push(&e, row[3], row[4]);
             continue;
         }
         used += 1;
@@ -61,6 +70,7 @@ pub fn gyro_information(rows: &[f64], z: &[f64]) -> (GyroInformation, usize) {
         GyroInformation {
             information: l,
             weighted: b,
+            saturated,
         },
         used,
     )

@@ -74,7 +74,7 @@ pub mod update;
 pub use filter::{NoiseModel, RateTracker, TrackReport, TrackerOptions, snapshot, track_flags};
 pub use gyro::{GYRO_LEN, gyro_information, gyro_row};
 pub use model::{CHANNEL_LEN, TrackingModel, channel_row};
-pub use update::GyroInformation;
+pub use update::{GyroInformation, MAX_SATURATED, Saturated};
 
 #[cfg(all(test, feature = "alloc"))]
 mod age_tests;

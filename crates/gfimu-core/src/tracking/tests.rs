@@ -10,7 +10,7 @@ use super::filter::{NoiseModel, RateTracker, TrackerOptions, snapshot, track_fla
 use super::gyro::{gyro_information, gyro_row};
 use super::model::{Matrix6, TrackingModel};
 use super::series::{Samples, plane_mirror, snapshot_series, track};
-use super::update::{GyroInformation, UpdateSetup};
+use super::update::{GyroInformation, Saturated, UpdateSetup};
 use crate::ekf::small::cholesky;
 
 /// The output of a channel from Eqs. 1-2: `d . (s + a x r + w x (w x r))`.
@@ -314,4 +314,110 @@ fn the_prediction_is_the_transition_of_the_state_and_its_covariance() {
     let direct = f * p0 * f.transpose() + q;
     assert!((second.prior_covariance - direct).amax() < 1e-12 * direct.amax());
     assert_eq!(second.flags & track_flags::HELD, track_flags::HELD);
+}
+
+#[test]
+fn a_saturated_gyro_is_a_bound_not_information() {
+    let rows: Vec<f64> = [([0.0, 0.0, 2.0], 0.01), ([1.0, 0.0, 0.0], 0.02)]
+        .iter()
+        .flat_map(|(d, s)| gyro_row(d, *s, 10.0).unwrap())
+        .collect();
+    let (info, used) = gyro_information(&rows, &[-10.0, 3.0]);
+    assert_eq!(used, 1);
+    assert_eq!(info.information[(2, 2)], 0.0);
+    assert_eq!(info.saturated.len, 1);
+    // -z . w >= 10, weight 1 / 0.01^2.
+    let r = info.saturated.rows[0];
+    assert_eq!(&r[..6], &[0.0, 0.0, -1.0, 0.0, 0.0, 0.0]);
+    assert!((r[6] - 1e4).abs() < 1e-8 && r[7] == 10.0);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The bounds' normal matrix and gradient are half the Hessian and minus half the
+    /// gradient of their cost `sum w max(0, r - e . x)^2` (central differences).
+    #[test]
+    fn the_bounds_rows_are_their_costs_derivatives(seed in any::<u64>()) {
+        let mut u = uniform(seed);
+        let mut bounds = Saturated::NONE;
+        for _ in 0..5 {
+            let e = Vector6::from_fn(|_, _| u());
+            bounds.push(&e, 1.0 + u().abs(), 2.0 * u());
+        }
+        let x = Vector6::from_fn(|_, _| 2.0 * u());
+        let cost = |x: &Vector6<f64>| -> f64 {
+            bounds.rows[..bounds.len]
+                .iter()
+                .map(|r| r[6] * (r[7] - Vector6::from_column_slice(&r[..6]).dot(x)).max(0.0).powi(2))
+                .sum()
+        };
+        let (h, v) = bounds.active(&x).unwrap_or((Matrix6::zeros(), Vector6::zeros()));
+        let d = 1e-6;
+        for i in 0..6 {
+            let mut e = Vector6::zeros();
+            e[i] = d;
+            let g = (cost(&(x + e)) - cost(&(x - e))) / (2.0 * d);
+            prop_assert!((v[i] + 0.5 * g).abs() < 1e-6 * (1.0 + g.abs()), "{i}: {} {g}", v[i]);
+            for j in 0..6 {
+                let mut f = Vector6::zeros();
+                f[j] = d;
+                // Half the second difference of the cost where no bound switches between the
+                // points.
+                let grad = |x: &Vector6<f64>| bounds.active(x).map_or(Vector6::zeros(), |(_, v)| v);
+                let hij = -(grad(&(x + f))[i] - grad(&(x - f))[i]) / (2.0 * d);
+                prop_assert!((h[(i, j)] - hij).abs() < 1e-5 * (1.0 + hij.abs()), "{i} {j}");
+            }
+        }
+    }
+}
+
+/// A near-planar board's channels at `w`: its mirror `(wx, wy, -wz)` fits them almost as well.
+fn planar_sample(w: &Vector3<f64>) -> (TrackingModel<Vec<f64>>, Vec<f64>) {
+    let (pos, dir) = corners([0.01, 0.01, 0.001]);
+    let model = TrackingModel::new(&pos, &dir, &[0.001; 24]).unwrap();
+    let a = Vector3::new(80.0, -30.0, 50.0);
+    let s = Vector3::new(0.5, -1.0, -9.81);
+    let y = (0..24)
+        .map(|k| output(&pos[k], &dir[k], w, &a, &s))
+        .collect();
+    (model, y)
+}
+
+#[test]
+fn a_clipped_gyro_keeps_the_rate_on_its_side_and_leaves_an_allowed_estimate_alone() {
+    let w = Vector3::new(3.0, -7.0, 12.0);
+    let (model, y) = planar_sample(&w);
+    // The z gyro reads its range, +10 rad/s: the rate along z is beyond it.
+    let rows = gyro_row(&[0.0, 0.0, 1.0], 0.05, 10.0).unwrap();
+    let (clipped, _) = gyro_information(&rows, &[10.0]);
+    let mirror = Vector6::new(3.2, -6.8, -11.5, 0.0, 0.0, 0.0);
+    let free = snapshot(&model, &y, &GyroInformation::NONE, &mirror, 30)
+        .unwrap()
+        .unwrap()
+        .0;
+    assert!(
+        free[2] < -10.0,
+        "the accelerometers alone stay at the mirror: {free}"
+    );
+    let (bounded, cov_bounded, _) = snapshot(&model, &y, &clipped, &mirror, 30)
+        .unwrap()
+        .unwrap();
+    for i in 0..3 {
+        assert!((bounded[i] - w[i]).abs() < 1e-6, "{bounded}");
+    }
+    // Started on the allowed side the bound never acts: the same steps, bit for bit.
+    let start = Vector6::new(3.2, -6.8, 11.5, 0.0, 0.0, 0.0);
+    let a = snapshot(&model, &y, &GyroInformation::NONE, &start, 30)
+        .unwrap()
+        .unwrap();
+    let b = snapshot(&model, &y, &clipped, &start, 30).unwrap().unwrap();
+    assert_eq!(a.0, b.0);
+    assert_eq!(a.1, b.1);
+    // The bound steered the estimate, not its covariance: the one of the free fit there.
+    let c = snapshot(&model, &y, &GyroInformation::NONE, &bounded, 30)
+        .unwrap()
+        .unwrap();
+    let rel = (cov_bounded - c.1).norm() / c.1.norm();
+    assert!(rel < 1e-6, "{rel}");
 }
