@@ -125,7 +125,7 @@ def test_reproduce_mimu4444_on_the_shipped_recording(capsys, tmp_path, monkeypat
     assert code == 0, err
     assert all(len(line) <= 100 for line in out.splitlines())
     assert "calibration of the board, on exp_1" in out and "converged" in out
-    ml, ekf, smoother, ekf_clip, smth_clip, ekf_other, smth_other, crb = _numbers(out, "exp_1")
+    ml, ekf, smoother, ekf_clip, smth_clip, ekf_other, smth_other, gyros, crb = _numbers(out, "exp_1")
     # In sample (its own calibration, the ages from its gyros) the three agree to 0.002: the
     # causal filter is not behind the offline estimates by more than the last digit.
     assert 0.0 < smoother < 0.12 and 0.0 < ml < 0.12 and 0.0 < ekf < 0.12
@@ -135,7 +135,7 @@ def test_reproduce_mimu4444_on_the_shipped_recording(capsys, tmp_path, monkeypat
     assert 0.1 < crb < 0.3
     # Where they read, the fused rate follows the gyros as calibrated (gains, and the 1.5 ms by
     # which they lead): it is closer to them than to the raw reference.
-    *_, aligned_ekf_other, aligned_smth_other = _numbers(out.split("calibrated gyros")[1], "exp_1")
+    *_, aligned_ekf_other, aligned_smth_other = _numbers(out.split("The same errors against")[1], "exp_1")
     assert aligned_smth_other < min(0.05, smth_other) and aligned_ekf_other < min(0.05, ekf_other)
     assert "in sample" in out and "Error budget, on exp_1" in out
     assert (tmp_path / picture).stat().st_size > 10_000 and f"figure: {picture}" in out
@@ -195,6 +195,10 @@ def test_out_of_sample_scores(six) -> None:
         # Against the gyros calibrated and aligned in time, the fused rate off the clipped
         # stretches is within a tenth.
         assert s.aligned["fused_smoother_other"] < 0.1
+        # Where no gyro clipped, the fused rate is no further from the raw reference than 1.1x
+        # the calibrated gyros themselves, which are within 0.2 of it.
+        assert 0.0 < s.gyros_other < 0.2
+        assert max(s.fused_other.values()) <= 1.1 * s.gyros_other
         # Biases re-estimated from the recording's own static phase; positions from the prior.
         assert all(v == "estimated" for v in s.calibration.status["bias"])
         assert all(v == "from prior" for v in s.calibration.status["position"])

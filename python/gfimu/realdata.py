@@ -22,8 +22,9 @@ Protocol (per evaluated recording):
    by half the record.
 6. The figure of merit is the relative RMS error ``sqrt(sum |e|^2 / sum |w|^2)`` over the
    dynamic-phase samples where no gyro saturated and ``|w| > 10`` rad/s; the fused rates are
-   scored separately on the samples where a clipped gyro clipped and on the others. The
-   snapshot Cramér-Rao bound at the reference rate, with the accelerometers' noise in motion,
+   scored separately on the samples where a clipped gyro clipped and on the others, beside the
+   calibrated gyros themselves on those others (their base: the reference is the raw gyros,
+   which lead the accelerometers and carry no calibration). The snapshot Cramér-Rao bound at the reference rate, with the accelerometers' noise in motion,
    is the same ratio for an efficient snapshot estimator.
 """
 
@@ -119,6 +120,7 @@ class RecordingScore:
     accel_only: dict[str, float]
     fused_clipped: dict[str, float]
     fused_other: dict[str, float]
+    gyros_other: float
     aligned: dict[str, float]
     images: dict[str, float]
     crb: float
@@ -233,6 +235,7 @@ def evaluate_mimu4444(
                 accel_only=accel_only,
                 fused_clipped=fused_c,
                 fused_other=fused_o,
+                gyros_other=relative_rms(aligned, ref, scored & ~clipped),
                 aligned=vs_aligned,
                 images=images,
                 crb=crb_rel,

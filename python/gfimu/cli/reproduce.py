@@ -219,13 +219,14 @@ def results_text(ev: Evaluation) -> str:
             "Relative RMS error |e|/|w| against the reference (the mean of the 8 gyros less their "
             f"static bias), over the dynamic samples where no gyro saturated and |w| > {MIN_RATE:g} rad/s. "
             f"Accelerometers only: gyros never read. Fused: gyros clipped at +-{ev.clip:g} rad/s, scored where a "
-            "gyro clipped and on the other samples. CRB: the same ratio for an efficient snapshot "
+            "gyro clipped and on the other samples; gyros: the calibrated gyros themselves on those other "
+            "samples. n: samples scored. CRB: the same ratio for an efficient snapshot "
             "estimator, with the accelerometers' noise in motion."
         ),
         "",
     ]
-    heads = ["recording", "samples", "ml", "tracker", "smoother", "trk clip", "smth clip", "trk other"]
-    heads += ["smth other", "CRB"]
+    heads = ["recording", "n", "ml", "tracker", "smoother", "trk clip", "smth clip", "trk other"]
+    heads += ["smth other", "gyros", "CRB"]
     rows = []
     for sc in scores:
         rows.append(
@@ -237,6 +238,7 @@ def results_text(ev: Evaluation) -> str:
                 fmt(sc.fused_clipped["smoother"], 3),
                 fmt(sc.fused_other["tracker"], 3),
                 fmt(sc.fused_other["smoother"], 3),
+                fmt(sc.gyros_other, 3),
                 fmt(sc.crb, 3),
             ]
         )
