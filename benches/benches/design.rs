@@ -9,6 +9,7 @@ use gfimu_core::interrupt::never;
 use gfimu_core::layout::{GyroAxes, Sensor};
 use gfimu_core::ml::{MlEstimator, MlSolution};
 use gfimu_core::model::{output, variables};
+use gfimu_core::timing::{ClockModel, SampleAges};
 use std::hint::black_box;
 
 fn bench_design(c: &mut Criterion) {
@@ -104,6 +105,36 @@ fn bench_design(c: &mut Criterion) {
         b.iter(|| {
             est.estimate_series(
                 black_box(&ys),
+                &[],
+                Prior::Tracking([0.0, 20.0, 10.0]),
+                &mut out,
+                &mut never(),
+            )
+            .unwrap();
+            black_box(&out);
+        })
+    });
+    // The same series with each chip's sample age (a 0-1 ms sawtooth per chip, three channels
+    // per chip): `fdot` eliminated and the centripetal term's rate of change moved.
+    let clock: Vec<usize> = (0..board.len()).map(|k| k / 3).collect();
+    let clocks = ClockModel::new(
+        1e-3,
+        0.0,
+        vec![2.5, -1.3, 0.7, 1.9, -2.2, 0.4, 1.1, -0.6],
+        vec![0.13, 0.71, 0.42, 0.05, 0.88, 0.27, 0.59, 0.94],
+    )
+    .unwrap();
+    let times: Vec<f64> = (0..n).map(|i| i as f64 / 62.5).collect();
+    let mut ages = vec![0.0; n * 8];
+    clocks.ages_into(&times, &mut ages).unwrap();
+    group.bench_function(BenchmarkId::new("ml_series_mimu4444_aged", 24), |b| {
+        b.iter(|| {
+            est.estimate_series_with_ages(
+                black_box(&ys),
+                SampleAges::PerClock {
+                    ages: &ages,
+                    clock: &clock,
+                },
                 &[],
                 Prior::Tracking([0.0, 20.0, 10.0]),
                 &mut out,

@@ -59,6 +59,7 @@ use crate::estimators::Prior;
 use crate::interrupt::{self, CHECK_EVERY, KeepGoing};
 use crate::layout::{GyroAxes, Sensor};
 use crate::model::{VariableSet, omega_from_quadratic, quadratic_terms};
+use crate::timing::{SampleAges, centripetal_rate_of_change};
 
 type Matrix6 = SMatrix<f64, 6, 6>;
 
@@ -67,6 +68,10 @@ pub const MAX_ITERATIONS: u32 = 100;
 
 /// Relative step size at which the iteration has converged.
 pub const STEP_TOL: f64 = 1e-12;
+
+/// Eigenvalues of the projected `fdot` normal matrix below this share of its unprojected
+/// trace are directions the rigid-body columns explain as well; they are left out.
+pub const AGED_RANK_TOL: f64 = 1e-10;
 
 /// Settings of the ML search and of the gyros.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -128,6 +133,9 @@ pub struct MlSolution {
     pub omega_dot: [f64; 3],
     /// Specific force at the origin (m/s^2); minimum-norm where not determined.
     pub f: [f64; 3],
+    /// Rate of change of the specific force (m/s^3), fitted with sample ages
+    /// ([`MlEstimator::estimate_with_ages`]); zero without them or with every age equal.
+    pub f_dot: [f64; 3],
     /// Whether Gauss-Newton met its step tolerance.
     pub converged: bool,
     /// Iterations used (both starts together).
@@ -146,6 +154,7 @@ impl MlSolution {
         omega: [0.0; 3],
         omega_dot: [0.0; 3],
         f: [0.0; 3],
+        f_dot: [0.0; 3],
         converged: false,
         iterations: 0,
         gyros_used: GyroAxes::NONE,
@@ -171,6 +180,10 @@ pub struct MlEstimator {
     /// `pinv(W A)` (6 x N) and `pinv(W A) W C` (6 x 6).
     p: DMatrix<f64>,
     pc: Matrix6,
+    /// The rows of `W A` (N): the `wdot` and `f` columns of each sensor, whitened.
+    a_rows: Vec<[f64; 6]>,
+    /// Each sensor's position (m) and direction, for the centripetal term's rate of change.
+    geometry: Vec<(Vector3<f64>, Vector3<f64>)>,
     /// Sign patterns `s` with `q(s * w) = q(w)` on every column the layout sees (a gyro
     /// that reads rules out the patterns that flip its axis).
     symmetries: Vec<[f64; 3]>,
@@ -243,6 +256,13 @@ impl MlEstimator {
         }
         let cross = eq.cross_seen();
         let symmetries = crate::ambiguity::sign_patterns(cross);
+        let a_rows = (0..n)
+            .map(|k| core::array::from_fn(|i| eq.a[(k, i)]))
+            .collect();
+        let geometry = sensors
+            .iter()
+            .map(|k| (*k.position(), *k.direction()))
+            .collect();
         Ok(MlEstimator {
             n,
             gyro,
@@ -253,6 +273,8 @@ impl MlEstimator {
             g_pinv,
             p: eq.a_pinv.clone(),
             pc,
+            a_rows,
+            geometry,
             symmetries,
             cross_known: cross.iter().all(|&c| c),
             determined,
@@ -287,9 +309,15 @@ impl MlEstimator {
 
     /// Cost (up to a constant) at `w`, with gyro weights `gw` (0 on an axis not used).
     #[inline]
-    fn cost(&self, w: &Vector3<f64>, bvec: &Vector6<f64>, gyro: &[f64; 3], gw: &[f64; 3]) -> f64 {
+    fn cost(
+        g: &Matrix6,
+        w: &Vector3<f64>,
+        bvec: &Vector6<f64>,
+        gyro: &[f64; 3],
+        gw: &[f64; 3],
+    ) -> f64 {
         let q = Vector6::from(quadratic_terms(&[w.x, w.y, w.z]));
-        let mut c = q.dot(&(self.g * q)) - 2.0 * q.dot(bvec);
+        let mut c = q.dot(&(g * q)) - 2.0 * q.dot(bvec);
         for i in 0..3 {
             if gw[i] > 0.0 {
                 c += gw[i] * (gyro[i] - w[i]) * (gyro[i] - w[i]);
@@ -298,21 +326,23 @@ impl MlEstimator {
         c
     }
 
-    /// Gauss-Newton with step halving from `start`; returns the rate, cost, converged, iterations.
+    /// Gauss-Newton with step halving from `start` on the cost with the matrix `g` (`G`, or
+    /// its aged form); returns the rate, cost, converged, iterations.
     fn gauss_newton(
         &self,
+        g: &Matrix6,
         start: Vector3<f64>,
         bvec: &Vector6<f64>,
         gyro: &[f64; 3],
         gw: &[f64; 3],
     ) -> (Vector3<f64>, f64, bool, u32) {
         let mut w = start;
-        let mut c = self.cost(&w, bvec, gyro, gw);
+        let mut c = Self::cost(g, &w, bvec, gyro, gw);
         for it in 1..=self.options.max_iterations {
             let q = Vector6::from(quadratic_terms(&[w.x, w.y, w.z]));
             let jq = dq_dw(&w);
-            let mut m: Matrix3<f64> = jq.transpose() * self.g * jq;
-            let mut rhs: Vector3<f64> = jq.transpose() * (bvec - self.g * q);
+            let mut m: Matrix3<f64> = jq.transpose() * g * jq;
+            let mut rhs: Vector3<f64> = jq.transpose() * (bvec - g * q);
             for i in 0..3 {
                 if gw[i] > 0.0 {
                     m[(i, i)] += gw[i];
@@ -331,7 +361,7 @@ impl MlEstimator {
             let mut accepted = false;
             for _ in 0..30 {
                 let cand = w + step * alpha;
-                let cc = self.cost(&cand, bvec, gyro, gw);
+                let cc = Self::cost(g, &cand, bvec, gyro, gw);
                 if cc <= c {
                     w = cand;
                     c = cc;
@@ -356,6 +386,64 @@ impl MlEstimator {
     /// [`Error::ShapeMismatch`] for a wrong `y` length, [`Error::NotFinite`] for a non-finite
     /// `y` or `prior`, or an infinite gyro reading.
     pub fn estimate(&self, y: &[f64], gyro: &[f64; 3], prior: &[f64; 3]) -> Result<MlSolution> {
+        self.check_sample(y, gyro, prior)?;
+        Ok(self.solve(y, None, gyro, prior))
+    }
+
+    /// The ML estimate of a sample whose accelerometers were sampled `ages` (s, one record of
+    /// [`SampleAges`]: per sensor, or per clock with the clock of each sensor) before the record
+    /// time; otherwise as [`MlEstimator::estimate`]. The estimate is of the record time.
+    ///
+    /// A sensor sampled `a` earlier reads, to first order (Eqs. (1)-(2) differentiated),
+    ///
+    /// ```text
+    /// y_k(t - a_k) = y_k(t) - a_k d_k . (fdot + d/dt[(Wdot + W^2) r_k])
+    /// ```
+    ///
+    /// `fdot` (the rate of change of the specific force, m/s^3) is three more linear unknowns,
+    /// eliminated with `wdot` and `f`; the centripetal term's rate of change
+    /// ([`crate::timing::centripetal_rate_of_change`]) is taken at a first estimate of
+    /// `(w, wdot)` and moved to the record time as [`crate::timing::ClockData::at_record_time`]
+    /// does, then the sample is solved again from that estimate. The tangential term's rate of
+    /// change, `a_k d_k . (wddot x r_k)`, and the second order are left out. `fdot` is told
+    /// from `f` by the spread of the ages: with every age equal it is not determined
+    /// ([`MlSolution::f_dot`] is then zero) and the estimate is of the rate at `t - a`
+    /// corrected only by the centripetal term. With every age zero the result is
+    /// [`MlEstimator::estimate`]'s, bit for bit. [`MlSolution::determined`] is the layout's
+    /// (ages that are an affine function of the positions make `fdot` stand in for part of
+    /// the rate's equations; the estimate is then less determined than it says).
+    ///
+    /// # Errors
+    /// As [`MlEstimator::estimate`]; as [`SampleAges::check`] for `ages` (the argument named).
+    ///
+    /// # Example
+    /// ```
+    /// use gfimu_core::layout::GyroAxes;
+    /// use gfimu_core::ml::MlEstimator;
+    /// use gfimu_core::timing::SampleAges;
+    /// let sensors = gfimu_core::presets::EDWAN2011.sensors(0.1)?;
+    /// let est = MlEstimator::new(&sensors, &[0.01], GyroAxes::NONE, &[0.0; 3])?;
+    /// // Four triads, one clock each; the ages (s) of the four clocks.
+    /// let clock: Vec<usize> = (0..12).map(|k| k / 3).collect();
+    /// let ages = SampleAges::PerClock { ages: &[0.1e-3, 0.4e-3, 0.7e-3, 0.9e-3], clock: &clock };
+    /// let y = vec![0.0; 12];
+    /// let sol = est.estimate_with_ages(&y, ages, &[0.0; 3], &[0.0, 0.0, 1.0])?;
+    /// assert!(sol.omega.iter().all(|w| w.abs() < 1e-9));
+    /// # Ok::<(), gfimu_core::Error>(())
+    /// ```
+    pub fn estimate_with_ages(
+        &self,
+        y: &[f64],
+        ages: SampleAges<'_>,
+        gyro: &[f64; 3],
+        prior: &[f64; 3],
+    ) -> Result<MlSolution> {
+        self.check_sample(y, gyro, prior)?;
+        ages.check(1, self.n)?;
+        Ok(self.solve(y, Some(ages), gyro, prior))
+    }
+
+    fn check_sample(&self, y: &[f64], gyro: &[f64; 3], prior: &[f64; 3]) -> Result<()> {
         if y.len() != self.n {
             return Err(Error::ShapeMismatch {
                 argument: "y (one value per sensor)",
@@ -385,6 +473,32 @@ impl MlEstimator {
                 });
             }
         }
+        Ok(())
+    }
+
+    /// `b = C^T P W y` and `pinv(W A) W y` of the outputs `y` moved by `shift(k)` (m/s^2).
+    #[inline]
+    fn projections(&self, y: &[f64], shift: impl Fn(usize) -> f64) -> (Vector6<f64>, Vector6<f64>) {
+        let mut bvec = Vector6::zeros();
+        let mut lin = Vector6::zeros();
+        for (k, (&yk, &wk)) in y.iter().zip(&self.whitening).enumerate() {
+            let yw = (yk + shift(k)) * wk;
+            for i in 0..6 {
+                bvec[i] += self.b[(i, k)] * yw;
+                lin[i] += self.p[(i, k)] * yw;
+            }
+        }
+        (bvec, lin)
+    }
+
+    /// The sample's ML estimate (inputs checked).
+    fn solve(
+        &self,
+        y: &[f64],
+        ages: Option<SampleAges<'_>>,
+        gyro: &[f64; 3],
+        prior: &[f64; 3],
+    ) -> MlSolution {
         let used = self.gyro.reading(gyro, self.options.gyro_range);
         let gw: [f64; 3] = core::array::from_fn(|i| {
             if used.contains_index(i) {
@@ -393,33 +507,90 @@ impl MlEstimator {
                 0.0
             }
         });
-        let mut bvec = Vector6::zeros();
-        let mut lin = Vector6::zeros();
-        for (k, (&yk, &wk)) in y.iter().zip(&self.whitening).enumerate() {
-            let yw = yk * wk;
-            for i in 0..6 {
-                bvec[i] += self.b[(i, k)] * yw;
-                lin[i] += self.p[(i, k)] * yw;
-            }
+        let aged = ages.and_then(|a| AgedSystem::new(self, a));
+        let Some((aged, ages)) = aged.zip(ages) else {
+            let (bvec, lin) = self.projections(y, |_| 0.0);
+            let (best, converged, iterations) =
+                self.search(&self.g, &bvec, gyro, &gw, used, prior, None);
+            let q = Vector6::from(quadratic_terms(&[best.x, best.y, best.z]));
+            let x = lin - self.pc * q;
+            return MlSolution {
+                omega: best.into(),
+                omega_dot: [x[0], x[1], x[2]],
+                f: [x[3], x[4], x[5]],
+                f_dot: [0.0; 3],
+                converged,
+                iterations,
+                gyros_used: used,
+                determined: self.determined[used.bits() as usize],
+            };
+        };
+        // Pass 1: fdot eliminated, the centripetal term's rate of change left out.
+        let (bvec, lin) = self.projections(y, |_| 0.0);
+        let (b1, ey1) = aged.right_side(self, ages, (&bvec, &lin), y, |_| 0.0);
+        let (w1, _, it1) = self.search(&aged.g, &b1, gyro, &gw, used, prior, None);
+        let (wdot1, _, _) = aged.linear(self, &lin, &ey1, &w1);
+        // Pass 2: the outputs moved by a_k d_k . d/dt(W^2 r_k) at the first estimate.
+        let shift = |k: usize| {
+            let (r, d) = &self.geometry[k];
+            ages.channel(k) * centripetal_rate_of_change(r, d, &w1, &wdot1)
+        };
+        let (bvec, lin) = self.projections(y, shift);
+        let (b2, ey2) = aged.right_side(self, ages, (&bvec, &lin), y, shift);
+        let (best, converged, it2) = self.search(&aged.g, &b2, gyro, &gw, used, prior, Some(w1));
+        let (wdot, f, f_dot) = aged.linear(self, &lin, &ey2, &best);
+        MlSolution {
+            omega: best.into(),
+            omega_dot: wdot.into(),
+            f: f.into(),
+            f_dot: f_dot.into(),
+            converged,
+            iterations: it1 + it2,
+            gyros_used: used,
+            determined: self.determined[used.bits() as usize],
         }
-        // Start 1: the prior (gyro axes from the gyros). Start 2: the algebraic solution.
-        let mut p = Vector3::from(*prior);
-        for i in 0..3 {
-            if used.contains_index(i) {
-                p[i] = gyro[i];
+    }
+
+    /// Gauss-Newton on the cost with `g` and `bvec` from the prior (gyro axes from the gyros)
+    /// and from the algebraic solution, or from `start` alone when given; the best of them
+    /// with, among equally likely sign patterns, the one closest to the prior. Returns the
+    /// rate, converged and iterations.
+    #[allow(clippy::too_many_arguments)]
+    fn search(
+        &self,
+        g: &Matrix6,
+        bvec: &Vector6<f64>,
+        gyro: &[f64; 3],
+        gw: &[f64; 3],
+        used: GyroAxes,
+        prior: &[f64; 3],
+        start: Option<Vector3<f64>>,
+    ) -> (Vector3<f64>, bool, u32) {
+        let (w, converged, iterations) = if let Some(s) = start {
+            let (w, _, ok, it) = self.gauss_newton(g, s, bvec, gyro, gw);
+            (w, ok, it)
+        } else {
+            // Start 1: the prior (gyro axes from the gyros). Start 2: the algebraic solution
+            // (of `G`, the estimator's; a starting point for the aged cost too).
+            let mut p = Vector3::from(*prior);
+            for i in 0..3 {
+                if used.contains_index(i) {
+                    p[i] = gyro[i];
+                }
             }
-        }
-        let q0 = self.g_pinv * bvec;
-        let q0a: [f64; 6] = core::array::from_fn(|i| q0[i]);
-        let mut w0 = Vector3::from(omega_from_quadratic(&q0a, self.cross_known, &p.into()));
-        for i in 0..3 {
-            if used.contains_index(i) {
-                w0[i] = gyro[i];
+            let q0 = self.g_pinv * bvec;
+            let q0a: [f64; 6] = core::array::from_fn(|i| q0[i]);
+            let mut w0 = Vector3::from(omega_from_quadratic(&q0a, self.cross_known, &p.into()));
+            for i in 0..3 {
+                if used.contains_index(i) {
+                    w0[i] = gyro[i];
+                }
             }
-        }
-        let (wa, ca, oka, ia) = self.gauss_newton(p, &bvec, gyro, &gw);
-        let (wb, cb, okb, ib) = self.gauss_newton(w0, &bvec, gyro, &gw);
-        let (w, converged) = if cb < ca { (wb, okb) } else { (wa, oka) };
+            let (wa, ca, oka, ia) = self.gauss_newton(g, p, bvec, gyro, gw);
+            let (wb, cb, okb, ib) = self.gauss_newton(g, w0, bvec, gyro, gw);
+            let (w, converged) = if cb < ca { (wb, okb) } else { (wa, oka) };
+            (w, converged, ia + ib)
+        };
         // Among equally likely sign patterns, the one closest to the prior.
         let mut best = w;
         let mut best_agree = f64::NEG_INFINITY;
@@ -434,17 +605,7 @@ impl MlEstimator {
                 best = cand;
             }
         }
-        let q = Vector6::from(quadratic_terms(&[best.x, best.y, best.z]));
-        let x = lin - self.pc * q;
-        Ok(MlSolution {
-            omega: best.into(),
-            omega_dot: [x[0], x[1], x[2]],
-            f: [x[3], x[4], x[5]],
-            converged,
-            iterations: ia + ib,
-            gyros_used: used,
-            determined: self.determined[used.bits() as usize],
-        })
+        (best, converged, iterations)
     }
 
     /// The ML estimates of `out.len()` samples: `y` holds them row by row (`N` values each),
@@ -460,6 +621,36 @@ impl MlEstimator {
     pub fn estimate_series(
         &self,
         y: &[f64],
+        gyro: &[f64],
+        prior: Prior<'_>,
+        out: &mut [MlSolution],
+        keep_going: KeepGoing<'_>,
+    ) -> Result<()> {
+        self.series(y, None, gyro, prior, out, keep_going)
+    }
+
+    /// [`MlEstimator::estimate_series`] with the sample ages of every sample: `ages` holds
+    /// `out.len()` records ([`SampleAges`], `(n, N)` per sensor or `(n, K)` per clock, s);
+    /// each sample as [`MlEstimator::estimate_with_ages`]. Allocates nothing.
+    ///
+    /// # Errors
+    /// As [`MlEstimator::estimate_series`]; as [`SampleAges::check`] for `ages`.
+    pub fn estimate_series_with_ages(
+        &self,
+        y: &[f64],
+        ages: SampleAges<'_>,
+        gyro: &[f64],
+        prior: Prior<'_>,
+        out: &mut [MlSolution],
+        keep_going: KeepGoing<'_>,
+    ) -> Result<()> {
+        self.series(y, Some(ages), gyro, prior, out, keep_going)
+    }
+
+    fn series(
+        &self,
+        y: &[f64],
+        ages: Option<SampleAges<'_>>,
         gyro: &[f64],
         prior: Prior<'_>,
         out: &mut [MlSolution],
@@ -483,6 +674,10 @@ impl MlEstimator {
                 ("omega_prior (n, 3)", prior_len, 3),
             ],
         )?;
+        if let Some(a) = ages {
+            a.check(n, self.n)?;
+        }
+        let age_width = ages.map_or(0, |a| a.width(n, self.n));
         let mut last = match prior {
             Prior::Tracking(p) => p,
             Prior::PerSample(_) => [0.0; 3],
@@ -500,13 +695,137 @@ impl MlEstimator {
             } else {
                 core::array::from_fn(|a| gyro[3 * i + a])
             };
-            let sol = self
-                .estimate(&y[i * self.n..(i + 1) * self.n], &g, &p)
-                .map_err(|e| e.at("row", i))?;
+            let yi = &y[i * self.n..(i + 1) * self.n];
+            self.check_sample(yi, &g, &p).map_err(|e| e.at("row", i))?;
+            let sol = self.solve(yi, ages.map(|a| a.record(i, age_width)), &g, &p);
             last = sol.omega;
             out[i] = sol;
         }
         Ok(())
+    }
+}
+
+/// The part of one sample's aged model that depends on the ages alone: the `fdot` columns
+/// `E = W diag(beta) D` (`beta_k = (a_k - mean a) / scale`, so that `f` absorbs the mean age),
+/// projected onto the left null space of `W A` (`P = I - W A pinv(W A)`), and the cost matrix
+/// with them eliminated (nested variable projection):
+///
+/// ```text
+/// E_h = E^T P E,   B_E = C^T P E,   G_a = G - B_E pinv(E_h) B_E^T
+/// ```
+struct AgedSystem {
+    /// `G_a` (6 x 6).
+    g: Matrix6,
+    /// `B_E` (6 x 3).
+    be: SMatrix<f64, 6, 3>,
+    /// `pinv(W A) E` (6 x 3).
+    pe: SMatrix<f64, 6, 3>,
+    /// `A^T E`, rows of `W A` against `E` (6 x 3).
+    ae: SMatrix<f64, 6, 3>,
+    /// `pinv(E_h)` (3 x 3).
+    eh_pinv: Matrix3<f64>,
+    /// Mean age and the scale of `beta` (s).
+    mean: f64,
+    scale: f64,
+}
+
+impl AgedSystem {
+    /// `None` when every age is equal (the `fdot` columns are then `f`'s) and zero (nothing
+    /// to move).
+    fn new(est: &MlEstimator, ages: SampleAges<'_>) -> Option<Self> {
+        let n = est.n;
+        let mean = (0..n).map(|k| ages.channel(k)).sum::<f64>() / n as f64;
+        let scale = (0..n)
+            .map(|k| (ages.channel(k) - mean).abs())
+            .fold(0.0, f64::max);
+        if scale == 0.0 && mean == 0.0 {
+            return None;
+        }
+        let mut ee = Matrix3::zeros();
+        let mut ae = SMatrix::<f64, 6, 3>::zeros();
+        let mut pe = SMatrix::<f64, 6, 3>::zeros();
+        let mut be = SMatrix::<f64, 6, 3>::zeros();
+        if scale > 0.0 {
+            for k in 0..n {
+                let e = est.geometry[k].1 * (est.whitening[k] * (ages.channel(k) - mean) / scale);
+                ee += e * e.transpose();
+                for i in 0..6 {
+                    for j in 0..3 {
+                        ae[(i, j)] += est.a_rows[k][i] * e[j];
+                        pe[(i, j)] += est.p[(i, k)] * e[j];
+                        be[(i, j)] += est.b[(i, k)] * e[j];
+                    }
+                }
+            }
+        }
+        let eh = ee - ae.transpose() * pe;
+        let eh = (eh + eh.transpose()) * 0.5;
+        let eig = nalgebra::linalg::SymmetricEigen::new(eh);
+        // fdot directions that the rigid-body columns explain as well are left out.
+        let tol = AGED_RANK_TOL * ee.trace();
+        let mut eh_pinv = Matrix3::zeros();
+        for k in 0..3 {
+            let l = eig.eigenvalues[k];
+            if l > tol && l > 0.0 {
+                let v = eig.eigenvectors.column(k);
+                eh_pinv += v * v.transpose() / l;
+            }
+        }
+        let ga = est.g - be * eh_pinv * be.transpose();
+        Some(AgedSystem {
+            g: (ga + ga.transpose()) * 0.5,
+            be,
+            pe,
+            ae,
+            eh_pinv,
+            mean,
+            scale,
+        })
+    }
+
+    /// The aged cost's right side `C^T P' W y' = b - B_E pinv(E_h) E^T P W y'` and
+    /// `E^T P W y'` for the outputs `y` moved by `shift(k)` (`y'`), from `b` and
+    /// `lin = pinv(W A) W y'`.
+    fn right_side(
+        &self,
+        est: &MlEstimator,
+        ages: SampleAges<'_>,
+        (bvec, lin): (&Vector6<f64>, &Vector6<f64>),
+        y: &[f64],
+        shift: impl Fn(usize) -> f64,
+    ) -> (Vector6<f64>, Vector3<f64>) {
+        let mut ey = Vector3::zeros();
+        if self.scale > 0.0 {
+            for (k, (&yk, &wk)) in y.iter().zip(&est.whitening).enumerate() {
+                let beta = (ages.channel(k) - self.mean) / self.scale;
+                ey += est.geometry[k].1 * (wk * wk * beta * (yk + shift(k)));
+            }
+        }
+        let ey = ey - self.ae.transpose() * lin;
+        (bvec - self.be * (self.eh_pinv * ey), ey)
+    }
+
+    /// `(wdot, f, fdot)` at the rate `w` (rad/s^2, m/s^2, m/s^3), from `lin` and `E^T P W y'`
+    /// of [`AgedSystem::right_side`]: `phi = pinv(E_h) (E^T P W y' - B_E^T q(w))`,
+    /// `[wdot; f'] = lin - pinv(W A) W C q(w) - pinv(W A) E phi`, `fdot = -phi / scale`,
+    /// `f = f' + mean(a) fdot`.
+    fn linear(
+        &self,
+        est: &MlEstimator,
+        lin: &Vector6<f64>,
+        ey: &Vector3<f64>,
+        w: &Vector3<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        let q = Vector6::from(quadratic_terms(&[w.x, w.y, w.z]));
+        let phi = self.eh_pinv * (ey - self.be.transpose() * q);
+        let x = lin - est.pc * q - self.pe * phi;
+        let f_dot = if self.scale > 0.0 {
+            -phi / self.scale
+        } else {
+            Vector3::zeros()
+        };
+        let f = Vector3::new(x[3], x[4], x[5]) + f_dot * self.mean;
+        (Vector3::new(x[0], x[1], x[2]), f, f_dot)
     }
 }
 
@@ -537,6 +856,11 @@ fn rate_rank(g: &Matrix6, gyro_weight: &[f64; 3], used: GyroAxes) -> usize {
     }
     rank
 }
+
+#[cfg(test)]
+#[path = "ml/age_tests.rs"]
+#[allow(clippy::needless_range_loop)]
+mod age_tests;
 
 #[cfg(test)]
 #[allow(clippy::needless_range_loop)]

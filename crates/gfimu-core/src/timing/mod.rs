@@ -1237,12 +1237,146 @@ pub fn rotational_rate_of_change(
             continue;
         }
         for (j, v) in out[r * m..(r + 1) * m].iter_mut().enumerate() {
-            let p = Vec3::from(positions[j]);
-            let d = Vec3::from(directions[j]);
-            *v = d.dot(&(wd.cross(&w.cross(&p)) + w.cross(&wd.cross(&p))));
+            *v = centripetal_rate_of_change(
+                &Vec3::from(positions[j]),
+                &Vec3::from(directions[j]),
+                &w,
+                &wd,
+            );
         }
     }
     Ok(out)
+}
+
+/// The rate of change of one channel's centripetal term (m/s^3), the summand of
+/// [`rotational_rate_of_change`]: a channel at `position` (m) along `direction` at the rate
+/// `omega` (rad/s) with angular acceleration `omega_dot` (rad/s^2),
+///
+/// ```text
+/// d . d/dt [w x (w x r)] = d . (wdot x (w x r) + w x (wdot x r))
+/// ```
+///
+/// # Example
+/// ```
+/// use gfimu_core::timing::centripetal_rate_of_change;
+/// use nalgebra::Vector3;
+/// let v = centripetal_rate_of_change(
+///     &Vector3::new(0.01, 0.0, 0.0),
+///     &Vector3::x(),
+///     &Vector3::new(0.0, 0.0, 10.0),
+///     &Vector3::new(0.0, 0.0, 100.0),
+/// );
+/// assert!((v + 2.0 * 100.0 * 10.0 * 0.01).abs() < 1e-12);
+/// ```
+#[inline]
+pub fn centripetal_rate_of_change(
+    position: &Vec3,
+    direction: &Vec3,
+    omega: &Vec3,
+    omega_dot: &Vec3,
+) -> f64 {
+    direction
+        .dot(&(omega_dot.cross(&omega.cross(position)) + omega.cross(&omega_dot.cross(position))))
+}
+
+/// The sample ages of the channels of `n` records, s (`>= 0`: a channel of age `a` read its
+/// signal at `t - a`), row-major: one age per channel, or one per clock with the clock of
+/// each channel.
+///
+/// # Example
+/// ```
+/// use gfimu_core::timing::SampleAges;
+/// // Two clocks, four channels; one record.
+/// let ages = SampleAges::PerClock { ages: &[0.2e-3, 0.9e-3], clock: &[0, 0, 1, 1] };
+/// ages.check(1, 4)?;
+/// assert_eq!(ages.record(0, 1).channel(2), 0.9e-3);
+/// # Ok::<(), gfimu_core::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SampleAges<'a> {
+    /// `(n, M)`: each channel's age.
+    PerChannel(&'a [f64]),
+    /// `ages` `(n, K)`: each clock's age; `clock` (M): the clock of each channel, `0 .. K`.
+    PerClock {
+        /// Each clock's age per record, s.
+        ages: &'a [f64],
+        /// The clock of each channel.
+        clock: &'a [usize],
+    },
+}
+
+impl<'a> SampleAges<'a> {
+    /// Checks the ages of `records` records of `channels` channels: the shapes, the clock
+    /// indices, and every age finite and non-negative.
+    ///
+    /// # Errors
+    /// [`Error::ShapeMismatch`] naming `ages` or `clock`, [`Error::OutOfRange`] for a clock
+    /// index without a column of `ages` or a negative age, [`Error::NotFinite`] naming `ages`.
+    pub fn check(&self, records: usize, channels: usize) -> Result<()> {
+        let values = match *self {
+            SampleAges::PerChannel(a) => {
+                shape("ages (records x channels)", records * channels, a.len())?;
+                a
+            }
+            SampleAges::PerClock { ages, clock } => {
+                shape("clock (one per channel)", channels, clock.len())?;
+                let k = ages.len().checked_div(records).unwrap_or(0);
+                shape("ages (records x clocks)", records * k, ages.len())?;
+                if let Some(&c) = clock.iter().find(|&&c| c >= k) {
+                    return Err(Error::OutOfRange {
+                        argument: "clock",
+                        requirement: "below the number of clocks (the columns of ages)",
+                        value: c as f64,
+                    });
+                }
+                ages
+            }
+        };
+        if let Some(i) = values.iter().position(|a| !a.is_finite()) {
+            return Err(Error::NotFinite {
+                argument: "ages",
+                detail: detail!("element {i} = {}", values[i]),
+            });
+        }
+        if let Some(&a) = values.iter().find(|&&a| a < 0.0) {
+            return Err(Error::OutOfRange {
+                argument: "ages",
+                requirement: "non-negative (s before the record time)",
+                value: a,
+            });
+        }
+        Ok(())
+    }
+
+    /// The ages of record `r` of records holding `width` values each (`M` per channel, `K`
+    /// per clock; [`SampleAges::width`]).
+    pub fn record(&self, r: usize, width: usize) -> SampleAges<'a> {
+        match *self {
+            SampleAges::PerChannel(a) => SampleAges::PerChannel(&a[r * width..(r + 1) * width]),
+            SampleAges::PerClock { ages, clock } => SampleAges::PerClock {
+                ages: &ages[r * width..(r + 1) * width],
+                clock,
+            },
+        }
+    }
+
+    /// Values per record of `records` records of `channels` channels (after
+    /// [`SampleAges::check`]).
+    pub fn width(&self, records: usize, channels: usize) -> usize {
+        match *self {
+            SampleAges::PerChannel(_) => channels,
+            SampleAges::PerClock { ages, .. } => ages.len() / records.max(1),
+        }
+    }
+
+    /// The age of channel `k` in a one-record value, s.
+    #[inline]
+    pub fn channel(&self, k: usize) -> f64 {
+        match *self {
+            SampleAges::PerChannel(a) => a[k],
+            SampleAges::PerClock { ages, clock } => ages[clock[k]],
+        }
+    }
 }
 
 /// The circular difference of two ages, s, in `[-P/2, P/2)`.
