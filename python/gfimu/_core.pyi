@@ -297,6 +297,8 @@ class MlEstimates:
     @property
     def f(self) -> npt.NDArray[np.float64]: ...
     @property
+    def f_dot(self) -> npt.NDArray[np.float64]: ...
+    @property
     def converged(self) -> npt.NDArray[np.bool_]: ...
     @property
     def iterations(self) -> npt.NDArray[np.uint32]: ...
@@ -324,6 +326,8 @@ class MlEstimator:
         gyro: npt.NDArray[np.float64],
         omega_prior: npt.NDArray[np.float64],
         carry_sign: bool,
+        ages: npt.NDArray[np.float64] | None = None,
+        clock: npt.NDArray[np.int64] | None = None,
     ) -> MlEstimates: ...
 
 # -- placement design (gfimu-py/src/design.rs) --------------------------------------------------

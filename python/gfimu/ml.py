@@ -52,6 +52,9 @@ class MLEstimate:
         Angular acceleration, rad/s^2 (minimum-norm where the layout does not determine it).
     f : (n, 3) ndarray
         Specific force at the origin, m/s^2 (minimum-norm where not determined).
+    f_dot : (n, 3) ndarray
+        Rate of change of the specific force, m/s^3, fitted with sample ages (zero without
+        them or when every age of the sample is equal).
     converged : (n,) ndarray of bool
         Whether Gauss-Newton met its step tolerance.
     iterations : (n,) ndarray of int
@@ -65,6 +68,7 @@ class MLEstimate:
     omega: np.ndarray
     omega_dot: np.ndarray
     f: np.ndarray
+    f_dot: np.ndarray
     converged: np.ndarray
     iterations: np.ndarray
     determined: np.ndarray
@@ -180,9 +184,26 @@ class MlEstimator:
         return f"MlEstimator({self._layout.n} sensors{gyro})"
 
     def estimate(
-        self, y: object, omega_prior: object, gyro: object = None, *, carry_sign: bool = False
+        self,
+        y: object,
+        omega_prior: object,
+        gyro: object = None,
+        *,
+        carry_sign: bool = False,
+        ages: object = None,
+        clock: object = None,
     ) -> MLEstimate:
         """The ML estimate of ``(w, wdot, f)`` from each sample of ``y``.
+
+        With ``ages`` each accelerometer is taken as sampled that long before the record time
+        (a chip on its own clock, :mod:`gfimu.timing`): to first order a sensor of age ``a``
+        reads ``y_k(t - a) = y_k(t) - a d_k . (fdot + d/dt[(Wdot + W^2) r_k])`` (Eqs. (1)-(2)
+        differentiated). The rate of change of the specific force ``fdot`` is three more linear
+        unknowns, eliminated with ``wdot`` and ``f`` (returned as ``f_dot``); the centripetal
+        term's rate of change is taken at a first estimate and the sample solved again from it,
+        as :func:`gfimu.timing.at_record_time` moves it. The estimate is of the record time; the
+        tangential term's rate of change (``wddot``) and the second order are left out. Every
+        age zero gives the estimate without ages exactly.
 
         Parameters
         ----------
@@ -198,6 +219,12 @@ class MlEstimator:
             Each sample after the first starts from the previous estimate (``omega_prior`` is
             then one rate, for the first sample): the sign of a gyro-free array is carried
             through the motion.
+        ages : (n, N) or (n, K) array_like, optional
+            Sample age of each sensor (``(n, N)``), or of each clock (``(n, K)``) with ``clock``,
+            s, non-negative; a 1-D array for one sample. E.g. ``rec.sample_age`` with
+            ``clock=rec.accel_clock`` of an :class:`gfimu.io.ArrayRecording`.
+        clock : (N,) array_like of int, optional
+            The clock (column of ``ages``) of each sensor.
 
         Returns
         -------
@@ -207,7 +234,8 @@ class MlEstimator:
         ------
         GfimuError
             For wrong shapes and non-finite accelerometer outputs or priors (the message names
-            the sample), and infinite gyro outputs.
+            the sample), infinite gyro outputs, and ages of another shape, not finite or
+            negative, or clock indices outside the columns of ``ages``.
         """
         yy, _ = as_samples(y, self._layout.n)
         n = yy.shape[0]
@@ -223,17 +251,48 @@ class MlEstimator:
             raise GfimuError(f"omega_prior must have shape (3,) or ({n}, 3), got {prior.shape}")
         if not carry and prior.shape == (3,):
             prior = np.broadcast_to(prior, (n, 3))
+        age_table, clocks = self._ages(ages, clock, n)
         with named_as_passed(**SD_RENAMED):
-            r = self._core.estimate(yy, self._gyro_table(gyro, n), np.ascontiguousarray(prior), carry)
+            r = self._core.estimate(
+                yy, self._gyro_table(gyro, n), np.ascontiguousarray(prior), carry, age_table, clocks
+            )
         return MLEstimate(
             omega=r.omega,
             omega_dot=r.omega_dot,
             f=r.f,
+            f_dot=r.f_dot,
             converged=r.converged,
             iterations=r.iterations.astype(np.int64),
             determined=r.determined,
             gyros_used=r.gyros_used,
         )
+
+    def _ages(self, ages: object, clock: object, n: int) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The ages as a contiguous (n, width) table and the clocks as int64 (the core checks
+        the rest: finite, non-negative, clock indices in range)."""
+        if ages is None:
+            if clock is not None:
+                raise GfimuError("clock was given without ages (it names each sensor's column of ages)")
+            return None, None
+        a = as_float_array(ages, "ages")
+        if a.ndim == 1:
+            a = a[None, :]
+        if a.ndim != 2 or a.shape[0] != n:
+            raise GfimuError(
+                f"ages must have one row per sample ({n}): shape ({n}, N) or ({n}, K), got {a.shape}"
+            )
+        if clock is None:
+            if a.shape[1] != self._layout.n:
+                raise GfimuError(
+                    f"ages must have one column per sensor ({self._layout.n}) without clock, got {a.shape}"
+                )
+            return np.ascontiguousarray(a), None
+        c = np.asarray(clock)
+        if c.shape != (self._layout.n,) or not np.issubdtype(c.dtype, np.integer):
+            raise GfimuError(
+                f"clock must be {self._layout.n} integers (the clock of each sensor), got {shown(clock)}"
+            )
+        return np.ascontiguousarray(a), np.ascontiguousarray(c, dtype=np.int64)
 
     def _gyro_table(self, gyro: object, n: int) -> np.ndarray:
         """The gyro outputs as (n, 3) in axis order x, y, z (NaN where an axis has no gyro)."""
@@ -273,9 +332,11 @@ def estimate_ml(
     gyro_axes: str = "",
     gyro_sd: object = None,
     gyro_range: float = math.inf,
+    ages: object = None,
+    clock: object = None,
 ) -> MLEstimate:
     """Maximum-likelihood estimate of ``(w, wdot, f)`` from each sample of ``y``:
-    ``MlEstimator(layout, accel_sd, ...).estimate(y, omega_prior, gyro)``.
+    ``MlEstimator(layout, accel_sd, ...).estimate(y, omega_prior, gyro, ages=..., clock=...)``.
 
     Parameters
     ----------
@@ -296,6 +357,8 @@ def estimate_ml(
         Gyro noise sd per axis, rad/s; required with gyros.
     gyro_range : float, default inf
         Gyro range, rad/s: a reading with ``|g| >= gyro_range`` is saturated and not used.
+    ages, clock : array_like, optional
+        The sensors' sample ages, s (see :meth:`MlEstimator.estimate`).
 
     Returns
     -------
@@ -304,8 +367,8 @@ def estimate_ml(
     Raises
     ------
     GfimuError
-        For wrong shapes, non-finite data, non-positive sds, and layouts whose algebraic
-        equations and gyros cannot determine every rate axis (see :func:`gfimu.analyze`).
+        For wrong shapes, non-finite data, non-positive sds, bad ages, and layouts whose
+        algebraic equations and gyros cannot determine every rate axis (see :func:`gfimu.analyze`).
     """
     est = MlEstimator(layout, accel_sd, gyro_axes=gyro_axes, gyro_sd=gyro_sd, gyro_range=gyro_range)
-    return est.estimate(y, omega_prior, gyro)
+    return est.estimate(y, omega_prior, gyro, ages=ages, clock=clock)

@@ -42,6 +42,7 @@ from gfimu._progress import bar as progress_bar
 from gfimu._progress import wanted
 from gfimu.calibration import PARAMETER_KINDS, ArrayCalibration, calibrate, dynamic_phase, static_intervals
 from gfimu.cramer_rao import crb
+from gfimu.folding import FoldedError, folded_error
 from gfimu.io import ArrayRecording, read_mimu4444
 from gfimu.rate import RateEstimate, estimate_rate
 
@@ -367,6 +368,11 @@ class ErrorBudget:
         over the scored samples.
     above_20_hz : float
         The share (relative RMS) of the reference's dynamic-phase signal above 20 Hz.
+    folded : FoldedError or None
+        The part of the ML estimate's error that content above the Nyquist frequency explains,
+        on the layout simulated with the dynamic phase's reference and specific force extended
+        past the Nyquist frequency by their fitted roll-off, with the chips' ages
+        (:func:`gfimu.folding.folded_error`); None without ages or clocks.
     """
 
     pairs: int
@@ -376,6 +382,7 @@ class ErrorBudget:
     gyro_lead_ms: float
     raw_vs_calibrated: float
     above_20_hz: float
+    folded: FoldedError | None = None
 
 
 def _rms(x: np.ndarray) -> float:
@@ -444,6 +451,23 @@ def error_budget(
     freq = np.fft.rfftfreq(b - a, d=float(np.median(np.diff(t))))
     power = np.sum(np.abs(spec) ** 2, axis=1)
     gain = np.asarray(cal.gyro_gain) - 1.0
+    folded = None
+    if full.sample_age is not None and full.accel_clock is not None:
+        fseg = np.array(f[a:b])
+        for k in range(3):
+            okf = np.isfinite(fseg[:, k])
+            fseg[~okf, k] = np.interp(t[a:b][~okf], t[a:b][okf], fseg[okf, k])
+        sd = cal.accel_dynamic_sd if np.all(np.isfinite(cal.accel_dynamic_sd)) else cal.accel_noise_sd
+        folded = folded_error(
+            lay,
+            seg,
+            fseg,
+            float(1.0 / np.median(np.diff(t))),
+            sd,
+            ages=np.asarray(full.sample_age)[a:b],
+            clock=np.asarray(full.accel_clock),
+            min_rate=MIN_RATE,
+        )
     return ErrorBudget(
         pairs=len(pairs),
         pair_sd=pair_sd,
@@ -452,4 +476,5 @@ def error_budget(
         gyro_lead_ms=float(-1e3 * np.median(cal.gyro_time_offset)),
         raw_vs_calibrated=relative_rms(ref, w, scored),
         above_20_hz=float(np.sqrt(power[freq > 20.0].sum() / power.sum())),
+        folded=folded,
     )

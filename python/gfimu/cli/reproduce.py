@@ -303,4 +303,15 @@ def results_text(ev: Evaluation) -> str:
         "(the Nyquist frequency is 31 Hz), where the quadratic centripetal terms alias",
     ):
         out.append(wrap("  " + line, indent="  "))
+    fo = bud.folded
+    if fo is not None:
+        line = (
+            f"folded content: assuming the motion's spectrum continues past the Nyquist frequency as its "
+            f"roll-off over {fo.rolloff.band[0]:g}-{fo.rolloff.band[1]:g} Hz (f^-{fo.rolloff.exponent:.1f}) "
+            f"up to {fo.f_max:g} Hz, {100 * fo.above_nyquist:.1f} % of the rate's signal lies above 31 Hz; "
+            f"the layout simulated with that motion and the chips' ages, the ml estimate's error is "
+            f"{fo.error_with:.3f} with that content and {fo.error_without:.3f} without: the folded "
+            f"content explains {fo.folded:.3f} (relative RMS)"
+        )
+        out.append(wrap("  " + line, indent="  "))
     return "\n".join(out)
