@@ -1289,7 +1289,8 @@ pub fn centripetal_rate_of_change(
 /// // Two clocks, four channels; one record.
 /// let ages = SampleAges::PerClock { ages: &[0.2e-3, 0.9e-3], clock: &[0, 0, 1, 1] };
 /// ages.check(1, 4)?;
-/// assert_eq!(ages.record(0, 1).channel(2), 0.9e-3);
+/// assert_eq!(ages.width(1, 4), 2);
+/// assert_eq!(ages.record(0, 2).channel(2), 0.9e-3);
 /// # Ok::<(), gfimu_core::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
