@@ -90,13 +90,46 @@ class NumpyTracker:
         lg = (g[ok] / v[ok][:, None]).T @ g[ok]
         return lg, (g[ok] / v[ok][:, None]).T @ z[ok]
 
+    def _gyro_bounds(self, z):
+        """The saturated channels as bounds ``e . w >= r`` (``e = sign(z) g``), with 1/sigma^2."""
+        if self.gyro is None or z is None:
+            return np.zeros((0, 3)), np.zeros(0), np.zeros(0)
+        g, v, rng = self.gyro
+        rng = np.broadcast_to(rng, np.shape(z))
+        zz = np.where(np.isfinite(z), z, 0.0)
+        sat = np.isfinite(z) & (np.abs(zz) >= rng)
+        return np.sign(zz[sat])[:, None] * g[sat], 1.0 / v[sat], rng[sat]
+
     def update(self, x0, p0, y, z=None):
         ok = np.isfinite(y)
         gamma = self._gamma(x0[:3])
         wts = 1.0 / (self.var[ok] * gamma)
         lg, bg = self._gyro_info(z)
+        eb, wb, rb = self._gyro_bounds(z)
         p_inv = np.linalg.inv(p0)
         zx = np.r_[x0, x0[3:], np.zeros(3)]  # [w, wdot, a, s]
+        # Gauss-Newton without the saturated gyros' bounds; where the estimate breaks one, its
+        # rate reflected through each such channel's plane whose sign it gets wrong, then
+        # Gauss-Newton again with the bounds' violated rows (which do not enter the covariance).
+        zx, free = self._iterate(zx, x0, p_inv, y, ok, wts, lg, bg, None)
+        if np.any(rb - eb @ zx[:3] > 0):
+            for e in eb:
+                if e @ zx[:3] < 0:
+                    zx[:3] = zx[:3] - 2 * (e @ zx[:3]) * e / (e @ e)
+            zx, free = self._iterate(zx, x0, p_inv, y, ok, wts, lg, bg, (eb, wb, rb))
+        cov = np.linalg.inv(free)[:6, :6]
+        w, a, s = zx[:3], zx[6:9], zx[9:]
+        res = y[ok] - self.predict_channels(w, a, s)[ok]
+        cost = float(np.sum(wts * res**2))
+        dof = int(ok.sum()) - 9
+        if self.noise == "adaptive":
+            self.gamma = max(1.0, (1 - self.gain) * self.gamma + self.gain * cost / dof * gamma)
+        return zx[:6], 0.5 * (cov + cov.T), cost / dof, gamma
+
+    def _iterate(self, zx, x0, p_inv, y, ok, wts, lg, bg, bounds):
+        """Up to ``iterations`` Gauss-Newton steps; the state and the last normal matrix
+        without the bounds."""
+        free = None
         for _ in range(self.iterations):
             w, wd, a, s = zx[:3], zx[3:6], zx[6:9], zx[9:]
             res = y[ok] - self.predict_channels(w, a, s)[ok]
@@ -118,6 +151,13 @@ class NumpyTracker:
             g += (jj * wts[:, None]).T @ res
             big[:3, :3] += lg
             g[:3] += bg - lg @ w
+            free = big.copy()
+            if bounds is not None:
+                eb, wb, rb = bounds
+                short = rb - eb @ w
+                act = short > 0
+                big[:3, :3] += (eb[act] * wb[act][:, None]).T @ eb[act]
+                g[:3] += (eb[act] * wb[act][:, None]).T @ short[act]
             step = np.linalg.solve(big, g)
             zx = zx + step
             # The step in units of the posterior: step^T H step over [w, wdot] with a, s
@@ -125,14 +165,7 @@ class NumpyTracker:
             h_red = big[:6, :6] - big[:6, 6:] @ np.linalg.solve(big[6:, 6:], big[6:, :6])
             if step[:6] @ h_red @ step[:6] <= 1e-6:
                 break
-        cov = np.linalg.inv(big)[:6, :6]
-        w, a, s = zx[:3], zx[6:9], zx[9:]
-        res = y[ok] - self.predict_channels(w, a, s)[ok]
-        cost = float(np.sum(wts * res**2))
-        dof = int(ok.sum()) - 9
-        if self.noise == "adaptive":
-            self.gamma = max(1.0, (1 - self.gain) * self.gamma + self.gain * cost / dof * gamma)
-        return zx[:6], 0.5 * (cov + cov.T), cost / dof, gamma
+        return zx, free
 
     def run(self, accel, x0, p0, gyro=None, smooth=False):
         n = len(accel)

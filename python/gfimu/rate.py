@@ -6,7 +6,9 @@ Three methods, all in the Rust core over the whole recording:
   accelerometer channel of the sample, with the specific force and the instantaneous angular
   acceleration as nuisance unknowns, iterated to convergence (Gauss-Newton), the channels'
   noise following the motion. The gyros, where they read (not NaN, not saturated), are further
-  measurements of ``w``; a saturated axis rides on the accelerometers.
+  measurements of ``w``; a saturated axis rides on the accelerometers, and its gyro still says
+  on which side of its range the rate is: an estimate the accelerometers put on the other side
+  (the sign of ``w``, a near-planar array's mirror) is moved onto the side the gyro allows.
 * ``"smoother"``: offline, the Rauch-Tung-Striebel smoother over that filter.
 * ``"ml"``: per-sample maximum likelihood (no motion model); each sample is solved from the
   causal filter's estimate of it, which carries the sign from sample to sample.
@@ -276,7 +278,8 @@ def estimate_rate(
         (``rec.meta["gyro_noise_sd"]``), else 0.2 rad/s (the gyros of one board disagree by
         about that in motion).
     gyro_range : float, optional
-        Gyro full scale, rad/s: readings at or beyond it are saturated (say nothing). Default
+        Gyro full scale, rad/s: readings at or beyond it are saturated (no measurement, only
+        a bound: the rate along that gyro is beyond its range, on the reading's side). Default
         ``rec.gyro_range``; a smaller value clips the gyros (to test the fusion).
     omega0 : (3,) array_like, optional
         The rate at the first sample, rad/s: the branch the estimate keeps. Default: from the
