@@ -371,3 +371,38 @@ fn the_tracker_with_the_ages_removes_the_timing_error() {
         assert!(with < 0.05, "smooth {smooth}: with {with}");
     }
 }
+
+#[test]
+fn a_clipped_gyro_read_at_its_age_keeps_the_rate_on_its_side() {
+    // A near-planar board: the mirror (wx, wy, -wz) fits its channels almost as well as w.
+    let (pos, dir, clock) = board([0.0095, 0.0095, 0.001]);
+    let model = TrackingModel::new(&pos, &dir, &[0.01; 24]).unwrap();
+    let mut clocks = SampleClocks::new(&model, &clock, 8).unwrap();
+    let ages: Vec<f64> = (0..8).map(|c| 1.2e-4 * c as f64).collect();
+    let t = 1.57;
+    let (w, a, _) = tumble(t);
+    assert!(w.z.abs() > 12.0, "{w}");
+    let y = delayed(&pos, &dir, &clock, &ages, t);
+    // Clock 5's z gyro reads its 10 rad/s range on the side of w.z.
+    let rows = gyro_row(&[0.0, 0.0, 1.0], 0.05, 10.0).unwrap();
+    let (gyro, used) = aged_gyro_information(&rows, &[10.0 * w.z.signum()], &[5], &ages);
+    assert_eq!((used, gyro.saturated.len), (0, 1));
+    let mirror = Vector6::new(w.x + 0.3, w.y - 0.2, -w.z, a.x, a.y, -a.z);
+    let fit = |g: &StateInformation, clocks: &mut SampleClocks| {
+        snapshot_aged(&model, &y, g, clocks, &ages, &mirror, 30)
+            .unwrap()
+            .unwrap()
+            .0
+    };
+    let free = fit(&StateInformation::NONE, &mut clocks);
+    assert!(
+        free[2] * w.z < 0.0,
+        "the channels alone keep the mirror: {free}"
+    );
+    let bounded = fit(&gyro, &mut clocks);
+    // The aged model holds to second order in the ages: within 1e-3 of the rate.
+    assert!(
+        (bounded.fixed_rows::<3>(0) - w).amax() < 1e-3 * w.norm(),
+        "{bounded} vs {w}"
+    );
+}
