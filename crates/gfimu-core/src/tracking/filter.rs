@@ -299,9 +299,9 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
         let (prior, prior_p) = self.predict();
         let gyro_used = gyro.usable();
         let gyro = if gyro_used {
-            *gyro
+            gyro
         } else {
-            GyroInformation::NONE
+            &GyroInformation::NONE
         };
         let n_used = y.iter().filter(|v| v.is_finite()).count();
         let gamma = self.gamma_for(&Vector3::new(prior[0], prior[1], prior[2]));
@@ -324,7 +324,7 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
                 sums: &sums,
                 scale: 1.0 / gamma,
                 nuisance: 1.0 / (self.options.wdot_noise * self.options.wdot_noise),
-                gyro: &gyro,
+                gyro,
                 iterations: self.options.iterations,
                 damping: 0.0,
             };
@@ -358,9 +358,9 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
         let (prior, prior_p) = self.predict();
         let gyro_used = gyro.usable();
         let gyro = if gyro_used {
-            *gyro
+            gyro
         } else {
-            super::age::StateInformation::NONE
+            &super::age::StateInformation::NONE
         };
         let n_used = y.iter().filter(|v| v.is_finite()).count();
         let gamma = self.gamma_for(&Vector3::new(prior[0], prior[1], prior[2]));
@@ -368,7 +368,7 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
             let options = super::age::AgedOptions {
                 scale: 1.0 / gamma,
                 nuisance: 1.0 / (self.options.wdot_noise * self.options.wdot_noise),
-                gyro: &gyro,
+                gyro,
                 iterations: self.options.iterations,
                 damping: 0.0,
             };
@@ -595,14 +595,14 @@ pub fn snapshot_aged<B: AsRef<[f64]>>(
         (0..3).map(|i| t.ncc[(i, i)]).sum()
     };
     let gyro = if gyro.usable() {
-        *gyro
+        gyro
     } else {
-        super::age::StateInformation::NONE
+        &super::age::StateInformation::NONE
     };
     let options = super::age::AgedOptions {
         scale: 1.0,
         nuisance: 1e6 * (1.0 + trace),
-        gyro: &gyro,
+        gyro,
         iterations,
         damping: 1e-9,
     };
