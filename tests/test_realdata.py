@@ -133,6 +133,8 @@ def test_reproduce_mimu4444_on_the_shipped_recording(capsys, tmp_path, monkeypat
     # Fusing the clipped gyros helps where they clip.
     assert smth_clip < smoother and ekf_clip < ekf
     assert 0.1 < crb < 0.3
+    # The calibrated gyros themselves are within 0.2 of the raw reference where none clipped.
+    assert 0.0 < gyros < 0.2
     # Where they read, the fused rate follows the gyros as calibrated (gains, and the 1.5 ms by
     # which they lead): it is closer to them than to the raw reference.
     *_, aligned_ekf_other, aligned_smth_other = _numbers(out.split("The same errors against")[1], "exp_1")
@@ -191,7 +193,8 @@ def test_out_of_sample_scores(six) -> None:
         assert img["oracle"] < img["chosen"] < 0.5 * img["shifted"]
         assert s.fused_clipped["smoother"] < acc["smoother"]
         assert s.fused_clipped["tracker"] < acc["tracker"]
-        assert s.fused_clipped["smoother"] < 0.12
+        # Fused through the clipping, the clipped gyros bounding their axes: within 9 %.
+        assert max(s.fused_clipped.values()) <= 0.09
         # Against the gyros calibrated and aligned in time, the fused rate off the clipped
         # stretches is within a tenth.
         assert s.aligned["fused_smoother_other"] < 0.1

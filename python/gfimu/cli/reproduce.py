@@ -313,7 +313,13 @@ def results_text(ev: Evaluation) -> str:
             f"up to {fo.f_max:g} Hz, {100 * fo.above_nyquist:.1f} % of the rate's signal lies above 31 Hz; "
             f"the layout simulated with that motion and the chips' ages, the ml estimate's error is "
             f"{fo.error_with:.3f} with that content and {fo.error_without:.3f} without: the folded "
-            f"content explains {fo.folded:.3f} (relative RMS)"
+            f"content would explain {fo.folded:.3f} (relative RMS)"
         )
+        measured = max((sc.accel_only["ml"] for sc in scores), default=float("nan"))
+        if fo.folded > measured:
+            line += (
+                f", more than the whole measured ml error (at most {measured:.3f}): the content above "
+                "31 Hz falls off faster than that, and the line bounds the assumption, not the board"
+            )
         out.append(wrap("  " + line, indent="  "))
     return "\n".join(out)
