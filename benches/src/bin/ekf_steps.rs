@@ -3,7 +3,10 @@
 //! independent of how busy the machine is).
 //!
 //! `cargo run --release -p gfimu-benches --bin ekf_steps -- LAYOUT MODE STEPS` with
-//! LAYOUT `fig6 | edwan12 | random24`, MODE `default | dropped | isolated | glitch`.
+//! LAYOUT `fig6 | edwan12 | random24`, MODE `default | dropped | isolated | glitch`. It prints
+//! the sum of the rates' x components; with a fourth argument `dump` it prints every step's
+//! rate, covariance, NIS, degrees of freedom and flags instead, one line per step (to compare
+//! the estimates of two builds).
 use gfimu_benches::{SplitMix, edwan, fig6};
 use gfimu_core::ekf::{Ekf, EkfModel, EkfSpec};
 use gfimu_core::model::{output, variables};
@@ -40,6 +43,20 @@ fn main() {
         .collect();
     let model = EkfModel::new(&s, &EkfSpec::new(1000.0, &sigma)).unwrap();
     let mut ekf = Ekf::new(model, w, 1e-2).unwrap();
+    if args.get(4).map(String::as_str) == Some("dump") {
+        use std::io::Write;
+        let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+        for k in 0..steps {
+            let r = ekf.step(&data[k % data.len()], &[]).unwrap();
+            let c = r.covariance.as_flattened();
+            let values = r.omega.iter().chain(c).chain([&r.nis]);
+            for v in values {
+                write!(out, "{v:e} ").unwrap();
+            }
+            writeln!(out, "{} {}", r.dof, r.flags).unwrap();
+        }
+        return;
+    }
     let mut sum = 0.0;
     for k in 0..steps {
         sum += ekf.step(&data[k % data.len()], &[]).unwrap().omega[0];
