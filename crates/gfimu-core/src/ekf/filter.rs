@@ -431,11 +431,7 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
 
         // The channels of this sample: dropped (NaN/inf, past the range) and isolated ones
         // get weight 0.
-        let n_dropped = y
-            .iter()
-            .enumerate()
-            .filter(|&(k, &v)| !model.channel_ok(k, v))
-            .count();
+        let n_dropped = model.dropped_count(y);
         if n_dropped > 0
             || state.weights_dirty
             || state.weights_generation != state.isolation_generation

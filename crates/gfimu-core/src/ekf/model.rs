@@ -128,6 +128,17 @@ impl<B: AsRef<[Real]>> EkfModel<B> {
         v.is_finite() && v.abs() < self.rows()[k * ROW_LEN + 1]
     }
 
+    /// How many of the outputs `y` (one per channel) [`EkfModel::channel_ok`] refuses. The
+    /// range test alone decides: `|v| < range` is false for NaN and for an infinite `v` whatever
+    /// the range (also an infinite one).
+    #[inline]
+    pub(crate) fn dropped_count(&self, y: &[Real]) -> usize {
+        y.iter()
+            .zip(self.rows().chunks_exact(ROW_LEN))
+            .map(|(&v, row)| usize::from(!(v.abs() < row[1])))
+            .sum()
+    }
+
     /// Whether a fault of channel `k` can be isolated (see the type docs).
     pub fn isolable(&self, k: usize) -> bool {
         self.rows()[k * ROW_LEN + 2] > 0.5

@@ -268,20 +268,25 @@ impl Attempt {
 /// order of the axes) and the rest finite.
 #[inline(always)]
 pub(super) fn covariance_ok(p: &Matrix3<Real>, mask: &Vector3<Real>) -> bool {
-    if !p.iter().all(|v| v.is_finite()) {
+    // Every entry looked at (no early exit: the loop compiles to a few vector compares).
+    if !p.iter().fold(true, |ok, v| ok & v.is_finite()) {
         return false;
     }
     // The gyro axes' rows and columns replaced by those of the identity: the leading minors
     // are then those of the state block (a unit pivot for each gyro axis).
-    let m = Matrix3::from_fn(|i, j| {
-        if mask[i] > 0.0 && mask[j] > 0.0 {
-            p[(i, j)]
-        } else if i == j {
-            1.0
-        } else {
-            0.0
-        }
-    });
+    let m = if mask.iter().all(|&m| m > 0.0) {
+        *p
+    } else {
+        Matrix3::from_fn(|i, j| {
+            if mask[i] > 0.0 && mask[j] > 0.0 {
+                p[(i, j)]
+            } else if i == j {
+                1.0
+            } else {
+                0.0
+            }
+        })
+    };
     let d1 = m[(0, 0)];
     let d2 = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];
     let d3 = m[(0, 0)] * (m[(1, 1)] * m[(2, 2)] - m[(1, 2)] * m[(2, 1)])

@@ -84,6 +84,14 @@ pub(crate) fn gershgorin<const D: usize>(a: &SMatrix<Real, D, D>) -> Real {
     best
 }
 
+/// The symmetric 3 x 3 matrix with lower triangle `f(i, j)` (`i >= j`), each entry evaluated
+/// once.
+#[inline(always)]
+pub(crate) fn sym3(f: impl Fn(usize, usize) -> Real) -> Matrix3<Real> {
+    let (a00, a10, a20, a11, a21, a22) = (f(0, 0), f(1, 0), f(2, 0), f(1, 1), f(2, 1), f(2, 2));
+    Matrix3::new(a00, a10, a20, a10, a11, a21, a20, a21, a22)
+}
+
 /// Symmetric part `(a + a^T) / 2`.
 #[inline]
 pub(crate) fn symmetric<const D: usize>(a: &SMatrix<Real, D, D>) -> SMatrix<Real, D, D> {
@@ -193,30 +201,62 @@ impl<const D: usize> Cholesky<D> {
     }
 }
 
+/// [`cholesky`] of a 3 x 3 matrix with `min_pivot = 0`, written out (the same operations in
+/// the same order, so the same result to the last bit, without the loops' bookkeeping).
+#[inline(always)]
+pub(crate) fn cholesky3(a: &Matrix3<Real>) -> Option<Cholesky<3>> {
+    let pivot_ok = |d: Real| d > 0.0 && d.is_finite();
+    let d0 = a[(0, 0)];
+    if !pivot_ok(d0) {
+        return None;
+    }
+    let l00 = math::sqrt(d0);
+    let r0 = 1.0 / l00;
+    let (l10, l20) = (a[(1, 0)] * r0, a[(2, 0)] * r0);
+    let d1 = a[(1, 1)] - l10 * l10;
+    if !pivot_ok(d1) {
+        return None;
+    }
+    let l11 = math::sqrt(d1);
+    let r1 = 1.0 / l11;
+    let l21 = (a[(2, 1)] - l20 * l10) * r1;
+    let d2 = a[(2, 2)] - l20 * l20 - l21 * l21;
+    if !pivot_ok(d2) {
+        return None;
+    }
+    let l22 = math::sqrt(d2);
+    let r2 = 1.0 / l22;
+    Some(Cholesky {
+        l: Matrix3::new(l00, 0.0, 0.0, l10, l11, 0.0, l20, l21, l22),
+        inv: Vector3::new(r0, r1, r2),
+    })
+}
+
 /// Lower-triangular `L` with `L L^T = p` for a symmetric positive semi-definite 3 x 3 `p`
 /// (a pivot that is not positive gives a zero column: exact gyro axes have zero variance).
+#[inline(always)]
 pub(crate) fn psd_cholesky3(p: &Matrix3<Real>) -> Matrix3<Real> {
-    let mut l = Matrix3::<Real>::zeros();
-    for j in 0..3 {
-        let mut d = p[(j, j)];
-        for k in 0..j {
-            d -= l[(j, k)] * l[(j, k)];
-        }
-        if d.is_nan() || d <= 0.0 || d.is_infinite() {
-            continue;
-        }
-        let ljj = math::sqrt(d);
-        l[(j, j)] = ljj;
-        let r = 1.0 / ljj;
-        for i in j + 1..3 {
-            let mut s = p[(i, j)];
-            for k in 0..j {
-                s -= l[(i, k)] * l[(j, k)];
-            }
-            l[(i, j)] = s * r;
-        }
+    // Written out: column j is left zero when its pivot is not positive and finite.
+    let pivot_ok = |d: Real| d > 0.0 && d.is_finite();
+    let (mut l00, mut l10, mut l20, mut l11, mut l21, mut l22) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let d0 = p[(0, 0)];
+    if pivot_ok(d0) {
+        l00 = math::sqrt(d0);
+        let r = 1.0 / l00;
+        l10 = p[(1, 0)] * r;
+        l20 = p[(2, 0)] * r;
     }
-    l
+    let d1 = p[(1, 1)] - l10 * l10;
+    if pivot_ok(d1) {
+        l11 = math::sqrt(d1);
+        let r = 1.0 / l11;
+        l21 = (p[(2, 1)] - l20 * l10) * r;
+    }
+    let d2 = p[(2, 2)] - l20 * l20 - l21 * l21;
+    if pivot_ok(d2) {
+        l22 = math::sqrt(d2);
+    }
+    Matrix3::new(l00, 0.0, 0.0, l10, l11, 0.0, l20, l21, l22)
 }
 
 /// Rank-revealing factor of a symmetric positive semi-definite 6 x 6 matrix `m`:
@@ -291,9 +331,10 @@ pub(crate) fn chi2_gate(dof: usize, z: Real) -> Real {
 /// `|x|^2` of the first `p` entries.
 #[inline]
 pub(crate) fn norm2_head<const D: usize>(x: &SVector<Real, D>, p: usize) -> Real {
+    // A fixed trip count (unrolled, no branch); the entries past `p` add an exact zero.
     let mut s = 0.0;
-    for i in 0..p.min(D) {
-        s += x[i] * x[i];
+    for i in 0..D {
+        s += if i < p { x[i] * x[i] } else { 0.0 };
     }
     s
 }

@@ -8,7 +8,7 @@ use super::constants::EkfConstants;
 use super::model::{Algebraic, ProcessInput};
 use super::options::Integration;
 use super::precision::rounding_tol;
-use super::small::{self, cholesky, norm2_head, quad, quad_bias, quadratic_form, symmetric};
+use super::small::{self, cholesky, norm2_head, quad, quad_bias, quadratic_form, sym3, symmetric};
 
 /// Below this bound on `|R2|_2` (relative to the unit measurement noise) the second-order
 /// covariance term is dropped and the update takes the 3 x 3 information form: the neglected
@@ -110,6 +110,32 @@ pub(crate) fn predict(
     let dt = h.dt;
     // Every axis a state axis (a GF-IMU): the masks are identities.
     let all = mask.iter().all(|&m| m > 0.0);
+    if all {
+        let d1 = in0.u - in0.sc * quad(mu);
+        let a0 = mul_dquad(in0.sc, mu);
+        let fe = Matrix3::identity() - a0 * dt;
+        let euler = mu + d1 * dt;
+        let (w, f, q) = match integration {
+            Integration::Euler => (euler, fe, *in0.sst * (dt * dt)),
+            Integration::Trapezoid => {
+                let d2 = in1.u - in1.sc * quad(&euler);
+                let a1 = mul_dquad(in1.sc, &euler);
+                let w = mu + (d1 + d2) * (0.5 * dt);
+                let f = Matrix3::identity() - (a0 + a1 * fe) * (0.5 * dt);
+                (w, f, (in0.sst + in1.sst) * (0.5 * dt * dt))
+            }
+        };
+        // F P F^T + Q on the lower triangle (both symmetric).
+        let fp = f * p;
+        let qs = q_factor * h.options.q_scale;
+        let p_new = sym3(|i, j| {
+            fp[(i, 0)] * f[(j, 0)]
+                + fp[(i, 1)] * f[(j, 1)]
+                + fp[(i, 2)] * f[(j, 2)]
+                + q[(i, j)] * qs
+        });
+        return (w, p_new);
+    }
     let e = Matrix3::from_diagonal(mask);
     let keep = |v: Vector3<Real>| if all { v } else { v.component_mul(mask) };
     let rows = |m: SMatrix<Real, 3, 3>| if all { m } else { masked_rows(m, mask) };
@@ -187,11 +213,13 @@ pub(crate) fn update(
     let (m, c, nis) = out?;
     // The information form subtracts: rounding can leave a tiny negative NIS. Anything more
     // is a numerical breakdown.
-    let scale = norm2_head(&alg.z, alg.p) + alg.e2 + 1.0;
-    let ok = m.iter().all(|v| v.is_finite())
-        && c.iter().all(|v| v.is_finite())
-        && nis.is_finite()
-        && nis >= -rounding_tol(1e-9, 64.0) * scale;
+    let finite = m
+        .iter()
+        .chain(c.iter())
+        .fold(nis.is_finite(), |ok, v| ok & v.is_finite());
+    let ok = finite
+        && (nis >= 0.0
+            || nis >= -rounding_tol(1e-9, 64.0) * (norm2_head(&alg.z, alg.p) + alg.e2 + 1.0));
     ok.then_some((m, c, nis.max(0.0)))
 }
 
@@ -248,6 +276,10 @@ pub(crate) fn update_measurement_space(
 /// and `X = L V^{-T}`, the optimal posterior is `X X^T`, the gain is `K H = X X^T Phi`,
 /// `K nu = X X^T J^T rm^T nu`, and the Joseph form is
 /// `(I - K H) P (I - K H)^T + X X^T Phi X X^T` (`= K K^T`, R = I).
+///
+/// Fixed-size scalar arithmetic: the symmetric products (`Phi`, `U`, `X X^T`, the Joseph
+/// terms) are formed on their lower triangle and mirrored, and the products with the
+/// triangular `L` skip its zeros.
 #[inline(always)]
 pub(crate) fn update_information(
     h: &EkfConstants,
@@ -256,23 +288,45 @@ pub(crate) fn update_information(
     alg: &Algebraic<'_>,
 ) -> Option<(Vector3<Real>, Matrix3<Real>, Real)> {
     let nu = alg.z - alg.rm * reference_q(h, mu, p);
-    let b = dquad_t_mul(mu, &(alg.rm.transpose() * nu));
-    let mj = mul_dquad(alg.mq, mu);
-    let phi = symmetric(&Matrix3::from_fn(|r, c| {
-        let col = mj.column(c);
-        let v = Vector6::new(col[0], col[1], col[2], col[3], col[4], col[5]);
-        dquad_t_mul(mu, &v)[r]
-    }));
+    let b = dquad_t_mul(mu, &alg.rm.tr_mul(&nu));
+    let phi = information_of(alg.mq, mu);
     let l = small::psd_cholesky3(p);
-    let u = Matrix3::identity() + l.transpose() * phi * l;
-    let v = cholesky(&symmetric(&u), 0.0)?;
+    // U = I + L^T Phi L: M = Phi L (L lower triangular), U_ij = sum_{k >= max(i, j)} L_ki M_kj.
+    let m = Matrix3::from_fn(|r, c| {
+        let mut s = 0.0;
+        for k in c..3 {
+            s += phi[(r, k)] * l[(k, c)];
+        }
+        s
+    });
+    let u = sym3(|i, j| {
+        let mut s = if i == j { 1.0 } else { 0.0 };
+        for k in i.max(j)..3 {
+            s += l[(k, i)] * m[(k, j)];
+        }
+        s
+    });
+    let v = small::cholesky3(&u)?;
+    // X^T = V^{-1} L^T.
     let mut xt = l.transpose();
     v.solve_lower(&mut xt);
-    let post = symmetric(&(xt.transpose() * xt));
+    let post =
+        sym3(|i, j| xt[(0, i)] * xt[(0, j)] + xt[(1, i)] * xt[(1, j)] + xt[(2, i)] * xt[(2, j)]);
     let kh = post * phi;
     let mu_post = mu + post * b;
     let ikh = Matrix3::identity() - kh;
-    let p_post = symmetric(&(ikh * p * ikh.transpose() + kh * post));
+    // (I - K H) P (I - K H)^T + K H X X^T, both symmetric.
+    let a = ikh * p;
+    let p_post = sym3(|i, j| {
+        let mut s = 0.0;
+        for k in 0..3 {
+            s += a[(i, k)] * ikh[(j, k)];
+        }
+        for k in 0..3 {
+            s += kh[(i, k)] * post[(k, j)];
+        }
+        s
+    });
     // NIS = nu^T (I + H P H^T)^{-1} nu = |nu|^2 - |t|^2, `t = V^{-1} L^T b`. The difference
     // loses its digits when `H P H^T` is large (e.g. a prior driven far off by a glitch): then
     // it is the sum of two squares `|nu - H dx|^2 + dx^T P^{-1} dx`, `dx = K nu = L s`,
@@ -288,4 +342,25 @@ pub(crate) fn update_information(
         norm2_head(&(nu - fitted), alg.p) + s.norm_squared() + alg.e2
     };
     Some((mu_post, p_post, nis))
+}
+
+/// `Phi = J(w)^T mq J(w)` (symmetric `mq`): the information of the rate at `w` from equations
+/// whose quadratic terms have information `mq`; lower triangle formed, mirrored.
+#[inline(always)]
+pub(crate) fn information_of(mq: &Matrix6<Real>, w: &Vector3<Real>) -> Matrix3<Real> {
+    let mj = mul_dquad(mq, w);
+    let col = |c: usize| {
+        let m = mj.column(c);
+        Vector6::new(m[0], m[1], m[2], m[3], m[4], m[5])
+    };
+    // Column c of Phi, rows c.. only.
+    let (x, y, z) = (w.x, w.y, w.z);
+    let (c0, c1, c2) = (col(0), col(1), col(2));
+    let a00 = c0[1] * z + c0[2] * y + 2.0 * c0[3] * x;
+    let a10 = c0[0] * z + c0[2] * x + 2.0 * c0[4] * y;
+    let a20 = c0[0] * y + c0[1] * x + 2.0 * c0[5] * z;
+    let a11 = c1[0] * z + c1[2] * x + 2.0 * c1[4] * y;
+    let a21 = c1[0] * y + c1[1] * x + 2.0 * c1[5] * z;
+    let a22 = c2[0] * y + c2[1] * x + 2.0 * c2[5] * z;
+    Matrix3::new(a00, a10, a20, a10, a11, a21, a20, a21, a22)
 }
