@@ -273,13 +273,13 @@ pub(crate) fn update_measurement_space(
 
 /// The same update with `R = I` in the 3 x 3 information form: with `Phi = H^T H =
 /// J^T rm^T rm J`, `P = L L^T` (P may be singular: exact gyro axes), `U = I + L^T Phi L = V V^T`
-/// and `X = L V^{-T}`, the optimal posterior is `X X^T`, the gain is `K H = X X^T Phi`,
-/// `K nu = X X^T J^T rm^T nu`, and the Joseph form is
-/// `(I - K H) P (I - K H)^T + X X^T Phi X X^T` (`= K K^T`, R = I).
+/// and `X = L V^{-T}`, the optimal posterior is `X X^T` (returned), the gain is
+/// `K H = X X^T Phi`, `K nu = X X^T J^T rm^T nu`; the Joseph form
+/// `(I - K H) P (I - K H)^T + X X^T Phi X X^T` (`= K K^T`, R = I) is the same matrix for this
+/// gain.
 ///
-/// Fixed-size scalar arithmetic: the symmetric products (`Phi`, `U`, `X X^T`, the Joseph
-/// terms) are formed on their lower triangle and mirrored, and the products with the
-/// triangular `L` skip its zeros.
+/// Fixed-size scalar arithmetic: the symmetric products (`Phi`, `U`, `X X^T`) are formed on
+/// their lower triangle and mirrored, and the products with the triangular `L` skip its zeros.
 #[inline(always)]
 pub(crate) fn update_information(
     h: &EkfConstants,
@@ -312,21 +312,12 @@ pub(crate) fn update_information(
     v.solve_lower(&mut xt);
     let post =
         sym3(|i, j| xt[(0, i)] * xt[(0, j)] + xt[(1, i)] * xt[(1, j)] + xt[(2, i)] * xt[(2, j)]);
-    let kh = post * phi;
     let mu_post = mu + post * b;
-    let ikh = Matrix3::identity() - kh;
-    // (I - K H) P (I - K H)^T + K H X X^T, both symmetric.
-    let a = ikh * p;
-    let p_post = sym3(|i, j| {
-        let mut s = 0.0;
-        for k in 0..3 {
-            s += a[(i, k)] * ikh[(j, k)];
-        }
-        for k in 0..3 {
-            s += kh[(i, k)] * post[(k, j)];
-        }
-        s
-    });
+    // The posterior covariance is `X X^T`: the Joseph form of this gain,
+    // `(I - K H) P (I - K H)^T + K K^T`, equals it up to `dK S dK^T` for a gain off the optimal
+    // one by `dK` (second order in the gain's rounding), and `X X^T` is positive
+    // semi-definite by construction.
+    let p_post = post;
     // NIS = nu^T (I + H P H^T)^{-1} nu = |nu|^2 - |t|^2, `t = V^{-1} L^T b`. The difference
     // loses its digits when `H P H^T` is large (e.g. a prior driven far off by a glitch): then
     // it is the sum of two squares `|nu - H dx|^2 + dx^T P^{-1} dx`, `dx = K nu = L s`,
