@@ -385,6 +385,51 @@ mod tests {
         }
     }
 
+    /// The written-out 3 x 3 factorisations against the loops (the same bits) and against
+    /// their definition, on random matrices from positive definite to singular and indefinite.
+    #[test]
+    fn the_written_out_3x3_factorisations_are_the_loops() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut uni = move || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1);
+            ((state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) as Real
+        };
+        for case in 0..2000usize {
+            let b = Matrix3::from_fn(|_, _| uni());
+            let mut a = b * b.transpose() * (10.0 as Real).powi((case % 13) as i32 - 6);
+            match case % 4 {
+                // An exact axis (zero row and column).
+                1 => {
+                    let k = case % 3;
+                    for j in 0..3 {
+                        a[(k, j)] = 0.0;
+                        a[(j, k)] = 0.0;
+                    }
+                }
+                // Indefinite.
+                2 => a[(case % 3, case % 3)] = -a[(case % 3, case % 3)] - 1.0,
+                _ => {}
+            }
+            let looped = cholesky(&a, 0.0);
+            assert_eq!(cholesky3(&a), looped);
+            if let Some(c) = looped {
+                let tol = rounding_tol(1e-13, 64.0) * a.amax();
+                assert!((c.l * c.l.transpose() - a).amax() <= tol);
+            }
+            let l = psd_cholesky3(&a);
+            assert!(l[(0, 1)] == 0.0 && l[(0, 2)] == 0.0 && l[(1, 2)] == 0.0);
+            if case % 4 != 2 {
+                let tol = rounding_tol(1e-12, 256.0) * a.amax();
+                assert!((l * l.transpose() - a).amax() <= tol, "{a} {l}");
+            }
+            if case % 4 == 1 {
+                assert!(l.column(case % 3).amax() == 0.0);
+            }
+        }
+    }
+
     #[test]
     fn cholesky_solves_and_refuses_indefinite() {
         let a = Matrix3::new(4.0, 2.0, 0.6, 2.0, 5.0, 1.0, 0.6, 1.0, 3.0);

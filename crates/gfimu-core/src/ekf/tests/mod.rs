@@ -586,6 +586,62 @@ fn random_triad_layout(uni: &mut impl FnMut() -> f64, extra: usize, dz: f64) -> 
 }
 
 proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The information form against the textbook Kalman update with `R = I`, formed directly:
+    /// `H = rm J(mu)`, `S = H P H^T + I`, `K = P H^T S^-1`, `P+ = P - K H P`, NIS `nu^T S^-1 nu`,
+    /// for random priors of every size from tight to loose, one axis exact (zero variance) or
+    /// none.
+    #[test]
+    fn information_form_is_the_kalman_update(
+        seed in any::<u64>(),
+        log_scale in -9.0f64..-1.0,
+        exact_axis in 0usize..4,
+    ) {
+        let mut uni = uniform(seed);
+        let s = edwan(0.05);
+        let opts = EkfOptions { second_order: false, ..EkfOptions::default() };
+        let m = model(&s, 4e-3, opts);
+        let h = m.constants();
+        let w = [20.0 * uni(), 20.0 * uni(), 20.0 * uni()];
+        let mut y = outputs(&s, w, [uni(), uni(), uni()]);
+        for v in y.iter_mut() {
+            *v += 4e-3 * uni();
+        }
+        let (_, alg) = m.fast_pass(&y);
+        let mu = Vector3::new(w[0] + 0.01 * uni(), w[1] + 0.01 * uni(), w[2] + 0.01 * uni());
+        let b = Matrix3::from_fn(|_, _| uni());
+        let mut p = (b * b.transpose() + Matrix3::identity() * 0.1) * 10f64.powf(log_scale);
+        if exact_axis < 3 {
+            for k in 0..3 {
+                p[(exact_axis, k)] = 0.0;
+                p[(k, exact_axis)] = 0.0;
+            }
+        }
+        let (m1, p1, n1) = update_information(h, &mu, &p, &alg).unwrap();
+        let hm = alg.rm * dquad(&mu);
+        let mut nu = alg.z - alg.rm * quad(&mu);
+        for i in alg.p..6 {
+            nu[i] = 0.0;
+        }
+        let s_inv = (hm * p * hm.transpose() + nalgebra::Matrix6::identity())
+            .try_inverse()
+            .unwrap();
+        let k = p * hm.transpose() * s_inv;
+        let mu_want = mu + k * nu;
+        let p_want = p - k * hm * p;
+        let nis_want = (nu.transpose() * s_inv * nu)[0] + alg.e2;
+        prop_assert!((m1 - mu_want).amax() < 1e-12 * mu.amax(), "{m1} {mu_want}");
+        prop_assert!((p1 - p_want).amax() < 1e-9 * p.amax(), "{p1} {p_want}");
+        prop_assert!((p1 - p1.transpose()).amax() == 0.0);
+        prop_assert!((n1 - nis_want).abs() < 1e-8 * (1.0 + nis_want), "{n1} {nis_want}");
+        if exact_axis < 3 {
+            prop_assert!(p1.row(exact_axis).amax() == 0.0 && m1[exact_axis] == mu[exact_axis]);
+        }
+    }
+}
+
+proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
 
     #[test]
