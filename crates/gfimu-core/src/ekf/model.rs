@@ -133,10 +133,12 @@ impl<B: AsRef<[Real]>> EkfModel<B> {
     /// the range (also an infinite one).
     #[inline]
     pub(crate) fn dropped_count(&self, y: &[Real]) -> usize {
-        y.iter()
+        let ok: usize = y
+            .iter()
             .zip(self.rows().chunks_exact(ROW_LEN))
-            .map(|(&v, row)| usize::from(!(v.abs() < row[1])))
-            .sum()
+            .map(|(&v, row)| usize::from(v.abs() < row[1]))
+            .sum();
+        y.len() - ok
     }
 
     /// Whether a fault of channel `k` can be isolated (see the type docs).
