@@ -305,3 +305,48 @@ def test_step_reports_the_excluded_channels(edwan_spin):
     assert s.excluded.tolist() == [k == 5 for k in range(lay.n)]
     out = ekf.run(sim.y[1:3])
     assert out.excluded.shape == (2, lay.n) and not out.excluded.any()
+
+
+def _crossing(n_max: int, dt: float, window: float = 1.0, share: float = 0.5) -> int:
+    """Samples of gating in a row after which the exponential count of the gated samples,
+    ``sum_{i<n} exp(-i dt / window)``, exceeds ``share * window / dt``: a persistent fault."""
+    r = np.exp(-dt / window)
+    counts = np.cumsum(r ** np.arange(n_max))
+    return int(np.flatnonzero(counts * dt > share * window)[0]) + 1
+
+
+def test_a_channel_gated_on_every_sample_is_a_detected_fault(edwan_spin):
+    """+x:y (not isolable) stuck from 0.5 s: screening rejects it with its partner +y:x on every
+    sample, so the fault test (which needs every channel) never ran and the fault showed only as
+    GATED. Gated on most samples of the last second, it is flagged and counted; nothing is
+    isolated."""
+    lay, sim, _ = edwan_spin
+    channel, start = 4, 500
+    y = np.array(sim.y)
+    y[start:, channel] = y[start, channel]
+    out = _filter(lay, sim).run(y)
+    assert (out.flags[1500:] & FLAG_GATED != 0).mean() > 0.9 and out.excluded[1500:, channel].mean() > 0.9
+    assert (out.flags[1500:] & FLAG_FAULT_DETECTED != 0).mean() > 0.9
+    hits = np.flatnonzero(out.flags & FLAG_FAULT_DETECTED)
+    assert start <= hits[0] < start + FS
+    assert out.fault_detected_count == hits.size
+    assert not (out.flags & FLAG_ISOLATED).any()
+
+
+def test_a_channel_gated_on_every_sample_is_isolated_where_the_layout_can(edwan_spin):
+    """O:x (isolable) off by 100 sds from 0.5 s with the strike count out of reach
+    (``isolate_after`` huge): rejected on every sample, the channel is isolated at the sample where
+    the exponential count of its rejections first exceeds half a second's samples, and the fault is
+    attributed (never FAULT_DETECTED)."""
+    lay, sim, rms = edwan_spin
+    channel, start = 0, 500
+    y = _biased(lay, sim, channel, start, sds=100.0)
+    out = _filter(lay, sim, isolate_after=10**6).run(y)
+    rejected = np.flatnonzero(out.excluded[:, channel])
+    assert rejected[0] == start
+    n = _crossing(2000, 1.0 / FS)
+    assert (out.flags[start : start + n - 1] & FLAG_ISOLATED == 0).all()
+    assert (out.flags[start + n - 1 :] & FLAG_ISOLATED).all()
+    assert out.excluded[start:, channel].all()
+    assert out.fault_detected_count == 0
+    assert np.sqrt(np.mean((out.omega[1500:] - W) ** 2)) < 1.5 * rms

@@ -55,9 +55,10 @@ absorbed. A channel rejected ``isolate_after`` times within ``isolate_window`` s
 running residual mean shows a persistent bias, is isolated (excluded from every sample) where
 the layout can tell its fault from any other channel's (:func:`gfimu.analyze` reports it), and
 re-admitted after ``readmit_after`` consistent checks. :attr:`EkfResult.excluded` says which
-channels each sample left out. A persistent fault that the fault test detects but no channel can
-be isolated for (the layout's parity space detects the channel's fault and cannot tell it from
-another's: in ``gfimu.analyze(layout).detectable``, not in ``.isolable``) is flagged
+channels each sample left out. A persistent fault that the fault test detects, or a channel that
+screening gates on most samples of the last second, that no channel can be isolated for (the
+layout's parity space detects the channel's fault and cannot tell it from another's: in
+``gfimu.analyze(layout).detectable``, not in ``.isolable``) is flagged
 :data:`FLAG_FAULT_DETECTED`, and :attr:`EkfResult.fault_detected_count` counts those samples.
 
 When the NIS stays above its gate for ``reinit_after`` samples, the rate is re-initialised from
@@ -135,10 +136,11 @@ FLAG_ISOLATED: int = _core.EKF_ISOLATED
 #: ``flags`` bit: the sample's differential equations could not be formed (the channels that
 #: determine an angular acceleration were left out); the prediction used the last good input.
 FLAG_INPUT_HELD: int = _core.EKF_INPUT_HELD
-#: ``flags`` bit: the fault test found a persistent fault that no channel could be isolated for
-#: (the layout detects the channel's fault but cannot tell it from another's,
-#: ``gfimu.analyze(layout).detectable`` but not ``.isolable``): the sample still used every
-#: channel. :attr:`EkfResult.fault_detected_count` counts these samples.
+#: ``flags`` bit: a persistent fault that no channel could be isolated for: the fault test
+#: alarmed, or screening gated a channel on most samples of the last second, and the layout
+#: detects the channel's fault but cannot tell it from another's
+#: (``gfimu.analyze(layout).detectable`` but not ``.isolable``).
+#: :attr:`EkfResult.fault_detected_count` counts these samples.
 FLAG_FAULT_DETECTED: int = _core.EKF_FAULT_DETECTED
 
 #: The filter's default options (defined once, in the Rust core).

@@ -532,6 +532,9 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
                 for &k in screening.rejected() {
                     robust::strike(model, ws, state, k, state.time);
                 }
+                if robust::persistent_gating(model, ws, state, y) {
+                    flag |= flags::FAULT_DETECTED;
+                }
             }
         }
 

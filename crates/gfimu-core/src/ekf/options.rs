@@ -187,10 +187,11 @@ pub mod flags {
     /// an angular acceleration were left out): the prediction used the last good input with
     /// inflated process noise.
     pub const INPUT_HELD: u16 = 128;
-    /// The fault test (the CUSUM of the NIS excess) found a persistent fault that no channel
-    /// explains: the layout's parity space detects a fault of that channel but does not tell
-    /// it apart from another (`faults::isolable` false, `faults::detectable` true), so nothing
-    /// was isolated and the sample still used every channel.
+    /// A persistent fault that no channel could be isolated for: the fault test (the CUSUM of
+    /// the NIS excess) alarmed, or screening gated a channel on most samples of the last second
+    /// ([`super::robust::persistent_gating`]), and the layout's parity space detects the fault
+    /// but does not tell its channel apart from another (`faults::isolable` false,
+    /// `faults::detectable` true), or the other channels would not support the filter.
     pub const FAULT_DETECTED: u16 = 256;
     /// The flags of a sample that left a channel out (dropped, gated or isolated).
     pub const EXCLUDING: u16 = DROPPED | GATED | ISOLATED;

@@ -40,18 +40,24 @@
 //! rate known: a fault of channel `k` moves them along its column of the compressed algebraic
 //! equations) picks the channel, which is isolated when the pick is clear. Channels whose
 //! faults leave parallel residuals (`parallel_faults`) are rejected together by screening.
+//!
+//! **Persistent gating.** The fault test needs every channel; a fault that screening gates on
+//! every sample is found instead by an exponential count of each channel's gated samples
+//! ([`persistent_gating`]): gated on more than [`PERSISTENT_SHARE`] of the samples of the last
+//! [`FAULT_WINDOW`] seconds, the channel has a detected fault, isolated where the layout tells
+//! it apart and flagged [`super::flags::FAULT_DETECTED`] otherwise.
 
 use super::Real;
 use nalgebra::{Matrix3, Vector3, Vector6};
 
 use super::constants::ROW_A;
 use super::model::{Algebraic, ChannelFit, EkfModel, Gram};
-use super::precision::rounding_tol;
+use super::precision::{rounding_tol, to_f64};
 use super::sample::Equations;
 use super::small::{chi2_gate, norm2_head};
 use super::state::{
-    CHANNEL_STATE_LEN, EkfState, WS_CLEAN, WS_ISOLATED, WS_LAST_STRIKE, WS_MEAN, WS_STRIKES,
-    WS_WEIGHT,
+    CHANNEL_STATE_LEN, EkfState, WS_CLEAN, WS_GATED, WS_ISOLATED, WS_LAST_GATED, WS_LAST_STRIKE,
+    WS_MEAN, WS_STRIKES, WS_WEIGHT,
 };
 use super::update::{reference_q, update};
 use crate::math;
@@ -386,6 +392,26 @@ pub(crate) fn fault_test<B: AsRef<[Real]>>(
     }
 }
 
+/// The persistent-gating test's window (s): a channel gated by screening (rejected or
+/// down-weighted) on more than [`PERSISTENT_SHARE`] of the samples of the last `FAULT_WINDOW`
+/// seconds (an exponential window: each gating counts `exp(-age / FAULT_WINDOW)`) has a
+/// detected fault ([`persistent_gating`]).
+pub const FAULT_WINDOW: Real = 1.0;
+/// The share of the samples of [`FAULT_WINDOW`] above which a channel gated on them is gated
+/// persistently.
+pub const PERSISTENT_SHARE: Real = 0.5;
+
+/// `time` on the clock of the strikes (see [`STRIKE_CLOCK`]).
+fn clock(time: u64) -> Real {
+    (time % STRIKE_CLOCK) as Real
+}
+
+/// Samples from `then` to `now` on the clock of the strikes (one wrap allowed).
+fn since(now: Real, then: Real) -> Real {
+    let d = now - then;
+    if d < 0.0 { d + STRIKE_CLOCK as Real } else { d }
+}
+
 /// Whether faults of channels `k` and `j` leave parallel residuals with every channel used:
 /// `|P_kj| >= sqrt(P_kk P_jj)` (to [`crate::faults::ISOLATION_MARGIN`]) for the residual
 /// projector `P = I - U U^T`, `U` the orthonormal basis of range(A) in the row table. Parallel
@@ -453,12 +479,9 @@ pub(crate) fn strike<B: AsRef<[Real]>>(
     let e = k * CHANNEL_STATE_LEN;
     // The time modulo 2^(mantissa digits), so that it is exact in `Real` (the wrap is never
     // met in double precision; in single precision it comes after 2^24 samples).
-    let t = (time % STRIKE_CLOCK) as Real;
-    let mut since = t - ws[e + WS_LAST_STRIKE];
-    if since < 0.0 {
-        since += STRIKE_CLOCK as Real;
-    }
-    if since > o.isolate_window as Real {
+    let t = clock(time);
+    let age = since(t, ws[e + WS_LAST_STRIKE]);
+    if age > o.isolate_window as Real {
         ws[e + WS_STRIKES] = 1.0;
     } else {
         ws[e + WS_STRIKES] += 1.0;
@@ -467,6 +490,49 @@ pub(crate) fn strike<B: AsRef<[Real]>>(
     if ws[e + WS_STRIKES] >= o.isolate_after as Real {
         isolate(model, ws, state, k);
     }
+}
+
+/// Count the channels screening gated in this sample (rejected or down-weighted, not dropped
+/// or isolated) in an exponential window of [`FAULT_WINDOW`] seconds,
+/// `g <- g exp(-age dt / FAULT_WINDOW) + 1` (`age` in samples since the last gating). A channel
+/// gated on more than [`PERSISTENT_SHARE`] of the window's samples (`g dt > PERSISTENT_SHARE
+/// FAULT_WINDOW`) has a detected fault: a rejected one is isolated where the layout tells its
+/// fault apart; otherwise the fault is unattributed. Returns whether a fault is unattributed
+/// (the sample is flagged [`super::flags::FAULT_DETECTED`]).
+pub(crate) fn persistent_gating<B: AsRef<[Real]>>(
+    model: &EkfModel<B>,
+    ws: &mut [Real],
+    state: &mut EkfState,
+    y: &[Real],
+) -> bool {
+    let h = model.constants();
+    if h.options.isolate_after == 0 {
+        return false;
+    }
+    let t = clock(state.time);
+    let mut unattributed = false;
+    for (k, &v) in y.iter().enumerate() {
+        let e = k * CHANNEL_STATE_LEN;
+        let w = ws[e + WS_WEIGHT];
+        if w >= 1.0 || ws[e + WS_ISOLATED] > 0.5 || !model.channel_ok(k, v) {
+            continue;
+        }
+        let decay = math::exp(-to_f64(
+            since(t, ws[e + WS_LAST_GATED]) * h.dt / FAULT_WINDOW,
+        ));
+        let gated = ws[e + WS_GATED] * decay as Real + 1.0;
+        ws[e + WS_GATED] = gated;
+        ws[e + WS_LAST_GATED] = t;
+        if gated * h.dt <= PERSISTENT_SHARE * FAULT_WINDOW {
+            continue;
+        }
+        let rejected = w <= 0.0;
+        if rejected && isolate(model, ws, state, k) {
+            continue;
+        }
+        unattributed = true;
+    }
+    unattributed
 }
 
 /// Isolate channel `k` if the layout can tell its fault apart and the other channels still
@@ -497,6 +563,7 @@ fn isolate<B: AsRef<[Real]>>(
     ws[e + WS_WEIGHT] = 0.0;
     ws[e + WS_MEAN] = 0.0;
     ws[e + WS_CLEAN] = 0.0;
+    ws[e + WS_GATED] = 0.0;
     state.n_isolated += 1;
     state.isolation_generation = state.isolation_generation.wrapping_add(1);
     true

@@ -12,7 +12,7 @@ use crate::detail;
 use crate::error::{Error, Result};
 
 /// Values per channel in a filter's workspace ([`EkfModel::workspace_len`]).
-pub const CHANNEL_STATE_LEN: usize = 6;
+pub const CHANNEL_STATE_LEN: usize = 8;
 /// Offsets in a channel's workspace entry.
 pub(crate) const WS_WEIGHT: usize = 0;
 pub(crate) const WS_ISOLATED: usize = 1;
@@ -20,6 +20,11 @@ pub(crate) const WS_MEAN: usize = 2;
 pub(crate) const WS_STRIKES: usize = 3;
 pub(crate) const WS_LAST_STRIKE: usize = 4;
 pub(crate) const WS_CLEAN: usize = 5;
+/// The channel's rejections by screening, counted in an exponential window of
+/// [`super::robust::FAULT_WINDOW`] seconds (samples).
+pub(crate) const WS_GATED: usize = 6;
+/// The sample clock at the channel's last gating by screening.
+pub(crate) const WS_LAST_GATED: usize = 7;
 /// The time of the last strike of a channel that has none (-1e300 in double precision, -inf in
 /// single).
 const LONG_AGO: Real = LONG_AGO_F64 as Real;
@@ -247,6 +252,7 @@ pub(super) fn clear_workspace(ws: &mut [Real]) {
         e.fill(0.0);
         e[WS_WEIGHT] = 1.0;
         e[WS_LAST_STRIKE] = LONG_AGO;
+        e[WS_LAST_GATED] = LONG_AGO;
     }
 }
 

@@ -329,3 +329,87 @@ fn a_fault_the_layout_isolates_is_isolated_rather_than_flagged() {
         first_flagged(&s, sigma, 0, 10.0 * sigma, start, n, flags::FAULT_DETECTED);
     assert_eq!(unattributed, 0);
 }
+
+/// Samples gated in a row after which a channel's exponential count of them,
+/// `sum_{i<n} exp(-i dt / T) = (1 - r^n) / (1 - r)` (`r = exp(-dt / T)`, `T` =
+/// [`crate::ekf::robust::FAULT_WINDOW`]), exceeds `PERSISTENT_SHARE T / dt`.
+fn persistent_after(dt: f64) -> usize {
+    use crate::ekf::robust::{FAULT_WINDOW, PERSISTENT_SHARE};
+    let r = (-dt / FAULT_WINDOW).exp();
+    (1..)
+        .find(|&n| (1.0 - r.powi(n as i32)) / (1.0 - r) * dt > PERSISTENT_SHARE * FAULT_WINDOW)
+        .unwrap()
+}
+
+/// Channel `k` of the dithered spin biased by `bias` from sample `onset`: the flags of every
+/// sample and the filter at the end.
+fn biased_run(
+    k: usize,
+    bias: f64,
+    onset: usize,
+    n: usize,
+    options: EkfOptions,
+) -> (Vec<u16>, Ekf<Vec<f64>, Vec<f64>>) {
+    let s = edwan(0.05);
+    let data = samples(&s, n, 4e-3);
+    let mut ekf = Ekf::new(model(&s, 4e-3, options), W, 1e-4).unwrap();
+    let flags = data
+        .iter()
+        .enumerate()
+        .map(|(i, y)| {
+            let mut y = y.clone();
+            if i >= onset {
+                y[k] += bias;
+            }
+            ekf.step(&y, &[]).unwrap().flags
+        })
+        .collect();
+    (flags, ekf)
+}
+
+#[test]
+fn a_channel_rejected_on_every_sample_is_isolated_where_the_layout_can() {
+    // O:x off by 250 sd with the strike count out of reach: isolated at the sample where the
+    // count of its rejections crosses, and never flagged as unattributed.
+    let options = EkfOptions {
+        isolate_after: 1_000_000,
+        ..EkfOptions::default()
+    };
+    let (onset, n) = (100, 1200);
+    let (flags, ekf) = biased_run(0, 1.0, onset, n, options);
+    let cross = onset + persistent_after(1e-3) - 1;
+    assert!(flags[onset..cross].iter().all(|f| f & flags::ISOLATED == 0));
+    assert!(flags[onset..cross].iter().all(|f| f & flags::GATED != 0));
+    assert!(flags[cross..].iter().all(|f| f & flags::ISOLATED != 0));
+    assert!(flags.iter().all(|f| f & flags::FAULT_DETECTED == 0));
+    assert!(ekf.isolated(0) && (1..12).all(|j| !ekf.isolated(j)));
+    assert!(close(ekf.omega(), W, 1e-3), "{:?}", ekf.omega());
+}
+
+#[test]
+fn a_channel_rejected_on_every_sample_is_a_detected_fault_where_the_layout_cannot() {
+    // +x:y (whose fault looks like +y:x's) off by 250 sd: the pair is rejected on every sample,
+    // the fault test never runs (it needs every channel), and the persistent rejection flags
+    // the fault from the sample where the count crosses; nothing is isolated.
+    let s = edwan(0.05);
+    let m = model(&s, 4e-3, EkfOptions::default());
+    assert!(!m.isolable(4) && crate::ekf::robust::parallel_faults(&m, 4, 6));
+    let (onset, n) = (100, 1200);
+    let (flags, ekf) = biased_run(4, 1.0, onset, n, EkfOptions::default());
+    let cross = onset + persistent_after(1e-3) - 1;
+    assert!(
+        flags[..cross]
+            .iter()
+            .all(|f| f & flags::FAULT_DETECTED == 0)
+    );
+    assert!(
+        flags[cross..]
+            .iter()
+            .all(|f| f & flags::FAULT_DETECTED != 0)
+    );
+    assert!(flags[onset..].iter().all(|f| f & flags::GATED != 0));
+    assert!(flags.iter().all(|f| f & flags::ISOLATED == 0));
+    assert!((0..12).all(|j| !ekf.isolated(j)));
+    assert!(ekf.excluded(4) && ekf.excluded(6));
+    assert!(close(ekf.omega(), W, 1e-2), "{:?}", ekf.omega());
+}
