@@ -307,6 +307,122 @@ def test_step_reports_the_excluded_channels(edwan_spin):
     assert out.excluded.shape == (2, lay.n) and not out.excluded.any()
 
 
+def _projector(lay: gfimu.Layout) -> np.ndarray:
+    """The residual projector ``P = I - A pinv(A)`` of the outputs with the rate known (equal
+    noise on every channel), computed from the positions and directions: ``A = [r x d, d]``."""
+    pos, dirs = np.asarray(lay.positions), np.asarray(lay.directions)
+    a = np.hstack([np.cross(pos, dirs), dirs])
+    return np.eye(lay.n) - a @ np.linalg.pinv(a)
+
+
+def _indistinguishable(lay: gfimu.Layout, channel: int) -> list[int]:
+    """``channel`` and the channels whose faults leave a residual parallel to its own."""
+    p = _projector(lay)
+    d = np.clip(np.diag(p), 0.0, None)
+    return [
+        j
+        for j in range(lay.n)
+        if j == channel
+        or (min(d[j], d[channel]) > 1e-9 and abs(p[channel, j]) >= (1 - 1e-6) * np.sqrt(d[channel] * d[j]))
+    ]
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="screening still rejects, then isolates, the isolable channel whose residual the moved rate mimics",
+)
+@pytest.mark.parametrize("integration", ["trapezoid", "euler"])
+def test_a_fault_only_detected_is_flagged_never_put_on_another_channel(integration):
+    """Edwan's tangential channel +x:y: its fault leaves the residual of +y:x's (the pair alone
+    measures wdot_z), so analyze calls it detectable, not isolable. A 10 sd bias used to move the
+    rate, then have the residual it left through the prediction pinned on an isolable channel
+    (O:y isolated at sample 630, then four more, 0.675 rad/s off at the end): the fault is
+    flagged within 1 s, no channel is isolated, and no channel the fault cannot be is left out."""
+    lay = gfimu.presets.get("edwan2011", l=0.05)
+    caps = gfimu.analyze(lay)
+    channel = 4
+    assert lay.names[channel] in caps.detectable and lay.names[channel] not in caps.isolable
+    sim = _spin(lay)
+    start = 500
+    out = _filter(lay, sim, integration=integration).run(_biased(lay, sim, channel, start))
+    hits = np.flatnonzero(out.flags & FLAG_FAULT_DETECTED)
+    assert hits.size > 0 and start <= hits[0] < start + FS
+    assert not (out.flags & FLAG_ISOLATED).any()
+    others = [j for j in range(lay.n) if j not in _indistinguishable(lay, channel)]
+    assert out.excluded[:, others].mean(axis=0).max() < 0.005
+    assert np.abs(out.omega[-1] - W).max() < 0.1
+
+
+def _random_layout(seed: int, extra: int) -> gfimu.Layout:
+    rng = np.random.default_rng(seed)
+    pos = np.vstack([np.zeros((3, 3)), 0.1 * rng.uniform(-1, 1, (extra, 3))])
+    dirs = np.vstack([np.eye(3), rng.uniform(-1, 1, (extra, 3))])
+    return gfimu.Layout(pos, dirs)
+
+
+SWEEP_LAYOUTS = {
+    "edwan2011": lambda: gfimu.presets.get("edwan2011", l=0.05),
+    "tan2001": lambda: gfimu.presets.get("tan2001", l=1.0),
+    "son2026_fig6": lambda: gfimu.presets.get("son2026_fig6", l=1.0),
+    "random9": lambda: _random_layout(7, 6),
+    "random12": lambda: _random_layout(3, 9),
+}
+
+
+#: Layouts and integrations on which some fault still leaves another channel excluded (a
+#: 10 sd bias the rate absorbs before the fault is located): Edwan's tangential channels 4, 5, 8
+#: and 9, tan2001's channel 7 (trapezoid), random9's channel 4.
+SWEEP_KNOWN_FAILURES = {
+    ("edwan2011", "trapezoid"),
+    ("edwan2011", "euler"),
+    ("tan2001", "trapezoid"),
+    ("random9", "trapezoid"),
+    ("random9", "euler"),
+}
+
+
+@pytest.mark.parametrize("integration", ["trapezoid", "euler"])
+@pytest.mark.parametrize("name", list(SWEEP_LAYOUTS))
+def test_every_channel_faulted_meets_what_analyze_promises(name, integration, request):
+    """Every channel in turn with a bias of 10 and 30 sds and stuck from 0.5 s. Where analyze
+    says the channel is isolable it is excluded on >= 90 % of the samples from 1 s after the
+    onset and the error is within 3x the clean run's; where it is only detectable the fault is
+    flagged; and no channel whose fault the layout tells from the faulted one's is left out on
+    more than half of the last 0.6 s, nor isolated while the fault is not isolable."""
+    if (name, integration) in SWEEP_KNOWN_FAILURES:
+        request.applymarker(
+            pytest.mark.xfail(strict=True, reason="another channel excluded, see SWEEP_KNOWN_FAILURES")
+        )
+    lay = SWEEP_LAYOUTS[name]()
+    caps = gfimu.analyze(lay)
+    sim = _spin(lay)
+    clean = _filter(lay, sim, integration=integration).run(sim.y)
+    clean_rms = float(np.sqrt(np.mean((clean.omega[1500:] - W) ** 2)))
+    start = 500
+    failures = []
+    for channel in range(lay.n):
+        isolable = lay.names[channel] in caps.isolable
+        detectable = lay.names[channel] in caps.detectable
+        others = [j for j in range(lay.n) if j not in _indistinguishable(lay, channel)]
+        for fault in (10.0, 30.0, "stuck"):
+            y = np.array(sim.y)
+            if fault == "stuck":
+                y[start:, channel] = y[start, channel]
+            else:
+                y[start:, channel] += fault * sim.accel_sd[channel]
+            out = _filter(lay, sim, integration=integration).run(y)
+            rms = float(np.sqrt(np.mean((out.omega[1500:] - W) ** 2)))
+            wrong = [j for j in others if out.excluded[1400:, j].mean() > 0.5]
+            ok = not wrong
+            if isolable:
+                ok = ok and out.excluded[1500:, channel].mean() >= 0.9 and rms <= 3.0 * clean_rms
+            elif detectable:
+                ok = ok and out.fault_detected_count > 0 and not (out.flags & FLAG_ISOLATED).any()
+            if not ok:
+                failures.append((channel, fault, isolable, wrong, rms, out.fault_detected_count))
+    assert not failures, f"clean rms {clean_rms:.2e}: {failures}"
+
+
 def _crossing(n_max: int, dt: float, window: float = 1.0, share: float = 0.5) -> int:
     """Samples of gating in a row after which the exponential count of the gated samples,
     ``sum_{i<n} exp(-i dt / window)``, exceeds ``share * window / dt``: a persistent fault."""
