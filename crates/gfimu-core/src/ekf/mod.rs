@@ -66,7 +66,9 @@
 //! fault below the per-sample gate is found by a CUSUM of the NIS excess and isolated by a
 //! GLR on the accumulated innovations ([`robust`]); an alarm that no channel can be isolated for
 //! (the layout detects the fault but cannot tell the channel apart, see [`crate::faults`]) sets
-//! [`flags::FAULT_DETECTED`]. A prediction that the sample's own process
+//! [`flags::FAULT_DETECTED`], and so does a channel that screening gates on most samples of the
+//! last second (the fault test needs every channel; such a channel, rejected, is isolated where
+//! the layout tells its fault apart). A prediction that the sample's own process
 //! input breaks is replaced by the one without it and the sample screened; with Euler
 //! integration a sample off the prediction that agrees with the prediction from its own input
 //! had a glitch in the last input, which is then not used. Every step reports [`flags::USED`]
