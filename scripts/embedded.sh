@@ -83,8 +83,14 @@ END {
   printf "double-precision soft-float calls in the step: %d\n", calls
 }'
 if command -v llvm-objdump >/dev/null 2>&1 && command -v llvm-nm >/dev/null 2>&1; then
-  awk "$reach" <(llvm-nm -S -C --defined-only --radix=d "$elf") \
-    <(llvm-objdump -d -C --no-show-raw-insn "$elf")
+  reached=$(awk "$reach" <(llvm-nm -S -C --defined-only --radix=d "$elf") \
+    <(llvm-objdump -d -C --no-show-raw-insn "$elf"))
+  echo "$reached"
+  # The step computes in single precision only: a double-precision call in it fails.
+  if ! grep -qx "double-precision soft-float calls in the step: 0" <<<"$reached"; then
+    echo "FAIL: the f32 step calls double-precision soft-float routines" >&2
+    exit 1
+  fi
 else
   echo "llvm-objdump or llvm-nm is missing: the flash of the step and the soft-float calls are not counted"
 fi

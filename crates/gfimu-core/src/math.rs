@@ -5,6 +5,8 @@
 pub(crate) trait Float: Copy {
     /// The square root (`std`'s, or libm's without `std`).
     fn square_root(self) -> Self;
+    /// `e^self` (`std`'s, or libm's without `std`).
+    fn exponential(self) -> Self;
 }
 
 impl Float for f64 {
@@ -19,6 +21,10 @@ impl Float for f64 {
             libm::sqrt(self)
         }
     }
+    #[inline]
+    fn exponential(self) -> f64 {
+        exp(self)
+    }
 }
 
 impl Float for f32 {
@@ -31,6 +37,17 @@ impl Float for f32 {
         #[cfg(not(feature = "std"))]
         {
             libm::sqrtf(self)
+        }
+    }
+    #[inline]
+    fn exponential(self) -> f32 {
+        #[cfg(feature = "std")]
+        {
+            self.exp()
+        }
+        #[cfg(not(feature = "std"))]
+        {
+            libm::expf(self)
         }
     }
 }

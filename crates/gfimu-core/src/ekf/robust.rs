@@ -52,7 +52,7 @@ use nalgebra::{Matrix3, Vector3, Vector6};
 
 use super::constants::ROW_A;
 use super::model::{Algebraic, ChannelFit, EkfModel, Gram};
-use super::precision::{rounding_tol, to_f64};
+use super::precision::rounding_tol;
 use super::sample::Equations;
 use super::small::{chi2_gate, norm2_head};
 use super::state::{
@@ -60,7 +60,7 @@ use super::state::{
     WS_MEAN, WS_STRIKES, WS_WEIGHT,
 };
 use super::update::{reference_q, update};
-use crate::math;
+use crate::math::{self, Float};
 
 /// A sample beyond `reject_nis_factor` times the gate is rejected as a whole only within a
 /// burst of this many inconsistent samples in a row: beyond it the inconsistency is a model
@@ -517,10 +517,8 @@ pub(crate) fn persistent_gating<B: AsRef<[Real]>>(
         if w >= 1.0 || ws[e + WS_ISOLATED] > 0.5 || !model.channel_ok(k, v) {
             continue;
         }
-        let decay = math::exp(-to_f64(
-            since(t, ws[e + WS_LAST_GATED]) * h.dt / FAULT_WINDOW,
-        ));
-        let gated = ws[e + WS_GATED] * decay as Real + 1.0;
+        let decay = (-since(t, ws[e + WS_LAST_GATED]) * h.dt / FAULT_WINDOW).exponential();
+        let gated = ws[e + WS_GATED] * decay + 1.0;
         ws[e + WS_GATED] = gated;
         ws[e + WS_LAST_GATED] = t;
         if gated * h.dt <= PERSISTENT_SHARE * FAULT_WINDOW {
