@@ -189,7 +189,7 @@ pub mod flags {
     pub const INPUT_HELD: u16 = 128;
     /// A persistent fault that no channel could be isolated for: the fault test (the CUSUM of
     /// the NIS excess) alarmed, or screening gated a channel on most samples of the last second
-    /// ([`super::robust::persistent_gating`]), and the layout's parity space detects the fault
+    /// (persistent gating), and the layout's parity space detects the fault
     /// but does not tell its channel apart from another (`faults::isolable` false,
     /// `faults::detectable` true), or the other channels would not support the filter.
     pub const FAULT_DETECTED: u16 = 256;

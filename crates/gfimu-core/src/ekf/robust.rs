@@ -43,7 +43,7 @@
 //!
 //! **Persistent gating.** The fault test needs every channel; a fault that screening gates on
 //! every sample is found instead by an exponential count of each channel's gated samples
-//! ([`persistent_gating`]): gated on more than [`PERSISTENT_SHARE`] of the samples of the last
+//! (`persistent_gating`): gated on more than [`PERSISTENT_SHARE`] of the samples of the last
 //! [`FAULT_WINDOW`] seconds, the channel has a detected fault, isolated where the layout tells
 //! it apart and flagged [`super::flags::FAULT_DETECTED`] otherwise.
 
@@ -395,7 +395,7 @@ pub(crate) fn fault_test<B: AsRef<[Real]>>(
 /// The persistent-gating test's window (s): a channel gated by screening (rejected or
 /// down-weighted) on more than [`PERSISTENT_SHARE`] of the samples of the last `FAULT_WINDOW`
 /// seconds (an exponential window: each gating counts `exp(-age / FAULT_WINDOW)`) has a
-/// detected fault ([`persistent_gating`]).
+/// detected fault (`persistent_gating`).
 pub const FAULT_WINDOW: Real = 1.0;
 /// The share of the samples of [`FAULT_WINDOW`] above which a channel gated on them is gated
 /// persistently.
