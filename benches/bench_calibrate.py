@@ -113,7 +113,8 @@ def main() -> None:
     )
 
     def gf_static():
-        return gfimu.calibration.calibrate(rec, intervals=iv, dynamic="off", variance_rounds=1)
+        # The accelerometers' static fit alone (the chips' clocks are fitted from the motion).
+        return gfimu.calibration.calibrate(rec, intervals=iv, dynamic="off", variance_rounds=1, clocks=False)
 
     t_gs, cs = timed(gf_static, args.repeat)
     t_np, (k, b) = timed(lambda: numpy_static(rec, iv, cs.gravity), args.repeat)

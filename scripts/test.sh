@@ -12,9 +12,9 @@
 # machine (the Ctrl-C latencies, marked `latency`) run last. Each stage prints what it does and
 # about how long it takes on 2 cores from a cold cache, then its wall time and the CPU time
 # (user + sys) of its processes, which does not depend on how busy the machine is. A fresh
-# clone needs about 1270 s of CPU in all (Rust lane 600, Python lane 670), so about 11 min on
-# an otherwise idle 2-core machine, more on a busy one; a re-run
-# with nothing changed takes a few minutes.
+# clone needs about 1200 s of CPU in all (Rust lane about 560, Python lane about 640), so about
+# 10 min on an otherwise idle 2-core machine, more on a busy one; a re-run with nothing changed
+# takes a few minutes.
 #
 # By default the property tests draw a fixed set of cases (a fixed proptest seed, derandomised
 # hypothesis), so a run is reproducible and CI cannot fail on a draw no one has seen before.
@@ -84,7 +84,7 @@ rust_no_std() {
 rust_embedded() { ./scripts/embedded.sh; }
 rust_lane() {
   stage "Rust: cargo fmt (about 2 s)" rust_fmt
-  stage "Rust: gfimu-core tests, linted by clippy as they compile (about 6.5 min, 400 s of CPU: 250 to compile)" rust_tests
+  stage "Rust: gfimu-core tests, linted by clippy as they compile (about 5 min, 380 s of CPU, 350 of it compiling)" rust_tests
   stage "Rust: clippy of the bindings and the benches (about 1.5 min)" rust_clippy
   stage "Rust: gfimu-core docs without broken links, with and without default features (about 30 s)" rust_doc
   if has_rustup; then
