@@ -18,6 +18,7 @@ import pytest
 
 import gfimu
 from _cli_cases import BASE, expand, is_vector, options, subparsers
+from _signals import default_sigint
 from gfimu.cli import main
 from gfimu.cli._common import count, nonnegative, positive, real, seed
 
@@ -426,7 +427,12 @@ def test_ctrl_c_on_a_process_pool_sweep_prints_one_line() -> None:
     argv = [sys.executable, "-m", "gfimu.cli", "sweep", "random", "--n", "6", "--count", "10000000"]
     argv += ["--executor", "process", "--workers", "2"]
     proc = subprocess.Popen(
-        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+        argv,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        preexec_fn=default_sigint,
     )
     try:
         time.sleep(4.0)  # the workers are up and busy

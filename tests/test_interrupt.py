@@ -17,6 +17,7 @@ import time
 import pytest
 
 from _mimu4444 import DATA
+from _signals import default_sigint
 
 pytestmark = [
     pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to a subprocess is POSIX"),
@@ -112,7 +113,12 @@ def test_ctrl_c_raises_keyboard_interrupt_within_half_a_second(case: str) -> Non
     code = CHILD.format(setup=SETUP, prepare=textwrap.dedent(prepare), call=call)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
-        [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+        [sys.executable, "-c", code],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        preexec_fn=default_sigint,
     )
     try:
         assert proc.stdout is not None
@@ -137,7 +143,9 @@ def test_ctrl_c_ends_reproduce_mimu4444_within_half_a_second() -> None:
     # Five seconds in, the reproduction is calibrating the board (or past it): SIGINT ends the
     # process with status 130 and one line, the process exit included.
     argv = [sys.executable, "-m", "gfimu.cli", "reproduce", "mimu4444", str(DATA)]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint
+    )
     try:
         time.sleep(5.0)
         sent = time.monotonic()
