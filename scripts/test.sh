@@ -12,8 +12,8 @@
 # machine (the Ctrl-C latencies, marked `latency`) run last. Each stage prints what it does and
 # about how long it takes on 2 cores from a cold cache, then its wall time and the CPU time
 # (user + sys) of its processes, which does not depend on how busy the machine is. A fresh
-# clone needs about 1300 s of CPU in all (Rust lane about 620, Python lane about 680), so about
-# 12 min on an otherwise idle 2-core machine, more on a busy one; a re-run with nothing changed
+# clone needs about 1200 s of CPU in all (Rust lane about 580, Python lane about 610), about
+# 10 min on an otherwise idle 2-core machine, more on a busy one; a re-run with nothing changed
 # takes a few minutes.
 #
 # By default the property tests draw a fixed set of cases (a fixed proptest seed, derandomised
@@ -84,12 +84,12 @@ rust_no_std() {
 rust_embedded() { ./scripts/embedded.sh; }
 rust_lane() {
   stage "Rust: cargo fmt (about 2 s)" rust_fmt
-  stage "Rust: gfimu-core tests, linted by clippy as they compile (about 5 min, 380 s of CPU, 350 of it compiling)" rust_tests
+  stage "Rust: gfimu-core tests, linted by clippy as they compile (about 5 min, 370 s of CPU, 340 of it compiling)" rust_tests
   stage "Rust: clippy of the bindings and the benches (about 1.5 min)" rust_clippy
   stage "Rust: gfimu-core docs without broken links, with and without default features (about 30 s)" rust_doc
   if has_rustup; then
     stage "Rust: clippy of the no_std gfimu-core for a Cortex-M4F ($embedded) (about 20 s)" rust_no_std
-    stage "Rust: the filter step built for a Cortex-M4F and run under QEMU (mps2-an386): instructions and deviation (about 2 min from a cold cache, 100 s of CPU)" rust_embedded
+    stage "Rust: the filter step built for a Cortex-M4F and run under QEMU (mps2-an386): instructions and deviation (about 1.5 min from a cold cache, 80 s of CPU)" rust_embedded
   else
     stage "Rust: no_std gfimu-core on the host (rustup is absent: the $embedded build and its QEMU run are SKIPPED)" rust_no_std
   fi
@@ -133,7 +133,7 @@ stage "Python: ruff check, ruff format, mypy, stubtest of gfimu._core against th
 stage "Rust: instructions per EKF and tracker step against benches/icount_baseline.toml (callgrind, about 1 min)" icount
 stage "sdist: built, installed into a new venv outside the checkout, imported and run (about 15 s)" sdist
 stage "docs: the API reference and the walk-throughs, their code run, warnings as errors (about 25 s)" docs
-stage "Python tests on 2 workers, all but the latency ones (about 4 min, 340 s of CPU; the six-recording checks when ../shared/data/mimu4444 is present)" python_tests
+stage "Python tests on 2 workers, all but the latency ones (about 3 min, 280 s of CPU; the six-recording checks when ../shared/data/mimu4444 is present)" python_tests
 
 echo "== waiting for the Rust lane"
 rust_status=0
