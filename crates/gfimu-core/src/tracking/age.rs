@@ -117,12 +117,13 @@ impl StateInformation {
         saturated: Saturated::NONE,
     };
 
-    /// Whether it says anything: finite, non-zero information, or a saturated channel.
+    /// Whether it says anything ([`super::update::says_something`]).
     pub(crate) fn usable(&self) -> bool {
-        (self.information.iter().any(|&v| v != 0.0)
-            && self.information.iter().all(|v| v.is_finite())
-            && self.weighted.iter().all(|v| v.is_finite()))
-            || self.saturated.len > 0
+        super::update::says_something(
+            self.information.as_slice(),
+            self.weighted.as_slice(),
+            &self.saturated,
+        )
     }
 }
 

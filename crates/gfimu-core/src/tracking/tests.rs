@@ -360,13 +360,17 @@ proptest! {
             let g = (cost(&(x + e)) - cost(&(x - e))) / (2.0 * d);
             prop_assert!((v[i] + 0.5 * g).abs() < 1e-6 * (1.0 + g.abs()), "{i}: {} {g}", v[i]);
             for j in 0..6 {
-                let mut f = Vector6::zeros();
-                f[j] = d;
-                // Half the second difference of the cost where no bound switches between the
-                // points.
-                let grad = |x: &Vector6<f64>| bounds.active(x).map_or(Vector6::zeros(), |(_, v)| v);
-                let hij = -(grad(&(x + f))[i] - grad(&(x - f))[i]) / (2.0 * d);
-                prop_assert!((h[(i, j)] - hij).abs() < 1e-5 * (1.0 + hij.abs()), "{i} {j}");
+                // Half the mixed second difference of the cost (exact for the piecewise
+                // quadratic where no bound switches within the stencil).
+                let s = 1e-4;
+                let mut a = Vector6::zeros();
+                a[i] = s;
+                let mut b = Vector6::zeros();
+                b[j] = s;
+                let hij = (cost(&(x + a + b)) - cost(&(x + a - b)) - cost(&(x - a + b))
+                    + cost(&(x - a - b)))
+                    / (8.0 * s * s);
+                prop_assert!((h[(i, j)] - hij).abs() < 1e-5 * (1.0 + hij.abs()), "{i} {j}: {} {hij}", h[(i, j)]);
             }
         }
     }

@@ -41,13 +41,23 @@ impl GyroInformation {
         saturated: Saturated::NONE,
     };
 
-    /// Whether it says anything: finite, non-zero information, or a saturated channel.
+    /// Whether it says anything ([`says_something`]).
     pub(crate) fn usable(&self) -> bool {
-        (self.information.iter().any(|&v| v != 0.0)
-            && self.information.iter().all(|v| v.is_finite())
-            && self.weighted.iter().all(|v| v.is_finite()))
-            || self.saturated.len > 0
+        says_something(
+            self.information.as_slice(),
+            self.weighted.as_slice(),
+            &self.saturated,
+        )
     }
+}
+
+/// Whether gyro information says anything: finite, non-zero information, or a saturated
+/// channel.
+pub(crate) fn says_something(information: &[f64], weighted: &[f64], saturated: &Saturated) -> bool {
+    (information.iter().any(|&v| v != 0.0)
+        && information.iter().all(|v| v.is_finite())
+        && weighted.iter().all(|v| v.is_finite()))
+        || saturated.len > 0
 }
 
 /// Most saturated gyro channels of one sample that enter as bounds; more are left out.
