@@ -117,7 +117,6 @@ pub fn fault_capability_of(eq: &ProjectedEquations) -> FaultCapability {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::DMatrix;
 
     fn triads(points: &[[f64; 3]]) -> Vec<Sensor> {
         let mut s = Vec::new();
@@ -129,17 +128,6 @@ mod tests {
         s
     }
 
-    /// `P = I - A pinv(A)` from a direct SVD-free computation: `A (A^T A)^-1 A^T` for full
-    /// column rank.
-    fn projector(s: &[Sensor]) -> DMatrix<f64> {
-        let a = DMatrix::from_fn(s.len(), 6, |k, c| {
-            let (r, d) = (s[k].position(), s[k].direction());
-            if c < 3 { r.cross(d)[c] } else { d[c - 3] }
-        });
-        let ata = (a.transpose() * &a).try_inverse().unwrap();
-        DMatrix::identity(s.len(), s.len()) - &a * ata * a.transpose()
-    }
-
     #[test]
     fn matches_the_projector_computed_directly() {
         let s = triads(&[
@@ -149,7 +137,7 @@ mod tests {
             [0.0, 0.0, 0.1],
             [0.05, 0.05, 0.0],
         ]);
-        let p = projector(&s);
+        let p = crate::reference::residual_projector(&s);
         let f = fault_capability(&s, GyroAxes::NONE).unwrap();
         assert_eq!(f.redundancy, s.len() - 6);
         for k in 0..s.len() {

@@ -6,7 +6,8 @@ fn fig11() -> [Vec<Sensor>; 4] {
     crate::presets::FIG11.map(|p| p.sensors(1.0).unwrap())
 }
 
-/// pinv(H^T H) from the reference SVD (faer) of the 12-column H, independent of this module.
+/// pinv(H^T H) from the reference SVD ([`crate::reference`]) of the 12-column H, independent of
+/// this module.
 fn reference(sensors: &[Sensor], cols: &[usize]) -> (DMatrix<f64>, f64, usize) {
     let h = DMatrix::from_fn(sensors.len(), cols.len(), |k, j| {
         crate::model::h_row(&sensors[k])[cols[j]]
