@@ -145,6 +145,23 @@ def test_dropped_channels_equal_a_filter_without_them():
     assert (full.dof == lay.n - 1 - 6).all()
 
 
+def _random_spin(seed: int, extra: int, n: int = 60):
+    """Three channels at the origin along the axes and ``extra`` random ones within 0.1 m, a
+    constant random rate, noise of 3e-3 and 3 % of the samples missing; the filter's start
+    ``w0`` 0.3 rad/s off per axis; the layout, its positions and directions as drawn."""
+    rng = np.random.default_rng(seed)
+    pos = np.vstack([np.zeros((3, 3)), 0.1 * rng.uniform(-1, 1, (extra, 3))])
+    dirs = np.vstack([np.eye(3), rng.uniform(-1, 1, (extra, 3)) + np.array([0.0, 0.0, 0.5])])
+    lay = gfimu.Layout(pos, dirs)
+    w = rng.uniform(-15, 15, 3)
+    wt = np.tile(w, (n, 1))
+    y = outputs(lay, wt, np.zeros((n, 3)), np.tile(GRAVITY_REST, (n, 1))) + 3e-3 * rng.standard_normal(
+        (n, lay.n)
+    )
+    y[rng.random((n, lay.n)) < 0.03] = np.nan
+    return lay, pos, dirs, wt, y, w + rng.normal(0, 0.3, 3)
+
+
 @given(
     seed=st.integers(0, 2**32 - 1),
     extra=st.integers(6, 9),
@@ -154,24 +171,14 @@ def test_dropped_channels_equal_a_filter_without_them():
 # A layout where nalgebra's SVD of A, then behind the process model, was 1e-5 off.
 @example(seed=982, extra=9, gyro="", integration="trapezoid")
 def test_random_layouts_match_the_reference(seed, extra, gyro, integration):
-    rng = np.random.default_rng(seed)
-    pos = np.vstack([np.zeros((3, 3)), 0.1 * rng.uniform(-1, 1, (extra, 3))])
-    dirs = np.vstack([np.eye(3), rng.uniform(-1, 1, (extra, 3)) + np.array([0.0, 0.0, 0.5])])
-    lay = gfimu.Layout(pos, dirs)
+    lay, pos, dirs, wt, y, w0 = _random_spin(seed, extra)
     try:
-        ekf = gfimu.DifferentialAlgebraicEkf(
+        gfimu.DifferentialAlgebraicEkf(
             lay, 500.0, 3e-3, [0.0, 0.0, 0.0], p0=0.5, gyro_axes=gyro, integration=integration
         )
     except gfimu.GfimuError:
         return  # a layout the filter cannot use (also refused by the reference's own checks below)
-    n = 60
-    w = rng.uniform(-15, 15, 3)
-    wt = np.tile(w, (n, 1))
-    y = outputs(lay, wt, np.zeros((n, 3)), np.tile(GRAVITY_REST, (n, 1))) + 3e-3 * rng.standard_normal(
-        (n, lay.n)
-    )
-    y[rng.random((n, lay.n)) < 0.03] = np.nan
-    w0 = w + rng.normal(0, 0.3, 3)
+    n = len(y)
     cols = ["xyz".index(c) for c in gyro]
     g = wt[:, cols] if gyro else None
     ekf = gfimu.DifferentialAlgebraicEkf(
@@ -261,6 +268,23 @@ def test_fig6_settles_to_about_1e4_rad_s():
         assert (rms < 1.5e-4).all() and (rms > 1e-5).all(), rms
         assert np.abs(err[0]).max() < 0.5 and np.abs(err[200:]).max() < 1e-3
         assert out.valid.all()
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="screening at the prediction rejects, then isolates, two healthy channels while the "
+    "start converges, and the filter on the seven left diverges with its consistency checks passing",
+)
+def test_no_absurd_rate_is_valid_on_a_clean_random_layout():
+    """A clean constant spin (|w| 8.9 rad/s) on a random 9-channel layout, the start 0.7 rad/s
+    off: the reference filter (no screening) converges; no sample may be flagged valid at more
+    than 10x the true rate (the filter isolates channels 3 and 1 by sample 36, and sample 38 is
+    valid at 690 rad/s)."""
+    lay, _, _, wt, y, w0 = _random_spin(3235, 6)
+    out = gfimu.DifferentialAlgebraicEkf(lay, 500.0, 3e-3, w0, p0=0.5, reinit_after=0).run(y)
+    speed = np.linalg.norm(out.omega, axis=1)
+    assert not (out.valid & (speed > 10 * np.linalg.norm(wt[0]))).any()
+    assert not (out.flags & gfimu.ekf.FLAG_ISOLATED).any()
 
 
 def test_fig6_spinning_about_one_axis_is_not_observable_across():

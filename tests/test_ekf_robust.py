@@ -327,17 +327,14 @@ def _indistinguishable(lay: gfimu.Layout, channel: int) -> list[int]:
     ]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="screening still rejects, then isolates, the isolable channel whose residual the moved rate mimics",
-)
 @pytest.mark.parametrize("integration", ["trapezoid", "euler"])
 def test_a_fault_only_detected_is_flagged_never_put_on_another_channel(integration):
     """Edwan's tangential channel +x:y: its fault leaves the residual of +y:x's (the pair alone
-    measures wdot_z), so analyze calls it detectable, not isolable. A 10 sd bias used to move the
-    rate, then have the residual it left through the prediction pinned on an isolable channel
-    (O:y isolated at sample 630, then four more, 0.675 rad/s off at the end): the fault is
-    flagged within 1 s, no channel is isolated, and no channel the fault cannot be is left out."""
+    measures wdot_z), so analyze calls it detectable, not isolable. Left in, a 10 sd bias moves
+    the rate through the differential equations until the residual it leaves at the drifted
+    prediction looks like an isolable channel's (O:y). The fault test picks the pair and
+    withholds it: the fault is flagged within 1 s, no channel is isolated, no channel the fault
+    cannot be is left out, and the rate stays close."""
     lay = gfimu.presets.get("edwan2011", l=0.05)
     caps = gfimu.analyze(lay)
     channel = 4
@@ -348,9 +345,12 @@ def test_a_fault_only_detected_is_flagged_never_put_on_another_channel(integrati
     hits = np.flatnonzero(out.flags & FLAG_FAULT_DETECTED)
     assert hits.size > 0 and start <= hits[0] < start + FS
     assert not (out.flags & FLAG_ISOLATED).any()
-    others = [j for j in range(lay.n) if j not in _indistinguishable(lay, channel)]
+    group = _indistinguishable(lay, channel)
+    others = [j for j in range(lay.n) if j not in group]
     assert out.excluded[:, others].mean(axis=0).max() < 0.005
-    assert np.abs(out.omega[-1] - W).max() < 0.1
+    # The flagged samples leave the pair out (neither channel's equations drive the rate).
+    assert out.excluded[hits][:, group].all()
+    assert np.abs(out.omega[start:] - W).max() < 0.05
 
 
 def _random_layout(seed: int, extra: int) -> gfimu.Layout:
@@ -370,12 +370,10 @@ SWEEP_LAYOUTS = {
 
 
 #: Layouts and integrations on which some fault still leaves another channel excluded (a
-#: 10 sd bias the rate absorbs before the fault is located): Edwan's tangential channels 4, 5, 8
-#: and 9, tan2001's channel 7 (trapezoid), random9's channel 4.
+#: 10 sd bias the rate absorbs before the fault is located): random9's channel 4, whose fault
+#: leaves 2 % of its energy in the parity space (a residual of 1.4 sd per sample at the rate
+#: known) and drives the rate through the differential equations long before it is detected.
 SWEEP_KNOWN_FAILURES = {
-    ("edwan2011", "trapezoid"),
-    ("edwan2011", "euler"),
-    ("tan2001", "trapezoid"),
     ("random9", "trapezoid"),
     ("random9", "euler"),
 }

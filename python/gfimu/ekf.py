@@ -60,6 +60,11 @@ screening gates on most samples of the last second, that no channel can be isola
 layout's parity space detects the channel's fault and cannot tell it from another's: in
 ``gfimu.analyze(layout).detectable``, not in ``.isolable``) is flagged
 :data:`FLAG_FAULT_DETECTED`, and :attr:`EkfResult.fault_detected_count` counts those samples.
+When the fault test's evidence points clearly at a group of channels whose faults the layout
+cannot tell apart (e.g. a tangential pair that alone measures one angular acceleration), the
+group is withheld from every sample for 0.25 s at a time (flagged :data:`FLAG_FAULT_DETECTED`,
+never :data:`FLAG_ISOLATED`), so that the fault does not drive the rate through the
+differential equations; the other channels are never excluded for it.
 
 When the NIS stays above its gate for ``reinit_after`` samples, the rate is re-initialised from
 the algebraic solution of the sample if that fits the data significantly better. Each
@@ -139,7 +144,8 @@ FLAG_INPUT_HELD: int = _core.EKF_INPUT_HELD
 #: ``flags`` bit: a persistent fault that no channel could be isolated for: the fault test
 #: alarmed, or screening gated a channel on most samples of the last second, and the layout
 #: detects the channel's fault but cannot tell it from another's
-#: (``gfimu.analyze(layout).detectable`` but not ``.isolable``).
+#: (``gfimu.analyze(layout).detectable`` but not ``.isolable``); also every sample that
+#: withholds the group of channels such a fault lies in.
 #: :attr:`EkfResult.fault_detected_count` counts these samples.
 FLAG_FAULT_DETECTED: int = _core.EKF_FAULT_DETECTED
 
@@ -234,7 +240,7 @@ class EkfResult:
         :data:`FLAG_INPUT_HELD`, :data:`FLAG_FAULT_DETECTED`.
     excluded : (n, N) ndarray of bool
         The channel was left out of the sample: dropped (NaN/inf, past its range), rejected by
-        screening, or isolated.
+        screening, isolated, or withheld with a detected fault the layout cannot isolate.
     """
 
     omega: np.ndarray = field(repr=False)

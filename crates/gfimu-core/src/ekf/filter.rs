@@ -261,6 +261,8 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
             .count();
         if workspace.iter().any(|v| v.is_nan())
             || isolated != s.n_isolated
+            || s.withheld
+                .is_some_and(|k| k >= self.model.constants().n_sensors)
             || s.next_image >= self.model.constants().n_images.max(1)
         {
             return Err(Error::InvalidGeometry {
@@ -429,8 +431,9 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
             flag |= flags::GYRO_MISSING;
         }
 
-        // The channels of this sample: dropped (NaN/inf, past the range) and isolated ones
-        // get weight 0.
+        // The channels of this sample: dropped (NaN/inf, past the range), isolated and withheld
+        // ones get weight 0.
+        let withholding = robust::withholding(state);
         let n_dropped = model.dropped_count(y);
         if n_dropped > 0
             || state.weights_dirty
@@ -444,6 +447,11 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
                     0.0
                 };
             }
+            if withholding {
+                for k in (0..y.len()).filter(|&k| robust::withheld(model, state, k)) {
+                    ws[k * CHANNEL_STATE_LEN + WS_WEIGHT] = 0.0;
+                }
+            }
             state.weights_dirty = n_dropped > 0;
             state.weights_generation = state.isolation_generation;
         }
@@ -456,7 +464,7 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
 
         // This sample's equations: every channel, or a set of them (kept in the cache when its
         // key fits, else formed into `scratch` for this sample).
-        let all_used = n_dropped == 0 && state.n_isolated == 0;
+        let all_used = n_dropped == 0 && state.n_isolated == 0 && !withholding;
         let set = if all_used || n_dropped == h.n_sensors {
             None
         } else if let Some(key) = SetKey::of(ws) {
@@ -596,7 +604,10 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
                 &attempt.prior_mu,
                 &attempt.prior_p,
             );
-            if alarm == robust::FaultAlarm::Unattributed {
+            if matches!(
+                alarm,
+                robust::FaultAlarm::Unattributed | robust::FaultAlarm::Withheld
+            ) {
                 flag |= flags::FAULT_DETECTED;
             }
         }
@@ -656,6 +667,9 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
         }
         if state.n_isolated > 0 {
             flag |= flags::ISOLATED;
+        }
+        if withholding {
+            flag |= flags::FAULT_DETECTED;
         }
         Ok(StepReport {
             omega: mu.into(),

@@ -66,8 +66,10 @@
 //! fault below the per-sample gate is found by a CUSUM of the NIS excess and isolated by a
 //! GLR on the accumulated innovations ([`robust`]); an alarm that no channel can be isolated for
 //! (the layout detects the fault but cannot tell the channel apart, see [`crate::faults`]) sets
-//! [`flags::FAULT_DETECTED`], and so does a channel that screening gates on most samples of the
-//! last second (the fault test needs every channel; such a channel, rejected, is isolated where
+//! [`flags::FAULT_DETECTED`] (when the evidence points clearly at a group of channels the layout
+//! cannot tell apart, that group is withheld from every sample for a while, so that the fault
+//! does not drive the rate; the other channels are not excluded for it), and so does a channel
+//! that screening gates on most samples of the last second (the fault test needs every channel; such a channel, rejected, is isolated where
 //! the layout tells its fault apart). A prediction that the sample's own process
 //! input breaks is replaced by the one without it and the sample screened; with Euler
 //! integration a sample off the prediction that agrees with the prediction from its own input

@@ -191,8 +191,11 @@ pub mod flags {
     /// the NIS excess) alarmed, or screening gated a channel on most samples of the last second
     /// (persistent gating), and the layout's parity space detects the fault
     /// but does not tell its channel apart from another (`faults::isolable` false,
-    /// `faults::detectable` true), or the other channels would not support the filter.
+    /// `faults::detectable` true), or the other channels would not support the filter. Also
+    /// every sample that withholds the fault group of such a fault (the channels the layout
+    /// cannot tell apart from the one the fault test picked; see [`super::super::robust`]).
     pub const FAULT_DETECTED: u16 = 256;
-    /// The flags of a sample that left a channel out (dropped, gated or isolated).
-    pub const EXCLUDING: u16 = DROPPED | GATED | ISOLATED;
+    /// The flags of a sample that left a channel out (dropped, gated, isolated, or withheld
+    /// with a detected fault the layout cannot isolate).
+    pub const EXCLUDING: u16 = DROPPED | GATED | ISOLATED | FAULT_DETECTED;
 }

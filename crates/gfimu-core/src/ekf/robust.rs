@@ -38,8 +38,14 @@
 //! that used every channel: a CUSUM of the NIS excess detects the fault within a few samples,
 //! and a GLR on the innovations accumulated meanwhile (linear in the channel faults with the
 //! rate known: a fault of channel `k` moves them along its column of the compressed algebraic
-//! equations) picks the channel, which is isolated when the pick is clear. Channels whose
-//! faults leave parallel residuals (`parallel_faults`) are rejected together by screening.
+//! equations) picks the channel, which is isolated when the pick is clear (an unclear pick keeps
+//! the accumulated innovations for the next decision). Channels whose
+//! faults leave parallel residuals (`parallel_faults`) have equal GLRs: the pick is clear when
+//! it beats every channel the layout tells apart from it, and a clear pick the layout cannot
+//! isolate withholds its fault group from every sample for [`WITHHOLD_TIME`] (`withhold`):
+//! left in, the fault drives the rate through the differential equations until the residual
+//! it leaves at the drifted prediction looks like another channel's, which would then be
+//! rejected and isolated. Such channels are rejected together by screening.
 //!
 //! **Persistent gating.** The fault test needs every channel; a fault that screening gates on
 //! every sample is found instead by an exponential count of each channel's gated samples
@@ -309,19 +315,43 @@ pub(crate) enum FaultAlarm {
     /// detects the fault of the likeliest channel but cannot tell it from another's, or the
     /// other channels would not support the filter ([`super::flags::FAULT_DETECTED`]).
     Unattributed,
+    /// An alarm the layout cannot isolate whose fault group the pick is clear for: the group is
+    /// withheld ([`withhold`]; [`super::flags::FAULT_DETECTED`]).
+    Withheld,
 }
 
 /// The fault test of a sample that used every channel, at its prediction `(mu, p)`: a CUSUM of
 /// the NIS excess over `(1 + CUSUM_SLACK) dof` detects a persistent fault too small for the
 /// per-sample gate; while it is above `dof` the whitened innovations `nu = z' - R q(mu)`
-/// accumulate (their sum is cleared when it returns to zero). At [`CUSUM_ALARM`] the channel whose column `c_k` of the compressed algebraic
+/// accumulate (their sum is cleared when it returns to zero, and when an alarm is attributed;
+/// an alarm whose pick is unclear keeps it and restarts the CUSUM from `dof`). At [`CUSUM_ALARM`] the channel whose column `c_k` of the compressed algebraic
 /// equations best explains their sum is the likeliest fault (the GLR of a bias of channel `k`
 /// over `n` samples is `(c_k . sum nu)^2 / (n |c_k|^2)`, the innovation being linear in the
-/// channel faults with the rate known): it is isolated when its GLR exceeds every other's by
-/// [`GLR_MARGIN`] and explains [`GLR_SHARE`] of the sum (and the layout can tell its fault
-/// apart, [`EkfModel::isolable`], and the others still support the filter). Returns what the
-/// test found.
+/// channel faults with the rate known): the pick is clear when its GLR exceeds that of every
+/// channel the layout tells apart from it by [`GLR_MARGIN`] and explains [`GLR_SHARE`] of the
+/// sum. A clear pick is isolated (if the layout can tell its fault apart,
+/// [`EkfModel::isolable`], and the others still support the filter), else its fault group is
+/// withheld (`withhold`). Returns what the test found.
+#[inline(always)]
 pub(crate) fn fault_test<B: AsRef<[Real]>>(
+    model: &EkfModel<B>,
+    ws: &mut [Real],
+    state: &mut EkfState,
+    nis: Real,
+    alg: &Algebraic<'_>,
+    mu: &Vector3<Real>,
+    p: &Matrix3<Real>,
+) -> FaultAlarm {
+    // A clean filter's sample stops here (the CUSUM at zero and the NIS inside its reference).
+    if state.cusum == 0.0 && nis <= (1.0 + CUSUM_SLACK) * alg.dof as Real {
+        return FaultAlarm::None;
+    }
+    fault_evidence(model, ws, state, nis, alg, mu, p)
+}
+
+/// [`fault_test`] past its early exit: the CUSUM, the innovations and the decision.
+#[inline(never)]
+fn fault_evidence<B: AsRef<[Real]>>(
     model: &EkfModel<B>,
     ws: &mut [Real],
     state: &mut EkfState,
@@ -333,9 +363,6 @@ pub(crate) fn fault_test<B: AsRef<[Real]>>(
     let h = model.constants();
     let dof = alg.dof as Real;
     let reference = (1.0 + CUSUM_SLACK) * dof;
-    if state.cusum == 0.0 && nis <= reference {
-        return FaultAlarm::None;
-    }
     state.cusum = (state.cusum + nis - reference).max(0.0);
     if state.cusum.is_nan() || state.cusum <= 0.0 {
         state.cusum = 0.0;
@@ -357,39 +384,125 @@ pub(crate) fn fault_test<B: AsRef<[Real]>>(
     let n = state.fault_n as Real;
     let sum = state.fault_sum;
     let total = norm2_head(&sum, alg.p) / n;
-    let mut best: (usize, Real) = (usize::MAX, 0.0);
-    let mut second: Real = 0.0;
-    for k in 0..h.n_sensors {
+    // The GLR of a bias of channel `k` (`None` for a channel not used or without a column).
+    let glr = |k: usize| -> Option<Real> {
         let e = k * CHANNEL_STATE_LEN;
         if ws[e + WS_WEIGHT] < 1.0 || ws[e + WS_ISOLATED] > 0.5 {
-            continue;
+            return None;
         }
         let c = model.compressed_column(k);
         let cc: Real = c.iter().map(|v| v * v).sum();
         if cc.is_nan() || cc <= 0.0 {
-            continue;
+            return None;
         }
         let cs: Real = c.iter().zip(sum.iter()).map(|(a, b)| a * b).sum();
-        let t = cs * cs / (n * cc);
-        if t > best.1 {
-            second = best.1;
+        Some(cs * cs / (n * cc))
+    };
+    let mut best: (usize, Real) = (usize::MAX, 0.0);
+    for k in 0..h.n_sensors {
+        if let Some(t) = glr(k)
+            && t > best.1
+        {
             best = (k, t);
-        } else {
-            second = second.max(t);
         }
+    }
+    // The runner-up is the likeliest channel the layout tells apart from the likeliest one:
+    // channels whose faults leave parallel residuals have equal GLRs and are one explanation.
+    let mut second: Real = 0.0;
+    if best.0 != usize::MAX {
+        for j in 0..h.n_sensors {
+            if j != best.0
+                && !parallel_faults(model, best.0, j)
+                && let Some(t) = glr(j)
+            {
+                second = second.max(t);
+            }
+        }
+    }
+    let clear = best.0 != usize::MAX && best.1 - second > GLR_MARGIN && best.1 >= GLR_SHARE * total;
+    if !clear {
+        // Not told apart yet: the innovations keep accumulating (the margin of a persistent
+        // fault grows with their number) toward the next decision, the CUSUM counting again
+        // from one sample's share; it clears them when it returns to zero.
+        state.cusum = dof;
+        return FaultAlarm::Unattributed;
     }
     state.cusum = 0.0;
     state.fault_n = 0;
     state.fault_sum = Vector6::zeros();
-    if best.0 != usize::MAX
-        && best.1 - second > GLR_MARGIN
-        && best.1 >= GLR_SHARE * total
-        && isolate(model, ws, state, best.0)
-    {
+    if isolate(model, ws, state, best.0) {
         FaultAlarm::Isolated
+    } else if withhold(model, ws, state, best.0) {
+        FaultAlarm::Withheld
     } else {
         FaultAlarm::Unattributed
     }
+}
+
+/// How long (s) the fault group of a fault the layout detects but cannot isolate is withheld
+/// (`withhold`) after the fault test picked it; a fault that persists is picked again within
+/// a few samples of the group's return.
+pub const WITHHOLD_TIME: Real = 0.25;
+
+/// Whether channel `k` belongs to the withheld fault group: the channel the fault test picked
+/// and those whose faults leave residuals parallel to its own (the layout cannot tell them
+/// apart, [`parallel_faults`]).
+pub(crate) fn withheld<B: AsRef<[Real]>>(model: &EkfModel<B>, state: &EkfState, k: usize) -> bool {
+    state
+        .withheld
+        .is_some_and(|j| j == k || parallel_faults(model, j, k))
+}
+
+/// Withhold the fault group of channel `k` (`k` and the channels whose faults the layout cannot
+/// tell from its own) from every sample for [`WITHHOLD_TIME`]: its fault is detected and the
+/// group is where it lies, but not which channel of the group has it. Left in, the fault would
+/// drive the rate through the differential equations until the residual it leaves at the
+/// drifted prediction looked like another channel's. Only if the fault is detectable and the
+/// other channels keep more algebraic equations than the state has axes (the samples are then
+/// still screened with the rate free). Returns whether the group is withheld.
+fn withhold<B: AsRef<[Real]>>(
+    model: &EkfModel<B>,
+    ws: &mut [Real],
+    state: &mut EkfState,
+    k: usize,
+) -> bool {
+    let h = model.constants();
+    let in_group = |j: usize| j == k || parallel_faults(model, k, j);
+    let state_axes = h.state_mask().iter().filter(|&&m| m > 0.0).count();
+    let isolated = |j: usize| ws[j * CHANNEL_STATE_LEN + WS_ISOLATED] > 0.5;
+    let keeps = model
+        .gram(|j| if in_group(j) || isolated(j) { 0.0 } else { 1.0 })
+        .is_some_and(|g| g.dof > state_axes);
+    if !keeps || state.withheld.is_some() {
+        return false;
+    }
+    state.withheld = Some(k);
+    // At least one sample (the cast saturates for a tiny `dt`).
+    let samples = (WITHHOLD_TIME / h.dt) as u64 + 1;
+    state.withheld_until = state.time.saturating_add(samples);
+    for j in (0..h.n_sensors).filter(|&j| in_group(j)) {
+        ws[j * CHANNEL_STATE_LEN + WS_WEIGHT] = 0.0;
+    }
+    state.isolation_generation = state.isolation_generation.wrapping_add(1);
+    true
+}
+
+/// End the withholding of a fault group ([`withhold`]) whose time is up. Returns whether a
+/// group is still withheld.
+#[inline(always)]
+pub(crate) fn withholding(state: &mut EkfState) -> bool {
+    state.withheld.is_some() && still_withheld(state)
+}
+
+#[cold]
+#[inline(never)]
+fn still_withheld(state: &mut EkfState) -> bool {
+    if state.time < state.withheld_until {
+        return true;
+    }
+    state.withheld = None;
+    state.isolation_generation = state.isolation_generation.wrapping_add(1);
+    false
 }
 
 /// The persistent-gating test's window (s): a channel gated by screening (rejected or
@@ -514,7 +627,11 @@ pub(crate) fn persistent_gating<B: AsRef<[Real]>>(
     for (k, &v) in y.iter().enumerate() {
         let e = k * CHANNEL_STATE_LEN;
         let w = ws[e + WS_WEIGHT];
-        if w >= 1.0 || ws[e + WS_ISOLATED] > 0.5 || !model.channel_ok(k, v) {
+        if w >= 1.0
+            || ws[e + WS_ISOLATED] > 0.5
+            || !model.channel_ok(k, v)
+            || withheld(model, state, k)
+        {
             continue;
         }
         let decay = (-since(t, ws[e + WS_LAST_GATED]) * h.dt / FAULT_WINDOW).exponential();

@@ -94,6 +94,11 @@ pub struct EkfState {
     pub(crate) cusum: Real,
     pub(crate) fault_sum: Vector6<Real>,
     pub(crate) fault_n: u32,
+    /// A fault the fault test found but the layout cannot isolate: the channel it picked,
+    /// whose fault group ([`super::robust::withheld`]) is left out of every sample before
+    /// `withheld_until` (the sample clock).
+    pub(crate) withheld: Option<usize>,
+    pub(crate) withheld_until: u64,
 }
 
 impl EkfState {
@@ -120,7 +125,7 @@ impl EkfState {
 const MAX_COUNT: Real = (1u64 << 53) as Real;
 
 /// Length of [`EkfState::to_array`].
-pub const STATE_LEN: usize = 88;
+pub const STATE_LEN: usize = 90;
 
 impl EkfState {
     /// The state as a flat array (to save a filter and carry on later, e.g. a pickle).
@@ -159,6 +164,10 @@ impl EkfState {
         ]);
         put(self.fault_sum.as_slice());
         put(&[self.cusum, self.fault_n as Real]);
+        put(&[
+            self.withheld.map_or(0.0, |k| (k + 1) as Real),
+            self.withheld_until as Real,
+        ]);
         a
     }
 
@@ -208,6 +217,7 @@ impl EkfState {
         let t = take(16);
         let fault_sum = Vector6::from_column_slice(take(6));
         let f = take(2);
+        let held = take(2);
         if f[0] < 0.0 {
             return Err(bad("the fault test's sum is negative"));
         }
@@ -242,6 +252,11 @@ impl EkfState {
             cusum: f[0],
             fault_sum,
             fault_n: small(f[1])?,
+            withheld: match count(held[0])? {
+                0 => None,
+                k => Some(k as usize - 1),
+            },
+            withheld_until: count(held[1])?,
         })
     }
 }
@@ -278,6 +293,8 @@ pub(super) fn restart(
         time: state.time,
         n_isolated: state.n_isolated,
         isolation_generation: state.isolation_generation,
+        withheld: state.withheld,
+        withheld_until: state.withheld_until,
         ..fresh
     };
 }
@@ -310,5 +327,7 @@ pub(super) fn initial_state(omega0: &Vector3<Real>, p0: &Matrix3<Real>, patience
         cusum: 0.0,
         fault_sum: Vector6::zeros(),
         fault_n: 0,
+        withheld: None,
+        withheld_until: 0,
     }
 }

@@ -3,6 +3,7 @@
 use super::{edwan, fig6, model, outputs};
 use crate::ekf::{Ekf, EkfOptions, EkfState, STATE_LEN, flags};
 use alloc::vec::Vec;
+use proptest::prelude::*;
 
 const W: [f64; 3] = [3.0, -4.0, 5.0];
 
@@ -412,4 +413,204 @@ fn a_channel_rejected_on_every_sample_is_a_detected_fault_where_the_layout_canno
     assert!((0..12).all(|j| !ekf.isolated(j)));
     assert!(ekf.excluded(4) && ekf.excluded(6));
     assert!(close(ekf.omega(), W, 1e-2), "{:?}", ekf.omega());
+}
+
+/// The channels whose faults leave residuals parallel to channel `k`'s (and `k`), from the
+/// residual projector computed directly ([`crate::reference::residual_projector`]):
+/// `|P_kj| >= (1 - 1e-6) sqrt(P_kk P_jj)`.
+fn parallel_group(s: &[crate::layout::Sensor], k: usize) -> Vec<usize> {
+    let p = crate::reference::residual_projector(s);
+    (0..s.len())
+        .filter(|&j| {
+            j == k
+                || (p[(k, k)] > 1e-9
+                    && p[(j, j)] > 1e-9
+                    && p[(k, j)].abs() >= (1.0 - 1e-6) * (p[(k, k)] * p[(j, j)]).sqrt())
+        })
+        .collect()
+}
+
+#[test]
+fn a_fault_the_layout_only_detects_withholds_the_channels_it_cannot_be_told_from() {
+    // +x:y biased by 10 sd: the fault test picks the pair (+x:y, +y:x), which alone measures
+    // wdot_z, and withholds it for WITHHOLD_TIME at a time; no other channel is left out and
+    // the rate does not drift.
+    use crate::ekf::robust::WITHHOLD_TIME;
+    let s = edwan(0.05);
+    let group = parallel_group(&s, 4);
+    assert_eq!(group, [4, 6]);
+    let sigma = 4e-3;
+    let (onset, n) = (200, 1400);
+    let data = samples(&s, n, sigma);
+    let mut ekf = Ekf::new(model(&s, sigma, EkfOptions::default()), W, 1e-4).unwrap();
+    let mut runs: Vec<usize> = Vec::new();
+    let mut first = None;
+    for (i, y) in data.iter().enumerate() {
+        let mut y = y.clone();
+        if i >= onset {
+            y[4] += 10.0 * sigma;
+        }
+        let r = ekf.step(&y, &[]).unwrap();
+        let held = ekf.state().withheld;
+        if let Some(k) = held {
+            assert!(group.contains(&k), "sample {i}: withheld {k}");
+            assert!(r.flags & flags::FAULT_DETECTED != 0, "sample {i}");
+            assert!(r.flags & flags::ISOLATED == 0, "sample {i}");
+            if first.is_some() {
+                // Left out: the group, and nothing else.
+                for j in 0..12 {
+                    assert_eq!(ekf.excluded(j), group.contains(&j), "sample {i}, {j}");
+                }
+            }
+            first = first.or(Some(i));
+            match runs.last_mut() {
+                Some(len) if i > 0 && *len > 0 => *len += 1,
+                _ => runs.push(1),
+            }
+        } else if runs.last().is_some_and(|&len| len > 0) {
+            runs.push(0);
+        }
+        if i >= onset {
+            assert!(close(r.omega, W, 2e-2), "sample {i}: {:?}", r.omega);
+        }
+    }
+    let first = first.expect("the group is withheld");
+    assert!(
+        (onset..onset + 1000).contains(&first),
+        "withheld at {first}"
+    );
+    // The sample that withholds the group, then WITHHOLD_TIME / dt samples left out; the last
+    // run may be cut short by the end of the data.
+    let samples_withheld = (WITHHOLD_TIME / 1e-3) as usize + 1;
+    let runs: Vec<usize> = runs.into_iter().filter(|&len| len > 0).collect();
+    assert!(runs.len() >= 2, "{runs:?}");
+    for &len in &runs[..runs.len() - 1] {
+        assert_eq!(len, samples_withheld, "{runs:?}");
+    }
+    assert!((0..12).all(|j| !ekf.isolated(j)));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    #[test]
+    fn the_withheld_group_is_the_channels_with_parallel_fault_residuals(
+        extra in proptest::collection::vec(
+            (proptest::array::uniform3(-0.1f64..0.1), proptest::array::uniform3(-1.0f64..1.0)),
+            4..8,
+        ),
+        pick in 0usize..32,
+        pair in proptest::bool::ANY,
+    ) {
+        // A triad, random channels and (optionally) a tangential pair, which alone measures
+        // wdot_z: the faults of the pair leave parallel residuals.
+        let mut s = super::sensors(&super::triad());
+        if pair {
+            s.push(crate::layout::Sensor::new([0.1, 0.0, 0.0], [0.0, 1.0, 0.0]).unwrap());
+            s.push(crate::layout::Sensor::new([0.0, 0.1, 0.0], [1.0, 0.0, 0.0]).unwrap());
+        }
+        for (p, d) in &extra {
+            prop_assume!(d.iter().map(|v| v * v).sum::<f64>() > 0.01);
+            s.push(crate::layout::Sensor::new(*p, *d).unwrap());
+        }
+        let sig = vec![4e-3; s.len()];
+        let Ok(m) = crate::ekf::EkfModel::new(&s, &crate::ekf::EkfSpec::new(1000.0, &sig)) else {
+            return Ok(());
+        };
+        let k = pick % s.len();
+        let mut state = crate::ekf::state::initial_state(
+            &nalgebra::Vector3::zeros(),
+            &nalgebra::Matrix3::identity(),
+            20,
+        );
+        state.withheld = Some(k);
+        let want = parallel_group(&s, k);
+        let got: Vec<usize> =
+            (0..s.len()).filter(|&j| crate::ekf::robust::withheld(&m, &state, j)).collect();
+        prop_assert_eq!(got, want);
+        state.withheld = None;
+        prop_assert!((0..s.len()).all(|j| !crate::ekf::robust::withheld(&m, &state, j)));
+    }
+}
+
+#[test]
+fn the_fault_test_keeps_the_evidence_of_an_alarm_it_cannot_attribute() {
+    // tan2001 (3 algebraic equations, all compressed: p = dof), at the exact rate. Equal biases
+    // on channels 7 and 4 for 12 samples leave equal GLRs (an unclear pick), then the bias of
+    // channel 7 alone. With the rate known the whitened innovation of a bias `v` (in sds, one
+    // per channel) has `c_j . nu = (P v)_j` and `|c_j|^2 = P_jj`, so the CUSUM and the GLR of
+    // every alarm follow from P: each alarm is replayed here from the projector.
+    use crate::ekf::robust::{
+        CUSUM_ALARM, CUSUM_SLACK, FaultAlarm, GLR_MARGIN, GLR_SHARE, fault_test,
+    };
+    use nalgebra::{DVector, Matrix3, Vector3};
+    let s = crate::presets::TAN2001.sensors(1.0).unwrap();
+    let n = s.len();
+    let sigma = 4e-3;
+    let m = model(&s, sigma, EkfOptions::default());
+    let p_proj = crate::reference::residual_projector(&s);
+    let dof = n - 6;
+    assert_eq!(m.constants().algebraic_rank(), dof);
+    let exact = outputs(&s, W, [0.0; 3]);
+    let mut ws = vec![0.0; m.workspace_len()];
+    crate::ekf::state::clear_workspace(&mut ws);
+    let mut state = crate::ekf::state::initial_state(&Vector3::zeros(), &Matrix3::zeros(), 20);
+    let (mu, p) = (Vector3::from(W), Matrix3::zeros());
+    let (k, j, sds) = (7, 4, 8.0);
+    let reference = (1.0 + CUSUM_SLACK) * dof as f64;
+    let (mut cusum, mut count, mut sum) = (0.0, 0usize, DVector::<f64>::zeros(n));
+    let mut alarms = Vec::new();
+    for i in 0..400 {
+        let mut v = DVector::<f64>::zeros(n);
+        v[k] = sds;
+        if i < 12 {
+            v[j] = sds;
+        }
+        let y: Vec<f64> = (0..n).map(|c| exact[c] + v[c] * sigma).collect();
+        let pv = &p_proj * &v;
+        let nis = v.dot(&pv);
+        let (_, alg) = m.fast_pass(&y);
+        let got = fault_test(&m, &mut ws, &mut state, nis, &alg, &mu, &p);
+        // The rule from first principles.
+        cusum = f64::max(cusum + nis - reference, 0.0);
+        let mut want = FaultAlarm::None;
+        if cusum > dof as f64 {
+            sum += &pv;
+            count += 1;
+            if cusum >= CUSUM_ALARM {
+                let glr = |c: usize| sum[c] * sum[c] / (count as f64 * p_proj[(c, c)]);
+                let best = (0..n).max_by(|&a, &b| glr(a).total_cmp(&glr(b))).unwrap();
+                let group = parallel_group(&s, best);
+                let second = (0..n)
+                    .filter(|c| !group.contains(c))
+                    .map(glr)
+                    .fold(0.0, f64::max);
+                let total = sum.dot(&(&p_proj * &sum)) / count as f64;
+                if glr(best) - second > GLR_MARGIN && glr(best) >= GLR_SHARE * total {
+                    assert_eq!(best, k);
+                    want = FaultAlarm::Isolated;
+                    cusum = 0.0;
+                    count = 0;
+                    sum.fill(0.0);
+                } else {
+                    want = FaultAlarm::Unattributed;
+                    cusum = dof as f64;
+                }
+                alarms.push((i, want));
+            }
+        }
+        assert_eq!(got, want, "sample {i}");
+        if want == FaultAlarm::Isolated {
+            break;
+        }
+    }
+    // At least one unclear alarm before the one that isolates channel 7.
+    assert!(alarms.len() >= 2, "{alarms:?}");
+    assert!(
+        alarms[..alarms.len() - 1]
+            .iter()
+            .all(|a| a.1 == FaultAlarm::Unattributed)
+    );
+    assert_eq!(alarms.last().unwrap().1, FaultAlarm::Isolated, "{alarms:?}");
+    assert!(state.n_isolated == 1 && ws[k * crate::ekf::CHANNEL_STATE_LEN + 1] > 0.5);
 }
