@@ -201,62 +201,77 @@ impl<const D: usize> Cholesky<D> {
     }
 }
 
-/// [`cholesky`] of a 3 x 3 matrix with `min_pivot = 0`, written out (the same operations in
-/// the same order, so the same result to the last bit, without the loops' bookkeeping).
+/// The pivots of a symmetric 3 x 3 `a = T D T^T` (`T` unit lower triangular), a pivot that is
+/// not positive and finite leaving its column of `T` zero: `d_j`, their reciprocals (0 where
+/// not positive), `t_10, t_20, t_21`, and whether each pivot is positive. One division per
+/// column and no square root, so the chain of dependent operations is two divisions long.
+#[inline(always)]
+fn pivots3(a: &Matrix3<Real>) -> ([Real; 3], [Real; 3], [Real; 3], [bool; 3]) {
+    let pivot_ok = |d: Real| d > 0.0 && d.is_finite();
+    let inverse = |ok: bool, d: Real| if ok { 1.0 / d } else { 0.0 };
+    let d0 = a[(0, 0)];
+    let ok0 = pivot_ok(d0);
+    let r0 = inverse(ok0, d0);
+    let (t10, t20) = (a[(1, 0)] * r0, a[(2, 0)] * r0);
+    let d1 = a[(1, 1)] - a[(1, 0)] * t10;
+    let ok1 = pivot_ok(d1);
+    let r1 = inverse(ok1, d1);
+    let c21 = a[(2, 1)] - a[(2, 0)] * t10;
+    let t21 = c21 * r1;
+    let d2 = a[(2, 2)] - a[(2, 0)] * t20 - c21 * t21;
+    let ok2 = pivot_ok(d2);
+    (
+        [d0, d1, d2],
+        [r0, r1, inverse(ok2, d2)],
+        [t10, t20, t21],
+        [ok0, ok1, ok2],
+    )
+}
+
+/// `L = T sqrt(D)` from [`pivots3`], a pivot that is not positive giving a zero column; and
+/// the diagonal of `L`.
+#[inline(always)]
+fn factor3(d: &[Real; 3], t: &[Real; 3], ok: &[bool; 3]) -> (Matrix3<Real>, [Real; 3]) {
+    let root = |j: usize| if ok[j] { math::sqrt(d[j]) } else { 0.0 };
+    let l = [root(0), root(1), root(2)];
+    let factor = Matrix3::new(
+        l[0],
+        0.0,
+        0.0,
+        t[0] * l[0],
+        l[1],
+        0.0,
+        t[1] * l[0],
+        t[2] * l[1],
+        l[2],
+    );
+    (factor, l)
+}
+
+/// [`cholesky`] of a 3 x 3 matrix with `min_pivot = 0`, written out through the pivots of
+/// `A = T D T^T` ([`pivots3`]): the square roots `l_jj = sqrt(d_j)`, and `1 / l_jj = l_jj / d_j`
+/// and `l_ij = t_ij l_jj`, are independent of one another. The same factor as the
+/// column-by-column loop to rounding (and `a`'s conditioning), and the same refusals.
 #[inline(always)]
 pub(crate) fn cholesky3(a: &Matrix3<Real>) -> Option<Cholesky<3>> {
-    let pivot_ok = |d: Real| d > 0.0 && d.is_finite();
-    let d0 = a[(0, 0)];
-    if !pivot_ok(d0) {
+    let (d, r, t, ok) = pivots3(a);
+    if !(ok[0] && ok[1] && ok[2]) {
         return None;
     }
-    let l00 = math::sqrt(d0);
-    let r0 = 1.0 / l00;
-    let (l10, l20) = (a[(1, 0)] * r0, a[(2, 0)] * r0);
-    let d1 = a[(1, 1)] - l10 * l10;
-    if !pivot_ok(d1) {
-        return None;
-    }
-    let l11 = math::sqrt(d1);
-    let r1 = 1.0 / l11;
-    let l21 = (a[(2, 1)] - l20 * l10) * r1;
-    let d2 = a[(2, 2)] - l20 * l20 - l21 * l21;
-    if !pivot_ok(d2) {
-        return None;
-    }
-    let l22 = math::sqrt(d2);
-    let r2 = 1.0 / l22;
+    let (l, diag) = factor3(&d, &t, &ok);
     Some(Cholesky {
-        l: Matrix3::new(l00, 0.0, 0.0, l10, l11, 0.0, l20, l21, l22),
-        inv: Vector3::new(r0, r1, r2),
+        l,
+        inv: Vector3::new(diag[0] * r[0], diag[1] * r[1], diag[2] * r[2]),
     })
 }
 
 /// Lower-triangular `L` with `L L^T = p` for a symmetric positive semi-definite 3 x 3 `p`
-/// (a pivot that is not positive gives a zero column: exact gyro axes have zero variance).
+/// (a pivot that is not positive gives a zero column: exact gyro axes have zero variance),
+/// through the pivots of `p = T D T^T` ([`pivots3`]).
 #[inline(always)]
 pub(crate) fn psd_cholesky3(p: &Matrix3<Real>) -> Matrix3<Real> {
-    // Written out: column j is left zero when its pivot is not positive and finite.
-    let pivot_ok = |d: Real| d > 0.0 && d.is_finite();
-    let (mut l00, mut l10, mut l20, mut l11, mut l21, mut l22) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    let d0 = p[(0, 0)];
-    if pivot_ok(d0) {
-        l00 = math::sqrt(d0);
-        let r = 1.0 / l00;
-        l10 = p[(1, 0)] * r;
-        l20 = p[(2, 0)] * r;
-    }
-    let d1 = p[(1, 1)] - l10 * l10;
-    if pivot_ok(d1) {
-        l11 = math::sqrt(d1);
-        let r = 1.0 / l11;
-        l21 = (p[(2, 1)] - l20 * l10) * r;
-    }
-    let d2 = p[(2, 2)] - l20 * l20 - l21 * l21;
-    if pivot_ok(d2) {
-        l22 = math::sqrt(d2);
-    }
-    Matrix3::new(l00, 0.0, 0.0, l10, l11, 0.0, l20, l21, l22)
+    let (d, _, t, ok) = pivots3(p);
+    factor3(&d, &t, &ok).0
 }
 
 /// Rank-revealing factor of a symmetric positive semi-definite 6 x 6 matrix `m`:
@@ -385,8 +400,8 @@ mod tests {
         }
     }
 
-    /// The written-out 3 x 3 factorisations against the loops (the same bits) and against
-    /// their definition, on random matrices from positive definite to singular and indefinite.
+    /// The written-out 3 x 3 factorisations against their definition and the loops' refusals,
+    /// on random matrices from positive definite to singular and indefinite.
     #[test]
     fn the_written_out_3x3_factorisations_are_the_loops() {
         let mut state = 0x9e37_79b9_7f4a_7c15u64;
@@ -413,10 +428,21 @@ mod tests {
                 _ => {}
             }
             let looped = cholesky(&a, 0.0);
-            assert_eq!(cholesky3(&a), looped);
-            if let Some(c) = looped {
-                let tol = rounding_tol(1e-13, 64.0) * a.amax();
-                assert!((c.l * c.l.transpose() - a).amax() <= tol);
+            let written = cholesky3(&a);
+            assert_eq!(written.is_some(), looped.is_some(), "{a}");
+            if let (Some(c), Some(w)) = (looped, written) {
+                let tol = rounding_tol(1e-13, 64.0);
+                assert!((c.l * c.l.transpose() - a).amax() <= tol * a.amax());
+                assert!((w.l * w.l.transpose() - a).amax() <= tol * a.amax());
+                // The factor with a positive diagonal is unique: reconstructing `a` to rounding
+                // is being it (to `a`'s conditioning).
+                assert!(
+                    (0..3).all(|j| w.l[(j, j)] > 0.0)
+                        && w.l.upper_triangle() == Matrix3::from_diagonal(&w.l.diagonal())
+                );
+                for j in 0..3 {
+                    assert!((w.inv[j] * w.l[(j, j)] - 1.0).abs() <= tol);
+                }
             }
             let l = psd_cholesky3(&a);
             assert!(l[(0, 1)] == 0.0 && l[(0, 2)] == 0.0 && l[(1, 2)] == 0.0);
