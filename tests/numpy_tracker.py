@@ -11,6 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
+# The Gauss-Newton update ends at a step of this size in units of its posterior covariance
+# (the tracker's tolerance: a hundredth of a standard deviation).
+FILTER_STEP_TOL = 1e-4
+
 
 def _skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
@@ -163,7 +167,7 @@ class NumpyTracker:
             # The step in units of the posterior: step^T H step over [w, wdot] with a, s
             # eliminated = the reduced gradient times the step.
             h_red = big[:6, :6] - big[:6, 6:] @ np.linalg.solve(big[6:, 6:], big[6:, :6])
-            if step[:6] @ h_red @ step[:6] <= 1e-6:
+            if step[:6] @ h_red @ step[:6] <= FILTER_STEP_TOL:
                 break
         return zx, free
 

@@ -35,7 +35,11 @@
 //! H_theta theta = sum_g A_g^T N_cc,g A_g,
 //! ```
 //!
-//! so a Gauss-Newton step costs `O(K)` (`K` clocks) after one pass over the sample. `fdot` is
+//! and, `w_g` being affine in `alpha_g`, each clock's `N_mm,g(w_g)` and `N_mc,g(w_g)` are
+//! polynomials in `alpha_g` (of degree 2 and 1) with the clock's constant tensors as
+//! coefficients: the sums over the clocks of `alpha_g^k` times those tensors, formed once per
+//! sample (`AgeMoments`), give the normal equations at any `x`, so that a Gauss-Newton step
+//! costs the same for any number of clocks after one pass over the sample. `fdot` is
 //! told from `s` by the spread of the ages across the clocks; a weak prior (standard deviation
 //! [`FDOT_PRIOR_SD`]) keeps it determined when all the ages are equal. Without ages (all
 //! zero) the solution is the one of [`super::update`].
@@ -76,12 +80,12 @@
 use alloc::vec;
 use alloc::vec::Vec;
 
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3, Vector6};
+use nalgebra::{SMatrix, SVector, Vector6};
 
 use super::gyro::GYRO_LEN;
-use super::model::{CHANNEL_LEN, Matrix6, SampleSums, Tensors, TrackingModel, sym3};
-use super::update::{Phase, Posterior, STEP_TOL, Saturated};
-use crate::ekf::small::{Cholesky, cholesky, symmetric};
+use super::model::{CHANNEL_LEN, Matrix6, Tensors, TrackingModel, sym3};
+use super::update::{Phase, Posterior, Saturated};
+use crate::ekf::small::{Cholesky, cholesky};
 use crate::error::{Error, Result};
 
 type Vector9 = SVector<f64, 9>;
@@ -219,7 +223,280 @@ pub struct SampleClocks {
     all: Vec<Tensors>,
     subset: Vec<Tensors>,
     raw: Vec<[f64; 13]>,
-    sums: Vec<SampleSums>,
+    /// The tensors of the channels that read, when some do not.
+    total: Tensors,
+    higher: HigherMoments,
+    moments: AgeMoments,
+}
+
+/// The sums over the clocks of `alpha_g^k` times each clock's tensors and sample sums, times
+/// `1 / gamma`: the normal equations at any state from a fixed amount of arithmetic.
+///
+/// With `w_g = w - alpha_g wdot` the clock's `N_mm,g(w_g) = 4 sum_p qs_g[p] f_p(w_g)` has
+/// `f_p(w_g) = f_p(w) - alpha_g f'_p(w, wdot) + alpha_g^2 f_p(wdot)` (`f_p(w) = w_j w_l` for
+/// the pair `p = (j, l)`, `f'_p` its polarisation `w_j wdot_l + wdot_j w_l`), and
+/// `N_mc,g(w_g) = 2 sum_j (w_j - alpha_g wdot_j) T_j,g`. So the age-weighted sums
+///
+/// ```text
+/// M_k = sum_g alpha_g^k N_mm,g(w_g) = 4 sum_p (Q_k f_p(w) - Q_{k+1} f'_p + Q_{k+2} f_p(wdot)),
+/// N_k = sum_g alpha_g^k N_mc,g(w_g) = 2 sum_j (w_j T_{k,j} - wdot_j T_{k+1,j}),
+/// Q_k = sum_g alpha_g^k qs_g (k <= 4),   T_{k,j} = sum_g alpha_g^k T_j,g (k <= 3),
+/// ```
+///
+/// give the blocks of the module's normal equations, `H_xx = [M_0, -M_1; -M_1, M_2]` and
+/// `H_x theta = [N_0, -N_1 S; -N_1, N_2 S]` (`S` the columns of `s`), and with the sample's
+/// `Y = sum_g E_g^T (sum w y M)_g E_g`, `c = sum_g A_g^T (sum w y c)_g` the gradient and the
+/// cost are products with them:
+///
+/// ```text
+/// v_x = 2 Y x - H_x theta theta - H_xx x / 2,
+/// v_theta = c - H_theta theta theta - H_x theta^T x / 2,
+/// J = sum w y^2 - 2 theta . c - 2 x^T Y x + theta^T H_theta theta theta + x^T H_x theta theta
+///     + x^T H_xx x / 4
+/// ```
+///
+/// (the data parts: `x^T E_g^T N_mm,g(w_g) E_g x = w_g^T N_mm,g(w_g) w_g` and so on, clock by
+/// clock).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct AgeMoments {
+    /// `Q_k`, `k = 0..=4`, by entry: `q[e][6 k + p]` is `Q_k[e][p]` (as [`Tensors::qs`]), so
+    /// that the three moments one `M_k` needs are 18 adjacent values.
+    q: [[f64; 30]; 6],
+    /// `T_{k,j}` (3 x 6, column-major), `k = 0..=3`, `j = x, y, z`; of `T_3` only the columns
+    /// of `s` (entries 9..18) are used.
+    t: [[[f64; 18]; 3]; 4],
+    /// The data part of the nuisance block, `sum_g A_g^T N_cc,g A_g`.
+    htt: Matrix9,
+    /// `Y` (6 x 6).
+    ym: Matrix6,
+    /// `c` (9).
+    yc: Vector9,
+    /// `sum w y^2`.
+    yy: f64,
+}
+
+/// The moments of degree at least one, and those of the sample sums, as they are accumulated
+/// over the clocks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct HigherMoments {
+    /// `q[e][6 (k - 1) + p]`, `k = 1..=4`.
+    q: [[f64; 24]; 6],
+    /// `T_{k,j}`, `k = 1..=3` (of `T_3` entries 9..18).
+    t: [[[f64; 18]; 3]; 3],
+    /// `sum_g alpha_g N_cc,g[:, s]` (6 x 3, column-major) and `sum_g alpha_g^2 N_cc,g[s, s]`.
+    g1: [f64; 18],
+    g2: [f64; 9],
+    /// `sum_g alpha_g^k (sum w y M)_g`, `k = 0..=2`; `sum_g alpha_g^k (sum w y c)_g` for
+    /// `k = 0` (six entries) and `k = 1` (the three rows of `s`); `sum w y^2`.
+    ym: [[f64; 6]; 3],
+    yc: [f64; 9],
+    yy: f64,
+}
+
+impl HigherMoments {
+    const ZERO: HigherMoments = HigherMoments {
+        q: [[0.0; 24]; 6],
+        t: [[[0.0; 18]; 3]; 3],
+        g1: [0.0; 18],
+        g2: [0.0; 9],
+        ym: [[0.0; 6]; 3],
+        yc: [0.0; 9],
+        yy: 0.0,
+    };
+
+    /// The moments of one clock (tensors `t`, sums `r`, age `alpha`, times `scale`), written
+    /// (`ADD = false`) or added.
+    #[inline(always)]
+    fn fold<const ADD: bool>(&mut self, t: &Tensors, r: &[f64; 13], alpha: f64, scale: f64) {
+        #[inline(always)]
+        fn put<const ADD: bool>(v: &mut f64, x: f64) {
+            if ADD { *v += x } else { *v = x }
+        }
+        let mut power = [scale; 5];
+        for k in 1..5 {
+            power[k] = power[k - 1] * alpha;
+        }
+        for (dst, src) in self.q.iter_mut().zip(&t.qs) {
+            for k in 0..4 {
+                for p in 0..6 {
+                    put::<ADD>(&mut dst[6 * k + p], power[k + 1] * src[p]);
+                }
+            }
+        }
+        for (k, tk) in self.t.iter_mut().enumerate() {
+            let from = if k == 2 { 9 } else { 0 };
+            for (dst, src) in tk.iter_mut().zip(&t.t) {
+                let src = src.as_slice();
+                for e in from..18 {
+                    put::<ADD>(&mut dst[e], power[k + 1] * src[e]);
+                }
+            }
+        }
+        let n = t.ncc.as_slice();
+        for e in 0..18 {
+            put::<ADD>(&mut self.g1[e], power[1] * n[18 + e]);
+        }
+        for j in 0..3 {
+            for i in 0..3 {
+                put::<ADD>(&mut self.g2[3 * j + i], power[2] * n[6 * (3 + j) + 3 + i]);
+            }
+        }
+        put::<ADD>(&mut self.yy, power[0] * r[0]);
+        for i in 0..6 {
+            put::<ADD>(&mut self.yc[i], power[0] * r[1 + i]);
+            for (y, &a) in self.ym.iter_mut().zip(&power) {
+                put::<ADD>(&mut y[i], a * r[7 + i]);
+            }
+        }
+        for i in 0..3 {
+            put::<ADD>(&mut self.yc[6 + i], power[1] * r[4 + i]);
+        }
+    }
+}
+
+impl AgeMoments {
+    const ZERO: AgeMoments = AgeMoments {
+        q: [[0.0; 30]; 6],
+        t: [[[0.0; 18]; 3]; 4],
+        htt: Matrix9::from_array_storage(nalgebra::ArrayStorage([[0.0; 9]; 9])),
+        ym: Matrix6::from_array_storage(nalgebra::ArrayStorage([[0.0; 6]; 6])),
+        yc: Vector9::from_array_storage(nalgebra::ArrayStorage([[0.0; 9]; 1])),
+        yy: 0.0,
+    };
+
+    /// The moments of the clocks' tensors `groups` (which sum to `total`) and sums `raw`
+    /// (`[sum w y^2, sum w y c, sum w y M]` per clock) with ages `ages`, times `scale`.
+    fn fill(
+        &mut self,
+        h: &mut HigherMoments,
+        total: &Tensors,
+        groups: &[Tensors],
+        raw: &[[f64; 13]],
+        ages: &[f64],
+        scale: f64,
+    ) {
+        // The first clock's terms written, the others' added (no entry is zeroed first).
+        h.fold::<false>(&groups[0], &raw[0], ages[0], scale);
+        for ((t, r), &alpha) in groups.iter().zip(raw).zip(ages).skip(1) {
+            h.fold::<true>(t, r, alpha, scale);
+        }
+        // The zeroth moments are the sums over all clocks.
+        for (dst, (src, hq)) in self.q.iter_mut().zip(total.qs.iter().zip(&h.q)) {
+            for p in 0..6 {
+                dst[p] = scale * src[p];
+            }
+            dst[6..].copy_from_slice(hq);
+        }
+        for j in 0..3 {
+            for (e, v) in self.t[0][j].iter_mut().enumerate() {
+                *v = scale * total.t[j].as_slice()[e];
+            }
+            for k in 0..3 {
+                self.t[k + 1][j] = h.t[k][j];
+            }
+        }
+        // A_g^T N_cc A_g = [N_cc, -alpha N_cc S; -alpha S^T N_cc, alpha^2 S^T N_cc S].
+        for j in 0..6 {
+            for i in 0..6 {
+                self.htt[(i, j)] = scale * total.ncc[(i, j)];
+            }
+        }
+        for j in 0..3 {
+            for i in 0..6 {
+                let v = -h.g1[6 * j + i];
+                self.htt[(i, 6 + j)] = v;
+                self.htt[(6 + j, i)] = v;
+            }
+            for i in 0..3 {
+                self.htt[(6 + i, 6 + j)] = h.g2[3 * j + i];
+            }
+        }
+        self.yy = h.yy;
+        let (y0, y1, y2) = (sym3(&h.ym[0]), sym3(&h.ym[1]), sym3(&h.ym[2]));
+        for j in 0..3 {
+            for i in 0..3 {
+                self.ym[(i, j)] = y0[(i, j)];
+                self.ym[(i, 3 + j)] = -y1[(i, j)];
+                self.ym[(3 + i, j)] = -y1[(i, j)];
+                self.ym[(3 + i, 3 + j)] = y2[(i, j)];
+            }
+        }
+        for i in 0..6 {
+            self.yc[i] = h.yc[i];
+        }
+        for i in 0..3 {
+            self.yc[6 + i] = -h.yc[6 + i];
+        }
+    }
+
+    /// The data blocks at `x`: `(H_xx, H_x theta)` (the type's docs).
+    #[inline]
+    fn blocks(&self, x: &Vector6<f64>) -> (Matrix6, Matrix6x9) {
+        let (w, u) = (&x.as_slice()[..3], &x.as_slice()[3..]);
+        // f_p(w), -f'_p(w, wdot) and f_p(wdot): the terms of f_p(w_g) by power of alpha.
+        let f = [
+            w[0] * w[0],
+            w[1] * w[1],
+            w[2] * w[2],
+            w[1] * w[2],
+            w[0] * w[2],
+            w[0] * w[1],
+            -2.0 * w[0] * u[0],
+            -2.0 * w[1] * u[1],
+            -2.0 * w[2] * u[2],
+            -(w[1] * u[2] + u[1] * w[2]),
+            -(w[0] * u[2] + u[0] * w[2]),
+            -(w[0] * u[1] + u[0] * w[1]),
+            u[0] * u[0],
+            u[1] * u[1],
+            u[2] * u[2],
+            u[1] * u[2],
+            u[0] * u[2],
+            u[0] * u[1],
+        ];
+        let mut e = [[0.0; 6]; 3];
+        for (i, q) in self.q.iter().enumerate() {
+            for (k, ek) in e.iter_mut().enumerate() {
+                let mut s = 0.0;
+                for (a, b) in q[6 * k..6 * k + 18].iter().zip(&f) {
+                    s += a * b;
+                }
+                ek[i] = 4.0 * s;
+            }
+        }
+        let mut n = [[0.0; 18]; 3];
+        for (k, nk) in n.iter_mut().enumerate() {
+            let (t0, t1) = (&self.t[k], &self.t[k + 1]);
+            let from = if k == 2 { 9 } else { 0 };
+            for i in from..18 {
+                nk[i] = 2.0
+                    * (w[0] * t0[0][i] + w[1] * t0[1][i] + w[2] * t0[2][i]
+                        - u[0] * t1[0][i]
+                        - u[1] * t1[1][i]
+                        - u[2] * t1[2][i]);
+            }
+        }
+        let m = [sym3(&e[0]), sym3(&e[1]), sym3(&e[2])];
+        let mut hxx = Matrix6::zeros();
+        let mut hxt = Matrix6x9::zeros();
+        for j in 0..3 {
+            for i in 0..3 {
+                hxx[(i, j)] = m[0][(i, j)];
+                hxx[(i, 3 + j)] = -m[1][(i, j)];
+                hxx[(3 + i, j)] = -m[1][(i, j)];
+                hxx[(3 + i, 3 + j)] = m[2][(i, j)];
+                hxt[(i, 6 + j)] = -n[1][3 * (3 + j) + i];
+                hxt[(3 + i, 6 + j)] = n[2][3 * (3 + j) + i];
+            }
+        }
+        for j in 0..6 {
+            for i in 0..3 {
+                hxt[(i, j)] = n[0][3 * j + i];
+                hxt[(3 + i, j)] = -n[1][3 * j + i];
+            }
+        }
+        (hxx, hxt)
+    }
 }
 
 impl SampleClocks {
@@ -251,17 +528,14 @@ impl SampleClocks {
         let all: Vec<Tensors> = (0..n_clocks)
             .map(|g| model.tensors(|k| clock[k] == g))
             .collect();
-        let zero = SampleSums {
-            yc: Vector6::zeros(),
-            ym: Matrix3::zeros(),
-            yy: 0.0,
-        };
         Ok(SampleClocks {
             clock: clock.to_vec(),
             subset: all.clone(),
             all,
             raw: vec![[0.0; 13]; n_clocks],
-            sums: vec![zero; n_clocks],
+            total: *model.all(),
+            higher: HigherMoments::ZERO,
+            moments: AgeMoments::ZERO,
         })
     }
 
@@ -300,35 +574,41 @@ impl SampleClocks {
                 acc[7 + i] += wy * row[7 + i];
             }
         }
-        for (s, r) in self.sums.iter_mut().zip(&self.raw) {
-            *s = SampleSums {
-                yc: Vector6::from_column_slice(&r[1..7]),
-                ym: sym3(&r[7..13]),
-                yy: r[0],
-            };
-        }
         if !complete {
             let clock = &self.clock;
             for (g, t) in self.subset.iter_mut().enumerate() {
                 *t = model.tensors(|k| clock[k] == g && y[k].is_finite());
             }
+            self.total = model.tensors(|k| y[k].is_finite());
         }
         complete
     }
 
-    /// The setup of one sample `y` with the clocks' ages `ages` (s).
+    /// The setup of one sample `y` with the clocks' ages `ages` (s): the clocks folded into
+    /// the moments of their ages ([`AgeMoments`]), once per sample.
     pub(crate) fn setup<'a, B: AsRef<[f64]>>(
         &'a mut self,
         model: &TrackingModel<B>,
         y: &[f64],
-        ages: &'a [f64],
+        ages: &[f64],
         options: AgedOptions<'a>,
     ) -> AgedSetup<'a> {
         let complete = self.prepare(model, y);
-        AgedSetup {
-            groups: if complete { &self.all } else { &self.subset },
-            sums: &self.sums,
+        let (total, groups) = if complete {
+            (model.all(), &self.all)
+        } else {
+            (&self.total, &self.subset)
+        };
+        self.moments.fill(
+            &mut self.higher,
+            total,
+            groups,
+            &self.raw,
             ages,
+            options.scale,
+        );
+        AgedSetup {
+            moments: &self.moments,
             options,
         }
     }
@@ -344,56 +624,25 @@ pub(crate) struct AgedOptions<'a> {
     pub(crate) gyro: &'a StateInformation,
     pub(crate) iterations: u32,
     pub(crate) damping: f64,
+    /// The step that ends the iteration ([`super::update::FILTER_STEP_TOL`],
+    /// [`super::update::STEP_TOL`]).
+    pub(crate) step_tol: f64,
 }
 
-/// One sample's per-clock tensors and sums, ages and weights.
+/// One sample's moments of the ages ([`AgeMoments`]) and weights.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct AgedSetup<'a> {
-    groups: &'a [Tensors],
-    sums: &'a [SampleSums],
-    ages: &'a [f64],
+    moments: &'a AgeMoments,
     options: AgedOptions<'a>,
-}
-
-/// `theta_g = [a; s - alpha fdot]`.
-#[inline]
-fn clock_theta(theta: &Vector9, alpha: f64) -> Vector6<f64> {
-    Vector6::new(
-        theta[0],
-        theta[1],
-        theta[2],
-        theta[3] - alpha * theta[6],
-        theta[4] - alpha * theta[7],
-        theta[5] - alpha * theta[8],
-    )
 }
 
 impl AgedSetup<'_> {
     /// The nuisance block `H_theta theta` (constant within a sample).
     pub(crate) fn nuisance_block(&self) -> Matrix9 {
-        let o = &self.options;
-        let mut h = Matrix9::zeros();
-        for (t, &alpha) in self.groups.iter().zip(self.ages) {
-            let n = t.ncc * o.scale;
-            for i in 0..6 {
-                for j in 0..6 {
-                    h[(i, j)] += n[(i, j)];
-                }
-                for j in 0..3 {
-                    let v = -alpha * n[(i, 3 + j)];
-                    h[(i, 6 + j)] += v;
-                    h[(6 + j, i)] += v;
-                }
-            }
-            for i in 0..3 {
-                for j in 0..3 {
-                    h[(6 + i, 6 + j)] += alpha * alpha * n[(3 + i, 3 + j)];
-                }
-            }
-        }
+        let mut h = self.moments.htt;
         let prior = 1.0 / (FDOT_PRIOR_SD * FDOT_PRIOR_SD);
         for i in 0..3 {
-            h[(i, i)] += o.nuisance;
+            h[(i, i)] += self.options.nuisance;
             h[(6 + i, 6 + i)] += prior;
         }
         h
@@ -401,13 +650,13 @@ impl AgedSetup<'_> {
 
     /// The data part of the cost at `x`, `theta`, in units of the sample's noise.
     pub(crate) fn data_cost(&self, x: &Vector6<f64>, theta: &Vector9) -> f64 {
-        let w = Vector3::new(x[0], x[1], x[2]);
-        let u = Vector3::new(x[3], x[4], x[5]);
-        let mut j = 0.0;
-        for ((t, s), &alpha) in self.groups.iter().zip(self.sums).zip(self.ages) {
-            j += t.cost(s, &(w - u * alpha), &clock_theta(theta, alpha));
-        }
-        (j * self.options.scale).max(0.0)
+        let m = self.moments;
+        let (hxx, hxt) = m.blocks(x);
+        let j = m.yy - 2.0 * theta.dot(&m.yc) - 2.0 * x.dot(&(m.ym * x))
+            + theta.dot(&(m.htt * theta))
+            + x.dot(&(hxt * theta))
+            + 0.25 * x.dot(&(hxx * x));
+        j.max(0.0)
     }
 
     /// The normal equations at `x`, `theta`: `(H_xx, H_x theta, v_x, v_theta)`.
@@ -419,54 +668,19 @@ impl AgedSetup<'_> {
         theta: &Vector9,
     ) -> (Matrix6, Matrix6x9, Vector6<f64>, Vector9) {
         let o = &self.options;
-        let w = Vector3::new(x[0], x[1], x[2]);
-        let u = Vector3::new(x[3], x[4], x[5]);
-        let mut hxx = prior_info + o.gyro.information;
-        let mut hxt = Matrix6x9::zeros();
-        let mut vx = o.gyro.weighted - o.gyro.information * x - prior_info * (x - x0);
-        let mut vt = Vector9::zeros();
-        for ((t, s), &alpha) in self.groups.iter().zip(self.sums).zip(self.ages) {
-            let wg = w - u * alpha;
-            let tg = clock_theta(theta, alpha);
-            let nmc = t.nmc(&wg) * o.scale;
-            let nmm = t.nmm(&wg) * o.scale;
-            let vw = s.ym * wg * (2.0 * o.scale) - nmc * tg - nmm * wg * 0.5;
-            let vtg = s.yc * o.scale - t.ncc * tg * o.scale - nmc.transpose() * wg * 0.5;
-            for i in 0..3 {
-                vx[i] += vw[i];
-                vx[3 + i] -= alpha * vw[i];
-            }
-            for i in 0..6 {
-                vt[i] += vtg[i];
-            }
-            for i in 0..3 {
-                vt[6 + i] -= alpha * vtg[3 + i];
-            }
-            for i in 0..3 {
-                for j in 0..3 {
-                    let m = nmm[(i, j)];
-                    hxx[(i, j)] += m;
-                    hxx[(i, 3 + j)] -= alpha * m;
-                    hxx[(3 + i, j)] -= alpha * m;
-                    hxx[(3 + i, 3 + j)] += alpha * alpha * m;
-                }
-                for j in 0..6 {
-                    let m = nmc[(i, j)];
-                    hxt[(i, j)] += m;
-                    hxt[(3 + i, j)] -= alpha * m;
-                }
-                for j in 0..3 {
-                    let m = -alpha * nmc[(i, 3 + j)];
-                    hxt[(i, 6 + j)] += m;
-                    hxt[(3 + i, 6 + j)] -= alpha * m;
-                }
-            }
-        }
+        let m = self.moments;
+        let (data, mut hxt) = m.blocks(x);
+        let mut hxx = prior_info + o.gyro.information + data;
+        let mut vx = o.gyro.weighted - o.gyro.information * x - prior_info * (x - x0)
+            + m.ym * x * 2.0
+            - hxt * theta
+            - data * x * 0.5;
+        let mut vt = m.yc - m.htt * theta - hxt.transpose() * x * 0.5;
         // The tie of the sample's angular acceleration to the state's, and the prior on fdot.
         let nu = o.nuisance;
         let prior = 1.0 / (FDOT_PRIOR_SD * FDOT_PRIOR_SD);
         for i in 0..3 {
-            let d = (theta[i] - u[i]) * nu;
+            let d = (theta[i] - x[3 + i]) * nu;
             vx[3 + i] += d;
             vt[i] -= d;
             vt[6 + i] -= prior * theta[6 + i];
@@ -506,13 +720,21 @@ pub(crate) fn update_aged(
             saturated.reflect(&mut x);
         }
         let (hxx, hxt, vx, vt) = s.normal(prior_info, x0, &x, &theta);
-        // K^{-1} H_theta x and K^{-1} v_theta.
-        let mut kc: SMatrix<f64, 9, 6> = hxt.transpose();
-        k.solve(&mut kc);
-        let mut kv = vt;
-        k.solve(&mut kv);
-        let mut h = symmetric(&(hxx - hxt * kc));
-        let mut v = vx - hxt * kv;
+        // With K = L L^T, G = L^{-1} H_theta x and g = L^{-1} v_theta: the reduced system is
+        // H_xx - G^T G, v_x - G^T g, and the nuisance step L^{-T} (g - G dx).
+        let mut gc: SMatrix<f64, 9, 6> = hxt.transpose();
+        k.solve_lower(&mut gc);
+        let mut gv = vt;
+        k.solve_lower(&mut gv);
+        let mut h = hxx;
+        for j in 0..6 {
+            for i in j..6 {
+                let e = hxx[(i, j)] - gc.column(i).dot(&gc.column(j));
+                h[(i, j)] = e;
+                h[(j, i)] = e;
+            }
+        }
+        let mut v = vx - gc.transpose() * gv;
         // The saturated gyros' bounds (rows in `x` only) steer the step, not the covariance.
         free = None;
         if let Some((hb, vb)) = phase.bounded.then(|| saturated.active(&x)).flatten() {
@@ -523,15 +745,15 @@ pub(crate) fn update_aged(
         let c = cholesky(&h, 0.0)?;
         let mut dx = v;
         c.solve(&mut dx);
-        let mut dt = vt - hxt.transpose() * dx;
-        k.solve(&mut dt);
+        let mut dt = gv - gc * dx;
+        k.solve_lower_transpose(&mut dt);
         x += dx;
         theta += dt;
         factor = Some(c);
         if !(x.iter().all(|v| v.is_finite()) && theta.iter().all(|v| v.is_finite())) {
             return None;
         }
-        if dx.dot(&v) <= STEP_TOL {
+        if dx.dot(&v) <= s.options.step_tol {
             phase.converged();
         }
     }

@@ -75,7 +75,7 @@ proptest! {
         let th = Vector9::from_fn(|i, _| match i { 0..3 => 400.0 * u(), 3..6 => 10.0 * u(), _ => 3000.0 * u() });
         let mut y: Vec<f64> = (0..n).map(|k| aged_output(&pos[k], &dir[k], ages[clock[k]], &x, &th) + 0.05 * u()).collect();
         y[3] = f64::NAN;
-        let opts = AgedOptions { scale: 0.7, nuisance: 0.0, gyro: &StateInformation::NONE, iterations: 1, damping: 0.0 };
+        let opts = AgedOptions { scale: 0.7, nuisance: 0.0, gyro: &StateInformation::NONE, iterations: 1, damping: 0.0, step_tol: 0.0 };
         let setup = clocks.setup(&model, &y, &ages, opts);
         let (hxx, hxt, vx, vt) = setup.normal(&Matrix6::zeros(), &x, &x, &th);
         let h = 1e-6;
@@ -405,4 +405,160 @@ fn a_clipped_gyro_read_at_its_age_keeps_the_rate_on_its_side() {
         (bounded.fixed_rows::<3>(0) - w).amax() < 1e-3 * w.norm(),
         "{bounded} vs {w}"
     );
+}
+
+/// The aged normal equations assembled clock by clock (each clock's tensors of
+/// [`super::model`] at its own `w_g = w - alpha_g wdot`, `theta_g = [a; s - alpha_g fdot]`,
+/// carried through `E_g`, `A_g`): `(H_xx, H_x theta, v_x, v_theta, H_theta theta, cost)`.
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn normal_by_clock(
+    model: &TrackingModel<Vec<f64>>,
+    clock: &[usize],
+    ages: &[f64],
+    y: &[f64],
+    o: &AgedOptions<'_>,
+    prior_info: &Matrix6,
+    x0: &Vector6<f64>,
+    x: &Vector6<f64>,
+    theta: &Vector9,
+) -> (
+    Matrix6,
+    nalgebra::SMatrix<f64, 6, 9>,
+    Vector6<f64>,
+    Vector9,
+    nalgebra::SMatrix<f64, 9, 9>,
+    f64,
+) {
+    let w = Vector3::new(x[0], x[1], x[2]);
+    let u = Vector3::new(x[3], x[4], x[5]);
+    let mut hxx = prior_info + o.gyro.information;
+    let mut hxt = nalgebra::SMatrix::<f64, 6, 9>::zeros();
+    let mut htt = nalgebra::SMatrix::<f64, 9, 9>::zeros();
+    let mut vx = o.gyro.weighted - o.gyro.information * x - prior_info * (x - x0);
+    let mut vt = Vector9::zeros();
+    let mut cost = 0.0;
+    for (g, &alpha) in ages.iter().enumerate() {
+        let used = |k: usize| clock[k] == g && y[k].is_finite();
+        let t = model.tensors(used);
+        let s = model.sums(y, used);
+        let wg = w - u * alpha;
+        let tg = Vector6::new(
+            theta[0],
+            theta[1],
+            theta[2],
+            theta[3] - alpha * theta[6],
+            theta[4] - alpha * theta[7],
+            theta[5] - alpha * theta[8],
+        );
+        // E_g = [I, -alpha I] (3 x 6), A_g = [I6, -alpha S] (6 x 9).
+        let mut e = nalgebra::SMatrix::<f64, 3, 6>::zeros();
+        let mut a = nalgebra::SMatrix::<f64, 6, 9>::zeros();
+        for i in 0..3 {
+            e[(i, i)] = 1.0;
+            e[(i, 3 + i)] = -alpha;
+            a[(3 + i, 6 + i)] = -alpha;
+        }
+        for i in 0..6 {
+            a[(i, i)] = 1.0;
+        }
+        let nmc = t.nmc(&wg) * o.scale;
+        let nmm = t.nmm(&wg) * o.scale;
+        let vw = s.ym * wg * (2.0 * o.scale) - nmc * tg - nmm * wg * 0.5;
+        let vtg = s.yc * o.scale - t.ncc * tg * o.scale - nmc.transpose() * wg * 0.5;
+        vx += e.transpose() * vw;
+        vt += a.transpose() * vtg;
+        hxx += e.transpose() * nmm * e;
+        hxt += e.transpose() * nmc * a;
+        htt += a.transpose() * t.ncc * a * o.scale;
+        cost += t.cost(&s, &wg, &tg) * o.scale;
+    }
+    let nu = o.nuisance;
+    let prior = 1.0 / (super::age::FDOT_PRIOR_SD * super::age::FDOT_PRIOR_SD);
+    for i in 0..3 {
+        let d = (theta[i] - u[i]) * nu;
+        vx[3 + i] += d;
+        vt[i] -= d;
+        vt[6 + i] -= prior * theta[6 + i];
+        hxx[(3 + i, 3 + i)] += nu;
+        hxt[(3 + i, i)] -= nu;
+        htt[(i, i)] += nu;
+        htt[(6 + i, 6 + i)] += prior;
+    }
+    if o.damping > 0.0 {
+        for i in 0..3 {
+            hxx[(i, i)] += o.damping * hxx[(i, i)].abs().max(1e-300);
+        }
+    }
+    (hxx, hxt, vx, vt, htt, cost.max(0.0))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The normal equations from the moments of the ages equal the clock-by-clock assembly to
+    /// round-off, for random layouts, numbers of clocks, ages (some equal, some zero), missing
+    /// channels, gyro information, priors and states.
+    #[test]
+    fn the_moments_of_the_ages_give_the_clock_by_clock_normal_equations(
+        seed in any::<u64>(),
+        n in 10usize..30,
+        n_clocks in 1usize..9,
+        missing in 0usize..4,
+        damped in any::<bool>(),
+    ) {
+        let mut u = uniform(seed);
+        let pos: Vec<[f64; 3]> = (0..n).map(|_| [0.03 * u(), 0.03 * u(), 0.01 * u()]).collect();
+        let dir: Vec<[f64; 3]> = (0..n).map(|_| [u(), u(), u() + 1.5]).collect();
+        let sigma: Vec<f64> = (0..n).map(|_| 0.04 + 0.02 * u()).collect();
+        let clock: Vec<usize> = (0..n).map(|k| (k + (seed as usize % 3)) % n_clocks).collect();
+        let mut ages: Vec<f64> = (0..n_clocks).map(|_| 5e-4 * (1.0 + u())).collect();
+        ages[0] = 0.0;
+        if n_clocks > 2 {
+            ages[2] = ages[1];
+        }
+        let model = TrackingModel::new(&pos, &dir, &sigma).unwrap();
+        let mut clocks = SampleClocks::new(&model, &clock, n_clocks).unwrap();
+        let mut y: Vec<f64> = (0..n).map(|_| 20.0 * u()).collect();
+        for j in 0..missing {
+            y[(7 * j + 3) % n] = f64::NAN;
+        }
+        let x = Vector6::from_fn(|i, _| if i < 3 { 30.0 * u() } else { 800.0 * u() });
+        let x0 = x + Vector6::from_fn(|_, _| u());
+        let th = Vector9::from_fn(|i, _| match i { 0..3 => 400.0 * u(), 3..6 => 20.0 * u(), _ => 3000.0 * u() });
+        let b = Matrix6::from_fn(|_, _| u());
+        let prior_info = b * b.transpose() + Matrix6::identity();
+        let mut gyro = StateInformation::NONE;
+        let e = Vector6::new(u(), u(), u(), -3e-4 * u(), -3e-4 * u(), -3e-4 * u());
+        gyro.information = e * e.transpose() * 25.0;
+        gyro.weighted = e * (25.0 * 7.0 * u());
+        let opts = AgedOptions {
+            scale: 0.3 + u().abs(),
+            nuisance: 1e-5 * (1.0 + u().abs()),
+            gyro: &gyro,
+            iterations: 1,
+            damping: if damped { 1e-9 } else { 0.0 },
+            step_tol: 0.0,
+        };
+        let (hxx0, hxt0, vx0, vt0, htt0, cost0) =
+            normal_by_clock(&model, &clock, &ages, &y, &opts, &prior_info, &x0, &x, &th);
+        let setup = clocks.setup(&model, &y, &ages, opts);
+        let (hxx, hxt, vx, vt) = setup.normal(&prior_info, &x0, &x, &th);
+        let htt = setup.nuisance_block();
+        let cost = setup.data_cost(&x, &th);
+        let close = |a: &[f64], b: &[f64], what: &str| -> Result<(), TestCaseError> {
+            let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (i, (p, q)) in a.iter().zip(b).enumerate() {
+                prop_assert!((p - q).abs() <= 1e-12 * scale, "{} [{}]: {} vs {}", what, i, p, q);
+            }
+            Ok(())
+        };
+        close(hxx.as_slice(), hxx0.as_slice(), "H_xx")?;
+        close(hxt.as_slice(), hxt0.as_slice(), "H_x theta")?;
+        close(htt.as_slice(), htt0.as_slice(), "H_theta theta")?;
+        close(vx.as_slice(), vx0.as_slice(), "v_x")?;
+        close(vt.as_slice(), vt0.as_slice(), "v_theta")?;
+        // The cost is a difference of large terms: round-off relative to its largest one.
+        let big = y.iter().filter(|v| v.is_finite()).map(|v| v * v / (0.02 * 0.02)).sum::<f64>();
+        prop_assert!((cost - cost0).abs() <= 1e-12 * big, "{} vs {}", cost, cost0);
+    }
 }

@@ -327,6 +327,7 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
                 gyro,
                 iterations: self.options.iterations,
                 damping: 0.0,
+                step_tol: super::update::FILTER_STEP_TOL,
             };
             information(&prior_p).and_then(|info| update(&setup, &prior, &info, &prior))
         } else {
@@ -371,6 +372,7 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
                 gyro,
                 iterations: self.options.iterations,
                 damping: 0.0,
+                step_tol: super::update::FILTER_STEP_TOL,
             };
             let setup = clocks.setup(&self.model, y, ages, options);
             information(&prior_p)
@@ -553,6 +555,7 @@ pub fn snapshot<B: AsRef<[f64]>>(
         gyro,
         iterations,
         damping: 1e-9,
+        step_tol: super::update::STEP_TOL,
     };
     Ok(update(&setup, start, &Matrix6::zeros(), start)
         .map(|p| (p.x, p.covariance, p.residual / (n_used - 9) as f64)))
@@ -605,6 +608,7 @@ pub fn snapshot_aged<B: AsRef<[f64]>>(
         gyro,
         iterations,
         damping: 1e-9,
+        step_tol: super::update::STEP_TOL,
     };
     let setup = clocks.setup(model, y, ages, options);
     let dof = n_used.saturating_sub(12).max(1) as f64;

@@ -10,7 +10,7 @@ use super::filter::{NoiseModel, RateTracker, TrackerOptions, snapshot, track_fla
 use super::gyro::{gyro_information, gyro_row};
 use super::model::{Matrix6, TrackingModel};
 use super::series::{Samples, plane_mirror, snapshot_series, track};
-use super::update::{GyroInformation, Saturated, UpdateSetup};
+use super::update::{FILTER_STEP_TOL, GyroInformation, Saturated, UpdateSetup, update};
 use crate::ekf::small::cholesky;
 
 /// The output of a channel from Eqs. 1-2: `d . (s + a x r + w x (w x r))`.
@@ -107,9 +107,59 @@ proptest! {
             gyro: &GyroInformation::NONE,
             iterations: 1,
             damping: 0.0,
+            step_tol: 0.0,
         };
         let c = super::update::data_cost(&setup, &w, &theta);
         prop_assert!((c - cost).abs() < 1e-6 * (1.0 + cost), "{} vs {}", c, cost);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The tracker's update stopped at [`FILTER_STEP_TOL`] is within that tolerance (in units
+    /// of the posterior covariance) of the update iterated to round-off, from priors a
+    /// fraction of a standard deviation to a few away, and its covariance is the converged
+    /// one to a few per mille.
+    #[test]
+    fn the_update_stopped_at_the_filter_tolerance_is_the_converged_one(
+        seed in any::<u64>(),
+        off in 0.1f64..3.0,
+    ) {
+        let mut u = uniform(seed);
+        let (pos, dir) = corners([0.0095, 0.0095, 0.003]);
+        let model = TrackingModel::new(&pos, &dir, &[0.04; 24]).unwrap();
+        let w = Vector3::new(15.0 * u(), 15.0 * u(), 10.0 * u() + 12.0);
+        let a = Vector3::new(300.0 * u(), 300.0 * u(), 300.0 * u());
+        let s = Vector3::new(3.0 * u(), 3.0 * u(), -9.81);
+        let y: Vec<f64> = (0..24).map(|k| output(&pos[k], &dir[k], &w, &a, &s) + 0.5 * u()).collect();
+        let sums = model.sums(&y, |_| true);
+        // A prior of sd 1 rad/s and 300 rad/s^2, its mean `off` sd from the truth.
+        let sd = [1.0, 1.0, 1.0, 300.0, 300.0, 300.0];
+        let mut prior_info = Matrix6::zeros();
+        let mut x0 = Vector6::new(w.x, w.y, w.z, a.x, a.y, a.z);
+        for i in 0..6 {
+            prior_info[(i, i)] = 1.0 / (sd[i] * sd[i]);
+            x0[i] += off * sd[i] * u();
+        }
+        let setup = |step_tol: f64, iterations: u32| UpdateSetup {
+            tensors: model.all(),
+            sums: &sums,
+            scale: 1.0 / 150.0,
+            nuisance: 1.0 / (300.0 * 300.0),
+            gyro: &GyroInformation::NONE,
+            iterations,
+            damping: 0.0,
+            step_tol,
+        };
+        let loose = update(&setup(FILTER_STEP_TOL, 3), &x0, &prior_info, &x0).unwrap();
+        let exact = update(&setup(0.0, 60), &x0, &prior_info, &x0).unwrap();
+        let info = cholesky(&exact.covariance, 0.0).unwrap().inverse();
+        let e = loose.x - exact.x;
+        let distance = (e.transpose() * info * e)[0];
+        prop_assert!(distance <= FILTER_STEP_TOL, "{} (x {} vs {})", distance, loose.x, exact.x);
+        let dp = (loose.covariance - exact.covariance).amax() / exact.covariance.amax();
+        prop_assert!(dp < 5e-3, "{}", dp);
     }
 }
 
@@ -346,6 +396,14 @@ proptest! {
             bounds.push(&e, 1.0 + u().abs(), 2.0 * u());
         }
         let x = Vector6::from_fn(|_, _| 2.0 * u());
+        // The differences below are exact where no bound switches within their stencils (steps
+        // of at most 1e-4 along two axes): a point that close to a bound's plane is another
+        // case's.
+        let s = 1e-4;
+        prop_assume!(bounds.rows[..bounds.len].iter().all(|r| {
+            let e = Vector6::from_column_slice(&r[..6]);
+            (r[7] - e.dot(&x)).abs() > 4.0 * s * e.amax()
+        }));
         let cost = |x: &Vector6<f64>| -> f64 {
             bounds.rows[..bounds.len]
                 .iter()
@@ -362,7 +420,6 @@ proptest! {
             for j in 0..6 {
                 // Half the mixed second difference of the cost (exact for the piecewise
                 // quadratic where no bound switches within the stencil).
-                let s = 1e-4;
                 let mut a = Vector6::zeros();
                 a[i] = s;
                 let mut b = Vector6::zeros();

@@ -159,6 +159,8 @@ pub(crate) struct UpdateSetup<'a> {
     /// Levenberg-Marquardt damping relative to the diagonal of the rate block (0 in the
     /// filter, whose prior regularises the step).
     pub(crate) damping: f64,
+    /// The step that ends the iteration ([`FILTER_STEP_TOL`], [`STEP_TOL`]).
+    pub(crate) step_tol: f64,
 }
 
 /// The result of an update.
@@ -343,7 +345,7 @@ pub(crate) fn update(
         }
         // The step's size in units of the posterior's uncertainty (dx^T H dx = dx^T v): the
         // cost would fall by half of it.
-        if dx.dot(&r.v) <= STEP_TOL {
+        if dx.dot(&r.v) <= s.step_tol {
             phase.converged();
         }
     }
@@ -410,5 +412,14 @@ impl Phase {
 }
 
 /// A Gauss-Newton step whose squared size in units of the posterior covariance is below this
-/// ends the iteration (the step is a small fraction of a standard deviation).
+/// ends the iteration (the step is a small fraction of a standard deviation): the snapshot
+/// solution's tolerance.
 pub const STEP_TOL: f64 = 1e-6;
+
+/// The same for the tracker's update, whose iteration starts at the prediction: a step of
+/// `dx^T H dx` below this is at most a hundredth of a posterior standard deviation, and what
+/// the next one would add is of the order of its square (the iteration converges
+/// quadratically where the channels fit). On hand-like motion at 62.5 Hz the steps from the
+/// prediction are about `1e-2..3e-1`, `1e-5..1e-4`, `1e-9..1e-7` in these units: the second
+/// ends the iteration, where [`STEP_TOL`] took a third.
+pub const FILTER_STEP_TOL: f64 = 1e-4;
