@@ -9,7 +9,7 @@ use pyo3::prelude::*;
 
 use crate::convert::{fixed_rows, row_major, vec1};
 use crate::errors::{CoreError, invalid};
-use crate::guard::{bytes_of, check_memory, g, guard};
+use crate::guard::{Signals, bytes_of, check_memory, g, guard};
 
 /// Clocks fitted to a recording: the model (period, t0, rate, phase, drift knots), the
 /// standard deviations, the per-window phases and the residual power with and without ages.
@@ -111,7 +111,7 @@ fn data(
 }
 
 /// Fits rates and phases (and the drift) of the clocks; see `gfimu_core::timing::fit_clocks`.
-/// Releases the GIL.
+/// Releases the GIL; Ctrl-C stops it.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
 #[pyo3(signature = (t, y, valid, common, directions, clock, start_from, ridge, period, rate_min, rate_max, rate_step, window, rounds))]
@@ -152,15 +152,15 @@ fn fit_clocks(
             rounds,
             ..ClockOptions::default()
         };
-        let f = py
-            .detach(|| timing::fit_clocks(&d, &opts))
-            .map_err(CoreError)?;
+        let mut signals = Signals::new();
+        let r = py.detach(|| timing::fit_clocks_with(&d, &opts, &mut || signals.keep_going()));
+        let f = signals.result(r)?;
         Ok(result(py, f))
     })
 }
 
 /// Tracks phases and drift from known rate offsets; see `gfimu_core::timing::track_clocks`.
-/// Releases the GIL.
+/// Releases the GIL; Ctrl-C stops it.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
 #[pyo3(signature = (t, y, valid, common, directions, clock, ridge, offsets, common_rate, period, window, common_rate_span))]
@@ -188,9 +188,11 @@ fn track_clocks(
             ..ClockOptions::default()
         };
         let off = vec1(&offsets);
-        let f = py
-            .detach(|| timing::track_clocks(&d, &off, common_rate, &opts))
-            .map_err(CoreError)?;
+        let mut signals = Signals::new();
+        let r = py.detach(|| {
+            timing::track_clocks_with(&d, &off, common_rate, &opts, &mut || signals.keep_going())
+        });
+        let f = signals.result(r)?;
         Ok(result(py, f))
     })
 }

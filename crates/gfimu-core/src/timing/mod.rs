@@ -64,6 +64,7 @@ use nalgebra::{DMatrix, Matrix3, Vector3};
 
 use crate::detail;
 use crate::error::{Error, Result};
+use crate::interrupt::{CHECK_EVERY, KeepGoing, check, never};
 
 type Vec3 = Vector3<f64>;
 type Mat3 = Matrix3<f64>;
@@ -785,7 +786,13 @@ fn lines(
 /// Refines `model` per window: each clock's phase offset in each window (a local search),
 /// then per clock a line (rate and phase) and the common drift through the windows' offsets;
 /// the standard deviations from the scatter about the line and drift.
-fn refine(data: &ClockData, mut model: ClockModel, opts: &ClockOptions, span: f64) -> ClockFit {
+fn refine(
+    data: &ClockData,
+    mut model: ClockModel,
+    opts: &ClockOptions,
+    span: f64,
+    keep_going: KeepGoing<'_>,
+) -> Result<ClockFit> {
     let k = data.k;
     let wins = windows(data, opts.window);
     let nw = wins.len();
@@ -793,6 +800,7 @@ fn refine(data: &ClockData, mut model: ClockModel, opts: &ClockOptions, span: f6
     for _ in 0..2 {
         let ages = model_ages(&model, &data.t);
         for (w, (_, recs)) in wins.iter().enumerate() {
+            check(keep_going)?;
             let mut local = ages.clone();
             for _sweep in 0..2 {
                 for c in 0..k {
@@ -821,7 +829,7 @@ fn refine(data: &ClockData, mut model: ClockModel, opts: &ClockOptions, span: f6
     let ages = model_ages(&model, &data.t);
     let records = data.valid.iter().filter(|&&b| b).count();
     let window_phase = phase;
-    ClockFit {
+    Ok(ClockFit {
         rate_std: fits.iter().map(|f| f.2).collect(),
         phase_std: fits.iter().map(|f| f.3).collect(),
         residual: (
@@ -832,7 +840,7 @@ fn refine(data: &ClockData, mut model: ClockModel, opts: &ClockOptions, span: f6
         window_phase,
         model,
         records,
-    }
+    })
 }
 
 /// Fits the clocks' rates and phases (and the drift) to data whose first guess of the rate of
@@ -848,6 +856,18 @@ fn refine(data: &ClockData, mut model: ClockModel, opts: &ClockOptions, span: f6
 /// # Errors
 /// Bad options; no usable record.
 pub fn fit_clocks(data: &ClockData, opts: &ClockOptions) -> Result<ClockFit> {
+    fit_clocks_with(data, opts, &mut never())
+}
+
+/// [`fit_clocks`], calling `keep_going` between slices of the work ([`crate::interrupt`]).
+///
+/// # Errors
+/// As [`fit_clocks`]; [`Error::Interrupted`] when `keep_going` says stop.
+pub fn fit_clocks_with(
+    data: &ClockData,
+    opts: &ClockOptions,
+    keep_going: KeepGoing<'_>,
+) -> Result<ClockFit> {
     opts.check()?;
     let k = data.k;
     let n = data.n();
@@ -883,7 +903,15 @@ pub fn fit_clocks(data: &ClockData, opts: &ClockOptions) -> Result<ClockFit> {
                 let fine = opts.rate_step / 20.0;
                 (model.rate[c] - 20.0 * fine, fine, 41)
             };
-            let (rate, phase) = circular_fit(&data.t, &used, &obs, &wt, p, t0, lo, step, count);
+            let (rate, phase) = circular_fit(
+                &data.t,
+                &used,
+                &obs,
+                &wt,
+                (p, t0),
+                (lo, step, count),
+                keep_going,
+            )?;
             model.rate[c] = rate;
             model.phase[c] = phase;
             for &r in &used {
@@ -894,23 +922,21 @@ pub fn fit_clocks(data: &ClockData, opts: &ClockOptions) -> Result<ClockFit> {
             x[r] = data.record_cost(r, &ages[r * k..(r + 1) * k]).1;
         }
     }
-    Ok(refine(data, model, opts, 0.25))
+    refine(data, model, opts, 0.25, keep_going)
 }
 
 /// `argmax_rate |sum_i w_i exp(2 pi i (obs_i / P - rate (t_r - t0)))|` over `count` rates from
-/// `lo` in steps of `step`, and the phase (cycles) at the best rate.
-#[allow(clippy::too_many_arguments)]
+/// `lo` in steps of `step` (`grid = (lo, step, count)`, `p, t0 = clock`), and the phase
+/// (cycles) at the best rate.
 fn circular_fit(
     t: &[f64],
     used: &[usize],
     obs: &[f64],
     wt: &[f64],
-    p: f64,
-    t0: f64,
-    lo: f64,
-    step: f64,
-    count: usize,
-) -> (f64, f64) {
+    (p, t0): (f64, f64),
+    (lo, step, count): (f64, f64, usize),
+    keep_going: KeepGoing<'_>,
+) -> Result<(f64, f64)> {
     // z_i rotated by exp(-2 pi i lo dt) and stepped by exp(-2 pi i step dt) per rate.
     let z: Vec<(f64, f64)> = used
         .iter()
@@ -929,7 +955,12 @@ fn circular_fit(
         .collect();
     let mut cur = z;
     let mut best = (f64::NEG_INFINITY, 0.0, 0.0);
+    // Rates per check of `keep_going`: about `CHECK_EVERY^2` record rotations (a millisecond).
+    let every = (CHECK_EVERY * CHECK_EVERY / used.len().max(1)).max(1);
     for j in 0..count {
+        if j % every == 0 {
+            check(keep_going)?;
+        }
         let (mut sr, mut si) = (0.0, 0.0);
         for v in &cur {
             sr += v.0;
@@ -943,7 +974,7 @@ fn circular_fit(
             *v = (v.0 * r.0 - v.1 * r.1, v.0 * r.1 + v.1 * r.0);
         }
     }
-    (best.1, frac(best.2))
+    Ok((best.1, frac(best.2)))
 }
 
 /// Tracks the clocks where their rate offsets are known (e.g. from the gyros of another
@@ -974,6 +1005,20 @@ pub fn track_clocks(
     common_rate: f64,
     opts: &ClockOptions,
 ) -> Result<ClockFit> {
+    track_clocks_with(data, offsets, common_rate, opts, &mut never())
+}
+
+/// [`track_clocks`], calling `keep_going` between slices of the work ([`crate::interrupt`]).
+///
+/// # Errors
+/// As [`track_clocks`]; [`Error::Interrupted`] when `keep_going` says stop.
+pub fn track_clocks_with(
+    data: &ClockData,
+    offsets: &[f64],
+    common_rate: f64,
+    opts: &ClockOptions,
+    keep_going: KeepGoing<'_>,
+) -> Result<ClockFit> {
     opts.check()?;
     let k = data.k;
     shape("offsets", k, offsets.len())?;
@@ -990,7 +1035,14 @@ pub fn track_clocks(
     by_motion.sort_by(|&a, &b| motion(&wins[b].1).total_cmp(&motion(&wins[a].1)));
     let mut best: Option<ClockFit> = None;
     for &anchor in by_motion.iter().take(ANCHORS) {
-        let fit = track_from(data, &wins, anchor, offsets, common_rate, opts)?;
+        let fit = track_from(
+            data,
+            &wins,
+            anchor,
+            (offsets, common_rate),
+            opts,
+            keep_going,
+        )?;
         if best.as_ref().is_none_or(|b| fit.residual.0 < b.residual.0) {
             best = Some(fit);
         }
@@ -1006,9 +1058,9 @@ fn track_from(
     data: &ClockData,
     wins: &[(f64, Vec<usize>)],
     anchor: usize,
-    offsets: &[f64],
-    common_rate: f64,
+    (offsets, common_rate): (&[f64], f64),
     opts: &ClockOptions,
+    keep_going: KeepGoing<'_>,
 ) -> Result<ClockFit> {
     let k = data.k;
     let p = opts.period;
@@ -1018,7 +1070,7 @@ fn track_from(
         .flat_map(|w| w.1.iter().copied())
         .step_by(2)
         .collect();
-    let model = anchor_model(data, &block, offsets, common_rate, t0, opts)?;
+    let model = anchor_model(data, &block, (offsets, common_rate), t0, opts, keep_going)?;
 
     // Each window's offsets, outward from the anchor.
     let nw = wins.len();
@@ -1029,6 +1081,7 @@ fn track_from(
     let mut local = base.clone();
     let order = (anchor..nw).chain((0..anchor).rev());
     for w in order {
+        check(keep_going)?;
         let step_dir: isize = if w >= anchor { -1 } else { 1 };
         let mut centre = vec![0.0; k];
         for (c, cen) in centre.iter_mut().enumerate() {
@@ -1066,7 +1119,7 @@ fn track_from(
     }
     model.drift_t = wt;
     model.drift = drift;
-    Ok(refine(data, model, opts, 0.25))
+    refine(data, model, opts, 0.25, keep_going)
 }
 
 /// The shift in `-0.5 .. 0.5` cycles (a grid of 40, refined by a parabola) common to every
@@ -1112,10 +1165,10 @@ pub const COMMON_RATE_STEP: f64 = 0.02;
 fn anchor_model(
     data: &ClockData,
     records: &[usize],
-    offsets: &[f64],
-    common_rate: f64,
+    (offsets, common_rate): (&[f64], f64),
     t0: f64,
     opts: &ClockOptions,
+    keep_going: KeepGoing<'_>,
 ) -> Result<ClockModel> {
     let k = data.k;
     let p = opts.period;
@@ -1128,6 +1181,7 @@ fn anchor_model(
     let mut best: Option<(f64, ClockModel)> = None;
     let mut costs = vec![0.0; grid];
     for jr in 0..n_common {
+        check(keep_going)?;
         let cr = common_rate - opts.common_rate_span + jr as f64 * COMMON_RATE_STEP;
         let rates: Vec<f64> = offsets.iter().map(|o| o + cr).collect();
         let mut model = ClockModel::new(p, t0, rates, vec![0.0; k])?;

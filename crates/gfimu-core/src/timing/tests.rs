@@ -292,6 +292,61 @@ fn accelerometers_track_the_phases_from_known_rate_offsets() {
     assert!(fitted <= 1.05 * d.residual_power(&truth_ages).unwrap());
 }
 
+/// Calls of `keep_going` in a fit (it never stops), and the fit stopped at call `stop`.
+fn checked<T: PartialEq + core::fmt::Debug>(
+    fit: impl Fn(KeepGoing<'_>) -> Result<T>,
+    plain: T,
+) -> usize {
+    let mut calls = 0;
+    let all = fit(&mut || {
+        calls += 1;
+        true
+    });
+    assert_eq!(
+        all.unwrap(),
+        plain,
+        "a check that never stops changes nothing"
+    );
+    for stop in [1, calls / 2] {
+        let mut n = 0;
+        let got = fit(&mut || {
+            n += 1;
+            n < stop
+        });
+        assert_eq!(
+            got.err(),
+            Some(Error::Interrupted),
+            "stopped at call {stop} of {calls}"
+        );
+        assert_eq!(n, stop, "no check after the one that said stop");
+    }
+    calls
+}
+
+#[test]
+fn the_fits_stop_when_told_and_check_often() {
+    let model = truth();
+    let t = times(62 * 10);
+    let opts = ClockOptions::default();
+    let d = gyro_data(&t, &model, 0.01);
+    let calls = checked(
+        |k| fit_clocks_with(&d, &opts, k),
+        fit_clocks(&d, &opts).unwrap(),
+    );
+    // The first round's rate search alone is 5001 rates x 620 records x 8 clocks: checked at
+    // least once per clock and round, and per window of the refinement.
+    let windows = windows(&d, opts.window).len();
+    assert!(calls >= 8 * opts.rounds + 2 * windows, "{calls}");
+    let d = accel_data(&t, &model, 0.01);
+    let mean = RATES.iter().sum::<f64>() / 8.0;
+    let offsets: Vec<f64> = RATES.iter().map(|r| r - mean).collect();
+    let calls = checked(
+        |k| track_clocks_with(&d, &offsets, mean, &opts, k),
+        track_clocks(&d, &offsets, mean, &opts).unwrap(),
+    );
+    assert!(calls >= ANCHORS * windows, "{calls}");
+}
+
 #[test]
 fn bad_input_is_an_error() {
     let t = times(10);
