@@ -15,10 +15,10 @@
 #
 # valgrind is installed with apt-get when it is missing. The step binary is a [[bin]] of
 # gfimu-benches, not an example, so that building it does not build criterion and its
-# dependencies (dev-dependencies, which every example gets). After ./scripts/setup.sh it
-# compiles nalgebra and gfimu-core in release once more (numpy turns on other features of their
-# dependencies in the build of gfimu-py) and links with fat LTO: about 1 min of CPU, then 5 s
-# for the counts.
+# dependencies (dev-dependencies, which every example gets). gfimu-py is in the same build, so
+# that the dependencies resolve with the features the extension's build gives them (numpy
+# turns some on): after ./scripts/setup.sh, with the same RUSTC_WORKSPACE_WRAPPER, only the two
+# binaries compile (and link with fat LTO, about 25 s of CPU), then 5 s for the counts.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 baseline=benches/icount_baseline.toml
@@ -42,7 +42,7 @@ if ! command -v valgrind >/dev/null 2>&1; then
   $sudo apt-get update -qq && $sudo apt-get install -y -qq valgrind >/dev/null
 fi
 
-cargo build --release --locked -q -p gfimu-benches --bin ekf_steps --bin tracking_steps
+cargo build --release --locked -q -p gfimu-benches -p gfimu-py --bin ekf_steps --bin tracking_steps
 
 # Instructions of one run of `ekf_steps LAYOUT MODE STEPS` (`tracking_steps MODE STEPS` for the
 # layout tracking_board24).

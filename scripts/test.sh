@@ -12,8 +12,8 @@
 # machine (the Ctrl-C latencies, marked `latency`) run last. Each stage prints what it does and
 # about how long it takes on 2 cores from a cold cache, then its wall time and the CPU time
 # (user + sys) of its processes, which does not depend on how busy the machine is. A fresh
-# clone needs about 1200 s of CPU in all (Rust lane about 580, Python lane about 610), about
-# 10 min on an otherwise idle 2-core machine, more on a busy one; a re-run with nothing changed
+# clone needs about 880 s of CPU in all (Rust lane about 380, Python lane about 500), about
+# 7.5 min on an otherwise idle 2-core machine, more on a busy one; a re-run with nothing changed
 # takes a few minutes.
 #
 # By default the property tests draw a fixed set of cases (a fixed proptest seed, derandomised
@@ -67,7 +67,9 @@ rust_tests() {
   with_clippy cargo test -p gfimu-core --features f32 --locked --no-run  # cargo lists the crates as it compiles
   with_clippy cargo test -p gfimu-core --features f32 --locked -q
 }
-rust_clippy() { cargo clippy -p gfimu-py -p gfimu-benches --all-targets --locked -q -- -D warnings; }
+# The bindings and the step binaries of the benches are linted as they compile for real, in
+# set-up and in the instruction counts (with_clippy); this checks the criterion benches.
+rust_clippy() { cargo clippy -p gfimu-benches --benches --locked -q -- -D warnings; }
 rust_doc() {
   RUSTDOCFLAGS=-Dwarnings cargo doc -p gfimu-core --no-deps --features f32 --locked -q
   RUSTDOCFLAGS=-Dwarnings cargo doc -p gfimu-core --no-deps --no-default-features --features f32 --locked -q
@@ -84,27 +86,28 @@ rust_no_std() {
 rust_embedded() { ./scripts/embedded.sh; }
 rust_lane() {
   stage "Rust: cargo fmt (about 2 s)" rust_fmt
-  stage "Rust: gfimu-core tests, linted by clippy as they compile (about 5 min, 370 s of CPU, 340 of it compiling)" rust_tests
-  stage "Rust: clippy of the bindings and the benches (about 1.5 min)" rust_clippy
-  stage "Rust: gfimu-core docs without broken links, with and without default features (about 30 s)" rust_doc
+  stage "Rust: gfimu-core tests, linted by clippy as they compile (about 3 min, 230 s of CPU, 205 of it compiling)" rust_tests
+  stage "Rust: clippy of the criterion benches (about 40 s)" rust_clippy
+  stage "Rust: gfimu-core docs without broken links, with and without default features (about 15 s)" rust_doc
   if has_rustup; then
-    stage "Rust: clippy of the no_std gfimu-core for a Cortex-M4F ($embedded) (about 20 s)" rust_no_std
-    stage "Rust: the filter step built for a Cortex-M4F and run under QEMU (mps2-an386): instructions and deviation (about 1.5 min from a cold cache, 80 s of CPU)" rust_embedded
+    stage "Rust: clippy of the no_std gfimu-core for a Cortex-M4F ($embedded) (about 15 s)" rust_no_std
+    stage "Rust: the filter step built for a Cortex-M4F and run under QEMU (mps2-an386): instructions and deviation (about 1.2 min from a cold cache, 75 s of CPU)" rust_embedded
   else
     stage "Rust: no_std gfimu-core on the host (rustup is absent: the $embedded build and its QEMU run are SKIPPED)" rust_no_std
   fi
 }
 
 # ---- the Python lane
-setup() { ./scripts/setup.sh; }
+setup() { with_clippy ./scripts/setup.sh; }
 python_lint() {
   ruff check python tests benches docs
   ruff format --check python tests benches docs
   mypy
   python -m mypy.stubtest gfimu._core
 }
-icount() { ./scripts/icount.sh; }
-sdist() { ./scripts/check_sdist.sh; }
+icount() { with_clippy ./scripts/icount.sh; }
+# With set-up's compiler wrapper, so that the sdist's build reuses its release artifacts.
+sdist() { with_clippy ./scripts/check_sdist.sh; }
 docs() { ./scripts/docs.sh; }
 hypothesis_profile=${GFIMU_HYPOTHESIS_PROFILE:-ci}
 # Test files go to the two workers whole, so a module's fixtures are computed once.
@@ -127,13 +130,13 @@ rust_pid=$!
 set +m
 trap 'kill -- -"$rust_pid" 2>/dev/null && echo "stopped the Rust lane (its output so far: $logs/rust.log)" >&2' EXIT
 
-stage "set-up: .venv with the pinned Python tools, gfimu built in release (about 4 min beside the Rust lane, 180 s of CPU)" setup
+stage "set-up: .venv with the pinned Python tools, gfimu built in release and linted by clippy as it compiles (about 3.5 min beside the Rust lane, 160 s of CPU)" setup
 export PATH="$PWD/.venv/bin:$PATH"
 stage "Python: ruff check, ruff format, mypy, stubtest of gfimu._core against the built module (about 20 s)" python_lint
-stage "Rust: instructions per EKF and tracker step against benches/icount_baseline.toml (callgrind, about 1 min)" icount
+stage "Rust: instructions per EKF and tracker step against benches/icount_baseline.toml (callgrind; the step binaries linted as they compile; about 25 s)" icount
 stage "sdist: built, installed into a new venv outside the checkout, imported and run (about 15 s)" sdist
 stage "docs: the API reference and the walk-throughs, their code run, warnings as errors (about 25 s)" docs
-stage "Python tests on 2 workers, all but the latency ones (about 3 min, 280 s of CPU; the six-recording checks when ../shared/data/mimu4444 is present)" python_tests
+stage "Python tests on 2 workers, all but the latency ones (about 2.5 min, 240 s of CPU; the six-recording checks when ../shared/data/mimu4444 is present)" python_tests
 
 echo "== waiting for the Rust lane"
 rust_status=0
@@ -144,7 +147,7 @@ if ((rust_status != 0)); then
   echo "the Rust lane failed (exit status $rust_status): see above" >&2
   exit "$rust_status"
 fi
-stage "Python tests of the Ctrl-C latency, on a quieter machine (about 1 min)" python_latency
+stage "Python tests of the Ctrl-C latency, on a quieter machine (about 30 s)" python_latency
 children_cpu
 s=$SECONDS
 printf '== all done in %dm%02ds, %d s of CPU\n' $((s / 60)) $((s % 60)) "$cpu"

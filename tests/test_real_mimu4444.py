@@ -19,9 +19,8 @@ NOMINAL = np.repeat(IMU_POSITIONS, 3, axis=0)
 
 
 @pytest.fixture(scope="module")
-def exp1():
-    rec = read_mimu4444(DATA / "exp_1.bin")
-    return rec, calibrate(rec)
+def exp1(mimu4444_calibrated):
+    return mimu4444_calibrated(DATA / "exp_1.bin")
 
 
 def test_intervals_at_rest_of_exp_1(exp1):
@@ -86,11 +85,10 @@ def test_exp_1_applied(exp1, tmp_path):
 
 
 @pytest.mark.skipif(not HAVE_SHARED, reason="../shared/data/mimu4444 not present")
-def test_the_six_recordings_agree(exp1):
+def test_the_six_recordings_agree(exp1, mimu4444_calibrated):
     _, c1 = exp1
     for k in range(2, 7):
-        rec = read_mimu4444(SHARED / f"exp_{k}.bin")
-        cal = calibrate(rec)
+        _, cal = mimu4444_calibrated(SHARED / f"exp_{k}.bin")
         s = cal.summary
         assert s["converged"], k
         assert s["static_rms"] < 1e-2, k
@@ -102,9 +100,9 @@ def test_the_six_recordings_agree(exp1):
 
 
 @pytest.mark.skipif(not HAVE_SHARED, reason="../shared/data/mimu4444 not present")
-def test_prior_for_a_recording_whose_dynamic_gyros_are_hidden(exp1):
+def test_prior_for_a_recording_whose_dynamic_gyros_are_hidden(exp1, mimu4444_calibrated):
     _, c1 = exp1
-    rec = read_mimu4444(SHARED / "exp_2.bin")
+    rec, full = mimu4444_calibrated(SHARED / "exp_2.bin")
     a, _ = gfimu.calibration.dynamic_phase(rec)
     hidden = rec.with_gyro_hidden(a, None)
     cal = calibrate(hidden, prior=c1)
@@ -120,7 +118,6 @@ def test_prior_for_a_recording_whose_dynamic_gyros_are_hidden(exp1):
     # between recordings, whole cycles of the sawtooth over a minute).
     offsets = cal.clock_rate - cal.clock_rate.mean()
     assert_allclose(offsets, c1.clock_rate - c1.clock_rate.mean(), atol=0.02)
-    full = calibrate(rec)
     assert full.clocks is not None and full.clocks.source == "gyros"
     # The ages tracked from the accelerometers alone are those the gyros of the same motion say,
     # to a few hundredths of the 1 ms period (here 0.057 ms RMS; uniform ages on the circle would

@@ -9,8 +9,7 @@ import pytest
 import gfimu
 from _mimu4444 import DATA, HAVE_SHARED, SHARED
 from gfimu import timing
-from gfimu.calibration import calibrate, dynamic_phase
-from gfimu.io import read_mimu4444
+from gfimu.calibration import dynamic_phase
 from gfimu.io.mimu4444 import IMU_POSITIONS
 
 P = 1e-3
@@ -140,9 +139,8 @@ def test_too_little_motion_is_a_clear_error():
 
 
 @pytest.fixture(scope="module")
-def exp1():
-    rec = read_mimu4444(DATA / "exp_1.bin")
-    cal = calibrate(rec)
+def exp1(mimu4444_calibrated):
+    rec, cal = mimu4444_calibrated(DATA / "exp_1.bin")
     return rec, cal, cal.apply(rec)
 
 
@@ -171,10 +169,9 @@ def test_exp_1_gyro_clocks_explain_the_disagreement(exp1, tmp_path):
 
 
 @pytest.mark.skipif(not HAVE_SHARED, reason="../shared/data/mimu4444 not present")
-def test_rate_offsets_are_the_boards_and_track_another_recording(exp1):
+def test_rate_offsets_are_the_boards_and_track_another_recording(exp1, mimu4444_calibrated):
     _, cal, _ = exp1
-    rec = read_mimu4444(SHARED / "exp_4.bin")
-    own = calibrate(rec)
+    rec, own = mimu4444_calibrated(SHARED / "exp_4.bin")
     assert own.clocks is not None
     # The offsets between the clocks agree to 0.005 cycles/s; the common rate moves more.
     off1 = cal.clock_rate - cal.clock_rate.mean()
