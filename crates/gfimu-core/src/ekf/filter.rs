@@ -286,7 +286,9 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
     }
 
     /// Replace the estimate: the next sample's prior is `omega`, `covariance` (as for
-    /// `Ekf::with_covariance`); the process history is kept.
+    /// `Ekf::with_covariance`); the process history is kept, and the checks that hold the
+    /// rate at its prediction wait for it to prove itself, as after a start
+    /// ([`super::robust`]).
     ///
     /// # Errors
     /// As `Ekf::with_covariance`, naming `covariance`.
@@ -310,6 +312,10 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
         self.state.started = false;
         self.state.exceed = 0;
         self.state.branch_evidence = [0.0; 7];
+        // A new estimate is a restart: its prediction has not shown itself consistent yet.
+        self.state.proven = false;
+        robust::count_consistency(&mut self.state, false, 0.0, 0, 0.0);
+        self.state.started_at = self.state.time;
         Ok(())
     }
 
@@ -506,6 +512,7 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
         {
             let (mu_e, p_e) = prior_of(model, state, &mask, &g3, None, Integration::Euler, p0);
             let state_axes = mask.iter().filter(|&&m| m > 0.0).count();
+            let proven = robust::prediction_proven(model, state);
             let screening = robust::screen(
                 model,
                 ws,
@@ -515,6 +522,7 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
                 &p_e,
                 state_axes,
                 &state.theta_ref,
+                proven,
             );
             if screening.changed() {
                 flag |= flags::GATED;
@@ -578,7 +586,10 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
             }
         }
         if used {
-            if nis > nis_gate(state, dof, o.nis_gate_z) {
+            let inside = nis <= nis_gate(state, dof, o.nis_gate_z);
+            let clean = inside && (flag & flags::GATED) == 0;
+            robust::count_consistency(state, clean, nis, dof, o.nis_gate_z);
+            if !inside {
                 state.exceed = state.exceed.saturating_add(1);
                 state.within = 0;
             } else {
@@ -594,6 +605,7 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
         if used
             && o.isolate_after > 0
             && let Equations::Fast { alg, .. } = &eqs
+            && robust::prediction_proven(model, state)
         {
             let alarm = robust::fault_test(
                 model,

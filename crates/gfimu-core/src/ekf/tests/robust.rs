@@ -614,3 +614,55 @@ fn the_fault_test_keeps_the_evidence_of_an_alarm_it_cannot_attribute() {
     assert_eq!(alarms.last().unwrap().1, FaultAlarm::Isolated, "{alarms:?}");
     assert!(state.n_isolated == 1 && ws[k * crate::ekf::CHANNEL_STATE_LEN + 1] > 0.5);
 }
+
+#[test]
+fn the_prediction_is_proven_by_a_consistent_run_or_by_time() {
+    use crate::ekf::robust::{PROVEN_AFTER, SETTLE_TIME, count_consistency, prediction_proven};
+    use crate::ekf::small::chi2_gate;
+    use nalgebra::{Matrix3, Vector3};
+    let s = crate::presets::TAN2001.sensors(1.0).unwrap();
+    let m = model(&s, 4e-3, EkfOptions::default());
+    let z = EkfOptions::default().nis_gate_z;
+    let fresh = || crate::ekf::state::initial_state(&Vector3::zeros(), &Matrix3::identity(), 20);
+    // A run of samples each inside the gate of 3 degrees of freedom (11.3 at z = 2.58) but
+    // twice its mean on average (a filter off by many of its sds) proves nothing; the same run
+    // at the mean does, on its last sample.
+    let dof = 3;
+    assert!(2.0 * dof as f64 <= chi2_gate(dof, z));
+    assert!(2.0 * (PROVEN_AFTER as usize * dof) as f64 > chi2_gate(PROVEN_AFTER as usize * dof, z));
+    let mut state = fresh();
+    for _ in 0..3 * PROVEN_AFTER {
+        count_consistency(&mut state, true, 2.0 * dof as f64, dof, z);
+        assert!(!prediction_proven(&m, &mut state));
+    }
+    for i in 0..PROVEN_AFTER {
+        assert!(!prediction_proven(&m, &mut state));
+        count_consistency(&mut state, true, dof as f64, dof, z);
+        assert_eq!(
+            prediction_proven(&m, &mut state),
+            i + 1 == PROVEN_AFTER,
+            "{i}"
+        );
+    }
+    // Proven stays proven; a sample that is not clean restarts the run.
+    count_consistency(&mut state, false, 1e9, dof, z);
+    assert!(prediction_proven(&m, &mut state));
+    let mut state = fresh();
+    for i in 0..2 * PROVEN_AFTER - 1 {
+        count_consistency(&mut state, i != PROVEN_AFTER - 1, dof as f64, dof, z);
+    }
+    assert!(
+        !prediction_proven(&m, &mut state),
+        "the new run is one sample short"
+    );
+    count_consistency(&mut state, true, dof as f64, dof, z);
+    assert!(prediction_proven(&m, &mut state));
+    // Without a consistent run: proven SETTLE_TIME after the (re)start, by the sample clock.
+    let settle = (SETTLE_TIME * m.constants().dt.recip()).round() as u64;
+    let mut state = fresh();
+    state.started_at = 40;
+    state.time = 40 + settle - 1;
+    assert!(!prediction_proven(&m, &mut state));
+    state.time += 1;
+    assert!(prediction_proven(&m, &mut state));
+}
