@@ -59,7 +59,7 @@ use alloc::vec::Vec;
 use nalgebra::{Matrix3, SMatrix, Vector3, Vector6};
 
 use super::filter::{RateTracker, TrackReport, TrackerOptions, track_flags};
-use super::model::{Matrix6, SampleSums, Tensors, TrackingModel};
+use super::model::{Matrix6, PAIRS, SampleSums, Tensors, TrackingModel};
 use super::series::{RateSeries, Samples, smooth_backward};
 use super::update::GyroInformation;
 use crate::ekf::small::{Cholesky, cholesky, symmetric};
@@ -276,92 +276,168 @@ impl SampleImages {
     };
 }
 
-/// The factor of a set of channels' `N_cc` and the solves with it that do not depend on the
-/// sample: `K^{-1} T_j^T` (j = x, y, z) and the angular-acceleration block of `N_cc^{-1}`.
-/// Built once per layout for complete samples, so that a candidate costs no 6 x 6 solve.
+/// The channels' cost with the nuisance `theta = [a; s]` eliminated, as a quadratic form in
+/// the six products of the rate. With `m_k` the six entries of `M_k` (xx, yy, zz, yz, xz, xy)
+/// and `phi(w) = (wx^2, wy^2, wz^2, 2 wy wz, 2 wx wz, 2 wx wy)`, `w^T M_k w = m_k . phi(w)`, and
+///
+/// ```text
+/// J(w) = min_theta sum w_k (y_k - c_k . theta - m_k . phi)^2
+///      = c0 - 2 r . phi + phi^T G phi,
+/// G = N_mm - N_cm^T N_cc^-1 N_cm,   r = sum w y m - N_cm^T N_cc^-1 sum w y c,
+/// c0 = sum w y^2 - (sum w y c)^T N_cc^-1 sum w y c,
+/// ```
+///
+/// (`N_mm = sum w m m^T`, `N_cm = sum w c m^T`), minimised at `theta = N_cc^-1 (sum w y c -
+/// N_cm phi)`. `G` is a set of channels' (built once per layout for complete samples), `r` and
+/// `c0` a sample's: a Gauss-Newton step is then a fixed 6 x 6 product, whatever the number of
+/// channels. Also the angular-acceleration rows of `N_cc^{-1}` and of `N_cc^-1 N_cm`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct ChannelBasis {
     factor: Cholesky<6>,
-    /// `N_cc^{-1} T_j^T` (6 x 3).
-    kt: [SMatrix<f64, 6, 3>; 3],
+    /// `N_cm` (6 x 6: the rows of `c`, the columns of `m`).
+    ncm: Matrix6,
+    /// `N_cc^-1 N_cm`.
+    kncm: Matrix6,
+    /// `G = N_mm - N_cm^T N_cc^-1 N_cm`.
+    g: Matrix6,
     /// `(N_cc^{-1})_{aa}` (3 x 3), rad^2/s^4 per unit weight.
     inverse_aa: Matrix3<f64>,
+}
+
+/// The six products `phi(w)` of [`ChannelBasis`].
+#[inline]
+fn products(w: &Vector3<f64>) -> Vector6<f64> {
+    Vector6::new(
+        w.x * w.x,
+        w.y * w.y,
+        w.z * w.z,
+        2.0 * w.y * w.z,
+        2.0 * w.x * w.z,
+        2.0 * w.x * w.y,
+    )
+}
+
+/// Row `i` of `m (d phi / d w)` (`m` 6 x 6, `d phi / d w` 6 x 3): `d phi / d w` has the
+/// columns `2 [wx, 0, 0, 0, wz, wy]^T`, `2 [0, wy, 0, wz, 0, wx]^T`, `2 [0, 0, wz, wy, wx, 0]^T`.
+#[inline(always)]
+fn times_jacobian_row(m: &Matrix6, i: usize, w: &Vector3<f64>) -> [f64; 3] {
+    let r = |j: usize| m[(i, j)];
+    [
+        2.0 * (r(0) * w.x + r(4) * w.z + r(5) * w.y),
+        2.0 * (r(1) * w.y + r(3) * w.z + r(5) * w.x),
+        2.0 * (r(2) * w.z + r(3) * w.y + r(4) * w.x),
+    ]
+}
+
+/// `(d phi / d w)^T v` (3): the gradient of `v . phi(w)`.
+#[inline(always)]
+fn jacobian_transposed(v: &[f64; 6], w: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(
+        2.0 * (v[0] * w.x + v[4] * w.z + v[5] * w.y),
+        2.0 * (v[1] * w.y + v[3] * w.z + v[5] * w.x),
+        2.0 * (v[2] * w.z + v[3] * w.y + v[4] * w.x),
+    )
 }
 
 impl ChannelBasis {
     /// `None` where `N_cc` is singular.
     pub(crate) fn new(t: &Tensors) -> Option<Self> {
         let factor = cholesky(&t.ncc, 0.0)?;
-        let kt = core::array::from_fn(|j| {
-            let mut m = t.t[j].transpose();
-            factor.solve(&mut m);
-            m
+        // In the entries e = (i, j) of PAIRS: `N_cm[:, e] = T_j[i, :]^T`, `N_mm[e, f] =
+        // Q_(j, l)[i, k]` for f = (k, l) (the pair stored with its smaller index first).
+        let ncm = Matrix6::from_fn(|c, e| {
+            let (i, j) = PAIRS[e];
+            t.t[j][(i, c)]
         });
+        let nmm = Matrix6::from_fn(|e, f| {
+            let ((i, j), (k, l)) = (PAIRS[e], PAIRS[f]);
+            let (pair, row, col) = if j <= l {
+                ((j, l), i, k)
+            } else {
+                ((l, j), k, i)
+            };
+            let p = PAIRS.iter().position(|&q| q == pair).unwrap_or(0);
+            t.q[p][(row, col)]
+        });
+        let mut kncm = ncm;
+        factor.solve(&mut kncm);
+        let g = symmetric(&(nmm - ncm.transpose() * kncm));
         let inverse_aa = factor.inverse().fixed_view::<3, 3>(0, 0).into_owned();
         Some(ChannelBasis {
             factor,
-            kt,
+            ncm,
+            kncm,
+            g,
             inverse_aa,
         })
     }
 }
 
-/// One sample's channels for the projected cost: their tensors, [`ChannelBasis`], the sums and
-/// `N_cc^{-1} sum w y c`.
+/// One sample's channels for the projected cost: [`ChannelBasis`] and the sample's `r`, `c0`
+/// and `N_cc^{-1} sum w y c`.
 #[derive(Clone, Copy)]
 struct SampleFit<'a> {
-    tensors: &'a Tensors,
     basis: &'a ChannelBasis,
-    sums: &'a SampleSums,
     /// `N_cc^{-1} sum w y c`.
     ky: Vector6<f64>,
+    r: Vector6<f64>,
+    c0: f64,
 }
 
 impl<'a> SampleFit<'a> {
-    fn new(tensors: &'a Tensors, basis: &'a ChannelBasis, sums: &'a SampleSums) -> Self {
+    fn new(basis: &'a ChannelBasis, sums: &SampleSums) -> Self {
         let mut ky = SMatrix::<f64, 6, 1>::from(sums.yc);
         basis.factor.solve(&mut ky);
+        let ky = Vector6::from(ky);
+        let ym = &sums.ym;
+        let ym = Vector6::new(
+            ym[(0, 0)],
+            ym[(1, 1)],
+            ym[(2, 2)],
+            ym[(1, 2)],
+            ym[(0, 2)],
+            ym[(0, 1)],
+        );
         SampleFit {
-            tensors,
             basis,
-            sums,
-            ky: Vector6::from(ky),
+            ky,
+            r: ym - basis.ncm.transpose() * ky,
+            c0: sums.yy - sums.yc.dot(&ky),
         }
+    }
+
+    /// The nuisance at the rate: `theta = N_cc^{-1} (sum w y c - N_cm phi(w))`.
+    fn nuisance(&self, w: &Vector3<f64>) -> Vector6<f64> {
+        self.ky - self.basis.kncm * products(w)
     }
 }
 
-/// The channels' cost with `theta = [a; s]` eliminated, at one rate: `J(w) = min_theta sum
-/// w_k (y_k - c_k . theta - w^T M_k w)^2` (static noise units), its Gauss-Newton normal matrix
-/// `H = N_mm - N_mc N_cc^-1 N_mc^T` and half its negative gradient.
+/// The channels' cost with `theta = [a; s]` eliminated, at one rate: `J(w)` (static noise
+/// units, [`ChannelBasis`]), its Gauss-Newton normal matrix `H = (d phi/d w)^T G (d phi/d w)`
+/// and half its negative gradient `(d phi/d w)^T (r - G phi)`.
 struct Projected {
-    theta: Vector6<f64>,
     cost: f64,
     h: Matrix3<f64>,
     g: Vector3<f64>,
-    /// `N_cc^-1 N_mc^T`.
-    kn: SMatrix<f64, 6, 3>,
 }
 
-/// [`Projected`] at `w`: `theta = N_cc^{-1} (sum w y c - N_mc^T w / 2)`, with
-/// `N_cc^{-1} N_mc^T = 2 sum_j w_j N_cc^{-1} T_j^T` from the basis (no solve).
 #[inline]
 fn projected(f: &SampleFit<'_>, w: &Vector3<f64>) -> Projected {
-    let (t, s, b) = (f.tensors, f.sums, f.basis);
-    let nmc = t.nmc(w);
-    let nmm = t.nmm(w);
-    let kn = (b.kt[0] * w.x + b.kt[1] * w.y + b.kt[2] * w.z) * 2.0;
-    let theta = f.ky - kn * w * 0.5;
-    let rhs = s.yc - nmc.transpose() * w * 0.5;
-    let cost = s.yy - 2.0 * (w.transpose() * s.ym * w)[0] + 0.25 * (w.transpose() * nmm * w)[0]
-        - rhs.dot(&theta);
-    let h = symmetric(&(nmm - nmc * kn));
-    let g = s.ym * w * 2.0 - nmc * theta - nmm * w * 0.5;
+    let g = &f.basis.g;
+    let phi = products(w);
+    let gphi = g * phi;
+    let cost = f.c0 - 2.0 * f.r.dot(&phi) + phi.dot(&gphi);
+    // G (d phi / d w) by rows (G is symmetric: its column j is row j), then (d phi / d w)^T
+    // of each of its columns.
+    let gj: [[f64; 3]; 6] = core::array::from_fn(|i| times_jacobian_row(g, i, w));
+    let columns: [Vector3<f64>; 3] =
+        core::array::from_fn(|j| jacobian_transposed(&core::array::from_fn(|e| gj[e][j]), w));
+    let h = Matrix3::from_fn(|i, j| columns[j][i]);
+    let resid: [f64; 6] = core::array::from_fn(|e| f.r[e] - gphi[e]);
     Projected {
-        theta,
         cost: cost.max(0.0),
-        h,
-        g,
-        kn,
+        h: symmetric(&h),
+        g: jacobian_transposed(&resid, w),
     }
 }
 
@@ -406,13 +482,14 @@ fn mode(
     }
     let c = cholesky(&p.h, 0.0)?;
     let hinv = c.inverse();
-    // Cov(a) = (N_cc^{-1})_aa + (K^{-1} N_mc^T)_a H^{-1} (K^{-1} N_mc^T)_a^T.
-    let kn_a = p.kn.fixed_view::<3, 3>(0, 0).into_owned();
+    // Cov(a) = (N_cc^{-1})_aa + D_a H^{-1} D_a^T, D = d theta / d w = N_cc^-1 N_cm d phi/d w.
+    let kn_a = Matrix3::from_fn(|i, j| times_jacobian_row(&f.basis.kncm, i, &w)[j]);
     let alpha_cov = f.basis.inverse_aa + kn_a * hinv * kn_a.transpose();
+    let theta = f.nuisance(&w);
     let gyro_cost = (w.transpose() * gyro.information * w)[0] - 2.0 * w.dot(&gyro.weighted);
     Some(Candidate {
         omega: w,
-        alpha: Vector3::new(p.theta[0], p.theta[1], p.theta[2]),
+        alpha: Vector3::new(theta[0], theta[1], theta[2]),
         omega_cov: hinv * gamma,
         alpha_cov: alpha_cov * gamma,
         log_evidence: -0.5 * (p.cost / gamma + gyro_cost),
@@ -464,19 +541,18 @@ fn sample_images_into<B: AsRef<[f64]>>(
     if n_used < 10 || !(gamma.is_finite() && gamma > 0.0) || !omega.iter().all(|v| v.is_finite()) {
         return;
     }
-    let (subset, subset_basis);
-    let (tensors, basis) = match full {
-        Some(b) if n_used == n => (model.all(), b),
+    let subset_basis;
+    let basis = match full {
+        Some(b) if n_used == n => b,
         _ => {
-            subset = model.tensors(|k| y[k].is_finite());
-            let Some(b) = ChannelBasis::new(&subset) else {
+            let Some(b) = ChannelBasis::new(&model.tensors(|k| y[k].is_finite())) else {
                 return;
             };
             subset_basis = b;
-            (&subset, &subset_basis)
+            &subset_basis
         }
     };
-    let fit = SampleFit::new(tensors, basis, sums);
+    let fit = SampleFit::new(basis, sums);
     let Some(mut base) = mode(&fit, omega, iterations, gamma, gyro) else {
         return;
     };
@@ -1419,9 +1495,10 @@ mod tests {
         let t = model.all();
         let sums = model.sums(&y, |_| true);
         let basis = ChannelBasis::new(t).unwrap();
-        let fit = SampleFit::new(t, &basis, &sums);
+        let fit = SampleFit::new(&basis, &sums);
         let w = Vector3::new(4.5, -6.0, 8.0);
         let p = projected(&fit, &w);
+        let p_theta = fit.nuisance(&w);
         // Direct: weighted least squares of y - q(w) on [b, d] over the channels.
         let n = pos.len();
         let wt = 1.0 / (0.05f64 * 0.05);
@@ -1440,7 +1517,7 @@ mod tests {
         let cost = wt * e.norm_squared();
         assert!((p.cost - cost).abs() < 1e-8 * cost, "{} vs {cost}", p.cost);
         for i in 0..6 {
-            assert!((p.theta[i] - theta[i]).abs() < 1e-8 * (1.0 + theta[i].abs()));
+            assert!((p_theta[i] - theta[i]).abs() < 1e-8 * (1.0 + theta[i].abs()));
         }
         // The mode: the projected gradient vanishes, the cost is at most the start's.
         let m = mode(&fit, &w, 20, 1.0, &GyroInformation::NONE).unwrap();
@@ -1472,6 +1549,88 @@ mod tests {
                     (m.omega_cov[(a, b)] - cw).abs() < 1e-7 * cov[(6 + a, 6 + a)],
                     "{a} {b}"
                 );
+            }
+        }
+    }
+
+    /// The weighted least-squares residual of `y - q(w)` on `[b, d]`, computed directly.
+    fn direct_cost(
+        pos: &[[f64; 3]],
+        dir: &[[f64; 3]],
+        sd: &[f64],
+        y: &[f64],
+        w: &Vector3<f64>,
+    ) -> f64 {
+        let n = pos.len();
+        let wt = |i: usize| 1.0 / sd[i];
+        let unit = |i: usize| Vector3::from(dir[i]).normalize();
+        let c = nalgebra::DMatrix::from_fn(n, 6, |i, j| {
+            let (r, d) = (Vector3::from(pos[i]), unit(i));
+            wt(i) * if j < 3 { r.cross(&d)[j] } else { d[j - 3] }
+        });
+        let z = nalgebra::DVector::from_fn(n, |i, _| {
+            let r = Vector3::from(pos[i]);
+            wt(i) * (y[i] - unit(i).dot(&w.cross(&w.cross(&r))))
+        });
+        let theta = (c.transpose() * &c).try_inverse().unwrap() * c.transpose() * &z;
+        (&z - &c * &theta).norm_squared()
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// Random layouts of 10-24 channels, samples and rates: the projected cost is the
+        /// direct least-squares residual over the nuisance, its `g` minus half the cost's
+        /// gradient (central differences of the direct cost), and `h` the Gauss-Newton matrix
+        /// `sum w (2 M w)(2 M w)^T` projected off the nuisance's columns.
+        #[test]
+        fn the_projected_cost_gradient_and_normal_matrix_are_the_direct_ones(
+            seed in 0u64..1_000_000,
+            n in 10usize..=24,
+        ) {
+            let mut u = uniform(seed);
+            let pos: Vec<[f64; 3]> = (0..n).map(|_| [0.05 * u(), 0.05 * u(), 0.03 * u()]).collect();
+            let dir: Vec<[f64; 3]> = (0..n).map(|_| [u(), u(), u() + 0.2]).collect();
+            let sd: Vec<f64> = (0..n).map(|_| 0.03 + 0.02 * (u() + 1.0)).collect();
+            let model = TrackingModel::new(&pos, &dir, &sd).unwrap();
+            let Some(basis) = ChannelBasis::new(model.all()) else {
+                return Ok(());
+            };
+            let y: Vec<f64> = (0..n).map(|_| 5.0 * u()).collect();
+            let sums = model.sums(&y, |_| true);
+            let fit = SampleFit::new(&basis, &sums);
+            let w = Vector3::new(10.0 * u(), 10.0 * u(), 10.0 * u());
+            let p = projected(&fit, &w);
+            let direct = direct_cost(&pos, &dir, &sd, &y, &w);
+            proptest::prop_assert!((p.cost - direct).abs() <= 1e-9 * direct.max(1.0), "{} {direct}", p.cost);
+            let h = 1e-5;
+            for i in 0..3 {
+                let mut e = Vector3::zeros();
+                e[i] = h;
+                let slope = (direct_cost(&pos, &dir, &sd, &y, &(w + e))
+                    - direct_cost(&pos, &dir, &sd, &y, &(w - e)))
+                    / (2.0 * h);
+                proptest::prop_assert!(
+                    (p.g[i] + 0.5 * slope).abs() <= 1e-5 * (1.0 + slope.abs()),
+                    "{i}: {} {slope}", p.g[i]
+                );
+            }
+            // Rows 2 M_k w of the channels, weighted, projected off the columns [b, d].
+            let rows = nalgebra::DMatrix::from_fn(n, 9, |k, j| {
+                let (r, d) = (Vector3::from(pos[k]), Vector3::from(dir[k]).normalize());
+                let mw = (d * r.transpose() + r * d.transpose()) * w - w * (2.0 * d.dot(&r));
+                (if j < 3 { r.cross(&d)[j] } else if j < 6 { d[j - 3] } else { mw[j - 6] }) / sd[k]
+            });
+            let info = rows.transpose() * &rows;
+            let nuisance = info.view((0, 0), (6, 6)).into_owned().try_inverse().unwrap();
+            let cross = info.view((0, 6), (6, 3)).into_owned();
+            let want = info.view((6, 6), (3, 3)).into_owned() - cross.transpose() * nuisance * &cross;
+            for i in 0..3 {
+                for j in 0..3 {
+                    proptest::prop_assert!(
+                        (p.h[(i, j)] - want[(i, j)]).abs() <= 1e-8 * want.norm(),
+                        "{i} {j}: {} {}", p.h[(i, j)], want[(i, j)]
+                    );
+                }
             }
         }
     }
