@@ -61,21 +61,21 @@
 //! sample that stays inconsistent beyond `reject_nis_factor` times the gate is not used at
 //! all (within a burst of [`robust::REJECT_BURST`] samples: a longer inconsistency is a model
 //! error, not a glitch). A layout with no more algebraic equations than rate axes leaves
-//! nothing to check one sample with the rate free; its samples are screened at the prediction
-//! (the rate known), rejecting only channels whose fault the layout tells apart. A persistent
-//! fault below the per-sample gate is found by a CUSUM of the NIS excess and isolated by a
-//! GLR on the accumulated innovations ([`robust`]); an alarm that no channel can be isolated for
-//! (the layout detects the fault but cannot tell the channel apart, see [`crate::faults`]) sets
+//! nothing to check one sample with the rate free; its samples are screened at the prediction (the
+//! rate known), rejecting only channels whose fault the layout tells apart. A persistent fault
+//! below the per-sample gate is found by a CUSUM of the NIS excess and isolated by a GLR on the
+//! accumulated innovations ([`robust`]); an alarm that no channel can be isolated for (the layout
+//! detects the fault but cannot tell the channel apart, see [`crate::faults`]) sets
 //! [`flags::FAULT_DETECTED`] (when the evidence points clearly at a group of channels the layout
-//! cannot tell apart, that group is withheld from every sample for a while, so that the fault
-//! does not drive the rate; the other channels are not excluded for it), and so does a channel
-//! that screening gates on most samples of the last second (the fault test needs every channel; such a channel, rejected, is isolated where
-//! the layout tells its fault apart). A prediction that the sample's own process
-//! input breaks is replaced by the one without it and the sample screened; with Euler
-//! integration a sample off the prediction that agrees with the prediction from its own input
-//! had a glitch in the last input, which is then not used. Every step reports [`flags::USED`]
-//! or [`flags::HELD`]; the covariance stays symmetric positive definite on the state axes for
-//! any finite input, and the NIS is never negative (it is a sum of squares at any size of the
+//! cannot tell apart, that group is withheld from every sample for a while, so that the fault does
+//! not drive the rate; the other channels are not excluded for it), and so does a channel that
+//! screening gates on most samples of the last second (the fault test needs every channel; such a
+//! channel, rejected, is isolated where the layout tells its fault apart). A prediction that the
+//! sample's own process input breaks is replaced by the one without it and the sample screened;
+//! with Euler integration a sample off the prediction that agrees with the prediction from its own
+//! input had a glitch in the last input, which is then not used. Every step reports [`flags::USED`]
+//! or [`flags::HELD`]; the covariance stays symmetric positive definite on the state axes for any
+//! finite input, and the NIS is never negative (it is a sum of squares at any size of the
 //! innovation).
 //!
 //! When the NIS exceeds its gate for `reinit_after` samples in a row, the rate is

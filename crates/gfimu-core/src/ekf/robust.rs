@@ -23,14 +23,15 @@
 //!
 //! **Isolation.** A channel rejected `isolate_after` times within `isolate_window` samples is
 //! isolated: excluded from every sample until it recovers. Every `monitor_every` samples the
-//! normalised residual of each used channel enters a running mean (factor [`MEAN_ALPHA`]); a
-//! mean beyond [`BIAS_Z`] of its standard deviation isolates the worst channel (a persistent
-//! bias below the gate), if the filter is consistent and a bias of that one channel explains the
-//! pattern of all the means (the rate absorbs part of a persistent bias too; the part left
-//! unexplained below [`SINGLE_FAULT_MISFIT`], and clearly less than for any other candidate). An isolated channel's residual is its prediction from
-//! the others (variance `1 + h_k`); after `readmit_after` consecutive checks inside the Huber
-//! threshold whose mean is within 3 of its standard deviations of zero, it is used again. A channel is isolated only when the layout can tell its fault from any other
-//! channel's ([`super::EkfModel::isolable`]) and the others still support the filter.
+//! normalised residual of each used channel enters a running mean (factor [`MEAN_ALPHA`]); a mean
+//! beyond [`BIAS_Z`] of its standard deviation isolates the worst channel (a persistent bias below
+//! the gate), if the filter is consistent and a bias of that one channel explains the pattern of
+//! all the means (the rate absorbs part of a persistent bias too; the part left unexplained below
+//! [`SINGLE_FAULT_MISFIT`], and clearly less than for any other candidate). An isolated channel's
+//! residual is its prediction from the others (variance `1 + h_k`); after `readmit_after`
+//! consecutive checks inside the Huber threshold whose mean is within 3 of its standard deviations
+//! of zero, it is used again. A channel is isolated only when the layout can tell its fault from
+//! any other channel's ([`super::EkfModel::isolable`]) and the others still support the filter.
 //!
 //! **Fault test.** A bias too small for the per-sample gate is absorbed by the rate within a
 //! few hundred samples (the posterior residuals shrink, and on a layout with as many algebraic
@@ -178,16 +179,15 @@ pub const PROVEN_AFTER: u32 = 20;
 /// present from the start keeps the NIS outside its gate).
 pub const SETTLE_TIME: Real = 1.0;
 
-/// Whether the checks that hold the rate known (screening at the prediction where the rate
-/// cannot be freed, the fault test) may trust the prediction: its covariance has shown itself
-/// consistent ([`PROVEN_AFTER`] samples in a row used inside the NIS gate with no channel
-/// screened out, and their summed NIS inside the gate of their summed degrees of freedom: a
-/// filter that is off by many of its standard deviations and converging slowly shows NIS
-/// mostly inside the gate of one sample, but too large on average), or [`SETTLE_TIME`] has
-/// passed since the (re)start. Before that the prediction
-/// may be further off than its covariance says (the first updates of a quadratic measurement
-/// from a start far from the rate shrink the covariance faster than the error): its own error
-/// would be put on healthy channels.
+/// Whether the checks that hold the rate known (screening at the prediction where the rate cannot
+/// be freed, the fault test) may trust the prediction: its covariance has shown itself consistent
+/// ([`PROVEN_AFTER`] samples in a row used inside the NIS gate with no channel screened out, and
+/// their summed NIS inside the gate of their summed degrees of freedom: a filter that is off by
+/// many of its standard deviations and converging slowly shows NIS mostly inside the gate of one
+/// sample, but too large on average), or [`SETTLE_TIME`] has passed since the (re)start. Before
+/// that the prediction may be further off than its covariance says (the first updates of a
+/// quadratic measurement from a start far from the rate shrink the covariance faster than the
+/// error): its own error would be put on healthy channels.
 pub(crate) fn prediction_proven<B: AsRef<[Real]>>(
     model: &EkfModel<B>,
     state: &mut EkfState,
@@ -390,16 +390,16 @@ pub(crate) enum FaultAlarm {
     Withheld,
 }
 
-/// The fault test of a sample that used every channel, at its prediction `(mu, p)`: a CUSUM of
-/// the NIS excess over `(1 + CUSUM_SLACK) dof` detects a persistent fault too small for the
-/// per-sample gate; while it is above `dof` the whitened innovations `nu = z' - R q(mu)`
-/// accumulate (their sum is cleared when it returns to zero, and when an alarm is attributed;
-/// an alarm whose pick is unclear keeps it and restarts the CUSUM from `dof`). At [`CUSUM_ALARM`] the channel whose column `c_k` of the compressed algebraic
-/// equations best explains their sum is the likeliest fault (the GLR of a bias of channel `k`
-/// over `n` samples is `(c_k . sum nu)^2 / (n |c_k|^2)`, the innovation being linear in the
-/// channel faults with the rate known): the pick is clear when its GLR exceeds that of every
-/// channel the layout tells apart from it by [`GLR_MARGIN`] and explains [`GLR_SHARE`] of the
-/// sum. A clear pick is isolated (if the layout can tell its fault apart,
+/// The fault test of a sample that used every channel, at its prediction `(mu, p)`: a CUSUM of the
+/// NIS excess over `(1 + CUSUM_SLACK) dof` detects a persistent fault too small for the per-sample
+/// gate; while it is above `dof` the whitened innovations `nu = z' - R q(mu)` accumulate (their sum
+/// is cleared when it returns to zero, and when an alarm is attributed; an alarm whose pick is
+/// unclear keeps it and restarts the CUSUM from `dof`). At [`CUSUM_ALARM`] the channel whose column
+/// `c_k` of the compressed algebraic equations best explains their sum is the likeliest fault (the
+/// GLR of a bias of channel `k` over `n` samples is `(c_k . sum nu)^2 / (n |c_k|^2)`, the
+/// innovation being linear in the channel faults with the rate known): the pick is clear when its
+/// GLR exceeds that of every channel the layout tells apart from it by [`GLR_MARGIN`] and explains
+/// [`GLR_SHARE`] of the sum. A clear pick is isolated (if the layout can tell its fault apart,
 /// [`EkfModel::isolable`], and the others still support the filter), else its fault group is
 /// withheld (`withhold`). Returns what the test found.
 #[inline(always)]
