@@ -389,15 +389,8 @@ impl<'a> SampleFit<'a> {
         let mut ky = SMatrix::<f64, 6, 1>::from(sums.yc);
         basis.factor.solve(&mut ky);
         let ky = Vector6::from(ky);
-        let ym = &sums.ym;
-        let ym = Vector6::new(
-            ym[(0, 0)],
-            ym[(1, 1)],
-            ym[(2, 2)],
-            ym[(1, 2)],
-            ym[(0, 2)],
-            ym[(0, 1)],
-        );
+        // `sum w y m`: the entries of `sum w y M` in the order of PAIRS.
+        let ym = Vector6::from_fn(|e, _| sums.ym[PAIRS[e]]);
         SampleFit {
             basis,
             ky,
