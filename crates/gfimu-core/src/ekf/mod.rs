@@ -62,9 +62,7 @@
 //! all (within a burst of [`robust::REJECT_BURST`] samples: a longer inconsistency is a model
 //! error, not a glitch). A layout with no more algebraic equations than rate axes leaves
 //! nothing to check one sample with the rate free; its samples are screened at the prediction (the
-//! rate known), rejecting only channels whose fault the layout tells apart, and only once the
-//! prediction has shown itself consistent since the start (as the fault tests below wait for it:
-//! a start far from the rate would put its own error on healthy channels). A persistent fault
+//! rate known), rejecting only channels whose fault the layout tells apart. A persistent fault
 //! below the per-sample gate is found by a CUSUM of the NIS excess and isolated by a GLR on the
 //! accumulated innovations ([`robust`]); an alarm that no channel can be isolated for (the layout
 //! detects the fault but cannot tell the channel apart, see [`crate::faults`]) sets
