@@ -66,15 +66,6 @@ group is withheld from every sample for 0.25 s at a time (flagged :data:`FLAG_FA
 never :data:`FLAG_ISOLATED`), so that the fault does not drive the rate through the
 differential equations; the other channels are never excluded for it.
 
-The checks that hold the rate at its prediction (the fault test; the running means' test; and
-screening where the layout has no more algebraic equations than the state has axes, so that
-the rate cannot be freed) trust the prediction only once it has shown itself consistent since
-the start or a re-initialisation: 20 samples in a row used inside the gate with no channel
-screened out and their summed NIS inside the gate of their summed degrees of freedom, or 1 s.
-Until then a start far from the rate (whose first updates shrink the covariance faster than
-the error) would put its own error on healthy channels; the filter uses every channel, as it
-would without screening.
-
 When the NIS stays above its gate for ``reinit_after`` samples, the rate is re-initialised from
 the algebraic solution of the sample if that fits the data significantly better. Each
 re-initialisation doubles the count needed for the next (a persistent model error such as a

@@ -286,9 +286,7 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
     }
 
     /// Replace the estimate: the next sample's prior is `omega`, `covariance` (as for
-    /// `Ekf::with_covariance`); the process history is kept, and the checks that hold the
-    /// rate at its prediction wait for it to prove itself, as after a start
-    /// ([`super::robust`]).
+    /// `Ekf::with_covariance`); the process history is kept.
     ///
     /// # Errors
     /// As `Ekf::with_covariance`, naming `covariance`.
@@ -312,10 +310,6 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
         self.state.started = false;
         self.state.exceed = 0;
         self.state.branch_evidence = [0.0; 7];
-        // A new estimate is a restart: its prediction has not shown itself consistent yet.
-        self.state.proven = false;
-        robust::count_consistency(&mut self.state, false, 0.0, 0, 0.0);
-        self.state.started_at = self.state.time;
         Ok(())
     }
 
@@ -512,7 +506,6 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
         {
             let (mu_e, p_e) = prior_of(model, state, &mask, &g3, None, Integration::Euler, p0);
             let state_axes = mask.iter().filter(|&&m| m > 0.0).count();
-            let proven = robust::prediction_proven(model, state);
             let screening = robust::screen(
                 model,
                 ws,
@@ -522,7 +515,6 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
                 &p_e,
                 state_axes,
                 &state.theta_ref,
-                proven,
             );
             if screening.changed() {
                 flag |= flags::GATED;
@@ -586,10 +578,7 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
             }
         }
         if used {
-            let inside = nis <= nis_gate(state, dof, o.nis_gate_z);
-            let clean = inside && (flag & flags::GATED) == 0;
-            robust::count_consistency(state, clean, nis, dof, o.nis_gate_z);
-            if !inside {
+            if nis > nis_gate(state, dof, o.nis_gate_z) {
                 state.exceed = state.exceed.saturating_add(1);
                 state.within = 0;
             } else {
@@ -605,7 +594,6 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
         if used
             && o.isolate_after > 0
             && let Equations::Fast { alg, .. } = &eqs
-            && robust::prediction_proven(model, state)
         {
             let alarm = robust::fault_test(
                 model,

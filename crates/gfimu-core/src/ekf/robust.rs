@@ -48,14 +48,6 @@
 //! it leaves at the drifted prediction looks like another channel's, which would then be
 //! rejected and isolated. Such channels are rejected together by screening.
 //!
-//! **A proven prediction.** The checks that hold the rate at its prediction (the fault test,
-//! the running means' test with the rate known, and screening where the rate cannot be freed)
-//! need a prediction as good as its covariance says. After a start (or a re-initialisation)
-//! far from the rate it is not: the first updates of the quadratic measurement shrink the
-//! covariance faster than the error, and the prediction's own error would be put on healthy
-//! channels. Those checks wait until the prediction has proven itself
-//! (`prediction_proven`); screening with the rate freed does not need it.
-//!
 //! **Persistent gating.** The fault test needs every channel; a fault that screening gates on
 //! every sample is found instead by an exponential count of each channel's gated samples
 //! (`persistent_gating`): gated on more than [`PERSISTENT_SHARE`] of the samples of the last
@@ -170,64 +162,7 @@ fn normalised<B: AsRef<[Real]>>(
     (var > MIN_RESIDUAL_VARIANCE && e.is_finite()).then(|| e / math::sqrt(var))
 }
 
-/// Samples in a row used inside the NIS gate with no channel screened out, whose NIS together
-/// is inside the gate of their degrees of freedom together, after which the prediction is
-/// trusted by the checks that hold the rate known (`prediction_proven`).
-pub const PROVEN_AFTER: u32 = 20;
-
-/// Seconds after the (re)start after which those checks trust the prediction anyway (a fault
-/// present from the start keeps the NIS outside its gate).
-pub const SETTLE_TIME: Real = 1.0;
-
-/// Whether the checks that hold the rate known (screening at the prediction where the rate cannot
-/// be freed, the fault test) may trust the prediction: its covariance has shown itself consistent
-/// ([`PROVEN_AFTER`] samples in a row used inside the NIS gate with no channel screened out, and
-/// their summed NIS inside the gate of their summed degrees of freedom: a filter that is off by
-/// many of its standard deviations and converging slowly shows NIS mostly inside the gate of one
-/// sample, but too large on average), or [`SETTLE_TIME`] has passed since the (re)start. Before
-/// that the prediction may be further off than its covariance says (the first updates of a
-/// quadratic measurement from a start far from the rate shrink the covariance faster than the
-/// error): its own error would be put on healthy channels.
-pub(crate) fn prediction_proven<B: AsRef<[Real]>>(
-    model: &EkfModel<B>,
-    state: &mut EkfState,
-) -> bool {
-    if !state.proven {
-        let settle = SETTLE_TIME / model.constants().dt;
-        let since = state.time.saturating_sub(state.started_at) as Real;
-        state.proven = since >= settle;
-    }
-    state.proven
-}
-
-/// Count a used sample toward [`prediction_proven`]: `clean` when it was inside the NIS gate
-/// (`nis` of `dof` degrees of freedom) with no channel screened out. A run of
-/// [`PROVEN_AFTER`] clean samples proves the prediction if its summed NIS is inside the gate
-/// (`z`) of its summed degrees of freedom; else the next run starts.
-pub(crate) fn count_consistency(state: &mut EkfState, clean: bool, nis: Real, dof: usize, z: Real) {
-    if state.proven {
-        return;
-    }
-    if !clean {
-        state.clean_run = 0;
-        state.clean_nis = 0.0;
-        state.clean_dof = 0;
-        return;
-    }
-    state.clean_run += 1;
-    state.clean_nis += nis;
-    state.clean_dof = state.clean_dof.saturating_add(dof as u32);
-    if state.clean_run >= PROVEN_AFTER {
-        state.proven = state.clean_nis <= chi2_gate(state.clean_dof as usize, z);
-        state.clean_run = 0;
-        state.clean_nis = 0.0;
-        state.clean_dof = 0;
-    }
-}
-
 /// Screen one sample at the prior `(mu, p)` that does not use it; sets the workspace weights.
-/// With no more algebraic equations than state axes (the rate cannot be freed) it needs a
-/// `proven` prediction (`prediction_proven`); it leaves the sample whole otherwise.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn screen<B: AsRef<[Real]>>(
     model: &EkfModel<B>,
@@ -238,7 +173,6 @@ pub(crate) fn screen<B: AsRef<[Real]>>(
     p: &Matrix3<Real>,
     state_axes: usize,
     theta_ref: &Vector6<Real>,
-    proven: bool,
 ) -> Screening {
     let h = model.constants();
     let o = &h.options;
@@ -252,9 +186,6 @@ pub(crate) fn screen<B: AsRef<[Real]>>(
     // checks are at the prediction itself: the parity residual with the rate known, whose
     // redundancy `N - rank A` is what [`crate::faults`] reports isolable.
     let rate_free = eqs.algebraic().is_some_and(|a| a.dof > state_axes);
-    if !(rate_free || proven) {
-        return out;
-    }
     let (cov, min_dof) = if rate_free {
         (p * CHECK_WIDENING, state_axes)
     } else {
@@ -821,8 +752,7 @@ pub(crate) fn monitor<B: AsRef<[Real]>>(
     // algebraic equations than state axes, else with the rate known (the parity residual
     // of [`crate::faults`], a GLR: a bias `b` of channel `k` moves the normalised mean of
     // channel `j` by `b P_jk / sqrt(P_jj)`, and the channel whose column best explains the
-    // means is the likeliest). With the rate known the prediction must be proven
-    // (`prediction_proven`).
+    // means is the likeliest).
     if worst.1 <= BIAS_Z * sd {
         return;
     }
@@ -833,9 +763,6 @@ pub(crate) fn monitor<B: AsRef<[Real]>>(
         .filter(|&&m| m > 0.0)
         .count();
     let rate_free = consistent && eqs.algebraic().is_some_and(|a| a.dof > state_axes);
-    if !(rate_free || prediction_proven(model, state)) {
-        return;
-    }
     let mut cand: [(usize, Real); CANDIDATES] = [(usize::MAX, 0.0); CANDIDATES];
     for k in 0..y.len() {
         let e = k * CHANNEL_STATE_LEN;

@@ -99,15 +99,6 @@ pub struct EkfState {
     /// `withheld_until` (the sample clock).
     pub(crate) withheld: Option<usize>,
     pub(crate) withheld_until: u64,
-    /// Whether the prediction has shown itself consistent since the (re)start
-    /// ([`super::robust::prediction_proven`]): the samples in a row that were used inside the
-    /// NIS gate without a channel screened out, the sums of their NIS and degrees of freedom,
-    /// and the sample clock at the (re)start.
-    pub(crate) proven: bool,
-    pub(crate) clean_run: u32,
-    pub(crate) clean_nis: Real,
-    pub(crate) clean_dof: u32,
-    pub(crate) started_at: u64,
 }
 
 impl EkfState {
@@ -134,7 +125,7 @@ impl EkfState {
 const MAX_COUNT: Real = (1u64 << 53) as Real;
 
 /// Length of [`EkfState::to_array`].
-pub const STATE_LEN: usize = 95;
+pub const STATE_LEN: usize = 90;
 
 impl EkfState {
     /// The state as a flat array (to save a filter and carry on later, e.g. a pickle).
@@ -176,13 +167,6 @@ impl EkfState {
         put(&[
             self.withheld.map_or(0.0, |k| (k + 1) as Real),
             self.withheld_until as Real,
-        ]);
-        put(&[
-            flag(self.proven),
-            self.clean_run as Real,
-            self.clean_nis,
-            self.clean_dof as Real,
-            self.started_at as Real,
         ]);
         a
     }
@@ -234,9 +218,8 @@ impl EkfState {
         let fault_sum = Vector6::from_column_slice(take(6));
         let f = take(2);
         let held = take(2);
-        let trust = take(5);
-        if f[0] < 0.0 || trust[2] < 0.0 {
-            return Err(bad("a sum of NIS is negative"));
+        if f[0] < 0.0 {
+            return Err(bad("the fault test's sum is negative"));
         }
         let next_image = count(t[14])? as usize;
         if next_image >= 7 {
@@ -274,11 +257,6 @@ impl EkfState {
                 k => Some(k as usize - 1),
             },
             withheld_until: count(held[1])?,
-            proven: trust[0] != 0.0,
-            clean_run: small(trust[1])?,
-            clean_nis: trust[2],
-            clean_dof: small(trust[3])?,
-            started_at: count(trust[4])?,
         })
     }
 }
@@ -317,7 +295,6 @@ pub(super) fn restart(
         isolation_generation: state.isolation_generation,
         withheld: state.withheld,
         withheld_until: state.withheld_until,
-        started_at: state.time,
         ..fresh
     };
 }
@@ -352,10 +329,5 @@ pub(super) fn initial_state(omega0: &Vector3<Real>, p0: &Matrix3<Real>, patience
         fault_n: 0,
         withheld: None,
         withheld_until: 0,
-        proven: false,
-        clean_run: 0,
-        clean_nis: 0.0,
-        clean_dof: 0,
-        started_at: 0,
     }
 }
