@@ -128,6 +128,26 @@ def _biased(lay: gfimu.Layout, sim, channel: int, start: int, sds: float = 10.0)
     return y
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="a bias present from the first sample is absorbed with the start: the fault test and "
+    "screening at the prediction see no change from a clean reference",
+)
+def test_a_bias_present_from_the_first_sample_is_excluded():
+    """tan2001 (l = 1 m, 3 algebraic equations for 3 axes): its channel 0 is isolable, and a
+    10 sd bias of it from t = 0.5 s is excluded (the sweep below). Present from the first
+    sample, the same bias is never excluded and the rate stays 100x the clean run's error
+    off."""
+    lay = SWEEP_LAYOUTS["tan2001"]()
+    assert lay.names[0] in gfimu.analyze(lay).isolable
+    sim = _spin(lay, duration=3.0)
+    clean = _filter(lay, sim).run(sim.y)
+    clean_rms = float(np.sqrt(np.mean((clean.omega[2000:] - W) ** 2)))
+    out = _filter(lay, sim).run(_biased(lay, sim, 0, 0))
+    assert out.excluded[1000:, 0].mean() >= 0.9
+    assert float(np.sqrt(np.mean((out.omega[2000:] - W) ** 2))) <= 3.0 * clean_rms
+
+
 def test_a_fault_the_layout_only_detects_is_flagged_and_counted():
     """Fig. 6 (9 channels, 3 algebraic equations): the fault of its origin x channel is
     detectable but not isolable (analyze says so). A 10 sd bias from t = 0.5 s is flagged within
