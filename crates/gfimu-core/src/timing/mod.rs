@@ -330,7 +330,17 @@ impl ClockData {
         let mut h = vec![Vec3::zeros(); n * k];
         let mut coef = vec![Vec3::zeros(); n];
         let mut ok = vec![false; n];
+        // Per record, into buffers made once: `e = P y`, `h_c = U_c^T e` for every clock at
+        // once (the U_c^T stacked, 3K x M), and the three coefficients of the first guess.
+        let mut ut = DMatrix::<f64>::zeros(3 * k, m);
+        for (c, uc) in u.iter().enumerate() {
+            ut.view_mut((3 * c, 0), (3, m)).copy_from(&uc.transpose());
+        }
+        let guess_rows = pinv.rows(start_from, 3).into_owned();
         let mut yk = nalgebra::DVector::<f64>::zeros(m);
+        let mut e = nalgebra::DVector::<f64>::zeros(m);
+        let mut hk = nalgebra::DVector::<f64>::zeros(3 * k);
+        let mut cf = nalgebra::DVector::<f64>::zeros(3);
         for r in 0..n {
             let row = &y[r * m..(r + 1) * m];
             if !valid[r] || !row.iter().all(|v| v.is_finite()) {
@@ -338,14 +348,14 @@ impl ClockData {
             }
             ok[r] = true;
             yk.copy_from_slice(row);
-            let e = &proj * &yk;
+            e.gemv(1.0, &proj, &yk, 0.0);
             ee[r] = e.norm_squared();
+            hk.gemv(1.0, &ut, &e, 0.0);
             for c in 0..k {
-                let v = u[c].transpose() * &e;
-                h[r * k + c] = Vec3::new(v[0], v[1], v[2]);
+                h[r * k + c] = Vec3::new(hk[3 * c], hk[3 * c + 1], hk[3 * c + 2]);
             }
-            let cf = &pinv * &yk;
-            coef[r] = Vec3::new(cf[start_from], cf[start_from + 1], cf[start_from + 2]);
+            cf.gemv(1.0, &guess_rows, &yk, 0.0);
+            coef[r] = Vec3::new(cf[0], cf[1], cf[2]);
         }
         if ok.iter().filter(|&&b| b).count() < 3 {
             return Err(Error::Unsupported(
@@ -405,7 +415,7 @@ impl ClockData {
     /// (plus the ridge term), and that `x`.
     pub fn record_cost(&self, r: usize, a: &[f64]) -> (f64, Vec3) {
         let (nm, rhs) = self.normal(r, a);
-        let x = nm.cholesky().map_or(Vec3::zeros(), |ch| ch.solve(&rhs));
+        let x = solve_rate_of_change(nm, &rhs);
         let k = self.k;
         // |e + sum a U x|^2 = ee + 2 x.sum(a h) + x^T (sum a a Q) x
         let ah = self.h[r * k..(r + 1) * k]
@@ -418,6 +428,13 @@ impl ClockData {
             self.ee[r] + 2.0 * x.dot(&ah) + quad + self.ridge * d.norm_squared(),
             x,
         )
+    }
+
+    /// The rate of change `x` of record `r` for ages `a` (K), as [`ClockData::record_cost`]
+    /// solves it.
+    fn record_rate_of_change(&self, r: usize, a: &[f64]) -> Vec3 {
+        let (nm, rhs) = self.normal(r, a);
+        solve_rate_of_change(nm, &rhs)
     }
 
     /// The summed cost over the usable records for ages `(n, K)` row-major, and without the
@@ -460,7 +477,7 @@ impl ClockData {
         shape("ages", self.n() * self.k, ages.len())?;
         let mut out = vec![0.0; 3 * self.n()];
         for r in (0..self.n()).filter(|&r| self.valid[r]) {
-            let x = self.record_cost(r, &ages[r * self.k..(r + 1) * self.k]).1;
+            let x = self.record_rate_of_change(r, &ages[r * self.k..(r + 1) * self.k]);
             out[3 * r..3 * r + 3].copy_from_slice(x.as_slice());
         }
         Ok(out)
@@ -501,7 +518,7 @@ impl ClockData {
         let mut out = y.to_vec();
         for r in (0..n).filter(|&r| self.valid[r]) {
             let a = &ages[r * k..(r + 1) * k];
-            let x = self.record_cost(r, a).1;
+            let x = self.record_rate_of_change(r, a);
             for (j, v) in out[r * m..(r + 1) * m].iter_mut().enumerate() {
                 let d = Vec3::new(
                     directions[3 * j],
@@ -783,6 +800,11 @@ fn lines(
     (out, drift)
 }
 
+/// `x` from the normal equations of a record (zero where they are singular).
+fn solve_rate_of_change(nm: Mat3, rhs: &Vec3) -> Vec3 {
+    nm.cholesky().map_or(Vec3::zeros(), |ch| ch.solve(rhs))
+}
+
 /// Refines `model` per window: each clock's phase offset in each window (a local search),
 /// then per clock a line (rate and phase) and the common drift through the windows' offsets;
 /// the standard deviations from the scatter about the line and drift.
@@ -919,7 +941,7 @@ pub fn fit_clocks_with(
             }
         }
         for &r in &used {
-            x[r] = data.record_cost(r, &ages[r * k..(r + 1) * k]).1;
+            x[r] = data.record_rate_of_change(r, &ages[r * k..(r + 1) * k]);
         }
     }
     refine(data, model, opts, 0.25, keep_going)
