@@ -136,14 +136,20 @@ def _ignore_ctrl_c() -> None:
 
 
 def _terminate(pool: ProcessPoolExecutor) -> None:
-    """Cancel the queued jobs and end the worker processes of ``pool`` without waiting."""
+    """Cancel the queued jobs and end the worker processes of ``pool`` without waiting for the
+    jobs; then let the pool's management thread finish (it sees its workers gone at once), so
+    that it has closed its wake-up pipe before the interpreter's exit writes to it (a race in
+    ``concurrent.futures`` that otherwise prints an ``OSError`` traceback at exit)."""
     processes = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)
     pool.shutdown(wait=False, cancel_futures=True)
     for proc in processes:
         if proc.is_alive():
             proc.terminate()
     for proc in processes:
         proc.join(timeout=1.0)
+    if manager is not None:
+        manager.join(timeout=1.0)
 
 
 def _dask_map(
