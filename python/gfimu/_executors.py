@@ -137,17 +137,27 @@ def _ignore_ctrl_c() -> None:
 
 def _terminate(pool: ProcessPoolExecutor) -> None:
     """Cancel the queued jobs and end the worker processes of ``pool`` without waiting for the
-    jobs; then let the pool's management thread finish (it sees its workers gone at once), so
-    that it has closed its wake-up pipe before the interpreter's exit writes to it (a race in
-    ``concurrent.futures`` that otherwise prints an ``OSError`` traceback at exit)."""
+    jobs; then let the pool's management thread finish, so that it has closed its wake-up pipe
+    before the interpreter's exit writes to it (a race in ``concurrent.futures`` that otherwise
+    prints an ``OSError`` traceback at exit) and is not left for the exit to wait on.
+
+    A worker ended while sending its result leaves part of a message in the result pipe, which
+    the management thread would wait on for ever: this process holds the pipe's writing end
+    too. Once the workers are gone that end is closed: the read then fails, and the thread
+    ends with the pool broken, as it is meant to be."""
+    # What shutdown() lets go of, taken first.
     processes = list((getattr(pool, "_processes", None) or {}).values())
     manager = getattr(pool, "_executor_manager_thread", None)
+    writer = getattr(getattr(pool, "_result_queue", None), "_writer", None)
     pool.shutdown(wait=False, cancel_futures=True)
     for proc in processes:
         if proc.is_alive():
             proc.terminate()
     for proc in processes:
         proc.join(timeout=1.0)
+    if writer is not None:
+        with contextlib.suppress(OSError):
+            writer.close()
     if manager is not None:
         manager.join(timeout=1.0)
 
