@@ -3,7 +3,8 @@
 Written from the measurement model, independently of the core's sufficient statistics: each
 channel's prediction ``d . (s + a x r + w x (w x r))`` and its Jacobian row in ``[w, a, s]``, the
 full 12-unknown Gauss-Newton normal equations over ``[w, wdot, a, s]`` solved as they stand (no
-Schur complement), the Rauch-Tung-Striebel smoother in its textbook form. Same conventions as
+Schur complement) from the nuisance ``[a, s]`` that minimises the cost at each iterate's
+``[w, wdot]`` (variable projection), the Rauch-Tung-Striebel smoother in its textbook form. Same conventions as
 ``gfimu.estimate_rate`` (see ``gfimu.rate``).
 """
 
@@ -122,6 +123,7 @@ class NumpyTracker:
                     zx[:3] = zx[:3] - 2 * (e @ zx[:3]) * e / (e @ e)
             zx, free = self._iterate(zx, x0, p_inv, y, ok, wts, lg, bg, (eb, wb, rb))
         cov = np.linalg.inv(free)[:6, :6]
+        zx[6:] = self._nuisance(zx[:6], y, ok, wts)
         w, a, s = zx[:3], zx[6:9], zx[9:]
         res = y[ok] - self.predict_channels(w, a, s)[ok]
         cost = float(np.sum(wts * res**2))
@@ -130,11 +132,23 @@ class NumpyTracker:
             self.gamma = max(1.0, (1 - self.gain) * self.gamma + self.gain * cost / dof * gamma)
         return zx[:6], 0.5 * (cov + cov.T), cost / dof, gamma
 
+    def _nuisance(self, x, y, ok, wts):
+        """The ``[a, s]`` minimising ``sum wts (y - h)^2 + |a - wdot|^2 / wdot_noise^2`` at the state x."""
+        j = self.jacobian(x[:3])[ok][:, 3:]
+        res = y[ok] - self.predict_channels(x[:3], np.zeros(3), np.zeros(3))[ok]
+        big = (j * wts[:, None]).T @ j
+        big[:3, :3] += np.eye(3) / self.snu2
+        g = (j * wts[:, None]).T @ res
+        g[:3] += x[3:6] / self.snu2
+        return np.linalg.solve(big, g)
+
     def _iterate(self, zx, x0, p_inv, y, ok, wts, lg, bg, bounds):
         """Up to ``iterations`` Gauss-Newton steps; the state and the last normal matrix
         without the bounds."""
         free = None
         for _ in range(self.iterations):
+            # The nuisance [a, s] at its minimum given [w, wdot] (the outputs are linear in it).
+            zx[6:] = self._nuisance(zx[:6], y, ok, wts)
             w, wd, a, s = zx[:3], zx[3:6], zx[6:9], zx[9:]
             res = y[ok] - self.predict_channels(w, a, s)[ok]
             j = self.jacobian(w)[ok]

@@ -23,6 +23,7 @@
 use nalgebra::{Vector3, Vector6};
 
 use super::model::{Matrix6, SampleSums, TrackingModel};
+use super::profile::SampleProfile;
 use super::update::{GyroInformation, Posterior, UpdateSetup, update};
 use crate::ekf::small::cholesky;
 use crate::error::{Error, Result};
@@ -312,24 +313,21 @@ impl<B: AsRef<[f64]>> RateTracker<B> {
             self.model.sums(y, |k| y[k].is_finite())
         };
         let post = if n_used >= 10 {
-            let subset;
-            let tensors = if n_used == n {
-                self.model.all()
-            } else {
-                subset = self.model.tensors(|k| y[k].is_finite());
-                &subset
-            };
-            let setup = UpdateSetup {
-                tensors,
-                sums: &sums,
-                scale: 1.0 / gamma,
-                nuisance: 1.0 / (self.options.wdot_noise * self.options.wdot_noise),
-                gyro,
-                iterations: self.options.iterations,
-                damping: 0.0,
-                step_tol: super::update::FILTER_STEP_TOL,
-            };
-            information(&prior_p).and_then(|info| update(&setup, &prior, &info, &prior))
+            let mut scratch = None;
+            let nu = 1.0 / (self.options.wdot_noise * self.options.wdot_noise);
+            self.model
+                .eliminated(n_used == n, |k| y[k].is_finite(), &mut scratch)
+                .and_then(|channels| SampleProfile::new(channels, &sums, 1.0 / gamma, nu))
+                .and_then(|profile| {
+                    let setup = UpdateSetup {
+                        profile: &profile,
+                        gyro,
+                        iterations: self.options.iterations,
+                        damping: 0.0,
+                        step_tol: super::update::FILTER_STEP_TOL,
+                    };
+                    information(&prior_p).and_then(|info| update(&setup, &prior, &info, &prior))
+                })
         } else {
             None
         };
@@ -538,20 +536,18 @@ pub fn snapshot<B: AsRef<[f64]>>(
     if n_used < 10 {
         return Ok(None);
     }
-    let subset;
-    let tensors = if n_used == n {
-        model.all()
-    } else {
-        subset = model.tensors(|k| y[k].is_finite());
-        &subset
-    };
     let sums = model.sums(y, |k| y[k].is_finite());
+    let mut scratch = None;
+    let Some(channels) = model.eliminated(n_used == n, |k| y[k].is_finite(), &mut scratch) else {
+        return Ok(None);
+    };
+    // The reported wdot is the channels' own: a tie far tighter than what they tell of it.
+    let nu = 1e6 * (1.0 + channels.trace_aa());
+    let Some(profile) = SampleProfile::new(channels, &sums, 1.0, nu) else {
+        return Ok(None);
+    };
     let setup = UpdateSetup {
-        tensors,
-        sums: &sums,
-        scale: 1.0,
-        // The reported wdot is the channels' own: a tie far tighter than what they tell of it.
-        nuisance: 1e6 * (1.0 + (0..3).map(|i| tensors.ncc[(i, i)]).sum::<f64>()),
+        profile: &profile,
         gyro,
         iterations,
         damping: 1e-9,

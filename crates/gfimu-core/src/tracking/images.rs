@@ -59,7 +59,9 @@ use alloc::vec::Vec;
 use nalgebra::{Matrix3, SMatrix, Vector3, Vector6};
 
 use super::filter::{RateTracker, TrackReport, TrackerOptions, track_flags};
-use super::model::{Matrix6, PAIRS, SampleSums, Tensors, TrackingModel};
+use super::model::{
+    Matrix6, PAIRS, SampleSums, Tensors, TrackingModel, jacobian_transposed, products,
+};
 use super::series::{RateSeries, Samples, smooth_backward};
 use super::update::GyroInformation;
 use crate::ekf::small::{Cholesky, cholesky, symmetric};
@@ -304,19 +306,6 @@ pub(crate) struct ChannelBasis {
     inverse_aa: Matrix3<f64>,
 }
 
-/// The six products `phi(w)` of [`ChannelBasis`].
-#[inline]
-fn products(w: &Vector3<f64>) -> Vector6<f64> {
-    Vector6::new(
-        w.x * w.x,
-        w.y * w.y,
-        w.z * w.z,
-        2.0 * w.y * w.z,
-        2.0 * w.x * w.z,
-        2.0 * w.x * w.y,
-    )
-}
-
 /// Row `i` of `m (d phi / d w)` (`m` 6 x 6, `d phi / d w` 6 x 3): `d phi / d w` has the
 /// columns `2 [wx, 0, 0, 0, wz, wy]^T`, `2 [0, wy, 0, wz, 0, wx]^T`, `2 [0, 0, wz, wy, wx, 0]^T`.
 #[inline(always)]
@@ -329,36 +318,11 @@ fn times_jacobian_row(m: &Matrix6, i: usize, w: &Vector3<f64>) -> [f64; 3] {
     ]
 }
 
-/// `(d phi / d w)^T v` (3): the gradient of `v . phi(w)`.
-#[inline(always)]
-fn jacobian_transposed(v: &[f64; 6], w: &Vector3<f64>) -> Vector3<f64> {
-    Vector3::new(
-        2.0 * (v[0] * w.x + v[4] * w.z + v[5] * w.y),
-        2.0 * (v[1] * w.y + v[3] * w.z + v[5] * w.x),
-        2.0 * (v[2] * w.z + v[3] * w.y + v[4] * w.x),
-    )
-}
-
 impl ChannelBasis {
     /// `None` where `N_cc` is singular.
     pub(crate) fn new(t: &Tensors) -> Option<Self> {
         let factor = cholesky(&t.ncc, 0.0)?;
-        // In the entries e = (i, j) of PAIRS: `N_cm[:, e] = T_j[i, :]^T`, `N_mm[e, f] =
-        // Q_(j, l)[i, k]` for f = (k, l) (the pair stored with its smaller index first).
-        let ncm = Matrix6::from_fn(|c, e| {
-            let (i, j) = PAIRS[e];
-            t.t[j][(i, c)]
-        });
-        let nmm = Matrix6::from_fn(|e, f| {
-            let ((i, j), (k, l)) = (PAIRS[e], PAIRS[f]);
-            let (pair, row, col) = if j <= l {
-                ((j, l), i, k)
-            } else {
-                ((l, j), k, i)
-            };
-            let p = PAIRS.iter().position(|&q| q == pair).unwrap_or(0);
-            t.q[p][(row, col)]
-        });
+        let (ncm, nmm) = t.product_blocks();
         let mut kncm = ncm;
         factor.solve(&mut kncm);
         let g = symmetric(&(nmm - ncm.transpose() * kncm));

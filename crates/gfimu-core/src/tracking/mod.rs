@@ -13,6 +13,8 @@
 //!
 //! - [`model`]: the channels, and the sufficient statistics that make a Gauss-Newton step `O(1)`
 //!   after one pass over the sample.
+//! - `profile`: one sample's cost with the nuisance eliminated, a quadratic form in the
+//!   products of the rate and the angular acceleration.
 //! - [`update`]: the Gauss-Newton update with the nuisance eliminated.
 //! - [`filter`]: the causal tracker ([`RateTracker`]) and the snapshot solution.
 //! - [`gyro`]: gyro channels as information about `w`.
@@ -67,6 +69,7 @@ pub mod gyro;
 #[cfg(feature = "alloc")]
 pub mod images;
 pub mod model;
+pub(crate) mod profile;
 #[cfg(feature = "alloc")]
 pub mod series;
 pub mod update;

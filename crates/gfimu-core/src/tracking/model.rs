@@ -58,6 +58,8 @@ pub struct SampleSums {
 pub struct TrackingModel<B> {
     table: B,
     all: Tensors,
+    /// `all` with the specific force eliminated; `None` where the directions do not span space.
+    eliminated: Option<super::profile::ForceEliminated>,
     rms_sigma: f64,
 }
 
@@ -132,6 +134,7 @@ impl<B: AsRef<[f64]>> TrackingModel<B> {
         let mean_var = t.chunks_exact(CHANNEL_LEN).map(|r| 1.0 / r[0]).sum::<f64>() / n as f64;
         Ok(TrackingModel {
             table,
+            eliminated: super::profile::ForceEliminated::new(&all),
             all,
             rms_sigma: crate::math::sqrt(mean_var),
         })
@@ -153,8 +156,26 @@ impl<B: AsRef<[f64]>> TrackingModel<B> {
     }
 
     /// The tensors of every channel.
+    #[cfg(feature = "alloc")]
     pub(crate) fn all(&self) -> &Tensors {
         &self.all
+    }
+
+    /// The channels with the specific force eliminated, of every channel (`used` all true) or
+    /// of the channels `used(k)` (computed into `scratch`); `None` where their directions do
+    /// not span space.
+    pub(crate) fn eliminated<'a>(
+        &'a self,
+        complete: bool,
+        used: impl Fn(usize) -> bool,
+        scratch: &'a mut Option<super::profile::ForceEliminated>,
+    ) -> Option<&'a super::profile::ForceEliminated> {
+        if complete {
+            self.eliminated.as_ref()
+        } else {
+            *scratch = super::profile::ForceEliminated::new(&self.tensors(used));
+            scratch.as_ref()
+        }
     }
 
     /// The tensors of the channels `used(k)`.
@@ -254,16 +275,64 @@ fn tensors(table: &[f64], used: impl Fn(usize) -> bool) -> Tensors {
     out
 }
 
+/// The six products `phi(w) = (wx^2, wy^2, wz^2, 2 wy wz, 2 wx wz, 2 wx wy)`: `w^T M w = m . phi(w)`
+/// for `m` the entries of `M` in the order of [`PAIRS`].
+#[inline]
+pub(crate) fn products(w: &Vector3<f64>) -> Vector6<f64> {
+    Vector6::new(
+        w.x * w.x,
+        w.y * w.y,
+        w.z * w.z,
+        2.0 * w.y * w.z,
+        2.0 * w.x * w.z,
+        2.0 * w.x * w.y,
+    )
+}
+
+/// `(d phi / d w)^T v` (3): the gradient of `v . phi(w)`.
+#[inline(always)]
+pub(crate) fn jacobian_transposed(v: &[f64; 6], w: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(
+        2.0 * (v[0] * w.x + v[4] * w.z + v[5] * w.y),
+        2.0 * (v[1] * w.y + v[3] * w.z + v[5] * w.x),
+        2.0 * (v[2] * w.z + v[3] * w.y + v[4] * w.x),
+    )
+}
+
 impl Tensors {
+    /// `(N_cm, N_mm)` over the six entries `m` of the channels' `M` in the order of [`PAIRS`]:
+    /// `N_cm = sum w c m^T` (the rows of `c`, the columns of `m`), `N_mm = sum w m m^T`.
+    pub(crate) fn product_blocks(&self) -> (Matrix6, Matrix6) {
+        // In the entries e = (i, j) of PAIRS: `N_cm[:, e] = T_j[i, :]^T`, `N_mm[e, f] =
+        // Q_(j, l)[i, k]` for f = (k, l) (the pair stored with its smaller index first).
+        let ncm = Matrix6::from_fn(|c, e| {
+            let (i, j) = PAIRS[e];
+            self.t[j][(i, c)]
+        });
+        let nmm = Matrix6::from_fn(|e, f| {
+            let ((i, j), (k, l)) = (PAIRS[e], PAIRS[f]);
+            let (pair, row, col) = if j <= l {
+                ((j, l), i, k)
+            } else {
+                ((l, j), k, i)
+            };
+            let p = PAIRS.iter().position(|&q| q == pair).unwrap_or(0);
+            self.q[p][(row, col)]
+        });
+        (ncm, nmm)
+    }
+
+    // The sums of the channels' normal equations at a rate, by clock in the aged model's tests
+    // (checked against the channels' derivatives in the tracker's tests).
     /// `N_mc = sum w (2 M w) c^T` (3 x 6).
-    #[inline]
+    #[cfg(test)]
     pub(crate) fn nmc(&self, w: &Vector3<f64>) -> Matrix3x6 {
         (self.t[0] * w.x + self.t[1] * w.y + self.t[2] * w.z) * 2.0
     }
 
     /// `N_mm = sum w (2 M w)(2 M w)^T` (3 x 3): `4 sum_jl w_j w_l Q_jl`, its six distinct
     /// entries from [`Tensors::qs`].
-    #[inline]
+    #[cfg(test)]
     pub(crate) fn nmm(&self, w: &Vector3<f64>) -> Matrix3<f64> {
         let f = [
             w.x * w.x,
@@ -285,7 +354,7 @@ impl Tensors {
     }
 
     /// The unscaled data cost `sum w (y - c . theta - w^T M w)^2` of a sample with sums `s`.
-    #[inline]
+    #[cfg(test)]
     pub(crate) fn cost(&self, s: &SampleSums, w: &Vector3<f64>, theta: &Vector6<f64>) -> f64 {
         s.yy - 2.0 * theta.dot(&s.yc) - 2.0 * (w.transpose() * s.ym * w)[0]
             + (theta.transpose() * self.ncc * theta)[0]

@@ -9,6 +9,7 @@ use proptest::prelude::*;
 use super::filter::{NoiseModel, RateTracker, TrackerOptions, snapshot, track_flags};
 use super::gyro::{gyro_information, gyro_row};
 use super::model::{Matrix6, TrackingModel};
+use super::profile::SampleProfile;
 use super::series::{Samples, plane_mirror, snapshot_series, track};
 use super::update::{FILTER_STEP_TOL, GyroInformation, Saturated, UpdateSetup, update};
 use crate::ekf::small::cholesky;
@@ -99,18 +100,132 @@ proptest! {
             }
         }
         let theta = Vector6::new(a.x, a.y, a.z, s.x, s.y, s.z);
-        let setup = UpdateSetup {
-            tensors: t,
-            sums: &sums,
-            scale: 1.0,
-            nuisance: 1.0,
-            gyro: &GyroInformation::NONE,
-            iterations: 1,
-            damping: 0.0,
-            step_tol: 0.0,
-        };
-        let c = super::update::data_cost(&setup, &w, &theta);
+        let c = t.cost(&sums, &w, &theta);
         prop_assert!((c - cost).abs() < 1e-6 * (1.0 + cost), "{} vs {}", c, cost);
+    }
+}
+
+/// The profile of one sample from first principles: the nuisance `theta = [a; s]` that
+/// minimises `sum w_k (y_k - out_k)^2 / gamma + nu |a - u|^2` at `x = [w; u]` (solved from the
+/// channels' outputs, Eqs. 1-2, which are linear in `theta`), the cost there and its data part.
+fn direct_profile(
+    pos: &[[f64; 3]],
+    dir: &[[f64; 3]],
+    weight: &[f64],
+    y: &[f64],
+    x: &Vector6<f64>,
+    gamma: f64,
+    nu: f64,
+) -> (Vector6<f64>, f64, f64) {
+    let w = Vector3::new(x[0], x[1], x[2]);
+    let zero = Vector3::zeros();
+    let mut h = Matrix6::zeros();
+    let mut g = Vector6::zeros();
+    for k in 0..y.len() {
+        let base = output(&pos[k], &dir[k], &w, &zero, &zero);
+        let c = Vector6::from_fn(|i, _| {
+            let e = Vector3::from_fn(|j, _| if j == i % 3 { 1.0 } else { 0.0 });
+            let (a, s) = if i < 3 { (e, zero) } else { (zero, e) };
+            output(&pos[k], &dir[k], &w, &a, &s) - base
+        });
+        h += c * c.transpose() * (weight[k] / gamma);
+        g += c * ((y[k] - base) * weight[k] / gamma);
+    }
+    for i in 0..3 {
+        h[(i, i)] += nu;
+        g[i] += nu * x[3 + i];
+    }
+    let theta = h.cholesky().unwrap().solve(&g);
+    let (a, s) = (
+        Vector3::new(theta[0], theta[1], theta[2]),
+        Vector3::new(theta[3], theta[4], theta[5]),
+    );
+    let data: f64 = (0..y.len())
+        .map(|k| weight[k] / gamma * (y[k] - output(&pos[k], &dir[k], &w, &a, &s)).powi(2))
+        .sum();
+    let tie = nu * (a - Vector3::new(x[3], x[4], x[5])).norm_squared();
+    (theta, data + tie, data)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The profile (the cost with the nuisance eliminated, a quadratic form in the rate's
+    /// products and wdot) against a direct computation from Eqs. 1-2: its value and data part
+    /// are the minimum over the nuisance, its gradient the derivative of that minimum (central
+    /// differences), its normal matrix the joint Gauss-Newton matrix in `[w, wdot, a, s]` (from
+    /// the channels' derivatives) with the nuisance block eliminated.
+    #[test]
+    fn the_profile_is_the_cost_minimised_over_the_nuisance(seed in any::<u64>()) {
+        let mut u = uniform(seed);
+        let n = 14;
+        let pos: Vec<[f64; 3]> = (0..n).map(|_| [0.05 * u(), 0.05 * u(), 0.05 * u()]).collect();
+        let dir: Vec<[f64; 3]> = (0..n).map(|_| [u(), u(), u() + 2.5]).collect();
+        let sigma: Vec<f64> = (0..n).map(|_| 0.03 + 0.01 * u()).collect();
+        let weight: Vec<f64> = sigma.iter().map(|s| 1.0 / (s * s)).collect();
+        let model = TrackingModel::new(&pos, &dir, &sigma).unwrap();
+        let w = Vector3::new(5.0 * u(), 5.0 * u(), 5.0 * u());
+        let a = Vector3::new(50.0 * u(), 50.0 * u(), 50.0 * u());
+        let s = Vector3::new(3.0 * u(), 3.0 * u(), 9.8 + u());
+        let y: Vec<f64> = (0..n).map(|k| output(&pos[k], &dir[k], &w, &a, &s) + 0.05 * u()).collect();
+        let gamma = 1.0 + 50.0 * (u() + 1.0);
+        let nu = 1.0 / (300.0 * (1.5 + u())).powi(2);
+        // The state the profile is taken at: off the truth.
+        let x = Vector6::new(w.x + u(), w.y + u(), w.z + u(), a.x + 20.0 * u(), a.y, a.z - 10.0);
+        let sums = model.sums(&y, |_| true);
+        let mut scratch = None;
+        let channels = model.eliminated(true, |_| true, &mut scratch).unwrap();
+        let profile = SampleProfile::new(channels, &sums, 1.0 / gamma, nu).unwrap();
+        let (_, cost, data) = direct_profile(&pos, &dir, &weight, &y, &x, gamma, nu);
+        prop_assert!((profile.cost(&x) - cost).abs() < 1e-9 * cost, "{} vs {}", profile.cost(&x), cost);
+        prop_assert!((profile.data_cost(&x) - data).abs() < 1e-9 * cost, "{} vs {}", profile.data_cost(&x), data);
+        let normal = profile.normal(&x);
+        for i in 0..6 {
+            let step = 1e-6 * (1.0 + x[i].abs());
+            let mut e = Vector6::zeros();
+            e[i] = step;
+            let up = direct_profile(&pos, &dir, &weight, &y, &(x + e), gamma, nu).1;
+            let down = direct_profile(&pos, &dir, &weight, &y, &(x - e), gamma, nu).1;
+            // v is minus half the derivative.
+            let v = -(up - down) / (4.0 * step);
+            prop_assert!((normal.v[i] - v).abs() < 1e-5 * (1.0 + normal.v.amax()), "v {}: {} vs {}", i, normal.v[i], v);
+        }
+        // The joint Gauss-Newton matrix over [w, wdot, a, s] (the channels' derivatives in w by
+        // central differences, exact for a quadratic; in a, s by unit steps, exact for a linear
+        // output), then the nuisance block eliminated.
+        let mut big = nalgebra::SMatrix::<f64, 12, 12>::zeros();
+        let zero = Vector3::zeros();
+        let xw = Vector3::new(x[0], x[1], x[2]);
+        for k in 0..n {
+            let f = |w: &Vector3<f64>, a: &Vector3<f64>, s: &Vector3<f64>| output(&pos[k], &dir[k], w, a, s);
+            let mut row = nalgebra::SVector::<f64, 12>::zeros();
+            for i in 0..3 {
+                let mut e = Vector3::zeros();
+                e[i] = 1e-3;
+                row[i] = (f(&(xw + e), &zero, &zero) - f(&(xw - e), &zero, &zero)) / 2e-3;
+                e[i] = 1.0;
+                row[6 + i] = f(&xw, &e, &zero) - f(&xw, &zero, &zero);
+                row[9 + i] = f(&xw, &zero, &e) - f(&xw, &zero, &zero);
+            }
+            big += row * row.transpose() * (weight[k] / gamma);
+        }
+        // The tie nu |a - wdot|^2.
+        for i in 0..3 {
+            big[(3 + i, 3 + i)] += nu;
+            big[(6 + i, 6 + i)] += nu;
+            big[(3 + i, 6 + i)] -= nu;
+            big[(6 + i, 3 + i)] -= nu;
+        }
+        let htt = big.fixed_view::<6, 6>(6, 6).into_owned();
+        let hxt = big.fixed_view::<6, 6>(0, 6).into_owned();
+        let reduced = big.fixed_view::<6, 6>(0, 0).into_owned()
+            - hxt * htt.cholesky().unwrap().solve(&hxt.transpose());
+        let scale = reduced.amax();
+        for i in 0..6 {
+            for j in 0..6 {
+                prop_assert!((normal.h[(i, j)] - reduced[(i, j)]).abs() < 1e-7 * scale, "H {} {}: {} vs {}", i, j, normal.h[(i, j)], reduced[(i, j)]);
+            }
+        }
     }
 }
 
@@ -142,11 +257,11 @@ proptest! {
             prior_info[(i, i)] = 1.0 / (sd[i] * sd[i]);
             x0[i] += off * sd[i] * u();
         }
+        let mut scratch = None;
+        let channels = model.eliminated(true, |_| true, &mut scratch).unwrap();
+        let profile = SampleProfile::new(channels, &sums, 1.0 / 150.0, 1.0 / (300.0 * 300.0)).unwrap();
         let setup = |step_tol: f64, iterations: u32| UpdateSetup {
-            tensors: model.all(),
-            sums: &sums,
-            scale: 1.0 / 150.0,
-            nuisance: 1.0 / (300.0 * 300.0),
+            profile: &profile,
             gyro: &GyroInformation::NONE,
             iterations,
             damping: 0.0,

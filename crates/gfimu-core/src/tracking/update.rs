@@ -12,14 +12,16 @@
 //! ```
 //!
 //! (`gamma` the sample's noise factor, `L_g`, `L_g w_g` the gyros' information) is minimised by
-//! Gauss-Newton with `theta` eliminated by its Schur complement (its block is constant within a
-//! sample); the posterior covariance of `x` is the inverse of the reduced normal matrix at the
-//! solution. A step is a few 6 x 6 factorisations; no allocation.
+//! Gauss-Newton in `x` with `theta` eliminated exactly at every iterate (the `profile` module:
+//! the data part is a quadratic form in `[phi(w); wdot]`, formed once per sample); the
+//! posterior covariance of `x` is the inverse of the reduced normal matrix at the solution. A
+//! step is one 6 x 6 factorisation; no allocation.
 
 use nalgebra::{Matrix3, Vector3, Vector6};
 
-use super::model::{Matrix3x6, Matrix6, SampleSums, Tensors};
-use crate::ekf::small::{Cholesky, cholesky};
+use super::model::Matrix6;
+use super::profile::{Normal, SampleProfile};
+use crate::ekf::small::cholesky;
 
 /// The gyros' information about `w` in one sample: `L` (3 x 3, (rad/s)^-2) and `L w_g`, and
 /// what the saturated channels say.
@@ -145,15 +147,11 @@ impl Saturated {
     }
 }
 
-/// What one update needs besides the sample.
+/// What one update needs besides the prior.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct UpdateSetup<'a> {
-    pub(crate) tensors: &'a Tensors,
-    pub(crate) sums: &'a SampleSums,
-    /// `1 / gamma`.
-    pub(crate) scale: f64,
-    /// `1 / wdot_noise^2`.
-    pub(crate) nuisance: f64,
+    /// The sample's channels with the nuisance eliminated.
+    pub(crate) profile: &'a SampleProfile<'a>,
     pub(crate) gyro: &'a GyroInformation,
     pub(crate) iterations: u32,
     /// Levenberg-Marquardt damping relative to the diagonal of the rate block (0 in the
@@ -172,131 +170,6 @@ pub(crate) struct Posterior {
     pub(crate) residual: f64,
 }
 
-/// The reduced normal equations at `x`, `theta` (`k` the Cholesky factor of the nuisance
-/// block): `(H_r, v_r)`, the rate rows of the coupling `H_x theta` (its `wdot` rows are
-/// `-nu [I, 0]`) and the nuisance gradient.
-struct Reduced {
-    h: Matrix6,
-    v: Vector6<f64>,
-    /// `N_mc / gamma` (3 x 6): the rows of `H_x theta` of the rate.
-    coupling_w: Matrix3x6,
-    v_theta: Vector6<f64>,
-}
-
-/// The nuisance block's factor and its solves that do not depend on the rate: `K^{-1} T_j^T`
-/// (scaled) and `K^{-1}` of the `a`-prior's coupling.
-struct Nuisance {
-    k: Cholesky<6>,
-    kt: [nalgebra::SMatrix<f64, 6, 3>; 3],
-    ke: nalgebra::SMatrix<f64, 6, 3>,
-    /// `N_cc / gamma`.
-    ncc: Matrix6,
-}
-
-impl Nuisance {
-    fn new(s: &UpdateSetup<'_>) -> Option<Self> {
-        let ncc = s.tensors.ncc * s.scale;
-        let mut htt = ncc;
-        for i in 0..3 {
-            htt[(i, i)] += s.nuisance;
-        }
-        let k = cholesky(&htt, 0.0)?;
-        let kt = core::array::from_fn(|j| {
-            let mut m = s.tensors.t[j].transpose() * s.scale;
-            k.solve(&mut m);
-            m
-        });
-        let mut ke = nalgebra::SMatrix::<f64, 6, 3>::zeros();
-        for i in 0..3 {
-            ke[(i, i)] = -s.nuisance;
-        }
-        k.solve(&mut ke);
-        Some(Nuisance { k, kt, ke, ncc })
-    }
-}
-
-/// `H_x theta y` for the coupling with rate rows `nmc` and `wdot` rows `-nu [I, 0]`.
-#[inline]
-fn couple(nmc: &Matrix3x6, nu: f64, y: &Vector6<f64>) -> Vector6<f64> {
-    let top = nmc * y;
-    Vector6::new(top[0], top[1], top[2], -nu * y[0], -nu * y[1], -nu * y[2])
-}
-
-#[inline]
-fn reduced(
-    s: &UpdateSetup<'_>,
-    nz: &Nuisance,
-    prior_info: &Matrix6,
-    x0: &Vector6<f64>,
-    x: &Vector6<f64>,
-    theta: &Vector6<f64>,
-) -> Reduced {
-    let w = Vector3::new(x[0], x[1], x[2]);
-    let wdot = Vector3::new(x[3], x[4], x[5]);
-    let a = Vector3::new(theta[0], theta[1], theta[2]);
-    let nmc: Matrix3x6 = s.tensors.nmc(&w) * s.scale;
-    let nmm = s.tensors.nmm(&w) * s.scale;
-    let nu = s.nuisance;
-    // Blocks over [w, wdot | a, s]: H_x theta = [N_mc; -nu [I, 0]].
-    let mut hxx = *prior_info;
-    for i in 0..3 {
-        hxx[(3 + i, 3 + i)] += nu;
-    }
-    for i in 0..3 {
-        for j in 0..3 {
-            hxx[(i, j)] += nmm[(i, j)] + s.gyro.information[(i, j)];
-        }
-    }
-    // Gradient (minus half the derivative of the cost).
-    let dx = x - x0;
-    let mut vx = -(prior_info * dx);
-    let d = (a - wdot) * nu;
-    let g = s.gyro.weighted - s.gyro.information * w;
-    let vw = s.sums.ym * w * (2.0 * s.scale) - nmc * theta - nmm * w * 0.5;
-    for i in 0..3 {
-        vx[i] += vw[i] + g[i];
-        vx[3 + i] += d[i];
-    }
-    let mut vt = s.sums.yc * s.scale - nz.ncc * theta - nmc.transpose() * w * 0.5;
-    for i in 0..3 {
-        vt[i] -= d[i];
-    }
-    if s.damping > 0.0 {
-        for i in 0..3 {
-            hxx[(i, i)] += s.damping * hxx[(i, i)].abs().max(1e-300);
-        }
-    }
-    // K^{-1} H_theta_x: its rate columns are 2 sum_j w_j K^{-1} T_j^T, its wdot columns fixed.
-    let kw = (nz.kt[0] * w.x + nz.kt[1] * w.y + nz.kt[2] * w.z) * 2.0;
-    let mut kc = Matrix6::zeros();
-    kc.fixed_view_mut::<6, 3>(0, 0).copy_from(&kw);
-    kc.fixed_view_mut::<6, 3>(0, 3).copy_from(&nz.ke);
-    let mut kv = nalgebra::SMatrix::<f64, 6, 1>::from(vt);
-    nz.k.solve(&mut kv);
-    // H_x theta K^{-1} H_theta x: the rate rows N_mc kc, the wdot rows -nu kc[a, :].
-    let top = nmc * kc;
-    let mut h = hxx;
-    for j in 0..6 {
-        for i in 0..3 {
-            h[(i, j)] -= top[(i, j)];
-            h[(3 + i, j)] -= -nu * kc[(i, j)];
-        }
-    }
-    let h = crate::ekf::small::symmetric(&h);
-    let v = vx - couple(&nmc, nu, &Vector6::from(kv));
-    Reduced {
-        h,
-        v,
-        coupling_w: nmc,
-        v_theta: vt,
-    }
-}
-
-/// The data part of the cost `sum w (y - h)^2 / gamma` at `w`, `theta`.
-pub(crate) fn data_cost(s: &UpdateSetup<'_>, w: &Vector3<f64>, theta: &Vector6<f64>) -> f64 {
-    (s.tensors.cost(s.sums, w, theta) * s.scale).max(0.0)
-}
-
 /// Minimise the cost from the prior `(x0, p0_info = P0^{-1})`, starting at `start`.
 pub(crate) fn update(
     s: &UpdateSetup<'_>,
@@ -304,48 +177,50 @@ pub(crate) fn update(
     prior_info: &Matrix6,
     start: &Vector6<f64>,
 ) -> Option<Posterior> {
-    // The nuisance block does not depend on the rate: one factorisation per sample.
-    let nz = Nuisance::new(s)?;
     let mut x = *start;
-    let mut theta = Vector6::zeros();
-    theta[0] = x[3];
-    theta[1] = x[4];
-    theta[2] = x[5];
     let mut factor = None;
     let mut free = None;
+    let gyro = s.gyro;
     let mut phase = Phase::new(s.iterations);
-    while phase.next(|| s.gyro.saturated.active(&x).is_some()) {
+    while phase.next(|| gyro.saturated.active(&x).is_some()) {
         if phase.entered_bounds() {
-            s.gyro.saturated.reflect(&mut x);
+            gyro.saturated.reflect(&mut x);
         }
-        let mut r = reduced(s, &nz, prior_info, x0, &x, &theta);
+        let Normal { mut h, mut v } = s.profile.normal(&x);
+        // The prior and the gyros' information about w.
+        h += prior_info;
+        v -= prior_info * (x - x0);
+        let w = Vector3::new(x[0], x[1], x[2]);
+        let g = gyro.weighted - gyro.information * w;
+        for i in 0..3 {
+            v[i] += g[i];
+            for j in 0..3 {
+                h[(i, j)] += gyro.information[(i, j)];
+            }
+        }
+        if s.damping > 0.0 {
+            for i in 0..3 {
+                h[(i, i)] += s.damping * h[(i, i)].abs().max(1e-300);
+            }
+        }
         free = None;
-        if let Some((hb, vb)) = phase.bounded.then(|| s.gyro.saturated.active(&x)).flatten() {
-            free = Some(r.h);
-            r.h += hb;
-            r.v += vb;
+        if let Some((hb, vb)) = phase.bounded.then(|| gyro.saturated.active(&x)).flatten() {
+            free = Some(h);
+            h += hb;
+            v += vb;
         }
-        let c = cholesky(&r.h, 0.0)?;
-        let mut dx = nalgebra::SMatrix::<f64, 6, 1>::from(r.v);
+        let c = cholesky(&h, 0.0)?;
+        let mut dx = nalgebra::SMatrix::<f64, 6, 1>::from(v);
         c.solve(&mut dx);
         let dx = Vector6::from(dx);
-        // theta step: K^{-1} (v_theta - H_theta_x dx).
-        let dx_w = Vector3::new(dx[0], dx[1], dx[2]);
-        let mut coupled = r.coupling_w.transpose() * dx_w;
-        for i in 0..3 {
-            coupled[i] -= s.nuisance * dx[3 + i];
-        }
-        let mut dt = nalgebra::SMatrix::<f64, 6, 1>::from(r.v_theta - coupled);
-        nz.k.solve(&mut dt);
         x += dx;
-        theta += Vector6::from(dt);
         factor = Some(c);
-        if !(x.iter().all(|v| v.is_finite()) && theta.iter().all(|v| v.is_finite())) {
+        if !x.iter().all(|v| v.is_finite()) {
             return None;
         }
         // The step's size in units of the posterior's uncertainty (dx^T H dx = dx^T v): the
         // cost would fall by half of it.
-        if dx.dot(&r.v) <= s.step_tol {
+        if dx.dot(&v) <= s.step_tol {
             phase.converged();
         }
     }
@@ -355,11 +230,10 @@ pub(crate) fn update(
         Some(h) => cholesky(&h, 0.0)?.inverse(),
         None => factor?.inverse(),
     };
-    let w = Vector3::new(x[0], x[1], x[2]);
     Some(Posterior {
         x,
         covariance: cov,
-        residual: data_cost(s, &w, &theta),
+        residual: s.profile.data_cost(&x),
     })
 }
 
