@@ -170,6 +170,9 @@ def _random_spin(seed: int, extra: int, n: int = 60):
 )
 # A layout where nalgebra's SVD of A, then behind the process model, was 1e-5 off.
 @example(seed=982, extra=9, gyro="", integration="trapezoid")
+# Euler: white noise past the NIS gate where the prediction from the sample's own input fits
+# (the last sample's input screened out, flagged GATED).
+@example(seed=1032511, extra=6, gyro="", integration="euler")
 def test_random_layouts_match_the_reference(seed, extra, gyro, integration):
     lay, pos, dirs, wt, y, w0 = _random_spin(seed, extra)
     try:
@@ -268,6 +271,21 @@ def test_fig6_settles_to_about_1e4_rad_s():
         assert (rms < 1.5e-4).all() and (rms > 1e-5).all(), rms
         assert np.abs(err[0]).max() < 0.5 and np.abs(err[200:]).max() < 1e-3
         assert out.valid.all()
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the branch monitor's evidence for -w grows by about 1 per sample on this layout's white "
+    "noise (not at all without noise): its score is biased toward the image, and crosses the "
+    "threshold of 30 at sample 24",
+)
+def test_a_constant_spin_keeps_its_sign():
+    """A clean constant spin (|w| 23 rad/s) on a random 9-channel layout: -w fits the dynamics of
+    a constant spin as well as w, so nothing may flip the estimate to it (the filter does at
+    sample 24, flagged REINIT, its start long converged)."""
+    lay, _, _, wt, y, w0 = _random_spin(229, 6)
+    out = gfimu.DifferentialAlgebraicEkf(lay, 500.0, 3e-3, w0, p0=0.5, reinit_after=0).run(y)
+    assert (np.sum(out.omega * wt, axis=1) > 0).all()
 
 
 @pytest.mark.xfail(

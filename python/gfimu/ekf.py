@@ -134,7 +134,9 @@ FLAG_REINIT: int = _core.EKF_REINIT
 #: ``flags`` bit: a gyro reading was not finite: its axis was estimated from the
 #: accelerometers where they determine it, else held.
 FLAG_GYRO_MISSING: int = _core.EKF_GYRO_MISSING
-#: ``flags`` bit: screening rejected or down-weighted a channel, or rejected the sample.
+#: ``flags`` bit: screening rejected or down-weighted a channel, or rejected the sample, or
+#: (``integration="euler"``) rejected the last sample's input (the prediction from this
+#: sample's own input fitted where the one from the last sample's did not).
 FLAG_GATED: int = _core.EKF_GATED
 #: ``flags`` bit: at least one channel is isolated (excluded until it is consistent again).
 FLAG_ISOLATED: int = _core.EKF_ISOLATED

@@ -498,6 +498,8 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
         {
             attempt = alt;
             own_input = true;
+            // The last sample's input is screened out.
+            flag |= flags::GATED;
         }
 
         // Screening: a sample above the NIS gate is looked at channel by channel.

@@ -179,7 +179,9 @@ pub mod flags {
     /// A gyro reading was not finite: its axis was estimated from the accelerometers (or held
     /// when they do not determine it).
     pub const GYRO_MISSING: u16 = 16;
-    /// Screening rejected or down-weighted at least one channel, or rejected the sample.
+    /// Screening rejected or down-weighted at least one channel, or rejected the sample, or
+    /// (Euler integration) rejected the last sample's input: the prediction from this sample's
+    /// own input fitted where the one from the last sample's did not.
     pub const GATED: u16 = 32;
     /// At least one channel is isolated (excluded until it is consistent again).
     pub const ISOLATED: u16 = 64;
