@@ -391,9 +391,10 @@ fn projected(f: &SampleFit<'_>, w: &Vector3<f64>) -> Projected {
         core::array::from_fn(|j| jacobian_transposed(&core::array::from_fn(|e| gj[e][j]), w));
     let h = Matrix3::from_fn(|i, j| columns[j][i]);
     let resid: [f64; 6] = core::array::from_fn(|e| f.r[e] - gphi[e]);
+    let h = symmetric(&h);
     Projected {
         cost: cost.max(0.0),
-        h: symmetric(&h),
+        h,
         g: jacobian_transposed(&resid, w),
     }
 }
@@ -433,7 +434,9 @@ fn mode(
         }
         w = next;
         p = q;
-        if dw.dot(&p.g).abs() <= super::update::STEP_TOL && dw.norm() <= 1e-9 * (1.0 + w.norm()) {
+        // The step in units of the candidate's covariance (`H^-1 gamma`) below the snapshot
+        // tolerance: a thousandth of a standard deviation.
+        if dw.dot(&(p.h * dw)) <= super::update::STEP_TOL * gamma {
             break;
         }
     }
@@ -680,18 +683,31 @@ fn backward_over<'a, const K: usize>(
         for (i, o) in out.iter_mut().enumerate() {
             *o = (0..K).map(|j| t[i * K + j] * beta[j]).sum();
         }
-        normalise(&mut out);
+        keep_in_range(&mut out);
         beta[..K].copy_from_slice(&out);
     }
     beta
 }
 
-/// `v <- T v`, normalised.
+/// `v <- T v`, its scale kept in range ([`keep_in_range`]).
 fn backward(k: usize, next: &[f64], t: &[f64], out: &mut [f64]) {
     for i in 0..k {
         out[i] = (0..k).map(|j| t[i * k + j] * next[j]).sum();
     }
-    normalise(&mut out[..k]);
+    keep_in_range(&mut out[..k]);
+}
+
+/// A backward message is wanted only up to its scale: normalise `v` only where its sum leaves
+/// `[2^-64, 2^64]` (its products with the forward probabilities stay far from underflow), so
+/// that the recursion over the lag is not a chain of divisions; uniform if it vanishes.
+#[inline(always)]
+fn keep_in_range(v: &mut [f64]) {
+    const LOW: f64 = 5.421010862427522e-20; // 2^-64
+    const HIGH: f64 = 1.8446744073709552e19; // 2^64
+    let s: f64 = v.iter().sum();
+    if !(LOW..=HIGH).contains(&s) {
+        normalise(v);
+    }
 }
 
 #[inline(always)]
@@ -1627,6 +1643,66 @@ mod tests {
                 assert!((post[s * k + j] - brute[s * k + j]).abs() < 1e-12);
             }
         }
+    }
+
+    /// Transitions spanning many orders of magnitude over a long record: the backward messages
+    /// kept only in range give the posteriors of messages normalised at every step.
+    #[test]
+    fn backward_messages_kept_in_range_give_the_normalised_posteriors() {
+        let (k, n) = (4usize, 300usize);
+        let mut u = uniform(23);
+        let mut trans = alloc::vec![0.0; n * k * k];
+        for v in trans.iter_mut().skip(k * k) {
+            *v = crate::math::exp(-60.0 * (u() + 1.0));
+        }
+        let mut alpha = alloc::vec![0.25; n * k];
+        for s in 1..n {
+            let (head, tail) = alpha.split_at_mut(s * k);
+            forward(k, &head[(s - 1) * k..], &trans[s * k * k..], &mut tail[..k]);
+        }
+        let mut post = alloc::vec![0.0; n * k];
+        posteriors(k, &alpha, &trans, &mut post);
+        let mut beta = [1.0; MAX_IMAGES];
+        let mut kept = [1.0; MAX_IMAGES];
+        let mut rescaled = 0;
+        for s in (0..n).rev() {
+            if s + 1 < n {
+                let t = &trans[(s + 1) * k * k..(s + 2) * k * k];
+                let times = |v: &[f64; MAX_IMAGES]| -> [f64; MAX_IMAGES] {
+                    core::array::from_fn(|i| {
+                        if i < k {
+                            (0..k).map(|j| t[i * k + j] * v[j]).sum()
+                        } else {
+                            0.0
+                        }
+                    })
+                };
+                beta = times(&beta);
+                normalise(&mut beta[..k]);
+                kept = times(&kept);
+                let before = kept;
+                keep_in_range(&mut kept[..k]);
+                rescaled += usize::from(kept != before);
+            }
+            let mut want: [f64; MAX_IMAGES] = core::array::from_fn(|j| {
+                if j < k {
+                    alpha[s * k + j] * beta[j]
+                } else {
+                    0.0
+                }
+            });
+            normalise(&mut want[..k]);
+            for j in 0..k {
+                let got = post[s * k + j];
+                assert!(
+                    (got - want[j]).abs() <= 1e-12 * want[j].max(1e-300) + 1e-300,
+                    "{s} {j}: {got} vs {}",
+                    want[j]
+                );
+            }
+        }
+        // The scale left the range (and was normalised) now and then, not at every step.
+        assert!(rescaled > 10 && rescaled < n / 2, "{rescaled}");
     }
 
     #[test]
