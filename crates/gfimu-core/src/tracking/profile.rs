@@ -83,14 +83,14 @@ impl ForceEliminated {
         })
     }
 
-    /// The trace of `N_aa = sum w b b^T` ((s^2 m)^-2 units of the channels' weights).
+    /// The trace of `N_aa = sum w b b^T`, before the elimination.
     pub(crate) fn trace_aa(&self) -> f64 {
         self.trace_aa
     }
 }
 
 /// One sample's profile: `Q` and `b` in blocks (the module's docs), times `1 / gamma`, and
-/// what the nuisance and the data cost at a solution need.
+/// what the data cost at a solution needs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct SampleProfile<'a> {
     channels: &'a ForceEliminated,
@@ -211,8 +211,8 @@ impl<'a> SampleProfile<'a> {
 }
 
 impl SampleProfile<'_> {
-    /// The profile's value `gamma min_{a,s} D` at `x` times `1 / gamma` (the module's docs):
-    /// `z^T Q z - 2 b^T z + c`, `c = (y'y - y'_a^T H_a^-1 y'_a) / gamma`.
+    /// The profile's value `min_{a,s} D` at `x` (the module's docs): `z^T Q z - 2 b^T z + c`
+    /// with `Q`, `b` scaled and `c = (y'y - y'_a^T H_a^-1 y'_a) / gamma`.
     #[cfg(test)]
     pub(crate) fn cost(&self, x: &Vector6<f64>) -> f64 {
         let w = Vector3::new(x[0], x[1], x[2]);
