@@ -275,9 +275,10 @@ def test_fig6_settles_to_about_1e4_rad_s():
 
 @pytest.mark.xfail(
     strict=True,
-    reason="the branch monitor's evidence for -w grows by about 1 per sample on this layout's white "
-    "noise (not at all without noise): its score is biased toward the image, and crosses the "
-    "threshold of 30 at sample 24",
+    reason="the branch monitor's evidence for -w grows by about 1 per sample on white noise: the "
+    "differential equations amplify the estimate's error on the true branch and damp it on the "
+    "mirror (their Jacobian changes sign with w), so the mirror predicts the next sample better "
+    "(the measurement likelihood ratio of the two predictions favours it too)",
 )
 def test_a_constant_spin_keeps_its_sign():
     """A clean constant spin (|w| 23 rad/s) on a random 9-channel layout: -w fits the dynamics of
