@@ -697,10 +697,8 @@ impl AgedSetup<'_> {
 }
 
 /// Minimise the aged cost (the one of [`super::update`] with the model above) from the prior
-/// `(x0, prior_info = P0^{-1})`, starting at `start`: Gauss-Newton in `x` with `theta` at the
-/// minimum of the cost given each iterate (its block is constant within a sample, so that
-/// minimum is one solve), and eliminated from the step by its Schur complement (variable
-/// projection, as [`super::update`]). No allocation.
+/// `(x0, prior_info = P0^{-1})`, starting at `start`; `theta` eliminated by its Schur
+/// complement. No allocation.
 pub(crate) fn update_aged(
     s: &AgedSetup<'_>,
     x0: &Vector6<f64>,
@@ -710,6 +708,9 @@ pub(crate) fn update_aged(
     let k: Cholesky<9> = cholesky(&s.nuisance_block(), 0.0)?;
     let mut x = *start;
     let mut theta = Vector9::zeros();
+    theta[0] = x[3];
+    theta[1] = x[4];
+    theta[2] = x[5];
     let mut factor = None;
     let mut free = None;
     let saturated = &s.options.gyro.saturated;
@@ -719,16 +720,12 @@ pub(crate) fn update_aged(
             saturated.reflect(&mut x);
         }
         let (hxx, hxt, vx, vt) = s.normal(prior_info, x0, &x, &theta);
-        // theta at its minimum given x: the cost is quadratic in it with the constant block K,
-        // so the full step K^{-1} v_theta reaches it, and moves v_x by -H_x theta of it.
-        let mut dt = vt;
-        k.solve(&mut dt);
-        theta += dt;
-        let mut v = vx - hxt * dt;
-        // With K = L L^T and G = L^{-1} H_theta x the reduced matrix is H_xx - G^T G (the
-        // nuisance gradient is zero at its minimum).
+        // With K = L L^T, G = L^{-1} H_theta x and g = L^{-1} v_theta: the reduced system is
+        // H_xx - G^T G, v_x - G^T g, and the nuisance step L^{-T} (g - G dx).
         let mut gc: SMatrix<f64, 9, 6> = hxt.transpose();
         k.solve_lower(&mut gc);
+        let mut gv = vt;
+        k.solve_lower(&mut gv);
         let mut h = hxx;
         for j in 0..6 {
             for i in j..6 {
@@ -737,6 +734,7 @@ pub(crate) fn update_aged(
                 h[(j, i)] = e;
             }
         }
+        let mut v = vx - gc.transpose() * gv;
         // The saturated gyros' bounds (rows in `x` only) steer the step, not the covariance.
         free = None;
         if let Some((hb, vb)) = phase.bounded.then(|| saturated.active(&x)).flatten() {
@@ -747,12 +745,10 @@ pub(crate) fn update_aged(
         let c = cholesky(&h, 0.0)?;
         let mut dx = v;
         c.solve(&mut dx);
+        let mut dt = gv - gc * dx;
+        k.solve_lower_transpose(&mut dt);
         x += dx;
-        // The nuisance's minimum moves with x by -K^{-1} H_theta x dx = -L^{-T} G dx (exact to
-        // first order; the next iteration's solve makes it exact).
-        let mut moved = -(gc * dx);
-        k.solve_lower_transpose(&mut moved);
-        theta += moved;
+        theta += dt;
         factor = Some(c);
         if !(x.iter().all(|v| v.is_finite()) && theta.iter().all(|v| v.is_finite())) {
             return None;
