@@ -128,23 +128,70 @@ def _biased(lay: gfimu.Layout, sim, channel: int, start: int, sds: float = 10.0)
     return y
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="a bias present from the first sample is absorbed with the start: the fault test and "
-    "screening at the prediction see no change from a clean reference",
-)
-def test_a_bias_present_from_the_first_sample_is_excluded():
-    """tan2001 (l = 1 m, 3 algebraic equations for 3 axes): its channel 0 is isolable, and a
-    10 sd bias of it from t = 0.5 s is excluded (the sweep below). Present from the first
-    sample, the same bias is never excluded and the rate stays 100x the clean run's error
-    off."""
+def _rigid_outputs(lay: gfimu.Layout, w: np.ndarray, wdot: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Every channel's output from Eqs. 1-2: ``d . (f + wdot x r + w x (w x r))``."""
+    r, d = np.asarray(lay.positions), np.asarray(lay.directions)
+    return np.einsum("ij,ij->i", d, f + np.cross(wdot, r) + np.cross(w, np.cross(w, r)))
+
+
+def _fault_free_fit(lay: gfimu.Layout, y: np.ndarray, sd: float, free_wdot: bool):
+    """The least-squares fit of one sample ``y`` by a fault-free rigid body (a rate, a specific
+    force and, with ``free_wdot``, an angular acceleration), from the true motion: its residual
+    in noise sds and its rate."""
+    from scipy.optimize import least_squares
+
+    def resid(p: np.ndarray) -> np.ndarray:
+        wdot = p[6:9] if free_wdot else np.zeros(3)
+        return (_rigid_outputs(lay, p[:3], wdot, p[3:6]) - y) / sd
+
+    start = np.r_[W, 0.0, 0.0, 9.80665, np.zeros(3 if free_wdot else 0)]
+    fit = least_squares(resid, start, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    return float(np.linalg.norm(fit.fun)), fit.x[:3]
+
+
+def test_a_bias_of_the_origin_triad_from_the_first_sample_is_another_constant_spin():
+    """tan2001 (l = 1 m): a constant 10 sd bias on its origin channel O:x, present from the first
+    sample of a constant spin, gives exactly the outputs of another constant spin (another rate
+    and specific force, no angular acceleration): no estimator can tell it from a clean run, so
+    none can isolate it (analyze's isolability is of a fault's onset). The filter tracks that
+    other spin as closely as it tracks the true one in the clean run."""
     lay = SWEEP_LAYOUTS["tan2001"]()
-    assert lay.names[0] in gfimu.analyze(lay).isolable
     sim = _spin(lay, duration=3.0)
+    sd = float(np.asarray(sim.accel_sd).ravel()[0])
+    biased = _rigid_outputs(lay, W, np.zeros(3), np.array([0.0, 0.0, 9.80665]))
+    biased[0] += 10.0 * sd
+    residual, other = _fault_free_fit(lay, biased, sd, free_wdot=False)
+    assert residual < 1e-6
+    assert np.linalg.norm(other - W) > 1e-3
     clean = _filter(lay, sim).run(sim.y)
     clean_rms = float(np.sqrt(np.mean((clean.omega[2000:] - W) ** 2)))
     out = _filter(lay, sim).run(_biased(lay, sim, 0, 0))
-    assert out.excluded[1000:, 0].mean() >= 0.9
+    assert float(np.sqrt(np.mean((out.omega[2000:] - other) ** 2))) <= 3.0 * clean_rms
+    assert not out.excluded.any() and out.fault_detected_count == 0
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="a bias present from the first sample that only the dynamics reveal is never excluded: "
+    "the fault test and screening at the prediction have no clean reference",
+)
+def test_a_bias_from_the_first_sample_that_the_dynamics_reveal_is_excluded():
+    """tan2001's channel +x:y+z: a snapshot fits its 10 sd bias from the first sample only with
+    an angular acceleration (a fault-free fit with none leaves 7 sds), which a constant spin does
+    not follow, so the dynamics reveal it. It is never excluded: the rate stays hundreds of
+    times the clean run's error off."""
+    lay = SWEEP_LAYOUTS["tan2001"]()
+    assert lay.names[3] in gfimu.analyze(lay).isolable
+    sim = _spin(lay, duration=3.0)
+    sd = float(np.asarray(sim.accel_sd).ravel()[0])
+    biased = _rigid_outputs(lay, W, np.zeros(3), np.array([0.0, 0.0, 9.80665]))
+    biased[3] += 10.0 * sd
+    assert _fault_free_fit(lay, biased, sd, free_wdot=False)[0] > 5.0
+    assert _fault_free_fit(lay, biased, sd, free_wdot=True)[0] < 1e-6
+    clean = _filter(lay, sim).run(sim.y)
+    clean_rms = float(np.sqrt(np.mean((clean.omega[2000:] - W) ** 2)))
+    out = _filter(lay, sim).run(_biased(lay, sim, 3, 0))
+    assert out.excluded[1000:, 3].mean() >= 0.9
     assert float(np.sqrt(np.mean((out.omega[2000:] - W) ** 2))) <= 3.0 * clean_rms
 
 
