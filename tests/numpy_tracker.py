@@ -4,8 +4,8 @@ Written from the measurement model, independently of the core's sufficient stati
 channel's prediction ``d . (s + a x r + w x (w x r))`` and its Jacobian row in ``[w, a, s]``, the
 full 12-unknown Gauss-Newton normal equations over ``[w, wdot, a, s]`` solved as they stand (no
 Schur complement) from the nuisance ``[a, s]`` that minimises the cost at each iterate's
-``[w, wdot]`` (variable projection), the Rauch-Tung-Striebel smoother in its textbook form. Same conventions as
-``gfimu.estimate_rate`` (see ``gfimu.rate``).
+``[w, wdot]`` (variable projection), the Rauch-Tung-Striebel smoother in its textbook form.
+Same conventions as ``gfimu.estimate_rate`` (see ``gfimu.rate``).
 """
 
 from __future__ import annotations

@@ -391,10 +391,9 @@ fn projected(f: &SampleFit<'_>, w: &Vector3<f64>) -> Projected {
         core::array::from_fn(|j| jacobian_transposed(&core::array::from_fn(|e| gj[e][j]), w));
     let h = Matrix3::from_fn(|i, j| columns[j][i]);
     let resid: [f64; 6] = core::array::from_fn(|e| f.r[e] - gphi[e]);
-    let h = symmetric(&h);
     Projected {
         cost: cost.max(0.0),
-        h,
+        h: symmetric(&h),
         g: jacobian_transposed(&resid, w),
     }
 }
