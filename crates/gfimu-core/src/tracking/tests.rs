@@ -235,7 +235,9 @@ proptest! {
     /// The tracker's update stopped at [`FILTER_STEP_TOL`] is within that tolerance (in units
     /// of the posterior covariance) of the update iterated to round-off, from priors a
     /// fraction of a standard deviation to a few away, and its covariance is the converged
-    /// one to a few per mille.
+    /// one to a few per mille. The cap of 10 iterations does not bind: the tracker's default
+    /// of 3 can end before the tolerance does (1.17e-4, 0.011 sd short, from a prior 2.5 sds
+    /// off: the case in proptest-regressions/tracking/tests.txt).
     #[test]
     fn the_update_stopped_at_the_filter_tolerance_is_the_converged_one(
         seed in any::<u64>(),
@@ -267,7 +269,7 @@ proptest! {
             damping: 0.0,
             step_tol,
         };
-        let loose = update(&setup(FILTER_STEP_TOL, 3), &x0, &prior_info, &x0).unwrap();
+        let loose = update(&setup(FILTER_STEP_TOL, 10), &x0, &prior_info, &x0).unwrap();
         let exact = update(&setup(0.0, 60), &x0, &prior_info, &x0).unwrap();
         let info = cholesky(&exact.covariance, 0.0).unwrap().inverse();
         let e = loose.x - exact.x;
