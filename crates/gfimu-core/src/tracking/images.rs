@@ -1525,7 +1525,8 @@ mod tests {
         }
     }
 
-    /// The weighted least-squares residual of `y - q(w)` on `[b, d]`, computed directly.
+    /// The weighted least-squares residual of `y - q(w)` on `[b, d]`, computed directly: the
+    /// tracker's direct profile without the tie of the angular acceleration.
     fn direct_cost(
         pos: &[[f64; 3]],
         dir: &[[f64; 3]],
@@ -1533,19 +1534,9 @@ mod tests {
         y: &[f64],
         w: &Vector3<f64>,
     ) -> f64 {
-        let n = pos.len();
-        let wt = |i: usize| 1.0 / sd[i];
-        let unit = |i: usize| Vector3::from(dir[i]).normalize();
-        let c = nalgebra::DMatrix::from_fn(n, 6, |i, j| {
-            let (r, d) = (Vector3::from(pos[i]), unit(i));
-            wt(i) * if j < 3 { r.cross(&d)[j] } else { d[j - 3] }
-        });
-        let z = nalgebra::DVector::from_fn(n, |i, _| {
-            let r = Vector3::from(pos[i]);
-            wt(i) * (y[i] - unit(i).dot(&w.cross(&w.cross(&r))))
-        });
-        let theta = (c.transpose() * &c).try_inverse().unwrap() * c.transpose() * &z;
-        (&z - &c * &theta).norm_squared()
+        let weight: Vec<f64> = sd.iter().map(|s| 1.0 / (s * s)).collect();
+        let x = Vector6::new(w.x, w.y, w.z, 0.0, 0.0, 0.0);
+        super::super::tests::direct_profile(pos, dir, &weight, y, &x, 1.0, 0.0).1
     }
 
     proptest::proptest! {

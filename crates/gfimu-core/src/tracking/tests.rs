@@ -45,6 +45,47 @@ fn uniform(seed: u64) -> impl FnMut() -> f64 {
     }
 }
 
+/// A random 14-channel layout (within 5 cm, noise 0.02-0.04 m/s^2) and one noisy sample of a
+/// random rigid-body motion, from Eqs. 1-2.
+struct RandomSample {
+    n: usize,
+    pos: Vec<[f64; 3]>,
+    dir: Vec<[f64; 3]>,
+    sigma: Vec<f64>,
+    model: TrackingModel<Vec<f64>>,
+    w: Vector3<f64>,
+    a: Vector3<f64>,
+    s: Vector3<f64>,
+    y: Vec<f64>,
+}
+
+fn random_sample(u: &mut impl FnMut() -> f64) -> RandomSample {
+    let n = 14;
+    let pos: Vec<[f64; 3]> = (0..n)
+        .map(|_| [0.05 * u(), 0.05 * u(), 0.05 * u()])
+        .collect();
+    let dir: Vec<[f64; 3]> = (0..n).map(|_| [u(), u(), u() + 2.5]).collect();
+    let sigma: Vec<f64> = (0..n).map(|_| 0.03 + 0.01 * u()).collect();
+    let model = TrackingModel::new(&pos, &dir, &sigma).unwrap();
+    let w = Vector3::new(5.0 * u(), 5.0 * u(), 5.0 * u());
+    let a = Vector3::new(50.0 * u(), 50.0 * u(), 50.0 * u());
+    let s = Vector3::new(3.0 * u(), 3.0 * u(), 9.8 + u());
+    let y: Vec<f64> = (0..n)
+        .map(|k| output(&pos[k], &dir[k], &w, &a, &s) + 0.05 * u())
+        .collect();
+    RandomSample {
+        n,
+        pos,
+        dir,
+        sigma,
+        model,
+        w,
+        a,
+        s,
+        y,
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
@@ -53,15 +94,7 @@ proptest! {
     #[test]
     fn sufficient_statistics_match_the_channel_sums(seed in any::<u64>()) {
         let mut u = uniform(seed);
-        let n = 14;
-        let pos: Vec<[f64; 3]> = (0..n).map(|_| [0.05 * u(), 0.05 * u(), 0.05 * u()]).collect();
-        let dir: Vec<[f64; 3]> = (0..n).map(|_| [u(), u(), u() + 2.5]).collect();
-        let sigma: Vec<f64> = (0..n).map(|_| 0.03 + 0.01 * u()).collect();
-        let model = TrackingModel::new(&pos, &dir, &sigma).unwrap();
-        let w = Vector3::new(5.0 * u(), 5.0 * u(), 5.0 * u());
-        let a = Vector3::new(50.0 * u(), 50.0 * u(), 50.0 * u());
-        let s = Vector3::new(3.0 * u(), 3.0 * u(), 9.8 + u());
-        let y: Vec<f64> = (0..n).map(|k| output(&pos[k], &dir[k], &w, &a, &s) + 0.05 * u()).collect();
+        let RandomSample { n, pos, dir, sigma, model, w, a, s, y } = random_sample(&mut u);
         let t = model.all();
         let sums = model.sums(&y, |_| true);
         // Direct: Jacobian rows of [w, a, s] by central differences.
@@ -108,7 +141,7 @@ proptest! {
 /// The profile of one sample from first principles: the nuisance `theta = [a; s]` that
 /// minimises `sum w_k (y_k - out_k)^2 / gamma + nu |a - u|^2` at `x = [w; u]` (solved from the
 /// channels' outputs, Eqs. 1-2, which are linear in `theta`), the cost there and its data part.
-fn direct_profile(
+pub(crate) fn direct_profile(
     pos: &[[f64; 3]],
     dir: &[[f64; 3]],
     weight: &[f64],
@@ -158,16 +191,8 @@ proptest! {
     #[test]
     fn the_profile_is_the_cost_minimised_over_the_nuisance(seed in any::<u64>()) {
         let mut u = uniform(seed);
-        let n = 14;
-        let pos: Vec<[f64; 3]> = (0..n).map(|_| [0.05 * u(), 0.05 * u(), 0.05 * u()]).collect();
-        let dir: Vec<[f64; 3]> = (0..n).map(|_| [u(), u(), u() + 2.5]).collect();
-        let sigma: Vec<f64> = (0..n).map(|_| 0.03 + 0.01 * u()).collect();
+        let RandomSample { n, pos, dir, sigma, model, w, a, y, .. } = random_sample(&mut u);
         let weight: Vec<f64> = sigma.iter().map(|s| 1.0 / (s * s)).collect();
-        let model = TrackingModel::new(&pos, &dir, &sigma).unwrap();
-        let w = Vector3::new(5.0 * u(), 5.0 * u(), 5.0 * u());
-        let a = Vector3::new(50.0 * u(), 50.0 * u(), 50.0 * u());
-        let s = Vector3::new(3.0 * u(), 3.0 * u(), 9.8 + u());
-        let y: Vec<f64> = (0..n).map(|k| output(&pos[k], &dir[k], &w, &a, &s) + 0.05 * u()).collect();
         let gamma = 1.0 + 50.0 * (u() + 1.0);
         let nu = 1.0 / (300.0 * (1.5 + u())).powi(2);
         // The state the profile is taken at: off the truth.
