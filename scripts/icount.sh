@@ -13,6 +13,11 @@
 #     scripts/icount.sh            check
 #     scripts/icount.sh --update   measure and write the counts into the baseline
 #
+# The filter step runs the copy of itself compiled for the widest SIMD the CPU offers (pulp's
+# runtime dispatch: AVX2 and FMA, as on the machines the counts were taken on); on a CPU without
+# them the step runs the portable copy, which does about 20 % more instructions, and the check is
+# skipped (its counts would not compare).
+#
 # valgrind is installed with apt-get when it is missing. The step binary is a [[bin]] of
 # gfimu-benches, not an example, so that building it does not build criterion and its
 # dependencies (dev-dependencies, which every example gets). gfimu-py is in the same build, so
@@ -34,6 +39,13 @@ elif [[ -n "${1:-}" ]]; then
   echo "usage: $0 [--update]" >&2
   exit 2
 fi
+
+for flag in avx2 fma; do
+  if ! grep -qw "$flag" /proc/cpuinfo; then
+    echo "icount: skipped, this CPU has no $flag (the baseline counts are of the AVX2 copy)"
+    exit 0
+  fi
+done
 
 if ! command -v valgrind >/dev/null 2>&1; then
   echo "valgrind is missing: installing it with apt-get"

@@ -6,7 +6,11 @@
 //! LAYOUT `fig6 | edwan12 | random24`, MODE `default | dropped | isolated | glitch`. It prints
 //! the sum of the rates' x components; with a fourth argument `dump` it prints every step's
 //! rate, covariance, NIS, degrees of freedom and flags instead, one line per step (to compare
-//! the estimates of two builds).
+//! the estimates of two builds), and with `time` the wall time per step over batches of 1024
+//! steps: the fastest batch, the 10th percentile and the median (the fastest is the one a busy
+//! machine disturbs least). A fifth argument switches parts of the filter off to time them:
+//! `no-monitor` (the branch monitor, `branch_evidence = inf`), `no-check` (the fault test and the
+//! periodic residual check, `isolate_after = 0`), `bare` (both).
 use gfimu_benches::{SplitMix, edwan, fig6};
 use gfimu_core::ekf::{Ekf, EkfModel, EkfSpec};
 use gfimu_core::model::{output, variables};
@@ -41,7 +45,15 @@ fn main() {
                 .collect()
         })
         .collect();
-    let model = EkfModel::new(&s, &EkfSpec::new(1000.0, &sigma)).unwrap();
+    let mut spec = EkfSpec::new(1000.0, &sigma);
+    let variant = args.get(5).map_or("all", String::as_str);
+    if matches!(variant, "no-monitor" | "bare") {
+        spec.options.branch_evidence = f64::INFINITY;
+    }
+    if matches!(variant, "no-check" | "bare") {
+        spec.options.isolate_after = 0;
+    }
+    let model = EkfModel::new(&s, &spec).unwrap();
     let mut ekf = Ekf::new(model, w, 1e-2).unwrap();
     if args.get(4).map(String::as_str) == Some("dump") {
         use std::io::Write;
@@ -58,6 +70,26 @@ fn main() {
         return;
     }
     let mut sum = 0.0;
+    if args.get(4).map(String::as_str) == Some("time") {
+        let mut batches: Vec<f64> = (0..(steps / 1024).max(1))
+            .map(|b| {
+                let start = std::time::Instant::now();
+                for k in b * 1024..(b + 1) * 1024 {
+                    sum += ekf.step(&data[k % data.len()], &[]).unwrap().omega[0];
+                }
+                start.elapsed().as_secs_f64() * 1e9 / 1024.0
+            })
+            .collect();
+        batches.sort_by(f64::total_cmp);
+        let at = |share: f64| batches[((batches.len() - 1) as f64 * share) as usize];
+        println!(
+            "ns per step: fastest batch {:.1}, 10th percentile {:.1}, median {:.1} ({sum})",
+            at(0.0),
+            at(0.1),
+            at(0.5)
+        );
+        return;
+    }
     for k in 0..steps {
         sum += ekf.step(&data[k % data.len()], &[]).unwrap().omega[0];
     }

@@ -126,6 +126,7 @@ pub mod presets;
 mod reference;
 #[cfg(feature = "alloc")]
 pub mod sim;
+mod simd;
 #[cfg(feature = "alloc")]
 pub mod svd;
 #[cfg(feature = "std")]

@@ -376,6 +376,15 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
     /// [`Error::ShapeMismatch`] for wrong lengths (the only error; bad values are handled as
     /// described in the module docs).
     pub fn step(&mut self, y: &[Real], gyro: &[Real]) -> Result<StepReport> {
+        crate::simd::widest(
+            #[inline(always)]
+            || self.step_inline(y, gyro),
+        )
+    }
+
+    /// [`Ekf::step`], inlined into its caller (compiled for the caller's instruction set).
+    #[inline(always)]
+    fn step_inline(&mut self, y: &[Real], gyro: &[Real]) -> Result<StepReport> {
         let Ekf {
             model,
             workspace,
@@ -627,9 +636,7 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
             && state.started
         {
             if let Some(image) = branch_monitor(model, state, &eqs, &attempt, &mu, &mask, &g3) {
-                mu = image_of(image, &mu);
-                p = image_covariance(image, &p);
-                state.branch_evidence = [0.0; 7];
+                move_to_image(image, &mut mu, &mut p, state);
                 flag |= flags::REINIT;
             }
         }
@@ -681,4 +688,15 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
             flags: flag,
         })
     }
+}
+
+/// The estimate moved to its image `image` by the branch monitor. Out of line and cold: the
+/// monitor's decision is then a branch (predicted not taken), not a select that would make the
+/// next sample's prediction wait for the monitor's evidence.
+#[cold]
+#[inline(never)]
+fn move_to_image(image: u8, mu: &mut Vector3<Real>, p: &mut Matrix3<Real>, state: &mut EkfState) {
+    *mu = image_of(image, mu);
+    *p = image_covariance(image, p);
+    state.branch_evidence = [0.0; 7];
 }

@@ -113,6 +113,11 @@
 //!   ([`robust::CANDIDATES`] per round), and every `monitor_every` samples the residual check
 //!   of every channel costs `O(N)`.
 //!
+//! With `std`, [`Ekf::step`] (and the residual check) run a copy compiled for the widest SIMD
+//! instruction set of the CPU (AVX2 on most x86-64 machines, chosen at run time; the same bits
+//! as the portable copy). The branch monitor and the residual check are kept out of line: inlined,
+//! they leave the step's registers to spill and its chain of dependent operations longer.
+//!
 //! ## Example
 //! ```
 //! # #[cfg(feature = "alloc")] {

@@ -208,6 +208,7 @@ impl<B: AsRef<[Real]>> EkfModel<B> {
     /// `sum_k w_k (y_k / sigma_k - a_k . theta - c_k . zeta)^2` over the channels with weight
     /// `w_k > 0`: the squared residual of the whitened outputs at the linear unknowns `theta`
     /// (coordinates in the basis `U` of range(A)) and the quadratic terms `zeta`.
+    #[inline(always)]
     fn fit_residual(
         &self,
         y: &[Real],
@@ -237,7 +238,7 @@ impl<B: AsRef<[Real]>> EkfModel<B> {
     /// One pass for the sums `b = sum w a y`, `g = sum w c y` of the whitened outputs (`12`
     /// products a channel), fixed-size maps from them, and a second pass for the residual
     /// `e2` only when the set has more equations than `p`.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn set_pass(
         &self,
         set: &SetEquations,
@@ -440,6 +441,7 @@ impl<B: AsRef<[Real]>> EkfModel<B> {
     /// channels (`g`: their Gram factors, `None` for all channels), plus the variance the
     /// uncertainty `p` of the rate at `w` adds. A used channel's residual variance is
     /// `1 - h_k`, an excluded one's (a prediction of it) `1 + h_k`, `h_k` its leverage.
+    #[inline(always)]
     pub(crate) fn channel_residual(
         &self,
         fit: &ChannelFit,
@@ -462,6 +464,7 @@ impl<B: AsRef<[Real]>> EkfModel<B> {
     /// A channel's row in the fit's channel set: `a~` (`L^{-1} a`, or `a` with every channel
     /// used), `c~ = c - X^T a~` (the derivative of its residual by the quadratic terms) and
     /// `1 - |a~|^2` (its residual variance for unit noise).
+    #[inline(always)]
     fn lifted(&self, fit: &ChannelFit, k: usize) -> (Vector6<Real>, Vector6<Real>, Real) {
         let row = self.row(k);
         let a = Vector6::<Real>::from_column_slice(&row[ROW_A..ROW_A + 6]);

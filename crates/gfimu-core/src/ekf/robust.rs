@@ -146,6 +146,7 @@ fn fit_at<B: AsRef<[Real]>>(
 }
 
 /// The normalised residual of channel `k` (`None` if it has no data or cannot be checked).
+#[inline(always)]
 fn normalised<B: AsRef<[Real]>>(
     model: &EkfModel<B>,
     fit: &ChannelFit,
@@ -698,7 +699,26 @@ fn readmit(ws: &mut [Real], state: &mut EkfState, k: usize) {
 /// The periodic residual check at the posterior `(mu, p)` of a used sample: running means of
 /// the used channels (isolating a persistent bias), recovery of the isolated ones.
 #[allow(clippy::too_many_arguments)]
+#[inline(never)]
 pub(crate) fn monitor<B: AsRef<[Real]>>(
+    model: &EkfModel<B>,
+    ws: &mut [Real],
+    state: &mut EkfState,
+    y: &[Real],
+    eqs: &Equations<'_>,
+    mu: &Vector3<Real>,
+    p: &Matrix3<Real>,
+    consistent: bool,
+) {
+    crate::simd::widest(
+        #[inline(always)]
+        || monitor_inline(model, ws, state, y, eqs, mu, p, consistent),
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn monitor_inline<B: AsRef<[Real]>>(
     model: &EkfModel<B>,
     ws: &mut [Real],
     state: &mut EkfState,

@@ -355,7 +355,7 @@ pub(super) fn prior_of<B: AsRef<[Real]>>(
 
 /// The evidence for the mirror images of the estimate from this sample (see
 /// [`super::reinit`]): the image to move to, if one has enough.
-#[inline(always)]
+#[inline(never)]
 pub(super) fn branch_monitor<B: AsRef<[Real]>>(
     model: &EkfModel<B>,
     state: &mut EkfState,

@@ -179,6 +179,18 @@ pub(crate) fn predict_mean(
     mask: &Vector3<Real>,
 ) -> Vector3<Real> {
     let dt = h.dt;
+    if mask.iter().all(|&m| m > 0.0) {
+        // Every axis a state axis (a GF-IMU): the masks are identities.
+        let d1 = in0.u - in0.sc * quad(mu);
+        let euler = mu + d1 * dt;
+        return match h.options.integration {
+            Integration::Euler => euler,
+            Integration::Trapezoid => {
+                let d2 = in1.u - in1.sc * quad(&euler);
+                mu + (d1 + d2) * (0.5 * dt)
+            }
+        };
+    }
     let d1 = (in0.u - in0.sc * quad(mu)).component_mul(mask);
     let euler = mix(mask, &(mu + d1 * dt), g3);
     match h.options.integration {

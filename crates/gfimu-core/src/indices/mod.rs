@@ -177,25 +177,14 @@ pub fn hanson_indices(sensors: &[Sensor]) -> Result<HansonIndices> {
     })
 }
 
-/// [`column_stats`] compiled for the widest SIMD instruction set of the CPU it runs on (pulp's
-/// safe runtime dispatch: AVX2 on most x86-64 machines), so that the fixed-size kernels of
-/// [`crate::linalg`], inlined into it, are vectorised four-wide; the portable build otherwise.
-#[cfg(feature = "std")]
+/// [`column_stats`] compiled for the widest SIMD instruction set of the CPU it runs on
+/// ([`crate::simd::widest`]: AVX2 on most x86-64 machines), so that the fixed-size kernels of
+/// [`crate::linalg`], inlined into it, are vectorised four-wide.
 fn dispatch_column_stats(sensors: &[Sensor], columns: VariableSet) -> Result<ColumnStats> {
-    struct Op<'a>(&'a [Sensor], VariableSet);
-    impl pulp::WithSimd for Op<'_> {
-        type Output = Result<ColumnStats>;
+    crate::simd::widest(
         #[inline(always)]
-        fn with_simd<S: pulp::Simd>(self, _simd: S) -> Self::Output {
-            column_stats(self.0, self.1)
-        }
-    }
-    pulp::Arch::new().dispatch(Op(sensors, columns))
-}
-
-#[cfg(not(feature = "std"))]
-fn dispatch_column_stats(sensors: &[Sensor], columns: VariableSet) -> Result<ColumnStats> {
-    column_stats(sensors, columns)
+        || column_stats(sensors, columns),
+    )
 }
 
 /// pinv of the Gram matrix, condition number, rank and identifiability of the sub-matrix of H
