@@ -448,13 +448,11 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
             || state.weights_dirty
             || state.weights_generation != state.isolation_generation
         {
-            for (k, &v) in y.iter().enumerate() {
-                let e = &mut ws[k * CHANNEL_STATE_LEN..(k + 1) * CHANNEL_STATE_LEN];
-                e[WS_WEIGHT] = if model.channel_ok(k, v) && e[WS_ISOLATED] < 0.5 {
-                    1.0
-                } else {
-                    0.0
-                };
+            for (e, ok) in ws
+                .chunks_exact_mut(CHANNEL_STATE_LEN)
+                .zip(model.outputs_ok(y))
+            {
+                e[WS_WEIGHT] = if ok && e[WS_ISOLATED] < 0.5 { 1.0 } else { 0.0 };
             }
             if withholding {
                 for k in (0..y.len()).filter(|&k| robust::withheld(model, state, k)) {

@@ -128,6 +128,14 @@ impl<B: AsRef<[Real]>> EkfModel<B> {
         v.is_finite() && v.abs() < self.rows()[k * ROW_LEN + 1]
     }
 
+    /// [`EkfModel::channel_ok`] of every output of `y` (one per channel), in channel order.
+    #[inline]
+    pub(crate) fn outputs_ok<'a>(&'a self, y: &'a [Real]) -> impl Iterator<Item = bool> + 'a {
+        y.iter()
+            .zip(self.rows().chunks_exact(ROW_LEN))
+            .map(|(&v, row)| v.is_finite() && v.abs() < row[1])
+    }
+
     /// How many of the outputs `y` (one per channel) [`EkfModel::channel_ok`] refuses. The
     /// range test alone decides: `|v| < range` is false for NaN and for an infinite `v` whatever
     /// the range (also an infinite one).
@@ -249,8 +257,13 @@ impl<B: AsRef<[Real]>> EkfModel<B> {
         let weight = |k: usize| ws[k * stride + super::state::WS_WEIGHT];
         let mut b: [Real; 6] = [0.0; 6];
         let mut g: [Real; 6] = [0.0; 6];
-        for (k, (row, &v)) in self.rows().chunks_exact(ROW_LEN).zip(y).enumerate() {
-            let w = weight(k);
+        for ((row, &v), e) in self
+            .rows()
+            .chunks_exact(ROW_LEN)
+            .zip(y)
+            .zip(ws.chunks_exact(stride))
+        {
+            let w = e[super::state::WS_WEIGHT];
             if w <= 0.0 {
                 continue;
             }
