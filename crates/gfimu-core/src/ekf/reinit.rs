@@ -127,6 +127,9 @@ fn gauss_newton(alg: &Algebraic, start: &Vector3<Real>, mask: &Vector3<Real>) ->
     w
 }
 
+/// The mirror image `-w`: every axis flipped.
+pub(crate) const MIRROR: u8 = 0b111;
+
 /// The image `s w` of a rate (bit i of `image`: axis i flipped).
 #[inline]
 pub(crate) fn image_of(image: u8, w: &Vector3<Real>) -> Vector3<Real> {

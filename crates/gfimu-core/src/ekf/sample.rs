@@ -9,9 +9,9 @@ use super::model::{
     Algebraic, EkfModel, Gram, OwnedAlgebraic, OwnedInput, ProcessInput, SetEquations,
 };
 use super::options::{Integration, flags};
-use super::reinit::{BRANCH_FORGETTING, evidence_gain, image_of, reinit_candidate};
+use super::reinit::{BRANCH_FORGETTING, MIRROR, evidence_gain, image_of, reinit_candidate};
 use super::state::{EkfState, MAX_RATE, ZERO_SC, ZERO_SST, restart};
-use super::update::{mix, predict, predict_mean, update};
+use super::update::{mix, predict, predict_mean, predict_with_mirror, update};
 
 /// A sample's equations: with every channel used, the constant tables; otherwise those of the
 /// set of used channels (kept in the filter's [`super::sets::SetCache`], or formed for this
@@ -131,6 +131,9 @@ pub(crate) struct Posterior {
 pub(crate) struct Attempt {
     pub(super) prior_mu: Vector3<Real>,
     pub(super) prior_p: Matrix3<Real>,
+    /// The mean predicted with the same inputs from the mirror image of the last posterior,
+    /// where the prediction gave it ([`super::update::predict_with_mirror`]).
+    pub(super) mirror_prior: Option<Vector3<Real>>,
     pub(super) post: Option<Posterior>,
     pub(super) flag: u16,
 }
@@ -156,7 +159,8 @@ impl Attempt {
         let sound = |mu: &Vector3<Real>, p: &Matrix3<Real>| {
             mu.iter().all(|v| v.is_finite() && v.abs() <= MAX_RATE) && covariance_ok(p, mask)
         };
-        let (mut mu, mut p) = prior_of(model, state, mask, g3, now, h.options.integration, p0);
+        let (mut mu, mut p, mut mirror) =
+            prior_with_mirror(model, state, mask, g3, now, h.options.integration, p0);
         // A prediction that this sample's own input breaks is the sample's fault, not the
         // filter's: the prediction without it stands, and the sample is screened (its NIS is
         // infinite) or not used.
@@ -165,7 +169,7 @@ impl Attempt {
         if !ok && now.is_some() {
             let (m, c) = prior_of(model, state, mask, g3, None, h.options.integration, p0);
             if sound(&m, &c) {
-                (mu, p) = (m, c);
+                (mu, p, mirror) = (m, c, None);
                 input_breaks = true;
                 ok = true;
             }
@@ -176,6 +180,7 @@ impl Attempt {
             restart(state, omega0, p0, h.options.reinit_after);
             mu = *omega0;
             p = *p0;
+            mirror = None;
             flag |= flags::REINIT;
         }
         let (prior_mu, prior_p) = (mu, p);
@@ -208,6 +213,7 @@ impl Attempt {
         Attempt {
             prior_mu,
             prior_p,
+            mirror_prior: mirror,
             post,
             flag,
         }
@@ -258,6 +264,7 @@ impl Attempt {
         Some(Attempt {
             prior_mu: mu,
             prior_p: p,
+            mirror_prior: None,
             post: Some(post),
             flag: 0,
         })
@@ -308,6 +315,23 @@ pub(super) fn prior_of<B: AsRef<[Real]>>(
     integration: Integration,
     p0: &Matrix3<Real>,
 ) -> (Vector3<Real>, Matrix3<Real>) {
+    let (mu, p, _) = prior_with_mirror(model, state, mask, g3, now, integration, p0);
+    (mu, p)
+}
+
+/// [`prior_of`], and the mean predicted from the mirror image of the last posterior where the
+/// prediction gives it ([`predict_with_mirror`]).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn prior_with_mirror<B: AsRef<[Real]>>(
+    model: &EkfModel<B>,
+    state: &EkfState,
+    mask: &Vector3<Real>,
+    g3: &Vector3<Real>,
+    now: Option<ProcessInput<'_>>,
+    integration: Integration,
+    p0: &Matrix3<Real>,
+) -> (Vector3<Real>, Matrix3<Real>, Option<Vector3<Real>>) {
     let h = model.constants();
     if !state.started {
         let mu = mix(mask, &state.omega, g3);
@@ -324,7 +348,7 @@ pub(super) fn prior_of<B: AsRef<[Real]>>(
                 p[(i, i)] = p0[(i, i)].max(1.0);
             }
         }
-        return (mu, p);
+        return (mu, p, None);
     }
     let last = state.last_input(h);
     let zero = ProcessInput {
@@ -340,7 +364,7 @@ pub(super) fn prior_of<B: AsRef<[Real]>>(
     } else {
         h.options.hold_q_factor
     };
-    predict(
+    predict_with_mirror(
         h,
         integration,
         &state.omega,
@@ -373,15 +397,17 @@ pub(super) fn branch_monitor<B: AsRef<[Real]>>(
         state.next_image + 1
     };
     let image = h.branch_images[i];
-    let from = image_of(image, &state.omega);
-    let v = predict_mean(
-        h,
-        &from,
-        &state.last_input(h).unwrap_or(now),
-        &now,
-        g3,
-        mask,
-    );
+    let v = match attempt.mirror_prior {
+        Some(v) if image == MIRROR => v,
+        _ => predict_mean(
+            h,
+            &image_of(image, &state.omega),
+            &state.last_input(h).unwrap_or(now),
+            &now,
+            g3,
+            mask,
+        ),
+    };
     state.next_image = i;
     let gain = evidence_gain(
         &attempt.prior_p,

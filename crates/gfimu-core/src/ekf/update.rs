@@ -107,6 +107,29 @@ pub(crate) fn predict(
     mask: &Vector3<Real>,
     q_factor: Real,
 ) -> (Vector3<Real>, Matrix3<Real>) {
+    let (w, p, _) = predict_with_mirror(h, integration, mu, p, in0, in1, g3, mask, q_factor);
+    (w, p)
+}
+
+/// [`predict`], and for a GF-IMU (every axis a state axis) the mean predicted from the mirror
+/// image `-mu` with the same inputs ([`predict_mean`] of `-mu`, for the branch monitor), from
+/// the prediction's own terms: `q(-mu) = q(mu)`, so the first evaluation `d1` is the same, and
+/// `q(-mu + d1 dt) = q(mu + d1 dt) - 2 J(mu) d1 dt`, so that with one input matrix `S C` in both
+/// evaluations the trapezoid's second is `d2 + 2 S C J(mu) d1 dt`: the mirror's mean is
+/// `-mu + (d1 + d2 + 2 dt S C J(mu) d1) dt / 2` (Euler: `-mu + d1 dt`). `None` otherwise.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn predict_with_mirror(
+    h: &EkfConstants,
+    integration: Integration,
+    mu: &Vector3<Real>,
+    p: &Matrix3<Real>,
+    in0: &ProcessInput<'_>,
+    in1: &ProcessInput<'_>,
+    g3: &Vector3<Real>,
+    mask: &Vector3<Real>,
+    q_factor: Real,
+) -> (Vector3<Real>, Matrix3<Real>, Option<Vector3<Real>>) {
     let dt = h.dt;
     // Every axis a state axis (a GF-IMU): the masks are identities.
     let all = mask.iter().all(|&m| m > 0.0);
@@ -115,14 +138,16 @@ pub(crate) fn predict(
         let a0 = mul_dquad(in0.sc, mu);
         let fe = Matrix3::identity() - a0 * dt;
         let euler = mu + d1 * dt;
-        let (w, f, q) = match integration {
-            Integration::Euler => (euler, fe, *in0.sst * (dt * dt)),
+        let (w, f, q, mirror) = match integration {
+            Integration::Euler => (euler, fe, *in0.sst * (dt * dt), Some(d1 * dt - mu)),
             Integration::Trapezoid => {
                 let d2 = in1.u - in1.sc * quad(&euler);
                 let a1 = mul_dquad(in1.sc, &euler);
                 let w = mu + (d1 + d2) * (0.5 * dt);
                 let f = Matrix3::identity() - (a0 + a1 * fe) * (0.5 * dt);
-                (w, f, (in0.sst + in1.sst) * (0.5 * dt * dt))
+                let mirror = core::ptr::eq(in0.sc, in1.sc)
+                    .then(|| (d1 + d2 + a0 * d1 * (2.0 * dt)) * (0.5 * dt) - mu);
+                (w, f, (in0.sst + in1.sst) * (0.5 * dt * dt), mirror)
             }
         };
         // F P F^T + Q on the lower triangle (both symmetric).
@@ -134,7 +159,7 @@ pub(crate) fn predict(
                 + fp[(i, 2)] * f[(j, 2)]
                 + q[(i, j)] * qs
         });
-        return (w, p_new);
+        return (w, p_new, mirror);
     }
     let e = Matrix3::from_diagonal(mask);
     let keep = |v: Vector3<Real>| if all { v } else { v.component_mul(mask) };
@@ -165,7 +190,7 @@ pub(crate) fn predict(
         };
         p_new += gm * Matrix3::from_diagonal(&h.gyro_variance) * gm.transpose();
     }
-    (w, symmetric(&p_new))
+    (w, symmetric(&p_new), None)
 }
 
 /// The mean of [`predict`] only.

@@ -5,8 +5,8 @@ use super::constants::{CONSTANTS_LEN, EkfConstants, FAST_LEN, RESIDUAL_LEN, ROW_
 use super::model::ProcessInput;
 use super::small::{self, dquad, quad};
 use super::update::{
-    SECOND_ORDER_NEGLIGIBLE, dquad_t_mul, mul_dquad, predict, update, update_information,
-    update_measurement_space,
+    SECOND_ORDER_NEGLIGIBLE, dquad_t_mul, mul_dquad, predict, predict_with_mirror, update,
+    update_information, update_measurement_space,
 };
 use super::{Ekf, EkfModel, EkfOptions, EkfSpec, Integration, flags};
 use crate::error::Error;
@@ -638,6 +638,56 @@ proptest! {
         if exact_axis < 3 {
             prop_assert!(p1.row(exact_axis).amax() == 0.0 && m1[exact_axis] == mu[exact_axis]);
         }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The mean the prediction gives for the mirror image `-mu` against the integration of
+    /// the differential equations `wdot = u - S C q(w)` from `-mu` written out directly (Euler
+    /// `-mu + f0(-mu) dt`, trapezoid `-mu + (f0(-mu) + f1(-mu + f0(-mu) dt)) dt / 2`), with
+    /// random inputs and rates; none when the two evaluations have different input matrices.
+    #[test]
+    fn mirror_prediction_integrates_from_the_mirror(seed in any::<u64>(), trapezoid in any::<bool>()) {
+        let mut uni = uniform(seed);
+        let s = edwan(0.05);
+        let m = model(&s, 4e-3, EkfOptions::default());
+        let h = m.constants();
+        let sc: nalgebra::SMatrix<f64, 3, 6> = nalgebra::SMatrix::from_fn(|_, _| 20.0 * uni());
+        let other = sc * 1.5;
+        let u0 = Vector3::new(50.0 * uni(), 50.0 * uni(), 50.0 * uni());
+        let u1 = u0 + Vector3::new(uni(), uni(), uni());
+        let input = |u, sc| ProcessInput { u, sc, sst: &h.process_noise };
+        let (in0, in1) = (input(u0, &sc), input(u1, &sc));
+        let mu = Vector3::new(20.0 * uni(), 20.0 * uni(), 20.0 * uni());
+        let dt = h.dt;
+        let wdot = |u: Vector3<f64>, w: Vector3<f64>| {
+            let q = [w.y * w.z, w.x * w.z, w.x * w.y, w.x * w.x, w.y * w.y, w.z * w.z];
+            Vector3::from_fn(|i, _| u[i] - (0..6).map(|c| sc[(i, c)] * q[c]).sum::<f64>())
+        };
+        let from = -mu;
+        let euler = from + wdot(u0, from) * dt;
+        let (integration, want) = if trapezoid {
+            (Integration::Trapezoid, from + (wdot(u0, from) + wdot(u1, euler)) * (0.5 * dt))
+        } else {
+            (Integration::Euler, euler)
+        };
+        let ones = Vector3::repeat(1.0);
+        let p = Matrix3::identity() * 1e-4;
+        let g = Vector3::zeros();
+        let (_, _, mirror) =
+            predict_with_mirror(h, integration, &mu, &p, &in0, &in1, &g, &ones, 1.0);
+        let got = mirror.unwrap();
+        prop_assert!((got - want).amax() <= 1e-12 * mu.amax(), "{got} {want}");
+        let (_, _, none) = predict_with_mirror(
+            h, Integration::Trapezoid, &mu, &p, &in0, &input(u1, &other), &g, &ones, 1.0,
+        );
+        prop_assert!(none.is_none());
+        // A GR-IMU's prediction (a gyro axis) gives none.
+        let gyro_z = Vector3::new(1.0, 1.0, 0.0);
+        let (_, _, gr) = predict_with_mirror(h, integration, &mu, &p, &in0, &in1, &g, &gyro_z, 1.0);
+        prop_assert!(gr.is_none());
     }
 }
 
