@@ -70,6 +70,7 @@ impl SetCache {
     };
 
     /// The slot holding `key`, if any.
+    #[inline(always)]
     pub(crate) fn find(&self, key: &SetKey) -> Option<usize> {
         self.slots
             .iter()
@@ -78,6 +79,7 @@ impl SetCache {
 
     /// The slot of the set of `key` at sample `time`, its equations formed from the weights
     /// `ws` (which are those of `key`) if they are not kept yet.
+    #[inline(always)]
     pub(crate) fn slot<B: AsRef<[Real]>>(
         &mut self,
         model: &EkfModel<B>,

@@ -114,8 +114,8 @@ pub(crate) fn predict(
 /// [`predict`], and for a GF-IMU (every axis a state axis) the mean predicted from the mirror
 /// image `-mu` with the same inputs ([`predict_mean`] of `-mu`, for the branch monitor), from
 /// the prediction's own terms: `q(-mu) = q(mu)`, so the first evaluation `d1` is the same, and
-/// `q(-mu + d1 dt) = q(mu + d1 dt) - 2 J(mu) d1 dt`, so that with one input matrix `S C` in both
-/// evaluations the trapezoid's second is `d2 + 2 S C J(mu) d1 dt`: the mirror's mean is
+/// `q(-mu + d1 dt) = q(mu + d1 dt) - 2 J(mu) d1 dt`, so that with the same input matrix `S C` in
+/// both evaluations the trapezoid's second is `d2 + 2 S C J(mu) d1 dt`: the mirror's mean is
 /// `-mu + (d1 + d2 + 2 dt S C J(mu) d1) dt / 2` (Euler: `-mu + d1 dt`). `None` otherwise.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
@@ -145,8 +145,12 @@ pub(crate) fn predict_with_mirror(
                 let a1 = mul_dquad(in1.sc, &euler);
                 let w = mu + (d1 + d2) * (0.5 * dt);
                 let f = Matrix3::identity() - (a0 + a1 * fe) * (0.5 * dt);
-                let mirror = core::ptr::eq(in0.sc, in1.sc)
-                    .then(|| (d1 + d2 + a0 * d1 * (2.0 * dt)) * (0.5 * dt) - mu);
+                // An `if`, not `bool::then` with a closure: the closure is not always inlined.
+                let mirror = if core::ptr::eq(in0.sc, in1.sc) || in0.sc == in1.sc {
+                    Some((d1 + d2 + a0 * d1 * (2.0 * dt)) * (0.5 * dt) - mu)
+                } else {
+                    None
+                };
                 (w, f, (in0.sst + in1.sst) * (0.5 * dt * dt), mirror)
             }
         };

@@ -647,7 +647,8 @@ proptest! {
     /// The mean the prediction gives for the mirror image `-mu` against the integration of
     /// the differential equations `wdot = u - S C q(w)` from `-mu` written out directly (Euler
     /// `-mu + f0(-mu) dt`, trapezoid `-mu + (f0(-mu) + f1(-mu + f0(-mu) dt)) dt / 2`), with
-    /// random inputs and rates; none when the two evaluations have different input matrices.
+    /// random inputs and rates; none when the two evaluations have different input matrices
+    /// (the same values held in two places are one input).
     #[test]
     fn mirror_prediction_integrates_from_the_mirror(seed in any::<u64>(), trapezoid in any::<bool>()) {
         let mut uni = uniform(seed);
@@ -684,6 +685,12 @@ proptest! {
             h, Integration::Trapezoid, &mu, &p, &in0, &input(u1, &other), &g, &ones, 1.0,
         );
         prop_assert!(none.is_none());
+        // The same matrix held elsewhere (a channel set's input, say) is the same input.
+        let copy = sc;
+        let (_, _, same) = predict_with_mirror(
+            h, integration, &mu, &p, &in0, &input(u1, &copy), &g, &ones, 1.0,
+        );
+        prop_assert!(same == mirror);
         // A GR-IMU's prediction (a gyro axis) gives none.
         let gyro_z = Vector3::new(1.0, 1.0, 0.0);
         let (_, _, gr) = predict_with_mirror(h, integration, &mu, &p, &in0, &in1, &g, &gyro_z, 1.0);
