@@ -513,7 +513,7 @@ impl<B: AsRef<[Real]>, W: AsRef<[Real]> + AsMut<[Real]>> Ekf<B, W> {
         if let Some(post) = attempt.post
             && post.nis > nis_gate(state, post.dof, o.nis_gate_z)
         {
-            let (mu_e, p_e) = prior_of(model, state, &mask, &g3, None, Integration::Euler, p0);
+            let (mu_e, p_e, _) = prior_of(model, state, &mask, &g3, None, Integration::Euler, p0);
             let state_axes = mask.iter().filter(|&&m| m > 0.0).count();
             let screening = robust::screen(
                 model,

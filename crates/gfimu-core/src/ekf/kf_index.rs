@@ -118,7 +118,7 @@ pub fn kf_index_with<B: AsRef<[f64]>>(
         let Some((_, p_post, _)) = update(h, &w, &prior, &alg) else {
             break;
         };
-        let (_, p_prior) = predict(
+        let (_, p_prior, _) = predict(
             h,
             h.options.integration,
             &w,

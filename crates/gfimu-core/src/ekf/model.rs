@@ -125,7 +125,7 @@ impl<B: AsRef<[Real]>> EkfModel<B> {
     /// Whether channel `k` with output `v` can be used (finite and inside its range).
     #[inline]
     pub(crate) fn channel_ok(&self, k: usize, v: Real) -> bool {
-        v.is_finite() && v.abs() < self.rows()[k * ROW_LEN + 1]
+        output_ok(v, &self.rows()[k * ROW_LEN..])
     }
 
     /// [`EkfModel::channel_ok`] of every output of `y` (one per channel), in channel order.
@@ -133,7 +133,7 @@ impl<B: AsRef<[Real]>> EkfModel<B> {
     pub(crate) fn outputs_ok<'a>(&'a self, y: &'a [Real]) -> impl Iterator<Item = bool> + 'a {
         y.iter()
             .zip(self.rows().chunks_exact(ROW_LEN))
-            .map(|(&v, row)| v.is_finite() && v.abs() < row[1])
+            .map(|(&v, row)| output_ok(v, row))
     }
 
     /// How many of the outputs `y` (one per channel) [`EkfModel::channel_ok`] refuses. The
@@ -592,6 +592,13 @@ impl<B: AsRef<[Real]>> EkfModel<B> {
             },
         }
     }
+}
+
+/// Whether output `v` of the channel with table row `row` is usable: finite and inside the
+/// channel's range (`row[1]`).
+#[inline(always)]
+fn output_ok(v: Real, row: &[Real]) -> bool {
+    v.is_finite() && v.abs() < row[1]
 }
 
 /// The linear fit behind [`EkfModel::channel_residual`].

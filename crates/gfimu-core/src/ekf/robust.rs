@@ -710,110 +710,101 @@ pub(crate) fn monitor<B: AsRef<[Real]>>(
     p: &Matrix3<Real>,
     consistent: bool,
 ) {
+    // Compiled for the widest SIMD of the CPU (the periodic check of every channel).
     crate::simd::widest(
         #[inline(always)]
-        || monitor_inline(model, ws, state, y, eqs, mu, p, consistent),
-    )
-}
-
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn monitor_inline<B: AsRef<[Real]>>(
-    model: &EkfModel<B>,
-    ws: &mut [Real],
-    state: &mut EkfState,
-    y: &[Real],
-    eqs: &Equations<'_>,
-    mu: &Vector3<Real>,
-    p: &Matrix3<Real>,
-    consistent: bool,
-) {
-    let o = model.constants().options;
-    let sd = math::sqrt(MEAN_ALPHA / (2.0 - MEAN_ALPHA));
-    let all_used = matches!(eqs, Equations::Fast { .. });
-    let Some(fit) = fit_at(model, ws, y, all_used, eqs.gram(), mu, p) else {
-        return;
-    };
-    let mut worst: (usize, Real) = (usize::MAX, 0.0);
-    for (k, &v) in y.iter().enumerate() {
-        let e = k * CHANNEL_STATE_LEN;
-        let used = ws[e + WS_WEIGHT] > 0.0;
-        if used && ws[e + WS_WEIGHT] < 1.0 {
-            continue;
-        }
-        let Some(r) = normalised(model, &fit, ws, k, v, mu, p) else {
-            continue;
-        };
-        if ws[e + WS_ISOLATED] > 0.5 {
-            // Recovery: a streak of checks inside the Huber threshold whose mean is unbiased.
-            if r.abs() <= o.huber_k {
-                let n = ws[e + WS_CLEAN] + 1.0;
-                let mean = ws[e + WS_MEAN] + (r - ws[e + WS_MEAN]) / n;
-                ws[e + WS_CLEAN] = n;
-                ws[e + WS_MEAN] = mean;
-                if n >= o.readmit_after as Real && mean.abs() * math::sqrt(n) <= 3.0 {
-                    readmit(ws, state, k);
+        || {
+            let o = model.constants().options;
+            let sd = math::sqrt(MEAN_ALPHA / (2.0 - MEAN_ALPHA));
+            let all_used = matches!(eqs, Equations::Fast { .. });
+            let Some(fit) = fit_at(model, ws, y, all_used, eqs.gram(), mu, p) else {
+                return;
+            };
+            let mut worst: (usize, Real) = (usize::MAX, 0.0);
+            for (k, &v) in y.iter().enumerate() {
+                let e = k * CHANNEL_STATE_LEN;
+                let used = ws[e + WS_WEIGHT] > 0.0;
+                if used && ws[e + WS_WEIGHT] < 1.0 {
+                    continue;
                 }
+                let Some(r) = normalised(model, &fit, ws, k, v, mu, p) else {
+                    continue;
+                };
+                if ws[e + WS_ISOLATED] > 0.5 {
+                    // Recovery: a streak of checks inside the Huber threshold whose mean is unbiased.
+                    if r.abs() <= o.huber_k {
+                        let n = ws[e + WS_CLEAN] + 1.0;
+                        let mean = ws[e + WS_MEAN] + (r - ws[e + WS_MEAN]) / n;
+                        ws[e + WS_CLEAN] = n;
+                        ws[e + WS_MEAN] = mean;
+                        if n >= o.readmit_after as Real && mean.abs() * math::sqrt(n) <= 3.0 {
+                            readmit(ws, state, k);
+                        }
+                    } else {
+                        ws[e + WS_CLEAN] = 0.0;
+                        ws[e + WS_MEAN] = 0.0;
+                    }
+                } else if used {
+                    let mean = (1.0 - MEAN_ALPHA) * ws[e + WS_MEAN] + MEAN_ALPHA * r;
+                    ws[e + WS_MEAN] = mean;
+                    if mean.abs() > worst.1 {
+                        worst = (k, mean.abs());
+                    }
+                }
+            }
+            // Isolate on a mean only for the one channel whose bias explains the pattern of the means
+            // (of the worst few; a tie, e.g. a pair that alone measures one angular acceleration,
+            // isolates nothing): with the rate fitted too in a consistent filter that has more
+            // algebraic equations than state axes, else with the rate known (the parity residual
+            // of [`crate::faults`], a GLR: a bias `b` of channel `k` moves the normalised mean of
+            // channel `j` by `b P_jk / sqrt(P_jj)`, and the channel whose column best explains the
+            // means is the likeliest).
+            if worst.1 <= BIAS_Z * sd {
+                return;
+            }
+            let state_axes = model
+                .constants()
+                .state_mask()
+                .iter()
+                .filter(|&&m| m > 0.0)
+                .count();
+            let rate_free = consistent && eqs.algebraic().is_some_and(|a| a.dof > state_axes);
+            let mut cand: [(usize, Real); CANDIDATES] = [(usize::MAX, 0.0); CANDIDATES];
+            for k in 0..y.len() {
+                let e = k * CHANNEL_STATE_LEN;
+                let m = ws[e + WS_MEAN].abs();
+                if ws[e + WS_WEIGHT] >= 1.0
+                    && ws[e + WS_ISOLATED] < 0.5
+                    && m > cand[CANDIDATES - 1].1
+                {
+                    cand[CANDIDATES - 1] = (k, m);
+                    cand.sort_unstable_by(|a, b| b.1.total_cmp(&a.1));
+                }
+            }
+            let mask = if rate_free {
+                model.constants().state_mask()
             } else {
-                ws[e + WS_CLEAN] = 0.0;
-                ws[e + WS_MEAN] = 0.0;
+                Vector3::zeros()
+            };
+            let used = |j: usize| {
+                let e = j * CHANNEL_STATE_LEN;
+                ws[e + WS_WEIGHT] >= 1.0 && ws[e + WS_ISOLATED] < 0.5
+            };
+            let mean = |j: usize| ws[j * CHANNEL_STATE_LEN + WS_MEAN];
+            let mut best = (usize::MAX, Real::INFINITY);
+            let mut next = Real::INFINITY;
+            for &(k, _) in cand.iter().filter(|c| c.0 != usize::MAX) {
+                let f = model.fault_pattern_misfit(&fit, k, mu, &mask, used, mean);
+                if f < best.1 {
+                    next = best.1;
+                    best = (k, f);
+                } else {
+                    next = next.min(f);
+                }
             }
-        } else if used {
-            let mean = (1.0 - MEAN_ALPHA) * ws[e + WS_MEAN] + MEAN_ALPHA * r;
-            ws[e + WS_MEAN] = mean;
-            if mean.abs() > worst.1 {
-                worst = (k, mean.abs());
+            if best.1 <= SINGLE_FAULT_MISFIT && next > 1.5 * best.1 {
+                isolate(model, ws, state, best.0);
             }
-        }
-    }
-    // Isolate on a mean only for the one channel whose bias explains the pattern of the means
-    // (of the worst few; a tie, e.g. a pair that alone measures one angular acceleration,
-    // isolates nothing): with the rate fitted too in a consistent filter that has more
-    // algebraic equations than state axes, else with the rate known (the parity residual
-    // of [`crate::faults`], a GLR: a bias `b` of channel `k` moves the normalised mean of
-    // channel `j` by `b P_jk / sqrt(P_jj)`, and the channel whose column best explains the
-    // means is the likeliest).
-    if worst.1 <= BIAS_Z * sd {
-        return;
-    }
-    let state_axes = model
-        .constants()
-        .state_mask()
-        .iter()
-        .filter(|&&m| m > 0.0)
-        .count();
-    let rate_free = consistent && eqs.algebraic().is_some_and(|a| a.dof > state_axes);
-    let mut cand: [(usize, Real); CANDIDATES] = [(usize::MAX, 0.0); CANDIDATES];
-    for k in 0..y.len() {
-        let e = k * CHANNEL_STATE_LEN;
-        let m = ws[e + WS_MEAN].abs();
-        if ws[e + WS_WEIGHT] >= 1.0 && ws[e + WS_ISOLATED] < 0.5 && m > cand[CANDIDATES - 1].1 {
-            cand[CANDIDATES - 1] = (k, m);
-            cand.sort_unstable_by(|a, b| b.1.total_cmp(&a.1));
-        }
-    }
-    let mask = if rate_free {
-        model.constants().state_mask()
-    } else {
-        Vector3::zeros()
-    };
-    let used = |j: usize| {
-        let e = j * CHANNEL_STATE_LEN;
-        ws[e + WS_WEIGHT] >= 1.0 && ws[e + WS_ISOLATED] < 0.5
-    };
-    let mean = |j: usize| ws[j * CHANNEL_STATE_LEN + WS_MEAN];
-    let mut best = (usize::MAX, Real::INFINITY);
-    let mut next = Real::INFINITY;
-    for &(k, _) in cand.iter().filter(|c| c.0 != usize::MAX) {
-        let f = model.fault_pattern_misfit(&fit, k, mu, &mask, used, mean);
-        if f < best.1 {
-            next = best.1;
-            best = (k, f);
-        } else {
-            next = next.min(f);
-        }
-    }
-    if best.1 <= SINGLE_FAULT_MISFIT && next > 1.5 * best.1 {
-        isolate(model, ws, state, best.0);
-    }
+        },
+    )
 }

@@ -11,7 +11,7 @@ use super::model::{
 use super::options::{Integration, flags};
 use super::reinit::{BRANCH_FORGETTING, MIRROR, evidence_gain, image_of, reinit_candidate};
 use super::state::{EkfState, MAX_RATE, ZERO_SC, ZERO_SST, restart};
-use super::update::{mix, predict, predict_mean, predict_with_mirror, update};
+use super::update::{mix, predict, predict_mean, update};
 
 /// A sample's equations: with every channel used, the constant tables; otherwise those of the
 /// set of used channels (kept in the filter's [`super::sets::SetCache`], or formed for this
@@ -132,7 +132,7 @@ pub(crate) struct Attempt {
     pub(super) prior_mu: Vector3<Real>,
     pub(super) prior_p: Matrix3<Real>,
     /// The mean predicted with the same inputs from the mirror image of the last posterior,
-    /// where the prediction gave it ([`super::update::predict_with_mirror`]).
+    /// where the prediction gave it ([`super::update::predict`]).
     pub(super) mirror_prior: Option<Vector3<Real>>,
     pub(super) post: Option<Posterior>,
     pub(super) flag: u16,
@@ -160,14 +160,14 @@ impl Attempt {
             mu.iter().all(|v| v.is_finite() && v.abs() <= MAX_RATE) && covariance_ok(p, mask)
         };
         let (mut mu, mut p, mut mirror) =
-            prior_with_mirror(model, state, mask, g3, now, h.options.integration, p0);
+            prior_of(model, state, mask, g3, now, h.options.integration, p0);
         // A prediction that this sample's own input breaks is the sample's fault, not the
         // filter's: the prediction without it stands, and the sample is screened (its NIS is
         // infinite) or not used.
         let mut input_breaks = false;
         let mut ok = sound(&mu, &p);
         if !ok && now.is_some() {
-            let (m, c) = prior_of(model, state, mask, g3, None, h.options.integration, p0);
+            let (m, c, _) = prior_of(model, state, mask, g3, None, h.options.integration, p0);
             if sound(&m, &c) {
                 (mu, p, mirror) = (m, c, None);
                 input_breaks = true;
@@ -238,7 +238,7 @@ impl Attempt {
         if !state.started {
             return None;
         }
-        let (mu, p) = predict(
+        let (mu, p, _) = predict(
             h,
             Integration::Euler,
             &state.omega,
@@ -303,27 +303,12 @@ pub(super) fn covariance_ok(p: &Matrix3<Real>, mask: &Vector3<Real>) -> bool {
 }
 
 /// The prior of this sample: the posterior of the last one predicted with the process input
-/// of the last usable sample and `now` (this sample's, `None` if unusable or not to be used).
+/// of the last usable sample and `now` (this sample's, `None` if unusable or not to be used),
+/// and the mean predicted from the last posterior's mirror image where the prediction gives it
+/// ([`predict`]).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn prior_of<B: AsRef<[Real]>>(
-    model: &EkfModel<B>,
-    state: &EkfState,
-    mask: &Vector3<Real>,
-    g3: &Vector3<Real>,
-    now: Option<ProcessInput<'_>>,
-    integration: Integration,
-    p0: &Matrix3<Real>,
-) -> (Vector3<Real>, Matrix3<Real>) {
-    let (mu, p, _) = prior_with_mirror(model, state, mask, g3, now, integration, p0);
-    (mu, p)
-}
-
-/// [`prior_of`], and the mean predicted from the mirror image of the last posterior where the
-/// prediction gives it ([`predict_with_mirror`]).
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn prior_with_mirror<B: AsRef<[Real]>>(
     model: &EkfModel<B>,
     state: &EkfState,
     mask: &Vector3<Real>,
@@ -364,7 +349,7 @@ fn prior_with_mirror<B: AsRef<[Real]>>(
     } else {
         h.options.hold_q_factor
     };
-    predict_with_mirror(
+    predict(
         h,
         integration,
         &state.omega,

@@ -93,33 +93,16 @@ fn masked_rows<const C: usize>(
 
 /// Propagate the joint posterior `(mu, p)` of sample k-1 to the prior of sample k, with the
 /// process inputs of samples k-1 (`in0`) and k (`in1`) and the readings `g3` of the axes
-/// outside `mask` (the state axes of this sample). Returns the prior mean and covariance.
+/// outside `mask` (the state axes of this sample). Returns the prior mean and covariance, and for
+/// a GF-IMU (every axis a state axis) the mean predicted from the mirror image `-mu` with the
+/// same inputs ([`predict_mean`] of `-mu`, for the branch monitor), from the prediction's own
+/// terms: `q(-mu) = q(mu)`, so the first evaluation `d1` is the same, and
+/// `q(-mu + d1 dt) = q(mu + d1 dt) - 2 J(mu) d1 dt`, so that with the same input matrix `S C` in
+/// both evaluations the trapezoid's second is `d2 + 2 S C J(mu) d1 dt`: the mirror's mean is
+/// `-mu + (d1 + d2 + 2 dt S C J(mu) d1) dt / 2` (Euler: `-mu + d1 dt`); `None` otherwise.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(crate) fn predict(
-    h: &EkfConstants,
-    integration: Integration,
-    mu: &Vector3<Real>,
-    p: &Matrix3<Real>,
-    in0: &ProcessInput<'_>,
-    in1: &ProcessInput<'_>,
-    g3: &Vector3<Real>,
-    mask: &Vector3<Real>,
-    q_factor: Real,
-) -> (Vector3<Real>, Matrix3<Real>) {
-    let (w, p, _) = predict_with_mirror(h, integration, mu, p, in0, in1, g3, mask, q_factor);
-    (w, p)
-}
-
-/// [`predict`], and for a GF-IMU (every axis a state axis) the mean predicted from the mirror
-/// image `-mu` with the same inputs ([`predict_mean`] of `-mu`, for the branch monitor), from
-/// the prediction's own terms: `q(-mu) = q(mu)`, so the first evaluation `d1` is the same, and
-/// `q(-mu + d1 dt) = q(mu + d1 dt) - 2 J(mu) d1 dt`, so that with the same input matrix `S C` in
-/// both evaluations the trapezoid's second is `d2 + 2 S C J(mu) d1 dt`: the mirror's mean is
-/// `-mu + (d1 + d2 + 2 dt S C J(mu) d1) dt / 2` (Euler: `-mu + d1 dt`). `None` otherwise.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-pub(crate) fn predict_with_mirror(
     h: &EkfConstants,
     integration: Integration,
     mu: &Vector3<Real>,
@@ -208,18 +191,6 @@ pub(crate) fn predict_mean(
     mask: &Vector3<Real>,
 ) -> Vector3<Real> {
     let dt = h.dt;
-    if mask.iter().all(|&m| m > 0.0) {
-        // Every axis a state axis (a GF-IMU): the masks are identities.
-        let d1 = in0.u - in0.sc * quad(mu);
-        let euler = mu + d1 * dt;
-        return match h.options.integration {
-            Integration::Euler => euler,
-            Integration::Trapezoid => {
-                let d2 = in1.u - in1.sc * quad(&euler);
-                mu + (d1 + d2) * (0.5 * dt)
-            }
-        };
-    }
     let d1 = (in0.u - in0.sc * quad(mu)).component_mul(mask);
     let euler = mix(mask, &(mu + d1 * dt), g3);
     match h.options.integration {

@@ -5,8 +5,8 @@ use super::constants::{CONSTANTS_LEN, EkfConstants, FAST_LEN, RESIDUAL_LEN, ROW_
 use super::model::ProcessInput;
 use super::small::{self, dquad, quad};
 use super::update::{
-    SECOND_ORDER_NEGLIGIBLE, dquad_t_mul, mul_dquad, predict, predict_with_mirror, update,
-    update_information, update_measurement_space,
+    SECOND_ORDER_NEGLIGIBLE, dquad_t_mul, mul_dquad, predict, update, update_information,
+    update_measurement_space,
 };
 use super::{Ekf, EkfModel, EkfOptions, EkfSpec, Integration, flags};
 use crate::error::Error;
@@ -172,7 +172,7 @@ fn prediction_jacobian_matches_finite_differences() {
         for j in 0..3 {
             let mut e = Vector3::zeros();
             e[j] = eps;
-            let (wp, _) = predict(
+            let (wp, _, _) = predict(
                 &zero_q,
                 integration,
                 &(mu + e),
@@ -183,7 +183,7 @@ fn prediction_jacobian_matches_finite_differences() {
                 &ones,
                 1.0,
             );
-            let (wm, _) = predict(
+            let (wm, _, _) = predict(
                 &zero_q,
                 integration,
                 &(mu - e),
@@ -197,7 +197,7 @@ fn prediction_jacobian_matches_finite_differences() {
             let col = (wp - wm) / (2.0 * eps);
             let mut pj = Matrix3::zeros();
             pj[(j, j)] = 1.0;
-            let (_, fp) = predict(&zero_q, integration, &mu, &pj, &in0, &in1, &g, &ones, 1.0);
+            let (_, fp, _) = predict(&zero_q, integration, &mu, &pj, &in0, &in1, &g, &ones, 1.0);
             for i in 0..3 {
                 assert!(
                     (fp[(i, i)] - col[i] * col[i]).abs() < 1e-8,
@@ -678,22 +678,23 @@ proptest! {
         let p = Matrix3::identity() * 1e-4;
         let g = Vector3::zeros();
         let (_, _, mirror) =
-            predict_with_mirror(h, integration, &mu, &p, &in0, &in1, &g, &ones, 1.0);
+            predict(h, integration, &mu, &p, &in0, &in1, &g, &ones, 1.0);
         let got = mirror.unwrap();
         prop_assert!((got - want).amax() <= 1e-12 * mu.amax(), "{got} {want}");
-        let (_, _, none) = predict_with_mirror(
+        let (_, _, none) = predict(
             h, Integration::Trapezoid, &mu, &p, &in0, &input(u1, &other), &g, &ones, 1.0,
         );
         prop_assert!(none.is_none());
         // The same matrix held elsewhere (a channel set's input, say) is the same input.
         let copy = sc;
-        let (_, _, same) = predict_with_mirror(
+        let (_, _, same) = predict(
             h, integration, &mu, &p, &in0, &input(u1, &copy), &g, &ones, 1.0,
         );
-        prop_assert!(same == mirror);
+        let same = same.unwrap();
+        prop_assert!((same - want).amax() <= 1e-12 * mu.amax(), "{same} {want}");
         // A GR-IMU's prediction (a gyro axis) gives none.
         let gyro_z = Vector3::new(1.0, 1.0, 0.0);
-        let (_, _, gr) = predict_with_mirror(h, integration, &mu, &p, &in0, &in1, &g, &gyro_z, 1.0);
+        let (_, _, gr) = predict(h, integration, &mu, &p, &in0, &in1, &g, &gyro_z, 1.0);
         prop_assert!(gr.is_none());
     }
 }
